@@ -1,0 +1,146 @@
+"""Errors raised by crane_ocp and the few validation helpers that raise them.
+
+Every check of user input in the package goes through the helpers below, so that a
+bad number is rejected before any solver runs, with a message that names the
+parameter and the rule it broke.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = [
+    "CraneOCPError",
+    "InvalidParameterError",
+    "ValidityError",
+    "InfeasibleProblemError",
+    "SolverFailedError",
+    "require_finite",
+    "require_positive",
+    "require_nonnegative",
+    "require_in_range",
+    "require_integer",
+    "require_choice",
+]
+
+
+class CraneOCPError(Exception):
+    """Base class of every error raised on purpose by crane_ocp."""
+
+
+class InvalidParameterError(CraneOCPError, ValueError):
+    """A parameter is not a number of the required kind (NaN, infinite, wrong sign...).
+
+    Attributes
+    ----------
+    parameter : str
+        Name of the offending parameter.
+    rule : str
+        The rule it broke, in words.
+    value : object
+        The value that was given.
+    """
+
+    def __init__(self, parameter: str, rule: str, value: Any) -> None:
+        self.parameter = parameter
+        self.rule = rule
+        self.value = value
+        super().__init__(f"{parameter} = {value!r}: {rule}")
+
+
+class ValidityError(CraneOCPError, ValueError):
+    """Parameters are valid numbers but outside a closed form's domain of validity."""
+
+    def __init__(self, parameter: str, rule: str, value: Any = None) -> None:
+        self.parameter = parameter
+        self.rule = rule
+        self.value = value
+        shown = "" if value is None else f" = {value!r}"
+        super().__init__(f"{parameter}{shown}: {rule}")
+
+
+class InfeasibleProblemError(CraneOCPError, ValueError):
+    """A problem is infeasible by inspection (detected before any solve)."""
+
+    def __init__(self, parameter: str, rule: str, value: Any = None) -> None:
+        self.parameter = parameter
+        self.rule = rule
+        self.value = value
+        shown = "" if value is None else f" = {value!r}"
+        super().__init__(f"{parameter}{shown}: {rule}")
+
+
+class SolverFailedError(CraneOCPError, RuntimeError):
+    """Raised only where a caller explicitly asks for an optimal result (``require_success``)."""
+
+    def __init__(self, status: str, message: str = "") -> None:
+        self.status = status
+        super().__init__(f"solver failed with status {status!r}" + (f": {message}" if message else ""))
+
+
+def _as_float(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise InvalidParameterError(name, "must be a real number, not a boolean", value)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(name, "must be a real number", value) from None
+    return number
+
+
+def require_finite(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise if it is not a finite real number."""
+    number = _as_float(name, value)
+    if not math.isfinite(number):
+        raise InvalidParameterError(name, "must be finite (not NaN or infinite)", value)
+    return number
+
+
+def require_positive(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise unless it is finite and > 0."""
+    number = require_finite(name, value)
+    if number <= 0.0:
+        raise InvalidParameterError(name, "must be > 0", value)
+    return number
+
+
+def require_nonnegative(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise unless it is finite and >= 0."""
+    number = require_finite(name, value)
+    if number < 0.0:
+        raise InvalidParameterError(name, "must be >= 0", value)
+    return number
+
+
+def require_in_range(
+    name: str, value: Any, lower: float, upper: float, *, inclusive: bool = True
+) -> float:
+    """Return ``value`` as a float, or raise unless ``lower <= value <= upper``."""
+    number = require_finite(name, value)
+    ok = lower <= number <= upper if inclusive else lower < number < upper
+    if not ok:
+        brackets = "[{}, {}]" if inclusive else "({}, {})"
+        raise InvalidParameterError(name, "must lie in " + brackets.format(lower, upper), value)
+    return number
+
+
+def require_integer(name: str, value: Any, minimum: int = 1) -> int:
+    """Return ``value`` as an int, or raise unless it is an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int,)) and not (
+        isinstance(value, float) and value.is_integer()
+    ):
+        raise InvalidParameterError(name, "must be an integer", value)
+    number = int(value)
+    if number < minimum:
+        raise InvalidParameterError(name, f"must be an integer >= {minimum}", value)
+    return number
+
+
+def require_choice(name: str, value: Any, choices: Iterable[str]) -> str:
+    """Return ``value`` unless it is not one of ``choices``."""
+    options = tuple(choices)
+    if value not in options:
+        raise InvalidParameterError(name, "must be one of " + ", ".join(map(repr, options)), value)
+    return str(value)
