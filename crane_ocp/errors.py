@@ -77,7 +77,8 @@ class SolverFailedError(CraneOCPError, RuntimeError):
 
     def __init__(self, status: str, message: str = "") -> None:
         self.status = status
-        super().__init__(f"solver failed with status {status!r}" + (f": {message}" if message else ""))
+        detail = f": {message}" if message else ""
+        super().__init__(f"solver failed with status {status!r}{detail}")
 
 
 def _as_float(name: str, value: Any) -> float:

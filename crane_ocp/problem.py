@@ -1,0 +1,280 @@
+"""Specification of an optimal-control problem, independent of how it is solved.
+
+A :class:`Problem` is a model, a sequence of :class:`Stage` objects (states continuous
+between stages), boundary conditions and a cost. It holds no solver state: a method
+(:class:`~crane_ocp.transcription.MultipleShooting`) turns it into an NLP, and solving that
+gives a :class:`~crane_ocp.solution.Solution`.
+
+Free time is a value, not a flag: ``Stage(duration=FreeTime(5.0))``.
+
+Examples
+--------
+>>> from crane_ocp import linear_pendulum
+>>> model = linear_pendulum()
+>>> problem = Problem(
+...     model,
+...     stages=[Stage(duration=FreeTime(6.0), intervals=100,
+...                   input_bounds={"acceleration": (-1.0, 1.0)},
+...                   state_bounds={"speed": (0.0, 3.0)})],
+...     initial_state={"position": 0, "speed": 0, "sway_angle": 0, "sway_rate": 0},
+...     final_state={"speed": 3.0, "sway_angle": 0, "sway_rate": 0},
+... )
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import casadi as ca
+
+from crane_ocp.errors import (
+    InfeasibleProblemError,
+    InvalidParameterError,
+    require_finite,
+    require_integer,
+    require_positive,
+)
+from crane_ocp.models import Model
+
+__all__ = [
+    "FreeTime",
+    "PathConstraint",
+    "Stage",
+    "MinimumTime",
+    "Mayer",
+    "Lagrange",
+    "Problem",
+]
+
+
+@dataclass(frozen=True)
+class FreeTime:
+    """A free stage duration (s) with its initial guess and bounds.
+
+    Parameters
+    ----------
+    guess : float
+        Initial guess (s), > 0.
+    lower, upper : float
+        Bounds on the duration (s); ``0 <= lower <= guess <= upper``.
+    """
+
+    guess: float
+    lower: float = 0.0
+    upper: float = math.inf
+
+    def __post_init__(self) -> None:
+        require_positive("FreeTime.guess", self.guess)
+        lower = float(self.lower)
+        upper = float(self.upper)
+        if math.isnan(lower) or lower < 0:
+            raise InvalidParameterError("FreeTime.lower", "must be >= 0 s", self.lower)
+        if math.isnan(upper) or upper < lower:
+            raise InvalidParameterError("FreeTime.upper", "must be >= lower", self.upper)
+
+
+@dataclass(frozen=True, eq=False)
+class PathConstraint:
+    """Path inequality ``lower <= expression(x, u, p) <= upper``.
+
+    Parameters
+    ----------
+    expression : casadi.SX
+        Scalar expression of the model's ``x``, ``u`` and ``p`` symbols.
+    lower, upper : float
+        Bounds; ``upper = 0`` and ``lower = -inf`` give ``g <= 0``.
+    name : str
+        For reports.
+    enforce : {"intervals", "nodes"}
+        ``"nodes"`` imposes the inequality at every node with the control of the interval
+        that starts there. ``"intervals"`` imposes it at both ends of each interval with that
+        interval's control (the left and the right limit at every node), which covers the
+        whole interval when the expression is monotone inside an interval; dense simulation
+        of the result shows it (``Solution.max_path_violation``).
+    """
+
+    expression: ca.SX
+    lower: float = -math.inf
+    upper: float = 0.0
+    name: str = "path"
+    enforce: str = "intervals"
+
+    def __post_init__(self) -> None:
+        if self.enforce not in ("intervals", "nodes"):
+            raise InvalidParameterError(
+                "PathConstraint.enforce", "must be 'intervals' or 'nodes'", self.enforce
+            )
+        expression = ca.SX(self.expression)
+        if expression.numel() != 1:
+            raise InvalidParameterError("PathConstraint.expression", "must be scalar", self.name)
+        object.__setattr__(self, "expression", expression)
+        if not float(self.lower) <= float(self.upper):
+            raise InvalidParameterError("PathConstraint", "lower must be <= upper", self.name)
+
+
+@dataclass(frozen=True, eq=False)
+class Stage:
+    """One phase of a multi-stage problem.
+
+    Parameters
+    ----------
+    duration : float or FreeTime
+        Fixed duration (s) or a free one.
+    intervals : int
+        Number of control intervals N (piecewise-constant input on each).
+    input_bounds : mapping of str to (float, float)
+        ``{input name: (lower, upper)}`` in the input's unit.
+    state_bounds : mapping of str to (float, float)
+        ``{state name: (lower, upper)}``, imposed at every node of the stage.
+    fixed_inputs : mapping of str to float
+        Inputs held at a value on the whole stage (used by refinement for arcs on a bound).
+    path_constraints : sequence of PathConstraint
+    name : str
+    """
+
+    duration: float | FreeTime
+    intervals: int = 50
+    input_bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    state_bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    fixed_inputs: Mapping[str, float] = field(default_factory=dict)
+    path_constraints: tuple[PathConstraint, ...] = ()
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        require_integer("Stage.intervals", self.intervals, minimum=1)
+        if not isinstance(self.duration, FreeTime):
+            require_positive("Stage.duration", self.duration)
+        for label, bounds in (("input_bounds", self.input_bounds),
+                              ("state_bounds", self.state_bounds)):
+            for key, pair in bounds.items():
+                lo, hi = (float(v) for v in pair)
+                if math.isnan(lo) or math.isnan(hi):
+                    raise InvalidParameterError(f"{label}[{key!r}]", "must not be NaN", pair)
+                if lo > hi:
+                    raise InfeasibleProblemError(
+                        f"{label}[{key!r}]", "lower bound must be <= upper bound", pair
+                    )
+        for key, value in self.fixed_inputs.items():
+            require_finite(f"fixed_inputs[{key!r}]", value)
+        object.__setattr__(self, "path_constraints", tuple(self.path_constraints))
+
+    @property
+    def free(self) -> bool:
+        """True when the duration is a decision variable."""
+        return isinstance(self.duration, FreeTime)
+
+    @property
+    def duration_guess(self) -> float:
+        """The fixed duration or the guess of a free one (s)."""
+        return self.duration.guess if isinstance(self.duration, FreeTime) else float(self.duration)
+
+    def with_(self, **changes: Any) -> Stage:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class MinimumTime:
+    """Cost: total duration of all stages (s). Every stage must have a free duration."""
+
+
+@dataclass(frozen=True, eq=False)
+class Mayer:
+    """Cost: ``expression(x(t_f), p)``, an SX expression of the model's ``x`` and ``p``."""
+
+    expression: ca.SX
+
+
+@dataclass(frozen=True, eq=False)
+class Lagrange:
+    """Cost: integral of ``expression(x, u, p)`` over the horizon (RK4 quadrature)."""
+
+    expression: ca.SX
+
+
+Cost = MinimumTime | Mayer | Lagrange
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """An optimal-control problem on ``model``.
+
+    Parameters
+    ----------
+    model : Model
+    stages : sequence of Stage
+        At least one; states are continuous from one stage to the next.
+    initial_state, final_state : mapping of str to float
+        Values of some or all states at the start and at the end (partial conditions leave
+        the other states free).
+    cost : MinimumTime, Mayer or Lagrange
+        Default :class:`MinimumTime`.
+    final_constraints : sequence of casadi.SX
+        Extra terminal equalities ``c(x(t_f), p) = 0`` in the model's ``x`` and ``p``.
+    parameters : mapping of str to float
+        Default parameter values (the NLP keeps them symbolic; change them at solve time).
+    """
+
+    model: Model
+    stages: Sequence[Stage]
+    initial_state: Mapping[str, float] = field(default_factory=dict)
+    final_state: Mapping[str, float] = field(default_factory=dict)
+    cost: Cost = field(default_factory=MinimumTime)
+    final_constraints: Sequence[ca.SX] = ()
+    parameters: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        stages = tuple(self.stages)
+        if not stages:
+            raise InvalidParameterError("stages", "a problem needs at least one stage", stages)
+        object.__setattr__(self, "stages", stages)
+        object.__setattr__(self, "final_constraints", tuple(self.final_constraints))
+        model = self.model
+        for label, values in (("initial_state", self.initial_state),
+                              ("final_state", self.final_state)):
+            for name, value in values.items():
+                model.state_index(name)
+                require_finite(f"{label}[{name!r}]", value)
+        for i, stage in enumerate(stages):
+            for name in (*stage.input_bounds, *stage.fixed_inputs):
+                model.input_index(name)
+            for name in stage.state_bounds:
+                model.state_index(name)
+            for name, value in stage.fixed_inputs.items():
+                lo, hi = stage.input_bounds.get(name, (-math.inf, math.inf))
+                if not lo <= value <= hi:
+                    raise InfeasibleProblemError(
+                        f"stages[{i}].fixed_inputs[{name!r}]", f"must lie in [{lo}, {hi}]", value
+                    )
+        if isinstance(self.cost, MinimumTime) and not all(s.free for s in stages):
+            raise InvalidParameterError(
+                "cost", "MinimumTime needs every stage duration to be FreeTime", "MinimumTime"
+            )
+        # Boundary values must respect the bounds of the stage they belong to.
+        for label, values, stage in (("initial_state", self.initial_state, stages[0]),
+                                     ("final_state", self.final_state, stages[-1])):
+            for name, value in values.items():
+                lo, hi = stage.state_bounds.get(name, (-math.inf, math.inf))
+                if not lo <= value <= hi:
+                    raise InfeasibleProblemError(
+                        f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value
+                    )
+        model.parameter_values(self.parameters)
+
+    @property
+    def total_intervals(self) -> int:
+        """Number of control intervals over all stages."""
+        return sum(s.intervals for s in self.stages)
+
+    def with_(self, **changes: Any) -> Problem:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+    def parameter_values(self, overrides: Mapping[str, float] | None = None) -> Any:
+        """Parameter vector: model defaults, then the problem's values, then ``overrides``."""
+        merged = dict(self.parameters)
+        merged.update(overrides or {})
+        return self.model.parameter_values(merged)

@@ -1,0 +1,453 @@
+"""Switching structure: arc detection, refinement, and a certificate from the minimum principle.
+
+A grid solution of a time-optimal problem is only as good as its grid: the switching times
+fall inside control intervals. This module
+
+1. detects the arc sequence of every input (on its upper bound, its lower bound, or strictly
+   inside) and estimates each switching time below the grid spacing from the input's area on
+   the interval that contains the switch (:func:`detect_structure`);
+2. re-solves the problem as a multi-stage problem with one stage per arc, inputs on bound arcs
+   fixed to the bound and the arc durations free, propagated exactly for a linear model and by
+   CVODES at tight tolerance otherwise (:func:`refine`);
+3. verifies the refined solution (:class:`Certificate`): terminal conditions by independent
+   re-simulation, and the switching function ``sigma_j = lambda^T df/du_j`` of the minimum
+   principle (Hong et al. eq. (16)-(17)) from the costates, which must vanish at every
+   switching time and have the sign that selects the bound on every bound arc.
+
+The same mechanism serves any model and any multi-stage problem: arcs are found per stage
+and per input, and the arcs of all inputs are merged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from crane_ocp.errors import InvalidParameterError
+from crane_ocp.problem import FreeTime, MinimumTime, Problem, Stage
+from crane_ocp.simulate import simulate
+from crane_ocp.solution import Solution
+from crane_ocp.transcription import (
+    CVODES,
+    Exact,
+    Guess,
+    MultipleShooting,
+    SolverOptions,
+    build,
+)
+
+__all__ = ["Arc", "Structure", "Certificate", "Refinement", "detect_structure", "refine",
+           "certify"]
+
+UPPER, LOWER, INTERIOR, FIXED = "upper", "lower", "interior", "fixed"
+_SIGN = {UPPER: "+", LOWER: "-", INTERIOR: "0", FIXED: "="}
+
+
+@dataclass(frozen=True)
+class Arc:
+    """A time span on which every input keeps its level.
+
+    Attributes
+    ----------
+    stage : int
+        Index of the stage of the original problem the arc lies in.
+    start, end : float
+        Times (s).
+    levels : tuple of str
+        Per input: ``"upper"``, ``"lower"``, ``"interior"`` or ``"fixed"``.
+    values : tuple of float
+        Per input: the bound value on a bound arc, the mean input otherwise.
+    """
+
+    stage: int
+    start: float
+    end: float
+    levels: tuple[str, ...]
+    values: tuple[float, ...]
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+    @property
+    def label(self) -> str:
+        """One character per input: ``+`` upper, ``-`` lower, ``0`` interior, ``=`` fixed."""
+        return "".join(_SIGN[level] for level in self.levels)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """The arc sequence of a solution.
+
+    Attributes
+    ----------
+    arcs : tuple of Arc
+    input_names : tuple of str
+    """
+
+    arcs: tuple[Arc, ...]
+    input_names: tuple[str, ...]
+
+    @property
+    def switch_times(self) -> tuple[float, ...]:
+        """Times (s) at which some input changes level inside a stage."""
+        return tuple(b.start for a, b in zip(self.arcs[:-1], self.arcs[1:], strict=True)
+                     if a.stage == b.stage and a.levels != b.levels)
+
+    def input_switch_times(self, name: str) -> tuple[float, ...]:
+        """Times (s) at which input ``name`` changes level."""
+        j = self.input_names.index(name)
+        return tuple(b.start for a, b in zip(self.arcs[:-1], self.arcs[1:], strict=True)
+                     if a.levels[j] != b.levels[j])
+
+    @property
+    def sequence(self) -> str:
+        """Arc labels joined by spaces, e.g. ``"+ - +"`` for bang-bang with one input."""
+        return " ".join(a.label for a in self.arcs)
+
+    @property
+    def durations(self) -> np.ndarray:
+        return np.array([a.duration for a in self.arcs])
+
+
+def _bounds_of(stage: Stage, name: str) -> tuple[float, float]:
+    return stage.input_bounds.get(name, (-math.inf, math.inf))
+
+
+def _input_arcs(
+    t: np.ndarray, u: np.ndarray, lo: float, hi: float, tolerance: float, max_transition: int
+) -> list[tuple[float, float, str]]:
+    """Arcs (start, end, level) of one input on one stage from its interval values."""
+    span = hi - lo if math.isfinite(hi - lo) else 1.0
+    tol = tolerance * span
+    labels = np.where(u >= hi - tol, UPPER, np.where(u <= lo + tol, LOWER, INTERIOR))
+    runs: list[list] = []  # [label, first, last] interval indices
+    for k, lab in enumerate(labels):
+        if runs and runs[-1][0] == lab:
+            runs[-1][2] = k
+        else:
+            runs.append([lab, k, k])
+    value = {UPPER: hi, LOWER: lo}
+    h = np.diff(t)
+    arcs: list[tuple[float, float, str]] = []
+    for r, (lab, a, b) in enumerate(runs):
+        start, end = t[a], t[b + 1]
+        short = (b - a + 1) <= max_transition
+        before = runs[r - 1][0] if r > 0 else None
+        after = runs[r + 1][0] if r + 1 < len(runs) else None
+        if lab == INTERIOR and short and (before in value or after in value):
+            area = float(np.sum(h[a:b + 1] * u[a:b + 1]))
+            if before in value and after in value and before != after:
+                # One switch inside: area(u) = (ts - start) v_before + (end - ts) v_after.
+                vb, va = value[before], value[after]
+                ts = start + (area - (end - start) * va) / (vb - va)
+                ts = float(np.clip(ts, start, end))
+                arcs.append((start, ts, before))
+                arcs.append((ts, end, after))
+            elif before in value and after in value:
+                # A short opposite arc (a notch) centred in the run.
+                vs = value[before]
+                vo = value[LOWER if before == UPPER else UPPER]
+                d = float(np.clip((area - (end - start) * vs) / (vo - vs), 0.0, end - start))
+                centre = float(np.sum(h[a:b + 1] * t[a:b + 1] + h[a:b + 1] ** 2 / 2) /
+                               (end - start))
+                lo_t = float(np.clip(centre - d / 2, start, end - d))
+                other = LOWER if before == UPPER else UPPER
+                arcs += [(start, lo_t, before), (lo_t, lo_t + d, other),
+                         (lo_t + d, end, before)]
+            else:
+                # At a stage edge: the neighbouring bound level with a shortened duration.
+                level = before if before in value else after
+                arcs.append((start, end, level))
+        else:
+            arcs.append((start, end, lab))
+    merged: list[tuple[float, float, str]] = []
+    for start, end, lab in arcs:
+        if merged and merged[-1][2] == lab:
+            merged[-1] = (merged[-1][0], end, lab)
+        else:
+            merged.append((start, end, lab))
+    return merged
+
+
+def detect_structure(
+    solution: Solution, *, tolerance: float = 1e-3, max_transition: int = 2,
+    merge_tolerance: float = 1e-9,
+) -> Structure:
+    """Arc sequence of a grid solution, with sub-grid switching times.
+
+    Parameters
+    ----------
+    solution : Solution
+    tolerance : float
+        An input within ``tolerance * (upper - lower)`` of a bound is on that bound.
+    max_transition : int
+        A run of at most this many intervals strictly inside the bounds, between bound arcs,
+        is the interval holding a switch (its time is estimated from the input's area) rather
+        than an interior arc.
+    merge_tolerance : float
+        Switches of different inputs closer than this (s) are one.
+
+    Returns
+    -------
+    Structure
+    """
+    problem, model = solution.problem, solution.model
+    t_all = solution.time
+    first = np.concatenate([[0], np.cumsum(solution.intervals)])
+    arcs: list[Arc] = []
+    for s, stage in enumerate(problem.stages):
+        t = t_all[first[s]:first[s + 1] + 1]
+        per_input: list[list[tuple[float, float, str]]] = []
+        for j, name in enumerate(model.input_names):
+            u = solution.inputs[j, first[s]:first[s + 1]]
+            if name in stage.fixed_inputs:
+                per_input.append([(t[0], t[-1], FIXED)])
+                continue
+            lo, hi = _bounds_of(stage, name)
+            per_input.append(_input_arcs(t, u, lo, hi, tolerance, max_transition))
+        cuts = sorted({t[0], t[-1], *(a[0] for arcs_j in per_input for a in arcs_j)})
+        kept = [cuts[0]]
+        for c in cuts[1:]:
+            if c - kept[-1] > merge_tolerance:
+                kept.append(c)
+        kept[-1] = t[-1]
+        for start, end in zip(kept[:-1], kept[1:], strict=True):
+            mid = 0.5 * (start + end)
+            levels, values = [], []
+            for j, name in enumerate(model.input_names):
+                level = next((lab for a, b, lab in per_input[j] if a <= mid <= b),
+                             per_input[j][-1][2])
+                levels.append(level)
+                if level == FIXED:
+                    values.append(float(stage.fixed_inputs[name]))
+                elif level in (UPPER, LOWER):
+                    lo, hi = _bounds_of(stage, name)
+                    values.append(hi if level == UPPER else lo)
+                else:
+                    k = np.clip(np.searchsorted(t, mid) - 1, 0, len(t) - 2) + first[s]
+                    values.append(float(solution.inputs[j, k]))
+            arcs.append(Arc(s, float(start), float(end), tuple(levels), tuple(values)))
+    return Structure(tuple(arcs), model.input_names)
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Independent checks of a refined solution.
+
+    Attributes
+    ----------
+    terminal_error : float
+        Largest deviation of the prescribed final states (and final constraints) after
+        re-simulating the refined input from the initial state with CVODES at 1e-14.
+    switching_residual : float
+        Largest ``|sigma_j|`` at the switching times of input ``j``, relative to
+        ``max |sigma_j|``; the minimum principle wants 0.
+    sign_violation : float
+        Largest ``sigma_j`` of the wrong sign on a bound arc (relative), 0 when the
+        switching function selects every bound arc's bound.
+    hamiltonian_spread : float
+        ``max |H|`` with ``H = 1 + lambda^T f`` at the nodes (minimum time: H = 0).
+    switching_function : numpy.ndarray, shape (nu, n_intervals)
+        ``sigma_j`` at the end of every interval of the refined solution.
+    """
+
+    terminal_error: float
+    switching_residual: float
+    sign_violation: float
+    hamiltonian_spread: float
+    switching_function: np.ndarray = field(repr=False)
+
+    def passed(self, terminal: float = 1e-10, switching: float = 1e-6) -> bool:
+        """True when all checks hold to the given tolerances."""
+        return (self.terminal_error <= terminal and self.switching_residual <= switching
+                and self.sign_violation <= switching)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Result of :func:`refine`.
+
+    Attributes
+    ----------
+    grid : Solution
+        The solution that was refined.
+    detected : Structure
+        Structure detected on the grid solution (sub-grid switch estimates).
+    solution : Solution
+        The refined multi-stage solution (one stage per arc).
+    structure : Structure
+        Arcs of the refined solution (exact switching times).
+    certificate : Certificate
+    """
+
+    grid: Solution
+    detected: Structure
+    solution: Solution
+    structure: Structure
+    certificate: Certificate
+
+    @property
+    def success(self) -> bool:
+        return self.solution.success
+
+    @property
+    def switch_times(self) -> tuple[float, ...]:
+        return self.structure.switch_times
+
+    @property
+    def final_time(self) -> float:
+        return self.solution.final_time
+
+
+def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
+                     min_duration: float) -> tuple[Problem, np.ndarray]:
+    problem, model = solution.problem, solution.model
+    stages: list[Stage] = []
+    grid_t = solution.time
+    for arc in structure.arcs:
+        parent = problem.stages[arc.stage]
+        if not parent.free:
+            raise InvalidParameterError(
+                f"stages[{arc.stage}].duration",
+                "refinement needs free stage durations (FreeTime)", parent.duration,
+            )
+        fixed = dict(parent.fixed_inputs)
+        for name, level, value in zip(model.input_names, arc.levels, arc.values, strict=True):
+            if level in (UPPER, LOWER):
+                fixed[name] = value
+        if len(fixed) == model.nu:
+            n = intervals_per_arc
+        else:
+            inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
+            n = max(intervals_per_arc, int(inside))
+        upper = parent.duration.upper if isinstance(parent.duration, FreeTime) else math.inf
+        stages.append(parent.with_(
+            duration=FreeTime(max(arc.duration, min_duration), 0.0, upper),
+            intervals=n, fixed_inputs=fixed,
+            name=f"{parent.name or 'stage'}{arc.stage}:{arc.label}",
+        ))
+    refined = problem.with_(stages=stages)
+    durations = np.array([s.duration_guess for s in stages])
+    return refined, durations
+
+
+def refine(
+    solution: Solution,
+    structure: Structure | None = None,
+    *,
+    intervals_per_arc: int = 4,
+    method: MultipleShooting | None = None,
+    options: SolverOptions | None = None,
+) -> Refinement:
+    """Re-solve with one stage per detected arc and free arc durations; certify the result.
+
+    Parameters
+    ----------
+    solution : Solution
+        A grid solution of a problem whose stages all have free durations.
+    structure : Structure, optional
+        Defaults to :func:`detect_structure` of ``solution``.
+    intervals_per_arc : int
+        Control intervals on each arc whose inputs are all on bounds (more intervals give
+        more costate samples for the certificate; the input is constant either way).
+    method : MultipleShooting, optional
+        Default: exact propagation for a linear model, CVODES (1e-12) otherwise.
+    options : SolverOptions, optional
+        Default: IPOPT tolerance 1e-12.
+
+    Returns
+    -------
+    Refinement
+    """
+    structure = structure or detect_structure(solution)
+    model = solution.model
+    if method is None:
+        method = MultipleShooting(Exact() if model.is_linear else CVODES())
+    options = options or SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12)
+    refined_problem, durations = _refined_problem(
+        solution, structure, intervals_per_arc, 1e-3 * solution.final_time / len(structure.arcs)
+    )
+    transcribed = build(refined_problem, method, options=options)
+    # Guess: grid states interpolated at the new nodes, inputs at arc values.
+    counts = [s.intervals for s in refined_problem.stages]
+    nodes_t = np.concatenate([[0.0], np.cumsum(np.repeat(durations / counts, counts))])
+    nodes_t *= solution.final_time / nodes_t[-1]
+    states = np.vstack([np.interp(nodes_t, solution.time, row) for row in solution.states])
+    inputs = np.repeat(np.array([a.values for a in structure.arcs]).T, counts, axis=1)
+    guess = Guess(durations=durations, states=states, inputs=inputs)
+    parameters = dict(zip(model.parameter_names, solution.parameters, strict=True))
+    refined = transcribed.solve(parameters=parameters, initial_guess=guess)
+    refined_structure = _structure_of_refined(refined, structure)
+    return Refinement(solution, structure, refined, refined_structure, certify(refined,
+                                                                             refined_structure))
+
+
+def _structure_of_refined(refined: Solution, detected: Structure) -> Structure:
+    bounds = refined.stage_boundaries
+    arcs = tuple(
+        Arc(a.stage, float(bounds[i]), float(bounds[i + 1]), a.levels, a.values)
+        for i, a in enumerate(detected.arcs)
+    )
+    return Structure(arcs, detected.input_names)
+
+
+def certify(solution: Solution, structure: Structure) -> Certificate:
+    """Check a one-stage-per-arc solution against its boundary conditions and the minimum
+    principle (see :class:`Certificate`)."""
+    problem, model = solution.problem, solution.model
+    # 1. Terminal conditions by independent re-simulation.
+    traj = simulate(model, solution.input_profile(), solution.states[:, 0], solution.parameters,
+                    points_per_arc=2, abstol=1e-14, reltol=1e-14)
+    xf = traj.final_state
+    errors = [abs(xf[model.state_index(n)] - v) for n, v in problem.final_state.items()]
+    for c in problem.final_constraints:
+        value = ca.Function("c", [model.x, model.p], [ca.SX(c)])(xf, solution.parameters)
+        errors.append(float(np.max(np.abs(np.asarray(value)))))
+    terminal = max(errors, default=0.0)
+    # 2. Switching function sigma_j = lambda^T df/du_j at the end of every interval.
+    dfdu = ca.Function("dfdu", [model.x, model.u, model.p], [ca.jacobian(model.rhs, model.u)])
+    f = model.dynamics
+    K = solution.inputs.shape[1]
+    sigma = np.empty((model.nu, K))
+    hamiltonian = np.empty(K)
+    for k in range(K):
+        x_end = solution.states[:, k + 1]
+        u = solution.inputs[:, k]
+        jac = np.asarray(dfdu(x_end, u, solution.parameters), dtype=float)
+        lam = solution.costates[:, k]
+        sigma[:, k] = lam @ jac
+        hamiltonian[k] = 1.0 + lam @ np.asarray(f(x_end, u, solution.parameters)).ravel()
+    interval_stage = solution.interval_stage
+    last_of_stage = np.r_[interval_stage[1:] != interval_stage[:-1], True]
+    switching, wrong_sign = 0.0, 0.0
+    for j in range(model.nu):
+        scale = float(np.max(np.abs(sigma[j]))) or 1.0
+        for k in range(K):
+            arc = structure.arcs[interval_stage[k]]
+            level = arc.levels[j]
+            nxt = structure.arcs[interval_stage[k] + 1] if (
+                last_of_stage[k] and interval_stage[k] + 1 < len(structure.arcs)) else None
+            if nxt is not None and nxt.levels[j] != level and FIXED not in (level,
+                                                                              nxt.levels[j]):
+                switching = max(switching, abs(sigma[j, k]) / scale)
+            elif level == UPPER:
+                wrong_sign = max(wrong_sign, sigma[j, k] / scale)
+            elif level == LOWER:
+                wrong_sign = max(wrong_sign, -sigma[j, k] / scale)
+    spread = (float(np.max(np.abs(hamiltonian))) if isinstance(problem.cost, MinimumTime)
+              else math.nan)
+    return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)), spread,
+                       sigma)
+
+
+def switch_time_errors(found: Sequence[float], reference: Sequence[float]) -> np.ndarray:
+    """Absolute differences of two switch-time lists of equal length (s); inf if they differ
+    in length."""
+    if len(found) != len(reference):
+        return np.array([math.inf])
+    return np.abs(np.asarray(found, float) - np.asarray(reference, float))
