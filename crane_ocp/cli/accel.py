@@ -1,0 +1,111 @@
+"""``crane-ocp accel``: Hong's minimum-time acceleration, closed form beside the optimum."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "accel",
+        help="time-optimal acceleration to full speed with zero sway (Hong et al. (7)-(24))",
+        description="Solve the minimum-time acceleration problem by multiple shooting, refine "
+        "its switching structure and compare with the closed forms (20)-(24).",
+    )
+    parser.add_argument("--rope-length", type=float, default=20.0, help="rope length l (m)")
+    parser.add_argument("--max-speed", type=float, default=3.0, help="target speed (m/s)")
+    parser.add_argument("--max-accel", type=float, default=1.0,
+                        help="acceleration limit a_max (m/s^2)")
+    parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
+    parser.add_argument("--mode", choices=MODES, default="bang-bang")
+    parser.add_argument("--intervals", type=int, default=100, help="control intervals N")
+    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--plot", metavar="FILE.png", help="write a figure")
+    parser.set_defaults(func=run)
+
+
+def _row(label: str, values: dict[str, Any] | None, errors: dict[str, float] | None) -> str:
+    if values is None:
+        return f"  {label:<9} -"
+    ts = ", ".join(f"{t:.9f}" for t in values["switch_times_s"])
+    xi = "-" if values["xi_rad"] is None else f"{values['xi_rad']:.9f}"
+    eta = "-" if values["eta_rad"] is None else f"{values['eta_rad']:.9f}"
+    line = f"  {label:<9} T = {values['final_time_s']:.9f} s  switches [{ts}] s  xi = {xi}" \
+           f"  eta = {eta} rad"
+    if errors:
+        line += (f"\n  {'':<9} errors: T {errors['final_time_s']:.2e} s, switches "
+                 f"{errors['switch_times_s']:.2e} s, xi {errors['xi_rad']:.2e}, "
+                 f"eta {errors['eta_rad']:.2e} rad")
+    return line
+
+
+def report(result: AccelerationResult) -> str:
+    """Human-readable comparison."""
+    data = result.as_dict()
+    lines = [
+        f"Minimum-time acceleration ({result.mode}): l = {result.rope_length:g} m, "
+        f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2, "
+        f"w = {result.omega:.6f} rad/s",
+    ]
+    analytic = data["analytic"]
+    if analytic["available"]:
+        lines.append(_row("analytic", analytic, None))
+    else:
+        lines.append(f"  analytic  none: {analytic['reason']}")
+    grid = data["grid"]
+    lines.append(_row("grid", grid, grid["errors"]))
+    lines.append(f"  {'':<9} arcs {grid['sequence']}; {grid['status']}, {grid['iterations']} "
+                 f"iterations, solve {grid['solve_time_s'] * 1e3:.1f} ms "
+                 f"(build {grid['build_time_s'] * 1e3:.1f} ms)")
+    refined = data["refined"]
+    if refined is not None:
+        lines.append(_row("refined", refined, refined["errors"]))
+        cert = refined["certificate"]
+        lines.append(
+            f"  {'':<9} arcs {refined['sequence']}; {refined['status']}, "
+            f"{refined['iterations']} iterations, solve {refined['solve_time_s'] * 1e3:.1f} ms "
+            f"(build {refined['build_time_s'] * 1e3:.1f} ms)")
+        lines.append(
+            f"  {'':<9} certificate: terminal error {cert['terminal_error']:.1e}, switching "
+            f"function at switches {cert['switching_residual']:.1e}, wrong sign "
+            f"{cert['sign_violation']:.1e}, |H| {cert['hamiltonian_spread']:.1e} -> "
+            f"{'passed' if cert['passed'] else 'NOT passed'}")
+    if grid["xi_rad"] is None or (refined and refined["xi_rad"] is None):
+        angles = refined["arc_angles_rad"] if refined else grid["arc_angles_rad"]
+        lines.append("  structure differs from the two-switch closed form; arc angles "
+                     + ", ".join(f"{math.degrees(a):.3f}" for a in angles) + " deg")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    result = solve_acceleration(
+        rope_length=args.rope_length, max_speed=args.max_speed,
+        max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
+        intervals=args.intervals, refine_structure=not args.no_refine,
+    )
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2))
+    else:
+        print(report(result))
+    if args.plot and result.refinement is not None:
+        from crane_ocp.plots.optimal import plot_refinement
+
+        plot_refinement(
+            result.refinement,
+            analytic_switch_times=result.analytic.switch_times if result.analytic else None,
+            title=f"{result.mode}, l = {result.rope_length:g} m", path=args.plot,
+        )
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    if not result.success:
+        import sys
+
+        print(f"crane-ocp accel: solver failed: {result.status}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,388 @@
+"""Hong et al.'s acceleration problem: from rest to full speed with zero sway, in minimum time.
+
+The trolley starts at rest with the load hanging still and must reach the maximum speed
+``max_speed`` (m/s) with zero sway angle and rate (eq. (9)), the acceleration bounded by
+``|u| <= max_acceleration`` (bang-bang) or ``0 <= u <= max_acceleration`` (bang-off-bang) and
+the speed by ``0 <= speed <= max_speed`` (assumption (ii)). Where assumption (iii) holds, the
+optimum has two switches, and the closed forms (20)-(21) and (22)-(24) give the angles
+``xi`` and ``eta``; :func:`solve_acceleration` solves numerically, refines the switching
+structure and compares.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.errors import (
+    ValidityError,
+    require_choice,
+    require_integer,
+    require_positive,
+)
+from crane_ocp.models import GRAVITY, Model, linear_pendulum
+from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
+from crane_ocp.problem import FreeTime, Problem, Stage
+from crane_ocp.solution import Solution
+from crane_ocp.structure import Refinement, Structure, detect_structure, refine
+from crane_ocp.transcription import MultipleShooting, SolverOptions, TranscribedProblem, build
+
+__all__ = [
+    "MODES",
+    "AnalyticSwitching",
+    "NumericSwitching",
+    "AccelerationResult",
+    "AccelerationSolver",
+    "acceleration_problem",
+    "solve_acceleration",
+]
+
+#: The two input constraints of Hong et al.: |u| <= a_max, and 0 <= u <= a_max.
+MODES = ("bang-bang", "bang-off-bang")
+
+
+@functools.cache
+def _pendulum() -> Model:
+    return linear_pendulum()
+
+
+def _check(rope_length: float, max_speed: float, max_acceleration: float, gravity: float,
+           mode: str) -> tuple[float, float, float, float]:
+    require_choice("mode", mode, MODES)
+    return (require_positive("rope_length", rope_length),
+            require_positive("max_speed", max_speed),
+            require_positive("max_acceleration", max_acceleration),
+            require_positive("gravity", gravity))
+
+
+def acceleration_problem(
+    *,
+    rope_length: float,
+    max_speed: float,
+    max_acceleration: float,
+    mode: str = "bang-bang",
+    gravity: float = GRAVITY,
+    intervals: int = 100,
+    model: Model | None = None,
+) -> Problem:
+    """The minimum-time acceleration problem (7)-(9) as a :class:`~crane_ocp.problem.Problem`.
+
+    Parameters
+    ----------
+    rope_length : float
+        l (m), > 0.
+    max_speed : float
+        Target trolley speed (m/s), > 0.
+    max_acceleration : float
+        a_max (m/s^2), > 0.
+    mode : {"bang-bang", "bang-off-bang"}
+        ``|u| <= a_max`` or ``0 <= u <= a_max``.
+    gravity : float
+        g (m/s^2).
+    intervals : int
+        Control intervals N.
+    model : Model, optional
+        A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
+        (default: that model).
+    """
+    l, v, a, g = _check(rope_length, max_speed, max_acceleration, gravity, mode)
+    require_integer("intervals", intervals, minimum=2)
+    omega = math.sqrt(g / l)
+    guess = v / a + math.pi / omega  # the bang-off-bang time, an upper estimate
+    lower = -a if mode == "bang-bang" else 0.0
+    stage = Stage(
+        duration=FreeTime(guess, lower=0.0, upper=10.0 * (v / a + 2 * math.pi / omega)),
+        intervals=intervals,
+        input_bounds={"acceleration": (lower, a)},
+        state_bounds={"speed": (0.0, v)},
+        name="accelerate",
+    )
+    return Problem(
+        model or _pendulum(),
+        [stage],
+        initial_state={"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0},
+        final_state={"speed": v, "sway_angle": 0.0, "sway_rate": 0.0},
+        parameters={"rope_length": l, "gravity": g},
+    )
+
+
+@dataclass(frozen=True)
+class AnalyticSwitching:
+    """Closed-form optimum (Hong et al. (20)-(24)).
+
+    Attributes
+    ----------
+    final_time : float
+        Acceleration time (s).
+    switch_times : tuple of float
+        ``(xi/w, (xi + eta)/w)`` (s).
+    xi, eta : float
+        Switching angles (rad).
+    """
+
+    final_time: float
+    switch_times: tuple[float, float]
+    xi: float
+    eta: float
+
+
+@dataclass(frozen=True)
+class NumericSwitching:
+    """Final time, switch times and angles read off a numerical solution.
+
+    ``xi`` and ``eta`` are ``None`` unless the structure is the two-switch ``+ * +`` form.
+    ``arc_angles`` are ``w`` times every arc duration (rad).
+    """
+
+    final_time: float
+    switch_times: tuple[float, ...]
+    xi: float | None
+    eta: float | None
+    arc_angles: tuple[float, ...]
+    sequence: str
+    iterations: int
+    solve_time: float
+    build_time: float
+    success: bool
+    status: str
+
+    @classmethod
+    def from_structure(cls, solution: Solution, structure: Structure,
+                       omega: float) -> NumericSwitching:
+        arcs = [a for a in structure.arcs if a.duration > 1e-12]
+        angles = tuple(omega * a.duration for a in arcs)
+        two_switch = len(arcs) == 3 and arcs[0].label == arcs[2].label == "+"
+        return cls(
+            final_time=solution.final_time,
+            switch_times=tuple(a.start for a in arcs[1:]),
+            xi=angles[0] if two_switch else None,
+            eta=angles[1] if two_switch else None,
+            arc_angles=angles,
+            sequence=" ".join(a.label for a in arcs),
+            iterations=solution.iterations,
+            solve_time=solution.solve_time,
+            build_time=solution.build_time,
+            success=solution.success,
+            status=solution.status.status,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "final_time_s": self.final_time,
+            "switch_times_s": list(self.switch_times),
+            "xi_rad": self.xi,
+            "eta_rad": self.eta,
+            "arc_angles_rad": list(self.arc_angles),
+            "sequence": self.sequence,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time,
+            "build_time_s": self.build_time,
+            "success": self.success,
+            "status": self.status,
+        }
+
+
+@dataclass(frozen=True)
+class AccelerationResult:
+    """Closed form beside the numerical optimum.
+
+    Attributes
+    ----------
+    mode : str
+    rope_length, max_speed, max_acceleration, gravity : float
+        Inputs (m, m/s, m/s^2, m/s^2).
+    analytic : AnalyticSwitching or None
+        ``None`` outside the closed form's validity; ``analytic_reason`` says why.
+    grid : NumericSwitching
+    grid_solution : Solution
+    refinement : Refinement or None
+    refined : NumericSwitching or None
+    """
+
+    mode: str
+    rope_length: float
+    max_speed: float
+    max_acceleration: float
+    gravity: float
+    analytic: AnalyticSwitching | None
+    analytic_reason: str | None
+    grid: NumericSwitching
+    grid_solution: Solution
+    refinement: Refinement | None
+    refined: NumericSwitching | None
+
+    @property
+    def success(self) -> bool:
+        """Grid solve and (if done) refinement both optimal."""
+        return self.grid.success and (self.refined is None or self.refined.success)
+
+    @property
+    def status(self) -> str:
+        return self.refined.status if self.refined is not None else self.grid.status
+
+    @property
+    def omega(self) -> float:
+        return math.sqrt(self.gravity / self.rope_length)
+
+    def errors(self, which: str = "refined") -> dict[str, float] | None:
+        """Absolute errors against the closed form (s and rad), or None."""
+        numeric = self.refined if which == "refined" else self.grid
+        if self.analytic is None or numeric is None or numeric.xi is None:
+            return None
+        a = self.analytic
+        return {
+            "final_time_s": abs(numeric.final_time - a.final_time),
+            "switch_times_s": float(np.max(np.abs(np.subtract(numeric.switch_times,
+                                                             a.switch_times)))),
+            "xi_rad": abs(numeric.xi - a.xi),
+            "eta_rad": abs(numeric.eta - a.eta),  # type: ignore[operator]
+        }
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (the ``crane-ocp accel --json`` output)."""
+        analytic: dict[str, Any]
+        if self.analytic is None:
+            analytic = {"available": False, "reason": self.analytic_reason,
+                        "final_time_s": None, "switch_times_s": None, "xi_rad": None,
+                        "eta_rad": None}
+        else:
+            a = self.analytic
+            analytic = {"available": True, "final_time_s": a.final_time,
+                        "switch_times_s": list(a.switch_times), "xi_rad": a.xi,
+                        "eta_rad": a.eta}
+        out: dict[str, Any] = {
+            "mode": self.mode,
+            "rope_length_m": self.rope_length,
+            "max_speed_m_s": self.max_speed,
+            "max_acceleration_m_s2": self.max_acceleration,
+            "success": self.success,
+            "status": self.status,
+            "analytic": analytic,
+            "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
+            "refined": None,
+        }
+        if self.refined is not None and self.refinement is not None:
+            cert = self.refinement.certificate
+            out["refined"] = {
+                **self.refined.as_dict(),
+                "errors": self.errors("refined"),
+                "certificate": {
+                    "terminal_error": cert.terminal_error,
+                    "switching_residual": cert.switching_residual,
+                    "sign_violation": cert.sign_violation,
+                    "hamiltonian_spread": cert.hamiltonian_spread,
+                    "passed": cert.passed(),
+                },
+            }
+        return out
+
+
+def analytic_switching(*, rope_length: float, max_speed: float, max_acceleration: float,
+                       mode: str, gravity: float = GRAVITY) -> AnalyticSwitching:
+    """Closed-form optimum; raises :class:`~crane_ocp.errors.ValidityError` outside (iii)."""
+    angles = bang_bang_angles if mode == "bang-bang" else bang_off_bang_angles
+    xi, eta = angles(rope_length=rope_length, max_speed=max_speed,
+                     max_acceleration=max_acceleration, gravity=gravity)
+    omega = math.sqrt(gravity / rope_length)
+    return AnalyticSwitching((2 * xi + eta) / omega, (xi / omega, (xi + eta) / omega), xi, eta)
+
+
+class AccelerationSolver:
+    """The acceleration problem built once, solved for many rope lengths and limits.
+
+    Parameters
+    ----------
+    mode : {"bang-bang", "bang-off-bang"}
+    intervals : int
+        Control intervals N.
+    method : MultipleShooting, optional
+        Default RK4 with 4 substeps.
+    options : SolverOptions, optional
+
+    Examples
+    --------
+    >>> solver = AccelerationSolver(mode="bang-bang", intervals=100)
+    >>> result = solver.solve(rope_length=20.0, max_speed=3.0, max_acceleration=1.0)
+    >>> round(result.refined.final_time, 6)
+    5.700637
+    """
+
+    def __init__(self, *, mode: str = "bang-bang", intervals: int = 100,
+                 method: MultipleShooting | None = None,
+                 options: SolverOptions | None = None) -> None:
+        require_choice("mode", mode, MODES)
+        self.mode = mode
+        self.intervals = require_integer("intervals", intervals, minimum=2)
+        template = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                                        mode=mode, intervals=intervals)
+        self.transcribed: TranscribedProblem = build(template, method, options=options)
+        self._last: Solution | None = None
+
+    def solve(
+        self,
+        *,
+        rope_length: float,
+        max_speed: float,
+        max_acceleration: float,
+        gravity: float = GRAVITY,
+        refine_structure: bool = True,
+        warm_start: bool = False,
+    ) -> AccelerationResult:
+        """Solve on the built NLP (new bounds and parameters, no rebuild), then refine."""
+        l, v, a, g = _check(rope_length, max_speed, max_acceleration, gravity, self.mode)
+        problem = acceleration_problem(rope_length=l, max_speed=v, max_acceleration=a,
+                                       mode=self.mode, gravity=g, intervals=self.intervals,
+                                       model=self.transcribed.model)
+        guess = self._last if warm_start else None
+        grid = self.transcribed.solve(problem=problem, initial_guess=guess,
+                                      parameters={"rope_length": l, "gravity": g})
+        if grid.success:
+            self._last = grid
+        return _assemble(self.mode, l, v, a, g, grid, refine_structure)
+
+
+def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
+              refine_structure: bool) -> AccelerationResult:
+    omega = math.sqrt(g / l)
+    try:
+        analytic: AnalyticSwitching | None = analytic_switching(
+            rope_length=l, max_speed=v, max_acceleration=a, mode=mode, gravity=g)
+        reason = None
+    except ValidityError as error:
+        analytic, reason = None, str(error)
+    grid_structure = detect_structure(grid)
+    grid_numeric = NumericSwitching.from_structure(grid, grid_structure, omega)
+    refinement = refined = None
+    if refine_structure and grid.success:
+        refinement = refine(grid, grid_structure)
+        refined = NumericSwitching.from_structure(refinement.solution, refinement.structure,
+                                                  omega)
+    return AccelerationResult(mode, l, v, a, g, analytic, reason, grid_numeric, grid,
+                              refinement, refined)
+
+
+def solve_acceleration(
+    *,
+    rope_length: float,
+    max_speed: float,
+    max_acceleration: float,
+    mode: str = "bang-bang",
+    gravity: float = GRAVITY,
+    intervals: int = 100,
+    refine_structure: bool = True,
+    method: MultipleShooting | None = None,
+    options: SolverOptions | None = None,
+) -> AccelerationResult:
+    """Build, solve and refine the acceleration problem once.
+
+    See :class:`AccelerationSolver` to solve many cases on one built problem.
+    """
+    _check(rope_length, max_speed, max_acceleration, gravity, mode)
+    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
+    return solver.solve(rope_length=rope_length, max_speed=max_speed,
+                        max_acceleration=max_acceleration, gravity=gravity,
+                        refine_structure=refine_structure)
