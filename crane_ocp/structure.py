@@ -205,10 +205,10 @@ def detect_structure(
         per_input: list[list[tuple[float, float, str]]] = []
         for j, name in enumerate(model.input_names):
             u = solution.inputs[j, first[s]:first[s + 1]]
-            if name in stage.fixed_inputs:
+            lo, hi = _bounds_of(stage, name)
+            if name in stage.fixed_inputs or hi - lo <= 1e-12 * max(1.0, abs(hi)):
                 per_input.append([(t[0], t[-1], FIXED)])
                 continue
-            lo, hi = _bounds_of(stage, name)
             per_input.append(_input_arcs(t, u, lo, hi, tolerance, max_transition))
         cuts = sorted({t[0], t[-1], *(a[0] for arcs_j in per_input for a in arcs_j)})
         kept = [cuts[0]]
@@ -224,7 +224,7 @@ def detect_structure(
                              per_input[j][-1][2])
                 levels.append(level)
                 if level == FIXED:
-                    values.append(float(stage.fixed_inputs[name]))
+                    values.append(float(stage.fixed_inputs.get(name, _bounds_of(stage, name)[0])))
                 elif level in (UPPER, LOWER):
                     lo, hi = _bounds_of(stage, name)
                     values.append(hi if level == UPPER else lo)

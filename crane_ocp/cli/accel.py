@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from typing import Any
 
 from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
+from crane_ocp.transcription import SolverOptions
 
 
 def register(subparsers: Any) -> None:
@@ -25,6 +27,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
     parser.add_argument("--intervals", type=int, default=100, help="control intervals N")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--max-iterations", type=int, default=3000,
+                        help="IPOPT iteration limit of the grid solve")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="write a figure")
     parser.set_defaults(func=run)
@@ -88,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
         intervals=args.intervals, refine_structure=not args.no_refine,
+        options=SolverOptions(max_iterations=args.max_iterations),
     )
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))
@@ -104,8 +109,6 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"figure written to {args.plot}")
     if not result.success:
-        import sys
-
         print(f"crane-ocp accel: solver failed: {result.status}", file=sys.stderr)
         return 1
     return 0
