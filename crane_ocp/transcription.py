@@ -12,7 +12,7 @@ Integrators of one control interval of length ``h`` with constant input:
     Classical Runge-Kutta with ``substeps`` steps.
 :class:`Exact`
     Exact propagation of a linear model ``x' = A(p) x + B(p) u + c(p)``: the matrix
-    exponential of the augmented matrix ``h [[A, B u + c], [0, 0]]`` by scaling and squaring of
+    exponential of the augmented matrix ``h [[A, B, c], [0, 0, 0]]`` by scaling and squaring of
     its Taylor series, written in SX (``casadi.expm`` is missing from the PyPI wheel). The
     number of squarings keeps the scaled matrix norm below 1/8 for intervals up to four times
     the expected length, where a 16-term series is exact to rounding.
@@ -54,7 +54,7 @@ __all__ = [
 class RK4:
     """Classical fourth-order Runge-Kutta with ``substeps`` steps per control interval."""
 
-    substeps: int = 4
+    substeps: int = 2
 
     def __post_init__(self) -> None:
         require_integer("RK4.substeps", self.substeps, minimum=1)
@@ -216,6 +216,8 @@ def expm_taylor(matrix: ca.SX, terms: int, squarings: int) -> ca.SX:
 
 def _exact_function(model: Model, spec: Exact, interval_bound: float, p0: np.ndarray,
                     lagrange: ca.SX | None) -> ca.Function:
+    """Transition blocks ``(Phi, Gamma_u, Gamma_c)(h, p)``: ``x(h) = Phi x + Gamma_u u +
+    Gamma_c`` for constant ``u``. Computed once per stage, shared by its intervals."""
     if lagrange is not None:
         raise InvalidParameterError("integrator", "Exact does not integrate a Lagrange cost",
                                     "Exact")
@@ -227,20 +229,22 @@ def _exact_function(model: Model, spec: Exact, interval_bound: float, p0: np.nda
     A, B, c = model.linear_matrices()
     x, u, p = model.x, model.u, model.p
     h = ca.SX.sym("h")
-    n = model.nx
-    aug = ca.SX.zeros(n + 1, n + 1)
+    n, m = model.nx, model.nu
+    # exp(h [[A, B, c], [0, 0, 0]]) = [[Phi, Gamma_u, Gamma_c], [0, I, 0], [0, 0, 1]]: the
+    # series depends on h and p only; state and input enter the result linearly.
+    aug = ca.SX.zeros(n + m + 1, n + m + 1)
     aug[:n, :n] = A
-    aug[:n, n] = ca.mtimes(B, u) + c
+    aug[:n, n:n + m] = B
+    aug[:n, n + m] = c
     squarings = spec.squarings
     if squarings is None:
         a_num = np.asarray(ca.Function("A", [p], [A])(p0), dtype=float)
-        norm = float(np.max(np.sum(np.abs(a_num), axis=1))) + 1e-300
-        # u enters the last column; its scale is included through the bound below.
+        norm = float(np.max(np.sum(np.abs(a_num), axis=1)))
         scale = max(norm, 1.0) * 4.0 * interval_bound
         squarings = max(0, math.ceil(math.log2(scale / 0.125)))
     phi = expm_taylor(h * aug, spec.terms, squarings)
-    xf = ca.mtimes(phi[:n, :n], x) + phi[:n, n]
-    return ca.Function("F", [x, u, h, p], [xf, ca.SX(0)], ["x0", "u", "h", "p"], ["xf", "qf"])
+    return ca.Function("transition", [h, p], [phi[:n, :n], phi[:n, n:n + m], phi[:n, n + m]],
+                       ["h", "p"], ["Phi", "Gamma_u", "Gamma_c"])
 
 
 def _cvodes_function(model: Model, spec: CVODES, lagrange: ca.SX | None) -> ca.Function:
@@ -327,9 +331,22 @@ class TranscribedProblem:
         X = sym.sym("X", nx, K + 1)
         U = sym.sym("U", nu, K)
         P = sym.sym("P", model.np)
-        h_all = ca.vertcat(*[T[s] / stages[s].intervals for s in self.layout.interval_stage])
-        Fmap = F.map(K)
-        xf, qf = Fmap(X[:, :K], U, h_all.T, ca.repmat(P, 1, K))
+        xf_parts, qf_parts = [], []
+        for s_i, stage in enumerate(stages):
+            k0, k1 = first[s_i], first[s_i + 1]
+            h = T[s_i] / stage.intervals
+            if isinstance(spec, Exact):
+                Phi, Gu, Gc = F(h, P)
+                xf_parts.append(ca.mtimes(Phi, X[:, k0:k1]) + ca.mtimes(Gu, U[:, k0:k1])
+                                + ca.repmat(Gc, 1, k1 - k0))
+                qf_parts.append(ca.DM.zeros(1, k1 - k0))
+            else:
+                n_s = k1 - k0
+                xs, qs = F.map(n_s)(X[:, k0:k1], U[:, k0:k1], ca.repmat(h, 1, n_s),
+                                    ca.repmat(P, 1, n_s))
+                xf_parts.append(xs)
+                qf_parts.append(qs)
+        xf, qf = ca.horzcat(*xf_parts), ca.horzcat(*qf_parts)
         continuity = xf - X[:, 1:]
         g_parts = [ca.vec(continuity)]
         g_kinds: list[tuple[str, int, int]] = [("continuity", 0, nx * K)]

@@ -70,7 +70,8 @@ def test_exact_propagator_matches_sin_cos_solution():
     F = _exact_function(model, Exact(), 3.0, model.parameter_values(rope_length=l), None)
     x0 = np.array([0.3, 0.7, 0.02, -0.01])
     u, h = 0.8, 2.7
-    xf = np.asarray(F(x0, u, h, [l, g])[0]).ravel()
+    Phi, Gu, Gc = (np.asarray(block, dtype=float) for block in F(h, [l, g]))
+    xf = Phi @ x0 + Gu[:, 0] * u + Gc.ravel()
     # phi'' + w^2 phi = -u/l: phi = phi_c + (phi0 - phi_c) cos wt + phi0'/w sin wt
     phi_c = -u / g
     phi = phi_c + (x0[2] - phi_c) * math.cos(w * h) + x0[3] / w * math.sin(w * h)

@@ -29,7 +29,14 @@ from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, detect_structure, refine
-from crane_ocp.transcription import MultipleShooting, SolverOptions, TranscribedProblem, build
+from crane_ocp.transcription import (
+    RK4,
+    Exact,
+    MultipleShooting,
+    SolverOptions,
+    TranscribedProblem,
+    build,
+)
 
 __all__ = [
     "MODES",
@@ -300,7 +307,8 @@ class AccelerationSolver:
     intervals : int
         Control intervals N.
     method : MultipleShooting, optional
-        Default RK4 with 4 substeps.
+        Default: exact propagation of the linear pendulum (the grid error is then only that
+        of piecewise-constant inputs); RK4 or CVODES for another pendulum model.
     options : SolverOptions, optional
 
     Examples
@@ -319,6 +327,8 @@ class AccelerationSolver:
         self.intervals = require_integer("intervals", intervals, minimum=2)
         template = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
                                         mode=mode, intervals=intervals)
+        if method is None:
+            method = MultipleShooting(Exact() if template.model.is_linear else RK4())
         self.transcribed: TranscribedProblem = build(template, method, options=options)
         self._last: Solution | None = None
 
