@@ -39,6 +39,7 @@ __all__ = [
     "nonlinear_pendulum",
     "hoisting_pendulum",
     "overhead_crane",
+    "spherical_crane",
     "custom_model",
     "GRAVITY",
 ]
@@ -552,3 +553,119 @@ def custom_model(
     if not states or not inputs:
         raise InvalidParameterError("states/inputs", "a model needs at least one of each", name)
     return _build(name, _as_symbols(states), _as_symbols(inputs), tuple(parameters), function)
+
+
+def spherical_crane() -> Model:
+    """A fully nonlinear 3D crane: the drives of :func:`overhead_crane`, a spherical pendulum.
+
+    Same inputs (motor voltages, V) and parameters as :func:`overhead_crane`, same drive
+    equations (13)-(15) of Ban et al. (2005); the load is a point mass on a massless rope of
+    length ``l`` whose angles are not assumed small. The drives are not loaded by the swing
+    (assumption 4 of Ban et al.: large gear ratio), so ``x(t), y(t), l(t)`` are prescribed
+    motions of the suspension point and the rope, and the two rope angles carry the dynamics.
+
+    States, in vector order::
+
+        trolley_position x (m), trolley_speed x' (m/s), girder_position y (m),
+        girder_speed y' (m/s), rope_length l (m), rope_speed l' (m/s),
+        swing_angle_x theta_x (rad), swing_rate_x (rad/s),
+        swing_angle_y theta_y (rad), swing_rate_y (rad/s)
+
+    Angle convention (z up, suspension point ``s = (x, y, 0)``)::
+
+        load P = s + l n
+        n = (sin(theta_x) cos(theta_y), sin(theta_y), -cos(theta_x) cos(theta_y))
+
+    ``theta_x`` is the angle from the vertical of the rope's projection on the x-z plane
+    (``tan(theta_x) = (X - x) / (-Z)``), ``theta_y`` the angle between the rope and that plane
+    (``sin(theta_y) = (Y - y) / l``). Unlike the paper's spherical angles (theta, phi) of
+    (1)-(3) this chart is regular at the vertical; it is singular only for a horizontal rope
+    in the y-z plane (``|theta_y| = pi/2``).
+
+    Equations of motion. With ``e1 = dn/dtheta_x = cos(theta_y) (cos(theta_x), 0, sin(theta_x))``
+    and ``e2 = dn/dtheta_y = (-sin(theta_x) sin(theta_y), cos(theta_y), cos(theta_x) sin(theta_y))``
+    (orthogonal to each other and to ``n``), the rope force is along ``n``, so
+    ``(P'' + g e_z) . e1 = (P'' + g e_z) . e2 = 0`` (Newton), which is the same as the
+    Euler-Lagrange equations of ``L = |P'|^2 / 2 - g P_z`` with ``x, y, l`` prescribed.
+    Expanding ``P'' = s'' + l'' n + 2 l' n' + l n''`` gives::
+
+        theta_x'' = -(x'' cos(theta_x) + g sin(theta_x)) / (l cos(theta_y))
+                    - 2 (l'/l) theta_x' + 2 tan(theta_y) theta_x' theta_y'
+        theta_y'' = (x'' sin(theta_x) sin(theta_y) - y'' cos(theta_y)
+                     - g cos(theta_x) sin(theta_y)) / l
+                    - 2 (l'/l) theta_y' - sin(theta_y) cos(theta_y) theta_x'^2
+
+    with ``x'' = (r_x K_x v_x - x') / tau_x`` and ``y''`` likewise (13)-(14). Linearised about
+    the hanging load with ``l'' = 0`` they are Ban's (7)-(8) with ``X - x = l theta_x`` and
+    ``Y - y = l theta_y``; the paper's (7)-(8) also drop the term ``l'' (X - x) / l`` (its
+    assumption 3, slow hoist acceleration), which this model keeps.
+
+    Expressions: ``load_x``, ``load_y``, ``load_z`` (m, load position, ``load_z = -l cos
+    theta_x cos theta_y``), ``load_x_speed``, ``load_y_speed`` (m/s), ``swing_x =
+    asin((X - x)/l)`` and ``swing_y = asin((Y - y)/l)`` (rad, defined as in
+    :func:`overhead_crane`) and ``swing_angle`` (rad), the total angle between rope and vertical
+    (the paper's theta).
+    """
+
+    def unit_vectors(x: ca.SX) -> tuple[ca.SX, ...]:
+        sx, cx = ca.sin(x[6]), ca.cos(x[6])
+        sy, cy = ca.sin(x[8]), ca.cos(x[8])
+        return sx, cx, sy, cy
+
+    def accelerations(x: ca.SX, u: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        rx, kx, tx, ry, ky, ty, rz, kz, tz = (p[i] for i in range(9))
+        return (
+            (rx * kx * u[0] - x[1]) / tx,
+            (ry * ky * u[1] - x[3]) / ty,
+            (rz * kz * u[2] - x[5]) / tz,
+        )
+
+    def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
+        g = p[9]
+        sx, cx, sy, cy = unit_vectors(x)
+        ddx, ddy, ddl = accelerations(x, u, p)
+        l, dl = x[4], x[5]
+        dthx, dthy = x[7], x[9]
+        ddthx = (
+            -(ddx * cx + g * sx) / (l * cy) - 2 * dl / l * dthx + 2 * sy / cy * dthx * dthy
+        )
+        ddthy = (
+            (ddx * sx * sy - ddy * cy - g * cx * sy) / l - 2 * dl / l * dthy
+            - sy * cy * dthx**2
+        )
+        return [x[1], ddx, x[3], ddy, dl, ddl, dthx, ddthx, dthy, ddthy]
+
+    states = (
+        *OVERHEAD_CRANE_STATES[:6],
+        Symbol("swing_angle_x", "rad",
+               "theta_x, rope angle from the vertical projected on the x-z plane"),
+        Symbol("swing_rate_x", "rad/s", "theta_x'"),
+        Symbol("swing_angle_y", "rad", "theta_y, rope angle out of the x-z plane"),
+        Symbol("swing_rate_y", "rad/s", "theta_y'"),
+    )
+    inputs = (
+        Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
+        Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
+        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"),
+    )
+
+    def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
+        sx, cx, sy, cy = unit_vectors(x)
+        l, dl, dthx, dthy = x[4], x[5], x[7], x[9]
+        offset_x, offset_y = l * sx * cy, l * sy
+        speed_x = x[1] + dl * sx * cy + l * (cx * cy * dthx - sx * sy * dthy)
+        speed_y = x[3] + dl * sy + l * cy * dthy
+        return {
+            "load_x": (x[0] + offset_x, "m"),
+            "load_y": (x[2] + offset_y, "m"),
+            "load_z": (-l * cx * cy, "m"),
+            "load_x_speed": (speed_x, "m/s"),
+            "load_y_speed": (speed_y, "m/s"),
+            "swing_x": (ca.asin(sx * cy), "rad"),
+            "swing_y": (ca.asin(sy), "rad"),
+            "swing_angle": (ca.atan2(ca.sqrt((sx * cy) ** 2 + sy**2), cx * cy), "rad"),
+        }
+
+    return _build(
+        "spherical_crane", states, inputs, OVERHEAD_CRANE_PARAMETERS, f, expressions
+    )

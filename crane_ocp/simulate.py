@@ -269,3 +269,396 @@ def _simulate_rk4(
         states[:, k + 1] = x
     inputs[:, -1] = np.asarray(law(time[-1], x), dtype=float).ravel()
     return Trajectory(model, time, states, inputs, p)
+
+
+# ---------------------------------------------------------------------------------------------
+# Residual sway of piecewise-constant trolley acceleration profiles
+# ---------------------------------------------------------------------------------------------
+# The functions below are appended to this module; they leave everything above unchanged.
+# Angles are in rad and rates in rad/s throughout the API; convert to degrees only for people.
+
+from crane_ocp.errors import require_finite  # noqa: E402
+from crane_ocp.models import (  # noqa: E402
+    GRAVITY,
+    hoisting_pendulum,
+    linear_pendulum,
+    nonlinear_pendulum,
+)
+
+__all__ += [
+    "SwayResult",
+    "linear_sway_response",
+    "propagate_linear_pendulum",
+    "propagate_damped_pendulum",
+    "residual_sway",
+    "residual_sway_hoisting",
+]
+
+
+@dataclass(frozen=True)
+class SwayResult:
+    """Trolley and sway state at the end of an acceleration profile.
+
+    Attributes
+    ----------
+    time : float
+        Time at which the state is given (s).
+    position : float
+        Trolley position (m), from 0 at time 0.
+    speed : float
+        Trolley speed (m/s).
+    sway_angle : float
+        Rope angle phi from the vertical (rad).
+    sway_rate : float
+        phi' (rad/s).
+    angular_frequency : float
+        Frequency w (rad/s) of the free oscillation that follows, used for the amplitude:
+        ``sqrt(g / l)`` at the final rope length (``w0`` of eq. (30) for the damped model).
+    rope_length : float
+        Rope length at ``time`` (m).
+    model : str
+        Name of the model the state was computed on.
+    """
+
+    time: float
+    position: float
+    speed: float
+    sway_angle: float
+    sway_rate: float
+    angular_frequency: float
+    rope_length: float
+    model: str
+
+    @property
+    def residual_amplitude(self) -> float:
+        """``sqrt(phi^2 + (phi'/w)^2)`` (rad): the sway amplitude left while cruising."""
+        return float(np.hypot(self.sway_angle, self.sway_rate / self.angular_frequency))
+
+    @property
+    def residual_amplitude_deg(self) -> float:
+        """:attr:`residual_amplitude` in degrees, for people."""
+        return float(np.degrees(self.residual_amplitude))
+
+
+def _single_input_profile(profile: PiecewiseConstant) -> tuple[np.ndarray, np.ndarray]:
+    if not isinstance(profile, PiecewiseConstant):
+        raise InvalidParameterError("profile", "must be a PiecewiseConstant", type(profile))
+    if profile.n_inputs != 1:
+        raise InvalidParameterError(
+            "profile", "must have one input row (the trolley acceleration)", profile.n_inputs
+        )
+    return profile.durations, profile.values[0]
+
+
+def _pendulum_initial_state(initial_state: Sequence[float] | np.ndarray | None) -> np.ndarray:
+    if initial_state is None:
+        return np.zeros(4)
+    x0 = np.asarray(initial_state, dtype=float).ravel()
+    if x0.size != 4 or not np.all(np.isfinite(x0)):
+        raise InvalidParameterError(
+            "initial_state",
+            "must be 4 finite numbers [position (m), speed (m/s), sway_angle (rad), "
+            "sway_rate (rad/s)]",
+            x0.tolist(),
+        )
+    return x0
+
+
+def _advance_linear(
+    state: np.ndarray, acceleration: float, duration: np.ndarray | float, omega: float,
+    gravity: float,
+) -> np.ndarray:
+    """Exact solution of eq. (1) after ``duration`` (s) of constant ``acceleration``.
+
+    About the arc centre ``phi_c = -u/g`` the point ``(phi - phi_c, phi'/w)`` turns clockwise
+    by the angle ``w * duration`` (eq. (19)); position and speed are those of a constant
+    acceleration. ``duration`` may be an array; the result then has shape ``(4, n)``.
+    """
+    position, speed, angle, rate = state
+    h = np.asarray(duration, dtype=float)
+    centre = -acceleration / gravity
+    offset, scaled_rate = angle - centre, rate / omega
+    cos, sin = np.cos(omega * h), np.sin(omega * h)
+    new_offset = offset * cos + scaled_rate * sin
+    new_scaled_rate = scaled_rate * cos - offset * sin
+    return np.array(
+        [
+            position + speed * h + 0.5 * acceleration * h**2,
+            speed + acceleration * h + 0.0 * h,
+            centre + new_offset,
+            omega * new_scaled_rate,
+        ]
+    )
+
+
+def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[float, float, float]:
+    length = require_positive("rope_length", rope_length)
+    g = require_positive("gravity", gravity)
+    return length, g, float(np.sqrt(g / length))
+
+
+def linear_sway_response(
+    profile: PiecewiseConstant,
+    time: Any,
+    rope_length: float,
+    gravity: float = GRAVITY,
+    initial_state: Sequence[float] | np.ndarray | None = None,
+) -> np.ndarray:
+    """Exact states of the linear pendulum (1) under a piecewise-constant acceleration.
+
+    No ODE solver: each constant arc is a rotation in the ``(phi, phi'/w)`` plane about the
+    arc centre ``(-u/g, 0)`` (eq. (19)).
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2), one input row.
+    time : array_like
+        Times (s) within ``[0, profile.total_duration]``; append a zero-acceleration arc with
+        :meth:`PiecewiseConstant.then` to look at the cruise that follows.
+    rope_length : float
+        Rope length l (m).
+    gravity : float
+        g (m/s^2).
+    initial_state : array_like, shape (4,), optional
+        ``[position (m), speed (m/s), sway_angle (rad), sway_rate (rad/s)]``, default rest.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, n)
+        Position (m), speed (m/s), sway angle (rad) and sway rate (rad/s) at ``time``.
+    """
+    durations, levels = _single_input_profile(profile)
+    _, g, omega = _check_pendulum_parameters(rope_length, gravity)
+    x0 = _pendulum_initial_state(initial_state)
+    t = np.atleast_1d(np.asarray(time, dtype=float)).ravel()
+    total = float(np.sum(durations))
+    if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > total * (1 + 1e-12)):
+        raise InvalidParameterError(
+            "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range"
+        )
+    boundaries = np.concatenate([[0.0], np.cumsum(durations)])
+    starts = [x0]
+    for duration, level in zip(durations, levels, strict=True):
+        starts.append(_advance_linear(starts[-1], float(level), float(duration), omega, g))
+    index = np.clip(np.searchsorted(boundaries, t, side="right") - 1, 0, durations.size - 1)
+    out = np.empty((4, t.size))
+    for arc in np.unique(index):
+        mask = index == arc
+        out[:, mask] = _advance_linear(
+            starts[arc], float(levels[arc]), t[mask] - boundaries[arc], omega, g
+        )
+    return out
+
+
+def propagate_linear_pendulum(
+    profile: PiecewiseConstant,
+    rope_length: float,
+    gravity: float = GRAVITY,
+    initial_state: Sequence[float] | np.ndarray | None = None,
+) -> SwayResult:
+    """State of the linear pendulum (1) at the end of ``profile``, by exact propagation.
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2) on consecutive arcs (s).
+    rope_length : float
+        l (m).
+    gravity : float
+        g (m/s^2).
+    initial_state : array_like, shape (4,), optional
+        ``[position, speed, sway_angle, sway_rate]`` (m, m/s, rad, rad/s), default rest.
+
+    Returns
+    -------
+    SwayResult
+        Final speed (m/s), phi (rad), phi' (rad/s) and the residual amplitude
+        ``sqrt(phi^2 + (phi'/w)^2)`` (rad), ``w = sqrt(g/l)``.
+    """
+    durations, levels = _single_input_profile(profile)
+    length, g, omega = _check_pendulum_parameters(rope_length, gravity)
+    state = _pendulum_initial_state(initial_state)
+    for duration, level in zip(durations, levels, strict=True):
+        state = _advance_linear(state, float(level), float(duration), omega, g)
+    return SwayResult(
+        float(np.sum(durations)), *map(float, state), omega, length, "linear_pendulum (exact)"
+    )
+
+
+def propagate_damped_pendulum(
+    profile: PiecewiseConstant,
+    *,
+    damping: float,
+    natural_frequency: float,
+    average_rope_length: float,
+) -> SwayResult:
+    """Exact propagation of the time-invariant damped approximation (30) of Hong et al.
+
+    ``phi'' + 2 zeta phi' + w0^2 phi = -u / l_ave`` from rest; on an arc of constant ``u``
+    the offset ``y = phi - phi_c`` with ``phi_c = -u / (l_ave w0^2)`` obeys
+    ``y(t) = exp(-zeta t) (y0 cos(w_d t) + (y0' + zeta y0) / w_d sin(w_d t))``,
+    ``w_d^2 = w0^2 - zeta^2``.
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration u (m/s^2).
+    damping : float
+        Nominal damping zeta of eq. (27) (1/s); negative while hoisting up.
+    natural_frequency : float
+        w0 of eq. (28) (rad/s), > |zeta|.
+    average_rope_length : float
+        l_ave of eq. (29) (m).
+
+    Returns
+    -------
+    SwayResult
+        With the residual amplitude ``sqrt(phi^2 + (phi'/w0)^2)`` (rad).
+    """
+    durations, levels = _single_input_profile(profile)
+    zeta = require_finite("damping", damping)
+    w0 = require_positive("natural_frequency", natural_frequency)
+    length = require_positive("average_rope_length", average_rope_length)
+    if not w0**2 - zeta**2 > 0.0:
+        raise InvalidParameterError(
+            "damping", f"needs w_d^2 = w0^2 - zeta^2 > 0 (w0 = {w0:g} rad/s)", zeta
+        )
+    wd = float(np.sqrt(w0**2 - zeta**2))
+    position = speed = angle = rate = 0.0
+    for duration, level in zip(durations, levels, strict=True):
+        h, u = float(duration), float(level)
+        centre = -u / (length * w0**2)
+        y0 = angle - centre
+        decay, cos, sin = np.exp(-zeta * h), np.cos(wd * h), np.sin(wd * h)
+        angle = centre + decay * (y0 * cos + (rate + zeta * y0) / wd * sin)
+        rate = decay * (rate * cos - (w0**2 * y0 + zeta * rate) / wd * sin)
+        position += speed * h + 0.5 * u * h**2
+        speed += u * h
+    return SwayResult(
+        float(np.sum(durations)), position, speed, float(angle), float(rate), w0, length,
+        "damped approximation (30) (exact)",
+    )
+
+
+@functools.lru_cache(maxsize=4)
+def _pendulum_model(kind: str) -> Model:
+    return {
+        "linear": linear_pendulum,
+        "nonlinear": nonlinear_pendulum,
+        "hoisting": lambda: hoisting_pendulum(nonlinear=False),
+        "hoisting-nonlinear": lambda: hoisting_pendulum(nonlinear=True),
+    }[kind]()
+
+
+def residual_sway(
+    profile: PiecewiseConstant,
+    rope_length: float,
+    gravity: float = GRAVITY,
+    *,
+    model: str = "linear",
+    abstol: float = 1e-12,
+    reltol: float = 1e-12,
+) -> SwayResult:
+    """Sway left at the end of a trolley acceleration profile, for a constant rope length.
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2), starting from rest with the load hanging still.
+    rope_length : float
+        l (m).
+    gravity : float
+        g (m/s^2).
+    model : {"linear", "nonlinear"}
+        ``"linear"``: eq. (1), exact propagation (no ODE solver). ``"nonlinear"``:
+        ``l phi'' + g sin(phi) = -x'' cos(phi)`` integrated by CVODES at ``abstol``/``reltol``.
+
+    Returns
+    -------
+    SwayResult
+        Its ``residual_amplitude`` is ``sqrt(phi^2 + (phi'/w)^2)`` (rad), ``w = sqrt(g/l)``.
+    """
+    require_choice("model", model, ("linear", "nonlinear"))
+    if model == "linear":
+        return propagate_linear_pendulum(profile, rope_length, gravity)
+    _single_input_profile(profile)
+    length, g, omega = _check_pendulum_parameters(rope_length, gravity)
+    pendulum = _pendulum_model("nonlinear")
+    trajectory = simulate(
+        pendulum, profile, np.zeros(4), pendulum.parameter_values(rope_length=length, gravity=g),
+        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
+    )
+    final = trajectory.final_state
+    return SwayResult(
+        profile.total_duration, *map(float, final), omega, length, "nonlinear_pendulum (CVODES)"
+    )
+
+
+def residual_sway_hoisting(
+    profile: PiecewiseConstant,
+    *,
+    initial_rope_length: float,
+    rope_speed: float,
+    gravity: float = GRAVITY,
+    nonlinear: bool = False,
+    duration: float | None = None,
+    abstol: float = 1e-12,
+    reltol: float = 1e-12,
+) -> SwayResult:
+    """Sway under a trolley profile while the rope length changes as ``l(t) = a + b t``.
+
+    Integrates the time-varying model (25), ``l phi'' + 2 l' phi' + g phi = -u`` (or its
+    nonlinear form with ``sin``/``cos``), :func:`~crane_ocp.models.hoisting_pendulum`, by CVODES
+    with the hoist speed held constant (rope speed ``b`` from the start, hoist acceleration 0).
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2), one input row.
+    initial_rope_length : float
+        a (m).
+    rope_speed : float
+        b (m/s), negative while hoisting up (shortening the rope).
+    gravity : float
+        g (m/s^2).
+    nonlinear : bool
+        Use ``g sin(phi)`` and ``u cos(phi)`` instead of the linear terms.
+    duration : float, optional
+        Report the state at this time (s) instead of the end of the profile; the trolley
+        cruises (zero acceleration) after the profile. The rope must stay longer than 0.
+
+    Returns
+    -------
+    SwayResult
+        Amplitude ``sqrt(phi^2 + (phi'/w)^2)`` (rad) with ``w = sqrt(g / l(time))``.
+    """
+    _single_input_profile(profile)
+    a = require_positive("initial_rope_length", initial_rope_length)
+    b = require_finite("rope_speed", rope_speed)
+    g = require_positive("gravity", gravity)
+    end = profile.total_duration if duration is None else require_positive("duration", duration)
+    if not a + b * end > 0.0:
+        raise InvalidParameterError(
+            "rope_speed", f"the rope length a + b t must stay > 0 m until t = {end:g} s", b
+        )
+    levels = profile.values[0]
+    durations = profile.durations
+    if end > profile.total_duration:
+        durations = np.append(durations, end - profile.total_duration)
+        levels = np.append(levels, 0.0)
+    elif end < profile.total_duration:
+        raise InvalidParameterError(
+            "duration", f"must be >= the profile's {profile.total_duration:g} s", end
+        )
+    two_inputs = PiecewiseConstant(durations, np.vstack([levels, np.zeros_like(levels)]))
+    model = _pendulum_model("hoisting-nonlinear" if nonlinear else "hoisting")
+    trajectory = simulate(
+        model, two_inputs, [0.0, 0.0, a, b, 0.0, 0.0], model.parameter_values(gravity=g),
+        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
+    )
+    position, speed, length, _, angle, rate = map(float, trajectory.final_state)
+    return SwayResult(
+        end, position, speed, angle, rate, float(np.sqrt(g / length)), length,
+        f"{model.name} (CVODES)",
+    )

@@ -227,7 +227,7 @@ def _exact_function(model: Model, spec: Exact, interval_bound: float, p0: np.nda
             "Exact",
         )
     A, B, c = model.linear_matrices()
-    x, u, p = model.x, model.u, model.p
+    p = model.p
     h = ca.SX.sym("h")
     n, m = model.nx, model.nu
     # exp(h [[A, B, c], [0, 0, 0]]) = [[Phi, Gamma_u, Gamma_c], [0, I, 0], [0, 0, 1]]: the
