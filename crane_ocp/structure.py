@@ -422,27 +422,63 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
         lam = solution.costates[:, k]
         sigma[:, k] = lam @ jac
         hamiltonian[k] = 1.0 + lam @ np.asarray(f(x_end, u, solution.parameters)).ravel()
+    # Arcs of (numerically) zero length carry no information; a switch across them is a
+    # switch between their neighbours.
+    durations = np.asarray(solution.stage_durations)
+    live = durations > 1e-9 * max(solution.final_time, 1.0)
     interval_stage = solution.interval_stage
     last_of_stage = np.r_[interval_stage[1:] != interval_stage[:-1], True]
+    next_live = [next((i for i in range(s + 1, len(live)) if live[i]), None)
+                 for s in range(len(live))]
+    active_state = _active_state_bounds(solution)
     switching, wrong_sign = 0.0, 0.0
+    h_values: list[float] = []
     for j in range(model.nu):
-        scale = float(np.max(np.abs(sigma[j]))) or 1.0
+        scale = float(np.max(np.abs(sigma[j, live[interval_stage]]), initial=0.0)) or 1.0
         for k in range(K):
-            arc = structure.arcs[interval_stage[k]]
-            level = arc.levels[j]
-            nxt = structure.arcs[interval_stage[k] + 1] if (
-                last_of_stage[k] and interval_stage[k] + 1 < len(structure.arcs)) else None
-            if nxt is not None and nxt.levels[j] != level and FIXED not in (level,
-                                                                              nxt.levels[j]):
-                switching = max(switching, abs(sigma[j, k]) / scale)
+            s = interval_stage[k]
+            if not live[s]:
+                continue
+            level = structure.arcs[s].levels[j]
+            n = next_live[s] if last_of_stage[k] else None
+            following = structure.arcs[n].levels[j] if n is not None else None
+            if following is not None and following != level:
+                # The minimum principle fixes sigma = 0 where the input jumps between its
+                # bounds; junctions with interior (e.g. state-constrained) arcs are exempt.
+                if {level, following} == {UPPER, LOWER}:
+                    switching = max(switching, abs(sigma[j, k]) / scale)
             elif level == UPPER:
                 wrong_sign = max(wrong_sign, sigma[j, k] / scale)
             elif level == LOWER:
                 wrong_sign = max(wrong_sign, -sigma[j, k] / scale)
-    spread = (float(np.max(np.abs(hamiltonian))) if isinstance(problem.cost, MinimumTime)
+    for k in range(K):
+        s = interval_stage[k]
+        bound_arc = all(lv in (UPPER, LOWER, FIXED) for lv in structure.arcs[s].levels)
+        if live[s] and bound_arc and not active_state[k + 1]:
+            h_values.append(abs(hamiltonian[k]))
+    spread = (max(h_values, default=0.0) if isinstance(problem.cost, MinimumTime)
               else math.nan)
-    return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)), spread,
-                       sigma)
+    return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)),
+                       float(spread), sigma)
+
+
+def _active_state_bounds(solution: Solution, tolerance: float = 1e-7) -> np.ndarray:
+    """True at nodes where some state bound or path constraint is (nearly) active, where the
+    costate may jump and H = 1 + lambda^T f need not hold pointwise."""
+    model = solution.model
+    nodes = solution.states.shape[1]
+    active = np.zeros(nodes, dtype=bool)
+    first = np.concatenate([[0], np.cumsum(solution.intervals)])
+    for s, stage in enumerate(solution.problem.stages):
+        span = slice(first[s], first[s + 1] + 1)
+        for name, (lo, hi) in stage.state_bounds.items():
+            x = solution.states[model.state_index(name), span]
+            scale = tolerance * max(1.0, abs(lo) if math.isfinite(lo) else 1.0,
+                                    abs(hi) if math.isfinite(hi) else 1.0)
+            active[span] |= (np.abs(x - lo) < scale) | (np.abs(x - hi) < scale)
+        if stage.path_constraints:
+            active[span] = True
+    return active
 
 
 def switch_time_errors(found: Sequence[float], reference: Sequence[float]) -> np.ndarray:
