@@ -614,10 +614,11 @@ def spherical_crane() -> Model:
 
     def accelerations(x: ca.SX, u: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         rx, kx, tx, ry, ky, ty, rz, kz, tz = (p[i] for i in range(9))
+        # written exactly as in overhead_crane(), so both models give identical drive motions
         return (
-            (rx * kx * u[0] - x[1]) / tx,
-            (ry * ky * u[1] - x[3]) / ty,
-            (rz * kz * u[2] - x[5]) / tz,
+            -x[1] / tx + rx * kx / tx * u[0],
+            -x[3] / ty + ry * ky / ty * u[1],
+            -x[5] / tz + rz * kz / tz * u[2],
         )
 
     def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
