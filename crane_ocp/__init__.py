@@ -1,4 +1,14 @@
-"""crane_ocp: time-optimal, sway-free motion of overhead and container cranes."""
+"""crane_ocp: time-optimal, sway-free motion of overhead and container cranes.
+
+Data flows one way: a :mod:`model <crane_ocp.models>` (symbolic dynamics) goes into a
+:mod:`problem <crane_ocp.problem>` (stages, bounds, costs), a :mod:`method
+<crane_ocp.transcription>` turns it into an NLP, solving gives an immutable
+:mod:`solution <crane_ocp.solution>`, and :mod:`structure <crane_ocp.structure>` refines and
+certifies its switching structure. :mod:`patterns <crane_ocp.patterns>` holds the closed forms
+of Hong et al. (1997); :mod:`lyapunov <crane_ocp.lyapunov>` the motor constraints of Ban et al.
+(2005); :mod:`crane_ocp.problems` ready-made problems. Plots live in :mod:`crane_ocp.plots`
+(imported on demand).
+"""
 
 from crane_ocp.errors import (
     CraneOCPError,
@@ -6,6 +16,12 @@ from crane_ocp.errors import (
     InvalidParameterError,
     SolverFailedError,
     ValidityError,
+)
+from crane_ocp.lyapunov import (
+    lyapunov_function,
+    lyapunov_rate,
+    motor_constraints,
+    motor_path_constraints,
 )
 from crane_ocp.models import (
     GRAVITY,
@@ -17,23 +33,116 @@ from crane_ocp.models import (
     linear_pendulum,
     nonlinear_pendulum,
     overhead_crane,
+    spherical_crane,
+)
+from crane_ocp.patterns import (
+    BangBang,
+    BangOffBang,
+    DoubleStage,
+    SteppedFirst,
+    SteppedSecond,
+    Trapezoidal,
+    VelocityPattern,
+    bang_bang_angles,
+    bang_off_bang_angles,
+)
+from crane_ocp.problem import (
+    FreeTime,
+    Lagrange,
+    Mayer,
+    MinimumTime,
+    PathConstraint,
+    Problem,
+    Stage,
+)
+from crane_ocp.problems.acceleration import (
+    AccelerationResult,
+    AccelerationSolver,
+    acceleration_problem,
+    solve_acceleration,
+)
+from crane_ocp.simulate import (
+    PiecewiseConstant,
+    Trajectory,
+    propagate_linear_pendulum,
+    residual_sway,
+    simulate,
+)
+from crane_ocp.solution import Solution, SolverStatus
+from crane_ocp.structure import Certificate, Refinement, Structure, detect_structure, refine
+from crane_ocp.transcription import (
+    CVODES,
+    RK4,
+    Exact,
+    Guess,
+    MultipleShooting,
+    SolverOptions,
+    TranscribedProblem,
+    build,
+    solve,
 )
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CVODES",
     "GRAVITY",
+    "RK4",
+    "AccelerationResult",
+    "AccelerationSolver",
+    "BangBang",
+    "BangOffBang",
+    "Certificate",
     "CraneOCPError",
+    "DoubleStage",
+    "Exact",
+    "FreeTime",
+    "Guess",
     "InfeasibleProblemError",
     "InvalidParameterError",
+    "Lagrange",
+    "Mayer",
+    "MinimumTime",
     "Model",
+    "MultipleShooting",
     "Parameter",
+    "PathConstraint",
+    "PiecewiseConstant",
+    "Problem",
+    "Refinement",
+    "Solution",
     "SolverFailedError",
+    "SolverOptions",
+    "SolverStatus",
+    "Stage",
+    "SteppedFirst",
+    "SteppedSecond",
+    "Structure",
     "Symbol",
+    "Trajectory",
+    "TranscribedProblem",
+    "Trapezoidal",
     "ValidityError",
+    "VelocityPattern",
+    "acceleration_problem",
+    "bang_bang_angles",
+    "bang_off_bang_angles",
+    "build",
     "custom_model",
+    "detect_structure",
     "hoisting_pendulum",
     "linear_pendulum",
+    "lyapunov_function",
+    "lyapunov_rate",
+    "motor_constraints",
+    "motor_path_constraints",
     "nonlinear_pendulum",
     "overhead_crane",
+    "propagate_linear_pendulum",
+    "refine",
+    "residual_sway",
+    "simulate",
+    "solve",
+    "solve_acceleration",
+    "spherical_crane",
 ]

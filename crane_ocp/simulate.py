@@ -22,7 +22,17 @@ import numpy as np
 from crane_ocp.errors import InvalidParameterError, require_choice, require_positive
 from crane_ocp.models import Model
 
-__all__ = ["PiecewiseConstant", "Trajectory", "simulate"]
+__all__ = [
+    "PiecewiseConstant",
+    "Trajectory",
+    "simulate",
+    "SwayResult",
+    "linear_sway_response",
+    "propagate_linear_pendulum",
+    "propagate_damped_pendulum",
+    "residual_sway",
+    "residual_sway_hoisting",
+]
 
 FeedbackLaw = Callable[[float, np.ndarray], Sequence[float] | np.ndarray]
 
