@@ -1,0 +1,32 @@
+"""``crane-ocp report``: both papers reproduced and checked, with figures, in one command."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from crane_ocp.report import write_report
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="reproduce both papers and the optima beside them: DIR/report.md + figures",
+        description="Compute every table and figure of the crane_ocp report in one run and "
+        "write DIR/report.md (with PNG figures and report.json beside it).",
+    )
+    parser.add_argument("--out", default="report", metavar="DIR",
+                        help="output folder (default: report)")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer rope lengths, sizes and scenarios")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    report = write_report(args.out, quick=args.quick)
+    failures = report.data.get("failures", [])
+    print(f"report written to {report.path} ({len(report.figures)} figures, "
+          f"{report.elapsed_s:.1f} s)")
+    for failure in failures:
+        print(f"  FAILED: {failure}")
+    return 1 if failures else 0
