@@ -283,3 +283,49 @@ def test_detected_switch_estimate_is_subgrid():
     exact_switch = math.sqrt(5.0)
     assert structure.sequence == "+ -"
     assert abs(structure.switch_times[0] - exact_switch) < 0.1 * h
+
+
+def test_lagrange_cost_fixed_time_matches_minimum_energy_closed_form():
+    """min int u^2 dt, rest to rest over D in fixed T: u = 6D/T^2 (1 - 2t/T), cost 12 D^2/T^3.
+    With piecewise-constant inputs the discrete optimum approaches it as O(1/N^2)."""
+    from crane_ocp.problem import Lagrange
+
+    model = double_integrator()
+    distance, horizon = 2.0, 3.0
+    exact = 12 * distance**2 / horizon**3
+    costs = []
+    for n in (20, 40):
+        problem = Problem(
+            model, [Stage(horizon, n)],
+            initial_state={"position": 0.0, "speed": 0.0},
+            final_state={"position": distance, "speed": 0.0},
+            cost=Lagrange(model.u[0] ** 2),
+        )
+        result = solve(problem, MultipleShooting(RK4(1)))
+        assert result.success
+        costs.append(result.objective)
+    # The discrete problem restricts u, so its cost is above the continuous optimum, and the
+    # gap shrinks by about 4 when N doubles.
+    assert exact < costs[1] < costs[0]
+    assert (costs[0] - exact) / (costs[1] - exact) == pytest.approx(4.0, rel=0.05)
+
+
+def test_mayer_cost_and_cvodes_integrator():
+    """max x(T) from rest with |u| <= a in fixed T: full acceleration, x(T) = a T^2 / 2."""
+    from crane_ocp.problem import Mayer
+    from crane_ocp.transcription import CVODES
+
+    model = double_integrator()
+    problem = Problem(
+        model, [Stage(2.0, 10, input_bounds={"acceleration": (-0.5, 0.5)})],
+        initial_state={"position": 0.0, "speed": 0.0},
+        cost=Mayer(-model.x[0]),
+    )
+    for method in (MultipleShooting(RK4(1)), MultipleShooting(CVODES()),
+                   MultipleShooting(Exact())):
+        # IPOPT relaxes variable bounds by its bound_relax_factor (1e-8, relative), so the
+        # input may exceed 0.5 by ~5e-9 and x(T) = 1 by ~2e-9.
+        result = solve(problem, method, options=SolverOptions(tolerance=1e-12))
+        assert result.success
+        assert -result.objective == pytest.approx(0.5 * 2.0**2 / 2, abs=5e-9)
+        np.testing.assert_allclose(result.inputs, 0.5, atol=1e-8)
