@@ -25,6 +25,7 @@ import numpy as np
 
 from crane_ocp.models import GRAVITY, nonlinear_pendulum
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
+from crane_ocp.plots import save_figure
 from crane_ocp.problems.acceleration import AccelerationResult, AccelerationSolver
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 
@@ -114,7 +115,7 @@ def _markdown(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str]]
 
 
 def _save(fig: matplotlib.figure.Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path)
     return path
 
 

@@ -197,8 +197,8 @@ def test_figures(result, tmp_path):
                                result.constrained.lyapunov.value)
     assert (tmp_path / "v.png").exists()
     assert len(summary_figure(result).axes) == 6
-    with pytest.raises(InvalidParameterError, match="path"):
-        lyapunov_figure(result, tmp_path / "missing" / "v.png")
+    lyapunov_figure(result, tmp_path / "new" / "v.png")  # creates the folder
+    assert (tmp_path / "new" / "v.png").stat().st_size > 5_000
 
 
 def test_cli_json_and_plot(tmp_path, capsys):

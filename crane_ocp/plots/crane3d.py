@@ -8,12 +8,12 @@ degrees, everything else in SI units.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.plots import save_figure
 from crane_ocp.problems.ban_simulation import BanRun, BanSimulation
 
 __all__ = ["response_figure", "lyapunov_figure", "summary_figure"]
@@ -27,15 +27,6 @@ _PANELS = (
     ("girder_position", "(b) Position of girder", "y (m)"),
     ("rope_length", "(c) Length of rope", "l (m)"),
 )
-
-
-def _save(figure: Figure, path: str | os.PathLike[str] | None) -> Figure:
-    if path is not None:
-        target = Path(path)
-        if not target.parent.exists():
-            raise InvalidParameterError("path", "its directory does not exist", str(path))
-        figure.savefig(target, dpi=120)
-    return figure
 
 
 def _runs(result: BanSimulation, spherical: bool) -> list[tuple[BanRun, dict, bool]]:
@@ -101,7 +92,7 @@ def response_figure(
     _draw_response(axes, result, spherical)
     axes[0].legend(fontsize="small")
     figure.suptitle("3D overhead crane, Ban et al. (2005) Fig. 3 and Fig. 4")
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def lyapunov_figure(
@@ -122,7 +113,7 @@ def lyapunov_figure(
     axis = figure.subplots()
     _draw_lyapunov(axis, result)
     axis.legend(fontsize="small")
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def summary_figure(
@@ -165,4 +156,4 @@ def summary_figure(
         f"Ban et al. (2005) Fig. 3/4: RK4, h = {result.time_step:g} s, "
         f"{result.limiter} limiter"
     )
-    return _save(figure, path)
+    return save_figure(figure, path)

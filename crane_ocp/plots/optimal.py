@@ -7,18 +7,11 @@ from pathlib import Path
 import matplotlib.figure
 import numpy as np
 
+from crane_ocp.plots import save_figure
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
 
-__all__ = ["plot_refinement", "save"]
-
-
-def save(figure: matplotlib.figure.Figure, path: str | Path | None) -> matplotlib.figure.Figure:
-    """Save ``figure`` to ``path`` (PNG, 150 dpi) when a path is given; return it."""
-    if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        figure.savefig(path, dpi=150, bbox_inches="tight")
-    return figure
+__all__ = ["plot_refinement"]
 
 
 def _steps(solution: Solution, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -86,4 +79,4 @@ def plot_refinement(
     axes[-1].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title)
-    return save(fig, path)
+    return save_figure(fig, path)

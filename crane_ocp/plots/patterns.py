@@ -10,7 +10,7 @@ import math
 import os
 from collections.abc import Sequence
 
-import matplotlib.pyplot as plt
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -18,18 +18,13 @@ from matplotlib.figure import Figure
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.models import GRAVITY, hoisting_pendulum
 from crane_ocp.patterns import ConstantRopePattern, DoubleStage, VelocityPattern
+from crane_ocp.plots import save_figure
 from crane_ocp.simulate import PiecewiseConstant, linear_sway_response, simulate
 
 __all__ = ["velocity_patterns_figure", "phase_plane_figure", "sway_history"]
 
 PathLike = str | os.PathLike[str]
 _LINE_STYLES = ("-", "--", "-.", ":")
-
-
-def _save(figure: Figure, path: PathLike | None) -> Figure:
-    if path is not None:
-        figure.savefig(os.fspath(path), dpi=120, bbox_inches="tight")
-    return figure
 
 
 def _with_cruise(profile: PiecewiseConstant, end: float) -> PiecewiseConstant:
@@ -125,9 +120,8 @@ def velocity_patterns_figure(
     if not groups:
         raise InvalidParameterError("patterns", "must hold at least one pattern", patterns)
 
-    figure, axes = plt.subplots(
-        2, len(groups), figsize=(5.2 * len(groups), 6.4), sharex="col", squeeze=False
-    )
+    figure = Figure(figsize=(5.2 * len(groups), 6.4))
+    axes = figure.subplots(2, len(groups), sharex="col", squeeze=False)
     for column, (title, members) in enumerate(groups.items()):
         end = 1.6 * max(p.acceleration_time for p in members)
         speed_axis, sway_axis = axes[0, column], axes[1, column]
@@ -152,7 +146,7 @@ def velocity_patterns_figure(
         speed_axis.legend(fontsize="small", loc="lower right")
     figure.suptitle("Velocity patterns of Hong, Sohn & Lee (1997): acceleration, then cruise")
     figure.tight_layout()
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def phase_plane_figure(
@@ -205,12 +199,13 @@ def phase_plane_figure(
         )
     omega = math.sqrt(g / length)
     if ax is None:
-        figure, ax = plt.subplots(figsize=(6.0, 5.6))
+        figure = Figure(figsize=(6.0, 5.6))
+        ax = figure.subplots()
     else:
         figure = ax.figure
     boundaries = profile.boundaries
     levels = profile.values[0]
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     centres_seen: dict[float, str] = {}
     for arc, (start, end) in enumerate(zip(boundaries[:-1], boundaries[1:], strict=True)):
         if end <= start:
@@ -245,4 +240,4 @@ def phase_plane_figure(
     ax.set_title(f"Phase plane: {title}")
     ax.legend(fontsize="x-small", loc="best")
     ax.grid(True, alpha=0.3)
-    return _save(figure, path)
+    return save_figure(figure, path)
