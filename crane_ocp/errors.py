@@ -30,7 +30,18 @@ class CraneOCPError(Exception):
     """Base class of every error raised on purpose by crane_ocp."""
 
 
-class InvalidParameterError(CraneOCPError, ValueError):
+class _RuleError(CraneOCPError, ValueError):
+    """A parameter broke a rule. Attributes ``parameter``, ``rule`` and ``value``."""
+
+    def __init__(self, parameter: str, rule: str, value: Any = None) -> None:
+        self.parameter = parameter
+        self.rule = rule
+        self.value = value
+        shown = "" if value is None else f" = {value!r}"
+        super().__init__(f"{parameter}{shown}: {rule}")
+
+
+class InvalidParameterError(_RuleError):
     """A parameter is not a number of the required kind (NaN, infinite, wrong sign...).
 
     Attributes
@@ -43,33 +54,13 @@ class InvalidParameterError(CraneOCPError, ValueError):
         The value that was given.
     """
 
-    def __init__(self, parameter: str, rule: str, value: Any) -> None:
-        self.parameter = parameter
-        self.rule = rule
-        self.value = value
-        super().__init__(f"{parameter} = {value!r}: {rule}")
 
-
-class ValidityError(CraneOCPError, ValueError):
+class ValidityError(_RuleError):
     """Parameters are valid numbers but outside a closed form's domain of validity."""
 
-    def __init__(self, parameter: str, rule: str, value: Any = None) -> None:
-        self.parameter = parameter
-        self.rule = rule
-        self.value = value
-        shown = "" if value is None else f" = {value!r}"
-        super().__init__(f"{parameter}{shown}: {rule}")
 
-
-class InfeasibleProblemError(CraneOCPError, ValueError):
+class InfeasibleProblemError(_RuleError):
     """A problem is infeasible by inspection (detected before any solve)."""
-
-    def __init__(self, parameter: str, rule: str, value: Any = None) -> None:
-        self.parameter = parameter
-        self.rule = rule
-        self.value = value
-        shown = "" if value is None else f" = {value!r}"
-        super().__init__(f"{parameter}{shown}: {rule}")
 
 
 class SolverFailedError(CraneOCPError, RuntimeError):
