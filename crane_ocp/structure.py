@@ -5,10 +5,14 @@ fall inside control intervals. This module
 
 1. detects the arc sequence of every input (on its upper bound, its lower bound, or strictly
    inside) and estimates each switching time below the grid spacing from the input's area on
-   the interval that contains the switch (:func:`detect_structure`);
+   the interval that contains the switch (:func:`detect_structure`); an interior arc on which
+   a state sits on its bound (a cruise at the speed limit) is a *state-constrained* arc
+   (:attr:`Arc.held_states`), and short excursions off the bound inside it become bound arcs;
 2. re-solves the problem as a multi-stage problem with one stage per arc, inputs on bound arcs
-   fixed to the bound and the arc durations free, propagated exactly for a linear model and by
-   CVODES at tight tolerance otherwise (:func:`refine`);
+   fixed to the bound, states of state-constrained arcs held on their bound, and the arc
+   durations free, propagated exactly for a linear model and by CVODES at tight tolerance
+   otherwise (:func:`refine`); boundary arcs too short for the grid are tried where a switch
+   meets a state bound;
 3. verifies the refined solution (:class:`Certificate`): terminal conditions by independent
    re-simulation, and the switching function ``sigma_j = lambda^T df/du_j`` of the minimum
    principle (Hong et al. eq. (16)-(17)) from the costates, which must vanish at every
@@ -29,7 +33,7 @@ import numpy as np
 
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problem import FreeTime, MinimumTime, Problem, Stage
-from crane_ocp.simulate import simulate
+from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import (
     CVODES,
@@ -61,6 +65,10 @@ class Arc:
         Per input: ``"upper"``, ``"lower"``, ``"interior"`` or ``"fixed"``.
     values : tuple of float
         Per input: the bound value on a bound arc, the mean input otherwise.
+    held_states : tuple of (str, float)
+        States that stay on one of their bounds throughout the arc, with that bound (in the
+        state's unit): the arc is *state-constrained* (e.g. a cruise at the speed limit).
+        Empty for an unconstrained arc.
     """
 
     stage: int
@@ -68,6 +76,7 @@ class Arc:
     end: float
     levels: tuple[str, ...]
     values: tuple[float, ...]
+    held_states: tuple[tuple[str, float], ...] = ()
 
     @property
     def duration(self) -> float:
@@ -112,6 +121,27 @@ class Structure:
     @property
     def durations(self) -> np.ndarray:
         return np.array([a.duration for a in self.arcs])
+
+    def nonempty(self, tolerance: float = 1e-9) -> Structure:
+        """The arcs longer than ``tolerance`` times the total duration (at least ``tolerance``
+        s), neighbours of one stage with equal levels merged: the structure as people read it.
+        (The arcs no longer match the stages of a refined solution one to one.)"""
+        if not self.arcs:
+            return self
+        total = self.arcs[-1].end - self.arcs[0].start
+        shortest = tolerance * max(total, 1.0)
+        kept: list[Arc] = []
+        for arc in self.arcs:
+            if arc.duration <= shortest:
+                continue
+            last = kept[-1] if kept else None
+            if (last is not None and last.stage == arc.stage and last.levels == arc.levels
+                    and last.held_states == arc.held_states):
+                kept[-1] = Arc(last.stage, last.start, arc.end, last.levels, last.values,
+                               last.held_states)
+            else:
+                kept.append(arc)
+        return Structure(tuple(kept), self.input_names)
 
 
 def _bounds_of(stage: Stage, name: str) -> tuple[float, float]:
@@ -174,9 +204,178 @@ def _input_arcs(
     return merged
 
 
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive index ranges of the runs of True in a boolean array."""
+    runs: list[tuple[int, int]] = []
+    for k, flag in enumerate(mask):
+        if flag and runs and runs[-1][1] == k - 1:
+            runs[-1] = (runs[-1][0], k)
+        elif flag:
+            runs.append((k, k))
+    return runs
+
+
+def _held_bound(solution: Solution, stage: Stage, nodes: np.ndarray, tolerance: float,
+                max_gap: int) -> tuple[str, float, np.ndarray] | None:
+    """The first state bound of ``stage`` on which ``nodes`` lie, allowing the first and the
+    last node off the bound (junction intervals) and gaps of at most ``max_gap`` nodes inside.
+
+    Returns ``(state name, bound, mask of the nodes on the bound)`` or ``None``.
+    """
+    model = solution.model
+    for name, pair in stage.state_bounds.items():
+        x = solution.states[model.state_index(name), nodes]
+        for bound in pair:
+            if not math.isfinite(bound):
+                continue
+            on = np.abs(x - bound) <= tolerance * max(1.0, abs(bound))
+            core = on[1:-1]
+            if core.size < 2 or not (core[0] and core[-1]):
+                continue
+            if all(b - a + 1 <= max_gap for a, b in _runs(~core)):
+                return name, float(bound), on
+    return None
+
+
+def _junction(h: float, inside: float, bound: float, constrained: float, at_start: bool
+              ) -> float | None:
+    """Offset (s) of a bound-arc / state-constrained-arc junction inside an interval of length
+    ``h`` whose input is ``inside``: the input's area is ``bound`` on one part and
+    ``constrained`` (the input that keeps the state on its bound) on the other."""
+    if abs(bound - constrained) <= 1e-12 * max(1.0, abs(bound)):
+        return None
+    fraction = (inside - constrained) / (bound - constrained)
+    fraction = float(np.clip(fraction, 0.0, 1.0))
+    return fraction * h if at_start else (1.0 - fraction) * h
+
+
+def _dip(solution: Solution, stage: Stage, arc: Arc, values: Sequence[float], name: str,
+         bound: float, g0: int, g1: int) -> list[Arc] | None:
+    """Two bound arcs for a short excursion off a state bound between on-bound nodes
+    ``g0 - 1`` and ``g1 + 1`` (global node indices): an interior input goes to the bound that
+    takes the state off its bound (read off the grid input), then to the other one. Their
+    durations follow from the largest deviation ``delta`` of the state at the nodes, taking
+    the state's rate to change with the input's distance from its on-bound value ``v_c``:
+    ``d1 = delta / |L1 - v_c|`` and ``d2 = d1 |L1 - v_c| / |L2 - v_c|``; centred on the node of
+    largest deviation. A guess for the refinement, not a result."""
+    model = solution.model
+    t, inputs = solution.time, solution.inputs
+    x = solution.states[model.state_index(name), g0:g1 + 1]
+    deepest = g0 + int(np.argmax(np.abs(x - bound)))
+    delta = float(np.max(np.abs(x - bound)))
+    first_levels, first_values = list(arc.levels), list(values)
+    second_levels, second_values = list(arc.levels), list(values)
+    rates: tuple[float, float] | None = None
+    for j, (input_name, level) in enumerate(zip(solution.model.input_names, arc.levels,
+                                                strict=True)):
+        if level != INTERIOR:
+            continue
+        lo, hi = _bounds_of(stage, input_name)
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            continue
+        low_first = inputs[j, g0 - 1] < values[j]
+        (l1, v1), (l2, v2) = ((LOWER, lo), (UPPER, hi)) if low_first else ((UPPER, hi),
+                                                                          (LOWER, lo))
+        first_levels[j], first_values[j] = l1, v1
+        second_levels[j], second_values[j] = l2, v2
+        if rates is None:
+            rates = (abs(v1 - values[j]), abs(v2 - values[j]))
+    if rates is None or min(rates) <= 0.0:
+        return None
+    d1 = delta / rates[0]
+    d2 = d1 * rates[0] / rates[1]
+    left, right = float(t[g0 - 1]), float(t[g1 + 1])
+    if d1 + d2 > right - left:
+        scale = (right - left) / (d1 + d2)
+        d1, d2 = d1 * scale, d2 * scale
+    begin = float(np.clip(t[deepest] - d1, left, right - d1 - d2))
+    return [Arc(arc.stage, begin, begin + d1, tuple(first_levels), tuple(first_values)),
+            Arc(arc.stage, begin + d1, begin + d1 + d2, tuple(second_levels),
+                tuple(second_values))]
+
+
+def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
+                            tolerance: float, max_gap: int) -> list[Arc]:
+    """Mark the interior arcs of one stage that lie on a state bound, and resolve them.
+
+    An arc with an input strictly inside its bounds is state-constrained when some state bound
+    of the stage holds at its nodes, except possibly the first and the last (the intervals
+    that contain the junctions with the neighbouring bound arcs) and short gaps inside. The
+    junction times are estimated below the grid spacing from the input's area on the junction
+    interval, with the mean input of the constrained part as the input on the bound. A gap
+    (an excursion off the bound shorter than the grid resolves, e.g. a short dip below the
+    speed limit during a cruise) becomes two bound arcs (:func:`_dip`) between two
+    state-constrained arcs.
+    """
+    if not stage.state_bounds:
+        return arcs
+    t, inputs = solution.time, solution.inputs
+    out: list[Arc] = []
+    next_start: float | None = None
+    for i, original in enumerate(arcs):
+        arc = original
+        if next_start is not None:
+            arc = Arc(arc.stage, next_start, arc.end, arc.levels, arc.values, arc.held_states)
+            next_start = None
+        if INTERIOR not in arc.levels:
+            out.append(arc)
+            continue
+        span = 1e-9 * max(1.0, abs(arc.end))
+        nodes = np.flatnonzero((t >= arc.start - span) & (t <= arc.end + span))
+        found = (_held_bound(solution, stage, nodes, tolerance, max_gap) if nodes.size >= 4
+                 else None)
+        if found is None:
+            out.append(arc)
+            continue
+        name, bound, on = found
+        held = ((name, bound),)
+        core = nodes[np.flatnonzero(on[:-1] & on[1:])]  # intervals with both ends on the bound
+        values = list(arc.values)
+        for j, level in enumerate(arc.levels):
+            if level == INTERIOR:
+                values[j] = float(np.mean(inputs[j, core]))
+        start, end = arc.start, arc.end
+        previous = out[-1] if i > 0 else None
+        following = arcs[i + 1] if i + 1 < len(arcs) else None
+        start_open, end_open = not on[0], not on[-1]
+        for j, level in enumerate(arc.levels):
+            if level != INTERIOR:
+                continue
+            if start_open and previous is not None and previous.levels[j] in (UPPER, LOWER):
+                k = nodes[0]
+                offset = _junction(t[k + 1] - t[k], inputs[j, k], previous.values[j],
+                                   values[j], at_start=True)
+                if offset is not None:
+                    start, start_open = float(t[k] + offset), False
+            if end_open and following is not None and following.levels[j] in (UPPER, LOWER):
+                k = nodes[-1] - 1
+                offset = _junction(t[k + 1] - t[k], inputs[j, k], following.values[j],
+                                   values[j], at_start=False)
+                if offset is not None:
+                    end, end_open = float(t[k] + offset), False
+        pieces: list[Arc] = []
+        cursor = start
+        for a, b in _runs(~on[1:-1]):
+            dip = _dip(solution, stage, arc, values, name, bound, int(nodes[a + 1]),
+                       int(nodes[b + 1]))
+            if dip is None:
+                continue
+            pieces.append(Arc(arc.stage, cursor, dip[0].start, arc.levels, tuple(values), held))
+            pieces += dip
+            cursor = dip[-1].end
+        pieces.append(Arc(arc.stage, cursor, end, arc.levels, tuple(values), held))
+        if previous is not None and start != arc.start:
+            out[-1] = Arc(previous.stage, previous.start, start, previous.levels,
+                          previous.values, previous.held_states)
+        out += pieces
+        if following is not None and end != arc.end:
+            next_start = end
+    return out
+
+
 def detect_structure(
     solution: Solution, *, tolerance: float = 1e-3, max_transition: int = 2,
-    merge_tolerance: float = 1e-9,
+    merge_tolerance: float = 1e-9, state_tolerance: float = 1e-6,
 ) -> Structure:
     """Arc sequence of a grid solution, with sub-grid switching times.
 
@@ -191,6 +390,13 @@ def detect_structure(
         than an interior arc.
     merge_tolerance : float
         Switches of different inputs closer than this (s) are one.
+    state_tolerance : float
+        An interior arc whose nodes (but the first and last) lie within ``state_tolerance *
+        max(1, |bound|)`` of a state bound of its stage is state-constrained
+        (:attr:`Arc.held_states`), e.g. a cruise at the speed limit; its junctions with the
+        neighbouring bound arcs are estimated below the grid spacing. Gaps of at most
+        ``max_transition + 1`` nodes off the bound inside such an arc are excursions shorter
+        than the grid resolves; each becomes two bound arcs between two state-constrained arcs.
 
     Returns
     -------
@@ -201,6 +407,7 @@ def detect_structure(
     first = np.concatenate([[0], np.cumsum(solution.intervals)])
     arcs: list[Arc] = []
     for s, stage in enumerate(problem.stages):
+        stage_arcs: list[Arc] = []
         t = t_all[first[s]:first[s + 1] + 1]
         per_input: list[list[tuple[float, float, str]]] = []
         for j, name in enumerate(model.input_names):
@@ -231,7 +438,9 @@ def detect_structure(
                 else:
                     k = np.clip(np.searchsorted(t, mid) - 1, 0, len(t) - 2) + first[s]
                     values.append(float(solution.inputs[j, k]))
-            arcs.append(Arc(s, float(start), float(end), tuple(levels), tuple(values)))
+            stage_arcs.append(Arc(s, float(start), float(end), tuple(levels), tuple(values)))
+        arcs += _state_constrained_arcs(stage_arcs, solution, stage, state_tolerance,
+                                        max_transition + 1)
     return Structure(tuple(arcs), model.input_names)
 
 
@@ -326,14 +535,67 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
             inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
             n = max(intervals_per_arc, int(inside))
         upper = parent.duration.upper if isinstance(parent.duration, FreeTime) else math.inf
+        # A state-constrained arc keeps its state on the bound at every node of the arc: with
+        # a first-order constraint (speed, whose rate is the input) this fixes the input on the
+        # arc exactly (zero acceleration on a cruise at the speed limit).
+        state_bounds = dict(parent.state_bounds)
+        state_bounds.update({name: (value, value) for name, value in arc.held_states})
         stages.append(parent.with_(
             duration=FreeTime(max(arc.duration, min_duration), 0.0, upper),
-            intervals=n, fixed_inputs=fixed,
+            intervals=n, fixed_inputs=fixed, state_bounds=state_bounds,
             name=f"{parent.name or 'stage'}{arc.stage}:{arc.label}",
         ))
     refined = problem.with_(stages=stages)
     durations = np.array([s.duration_guess for s in stages])
     return refined, durations
+
+
+def _with_boundary_arcs(solution: Solution, structure: Structure,
+                        tolerance: float) -> tuple[Structure, list[int]]:
+    """Insert a state-constrained arc of zero length at every switch between opposite bounds
+    of an input at which the grid solution, propagated from the node before the switch under
+    the arc's input, meets or crosses a state bound of its stage.
+
+    A boundary arc shorter than a control interval is invisible on the grid: the input jumps
+    from one bound to the other where the state reaches its bound. Without the arc the
+    refinement can only produce a touch point there; with it, the arc's (free, possibly zero)
+    duration decides. Returns the new structure and the indices of the inserted arcs.
+    """
+    problem, model = solution.problem, solution.model
+    t = solution.time
+    arcs: list[Arc] = []
+    inserted: list[int] = []
+    for a, b in zip(structure.arcs, (*structure.arcs[1:], None), strict=True):
+        arcs.append(a)
+        if b is None or a.stage != b.stage or a.held_states or b.held_states:
+            continue
+        switching = [j for j, (la, lb) in enumerate(zip(a.levels, b.levels, strict=True))
+                     if la != lb and {la, lb} == {UPPER, LOWER}]
+        stage = problem.stages[a.stage]
+        if not switching or not stage.state_bounds:
+            continue
+        k = int(np.clip(np.searchsorted(t, b.start, side="right") - 1, 0, t.size - 2))
+        x = solution.states[:, k]
+        offset = b.start - t[k]
+        if offset > 0:
+            x = simulate(model, PiecewiseConstant([offset], np.array(a.values)[:, None]), x,
+                         solution.parameters, points_per_arc=2).final_state
+        held = []
+        for name, (lo, hi) in stage.state_bounds.items():
+            value = x[model.state_index(name)]
+            for bound, beyond in ((hi, value >= hi - tolerance * max(1.0, abs(hi))),
+                                  (lo, value <= lo + tolerance * max(1.0, abs(lo)))):
+                if math.isfinite(bound) and beyond:
+                    held.append((name, float(bound)))
+                    break
+        if not held:
+            continue
+        levels = tuple(INTERIOR if j in switching else level for j, level in enumerate(a.levels))
+        values = tuple(0.5 * (va + vb) if j in switching else va
+                       for j, (va, vb) in enumerate(zip(a.values, b.values, strict=True)))
+        inserted.append(len(arcs))
+        arcs.append(Arc(a.stage, b.start, b.start, levels, values, tuple(held)))
+    return Structure(tuple(arcs), structure.input_names), inserted
 
 
 def refine(
@@ -343,6 +605,8 @@ def refine(
     intervals_per_arc: int = 4,
     method: MultipleShooting | None = None,
     options: SolverOptions | None = None,
+    boundary_arcs: bool = True,
+    boundary_tolerance: float = 1e-6,
 ) -> Refinement:
     """Re-solve with one stage per detected arc and free arc durations; certify the result.
 
@@ -358,17 +622,51 @@ def refine(
     method : MultipleShooting, optional
         Default: exact propagation for a linear model, CVODES (1e-12) otherwise.
     options : SolverOptions, optional
-        Default: IPOPT tolerance 1e-12.
+        Default: IPOPT tolerance 1e-12, and the barrier parameter started at 1e-6
+        (``mu_init``): the guess is already close, and IPOPT's default start (0.1) pushes the
+        arc durations away from it, sometimes into another local optimum.
+    boundary_arcs : bool
+        Insert a state-constrained arc of free, initially zero, duration wherever the input
+        switches between opposite bounds while a state bound is met (within
+        ``boundary_tolerance``, relative) at the estimated switch: boundary arcs shorter than
+        a control interval do not show on the grid. Where such an arc comes out with zero
+        length (a touch point), the problem is also solved without it and the better
+        solution kept, since even a zero-length arc forces the state onto its bound.
 
     Returns
     -------
     Refinement
+        Arcs may come out with zero duration; :meth:`Structure.nonempty` drops them.
     """
     structure = structure or detect_structure(solution)
+    inserted: list[int] = []
+    if boundary_arcs:
+        structure, inserted = _with_boundary_arcs(solution, structure, boundary_tolerance)
     model = solution.model
     if method is None:
         method = MultipleShooting(Exact() if model.is_linear else CVODES())
-    options = options or SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12)
+    options = options or SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12,
+                                       extra={"mu_init": 1e-6})
+    result = _refine_once(solution, structure, intervals_per_arc, method, options)
+    durations = result.solution.stage_durations
+    collapsed = {i for i in inserted
+                 if durations[i] <= 1e-9 * max(result.solution.final_time, 1.0)}
+    if collapsed:
+        # A boundary arc of zero length still forces a touch of the bound; without it the
+        # optimum may pass just below. Solve both ways and keep the better.
+        reduced = Structure(tuple(a for i, a in enumerate(structure.arcs) if i not in collapsed),
+                            structure.input_names)
+        other = _refine_once(solution, reduced, intervals_per_arc, method, options)
+        if other.success and (not result.success or other.solution.objective
+                              <= result.solution.objective + 1e-12 * max(
+                                  1.0, abs(result.solution.objective))):
+            result = other
+    return result
+
+
+def _refine_once(solution: Solution, structure: Structure, intervals_per_arc: int,
+                 method: MultipleShooting, options: SolverOptions) -> Refinement:
+    model = solution.model
     refined_problem, durations = _refined_problem(
         solution, structure, intervals_per_arc, 1e-3 * solution.final_time / len(structure.arcs)
     )
@@ -390,7 +688,7 @@ def refine(
 def _structure_of_refined(refined: Solution, detected: Structure) -> Structure:
     bounds = refined.stage_boundaries
     arcs = tuple(
-        Arc(a.stage, float(bounds[i]), float(bounds[i + 1]), a.levels, a.values)
+        Arc(a.stage, float(bounds[i]), float(bounds[i + 1]), a.levels, a.values, a.held_states)
         for i, a in enumerate(detected.arcs)
     )
     return Structure(arcs, detected.input_names)
@@ -401,7 +699,9 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
     principle (see :class:`Certificate`)."""
     problem, model = solution.problem, solution.model
     # 1. Terminal conditions by independent re-simulation.
-    traj = simulate(model, solution.input_profile(), solution.states[:, 0], solution.parameters,
+    # IPOPT may leave a collapsed arc's duration a rounding error below its bound 0.
+    profile = PiecewiseConstant(np.maximum(solution.interval_durations, 0.0), solution.inputs)
+    traj = simulate(model, profile, solution.states[:, 0], solution.parameters,
                     points_per_arc=2, abstol=1e-14, reltol=1e-14)
     xf = traj.final_state
     errors = [abs(xf[model.state_index(n)] - v) for n, v in problem.final_state.items()]

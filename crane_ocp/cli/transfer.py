@@ -1,0 +1,227 @@
+"""``crane-ocp transfer``: the time-optimal rest-to-rest move beside the usual recipes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from crane_ocp.errors import InvalidParameterError
+from crane_ocp.problems.transfer import (
+    HoistingAccelerationResult,
+    HoistingTransferResult,
+    TransferResult,
+    hoisting_acceleration,
+    solve_hoisting_transfer,
+    solve_transfer,
+)
+from crane_ocp.transcription import SolverOptions
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "transfer",
+        help="time-optimal sway-free rest-to-rest transfer, against Hong's recipe and shapers",
+        description="Solve the minimum-time transfer from rest to rest over a distance with "
+        "zero sway at both ends (multiple shooting, structure refinement), re-simulate it on "
+        "the nonlinear pendulum, and compare Hong's recipes, the unshaped move and the ZV/ZVD "
+        "shapers. With --hoist-to the rope changes length during the move (hoisting model "
+        "(25)); with --robust the final sway is also made insensitive to the rope length.",
+    )
+    parser.add_argument("--rope-length", type=float, default=20.0,
+                        help="rope length l (m); the initial one when hoisting")
+    parser.add_argument("--distance", type=float, default=50.0, help="move length D (m)")
+    parser.add_argument("--max-speed", type=float, default=3.0, help="trolley speed limit (m/s)")
+    parser.add_argument("--max-accel", type=float, default=1.0,
+                        help="trolley acceleration limit a_max (m/s^2)")
+    parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
+    parser.add_argument("--intervals", type=int, default=150, help="control intervals N")
+    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--max-iterations", type=int, default=3000,
+                        help="IPOPT iteration limit of the grid solves")
+    parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
+                        help="final rope length (m): hoist during the move")
+    parser.add_argument("--hoist-speed", type=float, default=1.0,
+                        help="hoist speed limit |l'| (m/s)")
+    parser.add_argument("--hoist-accel", type=float, default=0.5,
+                        help="hoist acceleration limit |l''| (m/s^2)")
+    parser.add_argument("--rope-limits", type=float, nargs=2, metavar=("SHORTEST", "LONGEST"),
+                        help="admissible rope lengths while hoisting (m); default the two "
+                        "lengths")
+    parser.add_argument("--robust", type=float, metavar="FRACTION",
+                        help="also solve the robust variant (zero d(sway)/d(rope length)) and "
+                        "report every profile's worst sway for rope-length errors up to "
+                        "+-FRACTION (e.g. 0.1)")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="write a figure (and FILE_sensitivity.png with --robust)")
+    parser.set_defaults(func=run)
+
+
+def _deg(value: float | None, digits: str = ".3g") -> str:
+    return "-" if value is None else format(value, digits)
+
+
+def report(result: TransferResult) -> str:
+    """Human-readable comparison of the optimum and the recipes."""
+    data = result.as_dict()
+    lines = [
+        f"Time-optimal transfer: D = {result.distance:g} m, l = {result.rope_length:g} m, "
+        f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2",
+        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})",
+    ]
+    if data["sequence"]:
+        lines.append(f"  arcs      {data['sequence']}   (0* = cruise on the speed limit)")
+        lines.append("  switches  [" + ", ".join(f"{t:.6f}" for t in data["switch_times_s"])
+                     + "] s")
+    refined = data["refined"]
+    if refined is not None and refined["certificate"] is not None:
+        cert = refined["certificate"]
+        lines.append(
+            f"  certificate: terminal error {cert['terminal_error']:.1e}, switching function "
+            f"{cert['switching_residual']:.1e}, wrong sign {cert['sign_violation']:.1e} -> "
+            f"{'passed' if cert['passed'] else 'NOT passed'}")
+    grid = data["grid"]
+    lines.append(f"  grid      T = {grid['final_time_s']:.6f} s (N = {grid['intervals']}, "
+                 f"{grid['iterations']} iterations, {grid['solve_time_s'] * 1e3:.0f} ms)")
+    lines.append(f"  residual sway: linear {data['residual_sway_deg']:.2e} deg, nonlinear "
+                 f"pendulum {data['residual_sway_nonlinear_deg']:.3g} deg")
+    lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'sway lin.':>11} "
+                 f"{'sway nonlin.':>13}")
+    for name, row in data["baselines"].items():
+        if not row["available"]:
+            lines.append(f"  {name:<20} unavailable: {row['reason']}")
+            continue
+        penalty = row["penalty_percent"]
+        lines.append(
+            f"  {name:<20} {row['time_s']:>10.4f} "
+            f"{'-' if penalty is None else f'{penalty:+.2f} %':>9} "
+            f"{row['residual_sway_deg']:>7.1e} deg {_deg(row['residual_sway_nonlinear_deg']):>9}"
+            f" deg" + (f"  ({'; '.join(row['notes'])})" if row["notes"] else ""))
+    robust = data["robust"]
+    if robust is not None:
+        lines.append(f"  robust variant (zero d(sway)/d(l)): T = {robust['final_time_s']:.6f} s,"
+                     f" penalty {robust['penalty_percent']:+.2f} %, arcs {robust['sequence']}")
+        error = robust["rope_length_error"]
+        worst = ", ".join(f"{k} {v:.3g}" for k, v in robust["worst_residual_sway_deg"].items())
+        lines.append(f"  worst residual sway for rope errors within +-{100 * error:g} %: "
+                     f"{worst} deg")
+    return "\n".join(lines)
+
+
+def report_hoisting(result: HoistingTransferResult,
+                    acceleration: HoistingAccelerationResult | None) -> str:
+    data = result.as_dict()
+    lines = [
+        f"Time-optimal transfer with hoisting: D = {result.distance:g} m, rope "
+        f"{result.initial_rope_length:g} m -> {result.final_rope_length:g} m (limits "
+        f"{result.rope_limits[0]:g}..{result.rope_limits[1]:g} m), hoist <= "
+        f"{result.max_hoist_speed:g} m/s, {result.max_hoist_acceleration:g} m/s^2",
+        f"  optimum   T = {data['final_time_s']:.6f} s ({data['status']}, grid N = "
+        f"{data['grid']['intervals']}, {data['grid']['solve_time_s'] * 1e3:.0f} ms)",
+        f"  re-simulated on model (25) (CVODES): terminal error {data['terminal_error']:.1e}, "
+        f"residual sway {data['residual_sway_deg']:.2e} deg; nonlinear "
+        f"{data['residual_sway_nonlinear_deg']:.3g} deg",
+    ]
+    for name, row in data["baselines"].items():
+        if not row.get("available"):
+            lines.append(f"  {name:<20} unavailable: {row.get('reason', '')}")
+            continue
+        penalty = row.get("penalty_percent")
+        lines.append(f"  {name:<20} {row['time_s']:>10.4f} s "
+                     f"{'-' if penalty is None else f'{penalty:+.2f} %':>9}  sway "
+                     f"{row['residual_sway_deg']:.3g} deg  ({'; '.join(row.get('notes', []))})")
+    if acceleration is not None:
+        acc = acceleration.as_dict()
+        lines.append(
+            f"  accelerating to {acceleration.max_speed:g} m/s while hoisting at "
+            f"{acceleration.hoist_speed:g} m/s (model (25)): optimum "
+            f"{acc['optimal_acceleration_time_s']:.6f} s, switches "
+            + ", ".join(f"{t:.6f}" for t in acc["switch_times_s"]) + " s")
+        pattern = acc["double_stage"]
+        if pattern["available"]:
+            lines.append(
+                f"  double-stage pattern: {pattern['acceleration_time_s']:.6f} s "
+                f"({pattern['time_penalty_percent']:+.2f} %), residual sway on model (25) "
+                f"{pattern['residual_sway_model25_deg']:.4g} deg (on its design model (30) "
+                f"{pattern['residual_sway_damped_model30_deg']:.1e} deg)")
+        else:
+            lines.append(f"  double-stage pattern unavailable: {pattern['reason']}")
+    return "\n".join(lines)
+
+
+def _sensitivity_path(path: str) -> Path:
+    target = Path(path)
+    return target.with_name(f"{target.stem}_sensitivity{target.suffix or '.png'}")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.hoist_to is not None:
+        if args.robust is not None:
+            raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "
+                                        "with --hoist-to", args.robust)
+        result = solve_hoisting_transfer(
+            distance=args.distance, initial_rope_length=args.rope_length,
+            final_rope_length=args.hoist_to, max_speed=args.max_speed,
+            max_acceleration=args.max_accel, max_hoist_speed=args.hoist_speed,
+            max_hoist_acceleration=args.hoist_accel,
+            rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
+            gravity=args.gravity, intervals=args.intervals,
+            options=SolverOptions(max_iterations=args.max_iterations),
+        )
+        acceleration = None
+        if result.success and args.max_speed / args.max_accel < abs(
+                args.hoist_to - args.rope_length) / args.hoist_speed:
+            acceleration = hoisting_acceleration(
+                initial_rope_length=args.rope_length, final_rope_length=args.hoist_to,
+                hoist_speed=args.hoist_speed, max_speed=args.max_speed,
+                max_acceleration=args.max_accel, gravity=args.gravity)
+        if args.json:
+            data = result.as_dict()
+            data["acceleration_while_hoisting"] = (acceleration.as_dict() if acceleration
+                                                   else None)
+            print(json.dumps(data, indent=2, default=_json_default))
+        else:
+            print(report_hoisting(result, acceleration))
+        if args.plot:
+            from crane_ocp.plots.transfer import plot_hoisting_transfer
+
+            plot_hoisting_transfer(result, path=args.plot)
+            if not args.json:
+                print(f"figure written to {args.plot}")
+    else:
+        result = solve_transfer(
+            distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
+            max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,
+            refine_structure=not args.no_refine, robust=args.robust,
+            options=SolverOptions(max_iterations=args.max_iterations),
+        )
+        if args.json:
+            print(json.dumps(result.as_dict(), indent=2, default=_json_default))
+        else:
+            print(report(result))
+        if args.plot:
+            from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
+
+            plot_transfer(result, path=args.plot)
+            written = [args.plot]
+            if args.robust is not None:
+                sensitivity = _sensitivity_path(args.plot)
+                plot_sensitivity(result.sensitivity(), rope_length_error=args.robust,
+                                 path=sensitivity)
+                written.append(str(sensitivity))
+            if not args.json:
+                print("figure written to " + ", ".join(written))
+    if not result.success:
+        print(f"crane-ocp transfer: solver failed: {result.status}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return float(value)

@@ -1,0 +1,524 @@
+"""Parameter sweeps of the acceleration and transfer problems on built parametric problems.
+
+:func:`sweep` solves Hong's acceleration problem (both modes) and the rest-to-rest transfer
+for every combination of rope length, maximum speed and maximum acceleration, and sets the
+closed forms of :mod:`crane_ocp.patterns` and the recipes of :mod:`crane_ocp.baselines` beside
+the optima. Each worker builds every NLP once (rope length and gravity are NLP parameters,
+speed and acceleration limits are bounds) and walks its share of the cases in order, each
+solve warm-started from the previous one.
+
+Parallel runs
+-------------
+The cases are cut into contiguous chunks (consecutive rope lengths, so warm starts stay
+good) and each chunk is one task ``executor.submit(run_chunk, chunk, settings)``. Any
+:class:`concurrent.futures.Executor` works; ``workers > 1`` without an executor uses a local
+:class:`~concurrent.futures.ProcessPoolExecutor`. The task function and its arguments are
+plain picklable objects, so the same call runs on a cluster:
+
+Dask (``distributed``)::
+
+    from distributed import Client
+    client = Client("tcp://scheduler:8786")          # or Client() for a local cluster
+    result = sweep(rope_lengths, executor=client.get_executor(), chunk_size=4)
+
+Ray, through its multiprocessing-compatible pool and :class:`PoolExecutor`::
+
+    import ray
+    from ray.util.multiprocessing import Pool
+    ray.init(address="auto")
+    result = sweep(rope_lengths, executor=PoolExecutor(Pool()), chunk_size=4)
+
+(:class:`PoolExecutor` adapts anything with ``apply_async(fn, args, kwds, callback,
+error_callback)`` -- :class:`multiprocessing.pool.Pool` and Ray's pool alike -- to the
+executor interface.) Workers must have crane_ocp installed; each builds its NLPs once per
+process and reuses them for every chunk it receives. Workers must be processes, not threads:
+the CasADi functions of one process (solvers, cached integrators) are not thread-safe, so
+thread pools are refused (Dask workers started with ``--nthreads 1``; Ray tasks are
+processes).
+
+Results: :class:`SweepResult` with one :class:`SweepRow` per case, written as CSV and JSON,
+and figures of the times against rope length (every pattern, every recipe and the optima)
+and of the switching angles xi and eta (closed form against numerical).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import itertools
+import json
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from multiprocessing.pool import ThreadPool
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.baselines import BASELINES, Baseline, transfer_baselines
+from crane_ocp.errors import (
+    InvalidParameterError,
+    ValidityError,
+    require_integer,
+    require_positive,
+)
+from crane_ocp.models import GRAVITY
+from crane_ocp.patterns import BangBang, BangOffBang, SteppedFirst, SteppedSecond, Trapezoidal
+from crane_ocp.problems.acceleration import AccelerationSolver
+from crane_ocp.problems.transfer import TransferSolver
+
+__all__ = [
+    "SweepSettings",
+    "SweepRow",
+    "SweepResult",
+    "PoolExecutor",
+    "sweep",
+    "run_chunk",
+    "PATTERN_COLUMNS",
+    "BASELINE_COLUMNS",
+]
+
+#: Closed-form acceleration patterns in the sweep, column name -> pattern class.
+PATTERN_COLUMNS = {
+    "trapezoidal": Trapezoidal,
+    "stepped_1": SteppedFirst,
+    "stepped_2": SteppedSecond,
+    "bang_bang": BangBang,
+    "bang_off_bang": BangOffBang,
+}
+#: Transfer baselines in the sweep, column name -> baseline name.
+BASELINE_COLUMNS = {name.replace("-", "_"): name for name in BASELINES}
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """What every case of a sweep solves.
+
+    Attributes
+    ----------
+    distance : float
+        Transfer distance D (m).
+    gravity : float
+        g (m/s^2).
+    acceleration_intervals, transfer_intervals : int
+        Control intervals N of the two grid problems.
+    acceleration, transfer : bool
+        Which problems to solve.
+    refine : bool
+        Refine the switching structures.
+    warm_start : bool
+        Start each solve from the previous case's solution (same worker, same chunk).
+    """
+
+    distance: float = 50.0
+    gravity: float = GRAVITY
+    acceleration_intervals: int = 100
+    transfer_intervals: int = 150
+    acceleration: bool = True
+    transfer: bool = True
+    refine: bool = True
+    warm_start: bool = True
+
+    def __post_init__(self) -> None:
+        require_positive("SweepSettings.distance", self.distance)
+        require_positive("SweepSettings.gravity", self.gravity)
+        require_integer("SweepSettings.acceleration_intervals", self.acceleration_intervals,
+                        minimum=2)
+        require_integer("SweepSettings.transfer_intervals", self.transfer_intervals, minimum=2)
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One case of a sweep. Times in s, angles in rad; ``nan`` where not available.
+
+    ``accel_<pattern>_s`` are closed-form acceleration times of the patterns (``nan``
+    outside their validity); ``accel_optimum_<mode>_s`` the refined numerical optima of the
+    acceleration problem with ``|u| <= a_max`` (bang-bang) and ``0 <= u <= a_max``
+    (bang-off-bang); ``xi_/eta_<mode>_closed|numeric`` the switching angles of eqs. (20)-(24)
+    and of the refined optimum (``nan`` when its structure is not ``+ * +``);
+    ``transfer_optimum_s`` the refined optimal transfer and ``transfer_<baseline>_s`` the
+    recipes' times.
+    """
+
+    rope_length: float
+    max_speed: float
+    max_acceleration: float
+    distance: float
+    accel_trapezoidal_s: float = math.nan
+    accel_stepped_1_s: float = math.nan
+    accel_stepped_2_s: float = math.nan
+    accel_bang_bang_s: float = math.nan
+    accel_bang_off_bang_s: float = math.nan
+    accel_optimum_bang_bang_s: float = math.nan
+    accel_optimum_bang_off_bang_s: float = math.nan
+    xi_bang_bang_closed: float = math.nan
+    xi_bang_bang_numeric: float = math.nan
+    eta_bang_bang_closed: float = math.nan
+    eta_bang_bang_numeric: float = math.nan
+    xi_bang_off_bang_closed: float = math.nan
+    xi_bang_off_bang_numeric: float = math.nan
+    eta_bang_off_bang_closed: float = math.nan
+    eta_bang_off_bang_numeric: float = math.nan
+    accel_success: bool = False
+    transfer_optimum_s: float = math.nan
+    transfer_sequence: str = ""
+    transfer_certified: bool = False
+    transfer_success: bool = False
+    transfer_hong_bang_bang_s: float = math.nan
+    transfer_hong_bang_off_bang_s: float = math.nan
+    transfer_hong_trapezoidal_s: float = math.nan
+    transfer_unshaped_s: float = math.nan
+    transfer_zv_s: float = math.nan
+    transfer_zvd_s: float = math.nan
+    solve_time_s: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        """Field name -> value, ``nan`` as ``None`` (JSON has no NaN)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = None if isinstance(value, float) and math.isnan(value) else value
+        return out
+
+
+# ------------------------------------------------------------------------- worker side
+_LOCAL = threading.local()
+
+
+def _solvers(settings: SweepSettings) -> dict[str, Any]:
+    """The built solvers of this process and thread (built on first use, then reused)."""
+    cache = getattr(_LOCAL, "solvers", None)
+    if cache is None:
+        cache = _LOCAL.solvers = {}
+    key = (settings.acceleration_intervals, settings.transfer_intervals,
+           settings.acceleration, settings.transfer)
+    if key not in cache:
+        built: dict[str, Any] = {}
+        if settings.acceleration:
+            for mode in ("bang-bang", "bang-off-bang"):
+                built[mode] = AccelerationSolver(mode=mode,
+                                                 intervals=settings.acceleration_intervals)
+        if settings.transfer:
+            built["transfer"] = TransferSolver(intervals=settings.transfer_intervals)
+        cache[key] = built
+    return cache[key]
+
+
+def _closed_form_times(length: float, speed: float, accel: float,
+                       gravity: float) -> dict[str, float]:
+    out = {}
+    for column, kind in PATTERN_COLUMNS.items():
+        try:
+            out[f"accel_{column}_s"] = kind(rope_length=length, max_speed=speed,
+                                            max_acceleration=accel,
+                                            gravity=gravity).acceleration_time
+        except ValidityError:
+            out[f"accel_{column}_s"] = math.nan
+    return out
+
+
+def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
+                solvers: dict[str, Any]) -> SweepRow:
+    length, speed, accel = case
+    g = settings.gravity
+    start = time.perf_counter()
+    values: dict[str, Any] = _closed_form_times(length, speed, accel, g)
+    if settings.acceleration:
+        ok = True
+        for mode in ("bang-bang", "bang-off-bang"):
+            column = mode.replace("-", "_")
+            result = solvers[mode].solve(rope_length=length, max_speed=speed,
+                                         max_acceleration=accel, gravity=g,
+                                         refine_structure=settings.refine,
+                                         warm_start=settings.warm_start)
+            ok = ok and result.success
+            numeric = result.refined if result.refined is not None else result.grid
+            values[f"accel_optimum_{column}_s"] = numeric.final_time if result.success \
+                else math.nan
+            if result.analytic is not None:
+                values[f"xi_{column}_closed"] = result.analytic.xi
+                values[f"eta_{column}_closed"] = result.analytic.eta
+            if result.success and numeric.xi is not None:
+                values[f"xi_{column}_numeric"] = numeric.xi
+                values[f"eta_{column}_numeric"] = numeric.eta
+        values["accel_success"] = ok
+    if settings.transfer:
+        result = solvers["transfer"].solve(distance=settings.distance, rope_length=length,
+                                           max_speed=speed, max_acceleration=accel, gravity=g,
+                                           refine_structure=settings.refine,
+                                           warm_start=settings.warm_start, baselines=False,
+                                           nonlinear=False)
+        values["transfer_success"] = result.success
+        values["transfer_optimum_s"] = result.final_time if result.success else math.nan
+        values["transfer_sequence"] = result.sequence
+        values["transfer_certified"] = bool(result.refinement is not None
+                                            and result.refinement.certificate.passed())
+        recipes = transfer_baselines(distance=settings.distance, rope_length=length,
+                                     max_speed=speed, max_acceleration=accel, gravity=g,
+                                     nonlinear=False)
+        for column, name in BASELINE_COLUMNS.items():
+            item = recipes[name]
+            values[f"transfer_{column}_s"] = (item.total_time if isinstance(item, Baseline)
+                                              else math.nan)
+    values["solve_time_s"] = time.perf_counter() - start
+    return SweepRow(length, speed, accel, settings.distance, **values)
+
+
+def run_chunk(cases: Sequence[tuple[float, float, float]],
+              settings: SweepSettings) -> list[SweepRow]:
+    """Solve consecutive cases ``(rope_length m, max_speed m/s, max_acceleration m/s^2)`` on
+    this process's built problems, warm-starting each from the previous one.
+
+    This is the task a sweep submits to its executor.
+    """
+    solvers = _solvers(settings)
+    return [_solve_case(tuple(map(float, case)), settings, solvers) for case in cases]
+
+
+class PoolExecutor(concurrent.futures.Executor):
+    """A :class:`concurrent.futures.Executor` on top of a ``multiprocessing``-style pool.
+
+    Parameters
+    ----------
+    pool : object
+        Anything with ``apply_async(fn, args, kwds, callback, error_callback)``:
+        :class:`multiprocessing.pool.Pool`, :class:`multiprocessing.pool.ThreadPool`,
+        ``ray.util.multiprocessing.Pool``. The pool is not closed by :meth:`shutdown`.
+    """
+
+    def __init__(self, pool: Any) -> None:
+        if not callable(getattr(pool, "apply_async", None)):
+            raise InvalidParameterError("pool", "must have an apply_async method", type(pool))
+        self.pool = pool
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any,
+               **kwargs: Any) -> concurrent.futures.Future:
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        future.set_running_or_notify_cancel()
+        self.pool.apply_async(fn, args, kwargs, callback=future.set_result,
+                              error_callback=future.set_exception)
+        return future
+
+
+# ------------------------------------------------------------------------------ results
+@dataclass(frozen=True)
+class SweepResult:
+    """Rows of a sweep with how they were computed.
+
+    Attributes
+    ----------
+    rows : tuple of SweepRow
+        Ordered like the cases (rope length fastest).
+    settings : SweepSettings
+    wall_time : float
+        Elapsed time of the whole sweep (s).
+    workers : int
+        Parallel tasks in flight (1: serial in this process).
+    executor : str
+        Kind of executor used.
+    """
+
+    rows: tuple[SweepRow, ...]
+    settings: SweepSettings
+    wall_time: float
+    workers: int
+    executor: str = "serial"
+    chunks: tuple[int, ...] = field(default=(), repr=False)
+
+    @property
+    def problems_per_second(self) -> float:
+        """Cases per wall-clock second (each case: the problems of :attr:`settings`)."""
+        return len(self.rows) / self.wall_time if self.wall_time > 0 else math.inf
+
+    def column(self, name: str) -> np.ndarray:
+        """Values of one :class:`SweepRow` field over the rows."""
+        if name not in {f.name for f in dataclasses.fields(SweepRow)}:
+            raise InvalidParameterError("name", "is not a SweepRow field", name)
+        return np.array([getattr(row, name) for row in self.rows])
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "settings": dataclasses.asdict(self.settings),
+            "wall_time_s": self.wall_time,
+            "workers": self.workers,
+            "executor": self.executor,
+            "cases": len(self.rows),
+            "problems_per_second": self.problems_per_second,
+            "rows": [row.as_dict() for row in self.rows],
+        }
+
+    def write_csv(self, path: str | Path) -> Path:
+        """One line per case, one column per :class:`SweepRow` field (``nan`` empty)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        names = [f.name for f in dataclasses.fields(SweepRow)]
+        with path.open("w", newline="") as stream:
+            writer = csv.DictWriter(stream, fieldnames=names)
+            writer.writeheader()
+            for row in self.rows:
+                writer.writerow({k: ("" if v is None else v) for k, v in row.as_dict().items()})
+        return path
+
+    def write_json(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.as_dict(), indent=2))
+        return path
+
+    def write(self, directory: str | Path, *, stem: str = "sweep",
+              plots: bool = True) -> dict[str, Path]:
+        """Write ``<stem>.csv``, ``<stem>.json`` and the figures ``<stem>_times.png`` and
+        ``<stem>_angles.png`` into ``directory``; returns the paths by kind."""
+        directory = Path(directory)
+        out = {"csv": self.write_csv(directory / f"{stem}.csv"),
+               "json": self.write_json(directory / f"{stem}.json")}
+        if plots:
+            from crane_ocp.plots.transfer import plot_sweep_angles, plot_sweep_times
+
+            out["times"] = directory / f"{stem}_times.png"
+            plot_sweep_times(self, path=out["times"])
+            if self.settings.acceleration:
+                out["angles"] = directory / f"{stem}_angles.png"
+                plot_sweep_angles(self, path=out["angles"])
+        return out
+
+
+# ------------------------------------------------------------------------------- driver
+def _values(name: str, values: float | Iterable[float]) -> tuple[float, ...]:
+    items = (values,) if isinstance(values, (int, float)) else tuple(values)
+    if not items:
+        raise InvalidParameterError(name, "must not be empty", items)
+    out = []
+    for item in items:
+        if isinstance(item, bool):
+            raise InvalidParameterError(name, "must hold numbers", item)
+        number = float(item)
+        if not math.isfinite(number) or number <= 0.0:
+            raise InvalidParameterError(name, "every value must be finite and > 0", item)
+        out.append(number)
+    return tuple(out)
+
+
+def sweep(
+    rope_lengths: float | Iterable[float],
+    *,
+    max_speeds: float | Iterable[float] = 3.0,
+    max_accelerations: float | Iterable[float] = 1.0,
+    settings: SweepSettings | None = None,
+    workers: int = 1,
+    executor: concurrent.futures.Executor | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int, SweepRow], None] | None = None,
+) -> SweepResult:
+    """Solve every combination of rope length (m), maximum speed (m/s), maximum acceleration
+    (m/s^2).
+
+    Parameters
+    ----------
+    rope_lengths, max_speeds, max_accelerations : float or iterable of float
+        Values, each finite and > 0. Rope length varies fastest, so consecutive cases (one
+        chunk) differ only in rope length.
+    settings : SweepSettings, optional
+        What to solve (default: both problems, refined, warm-started, D = 50 m).
+    workers : int
+        Tasks in flight. 1 (default) runs in this process; more start a local
+        :class:`~concurrent.futures.ProcessPoolExecutor` with that many processes unless
+        ``executor`` is given.
+    executor : concurrent.futures.Executor, optional
+        Where to run the chunks (see the module docstring for Dask and Ray); it is not shut
+        down here. Tasks must run in separate processes (CasADi functions are not
+        thread-safe): thread pools are refused.
+    chunk_size : int, optional
+        Cases per task; default: the cases split evenly over ``2 * workers`` tasks (one task
+        when serial).
+    progress : callable, optional
+        ``progress(done, total, row)`` after every finished case (serial) or chunk (parallel:
+        called for each row of the chunk).
+
+    Returns
+    -------
+    SweepResult
+    """
+    settings = settings or SweepSettings()
+    lengths = _values("rope_lengths", rope_lengths)
+    speeds = _values("max_speeds", max_speeds)
+    accels = _values("max_accelerations", max_accelerations)
+    workers = require_integer("workers", workers, minimum=1)
+    if not settings.acceleration and not settings.transfer:
+        raise InvalidParameterError("settings", "choose the acceleration or the transfer "
+                                    "problem (or both)", settings)
+    cases = [(length, speed, accel) for speed, accel in itertools.product(speeds, accels)
+             for length in lengths]
+    total = len(cases)
+    parallel = executor is not None or workers > 1
+    if chunk_size is None:
+        chunk_size = total if not parallel else max(1, math.ceil(total / (2 * workers)))
+    chunk_size = require_integer("chunk_size", chunk_size, minimum=1)
+    chunks = [cases[i:i + chunk_size] for i in range(0, total, chunk_size)]
+    start = time.perf_counter()
+    rows: list[SweepRow] = []
+    if not parallel:
+        solvers = _solvers(settings)
+        for case in cases:
+            rows.append(_solve_case(case, settings, solvers))
+            if progress is not None:
+                progress(len(rows), total, rows[-1])
+        return SweepResult(tuple(rows), settings, time.perf_counter() - start, 1, "serial",
+                           (total,))
+    if _uses_threads(executor):
+        raise InvalidParameterError(
+            "executor", "must run tasks in separate processes: CasADi functions (solvers, "
+            "integrators) are shared inside a process and are not thread-safe",
+            type(executor).__name__)
+    own = executor is None
+    pool = executor or concurrent.futures.ProcessPoolExecutor(max_workers=workers)
+    try:
+        futures = {pool.submit(run_chunk, chunk, settings): i for i, chunk in enumerate(chunks)}
+        results: dict[int, list[SweepRow]] = {}
+        done = 0
+        for future in _completed(list(futures)):
+            chunk_rows = future.result()
+            results[futures[future]] = chunk_rows
+            for row in chunk_rows:
+                done += 1
+                if progress is not None:
+                    progress(done, total, row)
+    finally:
+        if own:
+            pool.shutdown()
+    for i in range(len(chunks)):
+        rows += results[i]
+    kind = "local processes" if own else type(pool).__name__
+    return SweepResult(tuple(rows), settings, time.perf_counter() - start,
+                       workers if own else max(workers, 1), kind,
+                       tuple(len(c) for c in chunks))
+
+
+def _uses_threads(executor: Any) -> bool:
+    """True for the standard thread-based executors and pools (not safe here)."""
+    if isinstance(executor, concurrent.futures.ThreadPoolExecutor):
+        return True
+    return isinstance(executor, PoolExecutor) and isinstance(executor.pool, ThreadPool)
+
+
+def _completed(futures: list[Any]) -> Iterable[Any]:
+    """Futures in completion order when they are standard futures, else in order."""
+    if all(isinstance(f, concurrent.futures.Future) for f in futures):
+        return concurrent.futures.as_completed(futures)
+    return iter(futures)
+
+
+def default_workers() -> int:
+    """Processes for a local parallel sweep: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+__all__ += ["default_workers"]

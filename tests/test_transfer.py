@@ -1,0 +1,367 @@
+"""Time-optimal transfers against references that do not use IPOPT.
+
+Global optimality of the linear transfer: for a fixed duration T and a uniform grid of N
+piecewise-constant accelerations, the largest distance reachable from rest to rest without
+sway under the bounds is a linear program (exact sin/cos discretisation, written here,
+solved by HiGHS through casadi.conic). Every such control is admissible, so no grid may reach
+the distance in less than the optimal time, and finer nested grids must approach it from
+above; bisection on T gives each grid's minimum time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from crane_ocp import errors
+from crane_ocp.cli.main import main
+from crane_ocp.models import linear_pendulum
+from crane_ocp.patterns import BangBang
+from crane_ocp.problems import transfer as transfer_module
+from crane_ocp.problems.transfer import (
+    TransferSolver,
+    hoisting_acceleration,
+    hoisting_transfer_problem,
+    robust_pendulum,
+    sensitivity_model,
+    solve_hoisting_transfer,
+    solve_transfer,
+    transfer_problem,
+)
+from crane_ocp.simulate import propagate_linear_pendulum
+
+G = 9.81
+
+
+# ------------------------------------------------------------------ independent LP reference
+def _transition(h: float, rope: float) -> tuple[np.ndarray, np.ndarray]:
+    """x(h) = Phi x + Gamma u for [position, speed, phi, phi'] and constant u (sin/cos)."""
+    w = math.sqrt(G / rope)
+    c, s = math.cos(w * h), math.sin(w * h)
+    phi = np.array([[1, h, 0, 0], [0, 1, 0, 0], [0, 0, c, s / w], [0, 0, -w * s, c]])
+    gamma = np.array([h * h / 2, h, -(1 - c) / G, -w * s / G])
+    return phi, gamma
+
+
+_LP_CACHE: dict[int, ca.Function] = {}
+
+
+def max_distance(duration: float, n: int, rope: float, vmax: float, amax: float) -> float:
+    """Largest rest-to-rest, sway-free distance in ``duration`` s on an ``n``-interval grid."""
+    phi, gamma = _transition(duration / n, rope)
+    nv = n + 4 * (n + 1)  # u_0..u_{n-1}, then x_0..x_n
+    rows, cols, vals = [], [], []
+    for k in range(n):
+        for i in range(4):
+            r = 4 * k + i
+            rows.append(r)
+            cols.append(n + 4 * (k + 1) + i)
+            vals.append(1.0)
+            for j in range(4):
+                rows.append(r)
+                cols.append(n + 4 * k + j)
+                vals.append(-phi[i, j])
+            rows.append(r)
+            cols.append(k)
+            vals.append(-gamma[i])
+    a = ca.DM.triplet(rows, cols, ca.DM(vals), 4 * n, nv)
+    if n not in _LP_CACHE:
+        _LP_CACHE[n] = ca.conic("lp", "highs", {"a": a.sparsity(), "h": ca.Sparsity(nv, nv)},
+                                {"highs": {"output_flag": False}})
+    lbx, ubx = np.full(nv, -np.inf), np.full(nv, np.inf)
+    lbx[:n], ubx[:n] = -amax, amax
+    lbx[n + 1::4], ubx[n + 1::4] = -vmax, vmax  # speed at every node
+    lbx[n:n + 4] = ubx[n:n + 4] = 0.0  # at rest, no sway
+    lbx[n + 4 * n + 1:] = ubx[n + 4 * n + 1:] = 0.0  # at rest, no sway; position free
+    cost = np.zeros(nv)
+    cost[n + 4 * n] = -1.0  # maximise the final position
+    solver = _LP_CACHE[n]
+    out = solver(g=cost, a=a, lba=np.zeros(4 * n), uba=np.zeros(4 * n), lbx=lbx, ubx=ubx)
+    assert solver.stats()["success"]
+    return -float(out["cost"])
+
+
+def grid_minimum_time(n: int, rope: float, distance: float, vmax: float, amax: float,
+                      lower: float, upper: float, tol: float = 2e-7) -> float:
+    """Bisection for the smallest T with max_distance(T) >= distance (monotone in T)."""
+    assert max_distance(lower, n, rope, vmax, amax) < distance
+    assert max_distance(upper, n, rope, vmax, amax) >= distance
+    while upper - lower > tol:
+        middle = 0.5 * (lower + upper)
+        if max_distance(middle, n, rope, vmax, amax) >= distance:
+            upper = middle
+        else:
+            lower = middle
+    return upper
+
+
+@pytest.fixture(scope="module")
+def solver() -> TransferSolver:
+    return TransferSolver(intervals=150)
+
+
+@pytest.mark.parametrize("rope", [20.0, 7.0, 40.0])
+def test_refined_transfer_is_globally_optimal_by_linear_programming(solver, rope):
+    result = solver.solve(distance=50.0, rope_length=rope, max_speed=3.0, max_acceleration=1.0,
+                          baselines=False, nonlinear=False)
+    assert result.success and result.refinement.certificate.passed()
+    t_opt = result.final_time
+    # No piecewise-constant control on a fine grid beats the refined optimum ...
+    assert max_distance(t_opt * (1 - 1e-6), 1200, rope, 3.0, 1.0) < 50.0
+    # ... and nested grids approach it from above (bisection on T).
+    coarse = grid_minimum_time(300, rope, 50.0, 3.0, 1.0, t_opt * (1 - 1e-4), t_opt * 1.002)
+    fine = grid_minimum_time(1200, rope, 50.0, 3.0, 1.0, t_opt * (1 - 1e-4), coarse + 1e-6)
+    assert t_opt - 1e-6 <= fine <= coarse
+    assert fine - t_opt < 1e-4
+    # The grid solution of crane_ocp is feasible for its own grid, hence not below.
+    assert result.grid.final_time >= t_opt - 1e-9
+
+
+def test_structure_cruises_on_the_speed_limit_and_is_time_symmetric(solver):
+    result = solver.solve(distance=50.0, rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                          baselines=False, nonlinear=False)
+    assert result.sequence == "+ 0* - + 0* - + 0* -"
+    arcs = result.structure.arcs
+    cruise = [a for a in arcs if a.held_states]
+    assert len(cruise) == 3 and all(a.held_states == (("speed", 3.0),) for a in cruise)
+    # On a cruise arc the acceleration is exactly zero (speed held at its bound).
+    solution = result.refinement.solution
+    on_cruise = np.isin(solution.interval_stage,
+                        [i for i, a in enumerate(result.refinement.structure.arcs)
+                         if a.held_states and a.duration > 0])
+    assert np.max(np.abs(solution.inputs[0, on_cruise])) < 1e-9
+    # Rest-to-rest with sway-free ends is symmetric under t -> T - t, u -> -u.
+    switches = np.array(result.switch_times)
+    np.testing.assert_allclose(switches + switches[::-1], result.final_time, atol=1e-8)
+    # First arc: full acceleration until the speed limit.
+    assert arcs[0].duration == pytest.approx(3.0, abs=1e-9)
+
+
+def test_residual_sway_on_both_models_against_an_independent_integration(solver):
+    result = solver.solve(distance=50.0, rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                          baselines=False)
+    profile = result.profile
+    # Linear: sway-free by exact propagation.
+    assert result.residual_sway < 1e-9
+    # Nonlinear pendulum integrated by a hand-written RK4 with small steps.
+    l = 20.0
+    x = np.zeros(4)
+
+    def f(state, u):
+        return np.array([state[1], u, state[3],
+                         -(G * math.sin(state[2]) + u * math.cos(state[2])) / l])
+
+    for h_arc, u in zip(profile.durations, profile.values[0], strict=True):
+        steps = max(1, int(math.ceil(h_arc / 2e-3)))
+        h = h_arc / steps
+        for _ in range(steps):
+            k1 = f(x, u)
+            k2 = f(x + h / 2 * k1, u)
+            k3 = f(x + h / 2 * k2, u)
+            k4 = f(x + h * k3, u)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    amplitude = math.hypot(x[2], x[3] / math.sqrt(G / l))
+    assert result.residual_sway_nonlinear == pytest.approx(amplitude, abs=1e-8)
+    assert result.residual_sway_nonlinear > 1e-4  # the swing of the optimum is not small
+
+
+def test_baselines_and_penalties_for_the_paper_numbers():
+    result = solve_transfer(distance=50.0, rope_length=20.0, max_speed=3.0,
+                            max_acceleration=1.0, nonlinear=False)
+    hong = result.baseline("hong-bang-bang")
+    pattern = BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0)
+    assert hong.total_time == pytest.approx(pattern.acceleration_time + 50.0 / 3.0, abs=1e-12)
+    assert hong.penalty_percent(result.final_time) > 5.0
+    table = result.as_dict()["baselines"]
+    for name in ("hong-bang-bang", "hong-bang-off-bang", "hong-trapezoidal", "zv", "zvd"):
+        # The optimum is the fastest sway-free move.
+        assert table[name]["time_s"] > result.final_time
+        assert table[name]["penalty_percent"] > 0.0
+    # The unshaped move is faster but leaves the load swinging.
+    assert table["unshaped"]["time_s"] < result.final_time
+    assert table["unshaped"]["residual_sway_deg"] > 1.0
+
+
+def test_short_move_without_cruise(solver):
+    result = solver.solve(distance=2.0, rope_length=10.0, max_speed=3.0, max_acceleration=1.0,
+                          baselines=False, nonlinear=False)
+    assert result.success and result.refinement.certificate.passed()
+    assert "*" not in result.sequence  # never reaches the speed limit
+    t_opt = result.final_time
+    assert max_distance(t_opt * (1 - 1e-6), 600, 10.0, 3.0, 1.0) < 2.0
+    assert max_distance(t_opt * (1 + 1e-3), 600, 10.0, 3.0, 1.0) > 2.0
+
+
+def test_robust_variant_has_second_order_sensitivity():
+    result = solve_transfer(distance=50.0, rope_length=20.0, max_speed=3.0,
+                            max_acceleration=1.0, robust=0.1, baselines=False, nonlinear=False)
+    robust = result.robust_variant
+    assert robust.success and robust.refinement.certificate.passed()
+    assert robust.final_time > result.final_time  # robustness costs time
+
+    def sway(profile, error):
+        return propagate_linear_pendulum(profile, 20.0 * (1 + error)).residual_amplitude
+
+    # Zero derivative of the final sway w.r.t. l: residual ~ error^2 (ratio 4 when doubling),
+    # against ~ error (ratio 2) for the nominal optimum. Exact propagation, not the optimiser.
+    for sign in (-1, 1):
+        small, double = sway(robust.profile, sign * 2e-3), sway(robust.profile, sign * 4e-3)
+        assert double / small == pytest.approx(4.0, rel=0.02)
+        small, double = sway(result.profile, sign * 2e-3), sway(result.profile, sign * 4e-3)
+        assert double / small == pytest.approx(2.0, rel=0.02)
+    data = result.as_dict()["robust"]
+    assert data["penalty_percent"] == pytest.approx(
+        100 * (robust.final_time / result.final_time - 1))
+    worst = data["worst_residual_sway_deg"]
+    assert worst["robust"] < worst["optimum"]
+
+
+def test_sensitivity_model_matches_finite_differences():
+    model = robust_pendulum()
+    assert model.is_linear and model.nx == 8
+    aug = sensitivity_model(linear_pendulum(), "rope_length")
+    x = np.array([0.1, 0.5, 0.02, -0.01])
+    s = np.array([0.0, 0.0, 0.003, 0.001])
+    u, l, g = 0.7, 12.0, G
+    rhs = aug.evaluate(np.concatenate([x, s]), [u], [l, g])
+    base = linear_pendulum()
+    eps = 1e-6
+    dfdl = (base.evaluate(x, [u], [l + eps, g]) - base.evaluate(x, [u], [l - eps, g])) / (2 * eps)
+    jac = np.array([(base.evaluate(x + eps * e, [u], [l, g]) - base.evaluate(x - eps * e, [u],
+                                                                              [l, g])) / (2 * eps)
+                    for e in np.eye(4)]).T
+    np.testing.assert_allclose(rhs[4:], jac @ s + dfdl, atol=1e-8)
+
+
+def test_solver_reuse_matches_fresh_builds(solver):
+    fresh = TransferSolver(intervals=150).solve(distance=30.0, rope_length=12.0, max_speed=2.5,
+                                                max_acceleration=0.8, baselines=False,
+                                                nonlinear=False)
+    reused = solver.solve(distance=30.0, rope_length=12.0, max_speed=2.5, max_acceleration=0.8,
+                          baselines=False, nonlinear=False, warm_start=True)
+    assert reused.final_time == pytest.approx(fresh.final_time, abs=1e-9)
+
+
+def test_hoisting_transfer_is_exact_on_model_25():
+    result = solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=7.0, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=1.0, max_hoist_acceleration=0.5,
+                                     intervals=100, baselines=False)
+    assert result.success
+    assert result.terminal_error < 1e-5  # RK4 grid, re-simulated by CVODES
+    assert result.residual_sway < math.radians(1e-3)
+    # The hoist must take at least 13 s + 2 s (trapezoid) and the trolley 50/3 + 3 s.
+    assert result.final_time > max(15.0, 50.0 / 3.0 + 3.0)
+    solution = result.solution
+    _, length = solution.sample("rope_length")
+    assert length.min() >= 7.0 - 1e-6 and length.max() <= 20.0 + 1e-6
+
+
+def rk4_model25(profile, l0: float, rate: float, steps_per_second: int = 2000) -> float:
+    """Residual amplitude on l phi'' + 2 l' phi' + g phi = -u with l = l0 + rate t (numpy)."""
+    t = 0.0
+    y = np.zeros(2)
+
+    def f(time, state, u):
+        length = l0 + rate * time
+        return np.array([state[1], -(2 * rate * state[1] + G * state[0] + u) / length])
+
+    for h_arc, u in zip(profile.durations, profile.values[0], strict=True):
+        n = max(1, int(math.ceil(h_arc * steps_per_second)))
+        h = h_arc / n
+        for _ in range(n):
+            k1 = f(t, y, u)
+            k2 = f(t + h / 2, y + h / 2 * k1, u)
+            k3 = f(t + h / 2, y + h / 2 * k2, u)
+            k4 = f(t + h, y + h * k3, u)
+            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t += h
+    return math.hypot(y[0], y[1] / math.sqrt(G / (l0 + rate * t)))
+
+
+def test_hoisting_acceleration_against_double_stage_on_the_exact_model():
+    result = hoisting_acceleration()  # Hong et al.: 20 m -> 7 m at 1 m/s, 3 m/s, 1 m/s^2
+    assert result.success and result.refinement.certificate.passed()
+    data = result.as_dict()
+    pattern = result.double_stage
+    assert pattern.acceleration_time == pytest.approx(7.418, abs=1e-3)  # Table 1
+    assert result.final_time < pattern.acceleration_time
+    # The optimum is sway-free on model (25); the double stage is not (independent RK4).
+    assert rk4_model25(result.profile, 20.0, -1.0) < 1e-7
+    reference = rk4_model25(pattern.profile, 20.0, -1.0)
+    assert math.degrees(reference) == pytest.approx(
+        data["double_stage"]["residual_sway_model25_deg"], abs=1e-6)
+    assert math.degrees(reference) > 1.0
+    # With 0 <= u <= a_max the optimum is slower but still beats the pattern.
+    slower = hoisting_acceleration(mode="bang-off-bang")
+    assert result.final_time < slower.final_time < pattern.acceleration_time
+
+
+BAD = [
+    (lambda: transfer_problem(distance=-50.0, rope_length=20.0, max_speed=3.0,
+                              max_acceleration=1.0), "distance"),
+    (lambda: transfer_problem(distance=50.0, rope_length=float("nan"), max_speed=3.0,
+                              max_acceleration=1.0), "rope_length"),
+    (lambda: transfer_problem(distance=50.0, rope_length=20.0, max_speed=0.0,
+                              max_acceleration=1.0), "max_speed"),
+    (lambda: solve_transfer(distance=50.0, rope_length=20.0, max_speed=3.0,
+                            max_acceleration=-1.0), "max_acceleration"),
+    (lambda: solve_transfer(distance=50.0, rope_length=20.0, max_speed=3.0,
+                            max_acceleration=1.0, robust=1.5), "robust"),
+    (lambda: hoisting_transfer_problem(distance=50.0, initial_rope_length=20.0,
+                                       final_rope_length=25.0, max_speed=3.0,
+                                       max_acceleration=1.0, max_hoist_speed=1.0,
+                                       max_hoist_acceleration=0.5, rope_limits=(5.0, 22.0)),
+     "outside the rope limits"),
+    (lambda: solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=7.0, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=1.0, max_hoist_acceleration=0.5,
+                                     rope_limits=(10.0, 30.0)), "outside the rope limits"),
+    (lambda: solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=7.0, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=1.0, max_hoist_acceleration=0.5,
+                                     rope_limits=(22.0, 5.0)), "shortest must be <= longest"),
+    (lambda: solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=7.0, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=float("nan"), max_hoist_acceleration=0.5),
+     "max_hoist_speed"),
+    (lambda: solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=0.0, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=1.0, max_hoist_acceleration=0.5),
+     "final_rope_length"),
+    (lambda: hoisting_acceleration(max_speed=3.0, max_acceleration=0.2), "max_speed"),
+    (lambda: hoisting_acceleration(final_rope_length=20.0), "final_rope_length"),
+]
+
+
+@pytest.mark.parametrize(("call", "match"), BAD)
+def test_bad_input_fails_before_any_solve(monkeypatch, call, match):
+    def no_build(*args, **kwargs):
+        raise AssertionError("a solver was built for invalid input")
+
+    monkeypatch.setattr(transfer_module, "build", no_build)
+    with pytest.raises(errors.CraneOCPError, match=match):
+        call()
+
+
+def test_cli_json_and_exit_codes(capsys):
+    assert main(["transfer", "--rope-length", "7", "--distance", "50", "--max-speed", "3",
+                 "--max-accel", "1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("success", "status", "final_time_s", "switch_times_s", "residual_sway_deg",
+                "residual_sway_nonlinear_deg", "baselines"):
+        assert key in data
+    assert set(data["baselines"]) == {"hong-bang-bang", "hong-bang-off-bang",
+                                      "hong-trapezoidal", "unshaped", "zv", "zvd"}
+    for row in data["baselines"].values():
+        assert {"time_s", "residual_sway_deg", "penalty_percent"} <= set(row)
+    assert data["success"] and data["final_time_s"] < data["baselines"]["zv"]["time_s"]
+    assert main(["transfer", "--distance", "-1"]) == 2
+    assert "distance" in capsys.readouterr().err
+    assert main(["transfer", "--hoist-to", "30", "--rope-limits", "5", "25"]) == 2
+    assert main(["transfer", "--max-iterations", "2"]) == 1
+    assert "solver failed" in capsys.readouterr().err
