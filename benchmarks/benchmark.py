@@ -28,6 +28,7 @@ import numpy as np
 # ``run(quick, progress) -> dict`` with a "rows" list of dataclass rows.
 SECTIONS = {
     "bench_accel": "Minimum-time acceleration (Hong et al.)",
+    "bench_crane3d": "Time-optimal 3D transfer (Ban et al. crane, three variants)",
     "bench_transfer": "Rest-to-rest transfer: optimum, recipes, hoisting, sweeps",
 }
 

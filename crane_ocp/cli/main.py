@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from crane_ocp.errors import CraneOCPError
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
-_COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "report",
+_COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
                                      "transfer", "sweep")
 
 

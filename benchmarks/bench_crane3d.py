@@ -1,0 +1,156 @@
+"""Benchmark section: time-optimal 3D transfer of Ban et al.'s crane (16).
+
+The move (0, 0, 20) -> (20, 10, 12) (x m, y m, l m) at rest, +-10 V, RK4 with 2 steps per
+interval, N = 50, 100, 200 intervals over the two stages, for every variant:
+
+* build: transcription and IPOPT set-up of the minimum-time NLP (once per variant and N);
+* solve: median wall time of repeated minimum-time solves on the built NLP (cold start);
+* iterations, final time, and the final-time error against the closed-form minimum time of
+  the hoist, which decides this move (bang-bang -10 V / +10 V of a first-order drive:
+  ``T = |dl| / c + 2 tau ln(2 - exp(-t1 / tau))`` with ``c = r K U``, ``t1 = T - tau ln(...)``);
+* the lexicographic second solve (minimum effort at the minimum time) and the complete
+  comparison of the three variants with checks (one figure each, at N = 100).
+
+Target of issue 5: a 3D transfer at N = 100 solves in under one second.
+
+The rows are independent cold-start solves: the grid problem has local optima (IPOPT may or
+may not put a node on the hoist's switch), visible as a larger ``hoist_bound_error_s``;
+:meth:`~crane_ocp.problems.crane3d.TransferSolver.compare` (the summary's comparison) re-solves
+the unconstrained problem from a faster constrained variant.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib.figure
+
+from crane_ocp.models import overhead_crane
+from crane_ocp.problems.crane3d import VARIANTS, TransferSolver, transfer_spec
+
+START = (0.0, 0.0, 20.0)
+TARGET = (20.0, 10.0, 12.0)
+VOLTAGE = 10.0
+
+
+@dataclass
+class Row:
+    variant: str
+    intervals: int
+    build_s: float
+    solve_s: float
+    build_plus_solve_s: float
+    iterations: int
+    final_time_s: float
+    hoist_bound_error_s: float
+    effort_solve_s: float
+    effort_iterations: int
+    success: bool
+
+
+def hoist_minimum_time(rope_change: float, speed: float, time_constant: float) -> float:
+    """Rest-to-rest minimum time (s) of a drive ``l'' = (c u - l')/tau``, ``|u| <= 1``.
+
+    Bang-bang: full voltage for ``t1``, reversed for ``t2 = tau ln(2 - exp(-t1/tau))``; the
+    distance is ``c (t1 - t2)``. Solved for ``t1`` by fixed-point iteration.
+    """
+    t1 = abs(rope_change) / speed
+    for _ in range(100):
+        t2 = time_constant * math.log(2.0 - math.exp(-t1 / time_constant))
+        t1 = abs(rope_change) / speed + t2
+    return t1 + t2
+
+
+def _reference_time() -> float:
+    model = overhead_crane()
+    p = model.parameter_values()
+    speed = p[model.parameter_index("hoist_radius")] * p[model.parameter_index("hoist_gain")]
+    tau = p[model.parameter_index("hoist_time_constant")]
+    return hoist_minimum_time(TARGET[2] - START[2], speed * VOLTAGE, tau)
+
+
+def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
+    """Median wall time of ``repeats`` calls and the last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def rows_for(intervals: int, repeats: int, progress: Callable[[str], None]) -> list[Row]:
+    spec = transfer_spec(start=START, target=TARGET, voltage_limits=VOLTAGE)
+    reference = _reference_time()
+    solver = TransferSolver(intervals=intervals)
+    rows = []
+    for variant in VARIANTS:
+        progress(f"crane3d N={intervals} {variant}")
+        build = solver.minimum_time(spec, variant).build_time  # builds, then solves once
+        solve, first = median_time(lambda v=variant: solver.minimum_time(spec, v), repeats)
+        solver.minimum_effort(spec, variant, first)  # builds the effort NLP
+        effort_s, effort = median_time(lambda v=variant, f=first: solver.minimum_effort(spec, v, f),
+                                       repeats)
+        rows.append(Row(variant, intervals, build, solve, build + solve, first.iterations,
+                        first.final_time, abs(first.final_time - reference),
+                        effort_s, effort.iterations, first.success and effort.success))
+    return rows
+
+
+def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
+    """Run the section; returns rows and summary figures."""
+    repeats = 2 if quick else 7
+    rows: list[Row] = []
+    for n in (50, 100, 200):
+        rows += rows_for(n, repeats, progress)
+    progress("crane3d: complete comparison at N = 100")
+    solver = TransferSolver(intervals=100)
+    start = time.perf_counter()
+    comparison = solver.compare(start=START, target=TARGET)
+    compare_s = time.perf_counter() - start
+    reference = {r.variant: r for r in rows if r.intervals == 100}["unconstrained"]
+    summary = {
+        "hoist_closed_form_time_s": _reference_time(),
+        "unconstrained_N100_solve_s": reference.solve_s,
+        "unconstrained_N100_build_plus_solve_s": reference.build_plus_solve_s,
+        "target_N100_solve_under_1s": reference.solve_s < 1.0,
+        "target_N100_build_plus_solve_under_1s": reference.build_plus_solve_s < 1.0,
+        "comparison_N100_wall_s": compare_s,
+        "comparison_time_costs_s": comparison.time_costs(),
+        "comparison_lyapunov_max_violation": {
+            r.variant: r.lyapunov_violation for r in comparison.results},
+        "comparison_residual_swing_nonlinear_deg": {
+            r.variant: math.degrees(r.swing["residual_nonlinear"]) for r in comparison.results},
+    }
+    return {"rows": rows, "summary": summary}
+
+
+def plot(result: dict[str, Any], path: Path) -> None:
+    """Solve time and iterations against N per variant."""
+    rows = result["rows"]
+    fig = matplotlib.figure.Figure(figsize=(11, 4), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    for i, variant in enumerate(VARIANTS):
+        sel = [r for r in rows if r.variant == variant]
+        n = [r.intervals for r in sel]
+        ax1.loglog(n, [r.solve_s for r in sel], marker="o", color=f"C{i}",
+                   label=f"{variant} solve")
+        ax1.loglog(n, [r.build_s for r in sel], marker="s", linestyle="--", color=f"C{i}",
+                   label=f"{variant} build")
+        ax2.semilogx(n, [r.iterations for r in sel], marker="o", color=f"C{i}", label=variant)
+    ax1.axhline(1.0, color="black", linewidth=0.8, linestyle=":", label="1 s target")
+    ax1.set_xlabel("intervals N")
+    ax1.set_ylabel("wall time (median) [s]")
+    ax2.set_xlabel("intervals N")
+    ax2.set_ylabel("IPOPT iterations (minimum time)")
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("3D transfer (0, 0, 20) -> (20, 10, 12), minimum time")
+    fig.savefig(path, dpi=130)
