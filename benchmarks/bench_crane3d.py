@@ -15,7 +15,7 @@ Target of issue 5: a 3D transfer at N = 100 solves in under one second.
 
 The rows are independent cold-start solves: the grid problem has local optima (IPOPT may or
 may not put a node on the hoist's switch), visible as a larger ``hoist_bound_error_s``;
-:meth:`~crane_ocp.problems.crane3d.TransferSolver.compare` (the summary's comparison) re-solves
+:meth:`~crane_ocp.problems.crane3d.Crane3DSolver.compare` (the summary's comparison) re-solves
 the unconstrained problem from a faster constrained variant.
 """
 
@@ -32,7 +32,7 @@ from typing import Any
 import matplotlib.figure
 
 from crane_ocp.models import overhead_crane
-from crane_ocp.problems.crane3d import VARIANTS, TransferSolver, transfer_spec
+from crane_ocp.problems.crane3d import VARIANTS, Crane3DSolver, crane3d_spec
 
 START = (0.0, 0.0, 20.0)
 TARGET = (20.0, 10.0, 12.0)
@@ -86,9 +86,9 @@ def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
 
 
 def rows_for(intervals: int, repeats: int, progress: Callable[[str], None]) -> list[Row]:
-    spec = transfer_spec(start=START, target=TARGET, voltage_limits=VOLTAGE)
+    spec = crane3d_spec(start=START, target=TARGET, voltage_limits=VOLTAGE)
     reference = _reference_time()
-    solver = TransferSolver(intervals=intervals)
+    solver = Crane3DSolver(intervals=intervals)
     rows = []
     for variant in VARIANTS:
         progress(f"crane3d N={intervals} {variant}")
@@ -110,7 +110,7 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
     for n in (50, 100, 200):
         rows += rows_for(n, repeats, progress)
     progress("crane3d: complete comparison at N = 100")
-    solver = TransferSolver(intervals=100)
+    solver = Crane3DSolver(intervals=100)
     start = time.perf_counter()
     comparison = solver.compare(start=START, target=TARGET)
     compare_s = time.perf_counter() - start

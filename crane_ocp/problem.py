@@ -107,7 +107,9 @@ class PathConstraint:
             raise InvalidParameterError(
                 "PathConstraint.enforce", "must be 'intervals' or 'nodes'", self.enforce
             )
-        expression = ca.SX(self.expression)
+        # Keep the caller's object: built problems recognise a constraint by its expression.
+        expression = (self.expression if isinstance(self.expression, ca.SX)
+                      else ca.SX(self.expression))
         if expression.numel() != 1:
             raise InvalidParameterError("PathConstraint.expression", "must be scalar", self.name)
         object.__setattr__(self, "expression", expression)

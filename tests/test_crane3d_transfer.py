@@ -22,13 +22,13 @@ from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d import (
     TIME_TOLERANCE,
     VARIANTS,
+    Crane3DSolver,
     LinkSolver,
-    TransferSolver,
-    compare_transfers,
+    compare_crane3d,
+    crane3d_problem,
+    crane3d_spec,
     crane_state,
     spherical_state,
-    transfer_problem,
-    transfer_spec,
 )
 from crane_ocp.simulate import Trajectory
 
@@ -37,14 +37,14 @@ N = 40  # intervals of the test transfers (the CLI default is 100)
 
 
 @pytest.fixture(scope="module")
-def comparison() -> crane3d.TransferComparison:
-    return compare_transfers(start=START, target=TARGET, intervals=N)
+def comparison() -> crane3d.Crane3DComparison:
+    return compare_crane3d(start=START, target=TARGET, intervals=N)
 
 
 @pytest.fixture(scope="module")
-def trolley_move() -> crane3d.TransferComparison:
+def trolley_move() -> crane3d.Crane3DComparison:
     """A move the trolley decides (30 m, no hoisting)."""
-    return compare_transfers(start=(0.0, 0.0, 15.0), target=(30.0, 5.0, 15.0), intervals=N)
+    return compare_crane3d(start=(0.0, 0.0, 15.0), target=(30.0, 5.0, 15.0), intervals=N)
 
 
 def _hoist_bang_bang(change: float, speed: float, tau: float) -> tuple[float, float]:
@@ -58,7 +58,7 @@ def _hoist_bang_bang(change: float, speed: float, tau: float) -> tuple[float, fl
     return t1, t2
 
 
-def _stage_points(result: crane3d.TransferResult, stage: int, points: int = 10) -> np.ndarray:
+def _stage_points(result: crane3d.Crane3DResult, stage: int, points: int = 10) -> np.ndarray:
     """Mask of the re-simulation samples that belong to ``stage`` (the free swing excluded)."""
     mask = np.zeros(result.trajectory.time.size, dtype=bool)
     arcs = result.voltages.durations.size
@@ -133,7 +133,7 @@ def test_the_hoist_decides_the_default_move(comparison):
 
 
 def test_speed_acceleration_and_rope_bounds(comparison):
-    result = TransferSolver(intervals=N).solve(
+    result = Crane3DSolver(intervals=N).solve(
         start=START, target=TARGET, speed_limits=(2.0, None, None),
         acceleration_limits=(1.0, 1.0, None), rope_length_bounds=(11.5, 20.0))
     assert result.success
@@ -150,7 +150,7 @@ def test_speed_acceleration_and_rope_bounds(comparison):
 
 def test_small_angle_and_nonlinear_models_agree_for_small_swings():
     # hoist held (a tiny hoist acceleration bound): (16) drops the term l'' (X - x)/l
-    solver = TransferSolver(intervals=N)
+    solver = Crane3DSolver(intervals=N)
     gentle = solver.solve(start=(0.0, 0.0, 15.0), target=(6.0, 3.0, 15.0),
                           acceleration_limits=(0.2, 0.2, 1e-3))
     assert gentle.success
@@ -231,18 +231,18 @@ def no_solver(monkeypatch):
 def test_invalid_transfers_are_rejected_before_any_solve(no_solver, changes, error):
     arguments = {"start": START, "target": TARGET, **changes}
     with pytest.raises(error):
-        TransferSolver(intervals=N).solve(**arguments)
+        Crane3DSolver(intervals=N).solve(**arguments)
     with pytest.raises(error):
-        compare_transfers(**arguments, intervals=N)
+        compare_crane3d(**arguments, intervals=N)
 
 
 def test_invalid_options_are_rejected(no_solver):
     with pytest.raises(InvalidParameterError):
-        TransferSolver(intervals=3)
+        Crane3DSolver(intervals=3)
     with pytest.raises(InvalidParameterError):
-        TransferSolver(intervals=N).solve(start=START, target=TARGET, variant="fastest")
+        Crane3DSolver(intervals=N).solve(start=START, target=TARGET, variant="fastest")
     with pytest.raises(InvalidParameterError):
-        transfer_problem(transfer_spec(start=START, target=TARGET), variant="lyapunov")
+        crane3d_problem(crane3d_spec(start=START, target=TARGET), variant="lyapunov")
     with pytest.raises(InfeasibleProblemError):  # vmax = 3 m/s needs r K U > 3 m/s
         LinkSolver(intervals=N).solve(voltage_limit=10.0)
     with pytest.raises(InvalidParameterError):

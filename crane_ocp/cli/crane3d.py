@@ -9,7 +9,7 @@ import math
 import sys
 from typing import Any
 
-from crane_ocp.problems.crane3d import VARIANTS, TransferComparison, TransferSolver
+from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver
 
 _CHOICES = (*VARIANTS, "all")
 
@@ -107,10 +107,10 @@ def _text(data: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``crane-ocp crane3d``; returns the exit code."""
-    solver = TransferSolver(intervals=args.intervals, substeps=args.substeps,
+    solver = Crane3DSolver(intervals=args.intervals, substeps=args.substeps,
                             minimise_effort=not args.no_effort)
     variants = VARIANTS if args.variant == "all" else (args.variant,)
-    comparison: TransferComparison = solver.compare(
+    comparison: Crane3DComparison = solver.compare(
         start=tuple(args.start), target=tuple(args.target), variants=variants, **_limits(args))
     reference = comparison.reference
     if args.variant == "all":

@@ -18,9 +18,9 @@ from crane_ocp.errors import InvalidParameterError
 from crane_ocp.plots import save_figure
 from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d import (
+    Crane3DComparison,
+    Crane3DResult,
     PendulumLink,
-    TransferComparison,
-    TransferResult,
     arc_crane,
 )
 
@@ -32,16 +32,16 @@ _AXES = (("trolley", "trolley_speed", "-"), ("girder", "girder_speed", "--"),
          ("hoist", "rope_speed", ":"))
 
 
-def _results(result: TransferComparison | TransferResult | Sequence[TransferResult]
-             ) -> list[TransferResult]:
-    if isinstance(result, TransferComparison):
+def _results(result: Crane3DComparison | Crane3DResult | Sequence[Crane3DResult]
+             ) -> list[Crane3DResult]:
+    if isinstance(result, Crane3DComparison):
         return list(result.results)
-    if isinstance(result, TransferResult):
+    if isinstance(result, Crane3DResult):
         return [result]
     items = list(result)
-    if not items or not all(isinstance(r, TransferResult) for r in items):
-        raise InvalidParameterError("result", "must be a TransferComparison, a TransferResult "
-                                    "or a sequence of TransferResult", type(result).__name__)
+    if not items or not all(isinstance(r, Crane3DResult) for r in items):
+        raise InvalidParameterError("result", "must be a Crane3DComparison, a Crane3DResult "
+                                    "or a sequence of Crane3DResult", type(result).__name__)
     return items
 
 
@@ -51,7 +51,7 @@ def _steps(axis: object, durations: np.ndarray, values: np.ndarray, **style: obj
 
 
 def transfer_figure(
-    result: TransferComparison | TransferResult | Sequence[TransferResult],
+    result: Crane3DComparison | Crane3DResult | Sequence[Crane3DResult],
     path: str | os.PathLike[str] | None = None,
 ) -> Figure:
     """Voltages, motor speeds, swing angle and ``V`` (28) of one or more transfer variants.
@@ -63,7 +63,7 @@ def transfer_figure(
 
     Parameters
     ----------
-    result : TransferComparison, TransferResult or sequence of TransferResult
+    result : Crane3DComparison, Crane3DResult or sequence of Crane3DResult
     path : path-like, optional
 
     Returns

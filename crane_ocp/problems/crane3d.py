@@ -3,7 +3,7 @@ Lyapunov motor constraints (30)-(32), and the link to Hong et al.'s pendulum pro
 
 Transfers
 ---------
-:func:`transfer_problem` states the move of :func:`~crane_ocp.models.overhead_crane` (16)
+:func:`crane3d_problem` states the move of :func:`~crane_ocp.models.overhead_crane` (16)
 from ``(x0, y0, l0)`` at rest to ``(x1, y1, l1)`` at rest with the load hanging still (zero
 swing and swing rate in both directions), all three drives moving at once, in minimum time,
 with motor voltage bounds and optional speed, acceleration and rope-length bounds. Every
@@ -41,7 +41,7 @@ between nodes (the dense violation is reported).
 Why a second, lexicographic solve. The time is usually decided by one axis (for the default
 move the hoist: its voltage is bang-bang, one switch); the other axes have slack and their
 minimum-time voltages are not unique, so their "structure" would be an accident of the
-solver. :class:`TransferSolver` therefore solves (1) minimum time ``T*``, then (2) minimum
+solver. :class:`Crane3DSolver` therefore solves (1) minimum time ``T*``, then (2) minimum
 control effort ``integral of (u_x^2 + u_y^2 + u_z^2) dt`` (V^2 s) subject to the same
 constraints and the total time ``T* (1 + EFFORT_TIME_SLACK)`` (relative slack 1e-6: at exactly
 ``T*`` the deciding axis has a single feasible control and the NLP is degenerate). The stage
@@ -52,7 +52,7 @@ boundary stays free and the total is pinned by a clock state; the braking stage 
 Local optima. The grid problem has local optima: with free stage durations IPOPT may or may
 not put a node on the switch of the deciding axis (a few ms apart at N = 200), and a
 constrained variant can then come out faster than the unconstrained one.
-:meth:`TransferSolver.compare` re-solves the unconstrained problem from such a variant (whose
+:meth:`Crane3DSolver.compare` re-solves the unconstrained problem from such a variant (whose
 solution is feasible for it), so no variant is reported faster than the unconstrained one
 beyond IPOPT's accuracy (:data:`TIME_TOLERANCE`).
 
@@ -69,10 +69,10 @@ moves the voltages by the RK4 error only (reported as ``voltage_correction_max_V
 (:data:`CHECK_TOLERANCE`) to about 1e-11 m^2/s^3, and the violation of the unprojected voltages
 is reported beside it.
 
-Reports. :class:`TransferResult` re-simulates the projected voltages by CVODES on (16) and,
+Reports. :class:`Crane3DResult` re-simulates the projected voltages by CVODES on (16) and,
 from the mapped initial state (:func:`spherical_state`), on the fully nonlinear
 :func:`~crane_ocp.models.spherical_crane`, followed by one free pendulum period at 0 V; the
-residual swing is the largest total swing angle in that free period. :class:`TransferComparison`
+residual swing is the largest total swing angle in that free period. :class:`Crane3DComparison`
 holds the variants and their time costs against the unconstrained optimum. On (16) the residual
 is the grid error (about 1e-5 deg at N = 100). On the spherical crane it is larger (0.4 deg for
 the default move): the time-optimal move swings by about 15 deg, and (16) drops the term
@@ -164,15 +164,15 @@ __all__ = [
     "LINK_MODES",
     "TIME_TOLERANCE",
     "EFFORT_TIME_SLACK",
-    "TransferSpec",
+    "Crane3DSpec",
     "AxisStructure",
-    "TransferResult",
-    "TransferComparison",
-    "TransferSolver",
-    "transfer_spec",
-    "transfer_problem",
-    "solve_transfer",
-    "compare_transfers",
+    "Crane3DResult",
+    "Crane3DComparison",
+    "Crane3DSolver",
+    "crane3d_spec",
+    "crane3d_problem",
+    "solve_crane3d",
+    "compare_crane3d",
     "crane_state",
     "spherical_state",
     "axis_structure",
@@ -381,10 +381,10 @@ def _per_axis(name: str, value: Any, *, optional: bool) -> tuple[float | None, .
 
 # ---------------------------------------------------------------------------- specs
 @dataclass(frozen=True)
-class TransferSpec:
+class Crane3DSpec:
     """A validated 3D transfer, in SI units.
 
-    Build it with :func:`transfer_spec`, which checks every number before any solve.
+    Build it with :func:`crane3d_spec`, which checks every number before any solve.
 
     Attributes
     ----------
@@ -441,7 +441,7 @@ class TransferSpec:
         return max(times) + 0.25 * period
 
 
-def transfer_spec(
+def crane3d_spec(
     *,
     start: Sequence[float],
     target: Sequence[float],
@@ -450,7 +450,7 @@ def transfer_spec(
     acceleration_limits: float | Sequence[float | None] | None = None,
     rope_length_bounds: Sequence[float] = (1.0, math.inf),
     parameters: Mapping[str, float] | None = None,
-) -> TransferSpec:
+) -> Crane3DSpec:
     """Validate a 3D transfer; every rule is checked here, before any solver runs.
 
     Parameters
@@ -471,7 +471,7 @@ def transfer_spec(
 
     Returns
     -------
-    TransferSpec
+    Crane3DSpec
 
     Raises
     ------
@@ -506,7 +506,7 @@ def transfer_spec(
     given = dict(parameters or {})
     vector = _crane().parameter_values(given)
     vector.setflags(write=False)
-    return TransferSpec(x0, x1, volts, speeds, accelerations,  # type: ignore[arg-type]
+    return Crane3DSpec(x0, x1, volts, speeds, accelerations,  # type: ignore[arg-type]
                         (lower, upper), given, vector)
 
 
@@ -515,13 +515,13 @@ def _stage_intervals(intervals: int) -> tuple[int, int]:
     return total - total // 2, total // 2
 
 
-def transfer_problem(spec: TransferSpec, *, variant: str = "unconstrained",
+def crane3d_problem(spec: Crane3DSpec, *, variant: str = "unconstrained",
                      intervals: int = 100) -> Problem:
     """The minimum-time transfer of ``spec`` as a two-stage :class:`~crane_ocp.problem.Problem`.
 
     Parameters
     ----------
-    spec : TransferSpec
+    spec : Crane3DSpec
     variant : {"unconstrained", "lyapunov-braking", "lyapunov-consistent"}
         See the module docstring.
     intervals : int
@@ -533,8 +533,8 @@ def transfer_problem(spec: TransferSpec, *, variant: str = "unconstrained",
         On :func:`~crane_ocp.models.overhead_crane` with free stage durations.
     """
     require_choice("variant", variant, VARIANTS)
-    if not isinstance(spec, TransferSpec):
-        raise InvalidParameterError("spec", "must be a TransferSpec (use transfer_spec)",
+    if not isinstance(spec, Crane3DSpec):
+        raise InvalidParameterError("spec", "must be a Crane3DSpec (use crane3d_spec)",
                                     type(spec).__name__)
     counts = _stage_intervals(intervals)
     stages = _stages(spec, variant, counts)
@@ -542,7 +542,7 @@ def transfer_problem(spec: TransferSpec, *, variant: str = "unconstrained",
                    final_state=crane_state(spec.target), parameters=dict(spec.parameters))
 
 
-def _stages(spec: TransferSpec, variant: str, counts: tuple[int, int], *,
+def _stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
             durations: Sequence[float] | None = None,
             braking_directions: Sequence[int] | None = None) -> list[Stage]:
     """The two stages of a variant. The path-constraint objects are cached, so problems of one
@@ -609,7 +609,7 @@ def _braking_directions(solution: Solution, variant: str) -> tuple[int, int, int
     return a, b, c
 
 
-def _signature(spec: TransferSpec, variant: str,
+def _signature(spec: Crane3DSpec, variant: str,
                braking_directions: Sequence[int] | None = None) -> tuple[Any, ...]:
     """What decides the NLP's structure besides the interval counts."""
     directions = spec.directions if variant == "lyapunov-consistent" else None
@@ -701,13 +701,13 @@ def axis_structure(axis: str, time: np.ndarray, voltage: np.ndarray, limit: floa
 
 # ---------------------------------------------------------------------------- results
 @dataclass(frozen=True, eq=False)
-class TransferResult:
+class Crane3DResult:
     """One solved variant of a 3D transfer, re-simulated and checked.
 
     Attributes
     ----------
     variant : str
-    spec : TransferSpec
+    spec : Crane3DSpec
     minimum_time : Solution
         The minimum-time solve (step 1).
     solution : Solution
@@ -752,7 +752,7 @@ class TransferResult:
     """
 
     variant: str
-    spec: TransferSpec
+    spec: Crane3DSpec
     minimum_time: Solution
     solution: Solution
     effort_refined: bool
@@ -794,12 +794,12 @@ class TransferResult:
         first, second = _STAGE_NAMES[self.variant]
         return first, second
 
-    def as_dict(self, reference: TransferResult | None = None) -> dict[str, Any]:
+    def as_dict(self, reference: Crane3DResult | None = None) -> dict[str, Any]:
         """JSON-ready dictionary (the ``crane-ocp crane3d --json`` output of one variant).
 
         Parameters
         ----------
-        reference : TransferResult, optional
+        reference : Crane3DResult, optional
             The unconstrained result; adds ``time_cost_s`` and ``time_cost_relative``.
         """
         t = self.final_time
@@ -843,12 +843,12 @@ class TransferResult:
 
 
 @dataclass(frozen=True, eq=False)
-class TransferComparison:
+class Crane3DComparison:
     """Every requested variant of one transfer, with time costs against the unconstrained one.
 
     Attributes
     ----------
-    results : tuple of TransferResult
+    results : tuple of Crane3DResult
         In the order of :data:`VARIANTS` (the unconstrained one always included).
     unconstrained_resolved_from : str or None
         When a constrained variant came out faster than the unconstrained solve (a worse local
@@ -856,16 +856,16 @@ class TransferComparison:
         solution, which is feasible for it; its name, else ``None``.
     """
 
-    results: tuple[TransferResult, ...]
+    results: tuple[Crane3DResult, ...]
     unconstrained_resolved_from: str | None = None
 
-    def result(self, variant: str) -> TransferResult:
+    def result(self, variant: str) -> Crane3DResult:
         """The result of ``variant``."""
         require_choice("variant", variant, [r.variant for r in self.results])
         return next(r for r in self.results if r.variant == variant)
 
     @property
-    def reference(self) -> TransferResult:
+    def reference(self) -> Crane3DResult:
         """The unconstrained result."""
         return self.result("unconstrained")
 
@@ -898,7 +898,7 @@ class TransferComparison:
 
 
 # ----------------------------------------------------------------------------- solver
-class TransferSolver:
+class Crane3DSolver:
     """Builds the transfer NLPs once per structure and solves, checks and compares variants.
 
     Parameters
@@ -916,7 +916,7 @@ class TransferSolver:
 
     Examples
     --------
-    >>> solver = TransferSolver(intervals=60)
+    >>> solver = Crane3DSolver(intervals=60)
     >>> result = solver.solve(start=(0, 0, 20), target=(20, 10, 12))
     >>> result.success
     True
@@ -939,10 +939,10 @@ class TransferSolver:
             self._built[key] = build(problem, self.method, options=self.options)
         return self._built[key]
 
-    def minimum_time(self, spec: TransferSpec, variant: str, *,
+    def minimum_time(self, spec: Crane3DSpec, variant: str, *,
                      initial_guess: Guess | Solution | None = None) -> Solution:
         """Step 1: the minimum-time solve of one variant (no checks)."""
-        problem = transfer_problem(spec, variant=variant, intervals=self.intervals)
+        problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
         transcribed = self._transcribed(("time", *_signature(spec, variant)), problem)
         guess = initial_guess
         if isinstance(guess, Solution):
@@ -950,7 +950,7 @@ class TransferSolver:
                           inputs=guess.inputs)
         return transcribed.solve(problem=problem, initial_guess=guess)
 
-    def minimum_effort(self, spec: TransferSpec, variant: str, first: Solution) -> Solution:
+    def minimum_effort(self, spec: Crane3DSpec, variant: str, first: Solution) -> Solution:
         """Step 2: minimum ``integral sum u^2 dt`` (V^2 s) within the total time of ``first``.
 
         The total time is pinned by a clock state to ``(1 + EFFORT_TIME_SLACK)`` times that of
@@ -1000,7 +1000,7 @@ class TransferSolver:
     # --------------------------------------------------------------- solving
     def solve(self, *, start: Sequence[float], target: Sequence[float],
               variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
-              **limits: Any) -> TransferResult:
+              **limits: Any) -> Crane3DResult:
         """Solve, refine and check one variant.
 
         Parameters
@@ -1014,22 +1014,22 @@ class TransferSolver:
             and intervals serves).
         **limits
             ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
-            ``rope_length_bounds``, ``parameters`` of :func:`transfer_spec`.
+            ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
 
         Returns
         -------
-        TransferResult
+        Crane3DResult
         """
         require_choice("variant", variant, VARIANTS)
-        spec = transfer_spec(start=start, target=target, **limits)
+        spec = crane3d_spec(start=start, target=target, **limits)
         return self._solve_spec(spec, variant, initial_guess)
 
-    def _solve_spec(self, spec: TransferSpec, variant: str,
-                    initial_guess: Guess | Solution | None) -> TransferResult:
+    def _solve_spec(self, spec: Crane3DSpec, variant: str,
+                    initial_guess: Guess | Solution | None) -> Crane3DResult:
         first = self.minimum_time(spec, variant, initial_guess=initial_guess)
         return self._finish(spec, variant, first)
 
-    def _finish(self, spec: TransferSpec, variant: str, first: Solution) -> TransferResult:
+    def _finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
         reported, refined, effort_status = first, False, None
         if self.minimise_effort and first.success:
             second = self.minimum_effort(spec, variant, first)
@@ -1039,18 +1039,18 @@ class TransferSolver:
         return _analyse(spec, variant, first, reported, refined, effort_status, self.points)
 
     def compare(self, *, start: Sequence[float], target: Sequence[float],
-                variants: Sequence[str] = VARIANTS, **limits: Any) -> TransferComparison:
+                variants: Sequence[str] = VARIANTS, **limits: Any) -> Crane3DComparison:
         """Solve the unconstrained variant and the requested constrained ones, and compare.
 
         The braking variant starts from the unconstrained solution; the consistent one from
         the default guess. A constrained variant faster than the unconstrained one by more
         than :data:`TIME_TOLERANCE` (relative) triggers a re-solve of the unconstrained problem
-        from it (:attr:`TransferComparison.unconstrained_resolved_from`).
+        from it (:attr:`Crane3DComparison.unconstrained_resolved_from`).
         """
         chosen = list(dict.fromkeys(["unconstrained", *variants]))
         for name in chosen:
             require_choice("variants", name, VARIANTS)
-        spec = transfer_spec(start=start, target=target, **limits)
+        spec = crane3d_spec(start=start, target=target, **limits)
         firsts = {"unconstrained": self.minimum_time(spec, "unconstrained")}
         for name in chosen[1:]:
             guess = firsts["unconstrained"] if name == "lyapunov-braking" else None
@@ -1066,30 +1066,30 @@ class TransferSolver:
                     firsts["unconstrained"], resolved = again, name
         ordered = [v for v in VARIANTS if v in chosen]
         results = tuple(self._finish(spec, v, firsts[v]) for v in ordered)
-        return TransferComparison(results, resolved)
+        return Crane3DComparison(results, resolved)
 
 
-def solve_transfer(*, start: Sequence[float], target: Sequence[float],
+def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
                    variant: str = "unconstrained", intervals: int = 100, substeps: int = 2,
                    minimise_effort: bool = True, options: SolverOptions | None = None,
-                   **limits: Any) -> TransferResult:
-    """Build, solve and check one variant; see :class:`TransferSolver` and
-    :func:`transfer_spec` for the arguments."""
+                   **limits: Any) -> Crane3DResult:
+    """Build, solve and check one variant; see :class:`Crane3DSolver` and
+    :func:`crane3d_spec` for the arguments."""
     require_choice("variant", variant, VARIANTS)
-    spec = transfer_spec(start=start, target=target, **limits)
-    solver = TransferSolver(intervals=intervals, substeps=substeps, options=options,
+    spec = crane3d_spec(start=start, target=target, **limits)
+    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
                             minimise_effort=minimise_effort)
     return solver._solve_spec(spec, variant, None)
 
 
-def compare_transfers(*, start: Sequence[float], target: Sequence[float],
+def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
                       variants: Sequence[str] = VARIANTS, intervals: int = 100,
                       substeps: int = 2, minimise_effort: bool = True,
                       options: SolverOptions | None = None,
-                      **limits: Any) -> TransferComparison:
-    """Solve and compare variants of one transfer; see :meth:`TransferSolver.compare`."""
-    transfer_spec(start=start, target=target, **limits)  # every check before any build
-    solver = TransferSolver(intervals=intervals, substeps=substeps, options=options,
+                      **limits: Any) -> Crane3DComparison:
+    """Solve and compare variants of one transfer; see :meth:`Crane3DSolver.compare`."""
+    crane3d_spec(start=start, target=target, **limits)  # every check before any build
+    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
                             minimise_effort=minimise_effort)
     return solver.compare(start=start, target=target, variants=variants, **limits)
 
@@ -1151,7 +1151,7 @@ def _lyapunov_check(trajectory: Trajectory, arc_stage: np.ndarray, points: int,
     return max(worst, 0.0), increase
 
 
-def _bound_violations(spec: TransferSpec, trajectory: Trajectory, n: int) -> dict[str, float]:
+def _bound_violations(spec: Crane3DSpec, trajectory: Trajectory, n: int) -> dict[str, float]:
     states = trajectory.states[:, :n]
     inputs = trajectory.inputs[:, :n]
     model = trajectory.model
@@ -1172,8 +1172,8 @@ def _bound_violations(spec: TransferSpec, trajectory: Trajectory, n: int) -> dic
             "rope_length_m": max(rope, 0.0)}
 
 
-def _analyse(spec: TransferSpec, variant: str, first: Solution, reported: Solution,
-             refined: bool, effort_status: str | None, points: int) -> TransferResult:
+def _analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution,
+             refined: bool, effort_status: str | None, points: int) -> Crane3DResult:
     model = _crane()
     p = reported.parameters
     durations = np.asarray(reported.interval_durations)
@@ -1215,7 +1215,7 @@ def _analyse(spec: TransferSpec, variant: str, first: Solution, reported: Soluti
                       for j, name in enumerate(_AXIS_NAMES))
     for array in (trajectory.states, exact.states, small, nonlinear):
         array.setflags(write=False)
-    return TransferResult(
+    return Crane3DResult(
         variant=variant, spec=spec, minimum_time=first, solution=reported,
         effort_refined=refined, effort_status=effort_status, voltages=profile,
         voltage_correction=change, trajectory=trajectory, spherical_trajectory=exact,
