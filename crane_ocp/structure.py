@@ -113,6 +113,22 @@ class Structure:
         return tuple(b.start for a, b in zip(self.arcs[:-1], self.arcs[1:], strict=True)
                      if a.levels[j] != b.levels[j])
 
+    def input_arcs(self, name: str) -> tuple[tuple[str, float, float], ...]:
+        """Arcs of input ``name`` alone: ``(sign, start, end)`` with the signs of
+        :attr:`Arc.label` (``+ - 0 =``), consecutive arcs of one level merged, empty arcs
+        dropped (times in s)."""
+        j = self.input_names.index(name)
+        merged: list[list] = []
+        for arc in self.arcs:
+            if arc.duration <= 0.0:
+                continue
+            sign = _SIGN[arc.levels[j]]
+            if merged and merged[-1][0] == sign:
+                merged[-1][2] = arc.end
+            else:
+                merged.append([sign, arc.start, arc.end])
+        return tuple((str(a), float(b), float(c)) for a, b, c in merged)
+
     @property
     def sequence(self) -> str:
         """Arc labels joined by spaces, e.g. ``"+ - +"`` for bang-bang with one input."""

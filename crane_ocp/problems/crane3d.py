@@ -149,6 +149,7 @@ from crane_ocp.simulate import (
     simulate,
 )
 from crane_ocp.solution import Solution
+from crane_ocp.structure import detect_structure
 from crane_ocp.transcription import (
     CVODES,
     RK4,
@@ -649,54 +650,19 @@ class AxisStructure:
                 "arcs": [{"level": lv, "start_s": a, "end_s": b} for lv, a, b in self.arcs]}
 
 
-def axis_structure(axis: str, time: np.ndarray, voltage: np.ndarray, limit: float, *,
-                   tolerance: float = 1e-3) -> AxisStructure:
-    """Arcs of one piecewise-constant voltage.
-
-    Parameters
-    ----------
-    axis : str
-    time : numpy.ndarray, shape (K + 1,)
-        Node times (s).
-    voltage : numpy.ndarray, shape (K,)
-        Voltage on each interval (V).
-    limit : float
-        ``|u| <= limit`` (V).
-    tolerance : float
-        A voltage within ``tolerance * limit`` of a bound is on it.
+def axis_structure(solution: Solution) -> tuple[AxisStructure, ...]:
+    """Arcs of every motor voltage of a solution, from the general detector
+    :func:`~crane_ocp.structure.detect_structure` (bounds from the solution's stages; a switch
+    inside an interval between the two bounds is placed from the voltage's area on it).
 
     Returns
     -------
-    AxisStructure
+    tuple of AxisStructure
+        Trolley, girder and hoist.
     """
-    limit = require_positive("limit", limit)
-    u = np.asarray(voltage, dtype=float)
-    t = np.asarray(time, dtype=float)
-    labels = np.where(u >= limit * (1 - tolerance), "+",
-                      np.where(u <= -limit * (1 - tolerance), "-", "0"))
-    runs: list[list[Any]] = []
-    for k, label in enumerate(labels):
-        if runs and runs[-1][0] == label:
-            runs[-1][2] = k
-        else:
-            runs.append([label, k, k])
-    arcs: list[list[Any]] = []
-    for r, (label, first, last) in enumerate(runs):
-        start, end = float(t[first]), float(t[last + 1])
-        before = runs[r - 1][0] if r > 0 else None
-        after = runs[r + 1][0] if r + 1 < len(runs) else None
-        if label == "0" and first == last and {before, after} == {"+", "-"}:
-            # One interval between opposite bounds: the switch, placed by the voltage's area.
-            v_before = limit if before == "+" else -limit
-            switch = start + (end - start) * (u[first] + v_before) / (2 * v_before)
-            arcs[-1][2] = switch
-            arcs.append([after, switch, end])
-            continue
-        if arcs and arcs[-1][0] == label:
-            arcs[-1][2] = end
-        else:
-            arcs.append([label, start, end])
-    return AxisStructure(axis, tuple((str(a), float(b), float(c)) for a, b, c in arcs))
+    structure = detect_structure(solution)
+    return tuple(AxisStructure(axis, structure.input_arcs(name))
+                 for axis, name in zip(_AXIS_NAMES, solution.model.input_names, strict=True))
 
 
 # ---------------------------------------------------------------------------- results
@@ -1210,9 +1176,7 @@ def _analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solutio
     swing = {"max_small": float(np.max(small[:n])), "max_nonlinear": float(np.max(nonlinear[:n])),
              "residual_small": float(np.max(small[n:])),
              "residual_nonlinear": float(np.max(nonlinear[n:]))}
-    structure = tuple(axis_structure(name, reported.time, reported.inputs[j],
-                                     spec.voltage_limits[j])
-                      for j, name in enumerate(_AXIS_NAMES))
+    structure = axis_structure(reported)
     for array in (trajectory.states, exact.states, small, nonlinear):
         array.setflags(write=False)
     return Crane3DResult(
