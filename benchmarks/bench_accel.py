@@ -25,6 +25,7 @@ from typing import Any
 import casadi as ca
 import matplotlib.figure
 import numpy as np
+from timing import median_time
 
 from crane_ocp.problems.acceleration import AccelerationSolver, analytic_switching
 from crane_ocp.structure import detect_structure, refine
@@ -46,16 +47,6 @@ class Row:
     final_time_error_s: float
     switch_time_error_s: float
     success: bool
-
-
-def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    """Median wall time of ``repeats`` calls and the last result."""
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def naive_switches(t: np.ndarray, u: np.ndarray, upper: float, lower: float) -> list[float]:

@@ -22,7 +22,6 @@ the unconstrained problem from a faster constrained variant.
 from __future__ import annotations
 
 import math
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib.figure
+from timing import median_time
 
 from crane_ocp.models import overhead_crane
 from crane_ocp.problems.crane3d import VARIANTS, Crane3DSolver, crane3d_spec
@@ -73,16 +73,6 @@ def _reference_time() -> float:
     speed = p[model.parameter_index("hoist_radius")] * p[model.parameter_index("hoist_gain")]
     tau = p[model.parameter_index("hoist_time_constant")]
     return hoist_minimum_time(TARGET[2] - START[2], speed * VOLTAGE, tau)
-
-
-def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    """Median wall time of ``repeats`` calls and the last result."""
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def rows_for(intervals: int, repeats: int, progress: Callable[[str], None]) -> list[Row]:

@@ -14,7 +14,6 @@ Measured in one run:
 from __future__ import annotations
 
 import os
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from typing import Any
 
 import matplotlib.figure
 import numpy as np
+from timing import median_time
 
 from crane_ocp.baselines import BASELINES, Baseline
 from crane_ocp.problems.transfer import TransferSolver, solve_hoisting_transfer
@@ -49,15 +49,6 @@ class Row:
     zvd_penalty_percent: float
 
 
-def _median(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
-
-
 def transfer_rows(repeats: int, progress: Callable[[str], None]) -> tuple[list[Row], dict]:
     rows: list[Row] = []
     penalties: dict[str, dict[str, float]] = {}
@@ -71,7 +62,7 @@ def transfer_rows(repeats: int, progress: Callable[[str], None]) -> tuple[list[R
             progress(f"transfer {label} l={rope:g} m")
             kw = {"distance": DISTANCE, "rope_length": rope, "max_speed": SPEED,
                   "max_acceleration": ACCELERATION}
-            grid_s, grid = _median(lambda s=solver, kw=kw: s.solve_grid(**kw), repeats)
+            grid_s, grid = median_time(lambda s=solver, kw=kw: s.solve_grid(**kw), repeats)
             start = time.perf_counter()
             result = solver.solve(**kw, baselines=not robust, nonlinear=False)
             whole_s = time.perf_counter() - start

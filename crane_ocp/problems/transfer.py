@@ -275,8 +275,37 @@ def _certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
             "passed": cert.passed()}
 
 
+class _GridAndRefinement:
+    """Status of a result that holds a grid ``Solution`` and an optional ``Refinement``."""
+
+    grid: Solution
+    refinement: Refinement | None
+
+    @property
+    def refined(self) -> bool:
+        """True when the refinement ran and IPOPT solved it."""
+        return self.refinement is not None and self.refinement.success
+
+    @property
+    def solution(self) -> Solution:
+        """The refined solution when available, else the grid solution."""
+        return self.refinement.solution if self.refined else self.grid  # type: ignore[union-attr]
+
+    @property
+    def success(self) -> bool:
+        """Grid solve and (if run) refinement both optimal."""
+        return self.grid.success and (self.refinement is None or self.refinement.success)
+
+    @property
+    def status(self) -> str:
+        """IPOPT status of the refinement if it ran, else of the grid solve."""
+        if self.refinement is not None:
+            return self.refinement.solution.status.status
+        return self.grid.status.status
+
+
 @dataclass(frozen=True)
-class TransferResult:
+class TransferResult(_GridAndRefinement):
     """A time-optimal rest-to-rest transfer for a constant rope, beside the usual recipes.
 
     Attributes
@@ -314,27 +343,6 @@ class TransferResult:
     baselines: Mapping[str, Baseline | ValidityError] = field(default_factory=dict, repr=False)
     robust_variant: TransferResult | None = field(default=None, repr=False)
     rope_length_error: float | None = None
-
-    @property
-    def refined(self) -> bool:
-        """True when the refinement ran and IPOPT solved it."""
-        return self.refinement is not None and self.refinement.success
-
-    @property
-    def solution(self) -> Solution:
-        """The refined solution when available, else the grid solution."""
-        return self.refinement.solution if self.refined else self.grid  # type: ignore[union-attr]
-
-    @property
-    def success(self) -> bool:
-        """Grid solve and (if run) refinement both optimal."""
-        return self.grid.success and (self.refinement is None or self.refinement.success)
-
-    @property
-    def status(self) -> str:
-        if self.refinement is not None:
-            return self.refinement.solution.status.status
-        return self.grid.status.status
 
     @property
     def final_time(self) -> float:
@@ -693,7 +701,7 @@ def _hoisting_end(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
 
 
 @dataclass(frozen=True)
-class HoistingTransferResult:
+class HoistingTransferResult(_GridAndRefinement):
     """Time-optimal transfer with simultaneous hoisting, re-simulated on the exact model.
 
     Attributes
@@ -736,21 +744,6 @@ class HoistingTransferResult:
     residual_sway: float
     residual_sway_nonlinear: float
     baselines: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, repr=False)
-
-    @property
-    def solution(self) -> Solution:
-        if self.refinement is not None and self.refinement.success:
-            return self.refinement.solution
-        return self.grid
-
-    @property
-    def success(self) -> bool:
-        return self.grid.success and (self.refinement is None or self.refinement.success)
-
-    @property
-    def status(self) -> str:
-        source = self.refinement.solution if self.refinement is not None else self.grid
-        return source.status.status
 
     @property
     def final_time(self) -> float:
@@ -963,7 +956,7 @@ def solve_hoisting_transfer(
 
 # ----------------------------------------------------------- Hong's hoisting acceleration
 @dataclass(frozen=True)
-class HoistingAccelerationResult:
+class HoistingAccelerationResult(_GridAndRefinement):
     """Accelerating to ``max_speed`` while the rope shortens (or lengthens) at constant speed.
 
     Attributes
@@ -1001,16 +994,6 @@ class HoistingAccelerationResult:
     residual_sway_nonlinear: float
     double_stage: DoubleStage | None = field(repr=False)
     double_stage_reason: str | None = None
-
-    @property
-    def solution(self) -> Solution:
-        if self.refinement is not None and self.refinement.success:
-            return self.refinement.solution
-        return self.grid
-
-    @property
-    def success(self) -> bool:
-        return self.grid.success and (self.refinement is None or self.refinement.success)
 
     @property
     def final_time(self) -> float:
