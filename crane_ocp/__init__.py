@@ -10,6 +10,11 @@ of Hong et al. (1997); :mod:`lyapunov <crane_ocp.lyapunov>` the motor constraint
 (imported on demand).
 """
 
+from crane_ocp.baselines import (
+    input_shaper,
+    sensitivity_curve,
+    transfer_baselines,
+)
 from crane_ocp.errors import (
     CraneOCPError,
     InfeasibleProblemError,
@@ -61,6 +66,25 @@ from crane_ocp.problems.acceleration import (
     acceleration_problem,
     solve_acceleration,
 )
+from crane_ocp.problems.ban_simulation import simulate_ban
+from crane_ocp.problems.crane3d import (
+    Crane3DComparison,
+    Crane3DResult,
+    Crane3DSolver,
+    compare_crane3d,
+    pendulum_link,
+    solve_crane3d,
+)
+from crane_ocp.problems.transfer import (
+    HoistingAccelerationResult,
+    HoistingTransferResult,
+    TransferResult,
+    TransferSolver,
+    hoisting_acceleration,
+    solve_hoisting_transfer,
+    solve_transfer,
+    transfer_problem,
+)
 from crane_ocp.simulate import (
     PiecewiseConstant,
     Trajectory,
@@ -70,6 +94,7 @@ from crane_ocp.simulate import (
 )
 from crane_ocp.solution import Solution, SolverStatus
 from crane_ocp.structure import Certificate, Refinement, Structure, detect_structure, refine
+from crane_ocp.sweep import SweepResult, SweepSettings, sweep
 from crane_ocp.transcription import (
     CVODES,
     RK4,
@@ -93,11 +118,16 @@ __all__ = [
     "BangBang",
     "BangOffBang",
     "Certificate",
+    "Crane3DComparison",
+    "Crane3DResult",
+    "Crane3DSolver",
     "CraneOCPError",
     "DoubleStage",
     "Exact",
     "FreeTime",
     "Guess",
+    "HoistingAccelerationResult",
+    "HoistingTransferResult",
     "InfeasibleProblemError",
     "InvalidParameterError",
     "Lagrange",
@@ -118,9 +148,13 @@ __all__ = [
     "SteppedFirst",
     "SteppedSecond",
     "Structure",
+    "SweepResult",
+    "SweepSettings",
     "Symbol",
     "Trajectory",
     "TranscribedProblem",
+    "TransferResult",
+    "TransferSolver",
     "Trapezoidal",
     "ValidityError",
     "VelocityPattern",
@@ -128,9 +162,12 @@ __all__ = [
     "bang_bang_angles",
     "bang_off_bang_angles",
     "build",
+    "compare_crane3d",
     "custom_model",
     "detect_structure",
+    "hoisting_acceleration",
     "hoisting_pendulum",
+    "input_shaper",
     "linear_pendulum",
     "lyapunov_function",
     "lyapunov_rate",
@@ -138,11 +175,20 @@ __all__ = [
     "motor_path_constraints",
     "nonlinear_pendulum",
     "overhead_crane",
+    "pendulum_link",
     "propagate_linear_pendulum",
     "refine",
     "residual_sway",
+    "sensitivity_curve",
     "simulate",
+    "simulate_ban",
     "solve",
     "solve_acceleration",
+    "solve_crane3d",
+    "solve_hoisting_transfer",
+    "solve_transfer",
     "spherical_crane",
+    "sweep",
+    "transfer_baselines",
+    "transfer_problem",
 ]
