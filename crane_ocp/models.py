@@ -286,6 +286,20 @@ class Model:
         )
         return A, B, zero
 
+    def with_inputs(self, applied: ca.SX, name: str | None = None) -> Model:
+        """The same symbols with ``u`` replaced by ``applied(x, u, p)`` in the dynamics and the
+        expressions (inputs that follow a feedback law on some arc)."""
+        def substitute(expression: ca.SX) -> ca.SX:
+            return ca.substitute(ca.SX(expression), self.u, applied)
+
+        return Model(
+            name=name or f"{self.name}_law", states=self.states, inputs=self.inputs,
+            parameters=self.parameters, x=self.x, u=self.u, p=self.p,
+            rhs=substitute(self.rhs),
+            expressions={k: substitute(v) for k, v in self.expressions.items()},
+            expression_units=dict(self.expression_units),
+        )
+
     def describe(self) -> str:
         """A table of every symbol with its unit, for people."""
         lines = [f"model {self.name}"]

@@ -133,6 +133,11 @@ class Stage:
         ``{state name: (lower, upper)}``, imposed at every node of the stage.
     fixed_inputs : mapping of str to float
         Inputs held at a value on the whole stage (used by refinement for arcs on a bound).
+    input_laws : mapping of str to casadi.SX
+        Inputs that follow a feedback law on this stage, ``{input name: expression of the
+        model's x, u and p}`` (used by refinement for arcs on which a path constraint holds
+        the input, e.g. a voltage that keeps an acceleration on its limit). The dynamics see
+        the law; the input's own bounds are imposed on the law at both ends of every interval.
     path_constraints : sequence of PathConstraint
     name : str
     """
@@ -143,6 +148,7 @@ class Stage:
     state_bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     fixed_inputs: Mapping[str, float] = field(default_factory=dict)
     path_constraints: tuple[PathConstraint, ...] = ()
+    input_laws: Mapping[str, ca.SX] = field(default_factory=dict)
     name: str = ""
 
     def __post_init__(self) -> None:
@@ -162,6 +168,10 @@ class Stage:
         for key, value in self.fixed_inputs.items():
             require_finite(f"fixed_inputs[{key!r}]", value)
         object.__setattr__(self, "path_constraints", tuple(self.path_constraints))
+        clash = set(self.fixed_inputs) & set(self.input_laws)
+        if clash:
+            raise InvalidParameterError("Stage.input_laws", "an input cannot be fixed and follow "
+                                        "a law on the same stage", sorted(clash))
 
     @property
     def free(self) -> bool:
@@ -241,7 +251,7 @@ class Problem:
                 model.state_index(name)
                 require_finite(f"{label}[{name!r}]", value)
         for i, stage in enumerate(stages):
-            for name in (*stage.input_bounds, *stage.fixed_inputs):
+            for name in (*stage.input_bounds, *stage.fixed_inputs, *stage.input_laws):
                 model.input_index(name)
             for name in stage.state_bounds:
                 model.state_index(name)
@@ -274,6 +284,25 @@ class Problem:
     def with_(self, **changes: Any) -> Problem:
         """A copy with some fields changed."""
         return replace(self, **changes)
+
+    def applied_inputs(self, stage: int) -> ca.SX:
+        """The inputs the dynamics see on ``stage``: the model's ``u`` with every input that
+        follows a law replaced by its law (an SX column of ``x``, ``u``, ``p``)."""
+        laws = self.stages[stage].input_laws
+        model = self.model
+        return ca.vertcat(*[ca.SX(laws[name]) if name in laws else model.u[j]
+                            for j, name in enumerate(model.input_names)])
+
+    def stage_model(self, stage: int) -> Model:
+        """The model of ``stage``: the problem's model, or for a stage with input laws the same
+        states and inputs with the laws substituted into the dynamics."""
+        laws = self.stages[stage].input_laws
+        if not laws:
+            return self.model
+        cache: dict[int, Model] = self.__dict__.setdefault("_stage_models", {})
+        if stage not in cache:
+            cache[stage] = self.model.with_inputs(self.applied_inputs(stage))
+        return cache[stage]
 
     def parameter_values(self, overrides: Mapping[str, float] | None = None) -> Any:
         """Parameter vector: model defaults, then the problem's values, then ``overrides``."""

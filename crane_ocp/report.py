@@ -23,15 +23,43 @@ import casadi as ca
 import matplotlib.figure
 import numpy as np
 
+from crane_ocp.baselines import SensitivityCurve
 from crane_ocp.models import GRAVITY, nonlinear_pendulum
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.plots import save_figure
+from crane_ocp.plots.crane3d import lyapunov_figure, response_figure
+from crane_ocp.plots.crane3d_transfer import transfer_figure
+from crane_ocp.plots.transfer import plot_hoisting_transfer, plot_sensitivity, plot_transfer
 from crane_ocp.problems.acceleration import AccelerationResult, AccelerationSolver
+from crane_ocp.problems.ban_simulation import simulate_ban
+from crane_ocp.problems.crane3d import Crane3DComparison, Crane3DSolver, pendulum_link
+from crane_ocp.problems.transfer import (
+    TransferResult,
+    hoisting_acceleration,
+    solve_hoisting_transfer,
+    solve_transfer,
+)
+from crane_ocp.solution import Solution
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 
 __all__ = ["Report", "write_report"]
 
 Progress = Callable[[str], None]
+
+#: Section 3: the transfer distance (m), both rope lengths (m) and the relative rope-length
+#: error of the sensitivity curves and of the robust variant.
+_TRANSFER_DISTANCE_M = 50.0
+_TRANSFER_ROPE_LENGTHS_M = (20.0, 7.0)
+_ROPE_LENGTH_ERROR = 0.3
+#: Section 3, hoisting: rope 20 m -> 7 m, hoist speed (m/s) and hoist acceleration (m/s^2).
+_HOIST_ROPE_LENGTHS_M = (20.0, 7.0)
+_HOIST_SPEED_M_S = 1.0
+_HOIST_ACCELERATION_M_S2 = 0.5
+#: Section 4: (start, target) as (x m, y m, l m); the second move in the full report only.
+_CRANE3D_MOVES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
+    ((0.0, 0.0, 20.0), (20.0, 10.0, 12.0)),
+    ((0.0, 0.0, 15.0), (30.0, 5.0, 15.0)),
+)
 
 
 def _stderr_progress(message: str) -> None:
@@ -105,6 +133,11 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+def _signed(value: float, digits: int = 4) -> str:
+    """:func:`_fmt` with an explicit sign (``+`` for zero too)."""
+    return ("" if value < 0 else "+") + _fmt(value, digits)
+
+
 def _markdown(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str]],
               digits: int = 4) -> str:
     head = "| " + " | ".join(title for _, title in columns) + " |"
@@ -128,6 +161,20 @@ def _residual_on_nonlinear(result: AccelerationResult) -> float | None:
     parameters = {"rope_length": result.rope_length, "gravity": result.gravity}
     traj = solution.resimulate(model, parameters=parameters)
     return float(traj.expression("residual_amplitude")[-1])
+
+
+def _record(timings: _Timings, problem: str, solution: Solution) -> None:
+    """Add the build/solve figures of one solve to ``timings``."""
+    timings.add(problem, build_s=solution.build_time, solve_s=solution.solve_time,
+                iterations=solution.iterations)
+
+
+def _record_transfer(timings: _Timings, kind: str, result: TransferResult, intervals: int,
+                     what: str) -> None:
+    timings.check(what, result.success, result.status)
+    _record(timings, f"{kind} grid N={intervals}", result.grid)
+    if result.refinement is not None:
+        _record(timings, f"{kind} refinement", result.refinement.solution)
 
 
 # --------------------------------------------------------------------------- sections
@@ -322,6 +369,354 @@ def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Pa
                                                                          convergence_png]
 
 
+def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
+                   ) -> list[dict[str, Any]]:
+    """Table rows of one rope length: optimum, robust optimum, baselines."""
+    data = result.as_dict()
+    robust = data["robust"]
+
+    def row(move: str, source: dict[str, Any], penalty: float | None) -> dict[str, Any]:
+        curve = curves.get(move)
+        return {
+            "rope_length_m": result.rope_length,
+            "move": move,
+            "time_s": source.get("final_time_s", source.get("time_s")),
+            "penalty_percent": penalty,
+            "residual_sway_deg": source["residual_sway_deg"],
+            "residual_sway_nonlinear_deg": source["residual_sway_nonlinear_deg"],
+            "worst_sway_10_percent_deg": None if curve is None else math.degrees(
+                curve.worst(0.1)),
+            "worst_sway_30_percent_deg": None if curve is None else math.degrees(
+                curve.worst(_ROPE_LENGTH_ERROR)),
+            "structure": source.get("sequence", ""),
+            "notes": source.get("notes") or ([source["reason"]] if "reason" in source else []),
+        }
+
+    rows = [row("optimum", data, 0.0), row("robust", robust, robust["penalty_percent"])]
+    rows += [row(name, item, item["penalty_percent"]) for name, item in data["baselines"].items()]
+    return rows
+
+
+def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Progress
+                       ) -> tuple[str, dict[str, Any], list[Path]]:
+    n = 100 if quick else 150
+    distance, speed, accel = _TRANSFER_DISTANCE_M, TABLE1_MAX_SPEED, TABLE1_MAX_ACCELERATION
+    errors = np.linspace(-_ROPE_LENGTH_ERROR, _ROPE_LENGTH_ERROR, 31 if quick else 61)
+    rows: list[dict[str, Any]] = []
+    curves: dict[str, Any] = {}
+    figures: list[Path] = []
+    optimum: dict[float, TransferResult] = {}
+    for rope in _TRANSFER_ROPE_LENGTHS_M:
+        progress(f"transfer D = {distance:g} m, l = {rope:g} m: optimum, robust variant and "
+                 f"baselines (N = {n})")
+        result = solve_transfer(distance=distance, rope_length=rope, max_speed=speed,
+                                max_acceleration=accel, intervals=n, robust=_ROPE_LENGTH_ERROR)
+        optimum[rope] = result
+        _record_transfer(timings, "transfer", result, n, f"transfer l = {rope:g} m")
+        if result.robust_variant is not None:
+            _record_transfer(timings, "robust transfer", result.robust_variant, n,
+                             f"robust transfer l = {rope:g} m")
+        sensitivity = result.sensitivity(errors)
+        rows += _transfer_rows(result, sensitivity)
+        curves[f"{rope:g}"] = {name: curve.as_dict() for name, curve in sensitivity.items()}
+        figures.append(_save(plot_transfer(result), out / f"transfer_l{rope:g}m.png"))
+        figures.append(_save(plot_sensitivity(
+            sensitivity, rope_length_error=_ROPE_LENGTH_ERROR,
+            title=f"Sensitivity to the rope length, design l = {rope:g} m, D = {distance:g} m"),
+            out / f"sensitivity_l{rope:g}m.png"))
+    # Hong's hoisting case: accelerate while the rope shortens at a constant speed.
+    (l0, l1), n_hoist = _HOIST_ROPE_LENGTHS_M, 60 if quick else 100
+    progress(f"accelerating to {speed:g} m/s while hoisting {l0:g} -> {l1:g} m: optimum on "
+             f"(25) (N = {n_hoist}) and the double stage")
+    hoist = hoisting_acceleration(initial_rope_length=l0, final_rope_length=l1,
+                                  hoist_speed=_HOIST_SPEED_M_S, max_speed=speed,
+                                  max_acceleration=accel, intervals=n_hoist)
+    timings.check("acceleration while hoisting", hoist.success, hoist.solution.status.status)
+    _record(timings, f"acceleration while hoisting grid N={n_hoist}", hoist.grid)
+    if hoist.refinement is not None:
+        _record(timings, "acceleration while hoisting refinement", hoist.refinement.solution)
+    hoist_data = hoist.as_dict()
+    stage = hoist_data["double_stage"]
+    hoist_rows = [
+        {"move": "optimum on (25)", "time_s": hoist_data["optimal_acceleration_time_s"],
+         "penalty_percent": 0.0, "sway_model25_deg": hoist_data["residual_sway_deg"],
+         "sway_nonlinear_deg": hoist_data["residual_sway_nonlinear_deg"],
+         "sway_model30_deg": None},
+        {"move": "double stage (Hong, Table 1 reading)",
+         "time_s": stage.get("acceleration_time_s"),
+         "penalty_percent": stage.get("time_penalty_percent"),
+         "sway_model25_deg": stage.get("residual_sway_model25_deg"),
+         "sway_nonlinear_deg": stage.get("residual_sway_nonlinear_deg"),
+         "sway_model30_deg": stage.get("residual_sway_damped_model30_deg")},
+    ]
+    # The transfer with hoisting (full report only).
+    hoisting_transfer: dict[str, Any] | None = None
+    hoisting_rows: list[dict[str, Any]] = []
+    if not quick:
+        progress(f"transfer D = {distance:g} m while hoisting {l0:g} -> {l1:g} m (N = 150)")
+        moved = solve_hoisting_transfer(
+            distance=distance, initial_rope_length=l0, final_rope_length=l1, max_speed=speed,
+            max_acceleration=accel, max_hoist_speed=_HOIST_SPEED_M_S,
+            max_hoist_acceleration=_HOIST_ACCELERATION_M_S2, intervals=150)
+        timings.check("transfer while hoisting", moved.success, moved.status)
+        _record(timings, "transfer while hoisting grid N=150", moved.grid)
+        hoisting_transfer = moved.as_dict()
+        hoisting_rows = [{"move": "optimum (grid, re-simulated on (25))",
+                          "time_s": moved.final_time, "penalty_percent": 0.0,
+                          "residual_sway_deg": hoisting_transfer["residual_sway_deg"],
+                          "residual_sway_nonlinear_deg":
+                              hoisting_transfer["residual_sway_nonlinear_deg"],
+                          "notes": ""}]
+        hoisting_rows += [{"move": name, "time_s": item.get("time_s"),
+                           "penalty_percent": item.get("penalty_percent"),
+                           "residual_sway_deg": item.get("residual_sway_deg"),
+                           "residual_sway_nonlinear_deg": None,
+                           "notes": "; ".join(item.get("notes", [])) or item.get("reason", "")}
+                          for name, item in hoisting_transfer["baselines"].items()]
+        figures.append(_save(plot_hoisting_transfer(moved), out / "hoisting_transfer.png"))
+    # Text.
+    columns = [("rope_length_m", "l (m)"), ("move", "move"), ("time_s", "time (s)"),
+               ("penalty_percent", "penalty (%)"), ("residual_sway_deg", "sway linear (deg)"),
+               ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
+               ("worst_sway_10_percent_deg", "worst sway, l +-10 % (deg)"),
+               ("worst_sway_30_percent_deg",
+                f"worst sway, l +-{100 * _ROPE_LENGTH_ERROR:g} % (deg)"),
+               ("structure", "structure")]
+    headline = []
+    for rope, result in optimum.items():
+        by_name = {r["move"]: r for r in rows if r["rope_length_m"] == rope}
+        hong = min((r for name, r in by_name.items() if name.startswith("hong-")
+                    and r["time_s"] is not None), key=lambda r: r["time_s"])
+        headline.append(
+            f"l = {rope:g} m: optimum {result.final_time:.4f} s; fastest Hong recipe "
+            f"{hong['move']} {hong['time_s']:.4f} s ({hong['penalty_percent']:+.2f} %); ZVD "
+            f"{by_name['zvd']['time_s']:.4f} s ({by_name['zvd']['penalty_percent']:+.2f} %); "
+            f"unshaped {by_name['unshaped']['time_s']:.4f} s leaving "
+            f"{by_name['unshaped']['residual_sway_deg']:.3f} deg; robust optimum "
+            f"{by_name['robust']['time_s']:.4f} s ({by_name['robust']['penalty_percent']:+.2f} "
+            f"%), worst sway within +-{100 * _ROPE_LENGTH_ERROR:g} % "
+            f"{by_name['robust']['worst_sway_30_percent_deg']:.4f} deg against "
+            f"{by_name['optimum']['worst_sway_30_percent_deg']:.4f} deg for the optimum")
+    notes = sorted({f"- **{r['move']}, l = {r['rope_length_m']:g} m**: {note}"
+                    for r in rows if r["move"] not in ("optimum", "robust")
+                    for note in r["notes"]})
+    text = [
+        "\n## 3. Transfers\n",
+        f"Rest-to-rest transfers over D = {distance:g} m with vmax = {speed:g} m/s and a_max = "
+        f"{accel:g} m/s^2 for both rope lengths: the time optimum (multiple shooting, N = {n}, "
+        "exact propagation, then structure refinement), its robust variant (also zero "
+        "d(sway)/d(l) at the end), Hong et al.'s recipe with each acceleration pattern (sway-free "
+        "acceleration, cruise, mirrored deceleration), the unshaped move, and the unshaped move "
+        "through ZV and ZVD shapers. *penalty* is the time against the optimum; sway is the "
+        "residual amplitude sqrt(phi^2 + (phi'/w)^2) at the end on the linear pendulum (exact) "
+        "and on the nonlinear one (CVODES); *worst sway* is its largest value when the true "
+        "rope length differs from the design length by up to the given relative error "
+        f"(linear pendulum, {errors.size} sampled lengths). In *structure*, `0*` is a cruise on "
+        "the speed limit.\n\n",
+        "".join(f"- {line}.\n" for line in headline), "\n",
+        _markdown([{**r, "rope_length_m": f"{r['rope_length_m']:g}"} for r in rows], columns),
+        "\nNotes on the recipes:\n\n" + "\n".join(notes) + "\n" if notes else "",
+        *(f"\n![transfer l = {rope:g} m](transfer_l{rope:g}m.png)\n"
+          for rope in _TRANSFER_ROPE_LENGTHS_M),
+        "\nRope-length sensitivity (the shaded band is the robust variant's design range):\n",
+        *(f"\n![sensitivity l = {rope:g} m](sensitivity_l{rope:g}m.png)\n"
+          for rope in _TRANSFER_ROPE_LENGTHS_M),
+        f"\n### Accelerating while hoisting {l0:g} m -> {l1:g} m\n\n",
+        f"From rest to {speed:g} m/s (|u| <= {accel:g} m/s^2) while the rope shortens at "
+        f"{_HOIST_SPEED_M_S:g} m/s: the time optimum on the exact time-varying model (25) "
+        f"(N = {n_hoist}, refined on CVODES; switch times "
+        + ", ".join(f"{t:.4f}" for t in hoist_data["switch_times_s"]) + " s) beside Hong's "
+        "double-stage pattern, which is sway-free on the damped time-invariant model (30) it "
+        "was designed on but not on (25).\n\n",
+        _markdown(hoist_rows, [("move", "move"), ("time_s", "acceleration time (s)"),
+                               ("penalty_percent", "penalty (%)"),
+                               ("sway_model25_deg", "sway on (25) (deg)"),
+                               ("sway_nonlinear_deg", "sway nonlinear (deg)"),
+                               ("sway_model30_deg", "sway on (30) (deg)")]),
+    ]
+    if stage.get("available"):
+        text.append(
+            f"\nThe double stage takes {stage['acceleration_time_s']:.4f} s "
+            f"({stage['time_penalty_percent']:+.2f} % against the optimum's "
+            f"{hoist.final_time:.4f} s) and leaves {stage['residual_sway_model25_deg']:.4f} deg "
+            "of sway on (25).\n")
+    else:
+        text.append(f"\nThe double stage is not available here: {stage['reason']}\n")
+    text.append(f"\n### Transfer while hoisting {l0:g} m -> {l1:g} m\n\n")
+    if hoisting_transfer is None:
+        text.append("Skipped in quick mode (run the full report for it).\n")
+    else:
+        text += [
+            f"D = {distance:g} m while the rope goes from {l0:g} m to {l1:g} m, hoist |l'| <= "
+            f"{_HOIST_SPEED_M_S:g} m/s and |l''| <= {_HOIST_ACCELERATION_M_S2:g} m/s^2: the "
+            "grid optimum (RK4 multiple shooting on (25), N = 150) re-simulated on (25) by "
+            "CVODES (terminal error "
+            f"{hoisting_transfer['terminal_error']:.1e}), beside hoisting first or last "
+            "(*sequential*) and the constant-rope recipes designed for the mean rope length "
+            "while the hoist runs its time-optimal trapezoid (sway measured on (25)).\n\n",
+            _markdown(hoisting_rows, [("move", "move"), ("time_s", "time (s)"),
+                                      ("penalty_percent", "penalty (%)"),
+                                      ("residual_sway_deg", "sway on (25) (deg)"),
+                                      ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
+                                      ("notes", "notes")]),
+            "\n![hoisting transfer](hoisting_transfer.png)\n",
+        ]
+    data = {"distance_m": distance, "max_speed_m_s": speed, "max_acceleration_m_s2": accel,
+            "intervals": n, "rope_length_error": _ROPE_LENGTH_ERROR, "table": rows,
+            "sensitivity": curves, "hoisting_acceleration": hoist_data,
+            "hoisting_acceleration_table": hoist_rows, "hoisting_transfer": hoisting_transfer,
+            "hoisting_transfer_table": hoisting_rows}
+    return "".join(text), data, figures
+
+
+def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, Any]]:
+    rows = []
+    for variant in comparison.as_dict()["variants"]:
+        structure = variant["structure"]
+        rows.append({
+            "move": move,
+            "variant": variant["variant"],
+            "time_s": variant["final_time_s"],
+            "time_cost_s": variant["time_cost_s"],
+            "time_cost_percent": 100.0 * variant["time_cost_relative"],
+            "trolley": structure["trolley"]["sequence"],
+            "girder": structure["girder"]["sequence"],
+            "hoist": structure["hoist"]["sequence"],
+            "lyapunov_max_violation": variant["lyapunov_max_violation"],
+            "max_swing_deg": variant["max_swing_deg"],
+            "residual_swing_deg": variant["residual_swing_deg"],
+            "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"],
+        })
+    return rows
+
+
+def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progress
+                     ) -> tuple[str, dict[str, Any], list[Path]]:
+    progress("Fig. 3/4: the 3D crane with raw and with limited voltages (RK4)")
+    ban = simulate_ban()
+    runs = {"fig3": ban.summary(False), "fig4": ban.summary(True)}
+    ban_rows = [{
+        "figure": f"{summary['figure']} ({'limited' if summary['limiter'] else 'raw'})",
+        "max_final_speed_m_s": summary["max_final_speed_m_per_s"],
+        "tail_travel_m": summary["tail_travel_m"],
+        "relative_lyapunov_increase": summary["relative_lyapunov_increase"],
+        "max_motor_constraint_m2_s3": summary["max_motor_constraint_m2_per_s3"],
+        "max_swing_deg": summary["max_swing_deg"],
+        "final_swing_amplitude_deg": summary["final_swing_amplitude_deg"],
+        "spherical_max_swing_deg": summary["spherical_max_swing_deg"],
+        "model_difference_swing_deg": summary["model_difference_swing_deg"],
+    } for summary in runs.values()]
+    claims = ban.claims
+    figures = [_save(response_figure(ban, spherical=True), out / "ban_fig3_fig4.png"),
+               _save(lyapunov_figure(ban), out / "ban_lyapunov.png")]
+    # The three variants of the time-optimal 3D transfer.
+    n = 60 if quick else 100
+    solver = Crane3DSolver(intervals=n)
+    moves = _CRANE3D_MOVES[:1] if quick else _CRANE3D_MOVES
+    rows: list[dict[str, Any]] = []
+    comparisons = []
+    for k, (start, target) in enumerate(moves):
+        move = f"{start} -> {target}".replace(".0", "")
+        progress(f"3D transfer {move}: three variants (N = {n})")
+        comparison = solver.compare(start=start, target=target)
+        for result in comparison.results:
+            timings.check(f"3D transfer {move} {result.variant}", result.success, result.status)
+            _record(timings, f"3D {result.variant} minimum time N={n}", result.minimum_time)
+            if result.effort_refined:
+                _record(timings, f"3D {result.variant} minimum effort N={n}", result.solution)
+        rows += _crane3d_rows(comparison, move)
+        comparisons.append(comparison.as_dict())
+        name = "crane3d_transfer.png" if k == 0 else f"crane3d_transfer_{k + 1}.png"
+        figures.append(_save(transfer_figure(comparison), out / name))
+    # The link to Hong's acceleration problem.
+    links = []
+    for mode in ("bang-bang", "bang-off-bang"):
+        progress(f"link to the pendulum: Hong's {mode} acceleration on (16) (N = {n})")
+        link = pendulum_link(mode=mode, rope_length=20.0, max_speed=TABLE1_MAX_SPEED,
+                             max_acceleration=TABLE1_MAX_ACCELERATION, intervals=n)
+        timings.check(f"pendulum link {mode}", link.success,
+                      (link.refined or link.grid).status.status)
+        _record(timings, f"pendulum link {mode} grid N={n}", link.grid)
+        if link.refined is not None:
+            _record(timings, f"pendulum link {mode} refinement", link.refined)
+        errors = link.errors("refined") or {}
+        angles = link.angles("refined") or (None, None)
+        links.append({"mode": mode, "hong_time_s": link.hong_final_time,
+                      "grid_time_s": link.grid.final_time,
+                      "refined_time_s": None if link.refined is None
+                      else link.refined.final_time,
+                      "refined_sequence": link.refined_sequence,
+                      "xi_rad": angles[0], "eta_rad": angles[1],
+                      "xi_error_rad": errors.get("xi_rad"),
+                      "eta_error_rad": errors.get("eta_rad")})
+    headline = []
+    for move in dict.fromkeys(r["move"] for r in rows):
+        reference, *others = [r for r in rows if r["move"] == move]
+        headline.append(f"- {move}: unconstrained {reference['time_s']:.6f} s; " + ", ".join(
+            f"{r['variant']} {r['time_s']:.6f} s ({_signed(r['time_cost_s'])} s, "
+            f"{_signed(r['time_cost_percent'])} %)" for r in others) + ".\n")
+    text = [
+        "\n## 4. The 3D crane of Ban et al. (2005)\n",
+        "\n### Fig. 3 and Fig. 4: raw and limited voltages\n\n",
+        f"Model (16) integrated by RK4 (h = {ban.time_step:g} s, {ban.duration:g} s) from a "
+        "cruising crane, once with the raw voltages and once limited by (33)-(35) "
+        f"({ban.limiter} limiter), each repeated on the spherical crane (no small-angle "
+        "assumption). *relative V increase* is the largest rise of the Lyapunov function (28) "
+        "between samples over max V; *motor constraint* the largest sampled x_v x_v' "
+        "(m^2/s^3, <= 0 is (30)-(32)); the final swing amplitude is the largest swing in the "
+        "last quarter of the run.\n\n",
+        _markdown(ban_rows, [("figure", "run"), ("max_final_speed_m_s", "final speed (m/s)"),
+                             ("tail_travel_m", "travel, last quarter (m)"),
+                             ("relative_lyapunov_increase", "relative V increase"),
+                             ("max_motor_constraint_m2_s3", "motor constraint"),
+                             ("max_swing_deg", "max swing (deg)"),
+                             ("final_swing_amplitude_deg", "final swing amplitude (deg)"),
+                             ("spherical_max_swing_deg", "max swing, spherical (deg)"),
+                             ("model_difference_swing_deg", "(16) vs spherical (deg)")]),
+        "\nThe paper's claims, checked on these numbers:\n\n",
+        "".join(f"- {name.replace('_', ' ')}: **{'yes' if ok else 'NO'}**\n"
+                for name, ok in claims.items()),
+        "\n![Fig. 3/4](ban_fig3_fig4.png)\n",
+        "\nThe Lyapunov function V (28) over time:\n",
+        "\n![Lyapunov function](ban_lyapunov.png)\n",
+        "\n### Time-optimal 3D transfers: three variants\n\n",
+        f"Rest to rest with the load still, all drives at once, |u| <= 10 V, N = {n} (two "
+        "stages); *unconstrained*, *lyapunov-braking* ((30)-(32) in the braking stage) and "
+        "*lyapunov-consistent* (speeds rise, then fall). Time cost against the unconstrained "
+        "optimum; the voltage structure per axis is that of the minimum-effort solve at the "
+        "minimum time (`+`/`-` on a bound, `0` inside, `=` fixed: an axis that must not move); "
+        "*Lyapunov violation* is the largest violation of the stage's motor inequalities under "
+        "dense re-simulation (m^2/s^3); "
+        "residual swing is the largest swing in one free period after the move, on (16) and on "
+        "the nonlinear spherical crane."
+        + ("" if not quick else " The quick report solves the first move only.") + "\n\n",
+        *headline, "\n",
+        _markdown(rows, [("move", "move"), ("variant", "variant"), ("time_s", "time (s)"),
+                         ("time_cost_s", "cost (s)"), ("time_cost_percent", "cost (%)"),
+                         ("trolley", "trolley"), ("girder", "girder"), ("hoist", "hoist"),
+                         ("lyapunov_max_violation", "Lyapunov violation"),
+                         ("max_swing_deg", "max swing (deg)"),
+                         ("residual_swing_deg", "residual swing (16) (deg)"),
+                         ("residual_swing_nonlinear_deg", "residual swing spherical (deg)")],
+                  digits=6),
+        *(f"\n![3D transfer {m}]({f.name})\n" for m, f in zip(
+            dict.fromkeys(r["move"] for r in rows), figures[2:], strict=True)),
+        "\n### Link to Hong's acceleration problem\n\n",
+        "The trolley alone on (16) from rest to vmax with zero swing and |x''| <= a_max "
+        f"(l = 20 m, vmax = {TABLE1_MAX_SPEED:g} m/s, a_max = {TABLE1_MAX_ACCELERATION:g} "
+        "m/s^2; the voltage does not bind) is Hong's problem: grid, refined, and Hong's closed "
+        "form.\n\n",
+        _markdown(links, [("mode", "mode"), ("hong_time_s", "Hong (s)"),
+                          ("grid_time_s", "grid on (16) (s)"),
+                          ("refined_time_s", "refined on (16) (s)"),
+                          ("refined_sequence", "arcs"), ("xi_error_rad", "xi error (rad)"),
+                          ("eta_error_rad", "eta error (rad)")], digits=6),
+    ]
+    data = {"ban": {**runs, "claims": claims}, "ban_table": ban_rows, "intervals": n,
+            "table": rows, "comparisons": comparisons, "link": links}
+    return "".join(text), data, figures
+
+
 def _section_solver(timings: _Timings) -> tuple[str, list[dict[str, Any]]]:
     table = timings.table()
     text = [
@@ -356,7 +751,8 @@ def write_report(
     out_dir : path
         Folder for ``report.md``, ``report.json`` and the figures (created).
     quick : bool
-        Fewer rope lengths, sizes and scenarios (under thirty seconds here).
+        Fewer rope lengths, sizes and scenarios, smaller N; no transfer while hoisting and
+        one 3D move only (under thirty seconds here).
     progress : callable, optional
         Called with a line of text at each step (default: to stderr); ``None`` for silence.
     intervals : int, optional
@@ -387,6 +783,12 @@ def write_report(
     text, data["table1"] = _section_table1(solvers, timings, say)
     parts.append(text)
     text, data["angles"], figs = _section_angles(solvers, quick, out, timings, say)
+    parts.append(text)
+    figures += figs
+    text, data["transfers"], figs = _section_transfers(quick, out, timings, say)
+    parts.append(text)
+    figures += figs
+    text, data["crane3d"], figs = _section_crane3d(quick, out, timings, say)
     parts.append(text)
     figures += figs
     text, data["solver"] = _section_solver(timings)

@@ -15,7 +15,7 @@ import numpy as np
 
 from crane_ocp.errors import InvalidParameterError, SolverFailedError, require_choice
 from crane_ocp.problem import Problem
-from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 
 __all__ = ["SolverStatus", "Solution"]
 
@@ -164,7 +164,8 @@ class Solution:
         return np.repeat(np.arange(len(self.intervals)), self.intervals)
 
     def input_profile(self) -> PiecewiseConstant:
-        """The optimised input as a piecewise-constant profile."""
+        """The optimised input as a piecewise-constant profile (on a stage where an input
+        follows a law, its value at each interval start; use :meth:`resimulate`)."""
         return PiecewiseConstant(self.interval_durations, self.inputs)
 
     # ---------------------------------------------------------------- sample
@@ -211,15 +212,28 @@ class Solution:
         return t, (values.ravel() if values.shape[0] == 1 else values)
 
     def _interval_trajectories(self, points: int) -> Any:
-        """Yield ``(interval index, start time, Trajectory)`` re-integrated from each node."""
+        """Yield ``(interval index, start time, Trajectory)`` re-integrated from each node
+        (on the stage's model, so inputs that follow a law on a stage are applied as laws)."""
         t0 = 0.0
+        stage_of = self.interval_stage
         for k, h in enumerate(self.interval_durations):
             if h > 0:
-                yield k, t0, simulate(
-                    self.model, PiecewiseConstant([h], self.inputs[:, k:k + 1]),
+                s = int(stage_of[k])
+                traj = simulate(
+                    self.problem.stage_model(s), PiecewiseConstant([h], self.inputs[:, k:k + 1]),
                     self.states[:, k], self.parameters, points_per_arc=points,
                 )
+                yield k, t0, self._with_applied_inputs(traj, s)
             t0 += h
+
+    def _with_applied_inputs(self, traj: Trajectory, stage: int) -> Trajectory:
+        """``traj`` on the solution's model, with the inputs a stage's laws apply."""
+        inputs = traj.inputs
+        if self.problem.stages[stage].input_laws:
+            law = self.model.function(self.problem.applied_inputs(stage))
+            p = np.repeat(self.parameters[:, None], traj.time.size, axis=1)
+            inputs = np.asarray(law(traj.states, traj.inputs, p), dtype=float)
+        return Trajectory(self.model, traj.time, traj.states, inputs, traj.parameters)
 
     def dense(self, points_per_interval: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Dense trajectory: each interval re-integrated from its node (CVODES, 1e-12).
@@ -233,11 +247,15 @@ class Solution:
                 np.hstack([tr.inputs for _, _, tr in parts]))
 
     def resimulate(self, model: Any = None, *, parameters: Mapping[str, float] | None = None,
-                   points_per_interval: int = 20) -> Any:
-        """Simulate the optimised input from the initial state on ``model`` (default: own).
+                   points_per_interval: int = 20, abstol: float = 1e-12,
+                   reltol: float = 1e-12) -> Trajectory:
+        """Simulate the optimised input from the initial state on ``model`` (default: own),
+        by CVODES with the given tolerances.
 
-        A model other than the solution's must have the same state and input order
-        (e.g. the nonlinear pendulum for a solution on the linear one).
+        A model other than the solution's must have the same state and input order (e.g. the
+        nonlinear pendulum for a solution on the linear one). Inputs that follow a law on a
+        stage are applied as that law (written in the solution model's symbols, mapped to
+        ``model``'s).
         """
         model = model or self.model
         if model.nx != self.model.nx or model.nu != self.model.nu:
@@ -245,8 +263,31 @@ class Solution:
                                         model.name)
         p = (model.parameter_values(parameters) if parameters is not None or model is not
              self.model else self.parameters)
-        return simulate(model, self.input_profile(), self.states[:, 0], p,
-                        points_per_arc=points_per_interval)
+        options = {"points_per_arc": points_per_interval, "abstol": abstol, "reltol": reltol}
+        durations = np.maximum(self.interval_durations, 0.0)
+        if not any(stage.input_laws for stage in self.problem.stages):
+            return simulate(model, PiecewiseConstant(durations, self.inputs),
+                            self.states[:, 0], p, **options)
+        own = self.model
+        parts: list[Trajectory] = []
+        x, t0 = self.states[:, 0], 0.0
+        for s, stage in enumerate(self.problem.stages):
+            ints = self.interval_stage == s
+            applied = ca.substitute(self.problem.applied_inputs(s),
+                                    ca.vertcat(own.x, own.u, own.p),
+                                    ca.vertcat(model.x, model.u, model.p))
+            stage_model = model.with_inputs(applied) if stage.input_laws else model
+            traj = simulate(stage_model, PiecewiseConstant(durations[ints], self.inputs[:, ints]),
+                            x, p, **options)
+            inputs = traj.inputs
+            if stage.input_laws:
+                pp = np.repeat(p[:, None], traj.time.size, axis=1)
+                inputs = np.asarray(model.function(applied)(traj.states, traj.inputs, pp))
+            parts.append(Trajectory(model, t0 + traj.time, traj.states, inputs, p))
+            x, t0 = traj.final_state, t0 + float(np.sum(durations[ints]))
+        return Trajectory(model, np.concatenate([tr.time for tr in parts]),
+                          np.hstack([tr.states for tr in parts]),
+                          np.hstack([tr.inputs for tr in parts]), p)
 
     # ------------------------------------------------------------ constraints
     def max_path_violation(self, points_per_interval: int = 20) -> float:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -48,7 +49,26 @@ __all__ = ["Arc", "Structure", "Certificate", "Refinement", "detect_structure", 
            "certify"]
 
 UPPER, LOWER, INTERIOR, FIXED = "upper", "lower", "interior", "fixed"
+#: Level of an input held by a path constraint: ``"path:<constraint index>:<upper|lower>"``.
+PATH = "path"
 _SIGN = {UPPER: "+", LOWER: "-", INTERIOR: "0", FIXED: "="}
+
+
+def _sign(level: str) -> str:
+    """One character for a level: ``>`` (``<``) for an input that holds a path constraint on
+    its upper (lower) bound."""
+    if level.startswith(PATH):
+        return ">" if level.endswith(UPPER) else "<"
+    return _SIGN[level]
+
+
+def _path_level(index: int, side: str) -> str:
+    return f"{PATH}:{index}:{side}"
+
+
+def _parse_path_level(level: str) -> tuple[int, str]:
+    _, index, side = level.split(":")
+    return int(index), side
 
 
 @dataclass(frozen=True)
@@ -84,8 +104,10 @@ class Arc:
 
     @property
     def label(self) -> str:
-        """One character per input: ``+`` upper, ``-`` lower, ``0`` interior, ``=`` fixed."""
-        return "".join(_SIGN[level] for level in self.levels)
+        """One character per input: ``+`` upper, ``-`` lower, ``0`` interior, ``=`` fixed,
+        ``>``/``<`` holding a path constraint on its upper/lower bound (the input follows that
+        constraint's law)."""
+        return "".join(_sign(level) for level in self.levels)
 
 
 @dataclass(frozen=True)
@@ -122,7 +144,7 @@ class Structure:
         for arc in self.arcs:
             if arc.duration <= 0.0:
                 continue
-            sign = _SIGN[arc.levels[j]]
+            sign = _sign(arc.levels[j])
             if merged and merged[-1][0] == sign:
                 merged[-1][2] = arc.end
             else:
@@ -165,12 +187,18 @@ def _bounds_of(stage: Stage, name: str) -> tuple[float, float]:
 
 
 def _input_arcs(
-    t: np.ndarray, u: np.ndarray, lo: float, hi: float, tolerance: float, max_transition: int
+    t: np.ndarray, u: np.ndarray, lo: float, hi: float, tolerance: float, max_transition: int,
+    path_labels: Sequence[str] | None = None,
 ) -> list[tuple[float, float, str]]:
-    """Arcs (start, end, level) of one input on one stage from its interval values."""
+    """Arcs (start, end, level) of one input on one stage from its interval values;
+    ``path_labels`` names, per interval, the path-constraint level that holds the input there
+    (empty where none does)."""
     span = hi - lo if math.isfinite(hi - lo) else 1.0
     tol = tolerance * span
-    labels = np.where(u >= hi - tol, UPPER, np.where(u <= lo + tol, LOWER, INTERIOR))
+    labels = np.where(u >= hi - tol, UPPER, np.where(u <= lo + tol, LOWER, INTERIOR)).tolist()
+    if path_labels is not None:
+        labels = [held if lab == INTERIOR and held else lab
+                  for lab, held in zip(labels, path_labels, strict=True)]
     runs: list[list] = []  # [label, first, last] interval indices
     for k, lab in enumerate(labels):
         if runs and runs[-1][0] == lab:
@@ -185,7 +213,14 @@ def _input_arcs(
         short = (b - a + 1) <= max_transition
         before = runs[r - 1][0] if r > 0 else None
         after = runs[r + 1][0] if r + 1 < len(runs) else None
-        if lab == INTERIOR and short and (before in value or after in value):
+        held = [x for x in (before, after) if x is not None and x.startswith(PATH)]
+        if lab == INTERIOR and short and held and before is not None and after is not None \
+                and INTERIOR not in (before, after):
+            # Between arcs held by a path constraint (or a bound): split in the middle; the
+            # refinement moves the junction to its optimum.
+            middle = 0.5 * (start + end)
+            arcs += [(start, middle, before), (middle, end, after)]
+        elif lab == INTERIOR and short and (before in value or after in value):
             area = float(np.sum(h[a:b + 1] * u[a:b + 1]))
             if before in value and after in value and before != after:
                 # One switch inside: area(u) = (ts - start) v_before + (end - ts) v_after.
@@ -218,6 +253,43 @@ def _input_arcs(
         else:
             merged.append((start, end, lab))
     return merged
+
+
+def _path_labels(solution: Solution, stage: int, tolerance: float) -> list[list[str]]:
+    """Per input and interval of ``stage``: the level ``path:<j>:<side>`` where path
+    constraint ``j`` is on its bound ``side`` at the points where it is imposed and is affine
+    in that input, which alone of the inputs it involves; ``""`` elsewhere."""
+    model, spec = solution.model, solution.problem.stages[stage]
+    first = int(np.sum(solution.intervals[:stage]))
+    count = solution.intervals[stage]
+    labels = [[""] * count for _ in range(model.nu)]
+    if spec.input_laws:
+        return labels
+    ks = np.arange(first, first + count)
+    p = np.repeat(solution.parameters[:, None], count, axis=1)
+    for index, pc in enumerate(spec.path_constraints):
+        involved = [j for j in range(model.nu) if ca.depends_on(pc.expression, model.u[j])]
+        if len(involved) != 1:
+            continue
+        j = involved[0]
+        slope = ca.jacobian(pc.expression, model.u[j])
+        if ca.depends_on(slope, model.u):
+            continue  # not affine in the input: no law to hold it
+        g = model.function(pc.expression)
+        values = [np.asarray(g(solution.states[:, ks], solution.inputs[:, ks], p)).ravel()]
+        if pc.enforce == "intervals":
+            values.append(np.asarray(g(solution.states[:, ks + 1], solution.inputs[:, ks],
+                                       p)).ravel())
+        finite = [b for b in (pc.lower, pc.upper) if math.isfinite(b)]
+        scale = tolerance * max([1.0, *map(abs, finite)]
+                                + ([pc.upper - pc.lower] if len(finite) == 2 else []))
+        for side, bound in (("upper", pc.upper), ("lower", pc.lower)):
+            if not math.isfinite(bound):
+                continue
+            reached = np.max(values, axis=0) if side == "upper" else np.min(values, axis=0)
+            for k in np.flatnonzero(np.abs(reached - bound) <= scale):
+                labels[j][k] = labels[j][k] or _path_level(index, side)
+    return labels
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -426,13 +498,15 @@ def detect_structure(
         stage_arcs: list[Arc] = []
         t = t_all[first[s]:first[s + 1] + 1]
         per_input: list[list[tuple[float, float, str]]] = []
+        path_labels = _path_labels(solution, s, tolerance)
         for j, name in enumerate(model.input_names):
             u = solution.inputs[j, first[s]:first[s + 1]]
             lo, hi = _bounds_of(stage, name)
             if name in stage.fixed_inputs or hi - lo <= 1e-12 * max(1.0, abs(hi)):
                 per_input.append([(t[0], t[-1], FIXED)])
                 continue
-            per_input.append(_input_arcs(t, u, lo, hi, tolerance, max_transition))
+            per_input.append(_input_arcs(t, u, lo, hi, tolerance, max_transition,
+                                         path_labels[j]))
         cuts = sorted({t[0], t[-1], *(a[0] for arcs_j in per_input for a in arcs_j)})
         kept = [cuts[0]]
         for c in cuts[1:]:
@@ -529,6 +603,17 @@ class Refinement:
         return self.solution.final_time
 
 
+def _law(model: Any, stage: Stage, name: str, level: str) -> ca.SX:
+    """The input ``name`` that keeps the path constraint of ``level`` on its bound: for
+    ``g = g0(x, p) + c(x, p) u_j`` on the bound ``b``, ``u_j = u_j - (g - b) / c``, which is
+    ``(b - g0) / c`` whatever ``u_j`` is."""
+    index, side = _parse_path_level(level)
+    pc = stage.path_constraints[index]
+    bound = pc.upper if side == "upper" else pc.lower
+    u = model.u[model.input_index(name)]
+    return u - (pc.expression - bound) / ca.jacobian(pc.expression, u)
+
+
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
                      min_duration: float) -> tuple[Problem, np.ndarray]:
     problem, model = solution.problem, solution.model
@@ -542,10 +627,13 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
                 "refinement needs free stage durations (FreeTime)", parent.duration,
             )
         fixed = dict(parent.fixed_inputs)
+        laws = dict(parent.input_laws)
         for name, level, value in zip(model.input_names, arc.levels, arc.values, strict=True):
             if level in (UPPER, LOWER):
                 fixed[name] = value
-        if len(fixed) == model.nu:
+            elif level.startswith(PATH):
+                laws[name] = _law(model, parent, name, level)
+        if len(fixed) + len(laws) == model.nu:
             n = intervals_per_arc
         else:
             inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
@@ -558,7 +646,7 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
         state_bounds.update({name: (value, value) for name, value in arc.held_states})
         stages.append(parent.with_(
             duration=FreeTime(max(arc.duration, min_duration), 0.0, upper),
-            intervals=n, fixed_inputs=fixed, state_bounds=state_bounds,
+            intervals=n, fixed_inputs=fixed, state_bounds=state_bounds, input_laws=laws,
             name=f"{parent.name or 'stage'}{arc.stage}:{arc.label}",
         ))
     refined = problem.with_(stages=stages)
@@ -714,11 +802,9 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
     """Check a one-stage-per-arc solution against its boundary conditions and the minimum
     principle (see :class:`Certificate`)."""
     problem, model = solution.problem, solution.model
-    # 1. Terminal conditions by independent re-simulation.
-    # IPOPT may leave a collapsed arc's duration a rounding error below its bound 0.
-    profile = PiecewiseConstant(np.maximum(solution.interval_durations, 0.0), solution.inputs)
-    traj = simulate(model, profile, solution.states[:, 0], solution.parameters,
-                    points_per_arc=2, abstol=1e-14, reltol=1e-14)
+    # 1. Terminal conditions by independent re-simulation from the initial state (inputs
+    # that follow a law on an arc are applied as that law).
+    traj = solution.resimulate(points_per_interval=2, abstol=1e-14, reltol=1e-14)
     xf = traj.final_state
     errors = [abs(xf[model.state_index(n)] - v) for n, v in problem.final_state.items()]
     for c in problem.final_constraints:

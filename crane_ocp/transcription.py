@@ -307,23 +307,35 @@ class TranscribedProblem:
         lagrange = problem.cost.expression if isinstance(problem.cost, Lagrange) else None
         spec = method.integrator
         p0 = problem.parameter_values()
-        if isinstance(spec, RK4):
-            F = _rk4_function(model, spec.substeps, lagrange)
-            sym: Any = ca.SX
-        elif isinstance(spec, Exact):
+        if isinstance(spec, Exact):
             bound = max(
                 (s.duration.upper if s.free and math.isfinite(s.duration.upper)
                  else s.duration_guess) / s.intervals
                 for s in stages
             )
             bound = max(bound, max(s.duration_guess / s.intervals for s in stages))
-            F = _exact_function(model, spec, bound, p0, lagrange)
-            sym = ca.SX
-        elif isinstance(spec, CVODES):
-            F = _cvodes_function(model, spec, lagrange)
-            sym = ca.MX
-        else:  # pragma: no cover - guarded by typing
+        sym: Any = ca.MX if isinstance(spec, CVODES) else ca.SX
+
+        def discretise(stage_model: Model, stage_lagrange: ca.SX | None) -> ca.Function:
+            if isinstance(spec, RK4):
+                return _rk4_function(stage_model, spec.substeps, stage_lagrange)
+            if isinstance(spec, Exact):
+                return _exact_function(stage_model, spec, bound, p0, stage_lagrange)
+            if isinstance(spec, CVODES):
+                return _cvodes_function(stage_model, spec, stage_lagrange)
             raise InvalidParameterError("integrator", "unknown integrator", spec)
+
+        # One discretisation per distinct stage model (stages with input laws have their own).
+        functions: dict[int, ca.Function] = {}
+        stage_functions = []
+        for s_i in range(len(stages)):
+            stage_model = problem.stage_model(s_i)
+            if id(stage_model) not in functions:
+                stage_lagrange = None if lagrange is None else ca.substitute(
+                    ca.SX(lagrange), model.u, problem.applied_inputs(s_i))
+                functions[id(stage_model)] = discretise(stage_model, stage_lagrange)
+            stage_functions.append(functions[id(stage_model)])
+        F = stage_functions[0]
         self.discretisation = F
 
         K, S, nx, nu = self.layout.n_intervals, self.layout.n_stages, model.nx, model.nu
@@ -335,6 +347,7 @@ class TranscribedProblem:
         for s_i, stage in enumerate(stages):
             k0, k1 = first[s_i], first[s_i + 1]
             h = T[s_i] / stage.intervals
+            F = stage_functions[s_i]
             if isinstance(spec, Exact):
                 Phi, Gu, Gc = F(h, P)
                 xf_parts.append(ca.mtimes(Phi, X[:, k0:k1]) + ca.mtimes(Gu, U[:, k0:k1])
@@ -352,14 +365,14 @@ class TranscribedProblem:
         g_kinds: list[tuple[str, int, int]] = [("continuity", 0, nx * K)]
         offset = nx * K
         self._path_slices: list[tuple[int, int, int, str]] = []  # (stage, index, start, count)
-        for s, stage in enumerate(stages):
+        for s in range(len(stages)):
             k0, k1 = first[s], first[s + 1]
-            for j, pc in enumerate(stage.path_constraints):
-                gfun = ca.Function("g", [model.x, model.u, model.p], [pc.expression])
+            for j, (expression, _, _, enforce) in enumerate(_stage_constraints(problem, s)):
+                gfun = ca.Function("g", [model.x, model.u, model.p], [expression])
                 n_int = k1 - k0
                 gmap = gfun.map(n_int)
                 left = gmap(X[:, k0:k1], U[:, k0:k1], ca.repmat(P, 1, n_int))
-                if pc.enforce == "intervals":
+                if enforce == "intervals":
                     right = gmap(X[:, k0 + 1:k1 + 1], U[:, k0:k1], ca.repmat(P, 1, n_int))
                     values = ca.vertcat(left, right)
                 else:
@@ -416,6 +429,9 @@ class TranscribedProblem:
             for name, value in stage.fixed_inputs.items():
                 i = model.input_index(name)
                 u_lo[i, ints] = u_hi[i, ints] = value
+            for name in stage.input_laws:  # the law drives the dynamics; the variable is idle
+                i = model.input_index(name)
+                u_lo[i, ints] = u_hi[i, ints] = 0.0
         for name, value in problem.initial_state.items():
             i = model.state_index(name)
             x_lo[i, 0] = x_hi[i, 0] = value
@@ -426,10 +442,11 @@ class TranscribedProblem:
         ubx = np.concatenate([t_hi, x_hi.ravel(order="F"), u_hi.ravel(order="F")])
         lbg = np.zeros(self._n_g)
         ubg = np.zeros(self._n_g)
+        constraints = [_stage_constraints(problem, s) for s in range(len(problem.stages))]
         for s, j, start, count in self._path_slices:
-            pc = problem.stages[s].path_constraints[j]
-            lbg[start:start + count] = pc.lower
-            ubg[start:start + count] = pc.upper
+            _, lower, upper, _ = constraints[s][j]
+            lbg[start:start + count] = lower
+            ubg[start:start + count] = upper
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     def default_guess(self, problem: Problem | None = None) -> Guess:
@@ -533,6 +550,12 @@ class TranscribedProblem:
         durations = w[:S]
         states = w[S:S + nx * (K + 1)].reshape((nx, K + 1), order="F")
         inputs = w[S + nx * (K + 1):].reshape((nu, K), order="F")
+        for s_i, stage in enumerate(problem.stages):
+            if stage.input_laws:  # report the input the law applies at each interval start
+                law = problem.model.function(problem.applied_inputs(s_i))
+                k0, k1 = lay.stage_first_interval[s_i], lay.stage_first_interval[s_i + 1]
+                inputs[:, k0:k1] = np.asarray(law(states[:, k0:k1], inputs[:, k0:k1],
+                                                  np.repeat(p[:, None], k1 - k0, axis=1)))
         costates = lam_g[: nx * K].reshape((nx, K), order="F")
         u_multipliers = lam_x[S + nx * (K + 1):].reshape((nu, K), order="F")
         return Solution(
@@ -564,12 +587,30 @@ def _fill(value: Any, default: np.ndarray, shape: tuple[int, ...], name: str) ->
     return array
 
 
+def _stage_constraints(problem: Problem, stage: int) -> list[tuple[ca.SX, float, float, str]]:
+    """Path inequalities of a stage as ``(expression, lower, upper, enforce)``, with the inputs
+    that follow a law replaced by the law, and the bounds of those inputs imposed on the laws
+    (at both ends of every interval)."""
+    spec = problem.stages[stage]
+    if not spec.input_laws:
+        return [(pc.expression, pc.lower, pc.upper, pc.enforce) for pc in spec.path_constraints]
+    model = problem.model
+    applied = problem.applied_inputs(stage)
+    out = [(ca.substitute(pc.expression, model.u, applied), pc.lower, pc.upper, pc.enforce)
+           for pc in spec.path_constraints]
+    for name in sorted(spec.input_laws):
+        lo, hi = spec.input_bounds.get(name, (-math.inf, math.inf))
+        out.append((applied[model.input_index(name)], lo, hi, "intervals"))
+    return out
+
+
 def _structure_key(problem: Problem) -> tuple[Any, ...]:
     return (
         id(problem.model),
         tuple(s.intervals for s in problem.stages),
         tuple(tuple(id(pc.expression) for pc in s.path_constraints) for s in problem.stages),
         tuple(tuple(pc.enforce for pc in s.path_constraints) for s in problem.stages),
+        tuple(tuple(sorted((k, id(v)) for k, v in s.input_laws.items())) for s in problem.stages),
         tuple(id(c) for c in problem.final_constraints),
         type(problem.cost),
         id(getattr(problem.cost, "expression", None)),

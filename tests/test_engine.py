@@ -329,3 +329,36 @@ def test_mayer_cost_and_cvodes_integrator():
         assert result.success
         assert -result.objective == pytest.approx(0.5 * 2.0**2 / 2, abs=5e-9)
         np.testing.assert_allclose(result.inputs, 0.5, atol=1e-8)
+
+
+def test_refinement_holds_an_active_path_constraint_by_an_input_law():
+    """A speed-commanded drive v' = (u - v)/tau with |v'| <= a as a path constraint: with a
+    piecewise-constant u the acceleration decays inside every interval, so the grid is only
+    first-order accurate; the refinement detects the arcs on which the constraint holds u,
+    makes u follow the law u = v +- a tau there, and recovers the closed form 2 sqrt(D/a)."""
+    tau, accel, distance = 0.5, 1.0, 4.0
+    model = custom_model("drive", [("position", "m"), ("speed", "m/s")],
+                         [("speed_command", "m/s")],
+                         lambda x, u, p: [x[1], (u[0] - x[1]) / tau])
+    rate = PathConstraint((model.u[0] - model.x[1]) / tau, lower=-accel, upper=accel,
+                          enforce="nodes", name="acceleration limit")
+    problem = Problem(
+        model, [Stage(FreeTime(5.0), 60, input_bounds={"speed_command": (-10.0, 10.0)},
+                      path_constraints=(rate,))],
+        initial_state={"position": 0.0, "speed": 0.0},
+        final_state={"position": distance, "speed": 0.0},
+    )
+    grid = solve(problem, MultipleShooting(Exact()))
+    assert grid.success
+    exact = 2 * math.sqrt(distance / accel)
+    assert grid.final_time - exact > 1e-3  # the grid cannot hold the acceleration
+    result = refine(grid)
+    assert result.structure.sequence == "> <"
+    assert abs(result.final_time - exact) < 1e-9
+    assert abs(result.switch_times[0] - exact / 2) < 1e-9
+    assert result.certificate.terminal_error < 1e-10
+    # The law applies inside the intervals: dense re-simulation keeps |v'| = a on each arc.
+    assert result.solution.max_path_violation() < 1e-9
+    t, u = result.solution.sample("speed_command", grid="dense", points_per_interval=5)
+    _, v = result.solution.sample("speed", grid="dense", points_per_interval=5)
+    np.testing.assert_allclose(np.abs(u - v) / tau, accel, rtol=1e-9)

@@ -8,8 +8,12 @@ import re
 
 import pytest
 
+from crane_ocp.baselines import BASELINES
 from crane_ocp.cli.main import main
-from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
+from crane_ocp.patterns import DoubleStage, bang_bang_angles, bang_off_bang_angles
+from crane_ocp.problems.ban_simulation import simulate_ban
+from crane_ocp.problems.crane3d import TIME_TOLERANCE, VARIANTS, compare_crane3d
+from crane_ocp.problems.transfer import solve_transfer
 from crane_ocp.table1 import table1_rows
 
 ANGLES = {"bang-bang": bang_bang_angles, "bang-off-bang": bang_off_bang_angles}
@@ -64,3 +68,107 @@ def test_angle_section_matches_closed_forms(report):
             assert xi_num == pytest.approx(xi, abs=1e-9)
     errors = data["angles"]["convergence"]["grid_final_time_error_s"]
     assert errors == sorted(errors, reverse=True)
+
+
+def test_new_sections_and_their_figures(report):
+    _, out, text, data = report
+    for heading in ("## 3. Transfers", "### Accelerating while hoisting 20 m -> 7 m",
+                    "### Transfer while hoisting 20 m -> 7 m",
+                    "## 4. The 3D crane of Ban et al. (2005)",
+                    "### Fig. 3 and Fig. 4: raw and limited voltages",
+                    "### Time-optimal 3D transfers: three variants",
+                    "### Link to Hong's acceleration problem"):
+        assert heading in text
+    referenced = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text))
+    for name in ("transfer_l20m.png", "transfer_l7m.png", "sensitivity_l20m.png",
+                 "sensitivity_l7m.png", "ban_fig3_fig4.png", "ban_lyapunov.png",
+                 "crane3d_transfer.png"):
+        assert name in referenced
+        assert (out / name).stat().st_size > 5_000, name
+    # The quick report skips the transfer while hoisting, and says so.
+    assert data["transfers"]["hoisting_transfer"] is None
+    assert "Skipped in quick mode" in text
+    problems = {row["problem"] for row in data["solver"]}
+    n_transfer, n_3d = data["transfers"]["intervals"], data["crane3d"]["intervals"]
+    assert {f"transfer grid N={n_transfer}", f"robust transfer grid N={n_transfer}",
+            f"3D unconstrained minimum time N={n_3d}",
+            f"3D lyapunov-consistent minimum time N={n_3d}"} <= problems
+
+
+def test_transfer_section_matches_the_api(report):
+    _, _, text, data = report
+    section = data["transfers"]
+    rows = {(row["rope_length_m"], row["move"]): row for row in section["table"]}
+    assert set(rows) == {(rope, move) for rope in (20.0, 7.0)
+                         for move in ("optimum", "robust", *BASELINES)}
+    result = solve_transfer(distance=section["distance_m"], rope_length=20.0, max_speed=3.0,
+                            max_acceleration=1.0, intervals=section["intervals"],
+                            nonlinear=False)
+    optimum = rows[(20.0, "optimum")]
+    assert optimum["time_s"] == pytest.approx(result.final_time, abs=1e-9)
+    assert f"optimum {result.final_time:.4f} s" in text
+    for name in ("hong-bang-bang", "unshaped", "zvd"):
+        baseline = result.baseline(name)
+        row = rows[(20.0, name)]
+        assert row["time_s"] == pytest.approx(baseline.total_time, abs=1e-12)
+        assert row["penalty_percent"] == pytest.approx(
+            baseline.penalty_percent(result.final_time), abs=1e-6)
+        assert row["residual_sway_deg"] == pytest.approx(math.degrees(baseline.residual_sway),
+                                                         abs=1e-12)
+    # The robust variant is slower and, over +-30 % rope error, sways less than the optimum.
+    robust = rows[(20.0, "robust")]
+    assert robust["penalty_percent"] > 0
+    assert robust["worst_sway_30_percent_deg"] < optimum["worst_sway_30_percent_deg"]
+    curves = section["sensitivity"]["20"]
+    assert {"optimum", "robust", "zvd"} <= set(curves)
+    design = curves["optimum"]["rope_lengths_m"].index(pytest.approx(20.0))
+    assert curves["optimum"]["residual_sway_deg"][design] < 1e-6
+
+
+def test_hoisting_rows_match_the_double_stage(report):
+    _, _, text, data = report
+    optimum, double = data["transfers"]["hoisting_acceleration_table"]
+    pattern = DoubleStage(initial_rope_length=20.0, final_rope_length=7.0, hoist_speed=1.0,
+                          max_speed=3.0, max_acceleration=1.0)
+    assert double["time_s"] == pytest.approx(pattern.acceleration_time, abs=1e-12)
+    assert double["sway_model25_deg"] == pytest.approx(
+        pattern.residual_sway("linear").residual_amplitude_deg, abs=1e-9)
+    assert optimum["time_s"] < double["time_s"]
+    assert optimum["sway_model25_deg"] < 1e-6
+    assert f"{double['time_s']:.4f} s" in text
+
+
+def test_crane3d_section_matches_the_api(report):
+    _, _, text, data = report
+    section = data["crane3d"]
+    ban = simulate_ban()
+    assert section["ban"]["claims"] == ban.claims
+    assert all(ban.claims.values())
+    fig3, fig4 = section["ban_table"]
+    assert fig3["max_final_speed_m_s"] == pytest.approx(ban.unconstrained.max_final_speed,
+                                                        abs=1e-12)
+    assert fig4["max_swing_deg"] == pytest.approx(math.degrees(ban.constrained.max_swing),
+                                                  abs=1e-12)
+    assert f"{fig4['max_swing_deg']:.4f}" in text
+    first = [row for row in section["table"] if row["move"] == "(0, 0, 20) -> (20, 10, 12)"]
+    assert [row["variant"] for row in first] == list(VARIANTS)
+    # The unconstrained grid problem has local optima a few 1e-5 s apart; compare() re-solves
+    # it from the braking variant when that is faster, so ask compare() for the reference (the
+    # minimum times do not depend on the effort solves, skipped here for speed).
+    again = compare_crane3d(start=(0, 0, 20), target=(20, 10, 12),
+                            variants=("lyapunov-braking",), intervals=section["intervals"],
+                            minimise_effort=False)
+    reference = first[0]["time_s"]
+    assert reference == pytest.approx(again.reference.final_time, abs=1e-9)
+    assert first[1]["time_s"] == pytest.approx(again.result("lyapunov-braking").final_time,
+                                               abs=1e-9)
+    assert f"- {first[0]['move']}: unconstrained {reference:.6f} s" in text
+    for row in first[1:]:
+        assert row["time_cost_s"] == pytest.approx(row["time_s"] - reference, abs=1e-12)
+        assert row["time_cost_s"] >= -TIME_TOLERANCE * reference
+        assert row["lyapunov_max_violation"] < 1e-8
+    for link in section["link"]:
+        xi, eta = ANGLES[link["mode"]](rope_length=20.0, max_speed=3.0, max_acceleration=1.0)
+        hong = (2 * xi + eta) / math.sqrt(9.81 / 20.0)
+        assert link["hong_time_s"] == pytest.approx(hong, abs=1e-12)
+        assert link["refined_time_s"] == pytest.approx(hong, abs=1e-7)

@@ -21,7 +21,6 @@ from crane_ocp.problems.crane3d import (
     Crane3DComparison,
     Crane3DResult,
     PendulumLink,
-    arc_crane,
 )
 
 __all__ = ["transfer_figure", "link_figure", "link_study_figure"]
@@ -123,14 +122,7 @@ def _link_curves(link: PendulumLink, refined: bool) -> tuple[np.ndarray, np.ndar
     model = solution.model
     p = np.repeat(solution.parameters[:, None], t.size, axis=1)
     acceleration = np.asarray(model.function(model.rhs[1])(x, u, p)).ravel()
-    if model is arc_crane():
-        radius = solution.parameters[model.parameter_index("trolley_radius")]
-        gain = solution.parameters[model.parameter_index("trolley_gain")]
-        tau = solution.parameters[model.parameter_index("trolley_time_constant")]
-        voltage = u[4] * (tau * u[3] + x[1]) / (radius * gain) + (1 - u[4]) * u[0]
-    else:
-        voltage = u[0]
-    return t, acceleration, voltage
+    return t, acceleration, u[0]
 
 
 def link_figure(link: PendulumLink, path: str | os.PathLike[str] | None = None) -> Figure:

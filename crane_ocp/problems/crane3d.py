@@ -97,11 +97,12 @@ first order. At l = 20 m, vmax = 3 m/s, a_max = 1 m/s^2, tau = 0.5 s and N = 100
 final time is 0.12 s (bang-bang) / 0.09 s (bang-off-bang) too long, halving with every
 doubling of N, and its angles (switches read to half an interval) are within 0.1 rad
 (bang-bang: xi 0.046, eta 0.008 rad).
-:func:`pendulum_link` then *refines*: it reads the arc sequence off the grid (acceleration on
-its bound ``A+``/``A-``/``A0`` or voltage on its bound ``V+``/``V-``), and solves one stage per arc
-with free durations on :func:`arc_crane`, the same crane driven by the voltage that holds the
-acceleration exactly on an acceleration arc (``u = (tau a + x')/(rK)``, affine in time) and by
-the bound voltage on a voltage arc, propagated by CVODES at 1e-12. The refined angles match
+:func:`pendulum_link` then *refines* with the general
+:func:`~crane_ocp.structure.refine`: the arc detector finds where the acceleration constraint
+holds the voltage (``A+``/``A-``/``A0``) and where the voltage is on its bound (``V+``/``V-``),
+and the refinement solves one stage per arc with free durations, the voltage on an
+acceleration arc following the law that keeps the acceleration exactly on its bound
+(``u = (tau a + x')/(rK)``, affine in time), propagated by CVODES at 1e-12. The refined angles match
 Hong's closed forms to about 1e-10 rad (tested to 1e-6), independently confirmed by exact
 propagation of Hong's pendulum over the refined arcs, and the refined voltage (extreme at the
 arc ends) is checked against its limit. Without binding the time constant changes nothing but
@@ -138,7 +139,7 @@ from crane_ocp.lyapunov import (
     motor_path_constraints,
     motor_speed_after,
 )
-from crane_ocp.models import GRAVITY, Model, Symbol, custom_model, overhead_crane, spherical_crane
+from crane_ocp.models import GRAVITY, Model, Symbol, overhead_crane, spherical_crane
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, Lagrange, PathConstraint, Problem, Stage
 from crane_ocp.problems.ban_simulation import swing_angle
@@ -149,7 +150,8 @@ from crane_ocp.simulate import (
     simulate,
 )
 from crane_ocp.solution import Solution
-from crane_ocp.structure import detect_structure
+from crane_ocp.structure import Structure, detect_structure
+from crane_ocp.structure import refine as refine_structure
 from crane_ocp.transcription import (
     CVODES,
     RK4,
@@ -180,7 +182,6 @@ __all__ = [
     "LinkArc",
     "PendulumLink",
     "LinkSolver",
-    "arc_crane",
     "pendulum_link",
     "link_study",
 ]
@@ -1193,51 +1194,9 @@ def _analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solutio
 
 # ------------------------------------------------------------------ pendulum link
 @functools.cache
-def arc_crane() -> Model:
-    """(16) driven on each arc either by a voltage or by a held trolley acceleration.
-
-    Inputs: the three voltages (V), ``trolley_acceleration`` a (m/s^2) and
-    ``acceleration_held`` m (1 or 0). The trolley receives the voltage
-    ``m (tau_x a + x') / (r_x K_x) + (1 - m) u_x``, so ``x'' = a`` exactly when ``m = 1`` (the
-    voltage is then affine in time on a constant-acceleration arc) and ``x'' = (r_x K_x u_x -
-    x')/tau_x`` when ``m = 0``. The right-hand side is that of
-    :func:`~crane_ocp.models.overhead_crane` with this voltage substituted. Used with fixed
-    inputs on every arc by the refinement of :func:`pendulum_link`.
-    """
-    base = _crane()
-
-    def f(x: ca.SX, w: ca.SX, p: ca.SX) -> ca.SX:
-        radius = p[base.parameter_index("trolley_radius")]
-        gain = p[base.parameter_index("trolley_gain")]
-        tau = p[base.parameter_index("trolley_time_constant")]
-        held = w[4]
-        voltage = held * (tau * w[3] + x[1]) / (radius * gain) + (1 - held) * w[0]
-        return base.dynamics(x, ca.vertcat(voltage, w[1], w[2]), p)
-
-    inputs = (
-        *base.inputs,
-        Symbol("trolley_acceleration", "m/s^2", "trolley acceleration held on an acceleration arc"),
-        Symbol("acceleration_held", "-", "1 on an acceleration arc, 0 on a voltage arc"),
-    )
-    return custom_model("overhead_crane_arcs", base.states, inputs, f, base.parameters)
-
-
-@functools.cache
-def _arc_voltage_function() -> ca.Function:
-    """Trolley voltage (V) actually applied by :func:`arc_crane` at ``(x, w, p)``."""
-    model, base = arc_crane(), _crane()
-    p, x, w = model.p, model.x, model.u
-    radius = p[base.parameter_index("trolley_radius")]
-    gain = p[base.parameter_index("trolley_gain")]
-    tau = p[base.parameter_index("trolley_time_constant")]
-    voltage = w[4] * (tau * w[3] + x[1]) / (radius * gain) + (1 - w[4]) * w[0]
-    return ca.Function("arc_voltage", [x, w, p], [voltage])
-
-
-@functools.cache
 def _swing_offset(model_name: str) -> ca.SX:
     """``X - x`` of (16) (cached: the same expression object keeps built problems reusable)."""
-    model = arc_crane() if model_name == "arcs" else _crane()
+    model = _crane()
     return model.x[6] - model.x[0]
 
 
@@ -1282,8 +1241,8 @@ class PendulumLink:
         Grid solution on (16), piecewise-constant voltage.
     grid_arcs : tuple of LinkArc
     refined : Solution or None
-        One stage per arc on :func:`arc_crane` (``None`` when the grid has an interior arc or
-        the refinement was not asked for).
+        One stage per arc from :func:`~crane_ocp.structure.refine` (``None`` when the grid has
+        an interior arc or the refinement was not asked for).
     refined_arcs : tuple of LinkArc
     refined_voltage_peak : float or None
         Largest ``|u|`` (V) of the refined voltage (at the arc ends, where it is extreme).
@@ -1391,56 +1350,13 @@ class PendulumLink:
         }
 
 
-def _link_arcs(solution: Solution, *, lower: float, upper: float, voltage_limit: float,
-               tolerance: float = 1e-3) -> tuple[LinkArc, ...]:
-    """Arcs of a grid solution of the link, from the acceleration at the left end of every
-    interval (where the path constraint acts) and the voltage. A transition of at most two
-    intervals between two labelled runs is split at its middle (a guess for the refinement;
-    the grid's own switch times are accurate to that interval)."""
-    model = _crane()
-    count = solution.inputs.shape[1]
-    p = np.repeat(solution.parameters[:, None], count, axis=1)
-    acceleration = np.asarray(model.function(model.rhs[1])(solution.states[:, :-1],
-                                                           solution.inputs, p)).ravel()
-    voltage = solution.inputs[0]
-    scale = max(abs(upper), abs(lower))
-    labels = []
-    for a, u in zip(acceleration, voltage, strict=True):
-        if u >= voltage_limit * (1 - tolerance):
-            labels.append("V+")
-        elif u <= -voltage_limit * (1 - tolerance):
-            labels.append("V-")
-        elif a >= upper - tolerance * scale:
-            labels.append("A+")
-        elif lower == 0.0 and abs(a) <= tolerance * scale:
-            labels.append("A0")
-        elif lower < 0.0 and a <= lower + tolerance * scale:
-            labels.append("A-")
-        else:
-            labels.append("~")
-    t = solution.time
-    runs: list[list[Any]] = []
-    for i, label in enumerate(labels):
-        if runs and runs[-1][0] == label:
-            runs[-1][2] = i
-        else:
-            runs.append([label, i, i])
-    arcs: list[list[Any]] = []
-    carried: float | None = None
-    for r, (label, first, last) in enumerate(runs):
-        start, end = float(t[first]), float(t[last + 1])
-        if label == "~" and last - first <= 1 and 0 < r < len(runs) - 1:
-            middle = 0.5 * (start + end)
-            arcs[-1][2] = middle
-            carried = middle
-            continue
-        if carried is not None:
-            start, carried = carried, None
-        if arcs and arcs[-1][0] == label:
-            arcs[-1][2] = end
-        else:
-            arcs.append([label, start, end])
-    return tuple(LinkArc(str(a), float(b), float(c)) for a, b, c in arcs)
+def _link_arcs(structure: Structure, lower: float) -> tuple[LinkArc, ...]:
+    """The trolley's arcs in the link's labels, read off the general structure: ``A+``/``A-``
+    where the acceleration constraint holds the voltage on its upper/lower bound (``A0`` for
+    the bound 0 of bang-off-bang), ``V+``/``V-`` on a voltage bound, ``~`` otherwise."""
+    names = {"+": "V+", "-": "V-", ">": "A+", "<": "A0" if lower == 0.0 else "A-"}
+    return tuple(LinkArc(names.get(sign, "~"), start, end)
+                 for sign, start, end in structure.input_arcs("trolley_voltage"))
 
 
 class LinkSolver:
@@ -1560,99 +1476,20 @@ class LinkSolver:
             self._grid[acceleration] = build(problem, self.method)
         grid = self._grid[acceleration].solve(problem=problem)
         lower = -acceleration if self.mode == "bang-bang" else 0.0
-        arcs = _link_arcs(grid, lower=lower, upper=acceleration, voltage_limit=limit)
+        arcs = _link_arcs(detect_structure(grid), lower)
         refined, refined_arcs, peak, residual = None, (), None, None
         refinable = grid.success and all(a.label != "~" for a in arcs)
         if refine and refinable:
-            binds = factor * limit < speed + tau * acceleration
-            sequence = _refinement_arcs(arcs, binds)
-            refined = self._refine(sequence, length, speed, acceleration, limit, lower, given,
-                                   grid)
-            bounds = refined.stage_boundaries
-            refined_arcs = tuple(LinkArc(a.label, float(bounds[i]), float(bounds[i + 1]))
-                                 for i, a in enumerate(sequence))
-            peak = _voltage_peak(refined)
+            refinement = refine_structure(grid, method=MultipleShooting(CVODES()),
+                                          options=self._refine_options)
+            refined = refinement.solution
+            refined_arcs = _link_arcs(refinement.structure, lower)
+            _, voltage = refined.sample("trolley_voltage", grid="dense", points_per_interval=2)
+            peak = float(np.max(np.abs(voltage)))
             residual = _closed_form_residual(refined_arcs, acceleration, lower, length,
                                              speed, gravity)
         return PendulumLink(self.mode, length, speed, acceleration, limit, tau, gravity, factor,
                             hong, grid, arcs, refined, refined_arcs, peak, residual)
-
-    def _refine(self, arcs: Sequence[LinkArc], length: float, speed: float,
-                acceleration: float, limit: float, lower: float,
-                parameters: Mapping[str, float], grid: Solution) -> Solution:
-        """One stage per arc on :func:`arc_crane`, free durations; the voltage bound on the
-        acceleration arcs (the voltage is affine there: both interval ends) and the
-        acceleration bound on the voltage arcs (its magnitude decays: left ends) are kept."""
-        omega = math.sqrt(grid.parameters[_crane().parameter_index("gravity")] / length)
-        levels = {"A+": acceleration, "A-": lower, "A0": 0.0}
-        on_acceleration = (_arc_constraint("voltage", -limit, limit),)
-        on_voltage = (_arc_constraint("acceleration", lower, acceleration),)
-        stages = []
-        for arc in arcs:
-            if arc.label.startswith("A"):
-                fixed = {"trolley_voltage": 0.0, "trolley_acceleration": levels[arc.label],
-                         "acceleration_held": 1.0}
-            else:
-                fixed = {"trolley_voltage": limit if arc.label == "V+" else -limit,
-                         "trolley_acceleration": 0.0, "acceleration_held": 0.0}
-            stages.append(Stage(
-                duration=FreeTime(max(arc.duration, 1e-3), upper=arc.duration + math.pi / omega),
-                intervals=self.intervals_per_arc,
-                fixed_inputs={**fixed, "girder_voltage": 0.0, "hoist_voltage": 0.0},
-                state_bounds={"trolley_speed": (0.0, speed)},
-                path_constraints=on_acceleration if arc.label.startswith("A") else on_voltage,
-                name=arc.label,
-            ))
-        problem = Problem(arc_crane(), stages, initial_state=crane_state((0.0, 0.0, length)),
-                          final_state={"trolley_speed": speed, "load_x_speed": speed},
-                          final_constraints=[_swing_offset("arcs")], parameters=dict(parameters))
-        key = (tuple(a.label for a in arcs), acceleration, limit)
-        if key not in self._refined:
-            self._refined[key] = build(problem, MultipleShooting(CVODES()),
-                                       options=self._refine_options)
-        durations = np.array([s.duration_guess for s in stages])
-        counts = [s.intervals for s in stages]
-        nodes = np.concatenate([[0.0], np.cumsum(np.repeat(durations / counts, counts))])
-        nodes *= grid.final_time / nodes[-1]
-        states = np.vstack([np.interp(nodes, grid.time, row) for row in grid.states])
-        inputs = np.repeat(np.array([[s.fixed_inputs[n] for n in arc_crane().input_names]
-                                     for s in stages]).T, counts, axis=1)
-        return self._refined[key].solve(problem=problem, initial_guess=Guess(
-            durations=durations, states=states, inputs=inputs))
-
-
-@functools.cache
-def _arc_constraint(kind: str, lower: float, upper: float) -> PathConstraint:
-    """Trolley voltage (V, both interval ends) or acceleration (m/s^2, left ends) of
-    :func:`arc_crane` within bounds (cached: identical objects share a build)."""
-    model = arc_crane()
-    if kind == "voltage":
-        expression = _arc_voltage_function()(model.x, model.u, model.p)
-        return PathConstraint(expression, lower=lower, upper=upper, name="trolley_voltage",
-                              enforce="intervals")
-    return PathConstraint(model.rhs[1], lower=lower, upper=upper, name="trolley_acceleration",
-                          enforce="nodes")
-
-
-def _refinement_arcs(arcs: Sequence[LinkArc], binds: bool) -> tuple[LinkArc, ...]:
-    """The grid's arcs, with a short ``V+`` arc appended when the voltage binds in principle
-    but the grid ends on ``A+`` (a voltage arc shorter than an interval is not seen on the
-    grid; the refinement may shrink it to zero)."""
-    out = tuple(arcs)
-    if binds and out and out[-1].label == "A+":
-        last = out[-1]
-        cut = last.end - 0.05 * last.duration
-        out = (*out[:-1], LinkArc("A+", last.start, cut), LinkArc("V+", cut, last.end))
-    return out
-
-
-def _voltage_peak(refined: Solution) -> float:
-    f = _arc_voltage_function()
-    k = refined.inputs.shape[1]
-    p = np.repeat(refined.parameters[:, None], k, axis=1)
-    left = np.asarray(f(refined.states[:, :-1], refined.inputs, p)).ravel()
-    right = np.asarray(f(refined.states[:, 1:], refined.inputs, p)).ravel()
-    return float(max(np.max(np.abs(left)), np.max(np.abs(right))))
 
 
 def _closed_form_residual(arcs: Sequence[LinkArc], acceleration: float, lower: float,
