@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 from typing import Any
 
-from crane_ocp.report import write_report
+from crane_ocp.report import headline, update_readme, write_report
 
 
 def register(subparsers: Any) -> None:
@@ -19,14 +21,22 @@ def register(subparsers: Any) -> None:
                         help="output folder (default: report)")
     parser.add_argument("--quick", action="store_true",
                         help="fewer rope lengths, sizes and scenarios")
+    parser.add_argument("--readme", metavar="README.md",
+                        help="also rewrite the headline block of this README (figures linked "
+                        "relative to it)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     report = write_report(args.out, quick=args.quick)
     failures = report.data.get("failures", [])
+    print(headline(report.data))
     print(f"report written to {report.path} ({len(report.figures)} figures, "
           f"{report.elapsed_s:.1f} s)")
+    if args.readme:
+        folder = os.path.relpath(Path(args.out).resolve(), Path(args.readme).resolve().parent)
+        update_readme(args.readme, report.data, f"{Path(folder).as_posix()}/")
+        print(f"headline written to {args.readme}")
     for failure in failures:
         print(f"  FAILED: {failure}")
     return 1 if failures else 0
