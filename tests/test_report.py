@@ -172,3 +172,22 @@ def test_crane3d_section_matches_the_api(report):
         hong = (2 * xi + eta) / math.sqrt(9.81 / 20.0)
         assert link["hong_time_s"] == pytest.approx(hong, abs=1e-12)
         assert link["refined_time_s"] == pytest.approx(hong, abs=1e-7)
+
+
+def test_headline_is_written_into_a_readme(report, tmp_path):
+    from crane_ocp.report import headline, update_readme
+
+    _, _, _, data = report
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- headline:start -->\nold\n<!-- headline:end -->\noutro\n")
+    update_readme(readme, data, "docs/")
+    text = readme.read_text()
+    assert text.startswith("intro\n") and text.endswith("outro\n")
+    assert "old" not in text
+    assert headline(data, "docs/") in text
+    bang_bang = next(e for e in data["table1"] if e["pattern"] == "bang-bang")
+    assert f"{bang_bang['refined_time_s']:.6f}" in text
+    assert "docs/switching_angles.png" in text
+    readme.write_text("no markers\n")
+    with pytest.raises(Exception, match="headline"):
+        update_readme(readme, data, "docs/")
