@@ -337,6 +337,29 @@ def _junction(h: float, inside: float, bound: float, constrained: float, at_star
     return fraction * h if at_start else (1.0 - fraction) * h
 
 
+def _entry_arc(stage: Stage, name: str, arc: Arc, values: Sequence[float], j: int, k: int,
+               t: np.ndarray, inputs: np.ndarray, at_start: bool) -> Arc | None:
+    """The bound arc of input ``j`` inside interval ``k`` that leads onto (``at_start``) or
+    off a state-constrained arc at the start or end of a stage, where no bound arc of the
+    grid is beside it: the bound on the side of the grid input from the on-bound input
+    ``values[j]``, for the share of the interval that gives the grid input's area
+    (:func:`_junction`). ``None`` when that bound is infinite or the input is on-bound."""
+    lo, hi = _bounds_of(stage, name)
+    inside = float(inputs[j, k])
+    level, bound = (UPPER, hi) if inside > values[j] else (LOWER, lo)
+    if not math.isfinite(bound):
+        return None
+    h = float(t[k + 1] - t[k])
+    offset = _junction(h, inside, bound, values[j], at_start=at_start)
+    if offset is None or offset <= 0.0 or offset >= h:
+        return None
+    levels, arc_values = list(arc.levels), list(values)
+    levels[j], arc_values[j] = level, bound
+    begin, finish = (float(t[k]), float(t[k] + offset)) if at_start else (float(t[k] + offset),
+                                                                          float(t[k + 1]))
+    return Arc(arc.stage, begin, finish, tuple(levels), tuple(arc_values))
+
+
 def _dip(solution: Solution, stage: Stage, arc: Arc, values: Sequence[float], name: str,
          bound: float, g0: int, g1: int) -> list[Arc] | None:
     """Two bound arcs for a short excursion off a state bound between on-bound nodes
@@ -398,6 +421,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     if not stage.state_bounds:
         return arcs
     t, inputs = solution.time, solution.inputs
+    names = solution.model.input_names
     out: list[Arc] = []
     next_start: float | None = None
     for i, original in enumerate(arcs):
@@ -426,6 +450,8 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
         previous = out[-1] if i > 0 else None
         following = arcs[i + 1] if i + 1 < len(arcs) else None
         start_open, end_open = not on[0], not on[-1]
+        lead: Arc | None = None
+        tail: Arc | None = None
         for j, level in enumerate(arc.levels):
             if level != INTERIOR:
                 continue
@@ -435,14 +461,34 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
                                    values[j], at_start=True)
                 if offset is not None:
                     start, start_open = float(t[k] + offset), False
+            elif start_open and previous is None:
+                # The stage starts off the bound: a bound arc reaches it inside the first
+                # interval (the bound on the side of the grid input from the on-bound input).
+                lead = _entry_arc(stage, names[j], arc, values, j, int(nodes[0]), t,
+                                  inputs, True)
+                if lead is not None:
+                    start, start_open = lead.end, False
             if end_open and following is not None and following.levels[j] in (UPPER, LOWER):
                 k = nodes[-1] - 1
                 offset = _junction(t[k + 1] - t[k], inputs[j, k], following.values[j],
                                    values[j], at_start=False)
                 if offset is not None:
                     end, end_open = float(t[k] + offset), False
-        pieces: list[Arc] = []
+            elif end_open and following is None:
+                tail = _entry_arc(stage, names[j], arc, values, j, int(nodes[-1]) - 1, t,
+                                  inputs, False)
+                if tail is not None:
+                    end, end_open = tail.start, False
+        pieces: list[Arc] = [lead] if lead is not None else []
         cursor = start
+        # A junction interval without a bound arc beside it (an interior neighbour, or an
+        # input without finite bounds) stays off the bound: the held arc begins and ends on it.
+        if start_open:
+            cursor = float(t[nodes[1]])
+            pieces.append(Arc(arc.stage, start, cursor, arc.levels, arc.values))
+        if end_open:
+            tail = Arc(arc.stage, float(t[nodes[-2]]), end, arc.levels, arc.values)
+            end = tail.start
         for a, b in _runs(~on[1:-1]):
             dip = _dip(solution, stage, arc, values, name, bound, int(nodes[a + 1]),
                        int(nodes[b + 1]))
@@ -452,6 +498,9 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
             pieces += dip
             cursor = dip[-1].end
         pieces.append(Arc(arc.stage, cursor, end, arc.levels, tuple(values), held))
+        if tail is not None:
+            pieces.append(tail)
+            end = tail.end
         if previous is not None and start != arc.start:
             out[-1] = Arc(previous.stage, previous.start, start, previous.levels,
                           previous.values, previous.held_states)
@@ -593,6 +642,13 @@ class Refinement:
     @property
     def success(self) -> bool:
         return self.solution.success
+
+    @property
+    def certified(self) -> bool:
+        """True when IPOPT solved the refinement and its certificate passes (default
+        tolerances of :meth:`Certificate.passed`): the minimum principle's necessary
+        conditions and the terminal conditions hold."""
+        return self.success and self.certificate.passed()
 
     @property
     def switch_times(self) -> tuple[float, ...]:

@@ -70,7 +70,7 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import BangBang, BangOffBang, SteppedFirst, SteppedSecond, Trapezoidal
 from crane_ocp.problems.acceleration import AccelerationSolver
-from crane_ocp.problems.transfer import TransferSolver
+from crane_ocp.problems.transfer import TransferSolver, transfer_problem
 
 __all__ = [
     "SweepSettings",
@@ -256,8 +256,7 @@ def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
         values["transfer_success"] = result.success
         values["transfer_optimum_s"] = result.final_time if result.success else math.nan
         values["transfer_sequence"] = result.sequence
-        values["transfer_certified"] = bool(result.refinement is not None
-                                            and result.refinement.certificate.passed())
+        values["transfer_certified"] = bool(result.certified)
         recipes = transfer_baselines(distance=settings.distance, rope_length=length,
                                      max_speed=speed, max_acceleration=accel, gravity=g,
                                      nonlinear=False)
@@ -454,6 +453,19 @@ def sweep(
                                     "problem (or both)", settings)
     cases = [(length, speed, accel) for speed, accel in itertools.product(speeds, accels)
              for length in lengths]
+    if settings.transfer:  # every case's bad input is reported before any solve
+        for length, speed, accel in cases:
+            try:
+                transfer_problem(distance=settings.distance, rope_length=length,
+                                 max_speed=speed, max_acceleration=accel,
+                                 gravity=settings.gravity, intervals=settings.transfer_intervals)
+            except InvalidParameterError as error:
+                if error.parameter != "intervals":
+                    raise
+                raise InvalidParameterError(
+                    "settings.transfer_intervals",
+                    f"{error.rule} (rope length {length:g} m, max speed {speed:g} m/s, max "
+                    f"acceleration {accel:g} m/s^2)", error.value) from None
     total = len(cases)
     parallel = executor is not None or workers > 1
     if chunk_size is None:

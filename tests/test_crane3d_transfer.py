@@ -331,3 +331,22 @@ def test_cli_json(capsys, tmp_path):
 def test_cli_invalid_input_exits_2(capsys):
     assert main(["crane3d", "--start", "0", "0", "-5", "--intervals", "30"]) == 2
     assert "rope length" in capsys.readouterr().err
+
+
+def test_an_optimal_grid_that_misses_the_target_is_reported_as_failed(capsys):
+    """Hoisting 20 -> 200 m on 20 intervals: IPOPT converges, but the intervals (about 9 s)
+    are far beyond RK4's stability limit (2.8 tau = 0.84 s for the hoist's tau = 0.3 s), so the
+    grid's propagation is not the model's. The CVODES re-simulation exposes it."""
+    start, target = (0.0, 0.0, 20.0), (0.0, 0.0, 200.0)
+    result = Crane3DSolver(intervals=20, minimise_effort=False).solve(start=start,
+                                                                       target=target)
+    assert result.minimum_time.success  # IPOPT's own view
+    assert max(result.terminal_error.values()) > crane3d.TERMINAL_TOLERANCE["position_m"]
+    assert not result.accurate and not result.success
+    assert result.status.startswith("Inaccurate_Discretisation")
+    assert "use more intervals" in result.status and "0.3 s" in result.status
+    assert result.as_dict()["success"] is False
+    code = main(["crane3d", "--start", *map(str, start), "--target", *map(str, target),
+                 "--variant", "unconstrained", "--intervals", "20"])
+    assert code == 1
+    assert "Inaccurate_Discretisation" in capsys.readouterr().err

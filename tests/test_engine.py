@@ -61,6 +61,29 @@ def test_user_model_double_integrator_reaches_closed_form(distance, accel):
     assert result.certificate.passed()
 
 
+@pytest.mark.parametrize(("intervals", "speed"), [(10, 0.5), (7, 0.3), (25, 0.5)])
+def test_speed_limit_reached_inside_the_first_interval(intervals, speed):
+    """Rest to rest over D = 20 m with |u| <= 1 m/s^2 and |speed| <= vmax on a coarse grid: the
+    speed limit is reached after vmax / a = 0.3 or 0.5 s, inside the first interval (about
+    4 s), so the grid cannot show the accelerating arc. The structure detector must still
+    start the cruise on its bound (never at the initial speed 0) and estimate the entry and
+    exit arcs from the first and last interval; the refinement then lands on the closed form
+    T = D / vmax + vmax / a, with switches at vmax / a and D / vmax."""
+    distance, accel = 20.0, 1.0
+    problem = rest_to_rest(double_integrator(), distance, accel, intervals=intervals,
+                           state_bounds={"speed": (-speed, speed)})
+    grid = solve(problem)
+    assert grid.success, grid.status
+    detected = detect_structure(grid)
+    assert detected.arcs[0].held_states == () and detected.arcs[-1].held_states == ()
+    result = refine(grid)
+    assert result.certified, result.certificate
+    assert result.structure.nonempty().sequence == "+ 0 -"
+    assert [a.held_states for a in result.structure.nonempty().arcs][1] == (("speed", speed),)
+    assert abs(result.final_time - (distance / speed + speed / accel)) < 1e-9
+    assert np.allclose(result.switch_times, [speed / accel, distance / speed], atol=1e-9)
+
+
 def test_exact_propagator_matches_sin_cos_solution():
     model = linear_pendulum()
     l, g = 12.0, 9.81

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import csv
+import importlib
 import json
 import math
 import multiprocessing
@@ -119,6 +120,20 @@ def test_files_are_written(serial, tmp_path):
 def test_bad_input_is_rejected(call, match):
     with pytest.raises(errors.CraneOCPError, match=match):
         call()
+
+
+def test_an_unresolvable_case_is_rejected_before_any_solve(monkeypatch):
+    sweep_module = importlib.import_module("crane_ocp.sweep")  # the package exports sweep()
+
+    def no_solver(*args, **kwargs):
+        raise AssertionError("a solver was built for invalid input")
+
+    monkeypatch.setattr(sweep_module, "TransferSolver", no_solver)
+    monkeypatch.setattr(sweep_module, "AccelerationSolver", no_solver)
+    with pytest.raises(errors.InvalidParameterError,
+                       match=r"must be >= 168 .*\(rope length 0.5 m, max speed 3 m/s") as info:
+        sweep([20.0, 0.5], settings=SweepSettings(distance=80.0))
+    assert info.value.parameter == "settings.transfer_intervals"
 
 
 def test_thread_pools_are_refused():

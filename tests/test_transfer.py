@@ -333,6 +333,13 @@ BAD = [
                                      final_rope_length=0.0, max_speed=3.0, max_acceleration=1.0,
                                      max_hoist_speed=1.0, max_hoist_acceleration=0.5),
      "final_rope_length"),
+    (lambda: solve_transfer(distance=3000.0, rope_length=2.0, max_speed=3.0,
+                            max_acceleration=1.0), r"intervals = 150: must be >= 2829"),
+    (lambda: solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=0.5, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=1.0, max_hoist_acceleration=0.5,
+                                     intervals=100),
+     r"intervals = 100: must be >= 122 .* at least 21.5 s.* period \(1.419 s\)"),
     (lambda: hoisting_acceleration(max_speed=3.0, max_acceleration=0.2), "max_speed"),
     (lambda: hoisting_acceleration(final_rope_length=20.0), "final_rope_length"),
 ]
@@ -346,6 +353,27 @@ def test_bad_input_fails_before_any_solve(monkeypatch, call, match):
     monkeypatch.setattr(transfer_module, "build", no_build)
     with pytest.raises(errors.CraneOCPError, match=match):
         call()
+
+
+def test_grid_resolution_rule_at_its_boundary():
+    """N >= 8 T_min / period, T_min = D / vmax + vmax / a_max (the unshaped move, a lower bound
+    of every transfer's duration): at l = 2 m, D = 3000 m, vmax = 3 m/s, a_max = 1 m/s^2,
+    T_min = 1003 s and the period 2 pi sqrt(2 / 9.81) = 2.8370 s give 2828.4 -> 2829."""
+    period = 2 * math.pi * math.sqrt(2.0 / 9.81)
+    needed = math.ceil(transfer_module.MIN_INTERVALS_PER_PERIOD * (3000 / 3 + 3) / period)
+    assert needed == 2829
+    kwargs = {"distance": 3000.0, "rope_length": 2.0, "max_speed": 3.0,
+              "max_acceleration": 1.0}
+    assert transfer_problem(**kwargs, intervals=needed).stages[0].intervals == needed
+    with pytest.raises(errors.InvalidParameterError, match="intervals") as info:
+        transfer_problem(**kwargs, intervals=needed - 1)
+    assert info.value.parameter == "intervals"
+    # a short move that never reaches vmax: T_min = 2 sqrt(D / a_max)
+    short = {"distance": 4.0, "rope_length": 0.1, "max_speed": 3.0, "max_acceleration": 1.0}
+    needed = math.ceil(8 * 4.0 / (2 * math.pi * math.sqrt(0.1 / 9.81)))
+    transfer_problem(**short, intervals=needed)
+    with pytest.raises(errors.InvalidParameterError, match=f"must be >= {needed} "):
+        transfer_problem(**short, intervals=needed - 1)
 
 
 def test_cli_json_and_exit_codes(capsys):
@@ -365,3 +393,22 @@ def test_cli_json_and_exit_codes(capsys):
     assert main(["transfer", "--hoist-to", "30", "--rope-limits", "5", "25"]) == 2
     assert main(["transfer", "--max-iterations", "2"]) == 1
     assert "solver failed" in capsys.readouterr().err
+    assert main(["transfer", "--rope-length", "2", "--distance", "3000"]) == 2
+    assert "intervals = 150: must be >= 2829" in capsys.readouterr().err
+
+
+def test_cli_exits_1_when_the_certificate_does_not_pass(capsys, monkeypatch):
+    """A refined solution that IPOPT calls optimal but whose certificate fails is not
+    reported as a success (the CLI's rule: exit 1 when a check does not pass)."""
+    from crane_ocp.structure import Certificate
+
+    arguments = ["transfer", "--rope-length", "7", "--distance", "50", "--json"]
+    assert main(arguments) == 0
+    assert json.loads(capsys.readouterr().out)["certified"] is True
+    monkeypatch.setattr(Certificate, "passed", lambda self, *a, **k: False)
+    assert main(arguments) == 1
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["certified"] is False
+    assert "check failed" in captured.err and "certificate" in captured.err
+    assert main(["accel", "--rope-length", "20", "--max-speed", "3", "--max-accel", "1"]) == 1
+    assert "check failed" in capsys.readouterr().err

@@ -111,4 +111,10 @@ def run(args: argparse.Namespace) -> int:
     if not result.success:
         print(f"crane-ocp accel: solver failed: {result.status}", file=sys.stderr)
         return 1
+    if result.certified is False:
+        print("crane-ocp accel: check failed: the refined solution does not pass its "
+              "certificate (minimum principle and terminal conditions, printed above): it may "
+              "be a local optimum, or the grid too coarse to show the structure; try more "
+              "--intervals", file=sys.stderr)
+        return 1
     return 0

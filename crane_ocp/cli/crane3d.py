@@ -60,10 +60,16 @@ def _limits(args: argparse.Namespace) -> dict[str, Any]:
             "rope_length_bounds": tuple(args.rope_bounds)}
 
 
+def _verdict(data: dict[str, Any]) -> str:
+    if not data["success"]:
+        return "FAILED"
+    return "optimal" if data["status"] == "Solve_Succeeded" else "acceptable"
+
+
 def _text(data: dict[str, Any]) -> str:
     cost = data["time_cost_s"]
     lines = [
-        f"{data['variant']}: {'optimal' if data['success'] else 'FAILED'} ({data['status']})",
+        f"{data['variant']}: {_verdict(data)} ({data['status']})",
         f"  final time        {data['final_time_s']:.6f} s"
         + ("" if cost is None or data["variant"] == "unconstrained"
            else f"  (time cost {cost:+.3e} s, {100 * data['time_cost_relative']:+.2e} %)"),

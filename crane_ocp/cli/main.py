@@ -7,7 +7,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from crane_ocp.errors import CraneOCPError
+from crane_ocp.errors import CraneOCPError, SolverFailedError
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
@@ -38,6 +38,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args))
+    except SolverFailedError as error:
+        print(f"crane-ocp {args.command}: {error}", file=sys.stderr)
+        return 1
     except CraneOCPError as error:
         print(f"crane-ocp {args.command}: error: {error}", file=sys.stderr)
         return 2

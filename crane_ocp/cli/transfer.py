@@ -218,6 +218,12 @@ def run(args: argparse.Namespace) -> int:
     if not result.success:
         print(f"crane-ocp transfer: solver failed: {result.status}", file=sys.stderr)
         return 1
+    if result.certified is False:
+        print("crane-ocp transfer: check failed: the refined solution does not pass its "
+              "certificate (minimum principle and terminal conditions, printed above): it may "
+              "be a local optimum, or the grid too coarse to show the structure; try more "
+              "--intervals", file=sys.stderr)
+        return 1
     return 0
 
 

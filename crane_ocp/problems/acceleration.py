@@ -232,6 +232,12 @@ class AccelerationResult:
         return self.refined.status if self.refined is not None else self.grid.status
 
     @property
+    def certified(self) -> bool | None:
+        """:attr:`Refinement.certified <crane_ocp.structure.Refinement.certified>`, or
+        ``None`` when no refinement ran."""
+        return None if self.refinement is None else self.refinement.certified
+
+    @property
     def omega(self) -> float:
         return math.sqrt(self.gravity / self.rope_length)
 
@@ -268,6 +274,7 @@ class AccelerationResult:
             "max_acceleration_m_s2": self.max_acceleration,
             "success": self.success,
             "status": self.status,
+            "certified": self.certified,
             "analytic": analytic,
             "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
             "refined": None,

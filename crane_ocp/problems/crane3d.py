@@ -213,6 +213,11 @@ TIME_TOLERANCE = 1e-7
 EFFORT_TIME_SLACK = 1e-6
 #: CVODES tolerances (absolute and relative) of the re-simulations that check a result.
 CHECK_TOLERANCE = 1e-14
+#: Largest terminal error after re-simulation on (16) for a result to count as a success:
+#: positions and rope length (m), speeds (m/s). The RK4 grid meets it by orders of magnitude
+#: (about 1e-6 at N = 100); a grid whose intervals are long against the motor time constants
+#: (RK4 unstable for ``h > 2.8 tau``) misses it, and the result then reports failure.
+TERMINAL_TOLERANCE = {"position_m": 1e-3, "speed_m_s": 1e-3}
 
 
 # ------------------------------------------------------------------------------ models
@@ -738,13 +743,34 @@ class Crane3DResult:
     swing: Mapping[str, float]
 
     @property
+    def accurate(self) -> bool:
+        """True when the re-simulation on (16) reaches the target within
+        :data:`TERMINAL_TOLERANCE`: the grid's propagation is faithful to the model."""
+        return all(self.terminal_error[k] <= tol for k, tol in TERMINAL_TOLERANCE.items())
+
+    @property
     def success(self) -> bool:
-        """True when the minimum-time solve is optimal."""
-        return self.minimum_time.success
+        """True when the minimum-time solve is optimal and :attr:`accurate`."""
+        return self.minimum_time.success and self.accurate
 
     @property
     def status(self) -> str:
-        return self.minimum_time.status.status
+        """IPOPT's status, or why an optimal grid solution is still not a result."""
+        status = self.minimum_time.status.status
+        if not self.minimum_time.success or self.accurate:
+            return status
+        error = self.terminal_error
+        solution = self.minimum_time
+        longest = max(d / n for d, n in zip(solution.stage_durations, solution.intervals,
+                                            strict=True))
+        p = solution.parameters
+        model = solution.model
+        tau = min(float(p[model.parameter_index(axis.time_constant)]) for axis in MOTOR_AXES)
+        return (f"Inaccurate_Discretisation (IPOPT: {status}; re-simulated on (16) the move "
+                f"misses the target by {error['position_m']:.1e} m and "
+                f"{error['speed_m_s']:.1e} m/s, tolerance {TERMINAL_TOLERANCE['position_m']:g}:"
+                f" intervals up to {longest:.3g} s long against a motor time constant of "
+                f"{tau:g} s; use more intervals)")
 
     @property
     def final_time(self) -> float:

@@ -183,11 +183,35 @@ def _period(rope_length: float, gravity: float) -> float:
 def _time_guess(distance: float, rope_length: float, max_speed: float,
                 max_acceleration: float, gravity: float) -> float:
     """A feasible-looking duration (s): the unshaped move plus half a period."""
+    return (_unshaped_time(distance, max_speed, max_acceleration)
+            + 0.5 * _period(rope_length, gravity))
+
+
+def _unshaped_time(distance: float, max_speed: float, max_acceleration: float) -> float:
+    """Rest-to-rest minimum time (s) of the trolley alone, sway ignored: a lower bound of the
+    duration of every transfer with these limits."""
     if distance * max_acceleration >= max_speed**2:
-        unshaped = distance / max_speed + max_speed / max_acceleration
-    else:
-        unshaped = 2.0 * math.sqrt(distance / max_acceleration)
-    return unshaped + 0.5 * _period(rope_length, gravity)
+        return distance / max_speed + max_speed / max_acceleration
+    return 2.0 * math.sqrt(distance / max_acceleration)
+
+
+#: Fewest control intervals per pendulum period (at the shortest rope) that a transfer grid
+#: may have. Each arc of a sway-free transfer lasts a fraction of a period, and the grid must
+#: show the arcs for :func:`~crane_ocp.structure.refine` to find them; it also keeps RK4
+#: (2 steps per interval) far inside its stability limit (``w h / 2 = pi / 8`` against 2.8).
+MIN_INTERVALS_PER_PERIOD = 8
+
+
+def _require_resolution(intervals: int, shortest_duration: float, period: float) -> None:
+    """Reject a grid that cannot resolve the sway: the intervals (at least
+    ``shortest_duration / intervals`` long) must be at most ``period / 8``."""
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    if intervals < needed:
+        raise InvalidParameterError(
+            "intervals",
+            f"must be >= {needed} for this move: it lasts at least {shortest_duration:.4g} s, "
+            f"and the grid needs {MIN_INTERVALS_PER_PERIOD} intervals per pendulum period "
+            f"({period:.4g} s) to resolve the sway", intervals)
 
 
 # ------------------------------------------------------------------ constant-rope problem
@@ -219,7 +243,8 @@ def transfer_problem(
     gravity : float
         g (m/s^2).
     intervals : int
-        Control intervals N.
+        Control intervals N, at least :data:`MIN_INTERVALS_PER_PERIOD` per pendulum period over
+        the shortest possible duration of the move (the unshaped one).
     robust : bool
         Also end with zero sensitivity of the sway angle and rate to the rope length (needs the
         :func:`robust_pendulum` model, the default then).
@@ -231,6 +256,12 @@ def transfer_problem(
     """
     d, l, v, a, g = _check(distance, rope_length, max_speed, max_acceleration, gravity)
     require_integer("intervals", intervals, minimum=2)
+    _require_resolution(intervals, _unshaped_time(d, v, a), _period(l, g))
+    return _transfer_problem(d, l, v, a, g, intervals, robust, model, upper_time)
+
+
+def _transfer_problem(d: float, l: float, v: float, a: float, g: float, intervals: int,
+                      robust: bool, model: Model | None, upper_time: float | None) -> Problem:
     model = model or (robust_pendulum() if robust else _pendulum())
     guess = _time_guess(d, l, v, a, g)
     upper = 10.0 * guess if upper_time is None else require_positive("upper_time", upper_time)
@@ -302,6 +333,12 @@ class _GridAndRefinement:
         if self.refinement is not None:
             return self.refinement.solution.status.status
         return self.grid.status.status
+
+    @property
+    def certified(self) -> bool | None:
+        """:attr:`Refinement.certified <crane_ocp.structure.Refinement.certified>`, or
+        ``None`` when no refinement ran."""
+        return None if self.refinement is None else self.refinement.certified
 
 
 @dataclass(frozen=True)
@@ -403,6 +440,7 @@ class TransferResult(_GridAndRefinement):
         return {
             "success": self.success,
             "status": self.status,
+            "certified": self.certified,
             "final_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "sequence": self.sequence,
@@ -456,8 +494,10 @@ class TransferSolver:
     Parameters
     ----------
     intervals : int
-        Control intervals N of the grid problem. The grid must resolve the pendulum: about
-        ten intervals per period or more (N = 150 suits D = 50 m down to l = 1 m).
+        Control intervals N of the grid problem. The grid must resolve the pendulum: at least
+        :data:`MIN_INTERVALS_PER_PERIOD` intervals per period over the shortest possible
+        duration of the move, else :class:`~crane_ocp.errors.InvalidParameterError` before any
+        solve (N = 150 suits D = 50 m down to l = 1 m).
     robust : bool
         Solve the robust variant (zero d(sway)/d(rope length) at the end).
     method : MultipleShooting, optional
@@ -481,9 +521,9 @@ class TransferSolver:
         self.robust = bool(robust)
         # The template fixes the exact propagator's scaling: a short rope (large ||A||) and a
         # long horizon, so that every later move stays inside its accuracy range.
-        template = transfer_problem(distance=50.0, rope_length=0.5, max_speed=3.0,
-                                    max_acceleration=1.0, intervals=self.intervals,
-                                    robust=self.robust, upper_time=2000.0)
+        # (Not a move to solve: the resolution rule of transfer_problem does not apply.)
+        template = _transfer_problem(50.0, 0.5, 3.0, 1.0, GRAVITY, self.intervals,
+                                     self.robust, None, 2000.0)
         method = method or MultipleShooting(Exact())
         self.transcribed: TranscribedProblem = build(template, method, options=options)
         self._last: Solution | None = None
@@ -582,7 +622,9 @@ def solve_transfer(
     options : SolverOptions, optional
         IPOPT options of the grid solves.
     """
-    _check(distance, rope_length, max_speed, max_acceleration, gravity)
+    # the move's own rules (numbers, grid resolution), before anything is built
+    transfer_problem(distance=distance, rope_length=rope_length, max_speed=max_speed,
+                     max_acceleration=max_acceleration, gravity=gravity, intervals=intervals)
     error = None if robust is None else require_in_range("robust", robust, 0.0, 0.9)
     kwargs = {"distance": distance, "rope_length": rope_length, "max_speed": max_speed,
               "max_acceleration": max_acceleration, "gravity": gravity,
@@ -673,6 +715,8 @@ def hoisting_transfer_problem(
     l0, l1, vh, ah, lo, hi = _check_hoist(initial_rope_length, final_rope_length,
                                           max_hoist_speed, max_hoist_acceleration, rope_limits)
     require_integer("intervals", intervals, minimum=2)
+    _require_resolution(intervals, max(_unshaped_time(d, v, a), _hoist_time(l1 - l0, vh, ah)),
+                        _period(lo, g))
     guess = max(_time_guess(d, max(l0, l1), v, a, g), _hoist_time(l1 - l0, vh, ah))
     stage = Stage(
         duration=FreeTime(guess, lower=0.0, upper=10.0 * guess),
