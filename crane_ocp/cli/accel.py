@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from typing import Any
 
+from crane_ocp.cli.main import outcome
 from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
 from crane_ocp.transcription import SolverOptions
 
@@ -108,13 +108,4 @@ def run(args: argparse.Namespace) -> int:
         )
         if not args.json:
             print(f"figure written to {args.plot}")
-    if not result.success:
-        print(f"crane-ocp accel: solver failed: {result.status}", file=sys.stderr)
-        return 1
-    if result.certified is False:
-        print("crane-ocp accel: check failed: the refined solution does not pass its "
-              "certificate (minimum principle and terminal conditions, printed above): it may "
-              "be a local optimum, or the grid too coarse to show the structure; try more "
-              "--intervals", file=sys.stderr)
-        return 1
-    return 0
+    return outcome("accel", result.success, result.status, result.certified)

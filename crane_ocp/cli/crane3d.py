@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from typing import Any
 
+from crane_ocp.cli.main import outcome
 from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver
 
 _CHOICES = (*VARIANTS, "all")
@@ -146,7 +146,4 @@ def run(args: argparse.Namespace) -> int:
         print(text)
         if args.plot:
             print(f"figure written to {args.plot}")
-    if not success:
-        print(f"crane-ocp crane3d: solver failed: {status}", file=sys.stderr)
-        return 1
-    return 0
+    return outcome("crane3d", success, status)

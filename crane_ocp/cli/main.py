@@ -26,6 +26,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def outcome(command: str, success: bool, status: str, certified: bool | None = None) -> int:
+    """Exit code of a solving command, with the message on standard error: 1 when the solver
+    failed or the refined solution's certificate did not pass, else 0."""
+    if not success:
+        print(f"crane-ocp {command}: solver failed: {status}", file=sys.stderr)
+        return 1
+    if certified is False:
+        print(f"crane-ocp {command}: check failed: the refined solution does not pass its "
+              "certificate (minimum principle and terminal conditions, printed above): it may "
+              "be a local optimum, or the grid too coarse to show the structure; try more "
+              "--intervals", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``crane-ocp``; returns the process exit code.
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
+from crane_ocp.cli.main import outcome
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.transfer import (
     HoistingAccelerationResult,
@@ -215,16 +215,7 @@ def run(args: argparse.Namespace) -> int:
                 written.append(str(sensitivity))
             if not args.json:
                 print("figure written to " + ", ".join(written))
-    if not result.success:
-        print(f"crane-ocp transfer: solver failed: {result.status}", file=sys.stderr)
-        return 1
-    if result.certified is False:
-        print("crane-ocp transfer: check failed: the refined solution does not pass its "
-              "certificate (minimum principle and terminal conditions, printed above): it may "
-              "be a local optimum, or the grid too coarse to show the structure; try more "
-              "--intervals", file=sys.stderr)
-        return 1
-    return 0
+    return outcome("transfer", result.success, result.status, result.certified)
 
 
 def _json_default(value: Any) -> Any:
