@@ -47,7 +47,47 @@ __all__ = [
     "Mayer",
     "Lagrange",
     "Problem",
+    "MIN_INTERVALS_PER_PERIOD",
+    "require_resolution",
 ]
+
+#: Fewest control intervals per oscillation period (of the fastest mode, e.g. the pendulum at
+#: its shortest rope) that a grid may have. Each arc of a sway-free motion lasts a fraction of
+#: a period, and the grid must show the arcs for :func:`~crane_ocp.structure.refine` to find
+#: them; it also keeps RK4 (2 steps per interval) far inside its stability limit
+#: (``w h / 2 = pi / 8`` against 2.8).
+MIN_INTERVALS_PER_PERIOD = 8
+
+
+def require_resolution(intervals: int, shortest_duration: float, period: float,
+                       parameter: str = "intervals") -> int:
+    """Reject a grid that cannot resolve an oscillation before anything is built.
+
+    Parameters
+    ----------
+    intervals : int
+        Control intervals N of the grid.
+    shortest_duration : float
+        A lower bound of the problem's duration (s), so the intervals are at least
+        ``shortest_duration / intervals`` long.
+    period : float
+        The shortest oscillation period (s) the grid must resolve.
+    parameter : str
+        Name of the parameter in the error.
+
+    Raises
+    ------
+    InvalidParameterError
+        When ``intervals < MIN_INTERVALS_PER_PERIOD * shortest_duration / period``.
+    """
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    if intervals < needed:
+        raise InvalidParameterError(
+            parameter,
+            f"must be >= {needed} for this move: it lasts at least {shortest_duration:.4g} s, "
+            f"and the grid needs {MIN_INTERVALS_PER_PERIOD} intervals per pendulum period "
+            f"({period:.4g} s) to resolve the sway", intervals)
+    return intervals
 
 
 @dataclass(frozen=True)

@@ -602,6 +602,12 @@ class Certificate:
         ``max |H|`` with ``H = 1 + lambda^T f`` at the nodes (minimum time: H = 0).
     switching_function : numpy.ndarray, shape (nu, n_intervals)
         ``sigma_j`` at the end of every interval of the refined solution.
+    singular_residual : float
+        Largest ``|sigma_j|`` on arcs where input ``j`` is strictly inside its bounds and no
+        state or path constraint holds it, relative to ``sum_i |lambda_i| |df_i/du_j|`` (the
+        size ``sigma_j`` would have without cancellation). The minimum principle wants 0 there
+        (a singular arc); an interior arc the refinement could not resolve into bound arcs
+        fails this check instead of passing the others vacuously.
     """
 
     terminal_error: float
@@ -609,11 +615,12 @@ class Certificate:
     sign_violation: float
     hamiltonian_spread: float
     switching_function: np.ndarray = field(repr=False)
+    singular_residual: float = 0.0
 
     def passed(self, terminal: float = 1e-10, switching: float = 1e-6) -> bool:
         """True when all checks hold to the given tolerances."""
         return (self.terminal_error <= terminal and self.switching_residual <= switching
-                and self.sign_violation <= switching)
+                and self.sign_violation <= switching and self.singular_residual <= switching)
 
 
 @dataclass(frozen=True)
@@ -872,6 +879,7 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
     f = model.dynamics
     K = solution.inputs.shape[1]
     sigma = np.empty((model.nu, K))
+    natural = np.empty((model.nu, K))
     hamiltonian = np.empty(K)
     for k in range(K):
         x_end = solution.states[:, k + 1]
@@ -879,6 +887,7 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
         jac = np.asarray(dfdu(x_end, u, solution.parameters), dtype=float)
         lam = solution.costates[:, k]
         sigma[:, k] = lam @ jac
+        natural[:, k] = np.abs(lam) @ np.abs(jac)
         hamiltonian[k] = 1.0 + lam @ np.asarray(f(x_end, u, solution.parameters)).ravel()
     # Arcs of (numerically) zero length carry no information; a switch across them is a
     # switch between their neighbours.
@@ -889,15 +898,18 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
     next_live = [next((i for i in range(s + 1, len(live)) if live[i]), None)
                  for s in range(len(live))]
     active_state = _active_state_bounds(solution)
-    switching, wrong_sign = 0.0, 0.0
+    switching, wrong_sign, singular = 0.0, 0.0, 0.0
     h_values: list[float] = []
     for j in range(model.nu):
         scale = float(np.max(np.abs(sigma[j, live[interval_stage]]), initial=0.0)) or 1.0
+        size = float(np.max(natural[j, live[interval_stage]], initial=0.0)) or 1.0
         for k in range(K):
             s = interval_stage[k]
             if not live[s]:
                 continue
             level = structure.arcs[s].levels[j]
+            if level == INTERIOR and not structure.arcs[s].held_states:
+                singular = max(singular, abs(sigma[j, k]) / size)
             n = next_live[s] if last_of_stage[k] else None
             following = structure.arcs[n].levels[j] if n is not None else None
             if following is not None and following != level:
@@ -917,7 +929,7 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
     spread = (max(h_values, default=0.0) if isinstance(problem.cost, MinimumTime)
               else math.nan)
     return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)),
-                       float(spread), sigma)
+                       float(spread), sigma, float(singular))
 
 
 def _active_state_bounds(solution: Solution, tolerance: float = 1e-7) -> np.ndarray:

@@ -69,7 +69,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import BangBang, BangOffBang, SteppedFirst, SteppedSecond, Trapezoidal
-from crane_ocp.problems.acceleration import AccelerationSolver
+from crane_ocp.problems.acceleration import AccelerationSolver, acceleration_problem
 from crane_ocp.problems.transfer import TransferSolver, transfer_problem
 
 __all__ = [
@@ -453,17 +453,27 @@ def sweep(
                                     "problem (or both)", settings)
     cases = [(length, speed, accel) for speed, accel in itertools.product(speeds, accels)
              for length in lengths]
-    if settings.transfer:  # every case's bad input is reported before any solve
-        for length, speed, accel in cases:
+    for length, speed, accel in cases:  # every case's bad input, before any solve
+        checks = []
+        if settings.acceleration:
+            checks.append(("acceleration_intervals", lambda l=length, v=speed, a=accel:
+                           acceleration_problem(rope_length=l, max_speed=v, max_acceleration=a,
+                                                gravity=settings.gravity,
+                                                intervals=settings.acceleration_intervals)))
+        if settings.transfer:
+            checks.append(("transfer_intervals", lambda l=length, v=speed, a=accel:
+                           transfer_problem(distance=settings.distance, rope_length=l,
+                                            max_speed=v, max_acceleration=a,
+                                            gravity=settings.gravity,
+                                            intervals=settings.transfer_intervals)))
+        for field_name, check in checks:
             try:
-                transfer_problem(distance=settings.distance, rope_length=length,
-                                 max_speed=speed, max_acceleration=accel,
-                                 gravity=settings.gravity, intervals=settings.transfer_intervals)
+                check()
             except InvalidParameterError as error:
                 if error.parameter != "intervals":
                     raise
                 raise InvalidParameterError(
-                    "settings.transfer_intervals",
+                    f"settings.{field_name}",
                     f"{error.rule} (rope length {length:g} m, max speed {speed:g} m/s, max "
                     f"acceleration {accel:g} m/s^2)", error.value) from None
     total = len(cases)

@@ -154,6 +154,8 @@ def test_result_is_immutable(result):
         ({"duration": -1.0}, "duration"),
         ({"time_step": 0.0}, "time_step"),
         ({"duration": 1.0, "time_step": 2.0}, "time_step"),
+        ({"time_step": 0.31}, "time_step"),  # > the hoist's time constant 0.3 s
+        ({"time_step": 0.25, "parameters": {"girder_time_constant": 0.2}}, "time_step"),
         ({"parameters": {"trolley_time_constant": 0.0}}, "trolley_time_constant"),
         ({"parameters": {"hoist_time_constant": -0.3}}, "hoist_time_constant"),
         ({"parameters": {"girder_radius": 0.0}}, "girder_radius"),

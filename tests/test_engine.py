@@ -200,6 +200,17 @@ def test_certificate_detects_a_wrong_structure():
                                                      .input_names))
     assert bad.sign_violation > 0.5
     assert not bad.passed()
+    # Claim the input is strictly inside its bounds on every arc (an unresolved structure):
+    # no switch and no bound arc is left to check, but sigma is far from the zero that an
+    # interior (singular) arc needs: |sigma| / (|lambda|^T |df/du|), at most 1, is above 0.5.
+    interior = tuple(type(a)(a.stage, a.start, a.end, ("interior",), a.values)
+                     for a in res.refinement.structure.arcs)
+    vacuous = certify(res.refinement.solution, Structure(interior, res.refinement.structure
+                                                         .input_names))
+    assert vacuous.switching_residual == 0.0 and vacuous.sign_violation == 0.0
+    assert vacuous.singular_residual > 0.5
+    assert not vacuous.passed()
+    assert good.singular_residual == 0.0
 
 
 def _rk4_numpy_crane(x0, voltages, duration, p, steps):

@@ -21,6 +21,7 @@ from crane_ocp import errors
 from crane_ocp.cli.main import main
 from crane_ocp.models import linear_pendulum
 from crane_ocp.patterns import BangBang
+from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems import transfer as transfer_module
 from crane_ocp.problems.transfer import (
     TransferSolver,
@@ -340,6 +341,10 @@ BAD = [
                                      max_hoist_speed=1.0, max_hoist_acceleration=0.5,
                                      intervals=100),
      r"intervals = 100: must be >= 122 .* at least 21.5 s.* period \(1.419 s\)"),
+    (lambda: solve_hoisting_transfer(distance=50.0, initial_rope_length=20.0,
+                                     final_rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                                     max_hoist_speed=1.0, max_hoist_acceleration=0.5),
+     "final_rope_length .* must differ from initial_rope_length"),
     (lambda: hoisting_acceleration(max_speed=3.0, max_acceleration=0.2), "max_speed"),
     (lambda: hoisting_acceleration(final_rope_length=20.0), "final_rope_length"),
 ]
@@ -360,7 +365,7 @@ def test_grid_resolution_rule_at_its_boundary():
     of every transfer's duration): at l = 2 m, D = 3000 m, vmax = 3 m/s, a_max = 1 m/s^2,
     T_min = 1003 s and the period 2 pi sqrt(2 / 9.81) = 2.8370 s give 2828.4 -> 2829."""
     period = 2 * math.pi * math.sqrt(2.0 / 9.81)
-    needed = math.ceil(transfer_module.MIN_INTERVALS_PER_PERIOD * (3000 / 3 + 3) / period)
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * (3000 / 3 + 3) / period)
     assert needed == 2829
     kwargs = {"distance": 3000.0, "rope_length": 2.0, "max_speed": 3.0,
               "max_acceleration": 1.0}

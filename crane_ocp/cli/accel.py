@@ -78,7 +78,8 @@ def report(result: AccelerationResult) -> str:
         lines.append(
             f"  {'':<9} certificate: terminal error {cert['terminal_error']:.1e}, switching "
             f"function at switches {cert['switching_residual']:.1e}, wrong sign "
-            f"{cert['sign_violation']:.1e}, |H| {cert['hamiltonian_spread']:.1e} -> "
+            f"{cert['sign_violation']:.1e}, |H| {cert['hamiltonian_spread']:.1e}, "
+            f"singular {cert['singular_residual']:.1e} -> "
             f"{'passed' if cert['passed'] else 'NOT passed'}")
     if grid["xi_rad"] is None or (refined and refined["xi_rad"] is None):
         angles = refined["arc_angles_rad"] if refined else grid["arc_angles_rad"]

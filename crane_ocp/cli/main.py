@@ -34,8 +34,8 @@ def outcome(command: str, success: bool, status: str, certified: bool | None = N
         return 1
     if certified is False:
         print(f"crane-ocp {command}: check failed: the refined solution does not pass its "
-              "certificate (minimum principle and terminal conditions, printed above): it may "
-              "be a local optimum, or the grid too coarse to show the structure; try more "
+              "certificate (minimum principle and terminal conditions): it may be a local "
+              "optimum, or the grid too coarse to show the structure; try more "
               "--intervals", file=sys.stderr)
         return 1
     return 0

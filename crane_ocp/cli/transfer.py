@@ -82,7 +82,8 @@ def report(result: TransferResult) -> str:
         cert = refined["certificate"]
         lines.append(
             f"  certificate: terminal error {cert['terminal_error']:.1e}, switching function "
-            f"{cert['switching_residual']:.1e}, wrong sign {cert['sign_violation']:.1e} -> "
+            f"{cert['switching_residual']:.1e}, wrong sign {cert['sign_violation']:.1e}, "
+            f"singular {cert['singular_residual']:.1e} -> "
             f"{'passed' if cert['passed'] else 'NOT passed'}")
     grid = data["grid"]
     lines.append(f"  grid      T = {grid['final_time_s']:.6f} s (N = {grid['intervals']}, "
@@ -104,11 +105,14 @@ def report(result: TransferResult) -> str:
     robust = data["robust"]
     if robust is not None:
         lines.append(f"  robust variant (zero d(sway)/d(l)): T = {robust['final_time_s']:.6f} s,"
-                     f" penalty {robust['penalty_percent']:+.2f} %, arcs {robust['sequence']}")
+                     f" penalty {robust['penalty_percent']:+.2f} %, arcs {robust['sequence']} "
+                     f"({robust['status']}, certificate "
+                     f"{'passed' if robust['certified'] else 'NOT passed'})")
         error = robust["rope_length_error"]
         worst = ", ".join(f"{k} {v:.3g}" for k, v in robust["worst_residual_sway_deg"].items())
-        lines.append(f"  worst residual sway for rope errors within +-{100 * error:g} %: "
-                     f"{worst} deg")
+        if worst:
+            lines.append(f"  worst residual sway for rope errors within +-{100 * error:g} %: "
+                         f"{worst} deg")
     return "\n".join(lines)
 
 
@@ -215,7 +219,10 @@ def run(args: argparse.Namespace) -> int:
                 written.append(str(sensitivity))
             if not args.json:
                 print("figure written to " + ", ".join(written))
-    return outcome("transfer", result.success, result.status, result.certified)
+    variants = [result] + ([result.robust_variant] if result.robust_variant else [])
+    failed = next((r for r in variants if not r.success), None)
+    return outcome("transfer", failed is None, failed.status if failed else result.status,
+                   all(r.certified is not False for r in variants))
 
 
 def _json_default(value: Any) -> Any:

@@ -26,7 +26,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY, Model, linear_pendulum
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
-from crane_ocp.problem import FreeTime, Problem, Stage
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, detect_structure, refine
 from crane_ocp.transcription import (
@@ -91,13 +91,16 @@ def acceleration_problem(
     gravity : float
         g (m/s^2).
     intervals : int
-        Control intervals N.
+        Control intervals N, at least :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per
+        pendulum period over ``max_speed / max_acceleration`` (a lower bound of the time).
     model : Model, optional
         A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
         (default: that model).
     """
     l, v, a, g = _check(rope_length, max_speed, max_acceleration, gravity, mode)
     require_integer("intervals", intervals, minimum=2)
+    # v / a is a lower bound of the acceleration time
+    require_resolution(intervals, v / a, 2.0 * math.pi * math.sqrt(l / g))
     omega = math.sqrt(g / l)
     guess = v / a + math.pi / omega  # the bang-off-bang time, an upper estimate
     lower = -a if mode == "bang-bang" else 0.0
@@ -289,6 +292,7 @@ class AccelerationResult:
                     "switching_residual": cert.switching_residual,
                     "sign_violation": cert.sign_violation,
                     "hamiltonian_spread": cert.hamiltonian_spread,
+                    "singular_residual": cert.singular_residual,
                     "passed": cert.passed(),
                 },
             }

@@ -414,6 +414,13 @@ def simulate_ban(
         )
     small_model, exact_model = overhead_crane(), spherical_crane()
     p = small_model.parameter_values(dict(parameters or {}))
+    tau = min(float(p[small_model.parameter_index(name)]) for name in
+              ("trolley_time_constant", "girder_time_constant", "hoist_time_constant"))
+    if step > tau:
+        raise InvalidParameterError(
+            "time_step", f"must be <= {tau:g} s, the shortest motor time constant: RK4 with "
+            f"longer steps misses the drives' dynamics (and is unstable beyond 2.8 tau)",
+            time_step)
     x_small, x_exact = _initial_states(initial_rope_length, initial_speeds)
 
     sample_time = step if limiter == "interval" else None

@@ -65,7 +65,7 @@ from crane_ocp.models import (
     nonlinear_pendulum,
 )
 from crane_ocp.patterns import DoubleStage
-from crane_ocp.problem import FreeTime, Problem, Stage
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
 from crane_ocp.simulate import PiecewiseConstant, propagate_linear_pendulum, residual_sway, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, refine
@@ -195,25 +195,6 @@ def _unshaped_time(distance: float, max_speed: float, max_acceleration: float) -
     return 2.0 * math.sqrt(distance / max_acceleration)
 
 
-#: Fewest control intervals per pendulum period (at the shortest rope) that a transfer grid
-#: may have. Each arc of a sway-free transfer lasts a fraction of a period, and the grid must
-#: show the arcs for :func:`~crane_ocp.structure.refine` to find them; it also keeps RK4
-#: (2 steps per interval) far inside its stability limit (``w h / 2 = pi / 8`` against 2.8).
-MIN_INTERVALS_PER_PERIOD = 8
-
-
-def _require_resolution(intervals: int, shortest_duration: float, period: float) -> None:
-    """Reject a grid that cannot resolve the sway: the intervals (at least
-    ``shortest_duration / intervals`` long) must be at most ``period / 8``."""
-    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
-    if intervals < needed:
-        raise InvalidParameterError(
-            "intervals",
-            f"must be >= {needed} for this move: it lasts at least {shortest_duration:.4g} s, "
-            f"and the grid needs {MIN_INTERVALS_PER_PERIOD} intervals per pendulum period "
-            f"({period:.4g} s) to resolve the sway", intervals)
-
-
 # ------------------------------------------------------------------ constant-rope problem
 def transfer_problem(
     *,
@@ -243,8 +224,8 @@ def transfer_problem(
     gravity : float
         g (m/s^2).
     intervals : int
-        Control intervals N, at least :data:`MIN_INTERVALS_PER_PERIOD` per pendulum period over
-        the shortest possible duration of the move (the unshaped one).
+        Control intervals N, at least :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per
+        pendulum period over the shortest possible duration of the move (the unshaped one).
     robust : bool
         Also end with zero sensitivity of the sway angle and rate to the rope length (needs the
         :func:`robust_pendulum` model, the default then).
@@ -256,7 +237,7 @@ def transfer_problem(
     """
     d, l, v, a, g = _check(distance, rope_length, max_speed, max_acceleration, gravity)
     require_integer("intervals", intervals, minimum=2)
-    _require_resolution(intervals, _unshaped_time(d, v, a), _period(l, g))
+    require_resolution(intervals, _unshaped_time(d, v, a), _period(l, g))
     return _transfer_problem(d, l, v, a, g, intervals, robust, model, upper_time)
 
 
@@ -303,6 +284,7 @@ def _certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
             "switching_residual": cert.switching_residual,
             "sign_violation": cert.sign_violation,
             "hamiltonian_spread": cert.hamiltonian_spread,
+            "singular_residual": cert.singular_residual,
             "passed": cert.passed()}
 
 
@@ -495,9 +477,10 @@ class TransferSolver:
     ----------
     intervals : int
         Control intervals N of the grid problem. The grid must resolve the pendulum: at least
-        :data:`MIN_INTERVALS_PER_PERIOD` intervals per period over the shortest possible
-        duration of the move, else :class:`~crane_ocp.errors.InvalidParameterError` before any
-        solve (N = 150 suits D = 50 m down to l = 1 m).
+        :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` intervals per period over the
+        shortest possible duration of the move, else
+        :class:`~crane_ocp.errors.InvalidParameterError` before any solve (N = 150 suits
+        D = 50 m down to l = 1 m).
     robust : bool
         Solve the robust variant (zero d(sway)/d(rope length) at the end).
     method : MultipleShooting, optional
@@ -648,6 +631,10 @@ def _check_hoist(initial_rope_length: float, final_rope_length: float, max_hoist
                                                                    float, float]:
     l0 = require_positive("initial_rope_length", initial_rope_length)
     l1 = require_positive("final_rope_length", final_rope_length)
+    if l1 == l0:
+        raise InvalidParameterError(
+            "final_rope_length", f"must differ from initial_rope_length = {l0:g} m (a transfer "
+            "without hoisting is the constant-rope transfer, solve_transfer)", final_rope_length)
     vh = require_positive("max_hoist_speed", max_hoist_speed)
     ah = require_positive("max_hoist_acceleration", max_hoist_acceleration)
     if rope_limits is None:
@@ -715,7 +702,7 @@ def hoisting_transfer_problem(
     l0, l1, vh, ah, lo, hi = _check_hoist(initial_rope_length, final_rope_length,
                                           max_hoist_speed, max_hoist_acceleration, rope_limits)
     require_integer("intervals", intervals, minimum=2)
-    _require_resolution(intervals, max(_unshaped_time(d, v, a), _hoist_time(l1 - l0, vh, ah)),
+    require_resolution(intervals, max(_unshaped_time(d, v, a), _hoist_time(l1 - l0, vh, ah)),
                         _period(lo, g))
     guess = max(_time_guess(d, max(l0, l1), v, a, g), _hoist_time(l1 - l0, vh, ah))
     stage = Stage(
