@@ -334,8 +334,21 @@ def _build(
     x = ca.SX.sym("x", len(states))
     u = ca.SX.sym("u", len(inputs))
     p = ca.SX.sym("p", len(parameters))
-    rhs = f(x, u, p)
-    rhs = ca.vertcat(*rhs) if isinstance(rhs, (list, tuple)) else ca.SX(rhs)
+    rule = (f"must return {len(states)} derivatives (one per state: "
+            f"{', '.join(s.name for s in states)}) as a list or an SX column, built from "
+            f"x[0..{len(states) - 1}], u[0..{len(inputs) - 1}]"
+            + (f" and p[0..{len(parameters) - 1}]" if parameters else " (the model has no "
+               "parameters)"))
+    try:
+        rhs = f(x, u, p)
+        rhs = ca.vertcat(*rhs) if isinstance(rhs, (list, tuple)) else ca.SX(rhs)
+    except Exception as error:  # CasADi raises RuntimeError, NotImplementedError, ...
+        raise InvalidParameterError("function", f"{rule}; calling it with symbols failed: "
+                                    f"{type(error).__name__}: {str(error).splitlines()[0]}",
+                                    getattr(f, "__name__", repr(f))) from None
+    if rhs.numel() != len(states):
+        raise InvalidParameterError("function", f"{rule}; it returned {rhs.numel()}",
+                                    getattr(f, "__name__", repr(f)))
     named = dict(expressions(x, u, p)) if expressions else {}
     return Model(
         name=name,

@@ -196,9 +196,19 @@ class Stage:
         if not isinstance(self.duration, FreeTime):
             require_positive("Stage.duration", self.duration)
         for label, bounds in (("input_bounds", self.input_bounds),
+                              ("state_bounds", self.state_bounds),
+                              ("fixed_inputs", self.fixed_inputs)):
+            if not isinstance(bounds, Mapping):
+                raise InvalidParameterError(f"Stage.{label}", "must be a mapping {name: ...}",
+                                            bounds)
+        for label, bounds in (("input_bounds", self.input_bounds),
                               ("state_bounds", self.state_bounds)):
             for key, pair in bounds.items():
-                lo, hi = (float(v) for v in pair)
+                try:
+                    lo, hi = (float(v) for v in pair)
+                except (TypeError, ValueError):
+                    raise InvalidParameterError(f"{label}[{key!r}]", "must be two numbers "
+                                                "(lower, upper)", pair) from None
                 if math.isnan(lo) or math.isnan(hi):
                     raise InvalidParameterError(f"{label}[{key!r}]", "must not be NaN", pair)
                 if lo > hi:
@@ -287,6 +297,9 @@ class Problem:
         model = self.model
         for label, values in (("initial_state", self.initial_state),
                               ("final_state", self.final_state)):
+            if not isinstance(values, Mapping):
+                raise InvalidParameterError(label, "must be a mapping {state name: value}",
+                                            values)
             for name, value in values.items():
                 model.state_index(name)
                 require_finite(f"{label}[{name!r}]", value)

@@ -79,3 +79,21 @@ def test_cli_accel_rejects_bad_input_and_failed_solves(capsys):
     assert main(["accel", "--max-speed", "nan"]) == 2
     assert main(["accel", "--max-iterations", "2"]) == 1
     assert "solver failed" in capsys.readouterr().err
+
+
+def test_cli_checks_the_figure_path_and_the_grid_before_solving(capsys, tmp_path):
+    """Exit 2 with the rule, before any solve: a suffix that is no figure format, a folder,
+    and a grid too coarse for the pendulum (N >= 8 (vmax / a_max) / period = 8 * 3 / 8.97)."""
+    base = ["accel", "--rope-length", "20", "--max-speed", "3", "--max-accel", "1"]
+    with pytest.raises(SystemExit) as info:
+        main([*base, "--plot", str(tmp_path / "figure.txt")])
+    assert info.value.code == 2
+    assert "the suffix must name a figure format" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*base, "--plot", str(tmp_path)])
+    assert "is a folder" in capsys.readouterr().err
+    assert main([*base, "--intervals", "2"]) == 2
+    assert "intervals = 2: must be >= 3" in capsys.readouterr().err
+    capsys.readouterr()
+    main([*base, "--intervals", "3", "--json"])  # at the rule's boundary: it solves
+    assert json.loads(capsys.readouterr().out)["grid"]["iterations"] > 0

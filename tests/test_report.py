@@ -191,3 +191,27 @@ def test_headline_is_written_into_a_readme(report, tmp_path):
     readme.write_text("no markers\n")
     with pytest.raises(Exception, match="headline"):
         update_readme(readme, data, "docs/")
+
+
+def test_bad_output_places_are_rejected_before_the_run(monkeypatch, tmp_path, capsys):
+    import crane_ocp.cli.report as report_cli
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("the report ran for invalid input")
+
+    monkeypatch.setattr(report_cli, "write_report", no_run)
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    with pytest.raises(SystemExit) as info:
+        main(["report", "--quick", "--out", str(a_file)])
+    assert info.value.code == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+    assert main(["report", "--quick", "--out", str(tmp_path / "r"),
+                 "--readme", str(tmp_path / "missing.md")]) == 2
+    assert "readme" in capsys.readouterr().err
+    assert main(["report", "--quick", "--out", str(tmp_path / "r"),
+                 "--readme", str(a_file)]) == 2
+    assert "headline:start" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["sweep", "--rope-lengths", "5,7", "--out", str(a_file)])
+    assert "exists and is not a folder" in capsys.readouterr().err

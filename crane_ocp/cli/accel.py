@@ -7,7 +7,7 @@ import json
 import math
 from typing import Any
 
-from crane_ocp.cli.main import outcome
+from crane_ocp.cli.main import figure_path, outcome
 from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
 from crane_ocp.transcription import SolverOptions
 
@@ -30,7 +30,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solve")
     parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.add_argument("--plot", metavar="FILE.png", help="write a figure")
+    parser.add_argument("--plot", metavar="FILE.png", type=figure_path, help="write a figure")
     parser.set_defaults(func=run)
 
 

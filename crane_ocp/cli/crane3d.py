@@ -8,7 +8,7 @@ import json
 import math
 from typing import Any
 
-from crane_ocp.cli.main import outcome
+from crane_ocp.cli.main import figure_path, outcome
 from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver
 
 _CHOICES = (*VARIANTS, "all")
@@ -50,7 +50,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-effort", action="store_true",
                         help="skip the minimum-effort solve at the minimum time")
     parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.add_argument("--plot", metavar="FILE.png", help="write a figure of the variants")
+    parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
+                        help="write a figure of the variants")
     parser.set_defaults(func=run)
 
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from crane_ocp.errors import CraneOCPError, SolverFailedError
 
@@ -24,6 +26,46 @@ def build_parser() -> argparse.ArgumentParser:
     for name in _COMMAND_MODULES:
         importlib.import_module(f"crane_ocp.cli.{name}").register(subparsers)
     return parser
+
+
+def _writable_place(target: Path) -> bool:
+    """True when ``target`` could be created: its nearest existing ancestor is a writable
+    folder."""
+    parent = target.parent
+    while not parent.exists():
+        parent = parent.parent
+    return parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)
+
+
+def figure_path(value: str) -> str:
+    """``argparse`` type of ``--plot``: a file with a format matplotlib writes (by its
+    suffix), not a folder, in a place that can be written; checked before any solve."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    target = Path(value)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = target.suffix.lower().lstrip(".")
+    if target.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r} is a folder; name a file, e.g. "
+                                         f"{str(target / 'figure.png')!r}")
+    if suffix not in formats:
+        raise argparse.ArgumentTypeError(
+            f"{value!r}: the suffix must name a figure format ({', '.join(sorted(formats))})")
+    if not _writable_place(target):
+        raise argparse.ArgumentTypeError(f"{value!r}: its folder cannot be created or written")
+    return value
+
+
+def output_folder(value: str) -> str:
+    """``argparse`` type of ``--out``: a folder (existing or to be created) that can be
+    written; checked before any solve."""
+    target = Path(value)
+    if target.exists() and not target.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r} exists and is not a folder")
+    if not (target.is_dir() and os.access(target, os.W_OK | os.X_OK)) and not (
+            not target.exists() and _writable_place(target)):
+        raise argparse.ArgumentTypeError(f"{value!r}: the folder cannot be created or written")
+    return value
 
 
 def outcome(command: str, success: bool, status: str, certified: bool | None = None) -> int:

@@ -7,7 +7,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from crane_ocp.report import headline, update_readme, write_report
+from crane_ocp.cli.main import output_folder
+from crane_ocp.report import check_readme, headline, update_readme, write_report
 
 
 def register(subparsers: Any) -> None:
@@ -17,7 +18,7 @@ def register(subparsers: Any) -> None:
         description="Compute every table and figure of the crane_ocp report in one run and "
         "write DIR/report.md (with PNG figures and report.json beside it).",
     )
-    parser.add_argument("--out", default="report", metavar="DIR",
+    parser.add_argument("--out", default="report", metavar="DIR", type=output_folder,
                         help="output folder (default: report)")
     parser.add_argument("--quick", action="store_true",
                         help="fewer rope lengths, sizes and scenarios")
@@ -28,6 +29,8 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.readme:
+        check_readme(args.readme)  # before the run, not after it
     report = write_report(args.out, quick=args.quick)
     failures = report.data.get("failures", [])
     print(headline(report.data))

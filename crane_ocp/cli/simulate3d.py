@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from crane_ocp.cli.main import figure_path
 from crane_ocp.problems.ban_simulation import simulate_ban
 
 
@@ -32,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="apply (33)-(35) over each held step (default) or pointwise as "
                         "written in the paper")
     parser.add_argument("--json", action="store_true", help="print a JSON object")
-    parser.add_argument("--plot", metavar="FILE.png",
+    parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write the Fig. 3/4 panels, motor speeds and V to this file")
     parser.set_defaults(func=run)
 

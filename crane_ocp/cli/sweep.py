@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_ocp.cli.main import output_folder
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.sweep import SweepResult, SweepRow, SweepSettings, default_workers, sweep
 
@@ -42,7 +43,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--workers", type=int, default=1,
                         help=f"parallel processes (0: all CPUs, here {default_workers()})")
     parser.add_argument("--chunk-size", type=int, help="cases per parallel task")
-    parser.add_argument("--out", default="sweep", help="output folder (CSV, JSON, PNG)")
+    parser.add_argument("--out", default="sweep", type=output_folder,
+                        help="output folder (CSV, JSON, PNG)")
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.add_argument("--json", action="store_true", help="print the JSON summary")

@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from crane_ocp.cli.main import figure_path
+
 __all__ = ["register", "run"]
 
 
@@ -28,6 +30,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--plot",
         metavar="FILE.png",
+        type=figure_path,
         default=None,
         help="also draw speed and sway angle versus time of every pattern into FILE",
     )

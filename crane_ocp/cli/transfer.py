@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from crane_ocp.cli.main import outcome
+from crane_ocp.cli.main import figure_path, outcome
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.transfer import (
     HoistingAccelerationResult,
@@ -56,7 +56,7 @@ def register(subparsers: Any) -> None:
                         "report every profile's worst sway for rope-length errors up to "
                         "+-FRACTION (e.g. 0.1)")
     parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.add_argument("--plot", metavar="FILE.png",
+    parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write a figure (and FILE_sensitivity.png with --robust)")
     parser.set_defaults(func=run)
 
