@@ -31,7 +31,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_ocp.errors import InvalidParameterError, require_integer, require_positive
+from crane_ocp.errors import (
+    InvalidParameterError,
+    require_finite,
+    require_integer,
+    require_positive,
+)
 from crane_ocp.models import Model
 from crane_ocp.problem import FreeTime, Lagrange, Mayer, MinimumTime, Problem
 from crane_ocp.solution import Solution, SolverStatus
@@ -125,6 +130,11 @@ class SolverOptions:
         IPOPT ``hessian_approximation``.
     warm_start_multipliers : bool
         Pass the multipliers of a previous solution to IPOPT's warm start.
+    bound_relax_factor : float
+        IPOPT ``bound_relax_factor``. IPOPT's default (1e-8) relaxes every bound by that
+        much, relative; a problem that is infeasible only because its input bounds leave no
+        room (e.g. ``(0, 0)``) is then "solved" with inputs of 1e-8 and an enormous time.
+        crane_ocp uses 0: the bounds are the user's, and infeasibility is reported as such.
     extra : mapping
         Further IPOPT options by name, passed unchanged.
     """
@@ -136,6 +146,7 @@ class SolverOptions:
     linear_solver: str = "mumps"
     hessian: str = "exact"
     warm_start_multipliers: bool = True
+    bound_relax_factor: float = 0.0
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -143,6 +154,10 @@ class SolverOptions:
         require_positive("SolverOptions.constraint_tolerance", self.constraint_tolerance)
         require_integer("SolverOptions.max_iterations", self.max_iterations, minimum=1)
         require_integer("SolverOptions.print_level", self.print_level, minimum=0)
+        require_finite("SolverOptions.bound_relax_factor", self.bound_relax_factor)
+        if self.bound_relax_factor < 0:
+            raise InvalidParameterError("SolverOptions.bound_relax_factor", "must be >= 0",
+                                        self.bound_relax_factor)
         if self.hessian not in ("exact", "limited-memory"):
             raise InvalidParameterError(
                 "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian
@@ -157,6 +172,7 @@ class SolverOptions:
             "print_level": self.print_level,
             "linear_solver": self.linear_solver,
             "hessian_approximation": self.hessian,
+            "bound_relax_factor": self.bound_relax_factor,
             "sb": "yes",
         }
         ipopt.update(self.extra)

@@ -164,6 +164,21 @@ def test_infeasible_problem_reports_failure():
         result.require_success()
 
 
+@pytest.mark.parametrize("stage_kw", [{"input_bounds": {"acceleration": (0.0, 0.0)}},
+                                      {"fixed_inputs": {"acceleration": 0.0}}])
+def test_bounds_that_leave_no_room_are_infeasible_not_slow(stage_kw):
+    """With IPOPT's default bound relaxation (1e-8) this move 'succeeds' with inputs of 1e-8
+    m/s^2 and a final time of 1.3e5 s; crane_ocp keeps the user's bounds exact."""
+    problem = Problem(double_integrator(), [Stage(FreeTime(2.0), 40, **stage_kw)],
+                      initial_state={"position": 0.0, "speed": 0.0},
+                      final_state={"position": 4.0, "speed": 0.0})
+    result = solve(problem)
+    assert not result.success
+    assert result.status.status == "Infeasible_Problem_Detected"
+    relaxed = solve(problem, options=SolverOptions(bound_relax_factor=1e-8))
+    assert relaxed.final_time > 1e4  # what the relaxation would have reported as optimal
+
+
 def test_whole_interval_path_constraint_holds_under_dense_simulation():
     """Speed limit as a path inequality: speed is affine in time inside an interval, so the
     two ends of every interval bound it everywhere; dense CVODES re-simulation confirms."""
