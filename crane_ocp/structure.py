@@ -32,7 +32,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_ocp.errors import InvalidParameterError
+from crane_ocp.errors import InvalidParameterError, SolverFailedError
 from crane_ocp.problem import FreeTime, MinimumTime, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
@@ -804,8 +804,19 @@ def refine(
     -------
     Refinement
         Arcs may come out with zero duration; :meth:`Structure.nonempty` drops them.
+
+    Raises
+    ------
+    SolverFailedError
+        With status ``"No_Structure"`` when the structure has no arc of positive length (a
+        degenerate grid solution, e.g. a final time of about zero).
     """
     structure = structure or detect_structure(solution)
+    if not structure.arcs:
+        raise SolverFailedError(
+            "No_Structure", f"no arc of positive length on the grid solution (final time "
+            f"{solution.final_time:.3g} s, grid status {solution.status.status}): nothing to "
+            "refine; the problem is degenerate at this scale")
     inserted: list[int] = []
     if boundary_arcs:
         structure, inserted = _with_boundary_arcs(solution, structure, boundary_tolerance)

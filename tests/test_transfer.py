@@ -417,3 +417,10 @@ def test_cli_exits_1_when_the_certificate_does_not_pass(capsys, monkeypatch):
     assert "check failed" in captured.err and "certificate" in captured.err
     assert main(["accel", "--rope-length", "20", "--max-speed", "3", "--max-accel", "1"]) == 1
     assert "check failed" in capsys.readouterr().err
+
+
+def test_a_degenerate_move_fails_clearly(capsys):
+    """D = 1 micrometre: IPOPT's grid solution collapses to a final time of about 1e-9 s,
+    with no arc of positive length; the refinement says so instead of crashing."""
+    assert main(["transfer", "--distance", "1e-6", "--rope-length", "20"]) == 1
+    assert "No_Structure" in capsys.readouterr().err
