@@ -901,7 +901,11 @@ class Crane3DSolver:
     substeps : int
         RK4 steps per interval.
     options : SolverOptions, optional
-        IPOPT options of both solves.
+        IPOPT options of both solves. Default: :class:`SolverOptions` with IPOPT's own bound
+        relaxation (``bound_relax_factor = 1e-8``): the sign bounds ``s_v x_v >= 0`` of the
+        Lyapunov-consistent variant are active from the start (the drives start at rest) and
+        IPOPT's restoration phase fails on some moves without the relaxation (e.g.
+        (0, 0, 15) -> (30, 5, 15)). The results are re-simulated and checked either way.
     minimise_effort : bool
         Run the lexicographic second solve (minimum effort at the minimum time).
     points_per_interval : int
@@ -921,7 +925,7 @@ class Crane3DSolver:
         self.counts = _stage_intervals(intervals)
         self.intervals = sum(self.counts)
         self.method = MultipleShooting(RK4(require_integer("substeps", substeps, minimum=1)))
-        self.options = options or SolverOptions()
+        self.options = options or SolverOptions(bound_relax_factor=1e-8)
         self.minimise_effort = bool(minimise_effort)
         self.points = require_integer("points_per_interval", points_per_interval, minimum=2)
         self._built: dict[tuple[Any, ...], TranscribedProblem] = {}
