@@ -75,6 +75,7 @@ from crane_ocp.simulate import Trajectory
 __all__ = [
     "MotorAxis",
     "MOTOR_AXES",
+    "shortest_time_constant",
     "MotorConstraint",
     "LyapunovSamples",
     "lyapunov_function",
@@ -129,6 +130,13 @@ MOTOR_AXES: tuple[MotorAxis, ...] = (
     MotorAxis("hoist", "rope_speed", "hoist_voltage", "hoist_radius", "hoist_gain",
               "hoist_time_constant", "(32)/(35)"),
 )
+
+
+def shortest_time_constant(model: Model, parameters: Any) -> float:
+    """The smallest motor time constant tau (s) of the drives of :data:`MOTOR_AXES` in the
+    parameter vector ``parameters`` of ``model`` (the fastest time scale of the drives)."""
+    return min(float(parameters[model.parameter_index(axis.time_constant)])
+               for axis in MOTOR_AXES)
 
 
 def _check_model(model: Model) -> None:

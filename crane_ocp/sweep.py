@@ -403,6 +403,28 @@ def _values(name: str, values: float | Iterable[float]) -> tuple[float, ...]:
     return tuple(out)
 
 
+def _check_case(settings: SweepSettings, length: float, speed: float, accel: float) -> None:
+    """Apply the problems' own rules to one case (no solver is built); a grid too coarse for
+    it is reported against the settings field that sets the grid."""
+    field_name = "acceleration_intervals"
+    try:
+        if settings.acceleration:
+            acceleration_problem(rope_length=length, max_speed=speed, max_acceleration=accel,
+                                 gravity=settings.gravity,
+                                 intervals=settings.acceleration_intervals)
+        field_name = "transfer_intervals"
+        if settings.transfer:
+            transfer_problem(distance=settings.distance, rope_length=length, max_speed=speed,
+                             max_acceleration=accel, gravity=settings.gravity,
+                             intervals=settings.transfer_intervals)
+    except InvalidParameterError as error:
+        if error.parameter != "intervals":
+            raise
+        raise InvalidParameterError(
+            f"settings.{field_name}", f"{error.rule} (rope length {length:g} m, max speed "
+            f"{speed:g} m/s, max acceleration {accel:g} m/s^2)", error.value) from None
+
+
 def sweep(
     rope_lengths: float | Iterable[float],
     *,
@@ -453,29 +475,8 @@ def sweep(
                                     "problem (or both)", settings)
     cases = [(length, speed, accel) for speed, accel in itertools.product(speeds, accels)
              for length in lengths]
-    for length, speed, accel in cases:  # every case's bad input, before any solve
-        checks = []
-        if settings.acceleration:
-            checks.append(("acceleration_intervals", lambda l=length, v=speed, a=accel:
-                           acceleration_problem(rope_length=l, max_speed=v, max_acceleration=a,
-                                                gravity=settings.gravity,
-                                                intervals=settings.acceleration_intervals)))
-        if settings.transfer:
-            checks.append(("transfer_intervals", lambda l=length, v=speed, a=accel:
-                           transfer_problem(distance=settings.distance, rope_length=l,
-                                            max_speed=v, max_acceleration=a,
-                                            gravity=settings.gravity,
-                                            intervals=settings.transfer_intervals)))
-        for field_name, check in checks:
-            try:
-                check()
-            except InvalidParameterError as error:
-                if error.parameter != "intervals":
-                    raise
-                raise InvalidParameterError(
-                    f"settings.{field_name}",
-                    f"{error.rule} (rope length {length:g} m, max speed {speed:g} m/s, max "
-                    f"acceleration {accel:g} m/s^2)", error.value) from None
+    for case in cases:  # every case's bad input, before any solve
+        _check_case(settings, *case)
     total = len(cases)
     parallel = executor is not None or workers > 1
     if chunk_size is None:

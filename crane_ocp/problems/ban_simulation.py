@@ -49,7 +49,12 @@ from crane_ocp.errors import (
     require_finite,
     require_positive,
 )
-from crane_ocp.lyapunov import LyapunovSamples, evaluate_lyapunov, lyapunov_limiter
+from crane_ocp.lyapunov import (
+    LyapunovSamples,
+    evaluate_lyapunov,
+    lyapunov_limiter,
+    shortest_time_constant,
+)
 from crane_ocp.models import Model, overhead_crane, spherical_crane
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 
@@ -414,8 +419,7 @@ def simulate_ban(
         )
     small_model, exact_model = overhead_crane(), spherical_crane()
     p = small_model.parameter_values(dict(parameters or {}))
-    tau = min(float(p[small_model.parameter_index(name)]) for name in
-              ("trolley_time_constant", "girder_time_constant", "hoist_time_constant"))
+    tau = shortest_time_constant(small_model, p)
     if step > tau:
         raise InvalidParameterError(
             "time_step", f"must be <= {tau:g} s, the shortest motor time constant: RK4 with "

@@ -138,6 +138,7 @@ from crane_ocp.lyapunov import (
     motor_constraints,
     motor_path_constraints,
     motor_speed_after,
+    shortest_time_constant,
 )
 from crane_ocp.models import GRAVITY, Model, Symbol, overhead_crane, spherical_crane
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
@@ -763,9 +764,7 @@ class Crane3DResult:
         solution = self.minimum_time
         longest = max(d / n for d, n in zip(solution.stage_durations, solution.intervals,
                                             strict=True))
-        p = solution.parameters
-        model = solution.model
-        tau = min(float(p[model.parameter_index(axis.time_constant)]) for axis in MOTOR_AXES)
+        tau = shortest_time_constant(solution.model, solution.parameters)
         return (f"Inaccurate_Discretisation (IPOPT: {status}; re-simulated on (16) the move "
                 f"misses the target by {error['position_m']:.1e} m and "
                 f"{error['speed_m_s']:.1e} m/s, tolerance {TERMINAL_TOLERANCE['position_m']:g}:"
