@@ -5,7 +5,9 @@ between stages), boundary conditions and a cost. It holds no solver state: a met
 (:class:`~crane_ocp.transcription.MultipleShooting`) turns it into an NLP, and solving that
 gives a :class:`~crane_ocp.solution.Solution`.
 
-Free time is a value, not a flag: ``Stage(duration=FreeTime(5.0))``.
+Free time is a value, not a flag: ``Stage(duration=FreeTime(5.0))``. Costs combine with
+``+`` and weights: ``MinimumTime() + 0.1 * Lagrange(u**2)``. Dynamics, path constraints and
+running costs may use the model's time symbol ``model.t`` (s).
 
 Examples
 --------
@@ -46,6 +48,8 @@ __all__ = [
     "MinimumTime",
     "Mayer",
     "Lagrange",
+    "CostSum",
+    "DurationSum",
     "Problem",
     "MIN_INTERVALS_PER_PERIOD",
     "require_resolution",
@@ -118,12 +122,13 @@ class FreeTime:
 
 @dataclass(frozen=True, eq=False)
 class PathConstraint:
-    """Path inequality ``lower <= expression(x, u, p) <= upper``.
+    """Path inequality ``lower <= expression(t, x, u, p) <= upper``.
 
     Parameters
     ----------
     expression : casadi.SX
-        Scalar expression of the model's ``x``, ``u`` and ``p`` symbols.
+        Scalar expression of the model's ``x``, ``u`` and ``p`` symbols, and optionally of its
+        time symbol ``t`` (s, from the start of the problem).
     lower, upper : float
         Bounds; ``upper = 0`` and ``lower = -inf`` give ``g <= 0``.
     name : str
@@ -192,7 +197,8 @@ class Stage:
     name: str = ""
 
     def __post_init__(self) -> None:
-        require_integer("Stage.intervals", self.intervals, minimum=1)
+        object.__setattr__(self, "intervals",
+                           require_integer("Stage.intervals", self.intervals, minimum=1))
         if not isinstance(self.duration, FreeTime):
             require_positive("Stage.duration", self.duration)
         for label, bounds in (("input_bounds", self.input_bounds),
@@ -238,26 +244,102 @@ class Stage:
         return replace(self, **changes)
 
 
+class _CostAlgebra:
+    """``cost + cost`` and ``weight * cost`` give a :class:`CostSum`."""
+
+    def terms(self) -> tuple[tuple[float, Any], ...]:
+        """``((weight, elementary cost), ...)``."""
+        return ((1.0, self),)
+
+    def __add__(self, other: Any) -> CostSum:
+        if not isinstance(other, _CostAlgebra):
+            return NotImplemented
+        return CostSum(self.terms() + other.terms())
+
+    def __mul__(self, weight: Any) -> CostSum:
+        if isinstance(weight, _CostAlgebra) or not isinstance(weight, (int, float)):
+            return NotImplemented
+        return CostSum(tuple((float(weight) * w, c) for w, c in self.terms()))
+
+    __rmul__ = __mul__
+
+
 @dataclass(frozen=True)
-class MinimumTime:
+class MinimumTime(_CostAlgebra):
     """Cost: total duration of all stages (s). Every stage must have a free duration."""
 
 
 @dataclass(frozen=True, eq=False)
-class Mayer:
+class Mayer(_CostAlgebra):
     """Cost: ``expression(x(t_f), p)``, an SX expression of the model's ``x`` and ``p``."""
 
     expression: ca.SX
 
 
 @dataclass(frozen=True, eq=False)
-class Lagrange:
-    """Cost: integral of ``expression(x, u, p)`` over the horizon (RK4 quadrature)."""
+class Lagrange(_CostAlgebra):
+    """Cost: integral of ``expression(t, x, u, p)`` over the horizon, integrated by the
+    method (RK4 or CVODES quadrature, or the collocation quadrature)."""
 
     expression: ca.SX
 
 
-Cost = MinimumTime | Mayer | Lagrange
+@dataclass(frozen=True, eq=False)
+class CostSum(_CostAlgebra):
+    """A weighted sum of elementary costs, built by ``+`` and ``*``:
+    ``MinimumTime() + 0.1 * Lagrange(u ** 2)``.
+
+    Parameters
+    ----------
+    parts : tuple of (float, MinimumTime | Mayer | Lagrange)
+        Weight and cost of each term.
+    """
+
+    parts: tuple[tuple[float, Any], ...]
+
+    def __post_init__(self) -> None:
+        parts = tuple((require_finite("cost weight", w), c) for w, c in self.parts)
+        if not parts or not all(isinstance(c, (MinimumTime, Mayer, Lagrange)) for _, c in parts):
+            raise InvalidParameterError("cost", "a sum needs MinimumTime, Mayer or Lagrange "
+                                        "terms", self.parts)
+        object.__setattr__(self, "parts", parts)
+
+    def terms(self) -> tuple[tuple[float, Any], ...]:
+        return self.parts
+
+
+Cost = MinimumTime | Mayer | Lagrange | CostSum
+
+
+@dataclass(frozen=True)
+class DurationSum:
+    """Constraint ``lower <= sum of the durations of stages <= upper`` (s).
+
+    Parameters
+    ----------
+    lower, upper : float
+        Bounds on the sum (s); equal bounds fix it (a fixed horizon split into free stages).
+    stages : tuple of int or None
+        Indices of the stages summed; ``None`` sums all.
+    """
+
+    lower: float = 0.0
+    upper: float = math.inf
+    stages: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        lower, upper = float(self.lower), float(self.upper)
+        if math.isnan(lower) or math.isnan(upper) or lower < 0:
+            raise InvalidParameterError("DurationSum.lower", "must be >= 0 s", self.lower)
+        if upper < lower:
+            raise InfeasibleProblemError("DurationSum", "lower must be <= upper",
+                                         (self.lower, self.upper))
+        if self.stages is not None:
+            stages = tuple(int(require_integer("DurationSum.stages", i, minimum=0))
+                           for i in self.stages)
+            if not stages:
+                raise InvalidParameterError("DurationSum.stages", "must name a stage", stages)
+            object.__setattr__(self, "stages", stages)
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,24 +351,29 @@ class Problem:
     model : Model
     stages : sequence of Stage
         At least one; states are continuous from one stage to the next.
-    initial_state, final_state : mapping of str to float
-        Values of some or all states at the start and at the end (partial conditions leave
-        the other states free).
-    cost : MinimumTime, Mayer or Lagrange
+    initial_state : mapping of str to float
+        Values of some or all states at the start (the others are free).
+    final_state : mapping of str to float or (float, float)
+        Values of some or all states at the end: a number is an equality, a pair
+        ``(lower, upper)`` bounds the final value.
+    cost : MinimumTime, Mayer, Lagrange or CostSum
         Default :class:`MinimumTime`.
     final_constraints : sequence of casadi.SX
         Extra terminal equalities ``c(x(t_f), p) = 0`` in the model's ``x`` and ``p``.
     parameters : mapping of str to float
         Default parameter values (the NLP keeps them symbolic; change them at solve time).
+    duration_sums : sequence of DurationSum
+        Constraints on sums of stage durations (e.g. a fixed total horizon).
     """
 
     model: Model
     stages: Sequence[Stage]
     initial_state: Mapping[str, float] = field(default_factory=dict)
-    final_state: Mapping[str, float] = field(default_factory=dict)
+    final_state: Mapping[str, float | tuple[float, float]] = field(default_factory=dict)
     cost: Cost = field(default_factory=MinimumTime)
     final_constraints: Sequence[ca.SX] = ()
     parameters: Mapping[str, float] = field(default_factory=dict)
+    duration_sums: Sequence[DurationSum] = ()
 
     def __post_init__(self) -> None:
         stages = tuple(self.stages)
@@ -294,6 +381,7 @@ class Problem:
             raise InvalidParameterError("stages", "a problem needs at least one stage", stages)
         object.__setattr__(self, "stages", stages)
         object.__setattr__(self, "final_constraints", tuple(self.final_constraints))
+        object.__setattr__(self, "duration_sums", tuple(self.duration_sums))
         model = self.model
         for label, values in (("initial_state", self.initial_state),
                               ("final_state", self.final_state)):
@@ -302,7 +390,35 @@ class Problem:
                                             values)
             for name, value in values.items():
                 model.state_index(name)
-                require_finite(f"{label}[{name!r}]", value)
+                if label == "final_state" and isinstance(value, (tuple, list)):
+                    try:
+                        lo, hi = (float(v) for v in value)
+                    except (TypeError, ValueError):
+                        raise InvalidParameterError(f"final_state[{name!r}]", "must be a number "
+                                                    "or two numbers (lower, upper)",
+                                                    value) from None
+                    if math.isnan(lo) or math.isnan(hi):
+                        raise InvalidParameterError(f"final_state[{name!r}]", "must not be NaN",
+                                                    value)
+                    if lo > hi:
+                        raise InfeasibleProblemError(f"final_state[{name!r}]",
+                                                     "lower bound must be <= upper bound", value)
+                else:
+                    require_finite(f"{label}[{name!r}]", value)
+        for i, total in enumerate(self.duration_sums):
+            if not isinstance(total, DurationSum):
+                raise InvalidParameterError(f"duration_sums[{i}]", "must be a DurationSum",
+                                            total)
+            for index in total.stages or ():
+                if index >= len(stages):
+                    raise InvalidParameterError(f"duration_sums[{i}].stages",
+                                                f"must be < {len(stages)} (stage count)", index)
+            members = total.stages if total.stages is not None else range(len(stages))
+            fixed = sum(stages[k].duration_guess for k in members if not stages[k].free)
+            if all(not stages[k].free for k in members) and not (
+                    total.lower - 1e-12 <= fixed <= total.upper + 1e-12):
+                raise InfeasibleProblemError(f"duration_sums[{i}]", "fixed stage durations "
+                                             "add up outside its bounds", fixed)
         for i, stage in enumerate(stages):
             for name in (*stage.input_bounds, *stage.fixed_inputs, *stage.input_laws):
                 model.input_index(name)
@@ -314,20 +430,43 @@ class Problem:
                     raise InfeasibleProblemError(
                         f"stages[{i}].fixed_inputs[{name!r}]", f"must lie in [{lo}, {hi}]", value
                     )
-        if isinstance(self.cost, MinimumTime) and not all(s.free for s in stages):
+        if not isinstance(self.cost, (MinimumTime, Mayer, Lagrange, CostSum)):
+            raise InvalidParameterError("cost", "must be MinimumTime, Mayer, Lagrange or a sum "
+                                        "of them", self.cost)
+        if any(isinstance(c, MinimumTime) for _, c in self.cost.terms()) and not all(
+                s.free for s in stages):
             raise InvalidParameterError(
                 "cost", "MinimumTime needs every stage duration to be FreeTime", "MinimumTime"
             )
+        for _, term in self.cost.terms():
+            if isinstance(term, Mayer) and ca.depends_on(ca.SX(term.expression), model.u):
+                raise InvalidParameterError("cost", "a Mayer term may use x(t_f) and p only, "
+                                            "not the inputs", "Mayer")
         # Boundary values must respect the bounds of the stage they belong to.
         for label, values, stage in (("initial_state", self.initial_state, stages[0]),
-                                     ("final_state", self.final_state, stages[-1])):
+                                     ("final_state", self.final_bounds(), stages[-1])):
             for name, value in values.items():
                 lo, hi = stage.state_bounds.get(name, (-math.inf, math.inf))
-                if not lo <= value <= hi:
+                v_lo, v_hi = value if isinstance(value, tuple) else (value, value)
+                if v_hi < lo or v_lo > hi:
                     raise InfeasibleProblemError(
                         f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value
                     )
         model.parameter_values(self.parameters)
+
+    def final_bounds(self) -> dict[str, tuple[float, float]]:
+        """Every final condition as ``{state name: (lower, upper)}`` (equal for equalities)."""
+        out = {}
+        for name, value in self.final_state.items():
+            if isinstance(value, (tuple, list)):
+                out[name] = (float(value[0]), float(value[1]))
+            else:
+                out[name] = (float(value), float(value))
+        return out
+
+    def final_equalities(self) -> dict[str, float]:
+        """The final conditions that fix a state's value, ``{state name: value}``."""
+        return {name: lo for name, (lo, hi) in self.final_bounds().items() if lo == hi}
 
     @property
     def total_intervals(self) -> int:

@@ -20,10 +20,12 @@ import casadi as ca
 import numpy as np
 
 from crane_ocp.errors import InvalidParameterError, require_choice, require_positive
+from crane_ocp.integrators import CVODES, RK4
 from crane_ocp.models import Model
 
 __all__ = [
     "PiecewiseConstant",
+    "PiecewisePolynomial",
     "Trajectory",
     "simulate",
     "SwayResult",
@@ -99,6 +101,98 @@ class PiecewiseConstant:
         )
 
 
+def lagrange_basis(points: Sequence[float], tau: Any) -> Any:
+    """Lagrange polynomials of the interpolation ``points`` evaluated at ``tau``.
+
+    Parameters
+    ----------
+    points : sequence of float
+        Distinct interpolation points in [0, 1].
+    tau : float, numpy.ndarray or casadi.SX
+        Normalised time(s) in the interval.
+
+    Returns
+    -------
+    list
+        ``ell_j(tau)`` for every point ``j`` (same type as ``tau``).
+    """
+    out = []
+    for j, pj in enumerate(points):
+        term: Any = 1.0
+        for m, pm in enumerate(points):
+            if m != j:
+                term = term * (tau - pm) / (pj - pm)
+        out.append(term)
+    return out
+
+
+@dataclass(frozen=True)
+class PiecewisePolynomial:
+    """An input that is a polynomial on each arc, given by its values at interpolation points.
+
+    On arc ``k`` of duration ``h_k`` starting at ``t_k`` the input is
+    ``u(t) = sum_j values[:, k, j] ell_j((t - t_k) / h_k)`` with the Lagrange polynomials
+    ``ell_j`` of ``points`` (the collocation points of a
+    :class:`~crane_ocp.transcription.DirectCollocation` solution).
+
+    Parameters
+    ----------
+    durations : array_like, shape (k,)
+        Arc durations (s), each >= 0.
+    points : sequence of float, length d
+        Distinct interpolation points in [0, 1] (normalised time).
+    values : array_like, shape (nu, k, d)
+        Input values at the points of every arc.
+    """
+
+    durations: np.ndarray
+    points: tuple[float, ...]
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        durations = np.atleast_1d(np.asarray(self.durations, dtype=float))
+        points = tuple(float(t) for t in self.points)
+        values = np.asarray(self.values, dtype=float)
+        if values.ndim != 3 or values.shape[1:] != (durations.size, len(points)):
+            raise InvalidParameterError(
+                "values", "must have shape (n_inputs, n_arcs, n_points)", values.shape)
+        if len(set(points)) != len(points) or not all(0.0 <= t <= 1.0 for t in points):
+            raise InvalidParameterError("points", "must be distinct and in [0, 1]", points)
+        if not (np.all(np.isfinite(durations)) and np.all(np.isfinite(values))):
+            raise InvalidParameterError("durations/values", "must be finite", "NaN or inf")
+        if np.any(durations < 0):
+            raise InvalidParameterError("durations", "must be >= 0 s", durations.tolist())
+        durations.setflags(write=False)
+        values.setflags(write=False)
+        object.__setattr__(self, "durations", durations)
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "values", values)
+
+    @property
+    def n_inputs(self) -> int:
+        return int(self.values.shape[0])
+
+    @property
+    def total_duration(self) -> float:
+        """Sum of the arc durations (s)."""
+        return float(np.sum(self.durations))
+
+    @property
+    def boundaries(self) -> np.ndarray:
+        """Arc start times and the final time, shape (k + 1,) (s)."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)])
+
+    def __call__(self, time: Any) -> np.ndarray:
+        """Input at ``time`` (s), shape ``(nu, len(time))``."""
+        t = np.atleast_1d(np.asarray(time, dtype=float))
+        bounds = self.boundaries
+        index = np.clip(np.searchsorted(bounds[1:], t, side="right"), 0, self.durations.size - 1)
+        h = np.where(self.durations[index] > 0, self.durations[index], 1.0)
+        tau = (t - bounds[index]) / h
+        basis = np.array(lagrange_basis(self.points, tau))  # (d, nt)
+        return np.einsum("ijk,kj->ij", self.values[:, index, :], basis)
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """States and inputs of a simulation, arrays shaped ``(n, ntimepts)``.
@@ -134,35 +228,36 @@ class Trajectory:
 
     def expression(self, name: str) -> np.ndarray:
         """Samples of a model expression or symbol called ``name``, shape (nt,)."""
-        f = self.model.function(self.model.symbol(name))
+        f = self.model.time_function(self.model.symbol(name))
         p = np.repeat(self.parameters[:, None], self.time.size, axis=1)
-        return np.asarray(f(self.states, self.inputs, p), dtype=float).ravel()
-
-
-@functools.lru_cache(maxsize=64)
-def _arc_integrator(model: Model, points: int, abstol: float, reltol: float) -> ca.Function:
-    """CVODES over one arc of duration ``h`` in normalised time, outputs on ``points`` nodes."""
-    h = ca.SX.sym("h")
-    ode = {"x": model.x, "p": ca.vertcat(model.u, model.p, h), "ode": h * model.rhs}
-    grid = np.linspace(0.0, 1.0, points)
-    opts = {"abstol": abstol, "reltol": reltol, "max_num_steps": 200000}
-    return ca.integrator(f"{model.name}_arc", "cvodes", ode, 0.0, grid[1:].tolist(), opts)
+        return np.asarray(f(self.time[None, :], self.states, self.inputs, p),
+                          dtype=float).ravel()
 
 
 @functools.lru_cache(maxsize=64)
 def _rk4_step(model: Model) -> ca.Function:
-    h = ca.SX.sym("h")
-    x, u, p, f = model.x, model.u, model.p, model.dynamics
-    k1 = f(x, u, p)
-    k2 = f(x + h / 2 * k1, u, p)
-    k3 = f(x + h / 2 * k2, u, p)
-    k4 = f(x + h * k3, u, p)
-    return ca.Function("rk4", [x, u, p, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    return RK4(substeps=1).interval(model)
+
+
+@functools.lru_cache(maxsize=64)
+def _polynomial_arc(model: Model, points: tuple[float, ...], outputs: int, abstol: float,
+                    reltol: float) -> ca.Function:
+    """CVODES over one arc with a polynomial input given at ``points`` (normalised time),
+    called as ``F(x0=x, p=vertcat(vec(values (nu, d)), p, h, t0))``."""
+    tau, h, t0 = ca.SX.sym("tau"), ca.SX.sym("h"), ca.SX.sym("t0")
+    coefficients = ca.SX.sym("c", model.nu, len(points))
+    u = ca.mtimes(coefficients, ca.vertcat(*lagrange_basis(points, tau)))
+    rhs = ca.substitute(model.rhs, ca.vertcat(model.t, model.u), ca.vertcat(t0 + tau * h, u))
+    dae = {"t": tau, "x": model.x, "p": ca.vertcat(ca.vec(coefficients), model.p, h, t0),
+           "ode": h * rhs}
+    grid = np.linspace(0.0, 1.0, max(outputs, 2))
+    return ca.integrator(f"{model.name}_poly_arc", "cvodes", dae, 0.0, grid[1:].tolist(),
+                         {"abstol": abstol, "reltol": reltol, "max_num_steps": 200000})
 
 
 def simulate(
     model: Model,
-    control: PiecewiseConstant | FeedbackLaw,
+    control: PiecewiseConstant | PiecewisePolynomial | FeedbackLaw,
     initial_state: Sequence[float] | np.ndarray,
     parameters: Sequence[float] | np.ndarray | None = None,
     *,
@@ -172,14 +267,16 @@ def simulate(
     time_step: float = 1e-3,
     abstol: float = 1e-12,
     reltol: float = 1e-12,
+    start_time: float = 0.0,
 ) -> Trajectory:
     """Integrate ``model`` from ``initial_state`` under ``control``.
 
     Parameters
     ----------
     model : Model
-    control : PiecewiseConstant or callable
-        A profile of constant arcs, or a feedback law ``law(t, x) -> u`` (RK4 only).
+    control : PiecewiseConstant, PiecewisePolynomial or callable
+        A profile of constant (or polynomial) arcs, or a feedback law ``law(t, x) -> u``
+        (RK4 only).
     initial_state : array_like, shape (nx,)
     parameters : array_like, shape (np,), optional
         Defaults to ``model.parameter_values()``.
@@ -191,6 +288,10 @@ def simulate(
         fixed ``time_step`` (s).
     points_per_arc : int
         Output points on each arc of a profile (CVODES).
+    abstol, reltol : float
+        CVODES tolerances.
+    start_time : float
+        Time (s) at the start, for time-dependent models; the trajectory's time starts there.
 
     Returns
     -------
@@ -206,6 +307,17 @@ def simulate(
     if p.size != model.np:
         raise InvalidParameterError("parameters", f"must have {model.np} entries", p.size)
 
+    t_start = float(start_time)
+    if isinstance(control, PiecewisePolynomial):
+        if control.n_inputs != model.nu:
+            raise InvalidParameterError(
+                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs
+            )
+        if method != "cvodes" or duration is not None:
+            raise InvalidParameterError("control", "a polynomial profile is simulated by "
+                                        "'cvodes' over its own duration", method)
+        return _simulate_polynomial(model, control, x0, p, points_per_arc, abstol, reltol,
+                                    t_start)
     if isinstance(control, PiecewiseConstant):
         if control.n_inputs != model.nu:
             raise InvalidParameterError(
@@ -217,8 +329,9 @@ def simulate(
             if extra > 0:
                 profile = profile.then(PiecewiseConstant([extra], profile.values[:, -1:]))
         if method == "cvodes":
-            return _simulate_profile_cvodes(model, profile, x0, p, points_per_arc, abstol, reltol)
-        law: FeedbackLaw = lambda t, x: profile(t)[:, 0]  # noqa: E731
+            return _simulate_profile_cvodes(model, profile, x0, p, points_per_arc, abstol, reltol,
+                                            t_start)
+        law: FeedbackLaw = lambda t, x: profile(t - t_start)[:, 0]  # noqa: E731
         total = profile.total_duration
         breaks = profile.boundaries
     else:
@@ -229,35 +342,62 @@ def simulate(
         law = control
         total = require_positive("duration", duration)
         breaks = np.array([0.0, total])
-    return _simulate_rk4(model, law, x0, p, total, require_positive("time_step", time_step), breaks)
+    return _simulate_rk4(model, law, x0, p, total, require_positive("time_step", time_step),
+                         breaks, t_start)
+
+
+def _simulate_polynomial(
+    model: Model, profile: PiecewisePolynomial, x0: np.ndarray, p: np.ndarray,
+    points: int, abstol: float, reltol: float, t_start: float,
+) -> Trajectory:
+    points = max(int(points), 2)
+    integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
+    times, states, inputs = [], [], []
+    x, t0 = x0, t_start
+    for k, duration in enumerate(profile.durations):
+        if duration == 0.0:
+            continue
+        coefficients = profile.values[:, k, :].ravel(order="F")
+        out = integrator(x0=x, p=np.concatenate([coefficients, p, [duration, t0]]))
+        xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
+        tk = t0 + duration * np.linspace(0.0, 1.0, points)
+        times.append(tk)
+        states.append(xs)
+        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
+        inputs.append(profile.values[:, k, :] @ basis)
+        x, t0 = xs[:, -1], t0 + duration
+    if not times:
+        times, states = [np.array([t_start])], [x0[:, None]]
+        inputs = [profile(0.0)]
+    return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
 
 
 def _simulate_profile_cvodes(
     model: Model, profile: PiecewiseConstant, x0: np.ndarray, p: np.ndarray,
-    points: int, abstol: float, reltol: float,
+    points: int, abstol: float, reltol: float, t_start: float = 0.0,
 ) -> Trajectory:
     points = max(int(points), 2)
-    integrator = _arc_integrator(model, points, float(abstol), float(reltol))
+    integrator = CVODES(float(abstol), float(reltol)).arc(model, points)
     times, states, inputs = [], [], []
-    x, t0 = x0, 0.0
+    x, t0 = x0, t_start
     for duration, level in zip(profile.durations, profile.values.T, strict=True):
         if duration == 0.0:
             continue
-        out = integrator(x0=x, p=np.concatenate([level, p, [duration]]))
+        out = integrator(x0=x, p=np.concatenate([level, p, [duration, t0]]))
         xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
         times.append(t0 + duration * np.linspace(0.0, 1.0, points))
         states.append(xs)
         inputs.append(np.repeat(level[:, None], points, axis=1))
         x, t0 = xs[:, -1], t0 + duration
     if not times:
-        times, states = [np.array([0.0])], [x0[:, None]]
+        times, states = [np.array([t_start])], [x0[:, None]]
         inputs = [profile.values[:, :1]]
     return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
 
 
 def _simulate_rk4(
     model: Model, law: FeedbackLaw, x0: np.ndarray, p: np.ndarray, total: float,
-    time_step: float, breaks: np.ndarray,
+    time_step: float, breaks: np.ndarray, t_start: float = 0.0,
 ) -> Trajectory:
     step = _rk4_step(model)
     # Steps never straddle an arc boundary of a profile.
@@ -266,7 +406,7 @@ def _simulate_rk4(
         if b > a:
             n = max(int(np.ceil((b - a) / time_step - 1e-9)), 1)
             grid.extend(np.linspace(a, b, n + 1)[1:])
-    time = np.asarray(grid)
+    time = t_start + np.asarray(grid)
     states = np.empty((model.nx, time.size))
     inputs = np.empty((model.nu, time.size))
     states[:, 0] = x0
@@ -275,7 +415,7 @@ def _simulate_rk4(
         h = time[k + 1] - time[k]
         u = np.asarray(law(time[k], x), dtype=float).ravel()
         inputs[:, k] = u
-        x = np.asarray(step(x, u, p, h), dtype=float).ravel()
+        x = np.asarray(step(x, u, time[k], h, p)[0], dtype=float).ravel()
         states[:, k + 1] = x
     inputs[:, -1] = np.asarray(law(time[-1], x), dtype=float).ravel()
     return Trajectory(model, time, states, inputs, p)

@@ -15,7 +15,7 @@ import numpy as np
 
 from crane_ocp.errors import InvalidParameterError, SolverFailedError, require_choice
 from crane_ocp.problem import Problem
-from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
+from crane_ocp.simulate import PiecewiseConstant, PiecewisePolynomial, Trajectory, simulate
 
 __all__ = ["SolverStatus", "Solution"]
 
@@ -70,7 +70,7 @@ class SolverStatus:
 
 @dataclass(frozen=True, eq=False)
 class Solution:
-    """A solved (or failed) multiple-shooting problem.
+    """A solved (or failed) transcribed problem, whatever the method.
 
     Attributes
     ----------
@@ -94,6 +94,13 @@ class Solution:
         Wall time of the IPOPT call (s).
     build_time : float
         Wall time spent building the NLP and solver (s).
+    input_points : numpy.ndarray or None, shape (nu, n_intervals, d)
+        Input values at the interpolation points of piecewise-polynomial inputs (collocation
+        with ``inputs="polynomial"``); then ``inputs`` holds each interval's mean input.
+    collocation_points : tuple of float or None
+        Those interpolation points (normalised time in each interval).
+    method : str
+        Name of the transcription method that produced the solution.
     """
 
     problem: Problem
@@ -108,11 +115,18 @@ class Solution:
     status: SolverStatus
     solve_time: float
     build_time: float
+    input_points: np.ndarray | None = None
+    collocation_points: tuple[float, ...] | None = None
+    method: str = "multiple-shooting"
     _raw: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("states", "inputs", "costates", "input_multipliers", "parameters"):
-            array = np.array(getattr(self, name), dtype=float)
+        for name in ("states", "inputs", "costates", "input_multipliers", "parameters",
+                     "input_points"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = np.array(value, dtype=float)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
 
@@ -163,16 +177,26 @@ class Solution:
         """Stage index of every interval, shape (n_intervals,)."""
         return np.repeat(np.arange(len(self.intervals)), self.intervals)
 
-    def input_profile(self) -> PiecewiseConstant:
-        """The optimised input as a piecewise-constant profile (on a stage where an input
-        follows a law, its value at each interval start; use :meth:`resimulate`)."""
+    def input_profile(self) -> PiecewiseConstant | PiecewisePolynomial:
+        """The optimised input as a piecewise-constant (or piecewise-polynomial) profile (on a
+        stage where an input follows a law, its value at each interval start; use
+        :meth:`resimulate`)."""
+        if self.input_points is not None and self.collocation_points is not None:
+            return PiecewisePolynomial(self.interval_durations, self.collocation_points,
+                                       self.input_points)
         return PiecewiseConstant(self.interval_durations, self.inputs)
+
+    def _interval_profile(self, k: int) -> PiecewiseConstant | PiecewisePolynomial:
+        h = [self.interval_durations[k]]
+        if self.input_points is not None and self.collocation_points is not None:
+            return PiecewisePolynomial(h, self.collocation_points, self.input_points[:, k:k + 1])
+        return PiecewiseConstant(h, self.inputs[:, k:k + 1])
 
     # ---------------------------------------------------------------- sample
     def _evaluator(self, expression: str | ca.SX) -> ca.Function:
         model = self.model
         expr = model.symbol(expression) if isinstance(expression, str) else ca.SX(expression)
-        return model.function(expr)
+        return model.time_function(expr)
 
     def sample(
         self, expression: str | ca.SX, grid: str = "node", *, points_per_interval: int = 20
@@ -208,7 +232,7 @@ class Solution:
             x = np.asarray(self.states[:, :-1])
             u = np.asarray(self.inputs)
         p = np.repeat(self.parameters[:, None], t.size, axis=1)
-        values = np.asarray(f(x, u, p), dtype=float)
+        values = np.asarray(f(t[None, :], x, u, p), dtype=float)
         return t, (values.ravel() if values.shape[0] == 1 else values)
 
     def _interval_trajectories(self, points: int) -> Any:
@@ -220,8 +244,8 @@ class Solution:
             if h > 0:
                 s = int(stage_of[k])
                 traj = simulate(
-                    self.problem.stage_model(s), PiecewiseConstant([h], self.inputs[:, k:k + 1]),
-                    self.states[:, k], self.parameters, points_per_arc=points,
+                    self.problem.stage_model(s), self._interval_profile(k),
+                    self.states[:, k], self.parameters, points_per_arc=points, start_time=t0,
                 )
                 yield k, t0, self._with_applied_inputs(traj, s)
             t0 += h
@@ -242,7 +266,7 @@ class Solution:
         appear twice.
         """
         parts = list(self._interval_trajectories(points_per_interval))
-        return (np.concatenate([t0 + tr.time for _, t0, tr in parts]),
+        return (np.concatenate([tr.time for _, _, tr in parts]),
                 np.hstack([tr.states for _, _, tr in parts]),
                 np.hstack([tr.inputs for _, _, tr in parts]))
 
@@ -266,8 +290,12 @@ class Solution:
         options = {"points_per_arc": points_per_interval, "abstol": abstol, "reltol": reltol}
         durations = np.maximum(self.interval_durations, 0.0)
         if not any(stage.input_laws for stage in self.problem.stages):
-            return simulate(model, PiecewiseConstant(durations, self.inputs),
-                            self.states[:, 0], p, **options)
+            profile = self.input_profile()
+            if isinstance(profile, PiecewisePolynomial):
+                profile = PiecewisePolynomial(durations, profile.points, profile.values)
+            else:
+                profile = PiecewiseConstant(durations, self.inputs)
+            return simulate(model, profile, self.states[:, 0], p, **options)
         own = self.model
         parts: list[Trajectory] = []
         x, t0 = self.states[:, 0], 0.0
@@ -278,12 +306,12 @@ class Solution:
                                     ca.vertcat(model.x, model.u, model.p))
             stage_model = model.with_inputs(applied) if stage.input_laws else model
             traj = simulate(stage_model, PiecewiseConstant(durations[ints], self.inputs[:, ints]),
-                            x, p, **options)
+                            x, p, start_time=t0, **options)
             inputs = traj.inputs
             if stage.input_laws:
                 pp = np.repeat(p[:, None], traj.time.size, axis=1)
                 inputs = np.asarray(model.function(applied)(traj.states, traj.inputs, pp))
-            parts.append(Trajectory(model, t0 + traj.time, traj.states, inputs, p))
+            parts.append(Trajectory(model, traj.time, traj.states, inputs, p))
             x, t0 = traj.final_state, t0 + float(np.sum(durations[ints]))
         return Trajectory(model, np.concatenate([tr.time for tr in parts]),
                           np.hstack([tr.states for tr in parts]),
@@ -300,13 +328,14 @@ class Solution:
         stages = self.problem.stages
         if not any(s.path_constraints for s in stages):
             return 0.0
-        functions = [[(self.model.function(pc.expression), pc) for pc in s.path_constraints]
-                     for s in stages]
+        functions = [[(self.model.time_function(pc.expression), pc)
+                      for pc in s.path_constraints] for s in stages]
         worst = 0.0
         for k, _, traj in self._interval_trajectories(points_per_interval):
             p = np.repeat(self.parameters[:, None], traj.time.size, axis=1)
             for f, pc in functions[stage_of[k]]:
-                values = np.asarray(f(traj.states, traj.inputs, p), dtype=float).ravel()
+                values = np.asarray(f(traj.time[None, :], traj.states, traj.inputs, p),
+                                    dtype=float).ravel()
                 worst = max(worst, float(np.max(values - pc.upper)),
                             float(np.max(pc.lower - values)))
         return max(worst, 0.0)

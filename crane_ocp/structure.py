@@ -32,8 +32,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_ocp.errors import InvalidParameterError, SolverFailedError
-from crane_ocp.problem import FreeTime, MinimumTime, Problem, Stage
+from crane_ocp.errors import SolverFailedError
+from crane_ocp.problem import DurationSum, FreeTime, Lagrange, MinimumTime, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import (
@@ -275,11 +275,13 @@ def _path_labels(solution: Solution, stage: int, tolerance: float) -> list[list[
         slope = ca.jacobian(pc.expression, model.u[j])
         if ca.depends_on(slope, model.u):
             continue  # not affine in the input: no law to hold it
-        g = model.function(pc.expression)
-        values = [np.asarray(g(solution.states[:, ks], solution.inputs[:, ks], p)).ravel()]
+        g = model.time_function(pc.expression)
+        t = solution.time
+        values = [np.asarray(g(t[None, ks], solution.states[:, ks], solution.inputs[:, ks],
+                               p)).ravel()]
         if pc.enforce == "intervals":
-            values.append(np.asarray(g(solution.states[:, ks + 1], solution.inputs[:, ks],
-                                       p)).ravel())
+            values.append(np.asarray(g(t[None, ks + 1], solution.states[:, ks + 1],
+                                       solution.inputs[:, ks], p)).ravel())
         finite = [b for b in (pc.lower, pc.upper) if math.isfinite(b)]
         scale = tolerance * max([1.0, *map(abs, finite)]
                                 + ([pc.upper - pc.lower] if len(finite) == 2 else []))
@@ -684,11 +686,6 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
     grid_t = solution.time
     for arc in structure.arcs:
         parent = problem.stages[arc.stage]
-        if not parent.free:
-            raise InvalidParameterError(
-                f"stages[{arc.stage}].duration",
-                "refinement needs free stage durations (FreeTime)", parent.duration,
-            )
         fixed = dict(parent.fixed_inputs)
         laws = dict(parent.input_laws)
         for name, level, value in zip(model.input_names, arc.levels, arc.values, strict=True):
@@ -712,7 +709,26 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
             intervals=n, fixed_inputs=fixed, state_bounds=state_bounds, input_laws=laws,
             name=f"{parent.name or 'stage'}{arc.stage}:{arc.label}",
         ))
-    refined = problem.with_(stages=stages)
+    # Every parent stage keeps its duration (fixed, or within its FreeTime bounds) as the sum
+    # of its arcs' durations; the problem's own duration sums carry over to the arcs.
+    arcs_of = {s: tuple(i for i, a in enumerate(structure.arcs) if a.stage == s)
+               for s in range(len(problem.stages))}
+    sums = []
+    for s, parent in enumerate(problem.stages):
+        if not arcs_of[s]:
+            continue
+        if isinstance(parent.duration, FreeTime):
+            if parent.duration.lower > 0 or math.isfinite(parent.duration.upper):
+                sums.append(DurationSum(parent.duration.lower, parent.duration.upper, arcs_of[s]))
+        else:
+            total = float(parent.duration)
+            sums.append(DurationSum(total, total, arcs_of[s]))
+    for total in problem.duration_sums:
+        members = total.stages if total.stages is not None else range(len(problem.stages))
+        arcs = tuple(i for m in members for i in arcs_of[m])
+        if arcs:
+            sums.append(DurationSum(total.lower, total.upper, arcs))
+    refined = problem.with_(stages=stages, duration_sums=sums)
     durations = np.array([s.duration_guess for s in stages])
     return refined, durations
 
@@ -780,14 +796,17 @@ def refine(
     Parameters
     ----------
     solution : Solution
-        A grid solution of a problem whose stages all have free durations.
+        A grid solution (any method). Stages of fixed duration (a fixed horizon) keep it: the
+        durations of their arcs are free with a fixed sum, so the switching times inside a
+        fixed horizon are refined too.
     structure : Structure, optional
         Defaults to :func:`detect_structure` of ``solution``.
     intervals_per_arc : int
         Control intervals on each arc whose inputs are all on bounds (more intervals give
         more costate samples for the certificate; the input is constant either way).
     method : MultipleShooting, optional
-        Default: exact propagation for a linear model, CVODES (1e-12) otherwise.
+        Default: exact propagation for a linear, time-invariant model without a Lagrange
+        cost; CVODES at 1e-13 (tighter than the certificate's terminal tolerance) otherwise.
     options : SolverOptions, optional
         Default: IPOPT tolerance 1e-12, and the barrier parameter started at 1e-6
         (``mu_init``): the guess is already close, and IPOPT's default start (0.1) pushes the
@@ -822,7 +841,9 @@ def refine(
         structure, inserted = _with_boundary_arcs(solution, structure, boundary_tolerance)
     model = solution.model
     if method is None:
-        method = MultipleShooting(Exact() if model.is_linear else CVODES())
+        lagrange = any(isinstance(c, Lagrange) for _, c in solution.problem.cost.terms())
+        method = MultipleShooting(Exact() if model.is_linear and not lagrange
+                                  else CVODES(1e-13, 1e-13))
     options = options or SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12,
                                        extra={"mu_init": 1e-6})
     result = _refine_once(solution, structure, intervals_per_arc, method, options)
@@ -880,26 +901,37 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
     # that follow a law on an arc are applied as that law).
     traj = solution.resimulate(points_per_interval=2, abstol=1e-14, reltol=1e-14)
     xf = traj.final_state
-    errors = [abs(xf[model.state_index(n)] - v) for n, v in problem.final_state.items()]
+    errors = [max(lo - xf[model.state_index(n)], xf[model.state_index(n)] - hi, 0.0)
+              for n, (lo, hi) in problem.final_bounds().items()]
     for c in problem.final_constraints:
         value = ca.Function("c", [model.x, model.p], [ca.SX(c)])(xf, solution.parameters)
         errors.append(float(np.max(np.abs(np.asarray(value)))))
     terminal = max(errors, default=0.0)
-    # 2. Switching function sigma_j = lambda^T df/du_j at the end of every interval.
-    dfdu = ca.Function("dfdu", [model.x, model.u, model.p], [ca.jacobian(model.rhs, model.u)])
-    f = model.dynamics
+    # 2. Switching function sigma_j = dL/du_j + lambda^T df/du_j at the end of every interval
+    # (H = w_T + L + lambda^T f with the weight w_T of the minimum-time term).
+    terms = problem.cost.terms()
+    running = [w * ca.SX(c.expression) for w, c in terms if isinstance(c, Lagrange)]
+    L = sum(running[1:], running[0]) if running else ca.SX(0)
+    time_weight = sum(w for w, c in terms if isinstance(c, MinimumTime))
+    args = [model.t, model.x, model.u, model.p]
+    dfdu = ca.Function("dfdu", args, [ca.jacobian(model.rhs, model.u),
+                                      ca.jacobian(L, model.u), L])
+    f = model.time_dynamics
     K = solution.inputs.shape[1]
     sigma = np.empty((model.nu, K))
     natural = np.empty((model.nu, K))
     hamiltonian = np.empty(K)
+    t_nodes = solution.time
     for k in range(K):
         x_end = solution.states[:, k + 1]
         u = solution.inputs[:, k]
-        jac = np.asarray(dfdu(x_end, u, solution.parameters), dtype=float)
+        jac, dldu, lk = (np.asarray(v, dtype=float)
+                         for v in dfdu(t_nodes[k + 1], x_end, u, solution.parameters))
         lam = solution.costates[:, k]
-        sigma[:, k] = lam @ jac
-        natural[:, k] = np.abs(lam) @ np.abs(jac)
-        hamiltonian[k] = 1.0 + lam @ np.asarray(f(x_end, u, solution.parameters)).ravel()
+        sigma[:, k] = lam @ jac + dldu.ravel()
+        natural[:, k] = np.abs(lam) @ np.abs(jac) + np.abs(dldu.ravel())
+        hamiltonian[k] = (time_weight + float(lk.item()) + lam @ np.asarray(
+            f(t_nodes[k + 1], x_end, u, solution.parameters)).ravel())
     # Arcs of (numerically) zero length carry no information; a switch across them is a
     # switch between their neighbours.
     durations = np.asarray(solution.stage_durations)
@@ -937,8 +969,7 @@ def certify(solution: Solution, structure: Structure) -> Certificate:
         bound_arc = all(lv in (UPPER, LOWER, FIXED) for lv in structure.arcs[s].levels)
         if live[s] and bound_arc and not active_state[k + 1]:
             h_values.append(abs(hamiltonian[k]))
-    spread = (max(h_values, default=0.0) if isinstance(problem.cost, MinimumTime)
-              else math.nan)
+    spread = max(h_values, default=0.0) if time_weight > 0 else math.nan
     return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)),
                        float(spread), sigma, float(singular))
 

@@ -88,9 +88,7 @@ def test_exact_propagator_matches_sin_cos_solution():
     model = linear_pendulum()
     l, g = 12.0, 9.81
     w = math.sqrt(g / l)
-    from crane_ocp.transcription import _exact_function
-
-    F = _exact_function(model, Exact(), 3.0, model.parameter_values(rope_length=l), None)
+    F = Exact().transition(model, 3.0, model.parameter_values(rope_length=l))
     x0 = np.array([0.3, 0.7, 0.02, -0.01])
     u, h = 0.8, 2.7
     Phi, Gu, Gc = (np.asarray(block, dtype=float) for block in F(h, [l, g]))

@@ -98,7 +98,8 @@ class Model:
     x, u, p : casadi.SX
         Column vectors of state, input and parameter symbols.
     rhs : casadi.SX
-        ``f(x, u, p)``.
+        ``f(t, x, u, p)``; most models do not depend on the time ``t``
+        (:attr:`time_dependent`).
     expressions : dict of str to casadi.SX
         Named outputs of ``(x, u, p)`` usable like states in ``sample``
         (for instance the swing angles of the 3D crane).
@@ -116,6 +117,8 @@ class Model:
     rhs: ca.SX
     expressions: Mapping[str, ca.SX] = field(default_factory=dict)
     expression_units: Mapping[str, str] = field(default_factory=dict)
+    #: The time symbol (s) that ``rhs`` and expressions may use; a scalar SX.
+    t: ca.SX = field(default_factory=lambda: ca.SX.sym("t"))
 
     def __post_init__(self) -> None:
         if self.rhs.shape != (len(self.states), 1):
@@ -127,10 +130,12 @@ class Model:
         duplicates = {n for n in names if names.count(n) > 1}
         if duplicates:
             raise InvalidParameterError("names", "must be unique", sorted(duplicates))
-        dynamics = ca.Function(
-            f"{self.name}_f", [self.x, self.u, self.p], [self.rhs], ["x", "u", "p"], ["xdot"]
+        timed = ca.Function(
+            f"{self.name}_ft", [self.t, self.x, self.u, self.p], [self.rhs],
+            ["t", "x", "u", "p"], ["xdot"]
         )
-        object.__setattr__(self, "_dynamics", dynamics)
+        object.__setattr__(self, "_time_dynamics", timed)
+        object.__setattr__(self, "_time_dependent", bool(ca.depends_on(self.rhs, self.t)))
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -201,13 +206,51 @@ class Model:
 
     # ------------------------------------------------------------- functions
     @property
+    def time_dependent(self) -> bool:
+        """True when the dynamics depend explicitly on the time ``t``."""
+        return bool(self._time_dependent)  # type: ignore[attr-defined]
+
+    @property
+    def time_dynamics(self) -> ca.Function:
+        """CasADi function ``f(t, x, u, p) -> xdot`` (every model has one)."""
+        return self._time_dynamics  # type: ignore[attr-defined]
+
+    @property
     def dynamics(self) -> ca.Function:
-        """CasADi function ``f(x, u, p) -> xdot``."""
-        return self._dynamics  # type: ignore[attr-defined]
+        """CasADi function ``f(x, u, p) -> xdot`` of a time-invariant model.
+
+        Raises
+        ------
+        InvalidParameterError
+            For a time-dependent model (use :attr:`time_dynamics`).
+        """
+        if self.time_dependent:
+            raise InvalidParameterError(
+                "model", "depends on time: use time_dynamics(t, x, u, p)", self.name)
+        cached = self.__dict__.get("_dynamics")
+        if cached is None:
+            cached = ca.Function(f"{self.name}_f", [self.x, self.u, self.p], [self.rhs],
+                                 ["x", "u", "p"], ["xdot"])
+            object.__setattr__(self, "_dynamics", cached)
+        return cached
 
     def function(self, expression: ca.SX, name: str = "expr") -> ca.Function:
-        """CasADi function ``(x, u, p) -> expression``."""
+        """CasADi function ``(x, u, p) -> expression``.
+
+        Raises
+        ------
+        InvalidParameterError
+            When ``expression`` depends on the time (use :meth:`time_function`).
+        """
+        if ca.depends_on(ca.SX(expression), self.t):
+            raise InvalidParameterError(
+                "expression", "depends on time: use time_function(expression)", name)
         return ca.Function(name, [self.x, self.u, self.p], [expression])
+
+    def time_function(self, expression: ca.SX, name: str = "expr") -> ca.Function:
+        """CasADi function ``(t, x, u, p) -> expression``, for expressions that may use
+        the time symbol :attr:`t` (s)."""
+        return ca.Function(name, [self.t, self.x, self.u, self.p], [expression])
 
     def parameter_values(
         self, values: Mapping[str, float] | None = None, **overrides: float
@@ -242,15 +285,16 @@ class Model:
         return out
 
     def evaluate(self, x: Any, u: Any, p: Any) -> np.ndarray:
-        """Numeric ``f(x, u, p)`` as a flat array."""
+        """Numeric ``f(x, u, p)`` as a flat array (time-invariant models)."""
         return np.asarray(self.dynamics(x, u, p), dtype=float).ravel()
 
     @property
     def is_linear(self) -> bool:
-        """True when ``f`` is affine in ``(x, u)`` (the coefficients may depend on ``p``)."""
+        """True when ``f`` is affine in ``(x, u)`` with coefficients that may depend on ``p``
+        but not on the time (exact propagation applies)."""
         xu = ca.vertcat(self.x, self.u)
         jac = ca.jacobian(self.rhs, xu)
-        return not bool(ca.depends_on(jac, xu))
+        return not bool(ca.depends_on(jac, xu)) and not self.time_dependent
 
     @property
     def is_control_affine(self) -> bool:
@@ -280,7 +324,7 @@ class Model:
             parameters=self.parameters, x=self.x, u=self.u, p=self.p,
             rhs=substitute(self.rhs),
             expressions={k: substitute(v) for k, v in self.expressions.items()},
-            expression_units=dict(self.expression_units),
+            expression_units=dict(self.expression_units), t=self.t,
         )
 
     def describe(self) -> str:
@@ -311,9 +355,12 @@ def _build(
     states: Sequence[Symbol],
     inputs: Sequence[Symbol],
     parameters: Sequence[Parameter],
-    f: Callable[[ca.SX, ca.SX, ca.SX], Any],
+    f: Callable[..., Any],
     expressions: Callable[[ca.SX, ca.SX, ca.SX], Mapping[str, tuple[Any, str]]] | None = None,
+    *,
+    time_dependent: bool = False,
 ) -> Model:
+    t = ca.SX.sym("t")
     x = ca.SX.sym("x", len(states))
     u = ca.SX.sym("u", len(inputs))
     p = ca.SX.sym("p", len(parameters))
@@ -323,7 +370,7 @@ def _build(
             + (f" and p[0..{len(parameters) - 1}]" if parameters else " (the model has no "
                "parameters)"))
     try:
-        rhs = f(x, u, p)
+        rhs = f(t, x, u, p) if time_dependent else f(x, u, p)
         rhs = ca.vertcat(*rhs) if isinstance(rhs, (list, tuple)) else ca.SX(rhs)
     except Exception as error:  # CasADi raises RuntimeError, NotImplementedError, ...
         raise InvalidParameterError("function", f"{rule}; calling it with symbols failed: "
@@ -344,15 +391,34 @@ def _build(
         rhs=ca.reshape(rhs, len(states), 1),
         expressions={k: ca.SX(v[0]) for k, v in named.items()},
         expression_units={k: v[1] for k, v in named.items()},
+        t=t,
     )
+
+
+def _as_parameters(items: Sequence[Parameter | str | tuple[Any, ...]]) -> tuple[Parameter, ...]:
+    out = []
+    for item in items:
+        if isinstance(item, Parameter):
+            out.append(item)
+        elif isinstance(item, str):
+            out.append(Parameter(item))
+        elif isinstance(item, tuple) and item and isinstance(item[0], str):
+            out.append(Parameter(*item))
+        else:
+            raise InvalidParameterError(
+                "parameters", "each must be a Parameter, a name, or (name, unit, description, "
+                "default)", item)
+    return tuple(out)
 
 
 def custom_model(
     name: str,
     states: Sequence[Symbol | str | tuple[str, ...]],
     inputs: Sequence[Symbol | str | tuple[str, ...]],
-    function: Callable[[ca.SX, ca.SX, ca.SX], Any],
-    parameters: Sequence[Parameter] = (),
+    function: Callable[..., Any],
+    parameters: Sequence[Parameter | str | tuple[Any, ...]] = (),
+    *,
+    time_dependent: bool = False,
 ) -> Model:
     """A user's model from names and ``function(x, u, p) -> x'``.
 
@@ -363,10 +429,14 @@ def custom_model(
     states, inputs : sequence of Symbol, str or (name, unit[, description])
         State and input descriptions in vector order.
     function : callable
-        ``function(x, u, p)`` with SX column vectors, returning a list or SX of ``len(states)``
+        ``function(x, u, p)`` with SX column vectors (``function(t, x, u, p)`` with the time
+        ``t`` in s when ``time_dependent``), returning a list or SX of ``len(states)``
         derivatives.
-    parameters : sequence of Parameter, optional
-        Parameters with defaults.
+    parameters : sequence of Parameter, str or tuple, optional
+        Parameters: a :class:`Parameter`, a name (default 0, any value allowed) or
+        ``(name, unit, description, default)``.
+    time_dependent : bool
+        The dynamics depend explicitly on time (a prescribed rope length ``l(t)``, say).
 
     Examples
     --------
@@ -377,6 +447,9 @@ def custom_model(
     """
     if not states or not inputs:
         raise InvalidParameterError("states/inputs", "a model needs at least one of each", name)
-    return _build(name, _as_symbols(states), _as_symbols(inputs), tuple(parameters), function)
+    if isinstance(parameters, (str, Parameter)):
+        parameters = (parameters,)
+    return _build(name, _as_symbols(states), _as_symbols(inputs), _as_parameters(parameters),
+                  function, time_dependent=time_dependent)
 
 

@@ -1,0 +1,104 @@
+"""Transcription methods: a :class:`~crane_ocp.problem.Problem` becomes an NLP.
+
+:class:`MultipleShooting` (:mod:`.multiple_shooting`)
+    Piecewise-constant inputs; every interval propagated by an integrator of
+    :mod:`crane_ocp.integrators` (:class:`RK4`, :class:`Exact`, :class:`CVODES`).
+:class:`DirectCollocation` (:mod:`.collocation`)
+    Radau or Legendre collocation; piecewise-constant or piecewise-polynomial inputs.
+
+Both implement :class:`Method` (:mod:`.method`), whose :class:`TranscribedProblem` builds the
+NLP once (mapped interval functions, so building does not grow with N) and reads every
+solution back by name. :func:`build` and :func:`solve` are the entry points;
+:class:`SolverOptions` and :class:`Guess` (:mod:`.options`) their options.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from crane_ocp.errors import InvalidParameterError
+from crane_ocp.integrators import CVODES, RK4, Exact, Integrator, expm_taylor
+from crane_ocp.problem import Problem
+from crane_ocp.solution import Solution
+from crane_ocp.transcription.collocation import DirectCollocation
+from crane_ocp.transcription.method import (
+    Discretisation,
+    Layout,
+    Method,
+    Symbols,
+    TranscribedProblem,
+)
+from crane_ocp.transcription.multiple_shooting import MultipleShooting
+from crane_ocp.transcription.options import Guess, SolverOptions
+
+__all__ = [
+    "RK4",
+    "Exact",
+    "CVODES",
+    "Integrator",
+    "Method",
+    "MultipleShooting",
+    "DirectCollocation",
+    "SolverOptions",
+    "Guess",
+    "TranscribedProblem",
+    "Layout",
+    "Symbols",
+    "Discretisation",
+    "build",
+    "solve",
+    "expm_taylor",
+]
+
+
+def build(
+    problem: Problem,
+    method: Method | None = None,
+    *,
+    options: SolverOptions | None = None,
+) -> TranscribedProblem:
+    """Transcribe ``problem`` with ``method`` and build its IPOPT solver.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : Method, optional
+        Default: :class:`MultipleShooting` with :class:`RK4`.
+    options : SolverOptions, optional
+
+    Returns
+    -------
+    TranscribedProblem
+    """
+    method = MultipleShooting() if method is None else method
+    if not isinstance(method, Method):
+        raise InvalidParameterError("method", "must be a transcription Method (MultipleShooting "
+                                    "or DirectCollocation)", method)
+    return TranscribedProblem(problem, method, options or SolverOptions())
+
+
+def solve(
+    problem: Problem,
+    method: Method | None = None,
+    *,
+    options: SolverOptions | None = None,
+    parameters: Mapping[str, float] | None = None,
+    initial_guess: Guess | Solution | None = None,
+) -> Solution:
+    """Build and solve in one call; see :func:`build` and :meth:`TranscribedProblem.solve`.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : Method, optional
+    options : SolverOptions, optional
+    parameters : mapping of str to float, optional
+    initial_guess : Guess or Solution, optional
+
+    Returns
+    -------
+    Solution
+    """
+    return build(problem, method, options=options).solve(
+        parameters=parameters, initial_guess=initial_guess
+    )

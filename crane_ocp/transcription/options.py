@@ -1,0 +1,104 @@
+"""Solver options and initial guesses, validated in one place."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from crane_ocp.errors import (
+    InvalidParameterError,
+    require_finite,
+    require_integer,
+    require_positive,
+)
+
+__all__ = ["SolverOptions", "Guess"]
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT options, validated in one place.
+
+    Parameters
+    ----------
+    tolerance : float
+        IPOPT ``tol`` (scaled NLP error).
+    constraint_tolerance : float
+        IPOPT ``constr_viol_tol`` (absolute constraint violation).
+    max_iterations : int
+        IPOPT ``max_iter``.
+    print_level : int
+        IPOPT ``print_level`` (0 silent ... 12).
+    linear_solver : str
+        IPOPT ``linear_solver`` (MUMPS ships with CasADi).
+    hessian : {"exact", "limited-memory"}
+        IPOPT ``hessian_approximation``.
+    warm_start_multipliers : bool
+        Pass the multipliers of a previous solution to IPOPT's warm start.
+    bound_relax_factor : float
+        IPOPT ``bound_relax_factor``. IPOPT's default (1e-8) relaxes every bound by that
+        much, relative; a problem that is infeasible only because its input bounds leave no
+        room (e.g. ``(0, 0)``) is then "solved" with inputs of 1e-8 and an enormous time.
+        crane_ocp uses 0: the bounds are the user's, and infeasibility is reported as such.
+    extra : mapping
+        Further IPOPT options by name, passed unchanged.
+    """
+
+    tolerance: float = 1e-8
+    constraint_tolerance: float = 1e-9
+    max_iterations: int = 3000
+    print_level: int = 0
+    linear_solver: str = "mumps"
+    hessian: str = "exact"
+    warm_start_multipliers: bool = True
+    bound_relax_factor: float = 0.0
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        require_positive("SolverOptions.tolerance", self.tolerance)
+        require_positive("SolverOptions.constraint_tolerance", self.constraint_tolerance)
+        require_integer("SolverOptions.max_iterations", self.max_iterations, minimum=1)
+        require_integer("SolverOptions.print_level", self.print_level, minimum=0)
+        require_finite("SolverOptions.bound_relax_factor", self.bound_relax_factor)
+        if self.bound_relax_factor < 0:
+            raise InvalidParameterError("SolverOptions.bound_relax_factor", "must be >= 0",
+                                        self.bound_relax_factor)
+        if self.hessian not in ("exact", "limited-memory"):
+            raise InvalidParameterError(
+                "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian
+            )
+
+    def ipopt(self) -> dict[str, Any]:
+        """The options dictionary for ``casadi.nlpsol``."""
+        ipopt = {
+            "tol": self.tolerance,
+            "constr_viol_tol": self.constraint_tolerance,
+            "max_iter": self.max_iterations,
+            "print_level": self.print_level,
+            "linear_solver": self.linear_solver,
+            "hessian_approximation": self.hessian,
+            "bound_relax_factor": self.bound_relax_factor,
+            "sb": "yes",
+        }
+        ipopt.update(self.extra)
+        return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+
+
+@dataclass(frozen=True)
+class Guess:
+    """Initial guess: any field left ``None`` is filled by the default rule.
+
+    Parameters
+    ----------
+    durations : array_like, shape (n_stages,)
+        Stage durations (s).
+    states : array_like, shape (nx, n_nodes)
+        States at the nodes.
+    inputs : array_like, shape (nu, n_intervals)
+        Inputs on the intervals.
+    """
+
+    durations: Any = None
+    states: Any = None
+    inputs: Any = None
