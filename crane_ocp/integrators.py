@@ -170,6 +170,42 @@ class Exact:
         -------
         casadi.Function
         """
+        h, aug, phi = self._exponential(model, interval_bound, p0)
+        n, m = model.nx, model.nu
+        return ca.Function("transition", [h, model.p],
+                           [phi[:n, :n], phi[:n, n:n + m], phi[:n, n + m]],
+                           ["h", "p"], ["Phi", "Gamma_u", "Gamma_c"])
+
+    def taylor(self, model: Model, interval_bound: float, p0: np.ndarray) -> ca.Function:
+        """The transition blocks and their first and second derivatives in ``h``, one column
+        ``[h, vec(Phi, Gamma_u, Gamma_c), d/dh (...), d2/dh2 (...)]`` of ``(h, p)``.
+
+        ``d/dh exp(h M) = M exp(h M)``, so the derivatives cost two matrix products.
+
+        Parameters
+        ----------
+        model : Model
+        interval_bound : float
+            See :meth:`transition` (s).
+        p0 : numpy.ndarray
+
+        Returns
+        -------
+        casadi.Function
+        """
+        h, aug, phi = self._exponential(model, interval_bound, p0)
+        n, m = model.nx, model.nu
+        first = ca.mtimes(aug, phi)
+        second = ca.mtimes(aug, first)
+
+        def blocks(full: ca.SX) -> ca.SX:
+            return ca.vertcat(ca.vec(full[:n, :n]), ca.vec(full[:n, n:n + m]), full[:n, n + m])
+
+        return ca.Function("transition_taylor", [h, model.p],
+                           [ca.vertcat(h, blocks(phi), blocks(first), blocks(second))])
+
+    def _exponential(self, model: Model, interval_bound: float,
+                     p0: np.ndarray) -> tuple[ca.SX, ca.SX, ca.SX]:
         self.check(model)
         A, B, c = model.linear_matrices()
         p = model.p
@@ -186,10 +222,7 @@ class Exact:
             norm = float(np.max(np.sum(np.abs(a_num), axis=1)))
             scale = max(norm, 1.0) * 4.0 * max(interval_bound, 1e-300)
             squarings = max(0, math.ceil(math.log2(scale / 0.125)))
-        phi = expm_taylor(h * aug, self.terms, squarings)
-        return ca.Function("transition", [h, p],
-                           [phi[:n, :n], phi[:n, n:n + m], phi[:n, n + m]],
-                           ["h", "p"], ["Phi", "Gamma_u", "Gamma_c"])
+        return h, aug, expm_taylor(h * aug, self.terms, squarings)
 
     def interval(self, model: Model, lagrange: ca.SX | None = None, *,
                  interval_bound: float = 1.0, p0: np.ndarray | None = None) -> ca.Function:
@@ -238,15 +271,33 @@ class CVODES:
         require_positive("CVODES.reltol", self.reltol)
 
     def _dae(self, model: Model, lagrange: ca.SX | None) -> dict[str, Any]:
-        # Normalised time tau in [0, 1]: t = t0 + tau h, dx/dtau = h f(t, x, u, p).
+        # Normalised time tau in [0, 1]: t = t0 + tau h, dx/dtau = h f(t, x, u, p). The start
+        # time is a parameter of the integrator only when something depends on time (an
+        # unused parameter costs a sensitivity direction for nothing).
         tau, h, t0 = ca.SX.sym("tau"), ca.SX.sym("h"), ca.SX.sym("t0")
         t = t0 + tau * h
         rhs = ca.substitute(model.rhs, model.t, t)
-        dae: dict[str, Any] = {"t": tau, "x": model.x,
-                               "p": ca.vertcat(model.u, model.p, h, t0), "ode": h * rhs}
-        if lagrange is not None:
-            dae["quad"] = h * ca.substitute(ca.SX(lagrange), model.t, t)
+        quad = None if lagrange is None else h * ca.substitute(ca.SX(lagrange), model.t, t)
+        timed = self._timed(model, lagrange)
+        parameters = ca.vertcat(model.u, model.p, h, t0) if timed else ca.vertcat(
+            model.u, model.p, h)
+        dae: dict[str, Any] = {"t": tau, "x": model.x, "p": parameters, "ode": h * rhs}
+        if quad is not None:
+            dae["quad"] = quad
         return dae
+
+    @staticmethod
+    def _timed(model: Model, lagrange: ca.SX | None) -> bool:
+        return model.time_dependent or (lagrange is not None
+                                        and bool(ca.depends_on(ca.SX(lagrange), model.t)))
+
+    def parameters(self, model: Model, u: Any, p: Any, h: Any, t0: Any,
+                   lagrange: ca.SX | None = None) -> Any:
+        """The integrator's parameter vector for input ``u``, parameters ``p``, interval
+        length ``h`` (s) and start time ``t0`` (s) (numeric or symbolic)."""
+        if self._timed(model, lagrange):
+            return ca.vertcat(u, p, h, t0)
+        return ca.vertcat(u, p, h)
 
     def interval(self, model: Model, lagrange: ca.SX | None = None) -> ca.Function:
         """``F(x0, u, t0, h, p) -> (xf, qf)`` (MX: CVODES is a black box to the NLP).
@@ -263,17 +314,19 @@ class CVODES:
         """
         integ = ca.integrator("cvodes_interval", "cvodes", self._dae(model, lagrange), 0.0,
                               1.0, {"abstol": self.abstol, "reltol": self.reltol,
-                                    "max_num_steps": 100000})
+                                    "max_num_steps": 100000,
+                                    "quad_err_con": True})
         x, u = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
         t0, h, p = ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("p", model.np)
-        out = integ(x0=x, p=ca.vertcat(u, p, h, t0))
+        out = integ(x0=x, p=self.parameters(model, u, p, h, t0, lagrange))
         qf = out["qf"] if lagrange is not None else ca.MX(0)
         return ca.Function("F_cvodes", [x, u, t0, h, p], [out["xf"], qf], _INTERVAL_INPUTS,
                            _INTERVAL_OUTPUTS)
 
     def arc(self, model: Model, points: int) -> ca.Function:
         """Dense output over one interval: an integrator with ``points`` equidistant outputs
-        (the first is the initial state) called as ``F(x0=x, p=vertcat(u, p, h, t0))``.
+        (the first is the initial state) called as ``F(x0=x, p=...)`` with the parameter
+        vector of :meth:`parameters`.
 
         Parameters
         ----------
@@ -294,7 +347,8 @@ def _cvodes_arc(model: Model, points: int, abstol: float, reltol: float) -> ca.F
     grid = np.linspace(0.0, 1.0, max(points, 2))
     return ca.integrator(f"{model.name}_arc", "cvodes", CVODES(abstol, reltol)._dae(model, None),
                          0.0, grid[1:].tolist(),
-                         {"abstol": abstol, "reltol": reltol, "max_num_steps": 200000})
+                         {"abstol": abstol, "reltol": reltol, "max_num_steps": 200000,
+                          "quad_err_con": True})
 
 
 Integrator = RK4 | Exact | CVODES

@@ -252,7 +252,8 @@ def _polynomial_arc(model: Model, points: tuple[float, ...], outputs: int, absto
            "ode": h * rhs}
     grid = np.linspace(0.0, 1.0, max(outputs, 2))
     return ca.integrator(f"{model.name}_poly_arc", "cvodes", dae, 0.0, grid[1:].tolist(),
-                         {"abstol": abstol, "reltol": reltol, "max_num_steps": 200000})
+                         {"abstol": abstol, "reltol": reltol, "max_num_steps": 200000,
+                          "quad_err_con": True})
 
 
 def simulate(
@@ -377,13 +378,14 @@ def _simulate_profile_cvodes(
     points: int, abstol: float, reltol: float, t_start: float = 0.0,
 ) -> Trajectory:
     points = max(int(points), 2)
-    integrator = CVODES(float(abstol), float(reltol)).arc(model, points)
+    cvodes = CVODES(float(abstol), float(reltol))
+    integrator = cvodes.arc(model, points)
     times, states, inputs = [], [], []
     x, t0 = x0, t_start
     for duration, level in zip(profile.durations, profile.values.T, strict=True):
         if duration == 0.0:
             continue
-        out = integrator(x0=x, p=np.concatenate([level, p, [duration, t0]]))
+        out = integrator(x0=x, p=cvodes.parameters(model, level, p, duration, t0))
         xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
         times.append(t0 + duration * np.linspace(0.0, 1.0, points))
         states.append(xs)

@@ -154,7 +154,7 @@ def test_time_dependent_dynamics_minimum_energy(name):
     """speed' = u + t (a drift growing with time), rest to rest over D = 1 m in T = 1 s,
     minimum int u^2: the minimum principle gives u = 6 D - (12 D + 1) t and J = 43/3 for D = 1.
     With polynomial inputs (collocation) the optimum is representable: J to 1e-9; shooting
-    with constant inputs converges as h^2 (N = 200: 1e-4)."""
+    with constant inputs converges as h^2 (the error is 14.1 h^2: 8.8e-3 at N = 40).""" 
     model = co.custom_model("drift", [("position", "m"), ("speed", "m/s")],
                             [("acceleration", "m/s^2")],
                             lambda t, x, u, p: [x[1], u[0] + t], time_dependent=True)
@@ -162,13 +162,17 @@ def test_time_dependent_dynamics_minimum_energy(name):
     collocation = name in ("radau", "legendre")
     method = (DirectCollocation(3, name, inputs="polynomial") if collocation
               else METHODS[name])
-    problem = co.Problem(model, [co.Stage(1.0, 20 if collocation else 200)],
+    problem = co.Problem(model, [co.Stage(1.0, 20 if collocation else 40)],
                          initial_state={"position": 0.0, "speed": 0.0},
                          final_state={"position": 1.0, "speed": 0.0},
                          cost=Lagrange(model.u[0] ** 2))
     solution = solve(problem, method, options=TIGHT)
     assert solution.success
-    assert abs(solution.objective - 43.0 / 3.0) < (1e-9 if collocation else 1e-3)
+    error = solution.objective - 43.0 / 3.0
+    if collocation:
+        assert abs(error) < 1e-9
+    else:
+        assert 0.0 < error < 1e-2 and abs(error - 14.08 / 40**2) < 1e-3
     # Independent check: re-simulate the input on the time-dependent model.
     traj = solution.resimulate()
     assert abs(traj.final_state[0] - 1.0) < (1e-9 if collocation else 1e-8)

@@ -21,13 +21,7 @@ from crane_ocp.integrators import CVODES, RK4, Exact, Integrator, expm_taylor
 from crane_ocp.problem import Problem
 from crane_ocp.solution import Solution
 from crane_ocp.transcription.collocation import DirectCollocation
-from crane_ocp.transcription.method import (
-    Discretisation,
-    Layout,
-    Method,
-    Symbols,
-    TranscribedProblem,
-)
+from crane_ocp.transcription.method import IntervalModel, Layout, Method, TranscribedProblem
 from crane_ocp.transcription.multiple_shooting import MultipleShooting
 from crane_ocp.transcription.options import Guess, SolverOptions
 
@@ -43,8 +37,7 @@ __all__ = [
     "Guess",
     "TranscribedProblem",
     "Layout",
-    "Symbols",
-    "Discretisation",
+    "IntervalModel",
     "build",
     "solve",
     "expm_taylor",

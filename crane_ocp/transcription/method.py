@@ -13,8 +13,8 @@ are NLP parameters and every bound is a solver argument: one built problem is so
 times with new parameters, bounds and warm starts without rebuilding.
 
 Writing a new method is one new module: subclass :class:`Method` and implement
-:meth:`Method.discretise` (and, for methods with variables of their own,
-:meth:`Method.extra_guess` and :meth:`Method.extra_bounds`).
+:meth:`Method.interval` (and, for methods with variables of their own,
+:meth:`Method.extra_size`, :meth:`Method.extra_guess` and :meth:`Method.extra_bounds`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import abc
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -34,7 +34,7 @@ from crane_ocp.problem import FreeTime, Lagrange, Mayer, MinimumTime, Problem
 from crane_ocp.solution import Solution, SolverStatus
 from crane_ocp.transcription.options import Guess, SolverOptions
 
-__all__ = ["Method", "Layout", "Symbols", "Discretisation", "TranscribedProblem"]
+__all__ = ["Method", "Layout", "IntervalModel", "TranscribedProblem"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,93 +70,116 @@ class Layout:
         return int(self.stage_first_interval[stage]), int(self.stage_first_interval[stage + 1])
 
 
-@dataclass(frozen=True, eq=False)
-class Symbols:
-    """The symbolic blocks every method works on (MX).
-
-    Attributes
-    ----------
-    durations : casadi.MX, shape (S, 1)
-        Stage durations (s).
-    states : casadi.MX, shape (nx, K + 1)
-        States at the nodes.
-    parameters : casadi.MX, shape (np, 1)
-    node_times : casadi.MX, shape (1, K + 1)
-        Time of every node (s).
-    interval_lengths : casadi.MX, shape (1, K)
-        Length of every interval (s).
-    """
-
-    durations: ca.MX
-    states: ca.MX
-    parameters: ca.MX
-    node_times: ca.MX
-    interval_lengths: ca.MX
-
-
 @dataclass(eq=False)
-class Discretisation:
-    """What a method contributes to the NLP.
+class IntervalModel:
+    """One interval of a stage in local symbols (all SX, or all MX for black-box
+    integrators), as a method sees it.
 
     Attributes
     ----------
-    inputs : casadi.MX, shape (nu, K * input_columns)
-        The input decision variables, ``input_columns`` consecutive columns per interval.
-    input_columns : int
-        1 for piecewise-constant inputs, the number of interpolation points otherwise.
-    end_states : casadi.MX, shape (nx, K)
-        The state each interval ends in; the NLP imposes ``end_states - states[:, 1:] = 0``
-        (whose multipliers are the costates at the interval ends).
-    running_costs : casadi.MX, shape (1, K)
-        Integral of the running cost over every interval.
-    variables : list of (str, casadi.MX)
-        Further decision blocks of the method (e.g. collocation states), after the inputs.
-    equalities : list of (str, casadi.MX)
-        Further equality constraints ``= 0`` (e.g. collocation equations).
-    samples : callable
-        ``samples(stage, enforce) -> [(x (nx, n), u (nu, n), t (1, n)), ...]``: the points at
-        which the stage's path constraints with that ``enforce`` mode are imposed.
+    x0, x1 : casadi.SX or casadi.MX, shape (nx, 1)
+        States at the interval's start and end node.
+    u : shape (nu * input_columns, 1)
+        The interval's input variables (``input_columns`` columns of ``nu`` stacked).
+    e : shape (n_extra, 1)
+        The method's own variables of the interval (collocation states); may be empty.
+    t0, h : scalar
+        Start time and length of the interval (s).
+    p : shape (np, 1)
+        Model parameters.
+    data : shape (n_data, 1)
+        Per-stage data the method computes once per stage (:meth:`Method.stage_data`, e.g.
+        transition matrices); the NLP treats it as given when it forms second derivatives.
+    end_state : shape (nx, 1)
+        Where the interval ends according to the method (the NLP imposes ``end_state = x1``).
+    equalities : shape (n_eq, 1)
+        The method's own equalities ``= 0`` (collocation equations); may be empty.
+    running_cost : scalar
+        Integral of the running cost over the interval.
+    samples : dict of str to list of (x, u, t, bool)
+        For each ``enforce`` mode of :class:`~crane_ocp.problem.PathConstraint`, the points
+        at which a path constraint is imposed: state (nx, 1), input (nu, 1), time, and whether
+        the point counts on the stage's last interval only (the stage's end node).
     """
 
-    inputs: ca.MX
-    input_columns: int
-    end_states: ca.MX
-    running_costs: ca.MX
-    variables: list[tuple[str, ca.MX]] = field(default_factory=list)
-    equalities: list[tuple[str, ca.MX]] = field(default_factory=list)
-    samples: Any = None
+    x0: Any
+    x1: Any
+    u: Any
+    e: Any
+    t0: Any
+    h: Any
+    p: Any
+    data: Any
+    end_state: Any
+    equalities: Any
+    running_cost: Any
+    samples: dict[str, list[tuple[Any, Any, Any, bool]]]
+
+    def inputs(self) -> list[Any]:
+        """The local symbols in the order of the interval function's inputs."""
+        return [self.x0, self.x1, self.u, self.e, self.t0, self.h, self.p, self.data]
 
 
 class Method(abc.ABC):
     """A transcription method (rockit's ``MultipleShooting``/``DirectCollocation`` model).
 
-    Subclasses are frozen dataclasses of their options; :func:`build` hands them the problem.
+    Subclasses are frozen dataclasses of their options. A method describes one interval of a
+    stage (:meth:`interval`); :class:`TranscribedProblem` maps that description across the
+    stage's intervals, adds everything else, and assembles exact second derivatives interval
+    by interval.
     """
 
     #: Short name for reports and JSON.
     name: str = "method"
+    #: Name of the method's own variable block (:meth:`TranscribedProblem.variables`).
+    extra_name: str = "extra"
+
+    def input_columns(self) -> int:
+        """Input variables per interval and input: 1 for piecewise-constant inputs, the number
+        of interpolation points for piecewise-polynomial ones."""
+        return 1
+
+    def extra_size(self, problem: Problem) -> int:
+        """Number of the method's own variables per interval (0 for multiple shooting)."""
+        return 0
 
     @abc.abstractmethod
-    def discretise(self, problem: Problem, layout: Layout, symbols: Symbols,
-                   lagrange: ca.SX | None) -> Discretisation:
-        """The method's NLP blocks for ``problem`` (see :class:`Discretisation`).
+    def interval(self, problem: Problem, stage: int, lagrange: ca.SX | None) -> IntervalModel:
+        """One interval of ``stage`` in local symbols.
 
         Parameters
         ----------
         problem : Problem
-        layout : Layout
-        symbols : Symbols
+        stage : int
         lagrange : casadi.SX or None
-            The running cost ``L(t, x, u, p)`` (weighted sum of the Lagrange terms), or None.
+            The stage's running cost ``L(t, x, u, p)`` (inputs that follow a law already
+            substituted), or None.
 
         Returns
         -------
-        Discretisation
+        IntervalModel
         """
 
+    def stage_data(self, problem: Problem, stage: int, h: ca.MX, p: ca.MX) -> ca.MX:
+        """Data the interval needs, computed once per stage from the interval length ``h``
+        (s) and the parameters (an MX column, empty by default).
+
+        Parameters
+        ----------
+        problem : Problem
+        stage : int
+        h : casadi.MX
+        p : casadi.MX
+
+        Returns
+        -------
+        casadi.MX
+        """
+        return ca.MX(0, 1)
+
     def extra_guess(self, problem: Problem, layout: Layout, durations: np.ndarray,
-                    states: np.ndarray, inputs: np.ndarray) -> dict[str, np.ndarray]:
-        """Initial values of the method's own variables from a node/interval guess.
+                    states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """Initial values of the method's own variables, shape ``(n_extra, K)``.
 
         Parameters
         ----------
@@ -168,27 +191,25 @@ class Method(abc.ABC):
 
         Returns
         -------
-        dict of str to numpy.ndarray
-            One array per block of :attr:`Discretisation.variables`, in its shape.
+        numpy.ndarray
         """
-        return {}
+        return np.zeros((self.extra_size(problem), layout.n_intervals))
 
-    def extra_bounds(self, problem: Problem, layout: Layout, state_lower: np.ndarray,
-                     state_upper: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Bounds of the method's own variables, from the node state bounds.
+    def extra_bounds(self, problem: Problem,
+                     layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the method's own variables, each of shape ``(n_extra, K)``.
 
         Parameters
         ----------
         problem : Problem
         layout : Layout
-        state_lower, state_upper : numpy.ndarray, shape (nx, K + 1)
-            Node state bounds (boundary conditions included).
 
         Returns
         -------
-        dict of str to (numpy.ndarray, numpy.ndarray)
+        (numpy.ndarray, numpy.ndarray)
         """
-        return {}
+        shape = (self.extra_size(problem), layout.n_intervals)
+        return np.full(shape, -np.inf), np.full(shape, np.inf)
 
     def input_points(self) -> tuple[float, ...] | None:
         """Interpolation points (normalised time) of piecewise-polynomial inputs, or None
@@ -236,12 +257,32 @@ def _structure_key(problem: Problem, method: Method) -> tuple[Any, ...]:
     )
 
 
+@dataclass(eq=False)
+class _StageBlock:
+    """The mapped interval function of one stage and where its rows and variables sit."""
+
+    function: ca.Function  # (T, x0, x1, u, e, k, p, data) -> (r, q)
+    hessian: ca.Function  # (T, x0, x1, u, e, k, p, data, lam, lam_f) -> triu nonzeros
+    hessian_pattern: tuple[np.ndarray, np.ndarray]  # local (row, col) of those nonzeros
+    jacobian: ca.Function  # (T, x0, x1, u, e, k, p, data) -> nonzeros of dr/dz
+    jacobian_pattern: tuple[np.ndarray, np.ndarray]  # local (row, column of z)
+    rows: int  # constraint rows per interval
+    row_kinds: list[tuple[str, int, int | None, bool]]  # (block name, size, constraint, last)
+    g_start: int = 0
+
+
 class TranscribedProblem:
     """A problem transcribed by a method into a built IPOPT solver.
 
-    Do not build one directly; use :func:`build`. Reuse it: :meth:`solve` takes new
-    parameters, a warm start, and optionally a problem of the same structure with other
-    bounds or boundary values.
+    Do not build one directly; use :func:`~crane_ocp.transcription.build`. Reuse it:
+    :meth:`solve` takes new parameters, a warm start, and optionally a problem of the same
+    structure with other bounds or boundary values.
+
+    The constraints are ordered interval by interval (continuity, the method's equalities,
+    the path constraints of each interval together), then the final constraints and the
+    duration sums. The Hessian of the Lagrangian is assembled from the exact Hessian of every
+    interval's own Lagrangian (mapped), so building needs no sparsity detection over the whole
+    NLP.
 
     Attributes
     ----------
@@ -260,71 +301,275 @@ class TranscribedProblem:
         self.model = model
         lay = Layout.of(problem)
         self.layout = lay
-        K, S, nx = lay.n_intervals, lay.n_stages, model.nx
-        T = ca.MX.sym("T", S)
-        X = ca.MX.sym("X", nx, K + 1)
-        P = ca.MX.sym("P", model.np)
-        # Interval lengths and node times from the stage durations (stage-wise constant h).
-        counts = [s.intervals for s in problem.stages]
-        h_parts = [ca.repmat(T[s] / n, 1, n) for s, n in enumerate(counts)]
-        lengths = ca.horzcat(*h_parts)
-        times = ca.horzcat(ca.MX(0), ca.cumsum(lengths.T).T)
-        symbols = Symbols(T, X, P, times, lengths)
-        disc = method.discretise(problem, lay, symbols, _running_cost(problem))
-        self._disc = disc
-        blocks: list[tuple[str, ca.MX]] = [("durations", T), ("states", X),
-                                           ("inputs", disc.inputs), *disc.variables]
+        K, S, nx, nu = lay.n_intervals, lay.n_stages, model.nx, model.nu
+        m, ne = method.input_columns(), method.extra_size(problem)
+        self._m = m
+        sizes = [("durations", (S, 1)), ("states", (nx, K + 1)), ("inputs", (nu, K * m)),
+                 ("extra", (ne, K))]
         self._variables: dict[str, tuple[int, int, tuple[int, int]]] = {}
         offset = 0
-        for name, block in blocks:
-            self._variables[name] = (offset, offset + block.numel(), block.shape)
-            offset += block.numel()
-        w = ca.vertcat(*[ca.vec(b) for _, b in blocks])
+        for name, shape in sizes:
+            self._variables[name] = (offset, offset + shape[0] * shape[1], shape)
+            offset += shape[0] * shape[1]
+        self._n_w = offset
+        w = ca.MX.sym("w", offset)
+        P = ca.MX.sym("P", model.np)
+        T, X = self._symbolic("durations", w), self._symbolic("states", w)
+        U, E = self._symbolic("inputs", w), self._symbolic("extra", w)
+        lagrange = _running_cost(problem)
 
         g_parts: list[ca.MX] = []
-        self._constraints: dict[str, tuple[int, int]] = {}
-        self._path_slices: list[tuple[int, int, int, int]] = []  # (stage, index, start, count)
-
-        def add(name: str, expression: ca.MX) -> tuple[int, int]:
-            start_g = sum(p.numel() for p in g_parts)
-            g_parts.append(ca.vec(expression))
-            self._constraints[name] = (start_g, start_g + expression.numel())
-            return self._constraints[name]
-
-        add("continuity", disc.end_states - X[:, 1:])
-        for name, expression in disc.equalities:
-            add(name, expression)
+        q_parts: list[ca.MX] = []
+        self._stages: list[_StageBlock] = []
+        hess_parts: list[ca.MX] = []
+        hess_rows: list[np.ndarray] = []
+        hess_cols: list[np.ndarray] = []
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", 0)  # resized below, once the row count is known
+        g_count = 0
+        stage_calls = []
         for s in range(S):
-            for j, (expression, _, _, enforce) in enumerate(_stage_constraints(problem, s)):
-                gfun = model.time_function(expression, "g")
-                values = []
-                for xs, us, ts in disc.samples(s, enforce):
-                    n = xs.shape[1]
-                    values.append(gfun.map(n)(ts, xs, us, ca.repmat(P, 1, n)))
-                a, b = add(f"path[{s}][{j}]", ca.horzcat(*values))
-                self._path_slices.append((s, j, a, b - a))
-        for i, c in enumerate(problem.final_constraints):
-            cfun = ca.Function("c", [model.x, model.p], [ca.SX(c)])
-            add(f"final[{i}]", cfun(X[:, K], P))
-        for i, total in enumerate(problem.duration_sums):
+            k0, k1 = lay.span(s)
+            n = k1 - k0
+            stage_lagrange = None if lagrange is None else ca.substitute(
+                ca.SX(lagrange), model.u, problem.applied_inputs(s))
+            block = self._stage_block(problem, s, method.interval(problem, s, stage_lagrange))
+            block.g_start = g_count
+            self._stages.append(block)
+            h = T[s] / problem.stages[s].intervals
+            data = method.stage_data(problem, s, h, P)
+            args = [ca.repmat(T, 1, n), X[:, k0:k1], X[:, k0 + 1:k1 + 1],
+                    ca.reshape(U[:, k0 * m:k1 * m], nu * m, n), E[:, k0:k1],
+                    ca.DM(np.arange(n)).T, ca.repmat(P, 1, n), ca.repmat(data, 1, n)]
+            r, q = block.function.map(n)(*args)
+            g_parts.append(ca.vec(r))
+            q_parts.append(q)
+            stage_calls.append((block, args, n, k0))
+            g_count += block.rows * n
+        self._constraints: dict[str, tuple[int, int]] = {}
+        final = [ca.SX(c) for c in problem.final_constraints]
+        self._final_start = g_count
+        if final:
+            cfun = ca.Function("c", [model.x, model.p], [ca.vertcat(*final)])
+            g_parts.append(cfun(X[:, K], P))
+            self._constraints["final"] = (g_count, g_count + cfun.numel_out(0))
+            g_count += cfun.numel_out(0)
+        self._sum_start = g_count
+        for total in problem.duration_sums:
             members = list(total.stages) if total.stages is not None else list(range(S))
-            add(f"duration_sum[{i}]", ca.sum1(ca.vertcat(*[T[m] for m in members])))
-        self._n_g = sum(p.numel() for p in g_parts)
+            g_parts.append(ca.sum1(ca.vertcat(*[T[i] for i in members])))
+            g_count += 1
+        self._n_g = g_count
 
         J: Any = ca.MX(0)
+        mayer_terms = []
         for weight, term in problem.cost.terms():
             if isinstance(term, MinimumTime):
                 J = J + weight * ca.sum1(T)
             elif isinstance(term, Mayer):
-                mayer = ca.Function("m", [model.x, model.p], [ca.SX(term.expression)])
-                J = J + weight * mayer(X[:, K], P)
-        if _running_cost(problem) is not None:
-            J = J + ca.sum2(disc.running_costs)
-        nlp = {"x": w, "p": P, "f": J, "g": ca.vertcat(*g_parts)}
-        self._n_w = w.numel()
-        self.solver = ca.nlpsol("crane_ocp", "ipopt", nlp, options.ipopt())
+                mayer_terms.append(weight * ca.SX(term.expression))
+        mayer = sum(mayer_terms[1:], mayer_terms[0]) if mayer_terms else None
+        if mayer is not None:
+            J = J + ca.Function("m", [model.x, model.p], [mayer])(X[:, K], P)
+        if lagrange is not None:
+            J = J + ca.sum2(ca.horzcat(*q_parts))
+        g = ca.vertcat(*g_parts) if g_parts else ca.MX(0, 1)
+        nlp = {"x": w, "p": P, "f": J, "g": g}
+
+        solver_options = options.ipopt()
+        solver_options["jac_g"] = self._assemble_jacobian(w, P, g, stage_calls, final, X[:, K])
+        if options.hessian == "exact":
+            lam_g = ca.MX.sym("lam_g", g_count)
+            for block, args, n, _ in stage_calls:
+                lam = ca.reshape(lam_g[block.g_start:block.g_start + block.rows * n],
+                                 block.rows, n)
+                values = block.hessian.map(n)(*args, lam, ca.repmat(lam_f, 1, n))
+                hess_parts.append(ca.vec(values))
+            for block, _, n, k0 in stage_calls:
+                index = self._interval_indices(k0, n)
+                rows_l, cols_l = block.hessian_pattern
+                hess_rows.append(index[rows_l, :].ravel(order="F"))
+                hess_cols.append(index[cols_l, :].ravel(order="F"))
+            terminal = self._terminal_hessian(final, mayer, X[:, K], P, lam_f, lam_g)
+            if terminal is not None:
+                values, rows_t, cols_t = terminal
+                hess_parts.append(values)
+                hess_rows.append(rows_t)
+                hess_cols.append(cols_t)
+            solver_options["hess_lag"] = self._assemble_hessian(
+                w, P, lam_f, lam_g, hess_parts, hess_rows, hess_cols)
+        self.solver = ca.nlpsol("crane_ocp", "ipopt", nlp, solver_options)
         self.build_time = time.perf_counter() - start
         self._structure = _structure_key(problem, method)
+
+    # ------------------------------------------------------------------ construction
+    def _symbolic(self, name: str, w: ca.MX) -> ca.MX:
+        a, b, shape = self._variables[name]
+        return ca.reshape(w[a:b], shape[0], shape[1])
+
+    def _interval_indices(self, k0: int, n: int) -> np.ndarray:
+        """Indices into the decision vector of ``(T, x0, x1, u, e)`` for intervals
+        ``k0 .. k0 + n - 1``, shape ``(n_local, n)``."""
+        nx, nu = self.model.nx, self.model.nu
+        m = self._m
+        ks = np.arange(k0, k0 + n)
+        t0 = self._variables["durations"][0]
+        x0, u0, e0 = (self._variables[k][0] for k in ("states", "inputs", "extra"))
+        ne = self._variables["extra"][2][0]
+        parts = [np.repeat(np.arange(t0, t0 + self.layout.n_stages)[:, None], n, axis=1),
+                 x0 + ks[None, :] * nx + np.arange(nx)[:, None],
+                 x0 + (ks[None, :] + 1) * nx + np.arange(nx)[:, None],
+                 u0 + ks[None, :] * nu * m + np.arange(nu * m)[:, None],
+                 e0 + ks[None, :] * ne + np.arange(ne)[:, None]]
+        return np.vstack(parts).astype(int)
+
+    def _stage_block(self, problem: Problem, stage: int, im: IntervalModel) -> _StageBlock:
+        """Compose the interval function of ``stage``: continuity, the method's equalities
+        and the stage's path constraints at the method's sample points, as a function of the
+        stage durations (so that ``t0`` and ``h`` follow from them), and its exact Hessian."""
+        model = problem.model
+        sym = ca.MX if isinstance(im.x0, ca.MX) else ca.SX
+        S = self.layout.n_stages
+        parts = [im.end_state - im.x1]
+        kinds: list[tuple[str, int, int | None, bool]] = [("continuity", model.nx, None, False)]
+        if im.equalities.numel():
+            parts.append(im.equalities)
+            kinds.append(("equalities", int(im.equalities.numel()), None, False))
+        for j, (expression, _, _, enforce) in enumerate(_stage_constraints(problem, stage)):
+            gfun = model.time_function(expression, "g")
+            for xs, us, ts, last in im.samples[enforce]:
+                parts.append(gfun(ts, xs, us, im.p))
+                kinds.append((f"path[{stage}][{j}]", 1, j, last))
+        r_local = ca.vertcat(*parts)
+        local = ca.Function("interval", im.inputs(), [r_local, im.running_cost])
+        # Derivatives in the interval's own inputs v = (x0, x1, u, e, t0, h), then the chain
+        # rule through the linear map z = (T, x0, x1, u, e) -> v: h = T_s / n and
+        # t0 = sum(T_<s) + k h. (Differentiating through that map inside an integrator call
+        # is avoided on purpose: the linear map is exact and cheap.)
+        v = ca.vertcat(im.x0, im.x1, im.u, im.e, im.t0, im.h)
+        lam_l, lf_l = sym.sym("lam", r_local.numel()), sym.sym("lam_f")
+        jac_v = ca.jacobian(r_local, v)
+        hess_v, _ = ca.hessian(ca.dot(lam_l, r_local) + lf_l * im.running_cost, v)
+        local_jacobian = ca.Function("interval_jacobian", im.inputs(), [jac_v])
+        local_hessian = ca.Function("interval_hessian", [*im.inputs(), lam_l, lf_l], [hess_v])
+        T, k = sym.sym("T", S), sym.sym("k")
+        x0, x1 = sym.sym("x0", model.nx), sym.sym("x1", model.nx)
+        u, e = sym.sym("u", im.u.numel()), sym.sym("e", im.e.numel())
+        p, data = sym.sym("p", model.np), sym.sym("data", im.data.numel())
+        n = problem.stages[stage].intervals
+        h = T[stage] / n
+        t0 = (ca.sum1(T[:stage]) if stage else 0) + k * h
+        r, q = local(x0, x1, u, e, t0, h, p, data)
+        function = ca.Function(f"stage{stage}", [T, x0, x1, u, e, k, p, data], [r, q])
+        # d v / d z: identity for the variables, the time rows from the stage durations.
+        n_var = 2 * model.nx + int(im.u.numel()) + int(im.e.numel())
+        D = sym.zeros(n_var + 2, S + n_var)
+        D[:n_var, S:] = sym.eye(n_var)
+        for j in range(stage):
+            D[n_var, j] = 1
+        D[n_var, stage] = k / n
+        D[n_var + 1, stage] = 1.0 / n
+        lam, lam_f = sym.sym("lam", r.numel()), sym.sym("lam_f")
+        jac = ca.mtimes(local_jacobian(x0, x1, u, e, t0, h, p, data), D)
+        hess_local = local_hessian(x0, x1, u, e, t0, h, p, data, lam, lam_f)
+        upper = ca.triu(ca.mtimes(ca.mtimes(D.T, hess_local), D))
+        rows, cols = upper.sparsity().get_triplet()
+        hessian = ca.Function(f"stage{stage}_hess", [T, x0, x1, u, e, k, p, data, lam, lam_f],
+                              [upper.nz[:] if upper.nnz() else sym(0, 1)])
+        j_rows, j_cols = jac.sparsity().get_triplet()
+        jacobian = ca.Function(f"stage{stage}_jac", [T, x0, x1, u, e, k, p, data],
+                               [jac.nz[:] if jac.nnz() else sym(0, 1)])
+        return _StageBlock(function, hessian, (np.asarray(rows, int), np.asarray(cols, int)),
+                           jacobian, (np.asarray(j_rows, int), np.asarray(j_cols, int)),
+                           int(r.numel()), kinds)
+
+    def _terminal_hessian(self, final: list[ca.SX], mayer: ca.SX | None, xk: ca.MX,
+                          P: ca.MX, lam_f: ca.MX,
+                          lam_g: ca.MX) -> tuple[ca.MX, np.ndarray, np.ndarray] | None:
+        if not final and mayer is None:
+            return None
+        model = self.model
+        n_final = int(sum(c.numel() for c in final))
+        lam = ca.SX.sym("lam", n_final)
+        lf = ca.SX.sym("lf")
+        lagrangian = lf * (mayer if mayer is not None else 0)
+        if final:
+            lagrangian = lagrangian + ca.dot(lam, ca.vertcat(*final))
+        hess, _ = ca.hessian(lagrangian, model.x)
+        upper = ca.triu(hess)
+        if not upper.nnz():
+            return None
+        rows, cols = upper.sparsity().get_triplet()
+        f = ca.Function("terminal_hess", [model.x, model.p, lam, lf], [upper.nz[:]])
+        values = f(xk, P, lam_g[self._final_start:self._final_start + n_final], lam_f)
+        x0 = self._variables["states"][0] + self.layout.n_intervals * model.nx
+        return values, x0 + np.asarray(rows, int), x0 + np.asarray(cols, int)
+
+    def _assemble_jacobian(self, w: ca.MX, P: ca.MX, g: ca.MX, stage_calls: list[Any],
+                           final: list[ca.SX], xk: ca.MX) -> ca.Function:
+        """The constraint Jacobian from the interval blocks (rows of interval k are its own),
+        the final constraints and the (constant) duration sums."""
+        values, rows, cols = [], [], []
+        for block, args, n, k0 in stage_calls:
+            index = self._interval_indices(k0, n)
+            r_l, c_l = block.jacobian_pattern
+            values.append(ca.vec(block.jacobian.map(n)(*args)))
+            row_of = block.g_start + np.arange(n)[None, :] * block.rows + r_l[:, None]
+            rows.append(row_of.ravel(order="F"))
+            cols.append(index[c_l, :].ravel(order="F"))
+        model = self.model
+        if final:
+            jac = ca.jacobian(ca.vertcat(*final), model.x)
+            r_f, c_f = jac.sparsity().get_triplet()
+            if jac.nnz():
+                values.append(ca.Function("final_jac", [model.x, model.p], [jac.nz[:]])(xk, P))
+                rows.append(self._final_start + np.asarray(r_f, int))
+                x_end = self._variables["states"][0] + self.layout.n_intervals * model.nx
+                cols.append(x_end + np.asarray(c_f, int))
+        t0 = self._variables["durations"][0]
+        for i, total in enumerate(self.problem.duration_sums):
+            members = (list(total.stages) if total.stages is not None
+                       else list(range(self.layout.n_stages)))
+            values.append(ca.MX(ca.DM.ones(len(members))))
+            rows.append(np.full(len(members), self._sum_start + i))
+            cols.append(t0 + np.asarray(members, int))
+        r = np.concatenate(rows) if rows else np.zeros(0, int)
+        c = np.concatenate(cols) if cols else np.zeros(0, int)
+        n_g = self._n_g
+        keys = c * n_g + r
+        order = np.argsort(keys, kind="stable")
+        if np.unique(keys).size != keys.size:
+            raise RuntimeError("internal: overlapping Jacobian blocks")
+        pattern = ca.Sparsity.triplet(n_g, self._n_w, r[order].tolist(), c[order].tolist())
+        if keys.size:
+            permutation = ca.DM.triplet(list(range(keys.size)), order.tolist(),
+                                        ca.DM.ones(keys.size), int(keys.size), int(keys.size))
+            jac_g = ca.MX(pattern, ca.mtimes(permutation, ca.vertcat(*values)))
+        else:
+            jac_g = ca.MX(n_g, self._n_w)
+        return ca.Function("nlp_jac_g", [w, P], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
+
+    def _assemble_hessian(self, w: ca.MX, P: ca.MX, lam_f: ca.MX, lam_g: ca.MX,
+                          parts: list[ca.MX], rows: list[np.ndarray],
+                          cols: list[np.ndarray]) -> ca.Function:
+        """The upper triangle of the Hessian of the Lagrangian from interval blocks: every
+        block nonzero is added into its place (an assembly matrix), as in finite elements."""
+        n = self._n_w
+        r = np.concatenate(rows) if rows else np.zeros(0, int)
+        c = np.concatenate(cols) if cols else np.zeros(0, int)
+        r, c = np.minimum(r, c), np.maximum(r, c)
+        keys = c * n + r  # column-major order of the compressed column storage
+        unique, where = np.unique(keys, return_inverse=True)
+        pattern = ca.Sparsity.triplet(n, n, (unique % n).tolist(), (unique // n).tolist())
+        if unique.size:
+            assembly = ca.DM.triplet(where.tolist(), list(range(where.size)),
+                                     ca.DM.ones(where.size), int(unique.size), int(where.size))
+            values = ca.mtimes(assembly, ca.vertcat(*parts))
+            hess = ca.MX(pattern, values)
+        else:
+            hess = ca.MX(n, n)
+        return ca.Function("nlp_hess_l", [w, P, lam_f, lam_g], [hess],
+                           ["x", "p", "lam_f", "lam_g"], ["hess"])
 
     # ------------------------------------------------------------------ numeric data
     def _block(self, name: str, vector: np.ndarray) -> np.ndarray:
@@ -343,7 +588,7 @@ class TranscribedProblem:
     def _bounds(self, problem: Problem) -> dict[str, np.ndarray]:
         model, lay = self.model, self.layout
         K, S, nx, nu = lay.n_intervals, lay.n_stages, model.nx, model.nu
-        m = self._disc.input_columns
+        m = self._m
         t_lo, t_hi = np.empty(S), np.empty(S)
         x_lo = np.full((nx, K + 1), -np.inf)
         x_hi = np.full((nx, K + 1), np.inf)
@@ -377,20 +622,34 @@ class TranscribedProblem:
             i = model.state_index(name)
             x_lo[i, K] = max(x_lo[i, K], lo)
             x_hi[i, K] = min(x_hi[i, K], hi)
-        lower = {"durations": t_lo, "states": x_lo, "inputs": np.repeat(u_lo, m, axis=1)}
-        upper = {"durations": t_hi, "states": x_hi, "inputs": np.repeat(u_hi, m, axis=1)}
-        for name, (lo, hi) in self.method.extra_bounds(problem, lay, x_lo, x_hi).items():
-            lower[name], upper[name] = lo, hi
+        e_lo, e_hi = self.method.extra_bounds(problem, lay)
+        lower = {"durations": t_lo, "states": x_lo, "inputs": np.repeat(u_lo, m, axis=1),
+                 "extra": e_lo}
+        upper = {"durations": t_hi, "states": x_hi, "inputs": np.repeat(u_hi, m, axis=1),
+                 "extra": e_hi}
         lbg = np.zeros(self._n_g)
         ubg = np.zeros(self._n_g)
-        constraints = [_stage_constraints(problem, s) for s in range(S)]
-        for s, j, a, count in self._path_slices:
-            _, lo_g, hi_g, _ = constraints[s][j]
-            lbg[a:a + count] = lo_g
-            ubg[a:a + count] = hi_g
+        for s, block in enumerate(self._stages):
+            constraints = _stage_constraints(problem, s)
+            k0, k1 = lay.span(s)
+            n = k1 - k0
+            lo_rows = np.zeros((block.rows, n))
+            hi_rows = np.zeros((block.rows, n))
+            row = 0
+            for _, size, j, last in block.row_kinds:
+                if j is not None:
+                    _, lo_g, hi_g, _ = constraints[j]
+                    lo_rows[row:row + size] = lo_g
+                    hi_rows[row:row + size] = hi_g
+                    if last:  # the stage's end node only
+                        lo_rows[row:row + size, :-1] = -np.inf
+                        hi_rows[row:row + size, :-1] = np.inf
+                row += size
+            a = block.g_start
+            lbg[a:a + block.rows * n] = lo_rows.ravel(order="F")
+            ubg[a:a + block.rows * n] = hi_rows.ravel(order="F")
         for i, total in enumerate(problem.duration_sums):
-            a, _ = self._constraints[f"duration_sum[{i}]"]
-            lbg[a], ubg[a] = total.lower, total.upper
+            lbg[self._sum_start + i], ubg[self._sum_start + i] = total.lower, total.upper
         return {"lbx": self._pack(lower), "ubx": self._pack(upper), "lbg": lbg, "ubg": ubg}
 
     def default_guess(self, problem: Problem | None = None) -> Guess:
@@ -450,8 +709,8 @@ class TranscribedProblem:
         states = _fill(guess.states, default.states, (model.nx, lay.n_nodes), "states")
         inputs = _fill(guess.inputs, default.inputs, (model.nu, lay.n_intervals), "inputs")
         values = {"durations": durations, "states": states,
-                  "inputs": np.repeat(inputs, self._disc.input_columns, axis=1)}
-        values.update(self.method.extra_guess(problem, lay, durations, states, inputs))
+                  "inputs": np.repeat(inputs, self._m, axis=1),
+                  "extra": self.method.extra_guess(problem, lay, durations, states, inputs)}
         x0 = self._pack(values)
         lo, hi = bounds["lbx"], bounds["ubx"]
         # Inside the bounds; a zero input guess outside its bounds goes to the middle.
@@ -516,8 +775,8 @@ class TranscribedProblem:
                   lam_g: np.ndarray, objective: float, status: SolverStatus,
                   wall: float) -> Solution:
         lay, model, method = self.layout, self.model, self.method
-        K, nx, nu = lay.n_intervals, model.nx, model.nu
-        m = self._disc.input_columns
+        K, nu = lay.n_intervals, model.nu
+        m = self._m
         durations = self._block("durations", w).ravel()
         states = self._block("states", w)
         raw_inputs = self._block("inputs", w)
@@ -532,8 +791,7 @@ class TranscribedProblem:
                 k0, k1 = lay.span(s_i)
                 inputs[:, k0:k1] = np.asarray(law(states[:, k0:k1], inputs[:, k0:k1],
                                                   np.repeat(p[:, None], k1 - k0, axis=1)))
-        a, b = self._constraints["continuity"]
-        costates = lam_g[a:b].reshape((nx, K), order="F")
+        costates = self._stage_multipliers(lam_g)["continuity"]
         u_multipliers = self._block("inputs", lam_x)
         if m > 1:
             u_multipliers = u_multipliers.reshape(nu, m, K, order="F").sum(axis=1)
@@ -556,6 +814,29 @@ class TranscribedProblem:
             _raw={"x": w, "lam_x": lam_x, "lam_g": lam_g, "structure": self._structure},
         )
 
+    def _stage_multipliers(self, lam_g: np.ndarray) -> dict[str, np.ndarray]:
+        """Multipliers of the interval blocks by kind, each of shape (size, K) (path
+        constraints: one row per sample point, stage by stage)."""
+        lay = self.layout
+        out: dict[str, Any] = {}
+        for s, block in enumerate(self._stages):
+            k0, k1 = lay.span(s)
+            n = k1 - k0
+            values = lam_g[block.g_start:block.g_start + block.rows * n].reshape(
+                block.rows, n, order="F")
+            row = 0
+            for name, size, _, _ in block.row_kinds:
+                out.setdefault(name, {}).setdefault(s, []).append(values[row:row + size])
+                row += size
+        merged: dict[str, np.ndarray] = {}
+        for name, per_stage in out.items():
+            if name in ("continuity", "equalities"):
+                merged[name] = np.hstack([np.vstack(per_stage[s]) for s in sorted(per_stage)])
+            else:
+                (s,) = per_stage
+                merged[name] = np.vstack(per_stage[s])
+        return merged
+
     def variables(self, solution: Solution) -> dict[str, np.ndarray]:
         """Every decision block of ``solution`` (a solution of this built problem) by name.
 
@@ -566,17 +847,24 @@ class TranscribedProblem:
         Returns
         -------
         dict of str to numpy.ndarray
-            ``durations``, ``states``, ``inputs`` and the method's own blocks, in their shapes.
+            ``durations`` (S,), ``states`` (nx, K + 1), ``inputs`` (nu, K * input columns)
+            and the method's own block (e.g. ``collocation_states``), in their shapes.
         """
         raw = solution._raw
         if raw is None or raw.get("structure") != self._structure:
             raise InvalidParameterError("solution", "is not a solution of this built problem",
                                         "other problem")
-        return {name: self._block(name, np.asarray(raw["x"])) for name in self._variables}
+        x = np.asarray(raw["x"])
+        out = {name: self._block(name, x) for name in ("durations", "states", "inputs")}
+        out["durations"] = out["durations"].ravel()
+        if self._variables["extra"][2][0]:
+            out[self.method.extra_name] = self._block("extra", x)
+        return out
 
     def multipliers(self, solution: Solution) -> dict[str, np.ndarray]:
-        """The constraint multipliers of ``solution`` by constraint block name
-        (``continuity``, the method's equalities, ``path[s][j]``, ``final[i]``, ...).
+        """The constraint multipliers of ``solution`` by block name: ``continuity``
+        (nx, K; the costates), the method's ``equalities`` (n_eq, K), ``path[s][j]``
+        (sample points, intervals of stage s), ``final`` and ``duration_sums``.
 
         Parameters
         ----------
@@ -591,7 +879,13 @@ class TranscribedProblem:
             raise InvalidParameterError("solution", "is not a solution of this built problem",
                                         "other problem")
         lam = np.asarray(raw["lam_g"])
-        return {name: lam[a:b] for name, (a, b) in self._constraints.items()}
+        out = self._stage_multipliers(lam)
+        if "final" in self._constraints:
+            a, b = self._constraints["final"]
+            out["final"] = lam[a:b]
+        if self.problem.duration_sums:
+            out["duration_sums"] = lam[self._sum_start:self._n_g]
+        return out
 
 
 def _fill(value: Any, default: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
