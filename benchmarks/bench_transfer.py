@@ -25,7 +25,8 @@ import numpy as np
 from timing import median_time
 
 from crane_ocp.baselines import BASELINES, Baseline
-from crane_ocp.problems.transfer import TransferSolver, solve_hoisting_transfer
+from crane_ocp.problems.hoisting import solve_hoisting_transfer
+from crane_ocp.problems.transfer import TransferSolver
 from crane_ocp.sweep import SweepSettings, default_workers, sweep
 
 DISTANCE, SPEED, ACCELERATION = 50.0, 3.0, 1.0

@@ -75,13 +75,14 @@ from crane_ocp.problems.crane3d import (
     pendulum_link,
     solve_crane3d,
 )
-from crane_ocp.problems.transfer import (
+from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
+from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
-    HoistingTransferResult,
+    hoisting_acceleration,
+)
+from crane_ocp.problems.transfer import (
     TransferResult,
     TransferSolver,
-    hoisting_acceleration,
-    solve_hoisting_transfer,
     solve_transfer,
     transfer_problem,
 )

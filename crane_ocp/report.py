@@ -34,12 +34,9 @@ from crane_ocp.plots.transfer import plot_hoisting_transfer, plot_sensitivity, p
 from crane_ocp.problems.acceleration import AccelerationResult, AccelerationSolver
 from crane_ocp.problems.ban_simulation import simulate_ban
 from crane_ocp.problems.crane3d import Crane3DComparison, Crane3DSolver, pendulum_link
-from crane_ocp.problems.transfer import (
-    TransferResult,
-    hoisting_acceleration,
-    solve_hoisting_transfer,
-    solve_transfer,
-)
+from crane_ocp.problems.hoisting import solve_hoisting_transfer
+from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
+from crane_ocp.problems.transfer import TransferResult, solve_transfer
 from crane_ocp.solution import Solution
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 

@@ -181,6 +181,90 @@ class Structure:
                 kept.append(arc)
         return Structure(tuple(kept), self.input_names)
 
+    # ----------------------------------------------------- readers' views of the arcs
+    def without_empty(self, tolerance: float = 1e-12) -> Structure:
+        """The arcs longer than ``tolerance`` (s), in order, nothing merged (unlike
+        :meth:`nonempty`, neighbours with equal levels stay apart).
+
+        Parameters
+        ----------
+        tolerance : float
+            Shortest kept duration (s).
+
+        Returns
+        -------
+        Structure
+        """
+        return Structure(tuple(a for a in self.arcs if a.duration > tolerance),
+                         self.input_names)
+
+    @property
+    def boundaries(self) -> tuple[float, ...]:
+        """Start times (s) of every arc after the first: where one arc ends and the next
+        begins, whether or not a level changes (compare :attr:`switch_times`)."""
+        return tuple(float(a.start) for a in self.arcs[1:])
+
+    def angles(self, omega: float) -> tuple[float, ...]:
+        """Arc durations as pendulum angles ``omega * duration`` (rad), one per arc.
+
+        Parameters
+        ----------
+        omega : float
+            Natural frequency ``sqrt(g / l)`` (rad/s).
+
+        Returns
+        -------
+        tuple of float
+            For the bang-bang optimum ``+ - +`` of Hong et al., ``(xi, eta, xi)``.
+        """
+        return tuple(float(omega * a.duration) for a in self.arcs)
+
+    def switching_angles(self, omega: float, outer: str = "+") -> tuple[float, float] | None:
+        """Hong et al.'s ``(xi, eta)`` (rad) of a three-arc structure whose first and last arcs
+        have the label ``outer``, else ``None``.
+
+        Parameters
+        ----------
+        omega : float
+            ``sqrt(g / l)`` (rad/s).
+        outer : str
+            :attr:`Arc.label` of the first and last arc.
+
+        Returns
+        -------
+        tuple of 2 floats or None
+        """
+        if len(self.arcs) != 3 or not self.arcs[0].label == self.arcs[2].label == outer:
+            return None
+        xi, eta, _ = self.angles(omega)
+        return xi, eta
+
+    def marked_sequence(self, marker: str = "*") -> str:
+        """:attr:`sequence` with ``marker`` after every state-constrained arc, e.g.
+        ``"+ 0* - + 0* -"`` (``0*``: a cruise on the speed limit)."""
+        return " ".join(a.label + (marker if a.held_states else "") for a in self.arcs)
+
+    def relabel(self, name: str, mapping: dict[str, str],
+                default: str | None = None) -> tuple[tuple[str, float, float], ...]:
+        """The arcs of input ``name`` (:meth:`input_arcs`) under other labels.
+
+        Parameters
+        ----------
+        name : str
+            Input name.
+        mapping : dict of str to str
+            New label by sign of :attr:`Arc.label` (``+ - 0 = > <``).
+        default : str, optional
+            Label of the signs missing from ``mapping``; ``None`` keeps the sign.
+
+        Returns
+        -------
+        tuple of (str, float, float)
+            ``(label, start, end)`` with times in s.
+        """
+        return tuple((mapping.get(sign, sign if default is None else default), start, end)
+                     for sign, start, end in self.input_arcs(name))
+
 
 def _bounds_of(stage: Stage, name: str) -> tuple[float, float]:
     return stage.input_bounds.get(name, (-math.inf, math.inf))

@@ -369,22 +369,16 @@ class SweepResult:
         path.write_text(json.dumps(self.as_dict(), indent=2))
         return path
 
-    def write(self, directory: str | Path, *, stem: str = "sweep",
-              plots: bool = True) -> dict[str, Path]:
-        """Write ``<stem>.csv``, ``<stem>.json`` and the figures ``<stem>_times.png`` and
-        ``<stem>_angles.png`` into ``directory``; returns the paths by kind."""
-        directory = Path(directory)
-        out = {"csv": self.write_csv(directory / f"{stem}.csv"),
-               "json": self.write_json(directory / f"{stem}.json")}
-        if plots:
-            from crane_ocp.plots.transfer import plot_sweep_angles, plot_sweep_times
+    def write(self, directory: str | Path, *, stem: str = "sweep") -> dict[str, Path]:
+        """Write ``<stem>.csv`` and ``<stem>.json`` into ``directory``; returns the paths by
+        kind (``"csv"``, ``"json"``).
 
-            out["times"] = directory / f"{stem}_times.png"
-            plot_sweep_times(self, path=out["times"])
-            if self.settings.acceleration:
-                out["angles"] = directory / f"{stem}_angles.png"
-                plot_sweep_angles(self, path=out["angles"])
-        return out
+        The figures are drawn by :func:`crane_ocp.plots.transfer.write_sweep_figures` (this
+        module computes, the plots draw).
+        """
+        directory = Path(directory)
+        return {"csv": self.write_csv(directory / f"{stem}.csv"),
+                "json": self.write_json(directory / f"{stem}.json")}
 
 
 # ------------------------------------------------------------------------------- driver

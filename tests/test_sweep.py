@@ -18,6 +18,7 @@ from crane_ocp import errors
 from crane_ocp.cli.main import main
 from crane_ocp.cli.sweep import parse_values
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
+from crane_ocp.plots.transfer import write_sweep_figures
 from crane_ocp.sweep import PoolExecutor, SweepSettings, sweep
 
 LENGTHS = (5.0, 12.0, 20.0, 35.0)
@@ -89,7 +90,7 @@ def test_parallel_runs_give_the_serial_rows(serial):
 
 def test_files_are_written(serial, tmp_path):
     result, _ = serial
-    paths = result.write(tmp_path)
+    paths = {**result.write(tmp_path), **write_sweep_figures(result, tmp_path)}
     with paths["csv"].open() as stream:
         rows = list(csv.DictReader(stream))
     assert [float(r["rope_length"]) for r in rows] == list(LENGTHS)

@@ -115,7 +115,11 @@ def run(args: argparse.Namespace) -> int:
     result = sweep(lengths, max_speeds=speeds, max_accelerations=accels, settings=settings,
                    workers=workers, chunk_size=args.chunk_size,
                    progress=None if args.quiet else _progress)
-    paths = result.write(Path(args.out), plots=not args.no_plots)
+    paths = result.write(Path(args.out))
+    if not args.no_plots:
+        from crane_ocp.plots.transfer import write_sweep_figures
+
+        paths.update(write_sweep_figures(result, Path(args.out)))
     if args.json:
         print(json.dumps({**result.as_dict(), "files": {k: str(v) for k, v in paths.items()}},
                          indent=2))

@@ -10,14 +10,12 @@ from typing import Any
 
 from crane_ocp.cli.main import figure_path, outcome
 from crane_ocp.errors import InvalidParameterError
-from crane_ocp.problems.transfer import (
+from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
+from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
-    HoistingTransferResult,
-    TransferResult,
     hoisting_acceleration,
-    solve_hoisting_transfer,
-    solve_transfer,
 )
+from crane_ocp.problems.transfer import TransferResult, solve_transfer
 from crane_ocp.transcription import SolverOptions
 
 

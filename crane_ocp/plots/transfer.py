@@ -9,17 +9,16 @@ from typing import TYPE_CHECKING, Any
 import matplotlib.figure
 import numpy as np
 
-from crane_ocp.baselines import Baseline, SensitivityCurve
-from crane_ocp.models import nonlinear_pendulum
+from crane_ocp.baselines import SensitivityCurve
 from crane_ocp.plots import save_figure
-from crane_ocp.simulate import PiecewiseConstant, linear_sway_response, simulate
+from crane_ocp.sweep import BASELINE_COLUMNS, PATTERN_COLUMNS, SweepResult
 
 if TYPE_CHECKING:  # pragma: no cover
-    from crane_ocp.problems.transfer import HoistingTransferResult, TransferResult
-    from crane_ocp.sweep import SweepResult
+    from crane_ocp.problems.hoisting import HoistingTransferResult
+    from crane_ocp.problems.transfer import TransferResult
 
 __all__ = ["plot_transfer", "plot_sensitivity", "plot_hoisting_transfer", "plot_sweep_times",
-           "plot_sweep_angles"]
+           "plot_sweep_angles", "write_sweep_figures"]
 
 _STYLES = {"optimum": ("k", "-", 2.0), "robust": ("C3", "-", 1.6),
            "hong-bang-bang": ("C0", "--", 1.2), "hong-bang-off-bang": ("C1", "--", 1.2),
@@ -30,10 +29,6 @@ _STYLES = {"optimum": ("k", "-", 2.0), "robust": ("C3", "-", 1.6),
 def _style(name: str) -> dict[str, Any]:
     color, line, width = _STYLES.get(name, ("C6", "-", 1.0))
     return {"color": color, "ls": line, "lw": width}
-
-
-def _dense(profile: PiecewiseConstant, points: int = 1500) -> np.ndarray:
-    return np.linspace(0.0, profile.total_duration, points)
 
 
 def plot_transfer(
@@ -55,16 +50,9 @@ def plot_transfer(
     """
     fig = matplotlib.figure.Figure(figsize=(10, 9), layout="constrained")
     ax_u, ax_v, ax_phi, ax_t = fig.subplots(4, 1, gridspec_kw={"height_ratios": [1, 1, 1.2, 1]})
-    l, g = result.rope_length, result.gravity
-    profiles: dict[str, PiecewiseConstant] = {"optimum": result.profile}
-    if result.robust_variant is not None:
-        profiles["robust"] = result.robust_variant.profile
-    for name, item in result.baselines.items():
-        if isinstance(item, Baseline) and (baselines is None or name in baselines):
-            profiles[name] = item.profile
-    for name, profile in profiles.items():
-        t = _dense(profile)
-        states = linear_sway_response(profile, t, l, g)
+    l = result.rope_length
+    responses = result.responses(baselines)
+    for name, (profile, t, states) in responses.items():
         style = _style(name)
         label = f"{name} ({profile.total_duration:.2f} s)"
         ax_v.plot(t, states[1], label=label, **style)
@@ -74,9 +62,7 @@ def plot_transfer(
             ax_u.step(np.append(edges[:-1], edges[-1]), np.append(profile.values[0],
                       profile.values[0, -1]), where="post", label=name, **style)
     # The optimum on the nonlinear pendulum.
-    model = nonlinear_pendulum()
-    trajectory = simulate(model, result.profile, np.zeros(4),
-                          model.parameter_values(rope_length=l, gravity=g), points_per_arc=40)
+    trajectory = result.nonlinear_response()
     ax_phi.plot(trajectory.time, np.degrees(trajectory.state("sway_angle")), color="k",
                 ls=":", lw=1.0, label="optimum, nonlinear pendulum")
     ax_u.set_ylabel("acceleration [m/s^2]")
@@ -90,8 +76,8 @@ def plot_transfer(
         for ts in result.switch_times:
             ax.axvline(ts, color="k", lw=0.4, alpha=0.4)
         ax.grid(True, alpha=0.3)
-    names = list(profiles)
-    times = [profiles[n].total_duration for n in names]
+    names = list(responses)
+    times = [responses[n][0].total_duration for n in names]
     bars = ax_t.barh(names, times, color=[_style(n)["color"] for n in names])
     for bar, value in zip(bars, times, strict=True):
         penalty = 100.0 * (value / result.final_time - 1.0)
@@ -180,8 +166,6 @@ def _groups(result: SweepResult) -> list[tuple[float, float, np.ndarray]]:
 def plot_sweep_times(result: SweepResult, *, path: str | Path | None = None
                      ) -> matplotlib.figure.Figure:
     """Acceleration and transfer times against rope length: patterns, recipes, optima."""
-    from crane_ocp.sweep import BASELINE_COLUMNS, PATTERN_COLUMNS
-
     groups = _groups(result)
     panels = [p for p in ("acceleration", "transfer") if getattr(result.settings, p)]
     fig = matplotlib.figure.Figure(figsize=(6 * len(panels), 3.8 * len(groups)),
@@ -240,3 +224,29 @@ def plot_sweep_angles(result: SweepResult, *, path: str | Path | None = None
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7)
     return save_figure(fig, path)
+
+
+def write_sweep_figures(result: SweepResult, directory: str | Path, *,
+                        stem: str = "sweep") -> dict[str, Path]:
+    """Save ``<stem>_times.png`` (:func:`plot_sweep_times`) and, when the acceleration
+    problem was swept, ``<stem>_angles.png`` (:func:`plot_sweep_angles`) into ``directory``.
+
+    Parameters
+    ----------
+    result : SweepResult
+    directory : str or Path
+    stem : str
+        File name stem.
+
+    Returns
+    -------
+    dict of str to Path
+        ``"times"`` and (with the acceleration problem) ``"angles"``.
+    """
+    directory = Path(directory)
+    out = {"times": directory / f"{stem}_times.png"}
+    plot_sweep_times(result, path=out["times"])
+    if result.settings.acceleration:
+        out["angles"] = directory / f"{stem}_angles.png"
+        plot_sweep_angles(result, path=out["angles"])
+    return out

@@ -11,7 +11,6 @@ structure and compares.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -24,9 +23,11 @@ from crane_ocp.errors import (
     require_integer,
     require_positive,
 )
-from crane_ocp.models import GRAVITY, Model, linear_pendulum
+from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problems import _models
+from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, detect_structure, refine
 from crane_ocp.transcription import (
@@ -42,6 +43,7 @@ __all__ = [
     "MODES",
     "AnalyticSwitching",
     "NumericSwitching",
+    "AccelerationSpec",
     "AccelerationResult",
     "AccelerationSolver",
     "acceleration_problem",
@@ -52,18 +54,51 @@ __all__ = [
 MODES = ("bang-bang", "bang-off-bang")
 
 
-@functools.cache
-def _pendulum() -> Model:
-    return linear_pendulum()
+@dataclass(frozen=True)
+class AccelerationSpec:
+    """Hong's acceleration problem, validated once (SI units).
 
+    Attributes
+    ----------
+    rope_length : float
+        l (m), > 0.
+    max_speed : float
+        Target trolley speed vmax (m/s), > 0.
+    max_acceleration : float
+        a_max (m/s^2), > 0.
+    mode : {"bang-bang", "bang-off-bang"}
+        ``|u| <= a_max`` or ``0 <= u <= a_max``.
+    gravity : float
+        g (m/s^2), > 0.
 
-def _check(rope_length: float, max_speed: float, max_acceleration: float, gravity: float,
-           mode: str) -> tuple[float, float, float, float]:
-    require_choice("mode", mode, MODES)
-    return (require_positive("rope_length", rope_length),
-            require_positive("max_speed", max_speed),
-            require_positive("max_acceleration", max_acceleration),
-            require_positive("gravity", gravity))
+    Raises
+    ------
+    InvalidParameterError
+        An unknown mode, or a value that is not a finite number > 0 (the message names it).
+    """
+
+    rope_length: float
+    max_speed: float
+    max_acceleration: float
+    mode: str = "bang-bang"
+    gravity: float = GRAVITY
+
+    def __post_init__(self) -> None:
+        require_choice("mode", self.mode, MODES)
+        for name in ("rope_length", "max_speed", "max_acceleration", "gravity"):
+            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+
+    @property
+    def omega(self) -> float:
+        """``sqrt(g / l)`` (rad/s)."""
+        return math.sqrt(self.gravity / self.rope_length)
+
+    def require_resolution(self, intervals: int) -> int:
+        """Check that ``intervals`` resolve the pendulum over ``vmax / a_max`` (a lower bound
+        of the time); returns ``intervals``."""
+        require_integer("intervals", intervals, minimum=2)
+        return require_resolution(intervals, self.max_speed / self.max_acceleration,
+                                  2.0 * math.pi / self.omega)
 
 
 def acceleration_problem(
@@ -96,11 +131,14 @@ def acceleration_problem(
     model : Model, optional
         A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
         (default: that model).
+
+    Returns
+    -------
+    Problem
     """
-    l, v, a, g = _check(rope_length, max_speed, max_acceleration, gravity, mode)
-    require_integer("intervals", intervals, minimum=2)
-    # v / a is a lower bound of the acceleration time
-    require_resolution(intervals, v / a, 2.0 * math.pi * math.sqrt(l / g))
+    spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
+    spec.require_resolution(intervals)
+    l, v, a, g = spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity
     omega = math.sqrt(g / l)
     guess = v / a + math.pi / omega  # the bang-off-bang time, an upper estimate
     lower = -a if mode == "bang-bang" else 0.0
@@ -112,7 +150,7 @@ def acceleration_problem(
         name="accelerate",
     )
     return Problem(
-        model or _pendulum(),
+        model or _models.pendulum(),
         [stage],
         initial_state={"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0},
         final_state={"speed": v, "sway_angle": 0.0, "sway_rate": 0.0},
@@ -163,16 +201,15 @@ class NumericSwitching:
     @classmethod
     def from_structure(cls, solution: Solution, structure: Structure,
                        omega: float) -> NumericSwitching:
-        arcs = [a for a in structure.arcs if a.duration > 1e-12]
-        angles = tuple(omega * a.duration for a in arcs)
-        two_switch = len(arcs) == 3 and arcs[0].label == arcs[2].label == "+"
+        arcs = structure.without_empty(1e-12)
+        two_switch = arcs.switching_angles(omega, outer="+")
         return cls(
             final_time=solution.final_time,
-            switch_times=tuple(a.start for a in arcs[1:]),
-            xi=angles[0] if two_switch else None,
-            eta=angles[1] if two_switch else None,
-            arc_angles=angles,
-            sequence=" ".join(a.label for a in arcs),
+            switch_times=arcs.boundaries,
+            xi=None if two_switch is None else two_switch[0],
+            eta=None if two_switch is None else two_switch[1],
+            arc_angles=arcs.angles(omega),
+            sequence=arcs.sequence,
             iterations=solution.iterations,
             solve_time=solution.solve_time,
             build_time=solution.build_time,
@@ -197,7 +234,7 @@ class NumericSwitching:
 
 
 @dataclass(frozen=True)
-class AccelerationResult:
+class AccelerationResult(Result):
     """Closed form beside the numerical optimum.
 
     Attributes
@@ -225,20 +262,19 @@ class AccelerationResult:
     refinement: Refinement | None
     refined: NumericSwitching | None
 
-    @property
-    def success(self) -> bool:
-        """Grid solve and (if done) refinement both optimal."""
-        return self.grid.success and (self.refined is None or self.refined.success)
+    def _solves(self) -> tuple[Solution, ...]:
+        if self.refinement is None:
+            return (self.grid_solution,)
+        return (self.grid_solution, self.refinement.solution)
+
+    def _refinement(self) -> Refinement | None:
+        return self.refinement
 
     @property
-    def status(self) -> str:
-        return self.refined.status if self.refined is not None else self.grid.status
-
-    @property
-    def certified(self) -> bool | None:
-        """:attr:`Refinement.certified <crane_ocp.structure.Refinement.certified>`, or
-        ``None`` when no refinement ran."""
-        return None if self.refinement is None else self.refinement.certified
+    def spec(self) -> AccelerationSpec:
+        """The inputs as an :class:`AccelerationSpec`."""
+        return AccelerationSpec(self.rope_length, self.max_speed, self.max_acceleration,
+                                self.mode, self.gravity)
 
     @property
     def omega(self) -> float:
@@ -275,26 +311,16 @@ class AccelerationResult:
             "rope_length_m": self.rope_length,
             "max_speed_m_s": self.max_speed,
             "max_acceleration_m_s2": self.max_acceleration,
-            "success": self.success,
-            "status": self.status,
-            "certified": self.certified,
+            **self._status_dict(),
             "analytic": analytic,
             "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
             "refined": None,
         }
         if self.refined is not None and self.refinement is not None:
-            cert = self.refinement.certificate
             out["refined"] = {
                 **self.refined.as_dict(),
                 "errors": self.errors("refined"),
-                "certificate": {
-                    "terminal_error": cert.terminal_error,
-                    "switching_residual": cert.switching_residual,
-                    "sign_violation": cert.sign_violation,
-                    "hamiltonian_spread": cert.hamiltonian_spread,
-                    "singular_residual": cert.singular_residual,
-                    "passed": cert.passed(),
-                },
+                "certificate": certificate_dict(self.refinement),
             }
         return out
 
@@ -354,7 +380,8 @@ class AccelerationSolver:
         warm_start: bool = False,
     ) -> AccelerationResult:
         """Solve on the built NLP (new bounds and parameters, no rebuild), then refine."""
-        l, v, a, g = _check(rope_length, max_speed, max_acceleration, gravity, self.mode)
+        spec = AccelerationSpec(rope_length, max_speed, max_acceleration, self.mode, gravity)
+        l, v, a, g = spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity
         problem = acceleration_problem(rope_length=l, max_speed=v, max_acceleration=a,
                                        mode=self.mode, gravity=g, intervals=self.intervals,
                                        model=self.transcribed.model)
@@ -402,7 +429,7 @@ def solve_acceleration(
 
     See :class:`AccelerationSolver` to solve many cases on one built problem.
     """
-    _check(rope_length, max_speed, max_acceleration, gravity, mode)
+    AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
     solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
     return solver.solve(rope_length=rope_length, max_speed=max_speed,
                         max_acceleration=max_acceleration, gravity=gravity,

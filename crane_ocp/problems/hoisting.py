@@ -1,0 +1,522 @@
+"""Time-optimal rest-to-rest transfers while the rope length changes (hoisting).
+
+The rope length goes from ``initial_rope_length`` to ``final_rope_length`` during the move, the
+hoist acceleration being the second input of the hoisting model (25)
+(:func:`~crane_ocp.models.hoisting_pendulum`). :class:`HoistingTransferSpec` validates a move
+once; :func:`hoisting_transfer_problem` states it, :class:`HoistingTransferSolver` builds it
+once and solves many moves, :func:`solve_hoisting_transfer` does both once;
+:class:`HoistingTransferResult` re-simulates the optimum on model (25) and its nonlinear form
+and sets the sequential and constant-rope recipes beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.baselines import merge_arcs, transfer_baselines
+from crane_ocp.errors import (
+    InfeasibleProblemError,
+    InvalidParameterError,
+    ValidityError,
+    require_integer,
+    require_positive,
+)
+from crane_ocp.models import GRAVITY, Model
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problems import _models
+from crane_ocp.problems.transfer import (
+    TransferSolver,
+    _period,
+    _profile,
+    _solve_dict,
+    _time_guess,
+    _unshaped_time,
+)
+from crane_ocp.results import RefinedResult, certificate_dict
+from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.solution import Solution
+from crane_ocp.structure import Refinement, refine
+from crane_ocp.transcription import CVODES, RK4, MultipleShooting, SolverOptions, build
+
+__all__ = [
+    "HoistingTransferSpec",
+    "hoisting_transfer_problem",
+    "HoistingTransferResult",
+    "HoistingTransferSolver",
+    "solve_hoisting_transfer",
+]
+
+
+def _check_hoist(initial_rope_length: float, final_rope_length: float, max_hoist_speed: float,
+                 max_hoist_acceleration: float,
+                 rope_limits: tuple[float, float] | None) -> tuple[float, float, float, float,
+                                                                   float, float]:
+    l0 = require_positive("initial_rope_length", initial_rope_length)
+    l1 = require_positive("final_rope_length", final_rope_length)
+    if l1 == l0:
+        raise InvalidParameterError(
+            "final_rope_length", f"must differ from initial_rope_length = {l0:g} m (a transfer "
+            "without hoisting is the constant-rope transfer, solve_transfer)", final_rope_length)
+    vh = require_positive("max_hoist_speed", max_hoist_speed)
+    ah = require_positive("max_hoist_acceleration", max_hoist_acceleration)
+    if rope_limits is None:
+        lo, hi = min(l0, l1), max(l0, l1)
+    else:
+        if len(rope_limits) != 2:
+            raise InvalidParameterError("rope_limits", "must be (shortest, longest) in m",
+                                        rope_limits)
+        lo = require_positive("rope_limits[0]", rope_limits[0])
+        hi = require_positive("rope_limits[1]", rope_limits[1])
+        if lo > hi:
+            raise InfeasibleProblemError("rope_limits", "shortest must be <= longest",
+                                         rope_limits)
+    for label, length in (("initial_rope_length", l0), ("final_rope_length", l1)):
+        if not lo <= length <= hi:
+            raise InfeasibleProblemError(label, f"outside the rope limits [{lo:g}, {hi:g}] m",
+                                         length)
+    return l0, l1, vh, ah, lo, hi
+
+
+def _hoist_time(change: float, speed: float, acceleration: float) -> float:
+    """Minimum time (s) of a rest-to-rest rope change of ``change`` m (trapezoidal)."""
+    change = abs(change)
+    if change * acceleration >= speed**2:
+        return change / speed + speed / acceleration
+    return 2.0 * math.sqrt(change / acceleration)
+
+
+def _hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
+    """The time-optimal (trapezoidal) hoist acceleration for a signed rope change (m)."""
+    sign = math.copysign(1.0, change)
+    peak = min(speed, math.sqrt(abs(change) * acceleration))
+    ramp = peak / acceleration
+    cruise = max(abs(change) - peak * ramp, 0.0) / peak
+    return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
+                                        [sign * acceleration, 0.0, -sign * acceleration]))
+
+
+
+
+@dataclass(frozen=True)
+class HoistingTransferSpec:
+    """A transfer while hoisting, validated once (SI units).
+
+    Attributes
+    ----------
+    distance : float
+        D (m), > 0.
+    initial_rope_length, final_rope_length : float
+        Rope lengths at the start and the end (m), > 0 and different.
+    max_speed, max_acceleration : float
+        Trolley limits ``|x'| <= vmax`` (m/s) and ``|u| <= a_max`` (m/s^2), > 0.
+    max_hoist_speed, max_hoist_acceleration : float
+        Hoist limits ``|l'|`` (m/s) and ``|l''|`` (m/s^2), > 0.
+    rope_limits : tuple of 2 floats or None
+        Shortest and longest admissible rope (m); after validation never ``None`` (default:
+        the interval between the two lengths).
+    gravity : float
+        g (m/s^2), > 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        A limit that is not a finite number > 0, equal rope lengths, malformed rope limits.
+    InfeasibleProblemError
+        Rope limits with shortest > longest, or a rope length outside them.
+    """
+
+    distance: float
+    initial_rope_length: float
+    final_rope_length: float
+    max_speed: float
+    max_acceleration: float
+    max_hoist_speed: float
+    max_hoist_acceleration: float
+    rope_limits: tuple[float, float] | None = None
+    gravity: float = GRAVITY
+
+    def __post_init__(self) -> None:
+        for name in ("distance", "max_speed", "max_acceleration", "gravity"):
+            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+        l0, l1, vh, ah, lo, hi = _check_hoist(self.initial_rope_length, self.final_rope_length,
+                                              self.max_hoist_speed, self.max_hoist_acceleration,
+                                              self.rope_limits)
+        for name, value in (("initial_rope_length", l0), ("final_rope_length", l1),
+                            ("max_hoist_speed", vh), ("max_hoist_acceleration", ah),
+                            ("rope_limits", (lo, hi))):
+            object.__setattr__(self, name, value)
+
+    @property
+    def hoist_time(self) -> float:
+        """Minimum time (s) of the rope change alone (trapezoidal at the hoist limits)."""
+        return _hoist_time(self.final_rope_length - self.initial_rope_length,
+                           self.max_hoist_speed, self.max_hoist_acceleration)
+
+    @property
+    def shortest_time(self) -> float:
+        """A lower bound of the move's duration (s): the slower of the unshaped trolley move
+        and the rope change alone."""
+        return max(_unshaped_time(self.distance, self.max_speed, self.max_acceleration),
+                   self.hoist_time)
+
+    def require_resolution(self, intervals: int) -> int:
+        """Check that ``intervals`` resolve the shortest pendulum period over the move;
+        returns ``intervals``."""
+        require_integer("intervals", intervals, minimum=2)
+        lo, _ = self.rope_limits  # type: ignore[misc]
+        return require_resolution(intervals, self.shortest_time, _period(lo, self.gravity))
+
+
+def hoisting_transfer_problem(
+    *,
+    distance: float,
+    initial_rope_length: float,
+    final_rope_length: float,
+    max_speed: float,
+    max_acceleration: float,
+    max_hoist_speed: float,
+    max_hoist_acceleration: float,
+    rope_limits: tuple[float, float] | None = None,
+    gravity: float = GRAVITY,
+    intervals: int = 150,
+    model: Model | None = None,
+) -> Problem:
+    """Minimum-time transfer while the rope goes from ``initial`` to ``final_rope_length``.
+
+    On the hoisting model (25) (:func:`~crane_ocp.models.hoisting_pendulum`): trolley
+    acceleration ``|u| <= max_acceleration`` (m/s^2) and speed ``|x'| <= max_speed`` (m/s),
+    hoist (rope) acceleration ``|l''| <= max_hoist_acceleration`` (m/s^2) and speed
+    ``|l'| <= max_hoist_speed`` (m/s), rope length within ``rope_limits`` (m; default the
+    interval between the two lengths); rest and no sway at both ends.
+
+    Parameters
+    ----------
+    distance, initial_rope_length, final_rope_length, max_speed, max_acceleration, \
+max_hoist_speed, max_hoist_acceleration, rope_limits, gravity
+        See :class:`HoistingTransferSpec`.
+    intervals : int
+        Control intervals N, enough to resolve the shortest pendulum period.
+    model : Model, optional
+        A model with the states and inputs of :func:`~crane_ocp.models.hoisting_pendulum`.
+
+    Returns
+    -------
+    Problem
+    """
+    spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
+                                max_acceleration, max_hoist_speed, max_hoist_acceleration,
+                                rope_limits, gravity)
+    spec.require_resolution(intervals)
+    return _hoisting_transfer_problem(spec, intervals, model)
+
+
+def _hoisting_transfer_problem(spec: HoistingTransferSpec, intervals: int,
+                               model: Model | None) -> Problem:
+    d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
+    l0, l1 = spec.initial_rope_length, spec.final_rope_length
+    vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
+    lo, hi = spec.rope_limits  # type: ignore[misc]
+    guess = max(_time_guess(d, max(l0, l1), v, a, g), spec.hoist_time)
+    stage = Stage(
+        duration=FreeTime(guess, lower=0.0, upper=10.0 * guess),
+        intervals=intervals,
+        input_bounds={"acceleration": (-a, a), "hoist_acceleration": (-ah, ah)},
+        state_bounds={"speed": (-v, v), "rope_speed": (-vh, vh), "rope_length": (lo, hi)},
+        name="hoisting transfer",
+    )
+    rest = {"position": 0.0, "speed": 0.0, "rope_speed": 0.0, "sway_angle": 0.0,
+            "sway_rate": 0.0}
+    return Problem(model or _models.hoisting(), [stage],
+                   initial_state={**rest, "rope_length": l0},
+                   final_state={**rest, "position": d, "rope_length": l1},
+                   parameters={"gravity": g})
+
+
+def _hoisting_end(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
+                  gravity: float) -> tuple[np.ndarray, float]:
+    """Final state and residual amplitude ``sqrt(phi^2 + (phi'/w)^2)``, ``w = sqrt(g/l)``."""
+    p = model.parameter_values(gravity=gravity)
+    final = simulate(model, profile, x0, p, points_per_arc=2).final_state
+    omega = math.sqrt(gravity / final[model.state_index("rope_length")])
+    sway = float(np.hypot(final[model.state_index("sway_angle")],
+                          final[model.state_index("sway_rate")] / omega))
+    return final, sway
+
+
+@dataclass(frozen=True)
+class HoistingTransferResult(RefinedResult):
+    """Time-optimal transfer with simultaneous hoisting, re-simulated on the exact model.
+
+    Attributes
+    ----------
+    distance, initial_rope_length, final_rope_length : float
+        m.
+    max_speed, max_acceleration, max_hoist_speed, max_hoist_acceleration, gravity : float
+        m/s, m/s^2, m/s, m/s^2, m/s^2.
+    rope_limits : tuple of float
+        Shortest and longest admissible rope (m).
+    grid : Solution
+        Multiple shooting (RK4) on N intervals.
+    refinement : Refinement or None
+    terminal_error : float
+        Largest deviation of the prescribed final state after re-simulating the optimal inputs
+        on model (25) by CVODES (1e-12) (m, m/s, rad, rad/s mixed).
+    residual_sway : float
+        ``sqrt(phi^2 + (phi'/w)^2)`` at the end on model (25), CVODES (rad).
+    residual_sway_nonlinear : float
+        The same on the nonlinear hoisting model (rad).
+    baselines : mapping of str to dict
+        ``"sequential"``: hoist first (trapezoidal, at the hoist limits) then the constant-rope
+        optimum at the final length, or the reverse order, whichever is faster; and every
+        constant-rope recipe designed for the mean rope length, run while the hoist follows
+        its time-optimal trapezoid, with its sway measured on model (25).
+    """
+
+    distance: float
+    initial_rope_length: float
+    final_rope_length: float
+    max_speed: float
+    max_acceleration: float
+    max_hoist_speed: float
+    max_hoist_acceleration: float
+    gravity: float
+    rope_limits: tuple[float, float]
+    grid: Solution = field(repr=False)
+    refinement: Refinement | None = field(repr=False)
+    terminal_error: float
+    residual_sway: float
+    residual_sway_nonlinear: float
+    baselines: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, repr=False)
+
+    @property
+    def final_time(self) -> float:
+        return self.solution.final_time
+
+    @property
+    def profile(self) -> PiecewiseConstant:
+        """Trolley and hoist accelerations (m/s^2, two rows) as merged constant arcs."""
+        return _profile(self.solution, rows=2)
+
+    @property
+    def switch_times(self) -> tuple[float, ...]:
+        """Switches of the trolley acceleration (s): refined if available, else read off the
+        grid (nodes where the input crosses zero between bound arcs)."""
+        if self.refinement is not None and self.refinement.success:
+            return self.refinement.structure.nonempty().input_switch_times("acceleration")
+        profile = _profile(self.grid)
+        levels = profile.values[0]
+        edges = profile.boundaries
+        return tuple(float(edges[k + 1]) for k in range(levels.size - 1)
+                     if np.sign(levels[k]) != np.sign(levels[k + 1]))
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (``crane-ocp transfer --hoist-to ... --json``)."""
+        table = {}
+        for name, row in self.baselines.items():
+            row = dict(row)
+            if row.get("time_s") is not None and self.success:
+                row["penalty_percent"] = 100.0 * (row["time_s"] / self.final_time - 1.0)
+            table[name] = row
+        return {
+            "problem": "hoisting-transfer",
+            "distance_m": self.distance,
+            "initial_rope_length_m": self.initial_rope_length,
+            "final_rope_length_m": self.final_rope_length,
+            "rope_limits_m": list(self.rope_limits),
+            "max_speed_m_s": self.max_speed,
+            "max_acceleration_m_s2": self.max_acceleration,
+            "max_hoist_speed_m_s": self.max_hoist_speed,
+            "max_hoist_acceleration_m_s2": self.max_hoist_acceleration,
+            **self._status_dict(),
+            "final_time_s": self.final_time,
+            "switch_times_s": list(self.switch_times),
+            "residual_sway_deg": math.degrees(self.residual_sway),
+            "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
+            "terminal_error": self.terminal_error,
+            "grid": _solve_dict(self.grid),
+            "refined": None if self.refinement is None else {
+                "final_time_s": self.refinement.final_time,
+                "status": self.refinement.solution.status.status,
+                "certificate": certificate_dict(self.refinement)},
+            "baselines": table,
+        }
+
+    @property
+    def spec(self) -> HoistingTransferSpec:
+        """The move as a :class:`HoistingTransferSpec`."""
+        return HoistingTransferSpec(self.distance, self.initial_rope_length,
+                                    self.final_rope_length, self.max_speed,
+                                    self.max_acceleration, self.max_hoist_speed,
+                                    self.max_hoist_acceleration, self.rope_limits, self.gravity)
+
+
+class HoistingTransferSolver:
+    """The hoisting transfer built once (RK4 multiple shooting on model (25)).
+
+    Parameters
+    ----------
+    intervals : int
+        Control intervals N.
+    substeps : int
+        RK4 steps per interval.
+    options : SolverOptions, optional
+    """
+
+    def __init__(self, *, intervals: int = 150, substeps: int = 4,
+                 options: SolverOptions | None = None) -> None:
+        self.intervals = require_integer("intervals", intervals, minimum=2)
+        template = hoisting_transfer_problem(
+            distance=50.0, initial_rope_length=20.0, final_rope_length=7.0, max_speed=3.0,
+            max_acceleration=1.0, max_hoist_speed=1.0, max_hoist_acceleration=0.5,
+            intervals=self.intervals)
+        self.transcribed = build(template, MultipleShooting(RK4(substeps)), options=options)
+
+    def solve(
+        self,
+        *,
+        distance: float,
+        initial_rope_length: float,
+        final_rope_length: float,
+        max_speed: float,
+        max_acceleration: float,
+        max_hoist_speed: float,
+        max_hoist_acceleration: float,
+        rope_limits: tuple[float, float] | None = None,
+        gravity: float = GRAVITY,
+        refine_structure: bool = False,
+        baselines: bool = True,
+    ) -> HoistingTransferResult:
+        """Solve, re-simulate on model (25) and its nonlinear form, and compare.
+
+        ``refine_structure`` is off by default: the optimal hoist input switches many times,
+        touching the rope limits (the hoist pumps the pendulum), so the refinement is slow
+        (CVODES per arc) and its certificate is not reliable; the grid solution is
+        re-simulated exactly instead.
+        """
+        spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
+                                    max_acceleration, max_hoist_speed, max_hoist_acceleration,
+                                    rope_limits, gravity)
+        return self.solve_spec(spec, refine_structure=refine_structure, baselines=baselines)
+
+    def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
+                   baselines: bool = True) -> HoistingTransferResult:
+        """:meth:`solve` for a validated :class:`HoistingTransferSpec`."""
+        spec.require_resolution(self.intervals)
+        problem = _hoisting_transfer_problem(spec, self.intervals, self.transcribed.model)
+        d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
+        l0, l1 = spec.initial_rope_length, spec.final_rope_length
+        vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
+        lo, hi = spec.rope_limits  # type: ignore[misc]
+        grid = self.transcribed.solve(problem=problem, parameters={"gravity": g})
+        refinement = (refine(grid, method=MultipleShooting(CVODES()))
+                      if refine_structure and grid.success else None)
+        best = refinement.solution if refinement is not None and refinement.success else grid
+        profile = _profile(best, rows=2)
+        x0 = np.array(best.states[:, 0])
+        model = self.transcribed.model
+        final, sway = _hoisting_end(model, profile, x0, g)
+        target = problem.final_state
+        terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
+        _, sway_nl = _hoisting_end(_models.hoisting(True), profile, x0, g)
+        table = (_hoisting_baselines(d, l0, l1, v, a, vh, ah, g) if baselines else {})
+        return HoistingTransferResult(d, l0, l1, v, a, vh, ah, g, (lo, hi), grid, refinement,
+                                      float(terminal), sway, sway_nl, table)
+
+
+def _hoisting_baselines(distance: float, l0: float, l1: float, speed: float,
+                        acceleration: float, hoist_speed: float, hoist_acceleration: float,
+                        gravity: float) -> dict[str, dict[str, Any]]:
+    hoist = _hoist_profile(l1 - l0, hoist_speed, hoist_acceleration)
+    hoist_time = hoist.total_duration
+    solver = TransferSolver(intervals=150)
+    orders = {}
+    for first, length in (("hoist", l1), ("travel", l0)):
+        travel = solver.solve(distance=distance, rope_length=length, max_speed=speed,
+                              max_acceleration=acceleration, gravity=gravity, baselines=False,
+                              nonlinear=False)
+        orders[first] = (hoist_time + travel.final_time, travel.residual_sway, travel.success)
+    first = min(orders, key=lambda k: orders[k][0])
+    total, sway, ok = orders[first]
+    table: dict[str, dict[str, Any]] = {
+        "sequential": {"available": ok, "time_s": total, "residual_sway_deg": math.degrees(sway),
+                       "notes": [f"{first} first; hoist {hoist_time:.6g} s at the hoist limits, "
+                                 "travel by the constant-rope optimum"]}}
+    design = 0.5 * (l0 + l1)
+    model = _models.hoisting()
+    x0 = np.array([0.0, 0.0, l0, 0.0, 0.0, 0.0])
+    for name, item in transfer_baselines(distance=distance, rope_length=design,
+                                         max_speed=speed, max_acceleration=acceleration,
+                                         gravity=gravity, nonlinear=False).items():
+        if isinstance(item, ValidityError):
+            table[name] = {"available": False, "reason": str(item), "time_s": None,
+                           "residual_sway_deg": None}
+            continue
+        trolley = item.profile
+        end = max(trolley.total_duration, hoist_time)
+        both = _two_inputs(trolley, hoist, end)
+        _, sway = _hoisting_end(model, both, x0, gravity)
+        table[name] = {"available": True, "time_s": end, "residual_sway_deg": math.degrees(sway),
+                       "notes": [f"designed for the mean rope length {design:g} m, hoist "
+                                 "trapezoidal from the start"]}
+    return table
+
+
+def _two_inputs(first: PiecewiseConstant, second: PiecewiseConstant,
+                duration: float) -> PiecewiseConstant:
+    """Two single-input profiles side by side (each zero after its end) up to ``duration``."""
+    edges = np.unique(np.concatenate([first.boundaries, second.boundaries, [duration]]))
+    edges = edges[edges <= duration]
+    mids = 0.5 * (edges[:-1] + edges[1:])
+
+    def values(profile: PiecewiseConstant) -> np.ndarray:
+        out = profile(mids)[0]
+        return np.where(mids < profile.total_duration, out, 0.0)
+
+    return PiecewiseConstant(np.diff(edges), np.vstack([values(first), values(second)]))
+
+
+def solve_hoisting_transfer(
+    *,
+    distance: float,
+    initial_rope_length: float,
+    final_rope_length: float,
+    max_speed: float,
+    max_acceleration: float,
+    max_hoist_speed: float,
+    max_hoist_acceleration: float,
+    rope_limits: tuple[float, float] | None = None,
+    gravity: float = GRAVITY,
+    intervals: int = 150,
+    refine_structure: bool = False,
+    baselines: bool = True,
+    options: SolverOptions | None = None,
+) -> HoistingTransferResult:
+    """Build and solve the hoisting transfer once; see :class:`HoistingTransferSolver`.
+
+    Parameters
+    ----------
+    distance, initial_rope_length, final_rope_length, max_speed, max_acceleration, \
+max_hoist_speed, max_hoist_acceleration, rope_limits, gravity
+        See :class:`HoistingTransferSpec`.
+    intervals : int
+        Control intervals N.
+    refine_structure, baselines : bool
+        See :meth:`HoistingTransferSolver.solve`.
+    options : SolverOptions, optional
+        IPOPT options.
+
+    Returns
+    -------
+    HoistingTransferResult
+    """
+    spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
+                                max_acceleration, max_hoist_speed, max_hoist_acceleration,
+                                rope_limits, gravity)
+    spec.require_resolution(intervals)  # validates before building anything
+    return HoistingTransferSolver(intervals=intervals, options=options).solve_spec(
+        spec, refine_structure=refine_structure, baselines=baselines)

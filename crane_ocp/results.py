@@ -1,0 +1,222 @@
+"""The result base of the ready-made problems: success, status, certificate and ``as_dict``.
+
+Every ready-made result (:class:`~crane_ocp.problems.acceleration.AccelerationResult`, the
+transfers, the 3D crane, the pendulum link) derives from :class:`Result`, which decides
+success and status once, from two hooks of the subclass:
+
+``_solves()``
+    The solver runs of the result that did run, in order (the grid solve first, then, e.g.,
+    the refinement).
+``_check()``
+    A check of the result beyond the solver's word (e.g. a re-simulation that misses the
+    target): ``None`` when it passes, else ``(Status, text)``.
+
+``_refinement()`` gives the refinement whose certificate decides :attr:`Result.certified`
+(``None``: not refined), and ``_payload()`` the problem-specific part of :meth:`Result.as_dict`.
+
+The status is a :class:`ResultStatus`: the text that was always reported (IPOPT's return
+status such as ``"Solve_Succeeded"``, or ``"Inaccurate_Discretisation (...)"``), so it prints,
+compares and serialises to JSON as before, carrying a :class:`Status` member (``.code``) that
+says in words what happened (``.message``).
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+from typing import Any
+
+from crane_ocp.solution import Solution
+from crane_ocp.structure import Refinement
+
+__all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict"]
+
+
+class Status(enum.Enum):
+    """What happened to a ready-made problem; every member explains itself (``.message``).
+
+    ``.value`` is a stable code (for scripts); the members are, in the order a result is
+    judged:
+    """
+
+    #: IPOPT solved every step and every check of the result passed.
+    SUCCESS = ("success", "solved: IPOPT reached an optimal (or acceptable) point at every "
+               "step and every check of the result passed")
+    #: IPOPT did not solve the first (grid) problem.
+    SOLVER_FAILED = ("solver_failed", "IPOPT did not reach an optimal point of the grid "
+                     "problem (see its return status)")
+    #: The grid problem was solved, a later step (refinement, second solve) was not.
+    REFINEMENT_FAILED = ("refinement_failed", "the grid problem was solved, but IPOPT did not "
+                         "solve the refined problem (one stage per arc)")
+    #: IPOPT solved the grid problem but the re-simulated move misses its target.
+    INACCURATE = ("Inaccurate_Discretisation", "IPOPT solved the grid problem, but the move "
+                  "re-simulated on the model misses its target: the grid is too coarse for "
+                  "the model; use more intervals")
+    #: Solved, but the refined solution does not pass its minimum-principle certificate.
+    NOT_CERTIFIED = ("not_certified", "solved, but the refined solution does not pass its "
+                     "certificate (minimum principle and terminal conditions): it may be a "
+                     "local optimum, or the grid too coarse to show the structure")
+    #: One or more parts of a combined result failed (e.g. a variant of a comparison).
+    PART_FAILED = ("part_failed", "one or more parts of the result failed; see each part's "
+                   "status")
+
+    message: str
+
+    def __new__(cls, code: str, message: str) -> Status:
+        member = object.__new__(cls)
+        member._value_ = code
+        member.message = message
+        return member
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+
+class ResultStatus(str):
+    """The status text of a result (a ``str``) with its :class:`Status` member.
+
+    Attributes
+    ----------
+    code : Status
+    message : str
+        ``code.message``: the status in words.
+    """
+
+    code: Status
+
+    def __new__(cls, text: str, code: Status) -> ResultStatus:
+        self = super().__new__(cls, text)
+        self.code = code
+        return self
+
+    @property
+    def message(self) -> str:
+        return self.code.message
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes
+        return (ResultStatus, (str(self), self.code))
+
+
+def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
+    """The numbers of a refinement's certificate, JSON-ready, or ``None`` without one.
+
+    Parameters
+    ----------
+    refinement : Refinement or None
+
+    Returns
+    -------
+    dict or None
+        ``terminal_error``, ``switching_residual``, ``sign_violation``,
+        ``hamiltonian_spread``, ``singular_residual`` and ``passed``.
+    """
+    if refinement is None:
+        return None
+    cert = refinement.certificate
+    return {"terminal_error": cert.terminal_error,
+            "switching_residual": cert.switching_residual,
+            "sign_violation": cert.sign_violation,
+            "hamiltonian_spread": cert.hamiltonian_spread,
+            "singular_residual": cert.singular_residual,
+            "passed": cert.passed()}
+
+
+class Result:
+    """Base of the ready-made results: owns :attr:`success`, :attr:`status`,
+    :attr:`certified`, :attr:`outcome` and :meth:`as_dict` (see the module docstring for the
+    hooks a subclass provides)."""
+
+    # ------------------------------------------------------------------ hooks
+    def _solves(self) -> Sequence[Solution]:
+        """The solver runs that ran, in order (the grid solve first)."""
+        raise NotImplementedError
+
+    def _check(self) -> tuple[Status, str] | None:
+        """A failed check beyond the solver's status, or ``None``."""
+        return None
+
+    def _refinement(self) -> Refinement | None:
+        """The refinement that decides :attr:`certified` (``None``: not refined)."""
+        return None
+
+    def _payload(self) -> dict[str, Any]:
+        """The problem-specific entries of :meth:`as_dict`."""
+        return {}
+
+    # ------------------------------------------------------------- judgement
+    @property
+    def status(self) -> ResultStatus:
+        """IPOPT's return status of the last step that ran (``"Solve_Succeeded"``, ...), or
+        the failed check's text; ``status.code`` is the :class:`Status`."""
+        solves = list(self._solves())
+        for i, solution in enumerate(solves):
+            if not solution.success:
+                code = Status.SOLVER_FAILED if i == 0 else Status.REFINEMENT_FAILED
+                return ResultStatus(solution.status.status, code)
+        check = self._check()
+        if check is not None:
+            code, text = check
+            return ResultStatus(text, code)
+        return ResultStatus(solves[-1].status.status, Status.SUCCESS)
+
+    @property
+    def success(self) -> bool:
+        """True when every step that ran was solved and every check passed."""
+        return self.status.code is Status.SUCCESS
+
+    @property
+    def certified(self) -> bool | None:
+        """:attr:`Refinement.certified <crane_ocp.structure.Refinement.certified>`, or
+        ``None`` when no refinement ran."""
+        refinement = self._refinement()
+        return None if refinement is None else refinement.certified
+
+    @property
+    def outcome(self) -> Status:
+        """:attr:`status`'s code, :attr:`Status.NOT_CERTIFIED` for a successful result whose
+        refinement fails its certificate."""
+        code = self.status.code
+        if code is Status.SUCCESS and self.certified is False:
+            return Status.NOT_CERTIFIED
+        return code
+
+    def _status_dict(self) -> dict[str, Any]:
+        return {"success": self.success, "status": str(self.status),
+                "certified": self.certified}
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary: ``success``, ``status`` (a string), ``certified`` and the
+        problem's own entries."""
+        return {**self._status_dict(), **self._payload()}
+
+
+class RefinedResult(Result):
+    """A :class:`Result` of a grid solve and an optional refinement.
+
+    The subclass (a dataclass) has the fields ``grid`` (:class:`~crane_ocp.solution.Solution`)
+    and ``refinement`` (:class:`~crane_ocp.structure.Refinement` or ``None``; run only after
+    a successful grid solve).
+    """
+
+    grid: Solution
+    refinement: Refinement | None
+
+    def _solves(self) -> Sequence[Solution]:
+        if self.refinement is None:
+            return (self.grid,)
+        return (self.grid, self.refinement.solution)
+
+    def _refinement(self) -> Refinement | None:
+        return self.refinement
+
+    @property
+    def refined(self) -> bool:
+        """True when the refinement ran and IPOPT solved it."""
+        return self.refinement is not None and self.refinement.success
+
+    @property
+    def solution(self) -> Solution:
+        """The refined solution when available, else the grid solution."""
+        if self.refinement is not None and self.refinement.success:
+            return self.refinement.solution
+        return self.grid
