@@ -206,7 +206,8 @@ def no_solver(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("a problem was built before the input was rejected")
 
-    monkeypatch.setattr(crane3d, "build", forbidden)
+    for module in (crane3d.solver, crane3d.link):
+        monkeypatch.setattr(module, "build", forbidden)
 
 
 @pytest.mark.parametrize(("changes", "error"), [

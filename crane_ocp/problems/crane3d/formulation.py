@@ -1,0 +1,183 @@
+"""The 3D transfer as a :class:`~crane_ocp.problem.Problem`: the two stages of every
+variant, their motor constraints, and the timed model and effort cost of the second
+(lexicographic) solve. Constraint objects are cached so that problems of one structure share a
+build."""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from crane_ocp.errors import InvalidParameterError, require_choice, require_integer
+from crane_ocp.lyapunov import motor_path_constraints
+from crane_ocp.models import Model, Symbol
+from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
+from crane_ocp.problems import _models
+from crane_ocp.problems.crane3d.spec import (
+    _AXIS_NAMES,
+    _REQUIREMENTS,
+    _SPEED_STATES,
+    _STAGE_NAMES,
+    _VOLTAGES,
+    VARIANTS,
+    Crane3DSpec,
+    crane_state,
+)
+from crane_ocp.solution import Solution
+
+__all__ = [
+    "crane3d_problem",
+]
+
+
+@functools.cache
+def _timed_crane() -> Model:
+    """(16) with a clock state ``clock' = 1`` (s): pins the total time of the effort solve."""
+    base = _models.crane()
+    clock = ca.SX.sym("clock")
+    return Model(
+        name="overhead_crane_timed",
+        states=(*base.states, Symbol("clock", "s", "time since the start of the transfer")),
+        inputs=base.inputs,
+        parameters=base.parameters,
+        x=ca.vertcat(base.x, clock),
+        u=base.u,
+        p=base.p,
+        rhs=ca.vertcat(base.rhs, ca.SX(1.0)),
+        expressions=base.expressions,
+        expression_units=base.expression_units,
+    )
+
+
+@functools.cache
+def _effort_expression() -> ca.SX:
+    return ca.sumsqr(_models.crane().u)
+
+
+@functools.cache
+def _lyapunov_constraints() -> tuple[PathConstraint, ...]:
+    return motor_path_constraints(_models.crane())
+
+
+@functools.cache
+def _rate_constraint(axis: int, lower: float, upper: float, enforce: str) -> PathConstraint:
+    """``lower <= x_v' <= upper`` for drive ``axis`` (cached: identical objects share a build)."""
+    model = _models.crane()
+    index = model.state_index(_SPEED_STATES[axis])
+    return PathConstraint(model.rhs[index], lower=lower, upper=upper,
+                          name=f"{_AXIS_NAMES[axis]}_acceleration", enforce=enforce)
+
+
+
+
+def _stage_intervals(intervals: int) -> tuple[int, int]:
+    total = require_integer("intervals", intervals, minimum=4)
+    return total - total // 2, total // 2
+
+
+def crane3d_problem(spec: Crane3DSpec, *, variant: str = "unconstrained",
+                     intervals: int = 100) -> Problem:
+    """The minimum-time transfer of ``spec`` as a two-stage :class:`~crane_ocp.problem.Problem`.
+
+    Parameters
+    ----------
+    spec : Crane3DSpec
+    variant : {"unconstrained", "lyapunov-braking", "lyapunov-consistent"}
+        See the module docstring.
+    intervals : int
+        Control intervals N over both stages (``N - N//2`` and ``N//2``), >= 4.
+
+    Returns
+    -------
+    Problem
+        On :func:`~crane_ocp.models.overhead_crane` with free stage durations.
+    """
+    require_choice("variant", variant, VARIANTS)
+    if not isinstance(spec, Crane3DSpec):
+        raise InvalidParameterError("spec", "must be a Crane3DSpec (use crane3d_spec)",
+                                    type(spec).__name__)
+    counts = _stage_intervals(intervals)
+    stages = _stages(spec, variant, counts)
+    return Problem(_models.crane(), stages, initial_state=crane_state(spec.start),
+                   final_state=crane_state(spec.target), parameters=dict(spec.parameters))
+
+
+def _stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
+            durations: Sequence[float] | None = None,
+            braking_directions: Sequence[int] | None = None) -> list[Stage]:
+    """The two stages of a variant. The path-constraint objects are cached, so problems of one
+    structure share a build; they are expressions of (16)'s symbols, which the timed model of
+    the effort solve shares.
+
+    ``braking_directions`` (the sign of every speed in the braking stage, known after the
+    minimum-time solve) states the braking stage of ``"lyapunov-braking"`` by the linear
+    constraints ``s_v x_v >= 0``, ``s_v x_v' <= 0`` (equivalent: a braked speed cannot change
+    sign) instead of the products.
+    """
+    guess = spec.time_guess()
+    durations = durations if durations is not None else (0.5 * guess, 0.5 * guess)
+    lower, upper = spec.rope_length_bounds
+    base_bounds: dict[str, tuple[float, float]] = {"rope_length": (lower, upper)}
+    for j, limit in enumerate(spec.speed_limits):
+        if limit is not None:
+            base_bounds[_SPEED_STATES[j]] = (-limit, limit)
+    common = [_rate_constraint(j, -a, a, "nodes")
+              for j, a in enumerate(spec.acceleration_limits) if a is not None]
+    inputs = {name: (-v, v) for name, v in zip(_VOLTAGES, spec.voltage_limits, strict=True)}
+    stages = []
+    for s in range(2):
+        bounds = dict(base_bounds)
+        fixed: dict[str, float] = {}
+        constraints = list(common)
+        requirement = _REQUIREMENTS[variant][s]
+        directions: Sequence[int] | None = None
+        if variant == "lyapunov-consistent":
+            directions = spec.directions
+        elif requirement == "brake" and braking_directions is not None:
+            directions = braking_directions
+        elif requirement == "brake":
+            constraints += list(_lyapunov_constraints())
+        if requirement is not None and directions is not None:
+            for j, direction in enumerate(directions):
+                if direction == 0:
+                    fixed[_VOLTAGES[j]] = 0.0  # an axis at rest stays at rest
+                    continue
+                lo, hi = bounds.get(_SPEED_STATES[j], (-math.inf, math.inf))
+                bounds[_SPEED_STATES[j]] = (0.0, hi) if direction > 0 else (lo, 0.0)
+                rising = (requirement == "accelerate") == (direction > 0)
+                constraints.append(_rate_constraint(j, 0.0, math.inf, "nodes") if rising
+                                   else _rate_constraint(j, -math.inf, 0.0, "nodes"))
+        stages.append(Stage(
+            duration=FreeTime(max(float(durations[s]), 1e-3)), intervals=counts[s],
+            input_bounds=inputs, state_bounds=bounds, fixed_inputs=fixed,
+            path_constraints=tuple(constraints), name=_STAGE_NAMES[variant][s],
+        ))
+    return stages
+
+
+def _braking_directions(solution: Solution, variant: str) -> tuple[int, int, int] | None:
+    """Sign of every motor speed in the braking stage of a braking-variant solution."""
+    if variant != "lyapunov-braking":
+        return None
+    first = solution.intervals[0]
+    out = []
+    for name in _SPEED_STATES:
+        speeds = solution.states[_models.crane().state_index(name), first:]
+        peak = speeds[int(np.argmax(np.abs(speeds)))]
+        out.append(0 if abs(peak) <= 1e-9 else int(np.sign(peak)))
+    a, b, c = out
+    return a, b, c
+
+
+def _signature(spec: Crane3DSpec, variant: str,
+               braking_directions: Sequence[int] | None = None) -> tuple[Any, ...]:
+    """What decides the NLP's structure besides the interval counts."""
+    directions = spec.directions if variant == "lyapunov-consistent" else None
+    return (variant, directions, braking_directions, spec.acceleration_limits)
+
+

@@ -1,0 +1,249 @@
+"""The 3D transfer solver: builds the NLPs once per structure, solves (minimum time,
+then minimum effort at that time), checks and compares variants."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.errors import require_choice, require_integer
+from crane_ocp.problem import Lagrange, Problem
+from crane_ocp.problems import _models
+from crane_ocp.problems.crane3d.checks import _analyse
+from crane_ocp.problems.crane3d.formulation import (
+    _braking_directions,
+    _effort_expression,
+    _signature,
+    _stage_intervals,
+    _stages,
+    _timed_crane,
+    crane3d_problem,
+)
+from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult
+from crane_ocp.problems.crane3d.spec import (
+    EFFORT_TIME_SLACK,
+    VARIANTS,
+    Crane3DSpec,
+    crane3d_spec,
+    crane_state,
+)
+from crane_ocp.solution import Solution
+from crane_ocp.transcription import (
+    RK4,
+    Guess,
+    MultipleShooting,
+    SolverOptions,
+    TranscribedProblem,
+    build,
+)
+
+__all__ = [
+    "Crane3DSolver",
+    "solve_crane3d",
+    "compare_crane3d",
+]
+
+
+# ----------------------------------------------------------------------------- solver
+class Crane3DSolver:
+    """Builds the transfer NLPs once per structure and solves, checks and compares variants.
+
+    Parameters
+    ----------
+    intervals : int
+        Control intervals N over both stages, >= 4.
+    substeps : int
+        RK4 steps per interval.
+    options : SolverOptions, optional
+        IPOPT options of both solves. Default: :class:`SolverOptions` with IPOPT's own bound
+        relaxation (``bound_relax_factor = 1e-8``): the sign bounds ``s_v x_v >= 0`` of the
+        Lyapunov-consistent variant are active from the start (the drives start at rest) and
+        IPOPT's restoration phase fails on some moves without the relaxation (e.g.
+        (0, 0, 15) -> (30, 5, 15)). The results are re-simulated and checked either way.
+    minimise_effort : bool
+        Run the lexicographic second solve (minimum effort at the minimum time).
+    points_per_interval : int
+        Dense points per interval of the re-simulations.
+
+    Examples
+    --------
+    >>> solver = Crane3DSolver(intervals=60)
+    >>> result = solver.solve(start=(0, 0, 20), target=(20, 10, 12))
+    >>> result.success
+    True
+    """
+
+    def __init__(self, *, intervals: int = 100, substeps: int = 2,
+                 options: SolverOptions | None = None, minimise_effort: bool = True,
+                 points_per_interval: int = 10) -> None:
+        self.counts = _stage_intervals(intervals)
+        self.intervals = sum(self.counts)
+        self.method = MultipleShooting(RK4(require_integer("substeps", substeps, minimum=1)))
+        self.options = options or SolverOptions(bound_relax_factor=1e-8)
+        self.minimise_effort = bool(minimise_effort)
+        self.points = require_integer("points_per_interval", points_per_interval, minimum=2)
+        self._built: dict[tuple[Any, ...], TranscribedProblem] = {}
+
+    # -------------------------------------------------------------- building
+    def _transcribed(self, key: tuple[Any, ...], problem: Problem) -> TranscribedProblem:
+        if key not in self._built:
+            self._built[key] = build(problem, self.method, options=self.options)
+        return self._built[key]
+
+    def minimum_time(self, spec: Crane3DSpec, variant: str, *,
+                     initial_guess: Guess | Solution | None = None) -> Solution:
+        """Step 1: the minimum-time solve of one variant (no checks)."""
+        problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
+        transcribed = self._transcribed(("time", *_signature(spec, variant)), problem)
+        guess = initial_guess
+        if isinstance(guess, Solution):
+            guess = Guess(durations=guess.stage_durations, states=guess.states,
+                          inputs=guess.inputs)
+        return transcribed.solve(problem=problem, initial_guess=guess)
+
+    def minimum_effort(self, spec: Crane3DSpec, variant: str, first: Solution) -> Solution:
+        """Step 2: minimum ``integral sum u^2 dt`` (V^2 s) within the total time of ``first``.
+
+        The total time is pinned by a clock state to ``(1 + EFFORT_TIME_SLACK)`` times that of
+        ``first`` (exactly ``T*`` leaves the time-deciding axis a single feasible control, a
+        degenerate NLP); the stage boundary is free. The braking stage of
+        ``"lyapunov-braking"`` is stated with the speed signs of ``first`` (linear form).
+
+        Returns
+        -------
+        Solution
+            On (16); its problem has the stage durations found (fixed) and the effort cost.
+        """
+        timed = _timed_crane()
+        directions = _braking_directions(first, variant)
+        stages = _stages(spec, variant, self.counts, durations=first.stage_durations,
+                         braking_directions=directions)
+        total = first.final_time * (1 + EFFORT_TIME_SLACK)
+        start = {**crane_state(spec.start), "clock": 0.0}
+        end = {**crane_state(spec.target), "clock": total}
+        problem = Problem(timed, stages, initial_state=start, final_state=end,
+                          cost=Lagrange(_effort_expression()), parameters=dict(spec.parameters))
+        key = ("effort", *_signature(spec, variant, directions))
+        transcribed = self._transcribed(key, problem)
+        scale = 1 + EFFORT_TIME_SLACK
+        guess = Guess(durations=np.multiply(first.stage_durations, scale),
+                      states=np.vstack([first.states, first.time * scale]), inputs=first.inputs)
+        timed_solution = transcribed.solve(problem=problem, initial_guess=guess)
+        plain = Problem(
+            _models.crane(),
+            [s.with_(duration=max(d, 1e-12)) for s, d in
+             zip(_stages(spec, variant, self.counts, braking_directions=directions),
+                 timed_solution.stage_durations, strict=True)],
+            initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
+            cost=Lagrange(_effort_expression()), parameters=dict(spec.parameters),
+        )
+        nx = _models.crane().nx
+        return Solution(
+            problem=plain, parameters=timed_solution.parameters,
+            stage_durations=timed_solution.stage_durations,
+            intervals=timed_solution.intervals, states=timed_solution.states[:nx],
+            inputs=timed_solution.inputs, costates=timed_solution.costates[:nx],
+            input_multipliers=timed_solution.input_multipliers,
+            objective=timed_solution.objective, status=timed_solution.status,
+            solve_time=timed_solution.solve_time, build_time=timed_solution.build_time,
+        )
+
+    # --------------------------------------------------------------- solving
+    def solve(self, *, start: Sequence[float], target: Sequence[float],
+              variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
+              **limits: Any) -> Crane3DResult:
+        """Solve, refine and check one variant.
+
+        Parameters
+        ----------
+        start, target : sequence of 3 floats
+            ``(x, y, l)`` (m).
+        variant : str
+            One of :data:`VARIANTS`.
+        initial_guess : Guess or Solution, optional
+            For the minimum-time solve (a solution of another variant of the same transfer
+            and intervals serves).
+        **limits
+            ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
+            ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+
+        Returns
+        -------
+        Crane3DResult
+        """
+        require_choice("variant", variant, VARIANTS)
+        spec = crane3d_spec(start=start, target=target, **limits)
+        return self._solve_spec(spec, variant, initial_guess)
+
+    def _solve_spec(self, spec: Crane3DSpec, variant: str,
+                    initial_guess: Guess | Solution | None) -> Crane3DResult:
+        first = self.minimum_time(spec, variant, initial_guess=initial_guess)
+        return self._finish(spec, variant, first)
+
+    def _finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
+        reported, refined, effort_status = first, False, None
+        if self.minimise_effort and first.success:
+            second = self.minimum_effort(spec, variant, first)
+            effort_status = second.status.status
+            if second.success:
+                reported, refined = second, True
+        return _analyse(spec, variant, first, reported, refined, effort_status, self.points)
+
+    def compare(self, *, start: Sequence[float], target: Sequence[float],
+                variants: Sequence[str] = VARIANTS, **limits: Any) -> Crane3DComparison:
+        """Solve the unconstrained variant and the requested constrained ones, and compare.
+
+        The braking variant starts from the unconstrained solution; the consistent one from
+        the default guess. A constrained variant faster than the unconstrained one by more
+        than :data:`TIME_TOLERANCE` (relative) triggers a re-solve of the unconstrained problem
+        from it (:attr:`Crane3DComparison.unconstrained_resolved_from`).
+        """
+        chosen = list(dict.fromkeys(["unconstrained", *variants]))
+        for name in chosen:
+            require_choice("variants", name, VARIANTS)
+        spec = crane3d_spec(start=start, target=target, **limits)
+        firsts = {"unconstrained": self.minimum_time(spec, "unconstrained")}
+        for name in chosen[1:]:
+            guess = firsts["unconstrained"] if name == "lyapunov-braking" else None
+            if guess is not None and not guess.success:
+                guess = None
+            firsts[name] = self.minimum_time(spec, name, initial_guess=guess)
+        resolved = None
+        for name in chosen[1:]:
+            faster = firsts[name].final_time < firsts["unconstrained"].final_time
+            if firsts[name].success and faster:
+                again = self.minimum_time(spec, "unconstrained", initial_guess=firsts[name])
+                if again.success and again.final_time < firsts["unconstrained"].final_time:
+                    firsts["unconstrained"], resolved = again, name
+        ordered = [v for v in VARIANTS if v in chosen]
+        results = tuple(self._finish(spec, v, firsts[v]) for v in ordered)
+        return Crane3DComparison(results, resolved)
+
+
+def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
+                   variant: str = "unconstrained", intervals: int = 100, substeps: int = 2,
+                   minimise_effort: bool = True, options: SolverOptions | None = None,
+                   **limits: Any) -> Crane3DResult:
+    """Build, solve and check one variant; see :class:`Crane3DSolver` and
+    :func:`crane3d_spec` for the arguments."""
+    require_choice("variant", variant, VARIANTS)
+    spec = crane3d_spec(start=start, target=target, **limits)
+    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
+                            minimise_effort=minimise_effort)
+    return solver._solve_spec(spec, variant, None)
+
+
+def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
+                      variants: Sequence[str] = VARIANTS, intervals: int = 100,
+                      substeps: int = 2, minimise_effort: bool = True,
+                      options: SolverOptions | None = None,
+                      **limits: Any) -> Crane3DComparison:
+    """Solve and compare variants of one transfer; see :meth:`Crane3DSolver.compare`."""
+    crane3d_spec(start=start, target=target, **limits)  # every check before any build
+    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
+                            minimise_effort=minimise_effort)
+    return solver.compare(start=start, target=target, variants=variants, **limits)
+
+

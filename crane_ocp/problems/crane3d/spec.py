@@ -1,0 +1,312 @@
+"""The 3D transfer's inputs: the variants, tolerances, rest states and the validated
+:class:`Crane3DSpec` (:func:`crane3d_spec` checks every number once, before any solve)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.errors import (
+    InfeasibleProblemError,
+    InvalidParameterError,
+    require_finite,
+    require_positive,
+)
+from crane_ocp.lyapunov import MOTOR_AXES
+from crane_ocp.problems import _models
+
+__all__ = [
+    "VARIANTS",
+    "LINK_MODES",
+    "TIME_TOLERANCE",
+    "EFFORT_TIME_SLACK",
+    "CHECK_TOLERANCE",
+    "TERMINAL_TOLERANCE",
+    "Crane3DSpec",
+    "crane3d_spec",
+    "crane_state",
+    "spherical_state",
+]
+
+
+#: The transfer variants of issue 5, in report order.
+VARIANTS: tuple[str, ...] = ("unconstrained", "lyapunov-braking", "lyapunov-consistent")
+
+#: Acceleration bounds of the pendulum link: ``|x''| <= a_max`` or ``0 <= x'' <= a_max``.
+LINK_MODES: tuple[str, ...] = ("bang-bang", "bang-off-bang")
+
+_AXIS_NAMES = tuple(axis.name for axis in MOTOR_AXES)
+_POSITION_STATES = ("trolley_position", "girder_position", "rope_length")
+_SPEED_STATES = tuple(axis.speed_state for axis in MOTOR_AXES)
+_VOLTAGES = tuple(axis.voltage_input for axis in MOTOR_AXES)
+_STAGE_NAMES = {
+    "unconstrained": ("first", "second"),
+    "lyapunov-braking": ("drive", "braking"),
+    "lyapunov-consistent": ("accelerating", "braking"),
+}
+# Motor requirement per stage: None, "brake" (x_v x_v' <= 0) or "accelerate" (x_v x_v' >= 0).
+_REQUIREMENTS = {
+    "unconstrained": (None, None),
+    "lyapunov-braking": (None, "brake"),
+    "lyapunov-consistent": ("accelerate", "brake"),
+}
+#: Relative tolerance on final times when variants are compared (IPOPT's accuracy on T).
+TIME_TOLERANCE = 1e-7
+#: Relative slack on the total time of the minimum-effort solve (step 2).
+EFFORT_TIME_SLACK = 1e-6
+#: CVODES tolerances (absolute and relative) of the re-simulations that check a result.
+CHECK_TOLERANCE = 1e-14
+#: Largest terminal error after re-simulation on (16) for a result to count as a success:
+#: positions and rope length (m), speeds (m/s). The RK4 grid meets it by orders of magnitude
+#: (about 1e-6 at N = 100); a grid whose intervals are long against the motor time constants
+#: (RK4 unstable for ``h > 2.8 tau``) misses it, and the result then reports failure.
+TERMINAL_TOLERANCE = {"position_m": 1e-3, "speed_m_s": 1e-3}
+
+
+def _drive_constants(parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    model = _models.crane()
+
+    def column(field_name: str) -> np.ndarray:
+        return np.array([parameters[model.parameter_index(getattr(axis, field_name))]
+                         for axis in MOTOR_AXES])
+
+    return column("radius"), column("gain"), column("time_constant")
+
+
+
+
+# ------------------------------------------------------------------------- states
+def crane_state(position: Sequence[float]) -> dict[str, float]:
+    """State of (16) at rest at ``(x, y, l)`` with the load hanging still, by state name.
+
+    Parameters
+    ----------
+    position : sequence of 3 floats
+        Trolley position x (m), girder position y (m), rope length l (m, > 0).
+
+    Returns
+    -------
+    dict of str to float
+    """
+    x, y, length = _triple("position", position)
+    require_positive("position[2] (rope length)", length)
+    return {"trolley_position": x, "trolley_speed": 0.0, "girder_position": y,
+            "girder_speed": 0.0, "rope_length": length, "rope_speed": 0.0,
+            "load_x": x, "load_x_speed": 0.0, "load_y": y, "load_y_speed": 0.0}
+
+
+def spherical_state(state: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Map a state of :func:`~crane_ocp.models.overhead_crane` to one of
+    :func:`~crane_ocp.models.spherical_crane`.
+
+    The drive states are copied; the load, given by its horizontal offsets
+    ``X - x, Y - y`` and their rates in (16), is put on the sphere of radius ``l`` below the
+    suspension point (rope taut) with the same horizontal position and horizontal velocity::
+
+        theta_y  = asin((Y - y) / l)
+        theta_x  = atan2(X - x, sqrt(l^2 - (X - x)^2 - (Y - y)^2))
+        theta_y' = (Y' - y' - l' sin(theta_y)) / (l cos(theta_y))
+        theta_x' = (X' - x' - l' sin(theta_x) cos(theta_y) + l sin(theta_x) sin(theta_y)
+                    theta_y') / (l cos(theta_x) cos(theta_y))
+
+    (the inverse of the load-velocity expressions of the spherical model).
+
+    Parameters
+    ----------
+    state : array_like, shape (10,)
+        ``[x, x', y, y', l, l', X, X', Y, Y']`` (m, m/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (10,)
+        ``[x, x', y, y', l, l', theta_x, theta_x', theta_y, theta_y']`` (m, m/s, rad, rad/s).
+    """
+    values = np.asarray(state, dtype=float).ravel()
+    if values.size != 10 or not np.all(np.isfinite(values)):
+        raise InvalidParameterError("state", "must be 10 finite numbers of (16)", values.tolist())
+    x, vx, y, vy, length, vl, load_x, load_vx, load_y, load_vy = values
+    if not length > 0:
+        raise InvalidParameterError("state[4] (rope length)", "must be > 0 m", length)
+    dx, dy = load_x - x, load_y - y
+    if math.hypot(dx, dy) >= length:
+        raise InvalidParameterError("state", "the load is farther from the suspension point "
+                                    "than the rope length", math.hypot(dx, dy))
+    theta_y = math.asin(dy / length)
+    theta_x = math.atan2(dx, math.sqrt(length**2 - dx**2 - dy**2))
+    sx, cx, sy, cy = math.sin(theta_x), math.cos(theta_x), math.sin(theta_y), math.cos(theta_y)
+    rate_y = (load_vy - vy - vl * sy) / (length * cy)
+    rate_x = (load_vx - vx - vl * sx * cy + length * sx * sy * rate_y) / (length * cx * cy)
+    return np.array([x, vx, y, vy, length, vl, theta_x, rate_x, theta_y, rate_y])
+
+
+def _triple(name: str, values: Any) -> tuple[float, float, float]:
+    try:
+        items = list(values)
+    except TypeError:
+        raise InvalidParameterError(name, "must be 3 numbers", values) from None
+    if len(items) != 3:
+        raise InvalidParameterError(name, "must be 3 numbers", values)
+    a, b, c = (require_finite(f"{name}[{i}]", v) for i, v in enumerate(items))
+    return a, b, c
+
+
+def _per_axis(name: str, value: Any, *, optional: bool) -> tuple[float | None, ...]:
+    """A positive limit for every axis from a number or 3 entries (``None`` = no limit)."""
+    if value is None:
+        if optional:
+            return (None, None, None)
+        raise InvalidParameterError(name, "is required", value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        items: list[Any] = [value] * 3
+    else:
+        try:
+            items = list(value)
+        except TypeError:
+            raise InvalidParameterError(name, "must be a number or 3 numbers", value) from None
+        if len(items) != 3:
+            raise InvalidParameterError(name, "must be a number or 3 numbers (trolley, girder, "
+                                        "hoist)", value)
+    out: list[float | None] = []
+    for axis, item in zip(_AXIS_NAMES, items, strict=True):
+        if item is None and optional:
+            out.append(None)
+        else:
+            out.append(require_positive(f"{name}[{axis}]", item))
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------- specs
+@dataclass(frozen=True)
+class Crane3DSpec:
+    """A validated 3D transfer, in SI units.
+
+    Build it with :func:`crane3d_spec`, which checks every number before any solve.
+
+    Attributes
+    ----------
+    start, target : tuple of 3 floats
+        ``(x, y, l)``: trolley position (m), girder position (m), rope length (m).
+    voltage_limits : tuple of 3 floats
+        ``|u_v| <= U_v`` (V), trolley, girder, hoist.
+    speed_limits, acceleration_limits : tuple of 3 (float or None)
+        ``|x_v'| <= s_v`` (m/s) at the nodes, ``|x_v''| <= a_v`` (m/s^2) as a path constraint;
+        ``None`` for none. Both hold on whole intervals: under a constant voltage the speed is
+        monotone and the acceleration decays in magnitude.
+    rope_length_bounds : tuple of 2 floats
+        ``lower <= l <= upper`` (m) at the nodes.
+    parameters : mapping of str to float
+        Overrides of :func:`~crane_ocp.models.overhead_crane` parameters.
+    parameter_vector : numpy.ndarray
+        The full, validated parameter vector.
+    """
+
+    start: tuple[float, float, float]
+    target: tuple[float, float, float]
+    voltage_limits: tuple[float, float, float]
+    speed_limits: tuple[float | None, float | None, float | None]
+    acceleration_limits: tuple[float | None, float | None, float | None]
+    rope_length_bounds: tuple[float, float]
+    parameters: Mapping[str, float]
+    parameter_vector: np.ndarray = field(repr=False, compare=False)
+
+    @property
+    def displacements(self) -> np.ndarray:
+        """``target - start`` per axis (m)."""
+        return np.subtract(self.target, self.start)
+
+    @property
+    def directions(self) -> tuple[int, int, int]:
+        """Sign of every axis' displacement (+1, -1 or 0)."""
+        a, b, c = (int(np.sign(d)) for d in self.displacements)
+        return a, b, c
+
+    def time_guess(self) -> float:
+        """A rough minimum time (s): the slowest axis at full speed plus a quarter period."""
+        radius, gain, tau = _drive_constants(self.parameter_vector)
+        gravity = float(self.parameter_vector[_models.crane().parameter_index("gravity")])
+        times = []
+        for j, distance in enumerate(np.abs(self.displacements)):
+            speed = radius[j] * gain[j] * self.voltage_limits[j]
+            if self.speed_limits[j] is not None:
+                speed = min(speed, self.speed_limits[j])
+            extra = 2.0 * tau[j]
+            if self.acceleration_limits[j] is not None:
+                extra += speed / self.acceleration_limits[j]
+            times.append(distance / speed + extra)
+        period = 2 * math.pi * math.sqrt(max(self.start[2], self.target[2]) / gravity)
+        return max(times) + 0.25 * period
+
+
+def crane3d_spec(
+    *,
+    start: Sequence[float],
+    target: Sequence[float],
+    voltage_limits: float | Sequence[float] = 10.0,
+    speed_limits: float | Sequence[float | None] | None = None,
+    acceleration_limits: float | Sequence[float | None] | None = None,
+    rope_length_bounds: Sequence[float] = (1.0, math.inf),
+    parameters: Mapping[str, float] | None = None,
+) -> Crane3DSpec:
+    """Validate a 3D transfer; every rule is checked here, before any solver runs.
+
+    Parameters
+    ----------
+    start, target : sequence of 3 floats
+        ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
+    voltage_limits : float or 3 floats
+        Motor voltage bounds ``|u| <= U`` (V), > 0.
+    speed_limits : float or 3 (float or None), optional
+        Drive speed bounds (m/s), > 0.
+    acceleration_limits : float or 3 (float or None), optional
+        Drive acceleration bounds (m/s^2), > 0.
+    rope_length_bounds : 2 floats
+        ``0 < lower < upper`` (m); ``upper`` may be ``inf``. Both rope lengths must lie inside.
+    parameters : mapping, optional
+        :func:`~crane_ocp.models.overhead_crane` parameters by name (radius m, gain rad/(s V),
+        time constant s, gravity m/s^2; each > 0).
+
+    Returns
+    -------
+    Crane3DSpec
+
+    Raises
+    ------
+    InvalidParameterError
+        NaN or infinite positions, non-positive limits, radii, gains, time constants or
+        gravity, unknown parameter names, a target equal to the start.
+    InfeasibleProblemError
+        A rope length outside ``rope_length_bounds`` (the target cannot be reached).
+    """
+    x0 = _triple("start", start)
+    x1 = _triple("target", target)
+    try:
+        lower, upper = (float(v) for v in rope_length_bounds)
+    except (TypeError, ValueError):
+        raise InvalidParameterError("rope_length_bounds", "must be 2 numbers (m)",
+                                    rope_length_bounds) from None
+    require_positive("rope_length_bounds[0]", lower)
+    if math.isnan(upper) or not upper > lower:
+        raise InvalidParameterError("rope_length_bounds[1]", f"must be > lower = {lower:g} m",
+                                    upper)
+    for label, point in (("start", x0), ("target", x1)):
+        require_positive(f"{label}[2] (rope length)", point[2])
+        if not lower <= point[2] <= upper:
+            raise InfeasibleProblemError(
+                f"{label}[2] (rope length)",
+                f"outside rope_length_bounds [{lower:g}, {upper:g}] m: unreachable", point[2])
+    if x0 == x1:
+        raise InvalidParameterError("target", "equals the start: there is nothing to move", x1)
+    volts = _per_axis("voltage_limits", voltage_limits, optional=False)
+    speeds = _per_axis("speed_limits", speed_limits, optional=True)
+    accelerations = _per_axis("acceleration_limits", acceleration_limits, optional=True)
+    given = dict(parameters or {})
+    vector = _models.crane().parameter_values(given)
+    vector.setflags(write=False)
+    return Crane3DSpec(x0, x1, volts, speeds, accelerations,  # type: ignore[arg-type]
+                        (lower, upper), given, vector)
+
+
