@@ -14,8 +14,10 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from crane_ocp.errors import InvalidParameterError, require_positive
-from crane_ocp.models import GRAVITY
+import numpy as np
+
+from crane_ocp.errors import InvalidParameterError, require_integer, require_positive
+from crane_ocp.models import GRAVITY, hoisting_pendulum
 from crane_ocp.patterns import (
     DOUBLE_STAGE_READINGS,
     BangBang,
@@ -27,6 +29,7 @@ from crane_ocp.patterns import (
     Trapezoidal,
     VelocityPattern,
 )
+from crane_ocp.simulate import PiecewiseConstant, linear_sway_response, simulate
 
 __all__ = [
     "PAPER_SOURCE",
@@ -42,6 +45,8 @@ __all__ = [
     "table1_rows",
     "table1_json",
     "format_table1",
+    "sway_history",
+    "phase_arcs",
 ]
 
 #: Where the published numbers come from.
@@ -375,3 +380,89 @@ def format_table1(rows: list[Table1Row] | None = None) -> str:
     if notes:
         lines += ["", "Notes:"] + [f"[{i}] {note}" for i, note in enumerate(notes, start=1)]
     return "\n".join(lines)
+
+
+# ------------------------------------------------------- the patterns' sway, for the figures
+def _with_cruise(profile: PiecewiseConstant, end: float) -> PiecewiseConstant:
+    extra = end - profile.total_duration
+    if extra <= 0.0:
+        return profile
+    return profile.then(PiecewiseConstant([extra], [0.0]))
+
+
+def sway_history(
+    pattern: VelocityPattern, end_time: float, samples: int = 600
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sway angle (rad) of ``pattern`` from rest until ``end_time`` (s), cruising afterwards.
+
+    Constant rope: eq. (1), exact. :class:`~crane_ocp.patterns.DoubleStage`: the time-varying
+    model (25) with ``l = a + b t`` by CVODES (``end_time`` is capped at the hoist's end).
+
+    Returns
+    -------
+    time : numpy.ndarray
+        (s)
+    sway_angle : numpy.ndarray
+        (rad)
+    """
+    end = require_positive("end_time", end_time)
+    if isinstance(pattern, ConstantRopePattern):
+        time = np.linspace(0.0, max(end, pattern.acceleration_time), int(samples))
+        profile = _with_cruise(pattern.profile, time[-1])
+        states = linear_sway_response(profile, time, pattern.rope_length, pattern.gravity)
+        return time, states[2]
+    if isinstance(pattern, DoubleStage):
+        end = min(max(end, pattern.acceleration_time), pattern.hoisting_duration)
+        profile = _with_cruise(pattern.profile, end)
+        levels = np.vstack([profile.values, np.zeros_like(profile.values)])
+        two = PiecewiseConstant(profile.durations, levels)
+        model = hoisting_pendulum()
+        per_arc = max(int(samples) // max(profile.durations.size, 1), 2)
+        trajectory = simulate(
+            model,
+            two,
+            [0.0, 0.0, pattern.initial_rope_length, pattern.hoist_rate, 0.0, 0.0],
+            model.parameter_values(gravity=pattern.gravity),
+            points_per_arc=per_arc,
+        )
+        return trajectory.time, trajectory.state("sway_angle")
+    raise InvalidParameterError("pattern", "must be a VelocityPattern", type(pattern))
+
+
+def phase_arcs(profile: PiecewiseConstant, rope_length: float, gravity: float = GRAVITY,
+               samples_per_arc: int = 200) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
+    """The linear pendulum's response (eq. (1), exact) on every arc of an acceleration profile,
+    from rest: the circles of the phase plane (Hong et al. Fig. 6 and Fig. 7).
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2), one row.
+    rope_length : float
+        l (m), > 0.
+    gravity : float
+        g (m/s^2), > 0.
+    samples_per_arc : int
+        Time points per arc, >= 2.
+
+    Returns
+    -------
+    list of (int, float, numpy.ndarray, numpy.ndarray)
+        Per arc of positive duration: its index in ``profile``, its acceleration (m/s^2), the
+        times (s) and the states ``(position, speed, sway_angle, sway_rate)`` there,
+        shape (4, samples_per_arc).
+    """
+    length = require_positive("rope_length", rope_length)
+    g = require_positive("gravity", gravity)
+    samples = require_integer("samples_per_arc", max(int(samples_per_arc), 2), minimum=2)
+    boundaries = profile.boundaries
+    levels = profile.values[0]
+    out = []
+    for arc, (start, end) in enumerate(zip(boundaries[:-1], boundaries[1:], strict=True)):
+        if end <= start:
+            continue
+        time = np.linspace(start, end, samples)
+        out.append((arc, float(levels[arc]), time,
+                    linear_sway_response(profile, time, length, g)))
+    return out
+

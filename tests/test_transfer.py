@@ -164,6 +164,15 @@ def test_residual_sway_on_both_models_against_an_independent_integration(solver)
     amplitude = math.hypot(x[2], x[3] / math.sqrt(G / l))
     assert result.residual_sway_nonlinear == pytest.approx(amplitude, abs=1e-8)
     assert result.residual_sway_nonlinear > 1e-4  # the swing of the optimum is not small
+    # The arrays the figure draws: the same nonlinear end state, and on the linear pendulum
+    # rest at D with the load still (the problem's final conditions).
+    np.testing.assert_allclose(result.nonlinear_response().states[:, -1], x, atol=1e-7)
+    responses = result.responses(points=50)
+    assert list(responses) == ["optimum"]
+    _, t, states = responses["optimum"]
+    assert t.shape == (50,) and states.shape == (4, 50)
+    assert t[-1] == pytest.approx(result.final_time, abs=1e-9)
+    np.testing.assert_allclose(states[:, -1], [50.0, 0.0, 0.0, 0.0], atol=1e-8)
 
 
 def test_baselines_and_penalties_for_the_paper_numbers():

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from crane_ocp.errors import CraneOCPError, SolverFailedError
+from crane_ocp.results import ResultStatus, Status
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
@@ -72,12 +73,11 @@ def outcome(command: str, success: bool, status: str, certified: bool | None = N
     """Exit code of a solving command, with the message on standard error: 1 when the solver
     failed or the refined solution's certificate did not pass, else 0."""
     if not success:
-        print(f"crane-ocp {command}: solver failed: {status}", file=sys.stderr)
+        words = f" ({status.message})" if isinstance(status, ResultStatus) else ""
+        print(f"crane-ocp {command}: solver failed: {status}{words}", file=sys.stderr)
         return 1
     if certified is False:
-        print(f"crane-ocp {command}: check failed: the refined solution does not pass its "
-              "certificate (minimum principle and terminal conditions): it may be a local "
-              "optimum, or the grid too coarse to show the structure; try more "
+        print(f"crane-ocp {command}: check failed: {Status.NOT_CERTIFIED.message}; try more "
               "--intervals", file=sys.stderr)
         return 1
     return 0

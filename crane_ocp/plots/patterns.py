@@ -16,61 +16,16 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError, require_positive
-from crane_ocp.models import GRAVITY, hoisting_pendulum
+from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import ConstantRopePattern, DoubleStage, VelocityPattern
 from crane_ocp.plots import save_figure
-from crane_ocp.simulate import PiecewiseConstant, linear_sway_response, simulate
+from crane_ocp.simulate import PiecewiseConstant
+from crane_ocp.table1 import phase_arcs, sway_history, table1_patterns
 
 __all__ = ["velocity_patterns_figure", "phase_plane_figure", "sway_history"]
 
 PathLike = str | os.PathLike[str]
 _LINE_STYLES = ("-", "--", "-.", ":")
-
-
-def _with_cruise(profile: PiecewiseConstant, end: float) -> PiecewiseConstant:
-    extra = end - profile.total_duration
-    if extra <= 0.0:
-        return profile
-    return profile.then(PiecewiseConstant([extra], [0.0]))
-
-
-def sway_history(
-    pattern: VelocityPattern, end_time: float, samples: int = 600
-) -> tuple[np.ndarray, np.ndarray]:
-    """Sway angle (rad) of ``pattern`` from rest until ``end_time`` (s), cruising afterwards.
-
-    Constant rope: eq. (1), exact. :class:`~crane_ocp.patterns.DoubleStage`: the time-varying
-    model (25) with ``l = a + b t`` by CVODES (``end_time`` is capped at the hoist's end).
-
-    Returns
-    -------
-    time : numpy.ndarray
-        (s)
-    sway_angle : numpy.ndarray
-        (rad)
-    """
-    end = require_positive("end_time", end_time)
-    if isinstance(pattern, ConstantRopePattern):
-        time = np.linspace(0.0, max(end, pattern.acceleration_time), int(samples))
-        profile = _with_cruise(pattern.profile, time[-1])
-        states = linear_sway_response(profile, time, pattern.rope_length, pattern.gravity)
-        return time, states[2]
-    if isinstance(pattern, DoubleStage):
-        end = min(max(end, pattern.acceleration_time), pattern.hoisting_duration)
-        profile = _with_cruise(pattern.profile, end)
-        levels = np.vstack([profile.values, np.zeros_like(profile.values)])
-        two = PiecewiseConstant(profile.durations, levels)
-        model = hoisting_pendulum()
-        per_arc = max(int(samples) // max(profile.durations.size, 1), 2)
-        trajectory = simulate(
-            model,
-            two,
-            [0.0, 0.0, pattern.initial_rope_length, pattern.hoist_rate, 0.0, 0.0],
-            model.parameter_values(gravity=pattern.gravity),
-            points_per_arc=per_arc,
-        )
-        return trajectory.time, trajectory.state("sway_angle")
-    raise InvalidParameterError("pattern", "must be a VelocityPattern", type(pattern))
 
 
 def _label(pattern: VelocityPattern) -> str:
@@ -102,8 +57,6 @@ def velocity_patterns_figure(
     matplotlib.figure.Figure
     """
     if patterns is None:
-        from crane_ocp.table1 import table1_patterns
-
         patterns = table1_patterns()
     groups: dict[str, list[VelocityPattern]] = {}
     for pattern in patterns:
@@ -158,7 +111,8 @@ def phase_plane_figure(
     ax: Axes | None = None,
     samples_per_arc: int = 200,
 ) -> Figure:
-    """Phase plane ``phi`` versus ``phi'/w`` of an acceleration profile (Fig. 6 and Fig. 7).
+    """Phase plane ``phi`` versus ``phi'/w`` of an acceleration profile (Fig. 6 and Fig. 7),
+    from :func:`crane_ocp.table1.phase_arcs`.
 
     On each arc of constant acceleration u the state turns clockwise on a circle about the
     arc centre ``(phi_c, 0)``, ``phi_c = -u/g`` (eq. (19)); the centres are marked with
@@ -203,16 +157,9 @@ def phase_plane_figure(
         ax = figure.subplots()
     else:
         figure = ax.figure
-    boundaries = profile.boundaries
-    levels = profile.values[0]
     colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     centres_seen: dict[float, str] = {}
-    for arc, (start, end) in enumerate(zip(boundaries[:-1], boundaries[1:], strict=True)):
-        if end <= start:
-            continue
-        time = np.linspace(start, end, max(int(samples_per_arc), 2))
-        states = linear_sway_response(profile, time, length, g)
-        level = float(levels[arc])
+    for arc, level, _, states in phase_arcs(profile, length, g, samples_per_arc):
         colour = centres_seen.setdefault(level, colours[len(centres_seen) % len(colours)])
         ax.plot(
             np.degrees(states[2]),
