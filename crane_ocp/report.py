@@ -429,7 +429,7 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
     hoist = hoisting_acceleration(initial_rope_length=l0, final_rope_length=l1,
                                   hoist_speed=_HOIST_SPEED_M_S, max_speed=speed,
                                   max_acceleration=accel, intervals=n_hoist)
-    timings.check("acceleration while hoisting", hoist.success, hoist.solution.status.status)
+    timings.check("acceleration while hoisting", hoist.success, hoist.status)
     _record(timings, f"acceleration while hoisting grid N={n_hoist}", hoist.grid)
     if hoist.refinement is not None:
         _record(timings, "acceleration while hoisting refinement", hoist.refinement.solution)
@@ -632,8 +632,7 @@ def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progre
         progress(f"link to the pendulum: Hong's {mode} acceleration on (16) (N = {n})")
         link = pendulum_link(mode=mode, rope_length=20.0, max_speed=TABLE1_MAX_SPEED,
                              max_acceleration=TABLE1_MAX_ACCELERATION, intervals=n)
-        timings.check(f"pendulum link {mode}", link.success,
-                      (link.refined or link.grid).status.status)
+        timings.check(f"pendulum link {mode}", link.success, link.status)
         _record(timings, f"pendulum link {mode} grid N={n}", link.grid)
         if link.refined is not None:
             _record(timings, f"pendulum link {mode} refinement", link.refined)

@@ -1,1 +1,20 @@
-"""Ready-made problems: Hong's acceleration, rest-to-rest transfers, the 3D crane."""
+"""Ready-made problems, one module per problem, each with a spec validated once and a result
+on :class:`crane_ocp.results.Result`.
+
+:mod:`~crane_ocp.problems.acceleration`
+    Hong's acceleration problem (:class:`~crane_ocp.problems.acceleration.AccelerationSpec`).
+:mod:`~crane_ocp.problems.transfer`
+    Rest-to-rest transfers with a constant rope, and robust to the rope length.
+:mod:`~crane_ocp.problems.sensitivity`
+    Models augmented with parameter sensitivities (the robust transfer's model).
+:mod:`~crane_ocp.problems.hoisting`
+    Transfers while hoisting.
+:mod:`~crane_ocp.problems.hoisting_acceleration`
+    Hong's hoisting case beside the double-stage pattern.
+:mod:`~crane_ocp.problems.ban_simulation`
+    Ban et al.'s Fig. 3/4 simulation with the Lyapunov motor constraints.
+:mod:`~crane_ocp.problems.crane3d`
+    Time-optimal 3D transfers and the link to the pendulum problem (a package).
+
+The models of all of them are built once per process (:mod:`crane_ocp.problems._models`).
+"""

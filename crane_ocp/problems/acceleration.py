@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from crane_ocp.errors import (
+    InvalidParameterError,
     ValidityError,
     require_choice,
     require_integer,
@@ -137,9 +138,15 @@ def acceleration_problem(
     Problem
     """
     spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
+    return _acceleration_problem(spec, intervals, model)
+
+
+def _acceleration_problem(spec: AccelerationSpec, intervals: int,
+                          model: Model | None) -> Problem:
     spec.require_resolution(intervals)
     l, v, a, g = spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity
-    omega = math.sqrt(g / l)
+    mode = spec.mode
+    omega = spec.omega
     guess = v / a + math.pi / omega  # the bang-off-bang time, an upper estimate
     lower = -a if mode == "bang-bang" else 0.0
     stage = Stage(
@@ -379,12 +386,32 @@ class AccelerationSolver:
         refine_structure: bool = True,
         warm_start: bool = False,
     ) -> AccelerationResult:
-        """Solve on the built NLP (new bounds and parameters, no rebuild), then refine."""
+        """Solve on the built NLP (new bounds and parameters, no rebuild), then refine.
+
+        Parameters
+        ----------
+        rope_length, max_speed, max_acceleration, gravity : float
+            See :class:`AccelerationSpec` (the mode is the solver's).
+        refine_structure : bool
+            Refine the switching structure (one stage per arc).
+        warm_start : bool
+            Start IPOPT from the last successful grid solution of this solver.
+
+        Returns
+        -------
+        AccelerationResult
+        """
         spec = AccelerationSpec(rope_length, max_speed, max_acceleration, self.mode, gravity)
+        return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start)
+
+    def solve_spec(self, spec: AccelerationSpec, *, refine_structure: bool = True,
+                   warm_start: bool = False) -> AccelerationResult:
+        """:meth:`solve` for a validated :class:`AccelerationSpec` of this solver's mode."""
+        if spec.mode != self.mode:
+            raise InvalidParameterError("spec.mode", f"must be the solver's mode {self.mode!r}",
+                                        spec.mode)
         l, v, a, g = spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity
-        problem = acceleration_problem(rope_length=l, max_speed=v, max_acceleration=a,
-                                       mode=self.mode, gravity=g, intervals=self.intervals,
-                                       model=self.transcribed.model)
+        problem = _acceleration_problem(spec, self.intervals, self.transcribed.model)
         guess = self._last if warm_start else None
         grid = self.transcribed.solve(problem=problem, initial_guess=guess,
                                       parameters={"rope_length": l, "gravity": g})
@@ -428,9 +455,25 @@ def solve_acceleration(
     """Build, solve and refine the acceleration problem once.
 
     See :class:`AccelerationSolver` to solve many cases on one built problem.
+
+    Parameters
+    ----------
+    rope_length, max_speed, max_acceleration, mode, gravity
+        See :class:`AccelerationSpec`.
+    intervals : int
+        Control intervals N.
+    refine_structure : bool
+        Refine the switching structure.
+    method : MultipleShooting, optional
+        See :class:`AccelerationSolver`.
+    options : SolverOptions, optional
+        IPOPT options.
+
+    Returns
+    -------
+    AccelerationResult
     """
-    AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
+    spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
+    spec.require_resolution(intervals)  # every rule before anything is built
     solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
-    return solver.solve(rope_length=rope_length, max_speed=max_speed,
-                        max_acceleration=max_acceleration, gravity=gravity,
-                        refine_structure=refine_structure)
+    return solver.solve_spec(spec, refine_structure=refine_structure)

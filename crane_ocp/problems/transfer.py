@@ -631,7 +631,9 @@ def __getattr__(name: str) -> Any:
     warnings.warn(f"crane_ocp.problems.transfer.{name} moved to {_MOVED[name]}.{name}",
                   DeprecationWarning, stacklevel=2)
     if _MOVED[name].endswith("hoisting_acceleration"):
-        from crane_ocp.problems import hoisting_acceleration as module
-    else:
-        from crane_ocp.problems import hoisting as module
-    return getattr(module, name)
+        from crane_ocp.problems import hoisting_acceleration
+
+        return getattr(hoisting_acceleration, name)
+    from crane_ocp.problems import hoisting
+
+    return getattr(hoisting, name)

@@ -175,10 +175,12 @@ class Crane3DSolver:
         """
         require_choice("variant", variant, VARIANTS)
         spec = crane3d_spec(start=start, target=target, **limits)
-        return self._solve_spec(spec, variant, initial_guess)
+        return self.solve_spec(spec, variant, initial_guess=initial_guess)
 
-    def _solve_spec(self, spec: Crane3DSpec, variant: str,
-                    initial_guess: Guess | Solution | None) -> Crane3DResult:
+    def solve_spec(self, spec: Crane3DSpec, variant: str = "unconstrained", *,
+                   initial_guess: Guess | Solution | None = None) -> Crane3DResult:
+        """:meth:`solve` for a validated :class:`Crane3DSpec`."""
+        require_choice("variant", variant, VARIANTS)
         first = self.minimum_time(spec, variant, initial_guess=initial_guess)
         return self._finish(spec, variant, first)
 
@@ -200,10 +202,14 @@ class Crane3DSolver:
         than :data:`TIME_TOLERANCE` (relative) triggers a re-solve of the unconstrained problem
         from it (:attr:`Crane3DComparison.unconstrained_resolved_from`).
         """
+        return self.compare_spec(crane3d_spec(start=start, target=target, **limits), variants)
+
+    def compare_spec(self, spec: Crane3DSpec,
+                     variants: Sequence[str] = VARIANTS) -> Crane3DComparison:
+        """:meth:`compare` for a validated :class:`Crane3DSpec`."""
         chosen = list(dict.fromkeys(["unconstrained", *variants]))
         for name in chosen:
             require_choice("variants", name, VARIANTS)
-        spec = crane3d_spec(start=start, target=target, **limits)
         firsts = {"unconstrained": self.minimum_time(spec, "unconstrained")}
         for name in chosen[1:]:
             guess = firsts["unconstrained"] if name == "lyapunov-braking" else None
@@ -232,7 +238,7 @@ def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
     spec = crane3d_spec(start=start, target=target, **limits)
     solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
                             minimise_effort=minimise_effort)
-    return solver._solve_spec(spec, variant, None)
+    return solver.solve_spec(spec, variant)
 
 
 def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
@@ -241,9 +247,11 @@ def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
                       options: SolverOptions | None = None,
                       **limits: Any) -> Crane3DComparison:
     """Solve and compare variants of one transfer; see :meth:`Crane3DSolver.compare`."""
-    crane3d_spec(start=start, target=target, **limits)  # every check before any build
+    spec = crane3d_spec(start=start, target=target, **limits)  # every check before any build
+    for name in variants:
+        require_choice("variants", name, VARIANTS)
     solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
                             minimise_effort=minimise_effort)
-    return solver.compare(start=start, target=target, variants=variants, **limits)
+    return solver.compare_spec(spec, variants)
 
 
