@@ -111,7 +111,7 @@ def test_every_module_has_a_layer():
 
 
 def test_no_module_imports_from_a_later_layer():
-    upward = []
+    upward: set[str] = set()
     for module in MODULES:
         own = layer(module)
         if own is None:
@@ -119,9 +119,9 @@ def test_no_module_imports_from_a_later_layer():
         for target, line, _ in imports(module):
             other = layer(target)
             if other is None or other > own:
-                upward.append(f"{MODULES[module].relative_to(ROOT.parent)}:{line} {module} "
-                              f"(layer {LAYERS[own][0]}) imports {target}")
-    assert not upward, "imports against the layers:\n" + "\n".join(upward)
+                upward.add(f"{MODULES[module].relative_to(ROOT.parent)}:{line} {module} "
+                           f"(layer {LAYERS[own][0]}) imports {target}")
+    assert not upward, "imports against the layers:\n" + "\n".join(sorted(upward))
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
