@@ -351,3 +351,26 @@ def test_an_optimal_grid_that_misses_the_target_is_reported_as_failed(capsys):
                  "--variant", "unconstrained", "--intervals", "20"])
     assert code == 1
     assert "Inaccurate_Discretisation" in capsys.readouterr().err
+
+
+def test_the_histories_the_figure_draws(comparison):
+    """The swing and V histories of a result: their extremes are the reported maxima, and V
+    is Ban et al.'s (28) evaluated independently by CasADi on the trajectory's states."""
+    import casadi as ca
+
+    from crane_ocp.lyapunov import lyapunov_function
+
+    for result in comparison.results:
+        swing = result.swing_histories()
+        assert swing["small"].shape == result.trajectory.time.shape
+        assert swing["nonlinear"].shape == result.spherical_trajectory.time.shape
+        assert float(np.max(swing["small"])) == pytest.approx(
+            max(result.swing["max_small"], result.swing["residual_small"]), abs=1e-15)
+        assert float(np.max(swing["nonlinear"])) == pytest.approx(
+            max(result.swing["max_nonlinear"], result.swing["residual_nonlinear"]), abs=1e-15)
+        model = result.trajectory.model
+        v = ca.Function("v", [model.x], [lyapunov_function(model)])
+        expected = np.asarray(v(result.trajectory.states), dtype=float).ravel()
+        np.testing.assert_allclose(result.lyapunov_history(), expected, rtol=1e-14,
+                                   atol=1e-15)
+        assert result.lyapunov_history()[0] == 0.0  # from rest

@@ -16,7 +16,6 @@ from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.plots import save_figure
-from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d import (
     Crane3DComparison,
     Crane3DResult,
@@ -82,13 +81,12 @@ def transfer_figure(
         for name, state, dash in _AXES:
             grid[1, 0].plot(trajectory.time, trajectory.state(state), color=colour,
                             linestyle=dash, label=f"{name}, {r.variant}")
-        grid[1, 1].plot(trajectory.time, np.degrees(swing_angle(trajectory)), color=colour,
+        swing = r.swing_histories()
+        grid[1, 1].plot(trajectory.time, np.degrees(swing["small"]), color=colour,
                         label=f"{r.variant}, (16)")
-        grid[1, 1].plot(spherical.time, np.degrees(swing_angle(spherical)), color=colour,
+        grid[1, 1].plot(spherical.time, np.degrees(swing["nonlinear"]), color=colour,
                         linestyle=":", label=f"{r.variant}, spherical")
-        speeds = np.vstack([trajectory.state(s) for _, s, _ in _AXES])
-        grid[1, 2].plot(trajectory.time, 0.5 * np.sum(speeds**2, axis=0), color=colour,
-                        label=r.variant)
+        grid[1, 2].plot(trajectory.time, r.lyapunov_history(), color=colour, label=r.variant)
         boundary = r.stage_durations[0]
         for axis in grid.ravel():
             axis.axvline(boundary, color=colour, linestyle="--", linewidth=0.8, alpha=0.6)

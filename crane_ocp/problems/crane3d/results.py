@@ -8,10 +8,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from crane_ocp.errors import require_choice
 from crane_ocp.lyapunov import shortest_time_constant
+from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d.spec import (
     _AXIS_NAMES,
+    _SPEED_STATES,
     _STAGE_NAMES,
     TERMINAL_TOLERANCE,
     TIME_TOLERANCE,
@@ -177,6 +181,23 @@ class Crane3DResult(Result):
             f"{error['speed_m_s']:.1e} m/s, tolerance {TERMINAL_TOLERANCE['position_m']:g}:"
             f" intervals up to {longest:.3g} s long against a motor time constant of "
             f"{tau:g} s; use more intervals)")
+
+    def swing_histories(self) -> dict[str, np.ndarray]:
+        """Total swing angle (rad) at the points of :attr:`trajectory` (``"small"``, on (16))
+        and of :attr:`spherical_trajectory` (``"nonlinear"``), transfer and free period.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        """
+        return {"small": swing_angle(self.trajectory),
+                "nonlinear": swing_angle(self.spherical_trajectory)}
+
+    def lyapunov_history(self) -> np.ndarray:
+        """``V = (x2^2 + x4^2 + x6^2) / 2`` (28) (m^2/s^2), the motor speeds' energy, at the
+        points of :attr:`trajectory`."""
+        speeds = np.vstack([self.trajectory.state(name) for name in _SPEED_STATES])
+        return 0.5 * np.sum(speeds**2, axis=0)
 
     @property
     def final_time(self) -> float:
