@@ -52,6 +52,7 @@ import math
 import os
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.pool import ThreadPool
@@ -369,13 +370,34 @@ class SweepResult:
         path.write_text(json.dumps(self.as_dict(), indent=2))
         return path
 
-    def write(self, directory: str | Path, *, stem: str = "sweep") -> dict[str, Path]:
+    def write(self, directory: str | Path, *, stem: str = "sweep",
+              plots: bool | None = None) -> dict[str, Path]:
         """Write ``<stem>.csv`` and ``<stem>.json`` into ``directory``; returns the paths by
         kind (``"csv"``, ``"json"``).
 
         The figures are drawn by :func:`crane_ocp.plots.transfer.write_sweep_figures` (this
         module computes, the plots draw).
+
+        Parameters
+        ----------
+        directory : str or Path
+        stem : str
+            File name stem.
+        plots : bool, optional
+            Deprecated: this method no longer draws. ``False`` is accepted with a
+            :class:`DeprecationWarning`; ``True`` is refused (use ``write_sweep_figures``).
+
+        Returns
+        -------
+        dict of str to Path
         """
+        if plots is not None:
+            if plots:
+                raise InvalidParameterError(
+                    "plots", "SweepResult.write no longer draws figures: call "
+                    "crane_ocp.plots.transfer.write_sweep_figures(result, directory)", plots)
+            warnings.warn("SweepResult.write(plots=False) is deprecated: it never draws now",
+                          DeprecationWarning, stacklevel=2)
         directory = Path(directory)
         return {"csv": self.write_csv(directory / f"{stem}.csv"),
                 "json": self.write_json(directory / f"{stem}.json")}

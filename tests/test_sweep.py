@@ -101,6 +101,11 @@ def test_files_are_written(serial, tmp_path):
     for key in ("times", "angles"):
         assert paths[key].stat().st_size > 10_000
     np.testing.assert_allclose(result.column("rope_length"), LENGTHS)
+    # the data files alone; the old keyword is deprecated, and refused where it would draw
+    with pytest.warns(DeprecationWarning):
+        assert set(result.write(tmp_path / "data", plots=False)) == {"csv", "json"}
+    with pytest.raises(errors.InvalidParameterError, match="write_sweep_figures"):
+        result.write(tmp_path, plots=True)
 
 
 @pytest.mark.parametrize(
