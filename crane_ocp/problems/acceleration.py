@@ -301,8 +301,8 @@ class AccelerationResult(Result):
             "eta_rad": abs(numeric.eta - a.eta),  # type: ignore[operator]
         }
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (the ``crane-ocp accel --json`` output)."""
+    def _payload(self) -> dict[str, Any]:
+        """The ``crane-ocp accel --json`` output beside success, status, certified."""
         analytic: dict[str, Any]
         if self.analytic is None:
             analytic = {"available": False, "reason": self.analytic_reason,
@@ -318,7 +318,6 @@ class AccelerationResult(Result):
             "rope_length_m": self.rope_length,
             "max_speed_m_s": self.max_speed,
             "max_acceleration_m_s2": self.max_acceleration,
-            **self._status_dict(),
             "analytic": analytic,
             "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
             "refined": None,

@@ -314,8 +314,8 @@ class HoistingTransferResult(RefinedResult):
         return tuple(float(edges[k + 1]) for k in range(levels.size - 1)
                      if np.sign(levels[k]) != np.sign(levels[k + 1]))
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (``crane-ocp transfer --hoist-to ... --json``)."""
+    def _payload(self) -> dict[str, Any]:
+        """The ``crane-ocp transfer --hoist-to ... --json`` output, beside the status entries."""
         table = {}
         for name, row in self.baselines.items():
             row = dict(row)
@@ -332,7 +332,6 @@ class HoistingTransferResult(RefinedResult):
             "max_acceleration_m_s2": self.max_acceleration,
             "max_hoist_speed_m_s": self.max_hoist_speed,
             "max_hoist_acceleration_m_s2": self.max_hoist_acceleration,
-            **self._status_dict(),
             "final_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "residual_sway_deg": math.degrees(self.residual_sway),

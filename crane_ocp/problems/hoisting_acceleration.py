@@ -160,8 +160,8 @@ class HoistingAccelerationResult(RefinedResult):
         """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
         return _profile(self.solution)
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (``crane-ocp transfer --hoist-accel ... --json``)."""
+    def _payload(self) -> dict[str, Any]:
+        """Its entries in :meth:`as_dict` (beside success, status, certified)."""
         pattern: dict[str, Any] = {"available": False, "reason": self.double_stage_reason}
         if self.double_stage is not None:
             ds = self.double_stage
@@ -186,7 +186,6 @@ class HoistingAccelerationResult(RefinedResult):
             "hoist_speed_m_s": self.hoist_speed,
             "max_speed_m_s": self.max_speed,
             "max_acceleration_m_s2": self.max_acceleration,
-            **self._status_dict(),
             "optimal_acceleration_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "residual_sway_deg": math.degrees(self.residual_sway),

@@ -398,7 +398,6 @@ class TransferResult(RefinedResult):
 
     def _core(self) -> dict[str, Any]:
         return {
-            **self._status_dict(),
             "final_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "sequence": self.sequence,
@@ -415,8 +414,8 @@ class TransferResult(RefinedResult):
             },
         }
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (the ``crane-ocp transfer --json`` output)."""
+    def _payload(self) -> dict[str, Any]:
+        """The ``crane-ocp transfer --json`` output beside success, status, certified."""
         out: dict[str, Any] = {
             "problem": "transfer",
             "distance_m": self.distance,
@@ -435,6 +434,7 @@ class TransferResult(RefinedResult):
             error = self.rope_length_error or 0.0
             curves = self.sensitivity(np.linspace(-error, error, 41)) if error > 0 else {}
             out["robust"] = {
+                **variant._status_dict(),
                 **variant._core(),
                 "penalty_percent": 100.0 * (variant.final_time / self.final_time - 1.0),
                 "rope_length_error": error,

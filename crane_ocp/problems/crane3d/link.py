@@ -176,8 +176,8 @@ class PendulumLink(Result):
     def _solves(self) -> tuple[Solution, ...]:
         return (self.grid,) if self.refined is None else (self.grid, self.refined)
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary."""
+    def _payload(self) -> dict[str, Any]:
+        """Its entries in :meth:`as_dict` (beside success, status, certified)."""
         def arcs(items: Sequence[LinkArc]) -> list[dict[str, Any]]:
             return [{"label": a.label, "start_s": a.start, "end_s": a.end} for a in items]
 
@@ -186,7 +186,7 @@ class PendulumLink(Result):
             "mode": self.mode, "rope_length_m": self.rope_length,
             "max_speed_m_s": self.max_speed, "max_acceleration_m_s2": self.max_acceleration,
             "voltage_limit_V": self.voltage_limit, "time_constant_s": self.time_constant,
-            "voltage_binds": self.voltage_binds, **self._status_dict(),
+            "voltage_binds": self.voltage_binds,
             "hong": None if self.hong is None else {
                 "xi_rad": self.hong[0], "eta_rad": self.hong[1],
                 "final_time_s": self.hong_final_time},

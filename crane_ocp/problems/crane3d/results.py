@@ -221,12 +221,20 @@ class Crane3DResult(Result):
         ----------
         reference : Crane3DResult, optional
             The unconstrained result; adds ``time_cost_s`` and ``time_cost_relative``.
+
+        Returns
+        -------
+        dict
+            ``success``, ``status``, ``certified`` (:meth:`Result.as_dict
+            <crane_ocp.results.Result.as_dict>`) and the variant's entries.
         """
+        return {**self._status_dict(), **self._payload(reference)}
+
+    def _payload(self, reference: Crane3DResult | None = None) -> dict[str, Any]:
         t = self.final_time
         cost = None if reference is None else t - reference.final_time
         first = self.minimum_time
         out: dict[str, Any] = {
-            **self._status_dict(),
             "variant": self.variant,
             "start": list(self.spec.start),
             "target": list(self.spec.target),
@@ -306,11 +314,10 @@ class Crane3DComparison(Result):
         reference = self.reference.final_time
         return {r.variant: r.final_time - reference for r in self.results}
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (``crane-ocp crane3d --variant all --json``)."""
+    def _payload(self) -> dict[str, Any]:
+        """The ``crane-ocp crane3d --variant all --json`` output, beside the status entries."""
         reference = self.reference
         return {
-            **self._status_dict(),
             "start": list(reference.spec.start),
             "target": list(reference.spec.target),
             "unconstrained_resolved_from": self.unconstrained_resolved_from,
