@@ -22,17 +22,13 @@ from crane_ocp.cli.main import main
 from crane_ocp.models import linear_pendulum
 from crane_ocp.patterns import BangBang
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
+from crane_ocp.problems import hoisting as hoisting_module
+from crane_ocp.problems import hoisting_acceleration as hoisting_acceleration_module
 from crane_ocp.problems import transfer as transfer_module
-from crane_ocp.problems.transfer import (
-    TransferSolver,
-    hoisting_acceleration,
-    hoisting_transfer_problem,
-    robust_pendulum,
-    sensitivity_model,
-    solve_hoisting_transfer,
-    solve_transfer,
-    transfer_problem,
-)
+from crane_ocp.problems.hoisting import hoisting_transfer_problem, solve_hoisting_transfer
+from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
+from crane_ocp.problems.sensitivity import robust_pendulum, sensitivity_model
+from crane_ocp.problems.transfer import TransferSolver, solve_transfer, transfer_problem
 from crane_ocp.simulate import propagate_linear_pendulum
 
 G = 9.81
@@ -168,6 +164,15 @@ def test_residual_sway_on_both_models_against_an_independent_integration(solver)
     amplitude = math.hypot(x[2], x[3] / math.sqrt(G / l))
     assert result.residual_sway_nonlinear == pytest.approx(amplitude, abs=1e-8)
     assert result.residual_sway_nonlinear > 1e-4  # the swing of the optimum is not small
+    # The arrays the figure draws: the same nonlinear end state, and on the linear pendulum
+    # rest at D with the load still (the problem's final conditions).
+    np.testing.assert_allclose(result.nonlinear_response().states[:, -1], x, atol=1e-7)
+    responses = result.responses(points=50)
+    assert list(responses) == ["optimum"]
+    _, t, states = responses["optimum"]
+    assert t.shape == (50,) and states.shape == (4, 50)
+    assert t[-1] == pytest.approx(result.final_time, abs=1e-9)
+    np.testing.assert_allclose(states[:, -1], [50.0, 0.0, 0.0, 0.0], atol=1e-8)
 
 
 def test_baselines_and_penalties_for_the_paper_numbers():
@@ -355,7 +360,8 @@ def test_bad_input_fails_before_any_solve(monkeypatch, call, match):
     def no_build(*args, **kwargs):
         raise AssertionError("a solver was built for invalid input")
 
-    monkeypatch.setattr(transfer_module, "build", no_build)
+    for module in (transfer_module, hoisting_module, hoisting_acceleration_module):
+        monkeypatch.setattr(module, "build", no_build)
     with pytest.raises(errors.CraneOCPError, match=match):
         call()
 
