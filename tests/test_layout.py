@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1] / "crane_ocp"
 #: Lowest first. A module may import from its own layer and earlier ones.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
-    ("models", "patterns", "simulate"),
+    ("models", "integrators", "patterns", "simulate"),
     ("problem", "transcription", "solution", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results"),
     ("plots",),

@@ -154,7 +154,7 @@ def test_time_dependent_dynamics_minimum_energy(name):
     """speed' = u + t (a drift growing with time), rest to rest over D = 1 m in T = 1 s,
     minimum int u^2: the minimum principle gives u = 6 D - (12 D + 1) t and J = 43/3 for D = 1.
     With polynomial inputs (collocation) the optimum is representable: J to 1e-9; shooting
-    with constant inputs converges as h^2 (the error is 14.1 h^2: 8.8e-3 at N = 40).""" 
+    with constant inputs converges as h^2 (the error is 14.1 h^2: 8.8e-3 at N = 40)."""
     model = co.custom_model("drift", [("position", "m"), ("speed", "m/s")],
                             [("acceleration", "m/s^2")],
                             lambda t, x, u, p: [x[1], u[0] + t], time_dependent=True)

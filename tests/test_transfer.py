@@ -425,8 +425,22 @@ def test_cli_exits_1_when_the_certificate_does_not_pass(capsys, monkeypatch):
     assert "check failed" in capsys.readouterr().err
 
 
-def test_a_degenerate_move_fails_clearly(capsys):
-    """D = 1 micrometre: IPOPT's grid solution collapses to a final time of about 1e-9 s,
-    with no arc of positive length; the refinement says so instead of crashing."""
-    assert main(["transfer", "--distance", "1e-6", "--rope-length", "20"]) == 1
-    assert "No_Structure" in capsys.readouterr().err
+def test_a_micrometre_move_is_solved_and_checked(capsys):
+    """D = 1 micrometre, far below the pendulum's scale: the optimum must still be a real,
+    sway-free move. For T much shorter than the period the load position y obeys
+    y'''' = (g/l) u, a chain of four integrators, whose rest-to-rest minimum time is
+    T = (384 D / (w^2 a))^(1/4) with switches at T (2 -+ sqrt 2) / 4 and T / 2 (bang-bang
+    + - + -); the pendulum's optimum tends to it as (w T)^2 -> 0 (0.014 here: agreement to
+    1e-4 in T, 2e-4 in the switches). Re-simulation decides success: the move ends at D and
+    at rest."""
+    assert main(["transfer", "--distance", "1e-6", "--rope-length", "20", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["success"] and data["certified"]
+    w2, distance = 9.81 / 20.0, 1e-6
+    asymptote = (384.0 * distance / w2) ** 0.25
+    assert abs(data["final_time_s"] / asymptote - 1.0) < 1e-4
+    switches = np.array(data["switch_times_s"]) / data["final_time_s"]
+    np.testing.assert_allclose(switches, [(2 - math.sqrt(2)) / 4, 0.5, (2 + math.sqrt(2)) / 4],
+                               rtol=3e-4)
+    assert data["refined"]["certificate"]["terminal_error"] < 1e-6 * distance
+    assert data["residual_sway_deg"] < 1e-9

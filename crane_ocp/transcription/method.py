@@ -475,10 +475,10 @@ class TranscribedProblem:
         upper = ca.triu(ca.mtimes(ca.mtimes(D.T, hess_local), D))
         rows, cols = upper.sparsity().get_triplet()
         hessian = ca.Function(f"stage{stage}_hess", [T, x0, x1, u, e, k, p, data, lam, lam_f],
-                              [upper.nz[:] if upper.nnz() else sym(0, 1)])
+                              [ca.vec(upper.nz[:]) if upper.nnz() else sym(0, 1)])
         j_rows, j_cols = jac.sparsity().get_triplet()
         jacobian = ca.Function(f"stage{stage}_jac", [T, x0, x1, u, e, k, p, data],
-                               [jac.nz[:] if jac.nnz() else sym(0, 1)])
+                               [ca.vec(jac.nz[:]) if jac.nnz() else sym(0, 1)])
         return _StageBlock(function, hessian, (np.asarray(rows, int), np.asarray(cols, int)),
                            jacobian, (np.asarray(j_rows, int), np.asarray(j_cols, int)),
                            int(r.numel()), kinds)
@@ -500,7 +500,7 @@ class TranscribedProblem:
         if not upper.nnz():
             return None
         rows, cols = upper.sparsity().get_triplet()
-        f = ca.Function("terminal_hess", [model.x, model.p, lam, lf], [upper.nz[:]])
+        f = ca.Function("terminal_hess", [model.x, model.p, lam, lf], [ca.vec(upper.nz[:])])
         values = f(xk, P, lam_g[self._final_start:self._final_start + n_final], lam_f)
         x0 = self._variables["states"][0] + self.layout.n_intervals * model.nx
         return values, x0 + np.asarray(rows, int), x0 + np.asarray(cols, int)
@@ -522,7 +522,7 @@ class TranscribedProblem:
             jac = ca.jacobian(ca.vertcat(*final), model.x)
             r_f, c_f = jac.sparsity().get_triplet()
             if jac.nnz():
-                values.append(ca.Function("final_jac", [model.x, model.p], [jac.nz[:]])(xk, P))
+                values.append(ca.Function("final_jac", [model.x, model.p], [ca.vec(jac.nz[:])])(xk, P))
                 rows.append(self._final_start + np.asarray(r_f, int))
                 x_end = self._variables["states"][0] + self.layout.n_intervals * model.nx
                 cols.append(x_end + np.asarray(c_f, int))
