@@ -34,8 +34,10 @@ from crane_ocp.models import (
     Parameter,
     Symbol,
     custom_model,
+    double_pendulum,
     hoisting_pendulum,
     linear_pendulum,
+    natural_frequencies,
     nonlinear_pendulum,
     overhead_crane,
     spherical_crane,
@@ -74,6 +76,11 @@ from crane_ocp.problems.crane3d import (
     compare_crane3d,
     pendulum_link,
     solve_crane3d,
+)
+from crane_ocp.problems.double_pendulum import (
+    DoublePendulumResult,
+    DoublePendulumSpec,
+    solve_double_pendulum,
 )
 from crane_ocp.problems.transfer import (
     HoistingAccelerationResult,
@@ -191,4 +198,10 @@ __all__ = [
     "sweep",
     "transfer_baselines",
     "transfer_problem",
+    # container-terminal moves (issue 12)
+    "double_pendulum",
+    "natural_frequencies",
+    "DoublePendulumSpec",
+    "DoublePendulumResult",
+    "solve_double_pendulum",
 ]

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from crane_ocp.cli import double_pendulum
 from crane_ocp.cli.main import figure_path, outcome
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.transfer import (
@@ -58,6 +59,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write a figure (and FILE_sensitivity.png with --robust)")
+    double_pendulum.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -163,6 +165,11 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.model == "double-pendulum":
+        return double_pendulum.run(args)
+    if args.export is not None:
+        raise InvalidParameterError("--export", "applies to --model double-pendulum",
+                                    args.export)
     if args.hoist_to is not None:
         if args.robust is not None:
             raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "

@@ -33,6 +33,7 @@ from crane_ocp.models.crane3d import (
     overhead_crane,
     spherical_crane,
 )
+from crane_ocp.models.double_pendulum import double_pendulum, natural_frequencies
 from crane_ocp.models.pendulum import hoisting_pendulum, linear_pendulum, nonlinear_pendulum
 
 __all__ = [
@@ -48,4 +49,6 @@ __all__ = [
     "GRAVITY",
     "OVERHEAD_CRANE_PARAMETERS",
     "OVERHEAD_CRANE_STATES",
+    "double_pendulum",
+    "natural_frequencies",
 ]

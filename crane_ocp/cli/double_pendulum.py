@@ -1,0 +1,127 @@
+"""``crane-ocp transfer --model double-pendulum``: heavy hook and payload, both modes at rest."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from crane_ocp.cli.main import outcome
+from crane_ocp.errors import InvalidParameterError
+from crane_ocp.problems.double_pendulum import (
+    DoublePendulumResult,
+    DoublePendulumSpec,
+    solve_double_pendulum,
+)
+from crane_ocp.transcription import SolverOptions
+
+__all__ = ["add_arguments", "run", "report", "SWAY_LIMIT_DEG"]
+
+#: Largest residual sway (deg, either angle, linear model) of a transfer that passes.
+SWAY_LIMIT_DEG = 1e-6
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments ``crane-ocp transfer`` takes for the double pendulum."""
+    parser.add_argument("--model", choices=("pendulum", "double-pendulum"), default="pendulum",
+                        help="pendulum (default) or double-pendulum (hook on --rope-length, "
+                        "payload on --rigging-length below it)")
+    parser.add_argument("--rigging-length", type=float, default=5.0,
+                        help="double pendulum: rigging length l2 from hook to payload (m)")
+    parser.add_argument("--mass-ratio", type=float, default=4.0,
+                        help="double pendulum: payload mass over hook mass m2/m1")
+    parser.add_argument("--export", metavar="FILE.csv",
+                        help="double pendulum: write the optimal trajectory as CSV")
+
+
+def report(result: DoublePendulumResult) -> str:
+    """Human-readable comparison of the optimum and the recipes."""
+    data = result.as_dict()
+    spec = result.spec
+    w1, w2 = spec.frequencies
+    lines = [
+        f"Time-optimal double-pendulum transfer: D = {spec.distance:g} m, l1 = "
+        f"{spec.rope_length:g} m, l2 = {spec.rigging_length:g} m, m2/m1 = {spec.mass_ratio:g},"
+        f" vmax = {spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2",
+        f"  modes     w = {w1:.6f}, {w2:.6f} rad/s (periods {2 * math.pi / w1:.4f}, "
+        f"{2 * math.pi / w2:.4f} s)",
+        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})",
+    ]
+    if data["sequence"]:
+        lines.append(f"  arcs      {data['sequence']}   (0* = cruise on the speed limit)")
+    refined = data["refined"]
+    if refined is not None and refined["certificate"] is not None:
+        cert = refined["certificate"]
+        lines.append(
+            f"  certificate: terminal error {cert['terminal_error']:.1e}, switching function "
+            f"{cert['switching_residual']:.1e}, singular {cert['singular_residual']:.1e} -> "
+            f"{'passed' if cert['passed'] else 'NOT passed'}")
+    lines.append(f"  grid      T = {data['grid']['final_time_s']:.6f} s (N = "
+                 f"{data['grid']['intervals']}, {data['grid']['solve_time_s'] * 1e3:.0f} ms)")
+    lines.append(
+        f"  residual sway (exact modal propagation): hook {data['residual_sway_hook_deg']:.2e}"
+        f" deg, payload {data['residual_sway_payload_deg']:.2e} deg; nonlinear model: hook "
+        f"{data['residual_sway_hook_nonlinear_deg']:.3g} deg, payload "
+        f"{data['residual_sway_payload_nonlinear_deg']:.3g} deg")
+    lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'hook lin.':>10} "
+                 f"{'payload lin.':>13} {'payload nonlin.':>16}")
+    for name, row in data["baselines"].items():
+        if not row["available"]:
+            lines.append(f"  {name:<20} unavailable: {row['reason']}")
+            continue
+        penalty = row["penalty_percent"]
+        lines.append(
+            f"  {name:<20} {row['time_s']:>10.4f} "
+            f"{'-' if penalty is None else f'{penalty:+.2f} %':>9} "
+            f"{row['residual_sway_hook_deg']:>6.2e} deg {row['residual_sway_payload_deg']:>9.2e}"
+            f" deg {row['residual_sway_payload_nonlinear_deg']:>12.2e} deg")
+    return "\n".join(lines)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Solve, print, plot and export; the exit code of :func:`crane_ocp.cli.main.outcome`."""
+    if args.robust is not None or args.hoist_to is not None:
+        raise InvalidParameterError("--model", "double-pendulum takes neither --robust nor "
+                                    "--hoist-to", args.model)
+    spec = DoublePendulumSpec(
+        distance=args.distance, rope_length=args.rope_length,
+        rigging_length=args.rigging_length, mass_ratio=args.mass_ratio,
+        max_speed=args.max_speed, max_acceleration=args.max_accel, gravity=args.gravity,
+        intervals=args.intervals)
+    if args.export:
+        from crane_ocp.export import check_export_path
+
+        check_export_path(args.export)
+    result = solve_double_pendulum(spec, refine_structure=not args.no_refine,
+                                   options=SolverOptions(max_iterations=args.max_iterations))
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2, default=_json_default))
+    else:
+        print(report(result))
+    if args.plot:
+        from crane_ocp.plots.double_pendulum import plot_double_pendulum
+
+        plot_double_pendulum(result, path=args.plot)
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    if args.export:
+        from crane_ocp.export import export_double_pendulum
+
+        export_double_pendulum(result, args.export)
+        if not args.json:
+            print(f"trajectory written to {args.export}")
+    code = outcome("transfer", result.success, result.status, result.certified)
+    if code == 0 and result.linear.largest > math.radians(SWAY_LIMIT_DEG):
+        print(f"crane-ocp transfer: check failed: residual sway "
+              f"{math.degrees(result.linear.largest):.3g} deg > {SWAY_LIMIT_DEG:g} deg on the "
+              "linear model (exact propagation)", file=sys.stderr)
+        return 1
+    return code

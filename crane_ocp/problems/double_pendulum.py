@@ -1,0 +1,682 @@
+"""Time-optimal sway-free transfer of a heavy hook and its payload (double pendulum).
+
+The trolley moves from rest at 0 to rest at ``distance`` (m), ``|u| <= max_acceleration``
+(m/s^2), ``|speed| <= max_speed`` (m/s), and both modes of the double pendulum of
+:mod:`crane_ocp.models.double_pendulum` (hook on rope l1, payload on rigging l2, mass ratio
+m2/m1) must be at rest at the end: ``theta1 = theta1' = theta2 = theta2' = 0``. The optimum
+is computed on the linearised model by exact propagation, refined into one stage per arc and
+certified from the minimum principle (:func:`crane_ocp.structure.refine`), and then verified
+*independently*: the optimal input is propagated in closed form mode by mode (no matrix
+exponential, no engine code) and by CVODES on the nonlinear Lagrange model.
+
+Residual sway of an angle is the largest angle of the free swing after the move, on the
+linear modes: ``sum_k |V_ik| a_k`` with ``a_k = sqrt(q_k^2 + (q_k'/w_k)^2)`` the amplitude of
+mode k and ``V`` the mode shapes (``theta = V q``). For the nonlinear run the same measure is
+applied to its final state.
+
+Baselines (all measured on both models, never assumed): ``zv-two-mode`` (the unshaped move
+through the ZV shaper of each mode, convolved), ``zv-single-mode`` and Hong's recipes
+designed for a single pendulum of length ``l1 + l2`` (they ignore the hook), and ``unshaped``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.baselines import (
+    HONG_PATTERNS,
+    Shaper,
+    convolve,
+    hong_transfer,
+    merge_arcs,
+    unshaped_transfer,
+)
+from crane_ocp.errors import (
+    InvalidParameterError,
+    ValidityError,
+    require_integer,
+    require_positive,
+)
+from crane_ocp.models import GRAVITY, Model
+from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.solution import Solution
+from crane_ocp.structure import Refinement, detect_structure, refine
+from crane_ocp.transcription import Exact, MultipleShooting, SolverOptions, build
+
+__all__ = [
+    "DoublePendulumSpec",
+    "DoublePendulumSway",
+    "DoublePendulumBaseline",
+    "DoublePendulumResult",
+    "DoublePendulumSolver",
+    "double_pendulum_problem",
+    "solve_double_pendulum",
+    "propagate_double_pendulum",
+    "double_pendulum_sway",
+    "double_pendulum_report_section",
+]
+
+#: Relative distance to a state bound within which a grid node counts as on it (structure
+#: detection of the refinement).
+STATE_TOLERANCE = 1e-5
+_ANGLES = ("hook_angle", "hook_rate", "payload_angle", "payload_rate")
+
+
+@functools.cache
+def _linear() -> Model:
+    return double_pendulum(linear=True)
+
+
+@functools.cache
+def _nonlinear() -> Model:
+    return double_pendulum(linear=False)
+
+
+def _unshaped_time(distance: float, max_speed: float, max_acceleration: float) -> float:
+    """Rest-to-rest minimum time (s) of the trolley alone (sway ignored)."""
+    if distance * max_acceleration >= max_speed**2:
+        return distance / max_speed + max_speed / max_acceleration
+    return 2.0 * math.sqrt(distance / max_acceleration)
+
+
+@dataclass(frozen=True)
+class DoublePendulumSpec:
+    """A rest-to-rest transfer of the double pendulum, validated once.
+
+    Parameters
+    ----------
+    distance : float
+        D (m), > 0.
+    rope_length : float
+        l1, trolley to hook (m), > 0.
+    rigging_length : float
+        l2, hook to payload (m), > 0.
+    mass_ratio : float
+        m2/m1 (-), > 0.
+    max_speed : float
+        vmax (m/s), > 0.
+    max_acceleration : float
+        a_max (m/s^2), > 0.
+    gravity : float
+        g (m/s^2), > 0.
+    intervals : int
+        Control intervals N; at least
+        :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per period of the fast mode over
+        the unshaped duration of the move.
+    """
+
+    distance: float
+    rope_length: float
+    rigging_length: float
+    mass_ratio: float
+    max_speed: float
+    max_acceleration: float
+    gravity: float = GRAVITY
+    intervals: int = 150
+
+    def __post_init__(self) -> None:
+        for name in ("distance", "rope_length", "rigging_length", "mass_ratio", "max_speed",
+                     "max_acceleration", "gravity"):
+            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+        object.__setattr__(self, "intervals",
+                           require_integer("intervals", self.intervals, minimum=2))
+        fast = 2.0 * math.pi / self.frequencies[1]
+        require_resolution(self.intervals, self.unshaped_time, fast)
+
+    @property
+    def frequencies(self) -> tuple[float, float]:
+        """Natural frequencies ``(w_low, w_high)`` of the linearisation (rad/s)."""
+        omega = self.modes["omega"]
+        return float(omega[0]), float(omega[1])
+
+    @property
+    def modes(self) -> dict[str, np.ndarray]:
+        """:func:`~crane_ocp.models.double_pendulum.modal_matrices` at these parameters."""
+        return modal_matrices(self.rope_length, self.rigging_length, self.mass_ratio,
+                              self.gravity)
+
+    @property
+    def unshaped_time(self) -> float:
+        """Minimum time of the trolley alone (s), a lower bound of every transfer."""
+        return _unshaped_time(self.distance, self.max_speed, self.max_acceleration)
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        """Model parameters by name."""
+        return {"rope_length": self.rope_length, "rigging_length": self.rigging_length,
+                "mass_ratio": self.mass_ratio, "gravity": self.gravity}
+
+
+def double_pendulum_problem(spec: DoublePendulumSpec, model: Model | None = None) -> Problem:
+    """The minimum-time rest-to-rest transfer with both modes at rest, as a ``Problem``.
+
+    Parameters
+    ----------
+    spec : DoublePendulumSpec
+    model : Model, optional
+        Default: the linearised double pendulum.
+
+    Returns
+    -------
+    Problem
+    """
+    slow = 2.0 * math.pi / spec.frequencies[0]
+    guess = spec.unshaped_time + 0.5 * slow
+    stage = Stage(duration=FreeTime(guess, lower=0.0, upper=10.0 * guess),
+                  intervals=spec.intervals,
+                  input_bounds={"acceleration": (-spec.max_acceleration, spec.max_acceleration)},
+                  state_bounds={"speed": (-spec.max_speed, spec.max_speed)},
+                  name="double-pendulum transfer")
+    rest = {"position": 0.0, "speed": 0.0, **{name: 0.0 for name in _ANGLES}}
+    return Problem(model or _linear(), [stage], initial_state=rest,
+                   final_state={**rest, "position": spec.distance}, parameters=spec.parameters)
+
+
+# ------------------------------------------------------------------ independent propagation
+def propagate_double_pendulum(profile: PiecewiseConstant, spec: DoublePendulumSpec,
+                              initial_state: np.ndarray | None = None,
+                              times: np.ndarray | None = None) -> np.ndarray:
+    """Exact propagation of the linearised double pendulum, mode by mode in closed form.
+
+    Independent of the engine: each mode obeys ``q_k'' + w_k^2 q_k = -beta_k u`` with ``u``
+    constant on every arc, whose solution is a cosine and a sine about the static deflection
+    ``-beta_k u / w_k^2``; the trolley is a double integrator.
+
+    Parameters
+    ----------
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2), one row.
+    spec : DoublePendulumSpec
+    initial_state : numpy.ndarray, optional
+        Shape (6,), default rest at 0.
+    times : numpy.ndarray, optional
+        Times (s) at which to return the state; default only the end of the profile.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (6,) at the end, or (6, len(times)).
+    """
+    modes = spec.modes
+    omega, shapes, beta = modes["omega"], modes["V"], modes["beta"]
+    inverse = np.linalg.inv(shapes)
+    x0 = np.zeros(6) if initial_state is None else np.asarray(initial_state, float).ravel()
+
+    def advance(state: np.ndarray, u: float, h: float) -> np.ndarray:
+        pos, vel = state[0], state[1]
+        theta = np.array([state[2], state[4]])
+        rate = np.array([state[3], state[5]])
+        q, qd = inverse @ theta, inverse @ rate
+        offset = -beta * u / omega**2
+        c, s = np.cos(omega * h), np.sin(omega * h)
+        q1 = offset + (q - offset) * c + qd / omega * s
+        qd1 = -(q - offset) * omega * s + qd * c
+        th, rt = shapes @ q1, shapes @ qd1
+        return np.array([pos + vel * h + 0.5 * u * h * h, vel + u * h, th[0], rt[0], th[1],
+                         rt[1]])
+
+    edges = profile.boundaries
+    levels = profile.values[0]
+    if times is None:
+        state = x0
+        for h, u in zip(profile.durations, levels, strict=True):
+            state = advance(state, float(u), float(h))
+        return state
+    out = np.empty((6, len(times)))
+    starts = [x0]
+    for h, u in zip(profile.durations, levels, strict=True):
+        starts.append(advance(starts[-1], float(u), float(h)))
+    for j, t in enumerate(np.asarray(times, dtype=float)):
+        k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
+        if t >= edges[-1]:
+            out[:, j] = advance(starts[-1], 0.0, float(t - edges[-1]))
+        else:
+            out[:, j] = advance(starts[k], float(levels[k]), float(t - edges[k]))
+    return out
+
+
+@dataclass(frozen=True)
+class DoublePendulumSway:
+    """Residual sway at the end of a move.
+
+    Attributes
+    ----------
+    hook : float
+        Largest hook angle of the free swing after the move (rad).
+    payload : float
+        Largest payload angle of the free swing after the move (rad).
+    modal_amplitudes : tuple of float
+        Amplitudes of the slow and the fast mode (rad, in hook-angle units).
+    final_state : numpy.ndarray
+        The state at the end of the move.
+    """
+
+    hook: float
+    payload: float
+    modal_amplitudes: tuple[float, float]
+    final_state: np.ndarray = field(repr=False)
+
+    @property
+    def largest(self) -> float:
+        """``max(hook, payload)`` (rad)."""
+        return max(self.hook, self.payload)
+
+
+def double_pendulum_sway(final_state: np.ndarray, spec: DoublePendulumSpec) -> DoublePendulumSway:
+    """Residual sway of both angles from a final state (linear modes of ``spec``).
+
+    Parameters
+    ----------
+    final_state : numpy.ndarray
+        Shape (6,), in the order of the model's states.
+    spec : DoublePendulumSpec
+
+    Returns
+    -------
+    DoublePendulumSway
+    """
+    modes = spec.modes
+    omega, shapes = modes["omega"], modes["V"]
+    inverse = np.linalg.inv(shapes)
+    x = np.asarray(final_state, dtype=float).ravel()
+    q = inverse @ np.array([x[2], x[4]])
+    qd = inverse @ np.array([x[3], x[5]])
+    amplitude = np.hypot(q, qd / omega)
+    hook, payload = np.abs(shapes) @ amplitude
+    return DoublePendulumSway(float(hook), float(payload),
+                              (float(amplitude[0]), float(amplitude[1])), x)
+
+
+def _nonlinear_sway(profile: PiecewiseConstant, spec: DoublePendulumSpec) -> DoublePendulumSway:
+    model = _nonlinear()
+    p = model.parameter_values(spec.parameters)
+    final = simulate(model, profile, np.zeros(6), p, points_per_arc=2).final_state
+    return double_pendulum_sway(final, spec)
+
+
+# ---------------------------------------------------------------------------- baselines
+@dataclass(frozen=True)
+class DoublePendulumBaseline:
+    """A recipe for the double pendulum, measured on both models.
+
+    Attributes
+    ----------
+    name : str
+    profile : PiecewiseConstant
+        Trolley acceleration (m/s^2).
+    linear, nonlinear : DoublePendulumSway
+        Residual sway by exact modal propagation and by CVODES on the nonlinear model.
+    final_position : float
+        Trolley position at the end (m).
+    notes : tuple of str
+    """
+
+    name: str
+    profile: PiecewiseConstant = field(repr=False)
+    linear: DoublePendulumSway = field(repr=False)
+    nonlinear: DoublePendulumSway = field(repr=False)
+    final_position: float
+    notes: tuple[str, ...] = ()
+
+    @property
+    def total_time(self) -> float:
+        """Duration (s)."""
+        return self.profile.total_duration
+
+    def as_dict(self, optimum_time: float | None = None) -> dict[str, Any]:
+        """JSON-ready dictionary (angles in degrees)."""
+        return {
+            "available": True,
+            "time_s": self.total_time,
+            "penalty_percent": None if optimum_time is None else
+            100.0 * (self.total_time / optimum_time - 1.0),
+            "residual_sway_deg": math.degrees(self.linear.largest),
+            "residual_sway_hook_deg": math.degrees(self.linear.hook),
+            "residual_sway_payload_deg": math.degrees(self.linear.payload),
+            "residual_sway_nonlinear_deg": math.degrees(self.nonlinear.largest),
+            "residual_sway_hook_nonlinear_deg": math.degrees(self.nonlinear.hook),
+            "residual_sway_payload_nonlinear_deg": math.degrees(self.nonlinear.payload),
+            "final_position_m": self.final_position,
+            "notes": list(self.notes),
+        }
+
+
+def _zv(omega: float, gravity: float) -> Shaper:
+    return Shaper("zv", (0.5, 0.5), (0.0, math.pi / omega), gravity / omega**2)
+
+
+def _measure(name: str, profile: PiecewiseConstant, spec: DoublePendulumSpec,
+             notes: tuple[str, ...]) -> DoublePendulumBaseline:
+    profile = merge_arcs(profile, tolerance=1e-14)
+    final = propagate_double_pendulum(profile, spec)
+    return DoublePendulumBaseline(name, profile, double_pendulum_sway(final, spec),
+                                  _nonlinear_sway(profile, spec), float(final[0]), notes)
+
+
+def double_pendulum_baselines(spec: DoublePendulumSpec
+                              ) -> dict[str, DoublePendulumBaseline | ValidityError]:
+    """The two-mode ZV shaper and the recipes that ignore the hook, measured.
+
+    Parameters
+    ----------
+    spec : DoublePendulumSpec
+
+    Returns
+    -------
+    dict of str to DoublePendulumBaseline or ValidityError
+        ``zv-two-mode``, ``zv-single-mode``, Hong's recipes (``hong-*``) and ``unshaped``; a
+        recipe whose closed form is not valid maps to its ValidityError.
+    """
+    d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
+    total = spec.rope_length + spec.rigging_length
+    w1, w2 = spec.frequencies
+    unshaped = unshaped_transfer(distance=d, rope_length=total, max_speed=v,
+                                 max_acceleration=a, gravity=g, nonlinear=False)
+    out: dict[str, DoublePendulumBaseline | ValidityError] = {}
+    two = convolve(convolve(unshaped.profile, _zv(w1, g)), _zv(w2, g))
+    out["zv-two-mode"] = _measure("zv-two-mode", two, spec, (
+        f"ZV of each mode ({w1:.4g} and {w2:.4g} rad/s) convolved",))
+    single_w = math.sqrt(g / total)
+    single = convolve(unshaped.profile, _zv(single_w, g))
+    out["zv-single-mode"] = _measure("zv-single-mode", single, spec, (
+        f"ZV tuned to a single pendulum of l1 + l2 = {total:g} m ({single_w:.4g} rad/s), "
+        "ignoring the hook",))
+    for name in HONG_PATTERNS:
+        try:
+            recipe = hong_transfer(name, distance=d, rope_length=total, max_speed=v,
+                                   max_acceleration=a, gravity=g, nonlinear=False)
+        except ValidityError as error:
+            out[name] = error
+            continue
+        out[name] = _measure(name, recipe.profile, spec, (
+            f"designed for a single pendulum of l1 + l2 = {total:g} m, ignoring the hook",
+            *recipe.notes))
+    out["unshaped"] = _measure("unshaped", unshaped.profile, spec, unshaped.notes)
+    return out
+
+
+# ------------------------------------------------------------------------------- result
+def _certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
+    if refinement is None:
+        return None
+    cert = refinement.certificate
+    return {"terminal_error": cert.terminal_error,
+            "switching_residual": cert.switching_residual,
+            "sign_violation": cert.sign_violation,
+            "hamiltonian_spread": cert.hamiltonian_spread,
+            "singular_residual": cert.singular_residual,
+            "passed": cert.passed()}
+
+
+@dataclass(frozen=True)
+class DoublePendulumResult:
+    """The time-optimal double-pendulum transfer, verified, beside its baselines.
+
+    Attributes
+    ----------
+    spec : DoublePendulumSpec
+    grid : Solution
+        Multiple shooting with exact propagation on N intervals (linear model).
+    refinement : Refinement or None
+        One stage per arc; ``None`` when not run or the grid solve failed.
+    linear : DoublePendulumSway
+        Residual sway of the optimal input by the independent modal propagation.
+    nonlinear : DoublePendulumSway
+        The same input on the nonlinear Lagrange model (CVODES, 1e-12).
+    terminal_error : float
+        ``max(|x(T) - D|, |x'(T)|)`` of the modal propagation (m, m/s).
+    baselines : mapping of str to DoublePendulumBaseline or ValidityError
+    """
+
+    spec: DoublePendulumSpec
+    grid: Solution = field(repr=False)
+    refinement: Refinement | None = field(repr=False)
+    linear: DoublePendulumSway = field(repr=False)
+    nonlinear: DoublePendulumSway = field(repr=False)
+    terminal_error: float
+    baselines: Mapping[str, DoublePendulumBaseline | ValidityError] = field(
+        default_factory=dict, repr=False)
+
+    @property
+    def refined(self) -> bool:
+        """True when the refinement ran and IPOPT solved it."""
+        return self.refinement is not None and self.refinement.success
+
+    @property
+    def solution(self) -> Solution:
+        """The refined solution when available, else the grid solution."""
+        return self.refinement.solution if self.refined else self.grid  # type: ignore[union-attr]
+
+    @property
+    def success(self) -> bool:
+        """Grid solve and (if run) refinement both optimal."""
+        return self.grid.success and (self.refinement is None or self.refinement.success)
+
+    @property
+    def status(self) -> str:
+        """IPOPT status of the refinement if it ran, else of the grid solve."""
+        if self.refinement is not None:
+            return self.refinement.solution.status.status
+        return self.grid.status.status
+
+    @property
+    def certified(self) -> bool | None:
+        """Refinement certificate passed (``None`` without refinement)."""
+        return None if self.refinement is None else self.refinement.certified
+
+    @property
+    def final_time(self) -> float:
+        """Duration of the optimal move (s)."""
+        return self.solution.final_time
+
+    @property
+    def profile(self) -> PiecewiseConstant:
+        """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
+        best = self.solution
+        return merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
+                                            best.inputs[:1]), tolerance=1e-9)
+
+    @property
+    def switch_times(self) -> tuple[float, ...]:
+        """Times (s) where the refined acceleration changes level, else ``()``."""
+        if not self.refined:
+            return ()
+        arcs = self.refinement.structure.nonempty().arcs  # type: ignore[union-attr]
+        return tuple(b.start for b in arcs[1:])
+
+    @property
+    def sequence(self) -> str:
+        """Arc labels of the refined structure (``0*`` a cruise on the speed limit)."""
+        if not self.refined:
+            return ""
+        arcs = self.refinement.structure.nonempty().arcs  # type: ignore[union-attr]
+        return " ".join(a.label + ("*" if a.held_states else "") for a in arcs)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (``crane-ocp transfer --model double-pendulum --json``)."""
+        spec = self.spec
+        w1, w2 = spec.frequencies
+        optimum = self.final_time if self.success else None
+        table: dict[str, Any] = {}
+        for name, item in self.baselines.items():
+            if isinstance(item, DoublePendulumBaseline):
+                table[name] = item.as_dict(optimum)
+            else:
+                table[name] = {"available": False, "reason": str(item), "time_s": None,
+                               "residual_sway_deg": None, "penalty_percent": None}
+        grid = self.grid
+        return {
+            "problem": "double-pendulum-transfer",
+            "distance_m": spec.distance,
+            "rope_length_m": spec.rope_length,
+            "rigging_length_m": spec.rigging_length,
+            "mass_ratio": spec.mass_ratio,
+            "max_speed_m_s": spec.max_speed,
+            "max_acceleration_m_s2": spec.max_acceleration,
+            "gravity_m_s2": spec.gravity,
+            "natural_frequencies_rad_s": [w1, w2],
+            "periods_s": [2.0 * math.pi / w1, 2.0 * math.pi / w2],
+            "success": self.success,
+            "status": self.status,
+            "certified": self.certified,
+            "final_time_s": self.final_time,
+            "switch_times_s": list(self.switch_times),
+            "sequence": self.sequence,
+            "terminal_error": self.terminal_error,
+            "residual_sway_deg": math.degrees(self.linear.largest),
+            "residual_sway_hook_deg": math.degrees(self.linear.hook),
+            "residual_sway_payload_deg": math.degrees(self.linear.payload),
+            "residual_sway_nonlinear_deg": math.degrees(self.nonlinear.largest),
+            "residual_sway_hook_nonlinear_deg": math.degrees(self.nonlinear.hook),
+            "residual_sway_payload_nonlinear_deg": math.degrees(self.nonlinear.payload),
+            "grid": {"final_time_s": grid.final_time, "intervals": grid.inputs.shape[1],
+                     "iterations": grid.iterations, "solve_time_s": grid.solve_time,
+                     "build_time_s": grid.build_time, "status": grid.status.status},
+            "refined": None if self.refinement is None else {
+                "final_time_s": self.refinement.final_time,
+                "iterations": self.refinement.solution.iterations,
+                "solve_time_s": self.refinement.solution.solve_time,
+                "build_time_s": self.refinement.solution.build_time,
+                "status": self.refinement.solution.status.status,
+                "certificate": _certificate_dict(self.refinement),
+            },
+            "baselines": table,
+        }
+
+
+class DoublePendulumSolver:
+    """The double-pendulum transfer built once (exact propagation of the linear model).
+
+    Parameters
+    ----------
+    spec : DoublePendulumSpec
+        The move the NLP is built for; :meth:`solve` accepts others with the same
+        ``intervals`` (new bounds and parameters, no rebuild).
+    options : SolverOptions, optional
+        IPOPT options of the grid solve.
+    """
+
+    def __init__(self, spec: DoublePendulumSpec, *, options: SolverOptions | None = None
+                 ) -> None:
+        if not isinstance(spec, DoublePendulumSpec):
+            raise InvalidParameterError("spec", "must be a DoublePendulumSpec", type(spec))
+        self.spec = spec
+        self.transcribed = build(double_pendulum_problem(spec), MultipleShooting(Exact()),
+                                 options=options)
+
+    def solve(self, spec: DoublePendulumSpec | None = None, *, refine_structure: bool = True,
+              baselines: bool = True) -> DoublePendulumResult:
+        """Grid solve, refinement, independent verification on both models, baselines.
+
+        Parameters
+        ----------
+        spec : DoublePendulumSpec, optional
+            Default: the spec the solver was built for.
+        refine_structure : bool
+            Refine the switching structure and certify it.
+        baselines : bool
+            Also build and measure the recipes.
+
+        Returns
+        -------
+        DoublePendulumResult
+        """
+        spec = spec or self.spec
+        if spec.intervals != self.spec.intervals:
+            raise InvalidParameterError("spec.intervals", "must equal the built solver's "
+                                        f"{self.spec.intervals}", spec.intervals)
+        problem = double_pendulum_problem(spec, self.transcribed.model)
+        grid = self.transcribed.solve(problem=problem, parameters=spec.parameters)
+        refinement = None
+        if refine_structure and grid.success:
+            # IPOPT leaves the cruise nodes ~1e-7 inside the speed limit at its tolerance; the
+            # state tolerance of the detection is widened to 1e-5 so that they count as held.
+            structure = detect_structure(grid, state_tolerance=STATE_TOLERANCE)
+            refinement = refine(grid, structure)
+        best = refinement.solution if refinement is not None and refinement.success else grid
+        profile = merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
+                                               best.inputs[:1]), tolerance=1e-9)
+        final = propagate_double_pendulum(profile, spec)
+        terminal = max(abs(final[0] - spec.distance), abs(final[1]))
+        table = double_pendulum_baselines(spec) if baselines else {}
+        return DoublePendulumResult(spec, grid, refinement, double_pendulum_sway(final, spec),
+                                    _nonlinear_sway(profile, spec), float(terminal), table)
+
+
+def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = True,
+                          baselines: bool = True, options: SolverOptions | None = None
+                          ) -> DoublePendulumResult:
+    """Build and solve the double-pendulum transfer once; see :class:`DoublePendulumSolver`.
+
+    Parameters
+    ----------
+    spec : DoublePendulumSpec
+    refine_structure, baselines : bool
+        See :meth:`DoublePendulumSolver.solve`.
+    options : SolverOptions, optional
+
+    Returns
+    -------
+    DoublePendulumResult
+
+    Examples
+    --------
+    >>> spec = DoublePendulumSpec(distance=30.0, rope_length=10.0, rigging_length=5.0,
+    ...                           mass_ratio=4.0, max_speed=2.0, max_acceleration=1.0)
+    >>> result = solve_double_pendulum(spec, baselines=False)  # doctest: +SKIP
+    """
+    return DoublePendulumSolver(spec, options=options).solve(
+        refine_structure=refine_structure, baselines=baselines)
+
+
+def double_pendulum_report_section(result: DoublePendulumResult) -> str:
+    """A markdown section: the optimum beside the baselines, both angles, both models.
+
+    Parameters
+    ----------
+    result : DoublePendulumResult
+
+    Returns
+    -------
+    str
+        Markdown text.
+    """
+    data = result.as_dict()
+    spec = result.spec
+    w1, w2 = spec.frequencies
+    lines = [
+        "## Double pendulum: heavy hook and payload\n",
+        f"D = {spec.distance:g} m, l1 = {spec.rope_length:g} m, l2 = {spec.rigging_length:g} m,"
+        f" m2/m1 = {spec.mass_ratio:g}, vmax = {spec.max_speed:g} m/s, a_max = "
+        f"{spec.max_acceleration:g} m/s^2; natural frequencies {w1:.4f} and {w2:.4f} rad/s. "
+        "Residual sway: the largest angle of the free swing after the move, linear model by "
+        "exact modal propagation, nonlinear Lagrange model by CVODES.\n",
+        "| move | time (s) | vs optimum (%) | hook lin. (deg) | payload lin. (deg) | "
+        "hook nonlin. (deg) | payload nonlin. (deg) |",
+        "|---|---|---|---|---|---|---|",
+        f"| optimum ({data['status']}, certified {data['certified']}) | "
+        f"{data['final_time_s']:.6f} | 0 | {data['residual_sway_hook_deg']:.2e} | "
+        f"{data['residual_sway_payload_deg']:.2e} | "
+        f"{data['residual_sway_hook_nonlinear_deg']:.3g} | "
+        f"{data['residual_sway_payload_nonlinear_deg']:.3g} |",
+    ]
+    for name, row in data["baselines"].items():
+        if not row["available"]:
+            lines.append(f"| {name} | unavailable | - | - | - | - | - |")
+            continue
+        penalty = row["penalty_percent"]
+        lines.append(
+            f"| {name} | {row['time_s']:.6f} | "
+            f"{'-' if penalty is None else f'{penalty:+.2f}'} | "
+            f"{row['residual_sway_hook_deg']:.3g} | {row['residual_sway_payload_deg']:.3g} | "
+            f"{row['residual_sway_hook_nonlinear_deg']:.3g} | "
+            f"{row['residual_sway_payload_nonlinear_deg']:.3g} |")
+    return "\n".join(lines) + "\n"
