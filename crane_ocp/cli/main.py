@@ -13,7 +13,7 @@ from crane_ocp.errors import CraneOCPError, SolverFailedError
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
-                                     "transfer", "sweep")
+                                     "transfer", "sweep", "scene")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,115 @@
+"""``crane-ocp scene FILE.json``: time-optimal travel and hoisting over container stacks."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.problems.scene import START_NAMES, SceneResult, load_scene, solve_scene
+from crane_ocp.transcription import SolverOptions
+
+__all__ = ["register", "run", "report"]
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "scene",
+        help="time-optimal simultaneous travel and hoisting over container stacks",
+        description="Read a scene (rail height, trolley and hoist limits, stacks, clearance; "
+        "SI units) and solve the time-optimal move on the nonlinear hoisting pendulum from "
+        "several starts, with the clearance checked by dense re-simulation, beside the "
+        "sequential and the overlapped move.",
+    )
+    parser.add_argument("file", metavar="FILE.json", help="the scene")
+    parser.add_argument("--intervals", type=int, default=150, help="control intervals N")
+    parser.add_argument("--model", choices=("nonlinear", "linear"), default="nonlinear",
+                        help="pendulum model of the optimiser (the check is always nonlinear)")
+    parser.add_argument("--starts", nargs="+", choices=START_NAMES, default=list(START_NAMES),
+                        help="starts of the multi-start")
+    parser.add_argument("--max-iterations", type=int, default=3000, help="IPOPT iterations")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
+                        help="write the load path over the stacks and the inputs")
+    parser.add_argument("--export", metavar="FILE.csv", help="write the optimal trajectory")
+    parser.set_defaults(func=run)
+
+
+def _m(value: float | None) -> str:
+    return "-" if value is None else f"{value:.6f} m"
+
+
+def report(result: SceneResult) -> str:
+    """Human-readable summary of the optimum, the starts and the baselines."""
+    data = result.as_dict()
+    scene = result.scene
+    lines = [
+        f"Scene: trolley {scene.trolley.start_m:g} -> {scene.trolley.end_m:g} m, rope "
+        f"{scene.hoist.start_rope_m:g} -> {scene.hoist.end_rope_m:g} m, "
+        f"{len(scene.obstacles)} stack(s), clearance {scene.clearance_m:g} m",
+        f"  optimum   T = {data['final_time_s']:.6f} s ({data['status']}, start "
+        f"{data['best_start']}, N = {data['grid']['intervals']})",
+        f"  dense re-simulation (nonlinear, CVODES): min clearance {_m(data['min_clearance_m'])}"
+        f", residual sway {data['residual_sway_deg']:.2e} deg, largest sway "
+        f"{data['max_sway_angle_deg']:.3g} deg, terminal error {data['terminal_error']:.1e}",
+        f"  {data['note']}",
+        "  starts:",
+    ]
+    for s in data["starts"]:
+        lines.append(f"    {s['name']:<12} {s['status']:<28} T = {s['final_time_s']:.6f} s, "
+                     f"min clearance {_m(s['min_clearance_m'])}, back-off {s['backoff_m']:.1e} m"
+                     f", {s['solve_time_s']:.2f} s")
+    lines.append("  baselines:")
+    for name, row in data["baselines"].items():
+        saved = row["optimum_saves_percent"]
+        lines.append(f"    {name:<12} T = {row['time_s']:.6f} s, min clearance "
+                     f"{_m(row['min_clearance_m'])}, residual sway "
+                     f"{row['residual_sway_deg']:.3g} deg"
+                     + ("" if saved is None else f", optimum saves {saved:.1f} %"))
+    lines.append(f"  structure: {data['structure']}")
+    return "\n".join(lines)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate, solve, print, plot, export; exit 0, 1 (solve or check failed) or 2."""
+    scene = load_scene(args.file)
+    if args.export:
+        from crane_ocp.export import check_export_path
+
+        check_export_path(args.export)
+    result = solve_scene(scene, intervals=args.intervals, model=args.model,
+                         starts=tuple(args.starts),
+                         options=SolverOptions(max_iterations=args.max_iterations))
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2, default=_json_default))
+    else:
+        print(report(result))
+    if args.plot:
+        from crane_ocp.plots.scene import plot_scene
+
+        plot_scene(result, path=args.plot)
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    if args.export:
+        from crane_ocp.export import export_scene
+
+        export_scene(result, args.export)
+        if not args.json:
+            print(f"trajectory written to {args.export}")
+    code = outcome("scene", result.success, result.status)
+    if code == 0 and not result.checks_passed:
+        print("crane-ocp scene: check failed: the dense re-simulation on the nonlinear model "
+              f"gives min clearance {_m(result.min_clearance)} (required "
+              f"{scene.clearance_m:g} m) and residual sway "
+              f"{math.degrees(result.residual_sway):.3g} deg", file=sys.stderr)
+        return 1
+    return code
