@@ -82,6 +82,16 @@ from crane_ocp.problems.double_pendulum import (
     DoublePendulumSpec,
     solve_double_pendulum,
 )
+from crane_ocp.problems.scene import (
+    HoistLimits,
+    Obstacle,
+    Scene,
+    SceneResult,
+    TrolleyLimits,
+    load_scene,
+    scene_from_dict,
+    solve_scene,
+)
 from crane_ocp.problems.transfer import (
     HoistingAccelerationResult,
     HoistingTransferResult,
@@ -204,4 +214,12 @@ __all__ = [
     "DoublePendulumSpec",
     "DoublePendulumResult",
     "solve_double_pendulum",
+    "Scene",
+    "TrolleyLimits",
+    "HoistLimits",
+    "Obstacle",
+    "SceneResult",
+    "load_scene",
+    "scene_from_dict",
+    "solve_scene",
 ]

@@ -1,0 +1,176 @@
+"""Container-terminal scenes: validation, optimum over the stacks, baselines, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from crane_ocp import InfeasibleProblemError, InvalidParameterError, solve_hoisting_transfer
+from crane_ocp.cli.main import main
+from crane_ocp.models import hoisting_pendulum
+from crane_ocp.problems.scene import (
+    CLEARANCE_TOLERANCE,
+    Obstacle,
+    clearance_along,
+    load_scene,
+    scene_from_dict,
+    solve_scene,
+)
+from crane_ocp.simulate import simulate
+
+EXAMPLE = {
+    "rail_height_m": 30.0,
+    "trolley": {"start_m": 0.0, "end_m": 40.0, "max_speed_m_s": 3.0, "max_accel_m_s2": 1.0},
+    "hoist": {"start_rope_m": 25.0, "end_rope_m": 25.0, "min_rope_m": 3.0, "max_rope_m": 28.0,
+              "max_speed_m_s": 1.5, "max_accel_m_s2": 0.5},
+    "obstacles": [{"from_m": 10.0, "to_m": 30.0, "height_m": 15.0}],
+    "clearance_m": 1.0,
+}
+
+
+def _edit(path: str, value):
+    """EXAMPLE with the field at a dotted path (``"hoist.max_rope_m"``) replaced."""
+    data = json.loads(json.dumps(EXAMPLE))
+    *parents, last = path.split(".")
+    target = data
+    for key in parents:
+        target = target[int(key)] if key.isdigit() else target[key]
+    target[int(last) if last.isdigit() else last] = value
+    return data
+
+
+@pytest.fixture(scope="module")
+def example():
+    return solve_scene(scene_from_dict(EXAMPLE))
+
+
+def _independent_clearance(result) -> float:
+    """The optimum's inputs re-simulated from the start at 40 points per interval, the
+    clearance computed sample by sample (no edge interpolation: a lower bound of the
+    sampled minimum is what we check)."""
+    scene = result.scene
+    model = hoisting_pendulum(nonlinear=True)
+    x0 = [scene.trolley.start_m, 0.0, scene.hoist.start_rope_m, 0.0, 0.0, 0.0]
+    traj = simulate(model, result.profile, x0, model.parameter_values(), points_per_arc=40)
+    l, phi = traj.state("rope_length"), traj.state("sway_angle")
+    x = traj.state("position") + l * np.sin(phi)
+    y = scene.rail_height_m - l * np.cos(phi)
+    worst = math.inf
+    for ob in scene.obstacles:
+        over = (x >= ob.from_m) & (x <= ob.to_m)
+        worst = min(worst, float(np.min(y[over] - ob.height_m)))
+    return worst
+
+
+def test_example_scene_solves_clear_of_the_stack_and_beats_the_sequential_move(example):
+    assert example.success and example.checks_passed
+    # dense re-simulation on the nonlinear model, and an independent one
+    assert example.min_clearance >= 1.0 - CLEARANCE_TOLERANCE
+    assert _independent_clearance(example) >= 1.0 - CLEARANCE_TOLERANCE
+    assert math.degrees(example.residual_sway) < 1e-3
+    assert example.best.check.terminal_error < 1e-6
+    sequential = example.baselines["sequential"]
+    # each phase time-optimal: 2 trapezoidal hoists of 11 m (11/1.5 + 1.5/0.5 s) + travel
+    assert sequential.time > 2 * (11 / 1.5 + 3.0)
+    assert sequential.min_clearance >= 1.0 - CLEARANCE_TOLERANCE
+    assert example.final_time < example.baselines["overlapped"].time < sequential.time
+    saved = example.saved_percent("sequential")
+    assert saved > 10.0
+    assert f"{saved:.1f} % faster than the sequential move" in example.note
+    # every start is listed, the best is the fastest verified one
+    assert {s.name for s in example.starts} == {"straight", "sequential", "high", "just-clear"}
+    assert example.final_time == min(s.solution.final_time for s in example.starts
+                                     if s.solution.success and s.clearance_ok)
+    assert "not refined" in example.structure_note
+
+
+def test_example_json_keys(example):
+    data = json.loads(json.dumps(example.as_dict()))
+    for key in ("success", "status", "final_time_s", "min_clearance_m", "residual_sway_deg",
+                "baselines"):
+        assert key in data
+    for name in ("sequential", "overlapped"):
+        assert {"time_s", "min_clearance_m"} <= set(data["baselines"][name])
+
+
+def test_scene_without_obstacles_is_the_plain_hoisting_transfer():
+    move = {"distance": 50.0, "initial_rope_length": 20.0, "final_rope_length": 7.0,
+            "max_speed": 3.0, "max_acceleration": 1.0, "max_hoist_speed": 1.0,
+            "max_hoist_acceleration": 0.5, "rope_limits": (7.0, 20.0)}
+    plain = solve_hoisting_transfer(baselines=False, **move)
+    scene = scene_from_dict({
+        "rail_height_m": 30.0,
+        "trolley": {"start_m": 0.0, "end_m": 50.0, "max_speed_m_s": 3.0, "max_accel_m_s2": 1.0},
+        "hoist": {"start_rope_m": 20.0, "end_rope_m": 7.0, "min_rope_m": 7.0,
+                  "max_rope_m": 20.0, "max_speed_m_s": 1.0, "max_accel_m_s2": 0.5}})
+    # the same model (25), grid and integrator: the same NLP, the same optimum
+    same = solve_scene(scene, model="linear", starts=("straight",), baselines=False)
+    assert plain.success and same.success
+    assert same.final_time == pytest.approx(plain.final_time, rel=1e-9)
+    assert same.min_clearance is None
+
+
+def test_clearance_of_a_path_entering_a_stack_sideways():
+    scene = scene_from_dict(EXAMPLE)
+    # a straight path from (9, 14) to (11, 18): crosses the edge x = 10 at height 16
+    x, y = np.array([9.0, 11.0]), np.array([14.0, 18.0])
+    assert clearance_along(scene, x, y) == pytest.approx(1.0, abs=1e-12)
+    assert clearance_along(scene, np.array([0.0, 5.0]), np.array([1.0, 2.0])) is None
+
+
+@pytest.mark.parametrize("path, value, field", [
+    ("trolley.max_speed_m_s", 0.0, "trolley.max_speed_m_s"),
+    ("hoist.max_rope_m", 31.0, "hoist.max_rope_m"),
+    ("hoist.start_rope_m", 2.0, "hoist.start_rope_m"),
+    ("clearance_m", -1.0, "clearance_m"),
+    ("obstacles.0.height_m", 27.0, "obstacles[0].height_m"),
+    ("obstacles.0.to_m", 5.0, "obstacles[0].to_m"),
+    ("trolley.end_m", "far", "trolley.end_m"),
+    ("trolley.end_m", 20.0, "hoist.end_rope_m"),     # ends inside the stack, too low
+])
+def test_bad_fields_are_named(path, value, field):
+    with pytest.raises((InvalidParameterError, InfeasibleProblemError)) as error:
+        scene_from_dict(_edit(path, value))
+    assert error.value.parameter == field
+
+
+def test_missing_unknown_and_overlapping_fields():
+    data = json.loads(json.dumps(EXAMPLE))
+    del data["hoist"]["min_rope_m"]
+    with pytest.raises(InvalidParameterError, match="hoist.min_rope_m"):
+        scene_from_dict(data)
+    with pytest.raises(InvalidParameterError, match="trolley.top_speed"):
+        scene_from_dict(_edit("trolley.top_speed", 3.0))
+    overlapping = _edit("obstacles", [EXAMPLE["obstacles"][0],
+                                      {"from_m": 25.0, "to_m": 35.0, "height_m": 5.0}])
+    with pytest.raises(InvalidParameterError, match=r"obstacles\[1\]"):
+        scene_from_dict(overlapping)
+    assert scene_from_dict(EXAMPLE).obstacles == (Obstacle(10.0, 30.0, 15.0),)
+
+
+def test_cli_scene(tmp_path, capsys):
+    path = tmp_path / "scene.json"
+    path.write_text(json.dumps(EXAMPLE))
+    csv = tmp_path / "move.csv"
+    code = main(["scene", str(path), "--json", "--starts", "sequential",
+                 "--export", str(csv)])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["success"] and data["min_clearance_m"] >= 1.0 - CLEARANCE_TOLERANCE
+    assert data["baselines"]["sequential"]["time_s"] > data["final_time_s"]
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header == ["time_s", "position_m", "speed_m_s", "acceleration_m_s2",
+                      "sway_angle_rad", "rope_length_m", "hoist_speed_m_s", "load_x_m",
+                      "load_height_m"]
+    # invalid input: exit 2 before any solve, the field named
+    path.write_text(json.dumps(_edit("hoist.max_speed_m_s", -1.0)))
+    assert main(["scene", str(path)]) == 2
+    assert "hoist.max_speed_m_s" in capsys.readouterr().err
+    path.write_text("{not json")
+    assert main(["scene", str(path)]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+    with pytest.raises(InvalidParameterError, match="FILE"):
+        load_scene(tmp_path / "missing.json")
