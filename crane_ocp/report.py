@@ -792,6 +792,11 @@ def write_report(
     text, data["crane3d"], figs = _section_crane3d(quick, out, timings, say)
     parts.append(text)
     figures += figs
+    from crane_ocp.report_terminal import terminal_section  # issue 12: terminal moves
+
+    text, data["terminal"], figs = terminal_section(out, quick=quick, progress=say)
+    parts.append(text)
+    figures += figs
     text, data["solver"] = _section_solver(timings)
     parts.append(text)
     elapsed = time.perf_counter() - start

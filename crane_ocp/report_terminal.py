@@ -1,0 +1,70 @@
+"""The report's section on container-terminal moves: a scene over a stack and the double
+pendulum of a heavy hook (issue 12). :func:`terminal_section` is called by
+:func:`crane_ocp.report.write_report`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from crane_ocp.plots.double_pendulum import plot_double_pendulum
+from crane_ocp.plots.scene import plot_scene
+from crane_ocp.problems.double_pendulum import (
+    DoublePendulumSpec,
+    double_pendulum_report_section,
+    solve_double_pendulum,
+)
+from crane_ocp.problems.scene import scene_from_dict, scene_report_section, solve_scene
+
+__all__ = ["EXAMPLE_SCENE", "EXAMPLE_DOUBLE_PENDULUM", "terminal_section"]
+
+#: The example scene of issue 12 (SI units).
+EXAMPLE_SCENE: dict[str, Any] = {
+    "rail_height_m": 30.0,
+    "trolley": {"start_m": 0.0, "end_m": 40.0, "max_speed_m_s": 3.0, "max_accel_m_s2": 1.0},
+    "hoist": {"start_rope_m": 25.0, "end_rope_m": 25.0, "min_rope_m": 3.0, "max_rope_m": 28.0,
+              "max_speed_m_s": 1.5, "max_accel_m_s2": 0.5},
+    "obstacles": [{"from_m": 10.0, "to_m": 30.0, "height_m": 15.0}],
+    "clearance_m": 1.0,
+}
+#: The double-pendulum example of issue 12: l1 = 10 m, l2 = 5 m, m2/m1 = 4, D = 30 m.
+EXAMPLE_DOUBLE_PENDULUM: dict[str, float] = {
+    "distance": 30.0, "rope_length": 10.0, "rigging_length": 5.0, "mass_ratio": 4.0,
+    "max_speed": 2.0, "max_acceleration": 1.0}
+
+
+def terminal_section(out: Path, *, quick: bool = False,
+                     progress: Callable[[str], None] | None = None
+                     ) -> tuple[str, dict[str, Any], list[Path]]:
+    """Solve the two examples, write their figures into ``out`` and return the section.
+
+    Parameters
+    ----------
+    out : Path
+        Folder of the report.
+    quick : bool
+        Only the ``sequential`` start of the scene's multi-start.
+    progress : callable, optional
+        Called with a line of text at each step.
+
+    Returns
+    -------
+    tuple
+        Markdown text, the data (``{"scene": ..., "double_pendulum": ...}``) and the figure
+        paths.
+    """
+    say = progress or (lambda message: None)
+    say("container-terminal scene over a stack (multi-start)")
+    starts = ("sequential",) if quick else ("straight", "sequential", "high", "just-clear")
+    scene = solve_scene(scene_from_dict(EXAMPLE_SCENE), starts=starts)
+    scene_png = Path(out) / "scene.png"
+    plot_scene(scene, path=scene_png)
+    say("double pendulum of a heavy hook")
+    dp = solve_double_pendulum(DoublePendulumSpec(**EXAMPLE_DOUBLE_PENDULUM))
+    dp_png = Path(out) / "double_pendulum.png"
+    plot_double_pendulum(dp, path=dp_png)
+    text = ("\n" + scene_report_section(scene, figure=scene_png.name) + "\n"
+            + double_pendulum_report_section(dp) + f"\n![double pendulum]({dp_png.name})\n")
+    return text, {"scene": scene.as_dict(), "double_pendulum": dp.as_dict()}, [scene_png,
+                                                                                dp_png]
