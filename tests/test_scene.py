@@ -174,3 +174,24 @@ def test_cli_scene(tmp_path, capsys):
     assert "not valid JSON" in capsys.readouterr().err
     with pytest.raises(InvalidParameterError, match="FILE"):
         load_scene(tmp_path / "missing.json")
+
+
+def test_leftward_move_over_two_stacks_with_one_behind():
+    scene = scene_from_dict({
+        "rail_height_m": 30.0,
+        "trolley": {"start_m": 50.0, "end_m": 0.0, "max_speed_m_s": 3.0, "max_accel_m_s2": 1.0},
+        "hoist": {"start_rope_m": 25.0, "end_rope_m": 20.0, "min_rope_m": 3.0,
+                  "max_rope_m": 28.0, "max_speed_m_s": 1.5, "max_accel_m_s2": 0.5},
+        "obstacles": [{"from_m": 8.0, "to_m": 15.0, "height_m": 12.0},
+                      {"from_m": 25.0, "to_m": 35.0, "height_m": 17.0},
+                      {"from_m": 55.0, "to_m": 60.0, "height_m": 20.0}],
+        "clearance_m": 1.0})
+    result = solve_scene(scene, intervals=120, starts=("sequential", "just-clear"))
+    assert result.success and result.checks_passed
+    # one stage per passage beside / over each stack on the way; the stack behind is a
+    # side constraint of every stage
+    assert [s.name for s in result.solution.problem.stages] == [
+        "before 0", "over 0", "before 1", "over 1", "after 1"]
+    assert result.min_clearance >= 1.0 - CLEARANCE_TOLERANCE
+    assert np.all(result.load_x <= 55.0)
+    assert result.final_time < result.baselines["sequential"].time
