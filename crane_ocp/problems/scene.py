@@ -55,6 +55,7 @@ import numpy as np
 
 from crane_ocp.baselines import merge_arcs
 from crane_ocp.errors import (
+    CraneOCPError,
     InfeasibleProblemError,
     InvalidParameterError,
     require_choice,
@@ -74,6 +75,7 @@ from crane_ocp.problem import (
 from crane_ocp.problems.transfer import TransferSolver
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
+from crane_ocp.structure import detect_structure
 from crane_ocp.transcription import RK4, Guess, MultipleShooting, SolverOptions, build
 
 __all__ = [
@@ -988,10 +990,15 @@ class SceneSolver:
                     "position (no input appears in them), which the structure refinement cannot"
                     " turn into input laws. The grid optimum is verified by the dense "
                     "re-simulation instead.")
-        return ("not refined: the hoist and the trolley share singular and boundary arcs "
-                "(rope and speed limits) that the structure detection does not resolve for "
-                "this two-input nonlinear model; the grid optimum is verified by the dense "
-                "re-simulation instead.")
+        try:
+            structure = detect_structure(solution, state_tolerance=1e-5)
+            arcs = f"{len(structure.arcs)} arcs on the grid ({structure.sequence})"
+        except CraneOCPError as error:  # pragma: no cover - detection of a solved grid
+            arcs = f"no readable arcs ({error})"
+        return (f"not refined: {arcs}, with interior arcs of the trolley and the hoist "
+                "(singular or unresolved); refining that many arcs of the two-input nonlinear "
+                "model by CVODES does not finish in minutes, so the grid optimum is verified "
+                "by the dense re-simulation instead.")
 
 
 def _grid_profile(solution: Solution) -> PiecewiseConstant:
