@@ -174,6 +174,9 @@ def test_cli_scene(tmp_path, capsys):
     assert "not valid JSON" in capsys.readouterr().err
     with pytest.raises(InvalidParameterError, match="FILE"):
         load_scene(tmp_path / "missing.json")
+    path.write_text(json.dumps(EXAMPLE))
+    assert main(["scene", str(path), "--intervals", "10"]) == 2
+    assert "intervals" in capsys.readouterr().err
 
 
 def test_leftward_move_over_two_stacks_with_one_behind():
@@ -195,3 +198,18 @@ def test_leftward_move_over_two_stacks_with_one_behind():
     assert result.min_clearance >= 1.0 - CLEARANCE_TOLERANCE
     assert np.all(result.load_x <= 55.0)
     assert result.final_time < result.baselines["sequential"].time
+
+
+def test_backoff_tightens_the_stack_constraints_until_the_dense_check_holds(monkeypatch):
+    import crane_ocp.problems.scene as scene_module
+
+    # demand 1e-5 m more than the node constraints give: the dense check falls short, the
+    # constraints are backed off by the shortfall and the problem re-solved from the last
+    # solution
+    monkeypatch.setattr(scene_module, "CLEARANCE_TOLERANCE", -1e-5)
+    result = solve_scene(scene_from_dict(EXAMPLE), intervals=60, starts=("sequential",),
+                         baselines=True)
+    start = result.best
+    assert start.rounds >= 1 and start.backoff > 0.0
+    assert start.solution.success
+    assert result.min_clearance >= 1.0 + 1e-5
