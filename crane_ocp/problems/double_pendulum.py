@@ -58,6 +58,7 @@ __all__ = [
     "DoublePendulumResult",
     "DoublePendulumSolver",
     "double_pendulum_problem",
+    "double_pendulum_baselines",
     "solve_double_pendulum",
     "propagate_double_pendulum",
     "double_pendulum_sway",
