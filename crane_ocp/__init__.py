@@ -34,8 +34,10 @@ from crane_ocp.models import (
     Parameter,
     Symbol,
     custom_model,
+    double_pendulum,
     hoisting_pendulum,
     linear_pendulum,
+    natural_frequencies,
     nonlinear_pendulum,
     overhead_crane,
     spherical_crane,
@@ -52,6 +54,8 @@ from crane_ocp.patterns import (
     bang_off_bang_angles,
 )
 from crane_ocp.problem import (
+    CostSum,
+    DurationSum,
     FreeTime,
     Lagrange,
     Mayer,
@@ -75,10 +79,25 @@ from crane_ocp.problems.crane3d import (
     pendulum_link,
     solve_crane3d,
 )
+from crane_ocp.problems.double_pendulum import (
+    DoublePendulumResult,
+    DoublePendulumSpec,
+    solve_double_pendulum,
+)
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
     hoisting_acceleration,
+)
+from crane_ocp.problems.scene import (
+    HoistLimits,
+    Obstacle,
+    Scene,
+    SceneResult,
+    TrolleyLimits,
+    load_scene,
+    scene_from_dict,
+    solve_scene,
 )
 from crane_ocp.problems.transfer import (
     TransferResult,
@@ -88,6 +107,7 @@ from crane_ocp.problems.transfer import (
 )
 from crane_ocp.simulate import (
     PiecewiseConstant,
+    PiecewisePolynomial,
     Trajectory,
     propagate_linear_pendulum,
     residual_sway,
@@ -99,8 +119,10 @@ from crane_ocp.sweep import SweepResult, SweepSettings, sweep
 from crane_ocp.transcription import (
     CVODES,
     RK4,
+    DirectCollocation,
     Exact,
     Guess,
+    Method,
     MultipleShooting,
     SolverOptions,
     TranscribedProblem,
@@ -136,9 +158,14 @@ __all__ = [
     "MinimumTime",
     "Model",
     "MultipleShooting",
+    "DirectCollocation",
+    "Method",
     "Parameter",
     "PathConstraint",
+    "CostSum",
+    "DurationSum",
     "PiecewiseConstant",
+    "PiecewisePolynomial",
     "Problem",
     "Refinement",
     "Solution",
@@ -192,4 +219,18 @@ __all__ = [
     "sweep",
     "transfer_baselines",
     "transfer_problem",
+    # container-terminal moves (issue 12)
+    "double_pendulum",
+    "natural_frequencies",
+    "DoublePendulumSpec",
+    "DoublePendulumResult",
+    "solve_double_pendulum",
+    "Scene",
+    "TrolleyLimits",
+    "HoistLimits",
+    "Obstacle",
+    "SceneResult",
+    "load_scene",
+    "scene_from_dict",
+    "solve_scene",
 ]

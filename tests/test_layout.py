@@ -25,9 +25,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
     ("models", "integrators", "patterns", "simulate"),
     ("problem", "transcription", "solution", "structure", "lyapunov"),
-    ("problems", "baselines", "table1", "sweep", "results"),
+    ("problems", "baselines", "table1", "sweep", "results", "export"),
     ("plots",),
-    ("report",),
+    ("report", "report_terminal"),
     ("cli",),
 )
 FACADE = {"crane_ocp", "crane_ocp.__main__"}

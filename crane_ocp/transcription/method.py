@@ -522,7 +522,8 @@ class TranscribedProblem:
             jac = ca.jacobian(ca.vertcat(*final), model.x)
             r_f, c_f = jac.sparsity().get_triplet()
             if jac.nnz():
-                values.append(ca.Function("final_jac", [model.x, model.p], [ca.vec(jac.nz[:])])(xk, P))
+                final_jac = ca.Function("final_jac", [model.x, model.p], [ca.vec(jac.nz[:])])
+                values.append(final_jac(xk, P))
                 rows.append(self._final_start + np.asarray(r_f, int))
                 x_end = self._variables["states"][0] + self.layout.n_intervals * model.nx
                 cols.append(x_end + np.asarray(c_f, int))
