@@ -8,6 +8,7 @@ minimum-energy transfer with a time-varying drift) and the minimum principle.
 
 from __future__ import annotations
 
+import json
 import math
 
 import casadi as ca
@@ -344,3 +345,42 @@ def test_reuse_without_rebuild_new_bounds_and_parameters():
     assert again.build_time == first.build_time
     assert abs(refine(again).final_time - 2.0) < 1e-9
     assert ca.__version__
+
+
+# --------------------------------------------------------------------------- the CLI
+@pytest.mark.parametrize("mode", ["bang-bang", "bang-off-bang"])
+def test_cli_accel_by_collocation_meets_the_closed_form(mode, capsys):
+    """``crane-ocp accel --method collocation --json``: the collocation grid, refined, gives
+    Hong's closed-form acceleration time (20)-(24) to 1e-8 s, and says which method ran."""
+    from crane_ocp.cli.main import main
+
+    assert main(["accel", "--mode", mode, "--method", "collocation", "--scheme", "legendre",
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["grid"]["method"] == "collocation" and data["certified"]
+    assert abs(data["refined"]["final_time_s"] - data["analytic"]["final_time_s"]) < 1e-8
+
+
+def test_cli_transfer_by_collocation_equals_shooting(capsys):
+    """The 50 m transfer at l = 20 m: the refined optimum from a collocation grid equals the
+    one from a shooting grid to 1e-6 s (both 20.252229 s)."""
+    from crane_ocp.cli.main import main
+
+    times = {}
+    for method in ("shooting", "collocation"):
+        assert main(["transfer", "--method", method, "--json"]) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert data["certified"] and data["grid"]["method"] == (
+            "collocation" if method == "collocation" else "multiple-shooting")
+        times[method] = data["final_time_s"]
+    assert abs(times["shooting"] - times["collocation"]) < 1e-6
+    assert abs(times["shooting"] - 20.252229) < 1e-6
+
+
+@pytest.mark.parametrize("argv", [["accel", "--degree", "4"], ["accel", "--scheme", "legendre"],
+                                  ["transfer", "--method", "collocation", "--hoist-to", "7"]])
+def test_cli_rejects_collocation_options_where_they_do_not_apply(argv, capsys):
+    from crane_ocp.cli.main import main
+
+    assert main(argv) == 2
+    assert "--" in capsys.readouterr().err

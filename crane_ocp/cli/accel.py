@@ -7,7 +7,7 @@ import json
 import math
 from typing import Any
 
-from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
 from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
 from crane_ocp.transcription import SolverOptions
 
@@ -27,6 +27,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
     parser.add_argument("--intervals", type=int, default=100, help="control intervals N")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    add_method_arguments(parser)
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solve")
     parser.add_argument("--json", action="store_true", help="print JSON")
@@ -64,7 +65,8 @@ def report(result: AccelerationResult) -> str:
         lines.append(f"  analytic  none: {analytic['reason']}")
     grid = data["grid"]
     lines.append(_row("grid", grid, grid["errors"]))
-    lines.append(f"  {'':<9} arcs {grid['sequence']}; {grid['status']}, {grid['iterations']} "
+    lines.append(f"  {'':<9} {grid['method']}; arcs {grid['sequence']}; {grid['status']}, "
+                 f"{grid['iterations']} "
                  f"iterations, solve {grid['solve_time_s'] * 1e3:.1f} ms "
                  f"(build {grid['build_time_s'] * 1e3:.1f} ms)")
     refined = data["refined"]
@@ -93,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
         intervals=args.intervals, refine_structure=not args.no_refine,
-        options=SolverOptions(max_iterations=args.max_iterations),
+        method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
     )
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))

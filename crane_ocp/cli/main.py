@@ -9,8 +9,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from crane_ocp.errors import CraneOCPError, SolverFailedError
+from crane_ocp.errors import CraneOCPError, InvalidParameterError, SolverFailedError
 from crane_ocp.results import ResultStatus, Status
+from crane_ocp.transcription import DirectCollocation, Method
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
@@ -36,6 +37,31 @@ def _writable_place(target: Path) -> bool:
     while not parent.exists():
         parent = parent.parent
     return parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)
+
+
+def add_method_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--method``, ``--degree`` and ``--scheme``: the transcription of the grid solve."""
+    parser.add_argument("--method", choices=("shooting", "collocation"), default="shooting",
+                        help="transcription of the grid solve: direct multiple shooting "
+                        "(default) or direct collocation")
+    parser.add_argument("--degree", type=int, default=3,
+                        help="collocation points per interval (with --method collocation)")
+    parser.add_argument("--scheme", choices=("radau", "legendre"), default="radau",
+                        help="collocation points (with --method collocation)")
+
+
+def method_from(args: argparse.Namespace) -> Method | None:
+    """The transcription method the arguments ask for; ``None`` keeps the problem's default
+    multiple shooting. Collocation options without ``--method collocation`` are refused."""
+    if args.method == "collocation":
+        return DirectCollocation(args.degree, args.scheme)
+    if args.degree != 3:
+        raise InvalidParameterError("--degree", "applies to --method collocation only",
+                                    args.degree)
+    if args.scheme != "radau":
+        raise InvalidParameterError("--scheme", "applies to --method collocation only",
+                                    args.scheme)
+    return None
 
 
 def figure_path(value: str) -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum
-from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
@@ -39,6 +39,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     parser.add_argument("--intervals", type=int, default=150, help="control intervals N")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    add_method_arguments(parser)
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solves")
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
@@ -163,6 +164,10 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    method = method_from(args)
+    if method is not None and (args.model == "double-pendulum" or args.hoist_to is not None):
+        raise InvalidParameterError("--method", "collocation applies to the constant-rope "
+                                    "single-pendulum transfer", args.method)
     if args.model == "double-pendulum":
         return double_pendulum.run(args)
     if args.export is not None:
@@ -205,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
         result = solve_transfer(
             distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
             max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,
-            refine_structure=not args.no_refine, robust=args.robust,
+            refine_structure=not args.no_refine, robust=args.robust, method=method,
             options=SolverOptions(max_iterations=args.max_iterations),
         )
         if args.json:

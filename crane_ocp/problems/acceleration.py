@@ -34,6 +34,7 @@ from crane_ocp.structure import Refinement, Structure, detect_structure, refine
 from crane_ocp.transcription import (
     RK4,
     Exact,
+    Method,
     MultipleShooting,
     SolverOptions,
     TranscribedProblem,
@@ -204,6 +205,7 @@ class NumericSwitching:
     build_time: float
     success: bool
     status: str
+    method: str = "multiple-shooting"
 
     @classmethod
     def from_structure(cls, solution: Solution, structure: Structure,
@@ -222,6 +224,7 @@ class NumericSwitching:
             build_time=solution.build_time,
             success=solution.success,
             status=solution.status.status,
+            method=solution.method,
         )
 
     def as_dict(self) -> dict[str, Any]:
@@ -237,6 +240,7 @@ class NumericSwitching:
             "build_time_s": self.build_time,
             "success": self.success,
             "status": self.status,
+            "method": self.method,
         }
 
 
@@ -349,7 +353,7 @@ class AccelerationSolver:
     mode : {"bang-bang", "bang-off-bang"}
     intervals : int
         Control intervals N.
-    method : MultipleShooting, optional
+    method : Method, optional
         Default: exact propagation of the linear pendulum (the grid error is then only that
         of piecewise-constant inputs); RK4 or CVODES for another pendulum model.
     options : SolverOptions, optional
@@ -363,7 +367,7 @@ class AccelerationSolver:
     """
 
     def __init__(self, *, mode: str = "bang-bang", intervals: int = 100,
-                 method: MultipleShooting | None = None,
+                 method: Method | None = None,
                  options: SolverOptions | None = None) -> None:
         require_choice("mode", mode, MODES)
         self.mode = mode
@@ -448,7 +452,7 @@ def solve_acceleration(
     gravity: float = GRAVITY,
     intervals: int = 100,
     refine_structure: bool = True,
-    method: MultipleShooting | None = None,
+    method: Method | None = None,
     options: SolverOptions | None = None,
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
@@ -463,7 +467,7 @@ def solve_acceleration(
         Control intervals N.
     refine_structure : bool
         Refine the switching structure.
-    method : MultipleShooting, optional
+    method : Method, optional
         See :class:`AccelerationSolver`.
     options : SolverOptions, optional
         IPOPT options.

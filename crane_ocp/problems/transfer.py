@@ -65,6 +65,7 @@ from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, refine
 from crane_ocp.transcription import (
     Exact,
+    Method,
     MultipleShooting,
     SolverOptions,
     TranscribedProblem,
@@ -250,7 +251,8 @@ def _solve_dict(solution: Solution) -> dict[str, Any]:
     """Final time, intervals, iterations, times and IPOPT status of one solve."""
     return {"final_time_s": solution.final_time, "intervals": solution.inputs.shape[1],
             "iterations": solution.iterations, "solve_time_s": solution.solve_time,
-            "build_time_s": solution.build_time, "status": solution.status.status}
+            "build_time_s": solution.build_time, "status": solution.status.status,
+            "method": solution.method}
 
 
 @dataclass(frozen=True)
@@ -463,7 +465,7 @@ class TransferSolver:
         D = 50 m down to l = 1 m).
     robust : bool
         Solve the robust variant (zero d(sway)/d(rope length) at the end).
-    method : MultipleShooting, optional
+    method : Method, optional
         Default: exact propagation of the (linear) model.
     options : SolverOptions, optional
         IPOPT options of the grid solve.
@@ -478,7 +480,7 @@ class TransferSolver:
     """
 
     def __init__(self, *, intervals: int = 150, robust: bool = False,
-                 method: MultipleShooting | None = None,
+                 method: Method | None = None,
                  options: SolverOptions | None = None) -> None:
         self.intervals = require_integer("intervals", intervals, minimum=2)
         self.robust = bool(robust)
@@ -575,6 +577,7 @@ def solve_transfer(
     robust: float | None = None,
     baselines: bool = True,
     nonlinear: bool = True,
+    method: Method | None = None,
     options: SolverOptions | None = None,
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
@@ -593,6 +596,9 @@ def solve_transfer(
         in ``[0, 0.9]``) of ``rope_length``.
     baselines, nonlinear : bool
         See :meth:`TransferSolver.solve`.
+    method : Method, optional
+        Transcription of the grid solves (default: multiple shooting with exact
+        propagation); the refinement always propagates exactly.
     options : SolverOptions, optional
         IPOPT options of the grid solves.
     """
@@ -601,11 +607,12 @@ def solve_transfer(
     spec.require_resolution(intervals)
     error = None if robust is None else require_in_range("robust", robust, 0.0, 0.9)
     kwargs = {"refine_structure": refine_structure, "nonlinear": nonlinear}
-    result = TransferSolver(intervals=intervals, options=options).solve_spec(
+    result = TransferSolver(intervals=intervals, method=method, options=options).solve_spec(
         spec, baselines=baselines, **kwargs)
     if error is None:
         return result
-    variant = TransferSolver(intervals=intervals, robust=True, options=options).solve_spec(
+    variant = TransferSolver(intervals=intervals, robust=True, method=method,
+                             options=options).solve_spec(
         spec, baselines=False, **kwargs)
     return TransferResult(result.distance, result.rope_length, result.max_speed,
                           result.max_acceleration, result.gravity, False, result.grid,
