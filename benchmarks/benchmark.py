@@ -27,6 +27,7 @@ import numpy as np
 # Sections: module name in this folder -> title. Each module has
 # ``run(quick, progress) -> dict`` with a "rows" list of dataclass rows.
 SECTIONS = {
+    "bench_engine": "Engine: build cost against N, every method; a smooth literature problem",
     "bench_accel": "Minimum-time acceleration (Hong et al.)",
     "bench_crane3d": "Time-optimal 3D transfer (Ban et al. crane, three variants)",
     "bench_transfer": "Rest-to-rest transfer: optimum, recipes, hoisting, sweeps",
