@@ -534,20 +534,7 @@ class TranscribedProblem:
             values.append(ca.MX(ca.DM.ones(len(members))))
             rows.append(np.full(len(members), self._sum_start + i))
             cols.append(t0 + np.asarray(members, int))
-        r = np.concatenate(rows) if rows else np.zeros(0, int)
-        c = np.concatenate(cols) if cols else np.zeros(0, int)
-        n_g = self._n_g
-        keys = c * n_g + r
-        order = np.argsort(keys, kind="stable")
-        if np.unique(keys).size != keys.size:
-            raise RuntimeError("internal: overlapping Jacobian blocks")
-        pattern = ca.Sparsity.triplet(n_g, self._n_w, r[order].tolist(), c[order].tolist())
-        if keys.size:
-            permutation = ca.DM.triplet(list(range(keys.size)), order.tolist(),
-                                        ca.DM.ones(keys.size), int(keys.size), int(keys.size))
-            jac_g = ca.MX(pattern, ca.mtimes(permutation, ca.vertcat(*values)))
-        else:
-            jac_g = ca.MX(n_g, self._n_w)
+        jac_g = _sparse(self._n_g, self._n_w, rows, cols, values, summed=False)
         return ca.Function("nlp_jac_g", [w, P], [g, jac_g], ["x", "p"], ["g", "jac_g_x"])
 
     def _assemble_hessian(self, w: ca.MX, P: ca.MX, lam_f: ca.MX, lam_g: ca.MX,
@@ -555,20 +542,9 @@ class TranscribedProblem:
                           cols: list[np.ndarray]) -> ca.Function:
         """The upper triangle of the Hessian of the Lagrangian from interval blocks: every
         block nonzero is added into its place (an assembly matrix), as in finite elements."""
-        n = self._n_w
-        r = np.concatenate(rows) if rows else np.zeros(0, int)
-        c = np.concatenate(cols) if cols else np.zeros(0, int)
-        r, c = np.minimum(r, c), np.maximum(r, c)
-        keys = c * n + r  # column-major order of the compressed column storage
-        unique, where = np.unique(keys, return_inverse=True)
-        pattern = ca.Sparsity.triplet(n, n, (unique % n).tolist(), (unique // n).tolist())
-        if unique.size:
-            assembly = ca.DM.triplet(where.tolist(), list(range(where.size)),
-                                     ca.DM.ones(where.size), int(unique.size), int(where.size))
-            values = ca.mtimes(assembly, ca.vertcat(*parts))
-            hess = ca.MX(pattern, values)
-        else:
-            hess = ca.MX(n, n)
+        upper_rows = [np.minimum(r, c) for r, c in zip(rows, cols, strict=True)]
+        upper_cols = [np.maximum(r, c) for r, c in zip(rows, cols, strict=True)]
+        hess = _sparse(self._n_w, self._n_w, upper_rows, upper_cols, parts, summed=True)
         return ca.Function("nlp_hess_l", [w, P, lam_f, lam_g], [hess],
                            ["x", "p", "lam_f", "lam_g"], ["hess"])
 
@@ -887,6 +863,34 @@ class TranscribedProblem:
         if self.problem.duration_sums:
             out["duration_sums"] = lam[self._sum_start:self._n_g]
         return out
+
+
+def _sparse(n_rows: int, n_cols: int, rows: list[np.ndarray], cols: list[np.ndarray],
+            values: list[ca.MX], *, summed: bool) -> ca.MX:
+    """A sparse MX matrix from blocks of nonzeros at ``(rows, cols)``: entries at the same
+    place are added (``summed``, an assembly as in finite elements) or must not occur."""
+    r = np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, np.int64)
+    c = np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, np.int64)
+    if not r.size:
+        return ca.MX(n_rows, n_cols)
+    keys = c * n_rows + r  # column-major: the order of compressed column storage
+    order = np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    first = np.r_[True, ordered[1:] != ordered[:-1]]
+    unique = ordered[first]
+    column = unique // n_rows
+    colind = np.searchsorted(column, np.arange(n_cols + 1), side="left")
+    pattern = ca.Sparsity(n_rows, n_cols, colind.tolist(), (unique % n_rows).tolist())
+    nonzeros = ca.vertcat(*values)
+    if unique.size == keys.size:
+        return ca.MX(pattern, nonzeros[order.tolist()])
+    if not summed:
+        raise RuntimeError("internal: overlapping derivative blocks")
+    segment = np.empty(keys.size, dtype=np.int64)
+    segment[order] = np.cumsum(first) - 1
+    assembly = ca.DM(ca.Sparsity(int(unique.size), int(keys.size),
+                                 list(range(int(keys.size) + 1)), segment.tolist()), 1.0)
+    return ca.MX(pattern, ca.mtimes(assembly, nonzeros))
 
 
 def _fill(value: Any, default: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
