@@ -39,8 +39,49 @@ __all__ = [
 FeedbackLaw = Callable[[float, np.ndarray], Sequence[float] | np.ndarray]
 
 
+def _checked_arcs(durations: Any, values: np.ndarray, shape_rule: str,
+                  shape_ok: bool) -> np.ndarray:
+    """Arc durations (s) as a read-only 1D array, validated with the values they carry."""
+    array = np.atleast_1d(np.asarray(durations, dtype=float))
+    if array.ndim != 1 or not shape_ok:
+        raise InvalidParameterError("values", shape_rule, values.shape)
+    if not (np.all(np.isfinite(array)) and np.all(np.isfinite(values))):
+        raise InvalidParameterError("durations/values", "must be finite", "NaN or inf")
+    if np.any(array < 0):
+        raise InvalidParameterError("durations", "must be >= 0 s", array.tolist())
+    array.setflags(write=False)
+    values.setflags(write=False)
+    return array
+
+
+class _Arcs:
+    """What every input profile made of consecutive arcs has."""
+
+    durations: np.ndarray
+    values: np.ndarray
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs."""
+        return int(self.values.shape[0])
+
+    @property
+    def total_duration(self) -> float:
+        """Sum of the arc durations (s)."""
+        return float(np.sum(self.durations))
+
+    @property
+    def boundaries(self) -> np.ndarray:
+        """Arc start times and the final time, shape (k + 1,) (s)."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)])
+
+    def _arc_index(self, t: np.ndarray) -> np.ndarray:
+        index = np.searchsorted(self.boundaries[1:], t, side="right")
+        return np.clip(index, 0, self.durations.size - 1)
+
+
 @dataclass(frozen=True)
-class PiecewiseConstant:
+class PiecewiseConstant(_Arcs):
     """An input that is constant on consecutive arcs.
 
     Parameters
@@ -55,43 +96,20 @@ class PiecewiseConstant:
     values: np.ndarray
 
     def __post_init__(self) -> None:
-        durations = np.atleast_1d(np.asarray(self.durations, dtype=float))
         values = np.asarray(self.values, dtype=float)
         if values.ndim == 1:
             values = values[None, :]
-        if durations.ndim != 1 or values.ndim != 2 or values.shape[1] != durations.size:
-            raise InvalidParameterError(
-                "values", "must have shape (n_inputs, n_arcs) matching durations", values.shape
-            )
-        if not (np.all(np.isfinite(durations)) and np.all(np.isfinite(values))):
-            raise InvalidParameterError("durations/values", "must be finite", "NaN or inf")
-        if np.any(durations < 0):
-            raise InvalidParameterError("durations", "must be >= 0 s", durations.tolist())
-        durations.setflags(write=False)
-        values.setflags(write=False)
+        count = np.atleast_1d(np.asarray(self.durations)).size
+        durations = _checked_arcs(self.durations, values, "must have shape (n_inputs, n_arcs) "
+                                  "matching durations",
+                                  values.ndim == 2 and values.shape[1] == count)
         object.__setattr__(self, "durations", durations)
         object.__setattr__(self, "values", values)
-
-    @property
-    def n_inputs(self) -> int:
-        return int(self.values.shape[0])
-
-    @property
-    def total_duration(self) -> float:
-        """Sum of the arc durations (s)."""
-        return float(np.sum(self.durations))
-
-    @property
-    def boundaries(self) -> np.ndarray:
-        """Arc start times and the final time, shape (k + 1,) (s)."""
-        return np.concatenate([[0.0], np.cumsum(self.durations)])
 
     def __call__(self, time: Any) -> np.ndarray:
         """Input at ``time`` (s), shape ``(nu, len(time))``; right-continuous at switches."""
         t = np.atleast_1d(np.asarray(time, dtype=float))
-        index = np.searchsorted(self.boundaries[1:], t, side="right")
-        index = np.clip(index, 0, self.durations.size - 1)
-        return self.values[:, index]
+        return self.values[:, self._arc_index(t)]
 
     def then(self, other: PiecewiseConstant) -> PiecewiseConstant:
         """This profile followed by ``other``."""
@@ -127,7 +145,7 @@ def lagrange_basis(points: Sequence[float], tau: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class PiecewisePolynomial:
+class PiecewisePolynomial(_Arcs):
     """An input that is a polynomial on each arc, given by its values at interpolation points.
 
     On arc ``k`` of duration ``h_k`` starting at ``t_k`` the input is
@@ -150,43 +168,23 @@ class PiecewisePolynomial:
     values: np.ndarray
 
     def __post_init__(self) -> None:
-        durations = np.atleast_1d(np.asarray(self.durations, dtype=float))
         points = tuple(float(t) for t in self.points)
         values = np.asarray(self.values, dtype=float)
-        if values.ndim != 3 or values.shape[1:] != (durations.size, len(points)):
-            raise InvalidParameterError(
-                "values", "must have shape (n_inputs, n_arcs, n_points)", values.shape)
+        count = np.atleast_1d(np.asarray(self.durations)).size
         if len(set(points)) != len(points) or not all(0.0 <= t <= 1.0 for t in points):
             raise InvalidParameterError("points", "must be distinct and in [0, 1]", points)
-        if not (np.all(np.isfinite(durations)) and np.all(np.isfinite(values))):
-            raise InvalidParameterError("durations/values", "must be finite", "NaN or inf")
-        if np.any(durations < 0):
-            raise InvalidParameterError("durations", "must be >= 0 s", durations.tolist())
-        durations.setflags(write=False)
-        values.setflags(write=False)
+        durations = _checked_arcs(self.durations, values, "must have shape (n_inputs, n_arcs, "
+                                  "n_points)",
+                                  values.ndim == 3 and values.shape[1:] == (count, len(points)))
         object.__setattr__(self, "durations", durations)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "values", values)
-
-    @property
-    def n_inputs(self) -> int:
-        return int(self.values.shape[0])
-
-    @property
-    def total_duration(self) -> float:
-        """Sum of the arc durations (s)."""
-        return float(np.sum(self.durations))
-
-    @property
-    def boundaries(self) -> np.ndarray:
-        """Arc start times and the final time, shape (k + 1,) (s)."""
-        return np.concatenate([[0.0], np.cumsum(self.durations)])
 
     def __call__(self, time: Any) -> np.ndarray:
         """Input at ``time`` (s), shape ``(nu, len(time))``."""
         t = np.atleast_1d(np.asarray(time, dtype=float))
         bounds = self.boundaries
-        index = np.clip(np.searchsorted(bounds[1:], t, side="right"), 0, self.durations.size - 1)
+        index = self._arc_index(t)
         h = np.where(self.durations[index] > 0, self.durations[index], 1.0)
         tau = (t - bounds[index]) / h
         basis = np.array(lagrange_basis(self.points, tau))  # (d, nt)
