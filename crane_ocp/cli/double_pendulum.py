@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Any
 
-from crane_ocp.cli.main import outcome
+from crane_ocp.cli.main import outcome, present
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.double_pendulum import (
     DoublePendulumResult,
@@ -80,12 +79,6 @@ def report(result: DoublePendulumResult) -> str:
     return "\n".join(lines)
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return float(value)
-
-
 def run(args: argparse.Namespace) -> int:
     """Solve, print, plot and export; the exit code of :func:`crane_ocp.cli.main.outcome`."""
     if args.robust is not None or args.hoist_to is not None:
@@ -102,22 +95,8 @@ def run(args: argparse.Namespace) -> int:
         check_export_path(args.export)
     result = solve_double_pendulum(spec, refine_structure=not args.no_refine,
                                    options=SolverOptions(max_iterations=args.max_iterations))
-    if args.json:
-        print(json.dumps(result.as_dict(), indent=2, default=_json_default))
-    else:
-        print(report(result))
-    if args.plot:
-        from crane_ocp.plots.double_pendulum import plot_double_pendulum
-
-        plot_double_pendulum(result, path=args.plot)
-        if not args.json:
-            print(f"figure written to {args.plot}")
-    if args.export:
-        from crane_ocp.export import export_double_pendulum
-
-        export_double_pendulum(result, args.export)
-        if not args.json:
-            print(f"trajectory written to {args.export}")
+    present(args, result, lambda: report(result),
+            plot=lambda path: _plot(result, path), export=lambda path: _export(result, path))
     code = outcome("transfer", result.success, result.status, result.certified)
     if code == 0 and result.linear.largest > math.radians(SWAY_LIMIT_DEG):
         print(f"crane-ocp transfer: check failed: residual sway "
@@ -125,3 +104,15 @@ def run(args: argparse.Namespace) -> int:
               "linear model (exact propagation)", file=sys.stderr)
         return 1
     return code
+
+
+def _plot(result: Any, path: str) -> None:
+    from crane_ocp.plots.double_pendulum import plot_double_pendulum
+
+    plot_double_pendulum(result, path=path)
+
+
+def _export(result: Any, path: str) -> None:
+    from crane_ocp.export import export_double_pendulum
+
+    export_double_pendulum(result, path)

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from crane_ocp.errors import CraneOCPError, InvalidParameterError, SolverFailedError
 from crane_ocp.results import ResultStatus, Status
@@ -62,6 +65,43 @@ def method_from(args: argparse.Namespace) -> Method | None:
         raise InvalidParameterError("--scheme", "applies to --method collocation only",
                                     args.scheme)
     return None
+
+
+def json_default(value: Any) -> Any:
+    """``json.dumps`` default: numpy numbers as floats, NaN and inf as ``null``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    number = float(value)
+    return None if not math.isfinite(number) else number
+
+
+def present(args: argparse.Namespace, result: Any, text: Callable[[], str],
+            plot: Callable[[str], None] | None = None,
+            export: Callable[[str], None] | None = None) -> None:
+    """Print ``result`` as JSON (``--json``) or as ``text()``, then write the ``--plot``
+    figure and the ``--export`` file where asked, saying so unless the output is JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With ``json`` and optionally ``plot`` and ``export``.
+    result : object
+        Has ``as_dict()``.
+    text : callable
+        The report for people.
+    plot, export : callable, optional
+        Write the figure / the file at the given path.
+    """
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2, default=json_default))
+    else:
+        print(text())
+    for path, write, what in ((getattr(args, "plot", None), plot, "figure"),
+                              (getattr(args, "export", None), export, "trajectory")):
+        if path and write is not None:
+            write(path)
+            if not args.json:
+                print(f"{what} written to {path}")
 
 
 def figure_path(value: str) -> str:

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Any
 
-from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.cli.main import figure_path, outcome, present
 from crane_ocp.problems.scene import START_NAMES, SceneResult, load_scene, solve_scene
 from crane_ocp.transcription import SolverOptions
 
@@ -73,12 +72,6 @@ def report(result: SceneResult) -> str:
     return "\n".join(lines)
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return float(value)
-
-
 def run(args: argparse.Namespace) -> int:
     """Validate, solve, print, plot, export; exit 0, 1 (solve or check failed) or 2."""
     scene = load_scene(args.file)
@@ -89,22 +82,8 @@ def run(args: argparse.Namespace) -> int:
     result = solve_scene(scene, intervals=args.intervals, model=args.model,
                          starts=tuple(args.starts),
                          options=SolverOptions(max_iterations=args.max_iterations))
-    if args.json:
-        print(json.dumps(result.as_dict(), indent=2, default=_json_default))
-    else:
-        print(report(result))
-    if args.plot:
-        from crane_ocp.plots.scene import plot_scene
-
-        plot_scene(result, path=args.plot)
-        if not args.json:
-            print(f"figure written to {args.plot}")
-    if args.export:
-        from crane_ocp.export import export_scene
-
-        export_scene(result, args.export)
-        if not args.json:
-            print(f"trajectory written to {args.export}")
+    present(args, result, lambda: report(result),
+            plot=lambda path: _plot(result, path), export=lambda path: _export(result, path))
     code = outcome("scene", result.success, result.status)
     if code == 0 and not result.checks_passed:
         print("crane-ocp scene: check failed: the dense re-simulation on the nonlinear model "
@@ -113,3 +92,15 @@ def run(args: argparse.Namespace) -> int:
               f"{math.degrees(result.residual_sway):.3g} deg", file=sys.stderr)
         return 1
     return code
+
+
+def _plot(result: Any, path: str) -> None:
+    from crane_ocp.plots.scene import plot_scene
+
+    plot_scene(result, path=path)
+
+
+def _export(result: Any, path: str) -> None:
+    from crane_ocp.export import export_scene
+
+    export_scene(result, path)
