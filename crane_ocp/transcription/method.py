@@ -338,10 +338,11 @@ class TranscribedProblem:
             self._stages.append(block)
             h = T[s] / problem.stages[s].intervals
             data = method.stage_data(problem, s, h, P)
-            args = [ca.repmat(T, 1, n), X[:, k0:k1], X[:, k0 + 1:k1 + 1],
+            # T, p and the stage data are the same for every interval: passed once.
+            args = [T, X[:, k0:k1], X[:, k0 + 1:k1 + 1],
                     ca.reshape(U[:, k0 * m:k1 * m], nu * m, n), E[:, k0:k1],
-                    ca.DM(np.arange(n)).T, ca.repmat(P, 1, n), ca.repmat(data, 1, n)]
-            r, q = block.function.map(n)(*args)
+                    ca.DM(np.arange(n)).T, P, data]
+            r, q = _mapped(block.function, n, (0, 6, 7))(*args)
             g_parts.append(ca.vec(r))
             q_parts.append(q)
             stage_calls.append((block, args, n, k0))
@@ -383,7 +384,7 @@ class TranscribedProblem:
             for block, args, n, _ in stage_calls:
                 lam = ca.reshape(lam_g[block.g_start:block.g_start + block.rows * n],
                                  block.rows, n)
-                values = block.hessian.map(n)(*args, lam, ca.repmat(lam_f, 1, n))
+                values = _mapped(block.hessian, n, (0, 6, 7, 9))(*args, lam, lam_f)
                 hess_parts.append(ca.vec(values))
             for block, _, n, k0 in stage_calls:
                 index = self._interval_indices(k0, n)
@@ -513,7 +514,7 @@ class TranscribedProblem:
         for block, args, n, k0 in stage_calls:
             index = self._interval_indices(k0, n)
             r_l, c_l = block.jacobian_pattern
-            values.append(ca.vec(block.jacobian.map(n)(*args)))
+            values.append(ca.vec(_mapped(block.jacobian, n, (0, 6, 7))(*args)))
             row_of = block.g_start + np.arange(n)[None, :] * block.rows + r_l[:, None]
             rows.append(row_of.ravel(order="F"))
             cols.append(index[c_l, :].ravel(order="F"))
@@ -863,6 +864,11 @@ class TranscribedProblem:
         if self.problem.duration_sums:
             out["duration_sums"] = lam[self._sum_start:self._n_g]
         return out
+
+
+def _mapped(function: ca.Function, n: int, shared: tuple[int, ...]) -> ca.Function:
+    """``function`` mapped over ``n`` intervals, with the inputs ``shared`` passed once."""
+    return function.map(f"{function.name()}_map", "serial", n, list(shared), [])
 
 
 def _sparse(n_rows: int, n_cols: int, rows: list[np.ndarray], cols: list[np.ndarray],
