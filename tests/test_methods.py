@@ -384,3 +384,55 @@ def test_cli_rejects_collocation_options_where_they_do_not_apply(argv, capsys):
 
     assert main(argv) == 2
     assert "--" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- derivatives are exact
+def _whole_nlp_derivatives(transcribed, x, p, lam_f, lam_g):
+    """CasADi's own AD over the whole NLP (the reference the assembled blocks must meet)."""
+    solver = transcribed.solver
+    w = ca.MX.sym("w", x.size)
+    P = ca.MX.sym("P", p.size)
+    g = solver.get_function("nlp_jac_g")(w, P)[0]
+    f = solver.get_function("nlp_f")(w, P)
+    jac = ca.Function("J", [w, P], [ca.jacobian(g, w)])(x, p)
+    hess = ca.Function("H", [w, P], [ca.triu(ca.hessian(lam_f * f + ca.dot(ca.DM(lam_g), g),
+                                                        w)[0])])(x, p)
+    return np.asarray(jac), np.asarray(hess)
+
+
+@pytest.mark.parametrize("name", list(METHODS) + ["radau-poly"])
+def test_assembled_jacobian_and_hessian_equal_whole_nlp_ad(name):
+    """The Jacobian and the Hessian of the Lagrangian are assembled from interval blocks
+    (with the chain rule through t0 = sum T_<s + k h and h = T_s / n). At a random point they
+    equal CasADi's AD of the whole NLP, for a problem with everything that enters them:
+    two free stages, a time-dependent path constraint, a nonlinear final constraint, a Mayer
+    and a Lagrange term (none with Exact), and a duration sum."""
+    method = DirectCollocation(2, inputs="polynomial") if name == "radau-poly" else METHODS[name]
+    model = co.custom_model("spring", [("x", "m"), ("v", "m/s")], [("f", "N")],
+                            lambda x, u, p: [x[1], -p[0] * x[0] + u[0]],
+                            parameters=[("k", "1/s^2", "stiffness", 2.0)])
+    x, u, t = model.x, model.u, model.t
+    exact = name == "ms-exact"
+    cost = MinimumTime() + 0.5 * Mayer(x[0] ** 2) + (
+        0 * MinimumTime() if exact else 0.3 * Lagrange(u[0] ** 2 + x[1] ** 2 * t))
+    limit = PathConstraint(x[1] ** 2 - 1.0 - 0.1 * t, upper=0.0)
+    stage = co.Stage(FreeTime(1.0), 4, input_bounds={"f": (-2, 2)}, path_constraints=(limit,))
+    problem = co.Problem(model, [stage, stage.with_(intervals=3)],
+                         initial_state={"x": 1.0, "v": 0.0}, final_state={"v": (-0.1, 0.1)},
+                         cost=cost, final_constraints=[x[0] ** 2 + x[1] - 0.2],
+                         duration_sums=[DurationSum(0.5, 3.0)])
+    transcribed = build(problem, method)
+    rng = np.random.default_rng(7)
+    n_w, n_g = transcribed._n_w, transcribed._n_g
+    point = rng.uniform(-1, 1, n_w)
+    point[:2] = [0.8, 1.3]  # positive stage durations (s)
+    p = np.array([2.0])
+    lam_f, lam_g = 0.7, rng.normal(size=n_g)
+    solver = transcribed.solver
+    jac = np.asarray(solver.get_function("nlp_jac_g")(point, p)[1])
+    hess = np.asarray(solver.get_function("nlp_hess_l")(point, p, lam_f, lam_g))
+    jac_ref, hess_ref = _whole_nlp_derivatives(transcribed, point, p, lam_f, lam_g)
+    scale = max(1.0, np.max(np.abs(jac_ref)))
+    np.testing.assert_allclose(jac, jac_ref, atol=1e-9 * scale)
+    scale = max(1.0, np.max(np.abs(hess_ref)))
+    np.testing.assert_allclose(hess, hess_ref, atol=1e-9 * scale)
