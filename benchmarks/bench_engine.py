@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
+from timing import median_time
 
 import crane_ocp as co
 from crane_ocp.problems.acceleration import acceleration_problem
@@ -31,8 +32,6 @@ from crane_ocp.transcription import (
     SolverOptions,
     build,
 )
-
-from timing import median_time
 
 #: Reference optimum of the container crane (Teo, Goh and Wong 1991).
 SAKAWA_REFERENCE = 0.0375195
@@ -120,7 +119,7 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
         base = None
         for n in sizes:
             problem = make(n)
-            seconds, _ = median_time(lambda p=problem: build(p, method), repeats)
+            seconds, _ = median_time(lambda p=problem, m=method: build(p, m), repeats)
             base = seconds if base is None else base
             rows.append(BuildRow(name, label, n, seconds, seconds / base))
         progress(f"build scaling {name} ({label}): {rows[-1].ratio_to_N50:.2f}x at N = "

@@ -98,7 +98,8 @@ def merge_arcs(profile: PiecewiseConstant, *, tolerance: float = 0.0) -> Piecewi
         Neighbouring arcs whose levels differ by at most this are merged (input unit);
         arcs no longer than ``1e-15`` s are dropped.
     """
-    durations, values = [], []
+    durations: list[float] = []
+    values: list[np.ndarray] = []
     for duration, level in zip(profile.durations, profile.values.T, strict=True):
         if duration <= 1e-15:
             continue
@@ -445,8 +446,9 @@ def transfer_baselines(
     _check_move(distance, max_speed, max_acceleration, gravity)
     require_positive("rope_length", rope_length)
     out: dict[str, Baseline | ValidityError] = {}
-    common = {"distance": distance, "rope_length": rope_length, "max_speed": max_speed,
-              "max_acceleration": max_acceleration, "gravity": gravity, "nonlinear": nonlinear}
+    common: dict[str, Any] = {
+        "distance": distance, "rope_length": rope_length, "max_speed": max_speed,
+        "max_acceleration": max_acceleration, "gravity": gravity, "nonlinear": nonlinear}
     for name in names:
         require_choice("names", name, BASELINES)
         try:

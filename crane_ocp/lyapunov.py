@@ -59,7 +59,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
@@ -90,7 +90,7 @@ __all__ = [
     "dense_motor_constraints",
 ]
 
-Weight = float | ca.SX
+Weight: TypeAlias = float | ca.SX
 
 
 @dataclass(frozen=True)

@@ -647,7 +647,7 @@ class DoubleStage(VelocityPattern):
     final_rope_length : float
         Rope length at the end of the hoist (m), > 0 and different from a.
     hoist_speed : float
-        |b| (m/s), > 0.
+        ``|b|`` (m/s), > 0.
     reading : {"table1", "self-consistent"}
         Which T_avg to use in (27)-(29), see above.
     max_speed, max_acceleration, gravity : float
@@ -696,7 +696,7 @@ class DoubleStage(VelocityPattern):
 
     @property
     def hoisting_duration(self) -> float:
-        """|l1 - l0| / hoist_speed (s)."""
+        """``|l1 - l0| / hoist_speed`` (s)."""
         return abs(self.final_rope_length - self.initial_rope_length) / self.hoist_speed
 
     def rope_length_at(self, time: Any) -> float | np.ndarray:

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import casadi as ca
 import matplotlib.figure
@@ -181,6 +181,7 @@ def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
     progress("Table 1: closed forms, residual sway, numerical optima")
     rows = table1_rows()
     optimum: dict[tuple[str, float], AccelerationResult] = {}
+    res: AccelerationResult | None
     for mode in ("bang-bang", "bang-off-bang"):
         for rope in sorted({r.rope_length_m for r in rows if r.pattern != "double-stage"}):
             res = solvers[mode].solve(rope_length=rope, max_speed=TABLE1_MAX_SPEED,
@@ -193,7 +194,7 @@ def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
             if res.refined is not None:
                 timings.add(f"acceleration {mode} refinement", build_s=res.refined.build_time,
                             solve_s=res.refined.solve_time, iterations=res.refined.iterations)
-    table = []
+    table: list[dict[str, Any]] = []
     for row in rows:
         entry = {
             "pattern": row.pattern,
@@ -297,7 +298,9 @@ def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Pa
         timings.check(f"grid convergence N = {n}", res.success, res.status)
         timings.add(f"acceleration bang-bang grid N={n}", build_s=res.grid.build_time,
                     solve_s=res.grid.solve_time, iterations=res.grid.iterations)
-        grid_err, refined_err = res.errors("grid"), res.errors("refined")
+        # Hong's closed form exists for bang-bang, so both errors are dicts here.
+        grid_err = cast("dict[str, float]", res.errors("grid"))
+        refined_err = cast("dict[str, float]", res.errors("refined"))
         convergence["intervals"].append(n)
         convergence["grid_final_time_error_s"].append(grid_err["final_time_s"])
         convergence["grid_switch_time_error_s"].append(grid_err["switch_times_s"])

@@ -29,7 +29,7 @@ EXAMPLE_SCENE: dict[str, Any] = {
     "clearance_m": 1.0,
 }
 #: The double-pendulum example of issue 12: l1 = 10 m, l2 = 5 m, m2/m1 = 4, D = 30 m.
-EXAMPLE_DOUBLE_PENDULUM: dict[str, float] = {
+EXAMPLE_DOUBLE_PENDULUM: dict[str, Any] = {
     "distance": 30.0, "rope_length": 10.0, "rigging_length": 5.0, "mass_ratio": 4.0,
     "max_speed": 2.0, "max_acceleration": 1.0}
 

@@ -14,10 +14,11 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from crane_ocp.errors import InvalidParameterError, require_choice, require_positive
 from crane_ocp.integrators import CVODES, RK4
@@ -53,6 +54,9 @@ class PiecewiseConstant:
 
     durations: np.ndarray
     values: np.ndarray
+
+    if TYPE_CHECKING:  # the generated __init__ accepts array_like; fields hold arrays
+        def __init__(self, durations: ArrayLike, values: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         durations = np.atleast_1d(np.asarray(self.durations, dtype=float))
@@ -148,6 +152,10 @@ class PiecewisePolynomial:
     durations: np.ndarray
     points: tuple[float, ...]
     values: np.ndarray
+
+    if TYPE_CHECKING:  # the generated __init__ accepts array_like; fields hold arrays
+        def __init__(self, durations: ArrayLike, points: Sequence[float],
+                     values: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         durations = np.atleast_1d(np.asarray(self.durations, dtype=float))
@@ -633,8 +641,10 @@ def propagate_linear_pendulum(
     state = _pendulum_initial_state(initial_state)
     for duration, level in zip(durations, levels, strict=True):
         state = _advance_linear(state, float(level), float(duration), omega, g)
+    position, speed, angle, rate = map(float, state)
     return SwayResult(
-        float(np.sum(durations)), *map(float, state), omega, length, "linear_pendulum (exact)"
+        float(np.sum(durations)), position, speed, angle, rate, omega, length,
+        "linear_pendulum (exact)",
     )
 
 
@@ -659,7 +669,7 @@ def propagate_damped_pendulum(
     damping : float
         Nominal damping zeta of eq. (27) (1/s); negative while hoisting up.
     natural_frequency : float
-        w0 of eq. (28) (rad/s), > |zeta|.
+        w0 of eq. (28) (rad/s), > ``|zeta|``.
     average_rope_length : float
         l_ave of eq. (29) (m).
 
@@ -741,9 +751,10 @@ def residual_sway(
         pendulum, profile, np.zeros(4), pendulum.parameter_values(rope_length=length, gravity=g),
         method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
     )
-    final = trajectory.final_state
+    position, speed, angle, rate = map(float, trajectory.final_state)
     return SwayResult(
-        profile.total_duration, *map(float, final), omega, length, "nonlinear_pendulum (CVODES)"
+        profile.total_duration, position, speed, angle, rate, omega, length,
+        "nonlinear_pendulum (CVODES)",
     )
 
 

@@ -57,7 +57,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.pool import ThreadPool
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -277,7 +277,8 @@ def run_chunk(cases: Sequence[tuple[float, float, float]],
     This is the task a sweep submits to its executor.
     """
     solvers = _solvers(settings)
-    return [_solve_case(tuple(map(float, case)), settings, solvers) for case in cases]
+    return [_solve_case(cast("tuple[float, float, float]", tuple(map(float, case))), settings,
+                        solvers) for case in cases]
 
 
 class PoolExecutor(concurrent.futures.Executor):
@@ -298,6 +299,20 @@ class PoolExecutor(concurrent.futures.Executor):
 
     def submit(self, fn: Callable[..., Any], /, *args: Any,
                **kwargs: Any) -> concurrent.futures.Future:
+        """Schedule ``fn(*args, **kwargs)`` on a worker process of the pool.
+
+        Parameters
+        ----------
+        fn : callable
+            Picklable function to run (a module-level function such as :func:`run_chunk`).
+        *args, **kwargs
+            Its positional and keyword arguments (picklable).
+
+        Returns
+        -------
+        concurrent.futures.Future
+            Resolves to ``fn``'s return value, or raises the exception it raised.
+        """
         future: concurrent.futures.Future = concurrent.futures.Future()
         future.set_running_or_notify_cancel()
         self.pool.apply_async(fn, args, kwargs, callback=future.set_result,

@@ -207,6 +207,10 @@ def _stepped_second_prediction(pattern: SteppedSecond) -> float:
 
 def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> Table1Row:
     remarks: list[str] = []
+    reading: str | None
+    approximate: float | None
+    after: float | None
+    after_nonlinear: float | None
     if isinstance(pattern, DoubleStage):
         start, end, reading = (
             pattern.initial_rope_length,

@@ -14,6 +14,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from crane_ocp.errors import InvalidParameterError, require_finite
 
@@ -254,7 +255,7 @@ class Model:
 
     def parameter_values(
         self, values: Mapping[str, float] | None = None, **overrides: float
-    ) -> np.ndarray:
+    ) -> NDArray[Any]:
         """Parameter vector from the defaults and the given overrides, validated.
 
         Parameters
@@ -284,7 +285,7 @@ class Model:
             out[i] = value
         return out
 
-    def evaluate(self, x: Any, u: Any, p: Any) -> np.ndarray:
+    def evaluate(self, x: Any, u: Any, p: Any) -> NDArray[Any]:
         """Numeric ``f(x, u, p)`` as a flat array (time-invariant models)."""
         return np.asarray(self.dynamics(x, u, p), dtype=float).ravel()
 

@@ -3,7 +3,7 @@
 The hook (mass m1) hangs on a rope of length l1 from the trolley, the payload (mass m2) on a
 rigging of length l2 below the hook. Both angles are measured from the vertical. The trolley
 acceleration ``x''`` is the input (the drive follows its reference), so only the two angles
-are dynamic degrees of freedom. With ``q = (x, theta1, theta2)`` the Lagrangian is
+are dynamic degrees of freedom. With ``q = (x, theta1, theta2)`` the Lagrangian is::
 
     T = m1/2 |r1'|^2 + m2/2 |r2'|^2,   V = -m1 g l1 cos(theta1) - m2 g (l1 cos(theta1)
                                                                        + l2 cos(theta2)),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError
@@ -56,7 +57,7 @@ def _draw_response(axes: np.ndarray, result: BanSimulation, spherical: bool) -> 
         axis.grid(True, alpha=0.3)
 
 
-def _draw_lyapunov(axis: object, result: BanSimulation) -> None:
+def _draw_lyapunov(axis: Axes, result: BanSimulation) -> None:
     for run, style, _ in _runs(result, False):
         axis.plot(run.time, run.lyapunov.value, color=style["color"], label=style["label"])
     axis.set_title("Lyapunov function V (28), a = b = c = 1")

@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError
@@ -43,7 +45,7 @@ def _results(result: Crane3DComparison | Crane3DResult | Sequence[Crane3DResult]
     return items
 
 
-def _steps(axis: object, durations: np.ndarray, values: np.ndarray, **style: object) -> None:
+def _steps(axis: Axes, durations: np.ndarray, values: np.ndarray, **style: Any) -> None:
     edges = np.concatenate([[0.0], np.cumsum(durations)])
     axis.stairs(values, edges, baseline=None, **style)
 

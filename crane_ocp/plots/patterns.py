@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from typing import cast
 
 import matplotlib
 import numpy as np
@@ -156,7 +157,7 @@ def phase_plane_figure(
         figure = Figure(figsize=(6.0, 5.6))
         ax = figure.subplots()
     else:
-        figure = ax.figure
+        figure = cast(Figure, ax.figure)  # an Axes of a Figure (not of a SubFigure)
     colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     centres_seen: dict[float, str] = {}
     for arc, level, _, states in phase_arcs(profile, length, g, samples_per_arc):

@@ -51,7 +51,7 @@ __all__ = [
     "solve_acceleration",
 ]
 
-#: The two input constraints of Hong et al.: |u| <= a_max, and 0 <= u <= a_max.
+#: The two input constraints of Hong et al.: ``|u| <= a_max``, and ``0 <= u <= a_max``.
 MODES = ("bang-bang", "bang-off-bang")
 
 

@@ -51,7 +51,7 @@ class HoistingAccelerationSpec:
     initial_rope_length, final_rope_length : float
         Rope lengths at the start and the end of the hoist (m), > 0 and different.
     hoist_speed : float
-        |l'| (m/s), > 0, constant from the start.
+        ``|l'|`` (m/s), > 0, constant from the start.
     max_speed, max_acceleration : float
         Target trolley speed (m/s) and ``a_max`` (m/s^2), > 0; reaching ``max_speed`` must take
         less than the hoist.
@@ -113,7 +113,7 @@ class HoistingAccelerationResult(RefinedResult):
     initial_rope_length, final_rope_length : float
         Rope lengths at the start and the end of the hoist (m).
     hoist_speed : float
-        |l'| (m/s), constant from the start.
+        ``|l'|`` (m/s), constant from the start.
     max_speed, max_acceleration, gravity : float
         m/s, m/s^2, m/s^2.
     mode : str

@@ -754,12 +754,12 @@ class SceneSolver:
         stack edges."""
         d = self.scene.distance
         crossed = self.scene.crossed()
-        cuts = []
+        fractions: list[float] = []
         for kind, j in zip(self.layout.kinds[:-1], self.layout.obstacles[:-1], strict=True):
             edge = crossed[j][0] if kind == "before" else crossed[j][1]
             ratio = min(max(edge / d, 0.0), 1.0)
-            cuts.append(total / math.pi * math.acos(1.0 - 2.0 * ratio))
-        cuts = np.array(cuts, dtype=float)
+            fractions.append(total / math.pi * math.acos(1.0 - 2.0 * ratio))
+        cuts = np.array(fractions, dtype=float)
         # strictly increasing and inside (0, total)
         floor = 1e-3 * total
         for i in range(cuts.size):

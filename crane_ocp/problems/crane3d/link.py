@@ -166,12 +166,12 @@ class PendulumLink(Result):
 
     def errors(self, which: str = "refined") -> dict[str, float] | None:
         """``|xi - xi_Hong|``, ``|eta - eta_Hong|`` (rad) and ``|T - T_Hong|`` (s), or None."""
-        found = self.angles(which)
-        if found is None or self.hong is None:
+        found, hong_time = self.angles(which), self.hong_final_time
+        if found is None or self.hong is None or hong_time is None:
             return None
         solution = self.grid if which == "grid" or self.refined is None else self.refined
         return {"xi_rad": abs(found[0] - self.hong[0]), "eta_rad": abs(found[1] - self.hong[1]),
-                "final_time_s": abs(solution.final_time - self.hong_final_time)}
+                "final_time_s": abs(solution.final_time - hong_time)}
 
     def _solves(self) -> tuple[Solution, ...]:
         return (self.grid,) if self.refined is None else (self.grid, self.refined)
@@ -332,6 +332,7 @@ class LinkSolver:
         grid = self._grid[acceleration].solve(problem=problem)
         lower = -acceleration if self.mode == "bang-bang" else 0.0
         arcs = _link_arcs(detect_structure(grid), lower)
+        refined_arcs: tuple[LinkArc, ...]
         refined, refined_arcs, peak, residual = None, (), None, None
         refinable = grid.success and all(a.label != "~" for a in arcs)
         if refine and refinable:

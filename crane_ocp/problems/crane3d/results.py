@@ -240,7 +240,8 @@ class Crane3DResult(Result):
             "target": list(self.spec.target),
             "final_time_s": t,
             "time_cost_s": cost,
-            "time_cost_relative": None if cost is None else cost / reference.final_time,
+            "time_cost_relative": (None if cost is None or reference is None
+                                   else cost / reference.final_time),
             "stage_names": list(self.stage_names),
             "stage_durations_s": list(self.stage_durations),
             "lyapunov_max_violation": self.lyapunov_violation,
