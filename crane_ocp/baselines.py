@@ -158,11 +158,23 @@ class Baseline:
         return self.profile.total_duration
 
     def penalty_percent(self, optimum_time: float) -> float:
-        """Time penalty against ``optimum_time`` (s), in percent (negative if faster)."""
+        """Time penalty against ``optimum_time`` (s), in percent (negative if faster).
+
+        Parameters
+        ----------
+        optimum_time : float
+            Time of the time-optimal move (s), > 0.
+        """
         return 100.0 * (self.total_time / require_positive("optimum_time", optimum_time) - 1.0)
 
     def as_dict(self, optimum_time: float | None = None) -> dict[str, Any]:
-        """JSON-ready dictionary; angles in degrees as the ``_deg`` keys say."""
+        """JSON-ready dictionary; angles in degrees as the ``_deg`` keys say.
+
+        Parameters
+        ----------
+        optimum_time : float, optional
+            Time of the optimum (s); with it, ``penalty_percent`` is filled in.
+        """
         nonlinear = self.residual_sway_nonlinear
         return {
             "time_s": self.total_time,
@@ -312,6 +324,19 @@ def unshaped_transfer(
 
     Parameters are those of :func:`hong_transfer`. Total time ``D / vmax + vmax / a_max``, or
     ``2 sqrt(D / a_max)`` for a short move.
+
+    Parameters
+    ----------
+    distance : float
+        Move length D (m), > 0.
+    rope_length : float
+        True rope length l (m) at which the sway is measured.
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2), > 0.
+    gravity : float
+        g (m/s^2).
+    nonlinear : bool
+        Also measure the residual sway on the nonlinear pendulum.
     """
     d, v_max, a_max, g = _check_move(distance, max_speed, max_acceleration, gravity)
     length = require_positive("rope_length", rope_length)
@@ -413,6 +438,23 @@ def shaped_transfer(
 
     Parameters are those of :func:`hong_transfer`; ``shaper`` is ``"zv"`` or ``"zvd"``. Total
     time: the unshaped time plus ``pi / w`` (ZV) or ``2 pi / w`` (ZVD).
+
+    Parameters
+    ----------
+    shaper : {"zv", "zvd"}
+        Zero-vibration or zero-vibration-derivative shaper.
+    distance : float
+        Move length D (m), > 0.
+    rope_length : float
+        True rope length l (m) at which the sway is measured.
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2), > 0.
+    gravity : float
+        g (m/s^2).
+    design_rope_length : float, optional
+        Rope length the shaper is tuned to (m); default ``rope_length``.
+    nonlinear : bool
+        Also measure the residual sway on the nonlinear pendulum.
     """
     require_choice("shaper", shaper, SHAPERS)
     d, v_max, a_max, g = _check_move(distance, max_speed, max_acceleration, gravity)
@@ -436,6 +478,21 @@ def transfer_baselines(
     nonlinear: bool = True,
 ) -> dict[str, Baseline | ValidityError]:
     """Every baseline of :data:`BASELINES` (or ``names``) for one move.
+
+    Parameters
+    ----------
+    distance : float
+        Move length D (m), > 0.
+    rope_length : float
+        True rope length l (m) at which the sway is measured.
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2), > 0.
+    gravity : float
+        g (m/s^2).
+    names : sequence of str
+        Recipes to build, from :data:`BASELINES`.
+    nonlinear : bool
+        Also measure the residual sway on the nonlinear pendulum.
 
     Returns
     -------
@@ -490,12 +547,25 @@ class SensitivityCurve:
         return self.rope_lengths / self.design_rope_length - 1.0
 
     def worst(self, relative_error: float) -> float:
-        """Largest residual sway (rad) for true lengths within ``+-relative_error`` (sampled)."""
+        """Largest residual sway (rad) for true lengths within ``+-relative_error`` (sampled).
+
+        Parameters
+        ----------
+        relative_error : float
+            Half-width of the band of relative rope-length errors ``l_true / l_design - 1``.
+        """
         bound = require_finite("relative_error", relative_error)
         inside = np.abs(self.relative_errors) <= bound + 1e-12
         return float(np.max(self.residual_sway[inside], initial=0.0))
 
     def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary: rope lengths in m, residual sway in degrees.
+
+        Returns
+        -------
+        dict
+            ``name``, ``design_rope_length_m``, ``rope_lengths_m``, ``residual_sway_deg``.
+        """
         return {"name": self.name, "design_rope_length_m": self.design_rope_length,
                 "rope_lengths_m": self.rope_lengths.tolist(),
                 "residual_sway_deg": np.degrees(self.residual_sway).tolist()}
@@ -538,7 +608,15 @@ def sensitivity_curve(
 
 def baseline_table(baselines: Mapping[str, Baseline | ValidityError],
                    optimum_time: float | None = None) -> dict[str, dict[str, Any]]:
-    """``{name: as_dict}`` for JSON, unavailable recipes as ``{"available": False, ...}``."""
+    """``{name: as_dict}`` for JSON, unavailable recipes as ``{"available": False, ...}``.
+
+    Parameters
+    ----------
+    baselines : mapping of str to Baseline or ValidityError
+        E.g. :func:`transfer_baselines`.
+    optimum_time : float, optional
+        Time of the optimum (s), for the ``penalty_percent`` entries.
+    """
     table: dict[str, dict[str, Any]] = {}
     for name, item in baselines.items():
         if isinstance(item, Baseline):

@@ -83,7 +83,15 @@ def _as_float(name: str, value: Any) -> float:
 
 
 def require_finite(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not a finite real number."""
+    """Return ``value`` as a float, or raise if it is not a finite real number.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    """
     number = _as_float(name, value)
     if not math.isfinite(number):
         raise InvalidParameterError(name, "must be finite (not NaN or infinite)", value)
@@ -91,7 +99,15 @@ def require_finite(name: str, value: Any) -> float:
 
 
 def require_positive(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and > 0."""
+    """Return ``value`` as a float, or raise unless it is finite and > 0.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    """
     number = require_finite(name, value)
     if number <= 0.0:
         raise InvalidParameterError(name, "must be > 0", value)
@@ -99,7 +115,15 @@ def require_positive(name: str, value: Any) -> float:
 
 
 def require_nonnegative(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and >= 0."""
+    """Return ``value`` as a float, or raise unless it is finite and >= 0.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    """
     number = require_finite(name, value)
     if number < 0.0:
         raise InvalidParameterError(name, "must be >= 0", value)
@@ -109,7 +133,19 @@ def require_nonnegative(name: str, value: Any) -> float:
 def require_in_range(
     name: str, value: Any, lower: float, upper: float, *, inclusive: bool = True
 ) -> float:
-    """Return ``value`` as a float, or raise unless ``lower <= value <= upper``."""
+    """Return ``value`` as a float, or raise unless ``lower <= value <= upper``.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    lower, upper : float
+        Bounds of the admissible range (the value's unit).
+    inclusive : bool
+        Whether the bounds themselves are admissible.
+    """
     number = require_finite(name, value)
     ok = lower <= number <= upper if inclusive else lower < number < upper
     if not ok:
@@ -119,7 +155,17 @@ def require_in_range(
 
 
 def require_integer(name: str, value: Any, minimum: int = 1) -> int:
-    """Return ``value`` as an int, or raise unless it is an integer >= ``minimum``."""
+    """Return ``value`` as an int, or raise unless it is an integer >= ``minimum``.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    minimum : int
+        Smallest admissible value.
+    """
     if isinstance(value, bool) or not isinstance(value, (int,)) and not (
         isinstance(value, float) and value.is_integer()
     ):
@@ -131,7 +177,17 @@ def require_integer(name: str, value: Any, minimum: int = 1) -> int:
 
 
 def require_choice(name: str, value: Any, choices: Iterable[str]) -> str:
-    """Return ``value`` unless it is not one of ``choices``."""
+    """Return ``value`` unless it is not one of ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    choices : iterable of str
+        The admissible values.
+    """
     options = tuple(choices)
     if value not in options:
         raise InvalidParameterError(name, "must be one of " + ", ".join(map(repr, options)), value)

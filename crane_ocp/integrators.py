@@ -143,7 +143,15 @@ class Exact:
 
     @staticmethod
     def check(model: Model, lagrange: ca.SX | None = None) -> None:
-        """Raise :class:`InvalidParameterError` unless exact propagation applies."""
+        """Raise :class:`InvalidParameterError` unless exact propagation applies.
+
+        Parameters
+        ----------
+        model : Model
+            Must be linear and time-invariant in ``x`` and ``u``.
+        lagrange : casadi.SX, optional
+            A Lagrange integrand; exact propagation does not integrate one, so any is rejected.
+        """
         if lagrange is not None:
             raise InvalidParameterError("integrator", "Exact does not integrate a Lagrange cost "
                                         "(use RK4, CVODES or DirectCollocation)", "Exact")
@@ -294,7 +302,22 @@ class CVODES:
     def parameters(self, model: Model, u: Any, p: Any, h: Any, t0: Any,
                    lagrange: ca.SX | None = None) -> Any:
         """The integrator's parameter vector for input ``u``, parameters ``p``, interval
-        length ``h`` (s) and start time ``t0`` (s) (numeric or symbolic)."""
+        length ``h`` (s) and start time ``t0`` (s) (numeric or symbolic).
+
+        Parameters
+        ----------
+        model : Model
+            The model the integrator was built for.
+        u, p : casadi.SX, casadi.MX or array_like
+            Input (model units) and parameter vector of the interval.
+        h : float or casadi.SX or casadi.MX
+            Interval length (s).
+        t0 : float or casadi.SX or casadi.MX
+            Time at the start of the interval (s); only part of the vector when the model or the
+            ``lagrange`` integrand depends on the time.
+        lagrange : casadi.SX, optional
+            Integrand of a Lagrange cost, integrated as a quadrature.
+        """
         if self._timed(model, lagrange):
             return ca.vertcat(u, p, h, t0)
         return ca.vertcat(u, p, h)

@@ -134,7 +134,15 @@ MOTOR_AXES: tuple[MotorAxis, ...] = (
 
 def shortest_time_constant(model: Model, parameters: Any) -> float:
     """The smallest motor time constant tau (s) of the drives of :data:`MOTOR_AXES` in the
-    parameter vector ``parameters`` of ``model`` (the fastest time scale of the drives)."""
+    parameter vector ``parameters`` of ``model`` (the fastest time scale of the drives).
+
+    Parameters
+    ----------
+    model : Model
+        A model with the drive parameters of :func:`~crane_ocp.models.overhead_crane`.
+    parameters : array_like
+        Parameter vector of ``model``.
+    """
     return min(float(parameters[model.parameter_index(axis.time_constant)])
                for axis in MOTOR_AXES)
 
@@ -287,6 +295,12 @@ def motor_path_constraints(model: Model) -> tuple[Any, ...]:
 
     Each is ``x_v x_v' <= 0`` enforced at both ends of every interval (``enforce="intervals"``),
     named ``"lyapunov_<axis>"``.
+
+    Parameters
+    ----------
+    model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
     """
     from crane_ocp.problem import PathConstraint
 
@@ -593,6 +607,8 @@ def dense_motor_constraints(
     trajectory : Trajectory
     points_per_interval : int
         Points per interval, >= 2.
+    abstol, reltol : float
+        CVODES tolerances of the re-integration.
 
     Returns
     -------

@@ -209,13 +209,25 @@ class VelocityPattern:
         return index, inside, t - boundaries[index]
 
     def acceleration(self, time: Any) -> float | np.ndarray:
-        """Trolley acceleration (m/s^2) at ``time`` (s); right-continuous at switches."""
+        """Trolley acceleration (m/s^2) at ``time`` (s); right-continuous at switches.
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time (s) from the start of the acceleration.
+        """
         t = _times(time)
         index, inside, _ = self._locate(t)
         return _scalar_or_array(np.where(inside, self.levels[index], 0.0), time)
 
     def speed(self, time: Any) -> float | np.ndarray:
-        """Trolley speed (m/s) at ``time`` (s)."""
+        """Trolley speed (m/s) at ``time`` (s).
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time (s) from the start of the acceleration.
+        """
         t = _times(time)
         index, inside, tau = self._locate(t)
         v = self._boundary_speeds[index] + self.levels[index] * tau
@@ -223,7 +235,13 @@ class VelocityPattern:
         return _scalar_or_array(out, time)
 
     def position(self, time: Any) -> float | np.ndarray:
-        """Trolley position (m) at ``time`` (s), 0 at time 0."""
+        """Trolley position (m) at ``time`` (s), 0 at time 0.
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time (s) from the start of the acceleration.
+        """
         t = _times(time)
         durations, levels, speeds = self.durations, self.levels, self._boundary_speeds
         starts = np.concatenate(
@@ -237,7 +255,14 @@ class VelocityPattern:
         return _scalar_or_array(out, time)
 
     def residual_sway(self, model: str = "linear") -> SwayResult:  # pragma: no cover - abstract
-        """Sway state at the end of the acceleration; see the subclasses."""
+        """Sway state at the end of the acceleration; see the subclasses.
+
+        Parameters
+        ----------
+        model : str
+            Pendulum model the sway is computed on; the accepted names depend on the subclass
+            (``"linear"``, ``"nonlinear"``, and ``"approximate"`` for :class:`DoubleStage`).
+        """
         raise NotImplementedError
 
 
@@ -388,7 +413,13 @@ class SteppedSecond(Stepped):
 
 # ------------------------------------------------------------------------- two-switch forms
 def bang_bang_eta(xi: Any) -> float | np.ndarray:
-    """Eq. (20): ``eta = 2 atan(sin xi / (2 - cos xi))`` (rad), vectorised over ``xi`` (rad)."""
+    """Eq. (20): ``eta = 2 atan(sin xi / (2 - cos xi))`` (rad), vectorised over ``xi`` (rad).
+
+    Parameters
+    ----------
+    xi : float or array_like
+        Switching angle xi (rad).
+    """
     x = np.asarray(xi, dtype=float)
     eta = 2.0 * np.arctan(np.sin(x) / (2.0 - np.cos(x)))
     return float(eta) if np.ndim(xi) == 0 else eta
@@ -700,12 +731,23 @@ class DoubleStage(VelocityPattern):
         return abs(self.final_rope_length - self.initial_rope_length) / self.hoist_speed
 
     def rope_length_at(self, time: Any) -> float | np.ndarray:
-        """Rope length (m) at ``time`` (s): a + b t during the hoist, constant outside."""
+        """Rope length (m) at ``time`` (s): a + b t during the hoist, constant outside.
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time (s) from the start of the acceleration.
+        """
         t = np.clip(_times(time), 0.0, self.hoisting_duration)
         return _scalar_or_array(self.initial_rope_length + self.hoist_rate * t, time)
 
     def nominal_values(self, averaging_time: float) -> tuple[float, float, float, float]:
         """Eqs. (27)-(30) for a window ``T_avg`` (s).
+
+        Parameters
+        ----------
+        averaging_time : float
+            Averaging window ``T_avg`` (s), > 0.
 
         Returns
         -------

@@ -240,7 +240,13 @@ class Stage:
         return self.duration.guess if isinstance(self.duration, FreeTime) else float(self.duration)
 
     def with_(self, **changes: Any) -> Stage:
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields of :class:`Stage`, by name (``dataclasses.replace``).
+        """
         return replace(self, **changes)
 
 
@@ -271,7 +277,13 @@ class MinimumTime(_CostAlgebra):
 
 @dataclass(frozen=True, eq=False)
 class Mayer(_CostAlgebra):
-    """Cost: ``expression(x(t_f), p)``, an SX expression of the model's ``x`` and ``p``."""
+    """Cost: ``expression(x(t_f), p)``, an SX expression of the model's ``x`` and ``p``.
+
+    Parameters
+    ----------
+    expression : casadi.SX
+        Scalar expression of the model's ``x`` and ``p`` at the final time.
+    """
 
     expression: ca.SX
 
@@ -279,7 +291,13 @@ class Mayer(_CostAlgebra):
 @dataclass(frozen=True, eq=False)
 class Lagrange(_CostAlgebra):
     """Cost: integral of ``expression(t, x, u, p)`` over the horizon, integrated by the
-    method (RK4 or CVODES quadrature, or the collocation quadrature)."""
+    method (RK4 or CVODES quadrature, or the collocation quadrature).
+
+    Parameters
+    ----------
+    expression : casadi.SX
+        Scalar integrand of the model's ``t``, ``x``, ``u`` and ``p`` (cost unit per s).
+    """
 
     expression: ca.SX
 
@@ -474,12 +492,24 @@ class Problem:
         return sum(s.intervals for s in self.stages)
 
     def with_(self, **changes: Any) -> Problem:
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields of :class:`Problem`, by name (``dataclasses.replace``).
+        """
         return replace(self, **changes)
 
     def applied_inputs(self, stage: int) -> ca.SX:
         """The inputs the dynamics see on ``stage``: the model's ``u`` with every input that
-        follows a law replaced by its law (an SX column of ``x``, ``u``, ``p``)."""
+        follows a law replaced by its law (an SX column of ``x``, ``u``, ``p``).
+
+        Parameters
+        ----------
+        stage : int
+            Index of the stage.
+        """
         laws = self.stages[stage].input_laws
         model = self.model
         return ca.vertcat(*[ca.SX(laws[name]) if name in laws else model.u[j]
@@ -487,7 +517,13 @@ class Problem:
 
     def stage_model(self, stage: int) -> Model:
         """The model of ``stage``: the problem's model, or for a stage with input laws the same
-        states and inputs with the laws substituted into the dynamics."""
+        states and inputs with the laws substituted into the dynamics.
+
+        Parameters
+        ----------
+        stage : int
+            Index of the stage.
+        """
         laws = self.stages[stage].input_laws
         if not laws:
             return self.model
@@ -497,7 +533,13 @@ class Problem:
         return cache[stage]
 
     def parameter_values(self, overrides: Mapping[str, float] | None = None) -> Any:
-        """Parameter vector: model defaults, then the problem's values, then ``overrides``."""
+        """Parameter vector: model defaults, then the problem's values, then ``overrides``.
+
+        Parameters
+        ----------
+        overrides : mapping of str to float, optional
+            Parameter values by name (their model units) that take precedence.
+        """
         merged = dict(self.parameters)
         merged.update(overrides or {})
         return self.model.parameter_values(merged)

@@ -872,7 +872,17 @@ def check_readme(readme: str | os.PathLike[str]) -> str:
 def update_readme(readme: str | os.PathLike[str], data: dict[str, Any],
                   figures_folder: str) -> None:
     """Replace the block between ``<!-- headline:start -->`` and ``<!-- headline:end -->``
-    of ``readme`` with :func:`headline` of ``data``."""
+    of ``readme`` with :func:`headline` of ``data``.
+
+    Parameters
+    ----------
+    readme : str or os.PathLike
+        The README file, rewritten in place.
+    data : dict
+        ``Report.data`` of :func:`write_report`.
+    figures_folder : str
+        Prefix of the figure links (e.g. ``"docs/"``).
+    """
     path = Path(readme)
     text = check_readme(path)
     start, end = _HEADLINE_MARKERS

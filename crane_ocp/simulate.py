@@ -98,7 +98,13 @@ class PiecewiseConstant:
         return self.values[:, index]
 
     def then(self, other: PiecewiseConstant) -> PiecewiseConstant:
-        """This profile followed by ``other``."""
+        """This profile followed by ``other``.
+
+        Parameters
+        ----------
+        other : PiecewiseConstant
+            Profile with the same number of inputs, appended after this one's last arc.
+        """
         return PiecewiseConstant(
             np.concatenate([self.durations, other.durations]),
             np.concatenate([self.values, other.values], axis=1),
@@ -227,15 +233,33 @@ class Trajectory:
         return self.states[:, -1].copy()
 
     def state(self, name: str) -> np.ndarray:
-        """Samples of the state called ``name``, shape (nt,)."""
+        """Samples of the state called ``name``, shape (nt,).
+
+        Parameters
+        ----------
+        name : str
+            Name of a state of the model.
+        """
         return self.states[self.model.state_index(name)]
 
     def input(self, name: str) -> np.ndarray:
-        """Samples of the input called ``name``, shape (nt,)."""
+        """Samples of the input called ``name``, shape (nt,).
+
+        Parameters
+        ----------
+        name : str
+            Name of an input of the model.
+        """
         return self.inputs[self.model.input_index(name)]
 
     def expression(self, name: str) -> np.ndarray:
-        """Samples of a model expression or symbol called ``name``, shape (nt,)."""
+        """Samples of a model expression or symbol called ``name``, shape (nt,).
+
+        Parameters
+        ----------
+        name : str
+            Name of a model expression, state, input or parameter.
+        """
         f = self.model.time_function(self.model.symbol(name))
         p = np.repeat(self.parameters[:, None], self.time.size, axis=1)
         return np.asarray(f(self.time[None, :], self.states, self.inputs, p),
@@ -301,6 +325,8 @@ def simulate(
         CVODES tolerances.
     start_time : float
         Time (s) at the start, for time-dependent models; the trajectory's time starts there.
+    time_step : float
+        RK4 step (s) of ``method="rk4"``.
 
     Returns
     -------
@@ -735,6 +761,8 @@ def residual_sway(
     model : {"linear", "nonlinear"}
         ``"linear"``: eq. (1), exact propagation (no ODE solver). ``"nonlinear"``:
         ``l phi'' + g sin(phi) = -x'' cos(phi)`` integrated by CVODES at ``abstol``/``reltol``.
+    abstol, reltol : float
+        CVODES tolerances of the ``"nonlinear"`` model.
 
     Returns
     -------
@@ -790,6 +818,8 @@ def residual_sway_hoisting(
     duration : float, optional
         Report the state at this time (s) instead of the end of the profile; the trolley
         cruises (zero acceleration) after the profile. The rope must stay longer than 0.
+    abstol, reltol : float
+        CVODES tolerances.
 
     Returns
     -------

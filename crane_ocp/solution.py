@@ -57,6 +57,19 @@ class SolverStatus:
 
     @classmethod
     def from_ipopt(cls, stats: Mapping[str, Any]) -> SolverStatus:
+        """The status of an IPOPT solve from the solver's statistics.
+
+        Parameters
+        ----------
+        stats : mapping
+            ``casadi.Function.stats()`` of the IPOPT solver (``return_status``, ``success``,
+            ``iter_count``).
+
+        Returns
+        -------
+        SolverStatus
+            Successful only for ``Solve_Succeeded`` and ``Solved_To_Acceptable_Level``.
+        """
         status = str(stats.get("return_status", "unknown"))
         success = bool(stats.get("success", False)) and status in (
             "Solve_Succeeded", "Solved_To_Acceptable_Level"
@@ -212,6 +225,8 @@ class Solution:
             node repeats the last input). ``"control"``: the start of every interval.
             ``"dense"``: ``points_per_interval`` points per interval, re-integrated from each
             node with CVODES (tolerance 1e-12) under that interval's input.
+        points_per_interval : int
+            Points per interval of the ``"dense"`` grid.
 
         Returns
         -------
@@ -264,6 +279,11 @@ class Solution:
 
         Returns ``(time (nt,), states (nx, nt), inputs (nu, nt))``; interval boundaries
         appear twice.
+
+        Parameters
+        ----------
+        points_per_interval : int
+            Points per interval, both ends included.
         """
         parts = list(self._interval_trajectories(points_per_interval))
         return (np.concatenate([tr.time for _, _, tr in parts]),
@@ -280,6 +300,18 @@ class Solution:
         nonlinear pendulum for a solution on the linear one). Inputs that follow a law on a
         stage are applied as that law (written in the solution model's symbols, mapped to
         ``model``'s).
+
+        Parameters
+        ----------
+        model : Model, optional
+            Model to simulate on; default: the solution's own.
+        parameters : mapping of str to float, optional
+            Parameter values by name, over ``model``'s defaults; default: the values the
+            solution was computed with (``model``'s defaults for another model).
+        points_per_interval : int
+            Output points per control interval.
+        abstol, reltol : float
+            CVODES tolerances.
         """
         model = model or self.model
         if model.nx != self.model.nx or model.nu != self.model.nu:
@@ -323,6 +355,11 @@ class Solution:
 
         Every interval is re-integrated from its node (CVODES, 1e-12) and each constraint of
         its stage evaluated at ``points_per_interval`` points with the interval's input.
+
+        Parameters
+        ----------
+        points_per_interval : int
+            Points per interval at which the constraints are evaluated.
         """
         stage_of = self.interval_stage
         stages = self.problem.stages

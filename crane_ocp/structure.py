@@ -130,7 +130,13 @@ class Structure:
                      if a.stage == b.stage and a.levels != b.levels)
 
     def input_switch_times(self, name: str) -> tuple[float, ...]:
-        """Times (s) at which input ``name`` changes level."""
+        """Times (s) at which input ``name`` changes level.
+
+        Parameters
+        ----------
+        name : str
+            Name of an input of the model.
+        """
         j = self.input_names.index(name)
         return tuple(b.start for a, b in zip(self.arcs[:-1], self.arcs[1:], strict=True)
                      if a.levels[j] != b.levels[j])
@@ -138,7 +144,13 @@ class Structure:
     def input_arcs(self, name: str) -> tuple[tuple[str, float, float], ...]:
         """Arcs of input ``name`` alone: ``(sign, start, end)`` with the signs of
         :attr:`Arc.label` (``+ - 0 =``), consecutive arcs of one level merged, empty arcs
-        dropped (times in s)."""
+        dropped (times in s).
+
+        Parameters
+        ----------
+        name : str
+            Name of an input of the model.
+        """
         j = self.input_names.index(name)
         merged: list[list] = []
         for arc in self.arcs:
@@ -163,7 +175,13 @@ class Structure:
     def nonempty(self, tolerance: float = 1e-9) -> Structure:
         """The arcs longer than ``tolerance`` times the total duration (at least ``tolerance``
         s), neighbours of one stage with equal levels merged: the structure as people read it.
-        (The arcs no longer match the stages of a refined solution one to one.)"""
+        (The arcs no longer match the stages of a refined solution one to one.)
+
+        Parameters
+        ----------
+        tolerance : float
+            Relative length below which an arc is dropped.
+        """
         if not self.arcs:
             return self
         total = self.arcs[-1].end - self.arcs[0].start
@@ -241,7 +259,13 @@ class Structure:
 
     def marked_sequence(self, marker: str = "*") -> str:
         """:attr:`sequence` with ``marker`` after every state-constrained arc, e.g.
-        ``"+ 0* - + 0* -"`` (``0*``: a cruise on the speed limit)."""
+        ``"+ 0* - + 0* -"`` (``0*``: a cruise on the speed limit).
+
+        Parameters
+        ----------
+        marker : str
+            Appended to the label of every state-constrained arc.
+        """
         return " ".join(a.label + (marker if a.held_states else "") for a in self.arcs)
 
     def relabel(self, name: str, mapping: dict[str, str],
@@ -704,7 +728,16 @@ class Certificate:
     singular_residual: float = 0.0
 
     def passed(self, terminal: float = 1e-10, switching: float = 1e-6) -> bool:
-        """True when all checks hold to the given tolerances."""
+        """True when all checks hold to the given tolerances.
+
+        Parameters
+        ----------
+        terminal : float
+            Largest admissible terminal-condition error of the re-simulation (state units).
+        switching : float
+            Largest admissible switching-function residual, sign violation and singular-arc
+            residual (units of the switching function).
+        """
         return (self.terminal_error <= terminal and self.switching_residual <= switching
                 and self.sign_violation <= switching and self.singular_residual <= switching)
 
@@ -902,6 +935,9 @@ def refine(
         a control interval do not show on the grid. Where such an arc comes out with zero
         length (a touch point), the problem is also solved without it and the better
         solution kept, since even a zero-length arc forces the state onto its bound.
+    boundary_tolerance : float
+        Relative distance to a state bound within which it counts as met (see
+        ``boundary_arcs``).
 
     Returns
     -------
@@ -979,7 +1015,15 @@ def _structure_of_refined(refined: Solution, detected: Structure) -> Structure:
 
 def certify(solution: Solution, structure: Structure) -> Certificate:
     """Check a one-stage-per-arc solution against its boundary conditions and the minimum
-    principle (see :class:`Certificate`)."""
+    principle (see :class:`Certificate`).
+
+    Parameters
+    ----------
+    solution : Solution
+        A refined solution with one stage per arc.
+    structure : Structure
+        Its arcs.
+    """
     problem, model = solution.problem, solution.model
     # 1. Terminal conditions by independent re-simulation from the initial state (inputs
     # that follow a law on an arc are applied as that law).

@@ -144,6 +144,42 @@ class SweepRow:
     and of the refined optimum (``nan`` when its structure is not ``+ * +``);
     ``transfer_optimum_s`` the refined optimal transfer and ``transfer_<baseline>_s`` the
     recipes' times.
+
+    Attributes
+    ----------
+    rope_length : float
+        l (m).
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2).
+    distance : float
+        Transfer distance D (m).
+    accel_trapezoidal_s, accel_stepped_1_s, accel_stepped_2_s : float
+        Closed-form acceleration times of the trapezoidal and stepped patterns (s).
+    accel_bang_bang_s, accel_bang_off_bang_s : float
+        Closed-form acceleration times of the bang-bang and bang-off-bang patterns (s).
+    accel_optimum_bang_bang_s, accel_optimum_bang_off_bang_s : float
+        Numerical optima of the acceleration problem (s): refined, or the grid solution
+        when the structure is not refined.
+    xi_bang_bang_closed, xi_bang_bang_numeric, eta_bang_bang_closed, eta_bang_bang_numeric : float
+        Switching angles of eqs. (20)-(21) and of the refined bang-bang optimum (rad).
+    xi_bang_off_bang_closed, xi_bang_off_bang_numeric : float
+        Pulse angle of eqs. (22)-(24) and of the refined bang-off-bang optimum (rad).
+    eta_bang_off_bang_closed, eta_bang_off_bang_numeric : float
+        Coast angle of eqs. (22)-(24) and of the refined bang-off-bang optimum (rad).
+    accel_success : bool
+        Whether every acceleration optimum of the case was solved.
+    transfer_optimum_s : float
+        Time of the time-optimal transfer (s).
+    transfer_sequence : str
+        Its arc sequence (:func:`~crane_ocp.problems.transfer.structure_sequence`).
+    transfer_certified, transfer_success : bool
+        Whether its minimum-principle certificate passed, and whether it was solved.
+    transfer_hong_bang_bang_s, transfer_hong_bang_off_bang_s, transfer_hong_trapezoidal_s : float
+        Times of Hong's recipes for the transfer (s).
+    transfer_unshaped_s, transfer_zv_s, transfer_zvd_s : float
+        Times of the unshaped, ZV- and ZVD-shaped moves (s).
+    solve_time_s : float
+        Wall time spent on this case (s).
     """
 
     rope_length: float
@@ -275,6 +311,13 @@ def run_chunk(cases: Sequence[tuple[float, float, float]],
     this process's built problems, warm-starting each from the previous one.
 
     This is the task a sweep submits to its executor.
+
+    Parameters
+    ----------
+    cases : sequence of (float, float, float)
+        ``(rope_length (m), max_speed (m/s), max_acceleration (m/s^2))`` for each case.
+    settings : SweepSettings
+        What to solve (shared by all cases).
     """
     solvers = _solvers(settings)
     return [_solve_case(cast("tuple[float, float, float]", tuple(map(float, case))), settings,
@@ -336,6 +379,8 @@ class SweepResult:
         Parallel tasks in flight (1: serial in this process).
     executor : str
         Kind of executor used.
+    chunks : tuple of int
+        Number of cases in each task submitted to the executor.
     """
 
     rows: tuple[SweepRow, ...]
@@ -351,12 +396,26 @@ class SweepResult:
         return len(self.rows) / self.wall_time if self.wall_time > 0 else math.inf
 
     def column(self, name: str) -> np.ndarray:
-        """Values of one :class:`SweepRow` field over the rows."""
+        """Values of one :class:`SweepRow` field over the rows.
+
+        Parameters
+        ----------
+        name : str
+            Name of a :class:`SweepRow` field.
+        """
         if name not in {f.name for f in dataclasses.fields(SweepRow)}:
             raise InvalidParameterError("name", "is not a SweepRow field", name)
         return np.array([getattr(row, name) for row in self.rows])
 
     def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary: settings, wall time (s), workers, executor, throughput and rows.
+
+        Returns
+        -------
+        dict
+            ``settings``, ``wall_time_s``, ``workers``, ``executor``, ``cases``,
+            ``problems_per_second`` and ``rows`` (:meth:`SweepRow.as_dict` each).
+        """
         return {
             "settings": dataclasses.asdict(self.settings),
             "wall_time_s": self.wall_time,
@@ -368,7 +427,13 @@ class SweepResult:
         }
 
     def write_csv(self, path: str | Path) -> Path:
-        """One line per case, one column per :class:`SweepRow` field (``nan`` empty)."""
+        """One line per case, one column per :class:`SweepRow` field (``nan`` empty).
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write (its folder is created if needed).
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         names = [f.name for f in dataclasses.fields(SweepRow)]
@@ -380,6 +445,13 @@ class SweepResult:
         return path
 
     def write_json(self, path: str | Path) -> Path:
+        """Write :meth:`as_dict` as indented JSON to ``path``; returns the path.
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write (its folder is created if needed).
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(self.as_dict(), indent=2))

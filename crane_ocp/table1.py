@@ -323,7 +323,13 @@ def table1_rows(gravity: float = GRAVITY) -> list[Table1Row]:
 
 
 def table1_json(rows: list[Table1Row] | None = None) -> dict[str, Any]:
-    """``{"rows": [...], "source": ..., "units": ...}`` ready for ``json.dumps``."""
+    """``{"rows": [...], "source": ..., "units": ...}`` ready for ``json.dumps``.
+
+    Parameters
+    ----------
+    rows : list of Table1Row, optional
+        Default: :func:`table1_rows`.
+    """
     rows = table1_rows() if rows is None else rows
     return {
         "rows": [row.to_dict() for row in rows],
@@ -337,7 +343,13 @@ def table1_json(rows: list[Table1Row] | None = None) -> dict[str, Any]:
 
 def format_table1(rows: list[Table1Row] | None = None) -> str:
     """Table 1 as text for people: published and computed times, residual sway in degrees,
-    and numbered notes in words below the table."""
+    and numbered notes in words below the table.
+
+    Parameters
+    ----------
+    rows : list of Table1Row, optional
+        Default: :func:`table1_rows`.
+    """
     rows = table1_rows() if rows is None else rows
     header = (
         f"{'pattern':<15} {'rope (m)':<9} {'reading':<16} {'paper (s)':>9} "
@@ -401,6 +413,15 @@ def sway_history(
 
     Constant rope: eq. (1), exact. :class:`~crane_ocp.patterns.DoubleStage`: the time-varying
     model (25) with ``l = a + b t`` by CVODES (``end_time`` is capped at the hoist's end).
+
+    Parameters
+    ----------
+    pattern : VelocityPattern
+        A pattern of :mod:`crane_ocp.patterns`.
+    end_time : float
+        Time (s) of the last sample, > 0.
+    samples : int
+        Number of samples from 0 to ``end_time``.
 
     Returns
     -------

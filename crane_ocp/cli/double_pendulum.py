@@ -24,7 +24,13 @@ SWAY_LIMIT_DEG = 1e-6
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The arguments ``crane-ocp transfer`` takes for the double pendulum."""
+    """The arguments ``crane-ocp transfer`` takes for the double pendulum.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The parser of ``crane-ocp transfer``.
+    """
     parser.add_argument("--model", choices=("pendulum", "double-pendulum"), default="pendulum",
                         help="pendulum (default) or double-pendulum (hook on --rope-length, "
                         "payload on --rigging-length below it)")
@@ -37,7 +43,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def report(result: DoublePendulumResult) -> str:
-    """Human-readable comparison of the optimum and the recipes."""
+    """Human-readable comparison of the optimum and the recipes.
+
+    Parameters
+    ----------
+    result : DoublePendulumResult
+        E.g. :func:`~crane_ocp.problems.double_pendulum.solve_double_pendulum`.
+    """
     data = result.as_dict()
     spec = result.spec
     w1, w2 = spec.frequencies
@@ -87,7 +99,13 @@ def _json_default(value: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Solve, print, plot and export; the exit code of :func:`crane_ocp.cli.main.outcome`."""
+    """Solve, print, plot and export; the exit code of :func:`crane_ocp.cli.main.outcome`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``crane-ocp transfer --model double-pendulum``.
+    """
     if args.robust is not None or args.hoist_to is not None:
         raise InvalidParameterError("--model", "double-pendulum takes neither --robust nor "
                                     "--hoist-to", args.model)

@@ -16,6 +16,13 @@ __all__ = ["register", "run", "report"]
 
 
 def register(subparsers: Any) -> None:
+    """Add the ``scene`` subcommand to ``crane-ocp``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand collection of the ``crane-ocp`` parser.
+    """
     parser = subparsers.add_parser(
         "scene",
         help="time-optimal simultaneous travel and hoisting over container stacks",
@@ -43,7 +50,13 @@ def _m(value: float | None) -> str:
 
 
 def report(result: SceneResult) -> str:
-    """Human-readable summary of the optimum, the starts and the baselines."""
+    """Human-readable summary of the optimum, the starts and the baselines.
+
+    Parameters
+    ----------
+    result : SceneResult
+        E.g. :func:`~crane_ocp.problems.scene.solve_scene`.
+    """
     data = result.as_dict()
     scene = result.scene
     lines = [
@@ -80,7 +93,13 @@ def _json_default(value: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Validate, solve, print, plot, export; exit 0, 1 (solve or check failed) or 2."""
+    """Validate, solve, print, plot, export; exit 0, 1 (solve or check failed) or 2.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``crane-ocp scene``.
+    """
     scene = load_scene(args.file)
     if args.export:
         from crane_ocp.export import check_export_path

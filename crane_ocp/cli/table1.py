@@ -13,7 +13,13 @@ __all__ = ["register", "run"]
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``table1`` subcommand to ``crane-ocp``."""
+    """Add the ``table1`` subcommand to ``crane-ocp``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand collection of the ``crane-ocp`` parser.
+    """
     parser = subparsers.add_parser(
         "table1",
         help="recompute Table 1 of Hong, Sohn & Lee (1997) and measure residual sway",
@@ -39,7 +45,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Handler of ``crane-ocp table1``; returns the exit code (0)."""
+    """Handler of ``crane-ocp table1``; returns the exit code (0).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``crane-ocp table1``.
+    """
     from crane_ocp.table1 import format_table1, table1_json, table1_rows
 
     rows = table1_rows()

@@ -56,6 +56,12 @@ class Parameter(Symbol):
         Values must be strictly greater than this (``-inf`` for none).
     source : str
         Where the default value comes from.
+    name : str
+        Identifier used in :meth:`Model.parameter_values` and :meth:`Model.symbol`.
+    unit : str
+        SI unit (``"-"`` for dimensionless).
+    description : str
+        What the parameter is, for people.
     """
 
     default: float = 0.0
@@ -106,6 +112,8 @@ class Model:
         (for instance the swing angles of the 3D crane).
     expression_units : dict of str to str
         Units of those outputs.
+    t : casadi.SX
+        Time symbol (s), a scalar; made by default.
     """
 
     name: str
@@ -168,19 +176,43 @@ class Model:
 
     # ---------------------------------------------------------------- lookups
     def state_index(self, name: str) -> int:
-        """Index of the state called ``name``."""
+        """Index of the state called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Name of a state.
+        """
         return _index(self.state_names, name, "state")
 
     def input_index(self, name: str) -> int:
-        """Index of the input called ``name``."""
+        """Index of the input called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Name of an input.
+        """
         return _index(self.input_names, name, "input")
 
     def parameter_index(self, name: str) -> int:
-        """Index of the parameter called ``name``."""
+        """Index of the parameter called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Name of a parameter.
+        """
         return _index(self.parameter_names, name, "parameter")
 
     def unit(self, name: str) -> str:
-        """SI unit of a state, input, parameter or expression."""
+        """SI unit of a state, input, parameter or expression.
+
+        Parameters
+        ----------
+        name : str
+            Name of a state, input, parameter or expression.
+        """
         for s in (*self.states, *self.inputs, *self.parameters):
             if s.name == name:
                 return s.unit
@@ -189,7 +221,13 @@ class Model:
         raise InvalidParameterError("name", f"is not a symbol of model {self.name!r}", name)
 
     def symbol(self, name: str) -> ca.SX:
-        """The SX symbol or expression called ``name`` (state, input, parameter, output)."""
+        """The SX symbol or expression called ``name`` (state, input, parameter, output).
+
+        Parameters
+        ----------
+        name : str
+            Name of a state, input, parameter or expression.
+        """
         if name in self.state_names:
             return self.x[self.state_index(name)]
         if name in self.input_names:
@@ -238,6 +276,13 @@ class Model:
     def function(self, expression: ca.SX, name: str = "expr") -> ca.Function:
         """CasADi function ``(x, u, p) -> expression``.
 
+        Parameters
+        ----------
+        expression : casadi.SX
+            Expression of the model's ``x``, ``u`` and ``p``.
+        name : str
+            Name of the CasADi function.
+
         Raises
         ------
         InvalidParameterError
@@ -250,7 +295,15 @@ class Model:
 
     def time_function(self, expression: ca.SX, name: str = "expr") -> ca.Function:
         """CasADi function ``(t, x, u, p) -> expression``, for expressions that may use
-        the time symbol :attr:`t` (s)."""
+        the time symbol :attr:`t` (s).
+
+        Parameters
+        ----------
+        expression : casadi.SX
+            Expression of the model's ``t``, ``x``, ``u`` and ``p``.
+        name : str
+            Name of the CasADi function.
+        """
         return ca.Function(name, [self.t, self.x, self.u, self.p], [expression])
 
     def parameter_values(
@@ -286,7 +339,14 @@ class Model:
         return out
 
     def evaluate(self, x: Any, u: Any, p: Any) -> NDArray[Any]:
-        """Numeric ``f(x, u, p)`` as a flat array (time-invariant models)."""
+        """Numeric ``f(x, u, p)`` as a flat array (time-invariant models).
+
+        Parameters
+        ----------
+        x, u, p : array_like
+            State, input and parameter vectors, in the units of :attr:`states`, :attr:`inputs` and
+            :attr:`parameters`.
+        """
         return np.asarray(self.dynamics(x, u, p), dtype=float).ravel()
 
     @property
@@ -316,7 +376,15 @@ class Model:
 
     def with_inputs(self, applied: ca.SX, name: str | None = None) -> Model:
         """The same symbols with ``u`` replaced by ``applied(x, u, p)`` in the dynamics and the
-        expressions (inputs that follow a feedback law on some arc)."""
+        expressions (inputs that follow a feedback law on some arc).
+
+        Parameters
+        ----------
+        applied : casadi.SX
+            Column of ``nu`` expressions of ``x``, ``u`` and ``p`` (input units).
+        name : str, optional
+            Name of the new model; default: this model's name.
+        """
         def substitute(expression: ca.SX) -> ca.SX:
             return ca.substitute(ca.SX(expression), self.u, applied)
 

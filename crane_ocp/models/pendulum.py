@@ -85,6 +85,11 @@ def hoisting_pendulum(nonlinear: bool = False) -> Model:
 
         l phi'' + 2 l' phi' + g phi = -x''                (nonlinear=False, eq. (25))
         l phi'' + 2 l' phi' + g sin(phi) = -x'' cos(phi)  (nonlinear=True)
+
+    Parameters
+    ----------
+    nonlinear : bool
+        Use ``g sin(phi)`` and ``x'' cos(phi)`` instead of the linear terms.
     """
 
     def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:

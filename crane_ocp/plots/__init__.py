@@ -15,6 +15,15 @@ def save_figure(figure: Figure, path: str | os.PathLike[str] | None, *, dpi: int
     """Save ``figure`` to ``path`` (PNG by its suffix) when a path is given; return it.
 
     The parent folder is created if needed.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure.
+    path : str or os.PathLike, optional
+        Where to save it; ``None`` saves nothing.
+    dpi : int
+        Resolution (dots per inch).
     """
     if path is not None:
         target = Path(path)

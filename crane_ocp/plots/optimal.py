@@ -38,6 +38,8 @@ def plot_refinement(
         Closed-form switching times (s), drawn as vertical lines.
     path : str or Path, optional
         Where to save the PNG.
+    title : str
+        Figure title (empty for none).
     """
     grid, refined = refinement.grid, refinement.solution
     model = refined.model

@@ -47,6 +47,8 @@ def plot_transfer(
         Recipes to draw (default: all available).
     path : str or Path, optional
         Where to save the PNG.
+    title : str
+        Figure title (empty for none).
     """
     fig = matplotlib.figure.Figure(figsize=(10, 9), layout="constrained")
     ax_u, ax_v, ax_phi, ax_t = fig.subplots(4, 1, gridspec_kw={"height_ratios": [1, 1, 1.2, 1]})
@@ -106,6 +108,10 @@ def plot_sensitivity(
         E.g. :meth:`TransferResult.sensitivity`.
     rope_length_error : float, optional
         Shade ``+-`` this relative error.
+    title : str
+        Figure title (empty for none).
+    path : str or Path, optional
+        Where to save the PNG.
     """
     fig = matplotlib.figure.Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -125,7 +131,17 @@ def plot_sensitivity(
 
 def plot_hoisting_transfer(result: HoistingTransferResult, *, title: str = "",
                            path: str | Path | None = None) -> matplotlib.figure.Figure:
-    """Inputs, speed, rope length and sway of the time-optimal transfer while hoisting."""
+    """Inputs, speed, rope length and sway of the time-optimal transfer while hoisting.
+
+    Parameters
+    ----------
+    result : HoistingTransferResult
+        E.g. :func:`~crane_ocp.problems.hoisting.solve_hoisting_transfer`.
+    title : str
+        Figure title (empty for none).
+    path : str or Path, optional
+        Where to save the PNG.
+    """
     solution = result.solution
     fig = matplotlib.figure.Figure(figsize=(9, 8), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
@@ -165,7 +181,15 @@ def _groups(result: SweepResult) -> list[tuple[float, float, np.ndarray]]:
 
 def plot_sweep_times(result: SweepResult, *, path: str | Path | None = None
                      ) -> matplotlib.figure.Figure:
-    """Acceleration and transfer times against rope length: patterns, recipes, optima."""
+    """Acceleration and transfer times against rope length: patterns, recipes, optima.
+
+    Parameters
+    ----------
+    result : SweepResult
+        E.g. :func:`~crane_ocp.sweep.sweep`.
+    path : str or Path, optional
+        Where to save the PNG.
+    """
     groups = _groups(result)
     panels = [p for p in ("acceleration", "transfer") if getattr(result.settings, p)]
     fig = matplotlib.figure.Figure(figsize=(6 * len(panels), 3.8 * len(groups)),
@@ -201,7 +225,15 @@ def plot_sweep_times(result: SweepResult, *, path: str | Path | None = None
 
 def plot_sweep_angles(result: SweepResult, *, path: str | Path | None = None
                       ) -> matplotlib.figure.Figure:
-    """xi and eta against rope length: closed forms (20)-(24) against the refined optima."""
+    """xi and eta against rope length: closed forms (20)-(24) against the refined optima.
+
+    Parameters
+    ----------
+    result : SweepResult
+        E.g. :func:`~crane_ocp.sweep.sweep`.
+    path : str or Path, optional
+        Where to save the PNG.
+    """
     groups = _groups(result)
     fig = matplotlib.figure.Figure(figsize=(11, 3.8 * len(groups)), layout="constrained")
     axes = np.atleast_2d(fig.subplots(len(groups), 2, squeeze=False))

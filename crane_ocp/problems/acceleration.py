@@ -96,7 +96,13 @@ class AccelerationSpec:
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the pendulum over ``vmax / a_max`` (a lower bound
-        of the time); returns ``intervals``."""
+        of the time); returns ``intervals``.
+
+        Parameters
+        ----------
+        intervals : int
+            Control intervals N of the grid.
+        """
         require_integer("intervals", intervals, minimum=2)
         return require_resolution(intervals, self.max_speed / self.max_acceleration,
                                   2.0 * math.pi / self.omega)
@@ -191,6 +197,27 @@ class NumericSwitching:
 
     ``xi`` and ``eta`` are ``None`` unless the structure is the two-switch ``+ * +`` form.
     ``arc_angles`` are ``w`` times every arc duration (rad).
+
+    Attributes
+    ----------
+    final_time : float
+        Final time T (s).
+    switch_times : tuple of float
+        Times (s) of the arc boundaries.
+    xi, eta : float or None
+        Switching angles (rad).
+    arc_angles : tuple of float
+        ``w`` times every arc duration (rad).
+    sequence : str
+        Arc labels (e.g. ``"+ - +"``).
+    iterations : int
+        IPOPT iterations.
+    solve_time, build_time : float
+        Wall times of the solve and of building the NLP (s).
+    success : bool
+        Whether IPOPT converged.
+    status : str
+        IPOPT's return status.
     """
 
     final_time: float
@@ -208,6 +235,21 @@ class NumericSwitching:
     @classmethod
     def from_structure(cls, solution: Solution, structure: Structure,
                        omega: float) -> NumericSwitching:
+        """Read a solution's final time, switches and angles off its structure.
+
+        Parameters
+        ----------
+        solution : Solution
+            The (grid or refined) solution.
+        structure : Structure
+            Its arcs (arcs shorter than 1e-12 s are dropped).
+        omega : float
+            Pendulum frequency w = sqrt(g / l) (rad/s) the angles are measured with.
+
+        Returns
+        -------
+        NumericSwitching
+        """
         arcs = structure.without_empty(1e-12)
         two_switch = arcs.switching_angles(omega, outer="+")
         return cls(
@@ -225,6 +267,12 @@ class NumericSwitching:
         )
 
     def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (times in s, angles in rad, as the key suffixes say).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "final_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
@@ -255,6 +303,8 @@ class AccelerationResult(Result):
     grid_solution : Solution
     refinement : Refinement or None
     refined : NumericSwitching or None
+    analytic_reason : str or None
+        Why the closed form does not apply (``None`` when ``analytic`` is given).
     """
 
     mode: str
@@ -288,7 +338,13 @@ class AccelerationResult(Result):
         return math.sqrt(self.gravity / self.rope_length)
 
     def errors(self, which: str = "refined") -> dict[str, float] | None:
-        """Absolute errors against the closed form (s and rad), or None."""
+        """Absolute errors against the closed form (s and rad), or None.
+
+        Parameters
+        ----------
+        which : {"refined", "grid"}
+            Compare the refined optimum or the grid solution.
+        """
         numeric = self.refined if which == "refined" else self.grid
         if self.analytic is None or numeric is None or numeric.xi is None:
             return None
@@ -405,7 +461,17 @@ class AccelerationSolver:
 
     def solve_spec(self, spec: AccelerationSpec, *, refine_structure: bool = True,
                    warm_start: bool = False) -> AccelerationResult:
-        """:meth:`solve` for a validated :class:`AccelerationSpec` of this solver's mode."""
+        """:meth:`solve` for a validated :class:`AccelerationSpec` of this solver's mode.
+
+        Parameters
+        ----------
+        spec : AccelerationSpec
+            The validated move; its mode must be this solver's.
+        refine_structure : bool
+            Refine the switching structure (one stage per arc).
+        warm_start : bool
+            Start IPOPT from the last successful grid solution of this solver.
+        """
         if spec.mode != self.mode:
             raise InvalidParameterError("spec.mode", f"must be the solver's mode {self.mode!r}",
                                         spec.mode)

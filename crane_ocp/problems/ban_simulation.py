@@ -89,6 +89,12 @@ def swing_angle(trajectory: Trajectory) -> np.ndarray:
     For :func:`~crane_ocp.models.spherical_crane` its ``swing_angle`` expression; for
     :func:`~crane_ocp.models.overhead_crane` ``asin(rho / l)`` with ``rho`` the horizontal
     distance of the load from the suspension point (the paper's theta of (1)-(3)).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        A simulation of :func:`~crane_ocp.models.overhead_crane` or
+        :func:`~crane_ocp.models.spherical_crane`.
     """
     model = trajectory.model
     if "swing_angle" in model.expressions:
@@ -186,7 +192,13 @@ class BanRun:
         return float(np.max(self.swing[start:]))
 
     def converged(self, speed_tolerance: float = 1e-6) -> bool:
-        """True when every final drive speed is at most ``speed_tolerance`` (m/s)."""
+        """True when every final drive speed is at most ``speed_tolerance`` (m/s).
+
+        Parameters
+        ----------
+        speed_tolerance : float
+            Largest admissible final drive speed (m/s).
+        """
         return self.max_final_speed <= require_positive("speed_tolerance", speed_tolerance)
 
     def checks(self) -> dict[str, Any]:
@@ -249,7 +261,15 @@ class BanSimulation:
     lyapunov_tolerance: float = 1e-9
 
     def run(self, constrained: bool, spherical: bool = False) -> BanRun:
-        """The run with (``constrained=True``) or without the limiter, on either model."""
+        """The run with (``constrained=True``) or without the limiter, on either model.
+
+        Parameters
+        ----------
+        constrained : bool
+            The run with the Lyapunov limiter (Fig. 4) or with the raw voltages (Fig. 3).
+        spherical : bool
+            The re-simulation on :func:`~crane_ocp.models.spherical_crane` instead of (16).
+        """
         if spherical:
             return self.spherical_constrained if constrained else self.spherical_unconstrained
         return self.constrained if constrained else self.unconstrained
@@ -276,6 +296,11 @@ class BanSimulation:
     def model_difference(self, constrained: bool) -> dict[str, float]:
         """Small-angle model (16) against the spherical model, same voltages.
 
+        Parameters
+        ----------
+        constrained : bool
+            Compare the limited runs (Fig. 4) or the raw ones (Fig. 3).
+
         Returns
         -------
         dict
@@ -294,7 +319,13 @@ class BanSimulation:
         }
 
     def summary(self, constrained: bool) -> dict[str, Any]:
-        """JSON-ready report of one run, its spherical re-simulation and the claims."""
+        """JSON-ready report of one run, its spherical re-simulation and the claims.
+
+        Parameters
+        ----------
+        constrained : bool
+            Report the limited run (Fig. 4) or the raw one (Fig. 3).
+        """
         chosen = self.run(constrained)
         exact = self.run(constrained, spherical=True)
         difference = self.model_difference(constrained)

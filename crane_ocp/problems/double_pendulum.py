@@ -333,7 +333,13 @@ class DoublePendulumBaseline:
         return self.profile.total_duration
 
     def as_dict(self, optimum_time: float | None = None) -> dict[str, Any]:
-        """JSON-ready dictionary (angles in degrees)."""
+        """JSON-ready dictionary (angles in degrees).
+
+        Parameters
+        ----------
+        optimum_time : float, optional
+            Time of the optimum (s); with it, ``penalty_percent`` is filled in.
+        """
         return {
             "available": True,
             "time_s": self.total_time,

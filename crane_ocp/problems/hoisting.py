@@ -166,7 +166,13 @@ class HoistingTransferSpec:
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the shortest pendulum period over the move;
-        returns ``intervals``."""
+        returns ``intervals``.
+
+        Parameters
+        ----------
+        intervals : int
+            Control intervals N of the grid.
+        """
         require_integer("intervals", intervals, minimum=2)
         lo, _ = self.rope_limits  # type: ignore[misc]
         return require_resolution(intervals, self.shortest_time, _period(lo, self.gravity))
@@ -396,6 +402,29 @@ class HoistingTransferSolver:
         touching the rope limits (the hoist pumps the pendulum), so the refinement is slow
         (CVODES per arc) and its certificate is not reliable; the grid solution is
         re-simulated exactly instead.
+
+        Parameters
+        ----------
+        distance : float
+            D (m), > 0.
+        initial_rope_length, final_rope_length : float
+            Rope lengths at the start and the end (m), > 0 and different.
+        max_speed, max_acceleration : float
+            Trolley limits ``|x'| <= vmax`` (m/s) and ``|u| <= a_max`` (m/s^2), > 0.
+        max_hoist_speed, max_hoist_acceleration : float
+            Hoist limits on ``|l'|`` (m/s) and ``|l''|`` (m/s^2), > 0.
+        rope_limits : tuple of 2 floats, optional
+            Shortest and longest admissible rope (m); default: the interval between the two
+            lengths.
+        gravity : float
+            g (m/s^2), > 0.
+        refine_structure : bool
+            Refine the grid solution (one stage per arc, CVODES).
+        baselines : bool
+            Also measure the recipes: the sequential move (hoist and travel one after the
+            other, the faster order) and the constant-rope recipes of
+            :func:`~crane_ocp.baselines.transfer_baselines` (designed for the mean rope length)
+            with the hoist running from the start.
         """
         spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
                                     max_acceleration, max_hoist_speed, max_hoist_acceleration,
@@ -404,7 +433,17 @@ class HoistingTransferSolver:
 
     def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
                    baselines: bool = True) -> HoistingTransferResult:
-        """:meth:`solve` for a validated :class:`HoistingTransferSpec`."""
+        """:meth:`solve` for a validated :class:`HoistingTransferSpec`.
+
+        Parameters
+        ----------
+        spec : HoistingTransferSpec
+            The validated move.
+        refine_structure : bool
+            Refine the grid solution (one stage per arc, CVODES).
+        baselines : bool
+            Also measure the recipes (see :meth:`solve`).
+        """
         spec.require_resolution(self.intervals)
         problem = _hoisting_transfer_problem(spec, self.intervals, self.transcribed.model)
         d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity

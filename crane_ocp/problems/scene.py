@@ -108,7 +108,17 @@ _BACKOFF_ROUNDS = 4
 # ------------------------------------------------------------------------------- scene
 @dataclass(frozen=True)
 class TrolleyLimits:
-    """Trolley travel: start and end position (m), speed (m/s) and acceleration (m/s^2)."""
+    """Trolley travel: start and end position (m), speed (m/s) and acceleration (m/s^2).
+
+    Parameters
+    ----------
+    start_m, end_m : float
+        Trolley position at the start and at the end of the move (m).
+    max_speed_m_s : float
+        Largest trolley speed (m/s), > 0.
+    max_accel_m_s2 : float
+        Largest trolley acceleration (m/s^2), > 0.
+    """
 
     start_m: float
     end_m: float
@@ -119,7 +129,19 @@ class TrolleyLimits:
 @dataclass(frozen=True)
 class HoistLimits:
     """Hoist: start and end rope length, rope limits (m), rope speed (m/s) and acceleration
-    (m/s^2) limits."""
+    (m/s^2) limits.
+
+    Parameters
+    ----------
+    start_rope_m, end_rope_m : float
+        Rope length at the start and at the end of the move (m).
+    min_rope_m, max_rope_m : float
+        Shortest and longest admissible rope (m).
+    max_speed_m_s : float
+        Largest rope speed ``|l'|`` (m/s), > 0.
+    max_accel_m_s2 : float
+        Largest rope acceleration ``|l''|`` (m/s^2), > 0.
+    """
 
     start_rope_m: float
     end_rope_m: float
@@ -131,7 +153,15 @@ class HoistLimits:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A stack occupying ``from_m <= x <= to_m`` (m) from the ground up to ``height_m`` (m)."""
+    """A stack occupying ``from_m <= x <= to_m`` (m) from the ground up to ``height_m`` (m).
+
+    Parameters
+    ----------
+    from_m, to_m : float
+        Extent of the stack along the rail (m), ``from_m <= to_m``.
+    height_m : float
+        Height of the stack above the ground (m).
+    """
 
     from_m: float
     to_m: float
@@ -249,7 +279,13 @@ class Scene:
         return abs(self.trolley.end_m - self.trolley.start_m)
 
     def along(self, x: float) -> float:
-        """Travel coordinate of a position: distance from the start in the travel direction."""
+        """Travel coordinate of a position: distance from the start in the travel direction.
+
+        Parameters
+        ----------
+        x : float
+            Trolley position (m).
+        """
         return self.direction * (x - self.trolley.start_m)
 
     def spans(self) -> list[tuple[float, float, Obstacle]]:
@@ -266,7 +302,13 @@ class Scene:
         return [(a, b, ob) for a, b, ob in self.spans() if b >= 0.0 and a <= self.distance]
 
     def clearing_rope(self, obstacle: Obstacle) -> float:
-        """Longest rope (m) whose hanging load clears ``obstacle`` by ``clearance_m``."""
+        """Longest rope (m) whose hanging load clears ``obstacle`` by ``clearance_m``.
+
+        Parameters
+        ----------
+        obstacle : Obstacle
+            One of the scene's stacks.
+        """
         return self.rail_height_m - obstacle.height_m - self.clearance_m
 
 
@@ -518,7 +560,13 @@ class SceneBaseline:
         return self.profile.total_duration
 
     def as_dict(self, optimum_time: float | None = None) -> dict[str, Any]:
-        """JSON-ready (``time_s``, ``min_clearance_m``, ...; angles in degrees)."""
+        """JSON-ready (``time_s``, ``min_clearance_m``, ...; angles in degrees).
+
+        Parameters
+        ----------
+        optimum_time : float, optional
+            Time of the optimum (s); with it, the time penalty in percent is filled in.
+        """
         saved = (None if optimum_time is None else 100.0 * (1.0 - optimum_time / self.time))
         return {"time_s": self.time, "min_clearance_m": self.min_clearance,
                 "residual_sway_deg": math.degrees(self.residual_sway),
@@ -1136,7 +1184,13 @@ class SceneResult:
         return _grid_profile(self.solution)
 
     def saved_percent(self, name: str) -> float | None:
-        """Time saved by the optimum against a baseline (%), ``None`` when not solved."""
+        """Time saved by the optimum against a baseline (%), ``None`` when not solved.
+
+        Parameters
+        ----------
+        name : str
+            Name of a baseline in :attr:`baselines`.
+        """
         if not self.success or name not in self.baselines:
             return None
         return 100.0 * (1.0 - self.final_time / self.baselines[name].time)

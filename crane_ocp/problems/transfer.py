@@ -155,7 +155,13 @@ class TransferSpec:
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the pendulum over this move (see
-        :func:`~crane_ocp.problem.require_resolution`); returns ``intervals``."""
+        :func:`~crane_ocp.problem.require_resolution`); returns ``intervals``.
+
+        Parameters
+        ----------
+        intervals : int
+            Control intervals N of the grid.
+        """
         require_integer("intervals", intervals, minimum=2)
         return require_resolution(intervals, self.shortest_time, self.period)
 
@@ -235,7 +241,13 @@ def _transfer_problem(spec: TransferSpec, intervals: int, robust: bool, model: M
 def structure_sequence(structure: Structure) -> str:
     """Arc labels with ``*`` after a state-constrained arc (e.g. ``"+ 0* - + 0* - + 0* -"``:
     ``0*`` is a cruise on the speed limit); :meth:`Structure.marked_sequence
-    <crane_ocp.structure.Structure.marked_sequence>`."""
+    <crane_ocp.structure.Structure.marked_sequence>`.
+
+    Parameters
+    ----------
+    structure : Structure
+        Arcs of a transfer solution.
+    """
     return structure.marked_sequence("*")
 
 
@@ -320,7 +332,13 @@ class TransferResult(RefinedResult):
         return _profile(self.solution)
 
     def baseline(self, name: str) -> Baseline:
-        """The baseline called ``name``; raises its ValidityError if it is unavailable."""
+        """The baseline called ``name``; raises its ValidityError if it is unavailable.
+
+        Parameters
+        ----------
+        name : str
+            Name of a recipe of :data:`~crane_ocp.baselines.BASELINES`.
+        """
         item = self.baselines[require_choice("name", name, tuple(self.baselines))]
         if isinstance(item, ValidityError):
             raise item
@@ -328,7 +346,14 @@ class TransferResult(RefinedResult):
 
     def sensitivity(self, relative_errors: Any = None) -> dict[str, SensitivityCurve]:
         """Residual sway of the optimum, the robust variant and every available baseline
-        against the true rope length (designs at :attr:`rope_length`)."""
+        against the true rope length (designs at :attr:`rope_length`).
+
+        Parameters
+        ----------
+        relative_errors : array_like, optional
+            Relative rope-length errors ``l_true / l_design - 1`` (each > -1); default 61 points on
+            ``[-0.3, 0.3]`` (:func:`~crane_ocp.baselines.sensitivity_curve`).
+        """
         curves = {"optimum": sensitivity_curve("optimum", self.profile,
                                                design_rope_length=self.rope_length,
                                                relative_errors=relative_errors,
@@ -498,7 +523,15 @@ class TransferSolver:
     def solve_grid(self, *, distance: float, rope_length: float, max_speed: float,
                    max_acceleration: float, gravity: float = GRAVITY,
                    warm_start: bool = False) -> Solution:
-        """Only the grid solve, on the built NLP (new bounds and parameters, no rebuild)."""
+        """Only the grid solve, on the built NLP (new bounds and parameters, no rebuild).
+
+        Parameters
+        ----------
+        distance, rope_length, max_speed, max_acceleration, gravity : float
+            See :func:`transfer_problem` (m, m, m/s, m/s^2, m/s^2).
+        warm_start : bool
+            Start IPOPT from the last successful grid solution of this solver.
+        """
         spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
         return self._solve_grid(spec, warm_start)
 
@@ -548,7 +581,21 @@ class TransferSolver:
     def solve_spec(self, spec: TransferSpec, *, refine_structure: bool = True,
                    warm_start: bool = False, baselines: bool = True,
                    nonlinear: bool = True) -> TransferResult:
-        """:meth:`solve` for a validated :class:`TransferSpec`."""
+        """:meth:`solve` for a validated :class:`TransferSpec`.
+
+        Parameters
+        ----------
+        spec : TransferSpec
+            The validated move.
+        refine_structure : bool
+            Refine the switching structure (one stage per arc).
+        warm_start : bool
+            Start IPOPT from the last successful grid solution of this solver.
+        baselines : bool
+            Also build and measure the recipes of :mod:`crane_ocp.baselines`.
+        nonlinear : bool
+            Measure residual sway on the nonlinear pendulum too (CVODES).
+        """
         d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
                          spec.max_acceleration, spec.gravity)
         grid = self._solve_grid(spec, warm_start)

@@ -97,6 +97,14 @@ class DirectCollocation(Method):
         return int(self.degree) if self.inputs == "polynomial" else 1
 
     def extra_size(self, problem: Problem) -> int:
+        """Number of the method's own variables per interval: the state at each of the
+        ``degree`` collocation points.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem to transcribe.
+        """
         return problem.model.nx * int(self.degree)
 
     def interval(self, problem: Problem, stage: int, lagrange: ca.SX | None) -> IntervalModel:

@@ -60,13 +60,30 @@ class Layout:
 
     @classmethod
     def of(cls, problem: Problem) -> Layout:
+        """The layout of ``problem``'s stages and intervals.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem to lay out.
+
+        Returns
+        -------
+        Layout
+        """
         intervals = np.array([s.intervals for s in problem.stages])
         first = np.concatenate([[0], np.cumsum(intervals)]).astype(int)
         return cls(len(problem.stages), np.repeat(np.arange(len(problem.stages)), intervals),
                    first, int(first[-1]), int(first[-1]) + 1)
 
     def span(self, stage: int) -> tuple[int, int]:
-        """``(first interval, one past the last interval)`` of ``stage``."""
+        """``(first interval, one past the last interval)`` of ``stage``.
+
+        Parameters
+        ----------
+        stage : int
+            Index of the stage.
+        """
         return int(self.stage_first_interval[stage]), int(self.stage_first_interval[stage + 1])
 
 
@@ -140,7 +157,13 @@ class Method(abc.ABC):
         return 1
 
     def extra_size(self, problem: Problem) -> int:
-        """Number of the method's own variables per interval (0 for multiple shooting)."""
+        """Number of the method's own variables per interval (0 for multiple shooting).
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem to transcribe.
+        """
         return 0
 
     @abc.abstractmethod
@@ -283,6 +306,15 @@ class TranscribedProblem:
     duration sums. The Hessian of the Lagrangian is assembled from the exact Hessian of every
     interval's own Lagrangian (mapped), so building needs no sparsity detection over the whole
     NLP.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem to transcribe.
+    method : Method
+        The transcription (multiple shooting or collocation).
+    options : SolverOptions
+        IPOPT options.
 
     Attributes
     ----------

@@ -155,7 +155,13 @@ class PendulumLink(Result):
 
     def angles(self, which: str = "refined") -> tuple[float, float] | None:
         """``(xi, eta)`` (rad): ``w`` times the first two arc durations of a three-arc
-        ``A+ * A+`` structure, else ``None``."""
+        ``A+ * A+`` structure, else ``None``.
+
+        Parameters
+        ----------
+        which : {"refined", "grid"}
+            Read the refined solution or the grid solution.
+        """
         arcs = self.refined_arcs if which == "refined" else self.grid_arcs
         if which == "refined" and self.refined is None:
             return None
@@ -165,7 +171,13 @@ class PendulumLink(Result):
         return self.omega * arcs[0].duration, self.omega * arcs[1].duration
 
     def errors(self, which: str = "refined") -> dict[str, float] | None:
-        """``|xi - xi_Hong|``, ``|eta - eta_Hong|`` (rad) and ``|T - T_Hong|`` (s), or None."""
+        """``|xi - xi_Hong|``, ``|eta - eta_Hong|`` (rad) and ``|T - T_Hong|`` (s), or None.
+
+        Parameters
+        ----------
+        which : {"refined", "grid"}
+            Compare the refined solution or the grid solution.
+        """
         found, hong_time = self.angles(which), self.hong_final_time
         if found is None or self.hong is None or hong_time is None:
             return None
@@ -248,7 +260,19 @@ class LinkSolver:
 
     def grid_problem(self, *, rope_length: float, max_speed: float, max_acceleration: float,
                      voltage_limit: float, parameters: Mapping[str, float]) -> Problem:
-        """The grid problem on (16): trolley only, rest to ``vmax`` with zero swing."""
+        """The grid problem on (16): trolley only, rest to ``vmax`` with zero swing.
+
+        Parameters
+        ----------
+        rope_length : float
+            l (m), > 0.
+        max_speed, max_acceleration : float
+            vmax (m/s) and a_max (m/s^2), > 0.
+        voltage_limit : float
+            Trolley voltage bound U (V).
+        parameters : mapping of str to float
+            :func:`~crane_ocp.models.overhead_crane` parameters (``gravity`` sets the period).
+        """
         omega = math.sqrt(parameters.get("gravity", GRAVITY) / rope_length)
         guess = max_speed / max_acceleration + math.pi / omega
         stage = Stage(
@@ -366,7 +390,27 @@ def pendulum_link(*, mode: str = "bang-bang", rope_length: float = 20.0, max_spe
                   parameters: Mapping[str, float] | None = None,
                   refine: bool = True) -> PendulumLink:
     """Hong's acceleration problem on the 3D crane, grid and refined; see
-    :meth:`LinkSolver.solve` and the module docstring."""
+    :meth:`LinkSolver.solve` and the module docstring.
+
+    Parameters
+    ----------
+    mode : {"bang-bang", "bang-off-bang"}
+        Input constraint of Hong's problem: ``|u| <= a_max`` or ``0 <= u <= a_max``.
+    rope_length : float
+        l (m), > 0.
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2), > 0.
+    voltage_limit : float, optional
+        U (V); default twice ``(vmax + tau a_max)/(r K)``, which never binds.
+    time_constant : float, optional
+        tau_x (s), default the model's.
+    intervals : int
+        Grid intervals N.
+    parameters : mapping, optional
+        Other :func:`~crane_ocp.models.overhead_crane` parameters.
+    refine : bool
+        Refine the grid's arc sequence (skipped when it has an interior arc).
+    """
     require_choice("mode", mode, LINK_MODES)
     return LinkSolver(mode=mode, intervals=intervals).solve(
         rope_length=rope_length, max_speed=max_speed, max_acceleration=max_acceleration,
@@ -387,6 +431,21 @@ def link_study(
     """The link for several ``(time_constant (s), voltage_limit (V or None))`` pairs.
 
     One grid NLP and one refinement NLP per arc count serve every case.
+
+    Parameters
+    ----------
+    cases : sequence of (float, float or None)
+        ``(time_constant (s), voltage_limit (V) or None)`` pairs.
+    mode : {"bang-bang", "bang-off-bang"}
+        Input constraint of Hong's problem.
+    rope_length : float
+        l (m), > 0.
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2), > 0.
+    intervals : int
+        Grid intervals N.
+    progress : callable, optional
+        Called with a message before every case.
 
     Returns
     -------

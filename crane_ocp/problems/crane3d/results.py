@@ -63,6 +63,13 @@ class AxisStructure:
         return tuple(start for _, start, _ in self.arcs[1:])
 
     def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary: sequence, switch times (s) and arcs.
+
+        Returns
+        -------
+        dict
+            ``sequence``, ``switch_times_s`` and ``arcs`` (``level``, ``start_s``, ``end_s``).
+        """
         return {"sequence": self.sequence, "switch_times_s": list(self.switch_times),
                 "arcs": [{"level": lv, "start_s": a, "end_s": b} for lv, a, b in self.arcs]}
 
@@ -71,6 +78,11 @@ def axis_structure(solution: Solution) -> tuple[AxisStructure, ...]:
     """Arcs of every motor voltage of a solution, from the general detector
     :func:`~crane_ocp.structure.detect_structure` (bounds from the solution's stages; a switch
     inside an interval between the two bounds is placed from the voltage's area on it).
+
+    Parameters
+    ----------
+    solution : Solution
+        A solution on :func:`~crane_ocp.models.overhead_crane` with voltage bounds.
 
     Returns
     -------
@@ -288,7 +300,13 @@ class Crane3DComparison(Result):
     unconstrained_resolved_from: str | None = None
 
     def result(self, variant: str) -> Crane3DResult:
-        """The result of ``variant``."""
+        """The result of ``variant``.
+
+        Parameters
+        ----------
+        variant : str
+            One of the compared variants (:data:`VARIANTS`).
+        """
         require_choice("variant", variant, [r.variant for r in self.results])
         return next(r for r in self.results if r.variant == variant)
 

@@ -94,7 +94,18 @@ class Crane3DSolver:
 
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
                      initial_guess: Guess | Solution | None = None) -> Solution:
-        """Step 1: the minimum-time solve of one variant (no checks)."""
+        """Step 1: the minimum-time solve of one variant (no checks).
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variant : str
+            One of :data:`VARIANTS`.
+        initial_guess : Guess or Solution, optional
+            Start of IPOPT (a solution of another variant of the same transfer and intervals
+            serves).
+        """
         problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
         transcribed = self._transcribed(("time", *_signature(spec, variant)), problem)
         guess = initial_guess
@@ -110,6 +121,15 @@ class Crane3DSolver:
         ``first`` (exactly ``T*`` leaves the time-deciding axis a single feasible control, a
         degenerate NLP); the stage boundary is free. The braking stage of
         ``"lyapunov-braking"`` is stated with the speed signs of ``first`` (linear form).
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variant : str
+            One of :data:`VARIANTS`, the one ``first`` solved.
+        first : Solution
+            The minimum-time solution of step 1; its total time (s) bounds this solve.
 
         Returns
         -------
@@ -179,7 +199,17 @@ class Crane3DSolver:
 
     def solve_spec(self, spec: Crane3DSpec, variant: str = "unconstrained", *,
                    initial_guess: Guess | Solution | None = None) -> Crane3DResult:
-        """:meth:`solve` for a validated :class:`Crane3DSpec`."""
+        """:meth:`solve` for a validated :class:`Crane3DSpec`.
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variant : str
+            One of :data:`VARIANTS`.
+        initial_guess : Guess or Solution, optional
+            For the minimum-time solve.
+        """
         require_choice("variant", variant, VARIANTS)
         first = self.minimum_time(spec, variant, initial_guess=initial_guess)
         return self._finish(spec, variant, first)
@@ -201,12 +231,30 @@ class Crane3DSolver:
         the default guess. A constrained variant faster than the unconstrained one by more
         than :data:`TIME_TOLERANCE` (relative) triggers a re-solve of the unconstrained problem
         from it (:attr:`Crane3DComparison.unconstrained_resolved_from`).
+
+        Parameters
+        ----------
+        start, target : sequence of 3 floats
+            ``(x, y, l)`` at rest (m).
+        variants : sequence of str
+            Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
+        **limits
+            ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
+            ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
         """
         return self.compare_spec(crane3d_spec(start=start, target=target, **limits), variants)
 
     def compare_spec(self, spec: Crane3DSpec,
                      variants: Sequence[str] = VARIANTS) -> Crane3DComparison:
-        """:meth:`compare` for a validated :class:`Crane3DSpec`."""
+        """:meth:`compare` for a validated :class:`Crane3DSpec`.
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variants : sequence of str
+            Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
+        """
         chosen = list(dict.fromkeys(["unconstrained", *variants]))
         for name in chosen:
             require_choice("variants", name, VARIANTS)
@@ -233,7 +281,26 @@ def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
                    minimise_effort: bool = True, options: SolverOptions | None = None,
                    **limits: Any) -> Crane3DResult:
     """Build, solve and check one variant; see :class:`Crane3DSolver` and
-    :func:`crane3d_spec` for the arguments."""
+    :func:`crane3d_spec` for the arguments.
+
+    Parameters
+    ----------
+    start, target : sequence of 3 floats
+        ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
+    variant : str
+        One of :data:`VARIANTS`.
+    intervals : int
+        Control intervals N over both stages, >= 4.
+    substeps : int
+        RK4 steps per interval.
+    minimise_effort : bool
+        Run the lexicographic second solve (minimum effort at the minimum time).
+    options : SolverOptions, optional
+        IPOPT options (default: those of :class:`Crane3DSolver`).
+    **limits
+        ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
+        ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+    """
     require_choice("variant", variant, VARIANTS)
     spec = crane3d_spec(start=start, target=target, **limits)
     solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
@@ -246,7 +313,26 @@ def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
                       substeps: int = 2, minimise_effort: bool = True,
                       options: SolverOptions | None = None,
                       **limits: Any) -> Crane3DComparison:
-    """Solve and compare variants of one transfer; see :meth:`Crane3DSolver.compare`."""
+    """Solve and compare variants of one transfer; see :meth:`Crane3DSolver.compare`.
+
+    Parameters
+    ----------
+    start, target : sequence of 3 floats
+        ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
+    variants : sequence of str
+        Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
+    intervals : int
+        Control intervals N over both stages, >= 4.
+    substeps : int
+        RK4 steps per interval.
+    minimise_effort : bool
+        Run the lexicographic second solve (minimum effort at the minimum time).
+    options : SolverOptions, optional
+        IPOPT options (default: those of :class:`Crane3DSolver`).
+    **limits
+        ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
+        ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+    """
     spec = crane3d_spec(start=start, target=target, **limits)  # every check before any build
     for name in variants:
         require_choice("variants", name, VARIANTS)
