@@ -44,27 +44,62 @@ class _RuleError(CraneOCPError, ValueError):
 class InvalidParameterError(_RuleError):
     """A parameter is not a number of the required kind (NaN, infinite, wrong sign...).
 
-    Attributes
+    The message reads ``"<parameter> = <value>: <rule>"``.
+
+    Parameters
     ----------
     parameter : str
         Name of the offending parameter.
     rule : str
         The rule it broke, in words.
-    value : object
-        The value that was given.
+    value : object, optional
+        The value that was given (left out of the message when ``None``).
+
+    Attributes
+    ----------
+    parameter, rule, value
+        As given.
     """
 
 
 class ValidityError(_RuleError):
-    """Parameters are valid numbers but outside a closed form's domain of validity."""
+    """Parameters are valid numbers but outside a closed form's domain of validity.
+
+    Parameters
+    ----------
+    parameter : str
+        Name of the parameter (or group of parameters) concerned.
+    rule : str
+        The rule that does not hold, in words.
+    value : object, optional
+        The value that was given (left out of the message when ``None``).
+    """
 
 
 class InfeasibleProblemError(_RuleError):
-    """A problem is infeasible by inspection (detected before any solve)."""
+    """A problem is infeasible by inspection (detected before any solve).
+
+    Parameters
+    ----------
+    parameter : str
+        Name of the parameter (or group of parameters) concerned.
+    rule : str
+        The rule that does not hold, in words.
+    value : object, optional
+        The value that was given (left out of the message when ``None``).
+    """
 
 
 class SolverFailedError(CraneOCPError, RuntimeError):
-    """Raised only where a caller explicitly asks for an optimal result (``require_success``)."""
+    """Raised only where a caller explicitly asks for an optimal result (``require_success``).
+
+    Parameters
+    ----------
+    status : str
+        The solver's return status (e.g. IPOPT's ``"Infeasible_Problem_Detected"``).
+    message : str
+        Explanation appended to the message (empty for none).
+    """
 
     def __init__(self, status: str, message: str = "") -> None:
         self.status = status

@@ -1,15 +1,17 @@
 """Every public callable has a numpydoc docstring that documents all of its parameters.
 
 The public API is ``crane_ocp.__all__`` plus the ``__all__`` of every public module (no
-underscore in its dotted name). For each name: a function must have a docstring whose
-``Parameters`` section names every parameter of its signature (``self``/``cls`` excluded;
-``*args``/``**kwargs`` may be documented as ``*args``/``args``; parameters whose name starts
-with an underscore are private); a class must have a
-docstring, its constructor parameters documented in the class docstring (or ``__init__``'s),
-and each public method defined in the package is checked like a function. A dataclass's
-fields count as documented when listed in ``Parameters`` or ``Attributes`` (inherited fields
-in those of the base dataclass). One line
-``a, b : float`` documents both ``a`` and ``b``.
+underscore in its dotted name). Docstrings are parsed with :mod:`numpydoc.docscrape` (a
+warning, e.g. an unknown section, fails the test).
+
+- A function must have a docstring whose ``Parameters`` section names every parameter of its
+  signature: ``self``/``cls`` excluded, ``*args``/``**kwargs`` documented as ``*args`` or
+  ``args``, parameters starting with an underscore private.
+- A class must have a docstring; the parameters of its constructor (when the package defines
+  it) are documented in the class docstring or in ``__init__``'s; each public method it
+  defines is checked like a function. A dataclass's fields also count as documented when
+  listed under ``Attributes``, inherited fields in the docstring of the base dataclass.
+- One line ``a, b : float`` documents both ``a`` and ``b``.
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ def public_modules() -> list[str]:
 
 
 def public_objects() -> dict[str, object]:
-    """``{qualified name: object}`` over every module's ``__all__`` (first name wins)."""
+    """``{defining module.qualname: object}`` of the classes and functions of the package
+    exported by any public module's ``__all__`` (each object once)."""
     found: dict[str, object] = {}
     seen: set[int] = set()
     for module_name in public_modules():
@@ -120,12 +123,13 @@ def _check_class(qualname: str, cls: type, problems: list[str]) -> None:
             cls.__name__ + "(")):
         problems.append(f"{qualname}: no docstring")
         doc = None
-    if issubclass(cls, (BaseException, enum.Enum)):
-        init_names: list[str] = []  # constructed by the package, not by users
-    elif "__init__" in vars(cls) or dataclasses.is_dataclass(cls):
-        init_names = _signature_names(cls.__init__)
+    init = getattr(cls, "__init__", None)
+    if issubclass(cls, enum.Enum):
+        init_names: list[str] = []  # members are looked up, not constructed
+    elif dataclasses.is_dataclass(cls) or getattr(init, "__module__", "").startswith(PACKAGE):
+        init_names = _signature_names(init)  # type: ignore[arg-type]
     else:
-        init_names = []
+        init_names = []  # object's or a third-party constructor
     if doc is not None and init_names:
         try:
             parsed = _parse(doc)
@@ -149,6 +153,41 @@ def _check_class(qualname: str, cls: type, problems: list[str]) -> None:
                 problems.append(f"{qualname}: parameters not documented: {', '.join(missing)}")
     for name, method in _public_methods(cls):
         _check_function(f"{qualname}.{name}", method, problems)
+
+
+def _documented_pair(a: float, b: float, *args: float, **kwargs: float) -> None:
+    """Both documented on one line.
+
+    Parameters
+    ----------
+    a, b : float
+        Lengths (m).
+    *args, **kwargs : float
+        More lengths (m).
+    """
+
+
+def _missing_one(a: float, b: float) -> None:
+    """Only ``a`` documented.
+
+    Parameters
+    ----------
+    a : float
+        Length (m).
+    """
+
+
+def _undocumented(a: float) -> None:
+    pass
+
+
+def test_checker_reports_missing_parameters_and_docstrings() -> None:
+    problems: list[str] = []
+    _check_function("pair", _documented_pair, problems)
+    assert problems == []
+    _check_function("missing", _missing_one, problems)
+    _check_function("bare", _undocumented, problems)
+    assert problems == ["missing: parameters not documented: b", "bare: no docstring"]
 
 
 def test_public_modules_are_found() -> None:
