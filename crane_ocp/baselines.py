@@ -94,6 +94,7 @@ def merge_arcs(profile: PiecewiseConstant, *, tolerance: float = 0.0) -> Piecewi
     Parameters
     ----------
     profile : PiecewiseConstant
+        The input to simplify.
     tolerance : float
         Neighbouring arcs whose levels differ by at most this are merged (input unit);
         arcs no longer than ``1e-15`` s are dropped.
@@ -382,6 +383,7 @@ def input_shaper(name: str, *, rope_length: float, gravity: float = GRAVITY) -> 
     Parameters
     ----------
     name : {"zv", "zvd"}
+        Zero-vibration (two impulses) or zero-vibration-derivative (three impulses).
     rope_length : float
         Design rope length l (m).
     gravity : float
@@ -403,6 +405,7 @@ def convolve(profile: PiecewiseConstant, shaper: Shaper) -> PiecewiseConstant:
     profile : PiecewiseConstant
         One input row, zero outside ``[0, profile.total_duration]``.
     shaper : Shaper
+        Impulse amplitudes ``A_i`` (summing to 1) and times ``t_i`` (s).
 
     Returns
     -------

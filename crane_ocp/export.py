@@ -38,6 +38,7 @@ def check_export_path(path: str | os.PathLike[str]) -> Path:
     Parameters
     ----------
     path : str or path-like
+        The ``--export`` target.
 
     Returns
     -------
@@ -66,6 +67,7 @@ def write_columns(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray
     Parameters
     ----------
     path : str or path-like
+        The ``.csv`` file to write (checked by :func:`check_export_path`).
     columns : mapping of str to numpy.ndarray
         Column name to values, all of one length.
 
@@ -94,7 +96,9 @@ def export_double_pendulum(result: DoublePendulumResult, path: str | os.PathLike
     Parameters
     ----------
     result : DoublePendulumResult
+        A solved double-pendulum transfer.
     path : str or path-like
+        The ``.csv`` file to write (checked by :func:`check_export_path`).
     time_step : float
         Sampling step (s).
 
@@ -122,7 +126,9 @@ def export_scene(result: SceneResult, path: str | os.PathLike[str]) -> Path:
     Parameters
     ----------
     result : SceneResult
+        A solved scene.
     path : str or path-like
+        The ``.csv`` file to write (checked by :func:`check_export_path`).
 
     Returns
     -------

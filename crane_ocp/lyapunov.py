@@ -224,6 +224,7 @@ def lyapunov_rate(
     Parameters
     ----------
     model : Model
+        A model with the drive states of :func:`~crane_ocp.models.overhead_crane`.
     trolley_weight, girder_weight, hoist_weight : float or casadi.SX
         ``a, b, c`` of (28).
 
@@ -272,6 +273,8 @@ def motor_constraints(model: Model) -> tuple[MotorConstraint, ...]:
     Parameters
     ----------
     model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
 
     Returns
     -------
@@ -366,6 +369,8 @@ def interval_end_constraints(model: Model, interval: Any) -> ca.SX:
     Parameters
     ----------
     model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
     interval : float or casadi.SX
         ``h`` (s), > 0 when a number.
 
@@ -466,6 +471,8 @@ def lyapunov_limiter(
     Parameters
     ----------
     model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
     raw_voltages : callable
         ``raw_voltages(t) -> [u1, u2, u3]`` (V); for a zero-order hold of period ``h`` it is
         sampled at ``t + h/2`` (the middle of the sample that starts at ``t``).
@@ -605,6 +612,8 @@ def dense_motor_constraints(
     Parameters
     ----------
     trajectory : Trajectory
+        A simulation of :func:`~crane_ocp.models.overhead_crane` (states, inputs and
+        parameters recorded).
     points_per_interval : int
         Points per interval, >= 2.
     abstol, reltol : float

@@ -103,6 +103,7 @@ def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
     Parameters
     ----------
     refinement : Refinement or None
+        A refinement, or ``None``.
 
     Returns
     -------

@@ -307,10 +307,12 @@ def simulate(
     Parameters
     ----------
     model : Model
+        The dynamics to integrate.
     control : PiecewiseConstant, PiecewisePolynomial or callable
         A profile of constant (or polynomial) arcs, or a feedback law ``law(t, x) -> u``
         (RK4 only).
     initial_state : array_like, shape (nx,)
+        State at ``start_time``, in the units of ``model.states``.
     parameters : array_like, shape (np,), optional
         Defaults to ``model.parameter_values()``.
     duration : float, optional

@@ -468,6 +468,7 @@ class SweepResult:
         Parameters
         ----------
         directory : str or Path
+            Folder to write into (created if needed).
         stem : str
             File name stem.
         plots : bool, optional

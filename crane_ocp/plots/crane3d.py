@@ -79,6 +79,7 @@ def response_figure(
     Parameters
     ----------
     result : BanSimulation
+        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
     path : path-like, optional
         Where to save the figure (format from the suffix).
     spherical : bool
@@ -104,7 +105,9 @@ def lyapunov_figure(
     Parameters
     ----------
     result : BanSimulation
+        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------
@@ -128,7 +131,9 @@ def summary_figure(
     Parameters
     ----------
     result : BanSimulation
+        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
     spherical : bool
         Also draw the spherical-model runs in the position and swing panels (dotted).
 

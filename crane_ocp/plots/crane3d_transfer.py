@@ -64,7 +64,9 @@ def transfer_figure(
     Parameters
     ----------
     result : Crane3DComparison, Crane3DResult or sequence of Crane3DResult
+        Solved 3D transfers, e.g. :func:`~crane_ocp.problems.crane3d.compare_crane3d`.
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------
@@ -131,7 +133,9 @@ def link_figure(link: PendulumLink, path: str | os.PathLike[str] | None = None) 
     Parameters
     ----------
     link : PendulumLink
+        E.g. :func:`~crane_ocp.problems.crane3d.pendulum_link`.
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------
@@ -181,6 +185,7 @@ def link_study_figure(links: Sequence[PendulumLink],
     links : sequence of PendulumLink
         With refined solutions (cases without one are skipped).
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------

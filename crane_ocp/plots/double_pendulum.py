@@ -42,11 +42,13 @@ def plot_double_pendulum(
     Parameters
     ----------
     result : DoublePendulumResult
+        E.g. :func:`~crane_ocp.problems.double_pendulum.solve_double_pendulum`.
     plans : tuple of str, optional
         Baselines to draw (default: all available).
     after_s : float
         Seconds drawn after the end of each move.
     title : str
+        Figure title (empty for none).
     path : str or Path, optional
         Where to save the figure.
 

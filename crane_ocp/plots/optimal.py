@@ -32,6 +32,7 @@ def plot_refinement(
     Parameters
     ----------
     refinement : Refinement
+        E.g. :func:`~crane_ocp.structure.refine`.
     states : tuple of str
         States (or model expressions) to draw; angles in rad are drawn in degrees.
     analytic_switch_times : tuple of float, optional

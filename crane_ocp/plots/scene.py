@@ -33,7 +33,9 @@ def plot_scene(result: SceneResult, *, title: str = "",
     Parameters
     ----------
     result : SceneResult
+        E.g. :func:`~crane_ocp.problems.scene.solve_scene`.
     title : str
+        Figure title (empty for none).
     path : str or Path, optional
         Where to save the figure.
 

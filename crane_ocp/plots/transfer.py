@@ -43,6 +43,7 @@ def plot_transfer(
     Parameters
     ----------
     result : TransferResult
+        E.g. :func:`~crane_ocp.problems.transfer.solve_transfer`.
     baselines : tuple of str, optional
         Recipes to draw (default: all available).
     path : str or Path, optional
@@ -266,7 +267,9 @@ def write_sweep_figures(result: SweepResult, directory: str | Path, *,
     Parameters
     ----------
     result : SweepResult
+        E.g. :func:`~crane_ocp.sweep.sweep`.
     directory : str or Path
+        Folder to write into (created if needed).
     stem : str
         File name stem.
 

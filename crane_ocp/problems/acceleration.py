@@ -403,12 +403,14 @@ class AccelerationSolver:
     Parameters
     ----------
     mode : {"bang-bang", "bang-off-bang"}
+        Input constraint: ``|u| <= a_max`` or ``0 <= u <= a_max``.
     intervals : int
         Control intervals N.
     method : MultipleShooting, optional
         Default: exact propagation of the linear pendulum (the grid error is then only that
         of piecewise-constant inputs); RK4 or CVODES for another pendulum model.
     options : SolverOptions, optional
+        IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
 
     Examples
     --------

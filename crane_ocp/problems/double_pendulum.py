@@ -162,6 +162,7 @@ def double_pendulum_problem(spec: DoublePendulumSpec, model: Model | None = None
     Parameters
     ----------
     spec : DoublePendulumSpec
+        The validated move and double pendulum.
     model : Model, optional
         Default: the linearised double pendulum.
 
@@ -196,6 +197,7 @@ def propagate_double_pendulum(profile: PiecewiseConstant, spec: DoublePendulumSp
     profile : PiecewiseConstant
         Trolley acceleration (m/s^2), one row.
     spec : DoublePendulumSpec
+        The double pendulum (lengths, mass ratio, gravity).
     initial_state : numpy.ndarray, optional
         Shape (6,), default rest at 0.
     times : numpy.ndarray, optional
@@ -279,6 +281,7 @@ def double_pendulum_sway(final_state: np.ndarray, spec: DoublePendulumSpec) -> D
     final_state : numpy.ndarray
         Shape (6,), in the order of the model's states.
     spec : DoublePendulumSpec
+        The double pendulum (lengths, mass ratio, gravity).
 
     Returns
     -------
@@ -375,6 +378,7 @@ def double_pendulum_baselines(spec: DoublePendulumSpec
     Parameters
     ----------
     spec : DoublePendulumSpec
+        The validated move and double pendulum.
 
     Returns
     -------
@@ -626,9 +630,11 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
     Parameters
     ----------
     spec : DoublePendulumSpec
+        The validated move and double pendulum.
     refine_structure, baselines : bool
         See :meth:`DoublePendulumSolver.solve`.
     options : SolverOptions, optional
+        IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
 
     Returns
     -------
@@ -650,6 +656,7 @@ def double_pendulum_report_section(result: DoublePendulumResult) -> str:
     Parameters
     ----------
     result : DoublePendulumResult
+        E.g. :func:`solve_double_pendulum`.
 
     Returns
     -------

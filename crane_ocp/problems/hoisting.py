@@ -370,6 +370,7 @@ class HoistingTransferSolver:
     substeps : int
         RK4 steps per interval.
     options : SolverOptions, optional
+        IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
     """
 
     def __init__(self, *, intervals: int = 150, substeps: int = 4,

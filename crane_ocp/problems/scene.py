@@ -177,7 +177,9 @@ class Scene:
     rail_height_m : float
         Height of the trolley rail above the ground (m).
     trolley : TrolleyLimits
+        Trolley travel and limits.
     hoist : HoistLimits
+        Rope lengths and hoist limits.
     obstacles : sequence of Obstacle
         Non-overlapping stacks.
     clearance_m : float
@@ -387,6 +389,7 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     Parameters
     ----------
     path : str or path-like
+        A JSON file with the fields of :class:`Scene`.
 
     Returns
     -------
@@ -470,6 +473,7 @@ def clearance_along(scene: Scene, load_x: np.ndarray, load_height: np.ndarray) -
     Parameters
     ----------
     scene : Scene
+        The scene whose stacks are checked.
     load_x, load_height : numpy.ndarray
         Load position samples (m).
 
@@ -620,6 +624,7 @@ def scene_baselines(scene: Scene) -> dict[str, SceneBaseline]:
     Parameters
     ----------
     scene : Scene
+        The validated scene.
 
     Returns
     -------
@@ -723,6 +728,7 @@ class SceneSolver:
     Parameters
     ----------
     scene : Scene
+        The validated scene.
     intervals : int
         Control intervals N over all stages (distributed by the guessed stage durations).
     substeps : int
@@ -731,6 +737,7 @@ class SceneSolver:
         The hoisting pendulum the optimiser sees: nonlinear (default) or model (25); the
         dense re-simulation always uses the nonlinear model.
     options : SolverOptions, optional
+        IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
     """
 
     def __init__(self, scene: Scene, *, intervals: int = 150, substeps: int = 4,
@@ -936,6 +943,7 @@ class SceneSolver:
         Parameters
         ----------
         name : str
+            Name of the start.
         sequential : PiecewiseConstant, optional
             The sequential move's inputs (needed by the ``"sequential"`` start).
 
@@ -1243,6 +1251,7 @@ def solve_scene(scene: Scene, *, intervals: int = 150, substeps: int = 4,
     Parameters
     ----------
     scene : Scene
+        The validated scene.
     intervals, substeps, model, options
         See :class:`SceneSolver`.
     starts, baselines
@@ -1262,6 +1271,7 @@ def scene_report_section(result: SceneResult, figure: str | None = None) -> str:
     Parameters
     ----------
     result : SceneResult
+        E.g. :func:`solve_scene`.
     figure : str, optional
         File name of the figure to reference.
 

@@ -35,6 +35,7 @@ def sensitivity_model(model: Model, parameter: str, *, name: str | None = None) 
     Parameters
     ----------
     model : Model
+        The model to augment.
     parameter : str
         Name of the parameter (e.g. ``"rope_length"``).
     name : str, optional

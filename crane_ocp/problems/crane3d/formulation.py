@@ -87,6 +87,7 @@ def crane3d_problem(spec: Crane3DSpec, *, variant: str = "unconstrained",
     Parameters
     ----------
     spec : Crane3DSpec
+        The validated transfer.
     variant : {"unconstrained", "lyapunov-braking", "lyapunov-consistent"}
         See the module docstring.
     intervals : int

@@ -232,6 +232,7 @@ class LinkSolver:
     Parameters
     ----------
     mode : {"bang-bang", "bang-off-bang"}
+        Input constraint of Hong's problem: ``|u| <= a_max`` or ``0 <= u <= a_max``.
     intervals : int
         Grid intervals N.
     substeps : int
