@@ -184,7 +184,9 @@ class Stage:
         the input, e.g. a voltage that keeps an acceleration on its limit). The dynamics see
         the law; the input's own bounds are imposed on the law at both ends of every interval.
     path_constraints : sequence of PathConstraint
+        Constraints ``lower <= g(t, x, u, p) <= upper`` imposed on this stage.
     name : str
+        Label of the stage (empty for none); the stages of a refinement are named after it.
     """
 
     duration: float | FreeTime
@@ -367,6 +369,7 @@ class Problem:
     Parameters
     ----------
     model : Model
+        The dynamics (states, inputs and parameters by name, SI units).
     stages : sequence of Stage
         At least one; states are continuous from one stage to the next.
     initial_state : mapping of str to float

@@ -629,6 +629,7 @@ def detect_structure(
     Parameters
     ----------
     solution : Solution
+        A grid solution (any method).
     tolerance : float
         An input within ``tolerance * (upper - lower)`` of a bound is on that bound.
     max_transition : int

@@ -55,9 +55,11 @@ def build(
     Parameters
     ----------
     problem : Problem
+        The problem to transcribe.
     method : Method, optional
         Default: :class:`MultipleShooting` with :class:`RK4`.
     options : SolverOptions, optional
+        IPOPT options (default: :class:`SolverOptions` ``()``).
 
     Returns
     -------
@@ -83,10 +85,16 @@ def solve(
     Parameters
     ----------
     problem : Problem
+        The problem to transcribe and solve.
     method : Method, optional
+        Default: :class:`MultipleShooting` with :class:`RK4`.
     options : SolverOptions, optional
+        IPOPT options (default: :class:`SolverOptions` ``()``).
     parameters : mapping of str to float, optional
+        Model parameter values by name (over the problem's defaults).
     initial_guess : Guess or Solution, optional
+        Starting point of IPOPT (default: straight lines between the given
+        boundary values, :meth:`TranscribedProblem.default_guess`).
 
     Returns
     -------
