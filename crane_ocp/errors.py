@@ -44,27 +44,62 @@ class _RuleError(CraneOCPError, ValueError):
 class InvalidParameterError(_RuleError):
     """A parameter is not a number of the required kind (NaN, infinite, wrong sign...).
 
-    Attributes
+    The message reads ``"<parameter> = <value>: <rule>"``.
+
+    Parameters
     ----------
     parameter : str
         Name of the offending parameter.
     rule : str
         The rule it broke, in words.
-    value : object
-        The value that was given.
+    value : object, optional
+        The value that was given (left out of the message when ``None``).
+
+    Attributes
+    ----------
+    parameter, rule, value
+        As given.
     """
 
 
 class ValidityError(_RuleError):
-    """Parameters are valid numbers but outside a closed form's domain of validity."""
+    """Parameters are valid numbers but outside a closed form's domain of validity.
+
+    Parameters
+    ----------
+    parameter : str
+        Name of the parameter (or group of parameters) concerned.
+    rule : str
+        The rule that does not hold, in words.
+    value : object, optional
+        The value that was given (left out of the message when ``None``).
+    """
 
 
 class InfeasibleProblemError(_RuleError):
-    """A problem is infeasible by inspection (detected before any solve)."""
+    """A problem is infeasible by inspection (detected before any solve).
+
+    Parameters
+    ----------
+    parameter : str
+        Name of the parameter (or group of parameters) concerned.
+    rule : str
+        The rule that does not hold, in words.
+    value : object, optional
+        The value that was given (left out of the message when ``None``).
+    """
 
 
 class SolverFailedError(CraneOCPError, RuntimeError):
-    """Raised only where a caller explicitly asks for an optimal result (``require_success``)."""
+    """Raised only where a caller explicitly asks for an optimal result (``require_success``).
+
+    Parameters
+    ----------
+    status : str
+        The solver's return status (e.g. IPOPT's ``"Infeasible_Problem_Detected"``).
+    message : str
+        Explanation appended to the message (empty for none).
+    """
 
     def __init__(self, status: str, message: str = "") -> None:
         self.status = status
@@ -83,7 +118,15 @@ def _as_float(name: str, value: Any) -> float:
 
 
 def require_finite(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not a finite real number."""
+    """Return ``value`` as a float, or raise if it is not a finite real number.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    """
     number = _as_float(name, value)
     if not math.isfinite(number):
         raise InvalidParameterError(name, "must be finite (not NaN or infinite)", value)
@@ -91,7 +134,15 @@ def require_finite(name: str, value: Any) -> float:
 
 
 def require_positive(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and > 0."""
+    """Return ``value`` as a float, or raise unless it is finite and > 0.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    """
     number = require_finite(name, value)
     if number <= 0.0:
         raise InvalidParameterError(name, "must be > 0", value)
@@ -99,7 +150,15 @@ def require_positive(name: str, value: Any) -> float:
 
 
 def require_nonnegative(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and >= 0."""
+    """Return ``value`` as a float, or raise unless it is finite and >= 0.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    """
     number = require_finite(name, value)
     if number < 0.0:
         raise InvalidParameterError(name, "must be >= 0", value)
@@ -109,7 +168,19 @@ def require_nonnegative(name: str, value: Any) -> float:
 def require_in_range(
     name: str, value: Any, lower: float, upper: float, *, inclusive: bool = True
 ) -> float:
-    """Return ``value`` as a float, or raise unless ``lower <= value <= upper``."""
+    """Return ``value`` as a float, or raise unless ``lower <= value <= upper``.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    lower, upper : float
+        Bounds of the admissible range (the value's unit).
+    inclusive : bool
+        Whether the bounds themselves are admissible.
+    """
     number = require_finite(name, value)
     ok = lower <= number <= upper if inclusive else lower < number < upper
     if not ok:
@@ -119,7 +190,17 @@ def require_in_range(
 
 
 def require_integer(name: str, value: Any, minimum: int = 1) -> int:
-    """Return ``value`` as an int, or raise unless it is an integer >= ``minimum``."""
+    """Return ``value`` as an int, or raise unless it is an integer >= ``minimum``.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    minimum : int
+        Smallest admissible value.
+    """
     if isinstance(value, bool) or not isinstance(value, (int,)) and not (
         isinstance(value, float) and value.is_integer()
     ):
@@ -131,7 +212,17 @@ def require_integer(name: str, value: Any, minimum: int = 1) -> int:
 
 
 def require_choice(name: str, value: Any, choices: Iterable[str]) -> str:
-    """Return ``value`` unless it is not one of ``choices``."""
+    """Return ``value`` unless it is not one of ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+    choices : iterable of str
+        The admissible values.
+    """
     options = tuple(choices)
     if value not in options:
         raise InvalidParameterError(name, "must be one of " + ", ".join(map(repr, options)), value)

@@ -59,7 +59,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
@@ -90,7 +90,7 @@ __all__ = [
     "dense_motor_constraints",
 ]
 
-Weight = float | ca.SX
+Weight: TypeAlias = float | ca.SX
 
 
 @dataclass(frozen=True)
@@ -134,7 +134,15 @@ MOTOR_AXES: tuple[MotorAxis, ...] = (
 
 def shortest_time_constant(model: Model, parameters: Any) -> float:
     """The smallest motor time constant tau (s) of the drives of :data:`MOTOR_AXES` in the
-    parameter vector ``parameters`` of ``model`` (the fastest time scale of the drives)."""
+    parameter vector ``parameters`` of ``model`` (the fastest time scale of the drives).
+
+    Parameters
+    ----------
+    model : Model
+        A model with the drive parameters of :func:`~crane_ocp.models.overhead_crane`.
+    parameters : array_like
+        Parameter vector of ``model``.
+    """
     return min(float(parameters[model.parameter_index(axis.time_constant)])
                for axis in MOTOR_AXES)
 
@@ -216,6 +224,7 @@ def lyapunov_rate(
     Parameters
     ----------
     model : Model
+        A model with the drive states of :func:`~crane_ocp.models.overhead_crane`.
     trolley_weight, girder_weight, hoist_weight : float or casadi.SX
         ``a, b, c`` of (28).
 
@@ -264,6 +273,8 @@ def motor_constraints(model: Model) -> tuple[MotorConstraint, ...]:
     Parameters
     ----------
     model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
 
     Returns
     -------
@@ -287,6 +298,12 @@ def motor_path_constraints(model: Model) -> tuple[Any, ...]:
 
     Each is ``x_v x_v' <= 0`` enforced at both ends of every interval (``enforce="intervals"``),
     named ``"lyapunov_<axis>"``.
+
+    Parameters
+    ----------
+    model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
     """
     from crane_ocp.problem import PathConstraint
 
@@ -352,6 +369,8 @@ def interval_end_constraints(model: Model, interval: Any) -> ca.SX:
     Parameters
     ----------
     model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
     interval : float or casadi.SX
         ``h`` (s), > 0 when a number.
 
@@ -452,6 +471,8 @@ def lyapunov_limiter(
     Parameters
     ----------
     model : Model
+        A model with the drive states, inputs and parameters of
+        :func:`~crane_ocp.models.overhead_crane`.
     raw_voltages : callable
         ``raw_voltages(t) -> [u1, u2, u3]`` (V); for a zero-order hold of period ``h`` it is
         sampled at ``t + h/2`` (the middle of the sample that starts at ``t``).
@@ -591,8 +612,12 @@ def dense_motor_constraints(
     Parameters
     ----------
     trajectory : Trajectory
+        A simulation of :func:`~crane_ocp.models.overhead_crane` (states, inputs and
+        parameters recorded).
     points_per_interval : int
         Points per interval, >= 2.
+    abstol, reltol : float
+        CVODES tolerances of the re-integration.
 
     Returns
     -------

@@ -184,7 +184,9 @@ class Stage:
         the input, e.g. a voltage that keeps an acceleration on its limit). The dynamics see
         the law; the input's own bounds are imposed on the law at both ends of every interval.
     path_constraints : sequence of PathConstraint
+        Constraints ``lower <= g(t, x, u, p) <= upper`` imposed on this stage.
     name : str
+        Label of the stage (empty for none); the stages of a refinement are named after it.
     """
 
     duration: float | FreeTime
@@ -240,7 +242,13 @@ class Stage:
         return self.duration.guess if isinstance(self.duration, FreeTime) else float(self.duration)
 
     def with_(self, **changes: Any) -> Stage:
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields of :class:`Stage`, by name (``dataclasses.replace``).
+        """
         return replace(self, **changes)
 
 
@@ -271,7 +279,13 @@ class MinimumTime(_CostAlgebra):
 
 @dataclass(frozen=True, eq=False)
 class Mayer(_CostAlgebra):
-    """Cost: ``expression(x(t_f), p)``, an SX expression of the model's ``x`` and ``p``."""
+    """Cost: ``expression(x(t_f), p)``, an SX expression of the model's ``x`` and ``p``.
+
+    Parameters
+    ----------
+    expression : casadi.SX
+        Scalar expression of the model's ``x`` and ``p`` at the final time.
+    """
 
     expression: ca.SX
 
@@ -279,7 +293,13 @@ class Mayer(_CostAlgebra):
 @dataclass(frozen=True, eq=False)
 class Lagrange(_CostAlgebra):
     """Cost: integral of ``expression(t, x, u, p)`` over the horizon, integrated by the
-    method (RK4 or CVODES quadrature, or the collocation quadrature)."""
+    method (RK4 or CVODES quadrature, or the collocation quadrature).
+
+    Parameters
+    ----------
+    expression : casadi.SX
+        Scalar integrand of the model's ``t``, ``x``, ``u`` and ``p`` (cost unit per s).
+    """
 
     expression: ca.SX
 
@@ -349,6 +369,7 @@ class Problem:
     Parameters
     ----------
     model : Model
+        The dynamics (states, inputs and parameters by name, SI units).
     stages : sequence of Stage
         At least one; states are continuous from one stage to the next.
     initial_state : mapping of str to float
@@ -474,12 +495,24 @@ class Problem:
         return sum(s.intervals for s in self.stages)
 
     def with_(self, **changes: Any) -> Problem:
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields of :class:`Problem`, by name (``dataclasses.replace``).
+        """
         return replace(self, **changes)
 
     def applied_inputs(self, stage: int) -> ca.SX:
         """The inputs the dynamics see on ``stage``: the model's ``u`` with every input that
-        follows a law replaced by its law (an SX column of ``x``, ``u``, ``p``)."""
+        follows a law replaced by its law (an SX column of ``x``, ``u``, ``p``).
+
+        Parameters
+        ----------
+        stage : int
+            Index of the stage.
+        """
         laws = self.stages[stage].input_laws
         model = self.model
         return ca.vertcat(*[ca.SX(laws[name]) if name in laws else model.u[j]
@@ -487,7 +520,13 @@ class Problem:
 
     def stage_model(self, stage: int) -> Model:
         """The model of ``stage``: the problem's model, or for a stage with input laws the same
-        states and inputs with the laws substituted into the dynamics."""
+        states and inputs with the laws substituted into the dynamics.
+
+        Parameters
+        ----------
+        stage : int
+            Index of the stage.
+        """
         laws = self.stages[stage].input_laws
         if not laws:
             return self.model
@@ -497,7 +536,13 @@ class Problem:
         return cache[stage]
 
     def parameter_values(self, overrides: Mapping[str, float] | None = None) -> Any:
-        """Parameter vector: model defaults, then the problem's values, then ``overrides``."""
+        """Parameter vector: model defaults, then the problem's values, then ``overrides``.
+
+        Parameters
+        ----------
+        overrides : mapping of str to float, optional
+            Parameter values by name (their model units) that take precedence.
+        """
         merged = dict(self.parameters)
         merged.update(overrides or {})
         return self.model.parameter_values(merged)

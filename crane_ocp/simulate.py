@@ -14,10 +14,11 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from crane_ocp.errors import InvalidParameterError, require_choice, require_positive
 from crane_ocp.integrators import CVODES, RK4
@@ -95,6 +96,9 @@ class PiecewiseConstant(_Arcs):
     durations: np.ndarray
     values: np.ndarray
 
+    if TYPE_CHECKING:  # the generated __init__ accepts array_like; fields hold arrays
+        def __init__(self, durations: ArrayLike, values: ArrayLike) -> None: ...
+
     def __post_init__(self) -> None:
         values = np.asarray(self.values, dtype=float)
         if values.ndim == 1:
@@ -112,7 +116,13 @@ class PiecewiseConstant(_Arcs):
         return self.values[:, self._arc_index(t)]
 
     def then(self, other: PiecewiseConstant) -> PiecewiseConstant:
-        """This profile followed by ``other``."""
+        """This profile followed by ``other``.
+
+        Parameters
+        ----------
+        other : PiecewiseConstant
+            Profile with the same number of inputs, appended after this one's last arc.
+        """
         return PiecewiseConstant(
             np.concatenate([self.durations, other.durations]),
             np.concatenate([self.values, other.values], axis=1),
@@ -167,6 +177,10 @@ class PiecewisePolynomial(_Arcs):
     points: tuple[float, ...]
     values: np.ndarray
 
+    if TYPE_CHECKING:  # the generated __init__ accepts array_like; fields hold arrays
+        def __init__(self, durations: ArrayLike, points: Sequence[float],
+                     values: ArrayLike) -> None: ...
+
     def __post_init__(self) -> None:
         points = tuple(float(t) for t in self.points)
         values = np.asarray(self.values, dtype=float)
@@ -217,15 +231,33 @@ class Trajectory:
         return self.states[:, -1].copy()
 
     def state(self, name: str) -> np.ndarray:
-        """Samples of the state called ``name``, shape (nt,)."""
+        """Samples of the state called ``name``, shape (nt,).
+
+        Parameters
+        ----------
+        name : str
+            Name of a state of the model.
+        """
         return self.states[self.model.state_index(name)]
 
     def input(self, name: str) -> np.ndarray:
-        """Samples of the input called ``name``, shape (nt,)."""
+        """Samples of the input called ``name``, shape (nt,).
+
+        Parameters
+        ----------
+        name : str
+            Name of an input of the model.
+        """
         return self.inputs[self.model.input_index(name)]
 
     def expression(self, name: str) -> np.ndarray:
-        """Samples of a model expression or symbol called ``name``, shape (nt,)."""
+        """Samples of a model expression or symbol called ``name``, shape (nt,).
+
+        Parameters
+        ----------
+        name : str
+            Name of a model expression, state, input or parameter.
+        """
         f = self.model.time_function(self.model.symbol(name))
         p = np.repeat(self.parameters[:, None], self.time.size, axis=1)
         return np.asarray(f(self.time[None, :], self.states, self.inputs, p),
@@ -273,10 +305,12 @@ def simulate(
     Parameters
     ----------
     model : Model
+        The dynamics to integrate.
     control : PiecewiseConstant, PiecewisePolynomial or callable
         A profile of constant (or polynomial) arcs, or a feedback law ``law(t, x) -> u``
         (RK4 only).
     initial_state : array_like, shape (nx,)
+        State at ``start_time``, in the units of ``model.states``.
     parameters : array_like, shape (np,), optional
         Defaults to ``model.parameter_values()``.
     duration : float, optional
@@ -291,6 +325,8 @@ def simulate(
         CVODES tolerances.
     start_time : float
         Time (s) at the start, for time-dependent models; the trajectory's time starts there.
+    time_step : float
+        RK4 step (s) of ``method="rk4"``.
 
     Returns
     -------
@@ -631,8 +667,10 @@ def propagate_linear_pendulum(
     state = _pendulum_initial_state(initial_state)
     for duration, level in zip(durations, levels, strict=True):
         state = _advance_linear(state, float(level), float(duration), omega, g)
+    position, speed, angle, rate = map(float, state)
     return SwayResult(
-        float(np.sum(durations)), *map(float, state), omega, length, "linear_pendulum (exact)"
+        float(np.sum(durations)), position, speed, angle, rate, omega, length,
+        "linear_pendulum (exact)",
     )
 
 
@@ -657,7 +695,7 @@ def propagate_damped_pendulum(
     damping : float
         Nominal damping zeta of eq. (27) (1/s); negative while hoisting up.
     natural_frequency : float
-        w0 of eq. (28) (rad/s), > |zeta|.
+        w0 of eq. (28) (rad/s), > ``|zeta|``.
     average_rope_length : float
         l_ave of eq. (29) (m).
 
@@ -723,6 +761,8 @@ def residual_sway(
     model : {"linear", "nonlinear"}
         ``"linear"``: eq. (1), exact propagation (no ODE solver). ``"nonlinear"``:
         ``l phi'' + g sin(phi) = -x'' cos(phi)`` integrated by CVODES at ``abstol``/``reltol``.
+    abstol, reltol : float
+        CVODES tolerances of the ``"nonlinear"`` model.
 
     Returns
     -------
@@ -739,9 +779,10 @@ def residual_sway(
         pendulum, profile, np.zeros(4), pendulum.parameter_values(rope_length=length, gravity=g),
         method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
     )
-    final = trajectory.final_state
+    position, speed, angle, rate = map(float, trajectory.final_state)
     return SwayResult(
-        profile.total_duration, *map(float, final), omega, length, "nonlinear_pendulum (CVODES)"
+        profile.total_duration, position, speed, angle, rate, omega, length,
+        "nonlinear_pendulum (CVODES)",
     )
 
 
@@ -777,6 +818,8 @@ def residual_sway_hoisting(
     duration : float, optional
         Report the state at this time (s) instead of the end of the profile; the trolley
         cruises (zero acceleration) after the profile. The rope must stay longer than 0.
+    abstol, reltol : float
+        CVODES tolerances.
 
     Returns
     -------

@@ -15,6 +15,13 @@ __all__ = ["register", "run", "report"]
 
 
 def register(subparsers: Any) -> None:
+    """Add the ``scene`` subcommand to ``crane-ocp``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand collection of the ``crane-ocp`` parser.
+    """
     parser = subparsers.add_parser(
         "scene",
         help="time-optimal simultaneous travel and hoisting over container stacks",
@@ -42,7 +49,13 @@ def _m(value: float | None) -> str:
 
 
 def report(result: SceneResult) -> str:
-    """Human-readable summary of the optimum, the starts and the baselines."""
+    """Human-readable summary of the optimum, the starts and the baselines.
+
+    Parameters
+    ----------
+    result : SceneResult
+        E.g. :func:`~crane_ocp.problems.scene.solve_scene`.
+    """
     data = result.as_dict()
     scene = result.scene
     lines = [
@@ -73,7 +86,13 @@ def report(result: SceneResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Validate, solve, print, plot, export; exit 0, 1 (solve or check failed) or 2."""
+    """Validate, solve, print, plot, export; exit 0, 1 (solve or check failed) or 2.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of ``crane-ocp scene``.
+    """
     scene = load_scene(args.file)
     if args.export:
         from crane_ocp.export import check_export_path

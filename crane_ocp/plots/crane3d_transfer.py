@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError
@@ -43,7 +45,7 @@ def _results(result: Crane3DComparison | Crane3DResult | Sequence[Crane3DResult]
     return items
 
 
-def _steps(axis: object, durations: np.ndarray, values: np.ndarray, **style: object) -> None:
+def _steps(axis: Axes, durations: np.ndarray, values: np.ndarray, **style: Any) -> None:
     edges = np.concatenate([[0.0], np.cumsum(durations)])
     axis.stairs(values, edges, baseline=None, **style)
 
@@ -62,7 +64,9 @@ def transfer_figure(
     Parameters
     ----------
     result : Crane3DComparison, Crane3DResult or sequence of Crane3DResult
+        Solved 3D transfers, e.g. :func:`~crane_ocp.problems.crane3d.compare_crane3d`.
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------
@@ -129,7 +133,9 @@ def link_figure(link: PendulumLink, path: str | os.PathLike[str] | None = None) 
     Parameters
     ----------
     link : PendulumLink
+        E.g. :func:`~crane_ocp.problems.crane3d.pendulum_link`.
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------
@@ -179,6 +185,7 @@ def link_study_figure(links: Sequence[PendulumLink],
     links : sequence of PendulumLink
         With refined solutions (cases without one are skipped).
     path : path-like, optional
+        Where to save the PNG; ``None`` saves nothing.
 
     Returns
     -------

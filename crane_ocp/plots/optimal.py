@@ -32,12 +32,15 @@ def plot_refinement(
     Parameters
     ----------
     refinement : Refinement
+        E.g. :func:`~crane_ocp.structure.refine`.
     states : tuple of str
         States (or model expressions) to draw; angles in rad are drawn in degrees.
     analytic_switch_times : tuple of float, optional
         Closed-form switching times (s), drawn as vertical lines.
     path : str or Path, optional
         Where to save the PNG.
+    title : str
+        Figure title (empty for none).
     """
     grid, refined = refinement.grid, refinement.solution
     model = refined.model
