@@ -219,6 +219,8 @@ class NumericSwitching:
         Whether IPOPT converged.
     status : str
         IPOPT's return status.
+    method : str
+        The transcription method of the solve (``"multiple-shooting"``, ``"collocation"``).
     """
 
     final_time: float
