@@ -201,12 +201,14 @@ def test_leftward_move_over_two_stacks_with_one_behind():
 
 
 def test_backoff_tightens_the_stack_constraints_until_the_dense_check_holds(monkeypatch):
-    import crane_ocp.problems.scene as scene_module
+    from crane_ocp.problems.scene import results as scene_results
+    from crane_ocp.problems.scene import solver as scene_solver
 
     # demand 1e-5 m more than the node constraints give: the dense check falls short, the
     # constraints are backed off by the shortfall and the problem re-solved from the last
     # solution
-    monkeypatch.setattr(scene_module, "CLEARANCE_TOLERANCE", -1e-5)
+    for module in (scene_results, scene_solver):
+        monkeypatch.setattr(module, "CLEARANCE_TOLERANCE", -1e-5)
     result = solve_scene(scene_from_dict(EXAMPLE), intervals=60, starts=("sequential",),
                          baselines=True)
     start = result.best

@@ -1,0 +1,199 @@
+"""Results of a scene: each start, the best move with its checks and the baselines."""
+
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.problems.scene.baselines import SceneBaseline
+from crane_ocp.problems.scene.checks import _Check, _grid_profile
+from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, Scene
+from crane_ocp.simulate import PiecewiseConstant, Trajectory
+from crane_ocp.solution import Solution
+
+
+@dataclass(frozen=True)
+class SceneStart:
+    """One start of the multi-start.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`START_NAMES`.
+    solution : Solution
+        The grid solution (after the back-off rounds).
+    check : object
+        Its dense re-simulation (trajectory, load path, clearance, residual sway).
+    backoff : float
+        Amount (m) by which the stack constraints were tightened so that the dense clearance
+        holds between nodes.
+    rounds : int
+        Back-off re-solves.
+    required_clearance : float
+        The scene's ``clearance_m`` (m).
+    """
+
+    name: str
+    solution: Solution = field(repr=False)
+    check: _Check = field(repr=False)
+    backoff: float
+    rounds: int
+    required_clearance: float
+
+    @property
+    def clearance_ok(self) -> bool:
+        """Dense clearance at least ``clearance_m - CLEARANCE_TOLERANCE`` (or no stack)."""
+        clearance = self.check.min_clearance
+        return clearance is None or clearance >= self.required_clearance - CLEARANCE_TOLERANCE
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        sol = self.solution
+        return {"name": self.name, "success": sol.success, "status": sol.status.status,
+                "final_time_s": sol.final_time, "min_clearance_m": self.check.min_clearance,
+                "clearance_ok": self.clearance_ok,
+                "residual_sway_deg": math.degrees(self.check.residual_sway),
+                "terminal_error": self.check.terminal_error,
+                "backoff_m": self.backoff, "backoff_rounds": self.rounds,
+                "iterations": sol.iterations, "solve_time_s": sol.solve_time}
+
+
+#: Largest residual sway (rad) on the dense re-simulation of a move that passes its checks.
+SWAY_LIMIT = math.radians(1e-3)
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    """The time-optimal move of a scene, verified, beside the sequential and overlapped moves.
+
+    Attributes
+    ----------
+    scene : Scene
+    best : SceneStart
+        The fastest start that solved and keeps the clearance on the dense re-simulation.
+    starts : tuple of SceneStart
+        Every start tried, in order.
+    baselines : mapping of str to SceneBaseline
+    structure_note : str
+        Whether and why the structure was not refined.
+    """
+
+    scene: Scene
+    best: SceneStart = field(repr=False)
+    starts: tuple[SceneStart, ...] = field(repr=False)
+    baselines: Mapping[str, SceneBaseline] = field(default_factory=dict, repr=False)
+    structure_note: str = ""
+
+    @property
+    def solution(self) -> Solution:
+        """The best grid solution."""
+        return self.best.solution
+
+    @property
+    def success(self) -> bool:
+        """IPOPT solved the best start."""
+        return self.solution.success
+
+    @property
+    def status(self) -> str:
+        """IPOPT status of the best start."""
+        return self.solution.status.status
+
+    @property
+    def final_time(self) -> float:
+        """Duration of the optimal move (s)."""
+        return self.solution.final_time
+
+    @property
+    def dense(self) -> Trajectory:
+        """Dense re-simulation of the optimum on the nonlinear hoisting model (CVODES)."""
+        return self.best.check.trajectory
+
+    @property
+    def load_x(self) -> np.ndarray:
+        """Load position along the dense re-simulation (m)."""
+        return self.best.check.load_x
+
+    @property
+    def load_height(self) -> np.ndarray:
+        """Load height along the dense re-simulation (m)."""
+        return self.best.check.load_height
+
+    @property
+    def min_clearance(self) -> float | None:
+        """Smallest height above a stack on the dense re-simulation (m); ``None`` without
+        stacks on the way."""
+        return self.best.check.min_clearance
+
+    @property
+    def residual_sway(self) -> float:
+        """``sqrt(phi^2 + (phi'/w)^2)`` at the end of the dense re-simulation (rad)."""
+        return self.best.check.residual_sway
+
+    @property
+    def checks_passed(self) -> bool:
+        """Solved, clearance kept on the dense re-simulation, residual sway below
+        :data:`SWAY_LIMIT`."""
+        return (self.success and self.best.clearance_ok
+                and self.residual_sway <= SWAY_LIMIT)
+
+    @property
+    def profile(self) -> PiecewiseConstant:
+        """Trolley and rope accelerations (m/s^2, two rows) of the optimum."""
+        return _grid_profile(self.solution)
+
+    def saved_percent(self, name: str) -> float | None:
+        """Time saved by the optimum against a baseline (%), ``None`` when not solved.
+
+        Parameters
+        ----------
+        name : str
+            Name of a baseline in :attr:`baselines`.
+        """
+        if not self.success or name not in self.baselines:
+            return None
+        return 100.0 * (1.0 - self.final_time / self.baselines[name].time)
+
+    @property
+    def note(self) -> str:
+        """One sentence on the time saved."""
+        if not self.success:
+            return f"the solve failed ({self.status}): no optimum to compare"
+        parts = [f"{self.saved_percent(n):.1f} % faster than the {n} move "
+                 f"({self.baselines[n].time:.3f} s)" for n in self.baselines]
+        return (f"optimum {self.final_time:.3f} s: " + ", ".join(parts)) if parts else (
+            f"optimum {self.final_time:.3f} s")
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (``crane-ocp scene --json``)."""
+        sol = self.solution
+        scene = self.scene
+        return {
+            "problem": "scene",
+            "success": self.success,
+            "status": self.status,
+            "checks_passed": self.checks_passed,
+            "final_time_s": self.final_time,
+            "min_clearance_m": self.min_clearance,
+            "required_clearance_m": scene.clearance_m,
+            "residual_sway_deg": math.degrees(self.residual_sway),
+            "max_sway_angle_deg": math.degrees(float(np.max(np.abs(
+                self.dense.state("sway_angle"))))),
+            "terminal_error": self.best.check.terminal_error,
+            "best_start": self.best.name,
+            "starts": [s.as_dict() for s in self.starts],
+            "stages": [stage.name for stage in sol.problem.stages],
+            "stage_durations_s": list(sol.stage_durations),
+            "grid": {"intervals": int(sol.inputs.shape[1]), "iterations": sol.iterations,
+                     "solve_time_s": sol.solve_time, "build_time_s": sol.build_time},
+            "structure": self.structure_note,
+            "baselines": {name: b.as_dict(self.final_time if self.success else None)
+                          for name, b in self.baselines.items()},
+            "time_saved_percent": {name: self.saved_percent(name) for name in self.baselines},
+            "note": self.note,
+        }
