@@ -1,0 +1,665 @@
+"""Jerk-limited time-optimal motion: acceleration as a state, jerk as the input.
+
+The trolley acceleration ``a`` becomes a state of :func:`~crane_ocp.models.drive.jerk_pendulum`
+with ``|a| <= a_max`` held on whole intervals (a state bound, exact between nodes since ``a``
+is piecewise linear and monotone on every interval); the jerk ``j = a'`` is the input,
+``|j| <= J``; the speed limit ``|v| <= vmax`` is held as before. Two problems:
+
+``"transfer"``
+    Rest to rest over ``distance`` (m), sway-free at both ends, ``a = 0`` at both ends.
+``"accel"``
+    From rest to ``vmax`` with zero sway and ``a = 0`` at the end (Hong's problem (7)-(9)
+    under a jerk limit).
+
+The grid optimum (exact propagation) is refined into one stage per arc by
+:func:`crane_ocp.structure.refine` and certified from the minimum principle for this model:
+the switching function is the costate of the acceleration, ``sigma = lambda_a``; it must
+vanish where the jerk jumps between ``+J`` and ``-J`` and select the bound on every bound
+arc. Arcs with ``a`` on its bound (the jerk held at 0 by a first-order state constraint) and
+cruise arcs on the speed limit (second order: ``a = 0`` and ``j = 0`` there; the refinement
+holds ``a = 0`` on them, which keeps the speed constant, and the speed bound does the rest)
+are state-constrained arcs, exempt from the switching test as in the jerk-free problems.
+
+Every optimum is verified *independently* (:func:`propagate_jerk_pendulum`: closed-form
+propagation with piecewise-constant jerk, no engine code). As ``J`` grows the optimum tends
+to the jerk-free one (its gap is reported, ``final_time_s - jerk_free_time_s``).
+
+Baselines under the same limits: the jerk-limited trapezoid (S-curve, closed form,
+:func:`s_curve`) and the S-curve through the ZV and ZVD shapers (convolution of the jerk,
+which is the convolution of the acceleration; the shaped move keeps every limit since the
+shaper's amplitudes are positive and sum to 1).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.baselines import convolve, input_shaper, merge_arcs
+from crane_ocp.errors import (
+    InvalidParameterError,
+    require_choice,
+    require_integer,
+    require_positive,
+)
+from crane_ocp.models import GRAVITY, Model
+from crane_ocp.models.drive import jerk_pendulum
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.results import RefinedResult, Status, certificate_dict
+from crane_ocp.simulate import PiecewiseConstant
+from crane_ocp.solution import Solution
+from crane_ocp.structure import Arc, Refinement, Structure, detect_structure, refine
+from crane_ocp.transcription import Exact, MultipleShooting, SolverOptions, build
+
+__all__ = [
+    "KINDS",
+    "JerkSpec",
+    "JerkBaseline",
+    "JerkLimitedResult",
+    "JerkLimitedSolver",
+    "jerk_limited_problem",
+    "solve_jerk_limited",
+    "propagate_jerk_pendulum",
+    "s_curve",
+    "s_curve_time",
+    "jerk_baselines",
+    "acceleration_from_jerk",
+]
+
+#: The two problems.
+KINDS = ("transfer", "accel")
+#: Relative distance to a state bound within which a grid node counts as on it (IPOPT leaves
+#: nodes ~1e-7 off a bound at its tolerance; see the double pendulum).
+STATE_TOLERANCE = 1e-5
+#: Largest terminal error of the independent propagation (m, m/s, m/s^2, rad) of a success.
+TERMINAL_TOLERANCE = 1e-7
+_REST = {"position": 0.0, "speed": 0.0, "acceleration": 0.0, "sway_angle": 0.0,
+         "sway_rate": 0.0}
+
+
+@functools.cache
+def _model() -> Model:
+    return jerk_pendulum()
+
+
+# ---------------------------------------------------------------------------- the move
+@dataclass(frozen=True)
+class JerkSpec:
+    """A jerk-limited move, validated once (SI units).
+
+    Attributes
+    ----------
+    kind : {"transfer", "accel"}
+    distance : float
+        D (m), > 0 (ignored by ``"accel"``).
+    rope_length : float
+        l (m), > 0.
+    max_speed : float
+        vmax (m/s), > 0.
+    max_acceleration : float
+        a_max (m/s^2), > 0.
+    max_jerk : float
+        J (m/s^3), > 0, finite.
+    gravity : float
+        g (m/s^2), > 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        A value that is not a finite number > 0 (the message names it).
+    """
+
+    kind: str
+    distance: float
+    rope_length: float
+    max_speed: float
+    max_acceleration: float
+    max_jerk: float
+    gravity: float = GRAVITY
+
+    def __post_init__(self) -> None:
+        require_choice("kind", self.kind, KINDS)
+        for name in ("distance", "rope_length", "max_speed", "max_acceleration", "max_jerk",
+                     "gravity"):
+            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+
+    @property
+    def omega(self) -> float:
+        """``sqrt(g / l)`` (rad/s)."""
+        return math.sqrt(self.gravity / self.rope_length)
+
+    @property
+    def period(self) -> float:
+        """Pendulum period (s)."""
+        return 2.0 * math.pi / self.omega
+
+    @property
+    def shortest_time(self) -> float:
+        """The S-curve's duration (s) (trolley alone, sway ignored): a lower bound."""
+        if self.kind == "accel":
+            return _ramp_time(self.max_speed, self.max_acceleration, self.max_jerk)
+        return s_curve_time(self.distance, self.max_speed, self.max_acceleration,
+                            self.max_jerk)
+
+    def require_resolution(self, intervals: int) -> int:
+        """Check that ``intervals`` resolve the pendulum over the shortest move."""
+        require_integer("intervals", intervals, minimum=2)
+        return require_resolution(intervals, self.shortest_time, self.period)
+
+
+def jerk_limited_problem(spec: JerkSpec, intervals: int = 150,
+                         model: Model | None = None) -> Problem:
+    """The minimum-time jerk-limited problem as a :class:`~crane_ocp.problem.Problem`.
+
+    Parameters
+    ----------
+    spec : JerkSpec
+    intervals : int
+        Control intervals N (piecewise-constant jerk).
+    model : Model, optional
+        Default :func:`~crane_ocp.models.drive.jerk_pendulum`.
+
+    Returns
+    -------
+    Problem
+    """
+    v, a, j = spec.max_speed, spec.max_acceleration, spec.max_jerk
+    guess = spec.shortest_time + 0.5 * spec.period
+    stage = Stage(duration=FreeTime(guess, lower=0.0, upper=10.0 * guess), intervals=intervals,
+                  input_bounds={"jerk": (-j, j)},
+                  state_bounds={"acceleration": (-a, a),
+                                "speed": (-v, v) if spec.kind == "transfer" else (0.0, v)},
+                  name=f"jerk-limited {spec.kind}")
+    if spec.kind == "transfer":
+        final: dict[str, float] = dict(_REST, position=spec.distance)
+    else:
+        final = {"speed": v, "acceleration": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
+    return Problem(model or _model(), [stage], initial_state=dict(_REST), final_state=final,
+                   parameters={"rope_length": spec.rope_length, "gravity": spec.gravity})
+
+
+# ------------------------------------------------------------- independent propagation
+def propagate_jerk_pendulum(jerk: PiecewiseConstant, rope_length: float,
+                            gravity: float = GRAVITY, initial_state: Any = None,
+                            times: Any = None) -> np.ndarray:
+    """Closed-form propagation of the linear pendulum under piecewise-constant jerk.
+
+    On an arc with jerk ``j`` the acceleration is ``a0 + j t``; the pendulum
+    ``phi'' + w^2 phi = -a / l`` has the particular solution ``-(a0 + j t) / g`` and the
+    deviation from it swings freely: ``e(t) = e0 cos(w t) + (e0' / w) sin(w t)``. The trolley
+    is a triple integrator. Independent of the engine (no matrix exponential).
+
+    Parameters
+    ----------
+    jerk : PiecewiseConstant
+        Jerk (m/s^3), one row; zero after its end.
+    rope_length, gravity : float
+        l (m), g (m/s^2).
+    initial_state : array_like, optional
+        ``(position, speed, acceleration, sway_angle, sway_rate)``, default rest at 0.
+    times : array_like, optional
+        Times (s) of the returned states; default only the end.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (5,) at the end, or (5, len(times)).
+    """
+    w = math.sqrt(gravity / rope_length)
+    x0 = np.zeros(5) if initial_state is None else np.asarray(initial_state, float).ravel()
+
+    def advance(state: np.ndarray, j: float, h: float) -> np.ndarray:
+        x, v, a, phi, rate = state
+        e, de = phi + a / gravity, rate + j / gravity
+        c, s = math.cos(w * h), math.sin(w * h)
+        a1 = a + j * h
+        return np.array([x + v * h + a * h * h / 2 + j * h**3 / 6, v + a * h + j * h * h / 2,
+                         a1, -a1 / gravity + e * c + de / w * s,
+                         -j / gravity - e * w * s + de * c])
+
+    levels, durations = jerk.values[0], jerk.durations
+    starts = [x0]
+    for h, j in zip(durations, levels, strict=True):
+        starts.append(advance(starts[-1], float(j), float(h)))
+    if times is None:
+        return starts[-1]
+    edges = jerk.boundaries
+    out = np.empty((5, np.size(times)))
+    for i, t in enumerate(np.asarray(times, dtype=float).ravel()):
+        if t >= edges[-1]:
+            out[:, i] = advance(starts[-1], 0.0, float(t - edges[-1]))
+        else:
+            k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
+            out[:, i] = advance(starts[k], float(levels[k]), float(t - edges[k]))
+    return out
+
+
+def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any) -> np.ndarray:
+    """The acceleration ``a(t) = int_0^t j`` (m/s^2) of a jerk profile at ``times`` (s)."""
+    edges = jerk.boundaries
+    a_edges = np.concatenate([[0.0], np.cumsum(jerk.durations * jerk.values[0])])
+    t = np.asarray(times, dtype=float)
+    k = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, jerk.values.shape[1] - 1)
+    local = np.minimum(t, edges[-1]) - edges[k]
+    return a_edges[k] + jerk.values[0][k] * local
+
+
+def _residual(state: np.ndarray, rope_length: float, gravity: float) -> float:
+    """Largest angle of the free swing after the move (rad): ``sqrt(phi^2 + (phi'/w)^2)``
+    with the trolley at rest (``a = 0``)."""
+    w = math.sqrt(gravity / rope_length)
+    return float(math.hypot(state[3], state[4] / w))
+
+
+# --------------------------------------------------------------------------- S-curve
+def _ramp_time(speed: float, max_acceleration: float, max_jerk: float) -> float:
+    """Time (s) of the jerk-limited ramp from rest to ``speed``."""
+    if speed * max_jerk >= max_acceleration**2:
+        return speed / max_acceleration + max_acceleration / max_jerk
+    return 2.0 * math.sqrt(speed / max_jerk)
+
+
+def _ramp(speed: float, max_acceleration: float, max_jerk: float) -> tuple[float, float]:
+    """``(t1, t2)``: jerk arc and constant-acceleration arc (s) of the ramp to ``speed``."""
+    if speed * max_jerk >= max_acceleration**2:
+        t1 = max_acceleration / max_jerk
+        return t1, speed / max_acceleration - t1
+    return math.sqrt(speed / max_jerk), 0.0
+
+
+def s_curve_time(distance: float, max_speed: float, max_acceleration: float,
+                 max_jerk: float) -> float:
+    """Duration (s) of the jerk-limited trapezoid (see :func:`s_curve`)."""
+    return s_curve(distance, max_speed, max_acceleration, max_jerk).total_duration
+
+
+def s_curve(distance: float, max_speed: float, max_acceleration: float,
+            max_jerk: float) -> PiecewiseConstant:
+    """The jerk-limited trapezoid (S-curve): the fastest rest-to-rest move of the trolley
+    alone under ``|v| <= vmax``, ``|a| <= a_max``, ``|j| <= J``, as a jerk profile.
+
+    Ramp to the cruise speed ``vc`` (jerk ``+J`` for ``t1``, ``0`` for ``t2``, ``-J`` for
+    ``t1``), cruise, and the mirrored ramp down. With ``vc = vmax`` the ramp takes
+    ``T_r = vmax / a_max + a_max / J`` (or ``2 sqrt(vmax / J)`` when ``a_max`` is not reached)
+    and covers ``vmax T_r / 2``; a move shorter than ``vmax T_r`` uses the largest ``vc`` whose
+    two ramps fit (bisection: ``vc T_r(vc)`` is increasing).
+
+    Parameters
+    ----------
+    distance, max_speed, max_acceleration, max_jerk : float
+        D (m), vmax (m/s), a_max (m/s^2), J (m/s^3), all > 0.
+
+    Returns
+    -------
+    PiecewiseConstant
+        Jerk (m/s^3) on seven arcs (some of zero length).
+    """
+    d = require_positive("distance", distance)
+    v = require_positive("max_speed", max_speed)
+    a = require_positive("max_acceleration", max_acceleration)
+    j = require_positive("max_jerk", max_jerk)
+    if v * _ramp_time(v, a, j) > d:
+        low, high = 0.0, v
+        for _ in range(200):
+            middle = 0.5 * (low + high)
+            if middle in (low, high):
+                break
+            low, high = (middle, high) if middle * _ramp_time(middle, a, j) <= d else (low,
+                                                                                       middle)
+        v = low
+    t1, t2 = _ramp(v, a, j)
+    cruise = max(d / v - _ramp_time(v, a, j), 0.0)
+    return PiecewiseConstant(np.array([t1, t2, t1, cruise, t1, t2, t1]),
+                             np.array([[j, 0.0, -j, 0.0, -j, 0.0, j]]))
+
+
+@dataclass(frozen=True)
+class JerkBaseline:
+    """A jerk-limited recipe with its measured residual sway (exact propagation).
+
+    Attributes
+    ----------
+    name : str
+    jerk : PiecewiseConstant
+        Jerk (m/s^3).
+    final_state : numpy.ndarray
+        ``(position, speed, acceleration, sway_angle, sway_rate)`` at the end.
+    residual_sway : float
+        Largest angle of the free swing after the move (rad).
+    notes : tuple of str
+    """
+
+    name: str
+    jerk: PiecewiseConstant = field(repr=False)
+    final_state: np.ndarray = field(repr=False)
+    residual_sway: float
+    notes: tuple[str, ...] = ()
+
+    @property
+    def total_time(self) -> float:
+        """Duration (s)."""
+        return self.jerk.total_duration
+
+    def as_dict(self, optimum_time: float | None = None) -> dict[str, Any]:
+        """JSON-ready dictionary (angles in degrees)."""
+        return {"available": True, "time_s": self.total_time,
+                "penalty_percent": None if optimum_time is None else
+                100.0 * (self.total_time / optimum_time - 1.0),
+                "residual_sway_deg": math.degrees(self.residual_sway),
+                "final_position_m": float(self.final_state[0]), "notes": list(self.notes)}
+
+
+def jerk_baselines(spec: JerkSpec) -> dict[str, JerkBaseline]:
+    """The S-curve and the S-curve through ZV and ZVD, under the limits of ``spec``.
+
+    Parameters
+    ----------
+    spec : JerkSpec
+        A ``"transfer"``.
+
+    Returns
+    -------
+    dict of str to JerkBaseline
+        ``s-curve``, ``s-curve-zv``, ``s-curve-zvd``.
+    """
+    if spec.kind != "transfer":
+        raise InvalidParameterError("spec.kind", "baselines are rest-to-rest transfers",
+                                    spec.kind)
+    base = s_curve(spec.distance, spec.max_speed, spec.max_acceleration, spec.max_jerk)
+    profiles = {"s-curve": (base, ("jerk-limited trapezoid, closed form",))}
+    for name in ("zv", "zvd"):
+        shaper = input_shaper(name, rope_length=spec.rope_length, gravity=spec.gravity)
+        profiles[f"s-curve-{name}"] = (convolve(base, shaper), (
+            f"S-curve through the {name.upper()} shaper (jerk convolved)",))
+    out = {}
+    for name, (profile, notes) in profiles.items():
+        profile = merge_arcs(profile, tolerance=1e-12)
+        final = propagate_jerk_pendulum(profile, spec.rope_length, spec.gravity)
+        out[name] = JerkBaseline(name, profile, final,
+                                 _residual(final, spec.rope_length, spec.gravity), notes)
+    return out
+
+
+# ---------------------------------------------------------------------------- result
+def _solve_dict(solution: Solution) -> dict[str, Any]:
+    return {"final_time_s": solution.final_time, "intervals": solution.inputs.shape[1],
+            "iterations": solution.iterations, "solve_time_s": solution.solve_time,
+            "build_time_s": solution.build_time, "status": solution.status.status,
+            "method": solution.method}
+
+
+@dataclass(frozen=True)
+class JerkLimitedResult(RefinedResult):
+    """A jerk-limited time optimum, independently verified, beside its baselines.
+
+    Attributes
+    ----------
+    spec : JerkSpec
+    grid : Solution
+    refinement : Refinement or None
+    final_state : numpy.ndarray
+        The optimal jerk propagated in closed form (:func:`propagate_jerk_pendulum`).
+    terminal_error : float
+        Largest deviation of that final state from the prescribed one.
+    residual_sway : float
+        Largest angle of the free swing after the move (rad), from that final state.
+    jerk_free_time : float or None
+        The jerk-free optimum's duration (s) with the same other limits, when solved.
+    baselines : mapping of str to JerkBaseline
+    """
+
+    spec: JerkSpec
+    grid: Solution = field(repr=False)
+    refinement: Refinement | None = field(repr=False)
+    final_state: np.ndarray = field(repr=False)
+    terminal_error: float
+    residual_sway: float
+    jerk_free_time: float | None = None
+    baselines: Mapping[str, JerkBaseline] = field(default_factory=dict, repr=False)
+
+    def _check(self) -> tuple[Status, str] | None:
+        if self.terminal_error > TERMINAL_TOLERANCE:
+            return (Status.INACCURATE, f"Inaccurate_Discretisation (independent propagation "
+                    f"misses the target by {self.terminal_error:.2e})")
+        return None
+
+    @property
+    def final_time(self) -> float:
+        """Duration of the optimal move (s)."""
+        return self.solution.final_time
+
+    @property
+    def jerk(self) -> PiecewiseConstant:
+        """The optimal jerk (m/s^3) as merged constant arcs."""
+        best = self.solution
+        return merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
+                                            best.inputs[:1]), tolerance=1e-9)
+
+    @property
+    def structure(self) -> Structure | None:
+        """Refined arcs without empty ones, or ``None``."""
+        return self.refinement.structure.nonempty() if self.refined else None  # type: ignore
+
+    @property
+    def sequence(self) -> str:
+        """Jerk arcs (``+``, ``-``; ``0*`` acceleration or speed on its limit)."""
+        structure = self.structure
+        return structure.marked_sequence() if structure is not None else ""
+
+    @property
+    def arcs(self) -> list[dict[str, Any]]:
+        """Every refined arc: label, start and end (s), the state it holds (if any)."""
+        structure = self.structure
+        if structure is None:
+            return []
+        out = []
+        for arc in structure.arcs:
+            held = "speed" if arc.label == "0" and self._on_speed_limit(arc) else (
+                arc.held_states[0][0] if arc.held_states else None)
+            out.append({"jerk": arc.label, "start_s": arc.start, "end_s": arc.end,
+                        "held": held})
+        return out
+
+    def _on_speed_limit(self, arc: Arc) -> bool:
+        return any(n == "acceleration" and v == 0.0 for n, v in arc.held_states)
+
+    @property
+    def switch_times(self) -> tuple[float, ...]:
+        """Times (s) at which the jerk changes level (refined), else ``()``."""
+        structure = self.structure
+        return () if structure is None else structure.boundaries
+
+    @property
+    def gap(self) -> float | None:
+        """``final_time - jerk_free_time`` (s), or ``None``."""
+        return None if self.jerk_free_time is None else self.final_time - self.jerk_free_time
+
+    def states(self, times: Any) -> np.ndarray:
+        """The optimal move's states at ``times`` (s), shape (5, n) (closed form)."""
+        return propagate_jerk_pendulum(self.jerk, self.spec.rope_length, self.spec.gravity,
+                                       times=times)
+
+    def _payload(self) -> dict[str, Any]:
+        spec = self.spec
+        optimum = self.final_time if self.success else None
+        refinement = self.refinement
+        return {
+            "problem": f"jerk-limited-{spec.kind}",
+            "distance_m": spec.distance if spec.kind == "transfer" else None,
+            "rope_length_m": spec.rope_length,
+            "max_speed_m_s": spec.max_speed,
+            "max_acceleration_m_s2": spec.max_acceleration,
+            "max_jerk_m_s3": spec.max_jerk,
+            "gravity_m_s2": spec.gravity,
+            "final_time_s": self.final_time,
+            "jerk_free_time_s": self.jerk_free_time,
+            "gap_to_jerk_free_s": self.gap,
+            "switch_times_s": list(self.switch_times),
+            "sequence": self.sequence,
+            "arcs": self.arcs,
+            "terminal_error": self.terminal_error,
+            "residual_sway_deg": math.degrees(self.residual_sway),
+            "peak_speed_reference_m_s": None,
+            "grid": _solve_dict(self.grid),
+            "refined": None if refinement is None else {
+                **_solve_dict(refinement.solution),
+                "certificate": certificate_dict(refinement),
+            },
+            "baselines": {name: item.as_dict(optimum) for name, item in self.baselines.items()},
+        }
+
+
+def _with_cruise_holds(structure: Structure) -> Structure:
+    """Hold ``a = 0`` (not the speed) on cruise arcs at the speed limit.
+
+    The speed limit is a second-order state constraint of the jerk model: on a cruise
+    ``a = 0`` and ``j = 0``. Holding the speed at every node of the arc leaves ``j`` free
+    between nodes (an overconstrained, degenerate NLP); holding ``a = 0`` fixes ``j = 0``
+    exactly (first order) and keeps the speed constant, and the stage's speed bound keeps it
+    on the limit."""
+    arcs = []
+    for arc in structure.arcs:
+        if any(name == "speed" for name, _ in arc.held_states):
+            arc = Arc(arc.stage, arc.start, arc.end, arc.levels, (0.0,),
+                      (("acceleration", 0.0),))
+        arcs.append(arc)
+    return Structure(tuple(arcs), structure.input_names)
+
+
+class JerkLimitedSolver:
+    """The jerk-limited problem built once, solved for many moves.
+
+    Parameters
+    ----------
+    kind : {"transfer", "accel"}
+    intervals : int
+        Control intervals N of the grid problem.
+    options : SolverOptions, optional
+        IPOPT options of the grid solve.
+    """
+
+    def __init__(self, *, kind: str = "transfer", intervals: int = 150,
+                 options: SolverOptions | None = None) -> None:
+        self.kind = require_choice("kind", kind, KINDS)
+        self.intervals = require_integer("intervals", intervals, minimum=2)
+        template = JerkSpec(kind, 50.0, 20.0, 3.0, 1.0, 1.0)
+        self.transcribed = build(jerk_limited_problem(template, self.intervals),
+                                 MultipleShooting(Exact()), options=options)
+
+    def solve(self, spec: JerkSpec, *, refine_structure: bool = True, baselines: bool = True,
+              jerk_free_time: float | None = None) -> JerkLimitedResult:
+        """Grid solve, refinement and certificate, independent verification, baselines.
+
+        Parameters
+        ----------
+        spec : JerkSpec
+            Of this solver's kind.
+        refine_structure : bool
+        baselines : bool
+            Measure the S-curve baselines (transfers).
+        jerk_free_time : float, optional
+            The jerk-free optimum (s), reported beside the gap.
+
+        Returns
+        -------
+        JerkLimitedResult
+        """
+        if spec.kind != self.kind:
+            raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
+                                        spec.kind)
+        spec.require_resolution(self.intervals)
+        problem = jerk_limited_problem(spec, self.intervals, self.transcribed.model)
+        grid = self.transcribed.solve(problem=problem, parameters={
+            "rope_length": spec.rope_length, "gravity": spec.gravity})
+        refinement = None
+        if refine_structure and grid.success:
+            detected = detect_structure(grid, state_tolerance=STATE_TOLERANCE)
+            refinement = refine(grid, _with_cruise_holds(detected))
+        best = refinement.solution if refinement is not None and refinement.success else grid
+        jerk = merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
+                                            best.inputs[:1]), tolerance=1e-9)
+        final = propagate_jerk_pendulum(jerk, spec.rope_length, spec.gravity)
+        target = np.array([spec.distance, 0.0, 0.0, 0.0, 0.0])
+        error = np.abs(final - target)
+        if spec.kind == "accel":
+            error[0] = 0.0
+            error[1] = abs(final[1] - spec.max_speed)
+        table = jerk_baselines(spec) if baselines and spec.kind == "transfer" else {}
+        return JerkLimitedResult(spec, grid, refinement, final, float(np.max(error)),
+                                 _residual(final, spec.rope_length, spec.gravity),
+                                 jerk_free_time, table)
+
+
+def jerk_free_time(spec: JerkSpec, intervals: int = 150) -> float | None:
+    """The jerk-free optimum's duration (s) with the limits of ``spec`` (certified solve), or
+    ``None`` if it failed."""
+    if spec.kind == "transfer":
+        from crane_ocp.problems.transfer import solve_transfer
+
+        result = solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
+                                max_speed=spec.max_speed,
+                                max_acceleration=spec.max_acceleration, gravity=spec.gravity,
+                                intervals=intervals, baselines=False, nonlinear=False)
+    else:
+        from crane_ocp.problems.acceleration import solve_acceleration
+
+        result = solve_acceleration(rope_length=spec.rope_length, max_speed=spec.max_speed,
+                                    max_acceleration=spec.max_acceleration,
+                                    gravity=spec.gravity)
+        if result.success and result.refined is not None:
+            return result.refined.final_time
+    return result.final_time if result.success else None  # type: ignore[union-attr]
+
+
+def solve_jerk_limited(
+    *,
+    kind: str = "transfer",
+    distance: float = 50.0,
+    rope_length: float,
+    max_speed: float,
+    max_acceleration: float,
+    max_jerk: float,
+    gravity: float = GRAVITY,
+    intervals: int = 150,
+    refine_structure: bool = True,
+    baselines: bool = True,
+    compare_jerk_free: bool = True,
+    options: SolverOptions | None = None,
+) -> JerkLimitedResult:
+    """Build and solve a jerk-limited time-optimal move once.
+
+    Parameters
+    ----------
+    kind : {"transfer", "accel"}
+    distance, rope_length, max_speed, max_acceleration, max_jerk, gravity : float
+        See :class:`JerkSpec` (m, m, m/s, m/s^2, m/s^3, m/s^2).
+    intervals : int
+        Control intervals N.
+    refine_structure : bool
+        Refine and certify.
+    baselines : bool
+        S-curve, S-curve + ZV, S-curve + ZVD (transfers).
+    compare_jerk_free : bool
+        Also solve the jerk-free optimum for the gap.
+    options : SolverOptions, optional
+
+    Returns
+    -------
+    JerkLimitedResult
+
+    Examples
+    --------
+    >>> result = solve_jerk_limited(distance=50.0, rope_length=20.0, max_speed=3.0,
+    ...                             max_acceleration=1.0, max_jerk=1.0)  # doctest: +SKIP
+    """
+    spec = JerkSpec(kind, distance, rope_length, max_speed, max_acceleration, max_jerk, gravity)
+    spec.require_resolution(intervals)
+    reference = jerk_free_time(spec, intervals) if compare_jerk_free else None
+    return JerkLimitedSolver(kind=kind, intervals=intervals, options=options).solve(
+        spec, refine_structure=refine_structure, baselines=baselines,
+        jerk_free_time=reference)
