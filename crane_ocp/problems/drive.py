@@ -32,6 +32,7 @@ shaper's amplitudes are positive and sum to 1).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from collections.abc import Mapping
@@ -43,6 +44,7 @@ import numpy as np
 from crane_ocp.baselines import convolve, input_shaper, merge_arcs
 from crane_ocp.errors import (
     InvalidParameterError,
+    SolverFailedError,
     require_choice,
     require_integer,
     require_positive,
@@ -53,7 +55,16 @@ from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
 from crane_ocp.results import RefinedResult, Status, certificate_dict
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Arc, Refinement, Structure, detect_structure, refine
+from crane_ocp.structure import (
+    INTERIOR,
+    LOWER,
+    UPPER,
+    Arc,
+    Refinement,
+    Structure,
+    detect_structure,
+    refine,
+)
 from crane_ocp.transcription import Exact, MultipleShooting, SolverOptions, build
 
 __all__ = [
@@ -69,6 +80,8 @@ __all__ = [
     "s_curve_time",
     "jerk_baselines",
     "acceleration_from_jerk",
+    "structure_from_jerk_free",
+    "jerk_free_reference",
 ]
 
 #: The two problems.
@@ -531,6 +544,69 @@ def _with_cruise_holds(structure: Structure) -> Structure:
     return Structure(tuple(arcs), structure.input_names)
 
 
+def structure_from_jerk_free(jerk_free: Structure, max_jerk: float) -> Structure:
+    """A jerk-limited arc sequence guessed from a jerk-free optimum's arcs.
+
+    Every jump of the jerk-free acceleration from ``L1`` to ``L2`` becomes a jerk arc of sign
+    ``L2 - L1`` and duration ``|L2 - L1| / J`` centred on the switch (at the start and the end
+    of the move, from and to ``a = 0``); every jerk-free arc becomes an arc with the
+    acceleration held at its level (``a = +-a_max``, or ``a = 0`` on a cruise) when it is
+    longer than the two half ramps, and is dropped otherwise (consecutive ramps of one sign
+    then merge). The grid cannot show jerk arcs shorter than a control interval; this
+    sequence, refined, resolves them (large J).
+
+    Parameters
+    ----------
+    jerk_free : Structure
+        Refined arcs of the jerk-free problem (one stage).
+    max_jerk : float
+        J (m/s^3).
+
+    Returns
+    -------
+    Structure
+        One stage, input ``jerk``.
+    """
+    arcs = [a for a in jerk_free.arcs if a.duration > 0.0]
+    levels = [0.0, *(float(a.values[0]) if not a.held_states else 0.0 for a in arcs), 0.0]
+    bounds = [0.0, *(a.end for a in arcs)]
+    pieces: list[tuple[float, float, float | None]] = []  # (start, end, jerk or None=hold)
+    for i in range(len(arcs)):
+        before = abs(levels[i + 1] - levels[i]) / max_jerk
+        after = abs(levels[i + 2] - levels[i + 1]) / max_jerk
+        left = bounds[i] if i == 0 else bounds[i] - 0.5 * before
+        ramp_end = left + before
+        right_full = bounds[i + 1] + (0.0 if i == len(arcs) - 1 else 0.5 * after)
+        hold_end = right_full - after
+        if before > 0.0:
+            pieces.append((left, ramp_end, math.copysign(max_jerk, levels[i + 1] - levels[i])))
+        if hold_end > ramp_end:
+            pieces.append((ramp_end, hold_end, None))
+    tail = abs(levels[-2]) / max_jerk
+    if tail > 0.0:
+        end = bounds[-1] + 0.5 * tail
+        pieces.append((end - tail, end, math.copysign(max_jerk, -levels[-2])))
+    out: list[Arc] = []
+    level_of = {max_jerk: UPPER, -max_jerk: LOWER}
+    held_values = []
+    for arc in arcs:
+        held_values.append(float(arc.values[0]) if not arc.held_states else 0.0)
+    index = 0
+    for start, end, jerk in pieces:
+        if jerk is None:
+            # which jerk-free arc this hold belongs to: the one containing its midpoint
+            mid = 0.5 * (start + end)
+            index = next((k for k, a in enumerate(arcs) if a.start <= mid <= a.end), index)
+            value = held_values[index]
+            out.append(Arc(0, start, end, (INTERIOR,), (0.0,), (("acceleration", value),)))
+        elif out and out[-1].values[0] == jerk:
+            last = out[-1]
+            out[-1] = Arc(0, last.start, end, last.levels, last.values)
+        else:
+            out.append(Arc(0, start, end, (level_of[jerk],), (jerk,)))
+    return Structure(tuple(out), ("jerk",))
+
+
 class JerkLimitedSolver:
     """The jerk-limited problem built once, solved for many moves.
 
@@ -552,7 +628,8 @@ class JerkLimitedSolver:
                                  MultipleShooting(Exact()), options=options)
 
     def solve(self, spec: JerkSpec, *, refine_structure: bool = True, baselines: bool = True,
-              jerk_free_time: float | None = None) -> JerkLimitedResult:
+              jerk_free_time: float | None = None,
+              jerk_free_structure: Structure | None = None) -> JerkLimitedResult:
         """Grid solve, refinement and certificate, independent verification, baselines.
 
         Parameters
@@ -564,6 +641,10 @@ class JerkLimitedSolver:
             Measure the S-curve baselines (transfers).
         jerk_free_time : float, optional
             The jerk-free optimum (s), reported beside the gap.
+        jerk_free_structure : Structure, optional
+            Its refined arcs: a second arc sequence to refine
+            (:func:`structure_from_jerk_free`), for jerk arcs shorter than a grid interval;
+            the certified candidate of smaller final time is kept.
 
         Returns
         -------
@@ -579,7 +660,13 @@ class JerkLimitedSolver:
         refinement = None
         if refine_structure and grid.success:
             detected = detect_structure(grid, state_tolerance=STATE_TOLERANCE)
-            refinement = refine(grid, _with_cruise_holds(detected))
+            candidates = [refine(grid, _with_cruise_holds(detected))]
+            if jerk_free_structure is not None:
+                guess = structure_from_jerk_free(jerk_free_structure, spec.max_jerk)
+                with contextlib.suppress(SolverFailedError):  # no arc: keep the first
+                    candidates.append(refine(grid, guess))
+            refinement = min(candidates, key=lambda r: (not r.certified, not r.success,
+                                                        r.final_time))
         best = refinement.solution if refinement is not None and refinement.success else grid
         jerk = merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
                                             best.inputs[:1]), tolerance=1e-9)
@@ -595,9 +682,22 @@ class JerkLimitedSolver:
                                  jerk_free_time, table)
 
 
-def jerk_free_time(spec: JerkSpec, intervals: int = 150) -> float | None:
-    """The jerk-free optimum's duration (s) with the limits of ``spec`` (certified solve), or
-    ``None`` if it failed."""
+def jerk_free_reference(spec: JerkSpec, intervals: int = 150
+                        ) -> tuple[float | None, Structure | None]:
+    """The jerk-free optimum with the other limits of ``spec``: its duration (s) and refined
+    arcs, or ``(None, None)`` if it was not solved and certified.
+
+    Parameters
+    ----------
+    spec : JerkSpec
+    intervals : int
+        Grid intervals of the jerk-free transfer.
+
+    Returns
+    -------
+    tuple of (float or None, Structure or None)
+    """
+    result: Any
     if spec.kind == "transfer":
         from crane_ocp.problems.transfer import solve_transfer
 
@@ -605,15 +705,17 @@ def jerk_free_time(spec: JerkSpec, intervals: int = 150) -> float | None:
                                 max_speed=spec.max_speed,
                                 max_acceleration=spec.max_acceleration, gravity=spec.gravity,
                                 intervals=intervals, baselines=False, nonlinear=False)
+        time = result.final_time
     else:
         from crane_ocp.problems.acceleration import solve_acceleration
 
         result = solve_acceleration(rope_length=spec.rope_length, max_speed=spec.max_speed,
                                     max_acceleration=spec.max_acceleration,
                                     gravity=spec.gravity)
-        if result.success and result.refined is not None:
-            return result.refined.final_time
-    return result.final_time if result.success else None  # type: ignore[union-attr]
+        time = result.refinement.final_time if result.refinement is not None else None
+    if not (result.success and result.certified):
+        return None, None
+    return time, result.refinement.structure.nonempty()
 
 
 def solve_jerk_limited(
@@ -659,7 +761,8 @@ def solve_jerk_limited(
     """
     spec = JerkSpec(kind, distance, rope_length, max_speed, max_acceleration, max_jerk, gravity)
     spec.require_resolution(intervals)
-    reference = jerk_free_time(spec, intervals) if compare_jerk_free else None
+    reference, arcs = jerk_free_reference(spec, intervals) if compare_jerk_free else (None,
+                                                                                       None)
     return JerkLimitedSolver(kind=kind, intervals=intervals, options=options).solve(
         spec, refine_structure=refine_structure, baselines=baselines,
-        jerk_free_time=reference)
+        jerk_free_time=reference, jerk_free_structure=arcs)
