@@ -4,11 +4,18 @@ Columns: ``time_s, position_m, speed_m_s, acceleration_m_s2, sway_angle_rad, rop
 hoist_speed_m_s``; scenes add ``load_x_m, load_height_m``, the double pendulum
 ``payload_angle_rad`` (its ``sway_angle_rad`` is the hook angle, ``rope_length_m`` the
 constant rope l1).
+
+PLC setpoints (:func:`export_setpoints`, one row per PLC cycle, :data:`SETPOINT_COLUMNS`) are
+written as ``.csv``, as ``.json`` (the table and its metadata: units, sample time, limits,
+model, rope length, drive time constant) or as ``.st``, an IEC 61131-3 structured-text
+declaration with one ``ARRAY OF REAL`` per signal.
 """
 
 from __future__ import annotations
 
 import csv
+import json
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -22,14 +29,20 @@ if TYPE_CHECKING:  # pragma: no cover
     from crane_ocp.problems.double_pendulum import DoublePendulumResult
     from crane_ocp.problems.scene import SceneResult
 
-__all__ = ["COLUMNS", "SCENE_COLUMNS", "check_export_path", "write_columns",
-           "export_double_pendulum", "export_scene"]
+__all__ = ["COLUMNS", "SCENE_COLUMNS", "SETPOINT_COLUMNS", "SETPOINT_FORMATS",
+           "check_export_path", "check_setpoint_path", "write_columns",
+           "export_double_pendulum", "export_scene", "export_setpoints"]
 
 #: Columns every export has, in order.
 COLUMNS = ("time_s", "position_m", "speed_m_s", "acceleration_m_s2", "sway_angle_rad",
            "rope_length_m", "hoist_speed_m_s")
 #: Columns of a scene export.
 SCENE_COLUMNS = (*COLUMNS, "load_x_m", "load_height_m")
+#: Columns of a PLC setpoint export (hoisting adds ``rope_length_m, hoist_speed_m_s``).
+SETPOINT_COLUMNS = ("time_s", "position_m", "speed_m_s", "acceleration_m_s2",
+                    "speed_reference_m_s", "sway_angle_rad")
+#: File suffixes :func:`export_setpoints` writes.
+SETPOINT_FORMATS = (".csv", ".json", ".st")
 
 
 def check_export_path(path: str | os.PathLike[str]) -> Path:
@@ -135,3 +148,100 @@ def export_scene(result: SceneResult, path: str | os.PathLike[str]) -> Path:
         "sway_angle_rad": dense.state("sway_angle"), "rope_length_m": dense.state("rope_length"),
         "hoist_speed_m_s": dense.state("rope_speed"), "load_x_m": result.load_x,
         "load_height_m": result.load_height})
+
+
+def check_setpoint_path(path: str | os.PathLike[str]) -> Path:
+    """Reject a setpoint export target before any solve: a ``.csv``, ``.json`` or ``.st``
+    file in a writable place.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``--export`` and the rule.
+    """
+    target = Path(path)
+    if target.suffix.lower() not in SETPOINT_FORMATS or target.is_dir():
+        raise InvalidParameterError("--export", "must name a .csv, .json or .st file",
+                                    str(path))
+    return check_export_path(target.with_suffix(".csv")).with_suffix(target.suffix)
+
+
+def _st_name(column: str) -> str:
+    return "CRANE_" + column.upper()
+
+
+def _st_real(value: float) -> str:
+    text = repr(float(value))
+    if "e" in text or "E" in text:
+        mantissa, exponent = text.lower().split("e")
+        if "." not in mantissa:
+            mantissa += ".0"
+        return f"{mantissa}E{int(exponent)}"
+    return text if "." in text else text + ".0"
+
+
+def export_setpoints(path: str | os.PathLike[str], table: Mapping[str, np.ndarray],
+                     metadata: Mapping[str, object]) -> Path:
+    """Write PLC setpoints, one row per cycle, as CSV, JSON or IEC 61131-3 structured text.
+
+    Parameters
+    ----------
+    path : str or path-like
+        ``.csv`` (header row, then one row per cycle), ``.json`` (``{"metadata": ...,
+        "columns": [...], "table": {column: [values]}}``) or ``.st`` (a ``VAR_GLOBAL
+        CONSTANT`` block with the cycle count, the sample time and one ``ARRAY[0..n] OF REAL``
+        per column).
+    table : mapping of str to numpy.ndarray
+        Equally long columns, e.g. :data:`SETPOINT_COLUMNS`.
+    metadata : mapping
+        JSON-ready; units, sample time (``sample_time_s``), limits, model, rope length, drive
+        time constant.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    target = check_setpoint_path(path)
+    suffix = target.suffix.lower()
+    if suffix == ".csv":
+        return write_columns(target, table)
+    arrays = {name: np.asarray(values, dtype=float).ravel() for name, values in table.items()}
+    if len({a.size for a in arrays.values()}) != 1:
+        raise InvalidParameterError("table", "columns must all have the same length",
+                                    sorted({a.size for a in arrays.values()}))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".json":
+        def clean(value: float) -> float | None:
+            return float(value) if math.isfinite(value) else None
+
+        document = {"metadata": dict(metadata), "columns": list(arrays),
+                    "table": {name: [clean(v) for v in a] for name, a in arrays.items()}}
+        target.write_text(json.dumps(document, indent=1) + "\n")
+        return target
+    rows = next(iter(arrays.values())).size
+    lines = ["(* Drive-ready setpoints written by crane_ocp: one element per PLC cycle,",
+             "   held from element k to element k + 1 (zero-order hold); SI units. *)"]
+    for key, value in metadata.items():
+        if not isinstance(value, Mapping):
+            lines.append(f"(* {key}: {value} *)")
+    lines += ["VAR_GLOBAL CONSTANT",
+              f"    CRANE_ROWS : DINT := {rows};",
+              f"    CRANE_SAMPLE_TIME_S : REAL := "
+              f"{_st_real(float(metadata.get('sample_time_s', math.nan)))};"]
+    for name, values in arrays.items():
+        lines.append(f"    {_st_name(name)} : ARRAY[0..{rows - 1}] OF REAL := [")
+        chunks = [", ".join(_st_real(v) for v in values[i:i + 6])
+                  for i in range(0, rows, 6)]
+        lines.append(",\n".join("        " + chunk for chunk in chunks))
+        lines.append("    ];")
+    lines.append("END_VAR")
+    target.write_text("\n".join(lines) + "\n")
+    return target

@@ -7,6 +7,7 @@ import json
 import math
 from typing import Any
 
+from crane_ocp.cli import drive
 from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
 from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
 from crane_ocp.transcription import SolverOptions
@@ -32,6 +33,7 @@ def register(subparsers: Any) -> None:
                         help="IPOPT iteration limit of the grid solve")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path, help="write a figure")
+    drive.add_arguments(parser, export=True)
     parser.set_defaults(func=run)
 
 
@@ -91,6 +93,8 @@ def report(result: AccelerationResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if drive.requested(args):
+        return drive.run(args, "accel", report)
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
@@ -98,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
     )
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2))
+        print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2))
     else:
         print(report(result))
     if args.plot and result.refinement is not None:

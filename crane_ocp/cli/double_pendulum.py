@@ -32,8 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="double pendulum: rigging length l2 from hook to payload (m)")
     parser.add_argument("--mass-ratio", type=float, default=4.0,
                         help="double pendulum: payload mass over hook mass m2/m1")
-    parser.add_argument("--export", metavar="FILE.csv",
-                        help="double pendulum: write the optimal trajectory as CSV")
+    parser.add_argument("--export", metavar="FILE",
+                        help="double pendulum: write the optimal trajectory as CSV; single "
+                        "pendulum with --sample-time: write the PLC setpoints (.csv, .json "
+                        "or .st)")
 
 
 def report(result: DoublePendulumResult) -> str:

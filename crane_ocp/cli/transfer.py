@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from crane_ocp.cli import double_pendulum
+from crane_ocp.cli import double_pendulum, drive
 from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
@@ -59,6 +59,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write a figure (and FILE_sensitivity.png with --robust)")
     double_pendulum.add_arguments(parser)
+    drive.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -164,6 +165,8 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    if drive.requested(args):
+        return drive.run(args, "transfer", report)
     method = method_from(args)
     if method is not None and (args.model == "double-pendulum" or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
@@ -171,8 +174,8 @@ def run(args: argparse.Namespace) -> int:
     if args.model == "double-pendulum":
         return double_pendulum.run(args)
     if args.export is not None:
-        raise InvalidParameterError("--export", "applies to --model double-pendulum",
-                                    args.export)
+        raise InvalidParameterError("--export", "applies to --model double-pendulum or "
+                                    "with --sample-time (PLC setpoints)", args.export)
     if args.hoist_to is not None:
         if args.robust is not None:
             raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "
@@ -214,7 +217,8 @@ def run(args: argparse.Namespace) -> int:
             options=SolverOptions(max_iterations=args.max_iterations),
         )
         if args.json:
-            print(json.dumps(result.as_dict(), indent=2, default=_json_default))
+            print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2,
+                             default=_json_default))
         else:
             print(report(result))
         if args.plot:

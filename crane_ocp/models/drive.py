@@ -33,7 +33,7 @@ JERK_STATES = (
 _JERK = Symbol("jerk", "m/s^3", "trolley jerk x''' (input)")
 
 
-def jerk_pendulum() -> Model:
+def jerk_pendulum(nonlinear: bool = False) -> Model:
     """Linear pendulum (Hong et al. eq. (1)) with the trolley jerk as input.
 
     States ``[position (m), speed (m/s), acceleration (m/s^2), sway_angle (rad), sway_rate
@@ -43,23 +43,32 @@ def jerk_pendulum() -> Model:
         position'     = speed
         speed'        = acceleration
         acceleration' = jerk
-        phi''         = -(g/l) phi - acceleration / l
+        phi''         = -(g/l) phi - acceleration / l                  (nonlinear=False)
+        l phi''       = -g sin(phi) - acceleration cos(phi)           (nonlinear=True)
+
+    Parameters
+    ----------
+    nonlinear : bool
+        Without the small-angle approximation (for re-simulation).
 
     Returns
     -------
     Model
-        Linear and time-invariant: exact propagation applies.
+        Linear and time-invariant (``nonlinear=False``): exact propagation applies.
     """
 
     def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
         l, g = p[0], p[1]
+        if nonlinear:
+            return [x[1], x[2], u[0], x[4], -(g * ca.sin(x[3]) + x[2] * ca.cos(x[3])) / l]
         return [x[1], x[2], u[0], x[4], -(g / l) * x[3] - x[2] / l]
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
         omega = ca.sqrt(p[1] / p[0])
         return {"residual_amplitude": (ca.sqrt(x[3] ** 2 + (x[4] / omega) ** 2), "rad")}
 
-    return _build("jerk_pendulum", JERK_STATES, (_JERK,), (_ROPE_LENGTH, _GRAVITY), f,
+    name = "jerk_pendulum_nonlinear" if nonlinear else "jerk_pendulum"
+    return _build(name, JERK_STATES, (_JERK,), (_ROPE_LENGTH, _GRAVITY), f,
                   expressions)
 
 

@@ -53,7 +53,7 @@ from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
 from crane_ocp.results import RefinedResult, Status, certificate_dict
-from crane_ocp.simulate import PiecewiseConstant
+from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import (
     INTERIOR,
@@ -82,6 +82,7 @@ __all__ = [
     "acceleration_from_jerk",
     "structure_from_jerk_free",
     "jerk_free_reference",
+    "nonlinear_residual_sway",
 ]
 
 #: The two problems.
@@ -98,6 +99,22 @@ _REST = {"position": 0.0, "speed": 0.0, "acceleration": 0.0, "sway_angle": 0.0,
 @functools.cache
 def _model() -> Model:
     return jerk_pendulum()
+
+
+@functools.cache
+def _nonlinear_model() -> Model:
+    return jerk_pendulum(nonlinear=True)
+
+
+def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
+                            gravity: float = GRAVITY) -> float:
+    """Residual sway (rad) of a jerk profile on the nonlinear pendulum (CVODES, 1e-12):
+    ``sqrt(phi^2 + (phi'/w)^2)`` at the end."""
+    model = _nonlinear_model()
+    final = simulate(model, jerk, np.zeros(5),
+                     model.parameter_values(rope_length=rope_length, gravity=gravity),
+                     points_per_arc=2).final_state
+    return _residual(final, rope_length, gravity)
 
 
 # ---------------------------------------------------------------------------- the move
@@ -421,6 +438,8 @@ class JerkLimitedResult(RefinedResult):
         Largest deviation of that final state from the prescribed one.
     residual_sway : float
         Largest angle of the free swing after the move (rad), from that final state.
+    residual_sway_nonlinear : float
+        The same jerk on the nonlinear pendulum (CVODES, 1e-12) (rad).
     jerk_free_time : float or None
         The jerk-free optimum's duration (s) with the same other limits, when solved.
     baselines : mapping of str to JerkBaseline
@@ -432,6 +451,7 @@ class JerkLimitedResult(RefinedResult):
     final_state: np.ndarray = field(repr=False)
     terminal_error: float
     residual_sway: float
+    residual_sway_nonlinear: float
     jerk_free_time: float | None = None
     baselines: Mapping[str, JerkBaseline] = field(default_factory=dict, repr=False)
 
@@ -517,14 +537,25 @@ class JerkLimitedResult(RefinedResult):
             "arcs": self.arcs,
             "terminal_error": self.terminal_error,
             "residual_sway_deg": math.degrees(self.residual_sway),
-            "peak_speed_reference_m_s": None,
+            "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "grid": _solve_dict(self.grid),
             "refined": None if refinement is None else {
                 **_solve_dict(refinement.solution),
                 "certificate": certificate_dict(refinement),
             },
             "baselines": {name: item.as_dict(optimum) for name, item in self.baselines.items()},
+            **({"mode": "bang-bang", "analytic": {
+                "available": False, "reason": "no closed form under a jerk limit",
+                "final_time_s": None, "switch_times_s": None, "xi_rad": None,
+                "eta_rad": None}} if spec.kind == "accel" else {"robust": None}),
         }
+
+    def speed_reference(self, time_constant: float, points: int = 4001) -> np.ndarray:
+        """The lag-compensating speed reference ``v + tau a`` (m/s) of the continuous plan at
+        ``points`` evenly spaced times over the move (``a`` is continuous here)."""
+        t = np.linspace(0.0, self.final_time, points)
+        x = self.states(t)
+        return x[1] + time_constant * x[2]
 
 
 def _with_cruise_holds(structure: Structure) -> Structure:
@@ -679,6 +710,7 @@ class JerkLimitedSolver:
         table = jerk_baselines(spec) if baselines and spec.kind == "transfer" else {}
         return JerkLimitedResult(spec, grid, refinement, final, float(np.max(error)),
                                  _residual(final, spec.rope_length, spec.gravity),
+                                 nonlinear_residual_sway(jerk, spec.rope_length, spec.gravity),
                                  jerk_free_time, table)
 
 

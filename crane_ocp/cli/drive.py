@@ -1,0 +1,308 @@
+"""Drive-ready motion for ``crane-ocp accel`` and ``crane-ocp transfer``.
+
+``--max-jerk J`` solves the jerk-limited optimum (:mod:`crane_ocp.problems.drive`),
+``--sample-time TS`` re-plans it exactly on the PLC cycle and ``--drive-time-constant TAU``
+compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export FILE``
+writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.cli.main import outcome
+from crane_ocp.errors import InvalidParameterError, require_positive
+from crane_ocp.problems.drive import (
+    JerkLimitedResult,
+    JerkSpec,
+    acceleration_from_jerk,
+    solve_jerk_limited,
+)
+from crane_ocp.problems.sampling import (
+    SampledPlan,
+    check_sample_time,
+    check_time_constant,
+    sample_plan,
+)
+from crane_ocp.simulate import PiecewiseConstant
+from crane_ocp.transcription import SolverOptions
+
+__all__ = ["add_arguments", "requested", "run", "report"]
+
+
+def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
+    """``--max-jerk``, ``--drive-time-constant``, ``--sample-time`` (and ``--export`` when
+    the command has none)."""
+    parser.add_argument("--max-jerk", type=float, metavar="J",
+                        help="jerk limit (m/s^3): the acceleration becomes a state, bounded "
+                        "on whole intervals; the jerk is the input")
+    parser.add_argument("--drive-time-constant", type=float, metavar="TAU",
+                        help="first-order speed loop v' = (v_ref - v)/TAU (s): the speed "
+                        "reference compensates the lag; reports its largest value")
+    parser.add_argument("--sample-time", type=float, metavar="TS",
+                        help="PLC cycle (s): the plan is re-solved exactly with the input "
+                        "held over each cycle and a whole number of cycles")
+    if export:
+        parser.add_argument("--export", metavar="FILE",
+                            help="with --sample-time: write the setpoints, one row per cycle "
+                            "(.csv, .json with metadata, or .st IEC 61131-3 structured text)")
+
+
+def requested(args: argparse.Namespace) -> bool:
+    """True when a drive option is given; raises InvalidParameterError (before any solve) for
+    a model other than the single pendulum."""
+    given = [name for name in ("max_jerk", "drive_time_constant", "sample_time")
+             if getattr(args, name, None) is not None]
+    if given and getattr(args, "model", "pendulum") != "pendulum":
+        raise InvalidParameterError("--" + given[0].replace("_", "-"), "applies to the single "
+                                    "pendulum (--model pendulum)", getattr(args, given[0]))
+    return bool(given)
+
+
+def _shortest_time(args: argparse.Namespace, kind: str) -> float:
+    """A lower bound of the move's duration (s), for the sample-time rule."""
+    v = require_positive("--max-speed", args.max_speed)
+    a = require_positive("--max-accel", args.max_accel)
+    j = math.inf if args.max_jerk is None else args.max_jerk
+    if kind == "accel":
+        return v / a if math.isinf(j) else JerkSpec("accel", 1.0, 1.0, v, a, j).shortest_time
+    d = require_positive("--distance", args.distance)
+    if math.isinf(j):
+        return d / v + v / a if d * a >= v * v else 2.0 * math.sqrt(d / a)
+    return JerkSpec("transfer", d, 1.0, v, a, j).shortest_time
+
+
+def _validate(args: argparse.Namespace, kind: str) -> None:
+    """Every rule before any solve (exit code 2 on failure)."""
+    if getattr(args, "method", "shooting") != "shooting":
+        raise InvalidParameterError("--method", "drive options (--max-jerk, --sample-time, "
+                                    "--drive-time-constant) use multiple shooting", args.method)
+    if args.max_jerk is not None:
+        require_positive("--max-jerk", args.max_jerk)
+        if kind == "accel" and args.mode != "bang-bang":
+            raise InvalidParameterError("--mode", "with --max-jerk the acceleration may be "
+                                        "negative (bang-bang)", args.mode)
+        if kind == "transfer" and args.robust is not None:
+            raise InvalidParameterError("--robust", "is not available with --max-jerk",
+                                        args.robust)
+    if kind == "transfer" and args.hoist_to is not None:
+        raise InvalidParameterError("--hoist-to", "drive options (--max-jerk, --sample-time, "
+                                    "--drive-time-constant) apply to the constant rope",
+                                    args.hoist_to)
+    if args.drive_time_constant is not None:
+        check_time_constant(args.drive_time_constant)
+    if args.sample_time is not None:
+        check_sample_time(args.sample_time, _shortest_time(args, kind))
+    if args.export is not None:
+        if args.sample_time is None:
+            raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
+                                        "setpoints: give --sample-time", args.export)
+        from crane_ocp.export import check_setpoint_path
+
+        check_setpoint_path(args.export)
+
+
+def _continuous_reference(profile: PiecewiseConstant, tau: float) -> float:
+    """``max |v + tau a|`` (m/s) of a piecewise-constant acceleration (both sides of every
+    switch)."""
+    speeds = np.concatenate([[0.0], np.cumsum(profile.durations * profile.values[0])])
+    levels = profile.values[0]
+    return float(max(np.max(np.abs(speeds[:-1] + tau * levels)),
+                     np.max(np.abs(speeds[1:] + tau * levels))))
+
+
+def report(result: JerkLimitedResult) -> str:
+    """Human-readable summary of a jerk-limited optimum and its baselines."""
+    data = result.as_dict()
+    spec = result.spec
+    head = (f"D = {spec.distance:g} m, " if spec.kind == "transfer" else "")
+    lines = [f"Jerk-limited time-optimal {spec.kind}: {head}l = {spec.rope_length:g} m, vmax = "
+             f"{spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2, J = "
+             f"{spec.max_jerk:g} m/s^3",
+             f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
+    if data["jerk_free_time_s"] is not None:
+        lines.append(f"  jerk-free T = {data['jerk_free_time_s']:.9f} s, gap "
+                     f"{data['gap_to_jerk_free_s']:.6f} s")
+    if data["sequence"]:
+        lines.append(f"  jerk arcs {data['sequence']}   (0* = acceleration or speed on its "
+                     "limit)")
+    refined = data["refined"]
+    if refined is not None:
+        cert = refined["certificate"]
+        lines.append(f"  certificate: terminal error {cert['terminal_error']:.1e}, switching "
+                     f"function {cert['switching_residual']:.1e}, wrong sign "
+                     f"{cert['sign_violation']:.1e}, singular {cert['singular_residual']:.1e}"
+                     f" -> {'passed' if cert['passed'] else 'NOT passed'}")
+    lines.append(f"  independent propagation: terminal error {data['terminal_error']:.1e}, "
+                 f"residual sway {data['residual_sway_deg']:.2e} deg (nonlinear "
+                 f"{data['residual_sway_nonlinear_deg']:.3g} deg)")
+    for name, row in data["baselines"].items():
+        penalty = row["penalty_percent"]
+        lines.append(f"  {name:<14} {row['time_s']:>10.4f} s "
+                     f"{'-' if penalty is None else f'{penalty:+.2f} %':>9}  sway "
+                     f"{row['residual_sway_deg']:.3g} deg")
+    return "\n".join(lines)
+
+
+def _sampled_lines(data: dict[str, Any]) -> list[str]:
+    out = []
+    if "sample_time_s" in data:
+        out.append(f"  PLC plan: TS = {data['sample_time_s']:g} s, {data['sampled_cycles']} "
+                   f"cycles = {data['sampled_final_time_s']:.6f} s (+"
+                   f"{data['sampled_extra_time_s']:.6f} s, "
+                   f"{data['sampled_extra_cycles']:.2f} cycles), exact ZOH check: terminal "
+                   f"error {data['sampled_terminal_error']:.1e}, sway "
+                   f"{data['sampled_residual_sway_deg']:.1e} deg -> "
+                   f"{'passed' if data['sampled_success'] else 'FAILED'}")
+    if data.get("drive_time_constant_s") is not None:
+        out.append(f"  drive lag tau = {data['drive_time_constant_s']:g} s: largest speed "
+                   f"reference {data['peak_speed_reference_m_s']:.6f} m/s")
+    return out
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _with_suffix(path: str, suffix: str) -> Path:
+    target = Path(path)
+    return target.with_name(f"{target.stem}{suffix}{target.suffix or '.png'}")
+
+
+def run(args: argparse.Namespace, kind: str,
+        jerk_free_report: Callable[[Any], str] | None = None) -> int:
+    """``accel``/``transfer`` with drive options; the exit code (0, 1; 2 raised as an error
+    before any solve).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    kind : {"transfer", "accel"}
+    jerk_free_report : callable, optional
+        The command's own text report of a jerk-free result.
+    """
+    _validate(args, kind)
+    options = SolverOptions(max_iterations=args.max_iterations)
+    tau = args.drive_time_constant
+    distance = args.distance if kind == "transfer" else 0.0
+    result: Any
+    if args.max_jerk is not None:
+        result = solve_jerk_limited(
+            kind=kind, distance=args.distance if kind == "transfer" else 50.0,
+            rope_length=args.rope_length, max_speed=args.max_speed,
+            max_acceleration=args.max_accel, max_jerk=args.max_jerk, gravity=args.gravity,
+            intervals=args.intervals, refine_structure=not args.no_refine, options=options)
+        data = result.as_dict()
+        jerk = result.jerk
+
+        def acceleration(t: np.ndarray) -> np.ndarray:
+            return acceleration_from_jerk(jerk, t)
+
+        final_time = result.final_time
+        if tau is not None:
+            data["drive_time_constant_s"] = tau
+            data["peak_speed_reference_m_s"] = float(np.max(np.abs(
+                result.speed_reference(tau))))
+        text = report(result)
+    else:
+        if kind == "transfer":
+            from crane_ocp.problems.transfer import solve_transfer
+
+            result = solve_transfer(
+                distance=args.distance, rope_length=args.rope_length,
+                max_speed=args.max_speed, max_acceleration=args.max_accel,
+                gravity=args.gravity, intervals=args.intervals,
+                refine_structure=not args.no_refine, robust=args.robust, options=options)
+            profile = result.profile
+        else:
+            from crane_ocp.problems.acceleration import solve_acceleration
+
+            result = solve_acceleration(
+                rope_length=args.rope_length, max_speed=args.max_speed,
+                max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
+                intervals=args.intervals, refine_structure=not args.no_refine,
+                options=options)
+            best = (result.refinement.solution if result.refinement is not None
+                    and result.refinement.success else result.grid_solution)
+            profile = PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
+                                        best.inputs[:1])
+        data = result.as_dict()
+        data["max_jerk_m_s3"] = None
+        end = profile.total_duration
+
+        def acceleration(t: np.ndarray) -> np.ndarray:
+            return profile(np.minimum(t, np.nextafter(end, 0.0)))[0]
+
+        final_time = end
+        if tau is not None:
+            data["drive_time_constant_s"] = tau
+            data["peak_speed_reference_m_s"] = _continuous_reference(profile, tau)
+        text = jerk_free_report(result) if jerk_free_report is not None else ""
+    plan: SampledPlan | None = None
+    if args.sample_time is not None and result.success:
+        plan = sample_plan(acceleration, final_time, sample_time=args.sample_time, kind=kind,
+                           distance=distance, rope_length=args.rope_length,
+                           max_speed=args.max_speed, max_acceleration=args.max_accel,
+                           max_jerk=args.max_jerk, gravity=args.gravity,
+                           time_constant=tau or 0.0)
+        data.update(plan.as_dict())
+        if tau is None:
+            data["drive_time_constant_s"] = None
+    if args.json:
+        print(json.dumps(data, indent=2, default=_json_default))
+    else:
+        print("\n".join([text, *_sampled_lines(data)]))
+    written = []
+    if args.plot:
+        from crane_ocp.plots.drive import plot_jerk_profiles, plot_setpoints
+
+        t = np.linspace(0.0, final_time, 1500)
+        if isinstance(result, JerkLimitedResult):
+            x = result.states(t)
+            profiles = {f"J = {args.max_jerk:g} m/s$^3$": (t, x[[2, 1, 3]])}
+            for name, item in result.baselines.items():
+                tb = np.linspace(0.0, item.total_time, 1500)
+                from crane_ocp.problems.drive import propagate_jerk_pendulum
+
+                xb = propagate_jerk_pendulum(item.jerk, args.rope_length, args.gravity,
+                                             times=tb)
+                profiles[name] = (tb, xb[[2, 1, 3]])
+            plot_jerk_profiles(profiles, title=f"jerk-limited {kind}", path=args.plot)
+            written.append(args.plot)
+        if plan is not None:
+            table = plan.table()
+            target = args.plot if not written else str(_with_suffix(args.plot, "_setpoints"))
+            plot_setpoints(table["time_s"], table["acceleration_m_s2"], table["speed_m_s"],
+                           table["speed_reference_m_s"], table["sway_angle_rad"],
+                           sample_time=plan.sample_time, path=target)
+            written.append(target)
+        if not written and kind == "transfer":
+            from crane_ocp.plots.transfer import plot_transfer
+
+            plot_transfer(result, path=args.plot)
+            written.append(args.plot)
+        if written and not args.json:
+            print("figure written to " + ", ".join(written))
+    if args.export and plan is not None:
+        from crane_ocp.export import export_setpoints
+
+        export_setpoints(args.export, plan.table(), plan.metadata())
+        if not args.json:
+            print(f"setpoints written to {args.export}")
+    code = outcome(kind, result.success, result.status, result.certified)
+    if code == 0 and plan is not None and not plan.success:
+        print(f"crane-ocp {kind}: check failed: the PLC plan (TS = {plan.sample_time:g} s, "
+              f"cycles tried {list(plan.tried)}) is not feasible or misses its target by "
+              f"{plan.terminal_error:.2e} on exact ZOH propagation", file=sys.stderr)
+        return 1
+    return code
