@@ -64,7 +64,10 @@ def requested(args: argparse.Namespace) -> bool:
     if given and getattr(args, "model", "pendulum") != "pendulum":
         raise InvalidParameterError("--" + given[0].replace("_", "-"), "applies to the single "
                                     "pendulum (--model pendulum)", getattr(args, given[0]))
-    return bool(given)
+    # --export of the single pendulum writes PLC setpoints (and needs --sample-time).
+    export = (getattr(args, "export", None) is not None
+              and getattr(args, "model", "pendulum") == "pendulum")
+    return bool(given) or export
 
 
 def _shortest_time(args: argparse.Namespace, kind: str) -> float:
