@@ -15,7 +15,7 @@ from crane_ocp.transcription import DirectCollocation, Method
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
-                                     "transfer", "sweep", "scene")
+                                     "transfer", "sweep", "scene", "robustness")
 
 
 def build_parser() -> argparse.ArgumentParser:

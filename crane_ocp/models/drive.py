@@ -7,20 +7,21 @@
 :func:`lagged_pendulum`
     The nonlinear pendulum driven through a first-order speed loop
     ``v' = (v_ref - v) / tau`` with the speed reference as input and a horizontal force per
-    unit mass on the load (a wind gust) as a prescribed function of time.
+    unit mass on the load (a raised-cosine wind gust, :func:`gust_profile`) as a prescribed
+    function of time.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from crane_ocp.models.base import _GRAVITY, Model, Parameter, Symbol, _build
 from crane_ocp.models.pendulum import _ROPE_LENGTH
 
-__all__ = ["JERK_STATES", "jerk_pendulum", "lagged_pendulum"]
+__all__ = ["JERK_STATES", "jerk_pendulum", "lagged_pendulum", "gust_profile"]
 
 #: States of :func:`jerk_pendulum`, in vector order.
 JERK_STATES = (
@@ -72,40 +73,57 @@ def jerk_pendulum(nonlinear: bool = False) -> Model:
                   expressions)
 
 
-def lagged_pendulum(force: Callable[[Any], Any] | None = None) -> Model:
-    """Nonlinear pendulum behind a first-order speed loop, with a horizontal load force.
+def gust_profile(t: Any, magnitude: Any, start: Any, duration: Any) -> Any:
+    """A raised-cosine gust: ``F(t) = F0 (1 - cos(2 pi (t - t0) / d)) / 2`` on
+    ``[t0, t0 + d]``, 0 elsewhere (m/s^2, force per unit load mass).
+
+    Works on CasADi SX (with ``casadi.if_else``) and on numpy arrays alike.
+    """
+    if isinstance(t, (ca.SX, ca.MX)) or any(isinstance(v, (ca.SX, ca.MX))
+                                             for v in (magnitude, start, duration)):
+        phase = (t - start) / duration
+        inside = ca.logic_and(phase >= 0, phase <= 1)
+        return ca.if_else(inside, 0.5 * magnitude * (1 - ca.cos(2 * ca.pi * phase)), 0)
+    phase = (np.asarray(t) - start) / duration
+    inside = (phase >= 0.0) & (phase <= 1.0)
+    return np.where(inside, 0.5 * magnitude * (1.0 - np.cos(2.0 * np.pi * phase)), 0.0)
+
+
+def lagged_pendulum() -> Model:
+    """Nonlinear pendulum behind a first-order speed loop, with a wind gust on the load.
 
     States ``[position (m), speed (m/s), sway_angle (rad), sway_rate (rad/s)]``, input
-    ``speed_reference`` v_ref (m/s), parameters ``rope_length`` l (m), ``gravity`` g (m/s^2)
-    and ``time_constant`` tau (s, > 0)::
+    ``speed_reference`` v_ref (m/s), parameters ``rope_length`` l (m), ``gravity`` g (m/s^2),
+    ``time_constant`` tau (s, > 0), ``gust_magnitude`` F0 (m/s^2: horizontal force per unit
+    load mass), ``gust_start`` t0 (s) and ``gust_duration`` d (s, > 0)::
 
         position' = speed
         speed'    = (v_ref - speed) / tau                      (= a, the trolley acceleration)
         l phi''   = -g sin(phi) - a cos(phi) + F(t) cos(phi)
 
-    ``F(t)`` (m/s^2) is a horizontal force per unit load mass (wind on the load), a CasADi
-    expression of the time ``t`` (s) built by ``force``; ``None`` for no force.
-
-    Parameters
-    ----------
-    force : callable, optional
-        ``force(t) -> SX`` with ``t`` the model's time symbol.
+    with ``F`` the raised-cosine gust of :func:`gust_profile`.
 
     Returns
     -------
     Model
-        Time dependent when ``force`` is given.
+        Time dependent (the gust).
     """
-    tau_parameter = Parameter("time_constant", "s", "drive speed-loop time constant tau",
-                              default=0.2, lower=0.0)
+    parameters = (
+        _ROPE_LENGTH, _GRAVITY,
+        Parameter("time_constant", "s", "drive speed-loop time constant tau", default=0.2,
+                  lower=0.0),
+        Parameter("gust_magnitude", "m/s^2", "peak horizontal gust force per unit load mass",
+                  default=0.0),
+        Parameter("gust_start", "s", "start of the gust", default=0.0),
+        Parameter("gust_duration", "s", "duration of the gust", default=1.0, lower=0.0),
+    )
 
     def f(t: ca.SX, x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
         l, g, tau = p[0], p[1], p[2]
         a = (u[0] - x[1]) / tau
-        wind = force(t) if force is not None else 0.0
+        wind = gust_profile(t, p[3], p[4], p[5])
         return [x[1], a, x[3], (-g * ca.sin(x[2]) - (a - wind) * ca.cos(x[2])) / l]
 
     states = (JERK_STATES[0], JERK_STATES[1], JERK_STATES[3], JERK_STATES[4])
     reference = Symbol("speed_reference", "m/s", "speed reference of the drive v_ref (input)")
-    return _build("lagged_pendulum", states, (reference,),
-                  (_ROPE_LENGTH, _GRAVITY, tau_parameter), f, time_dependent=True)
+    return _build("lagged_pendulum", states, (reference,), parameters, f, time_dependent=True)
