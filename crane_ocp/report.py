@@ -793,6 +793,11 @@ def write_report(
     text, data["terminal"], figs = terminal_section(out, quick=quick, progress=say)
     parts.append(text)
     figures += figs
+    from crane_ocp.report_drive import drive_section  # issue 11: drive-ready motion
+
+    text, data["drive"], figs = drive_section(out, quick=quick, progress=say)
+    parts.append(text)
+    figures += figs
     text, data["solver"] = _section_solver(timings)
     parts.append(text)
     elapsed = time.perf_counter() - start

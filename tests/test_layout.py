@@ -27,7 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("problem", "transcription", "solution", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results", "export"),
     ("plots",),
-    ("report", "report_terminal"),
+    ("report", "report_terminal", "report_drive"),
     ("cli",),
 )
 FACADE = {"crane_ocp", "crane_ocp.__main__"}

@@ -47,7 +47,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY
 from crane_ocp.models.drive import gust_profile, lagged_pendulum
-from crane_ocp.problems.drive import propagate_jerk_pendulum
+from crane_ocp.problems.drive import JerkLimitedResult, propagate_jerk_pendulum
 from crane_ocp.problems.sampling import speed_reference
 from crane_ocp.simulate import PiecewiseConstant, simulate
 
@@ -347,7 +347,7 @@ class RobustnessResult:
         }
 
 
-def _plans(spec: RobustnessSpec) -> tuple[list[Plan], dict[str, str]]:
+def _plans(spec: RobustnessSpec, jerk_limited: Any = None) -> tuple[list[Plan], dict[str, str]]:
     from crane_ocp.problems.drive import solve_jerk_limited
     from crane_ocp.problems.transfer import solve_transfer
 
@@ -379,10 +379,10 @@ def _plans(spec: RobustnessSpec) -> tuple[list[Plan], dict[str, str]]:
         plans.append(from_profile("robust", variant.profile))
     else:
         missing["robust"] = "robust variant not solved"
-    jerk = solve_jerk_limited(distance=spec.distance, rope_length=spec.rope_length,
-                              max_speed=spec.max_speed, max_acceleration=spec.max_acceleration,
-                              max_jerk=spec.max_jerk, gravity=spec.gravity, baselines=False,
-                              compare_jerk_free=True)
+    jerk = jerk_limited if jerk_limited is not None else solve_jerk_limited(
+        distance=spec.distance, rope_length=spec.rope_length, max_speed=spec.max_speed,
+        max_acceleration=spec.max_acceleration, max_jerk=spec.max_jerk, gravity=spec.gravity,
+        baselines=False, compare_jerk_free=True)
     if jerk.success:
         profile = jerk.jerk
         plans.append(plan_setpoints(
@@ -407,7 +407,8 @@ def _plans(spec: RobustnessSpec) -> tuple[list[Plan], dict[str, str]]:
 
 
 def robustness(spec: RobustnessSpec, *, workers: int = 1,
-               executor: concurrent.futures.Executor | None = None) -> RobustnessResult:
+               executor: concurrent.futures.Executor | None = None,
+               jerk_limited: JerkLimitedResult | None = None) -> RobustnessResult:
     """Build the plans and run the Monte Carlo (see the module docstring).
 
     Parameters
@@ -417,7 +418,10 @@ def robustness(spec: RobustnessSpec, *, workers: int = 1,
         Processes (a :class:`concurrent.futures.ProcessPoolExecutor`) when ``executor`` is
         not given; 1 runs in this process.
     executor : concurrent.futures.Executor, optional
-        Runs the chunks of samples (e.g. the sweep's process pool).
+        Runs the chunks of samples, e.g. :class:`crane_ocp.sweep.PoolExecutor` on a process
+        pool (not threads: the chunks hold the GIL).
+    jerk_limited : JerkLimitedResult, optional
+        The jerk-limited optimum of this move and ``spec.max_jerk``, if already solved.
 
     Returns
     -------
@@ -427,7 +431,12 @@ def robustness(spec: RobustnessSpec, *, workers: int = 1,
 
     require_integer("workers", workers, minimum=1)
     begin = time.perf_counter()
-    plans, missing = _plans(spec)
+    if jerk_limited is not None and (jerk_limited.spec.max_jerk != spec.max_jerk
+                                     or jerk_limited.spec.distance != spec.distance
+                                     or jerk_limited.spec.rope_length != spec.rope_length):
+        raise InvalidParameterError("jerk_limited", "must be the optimum of this move and "
+                                    "max_jerk", jerk_limited.spec)
+    plans, missing = _plans(spec, jerk_limited)
     rng = np.random.default_rng(spec.seed)
     n = spec.samples
     rope = spec.rope_length * (1.0 + rng.uniform(-spec.rope_error, spec.rope_error, n))

@@ -1,0 +1,153 @@
+"""The report's section on drive-ready motion (issue 11): jerk-limited optima against the
+jerk-free one, PLC-sampled setpoints with the drive lag compensated, and the robustness Monte
+Carlo. :func:`drive_section` is called by :func:`crane_ocp.report.write_report`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.plots.drive import plot_jerk_profiles, plot_robustness, plot_setpoints
+from crane_ocp.problems.drive import (
+    JerkLimitedSolver,
+    JerkSpec,
+    acceleration_from_jerk,
+    jerk_baselines,
+    jerk_free_reference,
+)
+from crane_ocp.problems.robustness import RobustnessSpec, robustness
+from crane_ocp.problems.sampling import sample_plan
+from crane_ocp.problems.transfer import solve_transfer
+from crane_ocp.simulate import linear_sway_response
+from crane_ocp.sweep import default_workers
+
+__all__ = ["DRIVE_EXAMPLE", "drive_section"]
+
+#: The move of the section: l = 20 m, D = 50 m, vmax = 3 m/s, a_max = 1 m/s^2.
+DRIVE_EXAMPLE: dict[str, float] = {"distance": 50.0, "rope_length": 20.0, "max_speed": 3.0,
+                                   "max_acceleration": 1.0}
+
+
+def drive_section(out: Path, *, quick: bool = False,
+                  progress: Callable[[str], None] | None = None
+                  ) -> tuple[str, dict[str, Any], list[Path]]:
+    """Solve the examples, write the three figures into ``out`` and return the section.
+
+    Parameters
+    ----------
+    out : Path
+        Folder of the report.
+    quick : bool
+        Fewer jerk limits, a 50 ms PLC cycle and 24 Monte Carlo samples.
+    progress : callable, optional
+        Called with a line of text at each step.
+
+    Returns
+    -------
+    tuple
+        Markdown text, the data and the figure paths.
+    """
+    say = progress or (lambda message: None)
+    out = Path(out)
+    move = DRIVE_EXAMPLE
+    jerks = (1.0, 10.0) if quick else (1.0, 2.0, 5.0, 10.0, 100.0)
+    say("drive-ready motion: jerk-limited optima")
+    spec0 = JerkSpec("transfer", **move, max_jerk=1.0)
+    reference, arcs = jerk_free_reference(spec0)
+    solver = JerkLimitedSolver(kind="transfer")
+    results = {}
+    for jerk in jerks:
+        results[jerk] = solver.solve(JerkSpec("transfer", **move, max_jerk=jerk),
+                                     baselines=jerk == 1.0, jerk_free_time=reference,
+                                     jerk_free_structure=arcs)
+    free = solve_transfer(**move, baselines=False, nonlinear=False)
+    profiles = {}
+    for jerk in jerks[:3]:
+        result = results[jerk]
+        t = np.linspace(0.0, result.final_time, 1500)
+        profiles[f"J = {jerk:g} m/s$^3$"] = (t, result.states(t)[[2, 1, 3]])
+    t = np.linspace(0.0, free.final_time, 1500)
+    states = linear_sway_response(free.profile, t, move["rope_length"])
+    acc = free.profile(np.minimum(t, np.nextafter(free.final_time, 0.0)))[0]
+    profiles["jerk-free"] = (t, np.vstack([acc, states[1], states[2]]))
+    jerk_png = out / "drive_jerk_limited.png"
+    plot_jerk_profiles(profiles, title="jerk-limited against jerk-free optimum, l = 20 m, "
+                       "D = 50 m", path=jerk_png)
+    rows = ["| J (m/s^3) | T (s) | gap to jerk-free (s) | a_max/J (s) | arcs | certified |",
+            "|---|---|---|---|---|---|"]
+    for jerk, result in results.items():
+        rows.append(f"| {jerk:g} | {result.final_time:.6f} | {result.gap:.6f} | "
+                    f"{move['max_acceleration'] / jerk:.4f} | `{result.sequence}` | "
+                    f"{result.certified} |")
+    baselines = jerk_baselines(spec0)
+    base_rows = ["| recipe under J = 1 m/s^3 | time (s) | vs optimum (%) | residual sway (deg) |",
+                 "|---|---|---|---|"]
+    best = results[1.0].final_time
+    for name, item in baselines.items():
+        base_rows.append(f"| {name} | {item.total_time:.4f} | "
+                         f"{100 * (item.total_time / best - 1):+.2f} | "
+                         f"{math.degrees(item.residual_sway):.3g} |")
+    say("drive-ready motion: PLC-sampled setpoints")
+    ts, tau = (0.05 if quick else 0.01), 0.2
+    optimum = results[1.0]
+    plan = sample_plan(lambda t: acceleration_from_jerk(optimum.jerk, t), optimum.final_time,
+                       sample_time=ts, distance=move["distance"],
+                       rope_length=move["rope_length"], max_speed=move["max_speed"],
+                       max_acceleration=move["max_acceleration"], max_jerk=1.0,
+                       time_constant=tau)
+    table = plan.table()
+    plan_png = out / "drive_setpoints.png"
+    plot_setpoints(table["time_s"], table["acceleration_m_s2"], table["speed_m_s"],
+                   table["speed_reference_m_s"], table["sway_angle_rad"], sample_time=ts,
+                   path=plan_png)
+    say("drive-ready motion: robustness Monte Carlo")
+    study = robustness(RobustnessSpec(**move, max_jerk=1.0, rope_error=0.1,
+                                      sample_time=0.02 if quick else 0.01,
+                                      samples=24 if quick else 200),
+                       workers=default_workers(), jerk_limited=optimum)
+    box_png = out / "drive_robustness.png"
+    plot_robustness({n: s.sway for n, s in study.plans.items()},
+                    {n: s.time for n, s in study.plans.items()},
+                    title="residual sway, l = 20 m +-10 %, D = 50 m", path=box_png)
+    spec = study.spec
+    mc_rows = ["| plan | time (s) | median (deg) | p95 (deg) | max (deg) |",
+               "|---|---|---|---|---|"]
+    for name, item in study.plans.items():
+        s = item.summary()
+        mc_rows.append(f"| {name} | {item.time:.3f} | {s['median']:.3f} | {s['p95']:.3f} | "
+                       f"{s['max']:.3f} |")
+    text = "\n".join([
+        "\n## Drive-ready motion: jerk limits, drive lag, PLC setpoints, disturbances\n",
+        "The trolley acceleration becomes a state bounded on whole intervals and the jerk "
+        "the input; the optimum is refined into one stage per arc and certified from the "
+        "minimum principle (switching function: the acceleration's costate). As J grows it "
+        f"tends to the jerk-free optimum ({reference:.6f} s), the gap behaving as a_max/J.\n",
+        *rows, "",
+        *base_rows, "",
+        f"![jerk-limited profiles]({jerk_png.name})\n",
+        f"PLC plan of the J = 1 m/s^3 optimum, TS = {ts:g} s (zero-order hold, exact): "
+        f"{plan.cycles} cycles = {plan.final_time:.4f} s, {plan.extra_time * 1e3:.3f} ms "
+        f"({plan.extra_time / ts:.2f} cycles) longer than the continuous optimum; exact ZOH "
+        f"propagation ends {plan.terminal_error:.1e} off target with "
+        f"{math.degrees(plan.residual_sway):.1e} deg of sway. With a drive lag tau = "
+        f"{tau:g} s the largest speed reference is {plan.peak_speed_reference:.4f} m/s.\n",
+        f"![PLC setpoints]({plan_png.name})\n",
+        f"Monte Carlo ({spec.samples} samples, seed {spec.seed}): rope length "
+        f"+-{100 * spec.rope_error:g} %, drive tau {spec.time_constant:g} s "
+        f"+-{100 * spec.tau_error:g} %, references held per {spec.sample_time:g} s cycle, a "
+        f"gust of +-{spec.gust:g} m/s^2 for {spec.gust_duration:g} s; nonlinear pendulum "
+        f"({study.wall_time:.1f} s).\n",
+        *mc_rows, "",
+        f"![robustness]({box_png.name})\n",
+    ])
+    data = {"jerk_free_time_s": reference,
+            "jerk_limited": {f"{j:g}": {"final_time_s": r.final_time, "gap_s": r.gap,
+                                        "certified": r.certified, "sequence": r.sequence}
+                             for j, r in results.items()},
+            "baselines": {n: b.as_dict(best) for n, b in baselines.items()},
+            "sampled": plan.as_dict(), "robustness": study.as_dict()}
+    return text, data, [jerk_png, plan_png, box_png]
