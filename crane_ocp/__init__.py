@@ -84,11 +84,14 @@ from crane_ocp.problems.double_pendulum import (
     DoublePendulumSpec,
     solve_double_pendulum,
 )
+from crane_ocp.problems.drive import JerkLimitedResult, JerkSpec, s_curve, solve_jerk_limited
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
     hoisting_acceleration,
 )
+from crane_ocp.problems.robustness import RobustnessResult, RobustnessSpec, robustness
+from crane_ocp.problems.sampling import SampledPlan, sample_plan
 from crane_ocp.problems.scene import (
     HoistLimits,
     Obstacle,
@@ -233,4 +236,14 @@ __all__ = [
     "load_scene",
     "scene_from_dict",
     "solve_scene",
+    # drive-ready motion (issue 11)
+    "JerkSpec",
+    "JerkLimitedResult",
+    "solve_jerk_limited",
+    "s_curve",
+    "SampledPlan",
+    "sample_plan",
+    "RobustnessSpec",
+    "RobustnessResult",
+    "robustness",
 ]
