@@ -302,7 +302,11 @@ def run(args: argparse.Namespace, kind: str,
         export_setpoints(args.export, plan.table(), plan.metadata())
         if not args.json:
             print(f"setpoints written to {args.export}")
-    code = outcome(kind, result.success, result.status, result.certified)
+    variants = [result] + ([result.robust_variant] if getattr(result, "robust_variant", None)
+                           else [])
+    failed = next((r for r in variants if not r.success), None)
+    code = outcome(kind, failed is None, failed.status if failed else result.status,
+                   all(r.certified is not False for r in variants))
     if code == 0 and plan is not None and not plan.success:
         print(f"crane-ocp {kind}: check failed: the PLC plan (TS = {plan.sample_time:g} s, "
               f"cycles tried {list(plan.tried)}) is not feasible or misses its target by "

@@ -455,6 +455,29 @@ class JerkLimitedResult(RefinedResult):
     jerk_free_time: float | None = None
     baselines: Mapping[str, JerkBaseline] = field(default_factory=dict, repr=False)
 
+    @property
+    def cruise_on_limit(self) -> bool:
+        """True when every refined arc that holds ``a = 0`` lies on the speed limit (checked
+        at its midpoint by the closed-form propagation, to 1e-6 relative): the certificate
+        exempts state-constrained arcs from the singular-arc test, so a hold that is not on
+        the limit would be an unverified singular arc."""
+        structure = self.structure
+        if structure is None:
+            return True
+        for arc in structure.arcs:
+            if ("acceleration", 0.0) in arc.held_states:
+                speed = float(self.states([0.5 * (arc.start + arc.end)])[1, 0])
+                if abs(speed) < self.spec.max_speed * (1.0 - 1e-6):
+                    return False
+        return True
+
+    @property
+    def certified(self) -> bool | None:
+        """The refinement's certificate passed and every cruise arc is on the speed limit
+        (:attr:`cruise_on_limit`); ``None`` without refinement."""
+        base = super().certified
+        return base if base is None else bool(base and self.cruise_on_limit)
+
     def _check(self) -> tuple[Status, str] | None:
         if self.terminal_error > TERMINAL_TOLERANCE:
             return (Status.INACCURATE, f"Inaccurate_Discretisation (independent propagation "
