@@ -184,6 +184,11 @@ def _st_name(column: str) -> str:
     return "CRANE_" + column.upper()
 
 
+def _number(value: object) -> float:
+    """A metadata value as a float (NaN when it is not a number)."""
+    return float(value) if isinstance(value, (int, float)) else math.nan
+
+
 def _st_real(value: float) -> str:
     text = repr(float(value))
     if "e" in text or "E" in text:
@@ -241,7 +246,7 @@ def export_setpoints(path: str | os.PathLike[str], table: Mapping[str, np.ndarra
     lines += ["VAR_GLOBAL CONSTANT",
               f"    CRANE_ROWS : DINT := {rows};",
               f"    CRANE_SAMPLE_TIME_S : REAL := "
-              f"{_st_real(float(metadata.get('sample_time_s', math.nan)))};"]
+              f"{_st_real(_number(metadata.get('sample_time_s', math.nan)))};"]
     for name, values in arrays.items():
         lines.append(f"    {_st_name(name)} : ARRAY[0..{rows - 1}] OF REAL := [")
         chunks = [", ".join(_st_real(v) for v in values[i:i + 6])

@@ -28,7 +28,7 @@ from crane_ocp.sweep import default_workers
 __all__ = ["DRIVE_EXAMPLE", "drive_section"]
 
 #: The move of the section: l = 20 m, D = 50 m, vmax = 3 m/s, a_max = 1 m/s^2.
-DRIVE_EXAMPLE: dict[str, float] = {"distance": 50.0, "rope_length": 20.0, "max_speed": 3.0,
+DRIVE_EXAMPLE: dict[str, Any] = {"distance": 50.0, "rope_length": 20.0, "max_speed": 3.0,
                                    "max_acceleration": 1.0}
 
 
@@ -116,10 +116,10 @@ def drive_section(out: Path, *, quick: bool = False,
     spec = study.spec
     mc_rows = ["| plan | time (s) | median (deg) | p95 (deg) | max (deg) |",
                "|---|---|---|---|---|"]
-    for name, item in study.plans.items():
-        s = item.summary()
-        mc_rows.append(f"| {name} | {item.time:.3f} | {s['median']:.3f} | {s['p95']:.3f} | "
-                       f"{s['max']:.3f} |")
+    for name, plan_stats in study.plans.items():
+        s = plan_stats.summary()
+        mc_rows.append(f"| {name} | {plan_stats.time:.3f} | {s['median']:.3f} | "
+                       f"{s['p95']:.3f} | {s['max']:.3f} |")
     text = "\n".join([
         "\n## Drive-ready motion: jerk limits, drive lag, PLC setpoints, disturbances\n",
         "The trolley acceleration becomes a state bounded on whole intervals and the jerk "

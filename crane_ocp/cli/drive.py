@@ -40,7 +40,15 @@ __all__ = ["add_arguments", "requested", "run", "report"]
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
     """``--max-jerk``, ``--drive-time-constant``, ``--sample-time`` (and ``--export`` when
-    the command has none)."""
+    the command has none).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    export : bool
+        Also add ``--export``.
+    """
     parser.add_argument("--max-jerk", type=float, metavar="J",
                         help="jerk limit (m/s^3): the acceleration becomes a state, bounded "
                         "on whole intervals; the jerk is the input")
@@ -58,7 +66,17 @@ def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> N
 
 def requested(args: argparse.Namespace) -> bool:
     """True when a drive option is given; raises InvalidParameterError (before any solve) for
-    a model other than the single pendulum."""
+    a model other than the single pendulum.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    bool
+    """
     given = [name for name in ("max_jerk", "drive_time_constant", "sample_time")
              if getattr(args, name, None) is not None]
     if given and getattr(args, "model", "pendulum") != "pendulum":
@@ -123,7 +141,16 @@ def _continuous_reference(profile: PiecewiseConstant, tau: float) -> float:
 
 
 def report(result: JerkLimitedResult) -> str:
-    """Human-readable summary of a jerk-limited optimum and its baselines."""
+    """Human-readable summary of a jerk-limited optimum and its baselines.
+
+    Parameters
+    ----------
+    result : JerkLimitedResult
+
+    Returns
+    -------
+    str
+    """
     data = result.as_dict()
     spec = result.spec
     head = (f"D = {spec.distance:g} m, " if spec.kind == "transfer" else "")

@@ -19,6 +19,12 @@ __all__ = ["register", "run", "report", "table_rows"]
 
 
 def register(subparsers: Any) -> None:
+    """Add ``crane-ocp robustness`` to the command's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+    """
     parser = subparsers.add_parser(
         "robustness",
         help="Monte Carlo of the plans under rope error, drive lag, PLC sampling and wind",
@@ -61,7 +67,16 @@ def register(subparsers: Any) -> None:
 
 
 def table_rows(result: RobustnessResult) -> list[dict[str, Any]]:
-    """One row per plan: move time (s) and residual sway statistics (deg)."""
+    """One row per plan: move time (s) and residual sway statistics (deg).
+
+    Parameters
+    ----------
+    result : RobustnessResult
+
+    Returns
+    -------
+    list of dict
+    """
     rows = []
     for name, item in result.as_dict()["plans"].items():
         sway = item["residual_sway_deg"]
@@ -71,7 +86,16 @@ def table_rows(result: RobustnessResult) -> list[dict[str, Any]]:
 
 
 def report(result: RobustnessResult) -> str:
-    """The table in text."""
+    """The table in text.
+
+    Parameters
+    ----------
+    result : RobustnessResult
+
+    Returns
+    -------
+    str
+    """
     spec = result.spec
     lines = [
         f"Robustness: D = {spec.distance:g} m, l = {spec.rope_length:g} m +-"
@@ -93,6 +117,18 @@ def report(result: RobustnessResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Validate, run the Monte Carlo, print, write the table and the figure.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0, 1 (a plan could not be built or checked) or 2 (invalid input).
+    """
     workers = args.workers if args.workers else default_workers()
     if workers < 0:
         raise InvalidParameterError("--workers", "must be >= 0", args.workers)

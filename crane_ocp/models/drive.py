@@ -78,6 +78,21 @@ def gust_profile(t: Any, magnitude: Any, start: Any, duration: Any) -> Any:
     ``[t0, t0 + d]``, 0 elsewhere (m/s^2, force per unit load mass).
 
     Works on CasADi SX (with ``casadi.if_else``) and on numpy arrays alike.
+
+    Parameters
+    ----------
+    t : float, numpy.ndarray or casadi.SX
+        Time (s).
+    magnitude : float or casadi.SX
+        Peak horizontal force per unit load mass F0 (m/s^2).
+    start : float or casadi.SX
+        Start of the gust t0 (s).
+    duration : float or casadi.SX
+        Duration of the gust d (s), > 0.
+
+    Returns
+    -------
+    numpy.ndarray or casadi.SX
     """
     if isinstance(t, (ca.SX, ca.MX)) or any(isinstance(v, (ca.SX, ca.MX))
                                              for v in (magnitude, start, duration)):

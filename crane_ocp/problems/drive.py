@@ -109,7 +109,21 @@ def _nonlinear_model() -> Model:
 def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
                             gravity: float = GRAVITY) -> float:
     """Residual sway (rad) of a jerk profile on the nonlinear pendulum (CVODES, 1e-12):
-    ``sqrt(phi^2 + (phi'/w)^2)`` at the end."""
+    ``sqrt(phi^2 + (phi'/w)^2)`` at the end.
+
+    Parameters
+    ----------
+    jerk : PiecewiseConstant
+        Jerk arcs (m/s^3), from rest.
+    rope_length : float
+        l (m).
+    gravity : float
+        g (m/s^2).
+
+    Returns
+    -------
+    float
+    """
     model = _nonlinear_model()
     final = simulate(model, jerk, np.zeros(5),
                      model.parameter_values(rope_length=rope_length, gravity=gravity),
@@ -177,7 +191,17 @@ class JerkSpec:
                             self.max_jerk)
 
     def require_resolution(self, intervals: int) -> int:
-        """Check that ``intervals`` resolve the pendulum over the shortest move."""
+        """Check that ``intervals`` resolve the pendulum over the shortest move.
+
+        Parameters
+        ----------
+        intervals : int
+            Control intervals N of the grid.
+
+        Returns
+        -------
+        int
+        """
         require_integer("intervals", intervals, minimum=2)
         return require_resolution(intervals, self.shortest_time, self.period)
 
@@ -270,7 +294,19 @@ def propagate_jerk_pendulum(jerk: PiecewiseConstant, rope_length: float,
 
 
 def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any) -> np.ndarray:
-    """The acceleration ``a(t) = int_0^t j`` (m/s^2) of a jerk profile at ``times`` (s)."""
+    """The acceleration ``a(t) = int_0^t j`` (m/s^2) of a jerk profile at ``times`` (s).
+
+    Parameters
+    ----------
+    jerk : PiecewiseConstant
+        Jerk arcs (m/s^3).
+    times : array_like
+        Times (s).
+
+    Returns
+    -------
+    numpy.ndarray
+    """
     edges = jerk.boundaries
     a_edges = np.concatenate([[0.0], np.cumsum(jerk.durations * jerk.values[0])])
     t = np.asarray(times, dtype=float)
@@ -304,7 +340,19 @@ def _ramp(speed: float, max_acceleration: float, max_jerk: float) -> tuple[float
 
 def s_curve_time(distance: float, max_speed: float, max_acceleration: float,
                  max_jerk: float) -> float:
-    """Duration (s) of the jerk-limited trapezoid (see :func:`s_curve`)."""
+    """Duration (s) of the jerk-limited trapezoid (see :func:`s_curve`).
+
+    Parameters
+    ----------
+    distance : float
+        Move length D (m).
+    max_speed, max_acceleration, max_jerk : float
+        Limits (m/s, m/s^2, m/s^3).
+
+    Returns
+    -------
+    float
+    """
     return s_curve(distance, max_speed, max_acceleration, max_jerk).total_duration
 
 
@@ -376,7 +424,17 @@ class JerkBaseline:
         return self.jerk.total_duration
 
     def as_dict(self, optimum_time: float | None = None) -> dict[str, Any]:
-        """JSON-ready dictionary (angles in degrees)."""
+        """JSON-ready dictionary (angles in degrees).
+
+        Parameters
+        ----------
+        optimum_time : float, optional
+            The optimum's time (s), for the penalty in percent.
+
+        Returns
+        -------
+        dict
+        """
         return {"available": True, "time_s": self.total_time,
                 "penalty_percent": None if optimum_time is None else
                 100.0 * (self.total_time / optimum_time - 1.0),
@@ -536,7 +594,17 @@ class JerkLimitedResult(RefinedResult):
         return None if self.jerk_free_time is None else self.final_time - self.jerk_free_time
 
     def states(self, times: Any) -> np.ndarray:
-        """The optimal move's states at ``times`` (s), shape (5, n) (closed form)."""
+        """The optimal move's states at ``times`` (s), shape (5, n) (closed form).
+
+        Parameters
+        ----------
+        times : array_like
+            Times (s) from the start of the move.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         return propagate_jerk_pendulum(self.jerk, self.spec.rope_length, self.spec.gravity,
                                        times=times)
 
@@ -575,7 +643,19 @@ class JerkLimitedResult(RefinedResult):
 
     def speed_reference(self, time_constant: float, points: int = 4001) -> np.ndarray:
         """The lag-compensating speed reference ``v + tau a`` (m/s) of the continuous plan at
-        ``points`` evenly spaced times over the move (``a`` is continuous here)."""
+        ``points`` evenly spaced times over the move (``a`` is continuous here).
+
+        Parameters
+        ----------
+        time_constant : float
+            The drive's speed-loop time constant tau (s).
+        points : int
+            Number of evenly spaced samples over the move.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         t = np.linspace(0.0, self.final_time, points)
         x = self.states(t)
         return x[1] + time_constant * x[2]

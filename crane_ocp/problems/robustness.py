@@ -59,7 +59,7 @@ __all__ = ["RobustnessSpec", "Plan", "PlanStatistics", "RobustnessResult", "robu
 PLAN_NAMES = ("optimum", "robust", "jerk-limited", "hong", "zv", "zvd")
 #: RK4 steps per PLC cycle.
 SUBSTEPS = 4
-#: Largest |RK4 - CVODES| (deg) of the residual sway of the checked sample: RK4's error with
+#: Largest ``|RK4 - CVODES|`` (deg) of the residual sway of the checked sample: RK4's error with
 #: TS/4 steps and tau >= 0.1 s is ~1e-5 deg, far below the 3 digits the table shows.
 CHECK_TOLERANCE_DEG = 1e-3
 #: Drive time constants simulated after the last setpoint before the sway is measured.
@@ -188,7 +188,21 @@ def plan_setpoints(name: str, speed: Callable[[np.ndarray], np.ndarray], time: f
 def free_swing_amplitude(sway_angle: Any, sway_rate: Any, omega: Any) -> np.ndarray:
     """Largest angle (rad) of the free nonlinear swing through ``(phi, phi')``, from its
     energy ``phi'^2 / 2 + w^2 (1 - cos phi)`` (conserved once the trolley rests):
-    ``arccos(1 - E / w^2)``; ``sqrt(phi^2 + (phi'/w)^2)`` for small angles."""
+    ``arccos(1 - E / w^2)``; ``sqrt(phi^2 + (phi'/w)^2)`` for small angles.
+
+    Parameters
+    ----------
+    sway_angle : array_like
+        phi (rad).
+    sway_rate : array_like
+        phi' (rad/s).
+    omega : array_like
+        w = sqrt(g / l) (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+    """
     phi, rate, w = (np.asarray(v, dtype=float) for v in (sway_angle, sway_rate, omega))
     energy = 0.5 * rate**2 + w**2 * (1.0 - np.cos(phi))
     return np.arccos(np.clip(1.0 - energy / w**2, -1.0, 1.0))
@@ -391,12 +405,12 @@ def _plans(spec: RobustnessSpec, jerk_limited: Any = None) -> tuple[list[Plan], 
             jerk.final_time, ts, tau))
     else:
         missing["jerk-limited"] = f"solve failed: {jerk.status}"
-    hong = next((name for name in HONG_PATTERNS
-                 if isinstance(transfer.baselines.get(name), Baseline)), None)
-    if hong is None:
+    valid = [item for item in (transfer.baselines.get(name) for name in HONG_PATTERNS)
+             if isinstance(item, Baseline)]
+    if not valid:
         missing["hong"] = "no Hong recipe is valid for this move"
     else:
-        plans.append(from_profile("hong", transfer.baselines[hong].profile))
+        plans.append(from_profile("hong", valid[0].profile))
     for name in ("zv", "zvd"):
         item = transfer.baselines.get(name)
         if isinstance(item, Baseline):

@@ -62,6 +62,17 @@ TERMINAL_TOLERANCE = 1e-8
 def check_sample_time(sample_time: float, move_time: float | None = None) -> float:
     """``TS`` (s) > 0, finite, and at most :data:`LARGEST_SAMPLE_FRACTION` of ``move_time``.
 
+    Parameters
+    ----------
+    sample_time : float
+        The PLC cycle TS (s).
+    move_time : float, optional
+        A lower bound of the move's duration (s).
+
+    Returns
+    -------
+    float
+
     Raises
     ------
     InvalidParameterError
@@ -78,7 +89,17 @@ def check_sample_time(sample_time: float, move_time: float | None = None) -> flo
 
 def check_time_constant(time_constant: float) -> float:
     """``tau`` (s) >= 0 and finite; raises InvalidParameterError naming
-    ``--drive-time-constant``."""
+    ``--drive-time-constant``.
+
+    Parameters
+    ----------
+    time_constant : float
+        The drive's speed-loop time constant (s).
+
+    Returns
+    -------
+    float
+    """
     return require_nonnegative("--drive-time-constant", time_constant)
 
 
@@ -263,8 +284,8 @@ class SampledPlan:
         """Solved, and the independent propagation ends on target within
         :data:`TERMINAL_TOLERANCE` inside every limit."""
         tol = 1e-9
-        limits = (np.all(np.abs(self.acceleration) <= self.max_acceleration * (1 + tol))
-                  and np.all(np.abs(self.states[1]) <= self.max_speed * (1 + 1e-7)))
+        limits = bool(np.all(np.abs(self.acceleration) <= self.max_acceleration * (1 + tol))
+                      and np.all(np.abs(self.states[1]) <= self.max_speed * (1 + 1e-7)))
         if self.max_jerk is not None:
             limits = limits and self.largest_jerk <= self.max_jerk * (1 + 1e-6)
         return bool(self.solution.success and limits
