@@ -54,7 +54,7 @@ def drive_section(out: Path, *, quick: bool = False,
     say = progress or (lambda message: None)
     out = Path(out)
     move = DRIVE_EXAMPLE
-    jerks = (1.0, 10.0) if quick else (1.0, 2.0, 5.0, 10.0, 100.0)
+    jerks = (1.0,) if quick else (1.0, 2.0, 5.0, 10.0, 100.0)
     say("drive-ready motion: jerk-limited optima")
     spec0 = JerkSpec("transfer", **move, max_jerk=1.0)
     reference, arcs = jerk_free_reference(spec0)
