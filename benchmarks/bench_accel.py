@@ -7,7 +7,10 @@ Measured in one run, for both modes, l = 20 m and 7 m and N = 25 ... 400:
 (b) crane_ocp grid solve + structure refinement;
 (c) a straightforward ``casadi.Opti`` multiple-shooting formulation (the baseline, written
     here, same RK4 substeps);
-(d) rockit (``rockit-meco``) on the same problem, when installed.
+(d) the expert's script: ``nlpsol`` on expanded SX, written by hand here, with crane_ocp's
+    IPOPT options and crane_ocp's initial guess (the strong baseline);
+(e) rockit (``rockit-meco``) on the same problem, when installed, plain and with
+    ``expand=True``.
 
 Times are medians of repeated runs; errors are against the closed forms (20)-(24).
 """
@@ -27,9 +30,13 @@ import matplotlib.figure
 import numpy as np
 from timing import median_time
 
-from crane_ocp.problems.acceleration import AccelerationSolver, analytic_switching
+from crane_ocp.problems.acceleration import (
+    AccelerationSolver,
+    acceleration_problem,
+    analytic_switching,
+)
 from crane_ocp.structure import detect_structure, refine
-from crane_ocp.transcription import RK4, Exact, MultipleShooting
+from crane_ocp.transcription import RK4, Exact, MultipleShooting, SolverOptions, build
 
 SUBSTEPS = 1  # RK4 steps per interval, the same for every method (h = T/N ~ 0.06 s at N = 100)
 
@@ -139,8 +146,57 @@ def opti_row(mode: str, rope: float, n: int, repeats: int) -> Row:
                bool(sol.stats()["success"]))
 
 
-def rockit_row(mode: str, rope: float, n: int, repeats: int) -> Row | None:
-    """rockit on the same problem (optional dependency group ``bench``)."""
+def expert_row(mode: str, rope: float, n: int, repeats: int) -> Row:
+    """Strong baseline: an expert's hand-written multiple shooting on expanded SX (``nlpsol``
+    directly, variable bounds as bounds), with crane_ocp's IPOPT options and initial guess."""
+    exact = analytic_switching(rope_length=rope, max_speed=3.0, max_acceleration=1.0, mode=mode)
+    lower = -1.0 if mode == "bang-bang" else 0.0
+    g = 9.81
+    start = time.perf_counter()
+    x, u, h, length = ca.SX.sym("x", 4), ca.SX.sym("u"), ca.SX.sym("h"), ca.SX.sym("l")
+
+    def f(x: Any, u: Any) -> Any:
+        return ca.vertcat(x[1], u, x[3], -(g / length) * x[2] - u / length)
+
+    step = ca.Function("F", [x, u, h, length], [_rk4(f, x, u, h, SUBSTEPS)])
+    T = ca.SX.sym("T")
+    X = ca.SX.sym("X", 4, n + 1)
+    U = ca.SX.sym("U", 1, n)
+    gaps = step.map(n)(X[:, :-1], U, T / n, length) - X[:, 1:]
+    w = ca.vertcat(T, ca.vec(X), ca.vec(U))
+    solver = ca.nlpsol("expert", "ipopt", {"x": w, "p": length, "f": T, "g": ca.vec(gaps)},
+                       SolverOptions().ipopt())
+    build_s = time.perf_counter() - start
+    inf = np.inf
+    x_lo = np.full((4, n + 1), -inf)
+    x_hi = np.full((4, n + 1), inf)
+    x_lo[1], x_hi[1] = 0.0, 3.0
+    x_lo[:, 0] = x_hi[:, 0] = 0.0
+    x_lo[1:, n] = x_hi[1:, n] = [3.0, 0.0, 0.0]
+    lbx = np.concatenate([[0.0], x_lo.ravel(order="F"), np.full(n, lower)])
+    ubx = np.concatenate([[inf], x_hi.ravel(order="F"), np.full(n, 1.0)])
+    guess = build(acceleration_problem(rope_length=rope, max_speed=3.0, max_acceleration=1.0,
+                                       mode=mode, intervals=n),
+                  MultipleShooting(RK4(SUBSTEPS))).default_guess()
+    x0 = np.clip(np.concatenate([guess.durations, np.asarray(guess.states).ravel(order="F"),
+                                 np.asarray(guess.inputs).ravel(order="F")]), lbx, ubx)
+    solve, out = median_time(lambda: solver(x0=x0, p=rope, lbx=lbx, ubx=ubx, lbg=0, ubg=0),
+                             repeats)
+    stats = solver.stats()
+    wsol = np.asarray(out["x"]).ravel()
+    final = float(wsol[0])
+    t = np.linspace(0.0, final, n + 1)
+    us = wsol[1 + 4 * (n + 1):]
+    return Row("expert nlpsol (SX)", mode, rope, n, build_s, solve, build_s + solve,
+               int(stats["iter_count"]), abs(final - exact.final_time),
+               switch_error(naive_switches(t, us, 1.0, lower), exact.switch_times),
+               bool(stats["success"]))
+
+
+def rockit_row(mode: str, rope: float, n: int, repeats: int,
+               expand: bool = False) -> Row | None:
+    """rockit on the same problem (optional dependency group ``bench``), plain or with
+    ``expand=True`` (its NLP on SX)."""
     try:
         import rockit
     except ImportError:
@@ -166,7 +222,8 @@ def rockit_row(mode: str, rope: float, n: int, repeats: int) -> Row | None:
         ocp.subject_to(lower <= (u <= 1.0))
         ocp.subject_to(0 <= (v <= 3.0))  # noqa: SIM300 (rockit double inequality)
         ocp.add_objective(ocp.T)
-        ocp.solver("ipopt", {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}})
+        ocp.solver("ipopt", {"print_time": False, "expand": expand,
+                             "ipopt": {"print_level": 0, "sb": "yes"}})
         ocp.method(rockit.MultipleShooting(N=n, M=SUBSTEPS, intg="rk"))
         built = time.perf_counter()
         sol = ocp.solve()
@@ -178,7 +235,8 @@ def rockit_row(mode: str, rope: float, n: int, repeats: int) -> Row | None:
     _, _, sol, ocp, u = results[-1]
     t, us = sol.sample(u, grid="control")
     final = float(sol.value(ocp.T))
-    return Row("rockit", mode, rope, n, build, solve, build + solve,
+    return Row("rockit expand" if expand else "rockit", mode, rope, n, build, solve,
+               build + solve,
                int(sol.stats["iter_count"]), abs(final - exact.final_time),
                switch_error(naive_switches(np.asarray(t), np.asarray(us)[:-1], 1.0, lower),
                             exact.switch_times), bool(sol.stats["success"]))
@@ -209,9 +267,11 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
         rows += crane_ocp_rows(mode, rope, n, repeats)
         rows += crane_ocp_rows(mode, rope, n, repeats, exact_propagation=True)
         rows.append(opti_row(mode, rope, n, repeats))
-        rk = rockit_row(mode, rope, n, repeats)
-        if rk is not None:
-            rows.append(rk)
+        rows.append(expert_row(mode, rope, n, repeats))
+        for expand in (False, True):
+            rk = rockit_row(mode, rope, n, repeats, expand=expand)
+            if rk is not None:
+                rows.append(rk)
     progress("accel: re-solve against fresh build")
     return {"rows": rows, "resolve": resolve_rows(repeats)}
 
@@ -223,9 +283,22 @@ def ratios(rows: list[Row], n: int = 100) -> dict[str, float]:
                 if r.method == method and r.intervals == n}
 
     grid, refined = pick("crane_ocp grid"), pick("crane_ocp grid+refine")
+    exact_grid = pick("crane_ocp exact grid")
     opti, rk = pick("casadi.Opti baseline"), pick("rockit")
-    out = {"solve crane_ocp / Opti": statistics.median(
-        grid[k].solve_s / opti[k].solve_s for k in grid)}
+    expert, rk_expand = pick("expert nlpsol (SX)"), pick("rockit expand")
+    out = {
+        "grid solve crane_ocp / expert nlpsol (SX)": statistics.median(
+            grid[k].solve_s / expert[k].solve_s for k in grid),
+        "grid build+solve crane_ocp / expert nlpsol (SX)": statistics.median(
+            grid[k].total_s / expert[k].total_s for k in grid),
+        "exact-propagation grid solve crane_ocp / expert nlpsol (SX)": statistics.median(
+            exact_grid[k].solve_s / expert[k].solve_s for k in exact_grid),
+        "solve crane_ocp / Opti": statistics.median(
+            grid[k].solve_s / opti[k].solve_s for k in grid),
+    }
+    if rk_expand:
+        out["end-to-end crane_ocp (build+solve+refine) / rockit expand (build+solve)"] = \
+            statistics.median(refined[k].total_s / rk_expand[k].total_s for k in refined)
     if rk:
         out["end-to-end crane_ocp (build+solve+refine) / rockit (build+solve)"] = \
             statistics.median(refined[k].total_s / rk[k].total_s for k in refined)
