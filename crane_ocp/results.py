@@ -23,9 +23,11 @@ says in words what happened (``.message``).
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Sequence
 from typing import Any
 
+from crane_ocp.checks import MoveCheck, model_validity
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
 
@@ -52,6 +54,10 @@ class Status(enum.Enum):
     INACCURATE = ("Inaccurate_Discretisation", "IPOPT solved the grid problem, but the move "
                   "re-simulated on the model misses its target: the grid is too coarse for "
                   "the model; use more intervals")
+    #: IPOPT reported a solution, but its independent re-simulation rejects it.
+    CHECK_FAILED = ("check_failed", "the solver reported a solution, but its input, "
+                    "re-simulated independently, misses a terminal condition or violates a "
+                    "bound by more than the scaled tolerance")
     #: Solved, but the refined solution does not pass its minimum-principle certificate.
     NOT_CERTIFIED = ("not_certified", "solved, but the refined solution does not pass its "
                      "certificate (minimum principle and terminal conditions): it may be a "
@@ -139,6 +145,15 @@ class Result:
         """The refinement that decides :attr:`certified` (``None``: not refined)."""
         return None
 
+    def independent_check(self) -> MoveCheck | None:
+        """The independent re-simulation check of the reported move (``None``: the result
+        has none; see :mod:`crane_ocp.checks`)."""
+        return None
+
+    def _nonlinear_residual(self) -> float | None:
+        """Residual sway (rad) of the move on the nonlinear pendulum, when measured."""
+        return None
+
     def _payload(self) -> dict[str, Any]:
         """The problem-specific entries of :meth:`as_dict`."""
         return {}
@@ -157,6 +172,9 @@ class Result:
         if check is not None:
             code, text = check
             return ResultStatus(text, code)
+        resimulated = self.independent_check()
+        if resimulated is not None and not resimulated.passed:
+            return ResultStatus(f"Check_Failed ({resimulated.failure})", Status.CHECK_FAILED)
         return ResultStatus(solves[-1].status.status, Status.SUCCESS)
 
     @property
@@ -181,8 +199,15 @@ class Result:
         return code
 
     def _status_dict(self) -> dict[str, Any]:
-        return {"success": self.success, "status": str(self.status),
-                "certified": self.certified}
+        out: dict[str, Any] = {"success": self.success, "status": str(self.status),
+                               "certified": self.certified}
+        check = self.independent_check()
+        if check is not None:
+            out["check"] = check.as_dict()
+            out["max_sway_deg"] = math.degrees(check.max_sway_rad)
+            out["model_validity"] = model_validity(check.max_sway_rad,
+                                                   self._nonlinear_residual())
+        return out
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary: ``success``, ``status`` (a string), ``certified`` and the

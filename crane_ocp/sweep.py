@@ -166,6 +166,7 @@ class SweepRow:
     eta_bang_off_bang_closed: float = math.nan
     eta_bang_off_bang_numeric: float = math.nan
     accel_success: bool = False
+    accel_certified: bool = False
     transfer_optimum_s: float = math.nan
     transfer_sequence: str = ""
     transfer_certified: bool = False
@@ -230,7 +231,7 @@ def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
     start = time.perf_counter()
     values: dict[str, Any] = _closed_form_times(length, speed, accel, g)
     if settings.acceleration:
-        ok = True
+        ok = certified = True
         for mode in ("bang-bang", "bang-off-bang"):
             column = mode.replace("-", "_")
             result = solvers[mode].solve(rope_length=length, max_speed=speed,
@@ -238,6 +239,7 @@ def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
                                          refine_structure=settings.refine,
                                          warm_start=settings.warm_start)
             ok = ok and result.success
+            certified = certified and result.certified is not False
             numeric = result.refined if result.refined is not None else result.grid
             values[f"accel_optimum_{column}_s"] = numeric.final_time if result.success \
                 else math.nan
@@ -248,6 +250,7 @@ def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
                 values[f"xi_{column}_numeric"] = numeric.xi
                 values[f"eta_{column}_numeric"] = numeric.eta
         values["accel_success"] = ok
+        values["accel_certified"] = ok and certified
     if settings.transfer:
         result = solvers["transfer"].solve(distance=settings.distance, rope_length=length,
                                            max_speed=speed, max_acceleration=accel, gravity=g,
@@ -257,7 +260,7 @@ def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
         values["transfer_success"] = result.success
         values["transfer_optimum_s"] = result.final_time if result.success else math.nan
         values["transfer_sequence"] = result.sequence
-        values["transfer_certified"] = bool(result.certified)
+        values["transfer_certified"] = result.success and result.certified is not False
         recipes = transfer_baselines(distance=settings.distance, rope_length=length,
                                      max_speed=speed, max_acceleration=accel, gravity=g,
                                      nonlinear=False)

@@ -7,7 +7,13 @@ import json
 import math
 from typing import Any
 
-from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
+from crane_ocp.cli.main import (
+    add_method_arguments,
+    check_lines,
+    figure_path,
+    method_from,
+    outcome,
+)
 from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
 from crane_ocp.transcription import SolverOptions
 
@@ -87,6 +93,7 @@ def report(result: AccelerationResult) -> str:
         angles = refined["arc_angles_rad"] if refined else grid["arc_angles_rad"]
         lines.append("  structure differs from the two-switch closed form; arc angles "
                      + ", ".join(f"{math.degrees(a):.3f}" for a in angles) + " deg")
+    lines.extend(check_lines(data))
     return "\n".join(lines)
 
 

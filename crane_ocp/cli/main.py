@@ -6,8 +6,10 @@ import argparse
 import importlib
 import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from crane_ocp.errors import CraneOCPError, InvalidParameterError, SolverFailedError
 from crane_ocp.results import ResultStatus, Status
@@ -31,12 +33,43 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _writable_place(target: Path) -> bool:
-    """True when ``target`` could be created: its nearest existing ancestor is a writable
-    folder."""
+    """True when ``target`` could be created, found by trying: the file itself when its
+    folder exists (removed again if it was new), else a temporary file in the nearest
+    existing ancestor (permission bits alone mislead, e.g. as root under ``/sys``)."""
     parent = target.parent
     while not parent.exists():
         parent = parent.parent
-    return parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)
+    if not parent.is_dir():
+        return False
+    try:
+        if target.parent.is_dir():
+            existed = target.exists()
+            with open(target, "ab"):
+                pass
+            if not existed:
+                target.unlink()
+        else:
+            with tempfile.TemporaryFile(dir=parent):
+                pass
+    except OSError:
+        return False
+    return True
+
+
+def check_lines(data: dict[str, Any]) -> list[str]:
+    """The independent re-simulation check and the model-validity warning of a result's
+    ``as_dict()``, as report lines (none when the result has no check)."""
+    check = data.get("check")
+    if check is None:
+        return []
+    lines = [f"  independent re-simulation: worst scaled error {check['worst_scaled_error']:.1e}"
+             f" ({check['worst_condition']}; tolerance {check['tolerance']:g}) -> "
+             f"{'passed' if check['passed'] else 'FAILED'}; largest sway "
+             f"{data['max_sway_deg']:.3g} deg"]
+    validity = data.get("model_validity") or {}
+    if validity.get("warning"):
+        lines.append(f"  WARNING: {validity['warning']}")
+    return lines
 
 
 def add_method_arguments(parser: argparse.ArgumentParser) -> None:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from crane_ocp.cli.main import figure_path
+from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.ban_simulation import simulate_ban
 
 
@@ -38,8 +40,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+#: Most RK4 steps a run may take (the six stored runs of 10 states each stay below ~1 GB).
+MAX_STEPS = 1_000_000
+
+
 def run(args: argparse.Namespace) -> int:
     """Handler of ``crane-ocp simulate3d``; returns the exit code."""
+    for flag, value in (("--duration", args.duration), ("--time-step", args.time_step)):
+        if not (math.isfinite(value) and value > 0):
+            raise InvalidParameterError(flag, "must be a finite number > 0 (s)", value)
+    if args.duration / args.time_step > MAX_STEPS:
+        raise InvalidParameterError(
+            "--duration", f"must be at most {MAX_STEPS:,} time steps ({MAX_STEPS:,} x "
+            f"--time-step = {MAX_STEPS * args.time_step:g} s): longer runs do not fit in "
+            "memory", args.duration)
     result = simulate_ban(duration=args.duration, time_step=args.time_step, limiter=args.limiter)
     summary = result.summary(args.constrained)
     claims = result.claims

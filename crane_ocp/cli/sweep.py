@@ -83,19 +83,29 @@ def _progress(done: int, total: int, row: SweepRow) -> None:
     print(", ".join(parts) + f" ({row.solve_time_s:.2f} s)", file=sys.stderr, flush=True)
 
 
+def _certified(row: SweepRow, settings: SweepSettings) -> str:
+    """``"yes"``, ``"-"`` (not refined), or which problem was not certified."""
+    if not settings.refine:
+        return "-"
+    failed = [name for name, ran, ok in (
+        ("accel", settings.acceleration, row.accel_certified),
+        ("transfer", settings.transfer, row.transfer_certified)) if ran and not ok]
+    return "yes" if not failed else "no:" + "+".join(failed)
+
+
 def summary(result: SweepResult) -> str:
     """A table of the main columns."""
     lines = [f"{len(result.rows)} cases in {result.wall_time:.1f} s "
              f"({result.problems_per_second:.2f} cases/s, {result.executor}, "
              f"{result.workers} worker(s))",
              f"{'l [m]':>7} {'vmax':>5} {'a_max':>5} {'accel bb':>9} {'closed':>9} "
-             f"{'transfer':>9} {'hong-bb':>9} {'penalty':>8}"]
+             f"{'transfer':>9} {'hong-bb':>9} {'penalty':>8} {'certified':>9}"]
     for row in result.rows:
         penalty = 100 * (row.transfer_hong_bang_bang_s / row.transfer_optimum_s - 1)
         lines.append(f"{row.rope_length:7.3g} {row.max_speed:5.3g} {row.max_acceleration:5.3g} "
                      f"{row.accel_optimum_bang_bang_s:9.4f} {row.accel_bang_bang_s:9.4f} "
                      f"{row.transfer_optimum_s:9.4f} {row.transfer_hong_bang_bang_s:9.4f} "
-                     f"{penalty:7.2f}%")
+                     f"{penalty:7.2f}% {_certified(row, result.settings):>9}")
     return "\n".join(lines)
 
 
@@ -131,5 +141,13 @@ def run(args: argparse.Namespace) -> int:
               or (settings.transfer and not row.transfer_success)]
     if failed:
         print(f"crane-ocp sweep: {len(failed)} case(s) failed to solve", file=sys.stderr)
+        return 1
+    uncertified = [row for row in result.rows
+                   if settings.refine and ((settings.acceleration and not row.accel_certified)
+                                           or (settings.transfer
+                                               and not row.transfer_certified))]
+    if uncertified:
+        print(f"crane-ocp sweep: {len(uncertified)} case(s) solved but not certified (see the "
+              "accel_certified / transfer_certified columns)", file=sys.stderr)
         return 1
     return 0

@@ -9,7 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum
-from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
+from crane_ocp.cli.main import (
+    add_method_arguments,
+    check_lines,
+    figure_path,
+    method_from,
+    outcome,
+)
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
@@ -44,10 +50,11 @@ def register(subparsers: Any) -> None:
                         help="IPOPT iteration limit of the grid solves")
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
                         help="final rope length (m): hoist during the move")
-    parser.add_argument("--hoist-speed", type=float, default=1.0,
-                        help="hoist speed limit |l'| (m/s)")
-    parser.add_argument("--hoist-accel", type=float, default=0.5,
-                        help="hoist acceleration limit |l''| (m/s^2)")
+    parser.add_argument("--hoist-speed", type=float,
+                        help="hoist speed limit |l'| (m/s; with --hoist-to, default 1)")
+    parser.add_argument("--hoist-accel", type=float,
+                        help="hoist acceleration limit |l''| (m/s^2; with --hoist-to, "
+                        "default 0.5)")
     parser.add_argument("--rope-limits", type=float, nargs=2, metavar=("SHORTEST", "LONGEST"),
                         help="admissible rope lengths while hoisting (m); default the two "
                         "lengths")
@@ -91,6 +98,7 @@ def report(result: TransferResult) -> str:
                  f"{grid['iterations']} iterations, {grid['solve_time_s'] * 1e3:.0f} ms)")
     lines.append(f"  residual sway: linear {data['residual_sway_deg']:.2e} deg, nonlinear "
                  f"pendulum {data['residual_sway_nonlinear_deg']:.3g} deg")
+    lines.extend(check_lines(data))
     lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'sway lin.':>11} "
                  f"{'sway nonlin.':>13}")
     for name, row in data["baselines"].items():
@@ -173,6 +181,16 @@ def run(args: argparse.Namespace) -> int:
     if args.export is not None:
         raise InvalidParameterError("--export", "applies to --model double-pendulum",
                                     args.export)
+    if args.hoist_to is None:
+        for flag, value in (("--hoist-speed", args.hoist_speed),
+                            ("--hoist-accel", args.hoist_accel),
+                            ("--rope-limits", args.rope_limits)):
+            if value is not None:
+                raise InvalidParameterError(flag, "applies to hoisting transfers only (give "
+                                            "--hoist-to)", value)
+    else:
+        args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
+        args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
     if args.hoist_to is not None:
         if args.robust is not None:
             raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "
@@ -229,7 +247,8 @@ def run(args: argparse.Namespace) -> int:
                 written.append(str(sensitivity))
             if not args.json:
                 print("figure written to " + ", ".join(written))
-    variants = [result] + ([result.robust_variant] if result.robust_variant else [])
+    robust_variant = getattr(result, "robust_variant", None)
+    variants = [result] + ([robust_variant] if robust_variant is not None else [])
     failed = next((r for r in variants if not r.success), None)
     return outcome("transfer", failed is None, failed.status if failed else result.status,
                    all(r.certified is not False for r in variants))

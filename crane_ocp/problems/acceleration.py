@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
 from crane_ocp.errors import (
     InvalidParameterError,
     ValidityError,
     require_choice,
     require_integer,
-    require_positive,
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
@@ -88,7 +88,7 @@ class AccelerationSpec:
     def __post_init__(self) -> None:
         require_choice("mode", self.mode, MODES)
         for name in ("rope_length", "max_speed", "max_acceleration", "gravity"):
-            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, require_magnitude(name, getattr(self, name)))
 
     @property
     def omega(self) -> float:
@@ -280,6 +280,25 @@ class AccelerationResult(Result):
 
     def _refinement(self) -> Refinement | None:
         return self.refinement
+
+    def independent_check(self) -> MoveCheck:
+        """The reported acceleration (refined when solved, else grid) re-simulated
+        independently (exact linear pendulum, numpy): speed vmax without sway at the end,
+        the input bounds of the mode and ``0 <= speed <= vmax``; speeds scaled by vmax,
+        angles by ``a_max / g``, positions by vmax times a period."""
+        cached = self.__dict__.get("_move_check")
+        if cached is None:
+            refined = self.refinement is not None and self.refinement.success
+            solution = self.refinement.solution if refined else self.grid_solution  # type: ignore
+            a, v = self.max_acceleration, self.max_speed
+            cached = check_linear_move(
+                solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
+                gravity=self.gravity, max_acceleration=a,
+                input_bounds=(-a if self.mode == "bang-bang" else 0.0, a),
+                target=(None, v, 0.0, 0.0), max_speed=v,
+                length_scale=v * 2.0 * math.pi / self.omega)
+            object.__setattr__(self, "_move_check", cached)
+        return cached
 
     @property
     def spec(self) -> AccelerationSpec:

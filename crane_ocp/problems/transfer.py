@@ -41,6 +41,7 @@ from crane_ocp.baselines import (
     sensitivity_curve,
     transfer_baselines,
 )
+from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
 from crane_ocp.errors import (
     ValidityError,
     require_choice,
@@ -138,7 +139,7 @@ class TransferSpec:
 
     def __post_init__(self) -> None:
         for name in ("distance", "rope_length", "max_speed", "max_acceleration", "gravity"):
-            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, require_magnitude(name, getattr(self, name)))
 
     @property
     def period(self) -> float:
@@ -299,6 +300,24 @@ class TransferResult(RefinedResult):
     def final_time(self) -> float:
         """Duration of the optimal move (s)."""
         return self.solution.final_time
+
+    def independent_check(self) -> MoveCheck:
+        """The reported move re-simulated independently (exact linear pendulum, numpy):
+        rest at ``distance`` without sway, ``|u| <= a_max``, ``|speed| <= vmax``; positions
+        scaled by the move length, speeds by vmax, angles by ``a_max / g``."""
+        cached = self.__dict__.get("_move_check")
+        if cached is None:
+            solution = self.solution
+            cached = check_linear_move(
+                solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
+                gravity=self.gravity, max_acceleration=self.max_acceleration,
+                input_bounds=(-self.max_acceleration, self.max_acceleration),
+                target=(self.distance, 0.0, 0.0, 0.0), max_speed=self.max_speed)
+            object.__setattr__(self, "_move_check", cached)
+        return cached
+
+    def _nonlinear_residual(self) -> float | None:
+        return self.residual_sway_nonlinear
 
     @property
     def structure(self) -> Structure | None:

@@ -1,0 +1,256 @@
+"""Independent checks of the ready-made results: success is re-simulated, not believed.
+
+A result of :mod:`crane_ocp.problems` is successful only when its input, re-simulated here
+with hand-written exact propagation of the linear pendulum (numpy sin/cos, not the engine's
+integrators), meets the terminal conditions, the input bounds and the speed bound within
+tolerances *scaled to the problem*: positions by the move length (or the distance covered at
+full speed over a period), speeds by the speed limit, sway angles by ``a_max / g`` (the
+largest steady sway the drive can cause) and times by the pendulum period.
+
+:func:`require_magnitude`
+    Physically meaningful ranges of the inputs (a rope of 1e300 m is refused before any
+    work).
+:func:`pendulum_states`
+    Exact linear-pendulum states at arc ends and dense points of a piecewise-constant input.
+:func:`check_linear_move`, :class:`MoveCheck`
+    The re-simulation check; :attr:`MoveCheck.failure` names the failed condition and by how
+    much.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.errors import InvalidParameterError, require_positive
+
+__all__ = ["MAGNITUDES", "SMALL_ANGLE_LIMIT_DEG", "TOLERANCE", "require_magnitude",
+           "pendulum_states", "MoveCheck", "check_linear_move", "model_validity"]
+
+#: Inputs accepted as physical (SI): beyond these a crane problem is meaningless and
+#: floating point would only run to divergence. ``name: (lowest, highest, unit)``.
+MAGNITUDES: dict[str, tuple[float, float, str]] = {
+    "rope_length": (1e-3, 1e4, "m"),
+    "distance": (1e-9, 1e7, "m"),
+    "max_speed": (1e-9, 1e3, "m/s"),
+    "max_acceleration": (1e-6, 1e6, "m/s^2"),
+    "gravity": (1e-3, 1e3, "m/s^2"),
+}
+
+#: Largest sway angle (deg) up to which the small-angle (linear) pendulum is trusted.
+SMALL_ANGLE_LIMIT_DEG = 10.0
+
+#: Scaled tolerance of every check (terminal conditions and bounds, relative to the scales of
+#: :func:`check_linear_move`).
+TOLERANCE = 1e-6
+
+
+def require_magnitude(name: str, value: Any) -> float:
+    """``value`` as a float, or :class:`InvalidParameterError` unless it is > 0 and within
+    the physical range :data:`MAGNITUDES` of ``name``."""
+    number = require_positive(name, value)
+    lower, upper, unit = MAGNITUDES[name]
+    if not lower <= number <= upper:
+        raise InvalidParameterError(
+            name, f"must lie in [{lower:g}, {upper:g}] {unit} (a physically meaningful crane "
+            "magnitude)", value)
+    return number
+
+
+def _arc(x: np.ndarray, u: float, h: float, w: float, g: float) -> np.ndarray:
+    """Exact end state of [position, speed, phi, phi'] after ``h`` s at constant ``u`` of
+    ``x'' = u, phi'' = -w^2 phi - u / l`` (``l = g / w^2``)."""
+    c, s = math.cos(w * h), math.sin(w * h)
+    steady = -u / g  # the sway angle at which the pendulum rides along at constant u
+    p0, r0 = x[2] - steady, x[3]
+    return np.array([x[0] + x[1] * h + 0.5 * u * h * h, x[1] + u * h,
+                     steady + p0 * c + r0 * s / w, -p0 * w * s + r0 * c])
+
+
+def pendulum_states(durations: Sequence[float], values: Sequence[float], rope_length: float,
+                    gravity: float, initial: Sequence[float] | None = None,
+                    points_per_arc: int = 0) -> np.ndarray:
+    """States ``[position, speed, sway_angle, sway_rate]`` of the linear pendulum (1).
+
+    Parameters
+    ----------
+    durations : sequence of float
+        Arc durations (s).
+    values : sequence of float
+        Trolley acceleration (m/s^2) on each arc.
+    rope_length, gravity : float
+        l (m), g (m/s^2).
+    initial : sequence of float, optional
+        Initial state (default rest at 0).
+    points_per_arc : int
+        Extra evenly spaced points inside every arc (0: arc ends only).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4, n): the initial state, then per arc its inner points and its end.
+    """
+    w = math.sqrt(gravity / rope_length)
+    x = np.zeros(4) if initial is None else np.asarray(initial, dtype=float)
+    out = [x]
+    for h, u in zip(durations, values, strict=True):
+        h = max(float(h), 0.0)
+        for k in range(1, points_per_arc + 1):
+            out.append(_arc(x, float(u), h * k / (points_per_arc + 1), w, gravity))
+        x = _arc(x, float(u), h, w, gravity)
+        out.append(x)
+    return np.array(out).T
+
+
+@dataclass(frozen=True)
+class MoveCheck:
+    """The independent re-simulation check of one move (all errors scaled, see
+    :func:`check_linear_move`).
+
+    Attributes
+    ----------
+    errors : dict of str to float
+        Scaled violation of each condition (``terminal_position``, ``terminal_speed``,
+        ``terminal_sway_angle``, ``terminal_sway_rate``, ``input_bound``, ``speed_bound``,
+        ``negative_duration``); 0 when met exactly.
+    scales : dict of str to float
+        The scales used (m, m/s, rad, rad/s, m/s^2, s).
+    tolerance : float
+        Largest accepted scaled error.
+    max_sway_rad : float
+        Largest |sway angle| over the move (rad), dense.
+    """
+
+    errors: dict[str, float]
+    scales: dict[str, float]
+    tolerance: float
+    max_sway_rad: float
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def worst(self) -> tuple[str, float]:
+        """The largest scaled error and its condition."""
+        name = max(self.errors, key=lambda k: self.errors[k])
+        return name, self.errors[name]
+
+    @property
+    def passed(self) -> bool:
+        """Every scaled error within :attr:`tolerance` (NaN fails)."""
+        return all(e <= self.tolerance for e in self.errors.values())
+
+    @property
+    def failure(self) -> str | None:
+        """``None`` when passed, else e.g. ``"terminal_position off by 3.2e-03 (scaled by
+        the move length 1 m; tolerance 1e-06)"``."""
+        if self.passed:
+            return None
+        name, value = self.worst
+        return (f"{name} off by {value:.2e} (scaled; tolerance {self.tolerance:g}) on "
+                "independent re-simulation")
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready: ``passed``, ``worst``, ``errors``, ``scales``, ``tolerance``."""
+        return {"passed": self.passed, "worst_condition": self.worst[0],
+                "worst_scaled_error": self.worst[1], "errors": dict(self.errors),
+                "scales": dict(self.scales), "tolerance": self.tolerance,
+                "method": "exact linear-pendulum propagation (numpy, independent of the "
+                          "engine)"}
+
+
+def check_linear_move(durations: Sequence[float], values: Sequence[float], *,
+                      rope_length: float, gravity: float, max_acceleration: float,
+                      input_bounds: tuple[float, float],
+                      target: Sequence[float | None], max_speed: float | None = None,
+                      length_scale: float | None = None,
+                      tolerance: float = TOLERANCE) -> MoveCheck:
+    """Re-simulate a piecewise-constant trolley acceleration on the linear pendulum and
+    check it.
+
+    Parameters
+    ----------
+    durations, values : sequence of float
+        Arcs (s) and their accelerations (m/s^2).
+    rope_length, gravity, max_acceleration : float
+        l (m), g (m/s^2), a_max (m/s^2) (the sway scale ``a_max / g``).
+    input_bounds : (float, float)
+        Admissible accelerations (m/s^2).
+    target : sequence of float or None
+        Final ``[position, speed, sway_angle, sway_rate]``; ``None`` leaves one free.
+    max_speed : float, optional
+        ``|speed| <= max_speed`` (m/s), checked at the arc ends (speed is piecewise linear).
+    length_scale : float, optional
+        Scale of positions (m): default the move length, at least ``vmax`` times a period.
+    tolerance : float
+        Largest accepted scaled error.
+
+    Returns
+    -------
+    MoveCheck
+    """
+    d = np.asarray(durations, dtype=float)
+    u = np.asarray(values, dtype=float)
+    states = pendulum_states(d, u, rope_length, gravity)
+    dense = pendulum_states(d, u, rope_length, gravity, points_per_arc=16)
+    period = 2.0 * math.pi * math.sqrt(rope_length / gravity)
+    w = 2.0 * math.pi / period
+    vscale = max_speed if max_speed is not None else float(np.max(np.abs(states[1])) or 1.0)
+    if length_scale is None:
+        length_scale = max(abs(target[0] or 0.0), 1e-300)
+    angle = max_acceleration / gravity
+    scales = {"position_m": length_scale, "speed_m_s": vscale, "sway_angle_rad": angle,
+              "sway_rate_rad_s": angle * w, "acceleration_m_s2": max_acceleration,
+              "time_s": period}
+    final = states[:, -1]
+    names = ("terminal_position", "terminal_speed", "terminal_sway_angle",
+             "terminal_sway_rate")
+    keys = ("position_m", "speed_m_s", "sway_angle_rad", "sway_rate_rad_s")
+    errors: dict[str, float] = {}
+    for i, (name, key) in enumerate(zip(names, keys, strict=True)):
+        if target[i] is not None:
+            errors[name] = abs(float(final[i]) - float(target[i])) / scales[key]  # type: ignore
+    lo, hi = input_bounds
+    errors["input_bound"] = float(max(0.0, np.max(u - hi, initial=0.0),
+                                      np.max(lo - u, initial=0.0))) / max_acceleration
+    if max_speed is not None:
+        errors["speed_bound"] = float(max(0.0, np.max(np.abs(states[1])) - max_speed)
+                                      ) / max_speed
+    errors["negative_duration"] = float(max(0.0, -np.min(d, initial=0.0))) / period
+    errors = {k: (math.inf if not math.isfinite(v) else v) for k, v in errors.items()}
+    return MoveCheck(errors, scales, tolerance, float(np.max(np.abs(dense[2]))))
+
+
+def model_validity(max_sway_rad: float, nonlinear_residual_rad: float | None = None,
+                   limit_deg: float = SMALL_ANGLE_LIMIT_DEG) -> dict[str, Any]:
+    """The small-angle model's validity for a move: JSON-ready.
+
+    Parameters
+    ----------
+    max_sway_rad : float
+        Largest sway angle of the move (rad).
+    nonlinear_residual_rad : float, optional
+        Residual sway of the same input on the nonlinear pendulum (rad).
+    limit_deg : float
+        Largest sway (deg) the small-angle model is trusted at.
+
+    Returns
+    -------
+    dict
+        ``valid``, ``limit_deg``, ``max_sway_deg``, ``nonlinear_residual_deg`` and a
+        ``warning`` (``None`` when valid).
+    """
+    sway = math.degrees(max_sway_rad)
+    valid = sway <= limit_deg
+    residual = None if nonlinear_residual_rad is None or not math.isfinite(
+        nonlinear_residual_rad) else math.degrees(nonlinear_residual_rad)
+    warning = None
+    if not valid:
+        warning = (f"the load sways up to {sway:.3g} deg, beyond the {limit_deg:g} deg of the "
+                   "small-angle model")
+        if residual is not None:
+            warning += f"; on the nonlinear pendulum it ends with {residual:.3g} deg of sway"
+    return {"valid": valid, "limit_deg": limit_deg, "max_sway_deg": sway,
+            "nonlinear_residual_deg": residual, "warning": warning}
