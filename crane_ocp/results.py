@@ -154,6 +154,11 @@ class Result:
         """Residual sway (rad) of the move on the nonlinear pendulum, when measured."""
         return None
 
+    def _global_check(self) -> dict[str, Any] | None:
+        """The independent global check (:func:`crane_ocp.global_check.global_check`) of
+        the result, when it ran."""
+        return getattr(self, "global_check", None)
+
     def _payload(self) -> dict[str, Any]:
         """The problem-specific entries of :meth:`as_dict`."""
         return {}
@@ -184,10 +189,13 @@ class Result:
 
     @property
     def certified(self) -> bool | None:
-        """:attr:`Refinement.certified <crane_ocp.structure.Refinement.certified>`, or
-        ``None`` when no refinement ran."""
+        """:attr:`Refinement.certified <crane_ocp.structure.Refinement.certified>` and, when
+        it ran, the independent global check; ``None`` when no refinement ran."""
         refinement = self._refinement()
-        return None if refinement is None else refinement.certified
+        if refinement is None:
+            return None
+        check = self._global_check()
+        return refinement.certified and (check is None or bool(check["passed"]))
 
     @property
     def outcome(self) -> Status:
@@ -207,6 +215,8 @@ class Result:
             out["max_sway_deg"] = math.degrees(check.max_sway_rad)
             out["model_validity"] = model_validity(check.max_sway_rad,
                                                    self._nonlinear_residual())
+        if self._global_check() is not None:
+            out["global_check"] = self._global_check()
         return out
 
     def as_dict(self) -> dict[str, Any]:

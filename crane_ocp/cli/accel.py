@@ -33,6 +33,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
     parser.add_argument("--intervals", type=int, default=100, help="control intervals N")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--no-global-check", action="store_true",
+                        help="skip the independent global check (LP bisection on an exact grid "
+                        "and switching-time Newton, no IPOPT) of the refined optimum")
     add_method_arguments(parser)
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solve")
@@ -103,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
         intervals=args.intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
+        global_check=not (args.no_global_check or args.no_refine),
     )
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))

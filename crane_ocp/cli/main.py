@@ -66,6 +66,15 @@ def check_lines(data: dict[str, Any]) -> list[str]:
              f" ({check['worst_condition']}; tolerance {check['tolerance']:g}) -> "
              f"{'passed' if check['passed'] else 'FAILED'}; largest sway "
              f"{data['max_sway_deg']:.3g} deg"]
+    figures = data.get("global_check")
+    if figures is not None:
+        reference = figures["independent_time_s"]
+        lines.append(
+            "  global check (LP + switching-time Newton, no IPOPT): independent optimum "
+            + ("-" if reference is None else f"{reference:.9f} s")
+            + f", LP bound {figures['lp_upper_bound_s']:.9f} s (n = {figures['lp_intervals']}),"
+            f" difference {figures['difference_s']:.1e} s -> "
+            f"{'passed' if figures['passed'] else 'FAILED'}")
     validity = data.get("model_validity") or {}
     if validity.get("warning"):
         lines.append(f"  WARNING: {validity['warning']}")

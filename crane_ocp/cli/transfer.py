@@ -45,6 +45,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     parser.add_argument("--intervals", type=int, default=150, help="control intervals N")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--no-global-check", action="store_true",
+                        help="skip the independent global check (LP bisection on an exact grid "
+                        "and switching-time Newton, no IPOPT) of the refined optimum")
     add_method_arguments(parser)
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solves")
@@ -230,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
             max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,
             refine_structure=not args.no_refine, robust=args.robust, method=method,
             options=SolverOptions(max_iterations=args.max_iterations),
+            global_check=not (args.no_global_check or args.no_refine),
         )
         if args.json:
             print(json.dumps(result.as_dict(), indent=2, default=_json_default))

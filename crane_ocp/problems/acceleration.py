@@ -11,6 +11,7 @@ structure and compares.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -259,6 +260,9 @@ class AccelerationResult(Result):
     grid_solution : Solution
     refinement : Refinement or None
     refined : NumericSwitching or None
+    global_check : dict or None
+        The independent global check (:func:`crane_ocp.global_check.global_check`), when it
+        ran; a failed one makes the result not certified.
     """
 
     mode: str
@@ -272,6 +276,7 @@ class AccelerationResult(Result):
     grid_solution: Solution
     refinement: Refinement | None
     refined: NumericSwitching | None
+    global_check: dict[str, Any] | None = None
 
     def _solves(self) -> tuple[Solution, ...]:
         if self.refinement is None:
@@ -473,6 +478,7 @@ def solve_acceleration(
     refine_structure: bool = True,
     method: Method | None = None,
     options: SolverOptions | None = None,
+    global_check: bool = False,
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
 
@@ -490,6 +496,10 @@ def solve_acceleration(
         See :class:`AccelerationSolver`.
     options : SolverOptions, optional
         IPOPT options.
+    global_check : bool
+        Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
+        (no IPOPT); while the refined optimum is slower, solve again on doubled grids (up to
+        :data:`MAX_RETRY_INTERVALS`), else return it not certified.
 
     Returns
     -------
@@ -498,4 +508,40 @@ def solve_acceleration(
     spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
     spec.require_resolution(intervals)  # every rule before anything is built
     solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
-    return solver.solve_spec(spec, refine_structure=refine_structure)
+    result = solver.solve_spec(spec, refine_structure=refine_structure)
+    if not global_check:
+        return result
+    from crane_ocp.global_check import LinearMove
+    from crane_ocp.global_check import global_check as check
+
+    move = LinearMove.acceleration(spec.rope_length, spec.max_speed, spec.max_acceleration,
+                                   spec.mode, spec.gravity)
+    cache: dict[str, Any] = {}
+    figures = check(move, _reported_time(result), cache=cache)
+    result = dataclasses.replace(result, global_check=figures)
+    n = intervals
+    while not figures["passed"] and result.refinement is not None \
+            and 2 * n <= MAX_RETRY_INTERVALS:
+        n *= 2
+        again = AccelerationSolver(mode=mode, intervals=n, method=method,
+                                   options=options).solve_spec(spec,
+                                                               refine_structure=True)
+        if not again.success:
+            continue
+        again_figures = check(move, _reported_time(again), cache=cache)
+        again = dataclasses.replace(again, global_check={**again_figures,
+                                                         "retried_intervals": n})
+        if _reported_time(again) < _reported_time(result) or not result.success:
+            result, figures = again, again_figures
+    return result
+
+
+#: Finest grid the global-check retries of :func:`solve_acceleration` go to.
+MAX_RETRY_INTERVALS = 800
+
+
+def _reported_time(result: AccelerationResult) -> float:
+    """The refined time when the refinement solved, else the grid's (s)."""
+    if result.refinement is not None and result.refinement.success:
+        return result.refinement.solution.final_time
+    return result.grid_solution.final_time

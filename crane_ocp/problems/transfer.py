@@ -25,6 +25,7 @@ are deprecated aliases.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Mapping
@@ -280,6 +281,10 @@ class TransferResult(RefinedResult):
         The robust optimum, when requested.
     rope_length_error : float or None
         Relative rope-length error for the worst-case sway of :meth:`as_dict`.
+    global_check : mapping or None
+        The independent global check (:func:`crane_ocp.global_check.global_check`, LP
+        bisection and switching-time Newton, no IPOPT), when it ran; a failed one makes the
+        result not certified.
     """
 
     distance: float
@@ -295,6 +300,7 @@ class TransferResult(RefinedResult):
     baselines: Mapping[str, Baseline | ValidityError] = field(default_factory=dict, repr=False)
     robust_variant: TransferResult | None = field(default=None, repr=False)
     rope_length_error: float | None = None
+    global_check: Mapping[str, Any] | None = field(default=None, repr=False)
 
     @property
     def final_time(self) -> float:
@@ -598,6 +604,7 @@ def solve_transfer(
     nonlinear: bool = True,
     method: Method | None = None,
     options: SolverOptions | None = None,
+    global_check: bool = False,
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
 
@@ -620,6 +627,12 @@ def solve_transfer(
         propagation); the refinement always propagates exactly.
     options : SolverOptions, optional
         IPOPT options of the grid solves.
+    global_check : bool
+        Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
+        (no IPOPT). When the refined optimum is slower than the independent one, the
+        structure was incomplete: the grid is doubled (up to
+        :data:`MAX_RETRY_INTERVALS`) and the move solved and refined again, until the
+        check passes; else the result is returned not certified.
     """
     # the move's own rules (numbers, grid resolution), before anything is built
     spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
@@ -628,6 +641,9 @@ def solve_transfer(
     kwargs = {"refine_structure": refine_structure, "nonlinear": nonlinear}
     result = TransferSolver(intervals=intervals, method=method, options=options).solve_spec(
         spec, baselines=baselines, **kwargs)
+    if global_check:
+        result = _globally_checked(result, spec, intervals, method, options, baselines,
+                                   kwargs)
     if error is None:
         return result
     variant = TransferSolver(intervals=intervals, robust=True, method=method,
@@ -637,6 +653,38 @@ def solve_transfer(
                           result.max_acceleration, result.gravity, False, result.grid,
                           result.refinement, result.residual_sway,
                           result.residual_sway_nonlinear, result.baselines, variant, error)
+
+
+#: Finest grid the global-check retries of :func:`solve_transfer` go to.
+MAX_RETRY_INTERVALS = 1200
+
+
+def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int,
+                      method: Method | None, options: SolverOptions | None, baselines: bool,
+                      kwargs: dict[str, Any]) -> TransferResult:
+    """``result`` with its global check; solved again on doubled grids while the refined
+    optimum is slower than the independent one."""
+    from crane_ocp.global_check import LinearMove
+    from crane_ocp.global_check import global_check as check
+
+    move = LinearMove.transfer(spec.distance, spec.rope_length, spec.max_speed,
+                               spec.max_acceleration, spec.gravity)
+    cache: dict[str, Any] = {}
+    figures = check(move, result.final_time, cache=cache)
+    result = dataclasses.replace(result, global_check=figures)
+    n = intervals
+    while (not figures["passed"] and result.refinement is not None
+           and 2 * n <= MAX_RETRY_INTERVALS):
+        n *= 2
+        again = TransferSolver(intervals=n, method=method, options=options).solve_spec(
+            spec, baselines=baselines, **kwargs)
+        if not again.success:
+            continue
+        again_figures = check(move, again.final_time, cache=cache)
+        again = dataclasses.replace(again, global_check={**again_figures, "retried_intervals": n})
+        if again.final_time < result.final_time or not result.success:
+            result, figures = again, again_figures
+    return result
 
 
 # ------------------------------------------------- deprecated aliases of the hoisting names

@@ -1,0 +1,644 @@
+"""An independent global check of the linear minimum-time problems, without IPOPT.
+
+On the linear pendulum (1) the minimum time is a convex feasibility question in the duration
+``T``: for a fixed ``T`` and a uniform grid of ``n`` piecewise-constant accelerations, the
+states at the nodes are linear in the inputs (exact sin/cos propagation, written here in
+numpy), so whether the target can be reached under the input and speed bounds is a linear
+program, solved by HiGHS (``casadi.conic``). Reachability only grows with ``T`` (the load can
+wait at rest, or ride at full speed without sway), so bisection on ``T`` gives the grid's
+minimum time ``T_n``: an *upper bound* of the continuous optimum (every grid control is
+admissible), within ``O(h^2)`` of it.
+
+The LP's vertex solution at ``T_n`` is bang-bang with a few partial intervals; its arcs (with
+the partial intervals split into the two neighbouring levels, cruise arcs on the speed limit
+kept) start a Newton iteration on the optimality (KKT) conditions of the switching-time
+problem, minimise ``sum(tau)`` subject to the terminal conditions and cruise entries at the
+speed limit, with exact derivatives of the same closed-form propagation. The polished time is
+the independent optimum that :func:`global_check` compares a result with.
+
+:func:`grid_minimum_time`, :func:`independent_optimum`, :func:`global_check`,
+:class:`IndependentOptimum`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from crane_ocp.errors import InvalidParameterError
+
+__all__ = ["LinearMove", "grid_minimum_time", "IndependentOptimum", "independent_optimum",
+           "global_check"]
+
+
+@dataclass(frozen=True)
+class LinearMove:
+    """A minimum-time problem of the linear pendulum from rest (SI units).
+
+    Attributes
+    ----------
+    rope_length, gravity : float
+        l (m), g (m/s^2).
+    input_bounds : (float, float)
+        Trolley acceleration bounds (m/s^2).
+    speed_bounds : (float, float)
+        Trolley speed bounds (m/s).
+    target : (float or None, float, float, float)
+        Final ``[position, speed, sway_angle, sway_rate]``; the position may be free.
+    """
+
+    rope_length: float
+    gravity: float
+    input_bounds: tuple[float, float]
+    speed_bounds: tuple[float, float]
+    target: tuple[float | None, float, float, float]
+
+    @classmethod
+    def transfer(cls, distance: float, rope_length: float, max_speed: float,
+                 max_acceleration: float, gravity: float = 9.81) -> LinearMove:
+        """Rest at 0 to rest at ``distance`` without sway, ``|u| <= a``, ``|v| <= vmax``."""
+        return cls(rope_length, gravity, (-max_acceleration, max_acceleration),
+                   (-max_speed, max_speed), (distance, 0.0, 0.0, 0.0))
+
+    @classmethod
+    def acceleration(cls, rope_length: float, max_speed: float, max_acceleration: float,
+                     mode: str = "bang-bang", gravity: float = 9.81) -> LinearMove:
+        """Hong's problem: from rest to ``vmax`` without sway, ``0 <= v <= vmax``."""
+        lower = -max_acceleration if mode == "bang-bang" else 0.0
+        return cls(rope_length, gravity, (lower, max_acceleration), (0.0, max_speed),
+                   (None, max_speed, 0.0, 0.0))
+
+    @property
+    def omega(self) -> float:
+        return math.sqrt(self.gravity / self.rope_length)
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+    @property
+    def amax(self) -> float:
+        return max(abs(self.input_bounds[0]), abs(self.input_bounds[1]))
+
+    @property
+    def vmax(self) -> float:
+        return max(abs(self.speed_bounds[0]), abs(self.speed_bounds[1]))
+
+    @property
+    def objective(self) -> int:
+        """The final state maximised by the LP: the position (transfer) or speed."""
+        return 0 if self.target[0] is not None else 1
+
+    @property
+    def goal(self) -> float:
+        return float(self.target[self.objective])  # type: ignore[arg-type]
+
+    def scales(self) -> np.ndarray:
+        """Scales of [position, speed, sway angle, sway rate] (m, m/s, rad, rad/s)."""
+        length = abs(self.target[0]) if self.target[0] is not None else self.vmax * self.period
+        angle = self.amax / self.gravity
+        return np.array([length, self.vmax, angle, angle * self.omega])
+
+    def lower_time(self) -> float:
+        """The trolley-alone minimum time (s): a lower bound of every move's duration."""
+        a, v = self.amax, self.vmax
+        if self.target[0] is None:
+            return v / a
+        d = abs(float(self.target[0]))
+        return d / v + v / a if d * a >= v * v else 2.0 * math.sqrt(d / a)
+
+
+def _transition(h: float, w: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+    """``x(h) = Phi x + Gamma u`` for [position, speed, phi, phi'] and constant u."""
+    c, s = math.cos(w * h), math.sin(w * h)
+    phi = np.array([[1.0, h, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, c, s / w],
+                    [0.0, 0.0, -w * s, c]])
+    gamma = np.array([h * h / 2.0, h, -(1.0 - c) / g, -w * s / g])
+    return phi, gamma
+
+
+_LP: dict[int, tuple[Any, ca.Sparsity]] = {}
+
+
+def _lp_solver(n: int) -> tuple[Any, ca.Sparsity]:
+    if n not in _LP:
+        nv = n + 4 * (n + 1)
+        sparsity = ca.Sparsity.triplet(4 * n, nv, *_triplets(n))
+        solver = ca.conic("global_check_lp", "highs",
+                          {"a": sparsity, "h": ca.Sparsity(nv, nv)},
+                          {"highs": {"output_flag": False}, "error_on_fail": False})
+        _LP[n] = (solver, sparsity)
+    return _LP[n]
+
+
+def _reach(move: LinearMove, duration: float, n: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """Largest reachable objective (position or speed, SI) in ``duration`` s on ``n``
+    intervals, with the inputs (m/s^2) and node states of the maximiser (scaled LP)."""
+    solver, sparsity = _lp_solver(n)
+    scale = move.scales()
+    amax = move.amax
+    phi, gamma = _transition(duration / n, move.omega, move.gravity)
+    phi_s = phi * scale[None, :] / scale[:, None]
+    gamma_s = gamma * amax / scale
+    nv = n + 4 * (n + 1)
+    # the triplets are ordered (per k, i): x_{k+1,i}: 1, x_{k,j}: -phi_ij, u_k: -gamma_i
+    block = np.column_stack([np.ones(4), -phi_s, -gamma_s]).ravel()
+    a = ca.DM.triplet(*_triplets(n), ca.DM(np.tile(block, n)), 4 * n, nv)
+    lbx, ubx = np.full(nv, -np.inf), np.full(nv, np.inf)
+    lbx[:n] = move.input_bounds[0] / amax
+    ubx[:n] = move.input_bounds[1] / amax
+    lbx[n + 1::4] = move.speed_bounds[0] / scale[1]
+    ubx[n + 1::4] = move.speed_bounds[1] / scale[1]
+    lbx[n:n + 4] = ubx[n:n + 4] = 0.0
+    for i, value in enumerate(move.target):
+        if value is not None and i != move.objective:
+            lbx[n + 4 * n + i] = ubx[n + 4 * n + i] = value / scale[i]
+    cost = np.zeros(nv)
+    cost[n + 4 * n + move.objective] = -1.0
+    out = solver(g=cost, a=a, lba=np.zeros(4 * n), uba=np.zeros(4 * n), lbx=lbx, ubx=ubx)
+    if not solver.stats()["success"]:
+        return -math.inf, np.zeros(n), np.zeros((4, n + 1))
+    x = np.array(out["x"]).ravel()
+    states = x[n:].reshape(n + 1, 4).T * scale[:, None]
+    return float(-out["cost"]) * scale[move.objective], x[:n] * amax, states
+
+
+_TRIPLETS: dict[int, tuple[list[int], list[int]]] = {}
+
+
+def _triplets(n: int) -> tuple[list[int], list[int]]:
+    if n not in _TRIPLETS:
+        rows, cols = [], []
+        for k in range(n):
+            for i in range(4):
+                r = 4 * k + i
+                rows.append(r)
+                cols.append(n + 4 * (k + 1) + i)
+                for j in range(4):
+                    rows.append(r)
+                    cols.append(n + 4 * k + j)
+                rows.append(r)
+                cols.append(k)
+        _TRIPLETS[n] = (rows, cols)
+    return _TRIPLETS[n]
+
+
+def _reaches(move: LinearMove, duration: float, n: int) -> bool:
+    best = _reach(move, duration, n)[0]
+    return best >= move.goal - 1e-9 * abs(move.scales()[move.objective])
+
+
+def grid_minimum_time(move: LinearMove, n: int, relative_tolerance: float = 1e-10
+                      ) -> tuple[float, np.ndarray, np.ndarray]:
+    """The smallest ``T`` (s) at which an ``n``-interval grid reaches the target (bisection
+    on LP feasibility), with the inputs (m/s^2) and node states of that grid solution.
+
+    Returns
+    -------
+    (float, numpy.ndarray, numpy.ndarray)
+        ``T_n`` (an upper bound of the continuous minimum time), the inputs (n,) and the
+        node states (4, n + 1).
+    """
+    lower = move.lower_time()
+    upper = lower + move.period
+    for _ in range(60):
+        if _reaches(move, upper, n):
+            break
+        lower, upper = upper, 2.0 * upper
+    else:
+        raise InvalidParameterError("move", "no grid control reaches the target", move)
+    while upper - lower > relative_tolerance * upper:
+        middle = 0.5 * (lower + upper)
+        if _reaches(move, middle, n):
+            upper = middle
+        else:
+            lower = middle
+    _, inputs, states = _reach(move, upper, n)
+    return upper, inputs, states
+
+
+# ----------------------------------------------------------------------------- polishing
+def _arcs_from_grid(move: LinearMove, duration: float, inputs: np.ndarray,
+                    states: np.ndarray) -> list[tuple[float, float, Any]]:
+    """``(value m/s^2, duration s, cruise)`` arcs of an LP grid solution: intervals at a
+    bound, cruises (zero input with the speed on a bound; ``cruise`` is ``"c+"`` or ``"c-"``
+    for the upper or lower speed bound, else False), partial intervals split into their
+    neighbours' levels."""
+    n = inputs.size
+    h = duration / n
+    lo, hi = move.input_bounds
+    amax, vmax = move.amax, move.vmax
+    tol = 1e-7
+    labels: list[tuple[str, float]] = []
+    for k, u in enumerate(inputs):
+        speeds = states[1, k:k + 2]
+        on_bound = [b for b in move.speed_bounds
+                    if b != 0.0 and np.all(np.abs(speeds - b) <= tol * vmax)]
+        if abs(u) <= tol * amax and on_bound:
+            labels.append(("c+" if on_bound[0] > 0 else "c-", 0.0))
+        elif abs(u - hi) <= tol * amax:
+            labels.append(("hi", hi))
+        elif abs(u - lo) <= tol * amax:
+            labels.append(("lo", lo))
+        else:
+            labels.append(("p", float(u)))
+    arcs: list[list[Any]] = []  # [value, duration, cruise]
+
+    def push(value: float, length: float, cruise: bool) -> None:
+        if length <= 0.0:
+            return
+        if arcs and arcs[-1][0] == value and arcs[-1][2] == cruise:
+            arcs[-1][1] += length
+        else:
+            arcs.append([value, length, cruise])
+
+    for k, (label, u) in enumerate(labels):
+        if label != "p":
+            push(u, h, label.startswith("c") and label)
+            continue
+        before = next((lab for lab in reversed(labels[:k]) if lab[0] != "p"), None)
+        after = next((lab for lab in labels[k + 1:] if lab[0] != "p"), None)
+        first = before[1] if before is not None else (hi if u > 0.5 * (lo + hi) else lo)
+        second = after[1] if after is not None else first
+        first_cruise = before is not None and before[0].startswith("c") and before[0]
+        second_cruise = after is not None and after[0].startswith("c") and after[0]
+        if first == second and first_cruise == second_cruise:
+            # a short arc of the other extreme inside the interval
+            other = lo if abs(first - hi) < abs(first - lo) else hi
+            f = (u - other) / (first - other) if first != other else 1.0
+            f = min(max(f, 0.0), 1.0)
+            push(first, 0.5 * f * h, first_cruise)
+            push(other, (1.0 - f) * h, False)
+            push(first, 0.5 * f * h, first_cruise)
+        else:
+            f = (u - second) / (first - second) if first != second else 0.5
+            f = min(max(f, 0.0), 1.0)
+            push(first, f * h, first_cruise)
+            push(second, (1.0 - f) * h, second_cruise)
+    return [(float(v), float(d), c or False) for v, d, c in arcs]
+
+
+def _chain(taus: Any, values: Sequence[float], w: float, g: float) -> list[Any]:
+    """States after every arc (casadi SX or floats), exact propagation from rest."""
+    x = [0.0, 0.0, 0.0, 0.0]
+    out = []
+    for tau, u in zip(taus, values, strict=True):
+        c, s = ca.cos(w * tau), ca.sin(w * tau)
+        steady = -u / g
+        p0 = x[2] - steady
+        x = [x[0] + x[1] * tau + 0.5 * u * tau * tau, x[1] + u * tau,
+             steady + p0 * c + x[3] * s / w, -p0 * w * s + x[3] * c]
+        out.append(x)
+    return out
+
+
+def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]]
+            ) -> tuple[np.ndarray, list[tuple[float, float, Any]], float, bool]:
+    """Newton on the KKT conditions of ``min sum(tau)`` over the arcs; drops arcs that
+    vanish. Returns durations, arcs, the scaled KKT residual and convergence."""
+    scale = move.scales()
+    for _ in range(8):
+        values = [a[0] for a in arcs]
+        m = len(arcs)
+        tau = ca.SX.sym("tau", m)
+        ends = _chain([tau[i] for i in range(m)], values, move.omega, move.gravity)
+        cons = [(ends[-1][i] - move.target[i]) / scale[i] for i in range(4)
+                if move.target[i] is not None]
+        for i, (_, _, cruise) in enumerate(arcs):
+            if cruise and i > 0:
+                bound = move.speed_bounds[1] if cruise == "c+" else move.speed_bounds[0]
+                cons.append((ends[i - 1][1] - bound) / scale[1])
+        c = ca.vertcat(*cons)
+        nc = c.numel()
+        lam = ca.SX.sym("lam", nc)
+        period = move.period
+        lagrangian = ca.sum1(tau) / period + ca.dot(lam, c)
+        grad = ca.gradient(lagrangian, tau)
+        kkt = ca.vertcat(grad, c)
+        z = ca.vertcat(tau, lam)
+        function = ca.Function("kkt", [z], [kkt, ca.jacobian(kkt, z)])
+        constraints = ca.Function("c", [tau], [c])
+        t = np.array([a[1] for a in arcs])
+        jac_c = ca.Function("jc", [tau], [ca.jacobian(c, tau)])(t).full()
+        lam0 = np.linalg.lstsq(jac_c.T, -np.ones(m) / period, rcond=None)[0]
+        zk = np.concatenate([t, lam0])
+        residual = math.inf
+
+        def merit(x: np.ndarray, rho: float, period: float = period,
+                  constraints: Any = constraints) -> float:
+            return float(np.sum(x) / period
+                         + rho * np.sum(np.abs(constraints(x).full())))
+
+        for _ in range(100):
+            f, j = (v.full() for v in function(zk))
+            f = f.ravel()
+            residual = float(np.max(np.abs(f)))
+            if residual < 1e-13:
+                break
+            # SQP step with the Hessian made positive definite on the constraints' null
+            # space, so that the step descends (a vanishing dip is a saddle, not a minimum)
+            hessian, jac = j[:m, :m], j[m:, :m]
+            _, sing, vt = np.linalg.svd(jac) if nc else (None, np.zeros(0), np.eye(m))
+            rank = int(np.sum(sing > 1e-12 * (sing[0] if sing.size else 1.0)))
+            null = vt[rank:].T
+            if null.shape[1]:
+                smallest = float(np.min(np.linalg.eigvalsh(null.T @ hessian @ null)))
+                floor = 1e-6 / period**2
+                if smallest < floor:
+                    j = j.copy()
+                    j[:m, :m] += (floor - smallest) * np.eye(m)
+            step = np.linalg.lstsq(j, -f, rcond=None)[0]
+            ratio = 1.0
+            neg = step[:m] < 0
+            if np.any(neg):
+                ratio = min(1.0, float(np.min(-0.9 * zk[:m][neg] / step[:m][neg]))
+                            if np.any(zk[:m][neg] > 0) else 1.0)
+            ratio = max(ratio, 1e-3)
+            rho = 2.0 * float(np.max(np.abs(zk[m:] + step[m:]), initial=1.0))
+            current = merit(zk[:m], rho)
+            while ratio > 1e-4 and merit(zk[:m] + ratio * step[:m], rho) > current + 1e-15 \
+                    and residual > 1e-9:
+                ratio *= 0.5
+            zk = zk + ratio * step
+        t = zk[:m]
+        tiny = t < 1e-9 * period
+        if residual < 1e-10 and not np.any(tiny):
+            return t, arcs, residual, True, zk[m:]
+        if not np.any(tiny) or m <= 1:
+            return t, arcs, residual, False, zk[m:]
+        # drop vanished arcs and merge equal neighbours
+        kept = [(v, max(d, 0.0), cr) for (v, _, cr), d, gone in zip(arcs, t, tiny,
+                                                                   strict=True) if not gone]
+        merged: list[tuple[float, float, Any]] = []
+        for v, d, cr in kept:
+            if merged and merged[-1][0] == v and merged[-1][2] == cr:
+                merged[-1] = (v, merged[-1][1] + d, cr)
+            else:
+                merged.append((v, d, cr))
+        arcs = merged
+    return t, arcs, residual, False, np.zeros(0)
+
+
+def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]],
+                       t: np.ndarray, lam: np.ndarray, points: int = 64
+                       ) -> tuple[float, int, float]:
+    """The smallest multiplier of the speed bound on the cruise arcs (scaled; the minimum
+    principle needs it >= 0), the arc and the time inside it where it is smallest.
+
+    With ``H = 1 + lambda' f`` the pendulum costates are ``lambda_p(t) = exp(A_p'(T - t))
+    nu_p`` from the terminal multipliers ``nu`` (no state constraint acts on them), the
+    position costate is ``nu_x``, and on a cruise arc (``sigma = lambda_v - lambda_r / l =
+    0``) the bound's multiplier is ``mu = -nu_x + lambda_phi / l`` (``-mu`` on the lower
+    bound).
+    """
+    scale = move.scales()
+    period = move.period
+    fixed = [i for i in range(4) if move.target[i] is not None]
+    nu = np.zeros(4)
+    for k, i in enumerate(fixed):
+        nu[i] = lam[k] * period / scale[i]
+    w, rope = move.omega, move.rope_length
+    total = float(np.sum(t))
+    starts = np.concatenate([[0.0], np.cumsum(t)[:-1]])
+    worst, where, when = math.inf, -1, math.nan
+    norm = 0.0
+    samples = []
+    for j, (_, _, cruise) in enumerate(arcs):
+        if not cruise or t[j] <= 0.0:
+            continue
+        times = starts[j] + t[j] * (np.arange(points) + 0.5) / points
+        back = w * (total - times)
+        lam_phi = np.cos(back) * nu[2] - w * np.sin(back) * nu[3]
+        mu = -nu[0] + lam_phi / rope
+        if cruise == "c-":
+            mu = -mu
+        norm = max(norm, abs(nu[0]), float(np.max(np.abs(lam_phi))) / rope)
+        samples.append((j, times, mu))
+    for j, times, mu in samples:
+        k = int(np.argmin(mu))
+        value = float(mu[k]) / (norm or 1.0)
+        if value < worst:
+            worst, where, when = value, j, float(times[k])
+    return worst, where, when
+
+
+def _cruise_minima(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
+                   lam: np.ndarray) -> list[tuple[float, int, float]]:
+    """Interior local minima ``(scaled multiplier, arc, time)`` of the speed bound's
+    multiplier over every cruise arc, smallest first."""
+    out = []
+    starts = np.concatenate([[0.0], np.cumsum(t)[:-1]])
+    for j, (_, _, cruise) in enumerate(arcs):
+        if not cruise or t[j] <= 0.0:
+            continue
+        one = [(v, d, c if i == j else False) for i, (v, d, c) in enumerate(arcs)]
+        pieces = max(2, int(math.ceil(2 * t[j] / move.period)))
+        for p in range(pieces):
+            sub = np.array(t, dtype=float)
+            # the multiplier on the p-th piece of the arc only
+            lo, hi = starts[j] + t[j] * p / pieces, starts[j] + t[j] * (p + 1) / pieces
+            value, _, when = _cruise_multiplier_window(move, one, sub, lam, j, lo, hi)
+            if starts[j] < when < starts[j] + t[j]:
+                out.append((value, j, when))
+    return sorted(out)
+
+
+def _cruise_multiplier_window(move: LinearMove, arcs: list[tuple[float, float, Any]],
+                              t: np.ndarray, lam: np.ndarray, j: int, lo: float, hi: float,
+                              points: int = 48) -> tuple[float, int, float]:
+    scale = move.scales()
+    fixed = [i for i in range(4) if move.target[i] is not None]
+    nu = np.zeros(4)
+    for k, i in enumerate(fixed):
+        nu[i] = lam[k] * move.period / scale[i]
+    w, rope = move.omega, move.rope_length
+    total = float(np.sum(t))
+    times = lo + (hi - lo) * (np.arange(points) + 0.5) / points
+    back = w * (total - times)
+    lam_phi = np.cos(back) * nu[2] - w * np.sin(back) * nu[3]
+    mu = -nu[0] + lam_phi / rope
+    if arcs[j][2] == "c-":
+        mu = -mu
+    norm = max(abs(nu[0]), float(np.max(np.abs(lam_phi))) / rope) or 1.0
+    k = int(np.argmin(mu))
+    return float(mu[k]) / norm, j, float(times[k])
+
+
+def _insert_dip(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
+                j: int, when: float) -> tuple[Any, ...] | None:
+    """Polish with a dip inserted into cruise arc ``j`` at ``when`` (s); the polished
+    result when it converges and is faster, else ``None``."""
+    start = float(np.sum(t[:j]))
+    value, _, cruise = arcs[j]
+    low, high = move.input_bounds
+    brake, push = (low, high) if cruise == "c+" else (high, low)
+    before = [(v, d, c) for (v, _, c), d in zip(arcs[:j], t[:j], strict=True)]
+    after = [(v, d, c) for (v, _, c), d in zip(arcs[j + 1:], t[j + 1:], strict=True)]
+    for size in (1e-2, 1e-3):
+        dip = size * move.period
+        rest = start + t[j] - when - 2 * dip
+        if when - start <= 0.0 or rest <= 0.0:
+            continue
+        candidate = before + [(value, when - start, cruise), (brake, dip, False),
+                              (push, dip, False), (value, rest, cruise)] + after
+        polished = _polish(move, candidate)
+        if polished[3] and float(np.sum(polished[0])) < float(np.sum(t)) - 1e-12 * move.period:
+            return polished
+    return None
+
+
+@dataclass(frozen=True)
+class IndependentOptimum:
+    """The independent optimum of a linear minimum-time move.
+
+    Attributes
+    ----------
+    final_time : float
+        Polished minimum time (s) (``nan`` when the polishing failed).
+    grid_upper_bound : float
+        ``T_n`` of the LP bisection (s): no admissible move is slower than the optimum,
+        every grid move is admissible, so the optimum is at most this.
+    intervals : int
+        Grid intervals n of the LP.
+    durations, values : tuple of float
+        Polished arcs (s) and their accelerations (m/s^2).
+    kkt_residual : float
+        Scaled residual of the optimality conditions of the switching-time problem.
+    converged : bool
+        Newton converged to a feasible point with durations >= 0, within the speed bounds
+        and not slower than ``T_n``.
+    bound_multiplier : float
+        Smallest scaled multiplier of the speed bound over the cruise arcs (the minimum
+        principle needs it >= 0; ``inf`` without cruise arcs).
+    wall_time : float
+        Seconds spent.
+    """
+
+    final_time: float
+    grid_upper_bound: float
+    intervals: int
+    durations: tuple[float, ...]
+    values: tuple[float, ...]
+    kkt_residual: float
+    converged: bool
+    bound_multiplier: float
+    wall_time: float
+
+    @property
+    def best(self) -> float:
+        """The polished time when converged, else the LP's upper bound (s)."""
+        return self.final_time if self.converged else self.grid_upper_bound
+
+
+def independent_optimum(move: LinearMove, intervals: int | None = None,
+                        max_insertions: int = 200) -> IndependentOptimum:
+    """LP bisection on a uniform exact grid, then Newton polishing of its arcs.
+
+    Parameters
+    ----------
+    move : LinearMove
+    intervals : int, optional
+        LP grid intervals (default: 24 per pendulum period over the trolley-alone time,
+        between 200 and 1500).
+    max_insertions : int
+        Most dips inserted into cruise arcs where the speed bound's multiplier is negative
+        (see :func:`_cruise_multiplier`), one per polishing.
+
+    Returns
+    -------
+    IndependentOptimum
+    """
+    start = time.perf_counter()
+    if intervals is None:
+        periods = move.lower_time() / move.period
+        intervals = int(min(1600, max(400, math.ceil(32 * periods))))
+    while True:
+        upper, inputs, states = grid_minimum_time(move, intervals)
+        arcs = _arcs_from_grid(move, upper, inputs, states)
+        t, arcs, residual, converged, lam = _polish(move, arcs)
+        if converged or intervals >= 1600:
+            break
+        intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
+    for _ in range(max_insertions):
+        if not converged:
+            break
+        # where the bound's multiplier is negative (or smallest), leaving the speed limit
+        # saves time: insert a dip (brake, accelerate back) there and polish again; keep the
+        # first that is faster
+        best = None
+        minima = _cruise_minima(move, arcs, t, lam)
+        tries = 4 if minima and minima[0][0] < 0.0 else 2
+        for _, j, when in minima[:tries]:
+            best = _insert_dip(move, arcs, t, j, when)
+            if best is not None:
+                break
+        if best is None:
+            break
+        t, arcs, residual, converged, lam = best
+    values = [a[0] for a in arcs]
+    total = float(np.sum(t))
+    if converged:
+        ends = np.array([[float(v) for v in x] for x in _chain(list(t), values, move.omega,
+                                                                move.gravity)])
+        speeds = ends[:, 1]
+        slack = 1e-9 * move.vmax
+        converged = bool(np.all(speeds <= move.speed_bounds[1] + slack)
+                         and np.all(speeds >= move.speed_bounds[0] - slack)
+                         and total <= upper * (1 + 1e-9))
+    multiplier = _cruise_multiplier(move, arcs, t, lam)[0] if converged else math.nan
+    return IndependentOptimum(total if converged else math.nan, upper, intervals,
+                              tuple(float(x) for x in t), tuple(values), residual, converged,
+                              multiplier, time.perf_counter() - start)
+
+
+def global_check(move: LinearMove, final_time: float, *, tolerance: float | None = None,
+                 intervals: int | None = None,
+                 cache: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Compare a result's minimum time with the independent optimum; JSON-ready.
+
+    Parameters
+    ----------
+    move : LinearMove
+    final_time : float
+        The result's duration (s).
+    tolerance : float, optional
+        Accepted difference (s); default ``1e-8`` of the pendulum period (at least 1e-9 s).
+    intervals : int, optional
+        See :func:`independent_optimum`.
+    cache : dict, optional
+        Holds the independent optimum (key ``"reference"``) between calls for one move.
+
+    Returns
+    -------
+    dict
+        ``passed`` (the result is within ``tolerance`` of the independent optimum and not
+        slower than the LP's upper bound), ``independent_time_s``, ``lp_upper_bound_s``,
+        ``lp_intervals``, ``difference_s`` (result minus independent), ``tolerance_s``,
+        ``converged``, ``kkt_residual``, ``wall_time_s``, ``method``.
+    """
+    cache = {} if cache is None else cache
+    if "reference" not in cache:
+        cache["reference"] = independent_optimum(move, intervals)
+    reference: IndependentOptimum = cache["reference"]
+    tol = max(1e-8 * move.period, 1e-9) if tolerance is None else tolerance
+    difference = final_time - reference.best
+    if reference.converged:
+        passed = abs(difference) <= tol
+    else:
+        passed = final_time <= reference.grid_upper_bound + tol
+    return {"passed": bool(passed), "independent_time_s": reference.final_time
+            if reference.converged else None,
+            "lp_upper_bound_s": reference.grid_upper_bound, "lp_intervals": reference.intervals,
+            "difference_s": difference, "tolerance_s": tol, "converged": reference.converged,
+            "kkt_residual": reference.kkt_residual,
+            "bound_multiplier": float(reference.bound_multiplier)
+            if math.isfinite(reference.bound_multiplier) else None,
+            "arcs": len(reference.durations), "wall_time_s": reference.wall_time,
+            "method": "LP bisection on an exact grid (HiGHS) and Newton on the switching-time "
+                      "KKT conditions; no IPOPT"}
