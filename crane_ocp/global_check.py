@@ -537,7 +537,8 @@ class IndependentOptimum:
 
 
 def independent_optimum(move: LinearMove, intervals: int | None = None,
-                        max_insertions: int = 200) -> IndependentOptimum:
+                        max_insertions: int = 200,
+                        time_budget: float = 60.0) -> IndependentOptimum:
     """LP bisection on a uniform exact grid, then Newton polishing of its arcs.
 
     Parameters
@@ -549,6 +550,8 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
     max_insertions : int
         Most dips inserted into cruise arcs where the speed bound's multiplier is negative
         (see :func:`_cruise_multiplier`), one per polishing.
+    time_budget : float
+        Seconds after which no further dip is tried.
 
     Returns
     -------
@@ -561,12 +564,18 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
     while True:
         upper, inputs, states = grid_minimum_time(move, intervals)
         arcs = _arcs_from_grid(move, upper, inputs, states)
+        most = 8 + 8 * math.ceil(upper / move.period)
+        if len(arcs) > most:
+            # not bang-bang (a degenerate LP optimum, e.g. a tiny speed change): no arcs to
+            # polish; the LP's bound is the check
+            t, residual, converged, lam = np.array([a[1] for a in arcs]), math.inf, False, None
+            break
         t, arcs, residual, converged, lam = _polish(move, arcs)
         if converged or intervals >= 1600:
             break
         intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
     for _ in range(max_insertions):
-        if not converged:
+        if not converged or time.perf_counter() - start > time_budget:
             break
         # where the bound's multiplier is negative (or smallest), leaving the speed limit
         # saves time: insert a dip (brake, accelerate back) there and polish again; keep the

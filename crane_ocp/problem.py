@@ -53,6 +53,7 @@ __all__ = [
     "Problem",
     "MIN_INTERVALS_PER_PERIOD",
     "require_resolution",
+    "sized_intervals",
 ]
 
 #: Fewest control intervals per oscillation period (of the fastest mode, e.g. the pendulum at
@@ -92,6 +93,29 @@ def require_resolution(intervals: int, shortest_duration: float, period: float,
             f"and the grid needs {MIN_INTERVALS_PER_PERIOD} intervals per pendulum period "
             f"({period:.4g} s) to resolve the sway", intervals)
     return intervals
+
+
+def sized_intervals(shortest_duration: float, period: float, default: int,
+                    most: int = 1200) -> int:
+    """The grid size for a move when the user gave none: ``default``, or twice the
+    :func:`require_resolution` minimum when the move is long against the period, at most
+    ``most`` (beyond that the explicit rule's error explains the move is too long).
+
+    Parameters
+    ----------
+    shortest_duration, period : float
+        See :func:`require_resolution` (s).
+    default : int
+        The problem's usual N.
+    most : int
+        Largest N chosen automatically.
+
+    Returns
+    -------
+    int
+    """
+    needed = math.ceil(2 * MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    return int(min(max(default, needed), most))
 
 
 @dataclass(frozen=True)

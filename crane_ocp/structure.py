@@ -389,6 +389,16 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return runs
 
 
+def _bound_scale(lo: float, hi: float) -> float:
+    """The scale of a state's bounds: their distance when both are finite, else the finite
+    one's size (at least 1); a tolerance relative to it is scaled to the problem (a speed
+    limit of 1e-6 m/s is not within 1e-6 of zero)."""
+    if math.isfinite(lo) and math.isfinite(hi) and hi > lo:
+        return hi - lo
+    finite = [abs(b) for b in (lo, hi) if math.isfinite(b)]
+    return max([1.0, *finite])
+
+
 def _held_bound(solution: Solution, stage: Stage, nodes: np.ndarray, tolerance: float,
                 max_gap: int) -> tuple[str, float, np.ndarray] | None:
     """The first state bound of ``stage`` on which ``nodes`` lie, allowing the first and the
@@ -399,10 +409,11 @@ def _held_bound(solution: Solution, stage: Stage, nodes: np.ndarray, tolerance: 
     model = solution.model
     for name, pair in stage.state_bounds.items():
         x = solution.states[model.state_index(name), nodes]
+        scale = _bound_scale(*pair)
         for bound in pair:
             if not math.isfinite(bound):
                 continue
-            on = np.abs(x - bound) <= tolerance * max(1.0, abs(bound))
+            on = np.abs(x - bound) <= tolerance * scale
             core = on[1:-1]
             if core.size < 2 or not (core[0] and core[-1]):
                 continue
@@ -850,8 +861,9 @@ def _with_boundary_arcs(solution: Solution, structure: Structure,
         held = []
         for name, (lo, hi) in stage.state_bounds.items():
             value = x[model.state_index(name)]
-            for bound, beyond in ((hi, value >= hi - tolerance * max(1.0, abs(hi))),
-                                  (lo, value <= lo + tolerance * max(1.0, abs(lo)))):
+            scale = _bound_scale(lo, hi)
+            for bound, beyond in ((hi, value >= hi - tolerance * scale),
+                                  (lo, value <= lo + tolerance * scale)):
                 if math.isfinite(bound) and beyond:
                     held.append((name, float(bound)))
                     break
@@ -1069,8 +1081,7 @@ def _active_state_bounds(solution: Solution, tolerance: float = 1e-7) -> np.ndar
         span = slice(first[s], first[s + 1] + 1)
         for name, (lo, hi) in stage.state_bounds.items():
             x = solution.states[model.state_index(name), span]
-            scale = tolerance * max(1.0, abs(lo) if math.isfinite(lo) else 1.0,
-                                    abs(hi) if math.isfinite(hi) else 1.0)
+            scale = tolerance * _bound_scale(lo, hi)
             active[span] |= (np.abs(x - lo) < scale) | (np.abs(x - hi) < scale)
         if stage.path_constraints:
             active[span] = True

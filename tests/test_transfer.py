@@ -405,7 +405,7 @@ def test_cli_json_and_exit_codes(capsys):
     assert main(["transfer", "--max-iterations", "2"]) == 1
     assert "solver failed" in capsys.readouterr().err
     assert main(["transfer", "--rope-length", "2", "--distance", "3000"]) == 2
-    assert "intervals = 150: must be >= 2829" in capsys.readouterr().err
+    assert "must be >= 2829" in capsys.readouterr().err  # N sized for the move, at most 1200
 
 
 def test_cli_exits_1_when_the_certificate_does_not_pass(capsys, monkeypatch):

@@ -14,7 +14,12 @@ from crane_ocp.cli.main import (
     method_from,
     outcome,
 )
-from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
+from crane_ocp.problems.acceleration import (
+    MODES,
+    AccelerationResult,
+    AccelerationSpec,
+    solve_acceleration,
+)
 from crane_ocp.transcription import SolverOptions
 
 
@@ -31,7 +36,9 @@ def register(subparsers: Any) -> None:
                         help="acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
-    parser.add_argument("--intervals", type=int, default=100, help="control intervals N")
+    parser.add_argument("--intervals", type=int,
+                        help="control intervals N (default: 100, more for a long acceleration "
+                        "against the pendulum period)")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
     parser.add_argument("--no-global-check", action="store_true",
                         help="skip the independent global check (LP bisection on an exact grid "
@@ -101,10 +108,14 @@ def report(result: AccelerationResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    intervals = args.intervals
+    if intervals is None:
+        intervals = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
+                                     args.mode, args.gravity).sized_intervals()
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
-        intervals=args.intervals, refine_structure=not args.no_refine,
+        intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
     )

@@ -22,7 +22,7 @@ from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
     hoisting_acceleration,
 )
-from crane_ocp.problems.transfer import TransferResult, solve_transfer
+from crane_ocp.problems.transfer import TransferResult, TransferSpec, solve_transfer
 from crane_ocp.transcription import SolverOptions
 
 
@@ -43,7 +43,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--max-accel", type=float, default=1.0,
                         help="trolley acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
-    parser.add_argument("--intervals", type=int, default=150, help="control intervals N")
+    parser.add_argument("--intervals", type=int,
+                        help="control intervals N (default: 150, more for a move that is long "
+                        "against the pendulum period)")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
     parser.add_argument("--no-global-check", action="store_true",
                         help="skip the independent global check (LP bisection on an exact grid "
@@ -180,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
     if args.model == "double-pendulum":
+        args.intervals = 150 if args.intervals is None else args.intervals
         return double_pendulum.run(args)
     if args.export is not None:
         raise InvalidParameterError("--export", "applies to --model double-pendulum",
@@ -204,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             max_acceleration=args.max_accel, max_hoist_speed=args.hoist_speed,
             max_hoist_acceleration=args.hoist_accel,
             rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
-            gravity=args.gravity, intervals=args.intervals,
+            gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
             options=SolverOptions(max_iterations=args.max_iterations),
         )
         acceleration = None
@@ -228,9 +231,13 @@ def run(args: argparse.Namespace) -> int:
             if not args.json:
                 print(f"figure written to {args.plot}")
     else:
+        intervals = args.intervals
+        if intervals is None:
+            intervals = TransferSpec(args.distance, args.rope_length, args.max_speed,
+                                     args.max_accel, args.gravity).sized_intervals()
         result = solve_transfer(
             distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
-            max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,
+            max_acceleration=args.max_accel, gravity=args.gravity, intervals=intervals,
             refine_structure=not args.no_refine, robust=args.robust, method=method,
             options=SolverOptions(max_iterations=args.max_iterations),
             global_check=not (args.no_global_check or args.no_refine),

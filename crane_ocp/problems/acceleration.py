@@ -27,7 +27,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
 from crane_ocp.problems import _models
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
@@ -95,6 +95,11 @@ class AccelerationSpec:
     def omega(self) -> float:
         """``sqrt(g / l)`` (rad/s)."""
         return math.sqrt(self.gravity / self.rope_length)
+
+    def sized_intervals(self, default: int = 100) -> int:
+        """N for this case when none is given (:func:`~crane_ocp.problem.sized_intervals`)."""
+        return sized_intervals(self.max_speed / self.max_acceleration,
+                               2.0 * math.pi / self.omega, default)
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the pendulum over ``vmax / a_max`` (a lower bound

@@ -51,7 +51,7 @@ from crane_ocp.errors import (
     require_positive,
 )
 from crane_ocp.models import GRAVITY, Model
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
 from crane_ocp.problems import _models
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
 from crane_ocp.results import RefinedResult, certificate_dict
@@ -155,6 +155,10 @@ class TransferSpec:
     def time_guess(self) -> float:
         """A feasible-looking duration (s): the unshaped move plus half a period."""
         return self.shortest_time + 0.5 * self.period
+
+    def sized_intervals(self, default: int = 150) -> int:
+        """N for this move when none is given (:func:`~crane_ocp.problem.sized_intervals`)."""
+        return sized_intervals(self.shortest_time, self.period, default)
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the pendulum over this move (see
@@ -656,7 +660,7 @@ def solve_transfer(
 
 
 #: Finest grid the global-check retries of :func:`solve_transfer` go to.
-MAX_RETRY_INTERVALS = 1200
+MAX_RETRY_INTERVALS = 600
 
 
 def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int,
