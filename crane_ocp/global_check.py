@@ -516,6 +516,10 @@ class IndependentOptimum:
     bound_multiplier : float
         Smallest scaled multiplier of the speed bound over the cruise arcs (the minimum
         principle needs it >= 0; ``inf`` without cruise arcs).
+    cruise : tuple
+        Per arc ``"c+"``/``"c-"`` (a cruise on the upper/lower speed bound) or False.
+    input_bounds, speed_bounds : (float, float)
+        The move's bounds (m/s^2, m/s).
     wall_time : float
         Seconds spent.
     """
@@ -529,6 +533,29 @@ class IndependentOptimum:
     converged: bool
     bound_multiplier: float
     wall_time: float
+    cruise: tuple[Any, ...] = ()
+    input_bounds: tuple[float, float] = (-math.inf, math.inf)
+    speed_bounds: tuple[float, float] = (-math.inf, math.inf)
+
+    def structure(self, input_name: str = "acceleration", state_name: str = "speed") -> Any:
+        """The polished arcs as a :class:`~crane_ocp.structure.Structure` (cruise arcs hold
+        the speed on its bound), e.g. to seed a refinement; ``None`` unless converged."""
+        from crane_ocp.structure import Arc, Structure
+
+        if not self.converged:
+            return None
+        arcs, start = [], 0.0
+        bounds = self.input_bounds
+        for duration, value, cruise in zip(self.durations, self.values, self.cruise,
+                                           strict=True):
+            if cruise:
+                level, held = "interior", ((state_name, self.speed_bounds[cruise == "c+"]),)
+            else:
+                level = "upper" if value == bounds[1] else "lower"
+                held = ()
+            arcs.append(Arc(0, start, start + duration, (level,), (value,), held))
+            start += duration
+        return Structure(tuple(arcs), (input_name,))
 
     @property
     def best(self) -> float:
@@ -601,9 +628,12 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
                          and np.all(speeds >= move.speed_bounds[0] - slack)
                          and total <= upper * (1 + 1e-9))
     multiplier = _cruise_multiplier(move, arcs, t, lam)[0] if converged else math.nan
-    return IndependentOptimum(total if converged else math.nan, upper, intervals,
-                              tuple(float(x) for x in t), tuple(values), residual, converged,
-                              multiplier, time.perf_counter() - start)
+    result = IndependentOptimum(total if converged else math.nan, upper, intervals,
+                                tuple(float(x) for x in t), tuple(values), residual, converged,
+                                multiplier, time.perf_counter() - start,
+                                tuple(a[2] for a in arcs), move.input_bounds,
+                                move.speed_bounds)
+    return result
 
 
 def global_check(move: LinearMove, final_time: float, *, tolerance: float | None = None,

@@ -97,7 +97,7 @@ def require_resolution(intervals: int, shortest_duration: float, period: float,
 
 def sized_intervals(shortest_duration: float, period: float, default: int,
                     most: int = 1200) -> int:
-    """The grid size for a move when the user gave none: ``default``, or twice the
+    """The grid size for a move when the user gave none: ``default``, or the
     :func:`require_resolution` minimum when the move is long against the period, at most
     ``most`` (beyond that the explicit rule's error explains the move is too long).
 
@@ -114,7 +114,7 @@ def sized_intervals(shortest_duration: float, period: float, default: int,
     -------
     int
     """
-    needed = math.ceil(2 * MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
     return int(min(max(default, needed), most))
 
 

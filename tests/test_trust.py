@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -238,6 +239,7 @@ def _benchmark():
     spec = importlib.util.spec_from_file_location("reliability",
                                                   ROOT / "benchmarks" / "reliability.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules["reliability"] = module  # dataclasses resolve annotations through it
     spec.loader.exec_module(module)
     return module
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -525,8 +526,9 @@ def solve_acceleration(
     figures = check(move, _reported_time(result), cache=cache)
     result = dataclasses.replace(result, global_check=figures)
     n = intervals
+    start = time.perf_counter()
     while not figures["passed"] and result.refinement is not None \
-            and 2 * n <= MAX_RETRY_INTERVALS:
+            and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS:
         n *= 2
         again = AccelerationSolver(mode=mode, intervals=n, method=method,
                                    options=options).solve_spec(spec,
@@ -542,6 +544,8 @@ def solve_acceleration(
 
 
 #: Finest grid the global-check retries of :func:`solve_acceleration` go to.
+#: Wall time (s) after which no further retry starts.
+RETRY_SECONDS = 60.0
 MAX_RETRY_INTERVALS = 800
 
 

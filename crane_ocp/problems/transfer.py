@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -580,18 +581,24 @@ class TransferSolver:
                    warm_start: bool = False, baselines: bool = True,
                    nonlinear: bool = True) -> TransferResult:
         """:meth:`solve` for a validated :class:`TransferSpec`."""
-        d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
-                         spec.max_acceleration, spec.gravity)
         grid = self._solve_grid(spec, warm_start)
         refinement = refine(grid) if refine_structure and grid.success else None
-        best = refinement.solution if refinement is not None and refinement.success else grid
-        profile = _profile(best)
-        linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
-        swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
-                 if nonlinear else math.nan)
-        table = (transfer_baselines(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
-                                    gravity=g, nonlinear=nonlinear) if baselines else {})
-        return TransferResult(d, l, v, a, g, self.robust, grid, refinement, linear, swing, table)
+        return _assemble(spec, self.robust, grid, refinement, baselines, nonlinear)
+
+
+def _assemble(spec: TransferSpec, robust: bool, grid: Solution, refinement: Refinement | None,
+              baselines: bool, nonlinear: bool) -> TransferResult:
+    """The result of a grid solve and its refinement: residual sways, baselines."""
+    d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
+                     spec.max_acceleration, spec.gravity)
+    best = refinement.solution if refinement is not None and refinement.success else grid
+    profile = _profile(best)
+    linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
+    swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
+             if nonlinear else math.nan)
+    table = (transfer_baselines(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
+                                gravity=g, nonlinear=nonlinear) if baselines else {})
+    return TransferResult(d, l, v, a, g, robust, grid, refinement, linear, swing, table)
 
 
 def solve_transfer(
@@ -660,6 +667,8 @@ def solve_transfer(
 
 
 #: Finest grid the global-check retries of :func:`solve_transfer` go to.
+#: Wall time (s) after which no further retry starts.
+RETRY_SECONDS = 60.0
 MAX_RETRY_INTERVALS = 600
 
 
@@ -676,9 +685,24 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
     cache: dict[str, Any] = {}
     figures = check(move, result.final_time, cache=cache)
     result = dataclasses.replace(result, global_check=figures)
+    reference = cache["reference"]
+    if not figures["passed"] and result.grid.success and reference.converged \
+            and result.refinement is not None:
+        # the refinement missed arcs: refine the same grid solution on the independent
+        # solver's arcs (dips where the speed bound's multiplier asked for them)
+        seeded = refine(result.grid, reference.structure())
+        if seeded.success:
+            again = _assemble(spec, False, result.grid, seeded, baselines,
+                              kwargs["nonlinear"])
+            again_figures = check(move, again.final_time, cache=cache)
+            if again.success and again.final_time < result.final_time:
+                result = dataclasses.replace(again, global_check={
+                    **again_figures, "refined_on": "independent arcs"})
+                figures = again_figures
     n = intervals
+    start = time.perf_counter()
     while (not figures["passed"] and result.refinement is not None
-           and 2 * n <= MAX_RETRY_INTERVALS):
+           and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS):
         n *= 2
         again = TransferSolver(intervals=n, method=method, options=options).solve_spec(
             spec, baselines=baselines, **kwargs)
