@@ -180,11 +180,12 @@ class Solution:
     def input_profile(self) -> PiecewiseConstant | PiecewisePolynomial:
         """The optimised input as a piecewise-constant (or piecewise-polynomial) profile (on a
         stage where an input follows a law, its value at each interval start; use
-        :meth:`resimulate`)."""
+        :meth:`resimulate`). Durations IPOPT left a round-off below zero (a collapsed arc,
+        within its bound tolerance) count as 0."""
+        durations = np.maximum(self.interval_durations, 0.0)
         if self.input_points is not None and self.collocation_points is not None:
-            return PiecewisePolynomial(self.interval_durations, self.collocation_points,
-                                       self.input_points)
-        return PiecewiseConstant(self.interval_durations, self.inputs)
+            return PiecewisePolynomial(durations, self.collocation_points, self.input_points)
+        return PiecewiseConstant(durations, self.inputs)
 
     def _interval_profile(self, k: int) -> PiecewiseConstant | PiecewisePolynomial:
         h = [self.interval_durations[k]]

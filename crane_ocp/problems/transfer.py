@@ -45,6 +45,7 @@ from crane_ocp.baselines import (
 )
 from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
 from crane_ocp.errors import (
+    CraneOCPError,
     ValidityError,
     require_choice,
     require_in_range,
@@ -690,8 +691,11 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
             and result.refinement is not None:
         # the refinement missed arcs: refine the same grid solution on the independent
         # solver's arcs (dips where the speed bound's multiplier asked for them)
-        seeded = refine(result.grid, reference.structure())
-        if seeded.success:
+        try:
+            seeded: Refinement | None = refine(result.grid, reference.structure())
+        except CraneOCPError:
+            seeded = None
+        if seeded is not None and seeded.success:
             again = _assemble(spec, False, result.grid, seeded, baselines,
                               kwargs["nonlinear"])
             again_figures = check(move, again.final_time, cache=cache)
