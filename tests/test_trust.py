@@ -161,6 +161,7 @@ def test_certified_but_slow_transfer_now_returns_the_better_optimum(capsys):
     (["transfer", "--hoist-speed", "2"], "--hoist-speed"),
     (["transfer", "--hoist-accel", "2"], "--hoist-accel"),
     (["transfer", "--rope-limits", "5", "25"], "--rope-limits"),
+    (["transfer", "--hoist-to", "7", "--no-global-check"], "--no-global-check"),
     (["transfer", "--distance", "120", "--rope-length", "3", "--intervals", "20"],
      "intervals"),
 ])

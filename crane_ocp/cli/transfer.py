@@ -181,6 +181,10 @@ def run(args: argparse.Namespace) -> int:
     if method is not None and (args.model == "double-pendulum" or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
+    if args.no_global_check and (args.model == "double-pendulum" or args.hoist_to is not None):
+        raise InvalidParameterError("--no-global-check", "applies to the constant-rope "
+                                    "single-pendulum transfer (the only one checked globally)",
+                                    True)
     if args.model == "double-pendulum":
         args.intervals = 150 if args.intervals is None else args.intervals
         return double_pendulum.run(args)
