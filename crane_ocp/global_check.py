@@ -304,6 +304,8 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]]
     vanish. Returns durations, arcs, the scaled KKT residual and convergence."""
     scale = move.scales()
     for _ in range(8):
+        if not arcs:  # every arc vanished: nothing to polish
+            return np.zeros(0), arcs, math.inf, False, np.zeros(0)
         values = [a[0] for a in arcs]
         m = len(arcs)
         tau = ca.SX.sym("tau", m)
@@ -487,7 +489,10 @@ def _insert_dip(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.nd
             continue
         candidate = before + [(value, when - start, cruise), (brake, dip, False),
                               (push, dip, False), (value, rest, cruise)] + after
-        polished = _polish(move, candidate)
+        try:
+            polished = _polish(move, candidate)
+        except (np.linalg.LinAlgError, ValueError, RuntimeError):
+            continue  # a singular start: try the next size
         if polished[3] and float(np.sum(polished[0])) < float(np.sum(t)) - 1e-12 * move.period:
             return polished
     return None
