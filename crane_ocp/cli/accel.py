@@ -8,8 +8,19 @@ import math
 from typing import Any
 
 from crane_ocp.cli import drive
-from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
-from crane_ocp.problems.acceleration import MODES, AccelerationResult, solve_acceleration
+from crane_ocp.cli.main import (
+    add_method_arguments,
+    check_lines,
+    figure_path,
+    method_from,
+    outcome,
+)
+from crane_ocp.problems.acceleration import (
+    MODES,
+    AccelerationResult,
+    AccelerationSpec,
+    solve_acceleration,
+)
 from crane_ocp.transcription import SolverOptions
 
 
@@ -26,8 +37,13 @@ def register(subparsers: Any) -> None:
                         help="acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
-    parser.add_argument("--intervals", type=int, default=100, help="control intervals N")
+    parser.add_argument("--intervals", type=int,
+                        help="control intervals N (default: 100, more for a long acceleration "
+                        "against the pendulum period)")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--no-global-check", action="store_true",
+                        help="skip the independent global check (LP bisection on an exact grid "
+                        "and switching-time Newton, no IPOPT) of the refined optimum")
     add_method_arguments(parser)
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solve")
@@ -89,17 +105,23 @@ def report(result: AccelerationResult) -> str:
         angles = refined["arc_angles_rad"] if refined else grid["arc_angles_rad"]
         lines.append("  structure differs from the two-switch closed form; arc angles "
                      + ", ".join(f"{math.degrees(a):.3f}" for a in angles) + " deg")
+    lines.extend(check_lines(data))
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     if drive.requested(args):
         return drive.run(args, "accel", report)
+    intervals = args.intervals
+    if intervals is None:
+        intervals = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
+                                     args.mode, args.gravity).sized_intervals()
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
-        intervals=args.intervals, refine_structure=not args.no_refine,
+        intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
+        global_check=not (args.no_global_check or args.no_refine),
     )
     if args.json:
         print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2))

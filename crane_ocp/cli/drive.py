@@ -221,6 +221,8 @@ def run(args: argparse.Namespace, kind: str,
     jerk_free_report : callable, optional
         The command's own text report of a jerk-free result.
     """
+    if args.intervals is None:  # the grid the drive-ready problems were tuned on
+        args.intervals = 150 if kind == "transfer" else 100
     _validate(args, kind)
     options = SolverOptions(max_iterations=args.max_iterations)
     tau = args.drive_time_constant

@@ -9,14 +9,20 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive
-from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome
+from crane_ocp.cli.main import (
+    add_method_arguments,
+    check_lines,
+    figure_path,
+    method_from,
+    outcome,
+)
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
     hoisting_acceleration,
 )
-from crane_ocp.problems.transfer import TransferResult, solve_transfer
+from crane_ocp.problems.transfer import TransferResult, TransferSpec, solve_transfer
 from crane_ocp.transcription import SolverOptions
 
 
@@ -37,17 +43,23 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--max-accel", type=float, default=1.0,
                         help="trolley acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
-    parser.add_argument("--intervals", type=int, default=150, help="control intervals N")
+    parser.add_argument("--intervals", type=int,
+                        help="control intervals N (default: 150, more for a move that is long "
+                        "against the pendulum period)")
     parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--no-global-check", action="store_true",
+                        help="skip the independent global check (LP bisection on an exact grid "
+                        "and switching-time Newton, no IPOPT) of the refined optimum")
     add_method_arguments(parser)
     parser.add_argument("--max-iterations", type=int, default=3000,
                         help="IPOPT iteration limit of the grid solves")
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
                         help="final rope length (m): hoist during the move")
-    parser.add_argument("--hoist-speed", type=float, default=1.0,
-                        help="hoist speed limit |l'| (m/s)")
-    parser.add_argument("--hoist-accel", type=float, default=0.5,
-                        help="hoist acceleration limit |l''| (m/s^2)")
+    parser.add_argument("--hoist-speed", type=float,
+                        help="hoist speed limit |l'| (m/s; with --hoist-to, default 1)")
+    parser.add_argument("--hoist-accel", type=float,
+                        help="hoist acceleration limit |l''| (m/s^2; with --hoist-to, "
+                        "default 0.5)")
     parser.add_argument("--rope-limits", type=float, nargs=2, metavar=("SHORTEST", "LONGEST"),
                         help="admissible rope lengths while hoisting (m); default the two "
                         "lengths")
@@ -92,6 +104,7 @@ def report(result: TransferResult) -> str:
                  f"{grid['iterations']} iterations, {grid['solve_time_s'] * 1e3:.0f} ms)")
     lines.append(f"  residual sway: linear {data['residual_sway_deg']:.2e} deg, nonlinear "
                  f"pendulum {data['residual_sway_nonlinear_deg']:.3g} deg")
+    lines.extend(check_lines(data))
     lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'sway lin.':>11} "
                  f"{'sway nonlin.':>13}")
     for name, row in data["baselines"].items():
@@ -165,56 +178,78 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.hoist_to is None:
+        for flag, value in (("--hoist-speed", args.hoist_speed),
+                            ("--hoist-accel", args.hoist_accel),
+                            ("--rope-limits", args.rope_limits)):
+            if value is not None:
+                raise InvalidParameterError(flag, "applies to hoisting transfers only (give "
+                                            "--hoist-to)", value)
+    else:
+        args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
+        args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
     if drive.requested(args):
         return drive.run(args, "transfer", report)
     method = method_from(args)
     if method is not None and (args.model == "double-pendulum" or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
+    if args.no_global_check and (args.model == "double-pendulum" or args.hoist_to is not None):
+        raise InvalidParameterError("--no-global-check", "applies to the constant-rope "
+                                    "single-pendulum transfer (the only one checked globally)",
+                                    True)
     if args.model == "double-pendulum":
+        args.intervals = 150 if args.intervals is None else args.intervals
         return double_pendulum.run(args)
     if args.export is not None:
         raise InvalidParameterError("--export", "applies to --model double-pendulum or "
                                     "with --sample-time (PLC setpoints)", args.export)
+    result: TransferResult | HoistingTransferResult
     if args.hoist_to is not None:
         if args.robust is not None:
             raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "
                                         "with --hoist-to", args.robust)
-        result = solve_hoisting_transfer(
+        hoisting = solve_hoisting_transfer(
             distance=args.distance, initial_rope_length=args.rope_length,
             final_rope_length=args.hoist_to, max_speed=args.max_speed,
             max_acceleration=args.max_accel, max_hoist_speed=args.hoist_speed,
             max_hoist_acceleration=args.hoist_accel,
             rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
-            gravity=args.gravity, intervals=args.intervals,
+            gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
             options=SolverOptions(max_iterations=args.max_iterations),
         )
         acceleration = None
-        if result.success and args.max_speed / args.max_accel < abs(
+        if hoisting.success and args.max_speed / args.max_accel < abs(
                 args.hoist_to - args.rope_length) / args.hoist_speed:
             acceleration = hoisting_acceleration(
                 initial_rope_length=args.rope_length, final_rope_length=args.hoist_to,
                 hoist_speed=args.hoist_speed, max_speed=args.max_speed,
                 max_acceleration=args.max_accel, gravity=args.gravity)
         if args.json:
-            data = result.as_dict()
+            data = hoisting.as_dict()
             data["acceleration_while_hoisting"] = (acceleration.as_dict() if acceleration
                                                    else None)
             print(json.dumps(data, indent=2, default=_json_default))
         else:
-            print(report_hoisting(result, acceleration))
+            print(report_hoisting(hoisting, acceleration))
         if args.plot:
             from crane_ocp.plots.transfer import plot_hoisting_transfer
 
-            plot_hoisting_transfer(result, path=args.plot)
+            plot_hoisting_transfer(hoisting, path=args.plot)
             if not args.json:
                 print(f"figure written to {args.plot}")
+        result = hoisting
     else:
+        intervals = args.intervals
+        if intervals is None:
+            intervals = TransferSpec(args.distance, args.rope_length, args.max_speed,
+                                     args.max_accel, args.gravity).sized_intervals()
         result = solve_transfer(
             distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
-            max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,
+            max_acceleration=args.max_accel, gravity=args.gravity, intervals=intervals,
             refine_structure=not args.no_refine, robust=args.robust, method=method,
             options=SolverOptions(max_iterations=args.max_iterations),
+            global_check=not (args.no_global_check or args.no_refine),
         )
         if args.json:
             print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2,
@@ -233,7 +268,8 @@ def run(args: argparse.Namespace) -> int:
                 written.append(str(sensitivity))
             if not args.json:
                 print("figure written to " + ", ".join(written))
-    variants = [result] + ([result.robust_variant] if result.robust_variant else [])
+    robust_variant = getattr(result, "robust_variant", None)
+    variants = [result] + ([robust_variant] if robust_variant is not None else [])
     failed = next((r for r in variants if not r.success), None)
     return outcome("transfer", failed is None, failed.status if failed else result.status,
                    all(r.certified is not False for r in variants))

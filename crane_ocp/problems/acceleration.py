@@ -11,22 +11,24 @@ structure and compares.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
 from crane_ocp.errors import (
     InvalidParameterError,
     ValidityError,
     require_choice,
     require_integer,
-    require_positive,
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
 from crane_ocp.problems import _models
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
@@ -88,12 +90,17 @@ class AccelerationSpec:
     def __post_init__(self) -> None:
         require_choice("mode", self.mode, MODES)
         for name in ("rope_length", "max_speed", "max_acceleration", "gravity"):
-            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, require_magnitude(name, getattr(self, name)))
 
     @property
     def omega(self) -> float:
         """``sqrt(g / l)`` (rad/s)."""
         return math.sqrt(self.gravity / self.rope_length)
+
+    def sized_intervals(self, default: int = 100) -> int:
+        """N for this case when none is given (:func:`~crane_ocp.problem.sized_intervals`)."""
+        return sized_intervals(self.max_speed / self.max_acceleration,
+                               2.0 * math.pi / self.omega, default)
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the pendulum over ``vmax / a_max`` (a lower bound
@@ -311,6 +318,9 @@ class AccelerationResult(Result):
     refined : NumericSwitching or None
     analytic_reason : str or None
         Why the closed form does not apply (``None`` when ``analytic`` is given).
+    global_check : dict or None
+        The independent global check (:func:`crane_ocp.global_check.global_check`), when it
+        ran; a failed one makes the result not certified.
     """
 
     mode: str
@@ -324,6 +334,7 @@ class AccelerationResult(Result):
     grid_solution: Solution
     refinement: Refinement | None
     refined: NumericSwitching | None
+    global_check: dict[str, Any] | None = None
 
     def _solves(self) -> tuple[Solution, ...]:
         if self.refinement is None:
@@ -332,6 +343,25 @@ class AccelerationResult(Result):
 
     def _refinement(self) -> Refinement | None:
         return self.refinement
+
+    def independent_check(self) -> MoveCheck:
+        """The reported acceleration (refined when solved, else grid) re-simulated
+        independently (exact linear pendulum, numpy): speed vmax without sway at the end,
+        the input bounds of the mode and ``0 <= speed <= vmax``; speeds scaled by vmax,
+        angles by ``a_max / g``, positions by vmax times a period."""
+        cached = self.__dict__.get("_move_check")
+        if cached is None:
+            refined = self.refinement is not None and self.refinement.success
+            solution = self.refinement.solution if refined else self.grid_solution  # type: ignore
+            a, v = self.max_acceleration, self.max_speed
+            cached = check_linear_move(
+                solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
+                gravity=self.gravity, max_acceleration=a,
+                input_bounds=(-a if self.mode == "bang-bang" else 0.0, a),
+                target=(None, v, 0.0, 0.0), max_speed=v,
+                length_scale=v * 2.0 * math.pi / self.omega)
+            object.__setattr__(self, "_move_check", cached)
+        return cached
 
     @property
     def spec(self) -> AccelerationSpec:
@@ -524,6 +554,7 @@ def solve_acceleration(
     refine_structure: bool = True,
     method: Method | None = None,
     options: SolverOptions | None = None,
+    global_check: bool = False,
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
 
@@ -541,6 +572,10 @@ def solve_acceleration(
         See :class:`AccelerationSolver`.
     options : SolverOptions, optional
         IPOPT options.
+    global_check : bool
+        Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
+        (no IPOPT); while the refined optimum is slower, solve again on doubled grids (up to
+        :data:`MAX_RETRY_INTERVALS`), else return it not certified.
 
     Returns
     -------
@@ -549,4 +584,43 @@ def solve_acceleration(
     spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
     spec.require_resolution(intervals)  # every rule before anything is built
     solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
-    return solver.solve_spec(spec, refine_structure=refine_structure)
+    result = solver.solve_spec(spec, refine_structure=refine_structure)
+    if not global_check:
+        return result
+    from crane_ocp.global_check import LinearMove
+    from crane_ocp.global_check import global_check as check
+
+    move = LinearMove.acceleration(spec.rope_length, spec.max_speed, spec.max_acceleration,
+                                   spec.mode, spec.gravity)
+    cache: dict[str, Any] = {}
+    figures = check(move, _reported_time(result), cache=cache)
+    result = dataclasses.replace(result, global_check=figures)
+    n = intervals
+    start = time.perf_counter()
+    while not figures["passed"] and result.refinement is not None \
+            and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS:
+        n *= 2
+        again = AccelerationSolver(mode=mode, intervals=n, method=method,
+                                   options=options).solve_spec(spec,
+                                                               refine_structure=True)
+        if not again.success:
+            continue
+        again_figures = check(move, _reported_time(again), cache=cache)
+        again = dataclasses.replace(again, global_check={**again_figures,
+                                                         "retried_intervals": n})
+        if _reported_time(again) < _reported_time(result) or not result.success:
+            result, figures = again, again_figures
+    return result
+
+
+#: Finest grid the global-check retries of :func:`solve_acceleration` go to.
+#: Wall time (s) after which no further retry starts.
+RETRY_SECONDS = 60.0
+MAX_RETRY_INTERVALS = 800
+
+
+def _reported_time(result: AccelerationResult) -> float:
+    """The refined time when the refinement solved, else the grid's (s)."""
+    if result.refinement is not None and result.refinement.success:
+        return result.refinement.solution.final_time
+    return result.grid_solution.final_time

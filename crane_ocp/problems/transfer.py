@@ -25,7 +25,9 @@ are deprecated aliases.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -41,7 +43,9 @@ from crane_ocp.baselines import (
     sensitivity_curve,
     transfer_baselines,
 )
+from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
 from crane_ocp.errors import (
+    CraneOCPError,
     ValidityError,
     require_choice,
     require_in_range,
@@ -49,7 +53,7 @@ from crane_ocp.errors import (
     require_positive,
 )
 from crane_ocp.models import GRAVITY, Model
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
 from crane_ocp.problems import _models
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
 from crane_ocp.results import RefinedResult, certificate_dict
@@ -138,7 +142,7 @@ class TransferSpec:
 
     def __post_init__(self) -> None:
         for name in ("distance", "rope_length", "max_speed", "max_acceleration", "gravity"):
-            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, require_magnitude(name, getattr(self, name)))
 
     @property
     def period(self) -> float:
@@ -153,6 +157,10 @@ class TransferSpec:
     def time_guess(self) -> float:
         """A feasible-looking duration (s): the unshaped move plus half a period."""
         return self.shortest_time + 0.5 * self.period
+
+    def sized_intervals(self, default: int = 150) -> int:
+        """N for this move when none is given (:func:`~crane_ocp.problem.sized_intervals`)."""
+        return sized_intervals(self.shortest_time, self.period, default)
 
     def require_resolution(self, intervals: int) -> int:
         """Check that ``intervals`` resolve the pendulum over this move (see
@@ -291,6 +299,10 @@ class TransferResult(RefinedResult):
         The robust optimum, when requested.
     rope_length_error : float or None
         Relative rope-length error for the worst-case sway of :meth:`as_dict`.
+    global_check : mapping or None
+        The independent global check (:func:`crane_ocp.global_check.global_check`, LP
+        bisection and switching-time Newton, no IPOPT), when it ran; a failed one makes the
+        result not certified.
     """
 
     distance: float
@@ -306,11 +318,30 @@ class TransferResult(RefinedResult):
     baselines: Mapping[str, Baseline | ValidityError] = field(default_factory=dict, repr=False)
     robust_variant: TransferResult | None = field(default=None, repr=False)
     rope_length_error: float | None = None
+    global_check: Mapping[str, Any] | None = field(default=None, repr=False)
 
     @property
     def final_time(self) -> float:
         """Duration of the optimal move (s)."""
         return self.solution.final_time
+
+    def independent_check(self) -> MoveCheck:
+        """The reported move re-simulated independently (exact linear pendulum, numpy):
+        rest at ``distance`` without sway, ``|u| <= a_max``, ``|speed| <= vmax``; positions
+        scaled by the move length, speeds by vmax, angles by ``a_max / g``."""
+        cached = self.__dict__.get("_move_check")
+        if cached is None:
+            solution = self.solution
+            cached = check_linear_move(
+                solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
+                gravity=self.gravity, max_acceleration=self.max_acceleration,
+                input_bounds=(-self.max_acceleration, self.max_acceleration),
+                target=(self.distance, 0.0, 0.0, 0.0), max_speed=self.max_speed)
+            object.__setattr__(self, "_move_check", cached)
+        return cached
+
+    def _nonlinear_residual(self) -> float | None:
+        return self.residual_sway_nonlinear
 
     @property
     def structure(self) -> Structure | None:
@@ -598,18 +629,24 @@ class TransferSolver:
         nonlinear : bool
             Measure residual sway on the nonlinear pendulum too (CVODES).
         """
-        d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
-                         spec.max_acceleration, spec.gravity)
         grid = self._solve_grid(spec, warm_start)
         refinement = refine(grid) if refine_structure and grid.success else None
-        best = refinement.solution if refinement is not None and refinement.success else grid
-        profile = _profile(best)
-        linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
-        swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
-                 if nonlinear else math.nan)
-        table = (transfer_baselines(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
-                                    gravity=g, nonlinear=nonlinear) if baselines else {})
-        return TransferResult(d, l, v, a, g, self.robust, grid, refinement, linear, swing, table)
+        return _assemble(spec, self.robust, grid, refinement, baselines, nonlinear)
+
+
+def _assemble(spec: TransferSpec, robust: bool, grid: Solution, refinement: Refinement | None,
+              baselines: bool, nonlinear: bool) -> TransferResult:
+    """The result of a grid solve and its refinement: residual sways, baselines."""
+    d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
+                     spec.max_acceleration, spec.gravity)
+    best = refinement.solution if refinement is not None and refinement.success else grid
+    profile = _profile(best)
+    linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
+    swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
+             if nonlinear else math.nan)
+    table = (transfer_baselines(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
+                                gravity=g, nonlinear=nonlinear) if baselines else {})
+    return TransferResult(d, l, v, a, g, robust, grid, refinement, linear, swing, table)
 
 
 def solve_transfer(
@@ -626,6 +663,7 @@ def solve_transfer(
     nonlinear: bool = True,
     method: Method | None = None,
     options: SolverOptions | None = None,
+    global_check: bool = False,
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
 
@@ -648,6 +686,12 @@ def solve_transfer(
         propagation); the refinement always propagates exactly.
     options : SolverOptions, optional
         IPOPT options of the grid solves.
+    global_check : bool
+        Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
+        (no IPOPT). When the refined optimum is slower than the independent one, the
+        structure was incomplete: the grid is doubled (up to
+        :data:`MAX_RETRY_INTERVALS`) and the move solved and refined again, until the
+        check passes; else the result is returned not certified.
     """
     # the move's own rules (numbers, grid resolution), before anything is built
     spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
@@ -656,6 +700,9 @@ def solve_transfer(
     kwargs = {"refine_structure": refine_structure, "nonlinear": nonlinear}
     result = TransferSolver(intervals=intervals, method=method, options=options).solve_spec(
         spec, baselines=baselines, **kwargs)
+    if global_check:
+        result = _globally_checked(result, spec, intervals, method, options, baselines,
+                                   kwargs)
     if error is None:
         return result
     variant = TransferSolver(intervals=intervals, robust=True, method=method,
@@ -665,6 +712,58 @@ def solve_transfer(
                           result.max_acceleration, result.gravity, False, result.grid,
                           result.refinement, result.residual_sway,
                           result.residual_sway_nonlinear, result.baselines, variant, error)
+
+
+#: Finest grid the global-check retries of :func:`solve_transfer` go to.
+#: Wall time (s) after which no further retry starts.
+RETRY_SECONDS = 60.0
+MAX_RETRY_INTERVALS = 600
+
+
+def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int,
+                      method: Method | None, options: SolverOptions | None, baselines: bool,
+                      kwargs: dict[str, Any]) -> TransferResult:
+    """``result`` with its global check; solved again on doubled grids while the refined
+    optimum is slower than the independent one."""
+    from crane_ocp.global_check import LinearMove
+    from crane_ocp.global_check import global_check as check
+
+    move = LinearMove.transfer(spec.distance, spec.rope_length, spec.max_speed,
+                               spec.max_acceleration, spec.gravity)
+    cache: dict[str, Any] = {}
+    figures = check(move, result.final_time, cache=cache)
+    result = dataclasses.replace(result, global_check=figures)
+    reference = cache["reference"]
+    if not figures["passed"] and result.grid.success and reference.converged \
+            and result.refinement is not None:
+        # the refinement missed arcs: refine the same grid solution on the independent
+        # solver's arcs (dips where the speed bound's multiplier asked for them)
+        try:
+            seeded: Refinement | None = refine(result.grid, reference.structure())
+        except CraneOCPError:
+            seeded = None
+        if seeded is not None and seeded.success:
+            again = _assemble(spec, False, result.grid, seeded, baselines,
+                              kwargs["nonlinear"])
+            again_figures = check(move, again.final_time, cache=cache)
+            if again.success and again.final_time < result.final_time:
+                result = dataclasses.replace(again, global_check={
+                    **again_figures, "refined_on": "independent arcs"})
+                figures = again_figures
+    n = intervals
+    start = time.perf_counter()
+    while (not figures["passed"] and result.refinement is not None
+           and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS):
+        n *= 2
+        again = TransferSolver(intervals=n, method=method, options=options).solve_spec(
+            spec, baselines=baselines, **kwargs)
+        if not again.success:
+            continue
+        again_figures = check(move, again.final_time, cache=cache)
+        again = dataclasses.replace(again, global_check={**again_figures, "retried_intervals": n})
+        if again.final_time < result.final_time or not result.success:
+            result, figures = again, again_figures
+    return result
 
 
 # ------------------------------------------------- deprecated aliases of the hoisting names
