@@ -51,7 +51,19 @@ TOLERANCE = 1e-6
 
 def require_magnitude(name: str, value: Any) -> float:
     """``value`` as a float, or :class:`InvalidParameterError` unless it is > 0 and within
-    the physical range :data:`MAGNITUDES` of ``name``."""
+    the physical range :data:`MAGNITUDES` of ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, a key of :data:`MAGNITUDES` (named in the error).
+    value : float
+        Its value in the unit of :data:`MAGNITUDES`.
+
+    Returns
+    -------
+    float
+    """
     number = require_positive(name, value)
     lower, upper, unit = MAGNITUDES[name]
     if not lower <= number <= upper:
@@ -123,7 +135,9 @@ class MoveCheck:
     tolerance : float
         Largest accepted scaled error.
     max_sway_rad : float
-        Largest |sway angle| over the move (rad), dense.
+        Largest ``|sway angle|`` over the move (rad), dense.
+    notes : tuple of str
+        Remarks on the check for people.
     """
 
     errors: dict[str, float]

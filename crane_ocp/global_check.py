@@ -62,14 +62,44 @@ class LinearMove:
     @classmethod
     def transfer(cls, distance: float, rope_length: float, max_speed: float,
                  max_acceleration: float, gravity: float = 9.81) -> LinearMove:
-        """Rest at 0 to rest at ``distance`` without sway, ``|u| <= a``, ``|v| <= vmax``."""
+        """Rest at 0 to rest at ``distance`` without sway, ``|u| <= a``, ``|v| <= vmax``.
+
+        Parameters
+        ----------
+        distance, rope_length : float
+            Move length D and rope length l (m).
+        max_speed, max_acceleration : float
+            vmax (m/s) and a_max (m/s^2).
+        gravity : float
+            g (m/s^2).
+
+        Returns
+        -------
+        LinearMove
+        """
         return cls(rope_length, gravity, (-max_acceleration, max_acceleration),
                    (-max_speed, max_speed), (distance, 0.0, 0.0, 0.0))
 
     @classmethod
     def acceleration(cls, rope_length: float, max_speed: float, max_acceleration: float,
                      mode: str = "bang-bang", gravity: float = 9.81) -> LinearMove:
-        """Hong's problem: from rest to ``vmax`` without sway, ``0 <= v <= vmax``."""
+        """Hong's problem: from rest to ``vmax`` without sway, ``0 <= v <= vmax``.
+
+        Parameters
+        ----------
+        rope_length : float
+            l (m).
+        max_speed, max_acceleration : float
+            vmax (m/s) and a_max (m/s^2).
+        mode : {"bang-bang", "bang-off-bang"}
+            ``-a_max <= u`` (bang-bang) or ``0 <= u`` (bang-off-bang).
+        gravity : float
+            g (m/s^2).
+
+        Returns
+        -------
+        LinearMove
+        """
         lower = -max_acceleration if mode == "bang-bang" else 0.0
         return cls(rope_length, gravity, (lower, max_acceleration), (0.0, max_speed),
                    (None, max_speed, 0.0, 0.0))
@@ -198,6 +228,14 @@ def grid_minimum_time(move: LinearMove, n: int, relative_tolerance: float = 1e-1
                       ) -> tuple[float, np.ndarray, np.ndarray]:
     """The smallest ``T`` (s) at which an ``n``-interval grid reaches the target (bisection
     on LP feasibility), with the inputs (m/s^2) and node states of that grid solution.
+
+    Parameters
+    ----------
+    move : LinearMove
+    n : int
+        Intervals of the uniform grid.
+    relative_tolerance : float
+        Bisection stops when the bracket is this small relative to T.
 
     Returns
     -------
@@ -545,7 +583,17 @@ class IndependentOptimum:
 
     def structure(self, input_name: str = "acceleration", state_name: str = "speed") -> Any:
         """The polished arcs as a :class:`~crane_ocp.structure.Structure` (cruise arcs hold
-        the speed on its bound), e.g. to seed a refinement; ``None`` unless converged."""
+        the speed on its bound), e.g. to seed a refinement; ``None`` unless converged.
+
+        Parameters
+        ----------
+        input_name, state_name : str
+            The model's acceleration input and speed state.
+
+        Returns
+        -------
+        Structure or None
+        """
         from crane_ocp.structure import Arc, Structure
 
         if not self.converged:

@@ -168,6 +168,8 @@ class SweepRow:
         Coast angle of eqs. (22)-(24) and of the refined bang-off-bang optimum (rad).
     accel_success : bool
         Whether every acceleration optimum of the case was solved.
+    accel_certified : bool
+        Whether every refined acceleration optimum of the case passed its certificate.
     transfer_optimum_s : float
         Time of the time-optimal transfer (s).
     transfer_sequence : str

@@ -98,7 +98,17 @@ class AccelerationSpec:
         return math.sqrt(self.gravity / self.rope_length)
 
     def sized_intervals(self, default: int = 100) -> int:
-        """N for this case when none is given (:func:`~crane_ocp.problem.sized_intervals`)."""
+        """N for this case when none is given (:func:`~crane_ocp.problem.sized_intervals`).
+
+        Parameters
+        ----------
+        default : int
+            N when the resolution rule asks for fewer.
+
+        Returns
+        -------
+        int
+        """
         return sized_intervals(self.max_speed / self.max_acceleration,
                                2.0 * math.pi / self.omega, default)
 

@@ -159,7 +159,17 @@ class TransferSpec:
         return self.shortest_time + 0.5 * self.period
 
     def sized_intervals(self, default: int = 150) -> int:
-        """N for this move when none is given (:func:`~crane_ocp.problem.sized_intervals`)."""
+        """N for this move when none is given (:func:`~crane_ocp.problem.sized_intervals`).
+
+        Parameters
+        ----------
+        default : int
+            N when the resolution rule asks for fewer.
+
+        Returns
+        -------
+        int
+        """
         return sized_intervals(self.shortest_time, self.period, default)
 
     def require_resolution(self, intervals: int) -> int:
