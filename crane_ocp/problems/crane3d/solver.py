@@ -47,6 +47,13 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- solver
+#: Time stretches of the unconstrained optimum tried as starts of the Lyapunov-consistent
+#: variant beside the default guess (that variant brakes every axis against its speed, so it
+#: is slower than the unconstrained move, and IPOPT finds different local optima from
+#: different starts).
+CONSISTENT_STRETCHES = (1.1, 1.2)
+
+
 class Crane3DSolver:
     """Builds the transfer NLPs once per structure and solves, checks and compares variants.
 
@@ -259,11 +266,21 @@ class Crane3DSolver:
         for name in chosen:
             require_choice("variants", name, VARIANTS)
         firsts = {"unconstrained": self.minimum_time(spec, "unconstrained")}
+        free = firsts["unconstrained"] if firsts["unconstrained"].success else None
         for name in chosen[1:]:
-            guess = firsts["unconstrained"] if name == "lyapunov-braking" else None
-            if guess is not None and not guess.success:
-                guess = None
-            firsts[name] = self.minimum_time(spec, name, initial_guess=guess)
+            if name == "lyapunov-braking":
+                firsts[name] = self.minimum_time(spec, name, initial_guess=free)
+                continue
+            # The consistent variant has local optima: start from the default guess and from
+            # the unconstrained optimum stretched in time, keep the fastest success.
+            starts: list[Guess | None] = [None]
+            if free is not None:
+                starts += [Guess(durations=np.asarray(free.stage_durations) * stretch,
+                                 states=free.states, inputs=free.inputs)
+                           for stretch in CONSISTENT_STRETCHES]
+            tries = [self.minimum_time(spec, name, initial_guess=g) for g in starts]
+            solved = [t for t in tries if t.success]
+            firsts[name] = min(solved, key=lambda t: t.final_time) if solved else tries[0]
         resolved = None
         for name in chosen[1:]:
             faster = firsts[name].final_time < firsts["unconstrained"].final_time
