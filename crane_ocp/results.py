@@ -31,7 +31,7 @@ from crane_ocp.checks import MoveCheck, model_validity
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
 
-__all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict"]
+__all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict"]
 
 
 class Status(enum.Enum):
@@ -101,6 +101,25 @@ class ResultStatus(str):
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes
         return (ResultStatus, (str(self), self.code))
+
+
+def solve_dict(solution: Solution) -> dict[str, Any]:
+    """Final time, intervals, iterations, times, IPOPT status and method of one solve.
+
+    Parameters
+    ----------
+    solution : Solution
+
+    Returns
+    -------
+    dict
+        ``final_time_s``, ``intervals``, ``iterations``, ``solve_time_s``,
+        ``build_time_s``, ``status`` and ``method``.
+    """
+    return {"final_time_s": solution.final_time, "intervals": solution.inputs.shape[1],
+            "iterations": solution.iterations, "solve_time_s": solution.solve_time,
+            "build_time_s": solution.build_time, "status": solution.status.status,
+            "method": solution.method}
 
 
 def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:

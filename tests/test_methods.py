@@ -413,8 +413,9 @@ def test_assembled_jacobian_and_hessian_equal_whole_nlp_ad(name):
                             parameters=[("k", "1/s^2", "stiffness", 2.0)])
     x, u, t = model.x, model.u, model.t
     exact = name == "ms-exact"
-    cost = MinimumTime() + 0.5 * Mayer(x[0] ** 2) + (
-        0 * MinimumTime() if exact else 0.3 * Lagrange(u[0] ** 2 + x[1] ** 2 * t))
+    cost = MinimumTime() + 0.5 * Mayer(x[0] ** 2)
+    if not exact:  # exact propagation integrates no running cost
+        cost = cost + 0.3 * Lagrange(u[0] ** 2 + x[1] ** 2 * t)
     limit = PathConstraint(x[1] ** 2 - 1.0 - 0.1 * t, upper=0.0)
     stage = co.Stage(FreeTime(1.0), 4, input_bounds={"f": (-2, 2)}, path_constraints=(limit,))
     problem = co.Problem(model, [stage, stage.with_(intervals=3)],

@@ -52,7 +52,7 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
-from crane_ocp.results import RefinedResult, Status, certificate_dict
+from crane_ocp.results import RefinedResult, Status, certificate_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import (
@@ -474,12 +474,6 @@ def jerk_baselines(spec: JerkSpec) -> dict[str, JerkBaseline]:
 
 
 # ---------------------------------------------------------------------------- result
-def _solve_dict(solution: Solution) -> dict[str, Any]:
-    return {"final_time_s": solution.final_time, "intervals": solution.inputs.shape[1],
-            "iterations": solution.iterations, "solve_time_s": solution.solve_time,
-            "build_time_s": solution.build_time, "status": solution.status.status,
-            "method": solution.method}
-
 
 @dataclass(frozen=True)
 class JerkLimitedResult(RefinedResult):
@@ -629,9 +623,9 @@ class JerkLimitedResult(RefinedResult):
             "terminal_error": self.terminal_error,
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
-            "grid": _solve_dict(self.grid),
+            "grid": solve_dict(self.grid),
             "refined": None if refinement is None else {
-                **_solve_dict(refinement.solution),
+                **solve_dict(refinement.solution),
                 "certificate": certificate_dict(refinement),
             },
             "baselines": {name: item.as_dict(optimum) for name, item in self.baselines.items()},

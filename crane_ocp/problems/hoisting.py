@@ -33,11 +33,10 @@ from crane_ocp.problems.transfer import (
     TransferSolver,
     _period,
     _profile,
-    _solve_dict,
     _time_guess,
     _unshaped_time,
 )
-from crane_ocp.results import RefinedResult, certificate_dict
+from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, refine
@@ -343,7 +342,7 @@ class HoistingTransferResult(RefinedResult):
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "terminal_error": self.terminal_error,
-            "grid": _solve_dict(self.grid),
+            "grid": solve_dict(self.grid),
             "refined": None if self.refinement is None else {
                 "final_time_s": self.refinement.final_time,
                 "status": self.refinement.solution.status.status,

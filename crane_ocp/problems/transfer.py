@@ -56,7 +56,7 @@ from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
 from crane_ocp.problems import _models
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
-from crane_ocp.results import RefinedResult, certificate_dict
+from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import (
     PiecewiseConstant,
     Trajectory,
@@ -277,13 +277,6 @@ def _profile(solution: Solution, rows: int = 1) -> PiecewiseConstant:
     return merge_arcs(profile, tolerance=1e-9)
 
 
-def _solve_dict(solution: Solution) -> dict[str, Any]:
-    """Final time, intervals, iterations, times and IPOPT status of one solve."""
-    return {"final_time_s": solution.final_time, "intervals": solution.inputs.shape[1],
-            "iterations": solution.iterations, "solve_time_s": solution.solve_time,
-            "build_time_s": solution.build_time, "status": solution.status.status,
-            "method": solution.method}
-
 
 @dataclass(frozen=True)
 class TransferResult(RefinedResult):
@@ -471,7 +464,7 @@ class TransferResult(RefinedResult):
             "sequence": self.sequence,
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
-            "grid": _solve_dict(self.grid),
+            "grid": solve_dict(self.grid),
             "refined": None if self.refinement is None else {
                 "final_time_s": self.refinement.final_time,
                 "iterations": self.refinement.solution.iterations,
