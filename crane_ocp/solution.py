@@ -114,6 +114,10 @@ class Solution:
         Those interpolation points (normalised time in each interval).
     method : str
         Name of the transcription method that produced the solution.
+    state_multipliers : numpy.ndarray or None, shape (nx, n_nodes)
+        Multipliers of the state bounds at the nodes (> 0 on an upper bound, < 0 on a lower
+        bound; on a state held at a value, the sign says which side holds it): the costate
+        jumps by them across a node, ``lambda_(k-1) = Phi_k^T lambda_k + mu_k``.
     """
 
     problem: Problem
@@ -131,11 +135,12 @@ class Solution:
     input_points: np.ndarray | None = None
     collocation_points: tuple[float, ...] | None = None
     method: str = "multiple-shooting"
+    state_multipliers: np.ndarray | None = None
     _raw: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         for name in ("states", "inputs", "costates", "input_multipliers", "parameters",
-                     "input_points"):
+                     "input_points", "state_multipliers"):
             value = getattr(self, name)
             if value is None:
                 continue

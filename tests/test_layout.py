@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1] / "crane_ocp"
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
     ("models", "integrators", "patterns", "simulate"),
-    ("problem", "transcription", "solution", "structure", "lyapunov"),
+    ("problem", "transcription", "solution", "adjoint", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results", "export", "checks",
      "global_check"),
     ("plots",),

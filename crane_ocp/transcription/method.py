@@ -821,6 +821,7 @@ class TranscribedProblem:
             input_points=points,
             collocation_points=method.input_points(),
             method=method.name,
+            state_multipliers=self._block("states", lam_x),
             _raw={"x": w, "lam_x": lam_x, "lam_g": lam_g, "structure": self._structure},
         )
 
