@@ -47,7 +47,7 @@ from crane_ocp.transcription import (
 )
 
 __all__ = ["Arc", "Structure", "Certificate", "Refinement", "detect_structure", "refine",
-           "certify"]
+           "certify", "repaired_structure"]
 
 UPPER, LOWER, INTERIOR, FIXED = "upper", "lower", "interior", "fixed"
 #: Level of an input held by a path constraint: ``"path:<constraint index>:<upper|lower>"``.
@@ -971,6 +971,7 @@ def refine(
     options: SolverOptions | None = None,
     boundary_arcs: bool = True,
     boundary_tolerance: float = 1e-6,
+    repairs: int | None = None,
 ) -> Refinement:
     """Re-solve with one stage per detected arc and free arc durations; certify the result.
 
@@ -1002,6 +1003,10 @@ def refine(
     boundary_tolerance : float
         Relative distance to a state bound within which it counts as met (see
         ``boundary_arcs``).
+    repairs : int, optional
+        While the certificate fails, up to this many rounds (default :data:`MAX_REPAIRS`)
+        insert the arcs the minimum principle asks for (:func:`repaired_structure`) and solve
+        again; a round is kept when it is certified or faster. 0 returns the first solve.
 
     Returns
     -------
@@ -1044,7 +1049,158 @@ def refine(
                               <= result.solution.objective + 1e-12 * max(
                                   1.0, abs(result.solution.objective))):
             result = other
+    for _ in range(MAX_REPAIRS if repairs is None else repairs):
+        if not result.success or result.certified:
+            break
+        repaired = repaired_structure(result)
+        if repaired is None:
+            break
+        other = _refine_once(solution, repaired, intervals_per_arc, method, options)
+        better = other.solution.objective < result.solution.objective - 1e-12 * max(
+            1.0, abs(result.solution.objective))
+        if not (other.success and (other.certified or better)):
+            break
+        result = other
     return result
+
+
+#: Rounds of :func:`repaired_structure` and re-solution that :func:`refine` tries while the
+#: certificate fails.
+MAX_REPAIRS = 3
+
+
+def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Structure | None:
+    """The arcs the minimum principle asks for where the certificate of ``refinement``
+    fails, or None when it points at no arc to insert.
+
+    Two failures point at a missing pair of switches:
+
+    - on a bound arc, the switching function has the wrong sign on a stretch of the dense
+      points (the opposite bound would lower ``H`` there): that stretch becomes an arc on the
+      opposite bound;
+    - on a state-constrained arc, the multiplier of the held bound has the wrong sign on a
+      stretch of nodes (the bound pulls the state instead of holding it back): the state
+      leaves its bound there, by a dip of the input that drives it, first away from the bound
+      and then back (for the speed limit: brake, then accelerate).
+
+    Parameters
+    ----------
+    refinement : Refinement
+        A refinement whose certificate fails.
+    tolerance : float
+        Relative size of a wrong sign that counts (that of :meth:`Certificate.passed`).
+
+    Returns
+    -------
+    Structure or None
+    """
+    solution, structure = refinement.solution, refinement.structure
+    parent, model = refinement.grid.problem, solution.model
+    mu = solution.state_multipliers
+    dense = dense_costates(solution, refinement.certificate.dense_points or 8)
+    sigma, _, _ = _hamiltonian_parts(solution, dense)
+    scale = float(np.max(np.abs(solution.costates), initial=0.0)) or 1.0
+    first = np.concatenate([[0], np.cumsum(solution.intervals)]).astype(int)
+    t = solution.time
+    jac = ca.Function("dfdu", [model.t, model.x, model.u, model.p],
+                      [ca.jacobian(model.rhs, model.u)])
+    arcs: list[Arc] = []
+    changed = False
+    for s, arc in enumerate(structure.arcs):
+        stage = parent.stages[arc.stage]
+        k0, k1 = int(first[s]), int(first[s + 1])
+        if k1 <= k0 or arc.duration <= 0:
+            arcs.append(arc)
+            continue
+        split = None
+        if arc.held_states and mu is not None:
+            split = _held_dip(arc, stage, model, mu[:, k0:k1 + 1], t[k0:k1 + 1], scale, tolerance,
+                         np.asarray(jac(t[k0], solution.states[:, k0], solution.inputs[:, k0],
+                                        solution.parameters), dtype=float))
+        elif all(level in (UPPER, LOWER, FIXED) for level in arc.levels):
+            split = _opposite_stretch(arc, stage, model, sigma[:, k0:k1, :],
+                                      dense.times[k0:k1, :], tolerance)
+        if split is None:
+            arcs.append(arc)
+        else:
+            arcs.extend(split)
+            changed = True
+    return Structure(tuple(arcs), structure.input_names) if changed else None
+
+
+def _stretch(mask: np.ndarray, times: np.ndarray) -> tuple[float, float] | None:
+    """First and last time at which ``mask`` holds (flattened in time order)."""
+    where = np.flatnonzero(mask.ravel())
+    if not where.size:
+        return None
+    flat = times.ravel()
+    return float(flat[where[0]]), float(flat[where[-1]])
+
+
+def _opposite_stretch(arc: Arc, stage: Stage, model: Any, sigma: np.ndarray,
+                      times: np.ndarray, tolerance: float) -> list[Arc] | None:
+    for j, (name, level) in enumerate(zip(model.input_names, arc.levels, strict=True)):
+        if level not in (UPPER, LOWER):
+            continue
+        lo, hi = _bounds_of(stage, name)
+        size = float(np.max(np.abs(sigma[j]), initial=0.0)) or 1.0
+        wrong = (sigma[j] > tolerance * size) if level == UPPER else (
+            sigma[j] < -tolerance * size)
+        span = _stretch(wrong, times)
+        other = hi if level == LOWER else lo
+        if span is None or not math.isfinite(other):
+            continue
+        start, end = max(span[0], arc.start), min(span[1], arc.end)
+        if end <= start:  # a single point: a stretch around it
+            half = 0.05 * arc.duration
+            start, end = max(arc.start, start - half), min(arc.end, end + half)
+        levels = tuple(LOWER if i == j and level == UPPER else UPPER if i == j else lv
+                       for i, lv in enumerate(arc.levels))
+        values = tuple(other if i == j else v for i, v in enumerate(arc.values))
+        pieces = [Arc(arc.stage, arc.start, start, arc.levels, arc.values),
+                  Arc(arc.stage, start, end, levels, values),
+                  Arc(arc.stage, end, arc.end, arc.levels, arc.values)]
+        return [p for p in pieces if p.duration > 0]
+    return None
+
+
+def _held_dip(arc: Arc, stage: Stage, model: Any, mu: np.ndarray, times: np.ndarray,
+         scale: float, tolerance: float, dfdu: np.ndarray) -> list[Arc] | None:
+    for name, value in arc.held_states:
+        lo, hi = stage.state_bounds.get(name, (-math.inf, math.inf))
+        near = 1e-9 * _bound_scale(lo, hi)
+        on_upper, on_lower = abs(value - hi) <= near, abs(value - lo) <= near
+        if on_upper == on_lower:
+            continue
+        i = model.state_index(name)
+        wrong = (-mu[i] if on_upper else mu[i]) > tolerance * scale
+        span = _stretch(wrong, times)
+        drivers = np.flatnonzero(np.abs(dfdu[i]) > 0)
+        if span is None or not drivers.size:
+            continue
+        j = int(drivers[np.argmax(np.abs(dfdu[i, drivers]))])
+        lo_u, hi_u = _bounds_of(stage, model.input_names[j])
+        # Away from the bound first: a lower rate for an upper bound.
+        away_low = on_upper == (dfdu[i, j] > 0)
+        away, back = ((LOWER, lo_u), (UPPER, hi_u)) if away_low else ((UPPER, hi_u),
+                                                                      (LOWER, lo_u))
+        if not (math.isfinite(away[1]) and math.isfinite(back[1])):
+            continue
+        start, end = span
+        if end - start <= 0:
+            half = 0.05 * arc.duration
+            start, end = max(arc.start, start - half), min(arc.end, end + half)
+        middle = 0.5 * (start + end)
+        dips = []
+        for (level, value), a, b in ((away, start, middle), (back, middle, end)):
+            levels = tuple(level if k == j else INTERIOR for k in range(len(arc.levels)))
+            values = tuple(value if k == j else v for k, v in enumerate(arc.values))
+            dips.append(Arc(arc.stage, a, b, levels, values))
+        pieces = [Arc(arc.stage, arc.start, start, arc.levels, arc.values, arc.held_states),
+                  *dips,
+                  Arc(arc.stage, end, arc.end, arc.levels, arc.values, arc.held_states)]
+        return [p for p in pieces if p.duration > 0]
+    return None
 
 
 def _refine_once(solution: Solution, structure: Structure, intervals_per_arc: int,
@@ -1112,7 +1268,7 @@ def certify(solution: Solution, structure: Structure, *, parent: Problem | None 
     # 2. Switching function sigma_j = dL/du_j + lambda^T df/du_j and the Hamiltonian
     # H = w_T + L + lambda^T f (w_T: weight of the minimum-time term) at dense points.
     dense = dense_costates(solution, dense_points)
-    K, m = solution.inputs.shape[1], dense_points
+    m = dense_points
     sigma_d, natural_d, hamiltonian_d = _hamiltonian_parts(solution, dense)
     sigma = sigma_d[:, :, m]  # at the interval ends, where the NLP gives the costate
     time_weight = sum(w for w, c in problem.cost.terms() if isinstance(c, MinimumTime))
