@@ -34,10 +34,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_ocp.problem import Lagrange, MinimumTime
+from crane_ocp.problem import Lagrange, MinimumTime, Problem
 from crane_ocp.solution import Solution
 
-__all__ = ["DenseCostates", "dense_costates", "expm", "propagate_exact"]
+__all__ = ["DenseCostates", "dense_costates", "expm", "exact_step", "propagate_exact", "cost_key"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,12 +91,53 @@ def expm(matrix: np.ndarray) -> np.ndarray:
     return result
 
 
+_MATRICES: dict[int, tuple[Any, ca.Function, dict[bytes, Any]]] = {}
+
+
 def _linear_numeric(solution: Solution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    model = solution.model
-    A, B, c = model.linear_matrices()
-    f = ca.Function("abc", [model.p], [A, B, c])
-    a, b, cc = (np.asarray(v, dtype=float) for v in f(solution.parameters))
-    return a, b, cc.ravel()
+    return _matrices(solution.model, solution.parameters)
+
+
+def _matrices(model: Any, parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    cached = _MATRICES.get(id(model))
+    if cached is None or cached[0] is not model:
+        A, B, c = model.linear_matrices()
+        cached = (model, ca.Function("abc", [model.p], [A, B, c]), {})
+        _MATRICES[id(model)] = cached
+    values = cached[2]
+    key = np.asarray(parameters, dtype=float).tobytes()
+    if key not in values:
+        if len(values) > 256:
+            values.clear()
+        a, b, cc = (np.asarray(v, dtype=float) for v in cached[1](parameters))
+        values[key] = (a, b, cc.ravel())
+    return values[key]
+
+
+def exact_step(model: Any, parameters: np.ndarray, state: np.ndarray, inputs: np.ndarray,
+               duration: float) -> np.ndarray:
+    """The state of a linear, time-invariant ``model`` after ``duration`` (s) under constant
+    ``inputs``, by the matrix exponential (numpy).
+
+    Parameters
+    ----------
+    model : Model
+        Linear and time-invariant (``model.is_linear``).
+    parameters : numpy.ndarray, shape (np,)
+    state : numpy.ndarray, shape (nx,)
+    inputs : numpy.ndarray, shape (nu,)
+    duration : float
+
+    Returns
+    -------
+    numpy.ndarray, shape (nx,)
+    """
+    a, b, c = _matrices(model, parameters)
+    nx, nu = a.shape[0], b.shape[1]
+    joint = np.zeros((nx + nu + 1, nx + nu + 1))
+    joint[:nx, :nx], joint[:nx, nx:nx + nu], joint[:nx, -1] = a, b, c
+    e = expm(duration * joint)
+    return np.asarray(e[:nx, :nx] @ state + e[:nx, nx:nx + nu] @ inputs + e[:nx, -1])
 
 
 def _exact_applies(solution: Solution) -> bool:
@@ -191,16 +232,27 @@ def _dense_exact(solution: Solution, points: int) -> tuple[np.ndarray, np.ndarra
     return states, costates
 
 
-_CVODES_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+def cost_key(problem: Problem) -> tuple[Any, ...]:
+    """The identity of a problem's model and cost terms, for caches of functions built from
+    them (valid while ``problem`` is alive: keep it beside the cached value).
+
+    Parameters
+    ----------
+    problem : Problem
+    """
+    return (id(problem.model), tuple((w, type(c).__name__, id(getattr(c, "expression", None)))
+                                     for w, c in problem.cost.terms()))
+
+
+_CVODES_CACHE: dict[tuple[Any, ...], tuple[Problem, ca.Function]] = {}
 
 
 def _adjoint_integrator(solution: Solution, stage: int, points: int) -> ca.Function:
     problem, model = solution.problem, solution.model
     laws = problem.stages[stage].input_laws
-    key = (id(model), id(problem.cost), tuple(sorted((k, id(v)) for k, v in laws.items())),
-           points)
+    key = (cost_key(problem), tuple(sorted((k, id(v)) for k, v in laws.items())), points)
     if key in _CVODES_CACHE:
-        return _CVODES_CACHE[key]
+        return _CVODES_CACHE[key][1]
     applied = problem.applied_inputs(stage)
     terms = problem.cost.terms()
     running = [w * ca.SX(c.expression) for w, c in terms if isinstance(c, Lagrange)]
@@ -220,7 +272,7 @@ def _adjoint_integrator(solution: Solution, stage: int, points: int) -> ca.Funct
     grid = list(np.linspace(0.0, 1.0, points + 1)[1:])
     integrator = ca.integrator("adjoint", "cvodes", dae, 0.0, grid,
                                {"abstol": 1e-13, "reltol": 1e-13, "max_num_steps": 100000})
-    _CVODES_CACHE[key] = integrator
+    _CVODES_CACHE[key] = (problem, integrator)  # the problem keeps the key's objects alive
     return integrator
 
 

@@ -134,7 +134,9 @@ def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
     -------
     dict or None
         ``terminal_error``, ``switching_residual``, ``sign_violation``,
-        ``hamiltonian_spread``, ``singular_residual`` and ``passed``.
+        ``hamiltonian_spread`` (None where it does not apply), ``singular_residual``,
+        ``adjoint_residual``, ``multiplier_sign_violation``, ``dense_points``, ``passed``
+        and ``failures`` (the failing checks in words).
     """
     if refinement is None:
         return None
@@ -142,9 +144,14 @@ def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
     return {"terminal_error": cert.terminal_error,
             "switching_residual": cert.switching_residual,
             "sign_violation": cert.sign_violation,
-            "hamiltonian_spread": cert.hamiltonian_spread,
+            "hamiltonian_spread": (None if math.isnan(cert.hamiltonian_spread)
+                                   else cert.hamiltonian_spread),
             "singular_residual": cert.singular_residual,
-            "passed": cert.passed()}
+            "adjoint_residual": cert.adjoint_residual,
+            "multiplier_sign_violation": cert.multiplier_sign_violation,
+            "dense_points": cert.dense_points,
+            "passed": cert.passed(),
+            "failures": cert.failures()}
 
 
 class Result:

@@ -25,6 +25,7 @@ and per input, and the arcs of all inputs are merged.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,7 +33,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_ocp.adjoint import DenseCostates, dense_costates, propagate_exact
+from crane_ocp.adjoint import (
+    DenseCostates,
+    cost_key,
+    dense_costates,
+    exact_step,
+    propagate_exact,
+)
 from crane_ocp.errors import SolverFailedError
 from crane_ocp.problem import DurationSum, FreeTime, Lagrange, MinimumTime, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
@@ -43,7 +50,9 @@ from crane_ocp.transcription import (
     Guess,
     MultipleShooting,
     SolverOptions,
+    TranscribedProblem,
     build,
+    structure_key,
 )
 
 __all__ = ["Arc", "Structure", "Certificate", "Refinement", "detect_structure", "refine",
@@ -855,8 +864,19 @@ def _law(model: Any, stage: Stage, name: str, level: str) -> ca.SX:
     index, side = _parse_path_level(level)
     pc = stage.path_constraints[index]
     bound = pc.upper if side == "upper" else pc.lower
+    # One expression per (constraint, input, bound): refinements of the same structure then
+    # share their built solver (the engine tells structures apart by expression identity).
+    key = (id(pc.expression), id(model), name, side, bound)
+    cached = _LAWS.get(key)
+    if cached is not None and cached[0] is pc.expression:
+        return cached[1]
     u = model.u[model.input_index(name)]
-    return u - (pc.expression - bound) / ca.jacobian(pc.expression, u)
+    law = u - (pc.expression - bound) / ca.jacobian(pc.expression, u)
+    _LAWS[key] = (pc.expression, law)
+    return law
+
+
+_LAWS: dict[tuple[Any, ...], tuple[Any, ca.SX]] = {}
 
 
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
@@ -876,6 +896,9 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
         if len(fixed) + len(laws) == model.nu:
             n = intervals_per_arc
         else:
+            # Interior and state-constrained arcs keep the grid's resolution: the multipliers
+            # of a held bound at the nodes sample the constraint's multiplier density, whose
+            # sign the certificate checks (a few long intervals would average it away).
             inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
             n = max(intervals_per_arc, int(inside))
         upper = parent.duration.upper if isinstance(parent.duration, FreeTime) else math.inf
@@ -940,7 +963,9 @@ def _with_boundary_arcs(solution: Solution, structure: Structure,
         k = int(np.clip(np.searchsorted(t, b.start, side="right") - 1, 0, t.size - 2))
         x = solution.states[:, k]
         offset = b.start - t[k]
-        if offset > 0:
+        if offset > 0 and model.is_linear:
+            x = exact_step(model, solution.parameters, x, np.array(a.values), offset)
+        elif offset > 0:
             x = simulate(model, PiecewiseConstant([offset], np.array(a.values)[:, None]), x,
                          solution.parameters, points_per_arc=2).final_state
         held = []
@@ -1209,7 +1234,7 @@ def _refine_once(solution: Solution, structure: Structure, intervals_per_arc: in
     refined_problem, durations = _refined_problem(
         solution, structure, intervals_per_arc, 1e-3 * solution.final_time / len(structure.arcs)
     )
-    transcribed = build(refined_problem, method, options=options)
+    transcribed = _built(refined_problem, method, options)
     # Guess: grid states interpolated at the new nodes, inputs at arc values.
     counts = [s.intervals for s in refined_problem.stages]
     nodes_t = np.concatenate([[0.0], np.cumsum(np.repeat(durations / counts, counts))])
@@ -1218,10 +1243,35 @@ def _refine_once(solution: Solution, structure: Structure, intervals_per_arc: in
     inputs = np.repeat(np.array([a.values for a in structure.arcs]).T, counts, axis=1)
     guess = Guess(durations=durations, states=states, inputs=inputs)
     parameters = dict(zip(model.parameter_names, solution.parameters, strict=True))
-    refined = transcribed.solve(parameters=parameters, initial_guess=guess)
+    refined = transcribed.solve(parameters=parameters, initial_guess=guess,
+                                problem=refined_problem)
     refined_structure = _structure_of_refined(refined, structure)
     return Refinement(solution, structure, refined, refined_structure,
                       certify(refined, refined_structure, parent=solution.problem))
+
+
+#: Refinement problems built in this process, by structure (most recent last).
+_BUILT: OrderedDict[tuple[Any, ...], TranscribedProblem] = OrderedDict()
+#: How many built refinement problems are kept.
+BUILT_CACHE_SIZE = 64
+
+
+def _built(problem: Problem, method: MultipleShooting,
+           options: SolverOptions) -> TranscribedProblem:
+    """The built solver of ``problem``: reused when a refinement of the same structure (arc
+    sequence, interval counts, model, constraints, method and options) was built before in
+    this process, since only bounds, durations and parameters differ (the switching
+    structure of a new rope length or move is usually the old one)."""
+    key = (structure_key(problem, method), repr(options))
+    transcribed = _BUILT.get(key)
+    if transcribed is not None:
+        _BUILT.move_to_end(key)
+        return transcribed
+    transcribed = build(problem, method, options=options)
+    _BUILT[key] = transcribed  # it keeps the objects the key identifies alive
+    while len(_BUILT) > BUILT_CACHE_SIZE:
+        _BUILT.popitem(last=False)
+    return transcribed
 
 
 def _structure_of_refined(refined: Solution, detected: Structure) -> Structure:
@@ -1328,7 +1378,7 @@ def _binding_sums(solution: Solution, tolerance: float = 1e-9) -> bool:
     return False
 
 
-_PARTS_CACHE: dict[tuple[int, int], ca.Function] = {}
+_PARTS_CACHE: dict[tuple[Any, ...], tuple[Problem, ca.Function]] = {}
 
 
 def _hamiltonian_parts(solution: Solution, dense: DenseCostates
@@ -1336,8 +1386,9 @@ def _hamiltonian_parts(solution: Solution, dense: DenseCostates
     """``sigma`` (nu, K, m + 1), its cancellation-free size (nu, K, m + 1) and ``H``
     (K, m + 1) at the dense points, in one mapped evaluation."""
     problem, model = solution.problem, solution.model
-    key = (id(model), id(problem.cost))
-    parts = _PARTS_CACHE.get(key)
+    key = cost_key(problem)
+    cached = _PARTS_CACHE.get(key)
+    parts = cached[1] if cached is not None else None
     if parts is None:
         terms = problem.cost.terms()
         running = [w * ca.SX(c.expression) for w, c in terms if isinstance(c, Lagrange)]
@@ -1350,7 +1401,7 @@ def _hamiltonian_parts(solution: Solution, dense: DenseCostates
             ca.mtimes(jac.T, lam) + dldu,
             ca.mtimes(ca.fabs(jac).T, ca.fabs(lam)) + ca.fabs(dldu),
             w + L + ca.dot(lam, model.rhs)])
-        _PARTS_CACHE[key] = parts
+        _PARTS_CACHE[key] = (problem, parts)  # the problem keeps the key's objects alive
     nx, K, m1 = dense.states.shape
     n = K * m1
     u = np.repeat(dense.inputs, m1, axis=1)

@@ -353,9 +353,13 @@ class Model:
     def is_linear(self) -> bool:
         """True when ``f`` is affine in ``(x, u)`` with coefficients that may depend on ``p``
         but not on the time (exact propagation applies)."""
-        xu = ca.vertcat(self.x, self.u)
-        jac = ca.jacobian(self.rhs, xu)
-        return not bool(ca.depends_on(jac, xu)) and not self.time_dependent
+        cached = self.__dict__.get("_is_linear")
+        if cached is None:  # symbolic work once per model
+            xu = ca.vertcat(self.x, self.u)
+            jac = ca.jacobian(self.rhs, xu)
+            cached = not bool(ca.depends_on(jac, xu)) and not self.time_dependent
+            object.__setattr__(self, "_is_linear", cached)
+        return bool(cached)
 
     @property
     def is_control_affine(self) -> bool:

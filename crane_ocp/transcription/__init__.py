@@ -21,7 +21,13 @@ from crane_ocp.integrators import CVODES, RK4, Exact, Integrator, expm_taylor
 from crane_ocp.problem import Problem
 from crane_ocp.solution import Solution
 from crane_ocp.transcription.collocation import DirectCollocation
-from crane_ocp.transcription.method import IntervalModel, Layout, Method, TranscribedProblem
+from crane_ocp.transcription.method import (
+    IntervalModel,
+    Layout,
+    Method,
+    TranscribedProblem,
+    structure_key,
+)
 from crane_ocp.transcription.multiple_shooting import MultipleShooting
 from crane_ocp.transcription.options import Guess, SolverOptions
 
@@ -40,6 +46,7 @@ __all__ = [
     "IntervalModel",
     "build",
     "solve",
+    "structure_key",
     "expm_taylor",
 ]
 

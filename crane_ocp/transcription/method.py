@@ -942,3 +942,21 @@ def _fill(value: Any, default: np.ndarray, shape: tuple[int, ...], name: str) ->
     if not np.all(np.isfinite(array)):
         raise InvalidParameterError(f"initial_guess.{name}", "must be finite", "NaN or inf")
     return array
+
+
+def structure_key(problem: Problem, method: Method) -> tuple[Any, ...]:
+    """What a built problem fixes: two problems with equal keys can share one built solver
+    (:meth:`TranscribedProblem.solve` with ``problem=``), whatever their bounds, durations,
+    boundary values and parameters. The key holds object identities, so it is valid while the
+    problem it was computed from is alive (a built problem keeps its own alive).
+
+    Parameters
+    ----------
+    problem : Problem
+    method : Method
+
+    Returns
+    -------
+    tuple
+    """
+    return _structure_key(problem, method)
