@@ -37,7 +37,8 @@ import numpy as np
 from crane_ocp.problem import Lagrange, MinimumTime, Problem
 from crane_ocp.solution import Solution
 
-__all__ = ["DenseCostates", "dense_costates", "expm", "exact_step", "propagate_exact", "cost_key"]
+__all__ = ["DenseCostates", "dense_costates", "expm", "exact_step", "propagate_exact",
+           "propagate_piecewise", "cost_key"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,15 +165,39 @@ def propagate_exact(solution: Solution) -> np.ndarray | None:
     """
     if not _exact_applies(solution):
         return None
-    a, b, c = _linear_numeric(solution)
+    return propagate_piecewise(solution.model, solution.parameters, solution.states[:, 0],
+                               solution.interval_durations, solution.inputs)
+
+
+def propagate_piecewise(model: Any, parameters: np.ndarray, initial_state: np.ndarray,
+                        durations: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """States at the arc ends of a linear, time-invariant ``model`` under piecewise-constant
+    inputs, by the matrix exponential (one per distinct arc length).
+
+    Parameters
+    ----------
+    model : Model
+        Linear and time-invariant (``model.is_linear``).
+    parameters : numpy.ndarray, shape (np,)
+    initial_state : numpy.ndarray, shape (nx,)
+    durations : numpy.ndarray, shape (K,)
+        Arc lengths (s), >= 0.
+    inputs : numpy.ndarray, shape (nu, K)
+
+    Returns
+    -------
+    numpy.ndarray, shape (nx, K + 1)
+    """
+    a, b, c = _matrices(model, parameters)
     nx, nu = a.shape[0], b.shape[1]
     n = nx + nu + 1
     joint = np.zeros((n, n))
     joint[:nx, :nx], joint[:nx, nx:nx + nu], joint[:nx, -1] = a, b, c
-    x = np.array(solution.states[:, 0], dtype=float)
+    x = np.array(initial_state, dtype=float)
     out = [x]
     cache: dict[float, np.ndarray] = {}
-    for h, u in zip(solution.interval_durations, solution.inputs.T, strict=True):
+    for h, u in zip(np.asarray(durations, dtype=float), np.asarray(inputs, dtype=float).T,
+                    strict=True):
         h = max(float(h), 0.0)
         if h not in cache:
             cache[h] = expm(h * joint)
