@@ -216,7 +216,6 @@ class Exact:
                      p0: np.ndarray) -> tuple[ca.SX, ca.SX, ca.SX]:
         self.check(model)
         A, B, c = model.linear_matrices()
-        p = model.p
         h = ca.SX.sym("h")
         n, m = model.nx, model.nu
         # exp(h [[A, B, c], [0, 0, 0]]) = [[Phi, Gamma_u, Gamma_c], [0, I, 0], [0, 0, 1]].
@@ -224,13 +223,32 @@ class Exact:
         aug[:n, :n] = A
         aug[:n, n:n + m] = B
         aug[:n, n + m] = c
-        squarings = self.squarings
-        if squarings is None:
-            a_num = np.asarray(ca.Function("A", [p], [A])(p0), dtype=float)
-            norm = float(np.max(np.sum(np.abs(a_num), axis=1)))
-            scale = max(norm, 1.0) * 4.0 * max(interval_bound, 1e-300)
-            squarings = max(0, math.ceil(math.log2(scale / 0.125)))
+        squarings = self.squaring_count(model, interval_bound, p0, A)
         return h, aug, expm_taylor(h * aug, self.terms, squarings)
+
+    def squaring_count(self, model: Model, interval_bound: float, p0: np.ndarray,
+                       A: ca.SX | None = None) -> int:
+        """The number of squarings the exponential uses: :attr:`squarings`, or when that is
+        ``None`` the one chosen from the matrix norm at ``p0`` and ``interval_bound``.
+
+        Parameters
+        ----------
+        model : Model
+            Linear and time-invariant.
+        interval_bound : float
+            See :meth:`transition` (s).
+        p0 : numpy.ndarray
+            Parameter values at which the matrix norm is estimated.
+        A : casadi.SX, optional
+            ``model.linear_matrices()[0]`` when the caller has it.
+        """
+        if self.squarings is not None:
+            return self.squarings
+        A = model.linear_matrices()[0] if A is None else A
+        a_num = np.asarray(ca.Function("A", [model.p], [A])(p0), dtype=float)
+        norm = float(np.max(np.sum(np.abs(a_num), axis=1)))
+        scale = max(norm, 1.0) * 4.0 * max(interval_bound, 1e-300)
+        return max(0, math.ceil(math.log2(scale / 0.125)))
 
     def interval(self, model: Model, lagrange: ca.SX | None = None, *,
                  interval_bound: float = 1.0, p0: np.ndarray | None = None) -> ca.Function:

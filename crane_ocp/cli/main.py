@@ -15,11 +15,16 @@ from typing import Any
 
 from crane_ocp.errors import CraneOCPError, InvalidParameterError, SolverFailedError
 from crane_ocp.results import ResultStatus, Status
-from crane_ocp.transcription import DirectCollocation, Method
+from crane_ocp.transcription import DirectCollocation, Method, cache
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
                                      "transfer", "sweep", "scene", "robustness")
+# The subcommands that build NLPs, which load built solvers from the solver cache
+# (crane_ocp.transcription.cache) unless given --no-cache or CRANE_OCP_NO_CACHE=1. Not
+# ``report``: it reports build times, which must be those of building.
+_CACHING_COMMANDS: tuple[str, ...] = ("accel", "crane3d", "transfer", "sweep", "scene",
+                                      "robustness")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,6 +36,12 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMAND_MODULES:
         importlib.import_module(f"crane_ocp.cli.{name}").register(subparsers)
+    for name in _CACHING_COMMANDS:
+        subparsers.choices[name].add_argument(
+            "--no-cache", action="store_true",
+            help="build every solver instead of loading it from the solver cache "
+            "($CRANE_OCP_CACHE or ~/.cache/crane_ocp; safe to delete; CRANE_OCP_NO_CACHE=1 "
+            "also turns it off)")
     return parser
 
 
@@ -201,7 +212,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args))
+        with cache.using(not getattr(args, "no_cache", True)):
+            return int(args.func(args))
     except SolverFailedError as error:
         print(f"crane-ocp {args.command}: {error}", file=sys.stderr)
         return 1

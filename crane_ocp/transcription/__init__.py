@@ -9,7 +9,8 @@
 Both implement :class:`Method` (:mod:`.method`), whose :class:`TranscribedProblem` builds the
 NLP once (mapped interval functions, so building does not grow with N) and reads every
 solution back by name. :func:`build` and :func:`solve` are the entry points;
-:class:`SolverOptions` and :class:`Guess` (:mod:`.options`) their options.
+:class:`SolverOptions` and :class:`Guess` (:mod:`.options`) their options. Built solvers can
+be cached across processes (:mod:`.cache`, ``build(..., cache=True)``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from crane_ocp.errors import InvalidParameterError
 from crane_ocp.integrators import CVODES, RK4, Exact, Integrator, expm_taylor
 from crane_ocp.problem import Problem
 from crane_ocp.solution import Solution
+from crane_ocp.transcription.cache import CacheSetting, cached_build, resolve
 from crane_ocp.transcription.collocation import DirectCollocation
 from crane_ocp.transcription.method import IntervalModel, Layout, Method, TranscribedProblem
 from crane_ocp.transcription.multiple_shooting import MultipleShooting
@@ -49,6 +51,7 @@ def build(
     method: Method | None = None,
     *,
     options: SolverOptions | None = None,
+    cache: CacheSetting = None,
 ) -> TranscribedProblem:
     """Transcribe ``problem`` with ``method`` and build its IPOPT solver.
 
@@ -60,16 +63,24 @@ def build(
         Default: :class:`MultipleShooting` with :class:`RK4`.
     options : SolverOptions, optional
         IPOPT options (default: :class:`SolverOptions` ``()``).
+    cache : bool, str or path, optional
+        Load the solver from the solver cache when a problem of the same structure was built
+        before (in any process), and store it there otherwise (:mod:`.cache`): ``True`` for
+        the default directory (``$CRANE_OCP_CACHE`` or the platform's cache folder), a
+        directory, or ``False``. Default (``None``): the process default, off unless set by
+        :func:`.cache.set_default` (the ``crane-ocp`` command turns it on).
 
     Returns
     -------
     TranscribedProblem
+        ``from_cache`` tells whether the solver was loaded; ``build_time`` is then the
+        load time.
     """
     method = MultipleShooting() if method is None else method
     if not isinstance(method, Method):
         raise InvalidParameterError("method", "must be a transcription Method (MultipleShooting "
                                     "or DirectCollocation)", method)
-    return TranscribedProblem(problem, method, options or SolverOptions())
+    return cached_build(problem, method, options or SolverOptions(), resolve(cache))
 
 
 def solve(

@@ -897,6 +897,76 @@ class TranscribedProblem:
             out["duration_sums"] = lam[self._sum_start:self._n_g]
         return out
 
+    # ------------------------------------------------------------------ solver cache
+    #: True when the solver was loaded from the solver cache
+    #: (:mod:`crane_ocp.transcription.cache`) instead of built; ``build_time`` is then the
+    #: load time.
+    from_cache: bool = False
+
+    def _metadata(self) -> dict[str, Any]:
+        """The Python state beside the solver that a loaded problem needs (JSON types)."""
+        return {
+            "variables": {name: [a, b, list(shape)]
+                          for name, (a, b, shape) in self._variables.items()},
+            "stages": [{"rows": b.rows, "g_start": b.g_start,
+                        "row_kinds": [list(kind) for kind in b.row_kinds]}
+                       for b in self._stages],
+            "constraints": {name: list(span) for name, span in self._constraints.items()},
+            "final_start": self._final_start, "sum_start": self._sum_start,
+            "n_g": self._n_g, "n_w": self._n_w, "m": self._m,
+        }
+
+    @classmethod
+    def _restore(cls, problem: Problem, method: Method, options: SolverOptions,
+                 solver: ca.Function, metadata: Mapping[str, Any],
+                 build_time: float) -> TranscribedProblem:
+        """A built problem from a loaded ``solver`` and its :meth:`_metadata`; raises
+        ``ValueError``, ``KeyError`` or ``TypeError`` when they do not fit ``problem``.
+
+        Parameters
+        ----------
+        problem : Problem
+        method : Method
+        options : SolverOptions
+        solver : casadi.Function
+            The deserialized IPOPT solver.
+        metadata : mapping
+            What :meth:`_metadata` returned for the problem that was built.
+        build_time : float
+            Time spent loading (s).
+        """
+        self = cls.__new__(cls)
+        self.problem, self.method, self.options = problem, method, options
+        self.model = model = problem.model
+        self.layout = lay = Layout.of(problem)
+        self._variables = {str(name): (int(a), int(b), (int(shape[0]), int(shape[1])))
+                           for name, (a, b, shape) in metadata["variables"].items()}
+        empty = (np.zeros(0, int), np.zeros(0, int))
+        self._stages = [
+            _StageBlock(None, None, empty, None, empty, int(block["rows"]),
+                        [(str(k), int(n), None if j is None else int(j), bool(last))
+                         for k, n, j, last in block["row_kinds"]], int(block["g_start"]))
+            for block in metadata["stages"]]
+        self._constraints = {str(name): (int(a), int(b))
+                             for name, (a, b) in metadata["constraints"].items()}
+        self._final_start, self._sum_start = int(metadata["final_start"]), \
+            int(metadata["sum_start"])
+        self._n_g, self._n_w, self._m = (int(metadata[k]) for k in ("n_g", "n_w", "m"))
+        K, S = lay.n_intervals, lay.n_stages
+        expected = {"durations": (S, 1), "states": (model.nx, K + 1),
+                    "inputs": (model.nu, K * method.input_columns()),
+                    "extra": (method.extra_size(problem), K)}
+        if ({name: shape for name, (_, _, shape) in self._variables.items()} != expected
+                or len(self._stages) != S or self._m != method.input_columns()
+                or solver.nnz_in("x0") != self._n_w or solver.nnz_in("lbg") != self._n_g
+                or solver.nnz_in("p") != model.np):
+            raise ValueError("cached solver does not fit the problem")
+        self.solver = solver
+        self.build_time = build_time
+        self._structure = _structure_key(problem, method)
+        self.from_cache = True
+        return self
+
 
 def _mapped(function: ca.Function, n: int, shared: tuple[int, ...]) -> ca.Function:
     """``function`` mapped over ``n`` intervals, with the inputs ``shared`` passed once."""
