@@ -201,19 +201,19 @@ def resolve(cache: CacheSetting) -> Path | None:
         turned it on); ``True``: :func:`default_directory`; ``False``: off; a path: that
         directory. ``CRANE_OCP_NO_CACHE=1`` turns every setting off.
     """
-    if cache is None:
-        cache = _default
-    if cache is not None and not isinstance(cache, (bool, str, os.PathLike)):
-        raise InvalidParameterError("cache", "must be True, False, None or a directory path",
-                                    cache)
+    cache = _default if cache is None else _checked(cache)
     if _disabled() or cache is None or cache is False:
         return None
     if cache is True:
         return default_directory()
-    if isinstance(cache, str) and not cache:
+    return Path(os.fspath(cache)).expanduser()
+
+
+def _checked(cache: CacheSetting) -> CacheSetting:
+    if cache is not None and not isinstance(cache, (bool, str, os.PathLike)) or cache == "":
         raise InvalidParameterError("cache", "must be True, False, None or a directory path",
                                     cache)
-    return Path(os.fspath(cache)).expanduser()
+    return cache
 
 
 def set_default(cache: CacheSetting) -> None:
@@ -225,10 +225,7 @@ def set_default(cache: CacheSetting) -> None:
         As for :func:`resolve`; ``None`` turns the default off.
     """
     global _default
-    if cache is not None and not isinstance(cache, (bool, str, os.PathLike)):
-        raise InvalidParameterError("cache", "must be True, False, None or a directory path",
-                                    cache)
-    _default = False if cache is None else cache
+    _default = False if cache is None else _checked(cache)
 
 
 def default_setting() -> CacheSetting:
