@@ -64,9 +64,8 @@ from crane_ocp.transcription.method import (
 from crane_ocp.transcription.multiple_shooting import MultipleShooting, _interval_bound
 from crane_ocp.transcription.options import SolverOptions
 
-__all__ = ["CacheSetting", "FORMAT", "fingerprint", "default_directory", "resolve",
-           "cached_build", "load", "store", "clear", "set_default", "default_setting",
-           "using"]
+__all__ = ["fingerprint", "default_directory", "resolve", "cached_build", "load", "store",
+           "clear", "set_default", "default_setting", "using"]
 
 #: Version of the file format; part of every key.
 FORMAT = 1
