@@ -269,3 +269,28 @@ def test_cli_caches_by_default_and_not_with_no_cache(tmp_path, capsys):
         assert data["grid"]["final_time_s"] == pytest.approx(first["grid"]["final_time_s"],
                                                              abs=1e-12)
     assert cache.default_setting() is False  # the command's default did not leak
+
+
+def test_an_unwritable_directory_only_means_no_cache(tmp_path):
+    blocker = tmp_path / "a file"
+    blocker.write_text("not a folder")
+    built = build(accel(), METHOD, cache=blocker / "cache")
+    assert not built.from_cache and built.solve().success
+    assert blocker.read_text() == "not a folder"
+
+
+def test_the_least_recently_used_entries_go_above_the_size_limit(tmp_path, monkeypatch):
+    problems = [accel(intervals=n) for n in (40, 41, 42)]
+    build(problems[0], METHOD, cache=tmp_path)
+    (first,) = entries(tmp_path)
+    # Three entries (about 3.05 sizes) exceed it; two (about 2.05) are under 3/4 of it.
+    monkeypatch.setattr(cache, "MAX_BYTES", int(2.9 * first.stat().st_size))
+    build(problems[1], METHOD, cache=tmp_path)
+    os.utime(first.with_suffix(".json"), (1.0, 1.0))  # the oldest use
+    assert len(entries(tmp_path)) == 2
+    build(problems[2], METHOD, cache=tmp_path)  # over the limit: the oldest goes
+    left = entries(tmp_path)
+    assert len(left) == 2 and first not in left
+    assert all(p.with_suffix(".json").exists() for p in left)
+    assert build(problems[2], METHOD, cache=tmp_path).from_cache
+    assert not build(problems[0], METHOD, cache=tmp_path).from_cache

@@ -22,7 +22,8 @@ The files
     ``<directory>/<casadi version>/<key>.casadi`` (the serialized solver) and ``<key>.json``
     (the Python state beside it and the solver file's SHA-256). Both are written atomically
     (a temporary file, then ``os.replace``). A missing, truncated or corrupt entry is rebuilt,
-    never an error, so the directory is safe to delete at any time (:func:`clear`).
+    never an error, so the directory is safe to delete at any time (:func:`clear`). Above
+    :data:`MAX_BYTES` (1 GiB) the least recently used entries are removed.
 The directory
     ``$CRANE_OCP_CACHE`` when set, else the platform's cache folder (``$XDG_CACHE_HOME`` or
     ``~/.cache``, ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows) with
@@ -69,6 +70,10 @@ __all__ = ["fingerprint", "default_directory", "resolve", "cached_build", "load"
 
 #: Version of the file format; part of every key.
 FORMAT = 1
+
+#: Size (bytes) above which storing an entry removes the least recently used ones of the same
+#: CasADi version until the folder is under three quarters of it.
+MAX_BYTES = 1 << 30
 
 #: ``True`` (the default directory), ``False``/``None`` (no cache) or a directory.
 CacheSetting = Union[bool, str, "os.PathLike[str]", None]
@@ -282,10 +287,13 @@ def load(directory: Path, key: str, problem: Problem, method: Method,
         return None
     try:
         solver = ca.Function.deserialize(data.decode("ascii"))
-        return TranscribedProblem._restore(problem, method, options, solver, meta["metadata"],
-                                           time.perf_counter() - start)
+        loaded = TranscribedProblem._restore(problem, method, options, solver,
+                                             meta["metadata"], time.perf_counter() - start)
     except (RuntimeError, ValueError, TypeError, KeyError, AttributeError, IndexError):
         return None
+    with contextlib.suppress(OSError):
+        os.utime(meta_path)  # recently used: pruned last
+    return loaded
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -328,7 +336,35 @@ def store(directory: Path, key: str, transcribed: TranscribedProblem) -> bool:
         _write_atomic(meta_path, json.dumps(meta).encode("utf-8"))
     except OSError:
         return False
+    with contextlib.suppress(OSError):
+        _prune(solver_path.parent, keep=key)
     return True
+
+
+def _prune(folder: Path, keep: str) -> None:
+    """Remove the least recently used entries while ``folder`` holds more than
+    :data:`MAX_BYTES`, down to three quarters of it (never the entry ``keep``)."""
+    entries = []
+    for solver_path in folder.glob("*.casadi"):
+        meta_path = solver_path.with_suffix(".json")
+        try:
+            size = solver_path.stat().st_size
+            used = meta_path.stat().st_mtime if meta_path.exists() else 0.0
+        except OSError:
+            continue
+        entries.append((used, size, solver_path, meta_path))
+    total = sum(size for _, size, _, _ in entries)
+    if total <= MAX_BYTES:
+        return
+    for _, size, solver_path, meta_path in sorted(entries, key=lambda e: e[0]):
+        if total <= 0.75 * MAX_BYTES:
+            break
+        if solver_path.stem == keep:
+            continue
+        for path in (meta_path, solver_path):  # the JSON first: no entry without its solver
+            with contextlib.suppress(OSError):
+                path.unlink()
+        total -= size
 
 
 def cached_build(problem: Problem, method: Method, options: SolverOptions,
