@@ -7,12 +7,12 @@ Every cache lives in ``tmp_path``; the user's home is never written.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import casadi as ca
@@ -188,7 +188,8 @@ def test_a_second_process_loads_the_cached_solver(tmp_path):
     np.testing.assert_allclose(np.array(child["states"]), fresh.states, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("damage", ["garbage", "truncated", "empty", "json", "swap"])
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "empty", "json", "swap",
+                                    "forged"])
 def test_a_damaged_entry_is_rebuilt(tmp_path, damage):
     problem = accel()
     reference = build(problem, METHOD).solve()
@@ -204,11 +205,15 @@ def test_a_damaged_entry_is_rebuilt(tmp_path, damage):
         solver_file.write_bytes(b"")
     elif damage == "json":
         meta_file.write_text("{\"key\": ")
-    else:  # a valid solver of another structure under this key
-        other = build(accel(intervals=41), METHOD)
-        solver_file.write_bytes(other.solver.serialize().encode("ascii"))
+    else:  # behind a valid checksum: a solver of another structure, or a damaged stream
+        if damage == "swap":
+            other = build(accel(intervals=41), METHOD)
+            solver_file.write_bytes(other.solver.serialize().encode("ascii"))
+        else:
+            solver_file.write_bytes(data[:len(data) // 3] + b"x" * 1000)
         meta = json.loads(meta_file.read_text())
-        meta["sha256"] = hashlib.sha256(solver_file.read_bytes()).hexdigest()
+        data = solver_file.read_bytes()
+        meta["checksum"] = [len(data), zlib.crc32(data)]
         meta_file.write_text(json.dumps(meta))
     rebuilt = build(problem, METHOD, cache=tmp_path)
     assert not rebuilt.from_cache

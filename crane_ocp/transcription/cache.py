@@ -20,10 +20,11 @@ The key
     :class:`DirectCollocation`) are cached; a method of one's own is always built.
 The files
     ``<directory>/<casadi version>/<key>.casadi`` (the serialized solver) and ``<key>.json``
-    (the Python state beside it and the solver file's SHA-256). Both are written atomically
-    (a temporary file, then ``os.replace``). A missing, truncated or corrupt entry is rebuilt,
-    never an error, so the directory is safe to delete at any time (:func:`clear`). Above
-    :data:`MAX_BYTES` (1 GiB) the least recently used entries are removed.
+    (the Python state beside it and the solver file's length and CRC-32). Both are written
+    atomically (a temporary file, then ``os.replace``). A missing, truncated or corrupt entry
+    is rebuilt, never an error, so the directory is safe to delete at any time
+    (:func:`clear`). Above :data:`MAX_BYTES` (1 GiB) the least recently used entries are
+    removed.
 The directory
     ``$CRANE_OCP_CACHE`` when set, else the platform's cache folder (``$XDG_CACHE_HOME`` or
     ``~/.cache``, ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows) with
@@ -45,6 +46,7 @@ import shutil
 import sys
 import tempfile
 import time
+import zlib
 from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
@@ -283,7 +285,7 @@ def load(directory: Path, key: str, problem: Problem, method: Method,
     except (OSError, ValueError):
         return None
     if not isinstance(meta, dict) or meta.get("key") != key or meta.get("format") != FORMAT \
-            or meta.get("sha256") != hashlib.sha256(data).hexdigest():
+            or meta.get("checksum") != _checksum(data):
         return None
     try:
         solver = ca.Function.deserialize(data.decode("ascii"))
@@ -294,6 +296,12 @@ def load(directory: Path, key: str, problem: Problem, method: Method,
     with contextlib.suppress(OSError):
         os.utime(meta_path)  # recently used: pruned last
     return loaded
+
+
+def _checksum(data: bytes) -> list[int]:
+    """Length and CRC-32 of a solver file: against truncation and damage (not an adversary:
+    whoever can write the folder can write a solver), at a fraction of a hash's cost."""
+    return [len(data), zlib.crc32(data)]
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -327,7 +335,7 @@ def store(directory: Path, key: str, transcribed: TranscribedProblem) -> bool:
     except (RuntimeError, UnicodeEncodeError):  # a plugin CasADi cannot serialize
         return False
     meta = {"format": FORMAT, "key": key, "casadi": ca.__version__,
-            "crane_ocp": _version(), "sha256": hashlib.sha256(data).hexdigest(),
+            "crane_ocp": _version(), "checksum": _checksum(data),
             "metadata": transcribed._metadata()}
     solver_path, meta_path = _paths(directory, key)
     try:
