@@ -12,7 +12,7 @@ The key
     the NLP is built from (dynamics, the inputs each stage applies, path constraints, final
     constraints, cost terms), the model's symbol names, interval counts, ``enforce`` modes,
     cost weights, duration-sum members, the method (its ``repr``; for exact propagation with
-    automatic squarings, the squarings it chooses), the IPOPT options, the CasADi and
+    automatic squarings, the squarings it chooses), every solver option, the CasADi and
     crane_ocp versions, and a hash of the source of the modules that build the NLP (so an
     edited checkout never loads a stale solver). Bounds, boundary values, stage durations and
     parameter values are not in it: they are solver arguments, and a problem that differs only
@@ -37,6 +37,7 @@ Turning it off
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import importlib
 import importlib.metadata
@@ -136,7 +137,7 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
     method : Method
         A :class:`MultipleShooting` or :class:`DirectCollocation` (exactly those types).
     options : SolverOptions
-        Every option that reaches ``casadi.nlpsol`` is in the key.
+        Every field, and every option that reaches ``casadi.nlpsol``, is in the key.
 
     Returns
     -------
@@ -161,7 +162,11 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
             "casadi": ca.__version__,
             "code": _code_digest(),
             "method": [type(method).__qualname__, repr(method), squarings],
-            "options": json.dumps(options.ipopt(), sort_keys=True, default=repr),
+            # Every field (a new one, e.g. a choice of solver, cannot be missed) and what
+            # reaches casadi.nlpsol.
+            "options": json.dumps({"fields": {f.name: getattr(options, f.name)
+                                              for f in dataclasses.fields(options)},
+                                   "nlpsol": options.ipopt()}, sort_keys=True, default=repr),
             "model": [model.name, model.state_names, model.input_names,
                       [p.name for p in model.parameters]],
             "stages": [[stage.intervals, [pc.enforce for pc in stage.path_constraints],
