@@ -299,3 +299,17 @@ def test_the_least_recently_used_entries_go_above_the_size_limit(tmp_path, monke
     assert all(p.with_suffix(".json").exists() for p in left)
     assert build(problems[2], METHOD, cache=tmp_path).from_cache
     assert not build(problems[0], METHOD, cache=tmp_path).from_cache
+
+
+def test_a_cached_collocation_with_polynomial_inputs_solves_like_a_fresh_build(tmp_path):
+    # Its own variable block and several input columns per interval: metadata beyond shooting.
+    method = DirectCollocation(3, inputs="polynomial")
+    problem = accel(intervals=20)
+    build(problem, method, cache=tmp_path)
+    loaded = build(problem, method, cache=tmp_path)
+    fresh = build(problem, method)
+    assert loaded.from_cache
+    a, b = loaded.solve(), fresh.solve()
+    assert_same_solution(a, b)
+    np.testing.assert_allclose(loaded.variables(a)["collocation_states"],
+                               fresh.variables(b)["collocation_states"], rtol=0, atol=1e-12)
