@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli.main import output_folder
-from crane_ocp.report import check_readme, headline, update_readme, write_report
 
 
 def register(subparsers: Any) -> None:
@@ -29,6 +28,9 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # The report draws every figure: matplotlib loads here, not when the parser is built.
+    from crane_ocp.report import check_readme, headline, update_readme, write_report
+
     if args.readme:
         check_readme(args.readme)  # before the run, not after it
     report = write_report(args.out, quick=args.quick)
