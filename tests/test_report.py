@@ -194,12 +194,13 @@ def test_headline_is_written_into_a_readme(report, tmp_path):
 
 
 def test_bad_output_places_are_rejected_before_the_run(monkeypatch, tmp_path, capsys):
-    import crane_ocp.cli.report as report_cli
+    import crane_ocp.report as report_module
 
     def no_run(*args, **kwargs):
         raise AssertionError("the report ran for invalid input")
 
-    monkeypatch.setattr(report_cli, "write_report", no_run)
+    # The subcommand imports write_report when it runs (matplotlib loads only then).
+    monkeypatch.setattr(report_module, "write_report", no_run)
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
     with pytest.raises(SystemExit) as info:
