@@ -30,11 +30,21 @@ Ray, through its multiprocessing-compatible pool and :class:`PoolExecutor`::
 
 (:class:`PoolExecutor` adapts anything with ``apply_async(fn, args, kwds, callback,
 error_callback)`` -- :class:`multiprocessing.pool.Pool` and Ray's pool alike -- to the
-executor interface.) Workers must have crane_ocp installed; each builds its NLPs once per
-process and reuses them for every chunk it receives. Workers must be processes, not threads:
-the CasADi functions of one process (solvers, cached integrators) are not thread-safe, so
-thread pools are refused (Dask workers started with ``--nthreads 1``; Ray tasks are
-processes).
+executor interface.) ``pip install "crane_ocp[cluster]"`` installs both; the workers need
+crane_ocp installed too.
+
+Each task carries only numbers: a chunk of ``(rope length, speed, acceleration)`` tuples and
+the frozen :class:`SweepSettings`. Each worker process builds its NLPs on its first chunk
+and reuses them for every later one (a process-wide cache; :func:`solver_builds` counts the
+builds of a process). The first case of every chunk starts cold, so the rows depend on the
+chunks only, not on which worker ran which chunk or in what order. Rows come back in case
+order; ``progress`` is called as chunks finish.
+
+Workers must be processes, not threads: the CasADi functions of one process (solvers, cached
+integrators) are not thread-safe, so thread pools and Dask workers with several threads or
+sharing a process are refused (start Dask workers with ``--nthreads 1``, a
+``LocalCluster(processes=True, threads_per_worker=1)``; Ray's pool runs one process per
+worker). Tasks of one process are serialised on a lock all the same.
 
 Results: :class:`SweepResult` with one :class:`SweepRow` per case, written as CSV and JSON,
 and figures of the times against rope length (every pattern, every recipe and the optima)
@@ -80,6 +90,7 @@ __all__ = [
     "PoolExecutor",
     "sweep",
     "run_chunk",
+    "solver_builds",
     "PATTERN_COLUMNS",
     "BASELINE_COLUMNS",
 ]
@@ -227,17 +238,22 @@ class SweepRow:
 
 
 # ------------------------------------------------------------------------- worker side
-_LOCAL = threading.local()
+#: The built solvers of this process, by the settings that shape them (built on first use,
+#: then reused by every chunk this process runs). A process-wide cache, not a thread-local
+#: one: a Dask worker or a Ray actor builds once however its runtime threads its tasks.
+_SOLVERS: dict[tuple[int, int, bool, bool], dict[str, Any]] = {}
+#: Held while this process builds or runs solvers: the CasADi functions of one process are
+#: not thread-safe, so two tasks running in threads of one worker process take turns.
+_LOCK = threading.RLock()
+_BUILDS = 0
 
 
 def _solvers(settings: SweepSettings) -> dict[str, Any]:
-    """The built solvers of this process and thread (built on first use, then reused)."""
-    cache = getattr(_LOCAL, "solvers", None)
-    if cache is None:
-        cache = _LOCAL.solvers = {}
+    """The built solvers of this process for ``settings`` (call with :data:`_LOCK` held)."""
+    global _BUILDS
     key = (settings.acceleration_intervals, settings.transfer_intervals,
            settings.acceleration, settings.transfer)
-    if key not in cache:
+    if key not in _SOLVERS:
         built: dict[str, Any] = {}
         if settings.acceleration:
             for mode in ("bang-bang", "bang-off-bang"):
@@ -245,8 +261,22 @@ def _solvers(settings: SweepSettings) -> dict[str, Any]:
                                                  intervals=settings.acceleration_intervals)
         if settings.transfer:
             built["transfer"] = TransferSolver(intervals=settings.transfer_intervals)
-        cache[key] = built
-    return cache[key]
+        _SOLVERS[key] = built
+        _BUILDS += 1
+    return _SOLVERS[key]
+
+
+def solver_builds() -> int:
+    """How many solver sets this process has built (one per distinct grid of the settings).
+
+    A worker that ran many chunks of one sweep reports 1: it built its problems on the first
+    chunk and reused them. Run it on the workers, e.g. ``client.run(solver_builds)`` (Dask).
+
+    Returns
+    -------
+    int
+    """
+    return _BUILDS
 
 
 def _closed_form_times(length: float, speed: float, accel: float,
@@ -315,7 +345,10 @@ def run_chunk(cases: Sequence[tuple[float, float, float]],
     """Solve consecutive cases ``(rope_length m, max_speed m/s, max_acceleration m/s^2)`` on
     this process's built problems, warm-starting each from the previous one.
 
-    This is the task a sweep submits to its executor.
+    This is the task a sweep submits to its executor: it carries only numbers (the cases and
+    the frozen settings); the problems are built once per process (:func:`solver_builds`).
+    The first case of a chunk starts cold, so a chunk's rows do not depend on what the
+    worker solved before it.
 
     Parameters
     ----------
@@ -323,10 +356,26 @@ def run_chunk(cases: Sequence[tuple[float, float, float]],
         ``(rope_length (m), max_speed (m/s), max_acceleration (m/s^2))`` for each case.
     settings : SweepSettings
         What to solve (shared by all cases).
+
+    Returns
+    -------
+    list of SweepRow
+        One row per case, in order.
     """
-    solvers = _solvers(settings)
-    return [_solve_case(cast("tuple[float, float, float]", tuple(map(float, case))), settings,
-                        solvers) for case in cases]
+    return list(_run_cases(cases, settings))
+
+
+def _run_cases(cases: Sequence[tuple[float, float, float]],
+               settings: SweepSettings) -> Iterable[SweepRow]:
+    """Rows of consecutive cases, one at a time (the first cold, the others warm-started
+    when ``settings.warm_start``), with this process's solvers locked meanwhile."""
+    with _LOCK:
+        solvers = _solvers(settings)
+        for i, case in enumerate(cases):
+            case_settings = settings if i > 0 or not settings.warm_start else \
+                dataclasses.replace(settings, warm_start=False)
+            yield _solve_case(cast("tuple[float, float, float]", tuple(map(float, case))),
+                              case_settings, solvers)
 
 
 class PoolExecutor(concurrent.futures.Executor):
@@ -381,7 +430,8 @@ class SweepResult:
     wall_time : float
         Elapsed time of the whole sweep (s).
     workers : int
-        Parallel tasks in flight (1: serial in this process).
+        Parallel tasks in flight (1: serial in this process, or an executor with one
+        worker).
     executor : str
         Kind of executor used.
     chunks : tuple of int
@@ -558,11 +608,12 @@ def sweep(
     workers : int
         Tasks in flight. 1 (default) runs in this process; more start a local
         :class:`~concurrent.futures.ProcessPoolExecutor` with that many processes unless
-        ``executor`` is given.
+        ``executor`` is given. With an executor, 1 means "as many as it has": the workers of
+        a Dask client, the processes of a pool (else 1).
     executor : concurrent.futures.Executor, optional
         Where to run the chunks (see the module docstring for Dask and Ray); it is not shut
         down here. Tasks must run in separate processes (CasADi functions are not
-        thread-safe): thread pools are refused.
+        thread-safe): thread pools and threaded or in-process Dask workers are refused.
     chunk_size : int, optional
         Cases per task; default: the cases split evenly over ``2 * workers`` tasks (one task
         when serial).
@@ -588,25 +639,25 @@ def sweep(
         _check_case(settings, *case)
     total = len(cases)
     parallel = executor is not None or workers > 1
-    if chunk_size is None:
-        chunk_size = total if not parallel else max(1, math.ceil(total / (2 * workers)))
-    chunk_size = require_integer("chunk_size", chunk_size, minimum=1)
-    chunks = [cases[i:i + chunk_size] for i in range(0, total, chunk_size)]
+    if chunk_size is not None:
+        chunk_size = require_integer("chunk_size", chunk_size, minimum=1)
     start = time.perf_counter()
     rows: list[SweepRow] = []
     if not parallel:
-        solvers = _solvers(settings)
-        for case in cases:
-            rows.append(_solve_case(case, settings, solvers))
+        for row in _run_cases(cases, settings):
+            rows.append(row)
             if progress is not None:
                 progress(len(rows), total, rows[-1])
         return SweepResult(tuple(rows), settings, time.perf_counter() - start, 1, "serial",
                            (total,))
-    if _uses_threads(executor):
-        raise InvalidParameterError(
-            "executor", "must run tasks in separate processes: CasADi functions (solvers, "
-            "integrators) are shared inside a process and are not thread-safe",
-            type(executor).__name__)
+    if executor is not None:
+        _check_processes(executor)
+        if workers == 1:
+            workers = _executor_workers(executor) or 1
+    if chunk_size is None:
+        chunk_size = total if not parallel else max(1, math.ceil(total / (2 * workers)))
+    chunk_size = require_integer("chunk_size", chunk_size, minimum=1)
+    chunks = [cases[i:i + chunk_size] for i in range(0, total, chunk_size)]
     own = executor is None
     pool = executor or concurrent.futures.ProcessPoolExecutor(max_workers=workers)
     try:
@@ -625,17 +676,61 @@ def sweep(
             pool.shutdown()
     for i in range(len(chunks)):
         rows += results[i]
-    kind = "local processes" if own else type(pool).__name__
-    return SweepResult(tuple(rows), settings, time.perf_counter() - start,
-                       workers if own else max(workers, 1), kind,
+    return SweepResult(tuple(rows), settings, time.perf_counter() - start, workers,
+                       "local processes" if own else _executor_kind(pool),
                        tuple(len(c) for c in chunks))
 
 
-def _uses_threads(executor: Any) -> bool:
-    """True for the standard thread-based executors and pools (not safe here)."""
-    if isinstance(executor, concurrent.futures.ThreadPoolExecutor):
-        return True
-    return isinstance(executor, PoolExecutor) and isinstance(executor.pool, ThreadPool)
+def _dask_client(executor: Any) -> Any:
+    """The ``distributed.Client`` behind ``client.get_executor()``, else None."""
+    if type(executor).__module__.partition(".")[0] != "distributed":
+        return None
+    return getattr(executor, "_client", None)
+
+
+def _check_processes(executor: Any) -> None:
+    """Refuse executors whose tasks share a process (thread pools, threaded Dask workers):
+    the CasADi functions of one process are not thread-safe, so such tasks would take turns
+    on this module's lock instead of running in parallel."""
+    rule = ("must run tasks in separate processes: CasADi functions (solvers, integrators) "
+            "are shared inside a process and are not thread-safe")
+    if isinstance(executor, concurrent.futures.ThreadPoolExecutor) or (
+            isinstance(executor, PoolExecutor) and isinstance(executor.pool, ThreadPool)):
+        raise InvalidParameterError("executor", rule, type(executor).__name__)
+    client = _dask_client(executor)
+    if client is None:
+        return
+    threads = client.nthreads()
+    pids = list(client.run(os.getpid).values())
+    if any(n > 1 for n in threads.values()) or len(set(pids)) < len(pids) \
+            or os.getpid() in pids:
+        raise InvalidParameterError(
+            "executor", f"{rule}; give every Dask worker its own process and one thread "
+            "(LocalCluster(processes=True, threads_per_worker=1), dask worker --nthreads 1)",
+            {"threads per worker": threads, "worker pids": pids})
+
+
+def _executor_workers(executor: Any) -> int | None:
+    """Worker processes behind an executor when it tells (Dask, process and Ray pools)."""
+    client = _dask_client(executor)
+    if client is not None:
+        return len(client.nthreads()) or None
+    pool = getattr(executor, "pool", None)
+    for value in (getattr(executor, "_max_workers", None),  # ProcessPoolExecutor
+                  getattr(pool, "_processes", None),  # multiprocessing.pool.Pool
+                  len(getattr(pool, "_actor_pool", ())) or None):  # Ray's Pool
+        if isinstance(value, int) and value > 0:
+            return value
+    return None
+
+
+def _executor_kind(executor: Any) -> str:
+    """``"ClientExecutor"``, ``"PoolExecutor(ray.util.multiprocessing.pool.Pool)"``, ..."""
+    kind = type(executor).__name__
+    if isinstance(executor, PoolExecutor):
+        pool = type(executor.pool)
+        kind += f"({pool.__module__}.{pool.__qualname__})"
+    return kind
 
 
 def _completed(futures: list[Any]) -> Iterable[Any]:
