@@ -6,7 +6,7 @@ refined) runs on:
 
 * serially in this process (1 worker);
 * a :class:`~concurrent.futures.ProcessPoolExecutor` with 2 processes (forked on Linux
-  after the serial row: they inherit this process's built problems);
+  at its first sweep, after the serial one: they inherit this process's built problems);
 * a Dask ``LocalCluster`` with 2 single-threaded worker processes, through
   ``Client.get_executor()`` (with the ``cluster`` extra);
 * a local Ray instance with a 2-process pool, through :class:`crane_ocp.sweep.PoolExecutor`
@@ -14,9 +14,11 @@ refined) runs on:
 
 Each executor is started once (``startup_s``); its first sweep (``first_run_s``) includes the
 workers' imports and NLP builds, the later ones (``median_s``, the median of the repeats) only
-the solves, since every worker keeps its built problems. ``problems_per_s`` is cases per
-median second and ``speedup`` its ratio to the serial row of the same run. Every row's times
-are compared with the serial sweep's (``max_difference_s``, over every time column).
+the solves, since every worker keeps its built problems. All executors are up at once and the
+repeats go round them in turn (the idle ones cost little: Ray's daemons take some CPU).
+``problems_per_s`` is cases per median second and ``speedup`` its ratio to the serial row of
+the same run. Every row's times are compared with the serial sweep's (``max_difference_s``,
+over every time column).
 
 Run alone with ``python benchmarks/bench_sweep.py [--quick]`` (prints the table).
 """
@@ -110,28 +112,12 @@ def installed(module: str) -> bool:
     return True
 
 
-def measure(label: str, start: Callable[[], Any] | None, lengths: np.ndarray,
-            settings: SweepSettings, repeats: int, reference: SweepResult | None,
-            progress: Callable[[str], None]) -> tuple[Row, SweepResult]:
-    """Start an executor (None: serial), sweep once cold and ``repeats`` times warm."""
-    progress(f"sweep on {label}: {len(lengths)} cases, {repeats} repeats")
-    with contextlib.ExitStack() as stack:
-        begin = time.perf_counter()
-        executor = stack.enter_context(start()) if start is not None else None
-        startup = time.perf_counter() - begin
-        first = sweep(lengths, settings=settings, executor=executor)
-        runs = [sweep(lengths, settings=settings, executor=executor) for _ in range(repeats)]
-    median = statistics.median(r.wall_time for r in runs)
-    last = runs[-1]
-    reference = reference or first
-    difference = max(max_difference(r, reference) for r in (first, *runs))
-    row = Row(label, last.workers, len(lengths), len(last.chunks), startup, first.wall_time,
-              median, len(lengths) / median, math.nan, difference)
-    return row, reference
-
-
 def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
-    """Run the section; returns rows and summary figures."""
+    """Run the section; returns rows and summary figures.
+
+    Every executor is started first and the repeats go round them in turn, so a change of the
+    machine's load during the run hits every row alike.
+    """
     lengths = np.linspace(3.0, 40.0, 8 if quick else 16)
     repeats = 3 if quick else 5
     settings = SweepSettings()
@@ -141,15 +127,29 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
         (f"Dask LocalCluster, {WORKERS} workers", dask_cluster, "distributed"),
         (f"Ray, {WORKERS}-process pool", ray_pool, "ray"),
     ]
-    rows: list[Row] = []
-    skipped: list[str] = []
-    reference: SweepResult | None = None
-    for label, start, module in candidates:
-        if module is not None and not installed(module):
-            skipped.append(f"{label}: {module} not installed (pip install '.[cluster]')")
-            continue
-        row, reference = measure(label, start, lengths, settings, repeats, reference, progress)
-        rows.append(row)
+    skipped = [f"{label}: {module} not installed (pip install '.[cluster]')"
+               for label, _, module in candidates if module is not None and not installed(module)]
+    candidates = [c for c in candidates if c[2] is None or installed(c[2])]
+    with contextlib.ExitStack() as stack:
+        executors: dict[str, Any] = {}
+        startup: dict[str, float] = {}
+        for label, start, _ in candidates:
+            progress(f"starting {label}")
+            begin = time.perf_counter()
+            executors[label] = stack.enter_context(start()) if start is not None else None
+            startup[label] = time.perf_counter() - begin
+        runs: dict[str, list[SweepResult]] = {label: [] for label in executors}
+        for repeat in range(repeats + 1):  # the first round: cold workers (imports, builds)
+            for label, executor in executors.items():
+                progress(f"round {repeat}/{repeats}: {len(lengths)} cases on {label}")
+                runs[label].append(sweep(lengths, settings=settings, executor=executor))
+    reference = runs["serial"][0]
+    rows = []
+    for label, results in runs.items():
+        median = statistics.median(r.wall_time for r in results[1:])
+        rows.append(Row(label, results[-1].workers, len(lengths), len(results[-1].chunks),
+                        startup[label], results[0].wall_time, median, len(lengths) / median,
+                        math.nan, max(max_difference(r, reference) for r in results)))
     for row in rows:
         row.speedup = row.problems_per_s / rows[0].problems_per_s
     progress("sweep throughput:\n" + table(rows))
