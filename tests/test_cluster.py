@@ -1,6 +1,7 @@
 """Sweeps on a cluster: a Dask ``LocalCluster`` through ``Client.get_executor()`` and a local
 Ray instance through its pool give the serial sweep's rows, each worker builds its problems
-once, and no process outlives the cluster.
+once, ``crane-ocp sweep --dask/--ray ADDRESS`` runs there, and no process outlives the
+cluster.
 
 Needs the ``cluster`` extra (``pip install ".[cluster]"``, installed by CI); skipped without
 it. The reference is the serial sweep in this process: the chunks start cold like the serial
@@ -11,12 +12,14 @@ and the refined optima meet to far below the 1e-9 s asked of them.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 
 import pytest
 
 from crane_ocp import errors
+from crane_ocp.cli.main import main
 from crane_ocp.sweep import PoolExecutor, SweepRow, solver_builds, sweep
 
 LENGTHS = (5.0, 20.0)
@@ -128,3 +131,33 @@ def test_ray_sweep_gives_the_serial_rows(serial, ray_pool):
     # a lambda travels by value (this module is not importable on the workers)
     builds = dict(ray_pool.map(lambda _: (os.getpid(), solver_builds()), range(4), chunksize=1))
     assert all(n <= 1 for n in builds.values())
+
+
+def _cli_accel_rows(capsys, tmp_path, option, address):
+    code = main(["sweep", "--rope-lengths", "5,20", "--max-speeds", "3", "--no-transfer",
+                 option, address, "--chunk-size", "1", "--out", str(tmp_path), "--quiet",
+                 "--no-plots", "--json"])
+    assert code == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _same_acceleration_optima(data, reference):
+    expected = {r.rope_length: r for r in reference.rows if r.max_speed == 3.0}
+    assert [row["rope_length"] for row in data["rows"]] == [5.0, 20.0]
+    for row in data["rows"]:  # the acceleration problem alone: same optima as beside transfer
+        ref = expected[row["rope_length"]]
+        for name in ("accel_optimum_bang_bang_s", "accel_optimum_bang_off_bang_s"):
+            assert abs(row[name] - getattr(ref, name)) <= 1e-9
+        assert row["accel_certified"] and row["transfer_optimum_s"] is None
+
+
+def test_cli_sweep_on_a_dask_scheduler(serial, dask_client, capsys, tmp_path):
+    data = _cli_accel_rows(capsys, tmp_path, "--dask", dask_client.scheduler.address)
+    assert data["executor"] == "ClientExecutor" and data["workers"] == 2
+    _same_acceleration_optima(data, serial)
+
+
+def test_cli_sweep_on_ray(serial, ray_pool, capsys, tmp_path):
+    data = _cli_accel_rows(capsys, tmp_path, "--ray", "auto")  # the running local instance
+    assert data["executor"].startswith("PoolExecutor(ray.") and data["workers"] == 2
+    _same_acceleration_optima(data, serial)

@@ -9,6 +9,7 @@ import importlib
 import json
 import math
 import multiprocessing
+import sys
 from multiprocessing.pool import ThreadPool
 
 import numpy as np
@@ -158,3 +159,11 @@ def test_cli_sweep_writes_outputs(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["cases"] == 2 and (out / "sweep.csv").exists() and (out / "sweep_angles.png")
     assert main(["sweep", "--rope-lengths", "0:5:3"]) == 2
+
+
+@pytest.mark.parametrize(("option", "module"), [("--dask", "distributed"), ("--ray", "ray")])
+def test_cli_cluster_options_without_the_extra_fail_cleanly(monkeypatch, capsys, option,
+                                                            module):
+    monkeypatch.setitem(sys.modules, module, None)  # import fails as if not installed
+    assert main(["sweep", "--rope-lengths", "5", option, "tcp://127.0.0.1:1"]) == 2
+    assert "cluster extra" in capsys.readouterr().err

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
+import contextlib
 import json
 import math
 import sys
@@ -13,7 +15,14 @@ import numpy as np
 
 from crane_ocp.cli.main import output_folder
 from crane_ocp.errors import InvalidParameterError
-from crane_ocp.sweep import SweepResult, SweepRow, SweepSettings, default_workers, sweep
+from crane_ocp.sweep import (
+    PoolExecutor,
+    SweepResult,
+    SweepRow,
+    SweepSettings,
+    default_workers,
+    sweep,
+)
 
 
 def register(subparsers: Any) -> None:
@@ -43,6 +52,14 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--workers", type=int, default=1,
                         help=f"parallel processes (0: all CPUs, here {default_workers()})")
     parser.add_argument("--chunk-size", type=int, help="cases per parallel task")
+    cluster = parser.add_mutually_exclusive_group()
+    cluster.add_argument("--dask", metavar="ADDRESS",
+                         help="run the chunks on the Dask cluster whose scheduler is at "
+                         "ADDRESS (tcp://host:8786; workers with one thread each); needs "
+                         "crane_ocp[cluster]")
+    cluster.add_argument("--ray", metavar="ADDRESS",
+                         help="run the chunks on the Ray cluster at ADDRESS (auto, "
+                         "ray://host:10001), one pool process per CPU; needs crane_ocp[cluster]")
     parser.add_argument("--out", default="sweep", type=output_folder,
                         help="output folder (CSV, JSON, PNG)")
     parser.add_argument("--no-plots", action="store_true", help="write no figures")
@@ -109,6 +126,33 @@ def summary(result: SweepResult) -> str:
     return "\n".join(lines)
 
 
+def _cluster_executor(args: argparse.Namespace,
+                      stack: contextlib.ExitStack) -> concurrent.futures.Executor | None:
+    """The executor of ``--dask`` or ``--ray`` (closed by ``stack``; the cluster lives on),
+    else None."""
+    if args.dask is None and args.ray is None:
+        return None
+    option = "--dask" if args.dask is not None else "--ray"
+    try:
+        if args.dask is not None:
+            import distributed
+        else:
+            import ray
+            from ray.util.multiprocessing import Pool
+    except ImportError:
+        raise InvalidParameterError(option, "needs the cluster extra: pip install "
+                                    "'crane_ocp[cluster]'", args.dask or args.ray) from None
+    if args.dask is not None:
+        client = stack.enter_context(distributed.Client(args.dask))
+        return client.get_executor()
+    if not ray.is_initialized():
+        ray.init(address=args.ray)
+        stack.callback(ray.shutdown)
+    pool = Pool()
+    stack.callback(pool.terminate)
+    return PoolExecutor(pool)
+
+
 def run(args: argparse.Namespace) -> int:
     lengths = parse_values("--rope-lengths", args.rope_lengths)
     speeds = parse_values("--max-speeds", args.max_speeds)
@@ -122,9 +166,11 @@ def run(args: argparse.Namespace) -> int:
         transfer_intervals=args.transfer_intervals,
         acceleration=not args.no_acceleration, transfer=not args.no_transfer,
         refine=not args.no_refine, warm_start=not args.no_warm_start)
-    result = sweep(lengths, max_speeds=speeds, max_accelerations=accels, settings=settings,
-                   workers=workers, chunk_size=args.chunk_size,
-                   progress=None if args.quiet else _progress)
+    with contextlib.ExitStack() as stack:
+        executor = _cluster_executor(args, stack)
+        result = sweep(lengths, max_speeds=speeds, max_accelerations=accels,
+                       settings=settings, workers=workers, executor=executor,
+                       chunk_size=args.chunk_size, progress=None if args.quiet else _progress)
     paths = result.write(Path(args.out))
     if not args.no_plots:
         from crane_ocp.plots.transfer import write_sweep_figures
