@@ -21,6 +21,9 @@ Dask (``distributed``)::
     client = Client("tcp://scheduler:8786")          # or Client() for a local cluster
     result = sweep(rope_lengths, executor=client.get_executor(), chunk_size=4)
 
+(``client.get_executor(pure=False)`` to time repeated identical sweeps: by default Dask may
+hand back a chunk's result it still holds instead of solving it again.)
+
 Ray, through its multiprocessing-compatible pool and :class:`PoolExecutor`::
 
     import ray
@@ -246,6 +249,16 @@ _SOLVERS: dict[tuple[int, int, bool, bool], dict[str, Any]] = {}
 #: not thread-safe, so two tasks running in threads of one worker process take turns.
 _LOCK = threading.RLock()
 _BUILDS = 0
+
+
+def _new_lock_in_child() -> None:
+    """A forked worker starts with a free lock (a thread of the parent may hold it)."""
+    global _LOCK
+    _LOCK = threading.RLock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_lock_in_child)
 
 
 def _solvers(settings: SweepSettings) -> dict[str, Any]:
