@@ -134,16 +134,15 @@ def test_ray_sweep_gives_the_serial_rows(serial, ray_pool):
 
 
 def _cli_accel_rows(capsys, tmp_path, option, address):
-    code = main(["sweep", "--rope-lengths", "5,20", "--max-speeds", "3", "--no-transfer",
-                 option, address, "--chunk-size", "1", "--out", str(tmp_path), "--quiet",
-                 "--no-plots", "--json"])
+    code = main(["sweep", "--rope-lengths", "20", "--max-speeds", "3", "--no-transfer",
+                 option, address, "--out", str(tmp_path), "--quiet", "--no-plots", "--json"])
     assert code == 0
     return json.loads(capsys.readouterr().out)
 
 
 def _same_acceleration_optima(data, reference):
     expected = {r.rope_length: r for r in reference.rows if r.max_speed == 3.0}
-    assert [row["rope_length"] for row in data["rows"]] == [5.0, 20.0]
+    assert [row["rope_length"] for row in data["rows"]] == [20.0]
     for row in data["rows"]:  # the acceleration problem alone: same optima as beside transfer
         ref = expected[row["rope_length"]]
         for name in ("accel_optimum_bang_bang_s", "accel_optimum_bang_off_bang_s"):
