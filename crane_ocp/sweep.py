@@ -63,6 +63,7 @@ import itertools
 import json
 import math
 import os
+import socket
 import threading
 import time
 import warnings
@@ -714,13 +715,18 @@ def _check_processes(executor: Any) -> None:
     if client is None:
         return
     threads = client.nthreads()
-    pids = list(client.run(os.getpid).values())
-    if any(n > 1 for n in threads.values()) or len(set(pids)) < len(pids) \
-            or os.getpid() in pids:
+    processes = list(client.run(_process_identity).values())
+    if any(n > 1 for n in threads.values()) or len(set(processes)) < len(processes) \
+            or _process_identity() in processes:
         raise InvalidParameterError(
             "executor", f"{rule}; give every Dask worker its own process and one thread "
             "(LocalCluster(processes=True, threads_per_worker=1), dask worker --nthreads 1)",
-            {"threads per worker": threads, "worker pids": pids})
+            {"threads per worker": threads, "worker processes (host, pid)": processes})
+
+
+def _process_identity() -> tuple[str, int]:
+    """(host name, process id): unique per process across hosts (containers reuse pids)."""
+    return socket.gethostname(), os.getpid()
 
 
 def _executor_workers(executor: Any) -> int | None:
