@@ -6,7 +6,8 @@ cluster.
 Needs the ``cluster`` extra (``pip install ".[cluster]"``, installed by CI); skipped without
 it. The reference is the serial sweep in this process: the chunks start cold like the serial
 sweep's first case, the later cases are warm-started from a different case than serially,
-and the refined optima meet to far below the 1e-9 s asked of them.
+and the refined optima still meet to far below the 1e-9 s asked of them (about 1e-13 s in
+benchmarks/bench_sweep.py).
 """
 
 from __future__ import annotations
