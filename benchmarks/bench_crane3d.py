@@ -13,6 +13,15 @@ interval, N = 50, 100, 200 intervals over the two stages, for every variant:
 
 Target of issue 5: a 3D transfer at N = 100 solves in under one second.
 
+The 3D table (issue 13, item 4; printed, and returned as ``table_3d``): the standard move
+(0, 0, 15) -> (30, 5, 15) at N = 100, the minimum-time phase of
+:meth:`~crane_ocp.problems.crane3d.Crane3DSolver.compare` with a fresh solver per repeat, per
+variant: build time (its NLP, once), solve time (every solve run for it: the unconstrained
+variant's first solve and its re-solve from a faster variant; the consistent variant's
+multi-start under ``"previous"``), iterations (summed over those solves) and the reported final
+time; medians of the repeats, for the strategies ``"warm"`` and ``"previous"`` and their ratio.
+Targets: build + solve <= 0.3 s per variant, the consistent variant in <= 60 iterations.
+
 The rows are independent cold-start solves: the grid problem has local optima (IPOPT may or
 may not put a node on the hoist's switch), visible as a larger ``hoist_bound_error_s``;
 :meth:`~crane_ocp.problems.crane3d.Crane3DSolver.compare` (the summary's comparison) re-solves
@@ -21,7 +30,9 @@ the unconstrained problem from a faster constrained variant.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,6 +44,7 @@ from timing import median_time
 
 from crane_ocp.models import overhead_crane
 from crane_ocp.problems.crane3d import VARIANTS, Crane3DSolver, crane3d_spec
+from crane_ocp.problems.crane3d.solver import STRATEGIES
 
 START = (0.0, 0.0, 20.0)
 TARGET = (20.0, 10.0, 12.0)
@@ -75,6 +87,71 @@ def _reference_time() -> float:
     return hoist_minimum_time(TARGET[2] - START[2], speed * VOLTAGE, tau)
 
 
+STANDARD_START = (0.0, 0.0, 15.0)
+STANDARD_TARGET = (30.0, 5.0, 15.0)
+
+
+@dataclass
+class Row3D:
+    strategy: str
+    variant: str
+    build_s: float
+    solve_s: float
+    total_s: float
+    solves: int
+    iterations: int
+    final_time_s: float
+    success: bool
+
+
+def table_3d(repeats: int, progress: Callable[[str], None]) -> list[Row3D]:
+    """The 3D table: medians over ``repeats`` fresh solvers per strategy (module docstring)."""
+    spec = crane3d_spec(start=STANDARD_START, target=STANDARD_TARGET)
+    rows = []
+    for strategy in STRATEGIES:
+        samples: dict[str, list[tuple[float, float, int, int, float, bool]]] = {
+            v: [] for v in VARIANTS}
+        for k in range(repeats):
+            progress(f"crane3d 3D table {strategy} {k + 1}/{repeats}")
+            solver = Crane3DSolver(intervals=100, strategy=strategy)
+            firsts, _, solves = solver.minimum_times(spec, VARIANTS)
+            for v in VARIANTS:
+                build = solves[v][0].build_time  # one NLP per variant, built by its first solve
+                solve = sum(s.solve_time for s in solves[v])
+                samples[v].append((build, solve, len(solves[v]),
+                                   sum(s.iterations for s in solves[v]),
+                                   firsts[v].final_time, firsts[v].success))
+        for v in VARIANTS:
+            values = samples[v]
+            build = statistics.median(x[0] for x in values)
+            solve = statistics.median(x[1] for x in values)
+            rows.append(Row3D(strategy, v, build, solve,
+                              statistics.median(x[0] + x[1] for x in values),
+                              values[-1][2], int(statistics.median(x[3] for x in values)),
+                              statistics.median(x[4] for x in values),
+                              all(x[5] for x in values)))
+    return rows
+
+
+def print_table_3d(rows: list[Row3D]) -> None:
+    """Print the 3D table and the ratios ``previous / warm`` of total time and iterations."""
+    print("3D table: (0, 0, 15) -> (30, 5, 15), N = 100, minimum-time phase of compare "
+          "(medians)")
+    print(f"{'strategy':9} {'variant':20} {'build s':>8} {'solve s':>8} {'total s':>8} "
+          f"{'solves':>6} {'iter':>5} {'final time s':>14} ok")
+    for r in rows:
+        print(f"{r.strategy:9} {r.variant:20} {r.build_s:8.3f} {r.solve_s:8.3f} "
+              f"{r.total_s:8.3f} {r.solves:6d} {r.iterations:5d} {r.final_time_s:14.9f} "
+              f"{r.success}")
+    by = {(r.strategy, r.variant): r for r in rows}
+    for v in VARIANTS:
+        warm, old = by.get(("warm", v)), by.get(("previous", v))
+        if warm and old:
+            print(f"ratio previous/warm {v:20} total {old.total_s / warm.total_s:5.2f}  "
+                  f"iterations {old.iterations / max(warm.iterations, 1):5.2f}  "
+                  f"final time {warm.final_time_s - old.final_time_s:+.6f} s")
+
+
 def rows_for(intervals: int, repeats: int, progress: Callable[[str], None]) -> list[Row]:
     spec = crane3d_spec(start=START, target=TARGET, voltage_limits=VOLTAGE)
     reference = _reference_time()
@@ -96,6 +173,8 @@ def rows_for(intervals: int, repeats: int, progress: Callable[[str], None]) -> l
 def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
     """Run the section; returns rows and summary figures."""
     repeats = 2 if quick else 7
+    table = table_3d(repeats if quick else 5, progress)
+    print_table_3d(table)
     rows: list[Row] = []
     for n in (50, 100, 200):
         rows += rows_for(n, repeats, progress)
@@ -118,7 +197,8 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
         "comparison_residual_swing_nonlinear_deg": {
             r.variant: math.degrees(r.swing["residual_nonlinear"]) for r in comparison.results},
     }
-    return {"rows": rows, "summary": summary}
+    return {"rows": rows, "summary": summary,
+            "table_3d": [dataclasses.asdict(r) for r in table]}
 
 
 def plot(result: dict[str, Any], path: Path) -> None:
@@ -144,3 +224,12 @@ def plot(result: dict[str, Any], path: Path) -> None:
         ax.legend(fontsize=7)
     fig.suptitle("3D transfer (0, 0, 20) -> (20, 10, 12), minimum time")
     fig.savefig(path, dpi=130)
+
+
+if __name__ == "__main__":
+    import sys
+
+    def _progress(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    print_table_3d(table_3d(int(sys.argv[1]) if len(sys.argv) > 1 else 5, _progress))

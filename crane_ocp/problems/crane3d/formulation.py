@@ -26,9 +26,11 @@ from crane_ocp.problems.crane3d.spec import (
     _VOLTAGES,
     VARIANTS,
     Crane3DSpec,
+    _drive_constants,
     crane_state,
 )
 from crane_ocp.solution import Solution
+from crane_ocp.transcription import Guess
 
 __all__ = [
     "crane3d_problem",
@@ -173,6 +175,48 @@ def _braking_directions(solution: Solution, variant: str) -> tuple[int, int, int
         out.append(0 if abs(peak) <= 1e-9 else int(np.sign(peak)))
     a, b, c = out
     return a, b, c
+
+
+def _final_directions(solution: Solution) -> tuple[int, int, int]:
+    """Sign of every motor speed of ``solution`` at the last node before the end where it is
+    not zero (0 for a motor that is at rest there): the directions in which a transfer ends."""
+    out = []
+    for name in _SPEED_STATES:
+        speeds = solution.states[_models.crane().state_index(name), :-1]
+        moving = np.flatnonzero(np.abs(speeds) > 1e-6)
+        out.append(int(np.sign(speeds[moving[-1]])) if moving.size else 0)
+    a, b, c = out
+    return a, b, c
+
+
+def _braking_start(solution: Solution) -> float:
+    """The earliest node time (s) of ``solution`` after which every motor satisfies
+    ``x_v x_v' <= 0`` (30)-(32) at both ends of every interval (its own braking tail)."""
+    model = _models.crane()
+    radius, gain, tau = _drive_constants(np.asarray(solution.parameters, dtype=float))
+    speeds = solution.states[[model.state_index(n) for n in _SPEED_STATES]]
+    drive = (radius * gain)[:, None] * np.asarray(solution.inputs, dtype=float)
+    rate_left = (drive - speeds[:, :-1]) / tau[:, None]
+    rate_right = (drive - speeds[:, 1:]) / tau[:, None]
+    rising = np.any(speeds[:, :-1] * rate_left > 1e-9, axis=0) | \
+        np.any(speeds[:, 1:] * rate_right > 1e-9, axis=0)
+    last = np.flatnonzero(rising)
+    return float(solution.time[last[-1] + 1] if last.size else 0.0)
+
+
+def _regrid(solution: Solution, durations: Sequence[float],
+            counts: Sequence[int]) -> Guess:
+    """A guess on the grid of ``counts`` intervals per stage with stage ``durations`` (s) from
+    ``solution``: its node states interpolated linearly at the new node times, and on every new
+    interval the voltage of the old interval that holds its midpoint."""
+    old = solution.time
+    new = np.concatenate([[0.0], np.cumsum(np.repeat(np.divide(durations, counts), counts))])
+    states = np.vstack([np.interp(new, old, row) for row in solution.states])
+    middle = 0.5 * (new[1:] + new[:-1])
+    index = np.clip(np.searchsorted(old, middle, side="right") - 1, 0,
+                    solution.inputs.shape[1] - 1)
+    return Guess(durations=np.asarray(durations, dtype=float), states=states,
+                 inputs=np.asarray(solution.inputs)[:, index])
 
 
 def _signature(spec: Crane3DSpec, variant: str,

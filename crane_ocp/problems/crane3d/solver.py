@@ -4,17 +4,21 @@ then minimum effort at that time), checks and compares variants."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from crane_ocp.errors import require_choice, require_integer
+from crane_ocp.errors import InvalidParameterError, require_choice, require_integer
 from crane_ocp.problem import Lagrange, Problem
 from crane_ocp.problems import _models
 from crane_ocp.problems.crane3d.checks import _analyse
 from crane_ocp.problems.crane3d.formulation import (
     _braking_directions,
+    _braking_start,
     _effort_expression,
+    _final_directions,
+    _regrid,
     _signature,
     _stage_intervals,
     _stages,
@@ -47,11 +51,29 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- solver
+#: How :meth:`Crane3DSolver.compare` starts the constrained variants.
+#:
+#: ``"warm"`` (default): the braking variant's minimum-time NLP is stated in the linear form
+#: (the speed signs of its braking stage taken from the unconstrained optimum, where every
+#: transfer ends braking) and started from the unconstrained optimum re-gridded so that its
+#: braking stage is the optimum's own braking tail; the consistent variant starts from the
+#: unconstrained optimum with IPOPT's adaptive barrier update (``mu_strategy = adaptive``).
+#: Either falls back to ``"previous"`` when its solve fails.
+#: ``"previous"``: the braking variant in the product form from the unconstrained optimum;
+#: the consistent one from the default guess and from the unconstrained optimum stretched in
+#: time by :data:`CONSISTENT_STRETCHES`, the fastest success kept.
+STRATEGIES: tuple[str, ...] = ("warm", "previous")
+
 #: Time stretches of the unconstrained optimum tried as starts of the Lyapunov-consistent
-#: variant beside the default guess (that variant brakes every axis against its speed, so it
-#: is slower than the unconstrained move, and IPOPT finds different local optima from
-#: different starts).
+#: variant beside the default guess by the ``"previous"`` strategy (that variant brakes every
+#: axis against its speed, so it is slower than the unconstrained move, and IPOPT finds
+#: different local optima from different starts).
 CONSISTENT_STRETCHES = (1.1, 1.2)
+
+#: IPOPT options of the consistent variant's solve from the unconstrained optimum (``"warm"``):
+#: the adaptive barrier update reached faster local optima in fewer iterations than the
+#: monotone one from every start tried (module docstring of :mod:`crane_ocp.problems.crane3d`).
+CONSISTENT_IPOPT = {"mu_strategy": "adaptive"}
 
 
 class Crane3DSolver:
@@ -73,6 +95,8 @@ class Crane3DSolver:
         Run the lexicographic second solve (minimum effort at the minimum time).
     points_per_interval : int
         Dense points per interval of the re-simulations.
+    strategy : {"warm", "previous"}
+        How :meth:`compare` starts the constrained variants (:data:`STRATEGIES`).
 
     Examples
     --------
@@ -84,7 +108,8 @@ class Crane3DSolver:
 
     def __init__(self, *, intervals: int = 100, substeps: int = 2,
                  options: SolverOptions | None = None, minimise_effort: bool = True,
-                 points_per_interval: int = 10) -> None:
+                 points_per_interval: int = 10, strategy: str = "warm") -> None:
+        self.strategy = require_choice("strategy", strategy, STRATEGIES)
         self.counts = _stage_intervals(intervals)
         self.intervals = sum(self.counts)
         self.method = MultipleShooting(RK4(require_integer("substeps", substeps, minimum=1)))
@@ -94,13 +119,22 @@ class Crane3DSolver:
         self._built: dict[tuple[Any, ...], TranscribedProblem] = {}
 
     # -------------------------------------------------------------- building
-    def _transcribed(self, key: tuple[Any, ...], problem: Problem) -> TranscribedProblem:
+    def _transcribed(self, key: tuple[Any, ...], problem: Problem,
+                     options: SolverOptions | None = None) -> TranscribedProblem:
+        options = options or self.options
+        key = (*key, tuple(sorted(options.extra.items())))
         if key not in self._built:
-            self._built[key] = build(problem, self.method, options=self.options)
+            self._built[key] = build(problem, self.method, options=options)
         return self._built[key]
 
+    def _consistent_options(self) -> SolverOptions:
+        """The solver's options with :data:`CONSISTENT_IPOPT` (the caller's own extras win)."""
+        return replace(self.options, extra={**CONSISTENT_IPOPT, **self.options.extra})
+
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
-                     initial_guess: Guess | Solution | None = None) -> Solution:
+                     initial_guess: Guess | Solution | None = None,
+                     braking_directions: Sequence[int] | None = None,
+                     options: SolverOptions | None = None) -> Solution:
         """Step 1: the minimum-time solve of one variant (no checks).
 
         Parameters
@@ -112,9 +146,34 @@ class Crane3DSolver:
         initial_guess : Guess or Solution, optional
             Start of IPOPT (a solution of another variant of the same transfer and intervals
             serves).
+        braking_directions : sequence of 3 ints in {-1, 0, 1}, optional
+            ``"lyapunov-braking"`` only: state the braking stage in the linear form with these
+            speed signs (0: the motor coasts at 0 V) instead of the products (30)-(32); a
+            restriction of the product form to one sign pattern, so its optimum is feasible
+            for it.
+        options : SolverOptions, optional
+            IPOPT options of this solve (default: the solver's).
         """
-        problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
-        transcribed = self._transcribed(("time", *_signature(spec, variant)), problem)
+        if braking_directions is not None:
+            if variant != "lyapunov-braking":
+                raise InvalidParameterError("braking_directions", "applies to the "
+                                            "'lyapunov-braking' variant only", variant)
+            signs = tuple(braking_directions)
+            if len(signs) != 3 or any(d not in (-1, 0, 1) for d in signs):
+                raise InvalidParameterError("braking_directions", "must be 3 signs in "
+                                            "{-1, 0, 1}", braking_directions)
+            directions: tuple[int, ...] | None = tuple(int(d) for d in signs)
+            guess_durations = (0.5 * spec.time_guess(),) * 2
+            problem = Problem(
+                _models.crane(), _stages(spec, variant, self.counts, durations=guess_durations,
+                                         braking_directions=directions),
+                initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
+                parameters=dict(spec.parameters))
+        else:
+            directions = None
+            problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
+        transcribed = self._transcribed(("time", *_signature(spec, variant, directions)),
+                                        problem, options)
         guess = initial_guess
         if isinstance(guess, Solution):
             guess = Guess(durations=guess.stage_durations, states=guess.states,
@@ -234,10 +293,11 @@ class Crane3DSolver:
                 variants: Sequence[str] = VARIANTS, **limits: Any) -> Crane3DComparison:
         """Solve the unconstrained variant and the requested constrained ones, and compare.
 
-        The braking variant starts from the unconstrained solution; the consistent one from
-        the default guess. A constrained variant faster than the unconstrained one by more
-        than :data:`TIME_TOLERANCE` (relative) triggers a re-solve of the unconstrained problem
-        from it (:attr:`Crane3DComparison.unconstrained_resolved_from`).
+        The constrained variants start from the unconstrained solution as :attr:`strategy`
+        says (:data:`STRATEGIES`; :meth:`minimum_times`). A constrained variant faster than
+        the unconstrained one by more than :data:`TIME_TOLERANCE` (relative) triggers a
+        re-solve of the unconstrained problem from it
+        (:attr:`Crane3DComparison.unconstrained_resolved_from`).
 
         Parameters
         ----------
@@ -265,32 +325,91 @@ class Crane3DSolver:
         chosen = list(dict.fromkeys(["unconstrained", *variants]))
         for name in chosen:
             require_choice("variants", name, VARIANTS)
-        firsts = {"unconstrained": self.minimum_time(spec, "unconstrained")}
+        firsts, resolved, _ = self.minimum_times(spec, chosen)
+        ordered = [v for v in VARIANTS if v in chosen]
+        results = tuple(self._finish(spec, v, firsts[v]) for v in ordered)
+        return Crane3DComparison(results, resolved)
+
+    def minimum_times(self, spec: Crane3DSpec, variants: Sequence[str] = VARIANTS,
+                      ) -> tuple[dict[str, Solution], str | None, dict[str, list[Solution]]]:
+        """Step 1 of :meth:`compare`: the minimum-time solves of the unconstrained variant and
+        the requested constrained ones, started as :attr:`strategy` says (:data:`STRATEGIES`).
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variants : sequence of str
+            Variants of :data:`VARIANTS` (the unconstrained one always is solved).
+
+        Returns
+        -------
+        firsts : dict of str to Solution
+            The reported minimum-time solution of every variant.
+        resolved : str or None
+            The variant the unconstrained problem was re-solved from (it was faster).
+        solves : dict of str to list of Solution
+            Every solve run for each variant, in order (for timings).
+        """
+        chosen = list(dict.fromkeys(["unconstrained", *variants]))
+        for name in chosen:
+            require_choice("variants", name, VARIANTS)
+        solves: dict[str, list[Solution]] = {name: [] for name in chosen}
+
+        def run(name: str, solution: Solution) -> Solution:
+            solves[name].append(solution)
+            return solution
+
+        firsts = {"unconstrained": run("unconstrained", self.minimum_time(spec, "unconstrained"))}
         free = firsts["unconstrained"] if firsts["unconstrained"].success else None
         for name in chosen[1:]:
-            if name == "lyapunov-braking":
-                firsts[name] = self.minimum_time(spec, name, initial_guess=free)
-                continue
-            # The consistent variant has local optima: start from the default guess and from
-            # the unconstrained optimum stretched in time, keep the fastest success.
-            starts: list[Guess | None] = [None]
-            if free is not None:
-                starts += [Guess(durations=np.asarray(free.stage_durations) * stretch,
-                                 states=free.states, inputs=free.inputs)
-                           for stretch in CONSISTENT_STRETCHES]
-            tries = [self.minimum_time(spec, name, initial_guess=g) for g in starts]
-            solved = [t for t in tries if t.success]
-            firsts[name] = min(solved, key=lambda t: t.final_time) if solved else tries[0]
+            warm = None
+            if self.strategy == "warm" and free is not None:
+                warm = run(name, self._braking_from(spec, free) if name == "lyapunov-braking"
+                           else self.minimum_time(spec, name, initial_guess=free,
+                                                  options=self._consistent_options()))
+            if warm is not None and warm.success:
+                firsts[name] = warm
+            elif name == "lyapunov-braking":
+                firsts[name] = run(name, self.minimum_time(spec, name, initial_guess=free))
+            else:
+                tries = self._consistent_multistart(spec, free)
+                solves[name] += tries
+                solved = [t for t in tries if t.success]
+                firsts[name] = min(solved, key=lambda t: t.final_time) if solved else tries[0]
         resolved = None
         for name in chosen[1:]:
             faster = firsts[name].final_time < firsts["unconstrained"].final_time
             if firsts[name].success and faster:
-                again = self.minimum_time(spec, "unconstrained", initial_guess=firsts[name])
+                again = run("unconstrained", self.minimum_time(spec, "unconstrained",
+                                                               initial_guess=firsts[name]))
                 if again.success and again.final_time < firsts["unconstrained"].final_time:
                     firsts["unconstrained"], resolved = again, name
-        ordered = [v for v in VARIANTS if v in chosen]
-        results = tuple(self._finish(spec, v, firsts[v]) for v in ordered)
-        return Crane3DComparison(results, resolved)
+        return firsts, resolved, solves
+
+    def _braking_from(self, spec: Crane3DSpec, free: Solution) -> Solution:
+        """The braking variant's minimum time in the linear form, from the unconstrained
+        optimum ``free``: the speed signs are those in which ``free`` ends, and the start is
+        ``free`` re-gridded with its own braking tail as the braking stage (at least one
+        interval of ``free`` long)."""
+        total = free.final_time
+        tail = max(total - _braking_start(free), float(free.interval_durations[-1]))
+        durations = (total - tail, tail)
+        return self.minimum_time(spec, "lyapunov-braking",
+                                 initial_guess=_regrid(free, durations, self.counts),
+                                 braking_directions=_final_directions(free))
+
+    def _consistent_multistart(self, spec: Crane3DSpec,
+                               free: Solution | None) -> list[Solution]:
+        """The ``"previous"`` starts of the consistent variant: the default guess and ``free``
+        stretched in time by :data:`CONSISTENT_STRETCHES`; every solve."""
+        starts: list[Guess | None] = [None]
+        if free is not None:
+            starts += [Guess(durations=np.asarray(free.stage_durations) * stretch,
+                             states=free.states, inputs=free.inputs)
+                       for stretch in CONSISTENT_STRETCHES]
+        return [self.minimum_time(spec, "lyapunov-consistent", initial_guess=g)
+                for g in starts]
 
 
 def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
