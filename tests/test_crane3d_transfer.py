@@ -113,6 +113,44 @@ def test_constrained_variants_are_never_faster(comparison, trolley_move):
     assert costs["lyapunov-consistent"] > 0.05 * trolley_move.reference.final_time
 
 
+def test_the_linear_braking_form_is_an_optimum_of_the_products(comparison):
+    """The braking variant's minimum time is solved in the linear form (speed signs from the
+    unconstrained optimum); started there, the product form (30)-(32) stays at that time."""
+    spec = crane3d_spec(start=START, target=TARGET)
+    linear = comparison.result("lyapunov-braking").minimum_time
+    solver = Crane3DSolver(intervals=N)
+    products = solver.minimum_time(spec, "lyapunov-braking", initial_guess=linear)
+    assert products.success
+    assert products.final_time == pytest.approx(linear.final_time, rel=TIME_TOLERANCE)
+
+
+def test_regrid_keeps_a_solution_on_its_own_grid_and_interpolates_on_another(comparison):
+    from crane_ocp.problems.crane3d.formulation import _braking_start, _regrid
+
+    free = comparison.reference.minimum_time
+    same = _regrid(free, free.stage_durations, free.intervals)
+    np.testing.assert_allclose(same.states, free.states, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(same.inputs, free.inputs)
+    start = _braking_start(free)
+    durations = (start, free.final_time - start)
+    other = _regrid(free, durations, free.intervals)
+    nodes = np.concatenate([[0.0], np.cumsum(np.repeat(np.divide(durations, free.intervals),
+                                                       free.intervals))])
+    k = free.intervals[0]  # the new stage boundary is the braking start
+    assert nodes[k] == pytest.approx(start, abs=1e-12)
+    for i in (0, 4, 6):  # trolley and rope positions, load position: piecewise linear
+        assert other.states[i, k] == pytest.approx(np.interp(start, free.time, free.states[i]),
+                                                   abs=1e-12)
+    # every motor brakes after the braking start, at both ends of every interval
+    model = overhead_crane()
+    rates = ca.Function("r", [model.x, model.u, model.p], [model.rhs])
+    after = free.time[:-1] >= start - 1e-12
+    p = np.repeat(free.parameters[:, None], after.sum(), axis=1)
+    for states in (free.states[:, :-1][:, after], free.states[:, 1:][:, after]):
+        accel = np.asarray(rates(states, free.inputs[:, after], p))
+        assert np.max(states[[1, 3, 5]] * accel[[1, 3, 5]]) <= 1e-9
+
+
 def test_the_hoist_decides_the_default_move(comparison):
     model = overhead_crane()
     p = model.parameter_values()
@@ -244,6 +282,13 @@ def test_invalid_options_are_rejected(no_solver):
         Crane3DSolver(intervals=N).solve(start=START, target=TARGET, variant="fastest")
     with pytest.raises(InvalidParameterError):
         crane3d_problem(crane3d_spec(start=START, target=TARGET), variant="lyapunov")
+    with pytest.raises(InvalidParameterError, match="strategy"):
+        Crane3DSolver(intervals=N, strategy="fastest")
+    spec = crane3d_spec(start=START, target=TARGET)
+    for variant, signs in (("lyapunov-braking", (1, 2, 0)), ("lyapunov-braking", (1, 1)),
+                           ("unconstrained", (1, 1, 1))):
+        with pytest.raises(InvalidParameterError, match="braking_directions"):
+            Crane3DSolver(intervals=N).minimum_time(spec, variant, braking_directions=signs)
     with pytest.raises(InfeasibleProblemError):  # vmax = 3 m/s needs r K U > 3 m/s
         LinkSolver(intervals=N).solve(voltage_limit=10.0)
     with pytest.raises(InvalidParameterError):

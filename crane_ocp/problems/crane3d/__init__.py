@@ -29,8 +29,25 @@ does not move never moves. The product inequalities are therefore equivalent to 
 ones ``s_v x_v >= 0`` (node bounds) and ``s_v x_v' >= 0`` (first stage), ``s_v x_v' <= 0``
 (second stage) at the left end of every interval, with ``x_v' = (r K u - x_v)/tau``; under a
 constant voltage ``x_v`` moves monotonically and ``x_v'`` keeps its sign on the interval, so
-these hold on whole intervals. IPOPT solves this form in about a hundred iterations; in the
-product form it took several hundred to over a thousand and ended in different local optima.
+these hold on whole intervals. IPOPT solves this form in about a hundred iterations from the
+default guess; in the product form it took several hundred to over a thousand and ended in
+different local optima.
+
+Starting the constrained variants (:data:`~crane_ocp.problems.crane3d.solver.STRATEGIES`).
+Both start from the unconstrained optimum, which :meth:`Crane3DSolver.compare` computes first.
+Every transfer ends braking, so the braking variant's minimum time is stated in the linear
+form too, with the speed signs in which the unconstrained optimum ends (a restriction of
+(30)-(32) to one sign pattern: its optimum is feasible for the products, and started there the
+product form stays at it), and started from the unconstrained optimum re-gridded so that the
+braking stage is that optimum's own braking tail (the last nodes after which every motor
+satisfies (30)-(32)). The consistent variant starts from the unconstrained optimum as it is,
+with IPOPT's adaptive barrier update. For (0, 0, 15) -> (30, 5, 15) at N = 100 this takes the
+braking variant from 153 to 22 iterations (same time to 4e-7 s) and the consistent one from
+three starts and 176 iterations to one start and 31, and to a faster local optimum (14.0865 s
+instead of 14.1132 s). The grid problem still has many local optima (the consistent variant
+reached 14.0830 ... 15.9 s from different starts and barrier settings); the start is a good one,
+not a certificate. ``strategy="previous"`` restores the product form and the multi-start (and
+either variant falls back to it when its warm solve fails).
 
 Bounds on whole intervals. Under a constant voltage a drive's speed moves monotonically and
 its acceleration decays in magnitude, so speed bounds at the nodes and acceleration bounds at
