@@ -122,7 +122,7 @@ class Crane3DSolver:
     def _transcribed(self, key: tuple[Any, ...], problem: Problem,
                      options: SolverOptions | None = None) -> TranscribedProblem:
         options = options or self.options
-        key = (*key, tuple(sorted(options.extra.items())))
+        key = (*key, tuple(sorted((k, repr(v)) for k, v in options.extra.items())))
         if key not in self._built:
             self._built[key] = build(problem, self.method, options=options)
         return self._built[key]
