@@ -57,8 +57,9 @@ __all__ = [
 #: (the speed signs of its braking stage taken from the unconstrained optimum, where every
 #: transfer ends braking) and started from the unconstrained optimum re-gridded so that its
 #: braking stage is the optimum's own braking tail; the consistent variant starts from the
-#: unconstrained optimum with IPOPT's adaptive barrier update (``mu_strategy = adaptive``).
-#: Either falls back to ``"previous"`` when its solve fails.
+#: unconstrained optimum; that solve and the re-solve of the unconstrained variant from a
+#: faster one use :data:`WARM_IPOPT`. Either variant falls back to ``"previous"`` when its
+#: solve fails.
 #: ``"previous"``: the braking variant in the product form from the unconstrained optimum;
 #: the consistent one from the default guess and from the unconstrained optimum stretched in
 #: time by :data:`CONSISTENT_STRETCHES`, the fastest success kept.
@@ -70,10 +71,13 @@ STRATEGIES: tuple[str, ...] = ("warm", "previous")
 #: different local optima from different starts).
 CONSISTENT_STRETCHES = (1.1, 1.2)
 
-#: IPOPT options of the consistent variant's solve from the unconstrained optimum (``"warm"``):
-#: the adaptive barrier update reached faster local optima in fewer iterations than the
-#: monotone one from every start tried (module docstring of :mod:`crane_ocp.problems.crane3d`).
-CONSISTENT_IPOPT = {"mu_strategy": "adaptive"}
+#: IPOPT options of two warm-started solves of ``"warm"``: the consistent variant from the
+#: unconstrained optimum (the adaptive barrier update led it to faster local optima than the
+#: monotone one) and the unconstrained variant from a faster constrained one (about half the
+#: iterations). The cold start of the unconstrained variant and the braking variant's start
+#: from the re-gridded unconstrained optimum keep the monotone update, which took fewer
+#: iterations there (module docstring of :mod:`crane_ocp.problems.crane3d`).
+WARM_IPOPT = {"mu_strategy": "adaptive"}
 
 
 class Crane3DSolver:
@@ -127,9 +131,12 @@ class Crane3DSolver:
             self._built[key] = build(problem, self.method, options=options)
         return self._built[key]
 
-    def _consistent_options(self) -> SolverOptions:
-        """The solver's options with :data:`CONSISTENT_IPOPT` (the caller's own extras win)."""
-        return replace(self.options, extra={**CONSISTENT_IPOPT, **self.options.extra})
+    def _warm_options(self) -> SolverOptions | None:
+        """The options of a warm-started solve: the solver's with :data:`WARM_IPOPT` under
+        ``"warm"`` (the caller's own extras win), the solver's under ``"previous"``."""
+        if self.strategy != "warm":
+            return None
+        return replace(self.options, extra={**WARM_IPOPT, **self.options.extra})
 
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
                      initial_guess: Guess | Solution | None = None,
@@ -367,7 +374,7 @@ class Crane3DSolver:
             if self.strategy == "warm" and free is not None:
                 warm = run(name, self._braking_from(spec, free) if name == "lyapunov-braking"
                            else self.minimum_time(spec, name, initial_guess=free,
-                                                  options=self._consistent_options()))
+                                                  options=self._warm_options()))
             if warm is not None and warm.success:
                 firsts[name] = warm
             elif name == "lyapunov-braking":
@@ -381,8 +388,9 @@ class Crane3DSolver:
         for name in chosen[1:]:
             faster = firsts[name].final_time < firsts["unconstrained"].final_time
             if firsts[name].success and faster:
-                again = run("unconstrained", self.minimum_time(spec, "unconstrained",
-                                                               initial_guess=firsts[name]))
+                again = run("unconstrained", self.minimum_time(
+                    spec, "unconstrained", initial_guess=firsts[name],
+                    options=self._warm_options()))
                 if again.success and again.final_time < firsts["unconstrained"].final_time:
                     firsts["unconstrained"], resolved = again, name
         return firsts, resolved, solves
