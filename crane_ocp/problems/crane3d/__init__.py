@@ -41,13 +41,17 @@ form too, with the speed signs in which the unconstrained optimum ends (a restri
 product form stays at it), and started from the unconstrained optimum re-gridded so that the
 braking stage is that optimum's own braking tail (the last nodes after which every motor
 satisfies (30)-(32)). The consistent variant starts from the unconstrained optimum as it is,
-with IPOPT's adaptive barrier update. For (0, 0, 15) -> (30, 5, 15) at N = 100 this takes the
-braking variant from 153 to 22 iterations (same time to 4e-7 s) and the consistent one from
-three starts and 176 iterations to one start and 31, and to a faster local optimum (14.0865 s
-instead of 14.1132 s). The grid problem still has many local optima (the consistent variant
-reached 14.0830 ... 15.9 s from different starts and barrier settings); the start is a good one,
-not a certificate. ``strategy="previous"`` restores the product form and the multi-start (and
-either variant falls back to it when its warm solve fails).
+with IPOPT's adaptive barrier update, which also halves the iterations of the unconstrained
+re-solve from a faster variant. For (0, 0, 15) -> (30, 5, 15) at N = 100 this takes the braking
+variant from 153 to 22 iterations (its time 4e-7 s shorter), the unconstrained re-solve from
+23 to 12, and the consistent variant from three starts and 176 iterations to one start and 31,
+at a faster local optimum (14.0865 s instead of 14.1132 s). The grid problem still has many
+local optima (from different starts and barrier settings the consistent variant of that move
+reached 14.0830 ... 15.9 s), so the start is a good one, not a certificate: on other moves the
+single start was as fast as the multi-start (to 1e-6 s) or faster by up to 1e-4 s, but slower
+by 0.015 s on the same move at N = 60 and by 0.002 s on (0, 0, 20) -> (20, 10, 12) at N = 40.
+``strategy="previous"`` restores the product form and the multi-start (and either variant
+falls back to it when its warm solve fails).
 
 Bounds on whole intervals. Under a constant voltage a drive's speed moves monotonically and
 its acceleration decays in magnitude, so speed bounds at the nodes and acceleration bounds at
