@@ -77,6 +77,31 @@ class SolverStatus:
         message = _EXPLANATIONS.get(status, f"IPOPT returned {status}")
         return cls(success, status, int(stats.get("iter_count", -1)), message)
 
+    @classmethod
+    def from_fatrop(cls, stats: Mapping[str, Any]) -> SolverStatus:
+        """The status of a Fatrop solve from the solver's statistics.
+
+        Parameters
+        ----------
+        stats : mapping
+            ``casadi.Function.stats()`` of the Fatrop solver (``success``, the integer
+            ``return_status``, 0 on convergence, and ``iter_count``).
+
+        Returns
+        -------
+        SolverStatus
+            On convergence ``"Solve_Succeeded"`` (the KKT conditions hold to the requested
+            tolerance, as for IPOPT; the message names Fatrop), else ``"Fatrop_Failed"``
+            with Fatrop's return flag in the message.
+        """
+        flag = stats.get("return_status", "unknown")
+        iterations = int(stats.get("iter_count", -1))
+        if bool(stats.get("success", False)) and flag == 0:
+            return cls(True, "Solve_Succeeded", iterations,
+                       "optimal (Fatrop): the KKT conditions hold to the requested tolerance")
+        return cls(False, "Fatrop_Failed", iterations,
+                   f"failed: Fatrop returned flag {flag} ({stats.get('unified_return_status')})")
+
     def __str__(self) -> str:
         return f"{self.status} ({self.message}; {self.iterations} iterations)"
 

@@ -23,7 +23,7 @@ import abc
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -32,6 +32,7 @@ import numpy as np
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problem import FreeTime, Lagrange, Mayer, MinimumTime, Problem
 from crane_ocp.solution import Solution, SolverStatus
+from crane_ocp.transcription.fatrop import FatropNLP
 from crane_ocp.transcription.options import Guess, SolverOptions
 
 __all__ = ["Method", "Layout", "IntervalModel", "TranscribedProblem"]
@@ -353,11 +354,7 @@ class TranscribedProblem:
         g_parts: list[ca.MX] = []
         q_parts: list[ca.MX] = []
         self._stages: list[_StageBlock] = []
-        hess_parts: list[ca.MX] = []
-        hess_rows: list[np.ndarray] = []
-        hess_cols: list[np.ndarray] = []
         lam_f = ca.MX.sym("lam_f")
-        lam_g = ca.MX.sym("lam_g", 0)  # resized below, once the row count is known
         g_count = 0
         stage_calls = []
         for s in range(S):
@@ -408,7 +405,35 @@ class TranscribedProblem:
             J = J + ca.sum2(ca.horzcat(*q_parts))
         g = ca.vertcat(*g_parts) if g_parts else ca.MX(0, 1)
         nlp = {"x": w, "p": P, "f": J, "g": g}
+        self._nlp = nlp
+        self._ipopt_parts = (stage_calls, final, mayer, lam_f)
+        self._solver: ca.Function | None = None
+        self._fatrop: FatropNLP | None = None
+        self._structure = _structure_key(problem, method)
+        if options.solver == "fatrop":
+            self._fatrop = FatropNLP(self)  # IPOPT (the fallback) is built on first use
+        else:
+            self._solver = self._build_ipopt()
+        self.build_time = time.perf_counter() - start
 
+    @property
+    def solver(self) -> ca.Function:
+        """The IPOPT ``nlpsol`` of the block-major NLP (built on first use when the options
+        select Fatrop, for which it is the fallback)."""
+        if self._solver is None:
+            self._solver = self._build_ipopt()
+        return self._solver
+
+    def _build_ipopt(self) -> ca.Function:
+        """IPOPT with the Jacobian and Hessian assembled from the interval blocks."""
+        nlp, options = self._nlp, self.options
+        stage_calls, final, mayer, lam_f = self._ipopt_parts
+        w, P, g = nlp["x"], nlp["p"], nlp["g"]
+        X = self._symbolic("states", w)
+        K, g_count = self.layout.n_intervals, self._n_g
+        hess_parts: list[ca.MX] = []
+        hess_rows: list[np.ndarray] = []
+        hess_cols: list[np.ndarray] = []
         solver_options = options.ipopt()
         solver_options["jac_g"] = self._assemble_jacobian(w, P, g, stage_calls, final, X[:, K])
         if options.hessian == "exact":
@@ -431,9 +456,7 @@ class TranscribedProblem:
                 hess_cols.append(cols_t)
             solver_options["hess_lag"] = self._assemble_hessian(
                 w, P, lam_f, lam_g, hess_parts, hess_rows, hess_cols)
-        self.solver = ca.nlpsol("crane_ocp", "ipopt", nlp, solver_options)
-        self.build_time = time.perf_counter() - start
-        self._structure = _structure_key(problem, method)
+        return ca.nlpsol("crane_ocp", "ipopt", nlp, solver_options)
 
     # ------------------------------------------------------------------ construction
     def _symbolic(self, name: str, w: ca.MX) -> ca.MX:
@@ -768,10 +791,16 @@ class TranscribedProblem:
         bounds = self._bounds(problem)
         x0, warm = self._initial_point(problem, initial_guess, bounds)
         args: dict[str, Any] = {"x0": x0, "p": p, **bounds, **warm}
+        if self._fatrop is not None:
+            return self._solve_fatrop(problem, p, args)
+        return self._solve_ipopt(problem, p, args)
+
+    def _solve_ipopt(self, problem: Problem, p: np.ndarray, args: dict[str, Any]) -> Solution:
+        solver = self.solver
         start = time.perf_counter()
-        out = self.solver(**args)
+        out = solver(**args)
         wall = time.perf_counter() - start
-        stats = self.solver.stats()
+        stats = solver.stats()
         w = np.asarray(out["x"], dtype=float).ravel()
         lam_g = np.asarray(out["lam_g"], dtype=float).ravel()
         lam_x = np.asarray(out["lam_x"], dtype=float).ravel()
@@ -780,6 +809,35 @@ class TranscribedProblem:
             status = SolverStatus(False, "Nonfinite_Result", status.iterations,
                                   "IPOPT returned NaN or inf")
         return self._solution(problem, p, w, lam_x, lam_g, float(out["f"]), status, wall)
+
+    def _solve_fatrop(self, problem: Problem, p: np.ndarray, args: dict[str, Any]) -> Solution:
+        """Fatrop on the stage-wise NLP; on a failure, IPOPT on the block-major one."""
+        fatrop = self._fatrop
+        if fatrop is None:  # pragma: no cover - only called with a Fatrop backend
+            raise RuntimeError("internal: no Fatrop backend")
+        bounds = {k: args[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+        fatrop.require_equality(fatrop.equality_of(bounds))
+        start = time.perf_counter()
+        out = fatrop.solver(**fatrop.from_block(args["x0"], bounds), p=p)
+        wall = time.perf_counter() - start
+        status = SolverStatus.from_fatrop(fatrop.solver.stats())
+        w = np.asarray(out["x"], dtype=float).ravel()
+        lam_g = np.asarray(out["lam_g"], dtype=float).ravel()
+        lam_x = np.asarray(out["lam_x"], dtype=float).ravel()
+        finite = all(np.all(np.isfinite(a)) for a in (w, lam_g, lam_x))
+        if status.success and finite and math.isfinite(float(out["f"])):
+            x, lx, lg = fatrop.to_block(w, lam_x, lam_g, p)
+            return self._solution(problem, p, x, lx, lg, float(out["f"]), status, wall)
+        if not finite:
+            status = SolverStatus(False, "Nonfinite_Result", status.iterations,
+                                  "Fatrop returned NaN or inf")
+        fallback = self._solve_ipopt(problem, p, args)
+        told = fallback.status
+        combined = SolverStatus(
+            told.success, told.status, told.iterations,
+            f"Fatrop failed ({status.status}, {status.iterations} iterations); "
+            f"IPOPT fallback: {told.message}")
+        return replace(fallback, status=combined, solve_time=wall + fallback.solve_time)
 
     def _solution(self, problem: Problem, p: np.ndarray, w: np.ndarray, lam_x: np.ndarray,
                   lam_g: np.ndarray, objective: float, status: SolverStatus,

@@ -8,20 +8,32 @@ from typing import Any
 
 from crane_ocp.errors import (
     InvalidParameterError,
+    require_choice,
     require_finite,
     require_integer,
     require_positive,
 )
 
-__all__ = ["SolverOptions", "Guess"]
+__all__ = ["SolverOptions", "Guess", "SOLVERS"]
+
+#: NLP solvers :class:`SolverOptions` accepts.
+SOLVERS = ("ipopt", "fatrop")
 
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """IPOPT options, validated in one place.
+    """NLP solver options (IPOPT, or Fatrop with an IPOPT fallback), validated in one place.
 
     Parameters
     ----------
+    solver : {"ipopt", "fatrop"}
+        ``"ipopt"`` (the default): IPOPT on the block-major NLP with the assembled exact
+        derivatives. ``"fatrop"``: CasADi's structure-exploiting interior-point solver Fatrop
+        on a stage-wise reordering of the same NLP (:mod:`crane_ocp.transcription.fatrop`);
+        when Fatrop fails, the problem is solved again with IPOPT and the status says so.
+        ``tolerance``, ``constraint_tolerance``, ``max_iterations`` and ``hessian`` apply
+        to both solvers; ``linear_solver``, ``bound_relax_factor`` and ``extra`` to IPOPT
+        only (Fatrop has its own Riccati linear algebra and no bound relaxation option).
     tolerance : float
         IPOPT ``tol`` (scaled NLP error).
     constraint_tolerance : float
@@ -43,6 +55,8 @@ class SolverOptions:
         crane_ocp uses 0: the bounds are the user's, and infeasibility is reported as such.
     extra : mapping
         Further IPOPT options by name, passed unchanged.
+    fatrop_extra : mapping
+        Further Fatrop options by name (e.g. ``mu_init``), passed unchanged.
     """
 
     tolerance: float = 1e-8
@@ -54,8 +68,11 @@ class SolverOptions:
     warm_start_multipliers: bool = True
     bound_relax_factor: float = 0.0
     extra: Mapping[str, Any] = field(default_factory=dict)
+    solver: str = "ipopt"
+    fatrop_extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        require_choice("SolverOptions.solver", self.solver, SOLVERS)
         require_positive("SolverOptions.tolerance", self.tolerance)
         require_positive("SolverOptions.constraint_tolerance", self.constraint_tolerance)
         require_integer("SolverOptions.max_iterations", self.max_iterations, minimum=1)
@@ -83,6 +100,21 @@ class SolverOptions:
         }
         ipopt.update(self.extra)
         return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+
+    def fatrop(self) -> dict[str, Any]:
+        """The options dictionary for ``casadi.nlpsol`` with the ``fatrop`` plugin (without
+        the per-row ``equality`` flags, which the transcription adds)."""
+        fatrop: dict[str, Any] = {
+            "tol": self.tolerance,
+            "constr_viol_tol": self.constraint_tolerance,
+            "max_iter": self.max_iterations,
+            "print_level": self.print_level,
+        }
+        if self.hessian != "exact":
+            fatrop["hessian_approximation"] = self.hessian
+        fatrop.update(self.fatrop_extra)
+        return {"fatrop": fatrop, "structure_detection": "auto", "print_time": False,
+                "error_on_fail": False}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,301 @@
+"""Fatrop backend: the transcribed NLP reordered stage by stage for a Riccati-based solver.
+
+Fatrop (CasADi's ``fatrop`` nlpsol plugin, ``structure_detection="auto"``) exploits the
+block structure of an optimal control problem, but only when the NLP is written the way it
+expects:
+
+* the variables stage by stage, ``z_0, v_0, z_1, v_1, ..., z_K`` with the node state
+  ``z_k = (x_k, T_k)`` and the interval's own variables ``v_k = (u_k, e_k)`` (inputs, then
+  the method's variables, e.g. collocation states);
+* per interval first the gap constraints ``z_{k+1} - F(z_k, v_k) = 0`` (identity in
+  ``z_{k+1}``), then the interval's other constraints, which may depend on ``z_k, v_k`` only;
+* per row an ``equality`` flag.
+
+The stage durations ``T`` (all of them, for problems with several stages) are global
+variables, which Fatrop does not allow; they are carried along as extra states with
+``T_{k+1} = T_k`` (the usual trick, as rockit does), bounded at node 0 only. Constraints and
+costs of interval ``k`` that the block-major NLP writes at the interval's end node ``x_{k+1}``
+(path constraints at both ends of the interval, collocation's end point) are written at
+``F(z_k, v_k)`` instead, which is the same point on the feasible set. The optimum is the same;
+the continuity multipliers (the costates) differ by the end-node constraints' share, which is
+added back exactly (:meth:`FatropNLP.to_block`), so a :class:`~crane_ocp.solution.Solution`
+from Fatrop carries the same variables, multipliers and costates as one from IPOPT, in the
+block-major layout of :class:`~crane_ocp.transcription.method.TranscribedProblem`.
+
+CasADi forms Fatrop's derivatives itself (expanded to SX when every interval function is SX),
+so the assembled Jacobian and Hessian of the IPOPT path are not used here.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+
+from crane_ocp.problem import Mayer, MinimumTime
+
+if TYPE_CHECKING:
+    from crane_ocp.transcription.method import TranscribedProblem
+
+__all__ = ["FatropNLP"]
+
+
+def _is_sx(function: ca.Function) -> bool:
+    return bool(function.is_a("SXFunction"))
+
+
+class FatropNLP:
+    """The stage-wise NLP of a transcribed problem and its Fatrop solver.
+
+    Parameters
+    ----------
+    transcribed : TranscribedProblem
+        The block-major transcription whose interval blocks are reordered.
+
+    Attributes
+    ----------
+    solver : casadi.Function
+        The Fatrop ``nlpsol``.
+    build_time : float
+        Not measured here; see :attr:`TranscribedProblem.build_time`.
+    """
+
+    def __init__(self, transcribed: TranscribedProblem) -> None:
+        tp = transcribed
+        problem, method, lay, model = tp.problem, tp.method, tp.layout, tp.model
+        K, S, nx = lay.n_intervals, lay.n_stages, model.nx
+        nu_m = model.nu * tp._m
+        ne = tp._variables["extra"][2][0]
+        nz, nv = nx + S, nu_m + ne
+        self._tp = tp
+        self._nz, self._nv = nz, nv
+        n_w = K * (nz + nv) + nz
+        w = ca.MX.sym("w", n_w)
+        P = ca.MX.sym("P", model.np)
+        W = ca.reshape(w[:K * (nz + nv)], nz + nv, K)
+        Z = ca.horzcat(W[:nz, :], w[K * (nz + nv):])
+        V = W[nz:, :]
+        X, T = Z[:nx, :], Z[nx:, :]
+
+        g_parts: list[ca.MX] = []
+        q_parts: list[ca.MX] = []
+        equality: list[bool] = []
+        self._row_start: list[int] = []
+        lam_sym = ca.MX.sym("lam", 0)  # resized below
+        correction_calls = []
+        all_sx = True
+        g_count = 0
+        for s, block in enumerate(tp._stages):
+            k0, k1 = lay.span(s)
+            n = k1 - k0
+            sym = ca.SX if _is_sx(block.function) else ca.MX
+            all_sx = all_sx and sym is ca.SX
+            n_data = int(block.function.numel_in(7))
+            Ts, x0, x1 = sym.sym("T", S), sym.sym("x0", nx), sym.sym("x1", nx)
+            v, T1, k = sym.sym("v", nv), sym.sym("T1", S), sym.sym("k")
+            p, data = sym.sym("p", model.np), sym.sym("data", n_data)
+            u, e = v[:nu_m], v[nu_m:]
+            # The method's end point: continuity is end_state - x1, so x1 = 0 gives it.
+            r0, _ = block.function(Ts, x0, sym.zeros(nx), u, e, k, p, data)
+            end = r0[:nx]
+            r, q = block.function(Ts, x0, end, u, e, k, p, data)
+            rows = ca.vertcat(x1 - end, T1 - Ts, r[nx:])
+            stage_fun = ca.Function(f"fatrop_stage{s}", [Ts, x0, v, x1, T1, k, p, data],
+                                    [rows, q])
+            # Costate correction: d(other rows)/d(x1) at the block-major point, transposed.
+            mu = sym.sym("mu", block.rows - nx)
+            r_b, _ = block.function(Ts, x0, x1, u, e, k, p, data)
+            share = ca.jtimes(r_b[nx:], x1, mu, True) if block.rows > nx else sym.zeros(nx)
+            share_fun = ca.Function(f"fatrop_share{s}", [Ts, x0, v, x1, k, p, data, mu],
+                                    [share])
+            h = T[s, k0:k1] / problem.stages[s].intervals
+            if n_data:
+                hs, ps = ca.MX.sym("h"), ca.MX.sym("p", model.np)
+                dfun = ca.Function("data", [hs, ps], [method.stage_data(problem, s, hs, ps)])
+                D = dfun.map(n, "serial")(h, P)
+            else:
+                D = ca.MX(0, n)
+            args = [T[:, k0:k1], X[:, k0:k1], V[:, k0:k1], X[:, k0 + 1:k1 + 1],
+                    T[:, k0 + 1:k1 + 1], ca.DM(np.arange(n)).T, P, D]
+            mapped = stage_fun.map(f"fatrop_stage{s}_map", "serial", n, [6], [])
+            G, Q = mapped(*args)
+            g_parts.append(ca.vec(G))
+            q_parts.append(Q)
+            self._row_start.append(g_count)
+            other = [kind[0] == "equalities" for kind in block.row_kinds[1:]
+                     for _ in range(kind[1])]
+            equality += ([True] * nz + other) * n
+            correction_calls.append((share_fun, args, n, g_count, block.rows - nx))
+            g_count += (nz + block.rows - nx) * n
+        self._final_start = g_count
+        final = [ca.SX(c) for c in problem.final_constraints]
+        if final:
+            cfun = ca.Function("c", [model.x, model.p], [ca.vertcat(*final)])
+            g_parts.append(cfun(X[:, K], P))
+            equality += [True] * cfun.numel_out(0)
+            g_count += cfun.numel_out(0)
+        for total in problem.duration_sums:
+            members = list(total.stages) if total.stages is not None else list(range(S))
+            g_parts.append(ca.sum1(ca.vertcat(*[T[i, K] for i in members])))
+            equality.append(bool(total.lower == total.upper))
+            g_count += 1
+        self._n_g = g_count
+        self.equality = equality
+
+        J: Any = ca.MX(0)
+        for weight, term in problem.cost.terms():
+            if isinstance(term, MinimumTime):
+                J = J + weight * ca.sum1(T[:, K])
+            elif isinstance(term, Mayer):
+                J = J + weight * ca.Function("m", [model.x, model.p],
+                                             [ca.SX(term.expression)])(X[:, K], P)
+        if q_parts:
+            J = J + ca.sum2(ca.horzcat(*q_parts))
+        nlp = {"x": w, "p": P, "f": J, "g": ca.vertcat(*g_parts)}
+        self._nlp, self._expand = nlp, all_sx
+        self.solver = self._nlpsol(equality)
+
+        # Costates of the block-major NLP from Fatrop's multipliers.
+        lam_sym = ca.MX.sym("lam", g_count)
+        shares = []
+        for share_fun, args, n, start, n_other in correction_calls:
+            rows = nz + n_other
+            L = ca.reshape(lam_sym[start:start + rows * n], rows, n)
+            mapped = share_fun.map("share_map", "serial", n, [5], [])
+            shares.append(mapped(*args[:4], args[5], args[6], args[7], L[nz:, :]))
+        self._share = ca.Function("fatrop_costate_share", [w, P, lam_sym],
+                                  [ca.horzcat(*shares)])
+        self._index_maps()
+
+    def _nlpsol(self, equality: list[bool]) -> ca.Function:
+        options = self._tp.options.fatrop()
+        options["equality"] = equality
+        options["expand"] = self._expand
+        self.equality = equality
+        return ca.nlpsol("crane_ocp_fatrop", "fatrop", self._nlp, options)
+
+    def require_equality(self, equality: list[bool]) -> None:
+        """Rebuild the solver when a solve's bounds change which rows are equalities (the
+        duration sums of a problem passed to :meth:`TranscribedProblem.solve`).
+
+        Parameters
+        ----------
+        equality : list of bool
+            The flags the solve's bounds imply (:meth:`equality_of`).
+        """
+        if equality != self.equality:
+            self.solver = self._nlpsol(equality)
+
+    # ------------------------------------------------------------------ index maps
+    def _index_maps(self) -> None:
+        """Where every stage-wise variable and row sits in the block-major NLP."""
+        tp = self._tp
+        lay, nx = tp.layout, tp.model.nx
+        K, S = lay.n_intervals, lay.n_stages
+        nz, nv = self._nz, self._nv
+        nu_m = nv - tp._variables["extra"][2][0]
+        ne = nv - nu_m
+        x_off = tp._variables["states"][0]
+        t_off = tp._variables["durations"][0]
+        u_off = tp._variables["inputs"][0]
+        e_off = tp._variables["extra"][0]
+        source, primary = [], []
+        for k in range(K + 1):
+            source += list(x_off + k * nx + np.arange(nx))
+            source += list(t_off + np.arange(S))
+            primary += [True] * nx + [k == 0] * S
+            if k < K:
+                source += list(u_off + k * nu_m + np.arange(nu_m))
+                source += list(e_off + k * ne + np.arange(ne))
+                primary += [True] * nv
+        self._source = np.asarray(source, dtype=int)
+        self._primary = np.asarray(primary, dtype=bool)
+        # Rows: for each block-major row of the interval blocks, its stage-wise row.
+        rows_of = np.empty(tp._n_g, dtype=int)
+        for s, block in enumerate(tp._stages):
+            k0, k1 = lay.span(s)
+            n = k1 - k0
+            local = np.r_[np.arange(nx), nz + np.arange(block.rows - nx)]
+            f_rows = self._row_start[s] + (nz + block.rows - nx) * np.arange(n)[None, :] \
+                + local[:, None]
+            rows_of[block.g_start:block.g_start + block.rows * n] = f_rows.ravel(order="F")
+        tail = tp._n_g - tp._final_start
+        rows_of[tp._final_start:] = self._final_start + np.arange(tail)
+        self._rows_of = rows_of
+
+    # ------------------------------------------------------------------ conversions
+    def from_block(self, x0: np.ndarray, bounds: dict[str, np.ndarray]) -> dict[str, Any]:
+        """Solver arguments in the stage-wise order from the block-major ones.
+
+        Parameters
+        ----------
+        x0 : numpy.ndarray
+            Block-major initial point.
+        bounds : dict
+            Block-major ``lbx``, ``ubx``, ``lbg``, ``ubg``.
+
+        Returns
+        -------
+        dict
+            ``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` for the Fatrop solver.
+        """
+        src, copy = self._source, ~self._primary
+        lbx, ubx = bounds["lbx"][src], bounds["ubx"][src]
+        lbx[copy], ubx[copy] = -np.inf, np.inf
+        lbg, ubg = np.zeros(self._n_g), np.zeros(self._n_g)
+        lbg[self._rows_of], ubg[self._rows_of] = bounds["lbg"], bounds["ubg"]
+        # The continuity rows of the block-major NLP are gap rows here: zero either way.
+        return {"x0": x0[src], "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+
+    def equality_of(self, bounds: dict[str, np.ndarray]) -> list[bool]:
+        """The ``equality`` flags the block-major bounds imply (for checking that a solve's
+        bounds keep the built flags).
+
+        Parameters
+        ----------
+        bounds : dict
+            Block-major ``lbg``, ``ubg``.
+        """
+        flags = np.array(self.equality)
+        tp = self._tp
+        tail = slice(tp._final_start, tp._n_g)
+        flags[self._final_start:] = bounds["lbg"][tail] == bounds["ubg"][tail]
+        return [bool(f) for f in flags]
+
+    def to_block(self, w: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
+                 p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The primal point and multipliers of the block-major NLP from Fatrop's.
+
+        Parameters
+        ----------
+        w, lam_x, lam_g : numpy.ndarray
+            Fatrop's primal solution and multipliers (stage-wise order).
+        p : numpy.ndarray
+            Model parameters.
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+            Block-major ``x``, ``lam_x`` and ``lam_g``. The continuity multipliers are
+            ``-mu_gap + (d r_end / d x_{k+1})^T mu_end``: the gap rows have the opposite sign
+            of the block-major continuity rows, and the end-node constraints written at
+            ``F(z_k, v_k)`` take their share of the costate with them.
+        """
+        tp = self._tp
+        keep = self._primary
+        x = np.empty(tp._n_w)
+        lx = np.empty(tp._n_w)
+        x[self._source[keep]] = w[keep]
+        lx[self._source[keep]] = lam_x[keep]
+        lg = lam_g[self._rows_of].copy()
+        share = np.asarray(self._share(w, p, lam_g), dtype=float)
+        lay = tp.layout
+        for s, block in enumerate(tp._stages):
+            k0, k1 = lay.span(s)
+            n = k1 - k0
+            values = lg[block.g_start:block.g_start + block.rows * n].reshape(
+                block.rows, n, order="F")
+            values[:tp.model.nx] = -values[:tp.model.nx] + share[:, k0:k1]
+            lg[block.g_start:block.g_start + block.rows * n] = values.ravel(order="F")
+        return x, lx, lg
