@@ -31,6 +31,7 @@ SECTIONS = {
     "bench_accel": "Minimum-time acceleration (Hong et al.)",
     "bench_crane3d": "Time-optimal 3D transfer (Ban et al. crane, three variants)",
     "bench_transfer": "Rest-to-rest transfer: optimum, recipes, hoisting, sweeps",
+    "bench_solvers": "IPOPT against Fatrop on every NLP crane_ocp solves",
 }
 
 

@@ -13,7 +13,8 @@ expects:
 
 The stage durations ``T`` (all of them, for problems with several stages) are global
 variables, which Fatrop does not allow; they are carried along as extra states with
-``T_{k+1} = T_k`` (the usual trick, as rockit does), bounded at node 0 only. Constraints and
+``T_{k+1} = T_k`` (the usual trick, as rockit does), each copy with the duration's bounds (so
+that no interval gets a negative length while the gaps are still open). Constraints and
 costs of interval ``k`` that the block-major NLP writes at the interval's end node ``x_{k+1}``
 (path constraints at both ends of the interval, collocation's end point) are written at
 ``F(z_k, v_k)`` instead, which is the same point on the feasible set. The optimum is the same;
@@ -240,9 +241,8 @@ class FatropNLP:
         dict
             ``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` for the Fatrop solver.
         """
-        src, copy = self._source, ~self._primary
+        src = self._source
         lbx, ubx = bounds["lbx"][src], bounds["ubx"][src]
-        lbx[copy], ubx[copy] = -np.inf, np.inf
         lbg, ubg = np.zeros(self._n_g), np.zeros(self._n_g)
         lbg[self._rows_of], ubg[self._rows_of] = bounds["lbg"], bounds["ubg"]
         # The continuity rows of the block-major NLP are gap rows here: zero either way.
@@ -287,7 +287,10 @@ class FatropNLP:
         x = np.empty(tp._n_w)
         lx = np.empty(tp._n_w)
         x[self._source[keep]] = w[keep]
-        lx[self._source[keep]] = lam_x[keep]
+        # Every copy of a duration carries its bounds: their multipliers add up to the
+        # duration's (sum the stationarity conditions of the copies).
+        lx[:] = 0.0
+        np.add.at(lx, self._source, lam_x)
         lg = lam_g[self._rows_of].copy()
         share = np.asarray(self._share(w, p, lam_g), dtype=float)
         lay = tp.layout
