@@ -13,8 +13,9 @@ expects:
 
 The stage durations ``T`` (all of them, for problems with several stages) are global
 variables, which Fatrop does not allow; they are carried along as extra states with
-``T_{k+1} = T_k`` (the usual trick, as rockit does), each copy with the duration's bounds (so
-that no interval gets a negative length while the gaps are still open). Constraints and
+``T_{k+1} = T_k`` (the usual trick, as rockit does). The copies of a free duration carry its
+bounds (so that no interval gets a negative length while the gaps are still open); a fixed
+duration is fixed at node 0 only. Constraints and
 costs of interval ``k`` that the block-major NLP writes at the interval's end node ``x_{k+1}``
 (path constraints at both ends of the interval, collocation's end point) are written at
 ``F(z_k, v_k)`` instead, which is the same point on the feasible set. The optimum is the same;
@@ -243,6 +244,10 @@ class FatropNLP:
         """
         src = self._source
         lbx, ubx = bounds["lbx"][src], bounds["ubx"][src]
+        # A fixed duration is fixed at node 0 only: fixing every copy as well would make the
+        # copies' gaps redundant (no unique multipliers), which Fatrop does not survive.
+        fixed = ~self._primary & (lbx == ubx)
+        lbx[fixed], ubx[fixed] = -np.inf, np.inf
         lbg, ubg = np.zeros(self._n_g), np.zeros(self._n_g)
         lbg[self._rows_of], ubg[self._rows_of] = bounds["lbg"], bounds["ubg"]
         # The continuity rows of the block-major NLP are gap rows here: zero either way.
