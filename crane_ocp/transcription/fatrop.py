@@ -47,6 +47,16 @@ def _is_sx(function: ca.Function) -> bool:
     return bool(function.is_a("SXFunction"))
 
 
+#: Fatrop relaxes every inequality bound by about this much (relative, at least absolute), as
+#: IPOPT does by default, and offers no option to turn it off (CasADi 3.8, Fatrop 1.1). Its
+#: points are projected onto the bounds, and accepted when the constraints then hold to
+#: ``max(constraint_tolerance, ACCEPTED_VIOLATION)``. (Moving the bounds inwards by the
+#: relaxation instead makes some problems infeasible: a state fixed at the final node and
+#: bounded at a collocation point that coincides with it.)
+RELAXATION = 1e-8
+ACCEPTED_VIOLATION = 10 * RELAXATION
+
+
 class FatropNLP:
     """The stage-wise NLP of a transcribed problem and its Fatrop solver.
 
@@ -168,6 +178,7 @@ class FatropNLP:
             shares.append(mapped(*args[:4], args[5], args[6], args[7], L[nz:, :]))
         self._share = ca.Function("fatrop_costate_share", [w, P, lam_sym],
                                   [ca.horzcat(*shares)])
+        self._g: ca.Function | None = None
         self._index_maps()
 
     def _nlpsol(self, equality: list[bool]) -> ca.Function:
@@ -252,6 +263,25 @@ class FatropNLP:
         lbg[self._rows_of], ubg[self._rows_of] = bounds["lbg"], bounds["ubg"]
         # The continuity rows of the block-major NLP are gap rows here: zero either way.
         return {"x0": x0[src], "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+
+    def violation(self, x: np.ndarray, p: np.ndarray, bounds: dict[str, np.ndarray]) -> float:
+        """Largest violation of the block-major constraints (rows) at ``x``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Block-major primal point.
+        p : numpy.ndarray
+            Model parameters.
+        bounds : dict
+            Block-major ``lbx``, ``ubx``, ``lbg``, ``ubg``.
+        """
+        if self._g is None:
+            nlp = self._tp._nlp
+            self._g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
+        g = np.asarray(self._g(x, p), dtype=float).ravel()
+        return float(max(np.max(bounds["lbg"] - g, initial=0.0),
+                         np.max(g - bounds["ubg"], initial=0.0)))
 
     def equality_of(self, bounds: dict[str, np.ndarray]) -> list[bool]:
         """The ``equality`` flags the block-major bounds imply (for checking that a solve's

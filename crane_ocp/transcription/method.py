@@ -32,7 +32,7 @@ import numpy as np
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problem import FreeTime, Lagrange, Mayer, MinimumTime, Problem
 from crane_ocp.solution import Solution, SolverStatus
-from crane_ocp.transcription.fatrop import FatropNLP
+from crane_ocp.transcription.fatrop import ACCEPTED_VIOLATION, FatropNLP
 from crane_ocp.transcription.options import Guess, SolverOptions
 
 __all__ = ["Method", "Layout", "IntervalModel", "TranscribedProblem"]
@@ -827,8 +827,15 @@ class TranscribedProblem:
         finite = all(np.all(np.isfinite(a)) for a in (w, lam_g, lam_x))
         if status.success and finite and math.isfinite(float(out["f"])):
             x, lx, lg = fatrop.to_block(w, lam_x, lam_g, p)
-            return self._solution(problem, p, x, lx, lg, float(out["f"]), status, wall)
-        if not finite:
+            # Fatrop relaxes the bounds (by ~1e-8) and cannot be told not to: project.
+            x = np.clip(x, bounds["lbx"], bounds["ubx"])
+            violation = fatrop.violation(x, p, bounds)
+            if violation <= max(self.options.constraint_tolerance, ACCEPTED_VIOLATION):
+                return self._solution(problem, p, x, lx, lg, float(out["f"]), status, wall)
+            status = SolverStatus(False, "Fatrop_Infeasible_Point", status.iterations,
+                                  f"Fatrop's point, projected onto the bounds, violates the "
+                                  f"constraints by {violation:.2g}")
+        elif not finite:
             status = SolverStatus(False, "Nonfinite_Result", status.iterations,
                                   "Fatrop returned NaN or inf")
         fallback = self._solve_ipopt(problem, p, args)
