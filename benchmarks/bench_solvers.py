@@ -174,4 +174,18 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
         else None,
         "fatrop_faster": sum(r < 1.0 for r in ratios),
     }
+    print(table(rows))
     return {"rows": rows, "summary": summary}
+
+
+def table(rows: list[Row]) -> str:
+    """The IPOPT-against-Fatrop table as plain text (printed by :func:`run`)."""
+    head = (f"{'workflow':32} {'NLP':16} {'it IP':>5} {'it FA':>5} {'IPOPT ms':>9} "
+            f"{'Fatrop ms':>9} {'FA/IP':>6} {'rel dJ':>8}  ok IP/FA  fallback")
+    lines = ["IPOPT against Fatrop (median solve times, same start, same options)", head]
+    for r in rows:
+        lines.append(f"{r.workflow:32} {r.nlp:16} {r.ipopt_iterations:5d} "
+                     f"{r.fatrop_iterations:5d} {r.ipopt_solve_ms:9.1f} {r.fatrop_solve_ms:9.1f} "
+                     f"{r.ratio_fatrop_over_ipopt:6.2f} {r.objective_rel_diff:8.1e}  "
+                     f"{str(r.ipopt_success):5}/{str(r.fatrop_success):5} {r.fatrop_fell_back}")
+    return "\n".join(lines)

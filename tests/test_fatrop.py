@@ -179,3 +179,5 @@ def test_infeasible_problem_fails_with_both_solvers():
 def test_unknown_solver_is_rejected():
     with pytest.raises(InvalidParameterError, match=r"SolverOptions\.solver"):
         SolverOptions(solver="snopt")
+    with pytest.raises(InvalidParameterError, match=r"SolverOptions\.hessian"):
+        SolverOptions(solver="fatrop", hessian="limited-memory")

@@ -55,6 +55,8 @@ def _is_sx(function: ca.Function) -> bool:
 #: bounded at a collocation point that coincides with it.)
 RELAXATION = 1e-8
 ACCEPTED_VIOLATION = 10 * RELAXATION
+#: Interval lengths are rounded to 1 / FROZEN_SCALE s for the stage data (see FatropNLP).
+FROZEN_SCALE = 2.0**40
 
 
 class FatropNLP:
@@ -123,8 +125,16 @@ class FatropNLP:
                                     [share])
             h = T[s, k0:k1] / problem.stages[s].intervals
             if n_data:
+                # The stage data (e.g. transition matrices) must be per interval here, from
+                # the interval's own copy of the durations. Like the IPOPT path, which treats
+                # the data as given in its derivatives (the method's contract: its interval
+                # is exact in h for data computed at a nearby h, e.g. by a Taylor expansion),
+                # the data is computed at h rounded to 2^-40 s, whose derivative is 0: CasADi
+                # then does not differentiate through the matrix exponential.
                 hs, ps = ca.MX.sym("h"), ca.MX.sym("p", model.np)
-                dfun = ca.Function("data", [hs, ps], [method.stage_data(problem, s, hs, ps)])
+                frozen = ca.floor(hs * FROZEN_SCALE) / FROZEN_SCALE
+                dfun = ca.Function("data", [hs, ps],
+                                   [method.stage_data(problem, s, frozen, ps)])
                 D = dfun.map(n, "serial")(h, P)
             else:
                 D = ca.MX(0, n)

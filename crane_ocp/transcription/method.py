@@ -3,8 +3,9 @@
 A :class:`Method` turns the dynamics of a :class:`~crane_ocp.problem.Problem` into NLP blocks;
 :class:`TranscribedProblem` does everything else once, for every method: the decision
 variables it shares (stage durations, node states, inputs), bounds, path, final and
-duration-sum constraints, costs, the initial guess, the IPOPT solver, and reading a
-:class:`~crane_ocp.solution.Solution` back by name (never by offset).
+duration-sum constraints, costs, the initial guess, the IPOPT solver (or Fatrop on a
+stage-wise reordering, :mod:`crane_ocp.transcription.fatrop`, with IPOPT as its fallback), and
+reading a :class:`~crane_ocp.solution.Solution` back by name (never by offset).
 
 The NLP is built in MX from one interval function per stage mapped across the stage's
 intervals (``casadi.Function.map``), so building it costs about the same at N = 50 and at
@@ -296,7 +297,7 @@ class _StageBlock:
 
 
 class TranscribedProblem:
-    """A problem transcribed by a method into a built IPOPT solver.
+    """A problem transcribed by a method into a built IPOPT (or Fatrop) solver.
 
     Do not build one directly; use :func:`~crane_ocp.transcription.build`. Reuse it:
     :meth:`solve` takes new parameters, a warm start, and optionally a problem of the same
@@ -315,7 +316,8 @@ class TranscribedProblem:
     method : Method
         The transcription (multiple shooting or collocation).
     options : SolverOptions
-        IPOPT options.
+        Solver options; ``solver="fatrop"`` builds Fatrop on the stage-wise NLP and IPOPT
+        only when Fatrop first fails (then it solves again, and the status says so).
 
     Attributes
     ----------
@@ -769,7 +771,8 @@ class TranscribedProblem:
             Model parameter values by name (over the problem's defaults).
         initial_guess : Guess or Solution, optional
             A previous solution of this built problem warm-starts IPOPT (primal and
-            multipliers); any other solution or a :class:`Guess` gives the starting point.
+            multipliers) or Fatrop (primal only: CasADi's interface takes no multipliers);
+            any other solution or a :class:`Guess` gives the starting point.
         problem : Problem, optional
             A problem of the same structure (model, stages and interval counts, constraint
             expressions, cost) with other bounds, durations or boundary values.

@@ -31,9 +31,12 @@ class SolverOptions:
         derivatives. ``"fatrop"``: CasADi's structure-exploiting interior-point solver Fatrop
         on a stage-wise reordering of the same NLP (:mod:`crane_ocp.transcription.fatrop`);
         when Fatrop fails, the problem is solved again with IPOPT and the status says so.
-        ``tolerance``, ``constraint_tolerance``, ``max_iterations`` and ``hessian`` apply
-        to both solvers; ``linear_solver``, ``bound_relax_factor`` and ``extra`` to IPOPT
-        only (Fatrop has its own Riccati linear algebra and no bound relaxation option).
+        ``tolerance``, ``constraint_tolerance``, ``max_iterations`` and ``print_level``
+        apply to both solvers (Fatrop needs ``hessian="exact"``); ``linear_solver``,
+        ``bound_relax_factor`` and ``extra`` to IPOPT only. Fatrop has its own Riccati
+        linear algebra and relaxes bounds by about 1e-8 with no option to turn that off: its
+        point is projected onto the bounds and accepted only when the constraints then hold
+        to ``max(constraint_tolerance, 1e-7)``, else IPOPT takes over.
     tolerance : float
         IPOPT ``tol`` (scaled NLP error).
     constraint_tolerance : float
@@ -85,6 +88,11 @@ class SolverOptions:
             raise InvalidParameterError(
                 "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian
             )
+        if self.solver == "fatrop" and self.hessian != "exact":
+            raise InvalidParameterError(
+                "SolverOptions.hessian", "must be 'exact' with solver='fatrop' (CasADi's Fatrop "
+                "interface has no quasi-Newton Hessian)", self.hessian
+            )
 
     def ipopt(self) -> dict[str, Any]:
         """The options dictionary for ``casadi.nlpsol``."""
@@ -110,8 +118,6 @@ class SolverOptions:
             "max_iter": self.max_iterations,
             "print_level": self.print_level,
         }
-        if self.hessian != "exact":
-            fatrop["hessian_approximation"] = self.hessian
         fatrop.update(self.fatrop_extra)
         return {"fatrop": fatrop, "structure_detection": "auto", "print_time": False,
                 "error_on_fail": False}
