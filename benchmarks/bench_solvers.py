@@ -55,6 +55,7 @@ class Row:
     ipopt_success: bool
     fatrop_success: bool
     fatrop_fell_back: bool
+    ipopt_build_s: float
     fatrop_build_s: float
 
 
@@ -136,13 +137,14 @@ def compare(call: Recorded, repeats: int) -> Row:
             times.append(solution.solve_time)
         assert solution is not None
         results[solver] = (statistics.median(times), solution, build_s)
-    (t_i, s_i, _), (t_f, s_f, b_f) = results["ipopt"], results["fatrop"]
+    (t_i, s_i, b_i), (t_f, s_f, b_f) = results["ipopt"], results["fatrop"]
     scale = max(abs(s_i.objective), 1e-300)
     fell_back = "IPOPT fallback" in s_f.status.message
     return Row(call.workflow, call.label, tp.method.name, s_i.iterations, s_f.iterations,
                round(1e3 * t_i, 2), round(1e3 * t_f, 2), round(t_f / t_i, 3),
                float(f"{abs(s_f.objective - s_i.objective) / scale:.2e}"),
-               s_i.success, s_f.success and not fell_back, fell_back, round(b_f, 2))
+               s_i.success, s_f.success and not fell_back, fell_back, round(b_i, 2),
+               round(b_f, 2))
 
 
 def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
@@ -162,7 +164,7 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
             progress(f"solvers: {call.workflow} {call.label}: {str(error).splitlines()[-1]}")
             rows.append(Row(call.workflow, call.label, call.transcribed.method.name, -1, -1,
                             math.nan, math.nan, math.nan, math.nan, False, False, False,
-                            math.nan))
+                            math.nan, math.nan))
     both = [r for r in rows if r.ipopt_success and r.fatrop_success]
     ratios = [r.ratio_fatrop_over_ipopt for r in both]
     summary = {
@@ -181,11 +183,12 @@ def run(quick: bool, progress: Callable[[str], None]) -> dict[str, Any]:
 def table(rows: list[Row]) -> str:
     """The IPOPT-against-Fatrop table as plain text (printed by :func:`run`)."""
     head = (f"{'workflow':32} {'NLP':16} {'it IP':>5} {'it FA':>5} {'IPOPT ms':>9} "
-            f"{'Fatrop ms':>9} {'FA/IP':>6} {'rel dJ':>8}  ok IP/FA  fallback")
+            f"{'Fatrop ms':>9} {'FA/IP':>6} {'rel dJ':>8}  ok IP/FA  fallback  build s IP/FA")
     lines = ["IPOPT against Fatrop (median solve times, same start, same options)", head]
     for r in rows:
         lines.append(f"{r.workflow:32} {r.nlp:16} {r.ipopt_iterations:5d} "
                      f"{r.fatrop_iterations:5d} {r.ipopt_solve_ms:9.1f} {r.fatrop_solve_ms:9.1f} "
                      f"{r.ratio_fatrop_over_ipopt:6.2f} {r.objective_rel_diff:8.1e}  "
-                     f"{str(r.ipopt_success):5}/{str(r.fatrop_success):5} {r.fatrop_fell_back}")
+                     f"{str(r.ipopt_success):5}/{str(r.fatrop_success):5} "
+                     f"{str(r.fatrop_fell_back):9} {r.ipopt_build_s:.2f}/{r.fatrop_build_s:.2f}")
     return "\n".join(lines)
