@@ -27,6 +27,7 @@ from crane_ocp.transcription import (
     SolverOptions,
     build,
 )
+from crane_ocp.transcription import method as method_module
 
 TIGHT = {"tolerance": 1e-10, "constraint_tolerance": 1e-10}
 
@@ -181,3 +182,17 @@ def test_unknown_solver_is_rejected():
         SolverOptions(solver="snopt")
     with pytest.raises(InvalidParameterError, match=r"SolverOptions\.hessian"):
         SolverOptions(solver="fatrop", hessian="limited-memory")
+
+
+def test_a_structure_fatrop_refuses_falls_back_to_ipopt(monkeypatch):
+    def refuse(transcribed):
+        raise RuntimeError("Fatrop: specified structure of A does not correspond")
+
+    monkeypatch.setattr(method_module, "FatropNLP", refuse)
+    problem = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                                   intervals=20)
+    ipopt = build(problem).solve()
+    solution = build(problem, options=SolverOptions(solver="fatrop")).solve()
+    assert solution.success
+    assert solution.status.message.startswith("Fatrop could not be built (Fatrop: specified")
+    assert solution.objective == pytest.approx(ipopt.objective, rel=1e-12)

@@ -15,17 +15,28 @@ The stage durations ``T`` (all of them, for problems with several stages) are gl
 variables, which Fatrop does not allow; they are carried along as extra states with
 ``T_{k+1} = T_k`` (the usual trick, as rockit does). The copies of a free duration carry its
 bounds (so that no interval gets a negative length while the gaps are still open); a fixed
-duration is fixed at node 0 only. Constraints and
-costs of interval ``k`` that the block-major NLP writes at the interval's end node ``x_{k+1}``
-(path constraints at both ends of the interval, collocation's end point) are written at
-``F(z_k, v_k)`` instead, which is the same point on the feasible set. The optimum is the same;
-the continuity multipliers (the costates) differ by the end-node constraints' share, which is
-added back exactly (:meth:`FatropNLP.to_block`), so a :class:`~crane_ocp.solution.Solution`
-from Fatrop carries the same variables, multipliers and costates as one from IPOPT, in the
-block-major layout of :class:`~crane_ocp.transcription.method.TranscribedProblem`.
+duration is fixed at node 0 only (fixed copies would make the copies' gaps redundant).
+
+Constraints and costs of interval ``k`` that the block-major NLP writes at the interval's end
+node ``x_{k+1}`` (path constraints at both ends of the interval, collocation's end point) are
+written at ``F(z_k, v_k)`` instead, which is the same point on the feasible set. The optimum is
+the same; the continuity multipliers (the costates) differ by the end-node constraints' share,
+which is added back exactly (:meth:`FatropNLP.to_block`). A
+:class:`~crane_ocp.solution.Solution` from Fatrop therefore has the layout, variables,
+multipliers and costates of one from IPOPT (the block-major layout of
+:class:`~crane_ocp.transcription.method.TranscribedProblem`), and they satisfy the KKT
+conditions of the block-major NLP. (At a degenerate optimum, e.g. with duplicate active
+constraints, the multipliers are a set, and the two solvers may return different members.)
 
 CasADi forms Fatrop's derivatives itself (expanded to SX when every interval function is SX),
-so the assembled Jacobian and Hessian of the IPOPT path are not used here.
+so the assembled Jacobian and Hessian of the IPOPT path are not used here. Stage data (the
+transition matrices of exact propagation) is computed per interval from that interval's copy
+of the durations, at the interval length rounded to 2^-40 s: its derivative is then zero, so
+the data is treated as given in the derivatives, as on the IPOPT path (the method's interval
+is exact in ``h`` for data computed at a nearby length).
+
+Fatrop relaxes bounds by about 1e-8 and cannot be told not to; its point is projected onto
+the bounds and accepted only when the constraints still hold (:data:`ACCEPTED_VIOLATION`).
 """
 
 from __future__ import annotations
@@ -71,8 +82,8 @@ class FatropNLP:
     ----------
     solver : casadi.Function
         The Fatrop ``nlpsol``.
-    build_time : float
-        Not measured here; see :attr:`TranscribedProblem.build_time`.
+    equality : list of bool
+        The ``equality`` flag of every row the solver was built with.
     """
 
     def __init__(self, transcribed: TranscribedProblem) -> None:
@@ -96,7 +107,6 @@ class FatropNLP:
         q_parts: list[ca.MX] = []
         equality: list[bool] = []
         self._row_start: list[int] = []
-        lam_sym = ca.MX.sym("lam", 0)  # resized below
         correction_calls = []
         all_sx = True
         g_count = 0

@@ -412,9 +412,13 @@ class TranscribedProblem:
         self._solver: ca.Function | None = None
         self._fatrop: FatropNLP | None = None
         self._structure = _structure_key(problem, method)
+        self._fatrop_error: str | None = None
         if options.solver == "fatrop":
-            self._fatrop = FatropNLP(self)  # IPOPT (the fallback) is built on first use
-        else:
+            try:
+                self._fatrop = FatropNLP(self)  # IPOPT (the fallback) is built on first use
+            except RuntimeError as error:  # Fatrop's structure detection refused the NLP
+                self._fatrop_error = str(error).strip().splitlines()[-1]
+        if self._fatrop is None:
             self._solver = self._build_ipopt()
         self.build_time = time.perf_counter() - start
 
@@ -796,7 +800,13 @@ class TranscribedProblem:
         args: dict[str, Any] = {"x0": x0, "p": p, **bounds, **warm}
         if self._fatrop is not None:
             return self._solve_fatrop(problem, p, args)
-        return self._solve_ipopt(problem, p, args)
+        solution = self._solve_ipopt(problem, p, args)
+        if self._fatrop_error is None:
+            return solution
+        told = solution.status
+        return replace(solution, status=SolverStatus(
+            told.success, told.status, told.iterations,
+            f"Fatrop could not be built ({self._fatrop_error}); IPOPT fallback: {told.message}"))
 
     def _solve_ipopt(self, problem: Problem, p: np.ndarray, args: dict[str, Any]) -> Solution:
         solver = self.solver
