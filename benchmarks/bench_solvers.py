@@ -125,19 +125,23 @@ def _options(options: SolverOptions, solver: str) -> SolverOptions:
 
 
 def compare(call: Recorded, repeats: int) -> Row:
+    """Both solvers on one recorded NLP; their solves alternate, so that both see the same
+    load of the (shared) machine."""
     tp = call.transcribed
-    results: dict[str, tuple[float, Solution, float]] = {}
+    built, build_s = {}, {}
     for solver in ("ipopt", "fatrop"):
         start = time.perf_counter()
-        built = build(tp.problem, tp.method, options=_options(tp.options, solver))
-        build_s = time.perf_counter() - start
-        times, solution = [], None
-        for _ in range(repeats):
-            solution = built.solve(**call.kwargs)
-            times.append(solution.solve_time)
-        assert solution is not None
-        results[solver] = (statistics.median(times), solution, build_s)
-    (t_i, s_i, b_i), (t_f, s_f, b_f) = results["ipopt"], results["fatrop"]
+        built[solver] = build(tp.problem, tp.method, options=_options(tp.options, solver))
+        build_s[solver] = time.perf_counter() - start
+    times: dict[str, list[float]] = {"ipopt": [], "fatrop": []}
+    last: dict[str, Solution] = {}
+    for _ in range(repeats):
+        for solver in ("ipopt", "fatrop"):
+            last[solver] = built[solver].solve(**call.kwargs)
+            times[solver].append(last[solver].solve_time)
+    t_i, t_f = statistics.median(times["ipopt"]), statistics.median(times["fatrop"])
+    s_i, s_f = last["ipopt"], last["fatrop"]
+    b_i, b_f = build_s["ipopt"], build_s["fatrop"]
     scale = max(abs(s_i.objective), 1e-300)
     fell_back = "IPOPT fallback" in s_f.status.message
     return Row(call.workflow, call.label, tp.method.name, s_i.iterations, s_f.iterations,
