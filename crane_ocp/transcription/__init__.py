@@ -9,9 +9,7 @@
 Both implement :class:`Method` (:mod:`.method`), whose :class:`TranscribedProblem` builds the
 NLP once (mapped interval functions, so building does not grow with N) and reads every
 solution back by name. :func:`build` and :func:`solve` are the entry points;
-:class:`SolverOptions` and :class:`Guess` (:mod:`.options`) their options;
-``SolverOptions(solver="fatrop")`` solves with Fatrop on a stage-wise reordering of the same
-NLP (:mod:`.fatrop`), with IPOPT as its fallback.
+:class:`SolverOptions` and :class:`Guess` (:mod:`.options`) their options.
 """
 
 from __future__ import annotations

@@ -409,10 +409,10 @@ class TranscribedProblem:
         nlp = {"x": w, "p": P, "f": J, "g": g}
         self._nlp = nlp
         self._ipopt_parts = (stage_calls, final, mayer, lam_f)
-        self._solver: ca.Function | None = None
-        self._fatrop: FatropNLP | None = None
+        self._solver = None
+        self._fatrop = None
         self._structure = _structure_key(problem, method)
-        self._fatrop_error: str | None = None
+        self._fatrop_error = None
         if options.solver == "fatrop":
             try:
                 self._fatrop = FatropNLP(self)  # IPOPT (the fallback) is built on first use
@@ -422,6 +422,11 @@ class TranscribedProblem:
             self._solver = self._build_ipopt()
         self.build_time = time.perf_counter() - start
 
+    # Defaults for instances made without __init__ (a solver loaded from a cache).
+    _solver: ca.Function | None = None
+    _fatrop: FatropNLP | None = None
+    _fatrop_error: str | None = None
+
     @property
     def solver(self) -> ca.Function:
         """The IPOPT ``nlpsol`` of the block-major NLP (built on first use when the options
@@ -429,6 +434,10 @@ class TranscribedProblem:
         if self._solver is None:
             self._solver = self._build_ipopt()
         return self._solver
+
+    @solver.setter
+    def solver(self, solver: ca.Function) -> None:
+        self._solver = solver
 
     def _build_ipopt(self) -> ca.Function:
         """IPOPT with the Jacobian and Hessian assembled from the interval blocks."""
