@@ -31,6 +31,8 @@ SECTIONS = {
     "bench_accel": "Minimum-time acceleration (Hong et al.)",
     "bench_crane3d": "Time-optimal 3D transfer (Ban et al. crane, three variants)",
     "bench_transfer": "Rest-to-rest transfer: optimum, recipes, hoisting, sweeps",
+    "bench_solvers": "IPOPT against Fatrop on every NLP crane_ocp solves",
+    "bench_certified": "The certified answer in milliseconds (grid, refinement, certificate)",
     "bench_sweep": "Sweep throughput: serial, local processes, Dask and Ray (problems/s)",
 }
 
