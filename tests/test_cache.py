@@ -142,6 +142,12 @@ def test_a_method_of_ones_own_is_not_cached(tmp_path):
     assert built.solve().success
 
 
+def test_fatrop_builds_are_not_cached():
+    # The cache holds IPOPT solvers; a Fatrop build loaded from it would silently run IPOPT.
+    fatrop = SolverOptions(solver="fatrop")
+    assert cache.fingerprint(accel(), MultipleShooting(Exact()), fatrop) is None
+
+
 # ------------------------------------------------------------------ loading
 def test_cached_build_solves_like_a_fresh_build(tmp_path):
     problem = accel()

@@ -143,9 +143,10 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
     -------
     str or None
         32 hexadecimal digits, or ``None`` when the build cannot be cached (a method of
-        one's own, or expressions CasADi cannot serialize); it is then simply built.
+        one's own, expressions CasADi cannot serialize, or a solver other than IPOPT: the
+        cache holds IPOPT solvers only); it is then simply built.
     """
-    if type(method) not in (MultipleShooting, DirectCollocation):
+    if type(method) not in (MultipleShooting, DirectCollocation) or options.solver != "ipopt":
         return None
     try:
         expressions = _expression_digest(problem)
