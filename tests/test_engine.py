@@ -133,6 +133,27 @@ def test_parametric_resolve_equals_fresh_build():
         built.solve(problem=rest_to_rest(double_integrator(), 4.0, 1.0, intervals=10))
 
 
+def test_close_start_reaches_the_same_optimum_in_fewer_iterations():
+    # Hong's bang-bang acceleration problem (closed form 5.700637 s at l = 20 m), re-solved for
+    # a neighbouring rope length from the last solution: IPOPT's default barrier start (0.1)
+    # pushes the good start away from the bounds; the close start keeps it.
+    from crane_ocp.problems.acceleration import acceleration_problem
+
+    problem = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                                   intervals=100)
+    built = build(problem, MultipleShooting(Exact()))
+    previous = built.solve(parameters={"rope_length": 20.0})
+    cold = built.solve(parameters={"rope_length": 20.5})
+    close = built.solve(parameters={"rope_length": 20.5}, initial_guess=previous,
+                        close_start=True)
+    assert cold.success and close.success
+    # IPOPT's tol 1e-8 bounds the scaled KKT error; on this bang-bang grid NLP the final time
+    # moves by a few 1e-7 s within it (measured 1.7e-7 s), far below the grid's own error
+    # against the closed form (about 2e-4 s at N = 100).
+    assert abs(close.final_time - cold.final_time) < 1e-6
+    assert close.iterations < cold.iterations
+
+
 def test_pendulum_parameters_stay_symbolic():
     from crane_ocp.problems.acceleration import acceleration_problem
 

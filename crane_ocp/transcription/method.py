@@ -424,6 +424,8 @@ class TranscribedProblem:
 
     # Defaults for instances made without __init__ (a solver loaded from a cache).
     _solver: ca.Function | None = None
+    _close_solver: ca.Function | None = None
+    _derivatives: dict[str, ca.Function] | None = None
     _fatrop: FatropNLP | None = None
     _fatrop_error: str | None = None
 
@@ -439,9 +441,22 @@ class TranscribedProblem:
     def solver(self, solver: ca.Function) -> None:
         self._solver = solver
 
-    def _build_ipopt(self) -> ca.Function:
+    def _close_start_solver(self) -> ca.Function:
+        """IPOPT with :attr:`SolverOptions.close_start` (built on first use, sharing the
+        assembled derivatives); a problem loaded from the solver cache has no symbolic NLP
+        to build it from and uses its own solver."""
+        if self._close_solver is None:
+            if getattr(self, "_nlp", None) is None:
+                return self.solver
+            self._close_solver = self._build_ipopt(close_start=True)
+        return self._close_solver
+
+    def _build_ipopt(self, close_start: bool = False) -> ca.Function:
         """IPOPT with the Jacobian and Hessian assembled from the interval blocks."""
         nlp, options = self._nlp, self.options
+        if self._derivatives is not None:
+            return ca.nlpsol("crane_ocp", "ipopt", nlp,
+                             {**options.ipopt(close_start), **self._derivatives})
         stage_calls, final, mayer, lam_f = self._ipopt_parts
         w, P, g = nlp["x"], nlp["p"], nlp["g"]
         X = self._symbolic("states", w)
@@ -471,6 +486,9 @@ class TranscribedProblem:
                 hess_cols.append(cols_t)
             solver_options["hess_lag"] = self._assemble_hessian(
                 w, P, lam_f, lam_g, hess_parts, hess_rows, hess_cols)
+        self._derivatives = {k: solver_options[k] for k in ("jac_g", "hess_lag")
+                             if k in solver_options}
+        solver_options.update(options.ipopt(close_start))
         return ca.nlpsol("crane_ocp", "ipopt", nlp, solver_options)
 
     # ------------------------------------------------------------------ construction
@@ -775,6 +793,7 @@ class TranscribedProblem:
         parameters: Mapping[str, float] | None = None,
         initial_guess: Guess | Solution | None = None,
         problem: Problem | None = None,
+        close_start: bool = False,
     ) -> Solution:
         """Solve the NLP.
 
@@ -789,6 +808,10 @@ class TranscribedProblem:
         problem : Problem, optional
             A problem of the same structure (model, stages and interval counts, constraint
             expressions, cost) with other bounds, durations or boundary values.
+        close_start : bool
+            The initial guess is close to the optimum (a neighbouring solution, a closed
+            form): IPOPT starts with :attr:`SolverOptions.close_start` (a second IPOPT solver,
+            built on first use). Ignored by Fatrop.
 
         Returns
         -------
@@ -809,7 +832,7 @@ class TranscribedProblem:
         args: dict[str, Any] = {"x0": x0, "p": p, **bounds, **warm}
         if self._fatrop is not None:
             return self._solve_fatrop(problem, p, args)
-        solution = self._solve_ipopt(problem, p, args)
+        solution = self._solve_ipopt(problem, p, args, close_start)
         if self._fatrop_error is None:
             return solution
         told = solution.status
@@ -817,8 +840,9 @@ class TranscribedProblem:
             told.success, told.status, told.iterations,
             f"Fatrop could not be built ({self._fatrop_error}); IPOPT fallback: {told.message}"))
 
-    def _solve_ipopt(self, problem: Problem, p: np.ndarray, args: dict[str, Any]) -> Solution:
-        solver = self.solver
+    def _solve_ipopt(self, problem: Problem, p: np.ndarray, args: dict[str, Any],
+                     close_start: bool = False) -> Solution:
+        solver = self._close_start_solver() if close_start else self.solver
         start = time.perf_counter()
         out = solver(**args)
         wall = time.perf_counter() - start

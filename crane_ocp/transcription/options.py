@@ -14,7 +14,11 @@ from crane_ocp.errors import (
     require_positive,
 )
 
-__all__ = ["SolverOptions", "Guess", "SOLVERS"]
+__all__ = ["SolverOptions", "Guess", "SOLVERS", "CLOSE_START"]
+
+#: IPOPT options of a start close to the optimum (:attr:`SolverOptions.close_start`).
+CLOSE_START: dict[str, Any] = {"mu_init": 1e-5, "mu_strategy": "adaptive", "bound_push": 1e-8,
+                               "bound_frac": 1e-8}
 
 #: NLP solvers :class:`SolverOptions` accepts.
 SOLVERS = ("ipopt", "fatrop")
@@ -58,6 +62,15 @@ class SolverOptions:
         crane_ocp uses 0: the bounds are the user's, and infeasibility is reported as such.
     extra : mapping
         Further IPOPT options by name, passed unchanged.
+    close_start : mapping
+        IPOPT options over the others for a solve that starts close to the optimum
+        (:meth:`~crane_ocp.transcription.TranscribedProblem.solve` with
+        ``close_start=True``: a neighbouring solution, a closed form). The default starts the
+        barrier at ``mu_init = 1e-5`` with the adaptive update and pushes the start only
+        1e-8 into the bounds, instead of IPOPT's 0.1 and 1e-2, which move a good start away
+        from the bounds where a bang-bang optimum lies: Hong's problem at N = 100 then takes
+        5 iterations from its closed form or a neighbouring rope length, against 14 (bang-bang)
+        and 41 (bang-off-bang) from a straight line.
     fatrop_extra : mapping
         Further Fatrop options by name (e.g. ``mu_init``), passed unchanged.
     """
@@ -73,6 +86,7 @@ class SolverOptions:
     extra: Mapping[str, Any] = field(default_factory=dict)
     solver: str = "ipopt"
     fatrop_extra: Mapping[str, Any] = field(default_factory=dict)
+    close_start: Mapping[str, Any] = field(default_factory=lambda: dict(CLOSE_START))
 
     def __post_init__(self) -> None:
         require_choice("SolverOptions.solver", self.solver, SOLVERS)
@@ -94,8 +108,14 @@ class SolverOptions:
                 "interface has no quasi-Newton Hessian)", self.hessian
             )
 
-    def ipopt(self) -> dict[str, Any]:
-        """The options dictionary for ``casadi.nlpsol``."""
+    def ipopt(self, close_start: bool = False) -> dict[str, Any]:
+        """The options dictionary for ``casadi.nlpsol``.
+
+        Parameters
+        ----------
+        close_start : bool
+            Add :attr:`close_start` over the other options.
+        """
         ipopt = {
             "tol": self.tolerance,
             "constr_viol_tol": self.constraint_tolerance,
@@ -107,6 +127,8 @@ class SolverOptions:
             "sb": "yes",
         }
         ipopt.update(self.extra)
+        if close_start:
+            ipopt.update(self.close_start)
         return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
 
     def fatrop(self) -> dict[str, Any]:
