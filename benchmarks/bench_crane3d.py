@@ -30,7 +30,9 @@ the unconstrained problem from a faster constrained variant.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import math
 import statistics
 import time
@@ -150,6 +152,14 @@ def print_table_3d(rows: list[Row3D]) -> None:
             print(f"ratio previous/warm {v:20} total {old.total_s / warm.total_s:5.2f}  "
                   f"iterations {old.iterations / max(warm.iterations, 1):5.2f}  "
                   f"final time {warm.final_time_s - old.final_time_s:+.6f} s")
+
+
+def headline(result: dict[str, Any]) -> str:
+    """The 3D table (as :func:`print_table_3d` prints it), for the benchmark's headline."""
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        print_table_3d([Row3D(**row) for row in result["table_3d"]])
+    return buffer.getvalue().rstrip()
 
 
 def rows_for(intervals: int, repeats: int, progress: Callable[[str], None]) -> list[Row]:

@@ -196,3 +196,9 @@ def table(rows: list[Row]) -> str:
                      f"{str(r.ipopt_success):5}/{str(r.fatrop_success):5} "
                      f"{str(r.fatrop_fell_back):9} {r.ipopt_build_s:.2f}/{r.fatrop_build_s:.2f}")
     return "\n".join(lines)
+
+
+def headline(result: dict[str, Any]) -> str:
+    """The IPOPT-against-Fatrop table and its summary, for the benchmark's headline."""
+    return table(result["rows"]) + "\nsummary: " + ", ".join(
+        f"{k} {v}" for k, v in result["summary"].items())

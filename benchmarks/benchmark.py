@@ -76,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     report = [f"# crane_ocp benchmark{' (quick)' if args.quick else ''}\n",
               f"Machine: {machine()}  \nDate: {time.strftime('%Y-%m-%d %H:%M')}\n"]
     summary: dict[str, Any] = {}
+    headlines: dict[str, str] = {}
     for name in args.sections.split(","):
         if name not in SECTIONS:
             parser.error(f"unknown section {name!r}")
@@ -91,13 +92,30 @@ def main(argv: list[str] | None = None) -> int:
         for key, value in extra.items():
             report.append(f"\n**{key}**: `{json.dumps(value, default=float)}`\n")
         summary[name] = extra
+        if hasattr(module, "headline"):
+            headlines[name] = module.headline(result)
         if hasattr(module, "plot"):
             module.plot(result, out / f"{name}.png")
             report.append(f"\n![{name}]({name}.png)\n")
     (out / "benchmark.md").write_text("".join(report))
+    print(headline(summary, headlines))
     print(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out / 'benchmark.md'}")
     return 0
+
+
+def headline(summary: dict[str, Any], tables: dict[str, str]) -> str:
+    """What the benchmark prints first: every ratio against a baseline measured in the same
+    run (the strong baselines: the expert's nlpsol on expanded SX, rockit with expand=True),
+    then the tables of the sections that have one (IPOPT against Fatrop, the 3D table)."""
+    lines = ["", "=" * 78, "Ratios against the baselines measured in this run "
+             "(< 1: crane_ocp faster)", "=" * 78]
+    for name, extra in summary.items():
+        for key, value in (extra.get("ratios") or {}).items():
+            lines.append(f"  [{name}] {key}: {value:.3f}")
+    for name, text in tables.items():
+        lines += ["", f"--- {SECTIONS[name]} ---", text]
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
