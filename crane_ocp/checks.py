@@ -27,9 +27,12 @@ from typing import Any
 import numpy as np
 
 from crane_ocp.errors import InvalidParameterError, require_positive
+from crane_ocp.models import nonlinear_pendulum
+from crane_ocp.simulate import PiecewiseConstant, simulate
 
 __all__ = ["MAGNITUDES", "SMALL_ANGLE_LIMIT_DEG", "TOLERANCE", "require_magnitude",
-           "pendulum_states", "MoveCheck", "check_linear_move", "model_validity"]
+           "pendulum_states", "MoveCheck", "check_linear_move", "check_nonlinear_move",
+           "model_validity"]
 
 #: Inputs accepted as physical (SI): beyond these a crane problem is meaningless and
 #: floating point would only run to divergence. ``name: (lowest, highest, unit)``.
@@ -145,6 +148,7 @@ class MoveCheck:
     tolerance: float
     max_sway_rad: float
     notes: tuple[str, ...] = field(default=())
+    method: str = "exact linear-pendulum propagation (numpy, independent of the engine)"
 
     @property
     def worst(self) -> tuple[str, float]:
@@ -172,8 +176,92 @@ class MoveCheck:
         return {"passed": self.passed, "worst_condition": self.worst[0],
                 "worst_scaled_error": self.worst[1], "errors": dict(self.errors),
                 "scales": dict(self.scales), "tolerance": self.tolerance,
-                "method": "exact linear-pendulum propagation (numpy, independent of the "
-                          "engine)"}
+                "method": self.method}
+
+
+def _move_check(final: np.ndarray, arc_speeds: np.ndarray, sway: np.ndarray,
+                d: np.ndarray, u: np.ndarray, *, rope_length: float, gravity: float,
+                max_acceleration: float, input_bounds: tuple[float, float],
+                target: Sequence[float | None], max_speed: float | None,
+                length_scale: float | None, tolerance: float, method: str) -> MoveCheck:
+    """The scaled errors of a re-simulated move (``final`` state, speeds at the arc ends,
+    dense sway angles) against its target and bounds."""
+    period = 2.0 * math.pi * math.sqrt(rope_length / gravity)
+    w = 2.0 * math.pi / period
+    vscale = max_speed if max_speed is not None else float(np.max(np.abs(arc_speeds)) or 1.0)
+    if length_scale is None:
+        length_scale = max(abs(target[0] or 0.0), 1e-300)
+    angle = max_acceleration / gravity
+    scales = {"position_m": length_scale, "speed_m_s": vscale, "sway_angle_rad": angle,
+              "sway_rate_rad_s": angle * w, "acceleration_m_s2": max_acceleration,
+              "time_s": period}
+    names = ("terminal_position", "terminal_speed", "terminal_sway_angle",
+             "terminal_sway_rate")
+    keys = ("position_m", "speed_m_s", "sway_angle_rad", "sway_rate_rad_s")
+    errors: dict[str, float] = {}
+    for i, (name, key) in enumerate(zip(names, keys, strict=True)):
+        if target[i] is not None:
+            errors[name] = abs(float(final[i]) - float(target[i])) / scales[key]  # type: ignore
+    lo, hi = input_bounds
+    errors["input_bound"] = float(max(0.0, np.max(u - hi, initial=0.0),
+                                      np.max(lo - u, initial=0.0))) / max_acceleration
+    if max_speed is not None:
+        errors["speed_bound"] = float(max(0.0, np.max(np.abs(arc_speeds)) - max_speed)
+                                      ) / max_speed
+    errors["negative_duration"] = float(max(0.0, -np.min(d, initial=0.0))) / period
+    errors = {k: (math.inf if not math.isfinite(v) else v) for k, v in errors.items()}
+    return MoveCheck(errors, scales, tolerance, float(np.max(np.abs(sway))), method=method)
+
+
+def check_nonlinear_move(durations: Sequence[float] | np.ndarray,
+                         values: Sequence[float] | np.ndarray, *,
+                         rope_length: float, gravity: float, max_acceleration: float,
+                         input_bounds: tuple[float, float],
+                         target: Sequence[float | None], max_speed: float | None = None,
+                         length_scale: float | None = None,
+                         tolerance: float = TOLERANCE) -> MoveCheck:
+    """:func:`check_linear_move` on the nonlinear pendulum
+    (``l phi'' + g sin(phi) = -x'' cos(phi)``), integrated by CVODES at 1e-12 from rest.
+
+    The trolley's position and speed do not depend on the load (the drive sets ``x''``), so
+    the speed bound is checked at the arc ends as on the linear model; the sway is the
+    CVODES solution (50 points per arc for the largest angle).
+
+    Parameters
+    ----------
+    durations, values : sequence of float
+        Arcs (s) and their accelerations (m/s^2).
+    rope_length, gravity, max_acceleration : float
+        l (m), g (m/s^2), a_max (m/s^2).
+    input_bounds : (float, float)
+        Admissible accelerations (m/s^2).
+    target : sequence of float or None
+        Final ``[position, speed, sway_angle, sway_rate]``; ``None`` leaves one free.
+    max_speed : float, optional
+        ``|speed| <= max_speed`` (m/s).
+    length_scale : float, optional
+        Scale of positions (m), as in :func:`check_linear_move`.
+    tolerance : float
+        Largest accepted scaled error.
+
+    Returns
+    -------
+    MoveCheck
+    """
+    d = np.asarray(durations, dtype=float)
+    u = np.asarray(values, dtype=float)
+    keep = d > 0.0
+    model = nonlinear_pendulum()
+    trajectory = simulate(model, PiecewiseConstant(d[keep], u[keep]), np.zeros(4),
+                          model.parameter_values(rope_length=rope_length, gravity=gravity),
+                          abstol=1e-12, reltol=1e-12)
+    speeds = pendulum_states(d, u, rope_length, gravity)[1]
+    return _move_check(trajectory.final_state, speeds, trajectory.states[2], d, u,
+                       rope_length=rope_length, gravity=gravity,
+                       max_acceleration=max_acceleration, input_bounds=input_bounds,
+                       target=target, max_speed=max_speed, length_scale=length_scale,
+                       tolerance=tolerance,
+                       method="nonlinear pendulum by CVODES (abstol = reltol = 1e-12)")
 
 
 def check_linear_move(durations: Sequence[float] | np.ndarray,
@@ -211,32 +299,12 @@ def check_linear_move(durations: Sequence[float] | np.ndarray,
     u = np.asarray(values, dtype=float)
     states = pendulum_states(d, u, rope_length, gravity)
     dense = pendulum_states(d, u, rope_length, gravity, points_per_arc=16)
-    period = 2.0 * math.pi * math.sqrt(rope_length / gravity)
-    w = 2.0 * math.pi / period
-    vscale = max_speed if max_speed is not None else float(np.max(np.abs(states[1])) or 1.0)
-    if length_scale is None:
-        length_scale = max(abs(target[0] or 0.0), 1e-300)
-    angle = max_acceleration / gravity
-    scales = {"position_m": length_scale, "speed_m_s": vscale, "sway_angle_rad": angle,
-              "sway_rate_rad_s": angle * w, "acceleration_m_s2": max_acceleration,
-              "time_s": period}
-    final = states[:, -1]
-    names = ("terminal_position", "terminal_speed", "terminal_sway_angle",
-             "terminal_sway_rate")
-    keys = ("position_m", "speed_m_s", "sway_angle_rad", "sway_rate_rad_s")
-    errors: dict[str, float] = {}
-    for i, (name, key) in enumerate(zip(names, keys, strict=True)):
-        if target[i] is not None:
-            errors[name] = abs(float(final[i]) - float(target[i])) / scales[key]  # type: ignore
-    lo, hi = input_bounds
-    errors["input_bound"] = float(max(0.0, np.max(u - hi, initial=0.0),
-                                      np.max(lo - u, initial=0.0))) / max_acceleration
-    if max_speed is not None:
-        errors["speed_bound"] = float(max(0.0, np.max(np.abs(states[1])) - max_speed)
-                                      ) / max_speed
-    errors["negative_duration"] = float(max(0.0, -np.min(d, initial=0.0))) / period
-    errors = {k: (math.inf if not math.isfinite(v) else v) for k, v in errors.items()}
-    return MoveCheck(errors, scales, tolerance, float(np.max(np.abs(dense[2]))))
+    return _move_check(states[:, -1], states[1], dense[2], d, u, rope_length=rope_length,
+                       gravity=gravity, max_acceleration=max_acceleration,
+                       input_bounds=input_bounds, target=target, max_speed=max_speed,
+                       length_scale=length_scale, tolerance=tolerance,
+                       method="exact linear-pendulum propagation (numpy, independent of "
+                              "the engine)")
 
 
 def model_validity(max_sway_rad: float, nonlinear_residual_rad: float | None = None,

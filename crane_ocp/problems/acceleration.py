@@ -21,6 +21,7 @@ import numpy as np
 
 from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
 from crane_ocp.errors import (
+    CraneOCPError,
     InvalidParameterError,
     ValidityError,
     require_choice,
@@ -32,7 +33,7 @@ from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, size
 from crane_ocp.problems import _models
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement, Structure, detect_structure, refine
+from crane_ocp.structure import Arc, Refinement, Structure, detect_structure, refine
 from crane_ocp.transcription import (
     RK4,
     Exact,
@@ -52,6 +53,7 @@ __all__ = [
     "AccelerationSolver",
     "acceleration_problem",
     "solve_acceleration",
+    "seed_structures",
 ]
 
 #: The two input constraints of Hong et al.: ``|u| <= a_max``, and ``0 <= u <= a_max``.
@@ -547,10 +549,85 @@ def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
     refinement = refined = None
     if refine_structure and grid.success:
         refinement = refine(grid, grid_structure)
+        if not refinement.certified:
+            spec = AccelerationSpec(l, v, a, mode, g)
+            refinement = _seeded(grid, refinement, seed_structures(spec, analytic))
         refined = NumericSwitching.from_structure(refinement.solution, refinement.structure,
                                                   omega)
     return AccelerationResult(mode, l, v, a, g, analytic, reason, grid_numeric, grid,
                               refinement, refined)
+
+
+def seed_structures(spec: AccelerationSpec,
+                    analytic: AnalyticSwitching | None = None) -> list[Structure]:
+    """Arc sequences to refine on when the grid does not show the structure.
+
+    A grid resolves the pendulum, not arcs much shorter than a control interval: with
+    ``vmax / a_max`` far below the period (a strong drive, a small speed change) the pulses of
+    the optimum fall inside one interval and the grid solution reads as an interior arc. The
+    structure is known in those regimes, and the refinement and its certificate then decide:
+
+    - inside the closed forms' validity, the two-switch arcs of (20)-(24);
+    - bang-bang with ``vmax / a_max`` below a sixth of the period (``K_l`` small, where the
+      closed form's notch would reverse the trolley): three full-drive pulses of
+      ``vmax / a_max`` (up to vmax, down to rest, up to vmax) whose centres are a sixth of a
+      period apart (the sway of the three velocity steps cancels, ``1 - e^{i pi/3} +
+      e^{i 2 pi/3} = 0``), with cruise arcs on the speed limit and rest arcs at speed 0
+      between them.
+
+    Parameters
+    ----------
+    spec : AccelerationSpec
+        The move.
+    analytic : AnalyticSwitching, optional
+        Its closed form, when valid.
+
+    Returns
+    -------
+    list of Structure
+        One stage-0 structure per applicable seed (arc times in s), possibly empty.
+    """
+    v, a, w = spec.max_speed, spec.max_acceleration, spec.omega
+    top = spec.max_acceleration
+    bottom = -a if spec.mode == "bang-bang" else 0.0
+    seeds: list[Structure] = []
+
+    def structure(pieces: list[tuple[str, float, float, tuple[tuple[str, float], ...]]]
+                  ) -> Structure:
+        arcs, start = [], 0.0
+        for level, value, duration, held in pieces:
+            arcs.append(Arc(0, start, start + duration, (level,), (value,), held))
+            start += duration
+        return Structure(tuple(arcs), ("acceleration",))
+
+    if analytic is not None:
+        seeds.append(structure([("upper", top, analytic.xi / w, ()),
+                                ("lower", bottom, analytic.eta / w, ()),
+                                ("upper", top, analytic.xi / w, ())]))
+    pulse, sixth = v / a, math.pi / (3.0 * w)
+    if spec.mode == "bang-bang" and pulse < sixth:
+        seeds.append(structure([("upper", top, pulse, ()),
+                                ("interior", 0.0, sixth - pulse, (("speed", v),)),
+                                ("lower", bottom, pulse, ()),
+                                ("interior", 0.0, sixth - pulse, (("speed", 0.0),)),
+                                ("upper", top, pulse, ())]))
+    return seeds
+
+
+def _seeded(grid: Solution, refinement: Refinement,
+            seeds: list[Structure]) -> Refinement:
+    """The fastest certified refinement of ``grid`` on the ``seeds``' arcs, else
+    ``refinement``."""
+    best = refinement
+    for seed in seeds:
+        try:
+            candidate = refine(grid, seed, boundary_arcs=False)
+        except CraneOCPError:
+            continue
+        if candidate.certified and (not best.certified
+                                    or candidate.final_time < best.final_time):
+            best = candidate
+    return best
 
 
 def solve_acceleration(
