@@ -16,6 +16,7 @@ from crane_ocp.cli.main import (
     outcome,
 )
 from crane_ocp.problems.acceleration import (
+    MODELS,
     MODES,
     AccelerationResult,
     AccelerationSpec,
@@ -37,6 +38,10 @@ def register(subparsers: Any) -> None:
                         help="acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
+    parser.add_argument("--model", choices=MODELS, default="linear",
+                        help="pendulum model: the small-angle one of Hong et al. (default) or "
+                        "the nonlinear l phi'' + g sin(phi) = -x'' cos(phi) (solved, refined, "
+                        "certified and re-simulated by CVODES on it; no global check)")
     parser.add_argument("--intervals", type=int,
                         help="control intervals N (default: 100, more for a long acceleration "
                         "against the pendulum period)")
@@ -105,8 +110,29 @@ def report(result: AccelerationResult) -> str:
         angles = refined["arc_angles_rad"] if refined else grid["arc_angles_rad"]
         lines.append("  structure differs from the two-switch closed form; arc angles "
                      + ", ".join(f"{math.degrees(a):.3f}" for a in angles) + " deg")
-    lines.extend(check_lines(data))
+    lines.extend(model_check_lines(data))
     return "\n".join(lines)
+
+
+def model_check_lines(data: dict[str, Any]) -> list[str]:
+    """:func:`~crane_ocp.cli.main.check_lines`, with the global check's line saying it does
+    not apply on the nonlinear pendulum.
+
+    Parameters
+    ----------
+    data : dict
+        A result's ``as_dict()``.
+
+    Returns
+    -------
+    list of str
+    """
+    figures = data.get("global_check")
+    if figures is None or figures.get("applicable", True):
+        return check_lines(data)
+    lines = check_lines({k: v for k, v in data.items() if k != "global_check"})
+    lines.insert(1, f"  global check: not applicable ({figures['reason']})")
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:
@@ -122,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
         intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
+        model=args.model,
     )
     if args.json:
         print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2))

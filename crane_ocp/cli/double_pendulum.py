@@ -30,8 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser : argparse.ArgumentParser
         The parser of ``crane-ocp transfer``.
     """
-    parser.add_argument("--model", choices=("pendulum", "double-pendulum"), default="pendulum",
-                        help="pendulum (default) or double-pendulum (hook on --rope-length, "
+    parser.add_argument("--model", choices=("pendulum", "linear", "nonlinear",
+                                            "double-pendulum"), default="pendulum",
+                        help="pendulum (default; the linear small-angle one, also 'linear'), "
+                        "nonlinear (solved, refined and certified on l phi'' + g sin(phi) = "
+                        "-x'' cos(phi)) or double-pendulum (hook on --rope-length, "
                         "payload on --rigging-length below it)")
     parser.add_argument("--rigging-length", type=float, default=5.0,
                         help="double pendulum: rigging length l2 from hook to payload (m)")

@@ -9,9 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive
+from crane_ocp.cli.accel import model_check_lines
 from crane_ocp.cli.main import (
     add_method_arguments,
-    check_lines,
     figure_path,
     method_from,
     outcome,
@@ -104,7 +104,7 @@ def report(result: TransferResult) -> str:
                  f"{grid['iterations']} iterations, {grid['solve_time_s'] * 1e3:.0f} ms)")
     lines.append(f"  residual sway: linear {data['residual_sway_deg']:.2e} deg, nonlinear "
                  f"pendulum {data['residual_sway_nonlinear_deg']:.3g} deg")
-    lines.extend(check_lines(data))
+    lines.extend(model_check_lines(data))
     lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'sway lin.':>11} "
                  f"{'sway nonlin.':>13}")
     for name, row in data["baselines"].items():
@@ -194,9 +194,14 @@ def run(args: argparse.Namespace) -> int:
     if method is not None and (args.model == "double-pendulum" or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
-    if args.no_global_check and (args.model == "double-pendulum" or args.hoist_to is not None):
+    if args.model == "nonlinear" and args.hoist_to is not None:
+        raise InvalidParameterError("--model", "nonlinear applies to constant-rope transfers, "
+                                    "not with --hoist-to", args.model)
+    if args.no_global_check and (args.model in ("double-pendulum", "nonlinear")
+                                 or args.hoist_to is not None):
         raise InvalidParameterError("--no-global-check", "applies to the constant-rope "
-                                    "single-pendulum transfer (the only one checked globally)",
+                                    "linear single-pendulum transfer (the only one checked "
+                                    "globally)",
                                     True)
     if args.model == "double-pendulum":
         args.intervals = 150 if args.intervals is None else args.intervals
@@ -250,6 +255,7 @@ def run(args: argparse.Namespace) -> int:
             refine_structure=not args.no_refine, robust=args.robust, method=method,
             options=SolverOptions(max_iterations=args.max_iterations),
             global_check=not (args.no_global_check or args.no_refine),
+            model="nonlinear" if args.model == "nonlinear" else "linear",
         )
         if args.json:
             print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2,

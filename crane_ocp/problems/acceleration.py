@@ -19,7 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
+from crane_ocp.checks import (
+    MoveCheck,
+    check_linear_move,
+    check_nonlinear_move,
+    require_magnitude,
+)
 from crane_ocp.errors import (
     CraneOCPError,
     InvalidParameterError,
@@ -54,10 +59,38 @@ __all__ = [
     "acceleration_problem",
     "solve_acceleration",
     "seed_structures",
+    "MODELS",
+    "pendulum_model",
 ]
 
 #: The two input constraints of Hong et al.: ``|u| <= a_max``, and ``0 <= u <= a_max``.
 MODES = ("bang-bang", "bang-off-bang")
+
+#: Pendulum models of the ready-made problems: the small-angle one of Hong et al. eq. (1), and
+#: ``l phi'' + g sin(phi) = -x'' cos(phi)``.
+MODELS = ("linear", "nonlinear")
+
+#: The global check's entry of a result on the nonlinear pendulum.
+NOT_APPLICABLE = {"applicable": False, "passed": None,
+                  "reason": "the LP global check holds for the linear pendulum only; the "
+                            "nonlinear optimum rests on its certificate and its CVODES "
+                            "re-simulation"}
+
+
+def pendulum_model(model: str) -> Model:
+    """The cached pendulum model called ``model``.
+
+    Parameters
+    ----------
+    model : {"linear", "nonlinear"}
+        See :data:`MODELS`.
+
+    Returns
+    -------
+    Model
+    """
+    require_choice("model", model, MODELS)
+    return _models.pendulum() if model == "linear" else _models.nonlinear()
 
 
 @dataclass(frozen=True)
@@ -333,6 +366,8 @@ class AccelerationResult(Result):
     global_check : dict or None
         The independent global check (:func:`crane_ocp.global_check.global_check`), when it
         ran; a failed one makes the result not certified.
+    model : {"linear", "nonlinear"}
+        The pendulum model the problem was solved (and is re-simulated) on.
     """
 
     mode: str
@@ -347,6 +382,7 @@ class AccelerationResult(Result):
     refinement: Refinement | None
     refined: NumericSwitching | None
     global_check: dict[str, Any] | None = None
+    model: str = "linear"
 
     def _solves(self) -> tuple[Solution, ...]:
         if self.refinement is None:
@@ -366,7 +402,8 @@ class AccelerationResult(Result):
             refined = self.refinement is not None and self.refinement.success
             solution = self.refinement.solution if refined else self.grid_solution  # type: ignore
             a, v = self.max_acceleration, self.max_speed
-            cached = check_linear_move(
+            check = check_nonlinear_move if self.model == "nonlinear" else check_linear_move
+            cached = check(
                 solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
                 gravity=self.gravity, max_acceleration=a,
                 input_bounds=(-a if self.mode == "bang-bang" else 0.0, a),
@@ -419,6 +456,7 @@ class AccelerationResult(Result):
                         "eta_rad": a.eta}
         out: dict[str, Any] = {
             "mode": self.mode,
+            "model": self.model,
             "rope_length_m": self.rope_length,
             "max_speed_m_s": self.max_speed,
             "max_acceleration_m_s2": self.max_acceleration,
@@ -432,7 +470,19 @@ class AccelerationResult(Result):
                 "errors": self.errors("refined"),
                 "certificate": certificate_dict(self.refinement),
             }
+        if self.model == "nonlinear":
+            out.update(_nonlinear_entries(self.independent_check()))
         return out
+
+
+def _nonlinear_entries(check: MoveCheck) -> dict[str, Any]:
+    """The JSON entries that differ on the nonlinear pendulum: no global check, and the
+    model is valid at every angle."""
+    sway = math.degrees(check.max_sway_rad)
+    return {"global_check": dict(NOT_APPLICABLE),
+            "model_validity": {"valid": True, "model": "nonlinear", "limit_deg": None,
+                               "max_sway_deg": sway, "nonlinear_residual_deg": None,
+                               "warning": None}}
 
 
 def analytic_switching(*, rope_length: float, max_speed: float, max_acceleration: float,
@@ -459,6 +509,9 @@ class AccelerationSolver:
         of piecewise-constant inputs); RK4 or CVODES for another pendulum model.
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`MODELS`); the nonlinear one is solved by RK4 multiple shooting on
+        the grid and refined with CVODES.
 
     Examples
     --------
@@ -470,12 +523,14 @@ class AccelerationSolver:
 
     def __init__(self, *, mode: str = "bang-bang", intervals: int = 100,
                  method: Method | None = None,
-                 options: SolverOptions | None = None) -> None:
+                 options: SolverOptions | None = None, model: str = "linear") -> None:
         require_choice("mode", mode, MODES)
         self.mode = mode
+        self.model_name = require_choice("model", model, MODELS)
         self.intervals = require_integer("intervals", intervals, minimum=2)
         template = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
-                                        mode=mode, intervals=intervals)
+                                        mode=mode, intervals=intervals,
+                                        model=pendulum_model(model))
         if method is None:
             method = MultipleShooting(Exact() if template.model.is_linear else RK4())
         self.transcribed: TranscribedProblem = build(template, method, options=options)
@@ -532,11 +587,11 @@ class AccelerationSolver:
                                       parameters={"rope_length": l, "gravity": g})
         if grid.success:
             self._last = grid
-        return _assemble(self.mode, l, v, a, g, grid, refine_structure)
+        return _assemble(self.mode, l, v, a, g, grid, refine_structure, self.model_name)
 
 
 def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
-              refine_structure: bool) -> AccelerationResult:
+              refine_structure: bool, model: str = "linear") -> AccelerationResult:
     omega = math.sqrt(g / l)
     try:
         analytic: AnalyticSwitching | None = analytic_switching(
@@ -555,7 +610,7 @@ def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
         refined = NumericSwitching.from_structure(refinement.solution, refinement.structure,
                                                   omega)
     return AccelerationResult(mode, l, v, a, g, analytic, reason, grid_numeric, grid,
-                              refinement, refined)
+                              refinement, refined, model=model)
 
 
 def seed_structures(spec: AccelerationSpec,
@@ -642,6 +697,7 @@ def solve_acceleration(
     method: Method | None = None,
     options: SolverOptions | None = None,
     global_check: bool = False,
+    model: str = "linear",
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
 
@@ -662,7 +718,11 @@ def solve_acceleration(
     global_check : bool
         Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
         (no IPOPT); while the refined optimum is slower, solve again on doubled grids (up to
-        :data:`MAX_RETRY_INTERVALS`), else return it not certified.
+        :data:`MAX_RETRY_INTERVALS`), else return it not certified. Linear model only: on
+        the nonlinear one the result's ``global_check`` entry says it is not applicable.
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
+        re-simulation (CVODES) are all on that model.
 
     Returns
     -------
@@ -670,9 +730,10 @@ def solve_acceleration(
     """
     spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
     spec.require_resolution(intervals)  # every rule before anything is built
-    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
+    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options,
+                                model=model)
     result = solver.solve_spec(spec, refine_structure=refine_structure)
-    if not global_check:
+    if not global_check or model != "linear":
         return result
     from crane_ocp.global_check import LinearMove
     from crane_ocp.global_check import global_check as check

@@ -43,18 +43,30 @@ from crane_ocp.baselines import (
     sensitivity_curve,
     transfer_baselines,
 )
-from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
+from crane_ocp.checks import (
+    MoveCheck,
+    check_linear_move,
+    check_nonlinear_move,
+    require_magnitude,
+)
 from crane_ocp.errors import (
     CraneOCPError,
+    InvalidParameterError,
     ValidityError,
     require_choice,
     require_in_range,
     require_integer,
     require_positive,
 )
+from crane_ocp.integrators import RK4
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
 from crane_ocp.problems import _models
+from crane_ocp.problems.acceleration import (
+    MODELS,
+    _nonlinear_entries,
+    pendulum_model,
+)
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
 from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import (
@@ -306,6 +318,8 @@ class TransferResult(RefinedResult):
         The independent global check (:func:`crane_ocp.global_check.global_check`, LP
         bisection and switching-time Newton, no IPOPT), when it ran; a failed one makes the
         result not certified.
+    model : {"linear", "nonlinear"}
+        The pendulum model the transfer was solved (and is re-simulated) on.
     """
 
     distance: float
@@ -322,6 +336,7 @@ class TransferResult(RefinedResult):
     robust_variant: TransferResult | None = field(default=None, repr=False)
     rope_length_error: float | None = None
     global_check: Mapping[str, Any] | None = field(default=None, repr=False)
+    model: str = "linear"
 
     @property
     def final_time(self) -> float:
@@ -335,7 +350,8 @@ class TransferResult(RefinedResult):
         cached = self.__dict__.get("_move_check")
         if cached is None:
             solution = self.solution
-            cached = check_linear_move(
+            check = check_nonlinear_move if self.model == "nonlinear" else check_linear_move
+            cached = check(
                 solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
                 gravity=self.gravity, max_acceleration=self.max_acceleration,
                 input_bounds=(-self.max_acceleration, self.max_acceleration),
@@ -489,7 +505,10 @@ class TransferResult(RefinedResult):
             "baselines": baseline_table(self.baselines, self.final_time if self.success
                                         else None),
             "robust": None,
+            "model": self.model,
         }
+        if self.model == "nonlinear":
+            out.update(_nonlinear_entries(self.independent_check()))
         variant = self.robust_variant
         if variant is not None:
             error = self.rope_length_error or 0.0
@@ -528,6 +547,9 @@ class TransferSolver:
         Default: exact propagation of the (linear) model.
     options : SolverOptions, optional
         IPOPT options of the grid solve.
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`); the nonlinear one is
+        solved by RK4 multiple shooting on the grid and refined with CVODES.
 
     Examples
     --------
@@ -540,15 +562,20 @@ class TransferSolver:
 
     def __init__(self, *, intervals: int = 150, robust: bool = False,
                  method: Method | None = None,
-                 options: SolverOptions | None = None) -> None:
+                 options: SolverOptions | None = None, model: str = "linear") -> None:
         self.intervals = require_integer("intervals", intervals, minimum=2)
         self.robust = bool(robust)
+        self.model_name = require_choice("model", model, MODELS)
+        if self.robust and self.model_name != "linear":
+            raise InvalidParameterError("model", "must be 'linear' for the robust variant "
+                                        "(its sensitivity model is linear)", model)
         # The template fixes the exact propagator's scaling: a short rope (large ||A||) and a
         # long horizon, so that every later move stays inside its accuracy range.
         # (Not a move to solve: the resolution rule of transfer_problem does not apply.)
+        base = None if self.model_name == "linear" else pendulum_model(self.model_name)
         template = _transfer_problem(TransferSpec(50.0, 0.5, 3.0, 1.0), self.intervals,
-                                     self.robust, None, 2000.0)
-        method = method or MultipleShooting(Exact())
+                                     self.robust, base, 2000.0)
+        method = method or MultipleShooting(Exact() if base is None else RK4(4))
         self.transcribed: TranscribedProblem = build(template, method, options=options)
         self._last: Solution | None = None
 
@@ -634,11 +661,12 @@ class TransferSolver:
         """
         grid = self._solve_grid(spec, warm_start)
         refinement = refine(grid) if refine_structure and grid.success else None
-        return _assemble(spec, self.robust, grid, refinement, baselines, nonlinear)
+        return _assemble(spec, self.robust, grid, refinement, baselines, nonlinear,
+                         self.model_name)
 
 
 def _assemble(spec: TransferSpec, robust: bool, grid: Solution, refinement: Refinement | None,
-              baselines: bool, nonlinear: bool) -> TransferResult:
+              baselines: bool, nonlinear: bool, model: str = "linear") -> TransferResult:
     """The result of a grid solve and its refinement: residual sways, baselines."""
     d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
                      spec.max_acceleration, spec.gravity)
@@ -646,10 +674,11 @@ def _assemble(spec: TransferSpec, robust: bool, grid: Solution, refinement: Refi
     profile = _profile(best)
     linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
     swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
-             if nonlinear else math.nan)
+             if nonlinear or model == "nonlinear" else math.nan)
     table = (transfer_baselines(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
                                 gravity=g, nonlinear=nonlinear) if baselines else {})
-    return TransferResult(d, l, v, a, g, robust, grid, refinement, linear, swing, table)
+    return TransferResult(d, l, v, a, g, robust, grid, refinement, linear, swing, table,
+                          model=model)
 
 
 def solve_transfer(
@@ -667,6 +696,7 @@ def solve_transfer(
     method: Method | None = None,
     options: SolverOptions | None = None,
     global_check: bool = False,
+    model: str = "linear",
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
 
@@ -694,16 +724,25 @@ def solve_transfer(
         (no IPOPT). When the refined optimum is slower than the independent one, the
         structure was incomplete: the grid is doubled (up to
         :data:`MAX_RETRY_INTERVALS`) and the move solved and refined again, until the
-        check passes; else the result is returned not certified.
+        check passes; else the result is returned not certified. Linear model only: on the
+        nonlinear one the result's ``global_check`` entry says it is not applicable.
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`): the optimum, its
+        refinement, certificate and re-simulation (CVODES) are all on that model; not with
+        ``robust``.
     """
     # the move's own rules (numbers, grid resolution), before anything is built
     spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
     spec.require_resolution(intervals)
     error = None if robust is None else require_in_range("robust", robust, 0.0, 0.9)
+    require_choice("model", model, MODELS)
+    if error is not None and model != "linear":
+        raise InvalidParameterError("model", "must be 'linear' with robust (the sensitivity "
+                                    "model is linear)", model)
     kwargs = {"refine_structure": refine_structure, "nonlinear": nonlinear}
-    result = TransferSolver(intervals=intervals, method=method, options=options).solve_spec(
-        spec, baselines=baselines, **kwargs)
-    if global_check:
+    result = TransferSolver(intervals=intervals, method=method, options=options,
+                            model=model).solve_spec(spec, baselines=baselines, **kwargs)
+    if global_check and model == "linear":
         result = _globally_checked(result, spec, intervals, method, options, baselines,
                                    kwargs)
     if error is None:
@@ -737,8 +776,8 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
     figures = check(move, result.final_time, cache=cache)
     result = dataclasses.replace(result, global_check=figures)
     reference = cache["reference"]
-    if not figures["passed"] and result.grid.success and reference.converged \
-            and result.refinement is not None:
+    if (not figures["passed"] or not result.certified) and result.grid.success \
+            and reference.converged and result.refinement is not None:
         # the refinement missed arcs: refine the same grid solution on the independent
         # solver's arcs (dips where the speed bound's multiplier asked for them)
         try:
@@ -749,7 +788,8 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
             again = _assemble(spec, False, result.grid, seeded, baselines,
                               kwargs["nonlinear"])
             again_figures = check(move, again.final_time, cache=cache)
-            if again.success and again.final_time < result.final_time:
+            if again.success and (again.final_time < result.final_time or (
+                    again.certified and not result.certified and again_figures["passed"])):
                 result = dataclasses.replace(again, global_check={
                     **again_figures, "refined_on": "independent arcs"})
                 figures = again_figures
