@@ -136,10 +136,11 @@ def run_acceleration(cases: Sequence[AccelerationSpec]) -> tuple[Tally, Tally]:
     return inside, outside
 
 
-def run_transfers(cases: Sequence[TransferSpec]) -> Tally:
-    """Solve each transfer as the CLI does, compare with the independent solver."""
+def run_transfers(cases: Sequence[TransferSpec], log: Path | None = None) -> Tally:
+    """Solve each transfer as the CLI does, compare with the independent solver; one line
+    per case appended to ``log`` as it finishes."""
     tally = Tally("transfer")
-    for spec in cases:
+    for index, spec in enumerate(cases):
         start = time.perf_counter()
         result = solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
                                 max_speed=spec.max_speed,
@@ -152,6 +153,12 @@ def run_transfers(cases: Sequence[TransferSpec]) -> Tally:
                   tolerance=INDEPENDENT_TOLERANCE, wall=time.perf_counter() - start,
                   label=f"D={spec.distance!r} l={spec.rope_length!r} v={spec.max_speed!r} "
                         f"a={spec.max_acceleration!r}")
+        if log is not None:
+            with log.open("a") as out:
+                out.write(f"{index} D={spec.distance!r} l={spec.rope_length!r} "
+                          f"v={spec.max_speed!r} a={spec.max_acceleration!r} success "
+                          f"{result.success} certified {result.certified} error {error} "
+                          f"wall {time.perf_counter() - start:.1f}\n")
     return tally
 
 
@@ -224,13 +231,13 @@ def table(tallies: Sequence[Tally], bad: Sequence[tuple[str, int, int]],
     return "\n".join(lines) + "\n"
 
 
-def run(accel: int, transfers: int, seed: int, bad: bool = True) -> tuple[list[Tally],
-                                                                          list[Any]]:
+def run(accel: int, transfers: int, seed: int, bad: bool = True,
+        log: Path | None = None) -> tuple[list[Tally], list[Any]]:
     rng = np.random.default_rng(seed)
     a_cases = acceleration_cases(rng, accel)
     t_cases = transfer_cases(rng, transfers)
     inside, outside = run_acceleration(a_cases)
-    tallies = [inside, outside, run_transfers(t_cases)]
+    tallies = [inside, outside, run_transfers(t_cases, log)]
     return tallies, run_bad_inputs() if bad else []
 
 
@@ -244,6 +251,8 @@ def main_benchmark(argv: Sequence[str] | None = None) -> int:
                                              / "reliability.md"))
     parser.add_argument("--no-bad-inputs", action="store_true",
                         help="skip the bad-input classes")
+    parser.add_argument("--log", help="append one line per transfer to this file as it "
+                        "finishes (progress of a long run)")
     args = parser.parse_args(argv)
     accel = args.accel if args.accel is not None else (100 if args.quick else 1000)
     transfers = args.transfers if args.transfers is not None else (20 if args.quick else 200)
@@ -252,7 +261,8 @@ def main_benchmark(argv: Sequence[str] | None = None) -> int:
                + (f" --accel {args.accel}" if args.accel is not None else "")
                + (f" --transfers {args.transfers}" if args.transfers is not None else "")
                + (" --no-bad-inputs" if args.no_bad_inputs else ""))
-    tallies, bad = run(accel, transfers, args.seed, bad=not args.no_bad_inputs)
+    tallies, bad = run(accel, transfers, args.seed, bad=not args.no_bad_inputs,
+                       log=Path(args.log) if args.log else None)
     text = table(tallies, bad, command)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
