@@ -256,3 +256,126 @@ def test_a_fixed_seed_sample_of_the_reliability_benchmark():
     assert transfers.within == transfers.cases
     text = bench.table(tallies, [], "sample")
     assert "| transfer | 2 |" in text
+
+
+# ------------------------------------------------------------ scaling: extreme corners
+def _three_pulse_time(rope_length, max_speed, max_acceleration):
+    """Bang-bang with vmax / a_max far below the period: three full-drive velocity steps
+    (up, down, up) whose centres are a sixth of a period apart cancel the sway
+    (1 - e^{i pi/3} + e^{i 2 pi/3} = 0): T = period / 3 + vmax / a_max."""
+    return 2.0 * math.pi * math.sqrt(rope_length / G) / 3.0 + max_speed / max_acceleration
+
+
+def test_a_pulse_far_shorter_than_a_grid_interval_refines_onto_the_closed_form():
+    from crane_ocp.problems.acceleration import AccelerationSpec, solve_acceleration
+
+    # the issue's case: a 0.15 ms pulse against a 9 s period; the grid (45 ms intervals)
+    # reads it as nothing, the closed form's arcs are refined and certified
+    spec = AccelerationSpec(20.0, 3.0, 1e4, "bang-off-bang")
+    result = solve_acceleration(rope_length=20.0, max_speed=3.0, max_acceleration=1e4,
+                                mode="bang-off-bang", intervals=spec.sized_intervals())
+    assert result.success and result.certified
+    assert result.refined.sequence == "+ - +"
+    errors = result.errors()
+    assert errors["final_time_s"] < 1e-9 and errors["switch_times_s"] < 1e-9
+
+
+@pytest.mark.parametrize("argv, reference", [
+    # the issue's 1e-6 m/s speed change (closed form invalid: the notch would reverse the
+    # trolley)
+    (["--max-speed", "1e-6"], "three pulses"),
+    # corners of the sweep: 1000 m rope, 1e4 m/s^2 drive, both speeds
+    (["--rope-length", "1000", "--max-speed", "0.001", "--max-accel", "1e4"], "three pulses"),
+    (["--rope-length", "1000", "--max-speed", "100", "--max-accel", "1e4"], "three pulses"),
+])
+def test_pulses_far_shorter_than_a_grid_interval_solve_and_certify(argv, reference, capsys):
+    assert main(["accel", *argv, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["success"] and data["certified"]
+    l, v, a = data["rope_length_m"], data["max_speed_m_s"], data["max_acceleration_m_s2"]
+    if reference == "closed form":
+        expected, tolerance = data["analytic"]["final_time_s"], 1e-9
+    else:
+        # the whole move sways by about vmax / sqrt(g l) (7e-8 rad at 1e-6 m/s): the
+        # terminal conditions fix T to about 1e-8 of it, far below a grid interval (1e-2)
+        expected, tolerance = _three_pulse_time(l, v, a), 1e-7
+    assert data["refined"]["final_time_s"] == pytest.approx(expected, rel=tolerance)
+    assert data["check"]["passed"]
+
+
+@pytest.mark.slow
+def test_a_pulse_the_refinement_cannot_resolve_is_reported_not_certified(capsys):
+    # 0.1 us pulses against a 0.45 s period: IPOPT cannot confirm the refined optimum
+    # (its search direction becomes too small), so the result is never called certified
+    code = main(["accel", "--rope-length", "0.05", "--max-speed", "0.001", "--max-accel",
+                 "1e4", "--no-global-check", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert data["certified"] is not True and code == 1
+
+
+# --------------------------------------------------------------- nonlinear pendulum
+def _sway(model_name, durations, values, rope_length):
+    """Residual sway amplitude (rad) of a piecewise-constant input on ``model_name``,
+    by CVODES at 1e-12."""
+    from crane_ocp.models import linear_pendulum, nonlinear_pendulum
+    from crane_ocp.simulate import PiecewiseConstant, simulate
+
+    model = nonlinear_pendulum() if model_name == "nonlinear" else linear_pendulum()
+    keep = np.asarray(durations) > 0
+    end = simulate(model, PiecewiseConstant(np.asarray(durations)[keep],
+                                            np.asarray(values)[keep]), np.zeros(4),
+                   model.parameter_values(rope_length=rope_length, gravity=G),
+                   abstol=1e-12, reltol=1e-12).final_state
+    return math.hypot(end[2], end[3] / math.sqrt(G / rope_length))
+
+
+def test_nonlinear_acceleration_is_sway_free_on_its_model_and_near_the_linear_one():
+    from crane_ocp.problems.acceleration import solve_acceleration
+
+    kwargs = {"rope_length": 20.0, "max_speed": 3.0, "max_acceleration": 1.0}
+    linear = solve_acceleration(**kwargs)
+    nonlinear = solve_acceleration(**kwargs, model="nonlinear")
+    assert nonlinear.success and nonlinear.certified and nonlinear.model == "nonlinear"
+    theta = nonlinear.independent_check().max_sway_rad  # about 7 deg
+    t_lin, t_non = linear.refined.final_time, nonlinear.refined.final_time
+    # the optima differ by O(theta^2) of the time, and by more than the grids' accuracy
+    assert 1e-9 < abs(t_non - t_lin) / t_lin <= theta**2
+    plan = {m: (r.refinement.solution.interval_durations, r.refinement.solution.inputs[0])
+            for m, r in (("linear", linear), ("nonlinear", nonlinear))}
+    # strictly consistent: each optimum is sway-free on its own model only
+    assert _sway("nonlinear", *plan["nonlinear"], 20.0) < 1e-6
+    assert _sway("linear", *plan["linear"], 20.0) < 1e-9
+    assert _sway("nonlinear", *plan["linear"], 20.0) > 1e-4
+    data = nonlinear.as_dict()
+    assert data["global_check"]["applicable"] is False and data["global_check"]["passed"] is None
+    assert "nonlinear" in data["check"]["method"]
+
+
+@pytest.mark.slow
+def test_nonlinear_transfer_ends_sway_free_where_the_linear_plan_leaves_degrees():
+    from crane_ocp.problems.transfer import solve_transfer
+
+    # the issue's example (crane-ocp transfer --max-accel 100 --max-speed 10): 41 deg of
+    # swing on the way
+    kwargs = {"distance": 50.0, "rope_length": 20.0, "max_speed": 10.0,
+              "max_acceleration": 100.0, "intervals": 150, "baselines": False}
+    linear = solve_transfer(**kwargs)
+    assert linear.success and math.degrees(linear.residual_sway_nonlinear) > 10.0
+    nonlinear = solve_transfer(**kwargs, model="nonlinear")
+    assert nonlinear.success and nonlinear.model == "nonlinear"
+    plan = (nonlinear.solution.interval_durations, nonlinear.solution.inputs[0])
+    assert _sway("nonlinear", *plan, 20.0) < 1e-6  # independent CVODES, not the engine's
+    assert _sway("nonlinear", linear.solution.interval_durations,
+                 linear.solution.inputs[0], 20.0) > math.radians(10.0)
+    data = nonlinear.as_dict()
+    assert data["check"]["passed"] and data["global_check"]["passed"] is None
+    assert nonlinear.final_time > linear.final_time
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["transfer", "--model", "nonlinear", "--hoist-to", "10"], "--model"),
+    (["transfer", "--model", "nonlinear", "--no-global-check"], "--no-global-check"),
+])
+def test_nonlinear_model_is_refused_where_it_does_not_apply(argv, word, capsys):
+    assert main(argv) == 2
+    assert word in capsys.readouterr().err
