@@ -15,6 +15,8 @@ from crane_ocp.cli.main import (
     method_from,
     outcome,
 )
+from crane_ocp.errors import InvalidParameterError
+from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems.acceleration import (
     MODELS,
     MODES,
@@ -135,13 +137,47 @@ def model_check_lines(data: dict[str, Any]) -> list[str]:
     return lines
 
 
+def require_automatic_grid(intervals: int, shortest_duration: float, period: float,
+                           parameter: str = "--max-speed/--max-accel") -> None:
+    """Refuse, naming the limits, a move too long for the largest automatic grid.
+
+    Parameters
+    ----------
+    intervals : int
+        The automatically chosen N.
+    shortest_duration : float
+        A lower bound of the move's duration (s).
+    period : float
+        The pendulum period (s).
+    parameter : str
+        The options that set the move's length, named in the error.
+
+    Raises
+    ------
+    InvalidParameterError
+        When the resolution rule needs more than ``intervals``: the message names the
+        limits and the number of periods, not the ``--intervals`` the user did not give.
+    """
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    if needed > intervals:
+        raise InvalidParameterError(
+            parameter,
+            f"the move lasts at least {shortest_duration:.4g} s, {shortest_duration / period:.4g}"
+            f" pendulum periods of {period:.4g} s: a grid that resolves the sway needs "
+            f"{needed} intervals, more than the {intervals} chosen automatically (give "
+            "--intervals to insist)")
+
+
 def run(args: argparse.Namespace) -> int:
     if drive.requested(args):
         return drive.run(args, "accel", report)
     intervals = args.intervals
     if intervals is None:
-        intervals = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
-                                     args.mode, args.gravity).sized_intervals()
+        spec = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
+                                args.mode, args.gravity)
+        intervals = spec.sized_intervals()
+        require_automatic_grid(intervals, spec.max_speed / spec.max_acceleration,
+                               2.0 * math.pi / spec.omega)
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive
-from crane_ocp.cli.accel import model_check_lines
+from crane_ocp.cli.accel import model_check_lines, require_automatic_grid
 from crane_ocp.cli.main import (
     add_method_arguments,
     figure_path,
@@ -247,8 +247,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         intervals = args.intervals
         if intervals is None:
-            intervals = TransferSpec(args.distance, args.rope_length, args.max_speed,
-                                     args.max_accel, args.gravity).sized_intervals()
+            spec = TransferSpec(args.distance, args.rope_length, args.max_speed,
+                                args.max_accel, args.gravity)
+            intervals = spec.sized_intervals()
+            require_automatic_grid(intervals, spec.shortest_time, spec.period,
+                                   "--distance/--max-speed/--max-accel")
         result = solve_transfer(
             distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
             max_acceleration=args.max_accel, gravity=args.gravity, intervals=intervals,
