@@ -188,9 +188,11 @@ BAD_INPUTS: tuple[tuple[str, Callable[[], int], int], ...] = (
          "--max-accel", "1", "--no-refine", "--json"]), 0),
     ("0.1 mm transfer", lambda: _exit_code(["transfer", "--distance", "1e-4", "--json"]), 0),
     ("a_max 1e4 bang-off-bang", lambda: _exit_code(
-        ["accel", "--max-accel", "1e4", "--mode", "bang-off-bang", "--json"]), 1),
+        ["accel", "--max-accel", "1e4", "--mode", "bang-off-bang", "--json"]), 0),
     ("target speed 1e-6 m/s", lambda: _exit_code(["accel", "--max-speed", "1e-6", "--json"]),
-     1),
+     0),
+    ("acceleration longer than the automatic grid", lambda: _exit_code(
+        ["accel", "--rope-length", "0.05", "--max-speed", "100", "--max-accel", "1e-3"]), 2),
     ("rope 0.3 m transfer", lambda: _exit_code(["transfer", "--rope-length", "0.3",
                                                  "--json"]), 0),
     ("rope 1e300 m", lambda: _exit_code(["accel", "--rope-length", "1e300"]), 2),
