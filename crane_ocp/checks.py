@@ -141,6 +141,9 @@ class MoveCheck:
         Largest ``|sway angle|`` over the move (rad), dense.
     notes : tuple of str
         Remarks on the check for people.
+    method : str
+        How the move was re-simulated (exact linear propagation, or CVODES on the nonlinear
+        pendulum).
     """
 
     errors: dict[str, float]
