@@ -405,7 +405,9 @@ def test_cli_json_and_exit_codes(capsys):
     assert main(["transfer", "--max-iterations", "2"]) == 1
     assert "solver failed" in capsys.readouterr().err
     assert main(["transfer", "--rope-length", "2", "--distance", "3000"]) == 2
-    assert "must be >= 2829" in capsys.readouterr().err  # N sized for the move, at most 1200
+    # N sized for the move, at most 1200: beyond, the move's limits are named, not --intervals
+    err = capsys.readouterr().err
+    assert "--distance/--max-speed/--max-accel" in err and "needs 2829 intervals" in err
 
 
 def test_cli_exits_1_when_the_certificate_does_not_pass(capsys, monkeypatch):
