@@ -634,13 +634,15 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
         Most dips inserted into cruise arcs where the speed bound's multiplier is negative
         (see :func:`_cruise_multiplier`), one per polishing.
     time_budget : float
-        Seconds after which no further dip is tried.
+        CPU seconds of this process after which no further dip is tried (CPU, not wall
+        time: a loaded machine gets the same answer).
 
     Returns
     -------
     IndependentOptimum
     """
     start = time.perf_counter()
+    cpu = time.process_time()  # the budget is CPU time: the same answer on a loaded machine
     if intervals is None:
         periods = move.lower_time() / move.period
         intervals = int(min(1600, max(400, math.ceil(32 * periods))))
@@ -658,7 +660,7 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
             break
         intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
     for _ in range(max_insertions):
-        if not converged or time.perf_counter() - start > time_budget:
+        if not converged or time.process_time() - cpu > time_budget:
             break
         # where the bound's multiplier is negative (or smallest), leaving the speed limit
         # saves time: insert a dip (brake, accelerate back) there and polish again; keep the

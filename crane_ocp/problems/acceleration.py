@@ -744,9 +744,9 @@ def solve_acceleration(
     figures = check(move, _reported_time(result), cache=cache)
     result = dataclasses.replace(result, global_check=figures)
     n = intervals
-    start = time.perf_counter()
+    start = time.process_time()  # CPU seconds: the same retries on a loaded machine
     while not figures["passed"] and result.refinement is not None \
-            and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS:
+            and 2 * n <= MAX_RETRY_INTERVALS and time.process_time() - start < RETRY_SECONDS:
         n *= 2
         again = AccelerationSolver(mode=mode, intervals=n, method=method,
                                    options=options).solve_spec(spec,
@@ -762,7 +762,8 @@ def solve_acceleration(
 
 
 #: Finest grid the global-check retries of :func:`solve_acceleration` go to.
-#: Wall time (s) after which no further retry starts.
+#: CPU time (s) of this process after which no further retry starts (not wall time, so
+#: that a loaded machine gets the same answer).
 RETRY_SECONDS = 60.0
 MAX_RETRY_INTERVALS = 800
 

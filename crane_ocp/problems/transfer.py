@@ -757,7 +757,8 @@ def solve_transfer(
 
 
 #: Finest grid the global-check retries of :func:`solve_transfer` go to.
-#: Wall time (s) after which no further retry starts.
+#: CPU time (s) of this process after which no further retry starts (not wall time, so
+#: that a loaded machine gets the same answer).
 RETRY_SECONDS = 60.0
 MAX_RETRY_INTERVALS = 600
 
@@ -794,9 +795,9 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
                     **again_figures, "refined_on": "independent arcs"})
                 figures = again_figures
     n = intervals
-    start = time.perf_counter()
+    start = time.process_time()  # CPU seconds: the same retries on a loaded machine
     while (not figures["passed"] and result.refinement is not None
-           and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS):
+           and 2 * n <= MAX_RETRY_INTERVALS and time.process_time() - start < RETRY_SECONDS):
         n *= 2
         again = TransferSolver(intervals=n, method=method, options=options).solve_spec(
             spec, baselines=baselines, **kwargs)
