@@ -88,6 +88,9 @@ def report(result: AccelerationResult) -> str:
         lines.append(_row("analytic", analytic, None))
     else:
         lines.append(f"  analytic  none: {analytic['reason']}")
+    if result.model == "nonlinear":
+        lines.append("            (on the nonlinear pendulum: the closed form is the linear "
+                     "model's, the errors below are the nonlinear optimum's departure from it)")
     grid = data["grid"]
     lines.append(_row("grid", grid, grid["errors"]))
     lines.append(f"  {'':<9} {grid['method']}; arcs {grid['sequence']}; {grid['status']}, "
