@@ -15,7 +15,10 @@ from crane_ocp.cli.main import (
     method_from,
     outcome,
 )
+from crane_ocp.errors import InvalidParameterError
+from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems.acceleration import (
+    MODELS,
     MODES,
     AccelerationResult,
     AccelerationSpec,
@@ -37,6 +40,10 @@ def register(subparsers: Any) -> None:
                         help="acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     parser.add_argument("--mode", choices=MODES, default="bang-bang")
+    parser.add_argument("--model", choices=MODELS, default="linear",
+                        help="pendulum model: the small-angle one of Hong et al. (default) or "
+                        "the nonlinear l phi'' + g sin(phi) = -x'' cos(phi) (solved, refined, "
+                        "certified and re-simulated by CVODES on it; no global check)")
     parser.add_argument("--intervals", type=int,
                         help="control intervals N (default: 100, more for a long acceleration "
                         "against the pendulum period)")
@@ -81,6 +88,9 @@ def report(result: AccelerationResult) -> str:
         lines.append(_row("analytic", analytic, None))
     else:
         lines.append(f"  analytic  none: {analytic['reason']}")
+    if result.model == "nonlinear":
+        lines.append("            (on the nonlinear pendulum: the closed form is the linear "
+                     "model's, the errors below are the nonlinear optimum's departure from it)")
     grid = data["grid"]
     lines.append(_row("grid", grid, grid["errors"]))
     lines.append(f"  {'':<9} {grid['method']}; arcs {grid['sequence']}; {grid['status']}, "
@@ -105,8 +115,60 @@ def report(result: AccelerationResult) -> str:
         angles = refined["arc_angles_rad"] if refined else grid["arc_angles_rad"]
         lines.append("  structure differs from the two-switch closed form; arc angles "
                      + ", ".join(f"{math.degrees(a):.3f}" for a in angles) + " deg")
-    lines.extend(check_lines(data))
+    lines.extend(model_check_lines(data))
     return "\n".join(lines)
+
+
+def model_check_lines(data: dict[str, Any]) -> list[str]:
+    """:func:`~crane_ocp.cli.main.check_lines`, with the global check's line saying it does
+    not apply on the nonlinear pendulum.
+
+    Parameters
+    ----------
+    data : dict
+        A result's ``as_dict()``.
+
+    Returns
+    -------
+    list of str
+    """
+    figures = data.get("global_check")
+    if figures is None or figures.get("applicable", True):
+        return check_lines(data)
+    lines = check_lines({k: v for k, v in data.items() if k != "global_check"})
+    lines.insert(1, f"  global check: not applicable ({figures['reason']})")
+    return lines
+
+
+def require_automatic_grid(intervals: int, shortest_duration: float, period: float,
+                           parameter: str = "--max-speed/--max-accel") -> None:
+    """Refuse, naming the limits, a move too long for the largest automatic grid.
+
+    Parameters
+    ----------
+    intervals : int
+        The automatically chosen N.
+    shortest_duration : float
+        A lower bound of the move's duration (s).
+    period : float
+        The pendulum period (s).
+    parameter : str
+        The options that set the move's length, named in the error.
+
+    Raises
+    ------
+    InvalidParameterError
+        When the resolution rule needs more than ``intervals``: the message names the
+        limits and the number of periods, not the ``--intervals`` the user did not give.
+    """
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    if needed > intervals:
+        raise InvalidParameterError(
+            parameter,
+            f"the move lasts at least {shortest_duration:.4g} s, {shortest_duration / period:.4g}"
+            f" pendulum periods of {period:.4g} s: a grid that resolves the sway needs "
+            f"{needed} intervals, more than the {intervals} chosen automatically (give "
+            "--intervals to insist)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -114,14 +176,18 @@ def run(args: argparse.Namespace) -> int:
         return drive.run(args, "accel", report)
     intervals = args.intervals
     if intervals is None:
-        intervals = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
-                                     args.mode, args.gravity).sized_intervals()
+        spec = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
+                                args.mode, args.gravity)
+        intervals = spec.sized_intervals()
+        require_automatic_grid(intervals, spec.max_speed / spec.max_acceleration,
+                               2.0 * math.pi / spec.omega)
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
         intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
+        model=args.model,
     )
     if args.json:
         print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2))

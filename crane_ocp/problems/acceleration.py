@@ -19,8 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.checks import MoveCheck, check_linear_move, require_magnitude
+from crane_ocp.checks import (
+    MoveCheck,
+    check_linear_move,
+    check_nonlinear_move,
+    require_magnitude,
+)
 from crane_ocp.errors import (
+    CraneOCPError,
     InvalidParameterError,
     ValidityError,
     require_choice,
@@ -32,7 +38,7 @@ from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, size
 from crane_ocp.problems import _models
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement, Structure, detect_structure, refine
+from crane_ocp.structure import Arc, Refinement, Structure, detect_structure, refine
 from crane_ocp.transcription import (
     RK4,
     Exact,
@@ -52,10 +58,39 @@ __all__ = [
     "AccelerationSolver",
     "acceleration_problem",
     "solve_acceleration",
+    "seed_structures",
+    "MODELS",
+    "pendulum_model",
 ]
 
 #: The two input constraints of Hong et al.: ``|u| <= a_max``, and ``0 <= u <= a_max``.
 MODES = ("bang-bang", "bang-off-bang")
+
+#: Pendulum models of the ready-made problems: the small-angle one of Hong et al. eq. (1), and
+#: ``l phi'' + g sin(phi) = -x'' cos(phi)``.
+MODELS = ("linear", "nonlinear")
+
+#: The global check's entry of a result on the nonlinear pendulum.
+NOT_APPLICABLE = {"applicable": False, "passed": None,
+                  "reason": "the LP global check holds for the linear pendulum only; the "
+                            "nonlinear optimum rests on its certificate and its CVODES "
+                            "re-simulation"}
+
+
+def pendulum_model(model: str) -> Model:
+    """The cached pendulum model called ``model``.
+
+    Parameters
+    ----------
+    model : {"linear", "nonlinear"}
+        See :data:`MODELS`.
+
+    Returns
+    -------
+    Model
+    """
+    require_choice("model", model, MODELS)
+    return _models.pendulum() if model == "linear" else _models.nonlinear()
 
 
 @dataclass(frozen=True)
@@ -331,6 +366,8 @@ class AccelerationResult(Result):
     global_check : dict or None
         The independent global check (:func:`crane_ocp.global_check.global_check`), when it
         ran; a failed one makes the result not certified.
+    model : {"linear", "nonlinear"}
+        The pendulum model the problem was solved (and is re-simulated) on.
     """
 
     mode: str
@@ -345,6 +382,7 @@ class AccelerationResult(Result):
     refinement: Refinement | None
     refined: NumericSwitching | None
     global_check: dict[str, Any] | None = None
+    model: str = "linear"
 
     def _solves(self) -> tuple[Solution, ...]:
         if self.refinement is None:
@@ -364,7 +402,8 @@ class AccelerationResult(Result):
             refined = self.refinement is not None and self.refinement.success
             solution = self.refinement.solution if refined else self.grid_solution  # type: ignore
             a, v = self.max_acceleration, self.max_speed
-            cached = check_linear_move(
+            check = check_nonlinear_move if self.model == "nonlinear" else check_linear_move
+            cached = check(
                 solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
                 gravity=self.gravity, max_acceleration=a,
                 input_bounds=(-a if self.mode == "bang-bang" else 0.0, a),
@@ -417,6 +456,7 @@ class AccelerationResult(Result):
                         "eta_rad": a.eta}
         out: dict[str, Any] = {
             "mode": self.mode,
+            "model": self.model,
             "rope_length_m": self.rope_length,
             "max_speed_m_s": self.max_speed,
             "max_acceleration_m_s2": self.max_acceleration,
@@ -430,7 +470,19 @@ class AccelerationResult(Result):
                 "errors": self.errors("refined"),
                 "certificate": certificate_dict(self.refinement),
             }
+        if self.model == "nonlinear":
+            out.update(_nonlinear_entries(self.independent_check()))
         return out
+
+
+def _nonlinear_entries(check: MoveCheck) -> dict[str, Any]:
+    """The JSON entries that differ on the nonlinear pendulum: no global check, and the
+    model is valid at every angle."""
+    sway = math.degrees(check.max_sway_rad)
+    return {"global_check": dict(NOT_APPLICABLE),
+            "model_validity": {"valid": True, "model": "nonlinear", "limit_deg": None,
+                               "max_sway_deg": sway, "nonlinear_residual_deg": None,
+                               "warning": None}}
 
 
 def analytic_switching(*, rope_length: float, max_speed: float, max_acceleration: float,
@@ -457,6 +509,9 @@ class AccelerationSolver:
         of piecewise-constant inputs); RK4 or CVODES for another pendulum model.
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`MODELS`); the nonlinear one is solved by RK4 multiple shooting on
+        the grid and refined with CVODES.
 
     Examples
     --------
@@ -468,12 +523,14 @@ class AccelerationSolver:
 
     def __init__(self, *, mode: str = "bang-bang", intervals: int = 100,
                  method: Method | None = None,
-                 options: SolverOptions | None = None) -> None:
+                 options: SolverOptions | None = None, model: str = "linear") -> None:
         require_choice("mode", mode, MODES)
         self.mode = mode
+        self.model_name = require_choice("model", model, MODELS)
         self.intervals = require_integer("intervals", intervals, minimum=2)
         template = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
-                                        mode=mode, intervals=intervals)
+                                        mode=mode, intervals=intervals,
+                                        model=pendulum_model(model))
         if method is None:
             method = MultipleShooting(Exact() if template.model.is_linear else RK4())
         self.transcribed: TranscribedProblem = build(template, method, options=options)
@@ -530,11 +587,11 @@ class AccelerationSolver:
                                       parameters={"rope_length": l, "gravity": g})
         if grid.success:
             self._last = grid
-        return _assemble(self.mode, l, v, a, g, grid, refine_structure)
+        return _assemble(self.mode, l, v, a, g, grid, refine_structure, self.model_name)
 
 
 def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
-              refine_structure: bool) -> AccelerationResult:
+              refine_structure: bool, model: str = "linear") -> AccelerationResult:
     omega = math.sqrt(g / l)
     try:
         analytic: AnalyticSwitching | None = analytic_switching(
@@ -547,10 +604,85 @@ def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
     refinement = refined = None
     if refine_structure and grid.success:
         refinement = refine(grid, grid_structure)
+        if not refinement.certified:
+            spec = AccelerationSpec(l, v, a, mode, g)
+            refinement = _seeded(grid, refinement, seed_structures(spec, analytic))
         refined = NumericSwitching.from_structure(refinement.solution, refinement.structure,
                                                   omega)
     return AccelerationResult(mode, l, v, a, g, analytic, reason, grid_numeric, grid,
-                              refinement, refined)
+                              refinement, refined, model=model)
+
+
+def seed_structures(spec: AccelerationSpec,
+                    analytic: AnalyticSwitching | None = None) -> list[Structure]:
+    """Arc sequences to refine on when the grid does not show the structure.
+
+    A grid resolves the pendulum, not arcs much shorter than a control interval: with
+    ``vmax / a_max`` far below the period (a strong drive, a small speed change) the pulses of
+    the optimum fall inside one interval and the grid solution reads as an interior arc. The
+    structure is known in those regimes, and the refinement and its certificate then decide:
+
+    - inside the closed forms' validity, the two-switch arcs of (20)-(24);
+    - bang-bang with ``vmax / a_max`` below a sixth of the period (``K_l`` small, where the
+      closed form's notch would reverse the trolley): three full-drive pulses of
+      ``vmax / a_max`` (up to vmax, down to rest, up to vmax) whose centres are a sixth of a
+      period apart (the sway of the three velocity steps cancels, ``1 - e^{i pi/3} +
+      e^{i 2 pi/3} = 0``), with cruise arcs on the speed limit and rest arcs at speed 0
+      between them.
+
+    Parameters
+    ----------
+    spec : AccelerationSpec
+        The move.
+    analytic : AnalyticSwitching, optional
+        Its closed form, when valid.
+
+    Returns
+    -------
+    list of Structure
+        One stage-0 structure per applicable seed (arc times in s), possibly empty.
+    """
+    v, a, w = spec.max_speed, spec.max_acceleration, spec.omega
+    top = spec.max_acceleration
+    bottom = -a if spec.mode == "bang-bang" else 0.0
+    seeds: list[Structure] = []
+
+    def structure(pieces: list[tuple[str, float, float, tuple[tuple[str, float], ...]]]
+                  ) -> Structure:
+        arcs, start = [], 0.0
+        for level, value, duration, held in pieces:
+            arcs.append(Arc(0, start, start + duration, (level,), (value,), held))
+            start += duration
+        return Structure(tuple(arcs), ("acceleration",))
+
+    if analytic is not None:
+        seeds.append(structure([("upper", top, analytic.xi / w, ()),
+                                ("lower", bottom, analytic.eta / w, ()),
+                                ("upper", top, analytic.xi / w, ())]))
+    pulse, sixth = v / a, math.pi / (3.0 * w)
+    if spec.mode == "bang-bang" and pulse < sixth:
+        seeds.append(structure([("upper", top, pulse, ()),
+                                ("interior", 0.0, sixth - pulse, (("speed", v),)),
+                                ("lower", bottom, pulse, ()),
+                                ("interior", 0.0, sixth - pulse, (("speed", 0.0),)),
+                                ("upper", top, pulse, ())]))
+    return seeds
+
+
+def _seeded(grid: Solution, refinement: Refinement,
+            seeds: list[Structure]) -> Refinement:
+    """The fastest certified refinement of ``grid`` on the ``seeds``' arcs, else
+    ``refinement``."""
+    best = refinement
+    for seed in seeds:
+        try:
+            candidate = refine(grid, seed, boundary_arcs=False)
+        except CraneOCPError:
+            continue
+        if candidate.certified and (not best.certified
+                                    or candidate.final_time < best.final_time):
+            best = candidate
+    return best
 
 
 def solve_acceleration(
@@ -565,6 +697,7 @@ def solve_acceleration(
     method: Method | None = None,
     options: SolverOptions | None = None,
     global_check: bool = False,
+    model: str = "linear",
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
 
@@ -585,7 +718,11 @@ def solve_acceleration(
     global_check : bool
         Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
         (no IPOPT); while the refined optimum is slower, solve again on doubled grids (up to
-        :data:`MAX_RETRY_INTERVALS`), else return it not certified.
+        :data:`MAX_RETRY_INTERVALS`), else return it not certified. Linear model only: on
+        the nonlinear one the result's ``global_check`` entry says it is not applicable.
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
+        re-simulation (CVODES) are all on that model.
 
     Returns
     -------
@@ -593,9 +730,10 @@ def solve_acceleration(
     """
     spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
     spec.require_resolution(intervals)  # every rule before anything is built
-    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options)
+    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options,
+                                model=model)
     result = solver.solve_spec(spec, refine_structure=refine_structure)
-    if not global_check:
+    if not global_check or model != "linear":
         return result
     from crane_ocp.global_check import LinearMove
     from crane_ocp.global_check import global_check as check
@@ -606,9 +744,9 @@ def solve_acceleration(
     figures = check(move, _reported_time(result), cache=cache)
     result = dataclasses.replace(result, global_check=figures)
     n = intervals
-    start = time.perf_counter()
+    start = time.process_time()  # CPU seconds: the same retries on a loaded machine
     while not figures["passed"] and result.refinement is not None \
-            and 2 * n <= MAX_RETRY_INTERVALS and time.perf_counter() - start < RETRY_SECONDS:
+            and 2 * n <= MAX_RETRY_INTERVALS and time.process_time() - start < RETRY_SECONDS:
         n *= 2
         again = AccelerationSolver(mode=mode, intervals=n, method=method,
                                    options=options).solve_spec(spec,
@@ -624,7 +762,8 @@ def solve_acceleration(
 
 
 #: Finest grid the global-check retries of :func:`solve_acceleration` go to.
-#: Wall time (s) after which no further retry starts.
+#: CPU time (s) of this process after which no further retry starts (not wall time, so
+#: that a loaded machine gets the same answer).
 RETRY_SECONDS = 60.0
 MAX_RETRY_INTERVALS = 800
 
