@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_ocp.adjoint import propagate_piecewise
 from crane_ocp.checks import (
     MoveCheck,
     check_linear_move,
@@ -42,6 +43,7 @@ from crane_ocp.structure import Arc, Refinement, Structure, detect_structure, re
 from crane_ocp.transcription import (
     RK4,
     Exact,
+    Guess,
     Method,
     MultipleShooting,
     SolverOptions,
@@ -59,6 +61,7 @@ __all__ = [
     "acceleration_problem",
     "solve_acceleration",
     "seed_structures",
+    "closed_form_guess",
     "MODELS",
     "pendulum_model",
 ]
@@ -512,6 +515,13 @@ class AccelerationSolver:
     model : {"linear", "nonlinear"}
         The pendulum (:data:`MODELS`); the nonlinear one is solved by RK4 multiple shooting on
         the grid and refined with CVODES.
+    closed_form_start : bool
+        On the linear pendulum, where the closed forms (20)-(24) are valid, start the grid
+        solve from the closed-form optimum sampled on the grid (IPOPT's close start,
+        :attr:`~crane_ocp.transcription.SolverOptions.close_start`): 5 iterations at N = 100
+        instead of 14 (bang-bang) and 41 (bang-off-bang). The grid, its refinement and the
+        certificate decide the answer as from any other start; a close start that fails is
+        solved again from the default start.
 
     Examples
     --------
@@ -523,8 +533,10 @@ class AccelerationSolver:
 
     def __init__(self, *, mode: str = "bang-bang", intervals: int = 100,
                  method: Method | None = None,
-                 options: SolverOptions | None = None, model: str = "linear") -> None:
+                 options: SolverOptions | None = None, model: str = "linear",
+                 closed_form_start: bool = True) -> None:
         require_choice("mode", mode, MODES)
+        self.closed_form_start = bool(closed_form_start)
         self.mode = mode
         self.model_name = require_choice("model", model, MODELS)
         self.intervals = require_integer("intervals", intervals, minimum=2)
@@ -555,7 +567,9 @@ class AccelerationSolver:
         refine_structure : bool
             Refine the switching structure (one stage per arc).
         warm_start : bool
-            Start IPOPT from the last successful grid solution of this solver.
+            Start IPOPT from the last successful grid solution of this solver (a close start,
+            as from the closed form; the refinement of the same structure reuses its built
+            solver), e.g. for a neighbouring rope length.
 
         Returns
         -------
@@ -582,12 +596,62 @@ class AccelerationSolver:
                                         spec.mode)
         l, v, a, g = spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity
         problem = _acceleration_problem(spec, self.intervals, self.transcribed.model)
-        guess = self._last if warm_start else None
+        parameters = {"rope_length": l, "gravity": g}
+        guess: Solution | Guess | None = self._last if warm_start else None
+        if guess is None and self.closed_form_start and self.model_name == "linear":
+            guess = closed_form_guess(spec, self.intervals, problem)
         grid = self.transcribed.solve(problem=problem, initial_guess=guess,
-                                      parameters={"rope_length": l, "gravity": g})
+                                      parameters=parameters, close_start=guess is not None)
+        if guess is not None and not grid.success:  # a close start that failed: start again
+            grid = self.transcribed.solve(problem=problem, parameters=parameters)
         if grid.success:
             self._last = grid
         return _assemble(self.mode, l, v, a, g, grid, refine_structure, self.model_name)
+
+
+def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
+                      ) -> Guess | None:
+    """The closed-form optimum (20)-(24) sampled on the grid of ``problem``, or None where
+    the closed form is not valid.
+
+    The inputs are the closed-form acceleration averaged over each of the ``intervals``
+    equal intervals of the closed-form time; the states are its exact propagation on the
+    linear pendulum (matrix exponential), so the guess satisfies the dynamics of the grid.
+
+    Parameters
+    ----------
+    spec : AccelerationSpec
+        The move.
+    intervals : int
+        Control intervals N of the grid.
+    problem : Problem
+        The grid problem (its model and parameters propagate the guess).
+
+    Returns
+    -------
+    Guess or None
+    """
+    try:
+        exact = analytic_switching(rope_length=spec.rope_length, max_speed=spec.max_speed,
+                                   max_acceleration=spec.max_acceleration, mode=spec.mode,
+                                   gravity=spec.gravity)
+    except ValidityError:
+        return None
+    top = spec.max_acceleration
+    bottom = -top if spec.mode == "bang-bang" else 0.0
+    edges = np.linspace(0.0, exact.final_time, intervals + 1)
+    switches = np.array([0.0, *exact.switch_times, exact.final_time])
+    levels = np.array([top, bottom, top])
+    # Average of the piecewise-constant closed form over each interval: overlaps of the
+    # intervals with the three arcs.
+    overlap = np.clip(np.minimum(edges[1:, None], switches[None, 1:])
+                      - np.maximum(edges[:-1, None], switches[None, :-1]), 0.0, None)
+    inputs = (overlap @ levels / np.diff(edges))[None, :]
+    parameters = problem.parameter_values({"rope_length": spec.rope_length,
+                                           "gravity": spec.gravity})
+    states = propagate_piecewise(problem.model, parameters, np.zeros(problem.model.nx),
+                                 np.diff(edges), inputs)
+    return Guess(durations=[exact.final_time], states=states, inputs=inputs)
 
 
 def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
