@@ -602,9 +602,11 @@ class TransferSolver:
         spec.require_resolution(self.intervals)
         problem = _transfer_problem(spec, self.intervals, self.robust, self.model, None)
         guess = self._last if warm_start else None
+        parameters = {"rope_length": spec.rope_length, "gravity": spec.gravity}
         grid = self.transcribed.solve(problem=problem, initial_guess=guess,
-                                      parameters={"rope_length": spec.rope_length,
-                                                  "gravity": spec.gravity})
+                                      parameters=parameters, close_start=guess is not None)
+        if guess is not None and not grid.success:  # a close start that failed: start again
+            grid = self.transcribed.solve(problem=problem, parameters=parameters)
         if grid.success:
             self._last = grid
         return grid
