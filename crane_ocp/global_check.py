@@ -339,10 +339,14 @@ def _chain(taus: Any, values: Sequence[float], w: float, g: float) -> list[Any]:
 def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]]
             ) -> tuple[np.ndarray, list[tuple[float, float, Any]], float, bool, Any]:
     """Newton on the KKT conditions of ``min sum(tau)`` over the arcs; drops arcs that
-    vanish. Returns durations, arcs, the scaled KKT residual, convergence and the terminal
-    multipliers."""
+    vanish, except cruise arcs, which stay as touch points of the speed bound (zero length,
+    the speed on the bound there) while the bound's multiplier there has the sign of a bound
+    that holds the speed back. Returns durations, arcs, the scaled KKT residual, convergence
+    and the terminal multipliers."""
     scale = move.scales()
-    for _ in range(8):
+    touch: set[int] = set()  # cruise arcs kept at zero length (touch points)
+    released: set[tuple[int, int]] = set()  # (arc count, index) of touches let go
+    for _ in range(12):
         if not arcs:  # every arc vanished: nothing to polish
             return np.zeros(0), arcs, math.inf, False, np.zeros(0)
         values = [a[0] for a in arcs]
@@ -351,10 +355,14 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]]
         ends = _chain([tau[i] for i in range(m)], values, move.omega, move.gravity)
         cons = [(ends[-1][i] - move.target[i]) / scale[i] for i in range(4)
                 if move.target[i] is not None]
+        entry: dict[int, int] = {}  # cruise arc -> row of its entry constraint
         for i, (_, _, cruise) in enumerate(arcs):
             if cruise and i > 0:
                 bound = move.speed_bounds[1] if cruise == "c+" else move.speed_bounds[0]
+                entry[i] = len(cons)
                 cons.append((ends[i - 1][1] - bound) / scale[1])
+        for i in sorted(touch):
+            cons.append(tau[i] / move.period)
         c = ca.vertcat(*cons)
         nc = c.numel()
         lam = ca.SX.sym("lam", nc)
@@ -408,21 +416,37 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]]
                 ratio *= 0.5
             zk = zk + ratio * step
         t = zk[:m]
-        tiny = t < 1e-9 * period
+        tiny = (t < 1e-9 * period) & ~np.isin(np.arange(m), list(touch))
         if residual < 1e-10 and not np.any(tiny):
-            return t, arcs, residual, True, zk[m:]
+            # A touch point whose multiplier pulls the speed onto the bound is not one of
+            # the optimum: let it go (once) and polish again.
+            wrong = [i for i in sorted(touch) if i in entry and (
+                zk[m + entry[i]] < 0 if arcs[i][2] == "c+" else zk[m + entry[i]] > 0)
+                and (m, i) not in released]
+            if not wrong:
+                lam = zk[m:m + len(cons) - len(touch)]
+                return np.maximum(t, 0.0), arcs, residual, True, lam
+            released.add((m, wrong[0]))
+            touch.discard(wrong[0])
+            arcs = [(v, d if i != wrong[0] else 0.0, cr if i != wrong[0] else False)
+                    for i, ((v, _, cr), d) in enumerate(zip(arcs, t, strict=True))]
+            continue
         if not np.any(tiny) or m <= 1:
             return t, arcs, residual, False, zk[m:]
-        # drop vanished arcs and merge equal neighbours
-        kept = [(v, max(d, 0.0), cr) for (v, _, cr), d, gone in zip(arcs, t, tiny,
-                                                                   strict=True) if not gone]
-        merged: list[tuple[float, float, Any]] = []
-        for v, d, cr in kept:
+        # drop vanished arcs (a vanished cruise stays, as a touch point) and merge equal
+        # neighbours
+        kept = [(v, max(d, 0.0), cr, bool(cr) or i in touch)
+                for i, ((v, _, cr), d, gone) in enumerate(zip(arcs, t, tiny, strict=True))
+                if not gone or (cr and i > 0)]
+        merged: list[tuple[float, float, Any, bool]] = []
+        for v, d, cr, point in kept:
+            point = point and d < 1e-9 * period
             if merged and merged[-1][0] == v and merged[-1][2] == cr:
-                merged[-1] = (v, merged[-1][1] + d, cr)
+                merged[-1] = (v, merged[-1][1] + d, cr, merged[-1][3] and point)
             else:
-                merged.append((v, d, cr))
-        arcs = merged
+                merged.append((v, d, cr, point))
+        arcs = [(v, d, cr) for v, d, cr, _ in merged]
+        touch = {i for i, (_, _, cr, point) in enumerate(merged) if cr and point}
     return t, arcs, residual, False, np.zeros(0)
 
 

@@ -119,6 +119,24 @@ def test_independent_solver_reproduces_the_closed_forms(mode):
     assert reference <= found.grid_upper_bound < reference + 1e-3
 
 
+def test_a_vanishing_cruise_stays_a_touch_point_of_the_speed_limit():
+    # Case 66 of the 200-transfer run: the LP's arcs are + c+ - + c+ -, and the first cruise
+    # vanishes while polishing. Dropped, the polish converged to arcs above vmax (3.98 >
+    # 3.85 m/s) and the check fell back to the LP bound; kept as a touch point (zero length,
+    # speed on the limit) it converges, and agrees with crane_ocp's certified optimum.
+    from crane_ocp.problems.transfer import solve_transfer
+
+    d, l, v, a = 29.493779620219815, 30.12008559010763, 3.8524063755092706, 1.0153868981105223
+    found = independent_optimum(LinearMove.transfer(d, l, v, a))
+    assert found.converged
+    ends = np.cumsum(np.array(found.durations) * np.array(found.values))  # speed after arcs
+    assert np.max(ends) <= v * (1 + 1e-9)
+    result = solve_transfer(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
+                            baselines=False, nonlinear=False)
+    assert result.certified
+    assert result.final_time == pytest.approx(found.final_time, abs=1e-9)
+
+
 def test_global_check_rejects_a_slow_time():
     move = LinearMove.transfer(50.0, 20.0, 3.0, 1.0)
     cache: dict = {}
