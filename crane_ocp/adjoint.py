@@ -133,12 +133,9 @@ def exact_step(model: Any, parameters: np.ndarray, state: np.ndarray, inputs: np
     -------
     numpy.ndarray, shape (nx,)
     """
-    a, b, c = _matrices(model, parameters)
-    nx, nu = a.shape[0], b.shape[1]
-    joint = np.zeros((nx + nu + 1, nx + nu + 1))
-    joint[:nx, :nx], joint[:nx, nx:nx + nu], joint[:nx, -1] = a, b, c
-    e = expm(duration * joint)
-    return np.asarray(e[:nx, :nx] @ state + e[:nx, nx:nx + nu] @ inputs + e[:nx, -1])
+    nodes = propagate_piecewise(model, parameters, state, np.array([duration]),
+                                np.asarray(inputs, dtype=float).reshape(-1, 1))
+    return np.asarray(nodes[:, -1])
 
 
 def _exact_applies(solution: Solution) -> bool:
