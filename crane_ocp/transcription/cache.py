@@ -72,7 +72,7 @@ __all__ = ["fingerprint", "default_directory", "resolve", "cached_build", "load"
            "clear", "set_default", "default_setting", "using"]
 
 #: Version of the file format; part of every key.
-FORMAT = 1
+FORMAT = 2
 
 #: Size (bytes) above which storing an entry removes the least recently used ones of the same
 #: CasADi version until the folder is under three quarters of it.
@@ -294,9 +294,11 @@ def load(directory: Path, key: str, problem: Problem, method: Method,
             or meta.get("checksum") != _checksum(data):
         return None
     try:
-        solver = ca.Function.deserialize(data.decode("ascii"))
+        stream = ca.StringDeserializer(data.decode("ascii"))
+        solver, close_solver = stream.unpack(), stream.unpack()
         loaded = TranscribedProblem._restore(problem, method, options, solver,
-                                             meta["metadata"], time.perf_counter() - start)
+                                             meta["metadata"], time.perf_counter() - start,
+                                             close_solver=close_solver)
     except (RuntimeError, ValueError, TypeError, KeyError, AttributeError, IndexError):
         return None
     with contextlib.suppress(OSError):
@@ -337,7 +339,12 @@ def store(directory: Path, key: str, transcribed: TranscribedProblem) -> bool:
         A freshly built problem.
     """
     try:
-        data = transcribed.solver.serialize().encode("ascii")
+        # Both IPOPT solvers: the default one and the close-start one (built here if it was
+        # not yet), so that a loaded problem solves exactly as a built one.
+        stream = ca.StringSerializer()
+        stream.pack(transcribed.solver)
+        stream.pack(transcribed._close_start_solver())
+        data = stream.encode().encode("ascii")
     except (RuntimeError, UnicodeEncodeError):  # a plugin CasADi cannot serialize
         return False
     meta = {"format": FORMAT, "key": key, "casadi": ca.__version__,

@@ -1031,7 +1031,8 @@ class TranscribedProblem:
     @classmethod
     def _restore(cls, problem: Problem, method: Method, options: SolverOptions,
                  solver: ca.Function, metadata: Mapping[str, Any],
-                 build_time: float) -> TranscribedProblem:
+                 build_time: float,
+                 close_solver: ca.Function | None = None) -> TranscribedProblem:
         """A built problem from a loaded ``solver`` and its :meth:`_metadata`; raises
         ``ValueError``, ``KeyError`` or ``TypeError`` when they do not fit ``problem``.
 
@@ -1046,8 +1047,11 @@ class TranscribedProblem:
             What :meth:`_metadata` returned for the problem that was built.
         build_time : float
             Time spent loading (s).
+        close_solver : casadi.Function, optional
+            The deserialized close-start IPOPT solver (:attr:`SolverOptions.close_start`).
         """
         self = cls.__new__(cls)
+        self._close_solver = close_solver
         self.problem, self.method, self.options = problem, method, options
         self.model = model = problem.model
         self.layout = lay = Layout.of(problem)
