@@ -141,6 +141,7 @@ def test_json_and_structured_text_exports(coarse_plan, tmp_path):
     (["transfer", "--drive-time-constant", "nan"], "--drive-time-constant"),
     (["transfer", "--sample-time", "0.01", "--export", "plan.txt"], "--export"),
     (["accel", "--export", "plan.csv"], "--export"),
+    (["accel", "--model", "nonlinear", "--max-jerk", "1"], "--max-jerk"),
     (["transfer", "--sample-time", "0.01", "--hoist-to", "10"], "--hoist-to"),
 ])
 def test_cli_rejects_bad_sampling_input_before_solving(argv, word, capsys):

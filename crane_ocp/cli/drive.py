@@ -79,12 +79,14 @@ def requested(args: argparse.Namespace) -> bool:
     """
     given = [name for name in ("max_jerk", "drive_time_constant", "sample_time")
              if getattr(args, name, None) is not None]
-    if given and getattr(args, "model", "pendulum") != "pendulum":
+    # The single small-angle pendulum: ``--model pendulum`` of transfer, ``linear`` of accel.
+    single = getattr(args, "model", "pendulum") in ("pendulum", "linear")
+    if given and not single:
         raise InvalidParameterError("--" + given[0].replace("_", "-"), "applies to the single "
-                                    "pendulum (--model pendulum)", getattr(args, given[0]))
+                                    "small-angle pendulum (--model pendulum of transfer, "
+                                    "linear of accel)", getattr(args, given[0]))
     # --export of the single pendulum writes PLC setpoints (and needs --sample-time).
-    export = (getattr(args, "export", None) is not None
-              and getattr(args, "model", "pendulum") == "pendulum")
+    export = getattr(args, "export", None) is not None and single
     return bool(given) or export
 
 
