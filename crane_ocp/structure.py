@@ -52,6 +52,7 @@ from crane_ocp.transcription import (
     SolverOptions,
     TranscribedProblem,
     build,
+    interval_bound,
     structure_key,
 )
 
@@ -810,8 +811,11 @@ class Certificate:
                   ("hamiltonian_spread", self.hamiltonian_spread, switching),
                   ("adjoint_residual", self.adjoint_residual, switching),
                   ("multiplier_sign_violation", self.multiplier_sign_violation, switching)]
+        # NaN is "does not apply" for the Hamiltonian spread only (a fixed or bounded total
+        # time); any other figure that is not a number fails.
         return [f"{name} {value:.3g} > {limit:.3g}" for name, value, limit in checks
-                if value > limit]
+                if not value <= limit
+                and not (name == "hamiltonian_spread" and math.isnan(value))]
 
 
 @dataclass(frozen=True)
@@ -1124,6 +1128,9 @@ def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Struc
     mu = solution.state_multipliers
     dense = dense_costates(solution, refinement.certificate.dense_points or 8)
     sigma, _, _ = _hamiltonian_parts(solution, dense)
+    # The scales of the certificate's sign check: max |sigma_j| over the whole horizon.
+    sizes = np.max(np.abs(sigma), axis=(1, 2), initial=0.0)
+    sizes[sizes == 0] = 1.0
     scale = float(np.max(np.abs(solution.costates), initial=0.0)) or 1.0
     first = np.concatenate([[0], np.cumsum(solution.intervals)]).astype(int)
     t = solution.time
@@ -1144,7 +1151,7 @@ def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Struc
                                         solution.parameters), dtype=float))
         elif all(level in (UPPER, LOWER, FIXED) for level in arc.levels):
             split = _opposite_stretch(arc, stage, model, sigma[:, k0:k1, :],
-                                      dense.times[k0:k1, :], tolerance)
+                                      dense.times[k0:k1, :], tolerance, sizes)
         if split is None:
             arcs.append(arc)
         else:
@@ -1163,12 +1170,13 @@ def _stretch(mask: np.ndarray, times: np.ndarray) -> tuple[float, float] | None:
 
 
 def _opposite_stretch(arc: Arc, stage: Stage, model: Any, sigma: np.ndarray,
-                      times: np.ndarray, tolerance: float) -> list[Arc] | None:
+                      times: np.ndarray, tolerance: float,
+                      sizes: np.ndarray) -> list[Arc] | None:
     for j, (name, level) in enumerate(zip(model.input_names, arc.levels, strict=True)):
         if level not in (UPPER, LOWER):
             continue
         lo, hi = _bounds_of(stage, name)
-        size = float(np.max(np.abs(sigma[j]), initial=0.0)) or 1.0
+        size = float(sizes[j])
         wrong = (sigma[j] > tolerance * size) if level == UPPER else (
             sigma[j] < -tolerance * size)
         span = _stretch(wrong, times)
@@ -1264,7 +1272,10 @@ def _built(problem: Problem, method: MultipleShooting,
     structure of a new rope length or move is usually the old one)."""
     key = (structure_key(problem, method), repr(options))
     transcribed = _BUILT.get(key)
-    if transcribed is not None:
+    # Exact propagation left to choose its squarings chose them for the intervals it was
+    # built for: longer ones need a rebuild (shorter ones only cost a spare squaring).
+    if transcribed is not None and interval_bound(problem) <= interval_bound(
+            transcribed.problem):
         _BUILT.move_to_end(key)
         return transcribed
     transcribed = build(problem, method, options=options)
@@ -1320,6 +1331,12 @@ def certify(solution: Solution, structure: Structure, *, parent: Problem | None 
     dense = dense_costates(solution, dense_points)
     m = dense_points
     sigma_d, natural_d, hamiltonian_d = _hamiltonian_parts(solution, dense)
+    if not (np.all(np.isfinite(sigma_d)) and np.all(np.isfinite(hamiltonian_d))):
+        # A propagation that failed must not pass as a clean certificate (max() and the
+        # comparisons below would drop NaN).
+        inf = math.inf
+        return Certificate(float(terminal), inf, inf, inf, sigma_d[:, :, m], inf, inf, inf,
+                           dense_points)
     sigma = sigma_d[:, :, m]  # at the interval ends, where the NLP gives the costate
     time_weight = sum(w for w, c in problem.cost.terms() if isinstance(c, MinimumTime))
     # Arcs of (numerically) zero length carry no information; a switch across them is a
@@ -1421,8 +1438,8 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
     lam = solution.costates
     mu = solution.state_multipliers
     scale = float(np.max(np.abs(lam), initial=0.0)) or 1.0
-    if mu is None:
-        return math.nan, math.nan
+    if mu is None:  # a solution without state-bound multipliers: no jumps allowed
+        mu = np.zeros((model.nx, lam.shape[1] + 1))
     K = lam.shape[1]
     stage_of = solution.interval_stage
     with_path = np.array([bool(solution.problem.stages[s].path_constraints) for s in stage_of])

@@ -33,7 +33,7 @@ from crane_ocp.transcription import (
     build,
     cache,
 )
-from crane_ocp.transcription.multiple_shooting import _interval_bound
+from crane_ocp.transcription.multiple_shooting import interval_bound
 
 METHOD = MultipleShooting(RK4())
 OPTIONS = SolverOptions()
@@ -120,7 +120,7 @@ def test_key_of_exact_propagation_follows_the_squarings_it_chooses():
     exact = method.integrator
 
     def count(p: Problem) -> int:
-        return exact.squaring_count(p.model, _interval_bound(p), p.parameter_values())
+        return exact.squaring_count(p.model, interval_bound(p), p.parameter_values())
 
     short, long = accel(rope_length=1.0), accel(rope_length=20.0)
     assert count(short) != count(long)  # the precondition of this test

@@ -30,7 +30,7 @@ from crane_ocp.transcription.method import (
     TranscribedProblem,
     structure_key,
 )
-from crane_ocp.transcription.multiple_shooting import MultipleShooting
+from crane_ocp.transcription.multiple_shooting import MultipleShooting, interval_bound
 from crane_ocp.transcription.options import Guess, SolverOptions
 
 __all__ = [
@@ -49,6 +49,7 @@ __all__ = [
     "build",
     "solve",
     "structure_key",
+    "interval_bound",
     "expm_taylor",
 ]
 

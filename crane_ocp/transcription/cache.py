@@ -65,7 +65,7 @@ from crane_ocp.transcription.method import (
     _running_cost,
     _stage_constraints,
 )
-from crane_ocp.transcription.multiple_shooting import MultipleShooting, _interval_bound
+from crane_ocp.transcription.multiple_shooting import MultipleShooting, interval_bound
 from crane_ocp.transcription.options import SolverOptions
 
 __all__ = ["fingerprint", "default_directory", "resolve", "cached_build", "load", "store",
@@ -153,7 +153,7 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
         squarings = None
         if isinstance(method, MultipleShooting) and isinstance(method.integrator, Exact) \
                 and method.integrator.squarings is None:
-            bound, p0 = _interval_bound(problem), problem.parameter_values()
+            bound, p0 = interval_bound(problem), problem.parameter_values()
             squarings = [method.integrator.squaring_count(problem.stage_model(s), bound, p0)
                          for s in range(len(problem.stages))]
         model = problem.model

@@ -15,8 +15,15 @@ from crane_ocp.transcription.method import IntervalModel, Method
 __all__ = ["MultipleShooting"]
 
 
-def _interval_bound(problem: Problem) -> float:
-    """The longest interval the problem is expected to have (s), for exact propagation."""
+def interval_bound(problem: Problem) -> float:
+    """The longest interval the problem is expected to have (s), for exact propagation: it
+    sets the squarings of :class:`~crane_ocp.integrators.Exact` when they are left to the
+    build.
+
+    Parameters
+    ----------
+    problem : Problem
+    """
     bound = 0.0
     for s in problem.stages:
         upper = s.duration.upper if s.free else 0.0  # type: ignore[union-attr]
@@ -86,5 +93,5 @@ class MultipleShooting(Method):
         if not isinstance(spec, Exact):
             return ca.MX(0, 1)
         model = problem.stage_model(stage)
-        taylor = spec.taylor(model, _interval_bound(problem), problem.parameter_values())
+        taylor = spec.taylor(model, interval_bound(problem), problem.parameter_values())
         return taylor(h, p)
