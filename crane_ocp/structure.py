@@ -1272,9 +1272,11 @@ def _built(problem: Problem, method: MultipleShooting,
     structure of a new rope length or move is usually the old one)."""
     key = (structure_key(problem, method), repr(options))
     transcribed = _BUILT.get(key)
-    # Exact propagation left to choose its squarings chose them for the intervals it was
-    # built for: longer ones need a rebuild (shorter ones only cost a spare squaring).
-    if transcribed is not None and interval_bound(problem) <= interval_bound(
+    # Exact propagation left to choose its squarings chose them so that intervals up to four
+    # times those it was built for stay exact to rounding: a problem whose intervals are
+    # expected more than twice as long (so that IPOPT's iterates may reach four times) is
+    # built anew; shorter ones only cost a spare squaring.
+    if transcribed is not None and interval_bound(problem) <= 2.0 * interval_bound(
             transcribed.problem):
         _BUILT.move_to_end(key)
         return transcribed

@@ -119,3 +119,18 @@ def test_dense_costates_shapes_and_ends(transfer):
     assert np.array_equal(dense.costates[:, :, -1], solution.costates)
     assert np.allclose(dense.times[:, 0], solution.time[:-1])
     assert np.allclose(dense.times[:, -1], solution.time[1:])
+
+
+def test_a_reused_refinement_solver_stays_exact_for_much_longer_arcs():
+    # The refinement solver of a structure is reused across solves; exact propagation chose
+    # its squarings for the intervals it was built for. A rope 100 times longer (arcs 10
+    # times longer) must still give the closed form to rounding, so the solver is rebuilt.
+    from crane_ocp.problems.acceleration import analytic_switching
+
+    solver = AccelerationSolver(mode="bang-bang", intervals=100)
+    for rope in (20.0, 2000.0):
+        result = solver.solve(rope_length=rope, max_speed=3.0, max_acceleration=1.0)
+        exact = analytic_switching(rope_length=rope, max_speed=3.0, max_acceleration=1.0,
+                                   mode="bang-bang").final_time
+        assert result.certified
+        assert abs(result.refined.final_time - exact) < 1e-9 * exact
