@@ -123,14 +123,15 @@ def test_dense_costates_shapes_and_ends(transfer):
 
 def test_a_reused_refinement_solver_stays_exact_for_much_longer_arcs():
     # The refinement solver of a structure is reused across solves; exact propagation chose
-    # its squarings for the intervals it was built for. A rope 100 times longer (arcs 10
-    # times longer) must still give the closed form to rounding, so the solver is rebuilt.
+    # its squarings for the intervals it was built for. A rope 250 times longer and a weaker
+    # drive (arcs about 10 times longer, both inside the closed form's validity) must still
+    # give the closed form to rounding (the solver is rebuilt for them).
     from crane_ocp.problems.acceleration import analytic_switching
 
     solver = AccelerationSolver(mode="bang-bang", intervals=100)
-    for rope in (20.0, 2000.0):
-        result = solver.solve(rope_length=rope, max_speed=3.0, max_acceleration=1.0)
-        exact = analytic_switching(rope_length=rope, max_speed=3.0, max_acceleration=1.0,
+    for rope, accel in ((20.0, 1.0), (5000.0, 0.1)):
+        result = solver.solve(rope_length=rope, max_speed=3.0, max_acceleration=accel)
+        exact = analytic_switching(rope_length=rope, max_speed=3.0, max_acceleration=accel,
                                    mode="bang-bang").final_time
         assert result.certified
         assert abs(result.refined.final_time - exact) < 1e-9 * exact
