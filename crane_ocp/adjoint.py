@@ -294,6 +294,8 @@ def _adjoint_integrator(solution: Solution, stage: int, points: int) -> ca.Funct
     grid = list(np.linspace(0.0, 1.0, points + 1)[1:])
     integrator = ca.integrator("adjoint", "cvodes", dae, 0.0, grid,
                                {"abstol": 1e-13, "reltol": 1e-13, "max_num_steps": 100000})
+    if len(_CVODES_CACHE) >= 64:  # bounded: each entry pins a problem
+        _CVODES_CACHE.clear()
     _CVODES_CACHE[key] = (problem, integrator)  # the problem keeps the key's objects alive
     return integrator
 

@@ -872,15 +872,19 @@ def _law(model: Any, stage: Stage, name: str, level: str) -> ca.SX:
     # share their built solver (the engine tells structures apart by expression identity).
     key = (id(pc.expression), id(model), name, side, bound)
     cached = _LAWS.get(key)
-    if cached is not None and cached[0] is pc.expression:
-        return cached[1]
+    if cached is not None and cached[0] is pc.expression and cached[1] is model:
+        return cached[2]
     u = model.u[model.input_index(name)]
     law = u - (pc.expression - bound) / ca.jacobian(pc.expression, u)
-    _LAWS[key] = (pc.expression, law)
+    if len(_LAWS) >= FUNCTION_CACHE_SIZE:
+        _LAWS.clear()
+    _LAWS[key] = (pc.expression, model, law)  # keeps the key's objects alive
     return law
 
 
-_LAWS: dict[tuple[Any, ...], tuple[Any, ca.SX]] = {}
+#: Most entries of each of this module's caches of symbolic work (cleared when full).
+FUNCTION_CACHE_SIZE = 256
+_LAWS: dict[tuple[Any, ...], tuple[Any, Any, ca.SX]] = {}
 
 
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
@@ -1420,6 +1424,8 @@ def _hamiltonian_parts(solution: Solution, dense: DenseCostates
             ca.mtimes(jac.T, lam) + dldu,
             ca.mtimes(ca.fabs(jac).T, ca.fabs(lam)) + ca.fabs(dldu),
             w + L + ca.dot(lam, model.rhs)])
+        if len(_PARTS_CACHE) >= FUNCTION_CACHE_SIZE:
+            _PARTS_CACHE.clear()
         _PARTS_CACHE[key] = (problem, parts)  # the problem keeps the key's objects alive
     nx, K, m1 = dense.states.shape
     n = K * m1
