@@ -136,11 +136,12 @@ def run_acceleration(cases: Sequence[AccelerationSpec]) -> tuple[Tally, Tally]:
     return inside, outside
 
 
-def run_transfers(cases: Sequence[TransferSpec], log: Path | None = None) -> Tally:
+def run_transfers(cases: Sequence[TransferSpec], log: Path | None = None,
+                  first: int = 0) -> Tally:
     """Solve each transfer as the CLI does, compare with the independent solver; one line
-    per case appended to ``log`` as it finishes."""
+    per case appended to ``log`` as it finishes (numbered from ``first``)."""
     tally = Tally("transfer")
-    for index, spec in enumerate(cases):
+    for index, spec in enumerate(cases, start=first):
         start = time.perf_counter()
         result = solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
                                 max_speed=spec.max_speed,
@@ -234,12 +235,13 @@ def table(tallies: Sequence[Tally], bad: Sequence[tuple[str, int, int]],
 
 
 def run(accel: int, transfers: int, seed: int, bad: bool = True,
-        log: Path | None = None) -> tuple[list[Tally], list[Any]]:
+        log: Path | None = None, cases: slice = slice(None)) -> tuple[list[Tally], list[Any]]:
     rng = np.random.default_rng(seed)
     a_cases = acceleration_cases(rng, accel)
     t_cases = transfer_cases(rng, transfers)
     inside, outside = run_acceleration(a_cases)
-    tallies = [inside, outside, run_transfers(t_cases, log)]
+    tallies = [inside, outside, run_transfers(t_cases[cases], log,
+                                              cases.indices(len(t_cases))[0])]
     return tallies, run_bad_inputs() if bad else []
 
 
@@ -255,16 +257,25 @@ def main_benchmark(argv: Sequence[str] | None = None) -> int:
                         help="skip the bad-input classes")
     parser.add_argument("--log", help="append one line per transfer to this file as it "
                         "finishes (progress of a long run)")
+    parser.add_argument("--transfer-cases", default=":", metavar="A:B",
+                        help="run only the transfers A to B-1 of the drawn ones (e.g. 0:100 "
+                        "and 100:200 in two processes; the log numbers them as drawn)")
     args = parser.parse_args(argv)
+    try:
+        a, b = (int(x) if x else None for x in args.transfer_cases.split(":"))
+    except ValueError:
+        parser.error("--transfer-cases must be A:B")
     accel = args.accel if args.accel is not None else (100 if args.quick else 1000)
     transfers = args.transfers if args.transfers is not None else (20 if args.quick else 200)
     command = ("python benchmarks/reliability.py"
                + (" --quick" if args.quick else "") + f" --seed {args.seed}"
                + (f" --accel {args.accel}" if args.accel is not None else "")
                + (f" --transfers {args.transfers}" if args.transfers is not None else "")
-               + (" --no-bad-inputs" if args.no_bad_inputs else ""))
+               + (" --no-bad-inputs" if args.no_bad_inputs else "")
+               + (f" --transfer-cases {args.transfer_cases}"
+                  if args.transfer_cases != ":" else ""))
     tallies, bad = run(accel, transfers, args.seed, bad=not args.no_bad_inputs,
-                       log=Path(args.log) if args.log else None)
+                       log=Path(args.log) if args.log else None, cases=slice(a, b))
     text = table(tallies, bad, command)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -3,9 +3,9 @@
 A result of :mod:`crane_ocp.problems` is successful only when its input, re-simulated here
 with hand-written exact propagation of the linear pendulum (numpy sin/cos, not the engine's
 integrators), meets the terminal conditions, the input bounds and the speed bound within
-tolerances *scaled to the problem*: positions by the move length (or the distance covered at
-full speed over a period), speeds by the speed limit, sway angles by ``a_max / g`` (the
-largest steady sway the drive can cause) and times by the pendulum period.
+tolerances *scaled to the problem* (:func:`move_scales`): positions by the move length (or
+the distance covered at full speed over a period), speeds by the fastest speed the move can
+reach, sway angles by the largest sway the drive can cause and times by the pendulum period.
 
 :func:`require_magnitude`
     Physically meaningful ranges of the inputs (a rope of 1e300 m is refused before any
@@ -31,6 +31,7 @@ from crane_ocp.models import nonlinear_pendulum
 from crane_ocp.simulate import PiecewiseConstant, simulate
 
 __all__ = ["MAGNITUDES", "SMALL_ANGLE_LIMIT_DEG", "TOLERANCE", "require_magnitude",
+           "move_scales", "pendulum_scales",
            "pendulum_states", "MoveCheck", "check_linear_move", "check_nonlinear_move",
            "model_validity"]
 
@@ -182,6 +183,74 @@ class MoveCheck:
                 "method": self.method}
 
 
+def move_scales(*, rope_length: float, gravity: float, max_speed: float,
+                max_acceleration: float, distance: float | None = None,
+                length_scale: float | None = None) -> dict[str, float]:
+    """The natural magnitudes of a pendulum move, by which its errors are judged and in
+    which it is solved (:attr:`~crane_ocp.problem.Problem.scales`).
+
+    - speed: the fastest the move can reach, ``vmax``, or ``sqrt(D a_max)`` when the
+      distance ``D`` is too short to reach it;
+    - sway angle: the largest the drive can cause, ``min(a_max, v w) / g`` (a quasi-static
+      acceleration tilts the load by ``a / g``; a speed change ``v`` far faster than a
+      period swings it by ``v w / g``), and the sway rate that times ``w``;
+    - position: ``length_scale``, else the distance, else ``vmax`` times a period;
+    - time: the pendulum period.
+
+    Parameters
+    ----------
+    rope_length, gravity : float
+        l (m), g (m/s^2).
+    max_speed, max_acceleration : float
+        vmax (m/s), a_max (m/s^2).
+    distance : float, optional
+        Move length D (m) of a transfer.
+    length_scale : float, optional
+        Scale of positions (m), over the distance.
+
+    Returns
+    -------
+    dict
+        ``position_m``, ``speed_m_s``, ``sway_angle_rad``, ``sway_rate_rad_s``,
+        ``acceleration_m_s2``, ``time_s``.
+    """
+    w = math.sqrt(gravity / rope_length)
+    period = 2.0 * math.pi / w
+    speed = max_speed
+    if distance:
+        speed = min(speed, math.sqrt(abs(distance) * max_acceleration))
+    angle = min(max_acceleration, speed * w) / gravity
+    position = length_scale or (abs(distance) if distance else max_speed * period)
+    return {"position_m": position, "speed_m_s": speed, "sway_angle_rad": angle,
+            "sway_rate_rad_s": angle * w, "acceleration_m_s2": max_acceleration,
+            "time_s": period}
+
+
+#: The pendulum's state and input names and the :func:`move_scales` key of each.
+_PENDULUM_SCALES = {"position": "position_m", "speed": "speed_m_s", "sway_angle": "sway_angle_rad",
+                    "sway_rate": "sway_rate_rad_s", "acceleration": "acceleration_m_s2"}
+
+
+def pendulum_scales(names: Sequence[str], **move: Any) -> dict[str, float]:
+    """:func:`move_scales` as :attr:`~crane_ocp.problem.Problem.scales` of a pendulum
+    model: the nominal magnitudes of those of ``names`` (its states and inputs) that are the
+    pendulum's (``position``, ``speed``, ``sway_angle``, ``sway_rate``, ``acceleration``).
+
+    Parameters
+    ----------
+    names : sequence of str
+        The model's state and input names.
+    **move
+        The keyword arguments of :func:`move_scales`.
+
+    Returns
+    -------
+    dict
+    """
+    scales = move_scales(**move)
+    return {name: scales[key] for name, key in _PENDULUM_SCALES.items() if name in names}
+
+
 def _move_check(final: np.ndarray, arc_speeds: np.ndarray, sway: np.ndarray,
                 d: np.ndarray, u: np.ndarray, *, rope_length: float, gravity: float,
                 max_acceleration: float, input_bounds: tuple[float, float],
@@ -190,14 +259,12 @@ def _move_check(final: np.ndarray, arc_speeds: np.ndarray, sway: np.ndarray,
     """The scaled errors of a re-simulated move (``final`` state, speeds at the arc ends,
     dense sway angles) against its target and bounds."""
     period = 2.0 * math.pi * math.sqrt(rope_length / gravity)
-    w = 2.0 * math.pi / period
     vscale = max_speed if max_speed is not None else float(np.max(np.abs(arc_speeds)) or 1.0)
-    if length_scale is None:
-        length_scale = max(abs(target[0] or 0.0), 1e-300)
-    angle = max_acceleration / gravity
-    scales = {"position_m": length_scale, "speed_m_s": vscale, "sway_angle_rad": angle,
-              "sway_rate_rad_s": angle * w, "acceleration_m_s2": max_acceleration,
-              "time_s": period}
+    if length_scale is None and not target[0]:
+        length_scale = 1e-300
+    scales = move_scales(rope_length=rope_length, gravity=gravity, max_speed=vscale,
+                         max_acceleration=max_acceleration, distance=target[0],
+                         length_scale=length_scale)
     names = ("terminal_position", "terminal_speed", "terminal_sway_angle",
              "terminal_sway_rate")
     keys = ("position_m", "speed_m_s", "sway_angle_rad", "sway_rate_rad_s")
@@ -282,7 +349,7 @@ def check_linear_move(durations: Sequence[float] | np.ndarray,
     durations, values : sequence of float
         Arcs (s) and their accelerations (m/s^2).
     rope_length, gravity, max_acceleration : float
-        l (m), g (m/s^2), a_max (m/s^2) (the sway scale ``a_max / g``).
+        l (m), g (m/s^2), a_max (m/s^2) (scales: :func:`move_scales`).
     input_bounds : (float, float)
         Admissible accelerations (m/s^2).
     target : sequence of float or None

@@ -31,10 +31,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from crane_ocp.checks import move_scales
 from crane_ocp.errors import InvalidParameterError
 
 __all__ = ["LinearMove", "grid_minimum_time", "IndependentOptimum", "independent_optimum",
-           "global_check"]
+           "polished_optimum", "structure_arcs", "global_check"]
 
 
 @dataclass(frozen=True)
@@ -130,10 +131,13 @@ class LinearMove:
         return float(self.target[self.objective])  # type: ignore[arg-type]
 
     def scales(self) -> np.ndarray:
-        """Scales of [position, speed, sway angle, sway rate] (m, m/s, rad, rad/s)."""
-        length = abs(self.target[0]) if self.target[0] is not None else self.vmax * self.period
-        angle = self.amax / self.gravity
-        return np.array([length, self.vmax, angle, angle * self.omega])
+        """Scales of [position, speed, sway angle, sway rate] (m, m/s, rad, rad/s): the
+        move's natural magnitudes (:func:`~crane_ocp.checks.move_scales`)."""
+        scales = move_scales(rope_length=self.rope_length, gravity=self.gravity,
+                             max_speed=self.vmax, max_acceleration=self.amax,
+                             distance=self.target[0])
+        return np.array([scales[k] for k in ("position_m", "speed_m_s", "sway_angle_rad",
+                                             "sway_rate_rad_s")])
 
     def lower_time(self) -> float:
         """The trolley-alone minimum time (s): a lower bound of every move's duration."""
@@ -336,15 +340,17 @@ def _chain(taus: Any, values: Sequence[float], w: float, g: float) -> list[Any]:
     return out
 
 
-def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]]
+def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
+            touch: set[int] | None = None
             ) -> tuple[np.ndarray, list[tuple[float, float, Any]], float, bool, Any]:
     """Newton on the KKT conditions of ``min sum(tau)`` over the arcs; drops arcs that
     vanish, except cruise arcs, which stay as touch points of the speed bound (zero length,
     the speed on the bound there) while the bound's multiplier there has the sign of a bound
-    that holds the speed back. Returns durations, arcs, the scaled KKT residual, convergence
-    and the terminal multipliers."""
+    that holds the speed back. ``touch`` lists cruise arcs that start as touch points.
+    Returns durations, arcs, the scaled KKT residual, convergence and the terminal
+    multipliers."""
     scale = move.scales()
-    touch: set[int] = set()  # cruise arcs kept at zero length (touch points)
+    touch = set() if touch is None else set(touch)  # cruise arcs kept at zero length
     released: set[tuple[int, int]] = set()  # (arc count, index) of touches let go
     for _ in range(12):
         if not arcs:  # every arc vanished: nothing to polish
@@ -561,6 +567,53 @@ def _insert_dip(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.nd
     return None
 
 
+#: Rounds of touch-point insertion where a polished optimum exceeds the speed bound.
+MAX_TOUCH_ROUNDS = 4
+
+
+def _speed_violations(move: LinearMove, arcs: list[tuple[float, float, Any]],
+                      t: np.ndarray) -> dict[int, str]:
+    """Arcs (not the last) at whose end the speed exceeds a bound by more than ``1e-9
+    vmax``, with the bound's cruise label (``"c+"`` or ``"c-"``)."""
+    values = [a[0] for a in arcs]
+    ends = _chain(list(t), values, move.omega, move.gravity)
+    slack = 1e-9 * move.vmax
+    out: dict[int, str] = {}
+    for i, x in enumerate(ends[:-1]):
+        speed = float(x[1])
+        if speed > move.speed_bounds[1] + slack:
+            out[i] = "c+"
+        elif speed < move.speed_bounds[0] - slack:
+            out[i] = "c-"
+    last = float(ends[-1][1]) if ends else 0.0
+    if not move.speed_bounds[0] - slack <= last <= move.speed_bounds[1] + slack:
+        out[len(ends) - 1] = "c+" if last > 0 else "c-"
+    return out
+
+
+def _touching(move: LinearMove, polished: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A converged polish that exceeds the speed bound at arc ends, polished again with a
+    touch point (a cruise of zero length) at each such end (the speed is monotone on every
+    arc, so the bound holds iff it holds at the ends), for a few rounds."""
+    t, arcs, residual, converged, lam = polished
+    for _ in range(MAX_TOUCH_ROUNDS):
+        over = _speed_violations(move, arcs, t) if converged else {}
+        if not over:
+            break
+        widened: list[tuple[float, float, Any]] = []
+        touches: set[int] = set()
+        for i, (value, _, cruise) in enumerate(arcs):
+            widened.append((value, float(t[i]), cruise))
+            if i in over:
+                touches.add(len(widened))
+                widened.append((0.0, 0.0, over[i]))
+        try:
+            t, arcs, residual, converged, lam = _polish(move, widened, touches)
+        except (np.linalg.LinAlgError, ValueError, RuntimeError):
+            return t, arcs, residual, False, lam
+    return t, arcs, residual, converged, lam
+
+
 @dataclass(frozen=True)
 class IndependentOptimum:
     """The independent optimum of a linear minimum-time move.
@@ -679,7 +732,7 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
             # polish; the LP's bound is the check
             t, residual, converged, lam = np.array([a[1] for a in arcs]), math.inf, False, None
             break
-        t, arcs, residual, converged, lam = _polish(move, arcs)
+        t, arcs, residual, converged, lam = _touching(move, _polish(move, arcs))
         if converged or intervals >= 1600:
             break
         intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
@@ -699,28 +752,85 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
         if best is None:
             break
         t, arcs, residual, converged, lam = best
+    t, arcs, residual, converged, lam = _touching(move, (t, arcs, residual, converged, lam))
+    return _optimum(move, (t, arcs, residual, converged, lam), upper, intervals, start)
+
+
+def _optimum(move: LinearMove, polished: tuple[Any, ...], upper: float, intervals: int,
+             start: float) -> IndependentOptimum:
+    """The :class:`IndependentOptimum` of a polish: converged only when it keeps the speed
+    bounds and is not slower than the LP's bound ``upper``."""
+    t, arcs, residual, converged, lam = polished
     values = [a[0] for a in arcs]
     total = float(np.sum(t))
     if converged:
-        ends = np.array([[float(v) for v in x] for x in _chain(list(t), values, move.omega,
-                                                                move.gravity)])
-        speeds = ends[:, 1]
-        slack = 1e-9 * move.vmax
-        converged = bool(np.all(speeds <= move.speed_bounds[1] + slack)
-                         and np.all(speeds >= move.speed_bounds[0] - slack)
-                         and total <= upper * (1 + 1e-9))
+        converged = not _speed_violations(move, arcs, t) and total <= upper * (1 + 1e-9)
     multiplier = _cruise_multiplier(move, arcs, t, lam)[0] if converged else math.nan
-    result = IndependentOptimum(total if converged else math.nan, upper, intervals,
-                                tuple(float(x) for x in t), tuple(values), residual, converged,
-                                multiplier, time.perf_counter() - start,
-                                tuple(a[2] for a in arcs), move.input_bounds,
-                                move.speed_bounds)
-    return result
+    return IndependentOptimum(total if converged else math.nan, upper, intervals,
+                              tuple(float(x) for x in t), tuple(values), residual, converged,
+                              multiplier, time.perf_counter() - start,
+                              tuple(a[2] for a in arcs), move.input_bounds,
+                              move.speed_bounds)
+
+
+def structure_arcs(structure: Any, move: LinearMove) -> list[tuple[float, float, Any]]:
+    """The arcs of a refined :class:`~crane_ocp.structure.Structure` (one input, the
+    acceleration) as ``(acceleration m/s^2, duration s, cruise)`` for :func:`global_check`:
+    an arc holding the speed on a bound of ``move`` is a cruise there.
+
+    Parameters
+    ----------
+    structure : Structure
+    move : LinearMove
+
+    Returns
+    -------
+    list of (float, float, str or False)
+    """
+    low, high = move.speed_bounds
+    out: list[tuple[float, float, Any]] = []
+    for arc in structure.arcs:
+        held = dict(arc.held_states)
+        cruise: Any = False
+        for value in held.values():
+            cruise = "c+" if value == high else "c-" if value == low else cruise
+        out.append((float(arc.values[0]), float(arc.duration), cruise))
+    return out
+
+
+def polished_optimum(move: LinearMove, arcs: Sequence[tuple[float, float, Any]],
+                     upper: float, intervals: int = 0) -> IndependentOptimum:
+    """The switching-time Newton of :func:`independent_optimum` started from given arcs
+    (touch points and dips as there, no LP).
+
+    Parameters
+    ----------
+    move : LinearMove
+    arcs : sequence of (float, float, str or False)
+        ``(acceleration m/s^2, duration s, cruise)``; cruise ``"c+"``/``"c-"`` holds the
+        speed on its upper/lower bound.
+    upper : float
+        The LP's upper bound of the minimum time (s).
+    intervals : int
+        The LP's grid, for the record.
+
+    Returns
+    -------
+    IndependentOptimum
+    """
+    start = time.perf_counter()
+    kept = [(float(v), float(d), c or False) for v, d, c in arcs if d > 0.0 or c]
+    try:
+        polished = _touching(move, _polish(move, kept))
+    except (np.linalg.LinAlgError, ValueError, RuntimeError):
+        polished = (np.array([d for _, d, _ in kept]), kept, math.inf, False, None)
+    return _optimum(move, polished, upper, intervals, start)
 
 
 def global_check(move: LinearMove, final_time: float, *, tolerance: float | None = None,
                  intervals: int | None = None,
-                 cache: dict[str, Any] | None = None) -> dict[str, Any]:
+                 cache: dict[str, Any] | None = None,
+                 refinement: Any = None) -> dict[str, Any]:
     """Compare a result's minimum time with the independent optimum; JSON-ready.
 
     Parameters
@@ -734,6 +844,13 @@ def global_check(move: LinearMove, final_time: float, *, tolerance: float | None
         See :func:`independent_optimum`.
     cache : dict, optional
         Holds the independent optimum (key ``"reference"``) between calls for one move.
+    refinement : Refinement, optional
+        The result's refinement (:class:`~crane_ocp.structure.Refinement`). When the result
+        is faster than the independent optimum, that optimum is a local one the LP's arcs led
+        to: the independent Newton is started again from the refinement's arcs
+        (:func:`structure_arcs`, :func:`polished_optimum`: the same KKT conditions and
+        closed-form propagation, no IPOPT), and the faster converged optimum is the reference
+        (``"reference_start": "result arcs"``).
 
     Returns
     -------
@@ -748,6 +865,16 @@ def global_check(move: LinearMove, final_time: float, *, tolerance: float | None
         cache["reference"] = independent_optimum(move, intervals)
     reference: IndependentOptimum = cache["reference"]
     tol = max(1e-8 * move.period, 1e-9) if tolerance is None else tolerance
+    start = "LP arcs"
+    if refinement is not None and refinement.success and final_time < reference.best - tol:
+        arcs = structure_arcs(refinement.structure, move)
+        key = "reference from arcs " + repr(tuple(arcs))
+        if key not in cache:
+            cache[key] = polished_optimum(move, arcs, reference.grid_upper_bound,
+                                          reference.intervals)
+        other: IndependentOptimum = cache[key]
+        if other.converged and other.final_time < reference.best:
+            reference, start = other, "result arcs"
     difference = final_time - reference.best
     if reference.converged:
         passed = abs(difference) <= tol
@@ -761,5 +888,6 @@ def global_check(move: LinearMove, final_time: float, *, tolerance: float | None
             "bound_multiplier": float(reference.bound_multiplier)
             if math.isfinite(reference.bound_multiplier) else None,
             "arcs": len(reference.durations), "wall_time_s": reference.wall_time,
+            "reference_start": start,
             "method": "LP bisection on an exact grid (HiGHS) and Newton on the switching-time "
                       "KKT conditions; no IPOPT"}

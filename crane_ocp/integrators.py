@@ -111,13 +111,16 @@ def expm_taylor(matrix: ca.SX, terms: int, squarings: int) -> ca.SX:
     n = matrix.shape[0]
     scaled = matrix / (2.0**squarings)
     identity = ca.SX.eye(n)
-    # Horner: I + Z (I + Z/2 (I + Z/3 (...)))
-    result = identity
-    for k in range(terms, 0, -1):
-        result = identity + ca.mtimes(scaled, result) / k
+    # E = exp(Z) - I by Horner, Z (I + Z/2 (I + Z/3 (...))), and squared as E <- 2E + E^2:
+    # squaring I + E itself would round the small entries of a short interval's E against
+    # the ones of I (a 1e-8 s pulse with squarings chosen for 8 s intervals loses 8 digits).
+    inner = identity
+    for k in range(terms, 1, -1):
+        inner = identity + ca.mtimes(scaled, inner) / k
+    excess = ca.mtimes(scaled, inner)
     for _ in range(squarings):
-        result = ca.mtimes(result, result)
-    return result
+        excess = 2.0 * excess + ca.mtimes(excess, excess)
+    return identity + excess
 
 
 @dataclass(frozen=True)

@@ -548,7 +548,7 @@ def bang_off_bang_angles(
     """Angles ``(xi, eta)`` (rad) of the bang-off-bang pattern, eqs. (22)-(24).
 
     ``xi / w = vmax / (2 a_max)`` (eq. (23)) and ``tan(eta/2) = sin xi / (1 - cos xi)``
-    (eq. (22)), taken as ``eta = 2 atan2(sin xi, 1 - cos xi)``; this is ``pi - xi``. The
+    (eq. (22)), taken as ``eta = 2 atan2(sin xi, 2 sin^2(xi / 2))``; this is ``pi - xi``. The
     coasting time is ``eta / w`` (eq. (24)).
 
     Parameters
@@ -578,7 +578,9 @@ def bang_off_bang_angles(
             f"(iii) max_acceleration >= max_speed / T = {least:.6g} m/s^2 (xi = {xi:.6g} rad)",
             acceleration,
         )
-    eta = 2.0 * math.atan2(math.sin(xi), 1.0 - math.cos(xi))
+    # 1 - cos(xi) written 2 sin^2(xi / 2): the same (22) without cancellation for a pulse
+    # far shorter than a period (xi = 5e-9 rad would give eta = pi instead of pi - xi)
+    eta = 2.0 * math.atan2(math.sin(xi), 2.0 * math.sin(0.5 * xi) ** 2)
     return xi, eta
 
 

@@ -128,14 +128,23 @@ class FreeTime:
         Initial guess (s), > 0.
     lower, upper : float
         Bounds on the duration (s); ``0 <= lower <= guess <= upper``.
+    scale : float, optional
+        Nominal duration (s) by which the solver scales this one
+        (:attr:`~crane_ocp.transcription.SolverOptions.scaling`). Default: the total of the
+        problem's duration guesses, one time unit for every stage (the move time). Give
+        it when the guess is accurate and far shorter than the move (a pulse of 1e-7 s in
+        a move of 0.1 s): the duration is then solved in units of itself.
     """
 
     guess: float
     lower: float = 0.0
     upper: float = math.inf
+    scale: float | None = None
 
     def __post_init__(self) -> None:
         require_positive("FreeTime.guess", self.guess)
+        if self.scale is not None:
+            require_positive("FreeTime.scale", self.scale)
         lower = float(self.lower)
         upper = float(self.upper)
         if math.isnan(lower) or lower < 0:
@@ -409,6 +418,13 @@ class Problem:
         Default parameter values (the NLP keeps them symbolic; change them at solve time).
     duration_sums : sequence of DurationSum
         Constraints on sums of stage durations (e.g. a fixed total horizon).
+    scales : mapping of str to float
+        Nominal magnitudes of states and inputs by name, in their units (e.g.
+        ``{"position": 50.0, "sway_angle": 0.1}``: m, rad), each finite and > 0. The
+        transcription solves in the variables divided by them
+        (:attr:`~crane_ocp.transcription.SolverOptions.scaling`); a state or input not named
+        here takes the largest finite magnitude of its bounds and boundary values, else 1.
+        They change how the solver sees the problem, never its solution.
     """
 
     model: Model
@@ -419,8 +435,18 @@ class Problem:
     final_constraints: Sequence[ca.SX] = ()
     parameters: Mapping[str, float] = field(default_factory=dict)
     duration_sums: Sequence[DurationSum] = ()
+    scales: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.scales, Mapping):
+            raise InvalidParameterError("scales", "must be a mapping {state or input name: "
+                                        "nominal magnitude}", self.scales)
+        for name in self.scales:
+            if name not in self.model.state_names and name not in self.model.input_names:
+                raise InvalidParameterError("scales", f"{name!r} is not a state or input of "
+                                            f"the model", name)
+        object.__setattr__(self, "scales", {name: require_positive(f"scales[{name!r}]", value)
+                                            for name, value in self.scales.items()})
         stages = tuple(self.stages)
         if not stages:
             raise InvalidParameterError("stages", "a problem needs at least one stage", stages)
@@ -498,6 +524,34 @@ class Problem:
                         f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value
                     )
         model.parameter_values(self.parameters)
+
+    def nominal(self, name: str) -> float:
+        """The nominal magnitude of a state or input (its unit): :attr:`scales` when it
+        names it, else the largest finite nonzero magnitude of its bounds and boundary values
+        (fixed inputs count as bounds), else 1.
+
+        Parameters
+        ----------
+        name : str
+            A state or input of the model.
+
+        Returns
+        -------
+        float
+        """
+        given = self.scales.get(name)
+        if given is not None:
+            return float(given)
+        if name in self.model.state_names:
+            values = [*(b for st in self.stages for b in st.state_bounds.get(name, ())),
+                      self.initial_state.get(name, 0.0), *self.final_bounds().get(name, ())]
+        else:
+            self.model.input_index(name)
+            values = [*(b for st in self.stages for b in st.input_bounds.get(name, ())),
+                      *(st.fixed_inputs[name] for st in self.stages
+                        if name in st.fixed_inputs)]
+        finite = [abs(float(x)) for x in values if math.isfinite(x) and x != 0.0]
+        return max(finite) if finite else 1.0
 
     def final_bounds(self) -> dict[str, tuple[float, float]]:
         """Every final condition as ``{state name: (lower, upper)}`` (equal for equalities)."""

@@ -39,8 +39,9 @@ from crane_ocp.adjoint import (
     dense_costates,
     exact_step,
     propagate_exact,
+    propagate_piecewise,
 )
-from crane_ocp.errors import SolverFailedError
+from crane_ocp.errors import SolverFailedError, require_choice
 from crane_ocp.problem import DurationSum, FreeTime, Lagrange, MinimumTime, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
@@ -728,9 +729,11 @@ class Certificate:
     Attributes
     ----------
     terminal_error : float
-        Largest deviation of the prescribed final states (and final constraints) after
-        re-simulating the refined input from the initial state: exact propagation (matrix
-        exponential) for a linear, time-invariant model, CVODES at 1e-14 otherwise.
+        Largest deviation of the prescribed final states, each relative to the state's
+        nominal magnitude (:meth:`~crane_ocp.problem.Problem.nominal`), and of the final
+        constraints (absolute), after re-simulating the refined input from the initial state:
+        exact propagation (matrix exponential) for a linear, time-invariant model, CVODES at
+        1e-14 otherwise.
     switching_residual : float
         Largest ``|sigma_j|`` at the switching times of input ``j``, relative to
         ``max |sigma_j|``; the minimum principle wants 0.
@@ -788,7 +791,8 @@ class Certificate:
         Parameters
         ----------
         terminal : float
-            Largest admissible terminal-condition error of the re-simulation (state units).
+            Largest admissible terminal-condition error of the re-simulation (relative to
+            each state's nominal magnitude).
         switching : float
             Largest admissible switching-function residual, sign violation, singular-arc
             residual, Hamiltonian spread, adjoint residual and multiplier sign violation
@@ -888,7 +892,8 @@ _LAWS: dict[tuple[Any, ...], tuple[Any, Any, ca.SX]] = {}
 
 
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
-                     min_duration: float) -> tuple[Problem, np.ndarray]:
+                     min_duration: float, own_scales: bool = False
+                     ) -> tuple[Problem, np.ndarray]:
     problem, model = solution.problem, solution.model
     stages: list[Stage] = []
     grid_t = solution.time
@@ -916,7 +921,8 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
         state_bounds = dict(parent.state_bounds)
         state_bounds.update({name: (value, value) for name, value in arc.held_states})
         stages.append(parent.with_(
-            duration=FreeTime(max(arc.duration, min_duration), 0.0, upper),
+            duration=FreeTime(max(arc.duration, min_duration), 0.0, upper,
+                              max(arc.duration, min_duration) if own_scales else None),
             intervals=n, fixed_inputs=fixed, state_bounds=state_bounds, input_laws=laws,
             name=f"{parent.name or 'stage'}{arc.stage}:{arc.label}",
         ))
@@ -939,7 +945,12 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
         arcs = tuple(i for m in members for i in arcs_of[m])
         if arcs:
             sums.append(DurationSum(given.lower, given.upper, arcs))
-    refined = problem.with_(stages=stages, duration_sums=sums)
+    # A structure detected on the grid is refined from the grid's own point, unscaled (the
+    # start is close, and IPOPT's path from it is the one the grid took); one with accurate
+    # arc times from elsewhere is solved in the problem's scales, each arc in units of its
+    # own duration (a 1e-7 s pulse beside a 0.07 s cruise).
+    refined = problem.with_(stages=stages, duration_sums=sums,
+                            scales=problem.scales if own_scales else {})
     durations = np.array([s.duration_guess for s in stages])
     return refined, durations
 
@@ -1005,6 +1016,7 @@ def refine(
     boundary_arcs: bool = True,
     boundary_tolerance: float = 1e-6,
     repairs: int | None = None,
+    guess: str = "grid",
 ) -> Refinement:
     """Re-solve with one stage per detected arc and free arc durations; certify the result.
 
@@ -1040,6 +1052,16 @@ def refine(
         While the certificate fails, up to this many rounds (default :data:`MAX_REPAIRS`)
         insert the arcs the minimum principle asks for (:func:`repaired_structure`) and solve
         again; a round is kept when it is certified or faster. 0 returns the first solve.
+    guess : {"grid", "arcs"}
+        Where the states of the initial guess come from: the grid solution interpolated at
+        the new nodes (``"grid"``, for a structure detected on it), or the arcs' inputs
+        (:attr:`Arc.values`) propagated from the initial state over the structure's own
+        arc durations (``"arcs"``: exact for a linear, time-invariant model, else CVODES at
+        1e-12), so the guess has no continuity gaps, and every arc's duration is solved in
+        units of its own (:attr:`~crane_ocp.problem.FreeTime.scale`). Use ``"arcs"`` for a
+        structure with accurate switching times from elsewhere (an independent solver, a
+        closed form): a start with gaps between many short arcs can stall IPOPT where a
+        gap-free one converges in a few iterations.
 
     Returns
     -------
@@ -1052,6 +1074,7 @@ def refine(
         With status ``"No_Structure"`` when the structure has no arc of positive length (a
         degenerate grid solution, e.g. a final time of about zero).
     """
+    require_choice("guess", guess, GUESSES)
     structure = structure or detect_structure(solution)
     if not structure.arcs:
         raise SolverFailedError(
@@ -1068,7 +1091,7 @@ def refine(
                                   else CVODES(1e-13, 1e-13))
     options = options or SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12,
                                        extra={"mu_init": 1e-6})
-    result = _refine_once(solution, structure, intervals_per_arc, method, options)
+    result = _refine_once(solution, structure, intervals_per_arc, method, options, guess)
     durations = result.solution.stage_durations
     collapsed = {i for i in inserted
                  if durations[i] <= 1e-9 * max(result.solution.final_time, 1.0)}
@@ -1077,7 +1100,7 @@ def refine(
         # optimum may pass just below. Solve both ways and keep the better.
         reduced = Structure(tuple(a for i, a in enumerate(structure.arcs) if i not in collapsed),
                             structure.input_names)
-        other = _refine_once(solution, reduced, intervals_per_arc, method, options)
+        other = _refine_once(solution, reduced, intervals_per_arc, method, options, guess)
         if other.success and (not result.success or other.solution.objective
                               <= result.solution.objective + 1e-12 * max(
                                   1.0, abs(result.solution.objective))):
@@ -1088,7 +1111,7 @@ def refine(
         repaired = repaired_structure(result)
         if repaired is None:
             break
-        other = _refine_once(solution, repaired, intervals_per_arc, method, options)
+        other = _refine_once(solution, repaired, intervals_per_arc, method, options, guess)
         better = other.solution.objective < result.solution.objective - 1e-12 * max(
             1.0, abs(result.solution.objective))
         if not (other.success and (other.certified or better)):
@@ -1240,19 +1263,31 @@ def _held_dip(arc: Arc, stage: Stage, model: Any, mu: np.ndarray, times: np.ndar
     return None
 
 
+#: The sources of a refinement's initial states (see :func:`refine`).
+GUESSES = ("grid", "arcs")
+
+
 def _refine_once(solution: Solution, structure: Structure, intervals_per_arc: int,
-                 method: MultipleShooting, options: SolverOptions) -> Refinement:
+                 method: MultipleShooting, options: SolverOptions,
+                 start: str = "grid") -> Refinement:
     model = solution.model
-    refined_problem, durations = _refined_problem(
-        solution, structure, intervals_per_arc, 1e-3 * solution.final_time / len(structure.arcs)
-    )
+    # The shortest duration guess: arcs shorter than 1e-3 of the mean arc are not trusted
+    # from a grid, but they are from a structure with accurate times ("arcs").
+    floor = (1e-9 if start == "arcs" else 1e-3) * solution.final_time / len(structure.arcs)
+    refined_problem, durations = _refined_problem(solution, structure, intervals_per_arc,
+                                                  floor, own_scales=start == "arcs")
     transcribed = _built(refined_problem, method, options)
-    # Guess: grid states interpolated at the new nodes, inputs at arc values.
+    # Guess: inputs at arc values; states of the grid interpolated at the new nodes, or the
+    # arcs propagated from the initial state (no continuity gaps).
     counts = [s.intervals for s in refined_problem.stages]
-    nodes_t = np.concatenate([[0.0], np.cumsum(np.repeat(durations / counts, counts))])
-    nodes_t *= solution.final_time / nodes_t[-1]
-    states = np.vstack([np.interp(nodes_t, solution.time, row) for row in solution.states])
+    steps = np.repeat(durations / counts, counts)
     inputs = np.repeat(np.array([a.values for a in structure.arcs]).T, counts, axis=1)
+    if start == "arcs":
+        states = _propagated(model, solution, steps, inputs)
+    else:
+        nodes_t = np.concatenate([[0.0], np.cumsum(steps)])
+        nodes_t *= solution.final_time / nodes_t[-1]
+        states = np.vstack([np.interp(nodes_t, solution.time, row) for row in solution.states])
     guess = Guess(durations=durations, states=states, inputs=inputs)
     parameters = dict(zip(model.parameter_names, solution.parameters, strict=True))
     refined = transcribed.solve(parameters=parameters, initial_guess=guess,
@@ -1260,6 +1295,19 @@ def _refine_once(solution: Solution, structure: Structure, intervals_per_arc: in
     refined_structure = _structure_of_refined(refined, structure)
     return Refinement(solution, structure, refined, refined_structure,
                       certify(refined, refined_structure, parent=solution.problem))
+
+
+def _propagated(model: Any, solution: Solution, steps: np.ndarray,
+                inputs: np.ndarray) -> np.ndarray:
+    """The states at the nodes of intervals ``steps`` (s) under constant ``inputs`` from the
+    initial state of ``solution``: exact for a linear, time-invariant model, else CVODES."""
+    x0 = solution.states[:, 0]
+    if model.is_linear and not model.time_dependent:
+        return propagate_piecewise(model, solution.parameters, x0, steps, inputs)
+    trajectory = simulate(model, PiecewiseConstant(steps, inputs), x0, solution.parameters,
+                          points_per_arc=2)
+    nodes = np.concatenate([[0.0], np.cumsum(steps)])
+    return np.vstack([np.interp(nodes, trajectory.time, row) for row in trajectory.states])
 
 
 #: Refinement problems built in this process, by structure (most recent last).
@@ -1327,7 +1375,7 @@ def certify(solution: Solution, structure: Structure, *, parent: Problem | None 
         xf = solution.resimulate(points_per_interval=2, abstol=1e-14,
                                  reltol=1e-14).final_state
     errors = [max(lo - xf[model.state_index(n)], xf[model.state_index(n)] - hi, 0.0)
-              for n, (lo, hi) in problem.final_bounds().items()]
+              / problem.nominal(n) for n, (lo, hi) in problem.final_bounds().items()]
     for c in problem.final_constraints:
         value = ca.Function("c", [model.x, model.p], [ca.SX(c)])(xf, solution.parameters)
         errors.append(float(np.max(np.abs(np.asarray(value)))))

@@ -147,10 +147,11 @@ def test_close_start_reaches_the_same_optimum_in_fewer_iterations():
     close = built.solve(parameters={"rope_length": 20.5}, initial_guess=previous,
                         close_start=True)
     assert cold.success and close.success
-    # IPOPT's tol 1e-8 bounds the scaled KKT error; on this bang-bang grid NLP the final time
-    # moves by a few 1e-7 s within it (measured 1.7e-7 s), far below the grid's own error
-    # against the closed form (about 2e-4 s at N = 100).
-    assert abs(close.final_time - cold.final_time) < 1e-6
+    # IPOPT's tol 1e-8 bounds the KKT error of the scaled NLP (objective T / T_guess): the
+    # complementarity of the ~200 input bounds, each up to 1e-8 of the move time, lets the
+    # final time move by up to about 200 * 1e-8 * 6 s = 1.2e-5 s (measured 1.8e-6 s), far below
+    # the grid's own error against the closed form (about 2e-4 s at N = 100).
+    assert abs(close.final_time - cold.final_time) < 1.2e-5
     assert close.iterations < cold.iterations
 
 

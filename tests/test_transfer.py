@@ -444,5 +444,7 @@ def test_a_micrometre_move_is_solved_and_checked(capsys):
     switches = np.array(data["switch_times_s"]) / data["final_time_s"]
     np.testing.assert_allclose(switches, [(2 - math.sqrt(2)) / 4, 0.5, (2 + math.sqrt(2)) / 4],
                                rtol=3e-4)
-    assert data["refined"]["certificate"]["terminal_error"] < 1e-6 * distance
+    # relative to the move length (the certificate's terminal errors are scaled by each
+    # state's nominal magnitude): 1e-10, the certificate's own threshold
+    assert data["refined"]["certificate"]["terminal_error"] < 1e-10
     assert data["residual_sway_deg"] < 1e-9

@@ -322,13 +322,19 @@ def test_pulses_far_shorter_than_a_grid_interval_solve_and_certify(argv, referen
 
 
 @pytest.mark.slow
-def test_a_pulse_the_refinement_cannot_resolve_is_reported_not_certified(capsys):
-    # 0.1 us pulses against a 0.45 s period: IPOPT cannot confirm the refined optimum
-    # (its search direction becomes too small), so the result is never called certified
+def test_pulses_of_a_ten_millionth_of_a_period_are_solved_in_their_own_units(capsys):
+    # 1e-7 s pulses against a 0.45 s period. Unscaled, IPOPT stopped at the right point
+    # with Search_Direction_Becomes_Too_Small; solved with every arc in units of its own
+    # duration (FreeTime.scale) from a gap-free start (refine(guess="arcs")), it converges
+    # and certifies. Reference: three velocity steps a sixth of a period apart cancel the
+    # sway (1 - e^{i pi/3} + e^{i 2 pi/3} = 0), so T = period / 3 + vmax / a_max.
     code = main(["accel", "--rope-length", "0.05", "--max-speed", "0.001", "--max-accel",
                  "1e4", "--no-global-check", "--json"])
     data = json.loads(capsys.readouterr().out)
-    assert data["certified"] is not True and code == 1
+    period = 2 * math.pi * math.sqrt(0.05 / 9.81)
+    assert code == 0 and data["certified"] is True
+    # 1e-12 s: rounding of a 0.15 s sum of arcs of 1e-7 s and 7e-2 s
+    assert data["refined"]["final_time_s"] == pytest.approx(period / 3 + 1e-7, abs=1e-12)
 
 
 # --------------------------------------------------------------- nonlinear pendulum

@@ -24,6 +24,7 @@ from crane_ocp.checks import (
     MoveCheck,
     check_linear_move,
     check_nonlinear_move,
+    pendulum_scales,
     require_magnitude,
 )
 from crane_ocp.errors import (
@@ -218,12 +219,16 @@ def _acceleration_problem(spec: AccelerationSpec, intervals: int,
         state_bounds={"speed": (0.0, v)},
         name="accelerate",
     )
+    model = model or _models.pendulum()
+    scales = pendulum_scales((*model.state_names, *model.input_names), rope_length=l,
+                             gravity=g, max_speed=v, max_acceleration=a)
     return Problem(
-        model or _models.pendulum(),
+        model,
         [stage],
         initial_state={"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0},
         final_state={"speed": v, "sway_angle": 0.0, "sway_rate": 0.0},
         parameters={"rope_length": l, "gravity": g},
+        scales=scales,
     )
 
 
@@ -740,7 +745,7 @@ def _seeded(grid: Solution, refinement: Refinement,
     best = refinement
     for seed in seeds:
         try:
-            candidate = refine(grid, seed, boundary_arcs=False)
+            candidate = refine(grid, seed, boundary_arcs=False, guess="arcs")
         except CraneOCPError:
             continue
         if candidate.certified and (not best.certified
@@ -805,7 +810,8 @@ def solve_acceleration(
     move = LinearMove.acceleration(spec.rope_length, spec.max_speed, spec.max_acceleration,
                                    spec.mode, spec.gravity)
     cache: dict[str, Any] = {}
-    figures = check(move, _reported_time(result), cache=cache)
+    figures = check(move, _reported_time(result), cache=cache,
+                    refinement=result.refinement)
     result = dataclasses.replace(result, global_check=figures)
     n = intervals
     start = time.process_time()  # CPU seconds: the same retries on a loaded machine
@@ -817,7 +823,8 @@ def solve_acceleration(
                                                                refine_structure=True)
         if not again.success:
             continue
-        again_figures = check(move, _reported_time(again), cache=cache)
+        again_figures = check(move, _reported_time(again), cache=cache,
+                              refinement=again.refinement)
         again = dataclasses.replace(again, global_check={**again_figures,
                                                          "retried_intervals": n})
         if _reported_time(again) < _reported_time(result) or not result.success:

@@ -47,6 +47,7 @@ from crane_ocp.checks import (
     MoveCheck,
     check_linear_move,
     check_nonlinear_move,
+    pendulum_scales,
     require_magnitude,
 )
 from crane_ocp.errors import (
@@ -265,8 +266,12 @@ def _transfer_problem(spec: TransferSpec, intervals: int, robust: bool, model: M
         zero = {f"{s}_sensitivity": 0.0 for s in _REST}
         initial.update(zero)
         final.update({name: 0.0 for name in ROBUST_STATES})
+    scales = pendulum_scales((*model.state_names, *model.input_names),
+                             rope_length=spec.rope_length, gravity=spec.gravity, max_speed=v,
+                             max_acceleration=a, distance=spec.distance)
     return Problem(model, [stage], initial_state=initial, final_state=final,
-                   parameters={"rope_length": spec.rope_length, "gravity": spec.gravity})
+                   parameters={"rope_length": spec.rope_length, "gravity": spec.gravity},
+                   scales=scales)
 
 
 def structure_sequence(structure: Structure) -> str:
@@ -776,7 +781,8 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
     move = LinearMove.transfer(spec.distance, spec.rope_length, spec.max_speed,
                                spec.max_acceleration, spec.gravity)
     cache: dict[str, Any] = {}
-    figures = check(move, result.final_time, cache=cache)
+    figures = check(move, result.final_time, cache=cache,
+                    refinement=result.refinement)
     result = dataclasses.replace(result, global_check=figures)
     reference = cache["reference"]
     if (not figures["passed"] or not result.certified) and result.grid.success \
@@ -784,13 +790,15 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
         # the refinement missed arcs: refine the same grid solution on the independent
         # solver's arcs (dips where the speed bound's multiplier asked for them)
         try:
-            seeded: Refinement | None = refine(result.grid, reference.structure())
+            seeded: Refinement | None = refine(result.grid, reference.structure(),
+                                               guess="arcs")
         except CraneOCPError:
             seeded = None
         if seeded is not None and seeded.success:
             again = _assemble(spec, False, result.grid, seeded, baselines,
                               kwargs["nonlinear"])
-            again_figures = check(move, again.final_time, cache=cache)
+            again_figures = check(move, again.final_time, cache=cache,
+                              refinement=again.refinement)
             if again.success and (again.final_time < result.final_time or (
                     again.certified and not result.certified and again_figures["passed"])):
                 result = dataclasses.replace(again, global_check={
@@ -805,7 +813,8 @@ def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int
             spec, baselines=baselines, **kwargs)
         if not again.success:
             continue
-        again_figures = check(move, again.final_time, cache=cache)
+        again_figures = check(move, again.final_time, cache=cache,
+                              refinement=again.refinement)
         again = dataclasses.replace(again, global_check={**again_figures, "retried_intervals": n})
         if again.final_time < result.final_time or not result.success:
             result, figures = again, again_figures

@@ -150,6 +150,16 @@ class DirectCollocation(Method):
         points = left[:, None, :] + taus[None, :, None] * (right - left)[:, None, :]
         return points.reshape(states.shape[0] * taus.size, layout.n_intervals, order="F")
 
+    def extra_scales(self, problem: Problem, state_scales: np.ndarray) -> np.ndarray:
+        """The states' nominal magnitudes at each collocation point.
+
+        Parameters
+        ----------
+        problem : Problem
+        state_scales : numpy.ndarray, shape (nx,)
+        """
+        return np.tile(np.asarray(state_scales, dtype=float), int(self.degree))
+
     def extra_bounds(self, problem: Problem,
                      layout: Layout) -> tuple[np.ndarray, np.ndarray]:
         model = problem.model

@@ -236,6 +236,22 @@ class Method(abc.ABC):
         shape = (self.extra_size(problem), layout.n_intervals)
         return np.full(shape, -np.inf), np.full(shape, np.inf)
 
+    def extra_scales(self, problem: Problem, state_scales: np.ndarray) -> np.ndarray:
+        """Nominal magnitudes of the method's own variables of one interval, shape
+        ``(n_extra,)`` (:attr:`SolverOptions.scaling`); ones by default.
+
+        Parameters
+        ----------
+        problem : Problem
+        state_scales : numpy.ndarray, shape (nx,)
+            The states' nominal magnitudes.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        return np.ones(self.extra_size(problem))
+
     def input_points(self) -> tuple[float, ...] | None:
         """Interpolation points (normalised time) of piecewise-polynomial inputs, or None
         for piecewise-constant inputs."""
@@ -426,6 +442,7 @@ class TranscribedProblem:
     _solver: ca.Function | None = None
     _close_solver: ca.Function | None = None
     _derivatives: dict[str, ca.Function] | None = None
+    _scaled_nlp: dict[str, ca.MX] | None = None
     _fatrop: FatropNLP | None = None
     _fatrop_error: str | None = None
 
@@ -452,44 +469,131 @@ class TranscribedProblem:
         return self._close_solver
 
     def _build_ipopt(self, close_start: bool = False) -> ca.Function:
-        """IPOPT with the Jacobian and Hessian assembled from the interval blocks."""
-        nlp, options = self._nlp, self.options
-        if self._derivatives is not None:
-            return ca.nlpsol("crane_ocp", "ipopt", nlp,
-                             {**options.ipopt(close_start), **self._derivatives})
-        stage_calls, final, mayer, lam_f = self._ipopt_parts
-        w, P, g = nlp["x"], nlp["p"], nlp["g"]
-        X = self._symbolic("states", w)
-        K, g_count = self.layout.n_intervals, self._n_g
-        hess_parts: list[ca.MX] = []
-        hess_rows: list[np.ndarray] = []
-        hess_cols: list[np.ndarray] = []
-        solver_options = options.ipopt()
-        solver_options["jac_g"] = self._assemble_jacobian(w, P, g, stage_calls, final, X[:, K])
-        if options.hessian == "exact":
-            lam_g = ca.MX.sym("lam_g", g_count)
-            for block, args, n, _ in stage_calls:
-                lam = ca.reshape(lam_g[block.g_start:block.g_start + block.rows * n],
-                                 block.rows, n)
-                values = _mapped(block.hessian, n, (0, 6, 7, 9))(*args, lam, lam_f)
-                hess_parts.append(ca.vec(values))
-            for block, _, n, k0 in stage_calls:
-                index = self._interval_indices(k0, n)
-                rows_l, cols_l = block.hessian_pattern
-                hess_rows.append(index[rows_l, :].ravel(order="F"))
-                hess_cols.append(index[cols_l, :].ravel(order="F"))
-            terminal = self._terminal_hessian(final, mayer, X[:, K], P, lam_f, lam_g)
-            if terminal is not None:
-                values, rows_t, cols_t = terminal
-                hess_parts.append(values)
-                hess_rows.append(rows_t)
-                hess_cols.append(cols_t)
-            solver_options["hess_lag"] = self._assemble_hessian(
-                w, P, lam_f, lam_g, hess_parts, hess_rows, hess_cols)
-        self._derivatives = {k: solver_options[k] for k in ("jac_g", "hess_lag")
-                             if k in solver_options}
-        solver_options.update(options.ipopt(close_start))
-        return ca.nlpsol("crane_ocp", "ipopt", nlp, solver_options)
+        """IPOPT on the scaled NLP (:meth:`_scaled`), with the Jacobian and Hessian
+        assembled from the interval blocks."""
+        options = self.options
+        if self._derivatives is None:
+            stage_calls, final, mayer, lam_f = self._ipopt_parts
+            w, P, g = self._nlp["x"], self._nlp["p"], self._nlp["g"]
+            X = self._symbolic("states", w)
+            K, g_count = self.layout.n_intervals, self._n_g
+            hess_parts: list[ca.MX] = []
+            hess_rows: list[np.ndarray] = []
+            hess_cols: list[np.ndarray] = []
+            jac_g = self._assemble_jacobian(w, P, g, stage_calls, final, X[:, K])
+            hess_lag = None
+            if options.hessian == "exact":
+                lam_g = ca.MX.sym("lam_g", g_count)
+                for block, args, n, _ in stage_calls:
+                    lam = ca.reshape(lam_g[block.g_start:block.g_start + block.rows * n],
+                                     block.rows, n)
+                    values = _mapped(block.hessian, n, (0, 6, 7, 9))(*args, lam, lam_f)
+                    hess_parts.append(ca.vec(values))
+                for block, _, n, k0 in stage_calls:
+                    index = self._interval_indices(k0, n)
+                    rows_l, cols_l = block.hessian_pattern
+                    hess_rows.append(index[rows_l, :].ravel(order="F"))
+                    hess_cols.append(index[cols_l, :].ravel(order="F"))
+                terminal = self._terminal_hessian(final, mayer, X[:, K], P, lam_f, lam_g)
+                if terminal is not None:
+                    values, rows_t, cols_t = terminal
+                    hess_parts.append(values)
+                    hess_rows.append(rows_t)
+                    hess_cols.append(cols_t)
+                hess_lag = self._assemble_hessian(w, P, lam_f, lam_g, hess_parts, hess_rows,
+                                                  hess_cols)
+            self._scaled_nlp, self._derivatives = self._scaled(jac_g, hess_lag)
+        return ca.nlpsol("crane_ocp", "ipopt", self._scaled_nlp,
+                         {**options.ipopt(close_start), **self._derivatives})
+
+    def _scaled(self, jac_g: ca.Function, hess_lag: ca.Function | None
+                ) -> tuple[dict[str, ca.MX], dict[str, ca.Function]]:
+        """The NLP in scaled variables ``w = d * v`` with rows ``r * g`` and objective
+        ``s * f``, and its assembled derivatives; ``d``, ``r`` and ``s`` follow the model
+        parameters in the NLP's parameter vector (:meth:`_scaling` gives them per solve)."""
+        n_w, n_g, n_p = self._n_w, self._n_g, self.model.np
+        v = ca.MX.sym("v", n_w)
+        Q = ca.MX.sym("Q", n_p + n_w + n_g + 1)
+        P, d = Q[:n_p], Q[n_p:n_p + n_w]
+        r, sf = Q[n_p + n_w:n_p + n_w + n_g], Q[n_p + n_w + n_g]
+        w = d * v
+        nlp = self._nlp
+        f, g = ca.Function("nlp_fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])(w, P)
+        scaled = {"x": v, "p": Q, "f": sf * f, "g": r * g}
+        g_w, jac = jac_g(w, P)
+        derivatives = {"jac_g": ca.Function(
+            "nlp_jac_g", [v, Q], [r * g_w, _scaled_nonzeros(jac, r, d)], ["x", "p"],
+            ["g", "jac_g_x"])}
+        if hess_lag is not None:
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+            hess = hess_lag(w, P, sf * lam_f, r * lam_g)
+            derivatives["hess_lag"] = ca.Function(
+                "nlp_hess_l", [v, Q, lam_f, lam_g], [_scaled_nonzeros(hess, d, d)],
+                ["x", "p", "lam_f", "lam_g"], ["hess"])
+        return scaled, derivatives
+
+    def solver_parameters(self, parameters: np.ndarray, scaling: Any = None) -> np.ndarray:
+        """The parameter vector of :attr:`solver`'s NLP: the model parameters, then the
+        variable, row and objective scales (:meth:`_scaling`); unit scales by default, at
+        which the solver's functions evaluate the unscaled NLP.
+
+        Parameters
+        ----------
+        parameters : numpy.ndarray, shape (np,)
+        scaling : (d, r, s), optional
+            Variable scales (n_w,), row scales (n_g,) and the objective scale.
+        """
+        d, r, sf = scaling if scaling is not None else (np.ones(self._n_w),
+                                                        np.ones(self._n_g), 1.0)
+        return np.concatenate([np.asarray(parameters, dtype=float).ravel(), d, r, [sf]])
+
+    def _nominal(self, problem: Problem) -> np.ndarray:
+        """Variable scales ``d`` (shape (n_w,)): stage durations by their
+        :attr:`FreeTime.scale`, else the total of the duration guesses (s), states
+        and inputs by their nominal magnitudes, the method's variables by
+        :meth:`Method.extra_scales`."""
+        model = self.model
+        guesses = np.array([s.duration_guess for s in problem.stages], dtype=float)
+        total = float(np.sum(guesses[np.isfinite(guesses)])) or 1.0
+        durations = np.array([s.duration.scale if isinstance(s.duration, FreeTime)
+                              and s.duration.scale is not None else total
+                              for s in problem.stages], dtype=float)
+        states = np.array([problem.nominal(name) for name in model.state_names])
+        inputs = np.array([problem.nominal(name) for name in model.input_names])
+        extra = np.asarray(self.method.extra_scales(problem, states), dtype=float)
+        return self._pack({"durations": durations, "states": states[:, None],
+                           "inputs": inputs[:, None], "extra": extra[:, None]})
+
+    def _scaling(self, problem: Problem, p: np.ndarray, x0: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(d, r, s)`` of a solve: variable scales (:meth:`_nominal`), row scales that
+        make the largest gradient of every constraint row 1 at the start ``x0`` (in the
+        scaled variables, by a factor within ``[1 / SCALE_LIMIT, SCALE_LIMIT]``) and an
+        objective scale that brings its largest gradient up to 1 where it is smaller. Unit
+        scales without :attr:`SolverOptions.scaling` or for a problem that declares no
+        nominal magnitudes (no :attr:`Problem.scales`, no :attr:`FreeTime.scale`)."""
+        if not self.options.scaling or not (problem.scales or any(
+                isinstance(s.duration, FreeTime) and s.duration.scale is not None
+                for s in problem.stages)):
+            return np.ones(self._n_w), np.ones(self._n_g), 1.0
+        d = self._nominal(problem)
+        v0 = x0 / d
+        unit = self.solver_parameters(p, (d, np.ones(self._n_g), 1.0))
+        jac = self.solver.get_function("nlp_jac_g")(v0, unit)[1]
+        largest = np.zeros(self._n_g)
+        if jac.nnz():
+            rows, _ = jac.sparsity().get_triplet()
+            np.maximum.at(largest, np.asarray(rows, int),
+                          np.abs(np.asarray(jac.nonzeros(), dtype=float)))
+        r = np.where(largest > 0, 1.0 / np.where(largest > 0, largest, 1.0), 1.0)
+        grad = np.abs(np.asarray(self.solver.get_function("nlp_grad_f")(v0, unit)[1],
+                                 dtype=float))
+        top = float(np.max(grad, initial=0.0))
+        # The objective only up: down, IPOPT's tolerances would loosen with it (by the move
+        # time for a minimum-time cost), and IPOPT takes gradients above 100 down itself.
+        sf = 1.0 / top if 0 < top < 1 else 1.0
+        return d, np.clip(r, 1.0 / SCALE_LIMIT, SCALE_LIMIT), float(
+            np.clip(sf, 1.0 / SCALE_LIMIT, SCALE_LIMIT))
 
     # ------------------------------------------------------------------ construction
     def _symbolic(self, name: str, w: ca.MX) -> ca.MX:
@@ -844,17 +948,41 @@ class TranscribedProblem:
                      close_start: bool = False) -> Solution:
         solver = self._close_start_solver() if close_start else self.solver
         start = time.perf_counter()
-        out = solver(**args)
+        scaling = self._scaling(problem, p, args["x0"])
+        solution = self._solve_scaled(solver, problem, p, args, scaling, start)
+        if solution.success or scaling[2] == 1.0 and not (np.any(scaling[0] != 1.0)
+                                                          or np.any(scaling[1] != 1.0)):
+            return solution
+        # A scaled solve that fails is solved again unscaled from the same start (IPOPT's
+        # path differs, and on a nonconvex NLP either may be the one that converges).
+        unit = (np.ones(self._n_w), np.ones(self._n_g), 1.0)
+        again = self._solve_scaled(solver, problem, p, args, unit, start)
+        told = again.status
+        return replace(again, status=SolverStatus(
+            told.success, told.status, solution.status.iterations + told.iterations,
+            f"scaled solve failed ({solution.status.status}); unscaled: {told.message}"))
+
+    def _solve_scaled(self, solver: ca.Function, problem: Problem, p: np.ndarray,
+                      args: dict[str, Any], scaling: tuple[np.ndarray, np.ndarray, float],
+                      start: float) -> Solution:
+        d, r, sf = scaling
+        scaled = {"x0": args["x0"] / d, "p": self.solver_parameters(p, (d, r, sf)),
+                  "lbx": args["lbx"] / d, "ubx": args["ubx"] / d,
+                  "lbg": args["lbg"] * r, "ubg": args["ubg"] * r}
+        if "lam_x0" in args:  # physical multipliers of a previous solve, scaled
+            scaled["lam_x0"] = np.asarray(args["lam_x0"], dtype=float) * sf * d
+            scaled["lam_g0"] = np.asarray(args["lam_g0"], dtype=float) * sf / r
+        out = solver(**scaled)
         wall = time.perf_counter() - start
         stats = solver.stats()
-        w = np.asarray(out["x"], dtype=float).ravel()
-        lam_g = np.asarray(out["lam_g"], dtype=float).ravel()
-        lam_x = np.asarray(out["lam_x"], dtype=float).ravel()
+        w = np.asarray(out["x"], dtype=float).ravel() * d
+        lam_g = np.asarray(out["lam_g"], dtype=float).ravel() * r / sf
+        lam_x = np.asarray(out["lam_x"], dtype=float).ravel() / (sf * d)
         status = SolverStatus.from_ipopt(stats)
         if not np.all(np.isfinite(w)):
             status = SolverStatus(False, "Nonfinite_Result", status.iterations,
                                   "IPOPT returned NaN or inf")
-        return self._solution(problem, p, w, lam_x, lam_g, float(out["f"]), status, wall)
+        return self._solution(problem, p, w, lam_x, lam_g, float(out["f"]) / sf, status, wall)
 
     def _solve_fatrop(self, problem: Problem, p: np.ndarray, args: dict[str, Any]) -> Solution:
         """Fatrop on the stage-wise NLP; on a failure, IPOPT on the block-major one."""
@@ -1075,13 +1203,27 @@ class TranscribedProblem:
         if ({name: shape for name, (_, _, shape) in self._variables.items()} != expected
                 or len(self._stages) != S or self._m != method.input_columns()
                 or solver.nnz_in("x0") != self._n_w or solver.nnz_in("lbg") != self._n_g
-                or solver.nnz_in("p") != model.np):
+                or solver.nnz_in("p") != model.np + self._n_w + self._n_g + 1):
             raise ValueError("cached solver does not fit the problem")
         self.solver = solver
         self.build_time = build_time
         self._structure = _structure_key(problem, method)
         self.from_cache = True
         return self
+
+
+#: Largest factor by which a constraint row or the objective is scaled up or down.
+SCALE_LIMIT = 1e8
+
+
+def _scaled_nonzeros(matrix: ca.MX, rows: ca.MX, cols: ca.MX) -> ca.MX:
+    """``diag(rows) @ matrix @ diag(cols)`` on the nonzeros of ``matrix`` (its sparsity
+    kept)."""
+    sparsity = matrix.sparsity()
+    if not matrix.nnz():
+        return matrix
+    i, j = sparsity.get_triplet()
+    return ca.MX(sparsity, matrix.nz[:] * rows[i] * cols[j])
 
 
 def _mapped(function: ca.Function, n: int, shared: tuple[int, ...]) -> ca.Function:

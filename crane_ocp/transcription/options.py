@@ -73,6 +73,20 @@ class SolverOptions:
         and 41 (bang-off-bang) from a straight line.
     fatrop_extra : mapping
         Further Fatrop options by name (e.g. ``mu_init``), passed unchanged.
+    scaling : bool
+        For a problem that declares nominal magnitudes
+        (:attr:`~crane_ocp.problem.Problem.scales` or a
+        :attr:`~crane_ocp.problem.FreeTime.scale`; the ready-made acceleration and transfer
+        problems do), IPOPT solves in scaled variables (the default): every stage duration
+        divided by its ``FreeTime.scale``, else by the move time (the total of the duration
+        guesses, s), every state and input by its nominal magnitude
+        (:meth:`~crane_ocp.problem.Problem.nominal`), every constraint row divided by its
+        largest gradient in those variables at the start, and the objective scaled up to a
+        largest gradient of 1 where it is smaller. IPOPT's
+        tolerances are then relative to the problem's own magnitudes: a micrometre move, a
+        1e-7 s pulse beside a 0.45 s period or a 100 m/s target speed is solved as the
+        paper's case is. The solution, multipliers and costates are returned in SI units
+        either way. Fatrop solves the unscaled NLP.
     """
 
     tolerance: float = 1e-8
@@ -87,6 +101,7 @@ class SolverOptions:
     solver: str = "ipopt"
     fatrop_extra: Mapping[str, Any] = field(default_factory=dict)
     close_start: Mapping[str, Any] = field(default_factory=lambda: dict(CLOSE_START))
+    scaling: bool = True
 
     def __post_init__(self) -> None:
         require_choice("SolverOptions.solver", self.solver, SOLVERS)
