@@ -1037,7 +1037,9 @@ def refine(
     options : SolverOptions, optional
         Default: IPOPT tolerance 1e-12, and the barrier parameter started at 1e-6
         (``mu_init``): the guess is already close, and IPOPT's default start (0.1) pushes the
-        arc durations away from it, sometimes into another local optimum.
+        arc durations away from it, sometimes into another local optimum; at most
+        :data:`REFINE_ITERATIONS` iterations (a refinement that converges does so in a few
+        dozen; one that wanders for thousands on a long move is reported failed instead).
     boundary_arcs : bool
         Insert a state-constrained arc of free, initially zero, duration wherever the input
         switches between opposite bounds while a state bound is met (within
@@ -1090,6 +1092,7 @@ def refine(
         method = MultipleShooting(Exact() if model.is_linear and not lagrange
                                   else CVODES(1e-13, 1e-13))
     options = options or SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12,
+                                       max_iterations=REFINE_ITERATIONS,
                                        extra={"mu_init": 1e-6})
     result = _refine_once(solution, structure, intervals_per_arc, method, options, guess)
     durations = result.solution.stage_durations
@@ -1119,6 +1122,9 @@ def refine(
         result = other
     return result
 
+
+#: Most IPOPT iterations of a refinement solve with the default options.
+REFINE_ITERATIONS = 300
 
 #: Rounds of :func:`repaired_structure` and re-solution that :func:`refine` tries while the
 #: certificate fails.

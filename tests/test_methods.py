@@ -427,7 +427,8 @@ def test_assembled_jacobian_and_hessian_equal_whole_nlp_ad(name):
     n_w, n_g = transcribed._n_w, transcribed._n_g
     point = rng.uniform(-1, 1, n_w)
     point[:2] = [0.8, 1.3]  # positive stage durations (s)
-    p = np.array([2.0])
+    # the solver's NLP takes the model parameters and its scales (unit scales: unscaled)
+    p = transcribed.solver_parameters(np.array([2.0]))
     lam_f, lam_g = 0.7, rng.normal(size=n_g)
     solver = transcribed.solver
     jac = np.asarray(solver.get_function("nlp_jac_g")(point, p)[1])
