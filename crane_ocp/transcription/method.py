@@ -518,7 +518,10 @@ class TranscribedProblem:
         r, sf = Q[n_p + n_w:n_p + n_w + n_g], Q[n_p + n_w + n_g]
         w = d * v
         nlp = self._nlp
-        f, g = ca.Function("nlp_fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])(w, P)
+        # f and g as separate calls: IPOPT's f and grad_f would otherwise evaluate every
+        # interval's integration along with the objective
+        f = ca.Function("nlp_f_w", [nlp["x"], nlp["p"]], [nlp["f"]])(w, P)
+        g = ca.Function("nlp_g_w", [nlp["x"], nlp["p"]], [nlp["g"]])(w, P)
         scaled = {"x": v, "p": Q, "f": sf * f, "g": r * g}
         g_w, jac = jac_g(w, P)
         derivatives = {"jac_g": ca.Function(
