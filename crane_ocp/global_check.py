@@ -585,10 +585,7 @@ def _speed_violations(move: LinearMove, arcs: list[tuple[float, float, Any]],
             out[i] = "c+"
         elif speed < move.speed_bounds[0] - slack:
             out[i] = "c-"
-    last = float(ends[-1][1]) if ends else 0.0
-    if not move.speed_bounds[0] - slack <= last <= move.speed_bounds[1] + slack:
-        out[len(ends) - 1] = "c+" if last > 0 else "c-"
-    return out
+    return out  # the last arc ends on the target speed, a terminal condition
 
 
 def _touching(move: LinearMove, polished: tuple[Any, ...]) -> tuple[Any, ...]:

@@ -952,13 +952,12 @@ class TranscribedProblem:
         solver = self._close_start_solver() if close_start else self.solver
         start = time.perf_counter()
         scaling = self._scaling(problem, p, args["x0"])
+        unit = (np.ones(self._n_w), np.ones(self._n_g), 1.0)
         solution = self._solve_scaled(solver, problem, p, args, scaling, start)
-        if solution.success or scaling[2] == 1.0 and not (np.any(scaling[0] != 1.0)
-                                                          or np.any(scaling[1] != 1.0)):
+        if solution.success or _is_unit(scaling):
             return solution
         # A scaled solve that fails is solved again unscaled from the same start (IPOPT's
         # path differs, and on a nonconvex NLP either may be the one that converges).
-        unit = (np.ones(self._n_w), np.ones(self._n_g), 1.0)
         again = self._solve_scaled(solver, problem, p, args, unit, start)
         told = again.status
         return replace(again, status=SolverStatus(
@@ -1217,6 +1216,12 @@ class TranscribedProblem:
 
 #: Largest factor by which a constraint row or the objective is scaled up or down.
 SCALE_LIMIT = 1e8
+
+
+def _is_unit(scaling: tuple[np.ndarray, np.ndarray, float]) -> bool:
+    """Whether ``(d, r, s)`` scales nothing."""
+    d, r, sf = scaling
+    return sf == 1.0 and bool(np.all(d == 1.0)) and bool(np.all(r == 1.0))
 
 
 def _scaled_nonzeros(matrix: ca.MX, rows: ca.MX, cols: ca.MX) -> ca.MX:
