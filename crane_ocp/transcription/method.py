@@ -202,6 +202,27 @@ class Method(abc.ABC):
         """
         return ca.MX(0, 1)
 
+    def build_choices(self, problem: Problem) -> tuple[Any, ...]:
+        """What a build of ``problem`` chooses from its *values* rather than its structure
+        (e.g. the squarings of exact propagation, chosen from the parameters and the expected
+        interval length); ``()`` by default.
+
+        Two problems of one :func:`structure_key` with equal build choices build the same NLP,
+        so a built problem is reused for another one only when these agree
+        (:meth:`TranscribedProblem.reusable_for`): no answer then depends on which problem
+        happened to be built first.
+
+        Parameters
+        ----------
+        problem : Problem
+
+        Returns
+        -------
+        tuple
+            Hashable values.
+        """
+        return ()
+
     def extra_guess(self, problem: Problem, layout: Layout, durations: np.ndarray,
                     states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """Initial values of the method's own variables, shape ``(n_extra, K)``.
@@ -348,6 +369,8 @@ class TranscribedProblem:
     def __init__(self, problem: Problem, method: Method, options: SolverOptions) -> None:
         start = time.perf_counter()
         self.problem, self.method, self.options = problem, method, options
+        #: :meth:`Method.build_choices` of the problem this was built for.
+        self.build_choices = method.build_choices(problem)
         model = problem.model
         self.model = model
         lay = Layout.of(problem)
@@ -893,6 +916,20 @@ class TranscribedProblem:
         x0 = np.where((x0 < lo) | (x0 > hi), mid, x0)
         return x0, warm
 
+    def reusable_for(self, problem: Problem) -> bool:
+        """True when building ``problem`` with this method and these options would give this
+        very NLP: the same :func:`structure_key` and the same :meth:`Method.build_choices`.
+        Reuse a built problem for another one only then, so that no answer depends on which
+        problem was built first.
+
+        Parameters
+        ----------
+        problem : Problem
+            A problem to solve on this build.
+        """
+        return (_structure_key(problem, self.method) == self._structure
+                and self.method.build_choices(problem) == self.build_choices)
+
     # ------------------------------------------------------------------------ solve
     def solve(
         self,
@@ -1210,6 +1247,7 @@ class TranscribedProblem:
         self.solver = solver
         self.build_time = build_time
         self._structure = _structure_key(problem, method)
+        self.build_choices = method.build_choices(problem)
         self.from_cache = True
         return self
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 
@@ -87,6 +88,14 @@ class MultipleShooting(Method):
         samples = {"intervals": [(x0, u, t0, False), (x1, u, t0 + h, False)],
                    "nodes": [(x0, u, t0, False), (x1, u, t0 + h, True)]}
         return IntervalModel(x0, x1, u, e, t0, h, p, data, xf, sym(0, 1), q, samples)
+
+    def build_choices(self, problem: Problem) -> tuple[Any, ...]:
+        spec = self.integrator
+        if not isinstance(spec, Exact):
+            return ()
+        bound, p0 = interval_bound(problem), problem.parameter_values()
+        return tuple(spec.squaring_count(problem.stage_model(s), bound, p0)
+                     for s in range(len(problem.stages)))
 
     def stage_data(self, problem: Problem, stage: int, h: ca.MX, p: ca.MX) -> ca.MX:
         spec = self.integrator
