@@ -24,7 +24,7 @@ from crane_ocp.patterns import BangBang
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems import hoisting as hoisting_module
 from crane_ocp.problems import hoisting_acceleration as hoisting_acceleration_module
-from crane_ocp.problems import transfer as transfer_module
+from crane_ocp.problems import pipeline as pipeline_module
 from crane_ocp.problems.hoisting import hoisting_transfer_problem, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
 from crane_ocp.problems.sensitivity import robust_pendulum, sensitivity_model
@@ -360,7 +360,7 @@ def test_bad_input_fails_before_any_solve(monkeypatch, call, match):
     def no_build(*args, **kwargs):
         raise AssertionError("a solver was built for invalid input")
 
-    for module in (transfer_module, hoisting_module, hoisting_acceleration_module):
+    for module in (pipeline_module, hoisting_module, hoisting_acceleration_module):
         monkeypatch.setattr(module, "build", no_build)
     with pytest.raises(errors.CraneOCPError, match=match):
         call()

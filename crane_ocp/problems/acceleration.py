@@ -11,9 +11,7 @@ structure and compares.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,19 +26,20 @@ from crane_ocp.checks import (
     require_magnitude,
 )
 from crane_ocp.errors import (
-    CraneOCPError,
     InvalidParameterError,
     ValidityError,
     require_choice,
     require_integer,
 )
+from crane_ocp.global_check import LinearMove
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
-from crane_ocp.problems import _models
+from crane_ocp.problems import _models, pipeline
+from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Arc, Refinement, Structure, detect_structure, refine
+from crane_ocp.structure import Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import (
     RK4,
     Exact,
@@ -49,7 +48,6 @@ from crane_ocp.transcription import (
     MultipleShooting,
     SolverOptions,
     TranscribedProblem,
-    build,
 )
 
 __all__ = [
@@ -59,6 +57,7 @@ __all__ = [
     "AccelerationSpec",
     "AccelerationResult",
     "AccelerationSolver",
+    "AccelerationFamily",
     "acceleration_problem",
     "solve_acceleration",
     "seed_structures",
@@ -479,13 +478,19 @@ class AccelerationResult(Result):
                 "certificate": certificate_dict(self.refinement),
             }
         if self.model == "nonlinear":
-            out.update(_nonlinear_entries(self.independent_check()))
+            out.update(nonlinear_entries(self.independent_check()))
         return out
 
 
-def _nonlinear_entries(check: MoveCheck) -> dict[str, Any]:
+def nonlinear_entries(check: MoveCheck) -> dict[str, Any]:
     """The JSON entries that differ on the nonlinear pendulum: no global check, and the
-    model is valid at every angle."""
+    model is valid at every angle.
+
+    Parameters
+    ----------
+    check : MoveCheck
+        The move's re-simulation on the nonlinear pendulum.
+    """
     sway = math.degrees(check.max_sway_rad)
     return {"global_check": dict(NOT_APPLICABLE),
             "model_validity": {"valid": True, "model": "nonlinear", "limit_deg": None,
@@ -501,6 +506,78 @@ def analytic_switching(*, rope_length: float, max_speed: float, max_acceleration
                      max_acceleration=max_acceleration, gravity=gravity)
     omega = math.sqrt(gravity / rope_length)
     return AnalyticSwitching((2 * xi + eta) / omega, (xi / omega, (xi + eta) / omega), xi, eta)
+
+
+class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
+    """Hong's acceleration problem as a :class:`~crane_ocp.problems.pipeline.Family`: the
+    closed form (20)-(24) as the grid's start and as a seed, the seeds of
+    :func:`seed_structures`, the LP global check on the linear pendulum.
+
+    Parameters
+    ----------
+    mode : {"bang-bang", "bang-off-bang"}
+        Input constraint of every spec solved.
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`MODELS`).
+    closed_form_start : bool
+        See :class:`AccelerationSolver`.
+    """
+
+    max_retry_intervals = 800
+
+    def __init__(self, mode: str = "bang-bang", model: str = "linear",
+                 closed_form_start: bool = True) -> None:
+        self.mode = require_choice("mode", mode, MODES)
+        self.model_name = require_choice("model", model, MODELS)
+        self.model = pendulum_model(model)
+        self.closed_form_start = bool(closed_form_start)
+
+    def formulate(self, spec: AccelerationSpec, intervals: int) -> Problem:
+        return _acceleration_problem(spec, intervals, self.model)
+
+    def template(self, intervals: int) -> Problem:
+        return acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
+                                    mode=self.mode, intervals=intervals, model=self.model)
+
+    def grid_method(self) -> Method:
+        return MultipleShooting(Exact() if self.model.is_linear else RK4())
+
+    def start(self, spec: AccelerationSpec, problem: Problem) -> Guess | None:
+        if not (self.closed_form_start and self.model_name == "linear"):
+            return None
+        return closed_form_guess(spec, problem.stages[0].intervals, problem)
+
+    def seeds(self, spec: AccelerationSpec) -> list[Structure]:
+        return seed_structures(spec, _analytic(spec)[0])
+
+    def independent_move(self, spec: AccelerationSpec) -> LinearMove | None:
+        if self.model_name != "linear":
+            return None
+        return LinearMove.acceleration(spec.rope_length, spec.max_speed,
+                                       spec.max_acceleration, spec.mode, spec.gravity)
+
+    def assemble(self, run: Run[AccelerationSpec]) -> AccelerationResult:
+        spec, grid, refinement = run.spec, run.grid, run.refinement
+        analytic, reason = _analytic(spec)
+        omega = spec.omega
+        grid_numeric = NumericSwitching.from_structure(grid, detect_structure(grid), omega)
+        refined = (None if refinement is None else NumericSwitching.from_structure(
+            refinement.solution, refinement.structure, omega))
+        return AccelerationResult(spec.mode, spec.rope_length, spec.max_speed,
+                                  spec.max_acceleration, spec.gravity, analytic, reason,
+                                  grid_numeric, grid, refinement, refined,
+                                  None if run.global_check is None else dict(run.global_check),
+                                  model=self.model_name)
+
+
+def _analytic(spec: AccelerationSpec) -> tuple[AnalyticSwitching | None, str | None]:
+    """The closed form of ``spec``, or ``None`` and why it does not apply."""
+    try:
+        return analytic_switching(rope_length=spec.rope_length, max_speed=spec.max_speed,
+                                  max_acceleration=spec.max_acceleration, mode=spec.mode,
+                                  gravity=spec.gravity), None
+    except ValidityError as error:
+        return None, str(error)
 
 
 class AccelerationSolver:
@@ -540,18 +617,12 @@ class AccelerationSolver:
                  method: Method | None = None,
                  options: SolverOptions | None = None, model: str = "linear",
                  closed_form_start: bool = True) -> None:
-        require_choice("mode", mode, MODES)
-        self.closed_form_start = bool(closed_form_start)
-        self.mode = mode
-        self.model_name = require_choice("model", model, MODELS)
+        self.family = AccelerationFamily(mode, model, closed_form_start)
+        self.mode, self.model_name = self.family.mode, self.family.model_name
+        self.closed_form_start = self.family.closed_form_start
         self.intervals = require_integer("intervals", intervals, minimum=2)
-        template = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
-                                        mode=mode, intervals=intervals,
-                                        model=pendulum_model(model))
-        if method is None:
-            method = MultipleShooting(Exact() if template.model.is_linear else RK4())
-        self.transcribed: TranscribedProblem = build(template, method, options=options)
-        self._last: Solution | None = None
+        self.grid = GridSolver(self.family, self.intervals, method=method, options=options)
+        self.transcribed: TranscribedProblem = self.grid.transcribed
 
     def solve(
         self,
@@ -584,7 +655,7 @@ class AccelerationSolver:
         return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start)
 
     def solve_spec(self, spec: AccelerationSpec, *, refine_structure: bool = True,
-                   warm_start: bool = False) -> AccelerationResult:
+                   warm_start: bool = False, global_check: bool = False) -> AccelerationResult:
         """:meth:`solve` for a validated :class:`AccelerationSpec` of this solver's mode.
 
         Parameters
@@ -595,23 +666,17 @@ class AccelerationSolver:
             Refine the switching structure (one stage per arc).
         warm_start : bool
             Start IPOPT from the last successful grid solution of this solver.
+        global_check : bool
+            See :func:`solve_acceleration`.
         """
         if spec.mode != self.mode:
             raise InvalidParameterError("spec.mode", f"must be the solver's mode {self.mode!r}",
                                         spec.mode)
-        l, v, a, g = spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity
-        problem = _acceleration_problem(spec, self.intervals, self.transcribed.model)
-        parameters = {"rope_length": l, "gravity": g}
-        guess: Solution | Guess | None = self._last if warm_start else None
-        if guess is None and self.closed_form_start and self.model_name == "linear":
-            guess = closed_form_guess(spec, self.intervals, problem)
-        grid = self.transcribed.solve(problem=problem, initial_guess=guess,
-                                      parameters=parameters, close_start=guess is not None)
-        if guess is not None and not grid.success:  # a close start that failed: start again
-            grid = self.transcribed.solve(problem=problem, parameters=parameters)
-        if grid.success:
-            self._last = grid
-        return _assemble(self.mode, l, v, a, g, grid, refine_structure, self.model_name)
+        spec.require_resolution(self.intervals)
+        return pipeline.solve(self.family, spec, intervals=self.intervals, solver=self.grid,
+                              method=self.transcribed.method, options=self.transcribed.options,
+                              refine_structure=refine_structure, global_check=global_check,
+                              warm_start=warm_start)
 
 
 def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
@@ -657,29 +722,6 @@ def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
     states = propagate_piecewise(problem.model, parameters, np.zeros(problem.model.nx),
                                  np.diff(edges), inputs)
     return Guess(durations=[exact.final_time], states=states, inputs=inputs)
-
-
-def _assemble(mode: str, l: float, v: float, a: float, g: float, grid: Solution,
-              refine_structure: bool, model: str = "linear") -> AccelerationResult:
-    omega = math.sqrt(g / l)
-    try:
-        analytic: AnalyticSwitching | None = analytic_switching(
-            rope_length=l, max_speed=v, max_acceleration=a, mode=mode, gravity=g)
-        reason = None
-    except ValidityError as error:
-        analytic, reason = None, str(error)
-    grid_structure = detect_structure(grid)
-    grid_numeric = NumericSwitching.from_structure(grid, grid_structure, omega)
-    refinement = refined = None
-    if refine_structure and grid.success:
-        refinement = refine(grid, grid_structure)
-        if not refinement.certified:
-            spec = AccelerationSpec(l, v, a, mode, g)
-            refinement = _seeded(grid, refinement, seed_structures(spec, analytic))
-        refined = NumericSwitching.from_structure(refinement.solution, refinement.structure,
-                                                  omega)
-    return AccelerationResult(mode, l, v, a, g, analytic, reason, grid_numeric, grid,
-                              refinement, refined, model=model)
 
 
 def seed_structures(spec: AccelerationSpec,
@@ -738,22 +780,6 @@ def seed_structures(spec: AccelerationSpec,
     return seeds
 
 
-def _seeded(grid: Solution, refinement: Refinement,
-            seeds: list[Structure]) -> Refinement:
-    """The fastest certified refinement of ``grid`` on the ``seeds``' arcs, else
-    ``refinement``."""
-    best = refinement
-    for seed in seeds:
-        try:
-            candidate = refine(grid, seed, boundary_arcs=False, guess="arcs")
-        except CraneOCPError:
-            continue
-        if candidate.certified and (not best.certified
-                                    or candidate.final_time < best.final_time):
-            best = candidate
-    return best
-
-
 def solve_acceleration(
     *,
     rope_length: float,
@@ -801,46 +827,11 @@ def solve_acceleration(
     spec.require_resolution(intervals)  # every rule before anything is built
     solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options,
                                 model=model)
-    result = solver.solve_spec(spec, refine_structure=refine_structure)
-    if not global_check or model != "linear":
-        return result
-    from crane_ocp.global_check import LinearMove
-    from crane_ocp.global_check import global_check as check
-
-    move = LinearMove.acceleration(spec.rope_length, spec.max_speed, spec.max_acceleration,
-                                   spec.mode, spec.gravity)
-    cache: dict[str, Any] = {}
-    figures = check(move, _reported_time(result), cache=cache,
-                    refinement=result.refinement)
-    result = dataclasses.replace(result, global_check=figures)
-    n = intervals
-    start = time.process_time()  # CPU seconds: the same retries on a loaded machine
-    while not figures["passed"] and result.refinement is not None \
-            and 2 * n <= MAX_RETRY_INTERVALS and time.process_time() - start < RETRY_SECONDS:
-        n *= 2
-        again = AccelerationSolver(mode=mode, intervals=n, method=method,
-                                   options=options).solve_spec(spec,
-                                                               refine_structure=True)
-        if not again.success:
-            continue
-        again_figures = check(move, _reported_time(again), cache=cache,
-                              refinement=again.refinement)
-        again = dataclasses.replace(again, global_check={**again_figures,
-                                                         "retried_intervals": n})
-        if _reported_time(again) < _reported_time(result) or not result.success:
-            result, figures = again, again_figures
-    return result
+    return solver.solve_spec(spec, refine_structure=refine_structure,
+                             global_check=global_check)
 
 
 #: Finest grid the global-check retries of :func:`solve_acceleration` go to.
-#: CPU time (s) of this process after which no further retry starts (not wall time, so
-#: that a loaded machine gets the same answer).
-RETRY_SECONDS = 60.0
-MAX_RETRY_INTERVALS = 800
-
-
-def _reported_time(result: AccelerationResult) -> float:
-    """The refined time when the refinement solved, else the grid's (s)."""
-    if result.refinement is not None and result.refinement.success:
-        return result.refinement.solution.final_time
-    return result.grid_solution.final_time
+MAX_RETRY_INTERVALS = AccelerationFamily.max_retry_intervals
+#: CPU time (s) after which no further retry starts (see the pipeline).
+RETRY_SECONDS = pipeline.RETRY_SECONDS

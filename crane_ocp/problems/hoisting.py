@@ -29,15 +29,16 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
 from crane_ocp.problems import _models
-from crane_ocp.problems.transfer import (
-    TransferSolver,
-    _period,
-    _profile,
-    _time_guess,
-    _unshaped_time,
+from crane_ocp.problems.moves import (
+    hoisting_end,
+    input_profile,
+    pendulum_period,
+    time_guess,
+    unshaped_time,
 )
+from crane_ocp.problems.transfer import TransferSolver
 from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
-from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, refine
 from crane_ocp.transcription import CVODES, RK4, MultipleShooting, SolverOptions, build
@@ -160,7 +161,7 @@ class HoistingTransferSpec:
     def shortest_time(self) -> float:
         """A lower bound of the move's duration (s): the slower of the unshaped trolley move
         and the rope change alone."""
-        return max(_unshaped_time(self.distance, self.max_speed, self.max_acceleration),
+        return max(unshaped_time(self.distance, self.max_speed, self.max_acceleration),
                    self.hoist_time)
 
     def require_resolution(self, intervals: int) -> int:
@@ -174,7 +175,7 @@ class HoistingTransferSpec:
         """
         require_integer("intervals", intervals, minimum=2)
         lo, _ = self.rope_limits  # type: ignore[misc]
-        return require_resolution(intervals, self.shortest_time, _period(lo, self.gravity))
+        return require_resolution(intervals, self.shortest_time, pendulum_period(lo, self.gravity))
 
 
 def hoisting_transfer_problem(
@@ -226,7 +227,7 @@ def _hoisting_transfer_problem(spec: HoistingTransferSpec, intervals: int,
     l0, l1 = spec.initial_rope_length, spec.final_rope_length
     vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
     lo, hi = spec.rope_limits  # type: ignore[misc]
-    guess = max(_time_guess(d, max(l0, l1), v, a, g), spec.hoist_time)
+    guess = max(time_guess(d, max(l0, l1), v, a, g), spec.hoist_time)
     stage = Stage(
         duration=FreeTime(guess, lower=0.0, upper=10.0 * guess),
         intervals=intervals,
@@ -240,17 +241,6 @@ def _hoisting_transfer_problem(spec: HoistingTransferSpec, intervals: int,
                    initial_state={**rest, "rope_length": l0},
                    final_state={**rest, "position": d, "rope_length": l1},
                    parameters={"gravity": g})
-
-
-def _hoisting_end(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
-                  gravity: float) -> tuple[np.ndarray, float]:
-    """Final state and residual amplitude ``sqrt(phi^2 + (phi'/w)^2)``, ``w = sqrt(g/l)``."""
-    p = model.parameter_values(gravity=gravity)
-    final = simulate(model, profile, x0, p, points_per_arc=2).final_state
-    omega = math.sqrt(gravity / final[model.state_index("rope_length")])
-    sway = float(np.hypot(final[model.state_index("sway_angle")],
-                          final[model.state_index("sway_rate")] / omega))
-    return final, sway
 
 
 @dataclass(frozen=True)
@@ -305,7 +295,7 @@ class HoistingTransferResult(RefinedResult):
     @property
     def profile(self) -> PiecewiseConstant:
         """Trolley and hoist accelerations (m/s^2, two rows) as merged constant arcs."""
-        return _profile(self.solution, rows=2)
+        return input_profile(self.solution, rows=2)
 
     @property
     def switch_times(self) -> tuple[float, ...]:
@@ -313,7 +303,7 @@ class HoistingTransferResult(RefinedResult):
         grid (nodes where the input crosses zero between bound arcs)."""
         if self.refinement is not None and self.refinement.success:
             return self.refinement.structure.nonempty().input_switch_times("acceleration")
-        profile = _profile(self.grid)
+        profile = input_profile(self.grid)
         levels = profile.values[0]
         edges = profile.boundaries
         return tuple(float(edges[k + 1]) for k in range(levels.size - 1)
@@ -454,13 +444,13 @@ class HoistingTransferSolver:
         refinement = (refine(grid, method=MultipleShooting(CVODES()))
                       if refine_structure and grid.success else None)
         best = refinement.solution if refinement is not None and refinement.success else grid
-        profile = _profile(best, rows=2)
+        profile = input_profile(best, rows=2)
         x0 = np.array(best.states[:, 0])
         model = self.transcribed.model
-        final, sway = _hoisting_end(model, profile, x0, g)
+        final, sway = hoisting_end(model, profile, x0, g)
         target = problem.final_state
         terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
-        _, sway_nl = _hoisting_end(_models.hoisting(True), profile, x0, g)
+        _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
         table = (_hoisting_baselines(d, l0, l1, v, a, vh, ah, g) if baselines else {})
         return HoistingTransferResult(d, l0, l1, v, a, vh, ah, g, (lo, hi), grid, refinement,
                                       float(terminal), sway, sway_nl, table)
@@ -497,7 +487,7 @@ def _hoisting_baselines(distance: float, l0: float, l1: float, speed: float,
         trolley = item.profile
         end = max(trolley.total_duration, hoist_time)
         both = _two_inputs(trolley, hoist, end)
-        _, sway = _hoisting_end(model, both, x0, gravity)
+        _, sway = hoisting_end(model, both, x0, gravity)
         table[name] = {"available": True, "time_s": end, "residual_sway_deg": math.degrees(sway),
                        "notes": [f"designed for the mean rope length {design:g} m, hoist "
                                  "trapezoidal from the start"]}

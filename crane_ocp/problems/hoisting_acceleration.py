@@ -27,8 +27,7 @@ from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import DoubleStage
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import _models
-from crane_ocp.problems.hoisting import _hoisting_end
-from crane_ocp.problems.transfer import _profile
+from crane_ocp.problems.moves import hoisting_end, input_profile
 from crane_ocp.results import RefinedResult, certificate_dict
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
@@ -158,7 +157,7 @@ class HoistingAccelerationResult(RefinedResult):
     @property
     def profile(self) -> PiecewiseConstant:
         """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
-        return _profile(self.solution)
+        return input_profile(self.solution)
 
     def _payload(self) -> dict[str, Any]:
         """Its entries in :meth:`as_dict` (beside success, status, certified)."""
@@ -261,10 +260,10 @@ gravity
     refinement = (refine(grid, method=MultipleShooting(CVODES(abstol=1e-13, reltol=1e-13)))
                   if refine_structure and grid.success else None)
     best = refinement.solution if refinement is not None and refinement.success else grid
-    profile = _profile(best, rows=2)
+    profile = input_profile(best, rows=2)
     x0 = np.array(best.states[:, 0])
-    _, sway = _hoisting_end(model, profile, x0, g)
-    _, sway_nl = _hoisting_end(_models.hoisting(True), profile, x0, g)
+    _, sway = hoisting_end(model, profile, x0, g)
+    _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
     try:
         pattern: DoubleStage | None = DoubleStage(
             initial_rope_length=l0, final_rope_length=l1, hoist_speed=vh, max_speed=v,

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -39,7 +38,6 @@ from crane_ocp.baselines import (
     Baseline,
     SensitivityCurve,
     baseline_table,
-    merge_arcs,
     sensitivity_curve,
     transfer_baselines,
 )
@@ -51,7 +49,6 @@ from crane_ocp.checks import (
     require_magnitude,
 )
 from crane_ocp.errors import (
-    CraneOCPError,
     InvalidParameterError,
     ValidityError,
     require_choice,
@@ -59,15 +56,14 @@ from crane_ocp.errors import (
     require_integer,
     require_positive,
 )
+from crane_ocp.global_check import LinearMove
 from crane_ocp.integrators import RK4
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
-from crane_ocp.problems import _models
-from crane_ocp.problems.acceleration import (
-    MODELS,
-    _nonlinear_entries,
-    pendulum_model,
-)
+from crane_ocp.problems import _models, pipeline
+from crane_ocp.problems.acceleration import MODELS, nonlinear_entries, pendulum_model
+from crane_ocp.problems.moves import input_profile, pendulum_period, unshaped_time
+from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
 from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import (
@@ -79,14 +75,13 @@ from crane_ocp.simulate import (
     simulate,
 )
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement, Structure, refine
+from crane_ocp.structure import Refinement, Structure
 from crane_ocp.transcription import (
     Exact,
     Method,
     MultipleShooting,
     SolverOptions,
     TranscribedProblem,
-    build,
 )
 
 __all__ = [
@@ -98,30 +93,11 @@ __all__ = [
     "TransferResult",
     "TransferSolver",
     "solve_transfer",
+    "TransferFamily",
     "structure_sequence",
 ]
 
 _REST = {"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
-
-
-# --------------------------------------------------------------------------- validation
-def _period(rope_length: float, gravity: float) -> float:
-    return 2.0 * math.pi * math.sqrt(rope_length / gravity)
-
-
-def _time_guess(distance: float, rope_length: float, max_speed: float,
-                max_acceleration: float, gravity: float) -> float:
-    """A feasible-looking duration (s): the unshaped move plus half a period."""
-    return (_unshaped_time(distance, max_speed, max_acceleration)
-            + 0.5 * _period(rope_length, gravity))
-
-
-def _unshaped_time(distance: float, max_speed: float, max_acceleration: float) -> float:
-    """Rest-to-rest minimum time (s) of the trolley alone, sway ignored: a lower bound of the
-    duration of every transfer with these limits."""
-    if distance * max_acceleration >= max_speed**2:
-        return distance / max_speed + max_speed / max_acceleration
-    return 2.0 * math.sqrt(distance / max_acceleration)
 
 
 @dataclass(frozen=True)
@@ -160,12 +136,12 @@ class TransferSpec:
     @property
     def period(self) -> float:
         """Pendulum period ``2 pi sqrt(l / g)`` (s)."""
-        return _period(self.rope_length, self.gravity)
+        return pendulum_period(self.rope_length, self.gravity)
 
     @property
     def shortest_time(self) -> float:
         """The unshaped move's time (s): a lower bound of every transfer's duration."""
-        return _unshaped_time(self.distance, self.max_speed, self.max_acceleration)
+        return unshaped_time(self.distance, self.max_speed, self.max_acceleration)
 
     def time_guess(self) -> float:
         """A feasible-looking duration (s): the unshaped move plus half a period."""
@@ -287,14 +263,6 @@ def structure_sequence(structure: Structure) -> str:
     return structure.marked_sequence("*")
 
 
-def _profile(solution: Solution, rows: int = 1) -> PiecewiseConstant:
-    """The first ``rows`` inputs of a solution as merged arcs (durations clipped at 0)."""
-    profile = PiecewiseConstant(np.maximum(solution.interval_durations, 0.0),
-                                solution.inputs[:rows])
-    return merge_arcs(profile, tolerance=1e-9)
-
-
-
 @dataclass(frozen=True)
 class TransferResult(RefinedResult):
     """A time-optimal rest-to-rest transfer for a constant rope, beside the usual recipes.
@@ -386,7 +354,7 @@ class TransferResult(RefinedResult):
     @property
     def profile(self) -> PiecewiseConstant:
         """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
-        return _profile(self.solution)
+        return input_profile(self.solution)
 
     def baseline(self, name: str) -> Baseline:
         """The baseline called ``name``; raises its ValidityError if it is unavailable.
@@ -513,7 +481,7 @@ class TransferResult(RefinedResult):
             "model": self.model,
         }
         if self.model == "nonlinear":
-            out.update(_nonlinear_entries(self.independent_check()))
+            out.update(nonlinear_entries(self.independent_check()))
         variant = self.robust_variant
         if variant is not None:
             error = self.rope_length_error or 0.0
@@ -533,6 +501,80 @@ class TransferResult(RefinedResult):
         """The move as a :class:`TransferSpec`."""
         return TransferSpec(self.distance, self.rope_length, self.max_speed,
                             self.max_acceleration, self.gravity)
+
+
+class TransferFamily(Family[TransferSpec, TransferResult]):
+    """The constant-rope transfer as a :class:`~crane_ocp.problems.pipeline.Family`: built on
+    a short-rope, long-horizon template, checked by the LP global check on the linear
+    pendulum, assembled with its residual sways and baselines.
+
+    Parameters
+    ----------
+    robust : bool
+        The robust variant (zero d(sway)/d(rope length) at the end).
+    model : {"linear", "nonlinear"}
+        The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`).
+    baselines : bool
+        Measure the recipes of :mod:`crane_ocp.baselines` beside the optimum.
+    nonlinear : bool
+        Measure residual sway on the nonlinear pendulum too (CVODES).
+    """
+
+    def __init__(self, robust: bool = False, model: str = "linear", baselines: bool = True,
+                 nonlinear: bool = True) -> None:
+        self.robust = bool(robust)
+        self.model_name = require_choice("model", model, MODELS)
+        if self.robust and self.model_name != "linear":
+            raise InvalidParameterError("model", "must be 'linear' for the robust variant "
+                                        "(its sensitivity model is linear)", model)
+        self.base = None if self.model_name == "linear" else pendulum_model(self.model_name)
+        self.model = self.base or (robust_pendulum() if self.robust else _models.pendulum())
+        self.baselines, self.nonlinear = bool(baselines), bool(nonlinear)
+
+    def measuring(self, *, baselines: bool, nonlinear: bool) -> TransferFamily:
+        """This family, assembling with or without baselines and the nonlinear sway.
+
+        Parameters
+        ----------
+        baselines, nonlinear : bool
+            See :class:`TransferFamily`.
+        """
+        return TransferFamily(self.robust, self.model_name, baselines, nonlinear)
+
+    def formulate(self, spec: TransferSpec, intervals: int) -> Problem:
+        spec.require_resolution(intervals)
+        return _transfer_problem(spec, intervals, self.robust, self.model, None)
+
+    def template(self, intervals: int) -> Problem:
+        # A short rope (large ||A||) and a long horizon fix the exact propagator's scaling,
+        # so that every later move stays inside its accuracy range (not a move to solve: the
+        # resolution rule does not apply).
+        return _transfer_problem(TransferSpec(50.0, 0.5, 3.0, 1.0), intervals, self.robust,
+                                 self.base, 2000.0)
+
+    def grid_method(self) -> Method:
+        return MultipleShooting(Exact() if self.base is None else RK4(4))
+
+    def independent_move(self, spec: TransferSpec) -> LinearMove | None:
+        if self.model_name != "linear" or self.robust:
+            return None
+        return LinearMove.transfer(spec.distance, spec.rope_length, spec.max_speed,
+                                   spec.max_acceleration, spec.gravity)
+
+    def assemble(self, run: Run[TransferSpec]) -> TransferResult:
+        spec = run.spec
+        d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
+                         spec.max_acceleration, spec.gravity)
+        profile = input_profile(run.solution)
+        linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
+        swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
+                 if self.nonlinear or self.model_name == "nonlinear" else math.nan)
+        table = (transfer_baselines(distance=d, rope_length=l, max_speed=v,
+                                    max_acceleration=a, gravity=g, nonlinear=self.nonlinear)
+                 if self.baselines else {})
+        return TransferResult(d, l, v, a, g, self.robust, run.grid, run.refinement, linear,
+                              swing, table, global_check=run.global_check,
+                              model=self.model_name)
 
 
 class TransferSolver:
@@ -569,20 +611,10 @@ class TransferSolver:
                  method: Method | None = None,
                  options: SolverOptions | None = None, model: str = "linear") -> None:
         self.intervals = require_integer("intervals", intervals, minimum=2)
-        self.robust = bool(robust)
-        self.model_name = require_choice("model", model, MODELS)
-        if self.robust and self.model_name != "linear":
-            raise InvalidParameterError("model", "must be 'linear' for the robust variant "
-                                        "(its sensitivity model is linear)", model)
-        # The template fixes the exact propagator's scaling: a short rope (large ||A||) and a
-        # long horizon, so that every later move stays inside its accuracy range.
-        # (Not a move to solve: the resolution rule of transfer_problem does not apply.)
-        base = None if self.model_name == "linear" else pendulum_model(self.model_name)
-        template = _transfer_problem(TransferSpec(50.0, 0.5, 3.0, 1.0), self.intervals,
-                                     self.robust, base, 2000.0)
-        method = method or MultipleShooting(Exact() if base is None else RK4(4))
-        self.transcribed: TranscribedProblem = build(template, method, options=options)
-        self._last: Solution | None = None
+        self.family = TransferFamily(robust, model)
+        self.robust, self.model_name = self.family.robust, self.family.model_name
+        self.grid = GridSolver(self.family, self.intervals, method=method, options=options)
+        self.transcribed: TranscribedProblem = self.grid.transcribed
 
     @property
     def model(self) -> Model:
@@ -601,20 +633,7 @@ class TransferSolver:
             Start IPOPT from the last successful grid solution of this solver.
         """
         spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
-        return self._solve_grid(spec, warm_start)
-
-    def _solve_grid(self, spec: TransferSpec, warm_start: bool) -> Solution:
-        spec.require_resolution(self.intervals)
-        problem = _transfer_problem(spec, self.intervals, self.robust, self.model, None)
-        guess = self._last if warm_start else None
-        parameters = {"rope_length": spec.rope_length, "gravity": spec.gravity}
-        grid = self.transcribed.solve(problem=problem, initial_guess=guess,
-                                      parameters=parameters, close_start=guess is not None)
-        if guess is not None and not grid.success:  # a close start that failed: start again
-            grid = self.transcribed.solve(problem=problem, parameters=parameters)
-        if grid.success:
-            self._last = grid
-        return grid
+        return self.grid.solve(spec, warm_start=warm_start)
 
     def solve(
         self,
@@ -650,7 +669,7 @@ class TransferSolver:
 
     def solve_spec(self, spec: TransferSpec, *, refine_structure: bool = True,
                    warm_start: bool = False, baselines: bool = True,
-                   nonlinear: bool = True) -> TransferResult:
+                   nonlinear: bool = True, global_check: bool = False) -> TransferResult:
         """:meth:`solve` for a validated :class:`TransferSpec`.
 
         Parameters
@@ -665,27 +684,14 @@ class TransferSolver:
             Also build and measure the recipes of :mod:`crane_ocp.baselines`.
         nonlinear : bool
             Measure residual sway on the nonlinear pendulum too (CVODES).
+        global_check : bool
+            See :func:`solve_transfer`.
         """
-        grid = self._solve_grid(spec, warm_start)
-        refinement = refine(grid) if refine_structure and grid.success else None
-        return _assemble(spec, self.robust, grid, refinement, baselines, nonlinear,
-                         self.model_name)
-
-
-def _assemble(spec: TransferSpec, robust: bool, grid: Solution, refinement: Refinement | None,
-              baselines: bool, nonlinear: bool, model: str = "linear") -> TransferResult:
-    """The result of a grid solve and its refinement: residual sways, baselines."""
-    d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
-                     spec.max_acceleration, spec.gravity)
-    best = refinement.solution if refinement is not None and refinement.success else grid
-    profile = _profile(best)
-    linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
-    swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
-             if nonlinear or model == "nonlinear" else math.nan)
-    table = (transfer_baselines(distance=d, rope_length=l, max_speed=v, max_acceleration=a,
-                                gravity=g, nonlinear=nonlinear) if baselines else {})
-    return TransferResult(d, l, v, a, g, robust, grid, refinement, linear, swing, table,
-                          model=model)
+        family = self.family.measuring(baselines=baselines, nonlinear=nonlinear)
+        return pipeline.solve(family, spec, intervals=self.intervals, solver=self.grid,
+                              method=self.transcribed.method, options=self.transcribed.options,
+                              refine_structure=refine_structure, global_check=global_check,
+                              warm_start=warm_start)
 
 
 def solve_transfer(
@@ -748,77 +754,20 @@ def solve_transfer(
                                     "model is linear)", model)
     kwargs = {"refine_structure": refine_structure, "nonlinear": nonlinear}
     result = TransferSolver(intervals=intervals, method=method, options=options,
-                            model=model).solve_spec(spec, baselines=baselines, **kwargs)
-    if global_check and model == "linear":
-        result = _globally_checked(result, spec, intervals, method, options, baselines,
-                                   kwargs)
+                            model=model).solve_spec(spec, baselines=baselines,
+                                                    global_check=global_check, **kwargs)
     if error is None:
         return result
     variant = TransferSolver(intervals=intervals, robust=True, method=method,
-                             options=options).solve_spec(
-        spec, baselines=False, **kwargs)
-    return TransferResult(result.distance, result.rope_length, result.max_speed,
-                          result.max_acceleration, result.gravity, False, result.grid,
-                          result.refinement, result.residual_sway,
-                          result.residual_sway_nonlinear, result.baselines, variant, error)
+                             options=options).solve_spec(spec, baselines=False, **kwargs)
+    # the robust variant beside the checked result (its global check kept)
+    return dataclasses.replace(result, robust_variant=variant, rope_length_error=error)
 
 
 #: Finest grid the global-check retries of :func:`solve_transfer` go to.
-#: CPU time (s) of this process after which no further retry starts (not wall time, so
-#: that a loaded machine gets the same answer).
-RETRY_SECONDS = 60.0
-MAX_RETRY_INTERVALS = 600
-
-
-def _globally_checked(result: TransferResult, spec: TransferSpec, intervals: int,
-                      method: Method | None, options: SolverOptions | None, baselines: bool,
-                      kwargs: dict[str, Any]) -> TransferResult:
-    """``result`` with its global check; solved again on doubled grids while the refined
-    optimum is slower than the independent one."""
-    from crane_ocp.global_check import LinearMove
-    from crane_ocp.global_check import global_check as check
-
-    move = LinearMove.transfer(spec.distance, spec.rope_length, spec.max_speed,
-                               spec.max_acceleration, spec.gravity)
-    cache: dict[str, Any] = {}
-    figures = check(move, result.final_time, cache=cache,
-                    refinement=result.refinement)
-    result = dataclasses.replace(result, global_check=figures)
-    reference = cache["reference"]
-    if (not figures["passed"] or not result.certified) and result.grid.success \
-            and reference.converged and result.refinement is not None:
-        # the refinement missed arcs: refine the same grid solution on the independent
-        # solver's arcs (dips where the speed bound's multiplier asked for them)
-        try:
-            seeded: Refinement | None = refine(result.grid, reference.structure(),
-                                               guess="arcs")
-        except CraneOCPError:
-            seeded = None
-        if seeded is not None and seeded.success:
-            again = _assemble(spec, False, result.grid, seeded, baselines,
-                              kwargs["nonlinear"])
-            again_figures = check(move, again.final_time, cache=cache,
-                              refinement=again.refinement)
-            if again.success and (again.final_time < result.final_time or (
-                    again.certified and not result.certified and again_figures["passed"])):
-                result = dataclasses.replace(again, global_check={
-                    **again_figures, "refined_on": "independent arcs"})
-                figures = again_figures
-    n = intervals
-    start = time.process_time()  # CPU seconds: the same retries on a loaded machine
-    while (not figures["passed"] and result.refinement is not None
-           and 2 * n <= MAX_RETRY_INTERVALS and time.process_time() - start < RETRY_SECONDS):
-        n *= 2
-        again = TransferSolver(intervals=n, method=method, options=options).solve_spec(
-            spec, baselines=baselines, **kwargs)
-        if not again.success:
-            continue
-        again_figures = check(move, again.final_time, cache=cache,
-                              refinement=again.refinement)
-        again = dataclasses.replace(again, global_check={**again_figures, "retried_intervals": n})
-        if again.final_time < result.final_time or not result.success:
-            result, figures = again, again_figures
-    return result
+MAX_RETRY_INTERVALS = TransferFamily.max_retry_intervals
+#: CPU time (s) after which no further retry starts (see the pipeline).
+RETRY_SECONDS = pipeline.RETRY_SECONDS
 
 
 # ------------------------------------------------- deprecated aliases of the hoisting names

@@ -1,0 +1,103 @@
+"""Pendulum helpers shared by the ready-made problems (SI units).
+
+The period of the load, the unshaped move's time (a lower bound of every sway-free transfer), a
+duration guess for the grid, a solution's input as merged constant arcs, and the end of a move
+on a model with a varying rope. One public place, so that no problem module reaches into
+another's private names.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crane_ocp.baselines import merge_arcs
+from crane_ocp.models import Model
+from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.solution import Solution
+
+__all__ = ["pendulum_period", "unshaped_time", "time_guess", "input_profile", "hoisting_end"]
+
+
+def pendulum_period(rope_length: float, gravity: float) -> float:
+    """Period ``2 pi sqrt(l / g)`` (s) of the linear pendulum.
+
+    Parameters
+    ----------
+    rope_length : float
+        l (m).
+    gravity : float
+        g (m/s^2).
+    """
+    return 2.0 * math.pi * math.sqrt(rope_length / gravity)
+
+
+def unshaped_time(distance: float, max_speed: float, max_acceleration: float) -> float:
+    """Rest-to-rest minimum time (s) of the trolley alone, sway ignored: a lower bound of the
+    duration of every transfer with these limits.
+
+    Parameters
+    ----------
+    distance : float
+        D (m).
+    max_speed : float
+        vmax (m/s).
+    max_acceleration : float
+        a_max (m/s^2).
+    """
+    if distance * max_acceleration >= max_speed**2:
+        return distance / max_speed + max_speed / max_acceleration
+    return 2.0 * math.sqrt(distance / max_acceleration)
+
+
+def time_guess(distance: float, rope_length: float, max_speed: float,
+               max_acceleration: float, gravity: float) -> float:
+    """A feasible-looking duration (s): the unshaped move plus half a period.
+
+    Parameters
+    ----------
+    distance, rope_length, max_speed, max_acceleration, gravity : float
+        D (m), l (m), vmax (m/s), a_max (m/s^2), g (m/s^2).
+    """
+    return (unshaped_time(distance, max_speed, max_acceleration)
+            + 0.5 * pendulum_period(rope_length, gravity))
+
+
+def input_profile(solution: Solution, rows: int = 1) -> PiecewiseConstant:
+    """The first ``rows`` inputs of a solution as merged constant arcs (durations clipped at 0).
+
+    Parameters
+    ----------
+    solution : Solution
+        A grid or refined solution with piecewise-constant inputs.
+    rows : int
+        How many inputs, from the first.
+    """
+    profile = PiecewiseConstant(np.maximum(solution.interval_durations, 0.0),
+                                solution.inputs[:rows])
+    return merge_arcs(profile, tolerance=1e-9)
+
+
+def hoisting_end(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
+                 gravity: float) -> tuple[np.ndarray, float]:
+    """Final state of ``profile`` from ``x0`` on a hoisting pendulum model (CVODES) and its
+    residual amplitude ``sqrt(phi^2 + (phi'/w)^2)`` (rad), ``w = sqrt(g / l)`` at the end.
+
+    Parameters
+    ----------
+    model : Model
+        A model with the states ``rope_length``, ``sway_angle`` and ``sway_rate``.
+    profile : PiecewiseConstant
+        Its inputs.
+    x0 : numpy.ndarray
+        Initial state.
+    gravity : float
+        g (m/s^2).
+    """
+    p = model.parameter_values(gravity=gravity)
+    final = simulate(model, profile, x0, p, points_per_arc=2).final_state
+    omega = math.sqrt(gravity / final[model.state_index("rope_length")])
+    sway = float(np.hypot(final[model.state_index("sway_angle")],
+                          final[model.state_index("sway_rate")] / omega))
+    return final, sway

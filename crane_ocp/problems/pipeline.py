@@ -1,0 +1,386 @@
+"""The one pipeline every ready-made problem runs; a problem is a small :class:`Family`.
+
+A ready-made problem is described by its parts, and only those:
+
+- a **spec**, a frozen dataclass validated once (its own module);
+- a **formulation**, :meth:`Family.formulate`: spec and grid size to a
+  :class:`~crane_ocp.problem.Problem`, and the :meth:`Family.template` built once for all specs;
+- its **seeds**: a start for the grid solve (:meth:`Family.start`, e.g. a closed form sampled on
+  the grid) and known structures to refine on (:meth:`Family.seeds`);
+- its **independent check**: :meth:`Family.independent_move`, the linear move of
+  :mod:`crane_ocp.global_check` (LP bisection and switching-time Newton, no IPOPT), when the
+  model is linear;
+- its **result and baselines**: :meth:`Family.assemble`, the family's
+  :class:`~crane_ocp.results.Result` made from a :class:`Run` (what the pipeline did).
+
+Everything else is written once, here, for every family:
+
+1. **build once, solve many** (:class:`GridSolver`): the template's NLP is built once and
+   re-solved for each spec with new bounds and parameters;
+2. **the grid solve** from the family's seed or the last solution (a close start), solved again
+   from the default start when that fails;
+3. **the refinement**: detection, one stage per arc and repair (:func:`crane_ocp.structure.refine`),
+   then the seeded structures, keeping the fastest certified refinement (:func:`refine_seeded`);
+4. **the global check** (:func:`globally_checked`): a refinement on the independent solver's
+   arcs, then retries on doubled grids while the refined optimum is slower than the
+   independent one, up to :attr:`Family.max_retry_intervals` and :data:`RETRY_SECONDS` of CPU;
+5. **the result**: :meth:`Family.assemble` of the best :class:`Run`.
+
+A :class:`GridSolver` keeps one thing between specs, its last grid solution, and uses it only
+when asked (``warm_start=True``); the refinements reuse built NLPs only where a fresh build
+would be identical (:meth:`~crane_ocp.transcription.TranscribedProblem.reusable_for`). So no
+answer depends on what the process solved before.
+
+Writing a new ready-made problem is one :class:`Family` subclass beside its spec and result
+(see ``CONTRIBUTING.md``).
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+from crane_ocp.errors import CraneOCPError
+from crane_ocp.global_check import LinearMove, global_check
+from crane_ocp.problem import Problem
+from crane_ocp.results import Result
+from crane_ocp.solution import Solution
+from crane_ocp.structure import Refinement, Structure, refine
+from crane_ocp.transcription import (
+    Exact,
+    Guess,
+    Method,
+    MultipleShooting,
+    SolverOptions,
+    TranscribedProblem,
+    build,
+)
+
+__all__ = ["Family", "Run", "GridSolver", "refine_seeded", "globally_checked", "solve",
+           "RETRY_SECONDS"]
+
+SpecT = TypeVar("SpecT")
+ResultT = TypeVar("ResultT", bound=Result)
+
+#: CPU time (s) of this process after which no further global-check retry starts (CPU, not
+#: wall time, so that a loaded machine gets the same answer).
+RETRY_SECONDS = 60.0
+
+
+@dataclass(frozen=True)
+class Run(Generic[SpecT]):
+    """What the pipeline did for one spec: the grid solve, its refinement, the global check.
+
+    Attributes
+    ----------
+    spec : object
+        The validated spec.
+    grid : Solution
+        The grid solution.
+    refinement : Refinement or None
+        The refinement kept (``None``: not refined, or the grid solve failed).
+    global_check : dict or None
+        The global check's figures (:func:`crane_ocp.global_check.global_check`), when it ran,
+        with ``retried_intervals`` or ``refined_on`` when a retry gave the answer.
+    intervals : int
+        Control intervals of the grid.
+    """
+
+    spec: SpecT
+    grid: Solution
+    refinement: Refinement | None
+    global_check: Mapping[str, Any] | None = None
+    intervals: int = 0
+
+    @property
+    def solution(self) -> Solution:
+        """The refined solution when IPOPT solved it, else the grid solution."""
+        if self.refinement is not None and self.refinement.success:
+            return self.refinement.solution
+        return self.grid
+
+    @property
+    def final_time(self) -> float:
+        """Duration (s) of :attr:`solution`."""
+        return self.solution.final_time
+
+
+class Family(abc.ABC, Generic[SpecT, ResultT]):
+    """A ready-made problem's parts; :func:`solve` runs the rest (see the module docstring).
+
+    A subclass implements :meth:`formulate`, :meth:`template` and :meth:`assemble`, and
+    optionally the seeds, the independent move, the grid method and the model parameters.
+    """
+
+    #: Finest grid the global-check retries go to.
+    max_retry_intervals: int = 600
+
+    @abc.abstractmethod
+    def formulate(self, spec: SpecT, intervals: int) -> Problem:
+        """The problem of ``spec`` on ``intervals`` control intervals.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec of the family.
+        intervals : int
+            Control intervals of the grid.
+        """
+
+    @abc.abstractmethod
+    def template(self, intervals: int) -> Problem:
+        """The problem the grid NLP is built on, once for every spec: of the structure of
+        :meth:`formulate`'s problems, with the values that fix the build's choices (e.g. a
+        short rope and a long horizon for the squarings of exact propagation).
+
+        Parameters
+        ----------
+        intervals : int
+            Control intervals of the grid.
+        """
+
+    @abc.abstractmethod
+    def assemble(self, run: Run[SpecT]) -> ResultT:
+        """The family's result of ``run``: its re-simulation, baselines and JSON.
+
+        Parameters
+        ----------
+        run : Run
+            What the pipeline did.
+        """
+
+    def grid_method(self) -> Method:
+        """The transcription of the grid solve (default: multiple shooting with exact
+        propagation)."""
+        return MultipleShooting(Exact())
+
+    def parameters(self, spec: SpecT) -> dict[str, float]:
+        """Model parameters of ``spec`` (default: its rope length and gravity).
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        """
+        return {"rope_length": spec.rope_length, "gravity": spec.gravity}  # type: ignore
+
+    def start(self, spec: SpecT, problem: Problem) -> Guess | None:
+        """A seed start of the grid solve (a close start), or ``None`` for the default start.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        problem : Problem
+            Its grid problem.
+        """
+        return None
+
+    def seeds(self, spec: SpecT) -> Sequence[Structure]:
+        """Known structures to refine on when the grid's own does not certify.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        """
+        return ()
+
+    def independent_move(self, spec: SpecT) -> LinearMove | None:
+        """The linear move of the independent global check, or ``None`` without one.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        """
+        return None
+
+
+class GridSolver(Generic[SpecT]):
+    """A family's grid NLP built once on its template and solved for many specs.
+
+    Parameters
+    ----------
+    family : Family
+        The ready-made problem.
+    intervals : int
+        Control intervals N.
+    method : Method, optional
+        Default: :meth:`Family.grid_method`.
+    options : SolverOptions, optional
+        Solver options of the grid solve.
+    """
+
+    def __init__(self, family: Family[SpecT, Any], intervals: int, *,
+                 method: Method | None = None, options: SolverOptions | None = None) -> None:
+        self.family, self.intervals = family, intervals
+        self.transcribed: TranscribedProblem = build(
+            family.template(intervals), method or family.grid_method(), options=options)
+        self.last: Solution | None = None
+
+    def solve(self, spec: SpecT, *, warm_start: bool = False) -> Solution:
+        """The grid solution of ``spec``: from the last solution (``warm_start``) or the
+        family's seed as a close start, else IPOPT's default start; a close start that fails
+        is solved again from the default start.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec of the family.
+        warm_start : bool
+            Start from the last successful grid solution of this solver.
+        """
+        problem = self.family.formulate(spec, self.intervals)
+        parameters = self.family.parameters(spec)
+        guess: Solution | Guess | None = self.last if warm_start else None
+        if guess is None:
+            guess = self.family.start(spec, problem)
+        grid = self.transcribed.solve(problem=problem, initial_guess=guess,
+                                      parameters=parameters, close_start=guess is not None)
+        if guess is not None and not grid.success:
+            grid = self.transcribed.solve(problem=problem, parameters=parameters)
+        if grid.success:
+            self.last = grid
+        return grid
+
+
+def refine_seeded(grid: Solution, seeds: Sequence[Structure]) -> Refinement:
+    """The refinement of ``grid`` on its own structure; when it does not certify, the fastest
+    certified refinement on one of ``seeds`` (each started from its arcs, without boundary
+    arcs), else the first.
+
+    Parameters
+    ----------
+    grid : Solution
+        A successful grid solution.
+    seeds : sequence of Structure
+        Known structures (arc times in s).
+    """
+    best = refine(grid)
+    if best.certified:
+        return best
+    for seed in seeds:
+        try:
+            candidate = refine(grid, seed, boundary_arcs=False, guess="arcs")
+        except CraneOCPError:
+            continue
+        if candidate.certified and (not best.certified
+                                    or candidate.final_time < best.final_time):
+            best = candidate
+    return best
+
+
+def _better(again: Result, again_time: float, result: Result, result_time: float) -> bool:
+    return again.success and (again_time < result_time or not result.success)
+
+
+def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: LinearMove, *,
+                     method: Method | None = None, options: SolverOptions | None = None
+                     ) -> tuple[Run[SpecT], ResultT]:
+    """``run`` with its global check, improved where the check shows it is slower.
+
+    While the refined optimum is slower than the independent one (or not certified), the
+    structure was incomplete: the grid solution is refined on the independent solver's arcs
+    (dips where the speed bound's multiplier asks for them), then the move is solved and
+    refined again on doubled grids, up to :attr:`Family.max_retry_intervals` and
+    :data:`RETRY_SECONDS` of CPU time; the fastest successful run is kept.
+
+    Parameters
+    ----------
+    family : Family
+        The ready-made problem.
+    run : Run
+        The pipeline's first run.
+    move : LinearMove
+        The independent check's move (:meth:`Family.independent_move`).
+    method, options
+        The grid solves' transcription and options (see :class:`GridSolver`).
+
+    Returns
+    -------
+    tuple of (Run, Result)
+        The kept run and its assembled result.
+    """
+    cache: dict[str, Any] = {}
+
+    def checked(candidate: Run[SpecT], **extra: Any) -> tuple[Run[SpecT], ResultT]:
+        figures = global_check(move, candidate.final_time, cache=cache,
+                               refinement=candidate.refinement)
+        candidate = dataclasses.replace(candidate, global_check={**figures, **extra})
+        return candidate, family.assemble(candidate)
+
+    run, result = checked(run)
+    reference = cache["reference"]
+    passed = bool(run.global_check["passed"])  # type: ignore[index]
+    if (not passed or not result.certified) and run.grid.success and reference.converged \
+            and run.refinement is not None:
+        try:
+            seeded: Refinement | None = refine(run.grid, reference.structure(), guess="arcs")
+        except CraneOCPError:
+            seeded = None
+        if seeded is not None and seeded.success:
+            again, again_result = checked(dataclasses.replace(run, refinement=seeded),
+                                          refined_on="independent arcs")
+            again_passed = bool(again.global_check["passed"])  # type: ignore[index]
+            if again_result.success and (again.final_time < run.final_time or (
+                    again_result.certified and not result.certified and again_passed)):
+                run, result, passed = again, again_result, again_passed
+    n = run.intervals
+    start = time.process_time()
+    while (not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals
+           and time.process_time() - start < RETRY_SECONDS):
+        n *= 2
+        grid = GridSolver(family, n, method=method, options=options).solve(run.spec)
+        refinement = refine_seeded(grid, family.seeds(run.spec)) if grid.success else None
+        again, again_result = checked(Run(run.spec, grid, refinement, None, n),
+                                      retried_intervals=n)
+        if _better(again_result, again.final_time, result, run.final_time):
+            run, result = again, again_result
+            passed = bool(run.global_check["passed"])  # type: ignore[index]
+    return run, result
+
+
+def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
+          solver: GridSolver[SpecT] | None = None, method: Method | None = None,
+          options: SolverOptions | None = None, refine_structure: bool = True,
+          global_check: bool = False, warm_start: bool = False) -> ResultT:
+    """Run the pipeline on ``spec``: grid solve, refinement with seeds, global check, result.
+
+    Parameters
+    ----------
+    family : Family
+        The ready-made problem.
+    spec : object
+        A validated spec of the family.
+    intervals : int
+        Control intervals N of the grid.
+    solver : GridSolver, optional
+        A built grid solver of the family on ``intervals`` (built here when not given).
+    method, options
+        The grid solve's transcription and solver options (see :class:`GridSolver`).
+    refine_structure : bool
+        Refine the grid solution's switching structure.
+    global_check : bool
+        Run the independent global check where the family has one, with its retries.
+    warm_start : bool
+        Start the grid solve from ``solver``'s last solution.
+
+    Returns
+    -------
+    Result
+        :meth:`Family.assemble` of the kept run.
+    """
+    solver = solver or GridSolver(family, intervals, method=method, options=options)
+    grid = solver.solve(spec, warm_start=warm_start)
+    refinement = (refine_seeded(grid, family.seeds(spec))
+                  if refine_structure and grid.success else None)
+    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals)
+    move = family.independent_move(spec) if global_check else None
+    if move is None:
+        return family.assemble(run)
+    return globally_checked(family, run, move, method=method, options=options)[1]
