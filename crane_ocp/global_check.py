@@ -695,7 +695,7 @@ class IndependentOptimum:
 
 def independent_optimum(move: LinearMove, intervals: int | None = None,
                         max_insertions: int = 200,
-                        time_budget: float = 60.0) -> IndependentOptimum:
+                        time_budget: float | None = None) -> IndependentOptimum:
     """LP bisection on a uniform exact grid, then Newton polishing of its arcs.
 
     Parameters
@@ -707,9 +707,10 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
     max_insertions : int
         Most dips inserted into cruise arcs where the speed bound's multiplier is negative
         (see :func:`_cruise_multiplier`), one per polishing.
-    time_budget : float
-        CPU seconds of this process after which no further dip is tried (CPU, not wall
-        time: a loaded machine gets the same answer).
+    time_budget : float, optional
+        CPU seconds of this process after which no further dip is tried. Default: no time
+        bound, only ``max_insertions``, so that the answer never depends on the machine's
+        speed or load.
 
     Returns
     -------
@@ -734,7 +735,8 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
             break
         intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
     for _ in range(max_insertions):
-        if not converged or time.process_time() - cpu > time_budget:
+        if not converged or (time_budget is not None
+                             and time.process_time() - cpu > time_budget):
             break
         # where the bound's multiplier is negative (or smallest), leaving the speed limit
         # saves time: insert a dip (brake, accelerate back) there and polish again; keep the

@@ -23,7 +23,8 @@ Everything else is written once, here, for every family:
    then the seeded structures, keeping the fastest certified refinement (:func:`refine_seeded`);
 4. **the global check** (:func:`globally_checked`): a refinement on the independent solver's
    arcs, then retries on doubled grids while the refined optimum is slower than the
-   independent one, up to :attr:`Family.max_retry_intervals` and :data:`RETRY_SECONDS` of CPU;
+   independent one, up to :attr:`Family.max_retry_intervals` (a bound in grid size, not in
+   time, so that the answer never depends on the machine);
 5. **the result**: :meth:`Family.assemble` of the best :class:`Run`.
 
 A :class:`GridSolver` keeps one thing between specs, its last grid solution, and uses it only
@@ -39,7 +40,6 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
@@ -66,8 +66,9 @@ __all__ = ["Family", "Run", "GridSolver", "refine_seeded", "globally_checked", "
 SpecT = TypeVar("SpecT")
 ResultT = TypeVar("ResultT", bound=Result)
 
-#: CPU time (s) of this process after which no further global-check retry starts (CPU, not
-#: wall time, so that a loaded machine gets the same answer).
+#: Formerly the CPU time (s) after which no further global-check retry started. Retries are now
+#: bounded by :attr:`Family.max_retry_intervals` alone, so that no answer depends on the
+#: machine's speed or load; kept for scripts that read it.
 RETRY_SECONDS = 60.0
 
 
@@ -287,8 +288,8 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     While the refined optimum is slower than the independent one (or not certified), the
     structure was incomplete: the grid solution is refined on the independent solver's arcs
     (dips where the speed bound's multiplier asks for them), then the move is solved and
-    refined again on doubled grids, up to :attr:`Family.max_retry_intervals` and
-    :data:`RETRY_SECONDS` of CPU time; the fastest successful run is kept.
+    refined again on doubled grids, up to :attr:`Family.max_retry_intervals`; the fastest
+    successful run is kept.
 
     Parameters
     ----------
@@ -331,9 +332,7 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
                     again_result.certified and not result.certified and again_passed)):
                 run, result, passed = again, again_result, again_passed
     n = run.intervals
-    start = time.process_time()
-    while (not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals
-           and time.process_time() - start < RETRY_SECONDS):
+    while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
         grid = GridSolver(family, n, method=method, options=options).solve(run.spec)
         refinement = refine_seeded(grid, family.seeds(run.spec)) if grid.success else None
