@@ -46,10 +46,14 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problems import pipeline
+from crane_ocp.problems.moves import input_profile, unshaped_time
+from crane_ocp.problems.pipeline import Family, GridSolver, Run
+from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement, detect_structure, refine
-from crane_ocp.transcription import Exact, MultipleShooting, SolverOptions, build
+from crane_ocp.structure import Refinement, Structure, detect_structure
+from crane_ocp.transcription import SolverOptions
 
 __all__ = [
     "DoublePendulumSpec",
@@ -57,6 +61,7 @@ __all__ = [
     "DoublePendulumBaseline",
     "DoublePendulumResult",
     "DoublePendulumSolver",
+    "DoublePendulumFamily",
     "double_pendulum_problem",
     "double_pendulum_baselines",
     "solve_double_pendulum",
@@ -79,13 +84,6 @@ def _linear() -> Model:
 @functools.cache
 def _nonlinear() -> Model:
     return double_pendulum(linear=False)
-
-
-def _unshaped_time(distance: float, max_speed: float, max_acceleration: float) -> float:
-    """Rest-to-rest minimum time (s) of the trolley alone (sway ignored)."""
-    if distance * max_acceleration >= max_speed**2:
-        return distance / max_speed + max_speed / max_acceleration
-    return 2.0 * math.sqrt(distance / max_acceleration)
 
 
 @dataclass(frozen=True)
@@ -147,7 +145,7 @@ class DoublePendulumSpec:
     @property
     def unshaped_time(self) -> float:
         """Minimum time of the trolley alone (s), a lower bound of every transfer."""
-        return _unshaped_time(self.distance, self.max_speed, self.max_acceleration)
+        return unshaped_time(self.distance, self.max_speed, self.max_acceleration)
 
     @property
     def parameters(self) -> dict[str, float]:
@@ -415,20 +413,8 @@ def double_pendulum_baselines(spec: DoublePendulumSpec
 
 
 # ------------------------------------------------------------------------------- result
-def _certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
-    if refinement is None:
-        return None
-    cert = refinement.certificate
-    return {"terminal_error": cert.terminal_error,
-            "switching_residual": cert.switching_residual,
-            "sign_violation": cert.sign_violation,
-            "hamiltonian_spread": cert.hamiltonian_spread,
-            "singular_residual": cert.singular_residual,
-            "passed": cert.passed()}
-
-
 @dataclass(frozen=True)
-class DoublePendulumResult:
+class DoublePendulumResult(RefinedResult):
     """The time-optimal double-pendulum transfer, verified, beside its baselines.
 
     Attributes
@@ -457,33 +443,6 @@ class DoublePendulumResult:
         default_factory=dict, repr=False)
 
     @property
-    def refined(self) -> bool:
-        """True when the refinement ran and IPOPT solved it."""
-        return self.refinement is not None and self.refinement.success
-
-    @property
-    def solution(self) -> Solution:
-        """The refined solution when available, else the grid solution."""
-        return self.refinement.solution if self.refined else self.grid  # type: ignore[union-attr]
-
-    @property
-    def success(self) -> bool:
-        """Grid solve and (if run) refinement both optimal."""
-        return self.grid.success and (self.refinement is None or self.refinement.success)
-
-    @property
-    def status(self) -> str:
-        """IPOPT status of the refinement if it ran, else of the grid solve."""
-        if self.refinement is not None:
-            return self.refinement.solution.status.status
-        return self.grid.status.status
-
-    @property
-    def certified(self) -> bool | None:
-        """Refinement certificate passed (``None`` without refinement)."""
-        return None if self.refinement is None else self.refinement.certified
-
-    @property
     def final_time(self) -> float:
         """Duration of the optimal move (s)."""
         return self.solution.final_time
@@ -491,9 +450,7 @@ class DoublePendulumResult:
     @property
     def profile(self) -> PiecewiseConstant:
         """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
-        best = self.solution
-        return merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
-                                            best.inputs[:1]), tolerance=1e-9)
+        return input_profile(self.solution)
 
     @property
     def switch_times(self) -> tuple[float, ...]:
@@ -511,8 +468,8 @@ class DoublePendulumResult:
         arcs = self.refinement.structure.nonempty().arcs  # type: ignore[union-attr]
         return " ".join(a.label + ("*" if a.held_states else "") for a in arcs)
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (``crane-ocp transfer --model double-pendulum --json``)."""
+    def _payload(self) -> dict[str, Any]:
+        """The ``crane-ocp transfer --model double-pendulum --json`` entries."""
         spec = self.spec
         w1, w2 = spec.frequencies
         optimum = self.final_time if self.success else None
@@ -523,7 +480,6 @@ class DoublePendulumResult:
             else:
                 table[name] = {"available": False, "reason": str(item), "time_s": None,
                                "residual_sway_deg": None, "penalty_percent": None}
-        grid = self.grid
         return {
             "problem": "double-pendulum-transfer",
             "distance_m": spec.distance,
@@ -535,9 +491,6 @@ class DoublePendulumResult:
             "gravity_m_s2": spec.gravity,
             "natural_frequencies_rad_s": [w1, w2],
             "periods_s": [2.0 * math.pi / w1, 2.0 * math.pi / w2],
-            "success": self.success,
-            "status": self.status,
-            "certified": self.certified,
             "final_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "sequence": self.sequence,
@@ -548,19 +501,58 @@ class DoublePendulumResult:
             "residual_sway_nonlinear_deg": math.degrees(self.nonlinear.largest),
             "residual_sway_hook_nonlinear_deg": math.degrees(self.nonlinear.hook),
             "residual_sway_payload_nonlinear_deg": math.degrees(self.nonlinear.payload),
-            "grid": {"final_time_s": grid.final_time, "intervals": grid.inputs.shape[1],
-                     "iterations": grid.iterations, "solve_time_s": grid.solve_time,
-                     "build_time_s": grid.build_time, "status": grid.status.status},
+            "grid": solve_dict(self.grid),
             "refined": None if self.refinement is None else {
                 "final_time_s": self.refinement.final_time,
                 "iterations": self.refinement.solution.iterations,
                 "solve_time_s": self.refinement.solution.solve_time,
                 "build_time_s": self.refinement.solution.build_time,
                 "status": self.refinement.solution.status.status,
-                "certificate": _certificate_dict(self.refinement),
+                "certificate": certificate_dict(self.refinement),
             },
             "baselines": table,
         }
+
+
+class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
+    """The double-pendulum transfer as a :class:`~crane_ocp.problems.pipeline.Family`: built
+    for one spec (exact propagation of the linearised model), refined with the cruise nodes
+    detected within :data:`STATE_TOLERANCE`, verified mode by mode and on the nonlinear model.
+
+    Parameters
+    ----------
+    spec : DoublePendulumSpec
+        The move the NLP is built for.
+    baselines : bool
+        Also build and measure the recipes.
+    """
+
+    def __init__(self, spec: DoublePendulumSpec, baselines: bool = True) -> None:
+        self.spec, self.baselines = spec, bool(baselines)
+
+    def formulate(self, spec: DoublePendulumSpec, intervals: int) -> Problem:
+        return double_pendulum_problem(spec)
+
+    def template(self, intervals: int) -> Problem:
+        return double_pendulum_problem(self.spec)
+
+    def parameters(self, spec: DoublePendulumSpec) -> dict[str, float]:
+        return spec.parameters
+
+    def detected(self, grid: Solution) -> Structure:
+        # IPOPT leaves the cruise nodes ~1e-7 inside the speed limit at its tolerance; the
+        # state tolerance of the detection is widened so that they count as held.
+        return detect_structure(grid, state_tolerance=STATE_TOLERANCE)
+
+    def assemble(self, run: Run[DoublePendulumSpec]) -> DoublePendulumResult:
+        spec = run.spec
+        profile = input_profile(run.solution)
+        final = propagate_double_pendulum(profile, spec)
+        terminal = max(abs(final[0] - spec.distance), abs(final[1]))
+        table = double_pendulum_baselines(spec) if self.baselines else {}
+        return DoublePendulumResult(spec, run.grid, run.refinement,
+                                    double_pendulum_sway(final, spec),
+                                    _nonlinear_sway(profile, spec), float(terminal), table)
 
 
 class DoublePendulumSolver:
@@ -580,8 +572,9 @@ class DoublePendulumSolver:
         if not isinstance(spec, DoublePendulumSpec):
             raise InvalidParameterError("spec", "must be a DoublePendulumSpec", type(spec))
         self.spec = spec
-        self.transcribed = build(double_pendulum_problem(spec), MultipleShooting(Exact()),
-                                 options=options)
+        self.family = DoublePendulumFamily(spec)
+        self.grid = GridSolver(self.family, spec.intervals, options=options)
+        self.transcribed = self.grid.transcribed
 
     def solve(self, spec: DoublePendulumSpec | None = None, *, refine_structure: bool = True,
               baselines: bool = True) -> DoublePendulumResult:
@@ -604,22 +597,9 @@ class DoublePendulumSolver:
         if spec.intervals != self.spec.intervals:
             raise InvalidParameterError("spec.intervals", "must equal the built solver's "
                                         f"{self.spec.intervals}", spec.intervals)
-        problem = double_pendulum_problem(spec, self.transcribed.model)
-        grid = self.transcribed.solve(problem=problem, parameters=spec.parameters)
-        refinement = None
-        if refine_structure and grid.success:
-            # IPOPT leaves the cruise nodes ~1e-7 inside the speed limit at its tolerance; the
-            # state tolerance of the detection is widened to 1e-5 so that they count as held.
-            structure = detect_structure(grid, state_tolerance=STATE_TOLERANCE)
-            refinement = refine(grid, structure)
-        best = refinement.solution if refinement is not None and refinement.success else grid
-        profile = merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
-                                               best.inputs[:1]), tolerance=1e-9)
-        final = propagate_double_pendulum(profile, spec)
-        terminal = max(abs(final[0] - spec.distance), abs(final[1]))
-        table = double_pendulum_baselines(spec) if baselines else {}
-        return DoublePendulumResult(spec, grid, refinement, double_pendulum_sway(final, spec),
-                                    _nonlinear_sway(profile, spec), float(terminal), table)
+        return pipeline.solve(DoublePendulumFamily(self.spec, baselines), spec,
+                              intervals=spec.intervals, solver=self.grid,
+                              refine_structure=refine_structure)
 
 
 def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = True,

@@ -191,6 +191,17 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
         """
         return ()
 
+    def detected(self, grid: Solution) -> Structure | None:
+        """The structure of ``grid`` to refine on (``None``: the default detection of
+        :func:`crane_ocp.structure.detect_structure`).
+
+        Parameters
+        ----------
+        grid : Solution
+            A successful grid solution.
+        """
+        return None
+
     def independent_move(self, spec: SpecT) -> LinearMove | None:
         """The linear move of the independent global check, or ``None`` without one.
 
@@ -250,7 +261,8 @@ class GridSolver(Generic[SpecT]):
         return grid
 
 
-def refine_seeded(grid: Solution, seeds: Sequence[Structure]) -> Refinement:
+def refine_seeded(grid: Solution, seeds: Sequence[Structure],
+                  structure: Structure | None = None) -> Refinement:
     """The refinement of ``grid`` on its own structure; when it does not certify, the fastest
     certified refinement on one of ``seeds`` (each started from its arcs, without boundary
     arcs), else the first.
@@ -261,8 +273,10 @@ def refine_seeded(grid: Solution, seeds: Sequence[Structure]) -> Refinement:
         A successful grid solution.
     seeds : sequence of Structure
         Known structures (arc times in s).
+    structure : Structure, optional
+        The grid's structure (default: detected).
     """
-    best = refine(grid)
+    best = refine(grid, structure)
     if best.certified:
         return best
     for seed in seeds:
@@ -335,7 +349,8 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
         grid = GridSolver(family, n, method=method, options=options).solve(run.spec)
-        refinement = refine_seeded(grid, family.seeds(run.spec)) if grid.success else None
+        refinement = (refine_seeded(grid, family.seeds(run.spec), family.detected(grid))
+                      if grid.success else None)
         again, again_result = checked(Run(run.spec, grid, refinement, None, n),
                                       retried_intervals=n)
         if _better(again_result, again.final_time, result, run.final_time):
@@ -376,7 +391,7 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
     """
     solver = solver or GridSolver(family, intervals, method=method, options=options)
     grid = solver.solve(spec, warm_start=warm_start)
-    refinement = (refine_seeded(grid, family.seeds(spec))
+    refinement = (refine_seeded(grid, family.seeds(spec), family.detected(grid))
                   if refine_structure and grid.success else None)
     run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals)
     move = family.independent_move(spec) if global_check else None
