@@ -32,7 +32,6 @@ shaper's amplitudes are positive and sum to 1).
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 from collections.abc import Mapping
@@ -44,7 +43,6 @@ import numpy as np
 from crane_ocp.baselines import convolve, input_shaper, merge_arcs
 from crane_ocp.errors import (
     InvalidParameterError,
-    SolverFailedError,
     require_choice,
     require_integer,
     require_positive,
@@ -52,6 +50,9 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problems import pipeline
+from crane_ocp.problems.moves import input_profile
+from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import RefinedResult, Status, certificate_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
@@ -63,9 +64,8 @@ from crane_ocp.structure import (
     Refinement,
     Structure,
     detect_structure,
-    refine,
 )
-from crane_ocp.transcription import Exact, MultipleShooting, SolverOptions, build
+from crane_ocp.transcription import SolverOptions
 
 __all__ = [
     "KINDS",
@@ -544,9 +544,7 @@ class JerkLimitedResult(RefinedResult):
     @property
     def jerk(self) -> PiecewiseConstant:
         """The optimal jerk (m/s^3) as merged constant arcs."""
-        best = self.solution
-        return merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
-                                            best.inputs[:1]), tolerance=1e-9)
+        return input_profile(self.solution)
 
     @property
     def structure(self) -> Structure | None:
@@ -735,6 +733,63 @@ def structure_from_jerk_free(jerk_free: Structure, max_jerk: float) -> Structure
     return Structure(tuple(out), ("jerk",))
 
 
+class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
+    """The jerk-limited move as a :class:`~crane_ocp.problems.pipeline.Family`: exact
+    propagation of the jerk pendulum, the cruise arcs held, the jerk-free optimum's arcs as a
+    seed (always tried: its jerk arcs may be shorter than a grid interval), the closed-form
+    propagation as the independent check.
+
+    Parameters
+    ----------
+    kind : {"transfer", "accel"}
+    baselines : bool
+        Measure the S-curve baselines (transfers).
+    jerk_free_time : float, optional
+        The jerk-free optimum (s), reported beside the gap.
+    jerk_free_structure : Structure, optional
+        Its refined arcs (:func:`structure_from_jerk_free` makes the seed).
+    """
+
+    always_seed = True
+    seed_refinement: Mapping[str, Any] = {}
+
+    def __init__(self, kind: str = "transfer", baselines: bool = True,
+                 jerk_free_time: float | None = None,
+                 jerk_free_structure: Structure | None = None) -> None:
+        self.kind = require_choice("kind", kind, KINDS)
+        self.baselines, self.jerk_free_time = bool(baselines), jerk_free_time
+        self.jerk_free_structure = jerk_free_structure
+
+    def formulate(self, spec: JerkSpec, intervals: int) -> Problem:
+        spec.require_resolution(intervals)
+        return jerk_limited_problem(spec, intervals, _model())
+
+    def template(self, intervals: int) -> Problem:
+        return jerk_limited_problem(JerkSpec(self.kind, 50.0, 20.0, 3.0, 1.0, 1.0), intervals)
+
+    def detected(self, grid: Solution) -> Structure:
+        return _with_cruise_holds(detect_structure(grid, state_tolerance=STATE_TOLERANCE))
+
+    def seeds(self, spec: JerkSpec) -> list[Structure]:
+        if self.jerk_free_structure is None:
+            return []
+        return [structure_from_jerk_free(self.jerk_free_structure, spec.max_jerk)]
+
+    def assemble(self, run: Run[JerkSpec]) -> JerkLimitedResult:
+        spec = run.spec
+        jerk = input_profile(run.solution)
+        final = propagate_jerk_pendulum(jerk, spec.rope_length, spec.gravity)
+        error = np.abs(final - np.array([spec.distance, 0.0, 0.0, 0.0, 0.0]))
+        if spec.kind == "accel":
+            error[0] = 0.0
+            error[1] = abs(final[1] - spec.max_speed)
+        table = jerk_baselines(spec) if self.baselines and spec.kind == "transfer" else {}
+        return JerkLimitedResult(spec, run.grid, run.refinement, final, float(np.max(error)),
+                                 _residual(final, spec.rope_length, spec.gravity),
+                                 nonlinear_residual_sway(jerk, spec.rope_length, spec.gravity),
+                                 self.jerk_free_time, table)
+
+
 class JerkLimitedSolver:
     """The jerk-limited problem built once, solved for many moves.
 
@@ -751,9 +806,8 @@ class JerkLimitedSolver:
                  options: SolverOptions | None = None) -> None:
         self.kind = require_choice("kind", kind, KINDS)
         self.intervals = require_integer("intervals", intervals, minimum=2)
-        template = JerkSpec(kind, 50.0, 20.0, 3.0, 1.0, 1.0)
-        self.transcribed = build(jerk_limited_problem(template, self.intervals),
-                                 MultipleShooting(Exact()), options=options)
+        self.grid = GridSolver(JerkFamily(kind), self.intervals, options=options)
+        self.transcribed = self.grid.transcribed
 
     def solve(self, spec: JerkSpec, *, refine_structure: bool = True, baselines: bool = True,
               jerk_free_time: float | None = None,
@@ -782,33 +836,9 @@ class JerkLimitedSolver:
             raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
                                         spec.kind)
         spec.require_resolution(self.intervals)
-        problem = jerk_limited_problem(spec, self.intervals, self.transcribed.model)
-        grid = self.transcribed.solve(problem=problem, parameters={
-            "rope_length": spec.rope_length, "gravity": spec.gravity})
-        refinement = None
-        if refine_structure and grid.success:
-            detected = detect_structure(grid, state_tolerance=STATE_TOLERANCE)
-            candidates = [refine(grid, _with_cruise_holds(detected))]
-            if jerk_free_structure is not None:
-                guess = structure_from_jerk_free(jerk_free_structure, spec.max_jerk)
-                with contextlib.suppress(SolverFailedError):  # no arc: keep the first
-                    candidates.append(refine(grid, guess))
-            refinement = min(candidates, key=lambda r: (not r.certified, not r.success,
-                                                        r.final_time))
-        best = refinement.solution if refinement is not None and refinement.success else grid
-        jerk = merge_arcs(PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
-                                            best.inputs[:1]), tolerance=1e-9)
-        final = propagate_jerk_pendulum(jerk, spec.rope_length, spec.gravity)
-        target = np.array([spec.distance, 0.0, 0.0, 0.0, 0.0])
-        error = np.abs(final - target)
-        if spec.kind == "accel":
-            error[0] = 0.0
-            error[1] = abs(final[1] - spec.max_speed)
-        table = jerk_baselines(spec) if baselines and spec.kind == "transfer" else {}
-        return JerkLimitedResult(spec, grid, refinement, final, float(np.max(error)),
-                                 _residual(final, spec.rope_length, spec.gravity),
-                                 nonlinear_residual_sway(jerk, spec.rope_length, spec.gravity),
-                                 jerk_free_time, table)
+        family = JerkFamily(self.kind, baselines, jerk_free_time, jerk_free_structure)
+        return pipeline.solve(family, spec, intervals=self.intervals, solver=self.grid,
+                              refine_structure=refine_structure)
 
 
 def jerk_free_reference(spec: JerkSpec, intervals: int = 150

@@ -119,6 +119,12 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
 
     #: Finest grid the global-check retries go to.
     max_retry_intervals: int = 600
+    #: Refine on the seeds even when the grid's own structure certifies (the fastest
+    #: certified refinement is kept), for seeds with arcs the grid cannot show.
+    always_seed: bool = False
+    #: How a seed is refined (:func:`crane_ocp.structure.refine` keywords): from the seed's
+    #: own arcs and without boundary arcs by default.
+    seed_refinement: Mapping[str, Any] = {"boundary_arcs": False, "guess": "arcs"}
 
     @abc.abstractmethod
     def formulate(self, spec: SpecT, intervals: int) -> Problem:
@@ -262,10 +268,11 @@ class GridSolver(Generic[SpecT]):
 
 
 def refine_seeded(grid: Solution, seeds: Sequence[Structure],
-                  structure: Structure | None = None) -> Refinement:
-    """The refinement of ``grid`` on its own structure; when it does not certify, the fastest
-    certified refinement on one of ``seeds`` (each started from its arcs, without boundary
-    arcs), else the first.
+                  structure: Structure | None = None, *, always: bool = False,
+                  how: Mapping[str, Any] | None = None) -> Refinement:
+    """The refinement of ``grid`` on its own structure; when it does not certify (or
+    ``always``), the fastest certified refinement on it or one of ``seeds`` (each started from
+    its arcs, without boundary arcs), else the first.
 
     Parameters
     ----------
@@ -275,13 +282,19 @@ def refine_seeded(grid: Solution, seeds: Sequence[Structure],
         Known structures (arc times in s).
     structure : Structure, optional
         The grid's structure (default: detected).
+    always : bool
+        Refine on the seeds even when the first refinement certifies.
+    how : mapping, optional
+        Keywords of :func:`~crane_ocp.structure.refine` for the seeds (default
+        :attr:`Family.seed_refinement`'s).
     """
+    how = Family.seed_refinement if how is None else how
     best = refine(grid, structure)
-    if best.certified:
+    if best.certified and not always:
         return best
     for seed in seeds:
         try:
-            candidate = refine(grid, seed, boundary_arcs=False, guess="arcs")
+            candidate = refine(grid, seed, **how)
         except CraneOCPError:
             continue
         if candidate.certified and (not best.certified
@@ -349,7 +362,8 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
         grid = GridSolver(family, n, method=method, options=options).solve(run.spec)
-        refinement = (refine_seeded(grid, family.seeds(run.spec), family.detected(grid))
+        refinement = (refine_seeded(grid, family.seeds(run.spec), family.detected(grid),
+                                    always=family.always_seed, how=family.seed_refinement)
                       if grid.success else None)
         again, again_result = checked(Run(run.spec, grid, refinement, None, n),
                                       retried_intervals=n)
@@ -391,7 +405,8 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
     """
     solver = solver or GridSolver(family, intervals, method=method, options=options)
     grid = solver.solve(spec, warm_start=warm_start)
-    refinement = (refine_seeded(grid, family.seeds(spec), family.detected(grid))
+    refinement = (refine_seeded(grid, family.seeds(spec), family.detected(grid),
+                                always=family.always_seed, how=family.seed_refinement)
                   if refine_structure and grid.success else None)
     run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals)
     move = family.independent_move(spec) if global_check else None
