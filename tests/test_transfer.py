@@ -22,8 +22,6 @@ from crane_ocp.cli.main import main
 from crane_ocp.models import linear_pendulum
 from crane_ocp.patterns import BangBang
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
-from crane_ocp.problems import hoisting as hoisting_module
-from crane_ocp.problems import hoisting_acceleration as hoisting_acceleration_module
 from crane_ocp.problems import pipeline as pipeline_module
 from crane_ocp.problems.hoisting import hoisting_transfer_problem, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
@@ -360,8 +358,7 @@ def test_bad_input_fails_before_any_solve(monkeypatch, call, match):
     def no_build(*args, **kwargs):
         raise AssertionError("a solver was built for invalid input")
 
-    for module in (pipeline_module, hoisting_module, hoisting_acceleration_module):
-        monkeypatch.setattr(module, "build", no_build)
+    monkeypatch.setattr(pipeline_module, "build", no_build)  # every problem builds there
     with pytest.raises(errors.CraneOCPError, match=match):
         call()
 

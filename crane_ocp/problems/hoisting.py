@@ -28,7 +28,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
-from crane_ocp.problems import _models
+from crane_ocp.problems import _models, pipeline
 from crane_ocp.problems.moves import (
     hoisting_end,
     input_profile,
@@ -36,12 +36,13 @@ from crane_ocp.problems.moves import (
     time_guess,
     unshaped_time,
 )
+from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.problems.transfer import TransferSolver
 from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement, refine
-from crane_ocp.transcription import CVODES, RK4, MultipleShooting, SolverOptions, build
+from crane_ocp.structure import Refinement
+from crane_ocp.transcription import CVODES, RK4, Method, MultipleShooting, SolverOptions
 
 __all__ = [
     "HoistingTransferSpec",
@@ -349,6 +350,60 @@ class HoistingTransferResult(RefinedResult):
                                     self.max_hoist_acceleration, self.rope_limits, self.gravity)
 
 
+class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult]):
+    """The hoisting transfer as a :class:`~crane_ocp.problems.pipeline.Family`: RK4 multiple
+    shooting on model (25), CVODES for the refinement, re-simulated on model (25) and its
+    nonlinear form, beside the sequential and constant-rope recipes.
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 steps per interval.
+    baselines : bool
+        Also measure the recipes (see :meth:`HoistingTransferSolver.solve`).
+    """
+
+    def __init__(self, substeps: int = 4, baselines: bool = True) -> None:
+        self.substeps = require_integer("substeps", substeps, minimum=1)
+        self.baselines = bool(baselines)
+
+    def formulate(self, spec: HoistingTransferSpec, intervals: int) -> Problem:
+        spec.require_resolution(intervals)
+        return _hoisting_transfer_problem(spec, intervals, None)
+
+    def template(self, intervals: int) -> Problem:
+        return hoisting_transfer_problem(
+            distance=50.0, initial_rope_length=20.0, final_rope_length=7.0, max_speed=3.0,
+            max_acceleration=1.0, max_hoist_speed=1.0, max_hoist_acceleration=0.5,
+            intervals=intervals)
+
+    def grid_method(self) -> Method:
+        return MultipleShooting(RK4(self.substeps))
+
+    def refinement_method(self) -> MultipleShooting:
+        return MultipleShooting(CVODES())
+
+    def parameters(self, spec: HoistingTransferSpec) -> dict[str, float]:
+        return {"gravity": spec.gravity}
+
+    def assemble(self, run: Run[HoistingTransferSpec]) -> HoistingTransferResult:
+        spec, best = run.spec, run.solution
+        d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
+        l0, l1 = spec.initial_rope_length, spec.final_rope_length
+        vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
+        lo, hi = spec.rope_limits  # type: ignore[misc]  # set by the spec's validation
+        profile = input_profile(best, rows=2)
+        x0 = np.array(best.states[:, 0])
+        model = _models.hoisting()
+        final, sway = hoisting_end(model, profile, x0, g)
+        target = run.grid.problem.final_state
+        terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
+        _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
+        table = _hoisting_baselines(d, l0, l1, v, a, vh, ah, g) if self.baselines else {}
+        return HoistingTransferResult(d, l0, l1, v, a, vh, ah, g, (lo, hi), run.grid,
+                                      run.refinement, float(terminal), sway, sway_nl, table)
+
+
 class HoistingTransferSolver:
     """The hoisting transfer built once (RK4 multiple shooting on model (25)).
 
@@ -365,11 +420,9 @@ class HoistingTransferSolver:
     def __init__(self, *, intervals: int = 150, substeps: int = 4,
                  options: SolverOptions | None = None) -> None:
         self.intervals = require_integer("intervals", intervals, minimum=2)
-        template = hoisting_transfer_problem(
-            distance=50.0, initial_rope_length=20.0, final_rope_length=7.0, max_speed=3.0,
-            max_acceleration=1.0, max_hoist_speed=1.0, max_hoist_acceleration=0.5,
-            intervals=self.intervals)
-        self.transcribed = build(template, MultipleShooting(RK4(substeps)), options=options)
+        self.family = HoistingTransferFamily(substeps)
+        self.grid = GridSolver(self.family, self.intervals, options=options)
+        self.transcribed = self.grid.transcribed
 
     def solve(
         self,
@@ -434,26 +487,9 @@ class HoistingTransferSolver:
         baselines : bool
             Also measure the recipes (see :meth:`solve`).
         """
-        spec.require_resolution(self.intervals)
-        problem = _hoisting_transfer_problem(spec, self.intervals, self.transcribed.model)
-        d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
-        l0, l1 = spec.initial_rope_length, spec.final_rope_length
-        vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
-        lo, hi = spec.rope_limits  # type: ignore[misc]
-        grid = self.transcribed.solve(problem=problem, parameters={"gravity": g})
-        refinement = (refine(grid, method=MultipleShooting(CVODES()))
-                      if refine_structure and grid.success else None)
-        best = refinement.solution if refinement is not None and refinement.success else grid
-        profile = input_profile(best, rows=2)
-        x0 = np.array(best.states[:, 0])
-        model = self.transcribed.model
-        final, sway = hoisting_end(model, profile, x0, g)
-        target = problem.final_state
-        terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
-        _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
-        table = (_hoisting_baselines(d, l0, l1, v, a, vh, ah, g) if baselines else {})
-        return HoistingTransferResult(d, l0, l1, v, a, vh, ah, g, (lo, hi), grid, refinement,
-                                      float(terminal), sway, sway_nl, table)
+        family = HoistingTransferFamily(self.family.substeps, baselines)
+        return pipeline.solve(family, spec, intervals=self.intervals, solver=self.grid,
+                              refine_structure=refine_structure)
 
 
 def _hoisting_baselines(distance: float, l0: float, l1: float, speed: float,

@@ -26,13 +26,14 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import DoubleStage
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems import _models
+from crane_ocp.problems import _models, pipeline
 from crane_ocp.problems.moves import hoisting_end, input_profile
+from crane_ocp.problems.pipeline import Family, Run
 from crane_ocp.results import RefinedResult, certificate_dict
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement, refine
-from crane_ocp.transcription import CVODES, RK4, MultipleShooting, build
+from crane_ocp.structure import Refinement
+from crane_ocp.transcription import CVODES, RK4, Method, MultipleShooting
 
 __all__ = ["MODES", "HoistingAccelerationSpec", "HoistingAccelerationResult",
            "hoisting_acceleration"]
@@ -201,6 +202,67 @@ class HoistingAccelerationResult(RefinedResult):
                                         self.max_acceleration, self.mode, self.gravity)
 
 
+class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccelerationResult]):
+    """Hong's hoisting case as a :class:`~crane_ocp.problems.pipeline.Family`: RK4 on model
+    (25) for the grid, CVODES at 1e-13 for the refinement, beside the double-stage pattern.
+
+    Parameters
+    ----------
+    spec : HoistingAccelerationSpec
+        The move the grid NLP is built for (its horizon is the hoist's).
+    """
+
+    def __init__(self, spec: HoistingAccelerationSpec) -> None:
+        self.spec = spec
+
+    def formulate(self, spec: HoistingAccelerationSpec, intervals: int) -> Problem:
+        v, a, g = spec.max_speed, spec.max_acceleration, spec.gravity
+        duration = spec.hoist_time
+        omega = math.sqrt(g / max(spec.initial_rope_length, spec.final_rope_length))
+        guess = min(v / a + math.pi / omega, 0.95 * duration)
+        lower = -a if spec.mode == "bang-bang" else 0.0
+        stage = Stage(duration=FreeTime(guess, lower=0.0, upper=duration), intervals=intervals,
+                      input_bounds={"acceleration": (lower, a)},
+                      fixed_inputs={"hoist_acceleration": 0.0},
+                      state_bounds={"speed": (0.0, v)}, name="accelerate while hoisting")
+        return Problem(
+            _models.hoisting(), [stage],
+            initial_state={"position": 0.0, "speed": 0.0, "rope_length": spec.initial_rope_length,
+                           "rope_speed": spec.rope_rate, "sway_angle": 0.0, "sway_rate": 0.0},
+            final_state={"speed": v, "sway_angle": 0.0, "sway_rate": 0.0},
+            parameters={"gravity": g})
+
+    def template(self, intervals: int) -> Problem:
+        return self.formulate(self.spec, intervals)
+
+    def grid_method(self) -> Method:
+        return MultipleShooting(RK4(4))
+
+    def refinement_method(self) -> MultipleShooting:
+        return MultipleShooting(CVODES(abstol=1e-13, reltol=1e-13))
+
+    def parameters(self, spec: HoistingAccelerationSpec) -> dict[str, float]:
+        return {"gravity": spec.gravity}
+
+    def assemble(self, run: Run[HoistingAccelerationSpec]) -> HoistingAccelerationResult:
+        spec, best = run.spec, run.solution
+        l0, l1, vh = spec.initial_rope_length, spec.final_rope_length, spec.hoist_speed
+        v, a, g = spec.max_speed, spec.max_acceleration, spec.gravity
+        profile = input_profile(best, rows=2)
+        x0 = np.array(best.states[:, 0])
+        _, sway = hoisting_end(_models.hoisting(), profile, x0, g)
+        _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
+        try:
+            pattern: DoubleStage | None = DoubleStage(
+                initial_rope_length=l0, final_rope_length=l1, hoist_speed=vh, max_speed=v,
+                max_acceleration=a, gravity=g)
+            reason = None
+        except ValidityError as error:
+            pattern, reason = None, str(error)
+        return HoistingAccelerationResult(l0, l1, vh, v, a, g, spec.mode, run.grid,
+                                          run.refinement, sway, sway_nl, pattern, reason)
+
+
 def hoisting_acceleration(
     *,
     initial_rope_length: float = 20.0,
@@ -239,37 +301,5 @@ gravity
     spec = HoistingAccelerationSpec(initial_rope_length, final_rope_length, hoist_speed,
                                     max_speed, max_acceleration, mode, gravity)
     require_integer("intervals", intervals, minimum=2)
-    l0, l1, vh = spec.initial_rope_length, spec.final_rope_length, spec.hoist_speed
-    v, a, g = spec.max_speed, spec.max_acceleration, spec.gravity
-    rate, duration = spec.rope_rate, spec.hoist_time
-    omega = math.sqrt(g / max(l0, l1))
-    guess = min(v / a + math.pi / omega, 0.95 * duration)
-    lower = -a if mode == "bang-bang" else 0.0
-    stage = Stage(duration=FreeTime(guess, lower=0.0, upper=duration), intervals=intervals,
-                  input_bounds={"acceleration": (lower, a)},
-                  fixed_inputs={"hoist_acceleration": 0.0},
-                  state_bounds={"speed": (0.0, v)}, name="accelerate while hoisting")
-    model = _models.hoisting()
-    problem = Problem(
-        model, [stage],
-        initial_state={"position": 0.0, "speed": 0.0, "rope_length": l0, "rope_speed": rate,
-                       "sway_angle": 0.0, "sway_rate": 0.0},
-        final_state={"speed": v, "sway_angle": 0.0, "sway_rate": 0.0},
-        parameters={"gravity": g})
-    grid = build(problem, MultipleShooting(RK4(4))).solve()
-    refinement = (refine(grid, method=MultipleShooting(CVODES(abstol=1e-13, reltol=1e-13)))
-                  if refine_structure and grid.success else None)
-    best = refinement.solution if refinement is not None and refinement.success else grid
-    profile = input_profile(best, rows=2)
-    x0 = np.array(best.states[:, 0])
-    _, sway = hoisting_end(model, profile, x0, g)
-    _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
-    try:
-        pattern: DoubleStage | None = DoubleStage(
-            initial_rope_length=l0, final_rope_length=l1, hoist_speed=vh, max_speed=v,
-            max_acceleration=a, gravity=g)
-        reason = None
-    except ValidityError as error:
-        pattern, reason = None, str(error)
-    return HoistingAccelerationResult(l0, l1, vh, v, a, g, mode, grid, refinement, sway,
-                                      sway_nl, pattern, reason)
+    return pipeline.solve(HoistingAccelerationFamily(spec), spec, intervals=intervals,
+                          refine_structure=refine_structure)

@@ -165,6 +165,11 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
         propagation)."""
         return MultipleShooting(Exact())
 
+    def refinement_method(self) -> MultipleShooting | None:
+        """The transcription of the refinements (``None``: :func:`crane_ocp.structure.refine`'s
+        default, exact propagation of a linear model, else CVODES)."""
+        return None
+
     def parameters(self, spec: SpecT) -> dict[str, float]:
         """Model parameters of ``spec`` (default: its rope length and gravity).
 
@@ -269,7 +274,8 @@ class GridSolver(Generic[SpecT]):
 
 def refine_seeded(grid: Solution, seeds: Sequence[Structure],
                   structure: Structure | None = None, *, always: bool = False,
-                  how: Mapping[str, Any] | None = None) -> Refinement:
+                  how: Mapping[str, Any] | None = None,
+                  method: MultipleShooting | None = None) -> Refinement:
     """The refinement of ``grid`` on its own structure; when it does not certify (or
     ``always``), the fastest certified refinement on it or one of ``seeds`` (each started from
     its arcs, without boundary arcs), else the first.
@@ -287,20 +293,29 @@ def refine_seeded(grid: Solution, seeds: Sequence[Structure],
     how : mapping, optional
         Keywords of :func:`~crane_ocp.structure.refine` for the seeds (default
         :attr:`Family.seed_refinement`'s).
+    method : MultipleShooting, optional
+        The refinements' transcription (:meth:`Family.refinement_method`).
     """
     how = Family.seed_refinement if how is None else how
-    best = refine(grid, structure)
+    best = refine(grid, structure, method=method)
     if best.certified and not always:
         return best
     for seed in seeds:
         try:
-            candidate = refine(grid, seed, **how)
+            candidate = refine(grid, seed, method=method, **how)
         except CraneOCPError:
             continue
         if candidate.certified and (not best.certified
                                     or candidate.final_time < best.final_time):
             best = candidate
     return best
+
+
+def _refined(family: Family[SpecT, Any], spec: SpecT, grid: Solution) -> Refinement:
+    """:func:`refine_seeded` with the family's detection, seeds and refinement method."""
+    return refine_seeded(grid, family.seeds(spec), family.detected(grid),
+                         always=family.always_seed, how=family.seed_refinement,
+                         method=family.refinement_method())
 
 
 def _better(again: Result, again_time: float, result: Result, result_time: float) -> bool:
@@ -362,9 +377,7 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
         grid = GridSolver(family, n, method=method, options=options).solve(run.spec)
-        refinement = (refine_seeded(grid, family.seeds(run.spec), family.detected(grid),
-                                    always=family.always_seed, how=family.seed_refinement)
-                      if grid.success else None)
+        refinement = _refined(family, run.spec, grid) if grid.success else None
         again, again_result = checked(Run(run.spec, grid, refinement, None, n),
                                       retried_intervals=n)
         if _better(again_result, again.final_time, result, run.final_time):
@@ -405,9 +418,7 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
     """
     solver = solver or GridSolver(family, intervals, method=method, options=options)
     grid = solver.solve(spec, warm_start=warm_start)
-    refinement = (refine_seeded(grid, family.seeds(spec), family.detected(grid),
-                                always=family.always_seed, how=family.seed_refinement)
-                  if refine_structure and grid.success else None)
+    refinement = _refined(family, spec, grid) if refine_structure and grid.success else None
     run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals)
     move = family.independent_move(spec) if global_check else None
     if move is None:
