@@ -1,0 +1,94 @@
+"""Determinism campaign: no answer depends on what the process solved before.
+
+``python benchmarks/determinism.py [--cases 20] [--seed 9] [--workers 2]``
+
+The hard transfer of the reliability campaign (D = 46.51193683108566 m,
+l = 5.022564326883095 m, v = 0.9403790111881486 m/s, a = 1.8282579854762593 m/s^2) and
+``--cases`` random transfers (the reliability campaign's ranges and first seed) are solved
+
+1. each alone, in a fresh process, through ``crane-ocp transfer --json`` (as a user would);
+2. all in one process, one after the other, through the API (as ``benchmarks/reliability.py``
+   runs them), so that every later case finds the memos filled by the earlier ones.
+
+It prints, per case, both final times, whether each is certified, and the difference, and
+exits 1 unless every pair agrees to 1e-12 s with the same certificate verdict.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from crane_ocp.problems.transfer import TransferSpec, solve_transfer
+
+HARD = TransferSpec(46.51193683108566, 5.022564326883095, 0.9403790111881486,
+                    1.8282579854762593)
+
+
+def cases(seed: int, n: int) -> list[TransferSpec]:
+    """The hard case and ``n`` random transfers in the reliability campaign's ranges."""
+    rng = np.random.default_rng(seed)
+    return [HARD] + [TransferSpec(float(rng.uniform(2.0, 120.0)), float(rng.uniform(3.0, 40.0)),
+                                  float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.2, 2.0)))
+                     for _ in range(n)]
+
+
+def fresh(spec: TransferSpec) -> tuple[float, bool]:
+    """The case through the command line in a new process: (final time s, certified)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "crane_ocp", "transfer", "--distance", repr(spec.distance),
+         "--rope-length", repr(spec.rope_length), "--max-speed", repr(spec.max_speed),
+         "--max-accel", repr(spec.max_acceleration), "--json", "--no-cache"],
+        capture_output=True, text=True, check=False)
+    data = json.loads(done.stdout)
+    return float(data["final_time_s"]), bool(data["certified"])
+
+
+def in_sequence(specs: list[TransferSpec]) -> list[tuple[float, bool]]:
+    """Every case in this process, one after the other (the reliability campaign's call)."""
+    out = []
+    for spec in specs:
+        result = solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
+                                max_speed=spec.max_speed,
+                                max_acceleration=spec.max_acceleration,
+                                intervals=spec.sized_intervals(), baselines=False,
+                                nonlinear=False, global_check=True)
+        out.append((result.final_time, bool(result.certified)))
+        print(f"  in sequence {len(out)}/{len(specs)}", file=sys.stderr, flush=True)
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=9)
+    parser.add_argument("--workers", type=int, default=2, help="fresh processes at once")
+    args = parser.parse_args()
+    specs = cases(args.seed, args.cases)
+    start = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        alone = list(pool.map(fresh, specs))
+    together = in_sequence(specs)
+    print("| case | D (m) | l (m) | alone (s) | certified | in sequence (s) | certified | "
+          "difference (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    bad = 0
+    for i, (spec, (t1, c1), (t2, c2)) in enumerate(
+            zip(specs, alone, together, strict=True)):
+        same = abs(t1 - t2) <= 1e-12 and c1 == c2
+        bad += not same
+        print(f"| {i} | {spec.distance:.3f} | {spec.rope_length:.3f} | {t1:.9f} | {c1} | "
+              f"{t2:.9f} | {c2} | {t1 - t2:.1e} |")
+    print(f"\n{len(specs) - bad} of {len(specs)} identical; "
+          f"{time.perf_counter() - start:.0f} s")
+    return 0 if bad == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
