@@ -179,7 +179,7 @@ def test_the_checks_see_what_they_must():
     assert _cycles({"a": {"b"}, "b": set()}) == []
 
 
-@pytest.mark.parametrize("module", ["crane_ocp.sweep", "crane_ocp.problems.transfer"])
+@pytest.mark.parametrize("module", ["crane_ocp.sweep", "crane_ocp.problems.transfer.constant_rope"])
 def test_computing_modules_do_not_import_plots(module):
     """Computation does not reach up to the figures (the old sweep <-> plots cycle)."""
     assert not [t for t, _, _ in imports(module) if t.startswith("crane_ocp.plots")]

@@ -83,7 +83,7 @@ def test_a_result_the_re_simulation_rejects_is_a_failure(monkeypatch, capsys):
         kwargs["target"] = (kwargs["target"][0] * 1.01,) + tuple(kwargs["target"][1:])
         return real(*args, **kwargs)
 
-    monkeypatch.setattr("crane_ocp.problems.transfer.check_linear_move", off_target)
+    monkeypatch.setattr("crane_ocp.problems.transfer.constant_rope.check_linear_move", off_target)
     code = main(["transfer", "--distance", "20", "--rope-length", "10", "--json",
                  "--no-global-check"])
     captured = capsys.readouterr()

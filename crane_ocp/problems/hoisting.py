@@ -37,7 +37,7 @@ from crane_ocp.problems.moves import (
     unshaped_time,
 )
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.problems.transfer import TransferSolver
+from crane_ocp.problems.transfer.constant_rope import TransferSolver
 from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution

@@ -91,8 +91,9 @@ class MultipleShooting(Method):
 
     def build_choices(self, problem: Problem) -> tuple[Any, ...]:
         spec = self.integrator
-        if not isinstance(spec, Exact):
-            return ()
+        models = [problem.stage_model(s) for s in range(len(problem.stages))]
+        if not isinstance(spec, Exact) or not all(m.is_linear for m in models):
+            return ()  # no choice to make (the build itself refuses a nonlinear model)
         bound, p0 = interval_bound(problem), problem.parameter_values()
         return tuple(spec.squaring_count(problem.stage_model(s), bound, p0)
                      for s in range(len(problem.stages)))

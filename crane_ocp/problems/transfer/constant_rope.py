@@ -19,15 +19,13 @@ boundary arcs shorter than a control interval.
     transfer also ends with zero ``d(sway)/d(rope length)``).
 
 The hoisting problems live in :mod:`crane_ocp.problems.hoisting` (transfer while hoisting) and
-:mod:`crane_ocp.problems.hoisting_acceleration` (Hong's hoisting case); their old names here
-are deprecated aliases.
+:mod:`crane_ocp.problems.hoisting_acceleration` (Hong's hoisting case).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -95,6 +93,8 @@ __all__ = [
     "solve_transfer",
     "TransferFamily",
     "structure_sequence",
+    "MAX_RETRY_INTERVALS",
+    "RETRY_SECONDS",
 ]
 
 _REST = {"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
@@ -768,29 +768,3 @@ def solve_transfer(
 MAX_RETRY_INTERVALS = TransferFamily.max_retry_intervals
 #: CPU time (s) after which no further retry starts (see the pipeline).
 RETRY_SECONDS = pipeline.RETRY_SECONDS
-
-
-# ------------------------------------------------- deprecated aliases of the hoisting names
-_MOVED = {
-    "HoistingTransferResult": "crane_ocp.problems.hoisting",
-    "HoistingTransferSolver": "crane_ocp.problems.hoisting",
-    "hoisting_transfer_problem": "crane_ocp.problems.hoisting",
-    "solve_hoisting_transfer": "crane_ocp.problems.hoisting",
-    "HoistingAccelerationResult": "crane_ocp.problems.hoisting_acceleration",
-    "hoisting_acceleration": "crane_ocp.problems.hoisting_acceleration",
-}
-
-
-def __getattr__(name: str) -> Any:
-    """The hoisting names that moved out of this module, with a :class:`DeprecationWarning`."""
-    if name not in _MOVED:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    warnings.warn(f"crane_ocp.problems.transfer.{name} moved to {_MOVED[name]}.{name}",
-                  DeprecationWarning, stacklevel=2)
-    if _MOVED[name].endswith("hoisting_acceleration"):
-        from crane_ocp.problems import hoisting_acceleration
-
-        return getattr(hoisting_acceleration, name)
-    from crane_ocp.problems import hoisting
-
-    return getattr(hoisting, name)
