@@ -34,11 +34,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from crane_ocp.errors import require_choice
+from crane_ocp.memo import Memo
 from crane_ocp.problem import Lagrange, MinimumTime, Problem
 from crane_ocp.solution import Solution
 
 __all__ = ["DenseCostates", "dense_costates", "expm", "exact_step", "propagate_exact",
-           "propagate_piecewise", "cost_key"]
+           "propagate_piecewise", "cost_key", "hamiltonian_cost",
+           "PROPAGATORS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,27 +95,21 @@ def expm(matrix: np.ndarray) -> np.ndarray:
     return result
 
 
-_MATRICES: dict[int, tuple[Any, ca.Function, dict[bytes, Any]]] = {}
-
-
-def _linear_numeric(solution: Solution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return _matrices(solution.model, solution.parameters)
+#: ``(A, B, c)(p)`` of a linear model, by the model.
+_LINEAR: Memo[ca.Function] = Memo("adjoint.linear_functions", 64)
+#: Numeric ``(A, B, c)`` by model and parameter values.
+_MATRICES: Memo[tuple[np.ndarray, np.ndarray, np.ndarray]] = Memo("adjoint.matrices", 256)
 
 
 def _matrices(model: Any, parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    cached = _MATRICES.get(id(model))
-    if cached is None or cached[0] is not model:
-        A, B, c = model.linear_matrices()
-        cached = (model, ca.Function("abc", [model.p], [A, B, c]), {})
-        _MATRICES[id(model)] = cached
-    values = cached[2]
-    key = np.asarray(parameters, dtype=float).tobytes()
-    if key not in values:
-        if len(values) > 256:
-            values.clear()
-        a, b, cc = (np.asarray(v, dtype=float) for v in cached[1](parameters))
-        values[key] = (a, b, cc.ravel())
-    return values[key]
+    def make() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        function = _LINEAR.get_or_make(
+            model, lambda: ca.Function("abc", [model.p], list(model.linear_matrices())))
+        a, b, c = (np.asarray(v, dtype=float) for v in function(parameters))
+        return a, b, c.ravel()
+
+    return _MATRICES.get_or_make((model, tuple(np.asarray(parameters, dtype=float).tolist())),
+                                 make)
 
 
 def exact_step(model: Any, parameters: np.ndarray, state: np.ndarray, inputs: np.ndarray,
@@ -204,7 +201,12 @@ def propagate_piecewise(model: Any, parameters: np.ndarray, initial_state: np.nd
     return np.array(out).T
 
 
-def dense_costates(solution: Solution, points: int = 8) -> DenseCostates:
+#: The propagators of :func:`dense_costates`.
+PROPAGATORS = ("auto", "exact", "cvodes")
+
+
+def dense_costates(solution: Solution, points: int = 8,
+                   propagator: str = "auto") -> DenseCostates:
     """States and costates at ``points + 1`` evenly spaced times in every interval.
 
     Parameters
@@ -213,6 +215,9 @@ def dense_costates(solution: Solution, points: int = 8) -> DenseCostates:
         A solution of a multiple-shooting transcription (costates at the interval ends).
     points : int
         Sub-intervals per control interval (>= 1).
+    propagator : {"auto", "exact", "cvodes"}
+        The matrix exponential (where :func:`propagate_exact` applies) or CVODES; ``"auto"``
+        takes the exponential where it applies.
 
     Returns
     -------
@@ -221,7 +226,8 @@ def dense_costates(solution: Solution, points: int = 8) -> DenseCostates:
     t = solution.time
     tau = np.linspace(0.0, 1.0, points + 1)
     times = t[:-1, None] + np.diff(t)[:, None] * tau[None, :]
-    if _exact_applies(solution):
+    require_choice("propagator", propagator, PROPAGATORS)
+    if propagator == "exact" or (propagator == "auto" and _exact_applies(solution)):
         states, costates = _dense_exact(solution, points)
     else:
         states, costates = _dense_cvodes(solution, points)
@@ -229,7 +235,7 @@ def dense_costates(solution: Solution, points: int = 8) -> DenseCostates:
 
 
 def _dense_exact(solution: Solution, points: int) -> tuple[np.ndarray, np.ndarray]:
-    a, b, c = _linear_numeric(solution)
+    a, b, c = _matrices(solution.model, solution.parameters)
     nx, nu = a.shape[0], b.shape[1]
     n = 2 * nx + nu + 1
     joint = np.zeros((n, n))
@@ -255,31 +261,46 @@ def _dense_exact(solution: Solution, points: int) -> tuple[np.ndarray, np.ndarra
 
 
 def cost_key(problem: Problem) -> tuple[Any, ...]:
-    """The identity of a problem's model and cost terms, for caches of functions built from
-    them (valid while ``problem`` is alive: keep it beside the cached value).
+    """A problem's model and cost terms (the objects themselves, which a key then keeps
+    alive), for memos of functions built from them.
 
     Parameters
     ----------
     problem : Problem
     """
-    return (id(problem.model), tuple((w, type(c).__name__, id(getattr(c, "expression", None)))
-                                     for w, c in problem.cost.terms()))
+    return (problem.model, tuple((w, type(c).__name__, getattr(c, "expression", None))
+                                 for w, c in problem.cost.terms()))
 
 
-_CVODES_CACHE: dict[tuple[Any, ...], tuple[Problem, ca.Function]] = {}
+def hamiltonian_cost(problem: Problem) -> tuple[ca.SX, float]:
+    """The running cost ``L`` (the weighted sum of the Lagrange terms, SX) and the weight
+    ``w`` of the minimum-time terms in the Hamiltonian ``H = w + L + lambda^T f``.
 
-
-def _adjoint_integrator(solution: Solution, stage: int, points: int) -> ca.Function:
-    problem, model = solution.problem, solution.model
-    laws = problem.stages[stage].input_laws
-    key = (cost_key(problem), tuple(sorted((k, id(v)) for k, v in laws.items())), points)
-    if key in _CVODES_CACHE:
-        return _CVODES_CACHE[key][1]
-    applied = problem.applied_inputs(stage)
+    Parameters
+    ----------
+    problem : Problem
+    """
     terms = problem.cost.terms()
     running = [w * ca.SX(c.expression) for w, c in terms if isinstance(c, Lagrange)]
     L = sum(running[1:], running[0]) if running else ca.SX(0)
-    w = float(sum(weight for weight, c in terms if isinstance(c, MinimumTime)))
+    return L, float(sum(weight for weight, c in terms if isinstance(c, MinimumTime)))
+
+
+#: Adjoint integrators by model, cost, input laws of the stage and sample points.
+_INTEGRATORS: Memo[ca.Function] = Memo("adjoint.integrators", 64)
+
+
+def _adjoint_integrator(solution: Solution, stage: int, points: int) -> ca.Function:
+    problem = solution.problem
+    laws = problem.stages[stage].input_laws
+    key = (cost_key(problem), tuple(sorted(laws.items(), key=lambda item: item[0])), points)
+    return _INTEGRATORS.get_or_make(key, lambda: _make_integrator(problem, stage, points))
+
+
+def _make_integrator(problem: Problem, stage: int, points: int) -> ca.Function:
+    model = problem.model
+    applied = problem.applied_inputs(stage)
+    L, w = hamiltonian_cost(problem)
     x, u, p, t = model.x, model.u, model.p, model.t
     lam = ca.SX.sym("lam", model.nx)
     h, t_end, tau = ca.SX.sym("h"), ca.SX.sym("t_end"), ca.SX.sym("tau")
@@ -292,12 +313,8 @@ def _adjoint_integrator(solution: Solution, stage: int, points: int) -> ca.Funct
     dae = {"x": ca.vertcat(x, lam), "p": ca.vertcat(u, p, h, t_end), "t": tau,
            "ode": -h * dynamics}
     grid = list(np.linspace(0.0, 1.0, points + 1)[1:])
-    integrator = ca.integrator("adjoint", "cvodes", dae, 0.0, grid,
-                               {"abstol": 1e-13, "reltol": 1e-13, "max_num_steps": 100000})
-    if len(_CVODES_CACHE) >= 64:  # bounded: each entry pins a problem
-        _CVODES_CACHE.clear()
-    _CVODES_CACHE[key] = (problem, integrator)  # the problem keeps the key's objects alive
-    return integrator
+    return ca.integrator("adjoint", "cvodes", dae, 0.0, grid,
+                         {"abstol": 1e-13, "reltol": 1e-13, "max_num_steps": 100000})
 
 
 def _dense_cvodes(solution: Solution, points: int) -> tuple[np.ndarray, np.ndarray]:

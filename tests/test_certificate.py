@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from crane_ocp.adjoint import _dense_cvodes, _dense_exact, dense_costates, expm, propagate_exact
+from crane_ocp.adjoint import dense_costates, expm, propagate_exact
 from crane_ocp.problems.acceleration import AccelerationSolver
 from crane_ocp.problems.transfer import solve_transfer
 from crane_ocp.structure import Structure, certify, refine
@@ -51,8 +51,10 @@ def test_exact_propagation_reaches_the_nodes(transfer):
 
 def test_two_adjoint_propagators_agree(transfer):
     solution = transfer.refinement.solution
-    xs, ls = _dense_exact(solution, 4)
-    xc, lc = _dense_cvodes(solution, 4)
+    exact = dense_costates(solution, 4, propagator="exact")
+    xs, ls = exact.states, exact.costates
+    cvodes = dense_costates(solution, 4, propagator="cvodes")
+    xc, lc = cvodes.states, cvodes.costates
     scale = np.max(np.abs(solution.costates))
     assert np.max(np.abs(xs - xc)) < 1e-8
     assert np.max(np.abs(ls - lc)) / scale < 1e-9
