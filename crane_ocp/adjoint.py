@@ -40,8 +40,7 @@ from crane_ocp.problem import Lagrange, MinimumTime, Problem
 from crane_ocp.solution import Solution
 
 __all__ = ["DenseCostates", "dense_costates", "expm", "exact_step", "propagate_exact",
-           "propagate_piecewise", "cost_key", "hamiltonian_cost",
-           "PROPAGATORS"]
+           "propagate_piecewise", "cost_key", "hamiltonian_cost"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,10 +200,6 @@ def propagate_piecewise(model: Any, parameters: np.ndarray, initial_state: np.nd
     return np.array(out).T
 
 
-#: The propagators of :func:`dense_costates`.
-PROPAGATORS = ("auto", "exact", "cvodes")
-
-
 def dense_costates(solution: Solution, points: int = 8,
                    propagator: str = "auto") -> DenseCostates:
     """States and costates at ``points + 1`` evenly spaced times in every interval.
@@ -226,7 +221,7 @@ def dense_costates(solution: Solution, points: int = 8,
     t = solution.time
     tau = np.linspace(0.0, 1.0, points + 1)
     times = t[:-1, None] + np.diff(t)[:, None] * tau[None, :]
-    require_choice("propagator", propagator, PROPAGATORS)
+    require_choice("propagator", propagator, ("auto", "exact", "cvodes"))
     if propagator == "exact" or (propagator == "auto" and _exact_applies(solution)):
         states, costates = _dense_exact(solution, points)
     else:

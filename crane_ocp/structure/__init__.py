@@ -1,20 +1,10 @@
 """Switching structure: arc detection, refinement, and a certificate from the minimum principle.
 
-A grid solution of a time-optimal problem is only as good as its grid: the switching times
-fall inside control intervals. This package
-
-1. detects the arc sequence of every input and estimates each switching time below the grid
-   spacing (:mod:`.detection`, :func:`detect_structure`);
-2. re-solves the problem with one stage per arc and the arc durations free
-   (:mod:`.refinement`, :func:`refine`, :func:`repaired_structure`);
-3. verifies the refined solution (:mod:`.certificate`, :class:`Certificate`): terminal
-   conditions by independent re-simulation, and the switching function
-   ``sigma_j = lambda^T df/du_j`` of the minimum principle (Hong et al. eq. (16)-(17)) from the
-   costates, which must vanish at every switching time and have the sign that selects the
-   bound on every bound arc.
-
-The same mechanism serves any model and any multi-stage problem: arcs are found per stage
-and per input, and the arcs of all inputs are merged.
+A grid solution's switching times fall inside control intervals. :mod:`.detection` finds the
+arc sequence of every input with sub-grid switching times (:func:`detect_structure`);
+:mod:`.refinement` re-solves with one stage per arc and free arc durations (:func:`refine`);
+:mod:`.certificate` checks the result by re-simulation and the minimum principle (Hong et al.
+eq. (16)-(17)) on the whole horizon (:class:`Certificate`). Any model, any multi-stage problem.
 """
 
 from __future__ import annotations

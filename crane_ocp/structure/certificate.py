@@ -1,11 +1,6 @@
-"""The certificate of a refined solution: boundary conditions by re-simulation and the
-minimum principle on the whole horizon (:func:`certify`, :class:`Certificate`).
-
-The switching function ``sigma_j = lambda^T df/du_j`` (Hong et al. eq. (16)-(17)) from the
-dense costates of :mod:`crane_ocp.adjoint` must vanish at every switching time and have the
-sign that selects the bound on every bound arc; the adjoint equation and the jump conditions
-of held state bounds are checked at the nodes.
-"""
+"""The certificate of a refined solution: the boundary conditions by re-simulation, and the
+minimum principle (switching function, Hamiltonian, adjoint equation and jump conditions) at
+dense points of the whole horizon (:func:`certify`)."""
 
 from __future__ import annotations
 
@@ -238,7 +233,7 @@ def _binding_sums(solution: Solution, tolerance: float = 1e-9) -> bool:
     return False
 
 
-#: Most entries of each of this package's memos of symbolic work.
+#: Most entries of the memo of Hamiltonian functions.
 FUNCTION_CACHE_SIZE = 256
 #: ``(sigma, size, H)`` functions by :func:`~crane_ocp.adjoint.cost_key` (model and cost).
 _PARTS: Memo[ca.Function] = Memo("structure.hamiltonian_parts", FUNCTION_CACHE_SIZE)
@@ -290,15 +285,12 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
     scale = float(np.max(np.abs(lam), initial=0.0)) or 1.0
     if mu is None:  # a solution without state-bound multipliers: no jumps allowed
         mu = np.zeros((model.nx, lam.shape[1] + 1))
-    K = lam.shape[1]
     stage_of = solution.interval_stage
     with_path = np.array([bool(solution.problem.stages[s].path_constraints) for s in stage_of])
-    residual = 0.0
-    for k in range(1, K):
-        if with_path[k] or with_path[k - 1]:
-            continue
-        gap = lam[:, k - 1] - dense.costates[:, k, 0] - mu[:, k]
-        residual = max(residual, float(np.max(np.abs(gap))) / scale)
+    # lambda_(k-1) - lambda(t_k+) - mu_k at the inner nodes k, away from path constraints.
+    gaps = np.abs(lam[:, :-1] - dense.costates[:, 1:, 0] - mu[:, 1:lam.shape[1]])
+    kept = ~(with_path[1:] | with_path[:-1])
+    residual = float(np.max(gaps[:, kept], initial=0.0)) / scale
     sign = 0.0
     if parent is not None:
         first = np.concatenate([[0], np.cumsum(solution.intervals)])

@@ -1,11 +1,6 @@
-"""Arc detection: the switching structure of a grid solution, with sub-grid switching times.
-
-Every input of every stage is read as a sequence of arcs on its upper bound, its lower bound,
-strictly inside, or held on a path constraint; a switch inside a control interval is placed
-by the input's area on it (:func:`detect_structure`). An interior arc on which a state sits on
-its bound (a cruise at the speed limit) is *state-constrained* (:attr:`Arc.held_states`), and
-short excursions off the bound inside it become bound arcs.
-"""
+"""Arc detection: the arc sequence of every input (upper or lower bound, inside, held on a path
+constraint) per stage, switching times estimated below the grid spacing from the input's area,
+and state-constrained arcs (:attr:`Arc.held_states`, e.g. a cruise at the speed limit)."""
 
 from __future__ import annotations
 
@@ -20,7 +15,7 @@ from crane_ocp.problem import Stage
 from crane_ocp.solution import Solution
 
 __all__ = ["Arc", "Structure", "detect_structure", "UPPER", "LOWER", "INTERIOR", "FIXED", "PATH",
-           "bounds_of", "bound_scale", "parse_path_level"]
+           "bound_scale", "parse_path_level"]
 
 UPPER, LOWER, INTERIOR, FIXED = "upper", "lower", "interior", "fixed"
 #: Level of an input held by a path constraint: ``"path:<constraint index>:<upper|lower>"``.
@@ -41,7 +36,7 @@ def _path_level(index: int, side: str) -> str:
 
 
 def parse_path_level(level: str) -> tuple[int, str]:
-    """The path constraint's index and side (``"upper"``/``"lower"``) of a :data:`PATH` level.
+    """The constraint index and side of a :data:`PATH` level.
 
     Parameters
     ----------
@@ -271,15 +266,7 @@ class Structure:
                      for sign, start, end in self.input_arcs(name))
 
 
-def bounds_of(stage: Stage, name: str) -> tuple[float, float]:
-    """The bounds of input ``name`` on ``stage`` (its unit), infinite where none is given.
-
-    Parameters
-    ----------
-    stage : Stage
-    name : str
-        Input name.
-    """
+def _bounds_of(stage: Stage, name: str) -> tuple[float, float]:
     return stage.input_bounds.get(name, (-math.inf, math.inf))
 
 
@@ -460,7 +447,7 @@ def _entry_arc(stage: Stage, name: str, arc: Arc, values: Sequence[float], j: in
     grid is beside it: the bound on the side of the grid input from the on-bound input
     ``values[j]``, for the share of the interval that gives the grid input's area
     (:func:`_junction`). ``None`` when that bound is infinite or the input is on-bound."""
-    lo, hi = bounds_of(stage, name)
+    lo, hi = _bounds_of(stage, name)
     inside = float(inputs[j, k])
     level, bound = (UPPER, hi) if inside > values[j] else (LOWER, lo)
     if not math.isfinite(bound):
@@ -497,7 +484,7 @@ def _dip(solution: Solution, stage: Stage, arc: Arc, values: Sequence[float], na
                                                 strict=True)):
         if level != INTERIOR:
             continue
-        lo, hi = bounds_of(stage, input_name)
+        lo, hi = _bounds_of(stage, input_name)
         if not (math.isfinite(lo) and math.isfinite(hi)):
             continue
         low_first = inputs[j, g0 - 1] < values[j]
@@ -667,7 +654,7 @@ def detect_structure(
         path_labels = _path_labels(solution, s, tolerance)
         for j, name in enumerate(model.input_names):
             u = solution.inputs[j, first[s]:first[s + 1]]
-            lo, hi = bounds_of(stage, name)
+            lo, hi = _bounds_of(stage, name)
             if name in stage.fixed_inputs or hi - lo <= 1e-12 * max(1.0, abs(hi)):
                 per_input.append([(t[0], t[-1], FIXED)])
                 continue
@@ -687,9 +674,9 @@ def detect_structure(
                              per_input[j][-1][2])
                 levels.append(level)
                 if level == FIXED:
-                    values.append(float(stage.fixed_inputs.get(name, bounds_of(stage, name)[0])))
+                    values.append(float(stage.fixed_inputs.get(name, _bounds_of(stage, name)[0])))
                 elif level in (UPPER, LOWER):
-                    lo, hi = bounds_of(stage, name)
+                    lo, hi = _bounds_of(stage, name)
                     values.append(hi if level == UPPER else lo)
                 else:
                     k = np.clip(np.searchsorted(t, mid) - 1, 0, len(t) - 2) + first[s]

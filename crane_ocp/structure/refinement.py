@@ -1,12 +1,6 @@
-"""Refinement: one stage per detected arc, free arc durations, exact switching times.
-
-The problem is re-solved with inputs on bound arcs fixed to the bound, inputs held on a path
-constraint following its law, states of state-constrained arcs held on their bound, and the
-arc durations free, propagated exactly for a linear model and by CVODES at tight tolerance
-otherwise (:func:`refine`); boundary arcs too short for the grid are tried where a switch
-meets a state bound, and arcs the certificate asks for are inserted
-(:func:`repaired_structure`).
-"""
+"""Refinement: one stage per arc, inputs fixed (or held on a law) per arc, arc durations free,
+propagated exactly or by CVODES at tight tolerance (:func:`refine`); boundary arcs and the arcs
+the certificate asks for (:func:`repaired_structure`) are inserted."""
 
 from __future__ import annotations
 
@@ -23,12 +17,7 @@ from crane_ocp.memo import Memo
 from crane_ocp.problem import DurationSum, FreeTime, Lagrange, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
-from crane_ocp.structure.certificate import (
-    FUNCTION_CACHE_SIZE,
-    Certificate,
-    certify,
-    hamiltonian_parts,
-)
+from crane_ocp.structure.certificate import Certificate, certify, hamiltonian_parts
 from crane_ocp.structure.detection import (
     FIXED,
     INTERIOR,
@@ -38,7 +27,6 @@ from crane_ocp.structure.detection import (
     Arc,
     Structure,
     bound_scale,
-    bounds_of,
     detect_structure,
     parse_path_level,
 )
@@ -100,7 +88,7 @@ class Refinement:
 
 
 #: Laws of inputs held on a path constraint, by (expression, model, input, side, bound).
-_LAWS: Memo[ca.SX] = Memo("structure.laws", FUNCTION_CACHE_SIZE)
+_LAWS: Memo[ca.SX] = Memo("structure.laws", 256)
 
 
 def _law(model: Any, stage: Stage, name: str, level: str) -> ca.SX:
@@ -434,7 +422,7 @@ def _opposite_stretch(arc: Arc, stage: Stage, model: Any, sigma: np.ndarray,
     for j, (name, level) in enumerate(zip(model.input_names, arc.levels, strict=True)):
         if level not in (UPPER, LOWER):
             continue
-        lo, hi = bounds_of(stage, name)
+        lo, hi = stage.input_bounds.get(name, (-math.inf, math.inf))
         size = float(sizes[j])
         wrong = (sigma[j] > tolerance * size) if level == UPPER else (
             sigma[j] < -tolerance * size)
@@ -471,7 +459,7 @@ def _held_dip(arc: Arc, stage: Stage, model: Any, mu: np.ndarray, times: np.ndar
         if span is None or not drivers.size:
             continue
         j = int(drivers[np.argmax(np.abs(dfdu[i, drivers]))])
-        lo_u, hi_u = bounds_of(stage, model.input_names[j])
+        lo_u, hi_u = stage.input_bounds.get(model.input_names[j], (-math.inf, math.inf))
         # Away from the bound first: a lower rate for an upper bound.
         away_low = on_upper == (dfdu[i, j] > 0)
         away, back = ((LOWER, lo_u), (UPPER, hi_u)) if away_low else ((UPPER, hi_u),
