@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from crane_ocp.errors import InvalidParameterError, require_finite
 
-__all__ = ["Symbol", "Parameter", "Model", "custom_model", "GRAVITY"]
+__all__ = ["Symbol", "Parameter", "Model", "custom_model", "GRAVITY", "GRAVITY_PARAMETER"]
 
 #: Standard gravity used as the default (m/s^2), as in Hong et al. (1997).
 GRAVITY = 9.81
@@ -69,8 +69,8 @@ class Parameter(Symbol):
     source: str = ""
 
 
-#: The gravity parameter shared by every crane model.
-_GRAVITY = Parameter(
+#: The gravity parameter ``gravity`` (m/s^2, default :data:`GRAVITY`) of every crane model.
+GRAVITY_PARAMETER = Parameter(
     "gravity", "m/s^2", "gravitational acceleration g", default=GRAVITY, lower=0.0,
     source="standard gravity, as in Hong et al.",
 )
@@ -423,51 +423,6 @@ def _index(names: Sequence[str], name: str, kind: str) -> int:
         ) from None
 
 
-def _build(
-    name: str,
-    states: Sequence[Symbol],
-    inputs: Sequence[Symbol],
-    parameters: Sequence[Parameter],
-    f: Callable[..., Any],
-    expressions: Callable[[ca.SX, ca.SX, ca.SX], Mapping[str, tuple[Any, str]]] | None = None,
-    *,
-    time_dependent: bool = False,
-) -> Model:
-    t = ca.SX.sym("t")
-    x = ca.SX.sym("x", len(states))
-    u = ca.SX.sym("u", len(inputs))
-    p = ca.SX.sym("p", len(parameters))
-    rule = (f"must return {len(states)} derivatives (one per state: "
-            f"{', '.join(s.name for s in states)}) as a list or an SX column, built from "
-            f"x[0..{len(states) - 1}], u[0..{len(inputs) - 1}]"
-            + (f" and p[0..{len(parameters) - 1}]" if parameters else " (the model has no "
-               "parameters)"))
-    try:
-        rhs = f(t, x, u, p) if time_dependent else f(x, u, p)
-        rhs = ca.vertcat(*rhs) if isinstance(rhs, (list, tuple)) else ca.SX(rhs)
-    except Exception as error:  # CasADi raises RuntimeError, NotImplementedError, ...
-        raise InvalidParameterError("function", f"{rule}; calling it with symbols failed: "
-                                    f"{type(error).__name__}: {str(error).splitlines()[0]}",
-                                    getattr(f, "__name__", repr(f))) from None
-    if rhs.numel() != len(states):
-        raise InvalidParameterError("function", f"{rule}; it returned {rhs.numel()}",
-                                    getattr(f, "__name__", repr(f)))
-    named = dict(expressions(x, u, p)) if expressions else {}
-    return Model(
-        name=name,
-        states=tuple(states),
-        inputs=tuple(inputs),
-        parameters=tuple(parameters),
-        x=x,
-        u=u,
-        p=p,
-        rhs=ca.reshape(rhs, len(states), 1),
-        expressions={k: ca.SX(v[0]) for k, v in named.items()},
-        expression_units={k: v[1] for k, v in named.items()},
-        t=t,
-    )
-
-
 def _as_parameters(items: Sequence[Parameter | str | tuple[Any, ...]]) -> tuple[Parameter, ...]:
     out = []
     for item in items:
@@ -492,8 +447,9 @@ def custom_model(
     parameters: Sequence[Parameter | str | tuple[Any, ...]] = (),
     *,
     time_dependent: bool = False,
+    expressions: Callable[[ca.SX, ca.SX, ca.SX], Mapping[str, tuple[Any, str]]] | None = None,
 ) -> Model:
-    """A user's model from names and ``function(x, u, p) -> x'``.
+    """A model from names and ``function(x, u, p) -> x'`` (a user's, or a ready-made one).
 
     Parameters
     ----------
@@ -510,6 +466,9 @@ def custom_model(
         ``(name, unit, description, default)``.
     time_dependent : bool
         The dynamics depend explicitly on time (a prescribed rope length ``l(t)``, say).
+    expressions : callable, optional
+        ``expressions(x, u, p) -> {name: (SX expression, unit)}``: named outputs usable like
+        states in ``sample`` (:attr:`Model.expressions`).
 
     Examples
     --------
@@ -522,7 +481,25 @@ def custom_model(
         raise InvalidParameterError("states/inputs", "a model needs at least one of each", name)
     if isinstance(parameters, (str, Parameter)):
         parameters = (parameters,)
-    return _build(name, _as_symbols(states), _as_symbols(inputs), _as_parameters(parameters),
-                  function, time_dependent=time_dependent)
-
-
+    xs, us, ps = _as_symbols(states), _as_symbols(inputs), _as_parameters(parameters)
+    t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", len(xs)), ca.SX.sym("u", len(us)), ca.SX.sym(
+        "p", len(ps))
+    rule = (f"must return {len(xs)} derivatives (one per state: "
+            f"{', '.join(s.name for s in xs)}) as a list or an SX column, built from "
+            f"x[0..{len(xs) - 1}], u[0..{len(us) - 1}]"
+            + (f" and p[0..{len(ps) - 1}]" if ps else " (the model has no parameters)"))
+    what = getattr(function, "__name__", repr(function))
+    try:
+        rhs = function(t, x, u, p) if time_dependent else function(x, u, p)
+        rhs = ca.vertcat(*rhs) if isinstance(rhs, (list, tuple)) else ca.SX(rhs)
+    except Exception as error:  # CasADi raises RuntimeError, NotImplementedError, ...
+        raise InvalidParameterError("function", f"{rule}; calling it with symbols failed: "
+                                    f"{type(error).__name__}: {str(error).splitlines()[0]}",
+                                    what) from None
+    if rhs.numel() != len(xs):
+        raise InvalidParameterError("function", f"{rule}; it returned {rhs.numel()}", what)
+    named = dict(expressions(x, u, p)) if expressions else {}
+    return Model(name=name, states=xs, inputs=us, parameters=ps, x=x, u=u, p=p,
+                 rhs=ca.reshape(rhs, len(xs), 1),
+                 expressions={k: ca.SX(v[0]) for k, v in named.items()},
+                 expression_units={k: v[1] for k, v in named.items()}, t=t)

@@ -12,7 +12,7 @@ from typing import Any
 
 import casadi as ca
 
-from crane_ocp.models.base import _GRAVITY, Model, Parameter, Symbol, _build
+from crane_ocp.models.base import GRAVITY_PARAMETER, Model, Parameter, Symbol, custom_model
 
 __all__ = ["overhead_crane", "spherical_crane", "OVERHEAD_CRANE_PARAMETERS",
            "OVERHEAD_CRANE_STATES"]
@@ -40,7 +40,7 @@ OVERHEAD_CRANE_PARAMETERS: tuple[Parameter, ...] = (
               "1 m/s rope speed at 10 V with r_z = 0.4 m (Hong et al. Table 1)"),
     Parameter("hoist_time_constant", "s", "hoist motor time constant tau_z", 0.3, 0.0,
               "assumed drive time constant"),
-    _GRAVITY,
+    GRAVITY_PARAMETER,
 )
 
 OVERHEAD_CRANE_STATES: tuple[Symbol, ...] = (
@@ -98,9 +98,8 @@ def overhead_crane() -> Model:
             "swing_y": (ca.asin((x[8] - x[2]) / x[4]), "rad"),
         }
 
-    return _build(
-        "overhead_crane", OVERHEAD_CRANE_STATES, inputs, OVERHEAD_CRANE_PARAMETERS, f, expressions
-    )
+    return custom_model("overhead_crane", OVERHEAD_CRANE_STATES, inputs, f,
+                        OVERHEAD_CRANE_PARAMETERS, expressions=expressions)
 
 
 
@@ -216,7 +215,6 @@ def spherical_crane() -> Model:
             "swing_angle": (ca.atan2(ca.sqrt((sx * cy) ** 2 + sy**2), cx * cy), "rad"),
         }
 
-    return _build(
-        "spherical_crane", states, inputs, OVERHEAD_CRANE_PARAMETERS, f, expressions
-    )
+    return custom_model("spherical_crane", states, inputs, f, OVERHEAD_CRANE_PARAMETERS,
+                        expressions=expressions)
 

@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from crane_ocp.errors import require_positive
-from crane_ocp.models.base import _GRAVITY, GRAVITY, Model, Parameter, Symbol, _build
+from crane_ocp.models.base import GRAVITY, GRAVITY_PARAMETER, Model, Parameter, Symbol, custom_model
 
 __all__ = [
     "DOUBLE_PENDULUM_STATES",
@@ -64,7 +64,7 @@ _PARAMETERS = (
               default=5.0, lower=0.0, source="issue 12 example"),
     Parameter("mass_ratio", "-", "payload mass over hook mass m2/m1", default=4.0, lower=0.0,
               source="issue 12 example"),
-    _GRAVITY,
+    GRAVITY_PARAMETER,
 )
 
 
@@ -145,8 +145,8 @@ def double_pendulum(linear: bool = False) -> Model:
         return [x[1], u[0], x[3], dd1, x[5], dd2]
 
     if not linear:
-        return _build("double_pendulum", DOUBLE_PENDULUM_STATES, (_INPUT,), _PARAMETERS,
-                      nonlinear_rhs, _expressions)
+        return custom_model("double_pendulum", DOUBLE_PENDULUM_STATES, (_INPUT,), nonlinear_rhs,
+                            _PARAMETERS, expressions=_expressions)
 
     def linear_rhs(x: ca.SX, u: ca.SX, p: ca.SX) -> ca.SX:
         xs, us = ca.SX.sym("xs", 6), ca.SX.sym("us", 1)
@@ -156,8 +156,8 @@ def double_pendulum(linear: bool = False) -> Model:
         b = ca.substitute(ca.jacobian(full, us), ca.vertcat(xs, us), ca.vertcat(zero_x, zero_u))
         return ca.simplify(ca.mtimes(a, x) + ca.mtimes(b, u))
 
-    return _build("double_pendulum_linear", DOUBLE_PENDULUM_STATES, (_INPUT,), _PARAMETERS,
-                  linear_rhs, _expressions)
+    return custom_model("double_pendulum_linear", DOUBLE_PENDULUM_STATES, (_INPUT,), linear_rhs,
+                        _PARAMETERS, expressions=_expressions)
 
 
 def modal_matrices(rope_length: float, rigging_length: float, mass_ratio: float,

@@ -18,8 +18,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_ocp.models.base import _GRAVITY, Model, Parameter, Symbol, _build
-from crane_ocp.models.pendulum import _ROPE_LENGTH
+from crane_ocp.models.base import GRAVITY_PARAMETER, Model, Parameter, Symbol, custom_model
+from crane_ocp.models.pendulum import ROPE_LENGTH_PARAMETER
 
 __all__ = ["JERK_STATES", "jerk_pendulum", "lagged_pendulum", "gust_profile"]
 
@@ -69,8 +69,8 @@ def jerk_pendulum(nonlinear: bool = False) -> Model:
         return {"residual_amplitude": (ca.sqrt(x[3] ** 2 + (x[4] / omega) ** 2), "rad")}
 
     name = "jerk_pendulum_nonlinear" if nonlinear else "jerk_pendulum"
-    return _build(name, JERK_STATES, (_JERK,), (_ROPE_LENGTH, _GRAVITY), f,
-                  expressions)
+    return custom_model(name, JERK_STATES, (_JERK,), f, (ROPE_LENGTH_PARAMETER, GRAVITY_PARAMETER),
+                        expressions=expressions)
 
 
 def gust_profile(t: Any, magnitude: Any, start: Any, duration: Any) -> Any:
@@ -124,7 +124,7 @@ def lagged_pendulum() -> Model:
         Time dependent (the gust).
     """
     parameters = (
-        _ROPE_LENGTH, _GRAVITY,
+        ROPE_LENGTH_PARAMETER, GRAVITY_PARAMETER,
         Parameter("time_constant", "s", "drive speed-loop time constant tau", default=0.2,
                   lower=0.0),
         Parameter("gust_magnitude", "m/s^2", "peak horizontal gust force per unit load mass",
@@ -141,4 +141,5 @@ def lagged_pendulum() -> Model:
 
     states = (JERK_STATES[0], JERK_STATES[1], JERK_STATES[3], JERK_STATES[4])
     reference = Symbol("speed_reference", "m/s", "speed reference of the drive v_ref (input)")
-    return _build("lagged_pendulum", states, (reference,), parameters, f, time_dependent=True)
+    return custom_model("lagged_pendulum", states, (reference,), f, parameters,
+                        time_dependent=True)

@@ -15,18 +15,22 @@ from typing import Any
 
 import casadi as ca
 
-from crane_ocp.models.base import _GRAVITY, Model, Parameter, Symbol, _build
+from crane_ocp.models.base import GRAVITY_PARAMETER, Model, Parameter, Symbol, custom_model
 
-__all__ = ["linear_pendulum", "nonlinear_pendulum", "hoisting_pendulum"]
+__all__ = ["linear_pendulum", "nonlinear_pendulum", "hoisting_pendulum", "PENDULUM_STATES",
+           "ROPE_LENGTH_PARAMETER"]
 
-_PENDULUM_STATES = (
+#: The states of the trolley pendulum: position (m), speed (m/s), sway angle (rad), sway rate
+#: (rad/s).
+PENDULUM_STATES = (
     Symbol("position", "m", "trolley position"),
     Symbol("speed", "m/s", "trolley speed"),
     Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
     Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"),
 )
 _TROLLEY_ACCELERATION = Symbol("acceleration", "m/s^2", "trolley acceleration x'' (input)")
-_ROPE_LENGTH = Parameter(
+#: The fixed rope length parameter ``rope_length`` (m, default 20 m, Hong et al. Table 1).
+ROPE_LENGTH_PARAMETER = Parameter(
     "rope_length", "m", "rope length l", default=20.0, lower=0.0, source="Hong et al. Table 1"
 )
 
@@ -54,10 +58,9 @@ def linear_pendulum() -> Model:
         l, g = p[0], p[1]
         return [x[1], u[0], x[3], -(g / l) * x[2] - u[0] / l]
 
-    return _build(
-        "linear_pendulum", _PENDULUM_STATES, (_TROLLEY_ACCELERATION,), (_ROPE_LENGTH, _GRAVITY),
-        f, _pendulum_expressions,
-    )
+    return custom_model("linear_pendulum", PENDULUM_STATES, (_TROLLEY_ACCELERATION,), f,
+                        (ROPE_LENGTH_PARAMETER, GRAVITY_PARAMETER),
+                        expressions=_pendulum_expressions)
 
 
 def nonlinear_pendulum() -> Model:
@@ -70,10 +73,9 @@ def nonlinear_pendulum() -> Model:
         l, g = p[0], p[1]
         return [x[1], u[0], x[3], -(g * ca.sin(x[2]) + u[0] * ca.cos(x[2])) / l]
 
-    return _build(
-        "nonlinear_pendulum", _PENDULUM_STATES, (_TROLLEY_ACCELERATION,), (_ROPE_LENGTH, _GRAVITY),
-        f, _pendulum_expressions,
-    )
+    return custom_model("nonlinear_pendulum", PENDULUM_STATES, (_TROLLEY_ACCELERATION,), f,
+                        (ROPE_LENGTH_PARAMETER, GRAVITY_PARAMETER),
+                        expressions=_pendulum_expressions)
 
 
 def hoisting_pendulum(nonlinear: bool = False) -> Model:
@@ -102,12 +104,12 @@ def hoisting_pendulum(nonlinear: bool = False) -> Model:
         return [x[1], u[0], dl, u[1], dphi, ddphi]
 
     states = (
-        _PENDULUM_STATES[0],
-        _PENDULUM_STATES[1],
+        PENDULUM_STATES[0],
+        PENDULUM_STATES[1],
         Symbol("rope_length", "m", "rope length l"),
         Symbol("rope_speed", "m/s", "rope length rate l' (negative while hoisting up)"),
-        _PENDULUM_STATES[2],
-        _PENDULUM_STATES[3],
+        PENDULUM_STATES[2],
+        PENDULUM_STATES[3],
     )
     inputs = (_TROLLEY_ACCELERATION, Symbol("hoist_acceleration", "m/s^2", "rope acceleration l''"))
 
@@ -116,6 +118,6 @@ def hoisting_pendulum(nonlinear: bool = False) -> Model:
         return {"residual_amplitude": (ca.sqrt(x[4] ** 2 + (x[5] / omega) ** 2), "rad")}
 
     name = "hoisting_pendulum_nonlinear" if nonlinear else "hoisting_pendulum"
-    return _build(name, states, inputs, (_GRAVITY,), f, expressions)
+    return custom_model(name, states, inputs, f, (GRAVITY_PARAMETER,), expressions=expressions)
 
 

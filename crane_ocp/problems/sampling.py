@@ -33,9 +33,9 @@ from crane_ocp.errors import (
     require_nonnegative,
     require_positive,
 )
-from crane_ocp.models import GRAVITY, Model
-from crane_ocp.models.base import _GRAVITY, Symbol, _build
-from crane_ocp.models.pendulum import _ROPE_LENGTH
+from crane_ocp.models import GRAVITY, Model, Symbol, custom_model
+from crane_ocp.models.base import GRAVITY_PARAMETER
+from crane_ocp.models.pendulum import PENDULUM_STATES, ROPE_LENGTH_PARAMETER
 from crane_ocp.problem import Mayer, PathConstraint, Problem, Stage
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import Exact, Guess, MultipleShooting, SolverOptions, build
@@ -117,14 +117,12 @@ def sampled_model() -> Model:
         l, g = p[0], p[1]
         return [x[1], u[0], x[3], -(g / l) * x[2] - u[0] / l, u[1]]
 
-    states = (Symbol("position", "m", "trolley position"),
-              Symbol("speed", "m/s", "trolley speed"),
-              Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
-              Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"),
+    states = (*PENDULUM_STATES,
               Symbol("previous_acceleration", "m/s^2", "setpoint of the previous cycle"))
     inputs = (Symbol("acceleration", "m/s^2", "trolley acceleration setpoint (held)"),
               Symbol("previous_rate", "m/s^3", "rate of previous_acceleration (helper)"))
-    return _build("sampled_pendulum", states, inputs, (_ROPE_LENGTH, _GRAVITY), f)
+    return custom_model("sampled_pendulum", states, inputs, f,
+                        (ROPE_LENGTH_PARAMETER, GRAVITY_PARAMETER))
 
 
 def propagate_zoh(acceleration: Any, sample_time: float, rope_length: float,
