@@ -16,5 +16,5 @@ on :class:`crane_ocp.results.Result`.
 :mod:`~crane_ocp.problems.crane3d`
     Time-optimal 3D transfers and the link to the pendulum problem (a package).
 
-The models of all of them are built once per process (:mod:`crane_ocp.problems._models`).
+The models of all of them are built once per process (:mod:`crane_ocp.problems.models`).
 """

@@ -1,52 +1,6 @@
-"""The models of the ready-made problems, built once per process.
+"""Deprecated private alias of :mod:`crane_ocp.problems.models` (the same cached functions,
+so the same model objects); import that module instead."""
 
-One mechanism for every problem module: each constructor is cached here with
-:func:`functools.cache`, so every problem of one kind states its NLP with the *same* model
-object (and the same symbols), which is what lets a built NLP serve later problems without a
-rebuild.
-"""
-
-from __future__ import annotations
-
-import functools
-
-from crane_ocp.models import (
-    Model,
-    hoisting_pendulum,
-    linear_pendulum,
-    nonlinear_pendulum,
-    overhead_crane,
-    spherical_crane,
-)
+from crane_ocp.problems.models import crane, hoisting, nonlinear, pendulum, spherical
 
 __all__ = ["pendulum", "nonlinear", "hoisting", "crane", "spherical"]
-
-
-@functools.cache
-def pendulum() -> Model:
-    """:func:`~crane_ocp.models.linear_pendulum` (Hong et al. eq. (1))."""
-    return linear_pendulum()
-
-
-@functools.cache
-def nonlinear() -> Model:
-    """:func:`~crane_ocp.models.nonlinear_pendulum`."""
-    return nonlinear_pendulum()
-
-
-@functools.cache
-def hoisting(nonlinear: bool = False) -> Model:
-    """:func:`~crane_ocp.models.hoisting_pendulum` (eq. (25)), or its nonlinear form."""
-    return hoisting_pendulum(nonlinear=nonlinear)
-
-
-@functools.cache
-def crane() -> Model:
-    """:func:`~crane_ocp.models.overhead_crane` (Ban et al. eq. (16))."""
-    return overhead_crane()
-
-
-@functools.cache
-def spherical() -> Model:
-    """:func:`~crane_ocp.models.spherical_crane`."""
-    return spherical_crane()

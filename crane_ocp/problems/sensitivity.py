@@ -14,7 +14,7 @@ import functools
 import casadi as ca
 
 from crane_ocp.models import Model, Symbol, custom_model
-from crane_ocp.problems import _models
+from crane_ocp.problems import models
 
 __all__ = ["ROBUST_STATES", "sensitivity_model", "robust_pendulum"]
 
@@ -71,5 +71,5 @@ def robust_pendulum() -> Model:
     ``sway_angle_sensitivity`` is ``d(phi)/d(l)`` (rad/m) and ``sway_rate_sensitivity``
     ``d(phi')/d(l)`` (rad/(s m)); see :func:`sensitivity_model`.
     """
-    return sensitivity_model(_models.pendulum(), "rope_length", name="robust_pendulum")
+    return sensitivity_model(models.pendulum(), "rope_length", name="robust_pendulum")
 

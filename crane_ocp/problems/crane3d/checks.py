@@ -13,7 +13,7 @@ import numpy as np
 
 from crane_ocp.lyapunov import limit_voltage, motor_constraints, motor_speed_after
 from crane_ocp.models import Model
-from crane_ocp.problems import _models
+from crane_ocp.problems import models
 from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d.results import Crane3DResult, axis_structure
 from crane_ocp.problems.crane3d.spec import (
@@ -33,7 +33,7 @@ __all__: list[str] = []
 
 @functools.cache
 def _motor_product_function() -> ca.Function:
-    model = _models.crane()
+    model = models.crane()
     products = ca.vertcat(*(c.expression for c in motor_constraints(model)))
     return ca.Function("motor_products", [model.x, model.u, model.p], [products])
 
@@ -120,7 +120,7 @@ def _bound_violations(spec: Crane3DSpec, trajectory: Trajectory, n: int) -> dict
 
 def _analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution,
              refined: bool, effort_status: str | None, points: int) -> Crane3DResult:
-    model = _models.crane()
+    model = models.crane()
     p = reported.parameters
     durations = np.asarray(reported.interval_durations)
     stage_of = reported.interval_stage
@@ -133,7 +133,7 @@ def _analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solutio
     x0 = np.array([crane_state(spec.start)[n] for n in model.state_names])
     profile = PiecewiseConstant(durations[keep], corrected[:, keep])
     trajectory = _simulate_with_rest(model, profile, x0, p, period, points)
-    exact = _simulate_with_rest(_models.spherical(), profile, spherical_state(x0), p, period,
+    exact = _simulate_with_rest(models.spherical(), profile, spherical_state(x0), p, period,
                                 points)
     arc_stage = stage_of[keep]
     n = arc_stage.size * points

@@ -17,7 +17,7 @@ from crane_ocp.errors import InvalidParameterError, require_choice, require_inte
 from crane_ocp.lyapunov import motor_path_constraints
 from crane_ocp.models import Model, Symbol
 from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
-from crane_ocp.problems import _models
+from crane_ocp.problems import models
 from crane_ocp.problems.crane3d.spec import (
     _AXIS_NAMES,
     _REQUIREMENTS,
@@ -40,7 +40,7 @@ __all__ = [
 @functools.cache
 def _timed_crane() -> Model:
     """(16) with a clock state ``clock' = 1`` (s): pins the total time of the effort solve."""
-    base = _models.crane()
+    base = models.crane()
     clock = ca.SX.sym("clock")
     return Model(
         name="overhead_crane_timed",
@@ -58,18 +58,18 @@ def _timed_crane() -> Model:
 
 @functools.cache
 def _effort_expression() -> ca.SX:
-    return ca.sumsqr(_models.crane().u)
+    return ca.sumsqr(models.crane().u)
 
 
 @functools.cache
 def _lyapunov_constraints() -> tuple[PathConstraint, ...]:
-    return motor_path_constraints(_models.crane())
+    return motor_path_constraints(models.crane())
 
 
 @functools.cache
 def _rate_constraint(axis: int, lower: float, upper: float, enforce: str) -> PathConstraint:
     """``lower <= x_v' <= upper`` for drive ``axis`` (cached: identical objects share a build)."""
-    model = _models.crane()
+    model = models.crane()
     index = model.state_index(_SPEED_STATES[axis])
     return PathConstraint(model.rhs[index], lower=lower, upper=upper,
                           name=f"{_AXIS_NAMES[axis]}_acceleration", enforce=enforce)
@@ -106,7 +106,7 @@ def crane3d_problem(spec: Crane3DSpec, *, variant: str = "unconstrained",
                                     type(spec).__name__)
     counts = _stage_intervals(intervals)
     stages = _stages(spec, variant, counts)
-    return Problem(_models.crane(), stages, initial_state=crane_state(spec.start),
+    return Problem(models.crane(), stages, initial_state=crane_state(spec.start),
                    final_state=crane_state(spec.target), parameters=dict(spec.parameters))
 
 
@@ -170,7 +170,7 @@ def _braking_directions(solution: Solution, variant: str) -> tuple[int, int, int
     first = solution.intervals[0]
     out = []
     for name in _SPEED_STATES:
-        speeds = solution.states[_models.crane().state_index(name), first:]
+        speeds = solution.states[models.crane().state_index(name), first:]
         peak = speeds[int(np.argmax(np.abs(speeds)))]
         out.append(0 if abs(peak) <= 1e-9 else int(np.sign(peak)))
     a, b, c = out
@@ -182,7 +182,7 @@ def _final_directions(solution: Solution) -> tuple[int, int, int]:
     not zero (0 for a motor that is at rest there): the directions in which a transfer ends."""
     out = []
     for name in _SPEED_STATES:
-        speeds = solution.states[_models.crane().state_index(name), :-1]
+        speeds = solution.states[models.crane().state_index(name), :-1]
         moving = np.flatnonzero(np.abs(speeds) > 1e-6)
         out.append(int(np.sign(speeds[moving[-1]])) if moving.size else 0)
     a, b, c = out
@@ -192,7 +192,7 @@ def _final_directions(solution: Solution) -> tuple[int, int, int]:
 def _braking_start(solution: Solution) -> float:
     """The earliest node time (s) of ``solution`` after which every motor satisfies
     ``x_v x_v' <= 0`` (30)-(32) at both ends of every interval (its own braking tail)."""
-    model = _models.crane()
+    model = models.crane()
     radius, gain, tau = _drive_constants(np.asarray(solution.parameters, dtype=float))
     speeds = solution.states[[model.state_index(n) for n in _SPEED_STATES]]
     drive = (radius * gain)[:, None] * np.asarray(solution.inputs, dtype=float)

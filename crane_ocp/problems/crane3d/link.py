@@ -22,7 +22,7 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
-from crane_ocp.problems import _models
+from crane_ocp.problems import models
 from crane_ocp.problems.crane3d.formulation import _rate_constraint
 from crane_ocp.problems.crane3d.spec import LINK_MODES, crane_state
 from crane_ocp.results import Result
@@ -52,7 +52,7 @@ __all__ = [
 @functools.cache
 def _swing_offset(model_name: str) -> ca.SX:
     """``X - x`` of (16) (cached: the same expression object keeps built problems reusable)."""
-    model = _models.crane()
+    model = models.crane()
     return model.x[6] - model.x[0]
 
 
@@ -286,7 +286,7 @@ class LinkSolver:
             name="accelerate",
         )
         start = crane_state((0.0, 0.0, rope_length))
-        return Problem(_models.crane(), [stage], initial_state=start,
+        return Problem(models.crane(), [stage], initial_state=start,
                        final_state={"trolley_speed": max_speed, "load_x_speed": max_speed},
                        final_constraints=[_swing_offset("crane")], parameters=dict(parameters))
 
@@ -327,7 +327,7 @@ class LinkSolver:
         given = dict(parameters or {})
         if time_constant is not None:
             given["trolley_time_constant"] = require_positive("time_constant", time_constant)
-        model = _models.crane()
+        model = models.crane()
         vector = model.parameter_values(given)
         tau = float(vector[model.parameter_index("trolley_time_constant")])
         factor = float(vector[model.parameter_index("trolley_radius")]

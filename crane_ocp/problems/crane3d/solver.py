@@ -11,7 +11,7 @@ import numpy as np
 
 from crane_ocp.errors import InvalidParameterError, require_choice, require_integer
 from crane_ocp.problem import Lagrange, Problem
-from crane_ocp.problems import _models
+from crane_ocp.problems import models
 from crane_ocp.problems.crane3d.checks import _analyse
 from crane_ocp.problems.crane3d.formulation import (
     _braking_directions,
@@ -172,7 +172,7 @@ class Crane3DSolver:
             directions: tuple[int, ...] | None = tuple(int(d) for d in signs)
             guess_durations = (0.5 * spec.time_guess(),) * 2
             problem = Problem(
-                _models.crane(), _stages(spec, variant, self.counts, durations=guess_durations,
+                models.crane(), _stages(spec, variant, self.counts, durations=guess_durations,
                                          braking_directions=directions),
                 initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
                 parameters=dict(spec.parameters))
@@ -225,14 +225,14 @@ class Crane3DSolver:
                       states=np.vstack([first.states, first.time * scale]), inputs=first.inputs)
         timed_solution = transcribed.solve(problem=problem, initial_guess=guess)
         plain = Problem(
-            _models.crane(),
+            models.crane(),
             [s.with_(duration=max(d, 1e-12)) for s, d in
              zip(_stages(spec, variant, self.counts, braking_directions=directions),
                  timed_solution.stage_durations, strict=True)],
             initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
             cost=Lagrange(_effort_expression()), parameters=dict(spec.parameters),
         )
-        nx = _models.crane().nx
+        nx = models.crane().nx
         return Solution(
             problem=plain, parameters=timed_solution.parameters,
             stage_durations=timed_solution.stage_durations,

@@ -17,7 +17,7 @@ from crane_ocp.errors import (
     require_positive,
 )
 from crane_ocp.lyapunov import MOTOR_AXES
-from crane_ocp.problems import _models
+from crane_ocp.problems import models
 
 __all__ = [
     "VARIANTS",
@@ -68,7 +68,7 @@ TERMINAL_TOLERANCE = {"position_m": 1e-3, "speed_m_s": 1e-3}
 
 
 def _drive_constants(parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    model = _models.crane()
+    model = models.crane()
 
     def column(field_name: str) -> np.ndarray:
         return np.array([parameters[model.parameter_index(getattr(axis, field_name))]
@@ -227,7 +227,7 @@ class Crane3DSpec:
     def time_guess(self) -> float:
         """A rough minimum time (s): the slowest axis at full speed plus a quarter period."""
         radius, gain, tau = _drive_constants(self.parameter_vector)
-        gravity = float(self.parameter_vector[_models.crane().parameter_index("gravity")])
+        gravity = float(self.parameter_vector[models.crane().parameter_index("gravity")])
         times = []
         for j, distance in enumerate(np.abs(self.displacements)):
             speed = radius[j] * gain[j] * self.voltage_limits[j]
@@ -304,7 +304,7 @@ def crane3d_spec(
     speeds = _per_axis("speed_limits", speed_limits, optional=True)
     accelerations = _per_axis("acceleration_limits", acceleration_limits, optional=True)
     given = dict(parameters or {})
-    vector = _models.crane().parameter_values(given)
+    vector = models.crane().parameter_values(given)
     vector.setflags(write=False)
     return Crane3DSpec(x0, x1, volts, speeds, accelerations,  # type: ignore[arg-type]
                         (lower, upper), given, vector)
