@@ -125,15 +125,15 @@ def test_the_linear_braking_form_is_an_optimum_of_the_products(comparison):
 
 
 def test_regrid_keeps_a_solution_on_its_own_grid_and_interpolates_on_another(comparison):
-    from crane_ocp.problems.crane3d.formulation import _braking_start, _regrid
+    from crane_ocp.problems.crane3d.formulation import braking_start, regrid
 
     free = comparison.reference.minimum_time
-    same = _regrid(free, free.stage_durations, free.intervals)
+    same = regrid(free, free.stage_durations, free.intervals)
     np.testing.assert_allclose(same.states, free.states, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(same.inputs, free.inputs)
-    start = _braking_start(free)
+    start = braking_start(free)
     durations = (start, free.final_time - start)
-    other = _regrid(free, durations, free.intervals)
+    other = regrid(free, durations, free.intervals)
     nodes = np.concatenate([[0.0], np.cumsum(np.repeat(np.divide(durations, free.intervals),
                                                        free.intervals))])
     k = free.intervals[0]  # the new stage boundary is the braking start

@@ -1,6 +1,6 @@
 """Checks of a solved 3D transfer: the projection of the voltages onto the motor
 constraints along the exact drive motion, dense CVODES re-simulation on (16) and on the
-spherical crane, the Lyapunov inequalities, bounds and terminal errors; :func:`_analyse` turns
+spherical crane, the Lyapunov inequalities, bounds and terminal errors; :func:`analyse` turns
 a solve into a :class:`~crane_ocp.problems.crane3d.results.Crane3DResult`."""
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ from crane_ocp.problems import models
 from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d.results import Crane3DResult, axis_structure
 from crane_ocp.problems.crane3d.spec import (
-    _REQUIREMENTS,
-    _SPEED_STATES,
     CHECK_TOLERANCE,
+    REQUIREMENTS,
+    SPEED_STATES,
     Crane3DSpec,
-    _drive_constants,
     crane_state,
+    drive_constants,
     spherical_state,
 )
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
@@ -46,7 +46,7 @@ def _project(durations: np.ndarray, voltages: np.ndarray, stage_of: np.ndarray,
              parameters: np.ndarray) -> tuple[np.ndarray, float]:
     """Project the voltages onto the motor constraints of each stage along the exact drive
     motion (module docstring); returns the voltages (3, K) and the largest change (V)."""
-    radius, gain, tau = _drive_constants(parameters)
+    radius, gain, tau = drive_constants(parameters)
     factor = radius * gain
     out = np.array(voltages, dtype=float)
     speed = np.zeros(3)
@@ -91,7 +91,7 @@ def _lyapunov_check(trajectory: Trajectory, arc_stage: np.ndarray, points: int,
         worst = max(worst, float(np.max(values if requirement == "brake" else -values)))
         if requirement == "brake":
             model = trajectory.model
-            speeds = states[[model.state_index(n) for n in _SPEED_STATES]][:, mask]
+            speeds = states[[model.state_index(n) for n in SPEED_STATES]][:, mask]
             v = 0.5 * np.sum(speeds**2, axis=0)
             increase = float(np.max(np.diff(v), initial=-math.inf)) if v.size > 1 else 0.0
     return max(worst, 0.0), increase
@@ -104,7 +104,7 @@ def _bound_violations(spec: Crane3DSpec, trajectory: Trajectory, n: int) -> dict
     p = np.repeat(np.asarray(trajectory.parameters, float)[:, None], n, axis=1)
     rates = np.asarray(model.function(model.rhs)(states, inputs, p), dtype=float)
     speed, accel = 0.0, 0.0
-    for j, name in enumerate(_SPEED_STATES):
+    for j, name in enumerate(SPEED_STATES):
         index = model.state_index(name)
         if spec.speed_limits[j] is not None:
             speed = max(speed, float(np.max(np.abs(states[index]) - spec.speed_limits[j])))
@@ -118,13 +118,17 @@ def _bound_violations(spec: Crane3DSpec, trajectory: Trajectory, n: int) -> dict
             "rope_length_m": max(rope, 0.0)}
 
 
-def _analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution,
-             refined: bool, effort_status: str | None, points: int) -> Crane3DResult:
+def analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution,
+            refined: bool, effort_status: str | None, points: int) -> Crane3DResult:
+    """Check the solve of ``variant`` of ``spec`` and make its result: ``first`` is the
+    minimum-time solution, ``reported`` the one reported (the effort solve's when ``refined``;
+    ``effort_status`` is that solve's IPOPT status), re-simulated with ``points`` dense points
+    per interval."""
     model = models.crane()
     p = reported.parameters
     durations = np.asarray(reported.interval_durations)
     stage_of = reported.interval_stage
-    requirements = _REQUIREMENTS[variant]
+    requirements = REQUIREMENTS[variant]
     raw = np.asarray(reported.inputs)
     keep = durations > 0
     corrected, change = _project(durations, raw, stage_of, requirements, p)

@@ -19,15 +19,15 @@ from crane_ocp.models import Model, Symbol
 from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
 from crane_ocp.problems import models
 from crane_ocp.problems.crane3d.spec import (
-    _AXIS_NAMES,
-    _REQUIREMENTS,
-    _SPEED_STATES,
-    _STAGE_NAMES,
-    _VOLTAGES,
+    AXIS_NAMES,
+    REQUIREMENTS,
+    SPEED_STATES,
+    STAGE_NAMES,
     VARIANTS,
+    VOLTAGES,
     Crane3DSpec,
-    _drive_constants,
     crane_state,
+    drive_constants,
 )
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import Guess
@@ -38,7 +38,7 @@ __all__ = [
 
 
 @functools.cache
-def _timed_crane() -> Model:
+def timed_crane() -> Model:
     """(16) with a clock state ``clock' = 1`` (s): pins the total time of the effort solve."""
     base = models.crane()
     clock = ca.SX.sym("clock")
@@ -57,7 +57,8 @@ def _timed_crane() -> Model:
 
 
 @functools.cache
-def _effort_expression() -> ca.SX:
+def effort_expression() -> ca.SX:
+    """``sum u_v^2`` (V^2) over the motor voltages of (16): the integrand of the effort cost."""
     return ca.sumsqr(models.crane().u)
 
 
@@ -67,17 +68,16 @@ def _lyapunov_constraints() -> tuple[PathConstraint, ...]:
 
 
 @functools.cache
-def _rate_constraint(axis: int, lower: float, upper: float, enforce: str) -> PathConstraint:
+def rate_constraint(axis: int, lower: float, upper: float, enforce: str) -> PathConstraint:
     """``lower <= x_v' <= upper`` for drive ``axis`` (cached: identical objects share a build)."""
     model = models.crane()
-    index = model.state_index(_SPEED_STATES[axis])
+    index = model.state_index(SPEED_STATES[axis])
     return PathConstraint(model.rhs[index], lower=lower, upper=upper,
-                          name=f"{_AXIS_NAMES[axis]}_acceleration", enforce=enforce)
+                          name=f"{AXIS_NAMES[axis]}_acceleration", enforce=enforce)
 
 
-
-
-def _stage_intervals(intervals: int) -> tuple[int, int]:
+def stage_intervals(intervals: int) -> tuple[int, int]:
+    """The intervals of both stages, ``(N - N//2, N//2)``, from ``intervals`` N >= 4."""
     total = require_integer("intervals", intervals, minimum=4)
     return total - total // 2, total // 2
 
@@ -104,18 +104,19 @@ def crane3d_problem(spec: Crane3DSpec, *, variant: str = "unconstrained",
     if not isinstance(spec, Crane3DSpec):
         raise InvalidParameterError("spec", "must be a Crane3DSpec (use crane3d_spec)",
                                     type(spec).__name__)
-    counts = _stage_intervals(intervals)
-    stages = _stages(spec, variant, counts)
+    counts = stage_intervals(intervals)
+    stages = crane3d_stages(spec, variant, counts)
     return Problem(models.crane(), stages, initial_state=crane_state(spec.start),
                    final_state=crane_state(spec.target), parameters=dict(spec.parameters))
 
 
-def _stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
-            durations: Sequence[float] | None = None,
-            braking_directions: Sequence[int] | None = None) -> list[Stage]:
-    """The two stages of a variant. The path-constraint objects are cached, so problems of one
-    structure share a build; they are expressions of (16)'s symbols, which the timed model of
-    the effort solve shares.
+def crane3d_stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
+                   durations: Sequence[float] | None = None,
+                   braking_directions: Sequence[int] | None = None) -> list[Stage]:
+    """The two stages of ``variant`` of ``spec`` with ``counts`` intervals and initial
+    ``durations`` (s; default half of :meth:`Crane3DSpec.time_guess` each). The
+    path-constraint objects are cached, so problems of one structure share a build; they are
+    expressions of (16)'s symbols, which the timed model of the effort solve shares.
 
     ``braking_directions`` (the sign of every speed in the braking stage, known after the
     minimum-time solve) states the braking stage of ``"lyapunov-braking"`` by the linear
@@ -128,16 +129,16 @@ def _stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
     base_bounds: dict[str, tuple[float, float]] = {"rope_length": (lower, upper)}
     for j, limit in enumerate(spec.speed_limits):
         if limit is not None:
-            base_bounds[_SPEED_STATES[j]] = (-limit, limit)
-    common = [_rate_constraint(j, -a, a, "nodes")
+            base_bounds[SPEED_STATES[j]] = (-limit, limit)
+    common = [rate_constraint(j, -a, a, "nodes")
               for j, a in enumerate(spec.acceleration_limits) if a is not None]
-    inputs = {name: (-v, v) for name, v in zip(_VOLTAGES, spec.voltage_limits, strict=True)}
+    inputs = {name: (-v, v) for name, v in zip(VOLTAGES, spec.voltage_limits, strict=True)}
     stages = []
     for s in range(2):
         bounds = dict(base_bounds)
         fixed: dict[str, float] = {}
         constraints = list(common)
-        requirement = _REQUIREMENTS[variant][s]
+        requirement = REQUIREMENTS[variant][s]
         directions: Sequence[int] | None = None
         if variant == "lyapunov-consistent":
             directions = spec.directions
@@ -148,28 +149,29 @@ def _stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
         if requirement is not None and directions is not None:
             for j, direction in enumerate(directions):
                 if direction == 0:
-                    fixed[_VOLTAGES[j]] = 0.0  # an axis at rest stays at rest
+                    fixed[VOLTAGES[j]] = 0.0  # an axis at rest stays at rest
                     continue
-                lo, hi = bounds.get(_SPEED_STATES[j], (-math.inf, math.inf))
-                bounds[_SPEED_STATES[j]] = (0.0, hi) if direction > 0 else (lo, 0.0)
+                lo, hi = bounds.get(SPEED_STATES[j], (-math.inf, math.inf))
+                bounds[SPEED_STATES[j]] = (0.0, hi) if direction > 0 else (lo, 0.0)
                 rising = (requirement == "accelerate") == (direction > 0)
-                constraints.append(_rate_constraint(j, 0.0, math.inf, "nodes") if rising
-                                   else _rate_constraint(j, -math.inf, 0.0, "nodes"))
+                constraints.append(rate_constraint(j, 0.0, math.inf, "nodes") if rising
+                                   else rate_constraint(j, -math.inf, 0.0, "nodes"))
         stages.append(Stage(
             duration=FreeTime(max(float(durations[s]), 1e-3)), intervals=counts[s],
             input_bounds=inputs, state_bounds=bounds, fixed_inputs=fixed,
-            path_constraints=tuple(constraints), name=_STAGE_NAMES[variant][s],
+            path_constraints=tuple(constraints), name=STAGE_NAMES[variant][s],
         ))
     return stages
 
 
-def _braking_directions(solution: Solution, variant: str) -> tuple[int, int, int] | None:
-    """Sign of every motor speed in the braking stage of a braking-variant solution."""
+def braking_speed_signs(solution: Solution, variant: str) -> tuple[int, int, int] | None:
+    """Sign of every motor speed in the braking stage of a braking-variant ``solution`` (the
+    sign of its largest magnitude there), ``None`` for another ``variant``."""
     if variant != "lyapunov-braking":
         return None
     first = solution.intervals[0]
     out = []
-    for name in _SPEED_STATES:
+    for name in SPEED_STATES:
         speeds = solution.states[models.crane().state_index(name), first:]
         peak = speeds[int(np.argmax(np.abs(speeds)))]
         out.append(0 if abs(peak) <= 1e-9 else int(np.sign(peak)))
@@ -177,11 +179,11 @@ def _braking_directions(solution: Solution, variant: str) -> tuple[int, int, int
     return a, b, c
 
 
-def _final_directions(solution: Solution) -> tuple[int, int, int]:
+def final_speed_signs(solution: Solution) -> tuple[int, int, int]:
     """Sign of every motor speed of ``solution`` at the last node before the end where it is
     not zero (0 for a motor that is at rest there): the directions in which a transfer ends."""
     out = []
-    for name in _SPEED_STATES:
+    for name in SPEED_STATES:
         speeds = solution.states[models.crane().state_index(name), :-1]
         moving = np.flatnonzero(np.abs(speeds) > 1e-6)
         out.append(int(np.sign(speeds[moving[-1]])) if moving.size else 0)
@@ -189,12 +191,12 @@ def _final_directions(solution: Solution) -> tuple[int, int, int]:
     return a, b, c
 
 
-def _braking_start(solution: Solution) -> float:
+def braking_start(solution: Solution) -> float:
     """The earliest node time (s) of ``solution`` after which every motor satisfies
     ``x_v x_v' <= 0`` (30)-(32) at both ends of every interval (its own braking tail)."""
     model = models.crane()
-    radius, gain, tau = _drive_constants(np.asarray(solution.parameters, dtype=float))
-    speeds = solution.states[[model.state_index(n) for n in _SPEED_STATES]]
+    radius, gain, tau = drive_constants(np.asarray(solution.parameters, dtype=float))
+    speeds = solution.states[[model.state_index(n) for n in SPEED_STATES]]
     drive = (radius * gain)[:, None] * np.asarray(solution.inputs, dtype=float)
     rate_left = (drive - speeds[:, :-1]) / tau[:, None]
     rate_right = (drive - speeds[:, 1:]) / tau[:, None]
@@ -204,8 +206,7 @@ def _braking_start(solution: Solution) -> float:
     return float(solution.time[last[-1] + 1] if last.size else 0.0)
 
 
-def _regrid(solution: Solution, durations: Sequence[float],
-            counts: Sequence[int]) -> Guess:
+def regrid(solution: Solution, durations: Sequence[float], counts: Sequence[int]) -> Guess:
     """A guess on the grid of ``counts`` intervals per stage with stage ``durations`` (s) from
     ``solution``: its node states interpolated linearly at the new node times, and on every new
     interval the voltage of the old interval that holds its midpoint."""
@@ -219,10 +220,9 @@ def _regrid(solution: Solution, durations: Sequence[float],
                  inputs=np.asarray(solution.inputs)[:, index])
 
 
-def _signature(spec: Crane3DSpec, variant: str,
-               braking_directions: Sequence[int] | None = None) -> tuple[Any, ...]:
-    """What decides the NLP's structure besides the interval counts."""
+def structure_signature(spec: Crane3DSpec, variant: str,
+                        braking_directions: Sequence[int] | None = None) -> tuple[Any, ...]:
+    """What decides the NLP's structure of ``variant`` of ``spec`` (with the speed signs
+    ``braking_directions`` of a linear braking stage) besides the interval counts."""
     directions = spec.directions if variant == "lyapunov-consistent" else None
     return (variant, directions, braking_directions, spec.acceleration_limits)
-
-

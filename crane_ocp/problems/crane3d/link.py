@@ -23,7 +23,7 @@ from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
 from crane_ocp.problems import models
-from crane_ocp.problems.crane3d.formulation import _rate_constraint
+from crane_ocp.problems.crane3d.formulation import rate_constraint
 from crane_ocp.problems.crane3d.spec import LINK_MODES, crane_state
 from crane_ocp.results import Result
 from crane_ocp.simulate import PiecewiseConstant, propagate_linear_pendulum
@@ -257,7 +257,7 @@ class LinkSolver:
 
     def _acceleration_constraint(self, max_acceleration: float) -> PathConstraint:
         lower = -max_acceleration if self.mode == "bang-bang" else 0.0
-        return _rate_constraint(0, lower, max_acceleration, "nodes")
+        return rate_constraint(0, lower, max_acceleration, "nodes")
 
     def grid_problem(self, *, rope_length: float, max_speed: float, max_acceleration: float,
                      voltage_limit: float, parameters: Mapping[str, float]) -> Problem:

@@ -14,9 +14,9 @@ from crane_ocp.errors import require_choice
 from crane_ocp.lyapunov import shortest_time_constant
 from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d.spec import (
-    _AXIS_NAMES,
-    _SPEED_STATES,
-    _STAGE_NAMES,
+    AXIS_NAMES,
+    SPEED_STATES,
+    STAGE_NAMES,
     TERMINAL_TOLERANCE,
     TIME_TOLERANCE,
     Crane3DSpec,
@@ -91,7 +91,7 @@ def axis_structure(solution: Solution) -> tuple[AxisStructure, ...]:
     """
     structure = detect_structure(solution)
     return tuple(AxisStructure(axis, structure.input_arcs(name))
-                 for axis, name in zip(_AXIS_NAMES, solution.model.input_names, strict=True))
+                 for axis, name in zip(AXIS_NAMES, solution.model.input_names, strict=True))
 
 
 # ---------------------------------------------------------------------------- results
@@ -208,7 +208,7 @@ class Crane3DResult(Result):
     def lyapunov_history(self) -> np.ndarray:
         """``V = (x2^2 + x4^2 + x6^2) / 2`` (28) (m^2/s^2), the motor speeds' energy, at the
         points of :attr:`trajectory`."""
-        speeds = np.vstack([self.trajectory.state(name) for name in _SPEED_STATES])
+        speeds = np.vstack([self.trajectory.state(name) for name in SPEED_STATES])
         return 0.5 * np.sum(speeds**2, axis=0)
 
     @property
@@ -223,7 +223,7 @@ class Crane3DResult(Result):
 
     @property
     def stage_names(self) -> tuple[str, str]:
-        first, second = _STAGE_NAMES[self.variant]
+        first, second = STAGE_NAMES[self.variant]
         return first, second
 
     def as_dict(self, reference: Crane3DResult | None = None) -> dict[str, Any]:

@@ -12,18 +12,18 @@ import numpy as np
 from crane_ocp.errors import InvalidParameterError, require_choice, require_integer
 from crane_ocp.problem import Lagrange, Problem
 from crane_ocp.problems import models
-from crane_ocp.problems.crane3d.checks import _analyse
+from crane_ocp.problems.crane3d.checks import analyse
 from crane_ocp.problems.crane3d.formulation import (
-    _braking_directions,
-    _braking_start,
-    _effort_expression,
-    _final_directions,
-    _regrid,
-    _signature,
-    _stage_intervals,
-    _stages,
-    _timed_crane,
+    braking_speed_signs,
+    braking_start,
     crane3d_problem,
+    crane3d_stages,
+    effort_expression,
+    final_speed_signs,
+    regrid,
+    stage_intervals,
+    structure_signature,
+    timed_crane,
 )
 from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult
 from crane_ocp.problems.crane3d.spec import (
@@ -114,7 +114,7 @@ class Crane3DSolver:
                  options: SolverOptions | None = None, minimise_effort: bool = True,
                  points_per_interval: int = 10, strategy: str = "warm") -> None:
         self.strategy = require_choice("strategy", strategy, STRATEGIES)
-        self.counts = _stage_intervals(intervals)
+        self.counts = stage_intervals(intervals)
         self.intervals = sum(self.counts)
         self.method = MultipleShooting(RK4(require_integer("substeps", substeps, minimum=1)))
         self.options = options or SolverOptions(bound_relax_factor=1e-8)
@@ -172,14 +172,15 @@ class Crane3DSolver:
             directions: tuple[int, ...] | None = tuple(int(d) for d in signs)
             guess_durations = (0.5 * spec.time_guess(),) * 2
             problem = Problem(
-                models.crane(), _stages(spec, variant, self.counts, durations=guess_durations,
-                                         braking_directions=directions),
+                models.crane(), crane3d_stages(spec, variant, self.counts,
+                                               durations=guess_durations,
+                                               braking_directions=directions),
                 initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
                 parameters=dict(spec.parameters))
         else:
             directions = None
             problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
-        transcribed = self._transcribed(("time", *_signature(spec, variant, directions)),
+        transcribed = self._transcribed(("time", *structure_signature(spec, variant, directions)),
                                         problem, options)
         guess = initial_guess
         if isinstance(guess, Solution):
@@ -209,16 +210,16 @@ class Crane3DSolver:
         Solution
             On (16); its problem has the stage durations found (fixed) and the effort cost.
         """
-        timed = _timed_crane()
-        directions = _braking_directions(first, variant)
-        stages = _stages(spec, variant, self.counts, durations=first.stage_durations,
+        timed = timed_crane()
+        directions = braking_speed_signs(first, variant)
+        stages = crane3d_stages(spec, variant, self.counts, durations=first.stage_durations,
                          braking_directions=directions)
         total = first.final_time * (1 + EFFORT_TIME_SLACK)
         start = {**crane_state(spec.start), "clock": 0.0}
         end = {**crane_state(spec.target), "clock": total}
         problem = Problem(timed, stages, initial_state=start, final_state=end,
-                          cost=Lagrange(_effort_expression()), parameters=dict(spec.parameters))
-        key = ("effort", *_signature(spec, variant, directions))
+                          cost=Lagrange(effort_expression()), parameters=dict(spec.parameters))
+        key = ("effort", *structure_signature(spec, variant, directions))
         transcribed = self._transcribed(key, problem)
         scale = 1 + EFFORT_TIME_SLACK
         guess = Guess(durations=np.multiply(first.stage_durations, scale),
@@ -227,10 +228,10 @@ class Crane3DSolver:
         plain = Problem(
             models.crane(),
             [s.with_(duration=max(d, 1e-12)) for s, d in
-             zip(_stages(spec, variant, self.counts, braking_directions=directions),
+             zip(crane3d_stages(spec, variant, self.counts, braking_directions=directions),
                  timed_solution.stage_durations, strict=True)],
             initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
-            cost=Lagrange(_effort_expression()), parameters=dict(spec.parameters),
+            cost=Lagrange(effort_expression()), parameters=dict(spec.parameters),
         )
         nx = models.crane().nx
         return Solution(
@@ -294,7 +295,7 @@ class Crane3DSolver:
             effort_status = second.status.status
             if second.success:
                 reported, refined = second, True
-        return _analyse(spec, variant, first, reported, refined, effort_status, self.points)
+        return analyse(spec, variant, first, reported, refined, effort_status, self.points)
 
     def compare(self, *, start: Sequence[float], target: Sequence[float],
                 variants: Sequence[str] = VARIANTS, **limits: Any) -> Crane3DComparison:
@@ -401,11 +402,11 @@ class Crane3DSolver:
         ``free`` re-gridded with its own braking tail as the braking stage (at least one
         interval of ``free`` long)."""
         total = free.final_time
-        tail = max(total - _braking_start(free), float(free.interval_durations[-1]))
+        tail = max(total - braking_start(free), float(free.interval_durations[-1]))
         durations = (total - tail, tail)
         return self.minimum_time(spec, "lyapunov-braking",
-                                 initial_guess=_regrid(free, durations, self.counts),
-                                 braking_directions=_final_directions(free))
+                                 initial_guess=regrid(free, durations, self.counts),
+                                 braking_directions=final_speed_signs(free))
 
     def _consistent_multistart(self, spec: Crane3DSpec,
                                free: Solution | None) -> list[Solution]:

@@ -39,17 +39,21 @@ VARIANTS: tuple[str, ...] = ("unconstrained", "lyapunov-braking", "lyapunov-cons
 #: Acceleration bounds of the pendulum link: ``|x''| <= a_max`` or ``0 <= x'' <= a_max``.
 LINK_MODES: tuple[str, ...] = ("bang-bang", "bang-off-bang")
 
-_AXIS_NAMES = tuple(axis.name for axis in MOTOR_AXES)
-_POSITION_STATES = ("trolley_position", "girder_position", "rope_length")
-_SPEED_STATES = tuple(axis.speed_state for axis in MOTOR_AXES)
-_VOLTAGES = tuple(axis.voltage_input for axis in MOTOR_AXES)
-_STAGE_NAMES = {
+#: Names of the drive axes (trolley, girder, hoist), the order of every per-axis tuple.
+AXIS_NAMES = tuple(axis.name for axis in MOTOR_AXES)
+#: States of (16) holding the drive speeds (m/s), per axis.
+SPEED_STATES = tuple(axis.speed_state for axis in MOTOR_AXES)
+#: Inputs of (16): the motor voltages (V), per axis.
+VOLTAGES = tuple(axis.voltage_input for axis in MOTOR_AXES)
+#: Names of the two stages of every variant.
+STAGE_NAMES = {
     "unconstrained": ("first", "second"),
     "lyapunov-braking": ("drive", "braking"),
     "lyapunov-consistent": ("accelerating", "braking"),
 }
-# Motor requirement per stage: None, "brake" (x_v x_v' <= 0) or "accelerate" (x_v x_v' >= 0).
-_REQUIREMENTS = {
+#: Motor requirement per stage of every variant: ``None``, ``"brake"`` (``x_v x_v' <= 0``) or
+#: ``"accelerate"`` (``x_v x_v' >= 0``).
+REQUIREMENTS = {
     "unconstrained": (None, None),
     "lyapunov-braking": (None, "brake"),
     "lyapunov-consistent": ("accelerate", "brake"),
@@ -67,7 +71,9 @@ CHECK_TOLERANCE = 1e-14
 TERMINAL_TOLERANCE = {"position_m": 1e-3, "speed_m_s": 1e-3}
 
 
-def _drive_constants(parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def drive_constants(parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Drum radius (m), motor gain (rad/(s V)) and time constant (s) per axis, each of shape
+    (3,), read from a parameter vector ``parameters`` of (16)."""
     model = models.crane()
 
     def column(field_name: str) -> np.ndarray:
@@ -171,7 +177,7 @@ def _per_axis(name: str, value: Any, *, optional: bool) -> tuple[float | None, .
             raise InvalidParameterError(name, "must be a number or 3 numbers (trolley, girder, "
                                         "hoist)", value)
     out: list[float | None] = []
-    for axis, item in zip(_AXIS_NAMES, items, strict=True):
+    for axis, item in zip(AXIS_NAMES, items, strict=True):
         if item is None and optional:
             out.append(None)
         else:
@@ -226,7 +232,7 @@ class Crane3DSpec:
 
     def time_guess(self) -> float:
         """A rough minimum time (s): the slowest axis at full speed plus a quarter period."""
-        radius, gain, tau = _drive_constants(self.parameter_vector)
+        radius, gain, tau = drive_constants(self.parameter_vector)
         gravity = float(self.parameter_vector[models.crane().parameter_index("gravity")])
         times = []
         for j, distance in enumerate(np.abs(self.displacements)):
