@@ -1,7 +1,6 @@
 """The moves operators make: sequential (hoist, travel, lower) and overlapped with a fixed
 safety margin, each re-simulated like the optimum."""
 
-
 from __future__ import annotations
 
 import math
@@ -11,16 +10,43 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.errors import (
-    InfeasibleProblemError,
-)
-from crane_ocp.problem import (
-    MIN_INTERVALS_PER_PERIOD,
-)
-from crane_ocp.problems.scene.checks import _check, _hoist_profile, _ramp_time, _rows
+from crane_ocp.baselines import merge_arcs
+from crane_ocp.errors import InfeasibleProblemError
+from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
+from crane_ocp.problems.scene.checks import check_profile, ramp_time
 from crane_ocp.problems.scene.spec import Scene
 from crane_ocp.problems.transfer import TransferSolver
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
+
+
+def _hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
+    """The time-optimal (trapezoidal) rope acceleration for a signed rope change (m)."""
+    if change == 0.0:
+        return PiecewiseConstant([0.0], [0.0])
+    sign = math.copysign(1.0, change)
+    peak = min(speed, math.sqrt(abs(change) * acceleration))
+    ramp = peak / acceleration
+    cruise = max(abs(change) - peak * ramp, 0.0) / peak
+    return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
+                                        [sign * acceleration, 0.0, -sign * acceleration]))
+
+
+def _rows(*parts: tuple[int, PiecewiseConstant, float]) -> PiecewiseConstant:
+    """Two-input profile from single-row pieces ``(row, profile, start time s)`` (zero where
+    a piece is not running)."""
+    edges = {0.0}
+    for _, profile, start in parts:
+        edges.update((start + profile.boundaries).tolist())
+    grid = np.array(sorted(edges))
+    mids = 0.5 * (grid[:-1] + grid[1:])
+    values = np.zeros((2, mids.size))
+    for row, profile, start in parts:
+        local = mids - start
+        inside = (local >= 0.0) & (local < profile.total_duration)
+        values[row, inside] += profile(local[inside])[0]
+    keep = np.diff(grid) > 1e-12
+    return merge_arcs(PiecewiseConstant(np.diff(grid)[keep], values[:, keep]), tolerance=1e-14)
+
 
 
 # ---------------------------------------------------------------------------- baselines
@@ -74,14 +100,14 @@ class SceneBaseline:
 
 def _baseline(scene: Scene, name: str, profile: PiecewiseConstant,
               notes: Sequence[str]) -> SceneBaseline:
-    check = _check(scene, profile)
+    check = check_profile(scene, profile)
     return SceneBaseline(name, profile, check.trajectory, check.load_x, check.load_height,
                          check.min_clearance, check.residual_sway, tuple(notes))
 
 
 def _travel_intervals(scene: Scene, rope: float) -> int:
     period = 2.0 * math.pi * math.sqrt(rope / scene.gravity)
-    unshaped = _ramp_time(scene.distance, scene.trolley.max_speed_m_s,
+    unshaped = ramp_time(scene.distance, scene.trolley.max_speed_m_s,
                           scene.trolley.max_accel_m_s2)
     return max(150, math.ceil(MIN_INTERVALS_PER_PERIOD * unshaped / period) + 1)
 

@@ -1,29 +1,22 @@
 """Geometry and checks of a scene move: load position, clearance along a path, dense
 re-simulation on the nonlinear hoisting pendulum."""
 
-
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from crane_ocp.baselines import merge_arcs
-from crane_ocp.models import Model, hoisting_pendulum
+from crane_ocp.models import Model
+from crane_ocp.problems import models
 from crane_ocp.problems.scene.spec import Scene
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
 
 
 # ------------------------------------------------------------------------------ helpers
-@functools.cache
-def _hoisting(nonlinear: bool) -> Model:
-    return hoisting_pendulum(nonlinear=nonlinear)
-
-
-def _ramp_time(change: float, speed: float, acceleration: float) -> float:
+def ramp_time(change: float, speed: float, acceleration: float) -> float:
     """Minimum rest-to-rest time (s) of a double integrator over ``|change|``."""
     change = abs(change)
     if change * acceleration >= speed**2:
@@ -31,36 +24,9 @@ def _ramp_time(change: float, speed: float, acceleration: float) -> float:
     return 2.0 * math.sqrt(change / acceleration)
 
 
-def _hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
-    """The time-optimal (trapezoidal) rope acceleration for a signed rope change (m)."""
-    if change == 0.0:
-        return PiecewiseConstant([0.0], [0.0])
-    sign = math.copysign(1.0, change)
-    peak = min(speed, math.sqrt(abs(change) * acceleration))
-    ramp = peak / acceleration
-    cruise = max(abs(change) - peak * ramp, 0.0) / peak
-    return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
-                                        [sign * acceleration, 0.0, -sign * acceleration]))
-
-
-def _rows(*parts: tuple[int, PiecewiseConstant, float]) -> PiecewiseConstant:
-    """Two-input profile from single-row pieces ``(row, profile, start time s)`` (zero where
-    a piece is not running)."""
-    edges = {0.0}
-    for _, profile, start in parts:
-        edges.update((start + profile.boundaries).tolist())
-    grid = np.array(sorted(edges))
-    mids = 0.5 * (grid[:-1] + grid[1:])
-    values = np.zeros((2, mids.size))
-    for row, profile, start in parts:
-        local = mids - start
-        inside = (local >= 0.0) & (local < profile.total_duration)
-        values[row, inside] += profile(local[inside])[0]
-    keep = np.diff(grid) > 1e-12
-    return merge_arcs(PiecewiseConstant(np.diff(grid)[keep], values[:, keep]), tolerance=1e-14)
-
-
-def _load_xy(scene: Scene, states: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:
+def load_xy(scene: Scene, states: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """Load position ``(x, height)`` (m) of ``states`` (columns) of a hoisting ``model`` in
+    ``scene`` (heights above the ground, the rail at ``scene.rail_height_m``)."""
     x = states[model.state_index("position")]
     length = states[model.state_index("rope_length")]
     phi = states[model.state_index("sway_angle")]
@@ -107,7 +73,24 @@ def _residual_sway(model: Model, final: np.ndarray, gravity: float) -> float:
 
 
 @dataclass(frozen=True)
-class _Check:
+class SceneCheck:
+    """The dense re-simulation of a scene move on the nonlinear hoisting pendulum.
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+        The re-simulation.
+    load_x, load_height : numpy.ndarray
+        Load position along it (m).
+    min_clearance : float or None
+        Smallest height above a stack (m); ``None`` without stacks on the way.
+    residual_sway : float
+        ``sqrt(phi^2 + (phi'/w)^2)`` at the end (rad).
+    terminal_error : float
+        Largest error of trolley position, speed, rope length and rope speed at the end
+        (m, m/s).
+    """
+
     trajectory: Trajectory
     load_x: np.ndarray
     load_height: np.ndarray
@@ -116,20 +99,22 @@ class _Check:
     terminal_error: float
 
 
-def _check(scene: Scene, profile: PiecewiseConstant, points: int = 12) -> _Check:
-    """Dense re-simulation on the nonlinear hoisting model from the initial state."""
-    model = _hoisting(True)
+def check_profile(scene: Scene, profile: PiecewiseConstant, points: int = 12) -> SceneCheck:
+    """Dense re-simulation of ``profile`` (trolley and rope accelerations, m/s^2) in ``scene``
+    on the nonlinear hoisting model from the initial state, ``points`` per arc."""
+    model = models.hoisting(True)
     t, h = scene.trolley, scene.hoist
     x0 = np.array([t.start_m, 0.0, h.start_rope_m, 0.0, 0.0, 0.0])
     traj = simulate(model, profile, x0, model.parameter_values(gravity=scene.gravity),
                     points_per_arc=points)
-    lx, ly = _load_xy(scene, traj.states, model)
+    lx, ly = load_xy(scene, traj.states, model)
     final = traj.final_state
     target = np.array([t.end_m, 0.0, h.end_rope_m, 0.0])
     terminal = float(np.max(np.abs(final[:4] - target)))
-    return _Check(traj, lx, ly, clearance_along(scene, lx, ly),
+    return SceneCheck(traj, lx, ly, clearance_along(scene, lx, ly),
                   _residual_sway(model, final, scene.gravity), terminal)
 
 
-def _grid_profile(solution: Solution) -> PiecewiseConstant:
+def grid_profile(solution: Solution) -> PiecewiseConstant:
+    """The inputs of ``solution`` as a piecewise-constant profile on its grid (s)."""
     return PiecewiseConstant(np.maximum(solution.interval_durations, 0.0), solution.inputs)

@@ -1,6 +1,5 @@
 """Results of a scene: each start, the best move with its checks and the baselines."""
 
-
 from __future__ import annotations
 
 import math
@@ -11,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from crane_ocp.problems.scene.baselines import SceneBaseline
-from crane_ocp.problems.scene.checks import _Check, _grid_profile
+from crane_ocp.problems.scene.checks import SceneCheck, grid_profile
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, Scene
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
 from crane_ocp.solution import Solution
@@ -27,7 +26,7 @@ class SceneStart:
         One of :data:`START_NAMES`.
     solution : Solution
         The grid solution (after the back-off rounds).
-    check : object
+    check : SceneCheck
         Its dense re-simulation (trajectory, load path, clearance, residual sway).
     backoff : float
         Amount (m) by which the stack constraints were tightened so that the dense clearance
@@ -40,7 +39,7 @@ class SceneStart:
 
     name: str
     solution: Solution = field(repr=False)
-    check: _Check = field(repr=False)
+    check: SceneCheck = field(repr=False)
     backoff: float
     rounds: int
     required_clearance: float
@@ -145,7 +144,7 @@ class SceneResult:
     @property
     def profile(self) -> PiecewiseConstant:
         """Trolley and rope accelerations (m/s^2, two rows) of the optimum."""
-        return _grid_profile(self.solution)
+        return grid_profile(self.solution)
 
     def saved_percent(self, name: str) -> float | None:
         """Time saved by the optimum against a baseline (%), ``None`` when not solved.

@@ -1,7 +1,6 @@
 """The time-optimal scene move: the multi-stage problem over the stacks, built once, solved
 from several starts, with the clearance backed off until the dense check holds."""
 
-
 from __future__ import annotations
 
 import math
@@ -11,26 +10,19 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from crane_ocp.errors import (
-    CraneOCPError,
-    InvalidParameterError,
-    require_choice,
-    require_integer,
-)
-from crane_ocp.problem import (
-    MIN_INTERVALS_PER_PERIOD,
-    FreeTime,
-    PathConstraint,
-    Problem,
-    Stage,
-)
+from crane_ocp.errors import CraneOCPError, InvalidParameterError, require_choice, require_integer
+from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD, FreeTime, PathConstraint, Problem, Stage
+from crane_ocp.problems import models
 from crane_ocp.problems.scene.baselines import scene_baselines
-from crane_ocp.problems.scene.checks import _check, _grid_profile, _hoisting, _load_xy, _ramp_time
+from crane_ocp.problems.scene.checks import check_profile, grid_profile, load_xy, ramp_time
 from crane_ocp.problems.scene.results import SceneResult, SceneStart
-from crane_ocp.problems.scene.spec import _BACKOFF_ROUNDS, CLEARANCE_TOLERANCE, START_NAMES, Scene
+from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, START_NAMES, Scene
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.structure import detect_structure
 from crane_ocp.transcription import RK4, Guess, MultipleShooting, SolverOptions, build
+
+#: Re-solves with the stack constraints tightened before a scene move is given up on.
+_BACKOFF_ROUNDS = 4
 
 
 # ------------------------------------------------------------------------------ problem
@@ -83,14 +75,14 @@ class SceneSolver:
             raise InvalidParameterError("scene", "must be a Scene", type(scene).__name__)
         self.scene = scene
         require_choice("model", model, ("nonlinear", "linear"))
-        self.model = _hoisting(model == "nonlinear")
+        self.model = models.hoisting(model == "nonlinear")
         self.intervals = require_integer("intervals", intervals, minimum=4)
         self.substeps = require_integer("substeps", substeps, minimum=1)
         self.layout = _layout(scene)
         h, t = scene.hoist, scene.trolley
         period = 2.0 * math.pi * math.sqrt(h.min_rope_m / scene.gravity)
-        unshaped = _ramp_time(scene.distance, t.max_speed_m_s, t.max_accel_m_s2)
-        shortest = max(unshaped, _ramp_time(h.end_rope_m - h.start_rope_m, h.max_speed_m_s,
+        unshaped = ramp_time(scene.distance, t.max_speed_m_s, t.max_accel_m_s2)
+        shortest = max(unshaped, ramp_time(h.end_rope_m - h.start_rope_m, h.max_speed_m_s,
                                             h.max_accel_m_s2))
         needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest / period)
         if self.intervals < max(needed, 8 * len(self.layout.kinds)):
@@ -127,16 +119,16 @@ class SceneSolver:
     def _total_guess(self) -> float:
         scene = self.scene
         t, h = scene.trolley, scene.hoist
-        unshaped = _ramp_time(scene.distance, t.max_speed_m_s, t.max_accel_m_s2)
+        unshaped = ramp_time(scene.distance, t.max_speed_m_s, t.max_accel_m_s2)
         longest = max(h.start_rope_m, h.end_rope_m)
         guess = unshaped + 0.5 * 2.0 * math.pi * math.sqrt(longest / scene.gravity)
-        hoist = _ramp_time(h.end_rope_m - h.start_rope_m, h.max_speed_m_s, h.max_accel_m_s2)
+        hoist = ramp_time(h.end_rope_m - h.start_rope_m, h.max_speed_m_s, h.max_accel_m_s2)
         guess = max(guess, hoist)
         crossed = scene.crossed()
         if crossed:
             rope = min(scene.clearing_rope(ob) for _, _, ob in crossed)
-            up = _ramp_time(min(rope - h.start_rope_m, 0.0), h.max_speed_m_s, h.max_accel_m_s2)
-            down = _ramp_time(min(rope - h.end_rope_m, 0.0), h.max_speed_m_s, h.max_accel_m_s2)
+            up = ramp_time(min(rope - h.start_rope_m, 0.0), h.max_speed_m_s, h.max_accel_m_s2)
+            down = ramp_time(min(rope - h.end_rope_m, 0.0), h.max_speed_m_s, h.max_accel_m_s2)
             span = (crossed[-1][1] - crossed[0][0]) / t.max_speed_m_s
             guess = max(guess, up + down + span)
         return guess
@@ -253,7 +245,7 @@ class SceneSolver:
         x0 = np.array([scene.trolley.start_m, 0.0, scene.hoist.start_rope_m, 0.0, 0.0, 0.0])
         traj = simulate(model, profile, x0, model.parameter_values(gravity=scene.gravity),
                         points_per_arc=12)
-        lx, _ = _load_xy(scene, traj.states, model)
+        lx, _ = load_xy(scene, traj.states, model)
         along = scene.direction * (lx - scene.trolley.start_m)
         crossed = scene.crossed()
         cuts = []
@@ -313,14 +305,14 @@ class SceneSolver:
         problem = self.problem
         solution = self.transcribed.solve(problem=problem, initial_guess=guess)
         rounds = 0
-        check = _check(scene, _grid_profile(solution))
+        check = check_profile(scene, grid_profile(solution))
         while (solution.success and check.min_clearance is not None
                and check.min_clearance < scene.clearance_m - CLEARANCE_TOLERANCE
                and rounds < _BACKOFF_ROUNDS):
             backoff += 1.5 * (scene.clearance_m - check.min_clearance) + CLEARANCE_TOLERANCE
             problem = self._problem(backoff)
             solution = self.transcribed.solve(problem=problem, initial_guess=solution)
-            check = _check(scene, _grid_profile(solution))
+            check = check_profile(scene, grid_profile(solution))
             rounds += 1
         return SceneStart(name, solution, check, backoff, rounds, scene.clearance_m)
 

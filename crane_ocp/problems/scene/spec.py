@@ -1,7 +1,6 @@
 """The scene: trolley, hoist, stacks and clearance (all SI), validated once; from JSON or
 built directly."""
 
-
 from __future__ import annotations
 
 import json
@@ -24,7 +23,6 @@ CLEARANCE_TOLERANCE = 1e-6
 #: The starts of the multi-start, in order: the engine's straight-line guess, the sequential
 #: move, high over the stacks (lift to the shortest rope), just clear of each stack.
 START_NAMES = ("straight", "sequential", "high", "just-clear")
-_BACKOFF_ROUNDS = 4
 
 
 # ------------------------------------------------------------------------------- scene
