@@ -16,7 +16,7 @@ import numpy as np
 from crane_ocp.errors import InvalidParameterError, require_choice, require_integer
 from crane_ocp.lyapunov import motor_path_constraints
 from crane_ocp.models import Model, Symbol
-from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
+from crane_ocp.problem import Cost, FreeTime, MinimumTime, PathConstraint, Problem, Stage
 from crane_ocp.problems import models
 from crane_ocp.problems.crane3d.spec import (
     AXIS_NAMES,
@@ -104,10 +104,18 @@ def crane3d_problem(spec: Crane3DSpec, *, variant: str = "unconstrained",
     if not isinstance(spec, Crane3DSpec):
         raise InvalidParameterError("spec", "must be a Crane3DSpec (use crane3d_spec)",
                                     type(spec).__name__)
-    counts = stage_intervals(intervals)
-    stages = crane3d_stages(spec, variant, counts)
-    return Problem(models.crane(), stages, initial_state=crane_state(spec.start),
-                   final_state=crane_state(spec.target), parameters=dict(spec.parameters))
+    return rest_to_rest(spec, crane3d_stages(spec, variant, stage_intervals(intervals)))
+
+
+def rest_to_rest(spec: Crane3DSpec, stages: Sequence[Stage], *, cost: Cost | None = None,
+                 clock: float | None = None) -> Problem:
+    """The transfer of ``spec`` from rest to rest on ``stages`` with ``cost`` (default minimum
+    time): on (16), or on :func:`timed_crane` with the clock from 0 to ``clock`` (s)."""
+    model, start, end = models.crane(), crane_state(spec.start), crane_state(spec.target)
+    if clock is not None:
+        model, start, end = timed_crane(), {**start, "clock": 0.0}, {**end, "clock": clock}
+    return Problem(model, list(stages), initial_state=start, final_state=end,
+                   cost=cost or MinimumTime(), parameters=dict(spec.parameters))
 
 
 def crane3d_stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,

@@ -21,18 +21,12 @@ from crane_ocp.problems.crane3d.formulation import (
     effort_expression,
     final_speed_signs,
     regrid,
+    rest_to_rest,
     stage_intervals,
     structure_signature,
-    timed_crane,
 )
 from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult
-from crane_ocp.problems.crane3d.spec import (
-    EFFORT_TIME_SLACK,
-    VARIANTS,
-    Crane3DSpec,
-    crane3d_spec,
-    crane_state,
-)
+from crane_ocp.problems.crane3d.spec import EFFORT_TIME_SLACK, VARIANTS, Crane3DSpec, crane3d_spec
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import (
     RK4,
@@ -170,13 +164,8 @@ class Crane3DSolver:
                 raise InvalidParameterError("braking_directions", "must be 3 signs in "
                                             "{-1, 0, 1}", braking_directions)
             directions: tuple[int, ...] | None = tuple(int(d) for d in signs)
-            guess_durations = (0.5 * spec.time_guess(),) * 2
-            problem = Problem(
-                models.crane(), crane3d_stages(spec, variant, self.counts,
-                                               durations=guess_durations,
-                                               braking_directions=directions),
-                initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
-                parameters=dict(spec.parameters))
+            problem = rest_to_rest(spec, crane3d_stages(spec, variant, self.counts,
+                                                        braking_directions=directions))
         else:
             directions = None
             problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
@@ -210,29 +199,21 @@ class Crane3DSolver:
         Solution
             On (16); its problem has the stage durations found (fixed) and the effort cost.
         """
-        timed = timed_crane()
         directions = braking_speed_signs(first, variant)
         stages = crane3d_stages(spec, variant, self.counts, durations=first.stage_durations,
-                         braking_directions=directions)
-        total = first.final_time * (1 + EFFORT_TIME_SLACK)
-        start = {**crane_state(spec.start), "clock": 0.0}
-        end = {**crane_state(spec.target), "clock": total}
-        problem = Problem(timed, stages, initial_state=start, final_state=end,
-                          cost=Lagrange(effort_expression()), parameters=dict(spec.parameters))
+                                braking_directions=directions)
+        effort = Lagrange(effort_expression())
+        problem = rest_to_rest(spec, stages, cost=effort,
+                               clock=first.final_time * (1 + EFFORT_TIME_SLACK))
         key = ("effort", *structure_signature(spec, variant, directions))
         transcribed = self._transcribed(key, problem)
         scale = 1 + EFFORT_TIME_SLACK
         guess = Guess(durations=np.multiply(first.stage_durations, scale),
                       states=np.vstack([first.states, first.time * scale]), inputs=first.inputs)
         timed_solution = transcribed.solve(problem=problem, initial_guess=guess)
-        plain = Problem(
-            models.crane(),
-            [s.with_(duration=max(d, 1e-12)) for s, d in
-             zip(crane3d_stages(spec, variant, self.counts, braking_directions=directions),
-                 timed_solution.stage_durations, strict=True)],
-            initial_state=crane_state(spec.start), final_state=crane_state(spec.target),
-            cost=Lagrange(effort_expression()), parameters=dict(spec.parameters),
-        )
+        plain = rest_to_rest(spec, [s.with_(duration=max(d, 1e-12)) for s, d in zip(
+            crane3d_stages(spec, variant, self.counts, braking_directions=directions),
+            timed_solution.stage_durations, strict=True)], cost=effort)
         nx = models.crane().nx
         return Solution(
             problem=plain, parameters=timed_solution.parameters,
@@ -330,11 +311,8 @@ class Crane3DSolver:
         variants : sequence of str
             Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
         """
-        chosen = list(dict.fromkeys(["unconstrained", *variants]))
-        for name in chosen:
-            require_choice("variants", name, VARIANTS)
-        firsts, resolved, _ = self.minimum_times(spec, chosen)
-        ordered = [v for v in VARIANTS if v in chosen]
+        firsts, resolved, _ = self.minimum_times(spec, variants)
+        ordered = [v for v in VARIANTS if v in firsts]
         results = tuple(self._finish(spec, v, firsts[v]) for v in ordered)
         return Crane3DComparison(results, resolved)
 
