@@ -24,7 +24,6 @@ __all__ = ["Symbol", "Parameter", "Model", "custom_model", "GRAVITY", "GRAVITY_P
 GRAVITY = 9.81
 
 
-
 @dataclass(frozen=True)
 class Symbol:
     """A named state, input or expression.

@@ -102,7 +102,6 @@ def overhead_crane() -> Model:
                         OVERHEAD_CRANE_PARAMETERS, expressions=expressions)
 
 
-
 def spherical_crane() -> Model:
     """A fully nonlinear 3D crane: the drives of :func:`overhead_crane`, a spherical pendulum.
 

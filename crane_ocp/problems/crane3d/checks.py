@@ -38,8 +38,6 @@ def _motor_product_function() -> ca.Function:
     return ca.Function("motor_products", [model.x, model.u, model.p], [products])
 
 
-
-
 # ---------------------------------------------------------------------------- checks
 def _project(durations: np.ndarray, voltages: np.ndarray, stage_of: np.ndarray,
              requirements: tuple[str | None, str | None],

@@ -115,7 +115,8 @@ def rest_to_rest(spec: Crane3DSpec, stages: Sequence[Stage], *, cost: Cost | Non
     if clock is not None:
         model, start, end = timed_crane(), {**start, "clock": 0.0}, {**end, "clock": clock}
     return Problem(model, list(stages), initial_state=start, final_state=end,
-                   cost=cost or MinimumTime(), parameters=dict(spec.parameters))
+                   cost=MinimumTime() if cost is None else cost,
+                   parameters=dict(spec.parameters))
 
 
 def crane3d_stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,

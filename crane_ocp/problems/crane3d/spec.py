@@ -83,8 +83,6 @@ def drive_constants(parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     return column("radius"), column("gain"), column("time_constant")
 
 
-
-
 # ------------------------------------------------------------------------- states
 def crane_state(position: Sequence[float]) -> dict[str, float]:
     """State of (16) at rest at ``(x, y, l)`` with the load hanging still, by state name.

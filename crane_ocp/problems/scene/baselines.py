@@ -48,7 +48,6 @@ def _rows(*parts: tuple[int, PiecewiseConstant, float]) -> PiecewiseConstant:
     return merge_arcs(PiecewiseConstant(np.diff(grid)[keep], values[:, keep]), tolerance=1e-14)
 
 
-
 # ---------------------------------------------------------------------------- baselines
 @dataclass(frozen=True)
 class SceneBaseline:
@@ -108,7 +107,7 @@ def _baseline(scene: Scene, name: str, profile: PiecewiseConstant,
 def _travel_intervals(scene: Scene, rope: float) -> int:
     period = 2.0 * math.pi * math.sqrt(rope / scene.gravity)
     unshaped = ramp_time(scene.distance, scene.trolley.max_speed_m_s,
-                          scene.trolley.max_accel_m_s2)
+                         scene.trolley.max_accel_m_s2)
     return max(150, math.ceil(MIN_INTERVALS_PER_PERIOD * unshaped / period) + 1)
 
 

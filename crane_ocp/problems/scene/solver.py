@@ -83,7 +83,7 @@ class SceneSolver:
         period = 2.0 * math.pi * math.sqrt(h.min_rope_m / scene.gravity)
         unshaped = ramp_time(scene.distance, t.max_speed_m_s, t.max_accel_m_s2)
         shortest = max(unshaped, ramp_time(h.end_rope_m - h.start_rope_m, h.max_speed_m_s,
-                                            h.max_accel_m_s2))
+                                           h.max_accel_m_s2))
         needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest / period)
         if self.intervals < max(needed, 8 * len(self.layout.kinds)):
             raise InvalidParameterError(
