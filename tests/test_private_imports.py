@@ -13,8 +13,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1] / "crane_ocp"
 
 #: Private imports allowed package-wide (issue 18 brings them from 66 to this).
@@ -69,9 +67,6 @@ def _offenders() -> list[str]:
                                        path.read_text())]
 
 
-@pytest.mark.xfail(strict=False,
-                   reason="issue 18: the ready-made problem modules the lead rewrites still "
-                          "import private names (remove this mark once they are public)")
 def test_private_imports_stay_within_budget() -> None:
     offenders = _offenders()
     assert len(offenders) <= MAX_PRIVATE_IMPORTS, (

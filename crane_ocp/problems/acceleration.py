@@ -35,7 +35,7 @@ from crane_ocp.global_check import LinearMove
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
-from crane_ocp.problems import _models, pipeline
+from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
@@ -93,7 +93,7 @@ def pendulum_model(model: str) -> Model:
     Model
     """
     require_choice("model", model, MODELS)
-    return _models.pendulum() if model == "linear" else _models.nonlinear()
+    return models.pendulum() if model == "linear" else models.nonlinear()
 
 
 @dataclass(frozen=True)
@@ -218,7 +218,7 @@ def _acceleration_problem(spec: AccelerationSpec, intervals: int,
         state_bounds={"speed": (0.0, v)},
         name="accelerate",
     )
-    model = model or _models.pendulum()
+    model = model or models.pendulum()
     scales = pendulum_scales((*model.state_names, *model.input_names), rope_length=l,
                              gravity=g, max_speed=v, max_acceleration=a)
     return Problem(

@@ -28,7 +28,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
-from crane_ocp.problems import _models, pipeline
+from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import (
     hoisting_end,
     input_profile,
@@ -238,7 +238,7 @@ def _hoisting_transfer_problem(spec: HoistingTransferSpec, intervals: int,
     )
     rest = {"position": 0.0, "speed": 0.0, "rope_speed": 0.0, "sway_angle": 0.0,
             "sway_rate": 0.0}
-    return Problem(model or _models.hoisting(), [stage],
+    return Problem(model or models.hoisting(), [stage],
                    initial_state={**rest, "rope_length": l0},
                    final_state={**rest, "position": d, "rope_length": l1},
                    parameters={"gravity": g})
@@ -394,11 +394,11 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
         lo, hi = spec.rope_limits  # type: ignore[misc]  # set by the spec's validation
         profile = input_profile(best, rows=2)
         x0 = np.array(best.states[:, 0])
-        model = _models.hoisting()
+        model = models.hoisting()
         final, sway = hoisting_end(model, profile, x0, g)
         target = run.grid.problem.final_state
         terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
-        _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
+        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, g)
         table = _hoisting_baselines(d, l0, l1, v, a, vh, ah, g) if self.baselines else {}
         return HoistingTransferResult(d, l0, l1, v, a, vh, ah, g, (lo, hi), run.grid,
                                       run.refinement, float(terminal), sway, sway_nl, table)
@@ -511,7 +511,7 @@ def _hoisting_baselines(distance: float, l0: float, l1: float, speed: float,
                        "notes": [f"{first} first; hoist {hoist_time:.6g} s at the hoist limits, "
                                  "travel by the constant-rope optimum"]}}
     design = 0.5 * (l0 + l1)
-    model = _models.hoisting()
+    model = models.hoisting()
     x0 = np.array([0.0, 0.0, l0, 0.0, 0.0, 0.0])
     for name, item in transfer_baselines(distance=distance, rope_length=design,
                                          max_speed=speed, max_acceleration=acceleration,

@@ -26,7 +26,7 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import DoubleStage
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems import _models, pipeline
+from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import hoisting_end, input_profile
 from crane_ocp.problems.pipeline import Family, Run
 from crane_ocp.results import RefinedResult, certificate_dict
@@ -226,7 +226,7 @@ class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccele
                       fixed_inputs={"hoist_acceleration": 0.0},
                       state_bounds={"speed": (0.0, v)}, name="accelerate while hoisting")
         return Problem(
-            _models.hoisting(), [stage],
+            models.hoisting(), [stage],
             initial_state={"position": 0.0, "speed": 0.0, "rope_length": spec.initial_rope_length,
                            "rope_speed": spec.rope_rate, "sway_angle": 0.0, "sway_rate": 0.0},
             final_state={"speed": v, "sway_angle": 0.0, "sway_rate": 0.0},
@@ -250,8 +250,8 @@ class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccele
         v, a, g = spec.max_speed, spec.max_acceleration, spec.gravity
         profile = input_profile(best, rows=2)
         x0 = np.array(best.states[:, 0])
-        _, sway = hoisting_end(_models.hoisting(), profile, x0, g)
-        _, sway_nl = hoisting_end(_models.hoisting(True), profile, x0, g)
+        _, sway = hoisting_end(models.hoisting(), profile, x0, g)
+        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, g)
         try:
             pattern: DoubleStage | None = DoubleStage(
                 initial_rope_length=l0, final_rope_length=l1, hoist_speed=vh, max_speed=v,

@@ -58,7 +58,7 @@ from crane_ocp.global_check import LinearMove
 from crane_ocp.integrators import RK4
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
-from crane_ocp.problems import _models, pipeline
+from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.acceleration import MODELS, nonlinear_entries, pendulum_model
 from crane_ocp.problems.moves import input_profile, pendulum_period, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
@@ -225,7 +225,7 @@ def transfer_problem(
 
 def _transfer_problem(spec: TransferSpec, intervals: int, robust: bool, model: Model | None,
                       upper_time: float | None) -> Problem:
-    model = model or (robust_pendulum() if robust else _models.pendulum())
+    model = model or (robust_pendulum() if robust else models.pendulum())
     guess = spec.time_guess()
     upper = 10.0 * guess if upper_time is None else require_positive("upper_time", upper_time)
     a, v = spec.max_acceleration, spec.max_speed
@@ -440,7 +440,7 @@ class TransferResult(RefinedResult):
         -------
         Trajectory
         """
-        model = _models.nonlinear()
+        model = models.nonlinear()
         return simulate(model, self.profile, np.zeros(4),
                         model.parameter_values(rope_length=self.rope_length,
                                                gravity=self.gravity),
@@ -528,7 +528,7 @@ class TransferFamily(Family[TransferSpec, TransferResult]):
             raise InvalidParameterError("model", "must be 'linear' for the robust variant "
                                         "(its sensitivity model is linear)", model)
         self.base = None if self.model_name == "linear" else pendulum_model(self.model_name)
-        self.model = self.base or (robust_pendulum() if self.robust else _models.pendulum())
+        self.model = self.base or (robust_pendulum() if self.robust else models.pendulum())
         self.baselines, self.nonlinear = bool(baselines), bool(nonlinear)
 
     def measuring(self, *, baselines: bool, nonlinear: bool) -> TransferFamily:
