@@ -247,7 +247,9 @@ class Exact:
         """
         if self.squarings is not None:
             return self.squarings
-        A = model.linear_matrices()[0] if A is None else A
+        if A is None:
+            self.check(model)
+            A = model.linear_matrices()[0]
         a_num = np.asarray(ca.Function("A", [model.p], [A])(p0), dtype=float)
         norm = float(np.max(np.sum(np.abs(a_num), axis=1)))
         scale = max(norm, 1.0) * 4.0 * max(interval_bound, 1e-300)

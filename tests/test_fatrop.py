@@ -27,7 +27,7 @@ from crane_ocp.transcription import (
     SolverOptions,
     build,
 )
-from crane_ocp.transcription import method as method_module
+from crane_ocp.transcription import fatrop as fatrop_module
 
 TIGHT = {"tolerance": 1e-10, "constraint_tolerance": 1e-10}
 
@@ -35,7 +35,7 @@ TIGHT = {"tolerance": 1e-10, "constraint_tolerance": 1e-10}
 def kkt_residuals(transcribed, solution) -> tuple[float, float]:
     """Stationarity ``grad f + J^T lam_g + lam_x`` and bound/constraint violation of the
     block-major NLP at the solution, with CasADi's own derivatives of that NLP."""
-    nlp = transcribed._nlp
+    nlp = transcribed.nlp
     x, p = nlp["x"], nlp["p"]
     fun = ca.Function("kkt", [x, p], [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x),
                                       nlp["g"]])
@@ -43,7 +43,7 @@ def kkt_residuals(transcribed, solution) -> tuple[float, float]:
     grad, jac, g = fun(raw["x"], solution.parameters)
     stationarity = (np.asarray(grad).ravel() + np.asarray(jac.T @ ca.DM(raw["lam_g"])).ravel()
                     + raw["lam_x"])
-    bounds = transcribed._bounds(solution.problem)
+    bounds = transcribed.bounds(solution.problem)
     g = np.asarray(g).ravel()
     violation = max(np.max(bounds["lbg"] - g), np.max(g - bounds["ubg"]),
                     np.max(bounds["lbx"] - raw["x"]), np.max(raw["x"] - bounds["ubx"]), 0.0)
@@ -188,7 +188,7 @@ def test_a_structure_fatrop_refuses_falls_back_to_ipopt(monkeypatch):
     def refuse(transcribed):
         raise RuntimeError("Fatrop: specified structure of A does not correspond")
 
-    monkeypatch.setattr(method_module, "FatropNLP", refuse)
+    monkeypatch.setattr(fatrop_module, "FatropNLP", refuse)
     problem = acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
                                    intervals=20)
     ipopt = build(problem).solve()

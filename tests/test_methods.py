@@ -424,7 +424,7 @@ def test_assembled_jacobian_and_hessian_equal_whole_nlp_ad(name):
                          duration_sums=[DurationSum(0.5, 3.0)])
     transcribed = build(problem, method)
     rng = np.random.default_rng(7)
-    n_w, n_g = transcribed._n_w, transcribed._n_g
+    n_w, n_g = transcribed.n_w, transcribed.n_g
     point = rng.uniform(-1, 1, n_w)
     point[:2] = [0.8, 1.3]  # positive stage durations (s)
     # the solver's NLP takes the model parameters and its scales (unit scales: unscaled)

@@ -70,7 +70,7 @@ def test_scaled_solution_and_multipliers_meet_the_unscaled_kkt_conditions(scalin
                         options=SolverOptions(scaling=scaling, **TIGHT))
     solution = transcribed.solve()
     assert solution.success
-    nlp = transcribed._nlp
+    nlp = transcribed.nlp
     x, p = nlp["x"], nlp["p"]
     kkt = ca.Function("kkt", [x, p], [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x)])
     raw = solution._raw
@@ -97,8 +97,8 @@ def test_a_problem_without_magnitudes_is_solved_unscaled():
                                      "sway_rate": 0},
                       final_state={"speed": 3.0, "sway_angle": 0, "sway_rate": 0})
     transcribed = build(problem, MultipleShooting())
-    d, r, s = transcribed._scaling(problem, problem.parameter_values(None),
-                                   np.ones(transcribed._n_w))
+    d, r, s = transcribed.backend.scaling(problem, problem.parameter_values(None),
+                                          np.ones(transcribed.n_w))
     assert np.all(d == 1.0) and np.all(r == 1.0) and s == 1.0
 
 

@@ -6,9 +6,10 @@
 :class:`DirectCollocation` (:mod:`.collocation`)
     Radau or Legendre collocation; piecewise-constant or piecewise-polynomial inputs.
 
-Both implement :class:`Method` (:mod:`.method`), whose :class:`TranscribedProblem` builds the
-NLP once (mapped interval functions, so building does not grow with N) and reads every
-solution back by name. :func:`build` and :func:`solve` are the entry points;
+Both implement :class:`Method` (:mod:`.method`); :class:`TranscribedProblem` (:mod:`.nlp`)
+builds the NLP once (mapped interval functions, so building does not grow with N) and reads
+every solution back by name, and a backend solves it (IPOPT, :mod:`.ipopt`, or Fatrop,
+:mod:`.fatrop`). :func:`build` and :func:`solve` are the entry points;
 :class:`SolverOptions` and :class:`Guess` (:mod:`.options`) their options. Built solvers can
 be cached across processes (:mod:`.cache`, ``build(..., cache=True)``).
 """
@@ -23,14 +24,11 @@ from crane_ocp.problem import Problem
 from crane_ocp.solution import Solution
 from crane_ocp.transcription.cache import CacheSetting, cached_build, resolve
 from crane_ocp.transcription.collocation import DirectCollocation
-from crane_ocp.transcription.method import (
-    IntervalModel,
-    Layout,
-    Method,
-    TranscribedProblem,
-    structure_key,
-)
+from crane_ocp.transcription.fatrop import FatropBackend
+from crane_ocp.transcription.ipopt import IpoptBackend
+from crane_ocp.transcription.method import IntervalModel, Layout, Method
 from crane_ocp.transcription.multiple_shooting import MultipleShooting, interval_bound
+from crane_ocp.transcription.nlp import TranscribedProblem, structure_key
 from crane_ocp.transcription.options import Guess, SolverOptions
 
 __all__ = [
@@ -44,6 +42,8 @@ __all__ = [
     "SolverOptions",
     "Guess",
     "TranscribedProblem",
+    "IpoptBackend",
+    "FatropBackend",
     "Layout",
     "IntervalModel",
     "build",

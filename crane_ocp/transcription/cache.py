@@ -11,8 +11,9 @@ The key
     A SHA-256 of everything that shapes the NLP: a CasADi serialization of every expression
     the NLP is built from (dynamics, the inputs each stage applies, path constraints, final
     constraints, cost terms), the model's symbol names, interval counts, ``enforce`` modes,
-    cost weights, duration-sum members, the method (its ``repr``; for exact propagation with
-    automatic squarings, the squarings it chooses), every solver option, the CasADi and
+    cost weights, duration-sum members, the method (its ``repr`` and its
+    :meth:`~crane_ocp.transcription.method.Method.build_choices`, e.g. the squarings of exact
+    propagation), every solver option, the CasADi and
     crane_ocp versions, and a hash of the source of the modules that build the NLP (so an
     edited checkout never loads a stale solver). Bounds, boundary values, stage durations and
     parameter values are not in it: they are solver arguments, and a problem that differs only
@@ -56,23 +57,19 @@ from typing import Union
 import casadi as ca
 
 from crane_ocp.errors import InvalidParameterError
-from crane_ocp.integrators import Exact
 from crane_ocp.problem import Problem
 from crane_ocp.transcription.collocation import DirectCollocation
-from crane_ocp.transcription.method import (
-    Method,
-    TranscribedProblem,
-    _running_cost,
-    _stage_constraints,
-)
-from crane_ocp.transcription.multiple_shooting import MultipleShooting, interval_bound
+from crane_ocp.transcription.ipopt import IpoptBackend
+from crane_ocp.transcription.method import Method
+from crane_ocp.transcription.multiple_shooting import MultipleShooting
+from crane_ocp.transcription.nlp import TranscribedProblem, running_cost, stage_constraints
 from crane_ocp.transcription.options import SolverOptions
 
 __all__ = ["fingerprint", "default_directory", "resolve", "cached_build", "load", "store",
            "clear", "set_default", "default_setting", "using"]
 
 #: Version of the file format; part of every key.
-FORMAT = 2
+FORMAT = 3
 
 #: Size (bytes) above which storing an entry removes the least recently used ones of the same
 #: CasADi version until the folder is under three quarters of it.
@@ -82,7 +79,8 @@ MAX_BYTES = 1 << 30
 CacheSetting = Union[bool, str, "os.PathLike[str]", None]
 
 # The modules whose code decides how a problem becomes an NLP: their source is in the key.
-_NLP_MODULES = ("crane_ocp.transcription.method", "crane_ocp.transcription.multiple_shooting",
+_NLP_MODULES = ("crane_ocp.transcription.method", "crane_ocp.transcription.nlp",
+                "crane_ocp.transcription.ipopt", "crane_ocp.transcription.multiple_shooting",
                 "crane_ocp.transcription.collocation", "crane_ocp.transcription.options",
                 "crane_ocp.transcription.cache", "crane_ocp.integrators", "crane_ocp.problem",
                 "crane_ocp.models.base", "crane_ocp.simulate")
@@ -114,9 +112,9 @@ def _expression_digest(problem: Problem) -> str:
     outputs = [ca.SX(model.rhs)]
     for s in range(len(problem.stages)):
         outputs.append(ca.SX(problem.applied_inputs(s)))
-        outputs.extend(ca.SX(e) for e, _, _, _ in _stage_constraints(problem, s))
+        outputs.extend(ca.SX(e) for e, _, _, _ in stage_constraints(problem, s))
     outputs.extend(ca.SX(c) for c in problem.final_constraints)
-    lagrange = _running_cost(problem)
+    lagrange = running_cost(problem)
     if lagrange is not None:
         outputs.append(ca.SX(lagrange))
     outputs.extend(ca.SX(term.expression) for _, term in problem.cost.terms()
@@ -150,19 +148,14 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
         return None
     try:
         expressions = _expression_digest(problem)
-        squarings = None
-        if isinstance(method, MultipleShooting) and isinstance(method.integrator, Exact) \
-                and method.integrator.squarings is None:
-            bound, p0 = interval_bound(problem), problem.parameter_values()
-            squarings = [method.integrator.squaring_count(problem.stage_model(s), bound, p0)
-                         for s in range(len(problem.stages))]
         model = problem.model
         description = {
             "format": FORMAT,
             "crane_ocp": _version(),
             "casadi": ca.__version__,
             "code": _code_digest(),
-            "method": [type(method).__qualname__, repr(method), squarings],
+            "method": [type(method).__qualname__, repr(method),
+                       list(method.build_choices(problem))],
             # Every field (a new one, e.g. a choice of solver, cannot be missed) and what
             # reaches casadi.nlpsol.
             "options": json.dumps({"fields": {f.name: getattr(options, f.name)
@@ -296,9 +289,9 @@ def load(directory: Path, key: str, problem: Problem, method: Method,
     try:
         stream = ca.StringDeserializer(data.decode("ascii"))
         solver, close_solver = stream.unpack(), stream.unpack()
-        loaded = TranscribedProblem._restore(problem, method, options, solver,
-                                             meta["metadata"], time.perf_counter() - start,
-                                             close_solver=close_solver)
+        loaded = TranscribedProblem.restore(
+            problem, method, options, meta["metadata"],
+            lambda tp: IpoptBackend(tp, solver, close_solver), time.perf_counter() - start)
     except (RuntimeError, ValueError, TypeError, KeyError, AttributeError, IndexError):
         return None
     with contextlib.suppress(OSError):
@@ -338,18 +331,21 @@ def store(directory: Path, key: str, transcribed: TranscribedProblem) -> bool:
     transcribed : TranscribedProblem
         A freshly built problem.
     """
+    backend = transcribed.backend
+    if not isinstance(backend, IpoptBackend):
+        return False
     try:
         # Both IPOPT solvers: the default one and the close-start one (built here if it was
         # not yet), so that a loaded problem solves exactly as a built one.
         stream = ca.StringSerializer()
-        stream.pack(transcribed.solver)
-        stream.pack(transcribed._close_start_solver())
+        stream.pack(backend.solver)
+        stream.pack(backend.close_start_solver())
         data = stream.encode().encode("ascii")
     except (RuntimeError, UnicodeEncodeError):  # a plugin CasADi cannot serialize
         return False
     meta = {"format": FORMAT, "key": key, "casadi": ca.__version__,
             "crane_ocp": _version(), "checksum": _checksum(data),
-            "metadata": transcribed._metadata()}
+            "metadata": transcribed.metadata()}
     solver_path, meta_path = _paths(directory, key)
     try:
         solver_path.parent.mkdir(parents=True, exist_ok=True)

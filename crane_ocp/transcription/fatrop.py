@@ -24,7 +24,7 @@ the same; the continuity multipliers (the costates) differ by the end-node const
 which is added back exactly (:meth:`FatropNLP.to_block`). A
 :class:`~crane_ocp.solution.Solution` from Fatrop therefore has the layout, variables,
 multipliers and costates of one from IPOPT (the block-major layout of
-:class:`~crane_ocp.transcription.method.TranscribedProblem`), and they satisfy the KKT
+:class:`~crane_ocp.transcription.nlp.TranscribedProblem`), and they satisfy the KKT
 conditions of the block-major NLP. (At a degenerate optimum, e.g. with duplicate active
 constraints, the multipliers are a set, and the two solvers may return different members.)
 
@@ -41,17 +41,20 @@ the bounds and accepted only when the constraints still hold (:data:`ACCEPTED_VI
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import math
+import time
+from dataclasses import replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from crane_ocp.problem import Mayer, MinimumTime
+from crane_ocp.problem import Problem
+from crane_ocp.solution import Solution, SolverStatus
+from crane_ocp.transcription.ipopt import IpoptBackend
+from crane_ocp.transcription.nlp import BACKENDS, Backend, TranscribedProblem
 
-if TYPE_CHECKING:
-    from crane_ocp.transcription.method import TranscribedProblem
-
-__all__ = ["FatropNLP"]
+__all__ = ["FatropNLP", "FatropBackend"]
 
 
 def _is_sx(function: ca.Function) -> bool:
@@ -90,8 +93,8 @@ class FatropNLP:
         tp = transcribed
         problem, method, lay, model = tp.problem, tp.method, tp.layout, tp.model
         K, S, nx = lay.n_intervals, lay.n_stages, model.nx
-        nu_m = model.nu * tp._m
-        ne = tp._variables["extra"][2][0]
+        nu_m = model.nu * method.input_columns()
+        ne = tp.spans["extra"][2][0]
         nz, nv = nx + S, nu_m + ne
         self._tp = tp
         self._nz, self._nv = nz, nv
@@ -110,7 +113,7 @@ class FatropNLP:
         correction_calls = []
         all_sx = True
         g_count = 0
-        for s, block in enumerate(tp._stages):
+        for s, block in enumerate(tp.stage_blocks):
             k0, k1 = lay.span(s)
             n = k1 - k0
             sym = ca.SX if _is_sx(block.function) else ca.MX
@@ -161,27 +164,12 @@ class FatropNLP:
             correction_calls.append((share_fun, args, n, g_count, block.rows - nx))
             g_count += (nz + block.rows - nx) * n
         self._final_start = g_count
-        final = [ca.SX(c) for c in problem.final_constraints]
-        if final:
-            cfun = ca.Function("c", [model.x, model.p], [ca.vertcat(*final)])
-            g_parts.append(cfun(X[:, K], P))
-            equality += [True] * cfun.numel_out(0)
-            g_count += cfun.numel_out(0)
-        for total in problem.duration_sums:
-            members = list(total.stages) if total.stages is not None else list(range(S))
-            g_parts.append(ca.sum1(ca.vertcat(*[T[i, K] for i in members])))
-            equality.append(bool(total.lower == total.upper))
-            g_count += 1
-        self._n_g = g_count
+        final, sums, J = tp.terminal(X[:, K], T[:, K], P)
+        g_parts += [final, sums]
+        equality += [True] * final.numel() + [bool(d.lower == d.upper)
+                                               for d in problem.duration_sums]
+        self._n_g = g_count = g_count + final.numel() + sums.numel()
         self.equality = equality
-
-        J: Any = ca.MX(0)
-        for weight, term in problem.cost.terms():
-            if isinstance(term, MinimumTime):
-                J = J + weight * ca.sum1(T[:, K])
-            elif isinstance(term, Mayer):
-                J = J + weight * ca.Function("m", [model.x, model.p],
-                                             [ca.SX(term.expression)])(X[:, K], P)
         if q_parts:
             J = J + ca.sum2(ca.horzcat(*q_parts))
         nlp = {"x": w, "p": P, "f": J, "g": ca.vertcat(*g_parts)}
@@ -227,12 +215,10 @@ class FatropNLP:
         lay, nx = tp.layout, tp.model.nx
         K, S = lay.n_intervals, lay.n_stages
         nz, nv = self._nz, self._nv
-        nu_m = nv - tp._variables["extra"][2][0]
-        ne = nv - nu_m
-        x_off = tp._variables["states"][0]
-        t_off = tp._variables["durations"][0]
-        u_off = tp._variables["inputs"][0]
-        e_off = tp._variables["extra"][0]
+        ne = tp.spans["extra"][2][0]
+        nu_m = nv - ne
+        x_off, t_off, u_off, e_off = (tp.spans[name][0]
+                                      for name in ("states", "durations", "inputs", "extra"))
         source, primary = [], []
         for k in range(K + 1):
             source += list(x_off + k * nx + np.arange(nx))
@@ -245,16 +231,15 @@ class FatropNLP:
         self._source = np.asarray(source, dtype=int)
         self._primary = np.asarray(primary, dtype=bool)
         # Rows: for each block-major row of the interval blocks, its stage-wise row.
-        rows_of = np.empty(tp._n_g, dtype=int)
-        for s, block in enumerate(tp._stages):
+        rows_of = np.empty(tp.n_g, dtype=int)
+        for s, block in enumerate(tp.stage_blocks):
             k0, k1 = lay.span(s)
             n = k1 - k0
             local = np.r_[np.arange(nx), nz + np.arange(block.rows - nx)]
             f_rows = self._row_start[s] + (nz + block.rows - nx) * np.arange(n)[None, :] \
                 + local[:, None]
             rows_of[block.g_start:block.g_start + block.rows * n] = f_rows.ravel(order="F")
-        tail = tp._n_g - tp._final_start
-        rows_of[tp._final_start:] = self._final_start + np.arange(tail)
+        rows_of[tp.final_start:] = self._final_start + np.arange(tp.n_g - tp.final_start)
         self._rows_of = rows_of
 
     # ------------------------------------------------------------------ conversions
@@ -297,7 +282,9 @@ class FatropNLP:
             Block-major ``lbx``, ``ubx``, ``lbg``, ``ubg``.
         """
         if self._g is None:
-            nlp = self._tp._nlp
+            nlp = self._tp.nlp
+            if nlp is None:  # pragma: no cover - Fatrop is never loaded from the cache
+                raise RuntimeError("internal: no symbolic NLP")
             self._g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])
         g = np.asarray(self._g(x, p), dtype=float).ravel()
         return float(max(np.max(bounds["lbg"] - g, initial=0.0),
@@ -314,7 +301,7 @@ class FatropNLP:
         """
         flags = np.array(self.equality)
         tp = self._tp
-        tail = slice(tp._final_start, tp._n_g)
+        tail = slice(tp.final_start, tp.n_g)
         flags[self._final_start:] = bounds["lbg"][tail] == bounds["ubg"][tail]
         return [bool(f) for f in flags]
 
@@ -339,8 +326,8 @@ class FatropNLP:
         """
         tp = self._tp
         keep = self._primary
-        x = np.empty(tp._n_w)
-        lx = np.empty(tp._n_w)
+        x = np.empty(tp.n_w)
+        lx = np.empty(tp.n_w)
         x[self._source[keep]] = w[keep]
         # Every copy of a duration carries its bounds: their multipliers add up to the
         # duration's (sum the stationarity conditions of the copies).
@@ -349,7 +336,7 @@ class FatropNLP:
         lg = lam_g[self._rows_of].copy()
         share = np.asarray(self._share(w, p, lam_g), dtype=float)
         lay = tp.layout
-        for s, block in enumerate(tp._stages):
+        for s, block in enumerate(tp.stage_blocks):
             k0, k1 = lay.span(s)
             n = k1 - k0
             values = lg[block.g_start:block.g_start + block.rows * n].reshape(
@@ -357,3 +344,93 @@ class FatropNLP:
             values[:tp.model.nx] = -values[:tp.model.nx] + share[:, k0:k1]
             lg[block.g_start:block.g_start + block.rows * n] = values.ravel(order="F")
         return x, lx, lg
+
+
+class FatropBackend(Backend):
+    """Fatrop on the stage-wise NLP (:class:`FatropNLP`), IPOPT on the block-major one
+    (:class:`~crane_ocp.transcription.ipopt.IpoptBackend`, built on first use) when Fatrop
+    fails or refuses the structure; the status then says so.
+
+    Parameters
+    ----------
+    transcribed : TranscribedProblem
+        The built problem.
+    """
+
+    def __init__(self, transcribed: TranscribedProblem) -> None:
+        self.transcribed = transcribed
+        self._fallback: IpoptBackend | None = None
+        self.fatrop: FatropNLP | None = None
+        #: Why Fatrop could not be built (its structure detection refused the NLP), or None.
+        self.error: str | None = None
+        try:
+            self.fatrop = FatropNLP(transcribed)
+        except RuntimeError as error:
+            self.error = str(error).strip().splitlines()[-1]
+            self._fallback = IpoptBackend(transcribed)
+
+    @property
+    def solver(self) -> ca.Function:
+        """The fallback's IPOPT ``nlpsol`` (built on first use)."""
+        return self.fallback.solver
+
+    @property
+    def fallback(self) -> IpoptBackend:
+        """The IPOPT backend of the same NLP (built on first use)."""
+        if self._fallback is None:
+            self._fallback = IpoptBackend(self.transcribed)
+        return self._fallback
+
+    def solve(self, problem: Problem, p: np.ndarray, args: dict[str, Any],
+              close_start: bool = False) -> Solution:
+        """Fatrop, else IPOPT (see :class:`Backend`; ``close_start`` applies to IPOPT only).
+
+        Parameters
+        ----------
+        problem : Problem
+        p : numpy.ndarray
+        args : dict of str to numpy.ndarray
+        close_start : bool
+        """
+        fatrop = self.fatrop
+        if fatrop is None:
+            solution = self.fallback.solve(problem, p, args, close_start)
+            told = solution.status
+            return replace(solution, status=SolverStatus(
+                told.success, told.status, told.iterations,
+                f"Fatrop could not be built ({self.error}); IPOPT fallback: {told.message}"))
+        bounds = {k: args[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+        fatrop.require_equality(fatrop.equality_of(bounds))
+        start = time.perf_counter()
+        out = fatrop.solver(**fatrop.from_block(args["x0"], bounds), p=p)
+        wall = time.perf_counter() - start
+        status = SolverStatus.from_fatrop(fatrop.solver.stats())
+        w = np.asarray(out["x"], dtype=float).ravel()
+        lam_g = np.asarray(out["lam_g"], dtype=float).ravel()
+        lam_x = np.asarray(out["lam_x"], dtype=float).ravel()
+        finite = all(np.all(np.isfinite(a)) for a in (w, lam_g, lam_x))
+        if status.success and finite and math.isfinite(float(out["f"])):
+            x, lx, lg = fatrop.to_block(w, lam_x, lam_g, p)
+            # Fatrop relaxes the bounds (by ~1e-8) and cannot be told not to: project.
+            x = np.clip(x, bounds["lbx"], bounds["ubx"])
+            violation = fatrop.violation(x, p, bounds)
+            if violation <= max(self.transcribed.options.constraint_tolerance,
+                                ACCEPTED_VIOLATION):
+                return self.transcribed.read_solution(problem, p, x, lx, lg, float(out["f"]),
+                                                      status, wall)
+            status = SolverStatus(False, "Fatrop_Infeasible_Point", status.iterations,
+                                  f"Fatrop's point, projected onto the bounds, violates the "
+                                  f"constraints by {violation:.2g}")
+        elif not finite:
+            status = SolverStatus(False, "Nonfinite_Result", status.iterations,
+                                  "Fatrop returned NaN or inf")
+        fallback = self.fallback.solve(problem, p, args)
+        told = fallback.status
+        combined = SolverStatus(
+            told.success, told.status, told.iterations,
+            f"Fatrop failed ({status.status}, {status.iterations} iterations); "
+            f"IPOPT fallback: {told.message}")
+        return replace(fallback, status=combined, solve_time=wall + fallback.solve_time)
+
+
+BACKENDS["fatrop"] = FatropBackend
