@@ -402,11 +402,9 @@ def cached_build(problem: Problem, method: Method, options: SolverOptions,
         ``from_cache`` says whether it was loaded; its ``build_time`` includes the
         fingerprint and the load.
     """
-    if directory is None:
-        return TranscribedProblem(problem, method, options)
     start = time.perf_counter()
-    key = fingerprint(problem, method, options)
-    if key is None:
+    key = None if directory is None else fingerprint(problem, method, options)
+    if directory is None or key is None:
         return TranscribedProblem(problem, method, options)
     loaded = load(directory, key, problem, method, options)
     if loaded is not None:

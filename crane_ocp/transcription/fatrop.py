@@ -52,7 +52,7 @@ import numpy as np
 from crane_ocp.problem import Problem
 from crane_ocp.solution import Solution, SolverStatus
 from crane_ocp.transcription.ipopt import IpoptBackend
-from crane_ocp.transcription.nlp import BACKENDS, Backend, TranscribedProblem
+from crane_ocp.transcription.nlp import BACKENDS, TranscribedProblem
 
 __all__ = ["FatropNLP", "FatropBackend"]
 
@@ -244,19 +244,12 @@ class FatropNLP:
 
     # ------------------------------------------------------------------ conversions
     def from_block(self, x0: np.ndarray, bounds: dict[str, np.ndarray]) -> dict[str, Any]:
-        """Solver arguments in the stage-wise order from the block-major ones.
+        """The Fatrop solver's ``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` (stage-wise) from the
+        block-major start ``x0`` and ``bounds`` (:meth:`TranscribedProblem.bounds`).
 
         Parameters
         ----------
-        x0 : numpy.ndarray
-            Block-major initial point.
-        bounds : dict
-            Block-major ``lbx``, ``ubx``, ``lbg``, ``ubg``.
-
-        Returns
-        -------
-        dict
-            ``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` for the Fatrop solver.
+        x0, bounds : numpy.ndarray, dict of str to numpy.ndarray
         """
         src = self._source
         lbx, ubx = bounds["lbx"][src], bounds["ubx"][src]
@@ -270,16 +263,12 @@ class FatropNLP:
         return {"x0": x0[src], "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     def violation(self, x: np.ndarray, p: np.ndarray, bounds: dict[str, np.ndarray]) -> float:
-        """Largest violation of the block-major constraints (rows) at ``x``.
+        """Largest violation of the block-major rows at the block-major point ``x`` for the
+        model parameters ``p`` and block-major ``bounds``.
 
         Parameters
         ----------
-        x : numpy.ndarray
-            Block-major primal point.
-        p : numpy.ndarray
-            Model parameters.
-        bounds : dict
-            Block-major ``lbx``, ``ubx``, ``lbg``, ``ubg``.
+        x, p, bounds : numpy.ndarray, numpy.ndarray, dict of str to numpy.ndarray
         """
         if self._g is None:
             nlp = self._tp.nlp
@@ -291,13 +280,12 @@ class FatropNLP:
                          np.max(g - bounds["ubg"], initial=0.0)))
 
     def equality_of(self, bounds: dict[str, np.ndarray]) -> list[bool]:
-        """The ``equality`` flags the block-major bounds imply (for checking that a solve's
+        """The ``equality`` flags the block-major ``bounds`` imply (for checking that a solve's
         bounds keep the built flags).
 
         Parameters
         ----------
-        bounds : dict
-            Block-major ``lbg``, ``ubg``.
+        bounds : dict of str to numpy.ndarray
         """
         flags = np.array(self.equality)
         tp = self._tp
@@ -311,10 +299,8 @@ class FatropNLP:
 
         Parameters
         ----------
-        w, lam_x, lam_g : numpy.ndarray
-            Fatrop's primal solution and multipliers (stage-wise order).
-        p : numpy.ndarray
-            Model parameters.
+        w, lam_x, lam_g, p : numpy.ndarray
+            Fatrop's primal solution and multipliers (stage-wise), and the model parameters.
 
         Returns
         -------
@@ -346,20 +332,18 @@ class FatropNLP:
         return x, lx, lg
 
 
-class FatropBackend(Backend):
-    """Fatrop on the stage-wise NLP (:class:`FatropNLP`), IPOPT on the block-major one
-    (:class:`~crane_ocp.transcription.ipopt.IpoptBackend`, built on first use) when Fatrop
-    fails or refuses the structure; the status then says so.
+class FatropBackend(IpoptBackend):
+    """Fatrop on the stage-wise NLP of the built problem ``transcribed`` (:class:`FatropNLP`);
+    IPOPT on the block-major one (the base class, built on first use) when Fatrop fails or
+    refuses the structure, and the status says so.
 
     Parameters
     ----------
     transcribed : TranscribedProblem
-        The built problem.
     """
 
     def __init__(self, transcribed: TranscribedProblem) -> None:
-        self.transcribed = transcribed
-        self._fallback: IpoptBackend | None = None
+        super().__init__(transcribed, build=False)
         self.fatrop: FatropNLP | None = None
         #: Why Fatrop could not be built (its structure detection refused the NLP), or None.
         self.error: str | None = None
@@ -367,34 +351,13 @@ class FatropBackend(Backend):
             self.fatrop = FatropNLP(transcribed)
         except RuntimeError as error:
             self.error = str(error).strip().splitlines()[-1]
-            self._fallback = IpoptBackend(transcribed)
-
-    @property
-    def solver(self) -> ca.Function:
-        """The fallback's IPOPT ``nlpsol`` (built on first use)."""
-        return self.fallback.solver
-
-    @property
-    def fallback(self) -> IpoptBackend:
-        """The IPOPT backend of the same NLP (built on first use)."""
-        if self._fallback is None:
-            self._fallback = IpoptBackend(self.transcribed)
-        return self._fallback
+            _ = self.solver
 
     def solve(self, problem: Problem, p: np.ndarray, args: dict[str, Any],
-              close_start: bool = False) -> Solution:
-        """Fatrop, else IPOPT (see :class:`Backend`; ``close_start`` applies to IPOPT only).
-
-        Parameters
-        ----------
-        problem : Problem
-        p : numpy.ndarray
-        args : dict of str to numpy.ndarray
-        close_start : bool
-        """
+              close_start: bool = False) -> Solution:  # close_start: IPOPT only
         fatrop = self.fatrop
         if fatrop is None:
-            solution = self.fallback.solve(problem, p, args, close_start)
+            solution = super().solve(problem, p, args, close_start)
             told = solution.status
             return replace(solution, status=SolverStatus(
                 told.success, told.status, told.iterations,
@@ -424,7 +387,7 @@ class FatropBackend(Backend):
         elif not finite:
             status = SolverStatus(False, "Nonfinite_Result", status.iterations,
                                   "Fatrop returned NaN or inf")
-        fallback = self.fallback.solve(problem, p, args)
+        fallback = super().solve(problem, p, args)
         told = fallback.status
         combined = SolverStatus(
             told.success, told.status, told.iterations,

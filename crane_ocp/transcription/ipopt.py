@@ -1,13 +1,8 @@
-"""IPOPT backend: the NLP of a :class:`~crane_ocp.transcription.nlp.TranscribedProblem` in
-scaled variables, with the derivatives it assembles.
-
-IPOPT solves in variables ``w = d * v`` with rows ``r * g`` and objective ``s * f``
-(:attr:`SolverOptions.scaling`, :meth:`IpoptBackend.scaling`); ``d``, ``r`` and ``s`` follow
-the model parameters in the NLP's parameter vector, so one solver serves every scaling
-(:meth:`~crane_ocp.transcription.nlp.TranscribedProblem.solver_parameters`). A scaled solve
-that fails is solved again unscaled from the same start. A second solver, built on first use,
-starts close to the optimum (:attr:`SolverOptions.close_start`).
-"""
+"""IPOPT backend: the NLP in scaled variables ``w = d * v``, rows ``r * g`` and objective
+``s * f`` (:meth:`IpoptBackend.scaling`; ``d``, ``r``, ``s`` are NLP parameters after the
+model's, so one solver serves every scaling), with the assembled derivatives. A failed scaled
+solve is solved again unscaled; a second solver starts close to the optimum (built on first
+use, :attr:`SolverOptions.close_start`)."""
 
 from __future__ import annotations
 
@@ -45,32 +40,34 @@ def _scaled_nonzeros(matrix: ca.MX, rows: ca.MX, cols: ca.MX) -> ca.MX:
 
 
 class IpoptBackend(Backend):
-    """IPOPT on the scaled block-major NLP of ``transcribed``.
+    """IPOPT on the scaled block-major NLP of the built problem ``transcribed``.
 
     Parameters
     ----------
     transcribed : TranscribedProblem
-        The built problem.
     solver, close_solver : casadi.Function, optional
-        Loaded IPOPT solvers (the default one and the close-start one, from the solver
-        cache); ``ValueError`` when they do not fit. Default: ``solver`` built now,
-        ``close_solver`` on first use.
+        Loaded solvers (default and close-start; ``ValueError`` when they do not fit), else
+        built on first use.
+    build : bool
+        Build ``solver`` now.
     """
 
     def __init__(self, transcribed: TranscribedProblem, solver: ca.Function | None = None,
-                 close_solver: ca.Function | None = None) -> None:
+                 close_solver: ca.Function | None = None, *, build: bool = True) -> None:
         self.transcribed = tp = transcribed
         self._scaled: tuple[dict[str, ca.MX], dict[str, ca.Function]] | None = None
         if solver is not None and (
                 solver.nnz_in("x0") != tp.n_w or solver.nnz_in("lbg") != tp.n_g
                 or solver.nnz_in("p") != tp.model.np + tp.n_w + tp.n_g + 1):
             raise ValueError("cached solver does not fit the problem")
-        self._solver = solver if solver is not None else self._build()
-        self._close_solver = close_solver
+        self._solver, self._close_solver = solver, close_solver
+        if build:
+            _ = self.solver
 
     @property
     def solver(self) -> ca.Function:
-        """The IPOPT ``nlpsol``."""
+        if self._solver is None:
+            self._solver = self._build()
         return self._solver
 
     def close_start_solver(self) -> ca.Function:
@@ -119,15 +116,10 @@ class IpoptBackend(Backend):
                 ["x", "p", "lam_f", "lam_g"], ["hess"])
         return scaled, derivatives
 
-    def nominal(self, problem: Problem) -> np.ndarray:
-        """Variable scales ``d`` (shape (n_w,)): stage durations by their
-        :attr:`FreeTime.scale`, else the total of the duration guesses (s), states and inputs
-        by their nominal magnitudes, the method's variables by :meth:`Method.extra_scales`.
-
-        Parameters
-        ----------
-        problem : Problem
-        """
+    def _nominal(self, problem: Problem) -> np.ndarray:
+        """Variable scales ``d`` (n_w,): stage durations by their :attr:`FreeTime.scale`, else
+        the total of the duration guesses (s), states and inputs by their nominal magnitudes,
+        the method's variables by :meth:`Method.extra_scales`."""
         tp = self.transcribed
         guesses = np.array([s.duration_guess for s in problem.stages], dtype=float)
         total = float(np.sum(guesses[np.isfinite(guesses)])) or 1.0
@@ -142,7 +134,7 @@ class IpoptBackend(Backend):
 
     def scaling(self, problem: Problem, p: np.ndarray,
                 x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(d, r, s)`` of a solve: variable scales (:meth:`nominal`), row scales that
+        """``(d, r, s)`` of a solve: variable scales (nominal magnitudes), row scales that
         make the largest gradient of every row 1 at the start ``x0`` (in the scaled
         variables, by a factor within ``[1 / SCALE_LIMIT, SCALE_LIMIT]``) and an objective
         scale that brings its largest gradient up to 1 where it is smaller. Unit scales
@@ -152,17 +144,15 @@ class IpoptBackend(Backend):
         Parameters
         ----------
         problem : Problem
-        p : numpy.ndarray, shape (np,)
-            Model parameter values.
-        x0 : numpy.ndarray, shape (n_w,)
-            The start.
+        p, x0 : numpy.ndarray, shapes (np,), (n_w,)
+            Model parameter values, and the start.
         """
         tp = self.transcribed
         if not tp.options.scaling or not (problem.scales or any(
                 isinstance(s.duration, FreeTime) and s.duration.scale is not None
                 for s in problem.stages)):
             return np.ones(tp.n_w), np.ones(tp.n_g), 1.0
-        d = self.nominal(problem)
+        d = self._nominal(problem)
         v0 = x0 / d
         unit = tp.solver_parameters(p, (d, np.ones(tp.n_g), 1.0))
         jac = self.solver.get_function("nlp_jac_g")(v0, unit)[1]
@@ -183,15 +173,6 @@ class IpoptBackend(Backend):
 
     def solve(self, problem: Problem, p: np.ndarray, args: dict[str, Any],
               close_start: bool = False) -> Solution:
-        """Scaled, and again unscaled when that fails (see :class:`Backend`).
-
-        Parameters
-        ----------
-        problem : Problem
-        p : numpy.ndarray
-        args : dict of str to numpy.ndarray
-        close_start : bool
-        """
         solver = self.close_start_solver() if close_start else self.solver
         start = time.perf_counter()
         scaling = self.scaling(problem, p, args["x0"])

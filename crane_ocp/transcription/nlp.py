@@ -1,13 +1,6 @@
-"""The NLP every transcription method shares: :class:`TranscribedProblem`.
-
-It lays out the decision variables (stage durations, node states, inputs, the method's own
-variables, :attr:`TranscribedProblem.spans`) and the rows (interval by interval, then the final
-constraints and the duration sums), gives bounds and initial guesses, assembles the exact
-Jacobian and Hessian from the mapped interval blocks, and reads a
-:class:`~crane_ocp.solution.Solution` back by name. Solving it is the business of a
-:class:`Backend` (:mod:`.ipopt`, :mod:`.fatrop`), chosen by :attr:`SolverOptions.solver` from
-:data:`BACKENDS`; a backend uses only the public attributes and methods documented here.
-"""
+"""The NLP every transcription method shares (:class:`TranscribedProblem`): variables, rows,
+bounds, guesses, assembled derivatives, and solutions read back by name. A :class:`Backend`
+(:mod:`.ipopt`, :mod:`.fatrop`; :data:`BACKENDS`) solves it through the public API below."""
 
 from __future__ import annotations
 
@@ -100,25 +93,16 @@ class StageBlock:
 
     Attributes
     ----------
-    function : casadi.Function
-        ``(T, x0, x1, u, e, k, p, data) -> (r, q)``: the interval's rows (continuity first)
-        and running cost, in the stage durations ``T`` and the interval index ``k``.
-    hessian : casadi.Function
-        ``(T, x0, x1, u, e, k, p, data, lam, lam_f) ->`` the nonzeros of the upper triangle
-        of the interval Lagrangian's Hessian in ``z = (T, x0, x1, u, e)``.
-    hessian_pattern : (numpy.ndarray, numpy.ndarray)
+    function, hessian, jacobian : casadi.Function
+        ``(T, x0, x1, u, e, k, p, data) -> (r, q)``, the interval's rows (continuity first)
+        and running cost; the nonzeros of the upper triangle of the Hessian of ``lam' r +
+        lam_f q`` (inputs ``lam, lam_f`` added) and of ``dr/dz``, ``z = (T, x0, x1, u, e)``.
+    hessian_pattern, jacobian_pattern : (numpy.ndarray, numpy.ndarray)
         Their local ``(row, column)`` in ``z``.
-    jacobian : casadi.Function
-        ``(T, x0, x1, u, e, k, p, data) ->`` the nonzeros of ``dr/dz``.
-    jacobian_pattern : (numpy.ndarray, numpy.ndarray)
-        Their local ``(row, column of z)``.
-    rows : int
-        Rows per interval.
+    rows, g_start : int
+        Rows per interval, and the stage's first row in the NLP.
     row_kinds : list of (str, int, int or None, bool)
-        Each row group: block name, size, index of its path constraint (None for continuity
-        and the method's equalities), and whether it counts on the stage's last interval only.
-    g_start : int
-        The stage's first row in the NLP.
+        Per row group: block name, size, index of its path constraint, end node only.
     """
 
     function: ca.Function
@@ -132,9 +116,8 @@ class StageBlock:
 
 
 class Backend(abc.ABC):
-    """How the NLP of a :class:`TranscribedProblem` is solved (IPOPT, Fatrop): made once per
-    built problem (:data:`BACKENDS`), then asked once per solve. A backend reads the built
-    problem's public attributes and methods only."""
+    """Solves the NLP of a :class:`TranscribedProblem` (made once per build, :data:`BACKENDS`)
+    through its public attributes and methods only."""
 
     @property
     @abc.abstractmethod
@@ -144,23 +127,16 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def solve(self, problem: Problem, p: np.ndarray, args: dict[str, Any],
               close_start: bool) -> Solution:
-        """Solve the NLP for ``problem`` (the built one or one of its structure).
+        """Solve the NLP for ``problem`` (the built one or one of its structure) with model
+        parameters ``p`` from block-major ``args`` (``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg``,
+        optionally ``lam_x0``, ``lam_g0``); ``close_start`` as in :meth:`TranscribedProblem.
+        solve`. The solution is made by :meth:`TranscribedProblem.read_solution`.
 
         Parameters
         ----------
         problem : Problem
-        p : numpy.ndarray, shape (np,)
-            Model parameter values.
-        args : dict of str to numpy.ndarray
-            Block-major ``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg`` (:meth:`TranscribedProblem.
-            bounds`) and, to warm-start the multipliers, ``lam_x0`` and ``lam_g0``.
+        p, args : numpy.ndarray, dict of str to numpy.ndarray
         close_start : bool
-            The start is close to the optimum (:meth:`TranscribedProblem.solve`).
-
-        Returns
-        -------
-        Solution
-            Made by :meth:`TranscribedProblem.read_solution`.
         """
 
 
@@ -269,7 +245,7 @@ class TranscribedProblem:
         self.build_time = time.perf_counter() - start
 
     def _lay_out(self, problem: Problem, method: Method, options: SolverOptions) -> None:
-        """What a build and a load from the solver cache share: the variable layout."""
+        """The variable layout (a build's and a load's)."""
         self.problem, self.method, self.options = problem, method, options
         self.build_choices = method.build_choices(problem)
         self.model, self.layout = model, lay = problem.model, Layout.of(problem)
@@ -323,22 +299,12 @@ class TranscribedProblem:
 
     def terminal(self, x_end: ca.MX, durations: ca.MX,
                  p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
-        """The rows and costs of the final state and the stage durations.
+        """The final constraints' rows, the duration sums' rows and the Mayer and minimum-time
+        cost, of the final state ``x_end``, the stage durations (s) and the parameters.
 
         Parameters
         ----------
-        x_end : casadi.MX, shape (nx, 1)
-            The final state.
-        durations : casadi.MX, shape (S, 1)
-            The stage durations (s).
-        p : casadi.MX, shape (np, 1)
-            The model parameters.
-
-        Returns
-        -------
-        (casadi.MX, casadi.MX, casadi.MX)
-            The final constraints' rows, the duration sums' rows, and the Mayer and
-            minimum-time cost.
+        x_end, durations, p : casadi.MX, shapes (nx, 1), (S, 1), (np, 1)
         """
         model = self.model
         final = [ca.SX(c) for c in self.problem.final_constraints]
@@ -433,16 +399,10 @@ class TranscribedProblem:
 
 
     def derivatives(self) -> tuple[ca.Function, ca.Function | None]:
-        """The constraint Jacobian ``(x, p) -> (g, jac_g_x)`` and, with
-        :attr:`SolverOptions.hessian` ``"exact"``, the upper triangle of the Hessian of the
-        Lagrangian ``(x, p, lam_f, lam_g) -> hess``, both assembled from the interval blocks
-        (every block nonzero added into its place, as in finite elements) and the final rows;
-        made on first call, from :attr:`nlp`.
-
-        Returns
-        -------
-        (casadi.Function, casadi.Function or None)
-        """
+        """``(x, p) -> (g, jac_g_x)`` and (``hessian="exact"``, else None) the upper triangle
+        of the Hessian of the Lagrangian ``(x, p, lam_f, lam_g) -> hess``, assembled from the
+        interval blocks (each nonzero added into its place, as in finite elements) and the
+        final rows; made on first call."""
         if self._derivatives is not None:
             return self._derivatives
         if self.nlp is None:
@@ -514,13 +474,12 @@ class TranscribedProblem:
         return vector[a:b].reshape(shape, order="F")
 
     def pack(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
-        """The decision vector (shape (n_w,)) from its blocks by name (:attr:`spans`); a
-        block may be given in its shape, flat, or broadcastable to its shape (one column).
+        """The decision vector (n_w,) from ``values`` of the blocks of :attr:`spans` (each in
+        its shape, flat, or broadcast to it).
 
         Parameters
         ----------
         values : mapping of str to numpy.ndarray
-            ``durations``, ``states``, ``inputs`` and ``extra``.
         """
         out = np.empty(self.n_w)
         for name, (a, b, shape) in self.spans.items():
@@ -531,8 +490,7 @@ class TranscribedProblem:
         return out
 
     def bounds(self, problem: Problem) -> dict[str, np.ndarray]:
-        """The block-major bounds of ``problem`` (this structure): ``lbx``, ``ubx`` (n_w,)
-        and ``lbg``, ``ubg`` (n_g,).
+        """``lbx``, ``ubx`` (n_w,), ``lbg``, ``ubg`` (n_g,) of ``problem`` (this structure).
 
         Parameters
         ----------
@@ -542,10 +500,8 @@ class TranscribedProblem:
         K, S, nx, nu = lay.n_intervals, lay.n_stages, model.nx, model.nu
         m = self.method.input_columns()
         t_lo, t_hi = np.empty(S), np.empty(S)
-        x_lo = np.full((nx, K + 1), -np.inf)
-        x_hi = np.full((nx, K + 1), np.inf)
-        u_lo = np.full((nu, K), -np.inf)
-        u_hi = np.full((nu, K), np.inf)
+        x_lo, x_hi = np.full((nx, K + 1), -np.inf), np.full((nx, K + 1), np.inf)
+        u_lo, u_hi = np.full((nu, K), -np.inf), np.full((nu, K), np.inf)
         for s, stage in enumerate(problem.stages):
             if isinstance(stage.duration, FreeTime):
                 t_lo[s], t_hi[s] = stage.duration.lower, stage.duration.upper
@@ -579,14 +535,12 @@ class TranscribedProblem:
                  "extra": e_lo}
         upper = {"durations": t_hi, "states": x_hi, "inputs": np.repeat(u_hi, m, axis=1),
                  "extra": e_hi}
-        lbg = np.zeros(self.n_g)
-        ubg = np.zeros(self.n_g)
+        lbg, ubg = np.zeros(self.n_g), np.zeros(self.n_g)
         for s, block in enumerate(self.stage_blocks):
             constraints = stage_constraints(problem, s)
             k0, k1 = lay.span(s)
             n = k1 - k0
-            lo_rows = np.zeros((block.rows, n))
-            hi_rows = np.zeros((block.rows, n))
+            lo_rows, hi_rows = np.zeros((block.rows, n)), np.zeros((block.rows, n))
             row = 0
             for _, size, j, last in block.row_kinds:
                 if j is not None:
@@ -734,23 +688,16 @@ class TranscribedProblem:
     def read_solution(self, problem: Problem, p: np.ndarray, w: np.ndarray,
                       lam_x: np.ndarray, lam_g: np.ndarray, objective: float,
                       status: SolverStatus, wall: float) -> Solution:
-        """The :class:`~crane_ocp.solution.Solution` at a block-major point, read by name.
+        """The :class:`~crane_ocp.solution.Solution` of ``problem`` at a block-major point
+        ``w`` with multipliers ``lam_x``, ``lam_g`` (SI units), read by name.
 
         Parameters
         ----------
         problem : Problem
-            The problem solved.
-        p : numpy.ndarray, shape (np,)
-            Model parameter values.
-        w, lam_x : numpy.ndarray, shape (n_w,)
-            The point and the multipliers of the variable bounds (SI units).
-        lam_g : numpy.ndarray, shape (n_g,)
-            The multipliers of the rows.
-        objective : float
-            The objective at ``w``.
+        p, w, lam_x, lam_g : numpy.ndarray, shapes (np,), (n_w,), (n_w,), (n_g,)
+        objective, wall : float
+            The objective at ``w``, and the solve's wall time (s).
         status : SolverStatus
-        wall : float
-            Wall time of the solve (s).
         """
         lay, model, method = self.layout, self.model, self.method
         K, nu = lay.n_intervals, model.nu
@@ -774,24 +721,13 @@ class TranscribedProblem:
         if m > 1:
             u_multipliers = u_multipliers.reshape(nu, m, K, order="F").sum(axis=1)
         return Solution(
-            problem=problem,
-            parameters=p,
-            stage_durations=tuple(float(d) for d in durations),
-            intervals=tuple(s.intervals for s in problem.stages),
-            states=states,
-            inputs=inputs,
-            costates=costates,
-            input_multipliers=u_multipliers,
-            objective=objective,
-            status=status,
-            solve_time=wall,
-            build_time=self.build_time,
-            input_points=points,
-            collocation_points=method.input_points(),
-            method=method.name,
+            problem=problem, parameters=p, stage_durations=tuple(float(d) for d in durations),
+            intervals=tuple(s.intervals for s in problem.stages), states=states,
+            inputs=inputs, costates=costates, input_multipliers=u_multipliers,
+            objective=objective, status=status, solve_time=wall, build_time=self.build_time,
+            input_points=points, collocation_points=method.input_points(), method=method.name,
             state_multipliers=self._block("states", lam_x),
-            _raw={"x": w, "lam_x": lam_x, "lam_g": lam_g, "structure": self._structure},
-        )
+            _raw={"x": w, "lam_x": lam_x, "lam_g": lam_g, "structure": self._structure})
 
     def _stage_multipliers(self, lam_g: np.ndarray) -> dict[str, np.ndarray]:
         """Multipliers of the interval blocks by kind, each of shape (size, K) (path
@@ -867,12 +803,7 @@ class TranscribedProblem:
     # ------------------------------------------------------------------ solver cache
     def metadata(self) -> dict[str, Any]:
         """What a load from the solver cache needs besides the solvers (:meth:`restore`):
-        the row layout, in JSON types.
-
-        Returns
-        -------
-        dict
-        """
+        the row layout, in JSON types."""
         return {"stages": [{"rows": b.rows, "g_start": b.g_start,
                             "row_kinds": [list(kind) for kind in b.row_kinds]}
                            for b in self.stage_blocks],
@@ -882,23 +813,15 @@ class TranscribedProblem:
     def restore(cls, problem: Problem, method: Method, options: SolverOptions,
                 metadata: Mapping[str, Any], backend: Callable[[TranscribedProblem], Backend],
                 build_time: float) -> TranscribedProblem:
-        """A built problem without a symbolic NLP (:attr:`nlp` is None) from the
-        :meth:`metadata` of a build of the same structure and a backend of loaded solvers;
-        raises ``ValueError``, ``KeyError`` or ``TypeError`` when they do not fit ``problem``.
+        """A built problem without symbolic NLP (:attr:`nlp` None) from the :meth:`metadata`
+        of a build of this structure, with ``backend(restored)`` (loaded solvers, e.g. an
+        :class:`~crane_ocp.transcription.ipopt.IpoptBackend`, which checks that they fit) and
+        ``build_time``, the load time (s); ``ValueError``, ``KeyError`` or ``TypeError`` when
+        they do not fit ``problem``.
 
         Parameters
         ----------
-        problem : Problem
-        method : Method
-        options : SolverOptions
-        metadata : mapping
-            What :meth:`metadata` returned for the problem that was built.
-        backend : callable
-            Makes the backend from the restored problem (e.g. an
-            :class:`~crane_ocp.transcription.ipopt.IpoptBackend` of the loaded solvers; it
-            checks that they fit).
-        build_time : float
-            Time spent loading (s).
+        problem, method, options, metadata, backend, build_time
         """
         self = cls.__new__(cls)
         self._lay_out(problem, method, options)

@@ -131,17 +131,9 @@ class SolverOptions:
         close_start : bool
             Add :attr:`close_start` over the other options.
         """
-        ipopt = {
-            "tol": self.tolerance,
-            "constr_viol_tol": self.constraint_tolerance,
-            "max_iter": self.max_iterations,
-            "print_level": self.print_level,
-            "linear_solver": self.linear_solver,
-            "hessian_approximation": self.hessian,
-            "bound_relax_factor": self.bound_relax_factor,
-            "sb": "yes",
-        }
-        ipopt.update(self.extra)
+        ipopt = {**self._common(), "linear_solver": self.linear_solver,
+                 "hessian_approximation": self.hessian,
+                 "bound_relax_factor": self.bound_relax_factor, "sb": "yes", **self.extra}
         if close_start:
             ipopt.update(self.close_start)
         return {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
@@ -149,15 +141,12 @@ class SolverOptions:
     def fatrop(self) -> dict[str, Any]:
         """The options dictionary for ``casadi.nlpsol`` with the ``fatrop`` plugin (without
         the per-row ``equality`` flags, which the transcription adds)."""
-        fatrop: dict[str, Any] = {
-            "tol": self.tolerance,
-            "constr_viol_tol": self.constraint_tolerance,
-            "max_iter": self.max_iterations,
-            "print_level": self.print_level,
-        }
-        fatrop.update(self.fatrop_extra)
-        return {"fatrop": fatrop, "structure_detection": "auto", "print_time": False,
-                "error_on_fail": False}
+        return {"fatrop": {**self._common(), **self.fatrop_extra},
+                "structure_detection": "auto", "print_time": False, "error_on_fail": False}
+
+    def _common(self) -> dict[str, Any]:
+        return {"tol": self.tolerance, "constr_viol_tol": self.constraint_tolerance,
+                "max_iter": self.max_iterations, "print_level": self.print_level}
 
 
 @dataclass(frozen=True)
