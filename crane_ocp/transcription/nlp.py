@@ -841,7 +841,6 @@ class TranscribedProblem:
         return self
 
 
-
 def _mapped(function: ca.Function, n: int, shared: tuple[int, ...]) -> ca.Function:
     """``function`` mapped over ``n`` intervals, with the inputs ``shared`` passed once."""
     return function.map(f"{function.name()}_map", "serial", n, list(shared), [])
