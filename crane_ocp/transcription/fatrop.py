@@ -312,12 +312,10 @@ class FatropNLP:
         """
         tp = self._tp
         keep = self._primary
-        x = np.empty(tp.n_w)
-        lx = np.empty(tp.n_w)
+        x, lx = np.empty(tp.n_w), np.zeros(tp.n_w)
         x[self._source[keep]] = w[keep]
         # Every copy of a duration carries its bounds: their multipliers add up to the
         # duration's (sum the stationarity conditions of the copies).
-        lx[:] = 0.0
         np.add.at(lx, self._source, lam_x)
         lg = lam_g[self._rows_of].copy()
         share = np.asarray(self._share(w, p, lam_g), dtype=float)

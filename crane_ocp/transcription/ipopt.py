@@ -181,8 +181,7 @@ class IpoptBackend(Backend):
             return solution
         # A scaled solve that fails is solved again unscaled from the same start (IPOPT's
         # path differs, and on a nonconvex NLP either may be the one that converges).
-        tp = self.transcribed
-        unit = (np.ones(tp.n_w), np.ones(tp.n_g), 1.0)
+        unit = (np.ones(self.transcribed.n_w), np.ones(self.transcribed.n_g), 1.0)
         again = self._solve_scaled(solver, problem, p, args, unit, start)
         told = again.status
         return replace(again, status=SolverStatus(
