@@ -25,7 +25,6 @@ parameters; ``xf`` the state at ``t0 + h`` and ``qf`` the integral of an optiona
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -34,6 +33,7 @@ import casadi as ca
 import numpy as np
 
 from crane_ocp.errors import InvalidParameterError, require_integer, require_positive
+from crane_ocp.memo import Memo
 from crane_ocp.models import Model
 
 __all__ = ["RK4", "Exact", "CVODES", "Integrator", "expm_taylor"]
@@ -385,10 +385,14 @@ class CVODES:
         casadi.Function
             Its ``xf`` output has ``points - 1`` columns (the initial state is not repeated).
         """
-        return _cvodes_arc(model, int(points), float(self.abstol), float(self.reltol))
+        key = (model, int(points), float(self.abstol), float(self.reltol))
+        return _ARCS.get_or_make(key, lambda: _cvodes_arc(*key))
 
 
-@functools.lru_cache(maxsize=64)
+#: Dense-output integrators by (model, points, tolerances); an entry pins its model.
+_ARCS: Memo[ca.Function] = Memo("integrators.cvodes_arc", max_entries=64)
+
+
 def _cvodes_arc(model: Model, points: int, abstol: float, reltol: float) -> ca.Function:
     grid = np.linspace(0.0, 1.0, max(points, 2))
     return ca.integrator(f"{model.name}_arc", "cvodes", CVODES(abstol, reltol)._dae(model, None),

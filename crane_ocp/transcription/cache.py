@@ -13,12 +13,12 @@ The key
     constraints, cost terms), the model's symbol names, interval counts, ``enforce`` modes,
     cost weights, duration-sum members, the method (its ``repr`` and its
     :meth:`~crane_ocp.transcription.method.Method.build_choices`, e.g. the squarings of exact
-    propagation), every solver option, the CasADi and
-    crane_ocp versions, and a hash of the source of the modules that build the NLP (so an
-    edited checkout never loads a stale solver). Bounds, boundary values, stage durations and
-    parameter values are not in it: they are solver arguments, and a problem that differs only
-    in them loads the same solver. Only the built-in methods (:class:`MultipleShooting`,
-    :class:`DirectCollocation`) are cached; a method of one's own is always built.
+    propagation), every solver option, the CasADi and crane_ocp versions, and a hash of the
+    source of the modules that build the NLP (so an edited checkout never loads a stale
+    solver). Bounds, boundary values, stage durations and parameter values are not in it:
+    they are solver arguments, and a problem that differs only in them loads the same solver.
+    Only the built-in methods (:class:`MultipleShooting`, :class:`DirectCollocation`) are
+    cached; a method of one's own is always built.
 The files
     ``<directory>/<casadi version>/<key>.casadi`` (the serialized solver) and ``<key>.json``
     (the Python state beside it and the solver file's length and CRC-32). Both are written
