@@ -169,6 +169,14 @@ def test_no_import_cycles():
     assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
 
 
+def test_no_import_cycles_even_lazy_ones():
+    """Counting every import: function-level, ``TYPE_CHECKING`` and deprecated aliases
+    resolved in a module ``__getattr__`` (a lazy import is still a dependency)."""
+    graph = {m: {t for t, _, _ in imports(m)} for m in MODULES}
+    cycles = _cycles(graph)
+    assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
 def test_the_checks_see_what_they_must():
     """The parser finds function-level and relative imports, and the cycle search finds a
     cycle (checked on a small graph, independent of the package)."""
