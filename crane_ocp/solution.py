@@ -7,7 +7,7 @@ Use :meth:`Solution.sample` rather than slicing arrays by hand.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -143,6 +143,10 @@ class Solution:
         Multipliers of the state bounds at the nodes (> 0 on an upper bound, < 0 on a lower
         bound; on a state held at a value, the sign says which side holds it): the costate
         jumps by them across a node, ``lambda_(k-1) = Phi_k^T lambda_k + mu_k``.
+    nlp_point : mapping or None
+        The NLP point the solution was read from (``x``, ``lam_x``, ``lam_g``) and the
+        structure key of its build, for warm starts on the same build; ``None`` when made
+        otherwise.
     """
 
     problem: Problem
@@ -161,7 +165,7 @@ class Solution:
     collocation_points: tuple[float, ...] | None = None
     method: str = "multiple-shooting"
     state_multipliers: np.ndarray | None = None
-    _raw: Mapping[str, Any] | None = None
+    nlp_point: Mapping[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("states", "inputs", "costates", "input_multipliers", "parameters",

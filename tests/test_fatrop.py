@@ -39,7 +39,7 @@ def kkt_residuals(transcribed, solution) -> tuple[float, float]:
     x, p = nlp["x"], nlp["p"]
     fun = ca.Function("kkt", [x, p], [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x),
                                       nlp["g"]])
-    raw = solution._raw
+    raw = solution.nlp_point
     grad, jac, g = fun(raw["x"], solution.parameters)
     stationarity = (np.asarray(grad).ravel() + np.asarray(jac.T @ ca.DM(raw["lam_g"])).ravel()
                     + raw["lam_x"])

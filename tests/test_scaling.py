@@ -73,7 +73,7 @@ def test_scaled_solution_and_multipliers_meet_the_unscaled_kkt_conditions(scalin
     nlp = transcribed.nlp
     x, p = nlp["x"], nlp["p"]
     kkt = ca.Function("kkt", [x, p], [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x)])
-    raw = solution._raw
+    raw = solution.nlp_point
     grad, jac = (np.asarray(v) for v in kkt(raw["x"], solution.parameters))
     stationarity = grad.ravel() + jac.T @ raw["lam_g"] + raw["lam_x"]
     # 1e-9: the tolerance 1e-12 of the scaled NLP, times its largest scale factors (the

@@ -600,7 +600,7 @@ class TranscribedProblem:
                        bounds: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, Any]]:
         warm: dict[str, Any] = {}
         if isinstance(guess, Solution):
-            raw = guess._raw
+            raw = guess.nlp_point
             if raw is not None and raw.get("structure") == self._structure:
                 x0 = np.array(raw["x"], dtype=float)
                 if self.options.warm_start_multipliers:
@@ -727,7 +727,7 @@ class TranscribedProblem:
             objective=objective, status=status, solve_time=wall, build_time=self.build_time,
             input_points=points, collocation_points=method.input_points(), method=method.name,
             state_multipliers=self._block("states", lam_x),
-            _raw={"x": w, "lam_x": lam_x, "lam_g": lam_g, "structure": self._structure})
+            nlp_point={"x": w, "lam_x": lam_x, "lam_g": lam_g, "structure": self._structure})
 
     def _stage_multipliers(self, lam_g: np.ndarray) -> dict[str, np.ndarray]:
         """Multipliers of the interval blocks by kind, each of shape (size, K) (path
@@ -794,7 +794,7 @@ class TranscribedProblem:
         return out
 
     def _raw_of(self, solution: Solution) -> Mapping[str, Any]:
-        raw = solution._raw
+        raw = solution.nlp_point
         if raw is None or raw.get("structure") != self._structure:
             raise InvalidParameterError("solution", "is not a solution of this built problem",
                                         "other problem")
