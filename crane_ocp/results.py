@@ -31,7 +31,8 @@ from crane_ocp.checks import MoveCheck, model_validity
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
 
-__all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict"]
+__all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict",
+           "refined_dict"]
 
 
 class Status(enum.Enum):
@@ -152,6 +153,21 @@ def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
             "dense_points": cert.dense_points,
             "passed": cert.passed(),
             "failures": cert.failures()}
+
+
+def refined_dict(refinement: Refinement | None) -> dict[str, Any] | None:
+    """A refinement's solve (:func:`solve_dict`) with its certificate (:func:`certificate_dict`),
+    JSON-ready, or ``None`` without one.
+
+    Parameters
+    ----------
+    refinement : Refinement or None
+        A refinement, or ``None``.
+    """
+    if refinement is None:
+        return None
+    return {**solve_dict(refinement.solution), "final_time_s": refinement.final_time,
+            "certificate": certificate_dict(refinement)}
 
 
 class Result:

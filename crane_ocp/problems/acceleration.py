@@ -34,8 +34,9 @@ from crane_ocp.errors import (
 from crane_ocp.global_check import LinearMove
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
+from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
+from crane_ocp.problems.moves import GridSizing
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import Result, certificate_dict
 from crane_ocp.solution import Solution
@@ -97,7 +98,7 @@ def pendulum_model(model: str) -> Model:
 
 
 @dataclass(frozen=True)
-class AccelerationSpec:
+class AccelerationSpec(GridSizing):
     """Hong's acceleration problem, validated once (SI units).
 
     Attributes
@@ -130,38 +131,17 @@ class AccelerationSpec:
         for name in ("rope_length", "max_speed", "max_acceleration", "gravity"):
             object.__setattr__(self, name, require_magnitude(name, getattr(self, name)))
 
+    default_intervals = 100
+
     @property
     def omega(self) -> float:
         """``sqrt(g / l)`` (rad/s)."""
         return math.sqrt(self.gravity / self.rope_length)
 
-    def sized_intervals(self, default: int = 100) -> int:
-        """N for this case when none is given (:func:`~crane_ocp.problem.sized_intervals`).
+    def resolution_span(self) -> tuple[float, float]:
+        """``vmax / a_max`` (a lower bound of the time) and the period (s)."""
+        return self.max_speed / self.max_acceleration, 2.0 * math.pi / self.omega
 
-        Parameters
-        ----------
-        default : int
-            N when the resolution rule asks for fewer.
-
-        Returns
-        -------
-        int
-        """
-        return sized_intervals(self.max_speed / self.max_acceleration,
-                               2.0 * math.pi / self.omega, default)
-
-    def require_resolution(self, intervals: int) -> int:
-        """Check that ``intervals`` resolve the pendulum over ``vmax / a_max`` (a lower bound
-        of the time); returns ``intervals``.
-
-        Parameters
-        ----------
-        intervals : int
-            Control intervals N of the grid.
-        """
-        require_integer("intervals", intervals, minimum=2)
-        return require_resolution(intervals, self.max_speed / self.max_acceleration,
-                                  2.0 * math.pi / self.omega)
 
 
 def acceleration_problem(

@@ -40,16 +40,15 @@ from crane_ocp.baselines import (
 from crane_ocp.errors import (
     InvalidParameterError,
     ValidityError,
-    require_integer,
     require_positive,
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import pipeline
-from crane_ocp.problems.moves import input_profile, unshaped_time
+from crane_ocp.problems.moves import GridSizing, input_profile, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
+from crane_ocp.results import RefinedResult, refined_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, detect_structure
@@ -87,7 +86,7 @@ def _nonlinear() -> Model:
 
 
 @dataclass(frozen=True)
-class DoublePendulumSpec:
+class DoublePendulumSpec(GridSizing):
     """A rest-to-rest transfer of the double pendulum, validated once.
 
     Parameters
@@ -125,10 +124,11 @@ class DoublePendulumSpec:
         for name in ("distance", "rope_length", "rigging_length", "mass_ratio", "max_speed",
                      "max_acceleration", "gravity"):
             object.__setattr__(self, name, require_positive(name, getattr(self, name)))
-        object.__setattr__(self, "intervals",
-                           require_integer("intervals", self.intervals, minimum=2))
-        fast = 2.0 * math.pi / self.frequencies[1]
-        require_resolution(self.intervals, self.unshaped_time, fast)
+        object.__setattr__(self, "intervals", self.require_resolution(self.intervals))
+
+    def resolution_span(self) -> tuple[float, float]:
+        """The unshaped time and the fast mode's period (s)."""
+        return self.unshaped_time, 2.0 * math.pi / self.frequencies[1]
 
     @property
     def frequencies(self) -> tuple[float, float]:
@@ -502,14 +502,7 @@ class DoublePendulumResult(RefinedResult):
             "residual_sway_hook_nonlinear_deg": math.degrees(self.nonlinear.hook),
             "residual_sway_payload_nonlinear_deg": math.degrees(self.nonlinear.payload),
             "grid": solve_dict(self.grid),
-            "refined": None if self.refinement is None else {
-                "final_time_s": self.refinement.final_time,
-                "iterations": self.refinement.solution.iterations,
-                "solve_time_s": self.refinement.solution.solve_time,
-                "build_time_s": self.refinement.solution.build_time,
-                "status": self.refinement.solution.status.status,
-                "certificate": certificate_dict(self.refinement),
-            },
+            "refined": refined_dict(self.refinement),
             "baselines": table,
         }
 

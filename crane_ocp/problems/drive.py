@@ -49,11 +49,11 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import pipeline
-from crane_ocp.problems.moves import input_profile
+from crane_ocp.problems.moves import GridSizing, input_profile
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, Status, certificate_dict, solve_dict
+from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import (
@@ -133,7 +133,7 @@ def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
 
 # ---------------------------------------------------------------------------- the move
 @dataclass(frozen=True)
-class JerkSpec:
+class JerkSpec(GridSizing):
     """A jerk-limited move, validated once (SI units).
 
     Attributes
@@ -190,20 +190,10 @@ class JerkSpec:
         return s_curve_time(self.distance, self.max_speed, self.max_acceleration,
                             self.max_jerk)
 
-    def require_resolution(self, intervals: int) -> int:
-        """Check that ``intervals`` resolve the pendulum over the shortest move.
+    def resolution_span(self) -> tuple[float, float]:
+        """The S-curve's time and the period (s)."""
+        return self.shortest_time, self.period
 
-        Parameters
-        ----------
-        intervals : int
-            Control intervals N of the grid.
-
-        Returns
-        -------
-        int
-        """
-        require_integer("intervals", intervals, minimum=2)
-        return require_resolution(intervals, self.shortest_time, self.period)
 
 
 def jerk_limited_problem(spec: JerkSpec, intervals: int = 150,
@@ -622,10 +612,7 @@ class JerkLimitedResult(RefinedResult):
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "grid": solve_dict(self.grid),
-            "refined": None if refinement is None else {
-                **solve_dict(refinement.solution),
-                "certificate": certificate_dict(refinement),
-            },
+            "refined": refined_dict(refinement),
             "baselines": {name: item.as_dict(optimum) for name, item in self.baselines.items()},
             **({"mode": "bang-bang", "analytic": {
                 "available": False, "reason": "no closed form under a jerk limit",

@@ -27,9 +27,10 @@ from crane_ocp.errors import (
     require_positive,
 )
 from crane_ocp.models import GRAVITY, Model
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution
+from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import (
+    GridSizing,
     hoisting_end,
     input_profile,
     pendulum_period,
@@ -38,7 +39,7 @@ from crane_ocp.problems.moves import (
 )
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.problems.transfer.constant_rope import TransferSolver
-from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
+from crane_ocp.results import RefinedResult, refined_dict, solve_dict
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
@@ -104,7 +105,7 @@ def _hoist_profile(change: float, speed: float, acceleration: float) -> Piecewis
 
 
 @dataclass(frozen=True)
-class HoistingTransferSpec:
+class HoistingTransferSpec(GridSizing):
     """A transfer while hoisting, validated once (SI units).
 
     Attributes
@@ -165,18 +166,11 @@ class HoistingTransferSpec:
         return max(unshaped_time(self.distance, self.max_speed, self.max_acceleration),
                    self.hoist_time)
 
-    def require_resolution(self, intervals: int) -> int:
-        """Check that ``intervals`` resolve the shortest pendulum period over the move;
-        returns ``intervals``.
-
-        Parameters
-        ----------
-        intervals : int
-            Control intervals N of the grid.
-        """
-        require_integer("intervals", intervals, minimum=2)
+    def resolution_span(self) -> tuple[float, float]:
+        """The shortest time and the period of the shortest rope allowed (s)."""
         lo, _ = self.rope_limits  # type: ignore[misc]
-        return require_resolution(intervals, self.shortest_time, pendulum_period(lo, self.gravity))
+        return self.shortest_time, pendulum_period(lo, self.gravity)
+
 
 
 def hoisting_transfer_problem(
@@ -334,10 +328,7 @@ class HoistingTransferResult(RefinedResult):
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "terminal_error": self.terminal_error,
             "grid": solve_dict(self.grid),
-            "refined": None if self.refinement is None else {
-                "final_time_s": self.refinement.final_time,
-                "status": self.refinement.solution.status.status,
-                "certificate": certificate_dict(self.refinement)},
+            "refined": refined_dict(self.refinement),
             "baselines": table,
         }
 

@@ -13,11 +13,57 @@ import math
 import numpy as np
 
 from crane_ocp.baselines import merge_arcs
+from crane_ocp.errors import require_integer
 from crane_ocp.models import Model
+from crane_ocp.problem import require_resolution, sized_intervals
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 
-__all__ = ["pendulum_period", "unshaped_time", "time_guess", "input_profile", "hoisting_end"]
+__all__ = ["GridSizing", "pendulum_period", "unshaped_time", "time_guess", "input_profile",
+           "hoisting_end"]
+
+
+class GridSizing:
+    """Grid sizing, written once for every spec whose grid must resolve a pendulum.
+
+    A spec provides :meth:`resolution_span`, the shortest possible duration of its move and
+    the shortest period to resolve (s); :meth:`sized_intervals` and :meth:`require_resolution`
+    apply the one rule of :func:`crane_ocp.problem.require_resolution` to it.
+    """
+
+    #: N of the family when the resolution rule asks for fewer.
+    default_intervals = 150
+
+    def resolution_span(self) -> tuple[float, float]:
+        """``(shortest duration of the move, shortest period to resolve)`` (s)."""
+        raise NotImplementedError
+
+    def sized_intervals(self, default: int | None = None) -> int:
+        """N for this move when none is given (:func:`~crane_ocp.problem.sized_intervals`).
+
+        Parameters
+        ----------
+        default : int, optional
+            N when the resolution rule asks for fewer (default :attr:`default_intervals`).
+
+        Returns
+        -------
+        int
+        """
+        return sized_intervals(*self.resolution_span(),
+                               self.default_intervals if default is None else default)
+
+    def require_resolution(self, intervals: int) -> int:
+        """Check that ``intervals`` resolve the pendulum over the shortest move; returns
+        ``intervals``.
+
+        Parameters
+        ----------
+        intervals : int
+            Control intervals N of the grid.
+        """
+        require_integer("intervals", intervals, minimum=2)
+        return require_resolution(intervals, *self.resolution_span())
 
 
 def pendulum_period(rope_length: float, gravity: float) -> float:

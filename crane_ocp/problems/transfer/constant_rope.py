@@ -57,13 +57,13 @@ from crane_ocp.errors import (
 from crane_ocp.global_check import LinearMove
 from crane_ocp.integrators import RK4
 from crane_ocp.models import GRAVITY, Model
-from crane_ocp.problem import FreeTime, Problem, Stage, require_resolution, sized_intervals
+from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.acceleration import MODELS, nonlinear_entries, pendulum_model
-from crane_ocp.problems.moves import input_profile, pendulum_period, unshaped_time
+from crane_ocp.problems.moves import GridSizing, input_profile, pendulum_period, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
-from crane_ocp.results import RefinedResult, certificate_dict, solve_dict
+from crane_ocp.results import RefinedResult, refined_dict, solve_dict
 from crane_ocp.simulate import (
     PiecewiseConstant,
     Trajectory,
@@ -101,7 +101,7 @@ _REST = {"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
 
 
 @dataclass(frozen=True)
-class TransferSpec:
+class TransferSpec(GridSizing):
     """A constant-rope rest-to-rest transfer, validated once (SI units).
 
     Attributes
@@ -147,31 +147,10 @@ class TransferSpec:
         """A feasible-looking duration (s): the unshaped move plus half a period."""
         return self.shortest_time + 0.5 * self.period
 
-    def sized_intervals(self, default: int = 150) -> int:
-        """N for this move when none is given (:func:`~crane_ocp.problem.sized_intervals`).
+    def resolution_span(self) -> tuple[float, float]:
+        """The unshaped move's time and the period (s)."""
+        return self.shortest_time, self.period
 
-        Parameters
-        ----------
-        default : int
-            N when the resolution rule asks for fewer.
-
-        Returns
-        -------
-        int
-        """
-        return sized_intervals(self.shortest_time, self.period, default)
-
-    def require_resolution(self, intervals: int) -> int:
-        """Check that ``intervals`` resolve the pendulum over this move (see
-        :func:`~crane_ocp.problem.require_resolution`); returns ``intervals``.
-
-        Parameters
-        ----------
-        intervals : int
-            Control intervals N of the grid.
-        """
-        require_integer("intervals", intervals, minimum=2)
-        return require_resolution(intervals, self.shortest_time, self.period)
 
 
 # ------------------------------------------------------------------ constant-rope problem
@@ -454,14 +433,7 @@ class TransferResult(RefinedResult):
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "grid": solve_dict(self.grid),
-            "refined": None if self.refinement is None else {
-                "final_time_s": self.refinement.final_time,
-                "iterations": self.refinement.solution.iterations,
-                "solve_time_s": self.refinement.solution.solve_time,
-                "build_time_s": self.refinement.solution.build_time,
-                "status": self.refinement.solution.status.status,
-                "certificate": certificate_dict(self.refinement),
-            },
+            "refined": refined_dict(self.refinement),
         }
 
     def _payload(self) -> dict[str, Any]:
