@@ -9,6 +9,9 @@ PLC setpoints (:func:`export_setpoints`, one row per PLC cycle, :data:`SETPOINT_
 written as ``.csv``, as ``.json`` (the table and its metadata: units, sample time, limits,
 model, rope length, drive time constant) or as ``.st``, an IEC 61131-3 structured-text
 declaration with one ``ARRAY OF REAL`` per signal.
+
+:func:`to_json` (with :func:`json_default`) is the package's one JSON encoder: the CLI's
+``--json``, ``report.json`` and the JSON exports all go through it.
 """
 
 from __future__ import annotations
@@ -29,8 +32,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from crane_ocp.problems.double_pendulum import DoublePendulumResult
     from crane_ocp.problems.scene import SceneResult
 
-__all__ = ["COLUMNS", "SCENE_COLUMNS", "SETPOINT_COLUMNS", "SETPOINT_FORMATS",
-           "check_export_path", "check_setpoint_path", "write_columns",
+__all__ = ["json_default", "to_json", "COLUMNS", "SCENE_COLUMNS", "SETPOINT_COLUMNS",
+           "SETPOINT_FORMATS", "check_export_path", "check_setpoint_path", "write_columns",
            "export_double_pendulum", "export_scene", "export_setpoints"]
 
 #: Columns every export has, in order.
@@ -43,6 +46,45 @@ SETPOINT_COLUMNS = ("time_s", "position_m", "speed_m_s", "acceleration_m_s2",
                     "speed_reference_m_s", "sway_angle_rad")
 #: File suffixes :func:`export_setpoints` writes.
 SETPOINT_FORMATS = (".csv", ".json", ".st")
+
+
+def json_default(value: object) -> object:
+    """The ``default`` of :func:`json.dumps` for the package's data: numpy scalars as Python
+    numbers (a non-finite one as ``null``), numpy arrays as lists, anything else as its
+    ``str``.
+
+    Parameters
+    ----------
+    value : object
+        A value :mod:`json` cannot encode itself.
+
+    Returns
+    -------
+    object
+    """
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        number = value.item()
+        return None if isinstance(number, float) and not math.isfinite(number) else number
+    return str(value)
+
+
+def to_json(data: object, indent: int | None = 2) -> str:
+    """``data`` as JSON text, numpy values encoded by :func:`json_default`.
+
+    Parameters
+    ----------
+    data : object
+        JSON-ready data (dicts, lists, numbers, strings; numpy values allowed).
+    indent : int, optional
+        Spaces per level; ``None`` for one line.
+
+    Returns
+    -------
+    str
+    """
+    return json.dumps(data, indent=indent, default=json_default)
 
 
 def check_export_path(path: str | os.PathLike[str]) -> Path:
@@ -235,7 +277,7 @@ def export_setpoints(path: str | os.PathLike[str], table: Mapping[str, np.ndarra
 
         document = {"metadata": dict(metadata), "columns": list(arrays),
                     "table": {name: [clean(v) for v in a] for name, a in arrays.items()}}
-        target.write_text(json.dumps(document, indent=1) + "\n")
+        target.write_text(to_json(document, indent=1) + "\n")
         return target
     rows = next(iter(arrays.values())).size
     lines = ["(* Drive-ready setpoints written by crane_ocp: one element per PLC cycle,",

@@ -7,7 +7,7 @@ as data, and shows progress. It is built on the public API only.
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 import os
 import platform
@@ -25,6 +25,7 @@ import numpy as np
 
 from crane_ocp.baselines import SensitivityCurve
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.export import to_json
 from crane_ocp.models import GRAVITY, nonlinear_pendulum
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.plots import save_figure
@@ -34,13 +35,17 @@ from crane_ocp.plots.transfer import plot_hoisting_transfer, plot_sensitivity, p
 from crane_ocp.problems.acceleration import AccelerationResult, AccelerationSolver
 from crane_ocp.problems.ban_simulation import simulate_ban
 from crane_ocp.problems.crane3d import Crane3DComparison, Crane3DSolver, pendulum_link
+from crane_ocp.problems.double_pendulum import double_pendulum_report_section
 from crane_ocp.problems.hoisting import solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
+from crane_ocp.problems.scene import scene_report_section
 from crane_ocp.problems.transfer import TransferResult, solve_transfer
-from crane_ocp.solution import Solution
+from crane_ocp.report_drive import DRIVE_TITLE, drive_example, drive_text
+from crane_ocp.report_terminal import double_pendulum_example, scene_example
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 
-__all__ = ["Report", "headline", "update_readme", "write_report"]
+__all__ = ["SECTIONS", "Part", "Report", "ReportRun", "Section", "Timings", "headline",
+           "update_readme", "write_report"]
 
 Progress = Callable[[str], None]
 
@@ -65,24 +70,57 @@ def _stderr_progress(message: str) -> None:
 
 
 @dataclass
-class _Timings:
-    """Build/solve figures of every problem solved in the run."""
+class Timings:
+    """Build/solve figures and failures of every problem solved in a report run.
+
+    Attributes
+    ----------
+    rows : dict
+        ``{problem: {"build_s": [...], "solve_s": [...], "iterations": [...]}}`` (s).
+    failures : list of str
+        The failed solves, listed by the report (the CLI then exits non-zero).
+    """
 
     rows: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
 
     def check(self, what: str, success: bool, status: str) -> None:
-        """Record a failed solve; the report lists it and the CLI exits non-zero."""
+        """Record ``what`` as failed unless ``success``.
+
+        Parameters
+        ----------
+        what : str
+            The solve, as the report names it.
+        success : bool
+            Whether it succeeded.
+        status : str
+            Its status, listed with a failure.
+        """
         if not success:
             self.failures.append(f"{what}: {status}")
 
-    def add(self, problem: str, *, build_s: float, solve_s: float, iterations: int) -> None:
+    def record(self, problem: str, solve: Any) -> None:
+        """Add one solve's figures.
+
+        Parameters
+        ----------
+        problem : str
+            The row of the solver table.
+        solve : Solution or similar
+            Has ``build_time`` and ``solve_time`` (s) and ``iterations``.
+        """
         entry = self.rows.setdefault(problem, {"build_s": [], "solve_s": [], "iterations": []})
-        entry["build_s"].append(build_s)
-        entry["solve_s"].append(solve_s)
-        entry["iterations"].append(float(iterations))
+        entry["build_s"].append(solve.build_time)
+        entry["solve_s"].append(solve.solve_time)
+        entry["iterations"].append(float(solve.iterations))
 
     def table(self) -> list[dict[str, Any]]:
+        """The medians per problem, one row each.
+
+        Returns
+        -------
+        list of dict
+        """
         return [
             {
                 "problem": name,
@@ -93,6 +131,80 @@ class _Timings:
             }
             for name, values in self.rows.items()
         ]
+
+
+@dataclass
+class ReportRun:
+    """One run of the report, handed to every section.
+
+    Attributes
+    ----------
+    out : Path
+        The output folder (figures are written into it).
+    quick : bool
+        The quick report.
+    intervals : int
+        Control intervals of the acceleration problems.
+    progress : callable
+        Called with a line of text at each step.
+    timings : Timings
+        Filled by the sections' solves.
+    """
+
+    out: Path
+    quick: bool
+    intervals: int
+    progress: Progress
+    timings: Timings = field(default_factory=Timings)
+
+    @functools.cached_property
+    def solvers(self) -> dict[str, AccelerationSolver]:
+        """The acceleration problems of both modes, built once per run (N = ``intervals``)."""
+        self.progress(f"building the acceleration problems (N = {self.intervals})")
+        return {mode: AccelerationSolver(mode=mode, intervals=self.intervals)
+                for mode in ("bang-bang", "bang-off-bang")}
+
+
+@dataclass(frozen=True)
+class Part:
+    """What a section computed.
+
+    Attributes
+    ----------
+    data : object
+        JSON-ready; written to ``report.json`` under the section's key.
+    figures : list of Path
+        The figures it wrote.
+    facts : dict
+        Further values its rendering formats (not written to ``report.json``).
+    """
+
+    data: Any
+    figures: list[Path] = field(default_factory=list)
+    facts: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the report; :func:`write_report` numbers them in the order of
+    :data:`SECTIONS`.
+
+    Attributes
+    ----------
+    title : str
+        The heading (without its number).
+    key : str
+        Where its data goes in ``report.json``; ``"a.b"`` is key ``b`` of the object at ``a``.
+    compute : callable
+        ``compute(run) -> Part``: solves through the public API and draws the figures.
+    render : callable
+        ``render(part, run) -> str``: the markdown below the heading (formatting only).
+    """
+
+    title: str
+    key: str
+    compute: Callable[[ReportRun], Part]
+    render: Callable[[Part, ReportRun], str]
 
 
 @dataclass(frozen=True)
@@ -161,24 +273,19 @@ def _residual_on_nonlinear(result: AccelerationResult) -> float | None:
     return float(traj.expression("residual_amplitude")[-1])
 
 
-def _record(timings: _Timings, problem: str, solution: Solution) -> None:
-    """Add the build/solve figures of one solve to ``timings``."""
-    timings.add(problem, build_s=solution.build_time, solve_s=solution.solve_time,
-                iterations=solution.iterations)
-
-
-def _record_transfer(timings: _Timings, kind: str, result: TransferResult, intervals: int,
+def _record_transfer(timings: Timings, kind: str, result: TransferResult, intervals: int,
                      what: str) -> None:
     timings.check(what, result.success, result.status)
-    _record(timings, f"{kind} grid N={intervals}", result.grid)
+    timings.record(f"{kind} grid N={intervals}", result.grid)
     if result.refinement is not None:
-        _record(timings, f"{kind} refinement", result.refinement.solution)
+        timings.record(f"{kind} refinement", result.refinement.solution)
 
 
 # --------------------------------------------------------------------------- sections
-def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
-                    progress: Progress) -> tuple[str, list[dict[str, Any]]]:
-    progress("Table 1: closed forms, residual sway, numerical optima")
+def _table1(run: ReportRun) -> Part:
+    """Table 1: the closed forms beside the numerical optima of the same rows."""
+    solvers, timings = run.solvers, run.timings
+    run.progress("Table 1: closed forms, residual sway, numerical optima")
     rows = table1_rows()
     optimum: dict[tuple[str, float], AccelerationResult] = {}
     res: AccelerationResult | None
@@ -188,12 +295,9 @@ def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
                                       max_acceleration=TABLE1_MAX_ACCELERATION)
             optimum[(mode, rope)] = res
             timings.check(f"Table 1 optimum {mode} l = {rope:g} m", res.success, res.status)
-            timings.add(f"acceleration {mode} grid N={solvers[mode].intervals}",
-                        build_s=res.grid.build_time, solve_s=res.grid.solve_time,
-                        iterations=res.grid.iterations)
+            timings.record(f"acceleration {mode} grid N={solvers[mode].intervals}", res.grid)
             if res.refined is not None:
-                timings.add(f"acceleration {mode} refinement", build_s=res.refined.build_time,
-                            solve_s=res.refined.solve_time, iterations=res.refined.iterations)
+                timings.record(f"acceleration {mode} refinement", res.refined)
     table: list[dict[str, Any]] = []
     for row in rows:
         entry = {
@@ -219,6 +323,11 @@ def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
             entry["optimum_residual_sway_nonlinear_deg"] = (
                 None if residual is None else math.degrees(residual))
         table.append(entry)
+    return Part(table)
+
+
+def _table1_text(part: Part, run: ReportRun) -> str:
+    table = part.data
     columns = [
         ("pattern", "pattern"), ("rope_length_m", "l (m)"), ("reading", "reading"),
         ("paper_time_s", "paper (s)"), ("time_s", "closed form (s)"),
@@ -227,7 +336,6 @@ def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
         ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
     ]
     text = [
-        "## 1. Table 1 of Hong, Sohn & Lee (1997)\n",
         f"Acceleration from rest to {TABLE1_MAX_SPEED:g} m/s with a_max = "
         f"{TABLE1_MAX_ACCELERATION:g} m/s^2. *paper* is the published value; *closed form* is "
         "the pattern's acceleration time computed here; *optimum* is the numerical time "
@@ -251,12 +359,13 @@ def _section_table1(solvers: dict[str, AccelerationSolver], timings: _Timings,
             f"driven into the nonlinear pendulum they leave at most "
             f"{worst['optimum_residual_sway_nonlinear_deg']:.4f} deg "
             f"({worst['pattern']}, l = {worst['rope_length_m']} m).\n")
-    return "".join(text), table
+    return "".join(text)
 
 
-def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Path,
-                    timings: _Timings, progress: Progress) -> tuple[str, dict[str, Any],
-                                                                    list[Path]]:
+def _angles(run: ReportRun) -> Part:
+    """The switching angles over rope length and the grid error against N."""
+    solvers, timings, progress, quick, out = (run.solvers, run.timings, run.progress,
+                                              run.quick, run.out)
     # Assumption (iii), a_max >= vmax w / (2 pi), bounds the rope length from below.
     shortest = GRAVITY * (TABLE1_MAX_SPEED / (2 * math.pi * TABLE1_MAX_ACCELERATION)) ** 2
     lengths = np.linspace(max(3.0, 1.05 * shortest), 40.0, 6 if quick else 20)
@@ -273,9 +382,8 @@ def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Pa
                                       max_acceleration=TABLE1_MAX_ACCELERATION,
                                       warm_start=True)
             timings.check(f"switching angles {mode} l = {rope:g} m", res.success, res.status)
-            timings.add(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)",
-                        build_s=res.grid.build_time, solve_s=res.grid.solve_time,
-                        iterations=res.grid.iterations)
+            timings.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)",
+                           res.grid)
             data["rope_length_m"].append(float(rope))
             data["xi_closed_form_rad"].append(xi)
             data["eta_closed_form_rad"].append(eta)
@@ -296,8 +404,7 @@ def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Pa
         res = solver.solve(rope_length=20.0, max_speed=TABLE1_MAX_SPEED,
                            max_acceleration=TABLE1_MAX_ACCELERATION)
         timings.check(f"grid convergence N = {n}", res.success, res.status)
-        timings.add(f"acceleration bang-bang grid N={n}", build_s=res.grid.build_time,
-                    solve_s=res.grid.solve_time, iterations=res.grid.iterations)
+        timings.record(f"acceleration bang-bang grid N={n}", res.grid)
         # Hong's closed form exists for bang-bang, so both errors are dicts here.
         grid_err = cast("dict[str, float]", res.errors("grid"))
         refined_err = cast("dict[str, float]", res.errors("refined"))
@@ -349,8 +456,14 @@ def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Pa
     worst = {mode: max(float(np.nanmax(np.abs(np.subtract(c[f"{k}_refined_rad"],
                                                            c[f"{k}_closed_form_rad"]))))
                        for k in ("xi", "eta")) for mode, c in curves.items()}
+    return Part({"curves": curves, "convergence": convergence}, [angles_png, convergence_png],
+                {"lengths": lengths, "shortest": shortest, "worst": worst})
+
+
+def _angles_text(part: Part, run: ReportRun) -> str:
+    lengths, shortest, worst = (part.facts[k] for k in ("lengths", "shortest", "worst"))
+    convergence = part.data["convergence"]
     text = [
-        "\n## 2. Switching angles xi and eta over rope length\n",
         f"Closed forms (20)-(21) and (22)-(24) against the refined numerical optimum for "
         f"{len(lengths)} rope lengths from {lengths[0]:g} m to {lengths[-1]:g} m; assumption "
         f"(iii) needs l >= {shortest:.3f} m here "
@@ -366,8 +479,7 @@ def _section_angles(solvers: dict[str, AccelerationSolver], quick: bool, out: Pa
                    ("refined_switch_time_error_s", "refined switch times (s)")]),
         "\n![grid convergence](grid_convergence.png)\n",
     ]
-    return "".join(text), {"curves": curves, "convergence": convergence}, [angles_png,
-                                                                         convergence_png]
+    return "".join(text)
 
 
 def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
@@ -398,8 +510,10 @@ def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
     return rows
 
 
-def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Progress
-                       ) -> tuple[str, dict[str, Any], list[Path]]:
+def _transfers(run: ReportRun) -> Part:
+    """The transfers, their robust variants and recipes; accelerating and moving while
+    hoisting."""
+    quick, out, timings, progress = run.quick, run.out, run.timings, run.progress
     n = 100 if quick else 150
     distance, speed, accel = _TRANSFER_DISTANCE_M, TABLE1_MAX_SPEED, TABLE1_MAX_ACCELERATION
     errors = np.linspace(-_ROPE_LENGTH_ERROR, _ROPE_LENGTH_ERROR, 31 if quick else 61)
@@ -433,9 +547,9 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
                                   hoist_speed=_HOIST_SPEED_M_S, max_speed=speed,
                                   max_acceleration=accel, intervals=n_hoist)
     timings.check("acceleration while hoisting", hoist.success, hoist.status)
-    _record(timings, f"acceleration while hoisting grid N={n_hoist}", hoist.grid)
+    timings.record(f"acceleration while hoisting grid N={n_hoist}", hoist.grid)
     if hoist.refinement is not None:
-        _record(timings, "acceleration while hoisting refinement", hoist.refinement.solution)
+        timings.record("acceleration while hoisting refinement", hoist.refinement.solution)
     hoist_data = hoist.as_dict()
     stage = hoist_data["double_stage"]
     hoist_rows = [
@@ -460,7 +574,7 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
             max_acceleration=accel, max_hoist_speed=_HOIST_SPEED_M_S,
             max_hoist_acceleration=_HOIST_ACCELERATION_M_S2, intervals=150)
         timings.check("transfer while hoisting", moved.success, moved.status)
-        _record(timings, "transfer while hoisting grid N=150", moved.grid)
+        timings.record("transfer while hoisting grid N=150", moved.grid)
         hoisting_transfer = moved.as_dict()
         hoisting_rows = [{"move": "optimum (grid, re-simulated on (25))",
                           "time_s": moved.final_time, "penalty_percent": 0.0,
@@ -475,7 +589,25 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
                            "notes": "; ".join(item.get("notes", [])) or item.get("reason", "")}
                           for name, item in hoisting_transfer["baselines"].items()]
         figures.append(_save(plot_hoisting_transfer(moved), out / "hoisting_transfer.png"))
-    # Text.
+    data = {"distance_m": distance, "max_speed_m_s": speed, "max_acceleration_m_s2": accel,
+            "intervals": n, "rope_length_error": _ROPE_LENGTH_ERROR, "table": rows,
+            "sensitivity": curves, "hoisting_acceleration": hoist_data,
+            "hoisting_acceleration_table": hoist_rows, "hoisting_transfer": hoisting_transfer,
+            "hoisting_transfer_table": hoisting_rows}
+    return Part(data, figures, {"optimum_times": {r: o.final_time for r, o in optimum.items()},
+                                "samples": errors.size, "hoist_intervals": n_hoist,
+                                "hoist_time": hoist.final_time})
+
+
+def _transfers_text(part: Part, run: ReportRun) -> str:
+    data, facts = part.data, part.facts
+    distance, speed, accel, n = (data[k] for k in ("distance_m", "max_speed_m_s",
+                                                   "max_acceleration_m_s2", "intervals"))
+    rows, hoist_data, hoist_rows = (data[k] for k in ("table", "hoisting_acceleration",
+                                                      "hoisting_acceleration_table"))
+    hoisting_transfer, hoisting_rows = data["hoisting_transfer"], data["hoisting_transfer_table"]
+    stage = hoist_data["double_stage"]
+    (l0, l1), n_hoist = _HOIST_ROPE_LENGTHS_M, facts["hoist_intervals"]
     columns = [("rope_length_m", "l (m)"), ("move", "move"), ("time_s", "time (s)"),
                ("penalty_percent", "penalty (%)"), ("residual_sway_deg", "sway linear (deg)"),
                ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
@@ -484,12 +616,12 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
                 f"worst sway, l +-{100 * _ROPE_LENGTH_ERROR:g} % (deg)"),
                ("structure", "structure")]
     headline = []
-    for rope, result in optimum.items():
+    for rope, final_time in facts["optimum_times"].items():
         by_name = {r["move"]: r for r in rows if r["rope_length_m"] == rope}
         hong = min((r for name, r in by_name.items() if name.startswith("hong-")
                     and r["time_s"] is not None), key=lambda r: r["time_s"])
         headline.append(
-            f"l = {rope:g} m: optimum {result.final_time:.4f} s; fastest Hong recipe "
+            f"l = {rope:g} m: optimum {final_time:.4f} s; fastest Hong recipe "
             f"{hong['move']} {hong['time_s']:.4f} s ({hong['penalty_percent']:+.2f} %); ZVD "
             f"{by_name['zvd']['time_s']:.4f} s ({by_name['zvd']['penalty_percent']:+.2f} %); "
             f"unshaped {by_name['unshaped']['time_s']:.4f} s leaving "
@@ -502,7 +634,6 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
                     for r in rows if r["move"] not in ("optimum", "robust")
                     for note in r["notes"]})
     text = [
-        "\n## 3. Transfers\n",
         f"Rest-to-rest transfers over D = {distance:g} m with vmax = {speed:g} m/s and a_max = "
         f"{accel:g} m/s^2 for both rope lengths: the time optimum (multiple shooting, N = {n}, "
         "exact propagation, then structure refinement), its robust variant (also zero "
@@ -512,8 +643,8 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
         "residual amplitude sqrt(phi^2 + (phi'/w)^2) at the end on the linear pendulum (exact) "
         "and on the nonlinear one (CVODES); *worst sway* is its largest value when the true "
         "rope length differs from the design length by up to the given relative error "
-        f"(linear pendulum, {errors.size} sampled lengths). In *structure*, `0*` is a cruise on "
-        "the speed limit.\n\n",
+        f"(linear pendulum, {facts['samples']} sampled lengths). In *structure*, `0*` is a "
+        "cruise on the speed limit.\n\n",
         "".join(f"- {line}.\n" for line in headline), "\n",
         _markdown([{**r, "rope_length_m": f"{r['rope_length_m']:g}"} for r in rows], columns),
         "\nNotes on the recipes:\n\n" + "\n".join(notes) + "\n" if notes else "",
@@ -539,7 +670,7 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
         text.append(
             f"\nThe double stage takes {stage['acceleration_time_s']:.4f} s "
             f"({stage['time_penalty_percent']:+.2f} % against the optimum's "
-            f"{hoist.final_time:.4f} s) and leaves {stage['residual_sway_model25_deg']:.4f} deg "
+            f"{facts['hoist_time']:.4f} s) and leaves {stage['residual_sway_model25_deg']:.4f} deg "
             "of sway on (25).\n")
     else:
         text.append(f"\nThe double stage is not available here: {stage['reason']}\n")
@@ -562,12 +693,7 @@ def _section_transfers(quick: bool, out: Path, timings: _Timings, progress: Prog
                                       ("notes", "notes")]),
             "\n![hoisting transfer](hoisting_transfer.png)\n",
         ]
-    data = {"distance_m": distance, "max_speed_m_s": speed, "max_acceleration_m_s2": accel,
-            "intervals": n, "rope_length_error": _ROPE_LENGTH_ERROR, "table": rows,
-            "sensitivity": curves, "hoisting_acceleration": hoist_data,
-            "hoisting_acceleration_table": hoist_rows, "hoisting_transfer": hoisting_transfer,
-            "hoisting_transfer_table": hoisting_rows}
-    return "".join(text), data, figures
+    return "".join(text)
 
 
 def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, Any]]:
@@ -591,8 +717,9 @@ def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, An
     return rows
 
 
-def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progress
-                     ) -> tuple[str, dict[str, Any], list[Path]]:
+def _crane3d(run: ReportRun) -> Part:
+    """Ban et al.'s Fig. 3/4, the three variants of the 3D transfer and the link to Hong."""
+    quick, out, timings, progress = run.quick, run.out, run.timings, run.progress
     progress("Fig. 3/4: the 3D crane with raw and with limited voltages (RK4)")
     ban = simulate_ban()
     runs = {"fig3": ban.summary(False), "fig4": ban.summary(True)}
@@ -622,9 +749,9 @@ def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progre
         comparison = solver.compare(start=start, target=target)
         for result in comparison.results:
             timings.check(f"3D transfer {move} {result.variant}", result.success, result.status)
-            _record(timings, f"3D {result.variant} minimum time N={n}", result.minimum_time)
+            timings.record(f"3D {result.variant} minimum time N={n}", result.minimum_time)
             if result.effort_refined:
-                _record(timings, f"3D {result.variant} minimum effort N={n}", result.solution)
+                timings.record(f"3D {result.variant} minimum effort N={n}", result.solution)
         rows += _crane3d_rows(comparison, move)
         comparisons.append(comparison.as_dict())
         name = "crane3d_transfer.png" if k == 0 else f"crane3d_transfer_{k + 1}.png"
@@ -636,9 +763,9 @@ def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progre
         link = pendulum_link(mode=mode, rope_length=20.0, max_speed=TABLE1_MAX_SPEED,
                              max_acceleration=TABLE1_MAX_ACCELERATION, intervals=n)
         timings.check(f"pendulum link {mode}", link.success, link.status)
-        _record(timings, f"pendulum link {mode} grid N={n}", link.grid)
+        timings.record(f"pendulum link {mode} grid N={n}", link.grid)
         if link.refined is not None:
-            _record(timings, f"pendulum link {mode} refinement", link.refined)
+            timings.record(f"pendulum link {mode} refinement", link.refined)
         errors = link.errors("refined") or {}
         angles = link.angles("refined") or (None, None)
         links.append({"mode": mode, "hong_time_s": link.hong_final_time,
@@ -649,6 +776,16 @@ def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progre
                       "xi_rad": angles[0], "eta_rad": angles[1],
                       "xi_error_rad": errors.get("xi_rad"),
                       "eta_error_rad": errors.get("eta_rad")})
+    data = {"ban": {**runs, "claims": claims}, "ban_table": ban_rows, "intervals": n,
+            "table": rows, "comparisons": comparisons, "link": links}
+    return Part(data, figures, {"time_step": ban.time_step, "duration": ban.duration,
+                                "limiter": ban.limiter})
+
+
+def _crane3d_text(part: Part, run: ReportRun) -> str:
+    data, facts, quick = part.data, part.facts, run.quick
+    rows, ban_rows, claims, n = data["table"], data["ban_table"], data["ban"]["claims"], (
+        data["intervals"])
     headline = []
     for move in dict.fromkeys(r["move"] for r in rows):
         reference, *others = [r for r in rows if r["move"] == move]
@@ -656,11 +793,10 @@ def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progre
             f"{r['variant']} {r['time_s']:.6f} s ({_signed(r['time_cost_s'])} s, "
             f"{_signed(r['time_cost_percent'])} %)" for r in others) + ".\n")
     text = [
-        "\n## 4. The 3D crane of Ban et al. (2005)\n",
         "\n### Fig. 3 and Fig. 4: raw and limited voltages\n\n",
-        f"Model (16) integrated by RK4 (h = {ban.time_step:g} s, {ban.duration:g} s) from a "
-        "cruising crane, once with the raw voltages and once limited by (33)-(35) "
-        f"({ban.limiter} limiter), each repeated on the spherical crane (no small-angle "
+        f"Model (16) integrated by RK4 (h = {facts['time_step']:g} s, {facts['duration']:g} s) "
+        "from a cruising crane, once with the raw voltages and once limited by (33)-(35) "
+        f"({facts['limiter']} limiter), each repeated on the spherical crane (no small-angle "
         "assumption). *relative V increase* is the largest rise of the Lyapunov function (28) "
         "between samples over max V; *motor constraint* the largest sampled x_v x_v' "
         "(m^2/s^3, <= 0 is (30)-(32)); the final swing amplitude is the largest swing in the "
@@ -700,34 +836,31 @@ def _section_crane3d(quick: bool, out: Path, timings: _Timings, progress: Progre
                          ("residual_swing_nonlinear_deg", "residual swing spherical (deg)")],
                   digits=6),
         *(f"\n![3D transfer {m}]({f.name})\n" for m, f in zip(
-            dict.fromkeys(r["move"] for r in rows), figures[2:], strict=True)),
+            dict.fromkeys(r["move"] for r in rows), part.figures[2:], strict=True)),
         "\n### Link to Hong's acceleration problem\n\n",
         "The trolley alone on (16) from rest to vmax with zero swing and |x''| <= a_max "
         f"(l = 20 m, vmax = {TABLE1_MAX_SPEED:g} m/s, a_max = {TABLE1_MAX_ACCELERATION:g} "
         "m/s^2; the voltage does not bind) is Hong's problem: grid, refined, and Hong's closed "
         "form.\n\n",
-        _markdown(links, [("mode", "mode"), ("hong_time_s", "Hong (s)"),
+        _markdown(data["link"], [("mode", "mode"), ("hong_time_s", "Hong (s)"),
                           ("grid_time_s", "grid on (16) (s)"),
                           ("refined_time_s", "refined on (16) (s)"),
                           ("refined_sequence", "arcs"), ("xi_error_rad", "xi error (rad)"),
                           ("eta_error_rad", "eta error (rad)")], digits=6),
     ]
-    data = {"ban": {**runs, "claims": claims}, "ban_table": ban_rows, "intervals": n,
-            "table": rows, "comparisons": comparisons, "link": links}
-    return "".join(text), data, figures
+    return "".join(text)
 
 
-def _section_solver(timings: _Timings) -> tuple[str, list[dict[str, Any]]]:
-    table = timings.table()
+def _solver_text(part: Part, run: ReportRun) -> str:
+    table = part.data
     text = [
-        "\n## 5. Solver figures\n",
         f"Measured in this run on: {machine_description()}. Medians over the solves of each "
         "problem; build = NLP construction and IPOPT set-up, solve = the IPOPT call.\n\n",
         _markdown(table, [("problem", "problem"), ("solves", "solves"),
                           ("build_s_median", "build (s)"), ("solve_s_median", "solve (s)"),
                           ("iterations_median", "iterations")]),
     ]
-    return "".join(text), table
+    return "".join(text)
 
 
 def machine_description() -> str:
@@ -737,14 +870,55 @@ def machine_description() -> str:
             f"CasADi {ca.__version__}, numpy {np.__version__}")
 
 
+def _scene(run: ReportRun) -> Part:
+    result, figure = scene_example(run.out, quick=run.quick, progress=run.progress)
+    return Part(result.as_dict(), [figure], {"result": result})
+
+
+def _double_pendulum(run: ReportRun) -> Part:
+    result, figure = double_pendulum_example(run.out, progress=run.progress)
+    return Part(result.as_dict(), [figure], {"result": result})
+
+
+def _drive(run: ReportRun) -> Part:
+    data, figures, facts = drive_example(run.out, quick=run.quick, progress=run.progress)
+    return Part(data, figures, facts)
+
+
+def _below_heading(markdown: str) -> str:
+    """``markdown`` without its first line when that is a ``##`` heading."""
+    first, _, rest = markdown.partition("\n")
+    return rest if first.startswith("## ") else markdown
+
+
+#: The report's sections, in order; :func:`write_report` numbers them 1, 2, ...
+SECTIONS: tuple[Section, ...] = (
+    Section("Table 1 of Hong, Sohn & Lee (1997)", "table1", _table1, _table1_text),
+    Section("Switching angles xi and eta over rope length", "angles", _angles, _angles_text),
+    Section("Transfers", "transfers", _transfers, _transfers_text),
+    Section("The 3D crane of Ban et al. (2005)", "crane3d", _crane3d, _crane3d_text),
+    Section("Container-terminal scene: hoisting over the stacks", "terminal.scene", _scene,
+            lambda part, run: _below_heading(scene_report_section(
+                part.facts["result"], figure=part.figures[0].name))),
+    Section("Double pendulum: heavy hook and payload", "terminal.double_pendulum",
+            _double_pendulum,
+            lambda part, run: _below_heading(double_pendulum_report_section(
+                part.facts["result"])) + f"\n![double pendulum]({part.figures[0].name})\n"),
+    Section(DRIVE_TITLE, "drive", _drive, lambda part, run: drive_text(part.facts)),
+    Section("Solver figures", "solver", lambda run: Part(run.timings.table()), _solver_text),
+)
+
+
 def write_report(
     out_dir: str | os.PathLike[str] = "report",
     *,
     quick: bool = False,
     progress: Progress | None = _stderr_progress,
     intervals: int | None = None,
+    sections: Sequence[Section] | None = None,
 ) -> Report:
-    """Compute and write the report.
+    """Compute and write the report: each section computed, then all of them rendered under
+    their numbered headings.
 
     Parameters
     ----------
@@ -757,65 +931,50 @@ def write_report(
         Called with a line of text at each step (default: to stderr); ``None`` for silence.
     intervals : int, optional
         Control intervals of the acceleration problems (default 60 quick, 100 full).
+    sections : sequence of Section, optional
+        The sections, in order (default :data:`SECTIONS`).
 
     Returns
     -------
     Report
     """
     start = time.perf_counter()
-    say = progress or (lambda message: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    n = intervals or (60 if quick else 100)
-    timings = _Timings()
-    say(f"building the acceleration problems (N = {n})")
-    solvers = {mode: AccelerationSolver(mode=mode, intervals=n)
-               for mode in ("bang-bang", "bang-off-bang")}
-    parts = [
+    run = ReportRun(out, quick, intervals or (60 if quick else 100),
+                    progress or (lambda message: None))
+    chosen = SECTIONS if sections is None else tuple(sections)
+    data: dict[str, Any] = {"quick": quick}
+    parts = []
+    for section in chosen:
+        part = section.compute(run)
+        *parents, key = section.key.split(".")
+        target = data
+        for name in parents:
+            target = target.setdefault(name, {})
+        target[key] = part.data
+        parts.append(part)
+    text = [
         "# crane_ocp report\n\n",
         "Hong, Sohn & Lee (1997) and Ban et al. (2005) reproduced and checked, with the "
         f"numerical optimum beside them. Every number below was computed in this run "
         f"({'quick' if quick else 'full'} mode, g = {GRAVITY} m/s^2, SI units, angles in "
-        "degrees for reading).\n\n",
+        "degrees for reading).\n",
+        *(f"\n## {number}. {section.title}\n{section.render(part, run)}"
+          for number, (section, part) in enumerate(zip(chosen, parts, strict=True), 1)),
     ]
-    data: dict[str, Any] = {"quick": quick}
-    figures: list[Path] = []
-    text, data["table1"] = _section_table1(solvers, timings, say)
-    parts.append(text)
-    text, data["angles"], figs = _section_angles(solvers, quick, out, timings, say)
-    parts.append(text)
-    figures += figs
-    text, data["transfers"], figs = _section_transfers(quick, out, timings, say)
-    parts.append(text)
-    figures += figs
-    text, data["crane3d"], figs = _section_crane3d(quick, out, timings, say)
-    parts.append(text)
-    figures += figs
-    from crane_ocp.report_terminal import terminal_section  # issue 12: terminal moves
-
-    text, data["terminal"], figs = terminal_section(out, quick=quick, progress=say)
-    parts.append(text)
-    figures += figs
-    from crane_ocp.report_drive import drive_section  # issue 11: drive-ready motion
-
-    text, data["drive"], figs = drive_section(out, quick=quick, progress=say)
-    parts.append(text)
-    figures += figs
-    text, data["solver"] = _section_solver(timings)
-    parts.append(text)
     elapsed = time.perf_counter() - start
-    data["elapsed_s"] = elapsed
-    data["failures"] = list(timings.failures)
-    if timings.failures:
-        parts.append("\n**Failed solves in this run:**\n\n" + "\n".join(
-            f"- {f}" for f in timings.failures) + "\n")
-    data["machine"] = machine_description()
-    parts.append(f"\nThe whole report took {elapsed:.1f} s.\n")
+    failures = run.timings.failures
+    data.update(elapsed_s=elapsed, failures=list(failures), machine=machine_description())
+    if failures:
+        text.append("\n**Failed solves in this run:**\n\n" + "\n".join(
+            f"- {f}" for f in failures) + "\n")
+    text.append(f"\nThe whole report took {elapsed:.1f} s.\n")
     path = out / "report.md"
-    path.write_text("".join(parts))
-    (out / "report.json").write_text(json.dumps(data, indent=2, default=_json_default))
-    say(f"wrote {path} ({elapsed:.1f} s)")
-    return Report(path, data, tuple(figures), elapsed)
+    path.write_text("".join(text))
+    (out / "report.json").write_text(to_json(data))
+    run.progress(f"wrote {path} ({elapsed:.1f} s)")
+    return Report(path, data, tuple(f for part in parts for f in part.figures), elapsed)
 
 
 def headline(data: dict[str, Any], figures_folder: str = "") -> str:
@@ -898,10 +1057,3 @@ def update_readme(readme: str | os.PathLike[str], data: dict[str, Any],
              f"[docs/report.md](docs/report.md)).\n\n{headline(data, figures_folder)}{end}")
     path.write_text(head + block + tail)
 
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)

@@ -60,7 +60,6 @@ import concurrent.futures
 import csv
 import dataclasses
 import itertools
-import json
 import math
 import os
 import socket
@@ -82,6 +81,7 @@ from crane_ocp.errors import (
     require_integer,
     require_positive,
 )
+from crane_ocp.export import to_json
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import BangBang, BangOffBang, SteppedFirst, SteppedSecond, Trapezoidal
 from crane_ocp.problems.acceleration import AccelerationSolver, acceleration_problem
@@ -523,7 +523,7 @@ class SweepResult:
         """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.as_dict(), indent=2))
+        path.write_text(to_json(self.as_dict()))
         return path
 
     def write(self, directory: str | Path, *, stem: str = "sweep",

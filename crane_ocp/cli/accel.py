@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from typing import Any
+
+import numpy as np
 
 from crane_ocp.cli import drive
 from crane_ocp.cli.main import (
@@ -16,6 +17,7 @@ from crane_ocp.cli.main import (
     outcome,
 )
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.export import to_json
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems.acceleration import (
     MODELS,
@@ -24,6 +26,7 @@ from crane_ocp.problems.acceleration import (
     AccelerationSpec,
     solve_acceleration,
 )
+from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
 
@@ -171,9 +174,37 @@ def require_automatic_grid(intervals: int, shortest_duration: float, period: flo
             "--intervals to insist)")
 
 
+def run_drive(args: argparse.Namespace) -> int:
+    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (invalid input raised before any solve).
+    """
+    args.intervals = 100 if args.intervals is None else args.intervals  # the tuned grid
+    drive.validate(args, "accel")
+    if args.max_jerk is not None:
+        return drive.present(args, "accel", drive.solve(args, "accel"))
+    result = solve_acceleration(
+        rope_length=args.rope_length, max_speed=args.max_speed, max_acceleration=args.max_accel,
+        mode=args.mode, gravity=args.gravity, intervals=args.intervals,
+        refine_structure=not args.no_refine,
+        options=SolverOptions(max_iterations=args.max_iterations))
+    best = (result.refinement.solution if result.refinement is not None
+            and result.refinement.success else result.grid_solution)
+    profile = PiecewiseConstant(np.maximum(best.interval_durations, 0.0), best.inputs[:1])
+    return drive.present(args, "accel", drive.jerk_free(args, result, profile, report(result)))
+
+
 def run(args: argparse.Namespace) -> int:
     if drive.requested(args):
-        return drive.run(args, "accel", report)
+        return run_drive(args)
     intervals = args.intervals
     if intervals is None:
         spec = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
@@ -190,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
         model=args.model,
     )
     if args.json:
-        print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2))
+        print(to_json({**result.as_dict(), "max_jerk_m_s3": None}))
     else:
         print(report(result))
     if args.plot and result.refinement is not None:

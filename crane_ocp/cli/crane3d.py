@@ -4,11 +4,11 @@ Lyapunov motor constraints (30)-(32)."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from typing import Any
 
 from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.export import to_json
 from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver
 
 _CHOICES = (*VARIANTS, "all")
@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         transfer_figure(comparison, args.plot)
         data["plot"] = args.plot
     if args.json:
-        print(json.dumps(data, indent=2))
+        print(to_json(data))
     else:
         start, target = ", ".join(f"{v:g}" for v in args.start), \
             ", ".join(f"{v:g}" for v in args.target)

@@ -1,25 +1,37 @@
-"""Drive-ready motion for ``crane-ocp accel`` and ``crane-ocp transfer``.
+"""The drive options of ``crane-ocp accel`` and ``crane-ocp transfer``: an option group.
 
-``--max-jerk J`` solves the jerk-limited optimum (:mod:`crane_ocp.problems.drive`),
-``--sample-time TS`` re-plans it exactly on the PLC cycle and ``--drive-time-constant TAU``
-compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export FILE``
-writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
+``--max-jerk J`` asks for the jerk-limited optimum (:mod:`crane_ocp.problems.drive`),
+``--sample-time TS`` re-plans the move exactly on the PLC cycle and ``--drive-time-constant
+TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export
+FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
+
+:func:`add_arguments` adds the options to a command's parser; :func:`requested` and
+:func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
+:class:`~crane_ocp.problems.drive.JerkSpec`. The commands
+(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) solve the
+move, :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
+samples, prints, draws and exports it.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
+import importlib
 import math
 import sys
+import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from crane_ocp.cli.main import outcome
+from crane_ocp.cli.main import outcome_of
 from crane_ocp.errors import InvalidParameterError, require_positive
+from crane_ocp.export import to_json
 from crane_ocp.problems.drive import (
     JerkLimitedResult,
     JerkSpec,
@@ -35,7 +47,8 @@ from crane_ocp.problems.sampling import (
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
-__all__ = ["add_arguments", "requested", "run", "report"]
+__all__ = ["Motion", "add_arguments", "requested", "validate", "spec", "solve", "jerk_free",
+           "present", "report"]
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
@@ -103,8 +116,21 @@ def _shortest_time(args: argparse.Namespace, kind: str) -> float:
     return JerkSpec("transfer", d, 1.0, v, a, j).shortest_time
 
 
-def _validate(args: argparse.Namespace, kind: str) -> None:
-    """Every rule before any solve (exit code 2 on failure)."""
+def validate(args: argparse.Namespace, kind: str) -> None:
+    """Check every rule of the drive options before any solve.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    kind : {"transfer", "accel"}
+        The command.
+
+    Raises
+    ------
+    InvalidParameterError
+        A rule broken (the command exits with code 2).
+    """
     if getattr(args, "method", "shooting") != "shooting":
         raise InvalidParameterError("--method", "drive options (--max-jerk, --sample-time, "
                                     "--drive-time-constant) use multiple shooting", args.method)
@@ -131,6 +157,113 @@ def _validate(args: argparse.Namespace, kind: str) -> None:
         from crane_ocp.export import check_setpoint_path
 
         check_setpoint_path(args.export)
+
+
+def spec(args: argparse.Namespace, kind: str) -> JerkSpec:
+    """The jerk-limited move of the parsed options (with ``--max-jerk``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    kind : {"transfer", "accel"}
+        The command (an acceleration ignores the distance).
+
+    Returns
+    -------
+    JerkSpec
+    """
+    return JerkSpec(kind, args.distance if kind == "transfer" else 50.0, args.rope_length,
+                    args.max_speed, args.max_accel, args.max_jerk, args.gravity)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A solved move the drive options act on.
+
+    Attributes
+    ----------
+    result : object
+        The jerk-limited or jerk-free result (``success``, ``status``, ``certified``).
+    data : dict
+        Its JSON data with the drive keys (completed by :func:`present`).
+    text : str
+        Its report for people.
+    acceleration : callable
+        The trolley acceleration (m/s^2) at given times (s).
+    final_time : float
+        Duration of the move (s).
+    plot : callable, optional
+        Writes the command's own figure to a path when no drive figure is drawn.
+    """
+
+    result: Any
+    data: dict[str, Any]
+    text: str
+    acceleration: Callable[[np.ndarray], np.ndarray]
+    final_time: float
+    plot: Callable[[str], None] | None = None
+
+
+def solve(args: argparse.Namespace, kind: str) -> Motion:
+    """Solve the jerk-limited optimum of :func:`spec`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``--intervals`` set).
+    kind : {"transfer", "accel"}
+        The command.
+
+    Returns
+    -------
+    Motion
+    """
+    result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
+                                intervals=args.intervals, refine_structure=not args.no_refine,
+                                options=SolverOptions(max_iterations=args.max_iterations))
+    data = result.as_dict()
+    tau = args.drive_time_constant
+    if tau is not None:
+        data["drive_time_constant_s"] = tau
+        data["peak_speed_reference_m_s"] = float(np.max(np.abs(result.speed_reference(tau))))
+    return Motion(result, data, report(result), partial(acceleration_from_jerk, result.jerk),
+                  result.final_time)
+
+
+def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant, text: str,
+              plot: Callable[[str], None] | None = None) -> Motion:
+    """The motion of a jerk-free optimum.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    result : object
+        The command's result (``as_dict()``, ``success``, ``status``, ``certified``).
+    profile : PiecewiseConstant
+        Its trolley acceleration (m/s^2) over the move.
+    text : str
+        The command's report of ``result``.
+    plot : callable, optional
+        Writes the command's figure to a path (when no drive figure is drawn).
+
+    Returns
+    -------
+    Motion
+    """
+    data = result.as_dict()
+    data["max_jerk_m_s3"] = None
+    end = profile.total_duration
+    tau = args.drive_time_constant
+    if tau is not None:
+        data["drive_time_constant_s"] = tau
+        data["peak_speed_reference_m_s"] = _continuous_reference(profile, tau)
+
+    def acceleration(t: np.ndarray) -> np.ndarray:
+        return profile(np.minimum(t, np.nextafter(end, 0.0)))[0]
+
+    return Motion(result, data, text, acceleration, end, plot)
 
 
 def _continuous_reference(profile: PiecewiseConstant, tau: float) -> float:
@@ -200,147 +333,110 @@ def _sampled_lines(data: dict[str, Any]) -> list[str]:
     return out
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return float(value)
-
-
 def _with_suffix(path: str, suffix: str) -> Path:
     target = Path(path)
     return target.with_name(f"{target.stem}{suffix}{target.suffix or '.png'}")
 
 
-def run(args: argparse.Namespace, kind: str,
-        jerk_free_report: Callable[[Any], str] | None = None) -> int:
-    """``accel``/``transfer`` with drive options; the exit code (0, 1; 2 raised as an error
-    before any solve).
+def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | None:
+    """The PLC plan of ``--sample-time`` (its figures added to ``motion.data``)."""
+    if args.sample_time is None or not motion.result.success:
+        return None
+    tau = args.drive_time_constant
+    plan = sample_plan(motion.acceleration, motion.final_time, sample_time=args.sample_time,
+                       kind=kind, distance=args.distance if kind == "transfer" else 0.0,
+                       rope_length=args.rope_length, max_speed=args.max_speed,
+                       max_acceleration=args.max_accel, max_jerk=args.max_jerk,
+                       gravity=args.gravity, time_constant=tau or 0.0)
+    motion.data.update(plan.as_dict())
+    if tau is None:
+        motion.data["drive_time_constant_s"] = None
+    return plan
+
+
+def _plot_profiles(args: argparse.Namespace, kind: str, result: JerkLimitedResult) -> None:
+    """The jerk-limited optimum beside its baselines (acceleration, speed, sway)."""
+    from crane_ocp.plots.drive import plot_jerk_profiles
+    from crane_ocp.problems.drive import propagate_jerk_pendulum
+
+    t = np.linspace(0.0, result.final_time, 1500)
+    profiles = {f"J = {args.max_jerk:g} m/s$^3$": (t, result.states(t)[[2, 1, 3]])}
+    for name, item in result.baselines.items():
+        tb = np.linspace(0.0, item.total_time, 1500)
+        xb = propagate_jerk_pendulum(item.jerk, args.rope_length, args.gravity, times=tb)
+        profiles[name] = (tb, xb[[2, 1, 3]])
+    plot_jerk_profiles(profiles, title=f"jerk-limited {kind}", path=args.plot)
+
+
+def _figures(args: argparse.Namespace, kind: str, motion: Motion,
+             plan: SampledPlan | None) -> None:
+    """``--plot``: the jerk profiles, the PLC setpoints, else the command's own figure."""
+    written = []
+    if isinstance(motion.result, JerkLimitedResult):
+        _plot_profiles(args, kind, motion.result)
+        written.append(args.plot)
+    if plan is not None:
+        from crane_ocp.plots.drive import plot_setpoints
+
+        table = plan.table()
+        target = args.plot if not written else str(_with_suffix(args.plot, "_setpoints"))
+        plot_setpoints(table["time_s"], table["acceleration_m_s2"], table["speed_m_s"],
+                       table["speed_reference_m_s"], table["sway_angle_rad"],
+                       sample_time=plan.sample_time, path=target)
+        written.append(target)
+    if not written and motion.plot is not None:
+        motion.plot(args.plot)
+        written.append(args.plot)
+    if written and not args.json:
+        print("figure written to " + ", ".join(written))
+
+
+def present(args: argparse.Namespace, kind: str, motion: Motion) -> int:
+    """Sample the motion on the PLC cycle (``--sample-time``), print it, write the ``--plot``
+    figures and the ``--export`` setpoints; the exit code.
 
     Parameters
     ----------
     args : argparse.Namespace
+        The parsed command line.
     kind : {"transfer", "accel"}
-    jerk_free_report : callable, optional
-        The command's own text report of a jerk-free result.
+        The command.
+    motion : Motion
+        From :func:`solve` or :func:`jerk_free`.
+
+    Returns
+    -------
+    int
+        0; 1 when a solve or a check failed, the PLC plan's included.
     """
-    if args.intervals is None:  # the grid the drive-ready problems were tuned on
-        args.intervals = 150 if kind == "transfer" else 100
-    _validate(args, kind)
-    options = SolverOptions(max_iterations=args.max_iterations)
-    tau = args.drive_time_constant
-    distance = args.distance if kind == "transfer" else 0.0
-    result: Any
-    if args.max_jerk is not None:
-        result = solve_jerk_limited(
-            kind=kind, distance=args.distance if kind == "transfer" else 50.0,
-            rope_length=args.rope_length, max_speed=args.max_speed,
-            max_acceleration=args.max_accel, max_jerk=args.max_jerk, gravity=args.gravity,
-            intervals=args.intervals, refine_structure=not args.no_refine, options=options)
-        data = result.as_dict()
-        jerk = result.jerk
-
-        def acceleration(t: np.ndarray) -> np.ndarray:
-            return acceleration_from_jerk(jerk, t)
-
-        final_time = result.final_time
-        if tau is not None:
-            data["drive_time_constant_s"] = tau
-            data["peak_speed_reference_m_s"] = float(np.max(np.abs(
-                result.speed_reference(tau))))
-        text = report(result)
-    else:
-        if kind == "transfer":
-            from crane_ocp.problems.transfer import solve_transfer
-
-            result = solve_transfer(
-                distance=args.distance, rope_length=args.rope_length,
-                max_speed=args.max_speed, max_acceleration=args.max_accel,
-                gravity=args.gravity, intervals=args.intervals,
-                refine_structure=not args.no_refine, robust=args.robust, options=options)
-            profile = result.profile
-        else:
-            from crane_ocp.problems.acceleration import solve_acceleration
-
-            result = solve_acceleration(
-                rope_length=args.rope_length, max_speed=args.max_speed,
-                max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,
-                intervals=args.intervals, refine_structure=not args.no_refine,
-                options=options)
-            best = (result.refinement.solution if result.refinement is not None
-                    and result.refinement.success else result.grid_solution)
-            profile = PiecewiseConstant(np.maximum(best.interval_durations, 0.0),
-                                        best.inputs[:1])
-        data = result.as_dict()
-        data["max_jerk_m_s3"] = None
-        end = profile.total_duration
-
-        def acceleration(t: np.ndarray) -> np.ndarray:
-            return profile(np.minimum(t, np.nextafter(end, 0.0)))[0]
-
-        final_time = end
-        if tau is not None:
-            data["drive_time_constant_s"] = tau
-            data["peak_speed_reference_m_s"] = _continuous_reference(profile, tau)
-        text = jerk_free_report(result) if jerk_free_report is not None else ""
-    plan: SampledPlan | None = None
-    if args.sample_time is not None and result.success:
-        plan = sample_plan(acceleration, final_time, sample_time=args.sample_time, kind=kind,
-                           distance=distance, rope_length=args.rope_length,
-                           max_speed=args.max_speed, max_acceleration=args.max_accel,
-                           max_jerk=args.max_jerk, gravity=args.gravity,
-                           time_constant=tau or 0.0)
-        data.update(plan.as_dict())
-        if tau is None:
-            data["drive_time_constant_s"] = None
-    if args.json:
-        print(json.dumps(data, indent=2, default=_json_default))
-    else:
-        print("\n".join([text, *_sampled_lines(data)]))
-    written = []
+    plan = _plan(args, kind, motion)
+    print(to_json(motion.data) if args.json
+          else "\n".join([motion.text, *_sampled_lines(motion.data)]))
     if args.plot:
-        from crane_ocp.plots.drive import plot_jerk_profiles, plot_setpoints
-
-        t = np.linspace(0.0, final_time, 1500)
-        if isinstance(result, JerkLimitedResult):
-            x = result.states(t)
-            profiles = {f"J = {args.max_jerk:g} m/s$^3$": (t, x[[2, 1, 3]])}
-            for name, item in result.baselines.items():
-                tb = np.linspace(0.0, item.total_time, 1500)
-                from crane_ocp.problems.drive import propagate_jerk_pendulum
-
-                xb = propagate_jerk_pendulum(item.jerk, args.rope_length, args.gravity,
-                                             times=tb)
-                profiles[name] = (tb, xb[[2, 1, 3]])
-            plot_jerk_profiles(profiles, title=f"jerk-limited {kind}", path=args.plot)
-            written.append(args.plot)
-        if plan is not None:
-            table = plan.table()
-            target = args.plot if not written else str(_with_suffix(args.plot, "_setpoints"))
-            plot_setpoints(table["time_s"], table["acceleration_m_s2"], table["speed_m_s"],
-                           table["speed_reference_m_s"], table["sway_angle_rad"],
-                           sample_time=plan.sample_time, path=target)
-            written.append(target)
-        if not written and kind == "transfer":
-            from crane_ocp.plots.transfer import plot_transfer
-
-            plot_transfer(result, path=args.plot)
-            written.append(args.plot)
-        if written and not args.json:
-            print("figure written to " + ", ".join(written))
+        _figures(args, kind, motion, plan)
     if args.export and plan is not None:
         from crane_ocp.export import export_setpoints
 
         export_setpoints(args.export, plan.table(), plan.metadata())
         if not args.json:
             print(f"setpoints written to {args.export}")
-    variants = [result] + ([result.robust_variant] if getattr(result, "robust_variant", None)
-                           else [])
-    failed = next((r for r in variants if not r.success), None)
-    code = outcome(kind, failed is None, failed.status if failed else result.status,
-                   all(r.certified is not False for r in variants))
+    code = outcome_of(kind, motion.result)
     if code == 0 and plan is not None and not plan.success:
         print(f"crane-ocp {kind}: check failed: the PLC plan (TS = {plan.sample_time:g} s, "
               f"cycles tried {list(plan.tried)}) is not feasible or misses its target by "
               f"{plan.terminal_error:.2e} on exact ZOH propagation", file=sys.stderr)
         return 1
     return code
+
+
+def __getattr__(name: str) -> Any:
+    """``run``, deprecated: the commands run their drive options themselves."""
+    if name != "run":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn("crane_ocp.cli.drive.run is deprecated: use crane_ocp.cli.transfer.run_drive "
+                  "or crane_ocp.cli.accel.run_drive", DeprecationWarning, stacklevel=2)
+
+    def run(args: argparse.Namespace, kind: str, jerk_free_report: Any = None) -> int:
+        return int(importlib.import_module(f"crane_ocp.cli.{kind}").run_drive(args))
+
+    return run

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
-import math
 import os
 import sys
 import tempfile
@@ -14,6 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.errors import CraneOCPError, InvalidParameterError, SolverFailedError
+from crane_ocp.export import json_default as json_default  # re-exported: the one encoder
+from crane_ocp.export import to_json
 from crane_ocp.results import ResultStatus, Status
 from crane_ocp.transcription import DirectCollocation, Method, cache
 
@@ -119,14 +119,6 @@ def method_from(args: argparse.Namespace) -> Method | None:
     return None
 
 
-def json_default(value: Any) -> Any:
-    """``json.dumps`` default: numpy numbers as floats, NaN and inf as ``null``."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    number = float(value)
-    return None if not math.isfinite(number) else number
-
-
 def present(args: argparse.Namespace, result: Any, text: Callable[[], str],
             plot: Callable[[str], None] | None = None,
             export: Callable[[str], None] | None = None) -> None:
@@ -145,7 +137,7 @@ def present(args: argparse.Namespace, result: Any, text: Callable[[], str],
         Write the figure / the file at the given path.
     """
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2, default=json_default))
+        print(to_json(result.as_dict()))
     else:
         print(text())
     for path, write, what in ((getattr(args, "plot", None), plot, "figure"),
@@ -199,6 +191,16 @@ def outcome(command: str, success: bool, status: str, certified: bool | None = N
               "--intervals", file=sys.stderr)
         return 1
     return 0
+
+
+def outcome_of(command: str, result: Any) -> int:
+    """:func:`outcome` of a result and of its robust variant, if it has one (the first failed
+    one's status)."""
+    robust = getattr(result, "robust_variant", None)
+    variants = [result] + ([robust] if robust is not None else [])
+    failed = next((r for r in variants if not r.success), None)
+    return outcome(command, failed is None, failed.status if failed else result.status,
+                   all(r.certified is not False for r in variants))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

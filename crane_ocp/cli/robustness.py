@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
-import math
 from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli.main import figure_path, outcome
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.export import to_json
 from crane_ocp.problems.robustness import RobustnessResult, RobustnessSpec, robustness
 from crane_ocp.sweep import default_workers
 
@@ -149,9 +148,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(option, error.rule, error.value) from None
     result = robustness(spec, workers=min(workers, spec.samples))
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2,
-                         default=lambda v: None if isinstance(v, float) and not math.isfinite(v)
-                         else float(v)))
+        print(to_json(result.as_dict()))
     else:
         print(report(result))
     if args.table:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 from crane_ocp.cli.main import figure_path
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.export import to_json
 from crane_ocp.problems.ban_simulation import simulate_ban
 
 
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         summary["plot"] = args.plot
     summary["claim_holds"] = holds
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(to_json(summary))
     else:
         _print_text(summary)
     return 0 if holds else 1

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import contextlib
-import json
 import math
 import sys
 from pathlib import Path
@@ -15,6 +14,7 @@ import numpy as np
 
 from crane_ocp.cli.main import output_folder
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.export import to_json
 from crane_ocp.sweep import (
     PoolExecutor,
     SweepResult,
@@ -177,8 +177,7 @@ def run(args: argparse.Namespace) -> int:
 
         paths.update(write_sweep_figures(result, Path(args.out)))
     if args.json:
-        print(json.dumps({**result.as_dict(), "files": {k: str(v) for k, v in paths.items()}},
-                         indent=2))
+        print(to_json({**result.as_dict(), "files": {k: str(v) for k, v in paths.items()}}))
     else:
         print(summary(result))
         print("wrote " + ", ".join(str(p) for p in paths.values()))

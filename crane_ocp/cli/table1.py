@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
 
 from crane_ocp.cli.main import figure_path
+from crane_ocp.export import to_json
 
 __all__ = ["register", "run"]
 
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     rows = table1_rows()
     if args.json:
-        print(json.dumps(table1_json(rows), indent=2))
+        print(to_json(table1_json(rows)))
     else:
         print(format_table1(rows))
     if args.plot:

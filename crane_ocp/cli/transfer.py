@@ -3,20 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive
 from crane_ocp.cli.accel import model_check_lines, require_automatic_grid
-from crane_ocp.cli.main import (
-    add_method_arguments,
-    figure_path,
-    method_from,
-    outcome,
-)
+from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome_of
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.export import to_json
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
@@ -177,21 +171,42 @@ def _sensitivity_path(path: str) -> Path:
     return target.with_name(f"{target.stem}_sensitivity{target.suffix or '.png'}")
 
 
-def run(args: argparse.Namespace) -> int:
-    if args.hoist_to is None:
-        for flag, value in (("--hoist-speed", args.hoist_speed),
-                            ("--hoist-accel", args.hoist_accel),
-                            ("--rope-limits", args.rope_limits)):
-            if value is not None:
-                raise InvalidParameterError(flag, "applies to hoisting transfers only (give "
-                                            "--hoist-to)", value)
-    else:
-        args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
-        args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
-    if drive.requested(args):
-        return drive.run(args, "transfer", report)
-    method = method_from(args)
-    if method is not None and (args.model == "double-pendulum" or args.hoist_to is not None):
+def run_drive(args: argparse.Namespace) -> int:
+    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (invalid input raised before any solve).
+    """
+    args.intervals = 150 if args.intervals is None else args.intervals  # the tuned grid
+    drive.validate(args, "transfer")
+    if args.max_jerk is not None:
+        return drive.present(args, "transfer", drive.solve(args, "transfer"))
+    result = solve_transfer(
+        distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
+        max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,
+        refine_structure=not args.no_refine, robust=args.robust,
+        options=SolverOptions(max_iterations=args.max_iterations))
+
+    def plot(path: str) -> None:
+        from crane_ocp.plots.transfer import plot_transfer
+
+        plot_transfer(result, path=path)
+
+    return drive.present(args, "transfer",
+                         drive.jerk_free(args, result, result.profile, report(result), plot))
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """The rules between the options of the plain (not drive-ready) transfers."""
+    if args.method != "shooting" and (args.model == "double-pendulum"
+                                      or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
     if args.model == "nonlinear" and args.hoist_to is not None:
@@ -204,87 +219,99 @@ def run(args: argparse.Namespace) -> int:
                                     "globally)",
                                     True)
     if args.model == "double-pendulum":
-        args.intervals = 150 if args.intervals is None else args.intervals
-        return double_pendulum.run(args)
+        return
     if args.export is not None:
         raise InvalidParameterError("--export", "applies to --model double-pendulum or "
                                     "with --sample-time (PLC setpoints)", args.export)
-    result: TransferResult | HoistingTransferResult
-    if args.hoist_to is not None:
-        if args.robust is not None:
-            raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "
-                                        "with --hoist-to", args.robust)
-        hoisting = solve_hoisting_transfer(
-            distance=args.distance, initial_rope_length=args.rope_length,
-            final_rope_length=args.hoist_to, max_speed=args.max_speed,
-            max_acceleration=args.max_accel, max_hoist_speed=args.hoist_speed,
-            max_hoist_acceleration=args.hoist_accel,
-            rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
-            gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
-            options=SolverOptions(max_iterations=args.max_iterations),
-        )
-        acceleration = None
-        if hoisting.success and args.max_speed / args.max_accel < abs(
-                args.hoist_to - args.rope_length) / args.hoist_speed:
-            acceleration = hoisting_acceleration(
-                initial_rope_length=args.rope_length, final_rope_length=args.hoist_to,
-                hoist_speed=args.hoist_speed, max_speed=args.max_speed,
-                max_acceleration=args.max_accel, gravity=args.gravity)
-        if args.json:
-            data = hoisting.as_dict()
-            data["acceleration_while_hoisting"] = (acceleration.as_dict() if acceleration
-                                                   else None)
-            print(json.dumps(data, indent=2, default=_json_default))
-        else:
-            print(report_hoisting(hoisting, acceleration))
-        if args.plot:
-            from crane_ocp.plots.transfer import plot_hoisting_transfer
+    if args.hoist_to is not None and args.robust is not None:
+        raise InvalidParameterError("--robust", "applies to constant-rope transfers, not "
+                                    "with --hoist-to", args.robust)
 
-            plot_hoisting_transfer(hoisting, path=args.plot)
-            if not args.json:
-                print(f"figure written to {args.plot}")
-        result = hoisting
+
+def _run_hoisting(args: argparse.Namespace) -> HoistingTransferResult:
+    """The transfer while hoisting to ``--hoist-to``, printed and drawn."""
+    hoisting = solve_hoisting_transfer(
+        distance=args.distance, initial_rope_length=args.rope_length,
+        final_rope_length=args.hoist_to, max_speed=args.max_speed,
+        max_acceleration=args.max_accel, max_hoist_speed=args.hoist_speed,
+        max_hoist_acceleration=args.hoist_accel,
+        rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
+        gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
+        options=SolverOptions(max_iterations=args.max_iterations),
+    )
+    acceleration = None
+    if hoisting.success and args.max_speed / args.max_accel < abs(
+            args.hoist_to - args.rope_length) / args.hoist_speed:
+        acceleration = hoisting_acceleration(
+            initial_rope_length=args.rope_length, final_rope_length=args.hoist_to,
+            hoist_speed=args.hoist_speed, max_speed=args.max_speed,
+            max_acceleration=args.max_accel, gravity=args.gravity)
+    if args.json:
+        data = hoisting.as_dict()
+        data["acceleration_while_hoisting"] = acceleration.as_dict() if acceleration else None
+        print(to_json(data))
     else:
-        intervals = args.intervals
-        if intervals is None:
-            spec = TransferSpec(args.distance, args.rope_length, args.max_speed,
-                                args.max_accel, args.gravity)
-            intervals = spec.sized_intervals()
-            require_automatic_grid(intervals, spec.shortest_time, spec.period,
-                                   "--distance/--max-speed/--max-accel")
-        result = solve_transfer(
-            distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
-            max_acceleration=args.max_accel, gravity=args.gravity, intervals=intervals,
-            refine_structure=not args.no_refine, robust=args.robust, method=method,
-            options=SolverOptions(max_iterations=args.max_iterations),
-            global_check=not (args.no_global_check or args.no_refine),
-            model="nonlinear" if args.model == "nonlinear" else "linear",
-        )
-        if args.json:
-            print(json.dumps({**result.as_dict(), "max_jerk_m_s3": None}, indent=2,
-                             default=_json_default))
-        else:
-            print(report(result))
-        if args.plot:
-            from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
+        print(report_hoisting(hoisting, acceleration))
+    if args.plot:
+        from crane_ocp.plots.transfer import plot_hoisting_transfer
 
-            plot_transfer(result, path=args.plot)
-            written = [args.plot]
-            if args.robust is not None:
-                sensitivity = _sensitivity_path(args.plot)
-                plot_sensitivity(result.sensitivity(), rope_length_error=args.robust,
-                                 path=sensitivity)
-                written.append(str(sensitivity))
-            if not args.json:
-                print("figure written to " + ", ".join(written))
-    robust_variant = getattr(result, "robust_variant", None)
-    variants = [result] + ([robust_variant] if robust_variant is not None else [])
-    failed = next((r for r in variants if not r.success), None)
-    return outcome("transfer", failed is None, failed.status if failed else result.status,
-                   all(r.certified is not False for r in variants))
+        plot_hoisting_transfer(hoisting, path=args.plot)
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    return hoisting
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return float(value)
+def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
+    """The constant-rope transfer (and its robust variant), printed and drawn."""
+    intervals = args.intervals
+    if intervals is None:
+        spec = TransferSpec(args.distance, args.rope_length, args.max_speed, args.max_accel,
+                            args.gravity)
+        intervals = spec.sized_intervals()
+        require_automatic_grid(intervals, spec.shortest_time, spec.period,
+                               "--distance/--max-speed/--max-accel")
+    result = solve_transfer(
+        distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
+        max_acceleration=args.max_accel, gravity=args.gravity, intervals=intervals,
+        refine_structure=not args.no_refine, robust=args.robust, method=method_from(args),
+        options=SolverOptions(max_iterations=args.max_iterations),
+        global_check=not (args.no_global_check or args.no_refine),
+        model="nonlinear" if args.model == "nonlinear" else "linear",
+    )
+    print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json
+          else report(result))
+    if args.plot:
+        from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
+
+        plot_transfer(result, path=args.plot)
+        written = [args.plot]
+        if args.robust is not None:
+            sensitivity = _sensitivity_path(args.plot)
+            plot_sensitivity(result.sensitivity(), rope_length_error=args.robust,
+                             path=sensitivity)
+            written.append(str(sensitivity))
+        if not args.json:
+            print("figure written to " + ", ".join(written))
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.hoist_to is None:
+        for flag, value in (("--hoist-speed", args.hoist_speed),
+                            ("--hoist-accel", args.hoist_accel),
+                            ("--rope-limits", args.rope_limits)):
+            if value is not None:
+                raise InvalidParameterError(flag, "applies to hoisting transfers only (give "
+                                            "--hoist-to)", value)
+    else:
+        args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
+        args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
+    if drive.requested(args):
+        return run_drive(args)
+    method_from(args)  # collocation options without --method collocation are refused here
+    _check_options(args)
+    if args.model == "double-pendulum":
+        args.intervals = 150 if args.intervals is None else args.intervals
+        return double_pendulum.run(args)
+    result = _run_hoisting(args) if args.hoist_to is not None else _run_constant_rope(args)
+    return outcome_of("transfer", result)
