@@ -38,21 +38,12 @@ DRIVE_TITLE = "Drive-ready motion: jerk limits, drive lag, PLC setpoints, distur
 def drive_section(out: Path, *, quick: bool = False,
                   progress: Callable[[str], None] | None = None
                   ) -> tuple[str, dict[str, Any], list[Path]]:
-    """The section, headed by :data:`DRIVE_TITLE`: :func:`drive_example`, :func:`drive_text`.
+    """Markdown text (headed by :data:`DRIVE_TITLE`), data and figure paths of the section.
 
     Parameters
     ----------
-    out : Path
-        Folder of the report.
-    quick : bool
-        Fewer jerk limits, a 50 ms PLC cycle and 24 Monte Carlo samples.
-    progress : callable, optional
-        Called with a line of text at each step.
-
-    Returns
-    -------
-    tuple
-        Markdown text, the data and the figure paths.
+    out, quick, progress
+        As for :func:`drive_example`.
     """
     data, figures, facts = drive_example(out, quick=quick, progress=progress)
     return f"\n## {DRIVE_TITLE}\n" + drive_text(facts), data, figures
@@ -75,7 +66,7 @@ def drive_example(out: Path, *, quick: bool = False,
     Returns
     -------
     tuple
-        The data (JSON-ready), the figure paths and what :func:`drive_text` formats.
+        The data (JSON-ready), the figure paths and the results for :func:`drive_text`.
     """
     say = progress or (lambda message: None)
     out = Path(out)
@@ -146,10 +137,6 @@ def drive_text(facts: dict[str, Any]) -> str:
     ----------
     facts : dict
         The third item of :func:`drive_example`.
-
-    Returns
-    -------
-    str
     """
     move, reference, results, baselines, best, plan, study, ts, tau = (
         DRIVE_EXAMPLE, *(facts[k] for k in ("reference", "results", "baselines", "best", "plan",

@@ -44,7 +44,8 @@ EXAMPLE_DOUBLE_PENDULUM: dict[str, Any] = {
 
 def scene_example(out: Path, *, quick: bool = False,
                   progress: Callable[[str], None] | None = None) -> tuple[SceneResult, Path]:
-    """Solve :data:`EXAMPLE_SCENE` and draw it into ``out`` (``scene.png``).
+    """Solve :data:`EXAMPLE_SCENE`, draw it into ``out/scene.png``; the result and the
+    figure's path.
 
     Parameters
     ----------
@@ -54,11 +55,6 @@ def scene_example(out: Path, *, quick: bool = False,
         Only the ``sequential`` start of the multi-start.
     progress : callable, optional
         Called with a line of text at each step.
-
-    Returns
-    -------
-    tuple
-        The result and the figure's path.
     """
     if progress is not None:
         progress("container-terminal scene over a stack (multi-start)")
@@ -70,20 +66,13 @@ def scene_example(out: Path, *, quick: bool = False,
 
 def double_pendulum_example(out: Path, *, progress: Callable[[str], None] | None = None
                             ) -> tuple[DoublePendulumResult, Path]:
-    """Solve :data:`EXAMPLE_DOUBLE_PENDULUM` and draw it into ``out``
-    (``double_pendulum.png``).
+    """Solve :data:`EXAMPLE_DOUBLE_PENDULUM`, draw it into ``out/double_pendulum.png``;
+    the result and the figure's path.
 
     Parameters
     ----------
-    out : Path
-        Folder of the report.
-    progress : callable, optional
-        Called with a line of text at each step.
-
-    Returns
-    -------
-    tuple
-        The result and the figure's path.
+    out, progress
+        As for :func:`scene_example`.
     """
     if progress is not None:
         progress("double pendulum of a heavy hook")
@@ -95,22 +84,13 @@ def double_pendulum_example(out: Path, *, progress: Callable[[str], None] | None
 def terminal_section(out: Path, *, quick: bool = False,
                      progress: Callable[[str], None] | None = None
                      ) -> tuple[str, dict[str, Any], list[Path]]:
-    """Solve the two examples, write their figures into ``out`` and return the section.
+    """Both examples: markdown text, data (``{"scene": ..., "double_pendulum": ...}``) and
+    figure paths.
 
     Parameters
     ----------
-    out : Path
-        Folder of the report.
-    quick : bool
-        Only the ``sequential`` start of the scene's multi-start.
-    progress : callable, optional
-        Called with a line of text at each step.
-
-    Returns
-    -------
-    tuple
-        Markdown text, the data (``{"scene": ..., "double_pendulum": ...}``) and the figure
-        paths.
+    out, quick, progress
+        As for :func:`scene_example`.
     """
     scene, scene_png = scene_example(out, quick=quick, progress=progress)
     dp, dp_png = double_pendulum_example(out, progress=progress)

@@ -175,17 +175,12 @@ def require_automatic_grid(intervals: int, shortest_duration: float, period: flo
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`).
+    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
 
     Parameters
     ----------
     args : argparse.Namespace
         The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (invalid input raised before any solve).
     """
     args.intervals = 100 if args.intervals is None else args.intervals  # the tuned grid
     drive.validate(args, "accel")

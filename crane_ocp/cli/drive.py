@@ -85,10 +85,6 @@ def requested(args: argparse.Namespace) -> bool:
     ----------
     args : argparse.Namespace
         The parsed command line.
-
-    Returns
-    -------
-    bool
     """
     given = [name for name in ("max_jerk", "drive_time_constant", "sample_time")
              if getattr(args, name, None) is not None]
@@ -117,7 +113,8 @@ def _shortest_time(args: argparse.Namespace, kind: str) -> float:
 
 
 def validate(args: argparse.Namespace, kind: str) -> None:
-    """Check every rule of the drive options before any solve.
+    """Check every rule of the drive options before any solve (InvalidParameterError: exit
+    code 2).
 
     Parameters
     ----------
@@ -125,11 +122,6 @@ def validate(args: argparse.Namespace, kind: str) -> None:
         The parsed command line.
     kind : {"transfer", "accel"}
         The command.
-
-    Raises
-    ------
-    InvalidParameterError
-        A rule broken (the command exits with code 2).
     """
     if getattr(args, "method", "shooting") != "shooting":
         raise InvalidParameterError("--method", "drive options (--max-jerk, --sample-time, "
@@ -164,14 +156,8 @@ def spec(args: argparse.Namespace, kind: str) -> JerkSpec:
 
     Parameters
     ----------
-    args : argparse.Namespace
-        The parsed command line.
-    kind : {"transfer", "accel"}
-        The command (an acceleration ignores the distance).
-
-    Returns
-    -------
-    JerkSpec
+    args, kind
+        As for :func:`validate` (an acceleration ignores the distance).
     """
     return JerkSpec(kind, args.distance if kind == "transfer" else 50.0, args.rope_length,
                     args.max_speed, args.max_accel, args.max_jerk, args.gravity)
@@ -206,18 +192,12 @@ class Motion:
 
 
 def solve(args: argparse.Namespace, kind: str) -> Motion:
-    """Solve the jerk-limited optimum of :func:`spec`.
+    """The jerk-limited optimum of :func:`spec`, solved.
 
     Parameters
     ----------
-    args : argparse.Namespace
-        The parsed command line (``--intervals`` set).
-    kind : {"transfer", "accel"}
-        The command.
-
-    Returns
-    -------
-    Motion
+    args, kind
+        As for :func:`validate` (``args.intervals`` set).
     """
     result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
                                 intervals=args.intervals, refine_structure=not args.no_refine,
@@ -239,18 +219,10 @@ def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant,
     ----------
     args : argparse.Namespace
         The parsed command line.
-    result : object
-        The command's result (``as_dict()``, ``success``, ``status``, ``certified``).
+    result, text, plot
+        As in :class:`Motion`.
     profile : PiecewiseConstant
-        Its trolley acceleration (m/s^2) over the move.
-    text : str
-        The command's report of ``result``.
-    plot : callable, optional
-        Writes the command's figure to a path (when no drive figure is drawn).
-
-    Returns
-    -------
-    Motion
+        The trolley acceleration (m/s^2) of ``result``.
     """
     data = result.as_dict()
     data["max_jerk_m_s3"] = None
@@ -393,21 +365,15 @@ def _figures(args: argparse.Namespace, kind: str, motion: Motion,
 
 def present(args: argparse.Namespace, kind: str, motion: Motion) -> int:
     """Sample the motion on the PLC cycle (``--sample-time``), print it, write the ``--plot``
-    figures and the ``--export`` setpoints; the exit code.
+    figures and the ``--export`` setpoints; the exit code (1 when a solve or a check failed,
+    the PLC plan's included).
 
     Parameters
     ----------
-    args : argparse.Namespace
-        The parsed command line.
-    kind : {"transfer", "accel"}
-        The command.
+    args, kind
+        As for :func:`validate`.
     motion : Motion
         From :func:`solve` or :func:`jerk_free`.
-
-    Returns
-    -------
-    int
-        0; 1 when a solve or a check failed, the PLC plan's included.
     """
     plan = _plan(args, kind, motion)
     print(to_json(motion.data) if args.json

@@ -172,17 +172,12 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`).
+    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
 
     Parameters
     ----------
     args : argparse.Namespace
         The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (invalid input raised before any solve).
     """
     args.intervals = 150 if args.intervals is None else args.intervals  # the tuned grid
     drive.validate(args, "transfer")
