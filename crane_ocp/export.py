@@ -57,10 +57,6 @@ def json_default(value: object) -> object:
     ----------
     value : object
         A value :mod:`json` cannot encode itself.
-
-    Returns
-    -------
-    object
     """
     if isinstance(value, np.ndarray):
         return value.tolist()
@@ -71,18 +67,15 @@ def json_default(value: object) -> object:
 
 
 def to_json(data: object, indent: int | None = 2) -> str:
-    """``data`` as JSON text, numpy values encoded by :func:`json_default`.
+    """``data`` (dicts, lists, numbers, strings, numpy values) as JSON text, numpy values
+    encoded by :func:`json_default`.
 
     Parameters
     ----------
     data : object
-        JSON-ready data (dicts, lists, numbers, strings; numpy values allowed).
+        The data.
     indent : int, optional
         Spaces per level; ``None`` for one line.
-
-    Returns
-    -------
-    str
     """
     return json.dumps(data, indent=indent, default=json_default)
 

@@ -49,16 +49,16 @@ __all__ = ["SECTIONS", "Part", "Report", "ReportRun", "Section", "Timings", "hea
 
 Progress = Callable[[str], None]
 
-#: Section 3: the transfer distance (m), both rope lengths (m) and the relative rope-length
-#: error of the sensitivity curves and of the robust variant.
+#: Transfers: the distance (m), both rope lengths (m) and the relative rope-length error of
+#: the sensitivity curves and of the robust variant.
 _TRANSFER_DISTANCE_M = 50.0
 _TRANSFER_ROPE_LENGTHS_M = (20.0, 7.0)
 _ROPE_LENGTH_ERROR = 0.3
-#: Section 3, hoisting: rope 20 m -> 7 m, hoist speed (m/s) and hoist acceleration (m/s^2).
+#: Transfers, hoisting: rope 20 m -> 7 m, hoist speed (m/s) and hoist acceleration (m/s^2).
 _HOIST_ROPE_LENGTHS_M = (20.0, 7.0)
 _HOIST_SPEED_M_S = 1.0
 _HOIST_ACCELERATION_M_S2 = 0.5
-#: Section 4: (start, target) as (x m, y m, l m); the second move in the full report only.
+#: The 3D crane: (start, target) as (x m, y m, l m); the second move in the full report only.
 _CRANE3D_MOVES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
     ((0.0, 0.0, 20.0), (20.0, 10.0, 12.0)),
     ((0.0, 0.0, 15.0), (30.0, 5.0, 15.0)),
@@ -85,29 +85,24 @@ class Timings:
     failures: list[str] = field(default_factory=list)
 
     def check(self, what: str, success: bool, status: str) -> None:
-        """Record ``what`` as failed unless ``success``.
+        """Record the solve ``what`` as failed, with its ``status``, unless ``success``.
 
         Parameters
         ----------
-        what : str
-            The solve, as the report names it.
-        success : bool
-            Whether it succeeded.
-        status : str
-            Its status, listed with a failure.
+        what, success, status
+            The solve's name in the report, whether it succeeded, its status.
         """
         if not success:
             self.failures.append(f"{what}: {status}")
 
     def record(self, problem: str, solve: Any) -> None:
-        """Add one solve's figures.
+        """Add the figures of ``solve`` (``build_time``, ``solve_time`` in s, ``iterations``,
+        e.g. a :class:`~crane_ocp.solution.Solution`) to the row ``problem``.
 
         Parameters
         ----------
-        problem : str
-            The row of the solver table.
-        solve : Solution or similar
-            Has ``build_time`` and ``solve_time`` (s) and ``iterations``.
+        problem, solve
+            See above.
         """
         entry = self.rows.setdefault(problem, {"build_s": [], "solve_s": [], "iterations": []})
         entry["build_s"].append(solve.build_time)
@@ -115,12 +110,7 @@ class Timings:
         entry["iterations"].append(float(solve.iterations))
 
     def table(self) -> list[dict[str, Any]]:
-        """The medians per problem, one row each.
-
-        Returns
-        -------
-        list of dict
-        """
+        """The medians per problem, one row (a dict) each."""
         return [
             {
                 "problem": name,

@@ -216,3 +216,39 @@ def test_bad_output_places_are_rejected_before_the_run(monkeypatch, tmp_path, ca
     with pytest.raises(SystemExit):
         main(["sweep", "--rope-lengths", "5,7", "--out", str(a_file)])
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+def test_every_registered_section_is_numbered_in_order(report):
+    from crane_ocp.report import SECTIONS
+
+    _, _, text, data = report
+    headings = re.findall(r"^## (\d+)\. (.+)$", text, flags=re.M)
+    assert headings == [(str(i), s.title) for i, s in enumerate(SECTIONS, 1)]
+    assert re.findall(r"^## (?!\d+\. )", text, flags=re.M) == []  # no unnumbered section
+    for section in SECTIONS:  # each section's data is in report.json under its key
+        value = data
+        for name in section.key.split("."):
+            value = value[name]
+        assert value is not None, section.key
+
+
+def test_write_report_numbers_and_files_the_sections_it_is_given(tmp_path):
+    from crane_ocp.report import Part, Section, write_report
+
+    def compute(value):
+        def run_section(run):
+            assert run.out == tmp_path and run.quick and run.intervals == 60
+            return Part({"value": value}, facts={"text": f"body {value}\n"})
+        return run_section
+
+    sections = [Section(f"Title {k}", key, compute(k), lambda part, run: part.facts["text"])
+                for k, key in ((1, "first"), (2, "nested.a"), (3, "nested.b"))]
+    result = write_report(tmp_path, quick=True, progress=None, sections=sections)
+    text = result.path.read_text()
+    assert re.findall(r"^## .*$", text, flags=re.M) == ["## 1. Title 1", "## 2. Title 2",
+                                                       "## 3. Title 3"]
+    assert "## 2. Title 2\nbody 2\n" in text
+    data = json.loads((tmp_path / "report.json").read_text())
+    assert data["first"] == {"value": 1}
+    assert data["nested"] == {"a": {"value": 2}, "b": {"value": 3}}
+    assert data["quick"] is True and data["failures"] == [] and result.figures == ()
