@@ -2,7 +2,9 @@
 
 :func:`write_report` computes every number in the run (nothing is pasted), writes
 ``DIR/report.md`` with PNG figures beside it and ``DIR/report.json`` with the same tables
-as data, and shows progress. It is built on the public API only.
+as data, and shows progress. It is built on the public API only. The report is the
+:class:`Section` objects of :data:`SECTIONS`, numbered in their order: each computes its
+:class:`Part` (data, figures) from a :class:`ReportRun`, then renders it as markdown.
 """
 
 from __future__ import annotations

@@ -29,13 +29,14 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.cli.main import outcome_of
+from crane_ocp.cli.main import certificate_line, outcome_of
 from crane_ocp.errors import InvalidParameterError, require_positive
-from crane_ocp.export import to_json
+from crane_ocp.export import check_setpoint_path, export_setpoints, to_json
 from crane_ocp.problems.drive import (
     JerkLimitedResult,
     JerkSpec,
     acceleration_from_jerk,
+    propagate_jerk_pendulum,
     solve_jerk_limited,
 )
 from crane_ocp.problems.sampling import (
@@ -146,8 +147,6 @@ def validate(args: argparse.Namespace, kind: str) -> None:
         if args.sample_time is None:
             raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
                                         "setpoints: give --sample-time", args.export)
-        from crane_ocp.export import check_setpoint_path
-
         check_setpoint_path(args.export)
 
 
@@ -253,10 +252,7 @@ def report(result: JerkLimitedResult) -> str:
     Parameters
     ----------
     result : JerkLimitedResult
-
-    Returns
-    -------
-    str
+        The optimum.
     """
     data = result.as_dict()
     spec = result.spec
@@ -273,11 +269,7 @@ def report(result: JerkLimitedResult) -> str:
                      "limit)")
     refined = data["refined"]
     if refined is not None:
-        cert = refined["certificate"]
-        lines.append(f"  certificate: terminal error {cert['terminal_error']:.1e}, switching "
-                     f"function {cert['switching_residual']:.1e}, wrong sign "
-                     f"{cert['sign_violation']:.1e}, singular {cert['singular_residual']:.1e}"
-                     f" -> {'passed' if cert['passed'] else 'NOT passed'}")
+        lines.append(certificate_line(refined["certificate"]))
     lines.append(f"  independent propagation: terminal error {data['terminal_error']:.1e}, "
                  f"residual sway {data['residual_sway_deg']:.2e} deg (nonlinear "
                  f"{data['residual_sway_nonlinear_deg']:.3g} deg)")
@@ -329,7 +321,6 @@ def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | 
 def _plot_profiles(args: argparse.Namespace, kind: str, result: JerkLimitedResult) -> None:
     """The jerk-limited optimum beside its baselines (acceleration, speed, sway)."""
     from crane_ocp.plots.drive import plot_jerk_profiles
-    from crane_ocp.problems.drive import propagate_jerk_pendulum
 
     t = np.linspace(0.0, result.final_time, 1500)
     profiles = {f"J = {args.max_jerk:g} m/s$^3$": (t, result.states(t)[[2, 1, 3]])}
@@ -381,8 +372,6 @@ def present(args: argparse.Namespace, kind: str, motion: Motion) -> int:
     if args.plot:
         _figures(args, kind, motion, plan)
     if args.export and plan is not None:
-        from crane_ocp.export import export_setpoints
-
         export_setpoints(args.export, plan.table(), plan.metadata())
         if not args.json:
             print(f"setpoints written to {args.export}")

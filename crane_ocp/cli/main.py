@@ -94,6 +94,14 @@ def check_lines(data: dict[str, Any]) -> list[str]:
     return lines
 
 
+def certificate_line(cert: dict[str, Any]) -> str:
+    """The report line of a refined optimum's certificate (``as_dict()["certificate"]``)."""
+    return (f"  certificate: terminal error {cert['terminal_error']:.1e}, switching function "
+            f"{cert['switching_residual']:.1e}, wrong sign {cert['sign_violation']:.1e}, "
+            f"singular {cert['singular_residual']:.1e} -> "
+            f"{'passed' if cert['passed'] else 'NOT passed'}")
+
+
 def add_method_arguments(parser: argparse.ArgumentParser) -> None:
     """``--method``, ``--degree`` and ``--scheme``: the transcription of the grid solve."""
     parser.add_argument("--method", choices=("shooting", "collocation"), default="shooting",

@@ -8,7 +8,13 @@ from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive
 from crane_ocp.cli.accel import model_check_lines, require_automatic_grid
-from crane_ocp.cli.main import add_method_arguments, figure_path, method_from, outcome_of
+from crane_ocp.cli.main import (
+    add_method_arguments,
+    certificate_line,
+    figure_path,
+    method_from,
+    outcome_of,
+)
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
@@ -87,12 +93,7 @@ def report(result: TransferResult) -> str:
                      + "] s")
     refined = data["refined"]
     if refined is not None and refined["certificate"] is not None:
-        cert = refined["certificate"]
-        lines.append(
-            f"  certificate: terminal error {cert['terminal_error']:.1e}, switching function "
-            f"{cert['switching_residual']:.1e}, wrong sign {cert['sign_violation']:.1e}, "
-            f"singular {cert['singular_residual']:.1e} -> "
-            f"{'passed' if cert['passed'] else 'NOT passed'}")
+        lines.append(certificate_line(refined["certificate"]))
     grid = data["grid"]
     lines.append(f"  grid      T = {grid['final_time_s']:.6f} s (N = {grid['intervals']}, "
                  f"{grid['iterations']} iterations, {grid['solve_time_s'] * 1e3:.0f} ms)")
