@@ -46,7 +46,7 @@ from crane_ocp.report_drive import DRIVE_TITLE, drive_example, drive_text
 from crane_ocp.report_terminal import double_pendulum_example, scene_example
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 
-__all__ = ["SECTIONS", "Part", "Report", "ReportRun", "Section", "Timings", "headline",
+__all__ = ["SECTIONS", "Part", "Report", "ReportRun", "Section", "headline",
            "update_readme", "write_report"]
 
 Progress = Callable[[str], None]
@@ -72,18 +72,31 @@ def _stderr_progress(message: str) -> None:
 
 
 @dataclass
-class Timings:
-    """Build/solve figures and failures of every problem solved in a report run.
+class ReportRun:
+    """One run of the report, handed to every section; it records the sections' solves.
 
     Attributes
     ----------
-    rows : dict
-        ``{problem: {"build_s": [...], "solve_s": [...], "iterations": [...]}}`` (s).
+    out : Path
+        The output folder (figures are written into it).
+    quick : bool
+        The quick report.
+    intervals : int
+        Control intervals of the acceleration problems.
+    progress : callable
+        Called with a line of text at each step.
+    solves : dict
+        The figures of every solve, ``{problem: {"build_s": [...], "solve_s": [...],
+        "iterations": [...]}}`` (s).
     failures : list of str
         The failed solves, listed by the report (the CLI then exits non-zero).
     """
 
-    rows: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    out: Path
+    quick: bool
+    intervals: int
+    progress: Progress
+    solves: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
 
     def check(self, what: str, success: bool, status: str) -> None:
@@ -106,13 +119,13 @@ class Timings:
         problem, solve
             See above.
         """
-        entry = self.rows.setdefault(problem, {"build_s": [], "solve_s": [], "iterations": []})
+        entry = self.solves.setdefault(problem, {"build_s": [], "solve_s": [], "iterations": []})
         entry["build_s"].append(solve.build_time)
         entry["solve_s"].append(solve.solve_time)
         entry["iterations"].append(float(solve.iterations))
 
-    def table(self) -> list[dict[str, Any]]:
-        """The medians per problem, one row (a dict) each."""
+    def solver_table(self) -> list[dict[str, Any]]:
+        """The medians of :attr:`solves` per problem, one row (a dict) each."""
         return [
             {
                 "problem": name,
@@ -121,33 +134,8 @@ class Timings:
                 "solve_s_median": statistics.median(values["solve_s"]),
                 "iterations_median": statistics.median(values["iterations"]),
             }
-            for name, values in self.rows.items()
+            for name, values in self.solves.items()
         ]
-
-
-@dataclass
-class ReportRun:
-    """One run of the report, handed to every section.
-
-    Attributes
-    ----------
-    out : Path
-        The output folder (figures are written into it).
-    quick : bool
-        The quick report.
-    intervals : int
-        Control intervals of the acceleration problems.
-    progress : callable
-        Called with a line of text at each step.
-    timings : Timings
-        Filled by the sections' solves.
-    """
-
-    out: Path
-    quick: bool
-    intervals: int
-    progress: Progress
-    timings: Timings = field(default_factory=Timings)
 
     @functools.cached_property
     def solvers(self) -> dict[str, AccelerationSolver]:
@@ -265,18 +253,18 @@ def _residual_on_nonlinear(result: AccelerationResult) -> float | None:
     return float(traj.expression("residual_amplitude")[-1])
 
 
-def _record_transfer(timings: Timings, kind: str, result: TransferResult, intervals: int,
+def _record_transfer(run: ReportRun, kind: str, result: TransferResult, intervals: int,
                      what: str) -> None:
-    timings.check(what, result.success, result.status)
-    timings.record(f"{kind} grid N={intervals}", result.grid)
+    run.check(what, result.success, result.status)
+    run.record(f"{kind} grid N={intervals}", result.grid)
     if result.refinement is not None:
-        timings.record(f"{kind} refinement", result.refinement.solution)
+        run.record(f"{kind} refinement", result.refinement.solution)
 
 
 # --------------------------------------------------------------------------- sections
 def _table1(run: ReportRun) -> Part:
     """Table 1: the closed forms beside the numerical optima of the same rows."""
-    solvers, timings = run.solvers, run.timings
+    solvers = run.solvers
     run.progress("Table 1: closed forms, residual sway, numerical optima")
     rows = table1_rows()
     optimum: dict[tuple[str, float], AccelerationResult] = {}
@@ -286,10 +274,10 @@ def _table1(run: ReportRun) -> Part:
             res = solvers[mode].solve(rope_length=rope, max_speed=TABLE1_MAX_SPEED,
                                       max_acceleration=TABLE1_MAX_ACCELERATION)
             optimum[(mode, rope)] = res
-            timings.check(f"Table 1 optimum {mode} l = {rope:g} m", res.success, res.status)
-            timings.record(f"acceleration {mode} grid N={solvers[mode].intervals}", res.grid)
+            run.check(f"Table 1 optimum {mode} l = {rope:g} m", res.success, res.status)
+            run.record(f"acceleration {mode} grid N={solvers[mode].intervals}", res.grid)
             if res.refined is not None:
-                timings.record(f"acceleration {mode} refinement", res.refined)
+                run.record(f"acceleration {mode} refinement", res.refined)
     table: list[dict[str, Any]] = []
     for row in rows:
         entry = {
@@ -356,8 +344,7 @@ def _table1_text(part: Part, run: ReportRun) -> str:
 
 def _angles(run: ReportRun) -> Part:
     """The switching angles over rope length and the grid error against N."""
-    solvers, timings, progress, quick, out = (run.solvers, run.timings, run.progress,
-                                              run.quick, run.out)
+    solvers, progress, quick, out = run.solvers, run.progress, run.quick, run.out
     # Assumption (iii), a_max >= vmax w / (2 pi), bounds the rope length from below.
     shortest = GRAVITY * (TABLE1_MAX_SPEED / (2 * math.pi * TABLE1_MAX_ACCELERATION)) ** 2
     lengths = np.linspace(max(3.0, 1.05 * shortest), 40.0, 6 if quick else 20)
@@ -373,8 +360,8 @@ def _angles(run: ReportRun) -> Part:
             res = solvers[mode].solve(rope_length=float(rope), max_speed=TABLE1_MAX_SPEED,
                                       max_acceleration=TABLE1_MAX_ACCELERATION,
                                       warm_start=True)
-            timings.check(f"switching angles {mode} l = {rope:g} m", res.success, res.status)
-            timings.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)",
+            run.check(f"switching angles {mode} l = {rope:g} m", res.success, res.status)
+            run.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)",
                            res.grid)
             data["rope_length_m"].append(float(rope))
             data["xi_closed_form_rad"].append(xi)
@@ -395,8 +382,8 @@ def _angles(run: ReportRun) -> Part:
         solver = AccelerationSolver(mode="bang-bang", intervals=n)
         res = solver.solve(rope_length=20.0, max_speed=TABLE1_MAX_SPEED,
                            max_acceleration=TABLE1_MAX_ACCELERATION)
-        timings.check(f"grid convergence N = {n}", res.success, res.status)
-        timings.record(f"acceleration bang-bang grid N={n}", res.grid)
+        run.check(f"grid convergence N = {n}", res.success, res.status)
+        run.record(f"acceleration bang-bang grid N={n}", res.grid)
         # Hong's closed form exists for bang-bang, so both errors are dicts here.
         grid_err = cast("dict[str, float]", res.errors("grid"))
         refined_err = cast("dict[str, float]", res.errors("refined"))
@@ -505,7 +492,7 @@ def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
 def _transfers(run: ReportRun) -> Part:
     """The transfers, their robust variants and recipes; accelerating and moving while
     hoisting."""
-    quick, out, timings, progress = run.quick, run.out, run.timings, run.progress
+    quick, out, progress = run.quick, run.out, run.progress
     n = 100 if quick else 150
     distance, speed, accel = _TRANSFER_DISTANCE_M, TABLE1_MAX_SPEED, TABLE1_MAX_ACCELERATION
     errors = np.linspace(-_ROPE_LENGTH_ERROR, _ROPE_LENGTH_ERROR, 31 if quick else 61)
@@ -519,9 +506,9 @@ def _transfers(run: ReportRun) -> Part:
         result = solve_transfer(distance=distance, rope_length=rope, max_speed=speed,
                                 max_acceleration=accel, intervals=n, robust=_ROPE_LENGTH_ERROR)
         optimum[rope] = result
-        _record_transfer(timings, "transfer", result, n, f"transfer l = {rope:g} m")
+        _record_transfer(run, "transfer", result, n, f"transfer l = {rope:g} m")
         if result.robust_variant is not None:
-            _record_transfer(timings, "robust transfer", result.robust_variant, n,
+            _record_transfer(run, "robust transfer", result.robust_variant, n,
                              f"robust transfer l = {rope:g} m")
         sensitivity = result.sensitivity(errors)
         rows += _transfer_rows(result, sensitivity)
@@ -538,10 +525,10 @@ def _transfers(run: ReportRun) -> Part:
     hoist = hoisting_acceleration(initial_rope_length=l0, final_rope_length=l1,
                                   hoist_speed=_HOIST_SPEED_M_S, max_speed=speed,
                                   max_acceleration=accel, intervals=n_hoist)
-    timings.check("acceleration while hoisting", hoist.success, hoist.status)
-    timings.record(f"acceleration while hoisting grid N={n_hoist}", hoist.grid)
+    run.check("acceleration while hoisting", hoist.success, hoist.status)
+    run.record(f"acceleration while hoisting grid N={n_hoist}", hoist.grid)
     if hoist.refinement is not None:
-        timings.record("acceleration while hoisting refinement", hoist.refinement.solution)
+        run.record("acceleration while hoisting refinement", hoist.refinement.solution)
     hoist_data = hoist.as_dict()
     stage = hoist_data["double_stage"]
     hoist_rows = [
@@ -565,8 +552,8 @@ def _transfers(run: ReportRun) -> Part:
             distance=distance, initial_rope_length=l0, final_rope_length=l1, max_speed=speed,
             max_acceleration=accel, max_hoist_speed=_HOIST_SPEED_M_S,
             max_hoist_acceleration=_HOIST_ACCELERATION_M_S2, intervals=150)
-        timings.check("transfer while hoisting", moved.success, moved.status)
-        timings.record("transfer while hoisting grid N=150", moved.grid)
+        run.check("transfer while hoisting", moved.success, moved.status)
+        run.record("transfer while hoisting grid N=150", moved.grid)
         hoisting_transfer = moved.as_dict()
         hoisting_rows = [{"move": "optimum (grid, re-simulated on (25))",
                           "time_s": moved.final_time, "penalty_percent": 0.0,
@@ -711,7 +698,7 @@ def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, An
 
 def _crane3d(run: ReportRun) -> Part:
     """Ban et al.'s Fig. 3/4, the three variants of the 3D transfer and the link to Hong."""
-    quick, out, timings, progress = run.quick, run.out, run.timings, run.progress
+    quick, out, progress = run.quick, run.out, run.progress
     progress("Fig. 3/4: the 3D crane with raw and with limited voltages (RK4)")
     ban = simulate_ban()
     runs = {"fig3": ban.summary(False), "fig4": ban.summary(True)}
@@ -740,10 +727,10 @@ def _crane3d(run: ReportRun) -> Part:
         progress(f"3D transfer {move}: three variants (N = {n})")
         comparison = solver.compare(start=start, target=target)
         for result in comparison.results:
-            timings.check(f"3D transfer {move} {result.variant}", result.success, result.status)
-            timings.record(f"3D {result.variant} minimum time N={n}", result.minimum_time)
+            run.check(f"3D transfer {move} {result.variant}", result.success, result.status)
+            run.record(f"3D {result.variant} minimum time N={n}", result.minimum_time)
             if result.effort_refined:
-                timings.record(f"3D {result.variant} minimum effort N={n}", result.solution)
+                run.record(f"3D {result.variant} minimum effort N={n}", result.solution)
         rows += _crane3d_rows(comparison, move)
         comparisons.append(comparison.as_dict())
         name = "crane3d_transfer.png" if k == 0 else f"crane3d_transfer_{k + 1}.png"
@@ -754,10 +741,10 @@ def _crane3d(run: ReportRun) -> Part:
         progress(f"link to the pendulum: Hong's {mode} acceleration on (16) (N = {n})")
         link = pendulum_link(mode=mode, rope_length=20.0, max_speed=TABLE1_MAX_SPEED,
                              max_acceleration=TABLE1_MAX_ACCELERATION, intervals=n)
-        timings.check(f"pendulum link {mode}", link.success, link.status)
-        timings.record(f"pendulum link {mode} grid N={n}", link.grid)
+        run.check(f"pendulum link {mode}", link.success, link.status)
+        run.record(f"pendulum link {mode} grid N={n}", link.grid)
         if link.refined is not None:
-            timings.record(f"pendulum link {mode} refinement", link.refined)
+            run.record(f"pendulum link {mode} refinement", link.refined)
         errors = link.errors("refined") or {}
         angles = link.angles("refined") or (None, None)
         links.append({"mode": mode, "hong_time_s": link.hong_final_time,
@@ -872,11 +859,6 @@ def _double_pendulum(run: ReportRun) -> Part:
     return Part(result.as_dict(), [figure], {"result": result})
 
 
-def _drive(run: ReportRun) -> Part:
-    data, figures, facts = drive_example(run.out, quick=run.quick, progress=run.progress)
-    return Part(data, figures, facts)
-
-
 def _below_heading(markdown: str) -> str:
     """``markdown`` without its first line when that is a ``##`` heading."""
     first, _, rest = markdown.partition("\n")
@@ -896,8 +878,10 @@ SECTIONS: tuple[Section, ...] = (
             _double_pendulum,
             lambda part, run: _below_heading(double_pendulum_report_section(
                 part.facts["result"])) + f"\n![double pendulum]({part.figures[0].name})\n"),
-    Section(DRIVE_TITLE, "drive", _drive, lambda part, run: drive_text(part.facts)),
-    Section("Solver figures", "solver", lambda run: Part(run.timings.table()), _solver_text),
+    Section(DRIVE_TITLE, "drive",
+            lambda run: Part(*drive_example(run.out, quick=run.quick, progress=run.progress)),
+            lambda part, run: drive_text(part.facts)),
+    Section("Solver figures", "solver", lambda run: Part(run.solver_table()), _solver_text),
 )
 
 
@@ -956,7 +940,7 @@ def write_report(
           for number, (section, part) in enumerate(zip(chosen, parts, strict=True), 1)),
     ]
     elapsed = time.perf_counter() - start
-    failures = run.timings.failures
+    failures = run.failures
     data.update(elapsed_s=elapsed, failures=list(failures), machine=machine_description())
     if failures:
         text.append("\n**Failed solves in this run:**\n\n" + "\n".join(
