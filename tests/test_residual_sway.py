@@ -38,6 +38,9 @@ CLASSES = (Trapezoidal, SteppedFirst, SteppedSecond, BangBang, BangOffBang)
 SWAY_FREE = (Trapezoidal, SteppedFirst, BangBang, BangOffBang)
 CASES = [(cls, length) for cls in CLASSES for length in (20.0, 7.0)]
 IDS = [f"{cls.name}-{length:g}" for cls, length in CASES]
+#: The double-stage move of Table 1: hoisting 20 m -> 7 m at 1 m/s.
+HOIST = dict(initial_rope_length=20.0, final_rope_length=7.0, hoist_speed=1.0, max_speed=3.0,
+             max_acceleration=1.0)
 
 
 def make(cls, length, max_speed=3.0, max_acceleration=1.0):
@@ -56,6 +59,11 @@ def cvodes_final(model, profile, parameters, x0=None):
         abstol=1e-13,
         reltol=1e-13,
     ).final_state
+
+
+def rk4_final(model, profile, parameters, x0=None):
+    x0 = np.zeros(model.nx) if x0 is None else x0
+    return simulate(model, profile, x0, parameters, method="rk4", time_step=2e-3).final_state
 
 
 @pytest.mark.parametrize(("cls", "length"), CASES, ids=IDS)
@@ -79,17 +87,10 @@ def test_exact_propagation_agrees_with_cvodes_to_1e8(cls, length):
 def test_exact_propagation_agrees_with_fine_rk4_to_1e8(cls, length):
     pattern = make(cls, length)
     model = linear_pendulum()
-    trajectory = simulate(
-        model,
-        pattern.profile,
-        np.zeros(4),
-        model.parameter_values(rope_length=length),
-        method="rk4",
-        time_step=2e-3,
-    )
+    final = rk4_final(model, pattern.profile, model.parameter_values(rope_length=length))
     exact = propagate_linear_pendulum(pattern.profile, length)
-    assert abs(exact.sway_angle - trajectory.final_state[2]) < 1e-8
-    assert abs(exact.sway_rate - trajectory.final_state[3]) < 1e-8
+    assert abs(exact.sway_angle - final[2]) < 1e-8
+    assert abs(exact.sway_rate - final[3]) < 1e-8
 
 
 def test_dense_exact_response_matches_cvodes_everywhere():
@@ -147,16 +148,9 @@ def test_nonlinear_residual_sway_agrees_with_fine_rk4(cls, length):
     pattern = make(cls, length)
     result = residual_sway(pattern.profile, length, model="nonlinear")
     model = nonlinear_pendulum()
-    trajectory = simulate(
-        model,
-        pattern.profile,
-        np.zeros(4),
-        model.parameter_values(rope_length=length),
-        method="rk4",
-        time_step=2e-3,
-    )
-    assert abs(result.sway_angle - trajectory.final_state[2]) < 1e-8
-    assert abs(result.sway_rate - trajectory.final_state[3]) < 1e-8
+    final = rk4_final(model, pattern.profile, model.parameter_values(rope_length=length))
+    assert abs(result.sway_angle - final[2]) < 1e-8
+    assert abs(result.sway_rate - final[3]) < 1e-8
     assert result.speed == pytest.approx(3.0, rel=1e-9)
 
 
@@ -185,14 +179,7 @@ def damped_model():
 
 @pytest.mark.parametrize("reading", ["table1", "self-consistent"])
 def test_double_stage_is_sway_free_on_model_30_checked_by_cvodes(reading):
-    pattern = DoubleStage(
-        initial_rope_length=20.0,
-        final_rope_length=7.0,
-        hoist_speed=1.0,
-        max_speed=3.0,
-        max_acceleration=1.0,
-        reading=reading,
-    )
+    pattern = DoubleStage(reading=reading, **HOIST)
     exact = pattern.residual_sway("approximate")
     assert exact.residual_amplitude < 1e-12
     model = damped_model()
@@ -220,27 +207,12 @@ def test_double_stage_is_sway_free_on_model_30_checked_by_cvodes(reading):
 
 @pytest.mark.parametrize("reading", ["table1", "self-consistent"])
 def test_double_stage_on_the_exact_time_varying_model_25(reading):
-    pattern = DoubleStage(
-        initial_rope_length=20.0,
-        final_rope_length=7.0,
-        hoist_speed=1.0,
-        max_speed=3.0,
-        max_acceleration=1.0,
-        reading=reading,
-    )
+    pattern = DoubleStage(reading=reading, **HOIST)
     result = pattern.residual_sway("linear")
     # Independent: RK4 on model (25) with the rope speed b from the start.
     model = hoisting_pendulum()
     two = PiecewiseConstant(pattern.durations, np.vstack([pattern.levels, [0.0, 0.0]]))
-    trajectory = simulate(
-        model,
-        two,
-        [0.0, 0.0, 20.0, -1.0, 0.0, 0.0],
-        model.parameter_values(),
-        method="rk4",
-        time_step=2e-3,
-    )
-    final = trajectory.final_state
+    final = rk4_final(model, two, model.parameter_values(), [0.0, 0.0, 20.0, -1.0, 0.0, 0.0])
     assert final[2] == pytest.approx(20.0 - pattern.acceleration_time, rel=1e-12)
     assert abs(result.sway_angle - final[4]) < 1e-8
     assert abs(result.sway_rate - final[5]) < 1e-8
@@ -256,15 +228,8 @@ def test_double_stage_on_the_exact_time_varying_model_25(reading):
 
 
 def test_self_consistent_reading_leaves_less_sway_on_model_25_than_the_table1_reading():
-    kwargs = dict(
-        initial_rope_length=20.0,
-        final_rope_length=7.0,
-        hoist_speed=1.0,
-        max_speed=3.0,
-        max_acceleration=1.0,
-    )
-    table1 = DoubleStage(reading="table1", **kwargs).residual_sway("linear")
-    consistent = DoubleStage(reading="self-consistent", **kwargs).residual_sway("linear")
+    table1 = DoubleStage(reading="table1", **HOIST).residual_sway("linear")
+    consistent = DoubleStage(reading="self-consistent", **HOIST).residual_sway("linear")
     assert consistent.residual_amplitude < 0.5 * table1.residual_amplitude
 
 
