@@ -34,7 +34,7 @@ validity of its closed form, raising :class:`~crane_ocp.errors.InvalidParameterE
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -585,7 +585,26 @@ def bang_off_bang_angles(
 
 
 @dataclass(frozen=True, kw_only=True)
-class BangBang(ConstantRopePattern):
+class _Notched(ConstantRopePattern):
+    """Arcs ``+a_max`` for ``xi/w``, ``_middle * a_max`` for ``eta/w``, ``+a_max`` for ``xi/w``,
+    with ``(xi, eta)`` from the class's ``_angles`` function."""
+
+    _angles: ClassVar[Callable[[float, float, float, float], tuple[float, float]]]
+    _middle: ClassVar[float]
+    xi: float = field(init=False, compare=False, default=math.nan)
+    eta: float = field(init=False, compare=False, default=math.nan)
+
+    def _build(self) -> Sequence[tuple[float, float]]:
+        xi, eta = type(self)._angles(
+            self.rope_length, self.max_speed, self.max_acceleration, self.gravity
+        )
+        self._set(xi=xi, eta=eta)
+        w, a = self.angular_frequency, self.max_acceleration
+        return ((xi / w, a), (eta / w, self._middle * a), (xi / w, a))
+
+
+@dataclass(frozen=True, kw_only=True)
+class BangBang(_Notched):
     """Time-optimal (notched) pattern, eqs. (17)-(21), Fig. 4 and Fig. 6.
 
     Arcs ``+a_max`` for ``xi/w``, ``-a_max`` for ``eta/w``, ``+a_max`` for ``xi/w``, with
@@ -599,20 +618,12 @@ class BangBang(ConstantRopePattern):
     """
 
     name: ClassVar[str] = "bang-bang"
-    xi: float = field(init=False, compare=False, default=math.nan)
-    eta: float = field(init=False, compare=False, default=math.nan)
-
-    def _build(self) -> Sequence[tuple[float, float]]:
-        xi, eta = bang_bang_angles(
-            self.rope_length, self.max_speed, self.max_acceleration, self.gravity
-        )
-        self._set(xi=xi, eta=eta)
-        w, a = self.angular_frequency, self.max_acceleration
-        return ((xi / w, a), (eta / w, -a), (xi / w, a))
+    _angles = staticmethod(bang_bang_angles)
+    _middle = -1.0
 
 
 @dataclass(frozen=True, kw_only=True)
-class BangOffBang(ConstantRopePattern):
+class BangOffBang(_Notched):
     """Bang-off-bang pattern with ``0 <= u <= a_max``, eqs. (22)-(24), Fig. 7.
 
     Arcs ``+a_max`` for ``xi/w``, 0 for ``eta/w``, ``+a_max`` for ``xi/w`` with
@@ -625,16 +636,8 @@ class BangOffBang(ConstantRopePattern):
     """
 
     name: ClassVar[str] = "bang-off-bang"
-    xi: float = field(init=False, compare=False, default=math.nan)
-    eta: float = field(init=False, compare=False, default=math.nan)
-
-    def _build(self) -> Sequence[tuple[float, float]]:
-        xi, eta = bang_off_bang_angles(
-            self.rope_length, self.max_speed, self.max_acceleration, self.gravity
-        )
-        self._set(xi=xi, eta=eta)
-        w, a = self.angular_frequency, self.max_acceleration
-        return ((xi / w, a), (eta / w, 0.0), (xi / w, a))
+    _angles = staticmethod(bang_off_bang_angles)
+    _middle = 0.0
 
 
 # ------------------------------------------------------------------------------ hoisting
