@@ -30,6 +30,7 @@ import matplotlib.figure
 import numpy as np
 from timing import median_time
 
+from crane_ocp.integrators import rk4_steps
 from crane_ocp.problems.acceleration import (
     AccelerationSolver,
     acceleration_problem,
@@ -97,17 +98,6 @@ def crane_ocp_rows(mode: str, rope: float, n: int, repeats: int, exact_propagati
     return rows
 
 
-def _rk4(f: Callable[[Any, Any], Any], x: Any, u: Any, h: Any, steps: int) -> Any:
-    dt = h / steps
-    for _ in range(steps):
-        k1 = f(x, u)
-        k2 = f(x + dt / 2 * k1, u)
-        k3 = f(x + dt / 2 * k2, u)
-        k4 = f(x + dt * k3, u)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
-
-
 def opti_row(mode: str, rope: float, n: int, repeats: int) -> Row:
     """Baseline: the textbook Opti formulation (MX graph, bounds as general constraints)."""
     exact = analytic_switching(rope_length=rope, max_speed=3.0, max_acceleration=1.0, mode=mode)
@@ -124,7 +114,8 @@ def opti_row(mode: str, rope: float, n: int, repeats: int) -> Row:
         return ca.vertcat(x[1], u, x[3], -(g / length) * x[2] - u / length)
 
     for k in range(n):
-        opti.subject_to(X[:, k + 1] == _rk4(f, X[:, k], U[k], T / n, SUBSTEPS))
+        step = rk4_steps(lambda s, u=U[k]: f(s, u), X[:, k], T / n, SUBSTEPS)
+        opti.subject_to(X[:, k + 1] == step)
     opti.subject_to(opti.bounded(lower, U, 1.0))
     opti.subject_to(opti.bounded(0.0, X[1, :], 3.0))
     opti.subject_to(X[:, 0] == 0)
@@ -158,7 +149,7 @@ def expert_row(mode: str, rope: float, n: int, repeats: int) -> Row:
     def f(x: Any, u: Any) -> Any:
         return ca.vertcat(x[1], u, x[3], -(g / length) * x[2] - u / length)
 
-    step = ca.Function("F", [x, u, h, length], [_rk4(f, x, u, h, SUBSTEPS)])
+    step = ca.Function("F", [x, u, h, length], [rk4_steps(lambda s: f(s, u), x, h, SUBSTEPS)])
     T = ca.SX.sym("T")
     X = ca.SX.sym("X", 4, n + 1)
     U = ca.SX.sym("U", 1, n)

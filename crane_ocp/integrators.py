@@ -21,11 +21,15 @@ parameters; ``xf`` the state at ``t0 + h`` and ``qf`` the integral of an optiona
 :class:`CVODES`
     SUNDIALS CVODES (BDF, error control) at tight tolerances, for nonlinear models where
     exactness matters; :meth:`CVODES.arc` also gives dense output for simulation.
+
+:func:`rk4_steps` is classical RK4 of a plain callable, for numpy arrays or CasADi
+expressions alike (hand-written reference integrations in tests and benchmarks).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,10 +40,41 @@ from crane_ocp.errors import InvalidParameterError, require_integer, require_pos
 from crane_ocp.memo import Memo
 from crane_ocp.models import Model
 
-__all__ = ["RK4", "Exact", "CVODES", "Integrator", "expm_taylor"]
+__all__ = ["RK4", "Exact", "CVODES", "Integrator", "expm_taylor", "rk4_steps"]
 
 _INTERVAL_INPUTS = ["x0", "u", "t0", "h", "p"]
 _INTERVAL_OUTPUTS = ["xf", "qf"]
+
+
+def rk4_steps(f: Callable[[Any], Any], x: Any, duration: Any, steps: int) -> Any:
+    """Classical RK4 of ``x' = f(x)`` over ``duration`` in ``steps`` equal steps.
+
+    Only arithmetic on ``x`` and ``f(x)``, so numpy arrays and CasADi expressions alike.
+
+    Parameters
+    ----------
+    f : callable
+        Right-hand side ``f(x)`` (time-invariant; hold inputs fixed in a closure).
+    x : numpy.ndarray or casadi.SX or casadi.MX
+        State at the start.
+    duration : float or casadi expression
+        Length of the integration (s).
+    steps : int
+        Number of equal steps (>= 1).
+
+    Returns
+    -------
+    numpy.ndarray or casadi expression
+        The state after ``duration``.
+    """
+    h = duration / require_integer("steps", steps, minimum=1)
+    for _ in range(steps):
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
 
 
 def _running_cost(model: Model, lagrange: ca.SX | None) -> ca.Function:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from crane_ocp import errors
+from crane_ocp.integrators import rk4_steps
 from crane_ocp.models import custom_model, linear_pendulum, overhead_crane
 from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
@@ -261,15 +262,7 @@ def _rk4_numpy_crane(x0, voltages, duration, p, steps):
             x[9], -g * (x[8] - x[2]) / x[4],
         ])
 
-    x = np.array(x0, dtype=float)
-    h = duration / steps
-    for _ in range(steps):
-        k1 = f(x, voltages)
-        k2 = f(x + h / 2 * k1, voltages)
-        k3 = f(x + h / 2 * k2, voltages)
-        k4 = f(x + h * k3, voltages)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return rk4_steps(lambda x: f(x, voltages), np.array(x0, dtype=float), duration, steps)
 
 
 def test_overhead_crane_matches_independent_rk4():

@@ -21,6 +21,7 @@ from crane_ocp.checks import check_linear_move, model_validity, pendulum_states
 from crane_ocp.cli.main import main
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.global_check import LinearMove, global_check, independent_optimum
+from crane_ocp.integrators import rk4_steps
 from crane_ocp.problem import FreeTime, Stage
 from crane_ocp.problems.acceleration import analytic_switching
 from crane_ocp.problems.transfer import TransferResult, TransferSpec
@@ -61,15 +62,8 @@ def test_exact_propagation_matches_a_fine_rk4():
     durations, values, l = [0.7, 1.3, 0.4], [0.8, -0.5, 0.2], 3.0
     x = np.zeros(4)
     for h_arc, u in zip(durations, values, strict=True):
-        steps = 4000
-        h = h_arc / steps
-        f = lambda s, u=u: np.array([s[1], u, s[3], -(G * s[2] + u) / l])  # noqa: E731
-        for _ in range(steps):
-            k1 = f(x)
-            k2 = f(x + h / 2 * k1)
-            k3 = f(x + h / 2 * k2)
-            k4 = f(x + h * k3)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_steps(lambda s, u=u: np.array([s[1], u, s[3], -(G * s[2] + u) / l]), x, h_arc,
+                      4000)
     np.testing.assert_allclose(pendulum_states(durations, values, l, G)[:, -1], x,
                                atol=1e-12)
 
