@@ -17,6 +17,18 @@ from crane_ocp.plots import save_figure
 __all__ = ["plot_jerk_profiles", "plot_setpoints", "plot_robustness"]
 
 
+def _motion_axes(acceleration_label: str) -> tuple[matplotlib.figure.Figure, np.ndarray]:
+    """Acceleration, speed and sway-angle panels over a shared time axis, labelled."""
+    figure = matplotlib.figure.Figure(figsize=(8.0, 7.0))
+    axes = figure.subplots(3, 1, sharex=True)
+    for ax, label in zip(axes, (acceleration_label, "speed (m/s)", "sway angle (deg)"),
+                         strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[2].set_xlabel("time (s)")
+    return figure, axes
+
+
 def plot_jerk_profiles(
     profiles: Mapping[str, tuple[np.ndarray, np.ndarray]],
     *,
@@ -37,20 +49,13 @@ def plot_jerk_profiles(
     -------
     matplotlib.figure.Figure
     """
-    figure = matplotlib.figure.Figure(figsize=(8.0, 7.0))
-    axes = figure.subplots(3, 1, sharex=True)
+    figure, axes = _motion_axes("acceleration (m/s$^2$)")
     for i, (name, (t, signals)) in enumerate(profiles.items()):
         style = {"lw": 2.0 if i == 0 else 1.2, "ls": "-" if i == 0 else ("--", ":", "-.")[i % 3]}
         axes[0].plot(t, signals[0], label=name, **style)
         axes[1].plot(t, signals[1], **style)
         axes[2].plot(t, np.degrees(signals[2]), **style)
-    axes[0].set_ylabel("acceleration (m/s$^2$)")
-    axes[1].set_ylabel("speed (m/s)")
-    axes[2].set_ylabel("sway angle (deg)")
-    axes[2].set_xlabel("time (s)")
     axes[0].legend(fontsize=8, loc="upper right")
-    for ax in axes:
-        ax.grid(alpha=0.3)
     if title:
         axes[0].set_title(title)
     figure.tight_layout()
@@ -88,20 +93,13 @@ def plot_setpoints(
     -------
     matplotlib.figure.Figure
     """
-    figure = matplotlib.figure.Figure(figsize=(8.0, 7.0))
-    axes = figure.subplots(3, 1, sharex=True)
+    figure, axes = _motion_axes("acceleration setpoint (m/s$^2$)")
     axes[0].step(time, acceleration, where="post", lw=1.2, color="C0")
-    axes[0].set_ylabel("acceleration setpoint (m/s$^2$)")
     axes[1].plot(time, speed, lw=1.5, color="k", label="planned speed")
     axes[1].step(time, speed_reference, where="post", lw=1.0, color="C3",
                  label="speed reference (lag compensated)")
-    axes[1].set_ylabel("speed (m/s)")
     axes[1].legend(fontsize=8, loc="lower center")
     axes[2].plot(time, np.degrees(sway_angle), lw=1.2, color="C2")
-    axes[2].set_ylabel("sway angle (deg)")
-    axes[2].set_xlabel("time (s)")
-    for ax in axes:
-        ax.grid(alpha=0.3)
     axes[0].set_title(title or f"PLC setpoints, TS = {sample_time * 1e3:g} ms, "
                       f"{time.size - 1} cycles")
     figure.tight_layout()
