@@ -127,6 +127,17 @@ def _link_curves(link: PendulumLink, refined: bool) -> tuple[np.ndarray, np.ndar
     return t, acceleration, u[0]
 
 
+def _link_axes(acceleration_label: str, voltage_label: str) -> tuple[Figure, Axes, Axes]:
+    """Acceleration (left) and voltage (right) panels over time, labelled and gridded."""
+    figure = Figure(figsize=(12, 4.2), layout="constrained")
+    left, right = figure.subplots(1, 2)
+    for axis, label in ((left, acceleration_label), (right, voltage_label)):
+        axis.set_ylabel(label)
+        axis.set_xlabel("time (s)")
+        axis.grid(True, alpha=0.3)
+    return figure, left, right
+
+
 def link_figure(link: PendulumLink, path: str | os.PathLike[str] | None = None) -> Figure:
     """Trolley acceleration and voltage of the pendulum link: grid, refined, Hong's switches.
 
@@ -143,8 +154,7 @@ def link_figure(link: PendulumLink, path: str | os.PathLike[str] | None = None) 
     """
     if not isinstance(link, PendulumLink):
         raise InvalidParameterError("link", "must be a PendulumLink", type(link).__name__)
-    figure = Figure(figsize=(12, 4.2), layout="constrained")
-    left, right = figure.subplots(1, 2)
+    figure, left, right = _link_axes("trolley acceleration x'' (m/s^2)", "trolley voltage (V)")
     t, a, u = _link_curves(link, refined=False)
     n = sum(link.grid.intervals)
     left.plot(t, a, color="tab:gray", label=f"grid, N = {n} (T = {link.grid.final_time:.4f} s)")
@@ -163,11 +173,7 @@ def link_figure(link: PendulumLink, path: str | os.PathLike[str] | None = None) 
                              if k == 0 and axis is left else None)
     right.axhline(link.voltage_limit, color="black", linewidth=0.8, linestyle=":",
                   label=f"voltage limit {link.voltage_limit:.3g} V")
-    left.set_ylabel("trolley acceleration x'' (m/s^2)")
-    right.set_ylabel("trolley voltage (V)")
     for axis in (left, right):
-        axis.set_xlabel("time (s)")
-        axis.grid(True, alpha=0.3)
         axis.legend(fontsize="small")
     figure.suptitle(
         f"Link to the pendulum ({link.mode}): l = {link.rope_length:g} m, vmax = "
@@ -194,8 +200,7 @@ def link_study_figure(links: Sequence[PendulumLink],
     items = [link for link in links if isinstance(link, PendulumLink)]
     if not items:
         raise InvalidParameterError("links", "must hold PendulumLink results", links)
-    figure = Figure(figsize=(12, 4.2), layout="constrained")
-    left, right = figure.subplots(1, 2)
+    figure, left, right = _link_axes("x'' (m/s^2)", "u (V)")
     for i, link in enumerate(items):
         if link.refined is None:
             continue
@@ -208,10 +213,5 @@ def link_study_figure(links: Sequence[PendulumLink],
                 math.nan)
     left.set_title(f"trolley acceleration (Hong's optimum T = {hong:.4f} s)")
     right.set_title("trolley voltage")
-    left.set_ylabel("x'' (m/s^2)")
-    right.set_ylabel("u (V)")
-    for axis in (left, right):
-        axis.set_xlabel("time (s)")
-        axis.grid(True, alpha=0.3)
     left.legend(fontsize="x-small")
     return save_figure(figure, path)
