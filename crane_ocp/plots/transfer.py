@@ -171,13 +171,19 @@ def plot_hoisting_transfer(result: HoistingTransferResult, *, title: str = "",
     return save_figure(fig, path)
 
 
-def _groups(result: SweepResult) -> list[tuple[float, float, np.ndarray]]:
+def _sweep_grid(result: SweepResult, panels: int, width: float) -> tuple[
+        matplotlib.figure.Figure, np.ndarray, list[tuple[float, float, np.ndarray, np.ndarray]]]:
+    """A row of ``panels`` axes per ``(vmax, a_max)`` of the sweep, ``width`` inches wide; per
+    row ``vmax``, ``a_max``, the case indices by rope length and those rope lengths (m)."""
     speeds, accels = result.column("max_speed"), result.column("max_acceleration")
-    out = []
+    length = result.column("rope_length")
+    groups = []
     for v, a in dict.fromkeys(zip(speeds.tolist(), accels.tolist(), strict=True)):
-        mask = (speeds == v) & (accels == a)
-        out.append((v, a, np.flatnonzero(mask)))
-    return out
+        index = np.flatnonzero((speeds == v) & (accels == a))
+        order = index[np.argsort(length[index])]
+        groups.append((v, a, order, length[order]))
+    fig = matplotlib.figure.Figure(figsize=(width, 3.8 * len(groups)), layout="constrained")
+    return fig, np.atleast_2d(fig.subplots(len(groups), panels, squeeze=False)), groups
 
 
 def plot_sweep_times(result: SweepResult, *, path: str | Path | None = None
@@ -191,15 +197,9 @@ def plot_sweep_times(result: SweepResult, *, path: str | Path | None = None
     path : str or Path, optional
         Where to save the PNG.
     """
-    groups = _groups(result)
     panels = [p for p in ("acceleration", "transfer") if getattr(result.settings, p)]
-    fig = matplotlib.figure.Figure(figsize=(6 * len(panels), 3.8 * len(groups)),
-                                   layout="constrained")
-    axes = np.atleast_2d(fig.subplots(len(groups), len(panels), squeeze=False))
-    length = result.column("rope_length")
-    for row, (v, a, index) in enumerate(groups):
-        order = index[np.argsort(length[index])]
-        x = length[order]
+    fig, axes, groups = _sweep_grid(result, len(panels), 6 * len(panels))
+    for row, (v, a, order, x) in enumerate(groups):
         for col, panel in enumerate(panels):
             ax = axes[row, col]
             if panel == "acceleration":
@@ -235,13 +235,8 @@ def plot_sweep_angles(result: SweepResult, *, path: str | Path | None = None
     path : str or Path, optional
         Where to save the PNG.
     """
-    groups = _groups(result)
-    fig = matplotlib.figure.Figure(figsize=(11, 3.8 * len(groups)), layout="constrained")
-    axes = np.atleast_2d(fig.subplots(len(groups), 2, squeeze=False))
-    length = result.column("rope_length")
-    for row, (v, a, index) in enumerate(groups):
-        order = index[np.argsort(length[index])]
-        x = length[order]
+    fig, axes, groups = _sweep_grid(result, 2, 11)
+    for row, (v, a, order, x) in enumerate(groups):
         for col, mode in enumerate(("bang_bang", "bang_off_bang")):
             ax = axes[row, col]
             for angle, color in (("xi", "C0"), ("eta", "C3")):
