@@ -20,9 +20,14 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from crane_ocp.errors import InvalidParameterError, require_choice, require_positive
+from crane_ocp.errors import (
+    InvalidParameterError,
+    require_choice,
+    require_finite,
+    require_positive,
+)
 from crane_ocp.integrators import CVODES, RK4
-from crane_ocp.models import Model
+from crane_ocp.models import GRAVITY, Model, hoisting_pendulum, linear_pendulum, nonlinear_pendulum
 
 __all__ = [
     "PiecewiseConstant",
@@ -460,25 +465,7 @@ def _simulate_rk4(
 # ---------------------------------------------------------------------------------------------
 # Residual sway of piecewise-constant trolley acceleration profiles
 # ---------------------------------------------------------------------------------------------
-# The functions below are appended to this module; they leave everything above unchanged.
 # Angles are in rad and rates in rad/s throughout the API; convert to degrees only for people.
-
-from crane_ocp.errors import require_finite  # noqa: E402
-from crane_ocp.models import (  # noqa: E402
-    GRAVITY,
-    hoisting_pendulum,
-    linear_pendulum,
-    nonlinear_pendulum,
-)
-
-__all__ += [
-    "SwayResult",
-    "linear_sway_response",
-    "propagate_linear_pendulum",
-    "propagate_damped_pendulum",
-    "residual_sway",
-    "residual_sway_hoisting",
-]
 
 
 @dataclass(frozen=True)
