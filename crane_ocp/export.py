@@ -74,6 +74,16 @@ def check_export_path(path: str | os.PathLike[str]) -> Path:
     return target
 
 
+def _equal_columns(name: str, columns: Mapping[str, np.ndarray], rule: str
+                   ) -> dict[str, np.ndarray]:
+    """``columns`` as flat float arrays; raise naming ``name`` unless all are equally long."""
+    arrays = {key: np.asarray(values, dtype=float).ravel() for key, values in columns.items()}
+    lengths = sorted({a.size for a in arrays.values()})
+    if len(lengths) != 1:
+        raise InvalidParameterError(name, rule, lengths)
+    return arrays
+
+
 def write_columns(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -> Path:
     """Write equally long columns to a CSV file with a header row.
 
@@ -88,10 +98,7 @@ def write_columns(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray
     -------
     pathlib.Path
     """
-    arrays = {name: np.asarray(values, dtype=float).ravel() for name, values in columns.items()}
-    lengths = {a.size for a in arrays.values()}
-    if len(lengths) != 1:
-        raise InvalidParameterError("columns", "must all have the same length", sorted(lengths))
+    arrays = _equal_columns("columns", columns, "must all have the same length")
     target = check_export_path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     with target.open("w", newline="") as handle:
@@ -224,10 +231,7 @@ def export_setpoints(path: str | os.PathLike[str], table: Mapping[str, np.ndarra
     suffix = target.suffix.lower()
     if suffix == ".csv":
         return write_columns(target, table)
-    arrays = {name: np.asarray(values, dtype=float).ravel() for name, values in table.items()}
-    if len({a.size for a in arrays.values()}) != 1:
-        raise InvalidParameterError("table", "columns must all have the same length",
-                                    sorted({a.size for a in arrays.values()}))
+    arrays = _equal_columns("table", table, "columns must all have the same length")
     target.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".json":
         def clean(value: float) -> float | None:
