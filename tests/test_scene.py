@@ -19,16 +19,12 @@ from crane_ocp.problems.scene import (
     scene_from_dict,
     solve_scene,
 )
+from crane_ocp.report_terminal import EXAMPLE_SCENE
 from crane_ocp.simulate import simulate
 
-EXAMPLE = {
-    "rail_height_m": 30.0,
-    "trolley": {"start_m": 0.0, "end_m": 40.0, "max_speed_m_s": 3.0, "max_accel_m_s2": 1.0},
-    "hoist": {"start_rope_m": 25.0, "end_rope_m": 25.0, "min_rope_m": 3.0, "max_rope_m": 28.0,
-              "max_speed_m_s": 1.5, "max_accel_m_s2": 0.5},
-    "obstacles": [{"from_m": 10.0, "to_m": 30.0, "height_m": 15.0}],
-    "clearance_m": 1.0,
-}
+#: Issue 12's scene: rail 30 m, trolley 0 -> 40 m, rope 25 m -> 25 m (3..28 m), hoist 1.5 m/s
+#: and 0.5 m/s^2, one 15 m stack over 10..30 m, 1 m clearance.
+EXAMPLE = EXAMPLE_SCENE
 
 
 def _edit(path: str, value):
