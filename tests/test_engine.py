@@ -276,6 +276,13 @@ def test_overhead_crane_matches_independent_rk4():
     np.testing.assert_allclose(traj.final_state, x, rtol=0, atol=1e-8)
 
 
+def test_rk4_steps_is_the_classical_scheme():
+    # On x' = x one RK4 step of h = 1 is the Taylor polynomial 1 + 1 + 1/2 + 1/6 + 1/24.
+    assert rk4_steps(lambda x: x, 1.0, 1.0, 1) == pytest.approx(65 / 24, rel=1e-15)
+    with pytest.raises(errors.InvalidParameterError):
+        rk4_steps(lambda x: x, 1.0, 1.0, 0)
+
+
 def test_overhead_crane_time_optimal_trolley_move_is_consistent():
     """A small 3D problem through the engine: trolley move with voltage bounds; the refined
     switching structure is certified by the minimum principle and re-simulation."""
