@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from crane_ocp import errors
+from crane_ocp.integrators import rk4_steps
 from crane_ocp.models import custom_model, linear_pendulum, overhead_crane
 from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
 from crane_ocp.simulate import PiecewiseConstant, simulate
@@ -261,15 +262,7 @@ def _rk4_numpy_crane(x0, voltages, duration, p, steps):
             x[9], -g * (x[8] - x[2]) / x[4],
         ])
 
-    x = np.array(x0, dtype=float)
-    h = duration / steps
-    for _ in range(steps):
-        k1 = f(x, voltages)
-        k2 = f(x + h / 2 * k1, voltages)
-        k3 = f(x + h / 2 * k2, voltages)
-        k4 = f(x + h * k3, voltages)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return rk4_steps(lambda x: f(x, voltages), np.array(x0, dtype=float), duration, steps)
 
 
 def test_overhead_crane_matches_independent_rk4():
@@ -281,6 +274,13 @@ def test_overhead_crane_matches_independent_rk4():
     x = _rk4_numpy_crane(x0, profile.values[:, 0], 3.0, p, 6000)
     x = _rk4_numpy_crane(x, profile.values[:, 1], 2.5, p, 5000)
     np.testing.assert_allclose(traj.final_state, x, rtol=0, atol=1e-8)
+
+
+def test_rk4_steps_is_the_classical_scheme():
+    # On x' = x one RK4 step of h = 1 is the Taylor polynomial 1 + 1 + 1/2 + 1/6 + 1/24.
+    assert rk4_steps(lambda x: x, 1.0, 1.0, 1) == pytest.approx(65 / 24, rel=1e-15)
+    with pytest.raises(errors.InvalidParameterError):
+        rk4_steps(lambda x: x, 1.0, 1.0, 0)
 
 
 def test_overhead_crane_time_optimal_trolley_move_is_consistent():
