@@ -15,10 +15,9 @@ from crane_ocp.cli.main import (
     figure_path,
     method_from,
     outcome,
+    require_automatic_grid,
 )
-from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
-from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems.acceleration import (
     MODELS,
     MODES,
@@ -143,37 +142,6 @@ def model_check_lines(data: dict[str, Any]) -> list[str]:
     return lines
 
 
-def require_automatic_grid(intervals: int, shortest_duration: float, period: float,
-                           parameter: str = "--max-speed/--max-accel") -> None:
-    """Refuse, naming the limits, a move too long for the largest automatic grid.
-
-    Parameters
-    ----------
-    intervals : int
-        The automatically chosen N.
-    shortest_duration : float
-        A lower bound of the move's duration (s).
-    period : float
-        The pendulum period (s).
-    parameter : str
-        The options that set the move's length, named in the error.
-
-    Raises
-    ------
-    InvalidParameterError
-        When the resolution rule needs more than ``intervals``: the message names the
-        limits and the number of periods, not the ``--intervals`` the user did not give.
-    """
-    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
-    if needed > intervals:
-        raise InvalidParameterError(
-            parameter,
-            f"the move lasts at least {shortest_duration:.4g} s, {shortest_duration / period:.4g}"
-            f" pendulum periods of {period:.4g} s: a grid that resolves the sway needs "
-            f"{needed} intervals, more than the {intervals} chosen automatically (give "
-            "--intervals to insist)")
-
-
 def run_drive(args: argparse.Namespace) -> int:
     """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
 
@@ -182,7 +150,7 @@ def run_drive(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed command line.
     """
-    args.intervals = 100 if args.intervals is None else args.intervals  # the tuned grid
+    args.intervals = drive.grid_size(args, "accel")
     drive.validate(args, "accel")
     if args.max_jerk is not None:
         return drive.present(args, "accel", drive.solve(args, "accel"))

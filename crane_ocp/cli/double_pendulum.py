@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-from crane_ocp.cli.main import outcome, present
+from crane_ocp.cli.main import outcome, output_file, present, require_automatic_grid
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.double_pendulum import (
     DoublePendulumResult,
@@ -20,6 +20,10 @@ __all__ = ["add_arguments", "run", "report", "SWAY_LIMIT_DEG"]
 
 #: Largest residual sway (deg, either angle, linear model) of a transfer that passes.
 SWAY_LIMIT_DEG = 1e-6
+#: Defaults of ``--rigging-length`` (m) and ``--mass-ratio``.
+RIGGING_LENGTH, MASS_RATIO = 5.0, 4.0
+#: The flags of the double pendulum alone.
+FLAGS = ("rigging_length", "mass_ratio")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,11 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "nonlinear (solved, refined and certified on l phi'' + g sin(phi) = "
                         "-x'' cos(phi)) or double-pendulum (hook on --rope-length, "
                         "payload on --rigging-length below it)")
-    parser.add_argument("--rigging-length", type=float, default=5.0,
-                        help="double pendulum: rigging length l2 from hook to payload (m)")
-    parser.add_argument("--mass-ratio", type=float, default=4.0,
-                        help="double pendulum: payload mass over hook mass m2/m1")
-    parser.add_argument("--export", metavar="FILE",
+    parser.add_argument("--rigging-length", type=float,
+                        help=f"double pendulum: rigging length l2 from hook to payload (m; "
+                        f"default {RIGGING_LENGTH:g})")
+    parser.add_argument("--mass-ratio", type=float,
+                        help=f"double pendulum: payload mass over hook mass m2/m1 (default "
+                        f"{MASS_RATIO:g})")
+    parser.add_argument("--export", metavar="FILE", type=output_file,
                         help="double pendulum: write the optimal trajectory as CSV; single "
                         "pendulum with --sample-time: write the PLC setpoints (.csv, .json "
                         "or .st)")
@@ -107,11 +113,7 @@ def run(args: argparse.Namespace) -> int:
     if args.robust is not None or args.hoist_to is not None:
         raise InvalidParameterError("--model", "double-pendulum takes neither --robust nor "
                                     "--hoist-to", args.model)
-    spec = DoublePendulumSpec(
-        distance=args.distance, rope_length=args.rope_length,
-        rigging_length=args.rigging_length, mass_ratio=args.mass_ratio,
-        max_speed=args.max_speed, max_acceleration=args.max_accel, gravity=args.gravity,
-        intervals=args.intervals)
+    spec = _spec(args)
     if args.export:
         from crane_ocp.export import check_export_path
 
@@ -127,6 +129,24 @@ def run(args: argparse.Namespace) -> int:
               "linear model (exact propagation)", file=sys.stderr)
         return 1
     return code
+
+
+def _spec(args: argparse.Namespace) -> DoublePendulumSpec:
+    """The validated spec; without ``--intervals`` the grid is sized for the move (one rule,
+    :class:`~crane_ocp.problems.moves.GridSizing`), and a refusal names the move's flags."""
+    given = {"distance": args.distance, "rope_length": args.rope_length,
+             "rigging_length": RIGGING_LENGTH if args.rigging_length is None
+             else args.rigging_length,
+             "mass_ratio": MASS_RATIO if args.mass_ratio is None else args.mass_ratio,
+             "max_speed": args.max_speed, "max_acceleration": args.max_accel,
+             "gravity": args.gravity}
+    if args.intervals is not None:
+        return DoublePendulumSpec(**given, intervals=args.intervals)
+    probe = DoublePendulumSpec(**given, intervals=10**9)  # sized below
+    intervals = probe.sized_intervals()
+    require_automatic_grid(intervals, *probe.resolution_span(),
+                           "--distance/--max-speed/--max-accel/--rope-length/--rigging-length")
+    return DoublePendulumSpec(**given, intervals=intervals)
 
 
 def _plot(result: Any, path: str) -> None:

@@ -29,9 +29,15 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.cli.main import certificate_line, outcome_of
+from crane_ocp.cli.main import (
+    certificate_line,
+    outcome_of,
+    output_file,
+    require_automatic_grid,
+)
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.export import check_setpoint_path, export_setpoints, to_json
+from crane_ocp.problems.acceleration import AccelerationSpec
 from crane_ocp.problems.drive import (
     JerkLimitedResult,
     JerkSpec,
@@ -39,12 +45,14 @@ from crane_ocp.problems.drive import (
     propagate_jerk_pendulum,
     solve_jerk_limited,
 )
+from crane_ocp.problems.moves import GridSizing
 from crane_ocp.problems.sampling import (
     SampledPlan,
     check_sample_time,
     check_time_constant,
     sample_plan,
 )
+from crane_ocp.problems.transfer import TransferSpec
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
@@ -73,7 +81,7 @@ def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> N
                         help="PLC cycle (s): the plan is re-solved exactly with the input "
                         "held over each cycle and a whole number of cycles")
     if export:
-        parser.add_argument("--export", metavar="FILE",
+        parser.add_argument("--export", metavar="FILE", type=output_file,
                             help="with --sample-time: write the setpoints, one row per cycle "
                             "(.csv, .json with metadata, or .st IEC 61131-3 structured text)")
 
@@ -148,6 +156,33 @@ def validate(args: argparse.Namespace, kind: str) -> None:
             raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
                                         "setpoints: give --sample-time", args.export)
         check_setpoint_path(args.export)
+
+
+def grid_size(args: argparse.Namespace, kind: str) -> int:
+    """``--intervals``, or without it the grid sized for the move by the one rule of
+    :class:`~crane_ocp.problems.moves.GridSizing` (the jerk-limited move with ``--max-jerk``,
+    else the jerk-free one); a move too long for it is refused naming the move's flags.
+
+    Parameters
+    ----------
+    args, kind
+        As for :func:`validate`.
+    """
+    if args.intervals is not None:
+        return int(args.intervals)
+    move: GridSizing
+    if args.max_jerk is not None:
+        move = spec(args, kind)
+    elif kind == "transfer":
+        move = TransferSpec(args.distance, args.rope_length, args.max_speed, args.max_accel,
+                            args.gravity)
+    else:
+        move = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel, args.mode,
+                                args.gravity)
+    intervals = move.sized_intervals()
+    require_automatic_grid(intervals, *move.resolution_span(),
+                           "--distance/--max-speed/--max-accel/--max-jerk")
+    return intervals
 
 
 def spec(args: argparse.Namespace, kind: str) -> JerkSpec:

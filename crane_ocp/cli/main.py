@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
 import sys
 import tempfile
@@ -14,6 +15,7 @@ from typing import Any
 from crane_ocp.errors import CraneOCPError, InvalidParameterError, SolverFailedError
 from crane_ocp.export import json_default as json_default  # re-exported: the one encoder
 from crane_ocp.export import to_json
+from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.results import ResultStatus, Status
 from crane_ocp.transcription import DirectCollocation, Method, cache
 
@@ -170,6 +172,48 @@ def figure_path(value: str) -> str:
     if suffix not in formats:
         raise argparse.ArgumentTypeError(
             f"{value!r}: the suffix must name a figure format ({', '.join(sorted(formats))})")
+    if not _writable_place(target):
+        raise argparse.ArgumentTypeError(f"{value!r}: its folder cannot be created or written")
+    return value
+
+
+def require_automatic_grid(intervals: int, shortest_duration: float, period: float,
+                           parameter: str = "--max-speed/--max-accel") -> None:
+    """Refuse, naming the limits, a move too long for the largest automatic grid.
+
+    Parameters
+    ----------
+    intervals : int
+        The automatically chosen N.
+    shortest_duration : float
+        A lower bound of the move's duration (s).
+    period : float
+        The pendulum period (s).
+    parameter : str
+        The options that set the move's length, named in the error.
+
+    Raises
+    ------
+    InvalidParameterError
+        When the resolution rule needs more than ``intervals``: the message names the
+        limits and the number of periods, not the ``--intervals`` the user did not give.
+    """
+    needed = math.ceil(MIN_INTERVALS_PER_PERIOD * shortest_duration / period)
+    if needed > intervals:
+        raise InvalidParameterError(
+            parameter,
+            f"the move lasts at least {shortest_duration:.4g} s, {shortest_duration / period:.4g}"
+            f" pendulum periods of {period:.4g} s: a grid that resolves the sway needs "
+            f"{needed} intervals, more than the {intervals} chosen automatically (give "
+            "--intervals to insist)")
+
+
+def output_file(value: str) -> str:
+    """``argparse`` type of ``--export`` and ``--table``: a file, not a folder, in a place
+    that can be written; checked before any solve (its format is the command's to check)."""
+    target = Path(value)
+    if target.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r} is a folder; name a file")
     if not _writable_place(target):
         raise argparse.ArgumentTypeError(f"{value!r}: its folder cannot be created or written")
     return value

@@ -8,7 +8,7 @@ import csv
 from pathlib import Path
 from typing import Any
 
-from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.cli.main import figure_path, outcome, output_file
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
 from crane_ocp.problems.robustness import RobustnessResult, RobustnessSpec, robustness
@@ -58,7 +58,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--workers", type=int, default=0,
                         help=f"parallel processes (0: all CPUs, here {default_workers()})")
-    parser.add_argument("--table", metavar="FILE.csv", help="write the table as CSV")
+    parser.add_argument("--table", metavar="FILE.csv", type=output_file,
+                        help="write the table as CSV")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write the box plots")
     parser.add_argument("--json", action="store_true", help="print JSON")

@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-from crane_ocp.cli.main import figure_path, outcome, present
+from crane_ocp.cli.main import figure_path, outcome, output_file, present
 from crane_ocp.problems.scene import START_NAMES, SceneResult, load_scene, solve_scene
 from crane_ocp.transcription import SolverOptions
 
@@ -40,7 +40,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write the load path over the stacks and the inputs")
-    parser.add_argument("--export", metavar="FILE.csv", help="write the optimal trajectory")
+    parser.add_argument("--export", metavar="FILE.csv", type=output_file,
+                        help="write the optimal trajectory")
     parser.set_defaults(func=run)
 
 

@@ -7,13 +7,14 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive
-from crane_ocp.cli.accel import model_check_lines, require_automatic_grid
+from crane_ocp.cli.accel import model_check_lines
 from crane_ocp.cli.main import (
     add_method_arguments,
     certificate_line,
     figure_path,
     method_from,
     outcome_of,
+    require_automatic_grid,
 )
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
@@ -180,7 +181,7 @@ def run_drive(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed command line.
     """
-    args.intervals = 150 if args.intervals is None else args.intervals  # the tuned grid
+    args.intervals = drive.grid_size(args, "transfer")
     drive.validate(args, "transfer")
     if args.max_jerk is not None:
         return drive.present(args, "transfer", drive.solve(args, "transfer"))
@@ -292,6 +293,12 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.model != "double-pendulum":
+        for name in double_pendulum.FLAGS:
+            if getattr(args, name) is not None:
+                flag = "--" + name.replace("_", "-")
+                raise InvalidParameterError(flag, "applies to --model double-pendulum only",
+                                            getattr(args, name))
     if args.hoist_to is None:
         for flag, value in (("--hoist-speed", args.hoist_speed),
                             ("--hoist-accel", args.hoist_accel),
@@ -307,7 +314,6 @@ def run(args: argparse.Namespace) -> int:
     method_from(args)  # collocation options without --method collocation are refused here
     _check_options(args)
     if args.model == "double-pendulum":
-        args.intervals = 150 if args.intervals is None else args.intervals
         return double_pendulum.run(args)
     result = _run_hoisting(args) if args.hoist_to is not None else _run_constant_rope(args)
     return outcome_of("transfer", result)

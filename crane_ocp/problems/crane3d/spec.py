@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_ocp.checks import MAGNITUDES
 from crane_ocp.errors import (
     InfeasibleProblemError,
     InvalidParameterError,
@@ -298,6 +299,13 @@ def crane3d_spec(
                                     upper)
     for label, point in (("start", x0), ("target", x1)):
         require_positive(f"{label}[2] (rope length)", point[2])
+        for i, name in enumerate(("distance", "distance", "rope_length")):
+            low, high, unit = MAGNITUDES[name]
+            if abs(point[i]) > high or (i == 2 and point[i] < low):
+                span = f"[{low:g}, {high:g}]" if i == 2 else f"+-{high:g}"
+                raise InvalidParameterError(
+                    f"{label}[{i}]", f"must lie within {span} {unit} (a physically "
+                    "meaningful crane magnitude)", point[i])
         if not lower <= point[2] <= upper:
             raise InfeasibleProblemError(
                 f"{label}[2] (rope length)",
