@@ -174,8 +174,13 @@ class SceneSolver:
                     upper=math.inf, name=f"clear stack {j}", enforce="nodes"))
             if kind in ("before", "after"):
                 if kind == "before":
-                    far_prev = crossed[j - 1][1] + backoff if j > 0 else -math.inf
-                    near = crossed[j][0] - backoff
+                    # between two stacks the back-off shrinks the gap from both sides, never
+                    # past 45 % of it each: the band stays a band (an empty one is a bug,
+                    # not bad input)
+                    gap = crossed[j][0] - crossed[j - 1][1] if j > 0 else math.inf
+                    shrink = min(backoff, 0.45 * gap)
+                    far_prev = crossed[j - 1][1] + shrink if j > 0 else -math.inf
+                    near = crossed[j][0] - shrink
                 else:
                     far_prev, near = crossed[j][1] + backoff, math.inf
                 constraints.append(PathConstraint(self._along, lower=far_prev, upper=near,
