@@ -14,6 +14,7 @@ from crane_ocp.models import hoisting_pendulum
 from crane_ocp.problems.scene import (
     CLEARANCE_TOLERANCE,
     Obstacle,
+    SceneSolver,
     clearance_along,
     load_scene,
     scene_from_dict,
@@ -215,3 +216,17 @@ def test_backoff_tightens_the_stack_constraints_until_the_dense_check_holds(monk
     assert start.rounds >= 1 and start.backoff > 0.0
     assert start.solution.success
     assert result.min_clearance >= 1.0 + 1e-5
+
+
+def test_a_back_off_wider_than_the_gap_keeps_every_band_nonempty():
+    """Two stacks 1 m apart and a back-off of 2 m (a clearance shortfall the back-off rounds
+    can reach): the band between the stacks shrinks to 10 % of the gap, never to an empty
+    bound pair (that was reported as bad input)."""
+    data = _edit("obstacles", [{"from_m": 10.0, "to_m": 18.0, "height_m": 15.0},
+                               {"from_m": 19.0, "to_m": 30.0, "height_m": 12.0}])
+    solver = SceneSolver(scene_from_dict(data), intervals=60)
+    problem = solver._problem(2.0)  # the back-off round's problem (built, not solved)
+    bands = [(pc.lower, pc.upper) for stage in problem.stages for pc in stage.path_constraints
+             if pc.name.startswith("beside stack")]
+    assert bands and all(lower <= upper for lower, upper in bands)
+    assert any(upper - lower == pytest.approx(0.1) for lower, upper in bands)
