@@ -19,6 +19,7 @@ import pytest
 
 from crane_ocp import errors
 from crane_ocp.cli.main import main
+from crane_ocp.integrators import rk4_steps
 from crane_ocp.models import linear_pendulum
 from crane_ocp.patterns import BangBang
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
@@ -151,14 +152,8 @@ def test_residual_sway_on_both_models_against_an_independent_integration(solver)
                          -(G * math.sin(state[2]) + u * math.cos(state[2])) / l])
 
     for h_arc, u in zip(profile.durations, profile.values[0], strict=True):
-        steps = max(1, int(math.ceil(h_arc / 2e-3)))
-        h = h_arc / steps
-        for _ in range(steps):
-            k1 = f(x, u)
-            k2 = f(x + h / 2 * k1, u)
-            k3 = f(x + h / 2 * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_steps(lambda state, u=u: f(state, u), x, h_arc,
+                      max(1, int(math.ceil(h_arc / 2e-3))))
     amplitude = math.hypot(x[2], x[3] / math.sqrt(G / l))
     assert result.residual_sway_nonlinear == pytest.approx(amplitude, abs=1e-8)
     assert result.residual_sway_nonlinear > 1e-4  # the swing of the optimum is not small
