@@ -150,8 +150,8 @@ def run_drive(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed command line.
     """
-    args.intervals = drive.grid_size(args, "accel")
     drive.validate(args, "accel")
+    args.intervals = drive.grid_size(args, "accel")
     if args.max_jerk is not None:
         return drive.present(args, "accel", drive.solve(args, "accel"))
     result = solve_acceleration(

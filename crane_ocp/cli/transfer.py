@@ -181,8 +181,8 @@ def run_drive(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed command line.
     """
-    args.intervals = drive.grid_size(args, "transfer")
     drive.validate(args, "transfer")
+    args.intervals = drive.grid_size(args, "transfer")
     if args.max_jerk is not None:
         return drive.present(args, "transfer", drive.solve(args, "transfer"))
     result = solve_transfer(

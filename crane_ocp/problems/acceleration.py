@@ -653,10 +653,8 @@ class AccelerationSolver:
             raise InvalidParameterError("spec.mode", f"must be the solver's mode {self.mode!r}",
                                         spec.mode)
         spec.require_resolution(self.intervals)
-        return pipeline.solve(self.family, spec, intervals=self.intervals, solver=self.grid,
-                              method=self.transcribed.method, options=self.transcribed.options,
-                              refine_structure=refine_structure, global_check=global_check,
-                              warm_start=warm_start)
+        return self.grid.run(spec, refine_structure=refine_structure,
+                             global_check=global_check, warm_start=warm_start)
 
 
 def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem

@@ -45,7 +45,6 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems import pipeline
 from crane_ocp.problems.moves import GridSizing, input_profile, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import RefinedResult, refined_dict, solve_dict
@@ -590,9 +589,8 @@ class DoublePendulumSolver:
         if spec.intervals != self.spec.intervals:
             raise InvalidParameterError("spec.intervals", "must equal the built solver's "
                                         f"{self.spec.intervals}", spec.intervals)
-        return pipeline.solve(DoublePendulumFamily(self.spec, baselines), spec,
-                              intervals=spec.intervals, solver=self.grid,
-                              refine_structure=refine_structure)
+        return self.grid.run(spec, family=DoublePendulumFamily(self.spec, baselines),
+                             refine_structure=refine_structure)
 
 
 def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = True,

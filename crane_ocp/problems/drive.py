@@ -50,7 +50,6 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems import pipeline
 from crane_ocp.problems.moves import GridSizing, input_profile
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict
@@ -824,8 +823,7 @@ class JerkLimitedSolver:
                                         spec.kind)
         spec.require_resolution(self.intervals)
         family = JerkFamily(self.kind, baselines, jerk_free_time, jerk_free_structure)
-        return pipeline.solve(family, spec, intervals=self.intervals, solver=self.grid,
-                              refine_structure=refine_structure)
+        return self.grid.run(spec, family=family, refine_structure=refine_structure)
 
 
 def jerk_free_reference(spec: JerkSpec, intervals: int = 150

@@ -28,7 +28,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems import models, pipeline
+from crane_ocp.problems import models
 from crane_ocp.problems.moves import (
     GridSizing,
     hoisting_end,
@@ -479,8 +479,7 @@ class HoistingTransferSolver:
             Also measure the recipes (see :meth:`solve`).
         """
         family = HoistingTransferFamily(self.family.substeps, baselines)
-        return pipeline.solve(family, spec, intervals=self.intervals, solver=self.grid,
-                              refine_structure=refine_structure)
+        return self.grid.run(spec, family=family, refine_structure=refine_structure)
 
 
 def _hoisting_baselines(distance: float, l0: float, l1: float, speed: float,

@@ -271,6 +271,26 @@ class GridSolver(Generic[SpecT]):
             self.last = grid
         return grid
 
+    def run(self, spec: SpecT, *, family: Family[SpecT, ResultT] | None = None,
+            refine_structure: bool = True, global_check: bool = False,
+            warm_start: bool = False) -> ResultT:
+        """:func:`solve` on this built grid (its method and options for any retry).
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec of the family.
+        family : Family, optional
+            The family that assembles the result (default: this solver's; another one must
+            formulate the same problems, e.g. one that measures more).
+        refine_structure, global_check, warm_start : bool
+            See :func:`solve`.
+        """
+        return solve(family or self.family, spec, intervals=self.intervals, solver=self,
+                     method=self.transcribed.method, options=self.transcribed.options,
+                     refine_structure=refine_structure, global_check=global_check,
+                     warm_start=warm_start)
+
 
 def refine_seeded(grid: Solution, seeds: Sequence[Structure],
                   structure: Structure | None = None, *, always: bool = False,

@@ -659,11 +659,10 @@ class TransferSolver:
         global_check : bool
             See :func:`solve_transfer`.
         """
-        family = self.family.measuring(baselines=baselines, nonlinear=nonlinear)
-        return pipeline.solve(family, spec, intervals=self.intervals, solver=self.grid,
-                              method=self.transcribed.method, options=self.transcribed.options,
-                              refine_structure=refine_structure, global_check=global_check,
-                              warm_start=warm_start)
+        return self.grid.run(spec, family=self.family.measuring(baselines=baselines,
+                                                                nonlinear=nonlinear),
+                             refine_structure=refine_structure, global_check=global_check,
+                             warm_start=warm_start)
 
 
 def solve_transfer(
