@@ -1,6 +1,6 @@
 """Determinism campaign: no answer depends on what the process solved before.
 
-``python benchmarks/determinism.py [--cases 20] [--seed 9] [--workers 2]``
+``python benchmarks/determinism.py [--cases 20] [--seed 9] [--workers 2] [--skip-hard]``
 
 The hard transfer of the reliability campaign (D = 46.51193683108566 m,
 l = 5.022564326883095 m, v = 0.9403790111881486 m/s, a = 1.8282579854762593 m/s^2) and
@@ -31,12 +31,14 @@ HARD = TransferSpec(46.51193683108566, 5.022564326883095, 0.9403790111881486,
                     1.8282579854762593)
 
 
-def cases(seed: int, n: int) -> list[TransferSpec]:
-    """The hard case and ``n`` random transfers in the reliability campaign's ranges."""
+def cases(seed: int, n: int, hard: bool = True) -> list[TransferSpec]:
+    """The hard case (unless ``hard`` is false) and ``n`` random transfers in the reliability
+    campaign's ranges."""
     rng = np.random.default_rng(seed)
-    return [HARD] + [TransferSpec(float(rng.uniform(2.0, 120.0)), float(rng.uniform(3.0, 40.0)),
-                                  float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.2, 2.0)))
-                     for _ in range(n)]
+    drawn = [TransferSpec(float(rng.uniform(2.0, 120.0)), float(rng.uniform(3.0, 40.0)),
+                          float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.2, 2.0)))
+             for _ in range(n)]
+    return [HARD] * hard + drawn
 
 
 def fresh(spec: TransferSpec) -> tuple[float, bool]:
@@ -69,8 +71,10 @@ def main() -> int:
     parser.add_argument("--cases", type=int, default=20)
     parser.add_argument("--seed", type=int, default=9)
     parser.add_argument("--workers", type=int, default=2, help="fresh processes at once")
+    parser.add_argument("--skip-hard", action="store_true",
+                        help="leave out the hard case (minutes on its own)")
     args = parser.parse_args()
-    specs = cases(args.seed, args.cases)
+    specs = cases(args.seed, args.cases, hard=not args.skip_hard)
     start = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         alone = list(pool.map(fresh, specs))
