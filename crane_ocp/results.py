@@ -22,6 +22,7 @@ says in words what happened (``.message``).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections.abc import Sequence
@@ -32,7 +33,15 @@ from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
 
 __all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict",
-           "refined_dict"]
+           "refined_dict", "spec_entries", "UNIT_SUFFIXES"]
+
+#: JSON key suffix of every spec field with a unit (SI): ``rope_length`` -> ``rope_length_m``.
+UNIT_SUFFIXES = {
+    "distance": "m", "rope_length": "m", "rigging_length": "m", "initial_rope_length": "m",
+    "final_rope_length": "m", "rope_limits": "m", "max_speed": "m_s", "hoist_speed": "m_s",
+    "max_hoist_speed": "m_s", "max_acceleration": "m_s2", "max_hoist_acceleration": "m_s2",
+    "gravity": "m_s2", "max_jerk": "m_s3", "mass_ratio": "", "mode": "",
+}
 
 
 class Status(enum.Enum):
@@ -153,6 +162,26 @@ def certificate_dict(refinement: Refinement | None) -> dict[str, Any] | None:
             "dense_points": cert.dense_points,
             "passed": cert.passed(),
             "failures": cert.failures()}
+
+
+def spec_entries(spec: Any) -> dict[str, Any]:
+    """The JSON entries of a spec's inputs, derived from its dataclass fields: each field of
+    :data:`UNIT_SUFFIXES` under its name with the unit suffix (``"rope_length_m"``), tuples as
+    lists; other fields are left to the result.
+
+    Parameters
+    ----------
+    spec : dataclass instance
+        A ready-made problem's validated spec.
+    """
+    out: dict[str, Any] = {}
+    for item in dataclasses.fields(spec):
+        if item.name in UNIT_SUFFIXES:
+            suffix = UNIT_SUFFIXES[item.name]
+            value = getattr(spec, item.name)
+            out[f"{item.name}_{suffix}" if suffix else item.name] = (
+                list(value) if isinstance(value, tuple) else value)
+    return out
 
 
 def refined_dict(refinement: Refinement | None) -> dict[str, Any] | None:

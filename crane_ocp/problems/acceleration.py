@@ -38,7 +38,7 @@ from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import GridSizing
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import Result, certificate_dict
+from crane_ocp.results import Result, certificate_dict, spec_entries
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import (
@@ -442,11 +442,8 @@ class AccelerationResult(Result):
                         "switch_times_s": list(a.switch_times), "xi_rad": a.xi,
                         "eta_rad": a.eta}
         out: dict[str, Any] = {
-            "mode": self.mode,
+            **spec_entries(self.spec),
             "model": self.model,
-            "rope_length_m": self.rope_length,
-            "max_speed_m_s": self.max_speed,
-            "max_acceleration_m_s2": self.max_acceleration,
             "analytic": analytic,
             "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
             "refined": None,

@@ -47,7 +47,7 @@ from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems.moves import GridSizing, input_profile, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, refined_dict, solve_dict
+from crane_ocp.results import RefinedResult, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, detect_structure
@@ -481,13 +481,7 @@ class DoublePendulumResult(RefinedResult):
                                "residual_sway_deg": None, "penalty_percent": None}
         return {
             "problem": "double-pendulum-transfer",
-            "distance_m": spec.distance,
-            "rope_length_m": spec.rope_length,
-            "rigging_length_m": spec.rigging_length,
-            "mass_ratio": spec.mass_ratio,
-            "max_speed_m_s": spec.max_speed,
-            "max_acceleration_m_s2": spec.max_acceleration,
-            "gravity_m_s2": spec.gravity,
+            **spec_entries(spec),
             "natural_frequencies_rad_s": [w1, w2],
             "periods_s": [2.0 * math.pi / w1, 2.0 * math.pi / w2],
             "final_time_s": self.final_time,

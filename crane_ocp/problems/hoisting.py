@@ -39,7 +39,7 @@ from crane_ocp.problems.moves import (
 )
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.problems.transfer.constant_rope import TransferSolver
-from crane_ocp.results import RefinedResult, refined_dict, solve_dict
+from crane_ocp.results import RefinedResult, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
@@ -314,14 +314,7 @@ class HoistingTransferResult(RefinedResult):
             table[name] = row
         return {
             "problem": "hoisting-transfer",
-            "distance_m": self.distance,
-            "initial_rope_length_m": self.initial_rope_length,
-            "final_rope_length_m": self.final_rope_length,
-            "rope_limits_m": list(self.rope_limits),
-            "max_speed_m_s": self.max_speed,
-            "max_acceleration_m_s2": self.max_acceleration,
-            "max_hoist_speed_m_s": self.max_hoist_speed,
-            "max_hoist_acceleration_m_s2": self.max_hoist_acceleration,
+            **spec_entries(self.spec),
             "final_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "residual_sway_deg": math.degrees(self.residual_sway),

@@ -29,7 +29,7 @@ from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import hoisting_end, input_profile
 from crane_ocp.problems.pipeline import Family, Run
-from crane_ocp.results import RefinedResult, certificate_dict
+from crane_ocp.results import RefinedResult, certificate_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement
@@ -180,12 +180,7 @@ class HoistingAccelerationResult(RefinedResult):
             }
         return {
             "problem": "hoisting-acceleration",
-            "mode": self.mode,
-            "initial_rope_length_m": self.initial_rope_length,
-            "final_rope_length_m": self.final_rope_length,
-            "hoist_speed_m_s": self.hoist_speed,
-            "max_speed_m_s": self.max_speed,
-            "max_acceleration_m_s2": self.max_acceleration,
+            **spec_entries(self.spec),
             "optimal_acceleration_time_s": self.final_time,
             "switch_times_s": list(self.switch_times),
             "residual_sway_deg": math.degrees(self.residual_sway),

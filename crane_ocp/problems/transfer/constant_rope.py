@@ -63,7 +63,7 @@ from crane_ocp.problems.acceleration import MODELS, nonlinear_entries, pendulum_
 from crane_ocp.problems.moves import GridSizing, input_profile, pendulum_period, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
-from crane_ocp.results import RefinedResult, refined_dict, solve_dict
+from crane_ocp.results import RefinedResult, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import (
     PiecewiseConstant,
     Trajectory,
@@ -440,11 +440,7 @@ class TransferResult(RefinedResult):
         """The ``crane-ocp transfer --json`` output beside success, status, certified."""
         out: dict[str, Any] = {
             "problem": "transfer",
-            "distance_m": self.distance,
-            "rope_length_m": self.rope_length,
-            "max_speed_m_s": self.max_speed,
-            "max_acceleration_m_s2": self.max_acceleration,
-            "gravity_m_s2": self.gravity,
+            **spec_entries(self.spec),
             "robust_design": self.robust,
             **self._core(),
             "baselines": baseline_table(self.baselines, self.final_time if self.success
