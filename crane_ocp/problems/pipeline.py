@@ -17,8 +17,11 @@ Everything else is written once, here, for every family:
 
 1. **build once, solve many** (:class:`GridSolver`): the template's NLP is built once and
    re-solved for each spec with new bounds and parameters;
-2. **the grid solve** from the family's seed or the last solution (a close start), solved again
-   from the default start when that fails;
+2. **the grid solve** from each of the family's starts (:meth:`Family.starts`: its seed, or the
+   last solution), solved again from the default start when none succeeds; each start's grid is
+   **tightened** while the family's own dense check between the nodes fails
+   (:meth:`Family.tighten`: e.g. a clearance or a sway limit backed off by what the check
+   missed), and the fastest start that passes is kept (:class:`Attempt`);
 3. **the refinement**: detection, one stage per arc and repair (:func:`crane_ocp.structure.refine`),
    then the seeded structures, keeping the fastest certified refinement (:func:`refine_seeded`);
 4. **the global check** (:func:`globally_checked`): a refinement on the independent solver's
@@ -40,6 +43,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
@@ -60,8 +64,8 @@ from crane_ocp.transcription import (
     build,
 )
 
-__all__ = ["Family", "Run", "GridSolver", "refine_seeded", "globally_checked", "solve",
-           "RETRY_SECONDS"]
+__all__ = ["Family", "Run", "Attempt", "GridSolver", "best_attempt", "refine_seeded",
+           "globally_checked", "solve", "RETRY_SECONDS"]
 
 SpecT = TypeVar("SpecT")
 ResultT = TypeVar("ResultT", bound=Result)
@@ -70,6 +74,44 @@ ResultT = TypeVar("ResultT", bound=Result)
 #: bounded by :attr:`Family.max_retry_intervals` alone, so that no answer depends on the
 #: machine's speed or load; kept for scripts that read it.
 RETRY_SECONDS = 60.0
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One start of the grid solve and the rounds that tightened it.
+
+    Attributes
+    ----------
+    name : str
+        The start's name (:meth:`Family.starts`).
+    grid : Solution
+        The grid solution after the last round.
+    margin : float
+        The tightening the last round was solved with (the family's unit; 0: as formulated).
+    rounds : int
+        Tightening rounds solved.
+    passed : bool
+        The grid solve succeeded and the family's dense check (:meth:`Family.tighten`) passed.
+    """
+
+    name: str
+    grid: Solution
+    margin: float = 0.0
+    rounds: int = 0
+    passed: bool = True
+
+
+def best_attempt(attempts: Sequence[Attempt]) -> Attempt:
+    """The fastest attempt that passed, else the fastest successful one, else the last.
+
+    Parameters
+    ----------
+    attempts : sequence of Attempt
+        At least one.
+    """
+    pool = ([a for a in attempts if a.passed] or [a for a in attempts if a.grid.success]
+            or list(attempts[-1:]))
+    return min(pool, key=lambda a: a.grid.final_time if a.grid.success else math.inf)
 
 
 @dataclass(frozen=True)
@@ -89,6 +131,8 @@ class Run(Generic[SpecT]):
         with ``retried_intervals`` or ``refined_on`` when a retry gave the answer.
     intervals : int
         Control intervals of the grid.
+    attempts : tuple of Attempt
+        Every start of the grid solve (the kept one's grid is :attr:`grid`).
     """
 
     spec: SpecT
@@ -96,6 +140,7 @@ class Run(Generic[SpecT]):
     refinement: Refinement | None
     global_check: Mapping[str, Any] | None = None
     intervals: int = 0
+    attempts: tuple[Attempt, ...] = ()
 
     @property
     def solution(self) -> Solution:
@@ -125,6 +170,11 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
     #: How a seed is refined (:func:`crane_ocp.structure.refine` keywords): from the seed's
     #: own arcs and without boundary arcs by default.
     seed_refinement: Mapping[str, Any] = {"boundary_arcs": False, "guess": "arcs"}
+    #: Tightening rounds after a grid solve whose dense check fails (:meth:`tighten`).
+    margin_rounds: int = 0
+    #: Solve from a start with IPOPT's close-start options (see
+    #: :meth:`~crane_ocp.transcription.TranscribedProblem.solve`).
+    close_starts: bool = True
 
     @abc.abstractmethod
     def formulate(self, spec: SpecT, intervals: int) -> Problem:
@@ -192,6 +242,51 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
         """
         return None
 
+    def starts(self, spec: SpecT, problem: Problem) -> Mapping[str, Guess | Solution | None]:
+        """The named starts of the grid solve, each solved (``None``: IPOPT's default start).
+        Default: ``{"seed": start}`` with :meth:`start`'s.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        problem : Problem
+            Its grid problem.
+        """
+        return {"seed": self.start(spec, problem)}
+
+    def tighten(self, spec: SpecT, grid: Solution, margin: float) -> float | None:
+        """The family's dense check of a successful ``grid`` solved with ``margin``: ``None``
+        when it passes, else the margin to solve again with (:meth:`tightened`), at most
+        :attr:`margin_rounds` times. Default: always passes.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        grid : Solution
+            A successful grid solution.
+        margin : float
+            The tightening it was solved with (0: as formulated).
+        """
+        return None
+
+    def tightened(self, spec: SpecT, intervals: int, margin: float) -> Problem:
+        """The grid problem of ``spec`` with its checked constraints tightened by ``margin``
+        (the family's unit), of the structure of :meth:`formulate`'s. Needed only by a family
+        whose :meth:`tighten` can fail.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec.
+        intervals : int
+            Control intervals of the grid.
+        margin : float
+            The tightening.
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not tighten its constraints")
+
     def seeds(self, spec: SpecT) -> Sequence[Structure]:
         """Known structures to refine on when the grid's own does not certify.
 
@@ -247,9 +342,7 @@ class GridSolver(Generic[SpecT]):
         self.last: Solution | None = None
 
     def solve(self, spec: SpecT, *, warm_start: bool = False) -> Solution:
-        """The grid solution of ``spec``: from the last solution (``warm_start``) or the
-        family's seed as a close start, else IPOPT's default start; a close start that fails
-        is solved again from the default start.
+        """The grid solution of ``spec``: that of :func:`best_attempt` of :meth:`attempts`.
 
         Parameters
         ----------
@@ -258,18 +351,52 @@ class GridSolver(Generic[SpecT]):
         warm_start : bool
             Start from the last successful grid solution of this solver.
         """
-        problem = self.family.formulate(spec, self.intervals)
-        parameters = self.family.parameters(spec)
-        guess: Solution | Guess | None = self.last if warm_start else None
-        if guess is None:
-            guess = self.family.start(spec, problem)
-        grid = self.transcribed.solve(problem=problem, initial_guess=guess,
-                                      parameters=parameters, close_start=guess is not None)
-        if guess is not None and not grid.success:
-            grid = self.transcribed.solve(problem=problem, parameters=parameters)
-        if grid.success:
-            self.last = grid
-        return grid
+        return best_attempt(self.attempts(spec, warm_start=warm_start)).grid
+
+    def attempts(self, spec: SpecT, *, warm_start: bool = False) -> tuple[Attempt, ...]:
+        """The grid solve of ``spec`` from each start: the last solution (``warm_start``) or
+        the family's starts (:meth:`Family.starts`), each tightened while its dense check fails
+        (:meth:`Family.tighten`); when no start succeeds, the default start is tried too.
+
+        Parameters
+        ----------
+        spec : object
+            A validated spec of the family.
+        warm_start : bool
+            Start from the last successful grid solution of this solver.
+        """
+        family = self.family
+        problem = family.formulate(spec, self.intervals)
+        parameters = family.parameters(spec)
+        starts: Mapping[str, Guess | Solution | None] = (
+            {"warm": self.last} if warm_start and self.last is not None
+            else family.starts(spec, problem))
+        tried = [self._attempt(spec, name, problem, parameters, guess)
+                 for name, guess in starts.items()]
+        if not any(a.grid.success for a in tried) and None not in starts.values():
+            tried.append(self._attempt(spec, "default", problem, parameters, None))
+        best = best_attempt(tried)
+        if best.grid.success:
+            self.last = best.grid
+        return tuple(tried)
+
+    def _attempt(self, spec: SpecT, name: str, problem: Problem, parameters: dict[str, float],
+                 guess: Guess | Solution | None) -> Attempt:
+        family = self.family
+        grid = self.transcribed.solve(problem=problem, initial_guess=guess, parameters=parameters,
+                                      close_start=family.close_starts and guess is not None)
+        margin, rounds = 0.0, 0
+        while grid.success:
+            following = family.tighten(spec, grid, margin)
+            if following is None:
+                return Attempt(name, grid, margin, rounds, True)
+            if rounds == family.margin_rounds:
+                break
+            margin, rounds = following, rounds + 1
+            grid = self.transcribed.solve(
+                problem=family.tightened(spec, self.intervals, margin), initial_guess=grid,
+                parameters=parameters, close_start=family.close_starts)
+        return Attempt(name, grid, margin, rounds, False)
 
     def run(self, spec: SpecT, *, family: Family[SpecT, ResultT] | None = None,
             refine_structure: bool = True, global_check: bool = False,
@@ -396,9 +523,10 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     n = run.intervals
     while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
-        grid = GridSolver(family, n, method=method, options=options).solve(run.spec)
+        attempts = GridSolver(family, n, method=method, options=options).attempts(run.spec)
+        grid = best_attempt(attempts).grid
         refinement = _refined(family, run.spec, grid) if grid.success else None
-        again, again_result = checked(Run(run.spec, grid, refinement, None, n),
+        again, again_result = checked(Run(run.spec, grid, refinement, None, n, attempts),
                                       retried_intervals=n)
         if _better(again_result, again.final_time, result, run.final_time):
             run, result = again, again_result
@@ -437,9 +565,10 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
         :meth:`Family.assemble` of the kept run.
     """
     solver = solver or GridSolver(family, intervals, method=method, options=options)
-    grid = solver.solve(spec, warm_start=warm_start)
+    attempts = solver.attempts(spec, warm_start=warm_start)
+    grid = best_attempt(attempts).grid
     refinement = _refined(family, spec, grid) if refine_structure and grid.success else None
-    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals)
+    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts)
     move = family.independent_move(spec) if global_check else None
     if move is None:
         return family.assemble(run)
