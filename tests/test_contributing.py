@@ -15,6 +15,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 README = Path(__file__).resolve().parents[1] / "CONTRIBUTING.md"
@@ -98,9 +99,9 @@ def test_the_recipes_name_their_files():
         assert name in text, name
 
 
-@pytest.mark.parametrize(("distance", "max_acceleration"), [(4.0, 1.0), (30.0, 0.3)])
-def test_a_toy_model_and_problem_in_a_temporary_package(tmp_path, monkeypatch, distance,
-                                                        max_acceleration):
+@pytest.fixture
+def toycrane(tmp_path, monkeypatch):
+    """The recipes' model and problem files, written in a temporary package and imported."""
     package = tmp_path / "toycrane"
     package.mkdir()
     (package / "__init__.py").write_text("")
@@ -108,20 +109,66 @@ def test_a_toy_model_and_problem_in_a_temporary_package(tmp_path, monkeypatch, d
     (package / "problem.py").write_text(textwrap.dedent(PROBLEM))
     monkeypatch.syspath_prepend(str(tmp_path))
     try:
-        problem = importlib.import_module("toycrane.problem")
-        from crane_ocp.problems import pipeline
-
-        spec = problem.ToySpec(distance, max_acceleration)
-        result = pipeline.solve(problem.ToyFamily(), spec, intervals=40)
-        exact = 2.0 * math.sqrt(distance / max_acceleration)
-        assert result.success and result.certified
-        # the refinement propagates the arcs exactly: the closed form to rounding
-        assert result.solution.final_time == pytest.approx(exact, rel=1e-9)
-        switches = result.refinement.structure.nonempty().boundaries
-        assert len(switches) == 1 and switches[0] == pytest.approx(exact / 2, rel=1e-9)
-        assert result.as_dict()["final_time_s"] == result.solution.final_time
-        with pytest.raises(ValueError, match="distance"):
-            problem.ToySpec(-1.0, 1.0)
+        yield importlib.import_module("toycrane.problem")
     finally:
         for name in [m for m in sys.modules if m.startswith("toycrane")]:
             del sys.modules[name]
+
+
+@pytest.mark.parametrize(("distance", "max_acceleration"), [(4.0, 1.0), (30.0, 0.3)])
+def test_a_toy_model_and_problem_in_a_temporary_package(toycrane, distance, max_acceleration):
+    from crane_ocp.problems import pipeline
+
+    spec = toycrane.ToySpec(distance, max_acceleration)
+    result = pipeline.solve(toycrane.ToyFamily(), spec, intervals=40)
+    exact = 2.0 * math.sqrt(distance / max_acceleration)
+    assert result.success and result.certified
+    # the refinement propagates the arcs exactly: the closed form to rounding
+    assert result.solution.final_time == pytest.approx(exact, rel=1e-9)
+    switches = result.refinement.structure.nonempty().boundaries
+    assert len(switches) == 1 and switches[0] == pytest.approx(exact / 2, rel=1e-9)
+    assert result.as_dict()["final_time_s"] == result.solution.final_time
+    with pytest.raises(ValueError, match="distance"):
+        toycrane.ToySpec(-1.0, 1.0)
+
+
+def test_named_starts_and_a_dense_check_that_backs_a_constraint_off(toycrane):
+    """Recipe 2's optional parts: two named starts, and a dense check that asks for a speed
+    band of 0.5 m/s below the formulated 3 m/s limit. Each start is solved at the limit, backed
+    off by what the check missed (one round), and refined: the trapezoid at 2.5 m/s,
+    ``T = D / v + v / a`` (the cruise arc on the speed bound), to rounding."""
+    from crane_ocp.problems import pipeline
+
+    class Banded(toycrane.ToyFamily):
+        margin_rounds = 3
+
+        def formulate(self, spec, intervals):
+            return self.tightened(spec, intervals, 0.0)
+
+        def tightened(self, spec, intervals, margin):
+            problem = super().formulate(spec, intervals)
+            stage = problem.stages[0].with_(state_bounds={"speed": (-30.0, 3.0 - margin)})
+            return problem.with_(stages=[stage])
+
+        def starts(self, spec, problem):
+            return {"default": None, "again": None}
+
+        def tighten(self, spec, grid, margin):
+            # IPOPT relaxes a bound by up to 1e-8 of its size: 1e-7 m/s is within the check
+            shortfall = float(np.max(grid.states[1])) - 2.5
+            return None if shortfall <= 1e-7 else margin + shortfall
+
+    spec = toycrane.ToySpec(30.0, 0.5)
+    family = Banded()
+    attempts = pipeline.GridSolver(family, 40).attempts(spec)
+    assert [a.name for a in attempts] == ["default", "again"]
+    for attempt in attempts:
+        assert attempt.passed and attempt.rounds == 1
+        assert attempt.margin == pytest.approx(0.5, abs=1e-7)
+        assert np.max(attempt.grid.states[1]) <= 2.5 + 1e-7
+    result = pipeline.solve(family, spec, intervals=40)
+    assert result.success and result.certified
+    assert result.solution.final_time == pytest.approx(30.0 / 2.5 + 2.5 / 0.5, rel=1e-9)
+    never = type("Never", (Banded,), {"margin_rounds": 0})()
+    (unchecked,) = {a.passed for a in pipeline.GridSolver(never, 40).attempts(spec)}
+    assert not unchecked  # no round allowed: the check's failure is reported, not hidden
