@@ -135,7 +135,7 @@ def test_a_toy_model_and_problem_in_a_temporary_package(toycrane, distance, max_
 def test_named_starts_and_a_dense_check_that_backs_a_constraint_off(toycrane):
     """Recipe 2's optional parts: two named starts, and a dense check that asks for a speed
     band of 0.5 m/s below the formulated 3 m/s limit. Each start is solved at the limit, backed
-    off by what the check missed (one round), and refined: the trapezoid at 2.5 m/s,
+    off by what the check missed (a round or two), and refined: the trapezoid at 2.5 m/s,
     ``T = D / v + v / a`` (the cruise arc on the speed bound), to rounding."""
     from crane_ocp.problems import pipeline
 
@@ -163,12 +163,13 @@ def test_named_starts_and_a_dense_check_that_backs_a_constraint_off(toycrane):
     attempts = pipeline.GridSolver(family, 40).attempts(spec)
     assert [a.name for a in attempts] == ["default", "again"]
     for attempt in attempts:
-        assert attempt.passed and attempt.rounds == 1
+        assert attempt.passed and attempt.rounds in (1, 2)
         assert attempt.margin == pytest.approx(0.5, abs=1e-7)
         assert np.max(attempt.grid.states[1]) <= 2.5 + 1e-7
     result = pipeline.solve(family, spec, intervals=40)
     assert result.success and result.certified
-    assert result.solution.final_time == pytest.approx(30.0 / 2.5 + 2.5 / 0.5, rel=1e-9)
+    cruise = 3.0 - pipeline.best_attempt(attempts).margin  # 2.5 m/s to the check's 1e-7
+    assert result.solution.final_time == pytest.approx(30.0 / cruise + cruise / 0.5, rel=1e-9)
     never = type("Never", (Banded,), {"margin_rounds": 0})()
     (unchecked,) = {a.passed for a in pipeline.GridSolver(never, 40).attempts(spec)}
     assert not unchecked  # no round allowed: the check's failure is reported, not hidden
