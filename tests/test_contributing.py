@@ -173,3 +173,50 @@ def test_named_starts_and_a_dense_check_that_backs_a_constraint_off(toycrane):
     never = type("Never", (Banded,), {"margin_rounds": 0})()
     (unchecked,) = {a.passed for a in pipeline.GridSolver(never, 40).attempts(spec)}
     assert not unchecked  # no round allowed: the check's failure is reported, not hidden
+
+
+@pytest.mark.parametrize(("position", "speed"), [(0.0, 1.0), (5.0, -2.0), (27.0, 3.0)])
+def test_a_move_from_a_measured_state(toycrane, position, speed):
+    """Any family moves from a measured state (the pipeline poses it once): the bang-bang
+    optimum of the minimum principle from ``(x0, v0)`` to rest at D with ``|u| <= a``: the
+    move brakes (or not) and then goes ``|s|`` in ``2 sqrt(|s| / a)`` (closed forms below);
+    the last case, 3 m/s with 3 m to go at 0.5 m/s^2, overshoots and comes back."""
+    from crane_ocp.problems import pipeline
+
+    distance, a = 30.0, 0.5
+    spec = toycrane.ToySpec(distance, a)
+    result = pipeline.solve(toycrane.ToyFamily(), spec, intervals=40,
+                            initial_state={"position": position, "speed": speed})
+    to_go = distance - position
+    if speed * to_go > 0 and speed**2 > 2 * a * abs(to_go):  # overshoots: brake, come back
+        exact = abs(speed) / a + 2 * math.sqrt((speed**2 / (2 * a) - abs(to_go)) / a)
+    else:  # towards the target with room to stop (or away from it): peak speed vp
+        direction = math.copysign(1.0, to_go)
+        along = speed * direction
+        peak = math.sqrt(along**2 / 2 + a * abs(to_go))
+        exact = (2 * peak - along) / a
+    assert result.success and result.certified
+    assert result.solution.final_time == pytest.approx(exact, rel=1e-9)
+    assert result.grid.states[:, 0] == pytest.approx([position, speed], abs=1e-12)
+    with pytest.raises(ValueError, match="initial_state"):
+        pipeline.solve(toycrane.ToyFamily(), spec, intervals=40,
+                       initial_state={"position": math.nan})
+
+
+def test_the_principle_of_optimality_on_the_toy(toycrane):
+    """Started from the state of the optimal plan at time t (the bang-bang from rest, switch at
+    T / 2, integrated by hand), the remaining time is T - t."""
+    from crane_ocp.problems import pipeline
+
+    distance, a = 30.0, 0.5
+    spec = toycrane.ToySpec(distance, a)
+    family = toycrane.ToyFamily()
+    total = pipeline.solve(family, spec, intervals=40).solution.final_time
+    for t in (0.2 * total, 0.45 * total, 0.7 * total):
+        left = total - t
+        x, v = ((a * t**2 / 2, a * t) if t <= total / 2
+                else (distance - a * left**2 / 2, a * left))
+        rest = pipeline.solve(family, spec, intervals=40,
+                              initial_state={"position": x, "speed": v})
+        assert rest.certified
+        assert rest.solution.final_time == pytest.approx(left, abs=1e-7)

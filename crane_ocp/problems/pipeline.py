@@ -48,6 +48,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+import numpy as np
+
 from crane_ocp.errors import CraneOCPError
 from crane_ocp.global_check import LinearMove, global_check
 from crane_ocp.problem import Problem
@@ -64,8 +66,8 @@ from crane_ocp.transcription import (
     build,
 )
 
-__all__ = ["Family", "Run", "Attempt", "GridSolver", "best_attempt", "refine_seeded",
-           "globally_checked", "solve", "RETRY_SECONDS"]
+__all__ = ["Family", "Run", "Attempt", "GridSolver", "best_attempt", "posed", "settled_start",
+           "refine_seeded", "globally_checked", "solve", "RETRY_SECONDS"]
 
 SpecT = TypeVar("SpecT")
 ResultT = TypeVar("ResultT", bound=Result)
@@ -101,6 +103,47 @@ class Attempt:
     passed: bool = True
 
 
+def posed(problem: Problem, initial_state: Mapping[str, float]) -> Problem:
+    """``problem`` started from ``initial_state`` (state name to value, SI units) over its own
+    initial values; the problem validates the names, the values and the first stage's state
+    bounds, before any solver runs.
+
+    Parameters
+    ----------
+    problem : Problem
+        A formulated problem (from rest, as a family formulates it).
+    initial_state : mapping of str to float
+        The measured state (empty: ``problem`` itself).
+    """
+    if not initial_state:
+        return problem
+    return problem.with_(initial_state={**problem.initial_state, **initial_state})
+
+
+def settled_start(problem: Problem) -> Guess:
+    """A start of ``problem`` already settled at its target: every state at its final value
+    (else its initial one), no input, the stages' duration guesses. From a measured state the
+    default start's straight line between the two ends can be far from any feasible motion
+    (a trolley at speed next to its target), where this one is not.
+
+    Parameters
+    ----------
+    problem : Problem
+        The posed problem.
+    """
+    finals = problem.final_bounds()
+    model = problem.model
+    states = np.zeros((model.nx, problem.total_intervals + 1))
+    for i, name in enumerate(model.state_names):
+        lo, hi = finals.get(name, (math.nan, math.nan))
+        value = lo if lo == hi else (0.5 * (lo + hi) if math.isfinite(lo + hi) else math.nan)
+        if not math.isfinite(value):
+            value = problem.initial_state.get(name, 0.0)
+        states[i] = value
+    return Guess(durations=np.array([stage.duration_guess for stage in problem.stages]),
+                 states=states, inputs=np.zeros((model.nu, problem.total_intervals)))
+
+
 def best_attempt(attempts: Sequence[Attempt]) -> Attempt:
     """The fastest attempt that passed, else the fastest successful one, else the last.
 
@@ -133,6 +176,9 @@ class Run(Generic[SpecT]):
         Control intervals of the grid.
     attempts : tuple of Attempt
         Every start of the grid solve (the kept one's grid is :attr:`grid`).
+    initial_state : mapping of str to float
+        The measured state the move starts from, by model state name (SI units) over the
+        formulation's own (empty: as formulated, at rest).
     """
 
     spec: SpecT
@@ -141,6 +187,7 @@ class Run(Generic[SpecT]):
     global_check: Mapping[str, Any] | None = None
     intervals: int = 0
     attempts: tuple[Attempt, ...] = ()
+    initial_state: Mapping[str, float] = dataclasses.field(default_factory=dict)
 
     @property
     def solution(self) -> Solution:
@@ -341,7 +388,8 @@ class GridSolver(Generic[SpecT]):
             family.template(intervals), method or family.grid_method(), options=options)
         self.last: Solution | None = None
 
-    def solve(self, spec: SpecT, *, warm_start: bool = False) -> Solution:
+    def solve(self, spec: SpecT, *, warm_start: bool = False,
+              initial_state: Mapping[str, float] | None = None) -> Solution:
         """The grid solution of ``spec``: that of :func:`best_attempt` of :meth:`attempts`.
 
         Parameters
@@ -350,13 +398,18 @@ class GridSolver(Generic[SpecT]):
             A validated spec of the family.
         warm_start : bool
             Start from the last successful grid solution of this solver.
+        initial_state : mapping of str to float, optional
+            See :meth:`attempts`.
         """
-        return best_attempt(self.attempts(spec, warm_start=warm_start)).grid
+        return best_attempt(self.attempts(spec, warm_start=warm_start,
+                                          initial_state=initial_state)).grid
 
-    def attempts(self, spec: SpecT, *, warm_start: bool = False) -> tuple[Attempt, ...]:
+    def attempts(self, spec: SpecT, *, warm_start: bool = False,
+                 initial_state: Mapping[str, float] | None = None) -> tuple[Attempt, ...]:
         """The grid solve of ``spec`` from each start: the last solution (``warm_start``) or
         the family's starts (:meth:`Family.starts`), each tightened while its dense check fails
-        (:meth:`Family.tighten`); when no start succeeds, the default start is tried too.
+        (:meth:`Family.tighten`); when no start succeeds, IPOPT's default start is tried, and
+        from a measured state then :func:`settled_start`.
 
         Parameters
         ----------
@@ -364,24 +417,32 @@ class GridSolver(Generic[SpecT]):
             A validated spec of the family.
         warm_start : bool
             Start from the last successful grid solution of this solver.
+        initial_state : mapping of str to float, optional
+            The state the move starts from (:func:`posed`).
         """
         family = self.family
-        problem = family.formulate(spec, self.intervals)
+        initial = dict(initial_state or {})
+        problem = posed(family.formulate(spec, self.intervals), initial)
         parameters = family.parameters(spec)
         starts: Mapping[str, Guess | Solution | None] = (
             {"warm": self.last} if warm_start and self.last is not None
             else family.starts(spec, problem))
-        tried = [self._attempt(spec, name, problem, parameters, guess)
+        tried = [self._attempt(spec, name, problem, parameters, guess, initial)
                  for name, guess in starts.items()]
-        if not any(a.grid.success for a in tried) and None not in starts.values():
-            tried.append(self._attempt(spec, "default", problem, parameters, None))
+        fallbacks: dict[str, Guess | None] = {} if None in starts.values() else {"default": None}
+        if initial:
+            fallbacks["settled"] = settled_start(problem)
+        for name, guess in fallbacks.items():
+            if any(a.grid.success for a in tried):
+                break
+            tried.append(self._attempt(spec, name, problem, parameters, guess, initial))
         best = best_attempt(tried)
         if best.grid.success:
             self.last = best.grid
         return tuple(tried)
 
     def _attempt(self, spec: SpecT, name: str, problem: Problem, parameters: dict[str, float],
-                 guess: Guess | Solution | None) -> Attempt:
+                 guess: Guess | Solution | None, initial: Mapping[str, float]) -> Attempt:
         family = self.family
         grid = self.transcribed.solve(problem=problem, initial_guess=guess, parameters=parameters,
                                       close_start=family.close_starts and guess is not None)
@@ -394,13 +455,15 @@ class GridSolver(Generic[SpecT]):
                 break
             margin, rounds = following, rounds + 1
             grid = self.transcribed.solve(
-                problem=family.tightened(spec, self.intervals, margin), initial_guess=grid,
+                problem=posed(family.tightened(spec, self.intervals, margin), initial),
+                initial_guess=grid,
                 parameters=parameters, close_start=family.close_starts)
         return Attempt(name, grid, margin, rounds, False)
 
     def run(self, spec: SpecT, *, family: Family[SpecT, ResultT] | None = None,
             refine_structure: bool = True, global_check: bool = False,
-            warm_start: bool = False) -> ResultT:
+            warm_start: bool = False, initial_state: Mapping[str, float] | None = None
+            ) -> ResultT:
         """:func:`solve` on this built grid (its method and options for any retry).
 
         Parameters
@@ -412,11 +475,13 @@ class GridSolver(Generic[SpecT]):
             formulate the same problems, e.g. one that measures more).
         refine_structure, global_check, warm_start : bool
             See :func:`solve`.
+        initial_state : mapping of str to float, optional
+            See :func:`solve`.
         """
         return solve(family or self.family, spec, intervals=self.intervals, solver=self,
                      method=self.transcribed.method, options=self.transcribed.options,
                      refine_structure=refine_structure, global_check=global_check,
-                     warm_start=warm_start)
+                     warm_start=warm_start, initial_state=initial_state)
 
 
 def refine_seeded(grid: Solution, seeds: Sequence[Structure],
@@ -523,11 +588,13 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     n = run.intervals
     while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
-        attempts = GridSolver(family, n, method=method, options=options).attempts(run.spec)
+        attempts = GridSolver(family, n, method=method, options=options).attempts(
+            run.spec, initial_state=run.initial_state)
         grid = best_attempt(attempts).grid
         refinement = _refined(family, run.spec, grid) if grid.success else None
-        again, again_result = checked(Run(run.spec, grid, refinement, None, n, attempts),
-                                      retried_intervals=n)
+        again, again_result = checked(
+            Run(run.spec, grid, refinement, None, n, attempts, run.initial_state),
+            retried_intervals=n)
         if _better(again_result, again.final_time, result, run.final_time):
             run, result = again, again_result
             passed = bool(run.global_check["passed"])  # type: ignore[index]
@@ -537,7 +604,8 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
 def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
           solver: GridSolver[SpecT] | None = None, method: Method | None = None,
           options: SolverOptions | None = None, refine_structure: bool = True,
-          global_check: bool = False, warm_start: bool = False) -> ResultT:
+          global_check: bool = False, warm_start: bool = False,
+          initial_state: Mapping[str, float] | None = None) -> ResultT:
     """Run the pipeline on ``spec``: grid solve, refinement with seeds, global check, result.
 
     Parameters
@@ -558,6 +626,10 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
         Run the independent global check where the family has one, with its retries.
     warm_start : bool
         Start the grid solve from ``solver``'s last solution.
+    initial_state : mapping of str to float, optional
+        The measured state the move starts from, by model state name (SI units: e.g.
+        ``{"position": 1.0, "speed": 0.5, "sway_angle": 0.02, "sway_rate": 0.0}``), over the
+        formulation's own (its rest); the target stays the formulation's (:func:`posed`).
 
     Returns
     -------
@@ -565,10 +637,11 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
         :meth:`Family.assemble` of the kept run.
     """
     solver = solver or GridSolver(family, intervals, method=method, options=options)
-    attempts = solver.attempts(spec, warm_start=warm_start)
+    initial = dict(initial_state or {})
+    attempts = solver.attempts(spec, warm_start=warm_start, initial_state=initial)
     grid = best_attempt(attempts).grid
     refinement = _refined(family, spec, grid) if refine_structure and grid.success else None
-    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts)
+    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts, initial)
     move = family.independent_move(spec) if global_check else None
     if move is None:
         return family.assemble(run)
