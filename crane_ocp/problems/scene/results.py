@@ -12,6 +12,7 @@ import numpy as np
 from crane_ocp.problems.scene.baselines import SceneBaseline
 from crane_ocp.problems.scene.checks import SceneCheck, grid_profile
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, Scene
+from crane_ocp.results import Result
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
 from crane_ocp.solution import Solution
 
@@ -67,7 +68,7 @@ SWAY_LIMIT = math.radians(1e-3)
 
 
 @dataclass(frozen=True)
-class SceneResult:
+class SceneResult(Result):
     """The time-optimal move of a scene, verified, beside the sequential and overlapped moves.
 
     Attributes
@@ -93,15 +94,9 @@ class SceneResult:
         """The best grid solution."""
         return self.best.solution
 
-    @property
-    def success(self) -> bool:
-        """IPOPT solved the best start."""
-        return self.solution.success
-
-    @property
-    def status(self) -> str:
-        """IPOPT status of the best start."""
-        return self.solution.status.status
+    def _solves(self) -> tuple[Solution]:
+        """The best start's grid solve (success and status are IPOPT's)."""
+        return (self.solution,)
 
     @property
     def final_time(self) -> float:
@@ -175,7 +170,7 @@ class SceneResult:
         return {
             "problem": "scene",
             "success": self.success,
-            "status": self.status,
+            "status": str(self.status),
             "checks_passed": self.checks_passed,
             "final_time_s": self.final_time,
             "min_clearance_m": self.min_clearance,
