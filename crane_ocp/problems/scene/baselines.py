@@ -177,17 +177,10 @@ def scene_baselines(scene: Scene) -> dict[str, SceneBaseline]:
     # Overlapped: the same phases, the trolley starting before the lift ends.
     margin = scene.overlap_margin_m
     crossed = scene.crossed()
-    speed_edges = np.concatenate([[0.0], np.cumsum(travel.durations * travel.values[0])])
+    u, dt = travel.values[0], travel.durations
+    speeds = np.concatenate([[0.0], np.cumsum(dt * u)])
+    places = np.concatenate([[0.0], np.cumsum(dt * (speeds[:-1] + 0.5 * u * dt))])
     edges = travel.boundaries
-
-    def position(t: float) -> float:
-        k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, edges.size - 2))
-        v0 = speed_edges[k]
-        u = travel.values[0, k]
-        before = float(np.sum(travel.durations[:k] * (speed_edges[:k] + 0.5 * travel.values[0, :k]
-                                                      * travel.durations[:k])))
-        dt = t - edges[k]
-        return scene.direction * (before + v0 * dt + 0.5 * u * dt * dt)
 
     def reach(target: float) -> float:
         """First time (s) the trolley's travel coordinate reaches ``target`` (bisection)."""
@@ -196,10 +189,10 @@ def scene_baselines(scene: Scene) -> dict[str, SceneBaseline]:
         lo_t, hi_t = 0.0, travel_time
         for _ in range(100):
             mid = 0.5 * (lo_t + hi_t)
-            if position(mid) >= target:
-                hi_t = mid
-            else:
-                lo_t = mid
+            k = int(np.clip(np.searchsorted(edges, mid, side="right") - 1, 0, edges.size - 2))
+            t = mid - edges[k]
+            at = scene.direction * (places[k] + speeds[k] * t + 0.5 * u[k] * t * t)
+            lo_t, hi_t = (lo_t, mid) if at >= target else (mid, hi_t)
         return hi_t
 
     if crossed:

@@ -10,18 +10,15 @@ import numpy as np
 
 from crane_ocp.models import Model
 from crane_ocp.problems import models
+from crane_ocp.problems.moves import unshaped_time
 from crane_ocp.problems.scene.spec import Scene
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
 
 
-# ------------------------------------------------------------------------------ helpers
 def ramp_time(change: float, speed: float, acceleration: float) -> float:
-    """Minimum rest-to-rest time (s) of a double integrator over ``|change|``."""
-    change = abs(change)
-    if change * acceleration >= speed**2:
-        return change / speed + speed / acceleration
-    return 2.0 * math.sqrt(change / acceleration)
+    """Minimum rest-to-rest time (s) of a double integrator over ``|change|`` (m)."""
+    return unshaped_time(abs(change), speed, acceleration)
 
 
 def load_xy(scene: Scene, states: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -66,12 +63,6 @@ def clearance_along(scene: Scene, load_x: np.ndarray, load_height: np.ndarray) -
     return None if math.isinf(worst) else worst
 
 
-def _residual_sway(model: Model, final: np.ndarray, gravity: float) -> float:
-    omega = math.sqrt(gravity / final[model.state_index("rope_length")])
-    return float(np.hypot(final[model.state_index("sway_angle")],
-                          final[model.state_index("sway_rate")] / omega))
-
-
 @dataclass(frozen=True)
 class SceneCheck:
     """The dense re-simulation of a scene move on the nonlinear hoisting pendulum.
@@ -99,20 +90,28 @@ class SceneCheck:
     terminal_error: float
 
 
+def resimulate(scene: Scene, profile: PiecewiseConstant, model: Model,
+               points: int = 12) -> Trajectory:
+    """``profile`` simulated on a hoisting ``model`` from the scene's initial state at rest
+    (CVODES, ``points`` per arc)."""
+    x0 = np.array([scene.trolley.start_m, 0.0, scene.hoist.start_rope_m, 0.0, 0.0, 0.0])
+    return simulate(model, profile, x0, model.parameter_values(gravity=scene.gravity),
+                    points_per_arc=points)
+
+
 def check_profile(scene: Scene, profile: PiecewiseConstant, points: int = 12) -> SceneCheck:
     """Dense re-simulation of ``profile`` (trolley and rope accelerations, m/s^2) in ``scene``
     on the nonlinear hoisting model from the initial state, ``points`` per arc."""
     model = models.hoisting(True)
     t, h = scene.trolley, scene.hoist
-    x0 = np.array([t.start_m, 0.0, h.start_rope_m, 0.0, 0.0, 0.0])
-    traj = simulate(model, profile, x0, model.parameter_values(gravity=scene.gravity),
-                    points_per_arc=points)
+    traj = resimulate(scene, profile, model, points)
     lx, ly = load_xy(scene, traj.states, model)
     final = traj.final_state
-    target = np.array([t.end_m, 0.0, h.end_rope_m, 0.0])
-    terminal = float(np.max(np.abs(final[:4] - target)))
-    return SceneCheck(traj, lx, ly, clearance_along(scene, lx, ly),
-                  _residual_sway(model, final, scene.gravity), terminal)
+    omega = math.sqrt(scene.gravity / final[model.state_index("rope_length")])
+    sway = float(np.hypot(final[model.state_index("sway_angle")],
+                          final[model.state_index("sway_rate")] / omega))
+    terminal = float(np.max(np.abs(final[:4] - np.array([t.end_m, 0.0, h.end_rope_m, 0.0]))))
+    return SceneCheck(traj, lx, ly, clearance_along(scene, lx, ly), sway, terminal)
 
 
 def grid_profile(solution: Solution) -> PiecewiseConstant:

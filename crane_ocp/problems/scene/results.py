@@ -133,8 +133,7 @@ class SceneResult(Result):
     def checks_passed(self) -> bool:
         """Solved, clearance kept on the dense re-simulation, residual sway below
         :data:`SWAY_LIMIT`."""
-        return (self.success and self.best.clearance_ok
-                and self.residual_sway <= SWAY_LIMIT)
+        return self.success and self.best.clearance_ok and self.residual_sway <= SWAY_LIMIT
 
     @property
     def profile(self) -> PiecewiseConstant:
@@ -160,34 +159,26 @@ class SceneResult(Result):
             return f"the solve failed ({self.status}): no optimum to compare"
         parts = [f"{self.saved_percent(n):.1f} % faster than the {n} move "
                  f"({self.baselines[n].time:.3f} s)" for n in self.baselines]
-        return (f"optimum {self.final_time:.3f} s: " + ", ".join(parts)) if parts else (
-            f"optimum {self.final_time:.3f} s")
+        return f"optimum {self.final_time:.3f} s" + (": " + ", ".join(parts) if parts else "")
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (``crane-ocp scene --json``)."""
-        sol = self.solution
-        scene = self.scene
+        sol, check = self.solution, self.best.check
+        optimum = self.final_time if self.success else None
         return {
-            "problem": "scene",
-            "success": self.success,
-            "status": str(self.status),
-            "checks_passed": self.checks_passed,
-            "final_time_s": self.final_time,
-            "min_clearance_m": self.min_clearance,
-            "required_clearance_m": scene.clearance_m,
+            "problem": "scene", "success": self.success, "status": str(self.status),
+            "checks_passed": self.checks_passed, "final_time_s": self.final_time,
+            "min_clearance_m": self.min_clearance, "required_clearance_m": self.scene.clearance_m,
             "residual_sway_deg": math.degrees(self.residual_sway),
             "max_sway_angle_deg": math.degrees(float(np.max(np.abs(
                 self.dense.state("sway_angle"))))),
-            "terminal_error": self.best.check.terminal_error,
-            "best_start": self.best.name,
+            "terminal_error": check.terminal_error, "best_start": self.best.name,
             "starts": [s.as_dict() for s in self.starts],
             "stages": [stage.name for stage in sol.problem.stages],
             "stage_durations_s": list(sol.stage_durations),
             "grid": {"intervals": int(sol.inputs.shape[1]), "iterations": sol.iterations,
                      "solve_time_s": sol.solve_time, "build_time_s": sol.build_time},
             "structure": self.structure_note,
-            "baselines": {name: b.as_dict(self.final_time if self.success else None)
-                          for name, b in self.baselines.items()},
-            "time_saved_percent": {name: self.saved_percent(name) for name in self.baselines},
-            "note": self.note,
-        }
+            "baselines": {n: b.as_dict(optimum) for n, b in self.baselines.items()},
+            "time_saved_percent": {n: self.saved_percent(n) for n in self.baselines},
+            "note": self.note}

@@ -23,10 +23,11 @@ from crane_ocp.problems.scene.checks import (
     grid_profile,
     load_xy,
     ramp_time,
+    resimulate,
 )
 from crane_ocp.problems.scene.results import SceneResult, SceneStart
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, START_NAMES, Scene
-from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
 from crane_ocp.structure import detect_structure
 from crane_ocp.transcription import RK4, Guess, Method, MultipleShooting, SolverOptions
@@ -285,11 +286,10 @@ class SceneSolver(Family[Scene, SceneResult]):
     def _trajectory_guess(self, profile: PiecewiseConstant) -> Guess | None:
         """A guess from a plan (e.g. the sequential move): stage boundaries where its load
         crosses the stack edges, states and inputs sampled from its simulation."""
-        scene, model = self.scene, self.model
-        x0 = np.array([scene.trolley.start_m, 0.0, scene.hoist.start_rope_m, 0.0, 0.0, 0.0])
-        traj = simulate(model, profile, x0, model.parameter_values(gravity=scene.gravity),
-                        points_per_arc=12)
-        along = scene.direction * (load_xy(scene, traj.states, model)[0] - scene.trolley.start_m)
+        scene = self.scene
+        traj = resimulate(scene, profile, self.model)
+        along = scene.direction * (load_xy(scene, traj.states, self.model)[0]
+                                   - scene.trolley.start_m)
         cuts = []
         for edge in self._edges():
             after = np.flatnonzero(along >= edge)

@@ -3,9 +3,10 @@ built directly."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,6 @@ CLEARANCE_TOLERANCE = 1e-6
 START_NAMES = ("straight", "sequential", "high", "just-clear")
 
 
-# ------------------------------------------------------------------------------- scene
 @dataclass(frozen=True)
 class TrolleyLimits:
     """Trolley travel: start and end position (m), speed (m/s) and acceleration (m/s^2).
@@ -34,10 +34,8 @@ class TrolleyLimits:
     ----------
     start_m, end_m : float
         Trolley position at the start and at the end of the move (m).
-    max_speed_m_s : float
-        Largest trolley speed (m/s), > 0.
-    max_accel_m_s2 : float
-        Largest trolley acceleration (m/s^2), > 0.
+    max_speed_m_s, max_accel_m_s2 : float
+        Largest trolley speed (m/s) and acceleration (m/s^2), > 0.
     """
 
     start_m: float
@@ -57,10 +55,8 @@ class HoistLimits:
         Rope length at the start and at the end of the move (m).
     min_rope_m, max_rope_m : float
         Shortest and longest admissible rope (m).
-    max_speed_m_s : float
-        Largest rope speed ``|l'|`` (m/s), > 0.
-    max_accel_m_s2 : float
-        Largest rope acceleration ``|l''|`` (m/s^2), > 0.
+    max_speed_m_s, max_accel_m_s2 : float
+        Largest rope speed ``|l'|`` (m/s) and acceleration ``|l''|`` (m/s^2), > 0.
     """
 
     start_rope_m: float
@@ -124,18 +120,15 @@ class Scene:
     gravity: float = GRAVITY
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rail_height_m",
-                           require_positive("rail_height_m", self.rail_height_m))
-        object.__setattr__(self, "clearance_m", require_nonnegative("clearance_m",
-                                                                    self.clearance_m))
-        object.__setattr__(self, "overlap_margin_m",
-                           require_nonnegative("overlap_margin_m", self.overlap_margin_m))
-        object.__setattr__(self, "gravity", require_positive("gravity", self.gravity))
-        if not isinstance(self.trolley, TrolleyLimits):
-            raise InvalidParameterError("trolley", "must be a TrolleyLimits", self.trolley)
-        if not isinstance(self.hoist, HoistLimits):
-            raise InvalidParameterError("hoist", "must be a HoistLimits", self.hoist)
-        t, h = self.trolley, self.hoist
+        for name, rule in (("rail_height_m", require_positive), ("clearance_m",
+                           require_nonnegative), ("overlap_margin_m", require_nonnegative),
+                           ("gravity", require_positive)):
+            object.__setattr__(self, name, rule(name, getattr(self, name)))
+        for name, kind in (("trolley", TrolleyLimits), ("hoist", HoistLimits)):
+            if not isinstance(getattr(self, name), kind):
+                raise InvalidParameterError(name, f"must be a {kind.__name__}",
+                                            getattr(self, name))
+        t, h, rail = self.trolley, self.hoist, self.rail_height_m
         start = require_finite("trolley.start_m", t.start_m)
         end = require_finite("trolley.end_m", t.end_m)
         if start == end:
@@ -148,10 +141,9 @@ class Scene:
         if hi <= lo:
             raise InvalidParameterError("hoist.max_rope_m", f"must be > hoist.min_rope_m = "
                                         f"{lo:g} m", hi)
-        if hi >= self.rail_height_m:
-            raise InfeasibleProblemError(
-                "hoist.max_rope_m", f"must be < rail_height_m = {self.rail_height_m:g} m (the "
-                "load would touch the ground)", hi)
+        if hi >= rail:
+            raise InfeasibleProblemError("hoist.max_rope_m", f"must be < rail_height_m = "
+                                         f"{rail:g} m (the load would touch the ground)", hi)
         for label in ("start_rope_m", "end_rope_m"):
             value = require_finite(f"hoist.{label}", getattr(h, label))
             if not lo <= value <= hi:
@@ -161,7 +153,7 @@ class Scene:
         require_positive("hoist.max_accel_m_s2", h.max_accel_m_s2)
         obstacles = tuple(self.obstacles)
         object.__setattr__(self, "obstacles", obstacles)
-        highest = self.rail_height_m - lo - self.clearance_m
+        highest = rail - lo - self.clearance_m
         for i, ob in enumerate(obstacles):
             if not isinstance(ob, Obstacle):
                 raise InvalidParameterError(f"obstacles[{i}]", "must be an Obstacle", ob)
@@ -170,11 +162,11 @@ class Scene:
             if b <= a:
                 raise InvalidParameterError(f"obstacles[{i}].to_m", f"must be > from_m = "
                                             f"{a:g} m", b)
-            height = require_positive(f"obstacles[{i}].height_m", ob.height_m)
-            if height >= highest:
+            if require_positive(f"obstacles[{i}].height_m", ob.height_m) >= highest:
                 raise InfeasibleProblemError(
                     f"obstacles[{i}].height_m", f"the load cannot clear it: at most "
-                    f"rail_height_m - hoist.min_rope_m - clearance_m = {highest:g} m", height)
+                    f"rail_height_m - hoist.min_rope_m - clearance_m = {highest:g} m",
+                    ob.height_m)
             for j, other in enumerate(obstacles[:i]):
                 if a <= other.to_m and other.from_m <= b:
                     raise InvalidParameterError(
@@ -182,14 +174,12 @@ class Scene:
                         "non-overlapping stacks", [a, b])
         for label, x, rope in (("start", start, h.start_rope_m), ("end", end, h.end_rope_m)):
             for i, ob in enumerate(obstacles):
-                if ob.from_m <= x <= ob.to_m and (self.rail_height_m - rope
-                                                  < ob.height_m + self.clearance_m):
+                if ob.from_m <= x <= ob.to_m and rail - rope < ob.height_m + self.clearance_m:
                     raise InfeasibleProblemError(
                         f"hoist.{label}_rope_m", f"the load at the {label} (x = {x:g} m) is "
                         f"inside obstacles[{i}] plus clearance_m: the rope must be <= "
-                        f"{self.rail_height_m - ob.height_m - self.clearance_m:g} m", rope)
+                        f"{self.clearing_rope(ob):g} m", rope)
 
-    # ---------------------------------------------------------------- derived numbers
     @property
     def direction(self) -> float:
         """+1 when the trolley moves towards larger x, else -1."""
@@ -213,11 +203,9 @@ class Scene:
     def spans(self) -> list[tuple[float, float, Obstacle]]:
         """Every obstacle as ``(near edge, far edge, obstacle)`` in travel coordinates (m),
         sorted along the travel."""
-        out = []
-        for ob in self.obstacles:
-            a, b = sorted((self.along(ob.from_m), self.along(ob.to_m)))
-            out.append((a, b, ob))
-        return sorted(out, key=lambda item: item[0])
+        edges = [sorted((self.along(ob.from_m), self.along(ob.to_m))) for ob in self.obstacles]
+        return sorted(((a, b, ob) for (a, b), ob in zip(edges, self.obstacles, strict=True)),
+                      key=lambda item: item[0])
 
     def crossed(self) -> list[tuple[float, float, Obstacle]]:
         """The obstacles the move passes over (their span meets ``[0, distance]``)."""
@@ -234,25 +222,20 @@ class Scene:
         return self.rail_height_m - obstacle.height_m - self.clearance_m
 
 
-_SCENE_KEYS = {"rail_height_m", "trolley", "hoist", "obstacles", "clearance_m",
-               "overlap_margin_m", "gravity"}
-_REQUIRED = {"rail_height_m", "trolley", "hoist"}
-_TROLLEY_KEYS = ("start_m", "end_m", "max_speed_m_s", "max_accel_m_s2")
-_HOIST_KEYS = ("start_rope_m", "end_rope_m", "min_rope_m", "max_rope_m", "max_speed_m_s",
-               "max_accel_m_s2")
-_OBSTACLE_KEYS = ("from_m", "to_m", "height_m")
-
-
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InvalidParameterError(name, "must be a number (SI units)", value)
     return require_finite(name, value)
 
 
-def _record(name: str, data: Any, keys: Sequence[str]) -> dict[str, float]:
+def _keys(kind: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(kind)]
+
+
+def _record(name: str, data: Any, kind: type) -> dict[str, float]:
+    keys = _keys(kind)
     if not isinstance(data, Mapping):
-        raise InvalidParameterError(name, "must be an object {" + ", ".join(keys) + "}",
-                                    data)
+        raise InvalidParameterError(name, "must be an object {" + ", ".join(keys) + "}", data)
     unknown = sorted(set(data) - set(keys))
     if unknown:
         raise InvalidParameterError(f"{name}.{unknown[0]}", "unknown field; known: "
@@ -283,24 +266,24 @@ def scene_from_dict(data: Any) -> Scene:
     """
     if not isinstance(data, Mapping):
         raise InvalidParameterError("scene", "must be a JSON object", type(data).__name__)
-    unknown = sorted(set(data) - _SCENE_KEYS)
+    known = sorted(_keys(Scene))
+    unknown = sorted(set(data) - set(known))
     if unknown:
-        raise InvalidParameterError(unknown[0], "unknown field; known: "
-                                    + ", ".join(sorted(_SCENE_KEYS)), data[unknown[0]])
-    missing = sorted(_REQUIRED - set(data))
+        raise InvalidParameterError(unknown[0], "unknown field; known: " + ", ".join(known),
+                                    data[unknown[0]])
+    missing = sorted({"rail_height_m", "trolley", "hoist"} - set(data))
     if missing:
         raise InvalidParameterError(missing[0], "is required", None)
-    obstacles_data = data.get("obstacles", [])
-    if not isinstance(obstacles_data, list):
-        raise InvalidParameterError("obstacles", "must be a list of objects", obstacles_data)
-    obstacles = tuple(Obstacle(**_record(f"obstacles[{i}]", item, _OBSTACLE_KEYS))
-                      for i, item in enumerate(obstacles_data))
-    optional = {k: _number(k, data[k]) for k in ("clearance_m", "overlap_margin_m", "gravity")
-                if k in data}
-    return Scene(rail_height_m=_number("rail_height_m", data["rail_height_m"]),
-                 trolley=TrolleyLimits(**_record("trolley", data["trolley"], _TROLLEY_KEYS)),
-                 hoist=HoistLimits(**_record("hoist", data["hoist"], _HOIST_KEYS)),
-                 obstacles=obstacles, **optional)
+    obstacles = data.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        raise InvalidParameterError("obstacles", "must be a list of objects", obstacles)
+    return Scene(obstacles=tuple(Obstacle(**_record(f"obstacles[{i}]", item, Obstacle))
+                                 for i, item in enumerate(obstacles)),
+                 **{k: _number(k, data[k]) for k in ("clearance_m", "overlap_margin_m",
+                                                     "gravity") if k in data},
+                 rail_height_m=_number("rail_height_m", data["rail_height_m"]),
+                 trolley=TrolleyLimits(**_record("trolley", data["trolley"], TrolleyLimits)),
+                 hoist=HoistLimits(**_record("hoist", data["hoist"], HoistLimits)))
 
 
 def load_scene(path: str | os.PathLike[str]) -> Scene:
@@ -320,14 +303,11 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     InvalidParameterError
         Unreadable file, invalid JSON, or a field breaking a rule (named).
     """
-    target = Path(path)
     try:
-        text = target.read_text()
+        data = json.loads(Path(path).read_text())
     except OSError as error:
         raise InvalidParameterError("FILE", f"cannot be read: {error.strerror}",
                                     str(path)) from None
-    try:
-        data = json.loads(text)
     except json.JSONDecodeError as error:
         raise InvalidParameterError("FILE", f"is not valid JSON: {error.msg} at line "
                                     f"{error.lineno} column {error.colno}", str(path)) from None
