@@ -57,22 +57,7 @@ from crane_ocp.problems.scene.spec import (
     scene_from_dict,
 )
 
-__all__ = [
-    "CLEARANCE_TOLERANCE",
-    "START_NAMES",
-    "TrolleyLimits",
-    "HoistLimits",
-    "Obstacle",
-    "Scene",
-    "scene_from_dict",
-    "load_scene",
-    "SceneBaseline",
-    "SceneStart",
-    "SceneResult",
-    "SceneSolver",
-    "solve_scene",
-    "scene_baselines",
-    "clearance_along",
-    "scene_report_section",
-]
-
+__all__ = ["CLEARANCE_TOLERANCE", "START_NAMES", "TrolleyLimits", "HoistLimits", "Obstacle",
+           "Scene", "scene_from_dict", "load_scene", "SceneBaseline", "SceneStart",
+           "SceneResult", "SceneSolver", "solve_scene", "scene_baselines", "clearance_along",
+           "scene_report_section"]

@@ -13,6 +13,7 @@ import numpy as np
 from crane_ocp.baselines import merge_arcs
 from crane_ocp.errors import InfeasibleProblemError
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
+from crane_ocp.problems.moves import pendulum_period
 from crane_ocp.problems.scene.checks import check_profile, ramp_time
 from crane_ocp.problems.scene.spec import Scene
 from crane_ocp.problems.transfer import TransferSolver
@@ -48,7 +49,6 @@ def _rows(*parts: tuple[int, PiecewiseConstant, float]) -> PiecewiseConstant:
     return merge_arcs(PiecewiseConstant(np.diff(grid)[keep], values[:, keep]), tolerance=1e-14)
 
 
-# ---------------------------------------------------------------------------- baselines
 @dataclass(frozen=True)
 class SceneBaseline:
     """A hand-made plan for a scene, re-simulated on the nonlinear hoisting model.
@@ -58,14 +58,8 @@ class SceneBaseline:
     name : str
     profile : PiecewiseConstant
         Trolley and rope accelerations (m/s^2, two rows).
-    trajectory : Trajectory
-        The dense re-simulation.
-    load_x, load_height : numpy.ndarray
-        Load position along it (m).
-    min_clearance : float or None
-        Smallest height above a stack (m); ``None`` without stacks on the way.
-    residual_sway : float
-        ``sqrt(phi^2 + (phi'/w)^2)`` at the end (rad).
+    trajectory, load_x, load_height, min_clearance, residual_sway
+        Its dense re-simulation, as in :class:`~crane_ocp.problems.scene.checks.SceneCheck`.
     notes : tuple of str
     """
 
@@ -91,7 +85,7 @@ class SceneBaseline:
         optimum_time : float, optional
             Time of the optimum (s); with it, the time penalty in percent is filled in.
         """
-        saved = (None if optimum_time is None else 100.0 * (1.0 - optimum_time / self.time))
+        saved = None if optimum_time is None else 100.0 * (1.0 - optimum_time / self.time)
         return {"time_s": self.time, "min_clearance_m": self.min_clearance,
                 "residual_sway_deg": math.degrees(self.residual_sway),
                 "optimum_saves_percent": saved, "notes": list(self.notes)}
@@ -104,26 +98,21 @@ def _baseline(scene: Scene, name: str, profile: PiecewiseConstant,
                          check.min_clearance, check.residual_sway, tuple(notes))
 
 
-def _travel_intervals(scene: Scene, rope: float) -> int:
-    period = 2.0 * math.pi * math.sqrt(rope / scene.gravity)
+def _travel(scene: Scene, rope: float, refine_structure: bool
+            ) -> tuple[PiecewiseConstant, float]:
+    """The constant-rope time-optimal sway-free transfer over the scene's distance."""
     unshaped = ramp_time(scene.distance, scene.trolley.max_speed_m_s,
                          scene.trolley.max_accel_m_s2)
-    return max(150, math.ceil(MIN_INTERVALS_PER_PERIOD * unshaped / period) + 1)
-
-
-def _travel(scene: Scene, rope: float, refine_structure: bool) -> tuple[PiecewiseConstant,
-                                                                        float, bool]:
-    """The constant-rope time-optimal sway-free transfer over the scene's distance."""
-    solver = TransferSolver(intervals=_travel_intervals(scene, rope))
+    solver = TransferSolver(intervals=max(150, math.ceil(
+        MIN_INTERVALS_PER_PERIOD * unshaped / pendulum_period(rope, scene.gravity)) + 1))
     result = solver.solve(distance=scene.distance, rope_length=rope,
                           max_speed=scene.trolley.max_speed_m_s,
                           max_acceleration=scene.trolley.max_accel_m_s2,
                           gravity=scene.gravity, refine_structure=refine_structure,
                           baselines=False, nonlinear=False)
     profile = result.profile
-    if scene.direction < 0:
-        profile = PiecewiseConstant(profile.durations, -profile.values)
-    return profile, result.final_time, result.success
+    return PiecewiseConstant(profile.durations, scene.direction * profile.values) if (
+        scene.direction < 0) else profile, result.final_time
 
 
 def _travel_rope(scene: Scene) -> tuple[list[float], str]:
@@ -152,22 +141,18 @@ def scene_baselines(scene: Scene) -> dict[str, SceneBaseline]:
         ``"sequential"`` and ``"overlapped"``.
     """
     h = scene.hoist
-    vh, ah = h.max_speed_m_s, h.max_accel_m_s2
     candidates, why = _travel_rope(scene)
-    best: tuple[float, float, PiecewiseConstant, PiecewiseConstant, PiecewiseConstant] | None
-    best = None
+    plans = []
     for rope in candidates:
-        lift = _hoist_profile(rope - h.start_rope_m, vh, ah)
-        lower = _hoist_profile(h.end_rope_m - rope, vh, ah)
-        travel, _, _ = _travel(scene, rope, refine_structure=False)
-        total = lift.total_duration + travel.total_duration + lower.total_duration
-        if best is None or total < best[0]:
-            best = (total, rope, lift, travel, lower)
-    if best is None:  # pragma: no cover - Scene validation guarantees a candidate
+        lift = _hoist_profile(rope - h.start_rope_m, h.max_speed_m_s, h.max_accel_m_s2)
+        lower = _hoist_profile(h.end_rope_m - rope, h.max_speed_m_s, h.max_accel_m_s2)
+        plans.append((lift.total_duration + _travel(scene, rope, False)[0].total_duration
+                      + lower.total_duration, rope, lift, lower))
+    if not plans:  # pragma: no cover - Scene validation guarantees a candidate
         raise InfeasibleProblemError("hoist.min_rope_m", "no travel rope clears the stacks",
                                      h.min_rope_m)
-    _, rope, lift, _, lower = best
-    travel, travel_time, _ = _travel(scene, rope, refine_structure=True)
+    _, rope, lift, lower = min(plans, key=lambda plan: plan[0])
+    travel, travel_time = _travel(scene, rope, True)
     t_lift = lift.total_duration if lift.durations.sum() > 0 else 0.0
     sequential = _rows((1, lift, 0.0), (0, travel, t_lift),
                        (1, lower, t_lift + travel_time))

@@ -1,6 +1,5 @@
 """The report section of a scene."""
 
-
 from __future__ import annotations
 
 import math
@@ -23,7 +22,6 @@ def scene_report_section(result: SceneResult, figure: str | None = None) -> str:
     str
     """
     scene = result.scene
-    data = result.as_dict()
     lines = [
         "## Container-terminal scene: hoisting over the stacks\n",
         f"Trolley {scene.trolley.start_m:g} m -> {scene.trolley.end_m:g} m, rope "
@@ -36,7 +34,7 @@ def scene_report_section(result: SceneResult, figure: str | None = None) -> str:
         "| move | time (s) | saved by the optimum (%) | min clearance (m) | residual sway (deg) "
         "|",
         "|---|---|---|---|---|",
-        f"| optimum (start {result.best.name}, {data['status']}) | {result.final_time:.4f} | 0 |"
+        f"| optimum (start {result.best.name}, {result.status}) | {result.final_time:.4f} | 0 |"
         f" {_fmt(result.min_clearance)} | {math.degrees(result.residual_sway):.2e} |",
     ]
     for name, b in result.baselines.items():

@@ -108,7 +108,8 @@ class SceneSolver(Family[Scene, SceneResult]):
                                          - t.start_m)
         self._height = scene.rail_height_m - length * ca.cos(phi)
         total = self._total_guess()
-        self._durations = np.diff(np.concatenate([[0.0], self._cut_times(total), [total]]))
+        self._bounds = np.concatenate([[0.0], self._cut_times(total), [total]])
+        self._durations = np.diff(self._bounds)
         weights = self._durations / float(np.sum(self._durations))
         counts = 8 + np.floor(weights * (self.intervals - 8 * stages)).astype(int)
         counts[int(np.argmax(weights))] += self.intervals - int(np.sum(counts))
@@ -256,9 +257,8 @@ class SceneSolver(Family[Scene, SceneResult]):
     def _kinematic_guess(self, over_rope: Sequence[float]) -> Guess:
         """Cosine travel, rope piecewise linear: start -> ``over_rope[j]`` over stack j ->
         end, no sway."""
-        t, h = self.scene.trolley, self.scene.hoist
-        total = self._total_guess()
-        bounds = np.concatenate([[0.0], self._cut_times(total), [total]])
+        t, h, bounds = self.scene.trolley, self.scene.hoist, self._bounds
+        total = bounds[-1]
         knots_t, knots_l = [0.0], [h.start_rope_m]
         for s, (kind, j) in enumerate(zip(self.layout.kinds, self.layout.obstacles,
                                           strict=True)):
