@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 from crane_ocp.cli.main import figure_path, outcome, output_file, present
+from crane_ocp.export import check_export_path, export_scene
 from crane_ocp.problems.scene import START_NAMES, SceneResult, load_scene, solve_scene
 from crane_ocp.transcription import SolverOptions
 
@@ -96,14 +97,12 @@ def run(args: argparse.Namespace) -> int:
     """
     scene = load_scene(args.file)
     if args.export:
-        from crane_ocp.export import check_export_path
-
         check_export_path(args.export)
     result = solve_scene(scene, intervals=args.intervals, model=args.model,
                          starts=tuple(args.starts),
                          options=SolverOptions(max_iterations=args.max_iterations))
-    present(args, result, lambda: report(result),
-            plot=lambda path: _plot(result, path), export=lambda path: _export(result, path))
+    present(args, result, lambda: report(result), plot=lambda path: _plot(result, path),
+            export=lambda path: _export(result, path))
     code = outcome("scene", result.success, result.status)
     if code == 0 and not result.checks_passed:
         print("crane-ocp scene: check failed: the dense re-simulation on the nonlinear model "
@@ -114,13 +113,11 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
-def _plot(result: Any, path: str) -> None:
+def _plot(result: SceneResult, path: str) -> None:
     from crane_ocp.plots.scene import plot_scene
 
     plot_scene(result, path=path)
 
 
-def _export(result: Any, path: str) -> None:
-    from crane_ocp.export import export_scene
-
+def _export(result: SceneResult, path: str) -> None:
     export_scene(result, path)

@@ -221,29 +221,21 @@ class SceneSolver(Family[Scene, SceneResult]):
         guesses = {name: self.guess(name, sequential) for name in dict.fromkeys(self._names)}
         return {name: g for name, g in guesses.items() if g is not None or name == "straight"}
 
-    def check(self, grid: Solution) -> SceneCheck:
-        """The dense re-simulation of a grid solution (kept for the solve's result).
-
-        Parameters
-        ----------
-        grid : Solution
-            A grid solution of this scene.
-        """
-        kept = self._checks.get(id(grid))
-        if kept is None or kept[0] is not grid:
-            kept = self._checks[id(grid)] = (grid, check_profile(self.scene,
-                                                                 grid_profile(grid)))
-        return kept[1]
+    def _dense(self, grid: Solution) -> SceneCheck:
+        """The dense check of ``grid``, simulated once per solve."""
+        if self._checks.get(id(grid), (None,))[0] is not grid:
+            self._checks[id(grid)] = (grid, check_profile(self.scene, grid_profile(grid)))
+        return self._checks[id(grid)][1]
 
     def tighten(self, spec: Scene, grid: Solution, margin: float) -> float | None:
-        clearance = self.check(grid).min_clearance
+        clearance = self._dense(grid).min_clearance
         if clearance is None or clearance >= spec.clearance_m - CLEARANCE_TOLERANCE:
             return None
         return margin + (1.5 * (spec.clearance_m - clearance) + CLEARANCE_TOLERANCE)
 
     def assemble(self, run: Run[Scene]) -> SceneResult:
         scene = run.spec
-        tried = tuple(SceneStart(a.name, a.grid, self.check(a.grid), a.margin, a.rounds,
+        tried = tuple(SceneStart(a.name, a.grid, self._dense(a.grid), a.margin, a.rounds,
                                  scene.clearance_m) for a in run.attempts)
         kept = best_attempt(run.attempts)
         best = next(s for s, a in zip(tried, run.attempts, strict=True) if a is kept)
