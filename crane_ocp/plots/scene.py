@@ -56,9 +56,9 @@ def plot_scene(result: SceneResult, *, title: str = "",
             facecolor="none", edgecolor="C3", hatch="///", lw=0.6))
     ax_path.axhline(scene.rail_height_m, color="0.2", lw=2.5)
     ax_path.axhline(0.0, color="0.2", lw=1.0)
-    plans = {"optimum": (result.profile, result.dense, result.load_x, result.load_height)}
-    for name, b in result.baselines.items():
-        plans[name] = (b.profile, b.trajectory, b.load_x, b.load_height)
+    plans = {"optimum": (result.profile, result.dense, result.load_x, result.load_height),
+             **{name: (b.profile, b.trajectory, b.load_x, b.load_height)
+                for name, b in result.baselines.items()}}
     for name, (profile, traj, lx, ly) in plans.items():
         label = f"{name} ({profile.total_duration:.2f} s)"
         ax_path.plot(lx, ly, label=label, **_style(name))
@@ -67,14 +67,13 @@ def plot_scene(result: SceneResult, *, title: str = "",
         ax_h.stairs(profile.values[1], edges, label=label, **_style(name))
         ax_l.plot(traj.time, traj.state("rope_length"), label=label, **_style(name))
     ax_path.set_xlabel("load x (m)")
-    ax_path.set_ylabel("load height (m)")
     ax_path.set_ylim(-0.5, scene.rail_height_m + 1.0)
     ax_path.legend(fontsize=8, loc="lower center")
-    ax_u.set_ylabel("trolley acc. (m/s$^2$)")
-    ax_h.set_ylabel("rope acc. (m/s$^2$)")
-    ax_l.set_ylabel("rope (m)")
     ax_l.set_xlabel("time (s)")
-    for ax in (ax_path, ax_u, ax_h, ax_l):
+    for ax, label in zip((ax_path, ax_u, ax_h, ax_l), ("load height (m)",
+                         "trolley acc. (m/s$^2$)", "rope acc. (m/s$^2$)", "rope (m)"),
+                         strict=True):
+        ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     clearance = result.min_clearance
     fig.suptitle(title or (f"scene: optimum {result.final_time:.2f} s, min clearance "

@@ -164,35 +164,32 @@ class SceneSolver(Family[Scene, SceneResult]):
                                       name="beside a stack ahead", enforce="nodes")
                   for a, b, _ in scene.spans() if b < 0.0 or a > scene.distance]
         upper = 10.0 * float(np.sum(self._durations))
+        bounds = {"input_bounds": {"acceleration": (-t.max_accel_m_s2, t.max_accel_m_s2),
+                                   "hoist_acceleration": (-h.max_accel_m_s2, h.max_accel_m_s2)},
+                  "state_bounds": {"speed": (-t.max_speed_m_s, t.max_speed_m_s),
+                                   "rope_speed": (-h.max_speed_m_s, h.max_speed_m_s),
+                                   "rope_length": (h.min_rope_m, h.max_rope_m)}}
         stages = []
-        for s, (kind, j) in enumerate(zip(self.layout.kinds, self.layout.obstacles,
-                                          strict=True)):
+        for s, (kind, j) in enumerate(zip(*self.layout, strict=True)):
             constraints = list(beside)
             if kind == "over":
                 constraints.append(PathConstraint(
                     self._height, lower=crossed[j][2].height_m + scene.clearance_m + backoff,
                     upper=math.inf, name=f"clear stack {j}", enforce="nodes"))
-            elif kind == "before":
+            elif kind != "free":
                 # between two stacks the back-off shrinks the gap from both sides, never past
                 # 45 % of it each: the band stays a band (an empty one is a bug, not bad input)
-                gap = crossed[j][0] - crossed[j - 1][1] if j > 0 else math.inf
-                shrink = min(backoff, 0.45 * gap)
-                constraints.append(PathConstraint(
-                    self._along, lower=crossed[j - 1][1] + shrink if j > 0 else -math.inf,
-                    upper=crossed[j][0] - shrink, name=f"beside stack {j}", enforce="nodes"))
-            elif kind == "after":
-                constraints.append(PathConstraint(
-                    self._along, lower=crossed[j][1] + backoff, upper=math.inf,
-                    name=f"beside stack {j}", enforce="nodes"))
+                shrink = min(backoff, 0.45 * (crossed[j][0] - crossed[j - 1][1]) if j > 0
+                             else math.inf)
+                band = ((crossed[j - 1][1] + shrink if j > 0 else -math.inf,
+                         crossed[j][0] - shrink) if kind == "before"
+                        else (crossed[j][1] + backoff, math.inf))
+                constraints.append(PathConstraint(self._along, lower=band[0], upper=band[1],
+                                                  name=f"beside stack {j}", enforce="nodes"))
             stages.append(Stage(
                 duration=FreeTime(float(self._durations[s]), lower=0.0, upper=upper),
-                intervals=self._counts[s],
-                input_bounds={"acceleration": (-t.max_accel_m_s2, t.max_accel_m_s2),
-                              "hoist_acceleration": (-h.max_accel_m_s2, h.max_accel_m_s2)},
-                state_bounds={"speed": (-t.max_speed_m_s, t.max_speed_m_s),
-                              "rope_speed": (-h.max_speed_m_s, h.max_speed_m_s),
-                              "rope_length": (h.min_rope_m, h.max_rope_m)},
-                path_constraints=tuple(constraints), name=f"{kind} {j}"))
+                intervals=self._counts[s], path_constraints=tuple(constraints),
+                name=f"{kind} {j}", **bounds))  # type: ignore[arg-type]
         rest = {"speed": 0.0, "rope_speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
         return Problem(self.model, stages,
                        initial_state={**rest, "position": t.start_m,
@@ -252,8 +249,7 @@ class SceneSolver(Family[Scene, SceneResult]):
         t, h, bounds = self.scene.trolley, self.scene.hoist, self._bounds
         total = bounds[-1]
         knots_t, knots_l = [0.0], [h.start_rope_m]
-        for s, (kind, j) in enumerate(zip(self.layout.kinds, self.layout.obstacles,
-                                          strict=True)):
+        for s, (kind, j) in enumerate(zip(*self.layout, strict=True)):
             if kind == "over":
                 knots_t += [bounds[s], bounds[s + 1]]
                 knots_l += [over_rope[j], over_rope[j]]
