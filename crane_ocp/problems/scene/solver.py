@@ -164,11 +164,11 @@ class SceneSolver(Family[Scene, SceneResult]):
                                       name="beside a stack ahead", enforce="nodes")
                   for a, b, _ in scene.spans() if b < 0.0 or a > scene.distance]
         upper = 10.0 * float(np.sum(self._durations))
-        bounds = {"input_bounds": {"acceleration": (-t.max_accel_m_s2, t.max_accel_m_s2),
-                                   "hoist_acceleration": (-h.max_accel_m_s2, h.max_accel_m_s2)},
-                  "state_bounds": {"speed": (-t.max_speed_m_s, t.max_speed_m_s),
-                                   "rope_speed": (-h.max_speed_m_s, h.max_speed_m_s),
-                                   "rope_length": (h.min_rope_m, h.max_rope_m)}}
+        inputs = {"acceleration": (-t.max_accel_m_s2, t.max_accel_m_s2),
+                  "hoist_acceleration": (-h.max_accel_m_s2, h.max_accel_m_s2)}
+        states = {"speed": (-t.max_speed_m_s, t.max_speed_m_s),
+                  "rope_speed": (-h.max_speed_m_s, h.max_speed_m_s),
+                  "rope_length": (h.min_rope_m, h.max_rope_m)}
         stages = []
         for s, (kind, j) in enumerate(zip(*self.layout, strict=True)):
             constraints = list(beside)
@@ -188,8 +188,8 @@ class SceneSolver(Family[Scene, SceneResult]):
                                                   name=f"beside stack {j}", enforce="nodes"))
             stages.append(Stage(
                 duration=FreeTime(float(self._durations[s]), lower=0.0, upper=upper),
-                intervals=self._counts[s], path_constraints=tuple(constraints),
-                name=f"{kind} {j}", **bounds))  # type: ignore[arg-type]
+                intervals=self._counts[s], input_bounds=inputs, state_bounds=states,
+                path_constraints=tuple(constraints), name=f"{kind} {j}"))
         rest = {"speed": 0.0, "rope_speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
         return Problem(self.model, stages,
                        initial_state={**rest, "position": t.start_m,
