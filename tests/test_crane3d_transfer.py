@@ -18,6 +18,7 @@ from crane_ocp.lyapunov import dense_motor_constraints
 from crane_ocp.models import overhead_crane, spherical_crane
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.plots.crane3d_transfer import link_figure, link_study_figure, transfer_figure
+from crane_ocp.problems import pipeline
 from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d import (
     TIME_TOLERANCE,
@@ -244,7 +245,7 @@ def no_solver(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("a problem was built before the input was rejected")
 
-    for module in (crane3d.solver, crane3d.link):
+    for module in (pipeline, crane3d.link):
         monkeypatch.setattr(module, "build", forbidden)
 
 

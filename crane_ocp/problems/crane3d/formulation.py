@@ -119,7 +119,7 @@ def rest_to_rest(spec: Crane3DSpec, stages: Sequence[Stage], *, cost: Cost | Non
                    parameters=dict(spec.parameters))
 
 
-def crane3d_stages(spec: Crane3DSpec, variant: str, counts: tuple[int, int], *,
+def crane3d_stages(spec: Crane3DSpec, variant: str, counts: Sequence[int], *,
                    durations: Sequence[float] | None = None,
                    braking_directions: Sequence[int] | None = None) -> list[Stage]:
     """The two stages of ``variant`` of ``spec`` with ``counts`` intervals and initial

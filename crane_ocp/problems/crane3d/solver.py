@@ -1,9 +1,11 @@
-"""The 3D transfer solver: builds the NLPs once per structure, solves (minimum time,
-then minimum effort at that time), checks and compares variants."""
+"""The 3D transfer on the shared pipeline: :class:`Crane3DFamily` (one variant, minimum time),
+:class:`Crane3DEffortFamily` (minimum effort at that time) and :class:`Crane3DSolver`, which
+keeps one :class:`~crane_ocp.problems.pipeline.GridSolver` per NLP structure and compares
+variants."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -16,7 +18,6 @@ from crane_ocp.problems.crane3d.checks import analyse
 from crane_ocp.problems.crane3d.formulation import (
     braking_speed_signs,
     braking_start,
-    crane3d_problem,
     crane3d_stages,
     effort_expression,
     final_speed_signs,
@@ -27,24 +28,13 @@ from crane_ocp.problems.crane3d.formulation import (
 )
 from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult
 from crane_ocp.problems.crane3d.spec import EFFORT_TIME_SLACK, VARIANTS, Crane3DSpec, crane3d_spec
+from crane_ocp.problems.pipeline import Attempt, Family, GridSolver, Run
 from crane_ocp.solution import Solution
-from crane_ocp.transcription import (
-    RK4,
-    Guess,
-    MultipleShooting,
-    SolverOptions,
-    TranscribedProblem,
-    build,
-)
+from crane_ocp.transcription import RK4, Guess, Method, MultipleShooting, SolverOptions
 
-__all__ = [
-    "Crane3DSolver",
-    "solve_crane3d",
-    "compare_crane3d",
-]
+__all__ = ["Crane3DFamily", "Crane3DEffortFamily", "Crane3DSolver", "solve_crane3d",
+           "compare_crane3d"]
 
-
-# ----------------------------------------------------------------------------- solver
 #: How :meth:`Crane3DSolver.compare` starts the constrained variants.
 #:
 #: ``"warm"`` (default): the braking variant's minimum-time NLP is stated in the linear form
@@ -73,9 +63,147 @@ CONSISTENT_STRETCHES = (1.1, 1.2)
 #: iterations there (module docstring of :mod:`crane_ocp.problems.crane3d`).
 WARM_IPOPT = {"mu_strategy": "adaptive"}
 
+Starts = Mapping[str, Guess | Solution | None]
+
+
+def _guess(start: Guess | Solution | None) -> Guess | None:
+    """A start as a :class:`Guess` (a solution's multipliers belong to its own NLP)."""
+    if isinstance(start, Solution):
+        return Guess(durations=start.stage_durations, states=start.states, inputs=start.inputs)
+    return start
+
+
+class Crane3DFamily(Family[Crane3DSpec, Crane3DResult]):
+    """One variant of the 3D transfer as a :class:`~crane_ocp.problems.pipeline.Family`: the
+    minimum-time grid solve by RK4 multiple shooting from the named ``starts`` (IPOPT's own
+    options, no close start), no structure refinement (the nonlinear crane's arcs are read
+    per axis, :class:`~crane_ocp.problems.crane3d.results.AxisStructure`); :meth:`assemble`
+    runs the minimum-effort second phase and the checks of
+    :func:`~crane_ocp.problems.crane3d.checks.analyse`.
+
+    Parameters
+    ----------
+    variant : str
+        One of :data:`VARIANTS`.
+    template : Crane3DSpec, optional
+        A spec of the NLP structure of every spec solved (its axis directions for the
+        consistent variant, its acceleration limits); default the ``crane3d`` command's move.
+    braking_directions : 3 ints in {-1, 0, 1}, optional
+        ``"lyapunov-braking"`` only: the braking stage in the linear form with these speed
+        signs (:meth:`Crane3DSolver.minimum_time`).
+    starts : mapping of str to (Guess, Solution or None), optional
+        The named starts of the grid solve (default: IPOPT's default start).
+    substeps : int
+        RK4 steps per interval.
+    owner : Crane3DSolver, optional
+        Whose effort solve, options and dense points :meth:`assemble` uses (default: a
+        :class:`Crane3DSolver` of the run's intervals).
+    """
+
+    close_starts = False
+
+    def __init__(self, variant: str = "unconstrained", template: Crane3DSpec | None = None, *,
+                 braking_directions: Sequence[int] | None = None, starts: Starts | None = None,
+                 substeps: int = 2, owner: Crane3DSolver | None = None) -> None:
+        self.variant = require_choice("variant", variant, VARIANTS)
+        self.spec = template or crane3d_spec(start=(0.0, 0.0, 20.0), target=(20.0, 10.0, 12.0))
+        self.directions: tuple[int, ...] | None = None
+        if braking_directions is not None:
+            if variant != "lyapunov-braking":
+                raise InvalidParameterError("braking_directions", "applies to the "
+                                            "'lyapunov-braking' variant only", variant)
+            signs = tuple(braking_directions)
+            if len(signs) != 3 or any(d not in (-1, 0, 1) for d in signs):
+                raise InvalidParameterError("braking_directions", "must be 3 signs in "
+                                            "{-1, 0, 1}", braking_directions)
+            self.directions = tuple(int(d) for d in signs)
+        self.named_starts = {"default": None} if starts is None else dict(starts)
+        self.substeps = require_integer("substeps", substeps, minimum=1)
+        self.owner = owner
+
+    def key(self) -> tuple[Any, ...]:
+        """What decides the grid NLP's structure besides the intervals (one build each)."""
+        return ("time", *structure_signature(self.spec, self.variant, self.directions))
+
+    def formulate(self, spec: Crane3DSpec, intervals: int) -> Problem:
+        return rest_to_rest(spec, crane3d_stages(spec, self.variant, stage_intervals(intervals),
+                                                 braking_directions=self.directions))
+
+    def template(self, intervals: int) -> Problem:
+        return self.formulate(self.spec, intervals)
+
+    def grid_method(self) -> Method:
+        return MultipleShooting(RK4(self.substeps))
+
+    def parameters(self, spec: Crane3DSpec) -> dict[str, float]:
+        return dict(spec.parameters)
+
+    def starts(self, spec: Crane3DSpec, problem: Problem) -> Starts:
+        return {name: _guess(start) for name, start in self.named_starts.items()}
+
+    def assemble(self, run: Run[Crane3DSpec]) -> Crane3DResult:
+        owner = self.owner or Crane3DSolver(intervals=run.intervals, substeps=self.substeps)
+        return owner.finish(run.spec, self.variant, run.grid)
+
+
+class Crane3DEffortFamily(Crane3DFamily):
+    """The second, lexicographic phase of :class:`Crane3DFamily`: minimum
+    ``integral sum u^2 dt`` (V^2 s) within ``(1 + EFFORT_TIME_SLACK)`` times the total time of
+    the minimum-time solution ``first`` (pinned by a clock state, the stage boundary free;
+    exactly ``T*`` leaves the time-deciding axis a single feasible control, a degenerate NLP),
+    started from ``first`` stretched by that slack. The braking stage of
+    ``"lyapunov-braking"`` is stated with the speed signs of ``first`` (linear form).
+
+    Parameters
+    ----------
+    variant : str
+        One of :data:`VARIANTS`, the one ``first`` solved.
+    first : Solution
+        The minimum-time solution; its total time (s) bounds this solve.
+    template : Crane3DSpec, optional
+        As for :class:`Crane3DFamily`.
+    substeps : int
+        RK4 steps per interval.
+    """
+
+    def __init__(self, variant: str, first: Solution, template: Crane3DSpec | None = None, *,
+                 substeps: int = 2) -> None:
+        super().__init__(variant, template, substeps=substeps)
+        self.first, self.directions = first, braking_speed_signs(first, variant)
+
+    def key(self) -> tuple[Any, ...]:
+        return ("effort", *super().key()[1:])
+
+    def formulate(self, spec: Crane3DSpec, intervals: int) -> Problem:
+        first = self.first
+        stages = crane3d_stages(spec, self.variant, stage_intervals(intervals),
+                                durations=first.stage_durations,
+                                braking_directions=self.directions)
+        return rest_to_rest(spec, stages, cost=Lagrange(effort_expression()),
+                            clock=first.final_time * (1 + EFFORT_TIME_SLACK))
+
+    def starts(self, spec: Crane3DSpec, problem: Problem) -> Starts:
+        first, scale = self.first, 1 + EFFORT_TIME_SLACK
+        return {"minimum time": Guess(durations=np.multiply(first.stage_durations, scale),
+                                      states=np.vstack([first.states, first.time * scale]),
+                                      inputs=first.inputs)}
+
+    def plain(self, spec: Crane3DSpec, timed: Solution) -> Solution:
+        """``timed`` (on the clocked model) as a solution on (16) of the effort problem with
+        the stage durations found (fixed)."""
+        stages = crane3d_stages(spec, self.variant, timed.intervals,
+                                braking_directions=self.directions)
+        problem = rest_to_rest(spec, [s.with_(duration=max(d, 1e-12)) for s, d in zip(
+            stages, timed.stage_durations, strict=True)], cost=Lagrange(effort_expression()))
+        nx = models.crane().nx
+        return replace(timed, problem=problem, states=timed.states[:nx],
+                       costates=timed.costates[:nx], input_points=None, collocation_points=None,
+                       method="multiple-shooting", state_multipliers=None, nlp_point=None)
+
 
 class Crane3DSolver:
-    """Builds the transfer NLPs once per structure and solves, checks and compares variants.
+    """The 3D transfer's families solved on grids built once per NLP structure; solves,
+    checks and compares variants.
 
     Parameters
     ----------
@@ -110,33 +238,62 @@ class Crane3DSolver:
         self.strategy = require_choice("strategy", strategy, STRATEGIES)
         self.counts = stage_intervals(intervals)
         self.intervals = sum(self.counts)
-        self.method = MultipleShooting(RK4(require_integer("substeps", substeps, minimum=1)))
+        self.substeps = require_integer("substeps", substeps, minimum=1)
+        self.method = MultipleShooting(RK4(self.substeps))
         self.options = options or SolverOptions(bound_relax_factor=1e-8)
         self.minimise_effort = bool(minimise_effort)
         self.points = require_integer("points_per_interval", points_per_interval, minimum=2)
-        self._built: dict[tuple[Any, ...], TranscribedProblem] = {}
+        self.grids: dict[tuple[Any, ...], GridSolver[Crane3DSpec]] = {}
 
-    # -------------------------------------------------------------- building
-    def _transcribed(self, key: tuple[Any, ...], problem: Problem,
-                     options: SolverOptions | None = None) -> TranscribedProblem:
+    def family(self, spec: Crane3DSpec, variant: str, *, starts: Starts | None = None,
+               braking_directions: Sequence[int] | None = None) -> Crane3DFamily:
+        """The family of ``variant`` with ``spec``'s structure, assembled by this solver.
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variant : str
+            One of :data:`VARIANTS`.
+        starts : mapping, optional
+            Named starts of the grid solve (default: IPOPT's default start).
+        braking_directions : 3 ints, optional
+            See :meth:`minimum_time`.
+        """
+        return Crane3DFamily(variant, spec, braking_directions=braking_directions,
+                             starts=starts, substeps=self.substeps, owner=self)
+
+    def grid(self, family: Crane3DFamily, options: SolverOptions | None = None
+             ) -> GridSolver[Crane3DSpec]:
+        """The grid solver of ``family``'s structure with ``options`` (default the solver's),
+        built on first use; it solves with ``family``'s starts.
+
+        Parameters
+        ----------
+        family : Crane3DFamily
+            Of this solver's substeps.
+        options : SolverOptions, optional
+            IPOPT options.
+        """
         options = options or self.options
-        key = (*key, tuple(sorted((k, repr(v)) for k, v in options.extra.items())))
-        if key not in self._built:
-            self._built[key] = build(problem, self.method, options=options)
-        return self._built[key]
+        key = (*family.key(), repr(options))
+        if key not in self.grids:
+            self.grids[key] = GridSolver(family, self.intervals, options=options)
+        solver = self.grids[key]
+        solver.family = family
+        return solver
 
-    def _warm_options(self) -> SolverOptions | None:
-        """The options of a warm-started solve: the solver's with :data:`WARM_IPOPT` under
-        ``"warm"`` (the caller's own extras win), the solver's under ``"previous"``."""
-        if self.strategy != "warm":
-            return None
-        return replace(self.options, extra={**WARM_IPOPT, **self.options.extra})
+    def _attempts(self, spec: Crane3DSpec, variant: str, starts: Starts | None = None,
+                  options: SolverOptions | None = None,
+                  braking_directions: Sequence[int] | None = None) -> tuple[Attempt, ...]:
+        family = self.family(spec, variant, starts=starts, braking_directions=braking_directions)
+        return self.grid(family, options).attempts(spec)
 
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
                      initial_guess: Guess | Solution | None = None,
                      braking_directions: Sequence[int] | None = None,
                      options: SolverOptions | None = None) -> Solution:
-        """Step 1: the minimum-time solve of one variant (no checks).
+        """Step 1: the minimum-time solve of one variant from one start (no checks).
 
         Parameters
         ----------
@@ -155,35 +312,11 @@ class Crane3DSolver:
         options : SolverOptions, optional
             IPOPT options of this solve (default: the solver's).
         """
-        if braking_directions is not None:
-            if variant != "lyapunov-braking":
-                raise InvalidParameterError("braking_directions", "applies to the "
-                                            "'lyapunov-braking' variant only", variant)
-            signs = tuple(braking_directions)
-            if len(signs) != 3 or any(d not in (-1, 0, 1) for d in signs):
-                raise InvalidParameterError("braking_directions", "must be 3 signs in "
-                                            "{-1, 0, 1}", braking_directions)
-            directions: tuple[int, ...] | None = tuple(int(d) for d in signs)
-            problem = rest_to_rest(spec, crane3d_stages(spec, variant, self.counts,
-                                                        braking_directions=directions))
-        else:
-            directions = None
-            problem = crane3d_problem(spec, variant=variant, intervals=self.intervals)
-        transcribed = self._transcribed(("time", *structure_signature(spec, variant, directions)),
-                                        problem, options)
-        guess = initial_guess
-        if isinstance(guess, Solution):
-            guess = Guess(durations=guess.stage_durations, states=guess.states,
-                          inputs=guess.inputs)
-        return transcribed.solve(problem=problem, initial_guess=guess)
+        return self._attempts(spec, variant, {"guess": initial_guess}, options,
+                              braking_directions)[0].grid
 
     def minimum_effort(self, spec: Crane3DSpec, variant: str, first: Solution) -> Solution:
-        """Step 2: minimum ``integral sum u^2 dt`` (V^2 s) within the total time of ``first``.
-
-        The total time is pinned by a clock state to ``(1 + EFFORT_TIME_SLACK)`` times that of
-        ``first`` (exactly ``T*`` leaves the time-deciding axis a single feasible control, a
-        degenerate NLP); the stage boundary is free. The braking stage of
-        ``"lyapunov-braking"`` is stated with the speed signs of ``first`` (linear form).
+        """Step 2: :class:`Crane3DEffortFamily`'s solve at the total time of ``first``.
 
         Parameters
         ----------
@@ -199,33 +332,9 @@ class Crane3DSolver:
         Solution
             On (16); its problem has the stage durations found (fixed) and the effort cost.
         """
-        directions = braking_speed_signs(first, variant)
-        stages = crane3d_stages(spec, variant, self.counts, durations=first.stage_durations,
-                                braking_directions=directions)
-        effort = Lagrange(effort_expression())
-        problem = rest_to_rest(spec, stages, cost=effort,
-                               clock=first.final_time * (1 + EFFORT_TIME_SLACK))
-        key = ("effort", *structure_signature(spec, variant, directions))
-        transcribed = self._transcribed(key, problem)
-        scale = 1 + EFFORT_TIME_SLACK
-        guess = Guess(durations=np.multiply(first.stage_durations, scale),
-                      states=np.vstack([first.states, first.time * scale]), inputs=first.inputs)
-        timed_solution = transcribed.solve(problem=problem, initial_guess=guess)
-        plain = rest_to_rest(spec, [s.with_(duration=max(d, 1e-12)) for s, d in zip(
-            crane3d_stages(spec, variant, self.counts, braking_directions=directions),
-            timed_solution.stage_durations, strict=True)], cost=effort)
-        nx = models.crane().nx
-        return Solution(
-            problem=plain, parameters=timed_solution.parameters,
-            stage_durations=timed_solution.stage_durations,
-            intervals=timed_solution.intervals, states=timed_solution.states[:nx],
-            inputs=timed_solution.inputs, costates=timed_solution.costates[:nx],
-            input_multipliers=timed_solution.input_multipliers,
-            objective=timed_solution.objective, status=timed_solution.status,
-            solve_time=timed_solution.solve_time, build_time=timed_solution.build_time,
-        )
+        family = Crane3DEffortFamily(variant, first, spec, substeps=self.substeps)
+        return family.plain(spec, self.grid(family).attempts(spec)[0].grid)
 
-    # --------------------------------------------------------------- solving
     def solve(self, *, start: Sequence[float], target: Sequence[float],
               variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
               **limits: Any) -> Crane3DResult:
@@ -243,18 +352,15 @@ class Crane3DSolver:
         **limits
             ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
             ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
-
-        Returns
-        -------
-        Crane3DResult
         """
         require_choice("variant", variant, VARIANTS)
-        spec = crane3d_spec(start=start, target=target, **limits)
-        return self.solve_spec(spec, variant, initial_guess=initial_guess)
+        return self.solve_spec(crane3d_spec(start=start, target=target, **limits), variant,
+                               initial_guess=initial_guess)
 
     def solve_spec(self, spec: Crane3DSpec, variant: str = "unconstrained", *,
                    initial_guess: Guess | Solution | None = None) -> Crane3DResult:
-        """:meth:`solve` for a validated :class:`Crane3DSpec`.
+        """:meth:`solve` for a validated :class:`Crane3DSpec`: the pipeline's
+        :meth:`~crane_ocp.problems.pipeline.GridSolver.run` of :meth:`family`.
 
         Parameters
         ----------
@@ -265,11 +371,22 @@ class Crane3DSolver:
         initial_guess : Guess or Solution, optional
             For the minimum-time solve.
         """
-        require_choice("variant", variant, VARIANTS)
-        first = self.minimum_time(spec, variant, initial_guess=initial_guess)
-        return self._finish(spec, variant, first)
+        family = self.family(spec, variant, starts={"guess": initial_guess})
+        return self.grid(family).run(spec, refine_structure=False)
 
-    def _finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
+    def finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
+        """The checked result of ``variant`` of ``spec`` from its minimum-time solution
+        ``first``, with the minimum-effort phase when asked for and ``first`` succeeded.
+
+        Parameters
+        ----------
+        spec : Crane3DSpec
+            The validated transfer.
+        variant : str
+            One of :data:`VARIANTS`.
+        first : Solution
+            Its minimum-time solution.
+        """
         reported, refined, effort_status = first, False, None
         if self.minimise_effort and first.success:
             second = self.minimum_effort(spec, variant, first)
@@ -312,9 +429,8 @@ class Crane3DSolver:
             Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
         """
         firsts, resolved, _ = self.minimum_times(spec, variants)
-        ordered = [v for v in VARIANTS if v in firsts]
-        results = tuple(self._finish(spec, v, firsts[v]) for v in ordered)
-        return Crane3DComparison(results, resolved)
+        return Crane3DComparison(tuple(self.finish(spec, v, firsts[v]) for v in VARIANTS
+                                       if v in firsts), resolved)
 
     def minimum_times(self, spec: Crane3DSpec, variants: Sequence[str] = VARIANTS,
                       ) -> tuple[dict[str, Solution], str | None, dict[str, list[Solution]]]:
@@ -341,70 +457,57 @@ class Crane3DSolver:
         for name in chosen:
             require_choice("variants", name, VARIANTS)
         solves: dict[str, list[Solution]] = {name: [] for name in chosen}
+        warm = replace(self.options, extra={**WARM_IPOPT, **self.options.extra}) \
+            if self.strategy == "warm" else None
 
-        def run(name: str, solution: Solution) -> Solution:
-            solves[name].append(solution)
-            return solution
+        def first(name: str, starts: Starts, options: SolverOptions | None = None,
+                  directions: Sequence[int] | None = None) -> list[Solution]:
+            """Every named start's solution (never IPOPT's default after failed ones)."""
+            tried = [a.grid for a in self._attempts(spec, name, starts, options, directions)
+                     ][:len(starts)]
+            solves[name] += tried
+            return tried
 
-        firsts = {"unconstrained": run("unconstrained", self.minimum_time(spec, "unconstrained"))}
+        firsts = {"unconstrained": first("unconstrained", {"default": None})[0]}
         free = firsts["unconstrained"] if firsts["unconstrained"].success else None
         for name in chosen[1:]:
-            warm = None
-            if self.strategy == "warm" and free is not None:
-                warm = run(name, self._braking_from(spec, free) if name == "lyapunov-braking"
-                           else self.minimum_time(spec, name, initial_guess=free,
-                                                  options=self._warm_options()))
-            if warm is not None and warm.success:
-                firsts[name] = warm
-            elif name == "lyapunov-braking":
-                firsts[name] = run(name, self.minimum_time(spec, name, initial_guess=free))
+            if warm is not None and free is not None:
+                if name == "lyapunov-braking":  # its own braking tail as the braking stage
+                    total = free.final_time
+                    tail = max(total - braking_start(free), float(free.interval_durations[-1]))
+                    firsts[name] = first(name, {"regridded": regrid(
+                        free, (total - tail, tail), self.counts)}, None,
+                        final_speed_signs(free))[0]
+                else:
+                    firsts[name] = first(name, {"unconstrained": free}, warm)[0]
+                if firsts[name].success:
+                    continue
+            if name == "lyapunov-braking":
+                firsts[name] = first(name, {"unconstrained": free})[0]
             else:
-                tries = self._consistent_multistart(spec, free)
-                solves[name] += tries
+                tries = first(name, {"default": None, **({} if free is None else {
+                    f"stretched {s:g}": Guess(durations=np.asarray(free.stage_durations) * s,
+                                              states=free.states, inputs=free.inputs)
+                    for s in CONSISTENT_STRETCHES})})
                 solved = [t for t in tries if t.success]
                 firsts[name] = min(solved, key=lambda t: t.final_time) if solved else tries[0]
         resolved = None
         for name in chosen[1:]:
             faster = firsts[name].final_time < firsts["unconstrained"].final_time
             if firsts[name].success and faster:
-                again = run("unconstrained", self.minimum_time(
-                    spec, "unconstrained", initial_guess=firsts[name],
-                    options=self._warm_options()))
+                again = first("unconstrained", {name: firsts[name]}, warm)[0]
                 if again.success and again.final_time < firsts["unconstrained"].final_time:
                     firsts["unconstrained"], resolved = again, name
         return firsts, resolved, solves
 
-    def _braking_from(self, spec: Crane3DSpec, free: Solution) -> Solution:
-        """The braking variant's minimum time in the linear form, from the unconstrained
-        optimum ``free``: the speed signs are those in which ``free`` ends, and the start is
-        ``free`` re-gridded with its own braking tail as the braking stage (at least one
-        interval of ``free`` long)."""
-        total = free.final_time
-        tail = max(total - braking_start(free), float(free.interval_durations[-1]))
-        durations = (total - tail, tail)
-        return self.minimum_time(spec, "lyapunov-braking",
-                                 initial_guess=regrid(free, durations, self.counts),
-                                 braking_directions=final_speed_signs(free))
-
-    def _consistent_multistart(self, spec: Crane3DSpec,
-                               free: Solution | None) -> list[Solution]:
-        """The ``"previous"`` starts of the consistent variant: the default guess and ``free``
-        stretched in time by :data:`CONSISTENT_STRETCHES`; every solve."""
-        starts: list[Guess | None] = [None]
-        if free is not None:
-            starts += [Guess(durations=np.asarray(free.stage_durations) * stretch,
-                             states=free.states, inputs=free.inputs)
-                       for stretch in CONSISTENT_STRETCHES]
-        return [self.minimum_time(spec, "lyapunov-consistent", initial_guess=g)
-                for g in starts]
-
 
 def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
-                   variant: str = "unconstrained", intervals: int = 100, substeps: int = 2,
-                   minimise_effort: bool = True, options: SolverOptions | None = None,
-                   **limits: Any) -> Crane3DResult:
-    """Build, solve and check one variant; see :class:`Crane3DSolver` and
-    :func:`crane3d_spec` for the arguments.
+                  variant: str = "unconstrained", intervals: int = 100, substeps: int = 2,
+                  minimise_effort: bool = True, options: SolverOptions | None = None,
+                  **limits: Any) -> Crane3DResult:
+    """Build, solve and check one variant: :meth:`Crane3DSolver.solve` of a new solver
+    (``intervals``, ``substeps``, ``minimise_effort``, ``options``: see
+    :class:`Crane3DSolver`).
 
     Parameters
     ----------
@@ -412,31 +515,24 @@ def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
         ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
     variant : str
         One of :data:`VARIANTS`.
-    intervals : int
-        Control intervals N over both stages, >= 4.
-    substeps : int
-        RK4 steps per interval.
-    minimise_effort : bool
-        Run the lexicographic second solve (minimum effort at the minimum time).
-    options : SolverOptions, optional
-        IPOPT options (default: those of :class:`Crane3DSolver`).
+    intervals, substeps, minimise_effort, options
+        Of :class:`Crane3DSolver`.
     **limits
-        ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
-        ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+        Of :func:`crane3d_spec`.
     """
     require_choice("variant", variant, VARIANTS)
     spec = crane3d_spec(start=start, target=target, **limits)
-    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                            minimise_effort=minimise_effort)
-    return solver.solve_spec(spec, variant)
+    return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
+                         minimise_effort=minimise_effort).solve_spec(spec, variant)
 
 
 def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
-                      variants: Sequence[str] = VARIANTS, intervals: int = 100,
-                      substeps: int = 2, minimise_effort: bool = True,
-                      options: SolverOptions | None = None,
-                      **limits: Any) -> Crane3DComparison:
-    """Solve and compare variants of one transfer; see :meth:`Crane3DSolver.compare`.
+                    variants: Sequence[str] = VARIANTS, intervals: int = 100,
+                    substeps: int = 2, minimise_effort: bool = True,
+                    options: SolverOptions | None = None,
+                    **limits: Any) -> Crane3DComparison:
+    """Solve and compare variants of one transfer: :meth:`Crane3DSolver.compare` of a new
+    solver (every input checked before any build).
 
     Parameters
     ----------
@@ -444,23 +540,13 @@ def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
         ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
     variants : sequence of str
         Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
-    intervals : int
-        Control intervals N over both stages, >= 4.
-    substeps : int
-        RK4 steps per interval.
-    minimise_effort : bool
-        Run the lexicographic second solve (minimum effort at the minimum time).
-    options : SolverOptions, optional
-        IPOPT options (default: those of :class:`Crane3DSolver`).
+    intervals, substeps, minimise_effort, options
+        Of :class:`Crane3DSolver`.
     **limits
-        ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
-        ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+        Of :func:`crane3d_spec`.
     """
-    spec = crane3d_spec(start=start, target=target, **limits)  # every check before any build
+    spec = crane3d_spec(start=start, target=target, **limits)
     for name in variants:
         require_choice("variants", name, VARIANTS)
-    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                            minimise_effort=minimise_effort)
-    return solver.compare_spec(spec, variants)
-
-
+    return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
+                         minimise_effort=minimise_effort).compare_spec(spec, variants)
