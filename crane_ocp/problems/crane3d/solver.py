@@ -35,32 +35,23 @@ from crane_ocp.transcription import RK4, Guess, Method, MultipleShooting, Solver
 __all__ = ["Crane3DFamily", "Crane3DEffortFamily", "Crane3DSolver", "solve_crane3d",
            "compare_crane3d"]
 
-#: How :meth:`Crane3DSolver.compare` starts the constrained variants.
-#:
-#: ``"warm"`` (default): the braking variant's minimum-time NLP is stated in the linear form
-#: (the speed signs of its braking stage taken from the unconstrained optimum, where every
-#: transfer ends braking) and started from the unconstrained optimum re-gridded so that its
-#: braking stage is the optimum's own braking tail; the consistent variant starts from the
-#: unconstrained optimum; that solve and the re-solve of the unconstrained variant from a
-#: faster one use :data:`WARM_IPOPT`. Either variant falls back to ``"previous"`` when its
-#: solve fails.
-#: ``"previous"``: the braking variant in the product form from the unconstrained optimum;
-#: the consistent one from the default guess and from the unconstrained optimum stretched in
-#: time by :data:`CONSISTENT_STRETCHES`, the fastest success kept.
+#: How :meth:`Crane3DSolver.compare` starts the constrained variants (package docstring).
+#: ``"warm"`` (default): the braking variant in the linear form with the speed signs in which
+#: the unconstrained optimum ends, from that optimum re-gridded on its own braking tail; the
+#: consistent variant from that optimum with :data:`WARM_IPOPT`, as the unconstrained re-solve
+#: from a faster variant; either falls back to ``"previous"`` when its solve fails.
+#: ``"previous"``: the braking variant in the product form from the unconstrained optimum, the
+#: consistent one from the default start and from that optimum stretched in time by
+#: :data:`CONSISTENT_STRETCHES`, the fastest success kept.
 STRATEGIES: tuple[str, ...] = ("warm", "previous")
 
-#: Time stretches of the unconstrained optimum tried as starts of the Lyapunov-consistent
-#: variant beside the default guess by the ``"previous"`` strategy (that variant brakes every
-#: axis against its speed, so it is slower than the unconstrained move, and IPOPT finds
-#: different local optima from different starts).
+#: Time stretches of the unconstrained optimum tried as starts of the consistent variant by
+#: ``"previous"`` (it is slower than the unconstrained move; other starts, other local optima).
 CONSISTENT_STRETCHES = (1.1, 1.2)
 
-#: IPOPT options of two warm-started solves of ``"warm"``: the consistent variant from the
-#: unconstrained optimum (the adaptive barrier update led it to faster local optima than the
-#: monotone one) and the unconstrained variant from a faster constrained one (about half the
-#: iterations). The cold start of the unconstrained variant and the braking variant's start
-#: from the re-gridded unconstrained optimum keep the monotone update, which took fewer
-#: iterations there (module docstring of :mod:`crane_ocp.problems.crane3d`).
+#: IPOPT options of the consistent variant's start from the unconstrained optimum (faster
+#: local optima than the monotone barrier update) and of the unconstrained re-solve from a
+#: faster variant (half the iterations); the other solves keep the monotone update.
 WARM_IPOPT = {"mu_strategy": "adaptive"}
 
 Starts = Mapping[str, Guess | Solution | None]
@@ -202,8 +193,9 @@ class Crane3DEffortFamily(Crane3DFamily):
 
 
 class Crane3DSolver:
-    """The 3D transfer's families solved on grids built once per NLP structure; solves,
-    checks and compares variants.
+    """The 3D transfer's families solved on grids built once per NLP structure
+    (:attr:`grids`, one :class:`~crane_ocp.problems.pipeline.GridSolver` each); solves, checks
+    and compares variants.
 
     Parameters
     ----------
@@ -245,49 +237,23 @@ class Crane3DSolver:
         self.points = require_integer("points_per_interval", points_per_interval, minimum=2)
         self.grids: dict[tuple[Any, ...], GridSolver[Crane3DSpec]] = {}
 
-    def family(self, spec: Crane3DSpec, variant: str, *, starts: Starts | None = None,
-               braking_directions: Sequence[int] | None = None) -> Crane3DFamily:
-        """The family of ``variant`` with ``spec``'s structure, assembled by this solver.
-
-        Parameters
-        ----------
-        spec : Crane3DSpec
-            The validated transfer.
-        variant : str
-            One of :data:`VARIANTS`.
-        starts : mapping, optional
-            Named starts of the grid solve (default: IPOPT's default start).
-        braking_directions : 3 ints, optional
-            See :meth:`minimum_time`.
-        """
-        return Crane3DFamily(variant, spec, braking_directions=braking_directions,
-                             starts=starts, substeps=self.substeps, owner=self)
-
-    def grid(self, family: Crane3DFamily, options: SolverOptions | None = None
-             ) -> GridSolver[Crane3DSpec]:
-        """The grid solver of ``family``'s structure with ``options`` (default the solver's),
-        built on first use; it solves with ``family``'s starts.
-
-        Parameters
-        ----------
-        family : Crane3DFamily
-            Of this solver's substeps.
-        options : SolverOptions, optional
-            IPOPT options.
-        """
+    def _grid(self, family: Crane3DFamily, options: SolverOptions | None = None
+              ) -> GridSolver[Crane3DSpec]:
+        """The grid solver of ``family``'s NLP structure and ``options`` (built once), set to
+        solve with ``family``'s starts."""
         options = options or self.options
         key = (*family.key(), repr(options))
         if key not in self.grids:
             self.grids[key] = GridSolver(family, self.intervals, options=options)
-        solver = self.grids[key]
-        solver.family = family
-        return solver
+        self.grids[key].family = family
+        return self.grids[key]
 
     def _attempts(self, spec: Crane3DSpec, variant: str, starts: Starts | None = None,
                   options: SolverOptions | None = None,
                   braking_directions: Sequence[int] | None = None) -> tuple[Attempt, ...]:
-        family = self.family(spec, variant, starts=starts, braking_directions=braking_directions)
-        return self.grid(family, options).attempts(spec)
+        family = Crane3DFamily(variant, spec, braking_directions=braking_directions,
+                               starts=starts, substeps=self.substeps, owner=self)
+        return self._grid(family, options).attempts(spec)
 
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
                      initial_guess: Guess | Solution | None = None,
@@ -305,10 +271,9 @@ class Crane3DSolver:
             Start of IPOPT (a solution of another variant of the same transfer and intervals
             serves).
         braking_directions : sequence of 3 ints in {-1, 0, 1}, optional
-            ``"lyapunov-braking"`` only: state the braking stage in the linear form with these
-            speed signs (0: the motor coasts at 0 V) instead of the products (30)-(32); a
-            restriction of the product form to one sign pattern, so its optimum is feasible
-            for it.
+            ``"lyapunov-braking"`` only: the braking stage in the linear form with these
+            speed signs (0: the motor coasts at 0 V) instead of the products (30)-(32), a
+            restriction of the products to one sign pattern.
         options : SolverOptions, optional
             IPOPT options of this solve (default: the solver's).
         """
@@ -316,7 +281,8 @@ class Crane3DSolver:
                               braking_directions)[0].grid
 
     def minimum_effort(self, spec: Crane3DSpec, variant: str, first: Solution) -> Solution:
-        """Step 2: :class:`Crane3DEffortFamily`'s solve at the total time of ``first``.
+        """Step 2: :class:`Crane3DEffortFamily`'s solve at the total time of ``first``, as a
+        solution on (16) whose problem has the stage durations found (fixed).
 
         Parameters
         ----------
@@ -326,29 +292,23 @@ class Crane3DSolver:
             One of :data:`VARIANTS`, the one ``first`` solved.
         first : Solution
             The minimum-time solution of step 1; its total time (s) bounds this solve.
-
-        Returns
-        -------
-        Solution
-            On (16); its problem has the stage durations found (fixed) and the effort cost.
         """
         family = Crane3DEffortFamily(variant, first, spec, substeps=self.substeps)
-        return family.plain(spec, self.grid(family).attempts(spec)[0].grid)
+        return family.plain(spec, self._grid(family).attempts(spec)[0].grid)
 
     def solve(self, *, start: Sequence[float], target: Sequence[float],
               variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
               **limits: Any) -> Crane3DResult:
-        """Solve, refine and check one variant.
+        """Solve and check one variant: :meth:`solve_spec` of :func:`crane3d_spec`.
 
         Parameters
         ----------
         start, target : sequence of 3 floats
-            ``(x, y, l)`` (m).
+            ``(x, y, l)`` at rest (m).
         variant : str
             One of :data:`VARIANTS`.
         initial_guess : Guess or Solution, optional
-            For the minimum-time solve (a solution of another variant of the same transfer
-            and intervals serves).
+            See :meth:`minimum_time`.
         **limits
             ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
             ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
@@ -359,8 +319,8 @@ class Crane3DSolver:
 
     def solve_spec(self, spec: Crane3DSpec, variant: str = "unconstrained", *,
                    initial_guess: Guess | Solution | None = None) -> Crane3DResult:
-        """:meth:`solve` for a validated :class:`Crane3DSpec`: the pipeline's
-        :meth:`~crane_ocp.problems.pipeline.GridSolver.run` of :meth:`family`.
+        """The pipeline's :meth:`~crane_ocp.problems.pipeline.GridSolver.run` of
+        :class:`Crane3DFamily` for a validated ``spec``, without structure refinement.
 
         Parameters
         ----------
@@ -369,14 +329,15 @@ class Crane3DSolver:
         variant : str
             One of :data:`VARIANTS`.
         initial_guess : Guess or Solution, optional
-            For the minimum-time solve.
+            See :meth:`minimum_time`.
         """
-        family = self.family(spec, variant, starts={"guess": initial_guess})
-        return self.grid(family).run(spec, refine_structure=False)
+        family = Crane3DFamily(variant, spec, starts={"guess": initial_guess},
+                               substeps=self.substeps, owner=self)
+        return self._grid(family).run(spec, refine_structure=False)
 
     def finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
-        """The checked result of ``variant`` of ``spec`` from its minimum-time solution
-        ``first``, with the minimum-effort phase when asked for and ``first`` succeeded.
+        """The checked result of ``variant`` from its minimum-time solution ``first``, with
+        the minimum-effort phase when asked for and ``first`` succeeded.
 
         Parameters
         ----------
@@ -397,13 +358,8 @@ class Crane3DSolver:
 
     def compare(self, *, start: Sequence[float], target: Sequence[float],
                 variants: Sequence[str] = VARIANTS, **limits: Any) -> Crane3DComparison:
-        """Solve the unconstrained variant and the requested constrained ones, and compare.
-
-        The constrained variants start from the unconstrained solution as :attr:`strategy`
-        says (:data:`STRATEGIES`; :meth:`minimum_times`). A constrained variant faster than
-        the unconstrained one by more than :data:`TIME_TOLERANCE` (relative) triggers a
-        re-solve of the unconstrained problem from it
-        (:attr:`Crane3DComparison.unconstrained_resolved_from`).
+        """The unconstrained variant and the requested constrained ones, started from it as
+        :attr:`strategy` says (:meth:`minimum_times`), checked and compared.
 
         Parameters
         ----------
@@ -412,14 +368,13 @@ class Crane3DSolver:
         variants : sequence of str
             Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
         **limits
-            ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
-            ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+            Of :func:`crane3d_spec`, as for :meth:`solve`.
         """
         return self.compare_spec(crane3d_spec(start=start, target=target, **limits), variants)
 
     def compare_spec(self, spec: Crane3DSpec,
                      variants: Sequence[str] = VARIANTS) -> Crane3DComparison:
-        """:meth:`compare` for a validated :class:`Crane3DSpec`.
+        """:meth:`compare` for a validated ``spec``.
 
         Parameters
         ----------
