@@ -14,7 +14,6 @@ import numpy as np
 from crane_ocp.errors import InvalidParameterError, require_choice, require_integer
 from crane_ocp.problem import Lagrange, Problem
 from crane_ocp.problems import models
-from crane_ocp.problems.crane3d.checks import analyse
 from crane_ocp.problems.crane3d.formulation import (
     braking_speed_signs,
     braking_start,
@@ -26,7 +25,7 @@ from crane_ocp.problems.crane3d.formulation import (
     stage_intervals,
     structure_signature,
 )
-from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult
+from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult, analyse
 from crane_ocp.problems.crane3d.spec import EFFORT_TIME_SLACK, VARIANTS, Crane3DSpec, crane3d_spec
 from crane_ocp.problems.pipeline import Attempt, Family, GridSolver, Run
 from crane_ocp.solution import Solution
@@ -70,7 +69,7 @@ class Crane3DFamily(Family[Crane3DSpec, Crane3DResult]):
     options, no close start), no structure refinement (the nonlinear crane's arcs are read
     per axis, :class:`~crane_ocp.problems.crane3d.results.AxisStructure`); :meth:`assemble`
     runs the minimum-effort second phase and the checks of
-    :func:`~crane_ocp.problems.crane3d.checks.analyse`.
+    :mod:`~crane_ocp.problems.crane3d.results`.
 
     Parameters
     ----------
@@ -179,7 +178,7 @@ class Crane3DEffortFamily(Crane3DFamily):
                                       states=np.vstack([first.states, first.time * scale]),
                                       inputs=first.inputs)}
 
-    def plain(self, spec: Crane3DSpec, timed: Solution) -> Solution:
+    def _plain(self, spec: Crane3DSpec, timed: Solution) -> Solution:
         """``timed`` (on the clocked model) as a solution on (16) of the effort problem with
         the stage durations found (fixed)."""
         stages = crane3d_stages(spec, self.variant, timed.intervals,
@@ -294,7 +293,7 @@ class Crane3DSolver:
             The minimum-time solution of step 1; its total time (s) bounds this solve.
         """
         family = Crane3DEffortFamily(variant, first, spec, substeps=self.substeps)
-        return family.plain(spec, self._grid(family).attempts(spec)[0].grid)
+        return family._plain(spec, self._grid(family).attempts(spec)[0].grid)
 
     def solve(self, *, start: Sequence[float], target: Sequence[float],
               variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
