@@ -250,7 +250,6 @@ class LinkSolver:
         self.intervals_per_arc = require_integer("intervals_per_arc", intervals_per_arc,
                                                  minimum=1)
         self._grid: dict[float, TranscribedProblem] = {}
-        self._refined: dict[tuple[Any, ...], TranscribedProblem] = {}
         # CVODES second-order sensitivities make exact Hessians slow; few variables here.
         self._refine_options = SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12,
                                              hessian="limited-memory")
@@ -361,7 +360,8 @@ class LinkSolver:
         refined, refined_arcs, peak, residual = None, (), None, None
         refinable = grid.success and all(a.label != "~" for a in arcs)
         if refine and refinable:
-            refinement = refine_structure(grid, method=MultipleShooting(CVODES()),
+            refinement = refine_structure(grid, intervals_per_arc=self.intervals_per_arc,
+                                          method=MultipleShooting(CVODES()),
                                           options=self._refine_options)
             refined = refinement.solution
             refined_arcs = _link_arcs(refinement.structure, lower)
@@ -390,27 +390,17 @@ def pendulum_link(*, mode: str = "bang-bang", rope_length: float = 20.0, max_spe
                   time_constant: float | None = None, intervals: int = 100,
                   parameters: Mapping[str, float] | None = None,
                   refine: bool = True) -> PendulumLink:
-    """Hong's acceleration problem on the 3D crane, grid and refined; see
-    :meth:`LinkSolver.solve` and the module docstring.
+    """Hong's acceleration problem on the 3D crane, grid and refined: :meth:`LinkSolver.solve`
+    of a new :class:`LinkSolver` (module docstring).
 
     Parameters
     ----------
     mode : {"bang-bang", "bang-off-bang"}
         Input constraint of Hong's problem: ``|u| <= a_max`` or ``0 <= u <= a_max``.
-    rope_length : float
-        l (m), > 0.
-    max_speed, max_acceleration : float
-        vmax (m/s) and a_max (m/s^2), > 0.
-    voltage_limit : float, optional
-        U (V); default twice ``(vmax + tau a_max)/(r K)``, which never binds.
-    time_constant : float, optional
-        tau_x (s), default the model's.
     intervals : int
         Grid intervals N.
-    parameters : mapping, optional
-        Other :func:`~crane_ocp.models.overhead_crane` parameters.
-    refine : bool
-        Refine the grid's arc sequence (skipped when it has an interior arc).
+    rope_length, max_speed, max_acceleration, voltage_limit, time_constant, parameters, refine
+        Of :meth:`LinkSolver.solve`.
     """
     require_choice("mode", mode, LINK_MODES)
     return LinkSolver(mode=mode, intervals=intervals).solve(
@@ -429,22 +419,17 @@ def link_study(
     intervals: int = 100,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[PendulumLink, ...]:
-    """The link for several ``(time_constant (s), voltage_limit (V or None))`` pairs.
-
-    One grid NLP and one refinement NLP per arc count serve every case.
+    """The link for several ``(time_constant (s), voltage_limit (V or None))`` pairs, one
+    grid NLP and one refinement NLP per arc count serving every case.
 
     Parameters
     ----------
     cases : sequence of (float, float or None)
         ``(time_constant (s), voltage_limit (V) or None)`` pairs.
-    mode : {"bang-bang", "bang-off-bang"}
-        Input constraint of Hong's problem.
-    rope_length : float
-        l (m), > 0.
-    max_speed, max_acceleration : float
-        vmax (m/s) and a_max (m/s^2), > 0.
-    intervals : int
-        Grid intervals N.
+    mode, intervals
+        Of :class:`LinkSolver`.
+    rope_length, max_speed, max_acceleration
+        Of :meth:`LinkSolver.solve`.
     progress : callable, optional
         Called with a message before every case.
 
