@@ -173,18 +173,19 @@ def crane3d_stages(spec: Crane3DSpec, variant: str, counts: Sequence[int], *,
     return stages
 
 
+def _speed_states(solution: Solution) -> np.ndarray:
+    """The motor speeds (m/s) of ``solution`` at its nodes, shape (3, n_nodes)."""
+    return solution.states[[models.crane().state_index(name) for name in SPEED_STATES]]
+
+
 def braking_speed_signs(solution: Solution, variant: str) -> tuple[int, int, int] | None:
     """Sign of every motor speed in the braking stage of a braking-variant ``solution`` (the
     sign of its largest magnitude there), ``None`` for another ``variant``."""
     if variant != "lyapunov-braking":
         return None
-    first = solution.intervals[0]
-    out = []
-    for name in SPEED_STATES:
-        speeds = solution.states[models.crane().state_index(name), first:]
-        peak = speeds[int(np.argmax(np.abs(speeds)))]
-        out.append(0 if abs(peak) <= 1e-9 else int(np.sign(peak)))
-    a, b, c = out
+    speeds = _speed_states(solution)[:, solution.intervals[0]:]
+    peaks = [row[int(np.argmax(np.abs(row)))] for row in speeds]
+    a, b, c = (0 if abs(peak) <= 1e-9 else int(np.sign(peak)) for peak in peaks)
     return a, b, c
 
 
@@ -192,8 +193,7 @@ def final_speed_signs(solution: Solution) -> tuple[int, int, int]:
     """Sign of every motor speed of ``solution`` at the last node before the end where it is
     not zero (0 for a motor that is at rest there): the directions in which a transfer ends."""
     out = []
-    for name in SPEED_STATES:
-        speeds = solution.states[models.crane().state_index(name), :-1]
+    for speeds in _speed_states(solution)[:, :-1]:
         moving = np.flatnonzero(np.abs(speeds) > 1e-6)
         out.append(int(np.sign(speeds[moving[-1]])) if moving.size else 0)
     a, b, c = out
@@ -203,9 +203,8 @@ def final_speed_signs(solution: Solution) -> tuple[int, int, int]:
 def braking_start(solution: Solution) -> float:
     """The earliest node time (s) of ``solution`` after which every motor satisfies
     ``x_v x_v' <= 0`` (30)-(32) at both ends of every interval (its own braking tail)."""
-    model = models.crane()
     radius, gain, tau = drive_constants(np.asarray(solution.parameters, dtype=float))
-    speeds = solution.states[[model.state_index(n) for n in SPEED_STATES]]
+    speeds = _speed_states(solution)
     drive = (radius * gain)[:, None] * np.asarray(solution.inputs, dtype=float)
     rate_left = (drive - speeds[:, :-1]) / tau[:, None]
     rate_right = (drive - speeds[:, 1:]) / tau[:, None]

@@ -262,10 +262,8 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        spec : Crane3DSpec
-            The validated transfer.
-        variant : str
-            One of :data:`VARIANTS`.
+        spec, variant : Crane3DSpec, str
+            The validated transfer and one of :data:`VARIANTS`.
         initial_guess : Guess or Solution, optional
             Start of IPOPT (a solution of another variant of the same transfer and intervals
             serves).
@@ -285,10 +283,8 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        spec : Crane3DSpec
-            The validated transfer.
-        variant : str
-            One of :data:`VARIANTS`, the one ``first`` solved.
+        spec, variant : Crane3DSpec, str
+            The validated transfer and the variant ``first`` solved.
         first : Solution
             The minimum-time solution of step 1; its total time (s) bounds this solve.
         """
@@ -323,10 +319,8 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        spec : Crane3DSpec
-            The validated transfer.
-        variant : str
-            One of :data:`VARIANTS`.
+        spec, variant : Crane3DSpec, str
+            The validated transfer and one of :data:`VARIANTS`.
         initial_guess : Guess or Solution, optional
             See :meth:`minimum_time`.
         """
@@ -340,10 +334,8 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        spec : Crane3DSpec
-            The validated transfer.
-        variant : str
-            One of :data:`VARIANTS`.
+        spec, variant : Crane3DSpec, str
+            The validated transfer and one of :data:`VARIANTS`.
         first : Solution
             Its minimum-time solution.
         """
