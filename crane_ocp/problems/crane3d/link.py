@@ -264,14 +264,8 @@ class LinkSolver:
 
         Parameters
         ----------
-        rope_length : float
-            l (m), > 0.
-        max_speed, max_acceleration : float
-            vmax (m/s) and a_max (m/s^2), > 0.
-        voltage_limit : float
-            Trolley voltage bound U (V).
-        parameters : mapping of str to float
-            :func:`~crane_ocp.models.overhead_crane` parameters (``gravity`` sets the period).
+        rope_length, max_speed, max_acceleration, voltage_limit, parameters
+            As for :meth:`solve`, validated (``gravity`` in ``parameters`` sets the period).
         """
         omega = math.sqrt(parameters.get("gravity", GRAVITY) / rope_length)
         guess = max_speed / max_acceleration + math.pi / omega
@@ -395,10 +389,8 @@ def pendulum_link(*, mode: str = "bang-bang", rope_length: float = 20.0, max_spe
 
     Parameters
     ----------
-    mode : {"bang-bang", "bang-off-bang"}
-        Input constraint of Hong's problem: ``|u| <= a_max`` or ``0 <= u <= a_max``.
-    intervals : int
-        Grid intervals N.
+    mode, intervals
+        Of :class:`LinkSolver`.
     rope_length, max_speed, max_acceleration, voltage_limit, time_constant, parameters, refine
         Of :meth:`LinkSolver.solve`.
     """
