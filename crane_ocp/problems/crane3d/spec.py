@@ -148,40 +148,33 @@ def spherical_state(state: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.array([x, vx, y, vy, length, vl, theta_x, rate_x, theta_y, rate_y])
 
 
-def _triple(name: str, values: Any) -> tuple[float, float, float]:
+def _three(name: str, values: Any, rule: str) -> list[Any]:
+    """The 3 entries of ``values``, else :class:`InvalidParameterError` with ``rule``."""
     try:
         items = list(values)
     except TypeError:
-        raise InvalidParameterError(name, "must be 3 numbers", values) from None
+        raise InvalidParameterError(name, rule, values) from None
     if len(items) != 3:
-        raise InvalidParameterError(name, "must be 3 numbers", values)
-    a, b, c = (require_finite(f"{name}[{i}]", v) for i, v in enumerate(items))
+        raise InvalidParameterError(name, rule, values)
+    return items
+
+
+def _triple(name: str, values: Any) -> tuple[float, float, float]:
+    a, b, c = (require_finite(f"{name}[{i}]", v)
+               for i, v in enumerate(_three(name, values, "must be 3 numbers")))
     return a, b, c
 
 
 def _per_axis(name: str, value: Any, *, optional: bool) -> tuple[float | None, ...]:
     """A positive limit for every axis from a number or 3 entries (``None`` = no limit)."""
-    if value is None:
-        if optional:
-            return (None, None, None)
+    if value is None and not optional:
         raise InvalidParameterError(name, "is required", value)
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if value is None or (isinstance(value, (int, float)) and not isinstance(value, bool)):
         items: list[Any] = [value] * 3
     else:
-        try:
-            items = list(value)
-        except TypeError:
-            raise InvalidParameterError(name, "must be a number or 3 numbers", value) from None
-        if len(items) != 3:
-            raise InvalidParameterError(name, "must be a number or 3 numbers (trolley, girder, "
-                                        "hoist)", value)
-    out: list[float | None] = []
-    for axis, item in zip(AXIS_NAMES, items, strict=True):
-        if item is None and optional:
-            out.append(None)
-        else:
-            out.append(require_positive(f"{name}[{axis}]", item))
-    return tuple(out)
+        items = _three(name, value, "must be a number or 3 numbers (trolley, girder, hoist)")
+    return tuple(None if item is None and optional else require_positive(f"{name}[{axis}]", item)
+                 for axis, item in zip(AXIS_NAMES, items, strict=True))
 
 
 # ---------------------------------------------------------------------------- specs
