@@ -315,7 +315,8 @@ class Crane3DSolver:
     def solve_spec(self, spec: Crane3DSpec, variant: str = "unconstrained", *,
                    initial_guess: Guess | Solution | None = None) -> Crane3DResult:
         """The pipeline's :meth:`~crane_ocp.problems.pipeline.GridSolver.run` of
-        :class:`Crane3DFamily` for a validated ``spec``, without structure refinement.
+        :class:`Crane3DFamily` for a validated ``spec``, without structure refinement (when
+        ``initial_guess`` fails, IPOPT's default start is solved too).
 
         Parameters
         ----------
