@@ -217,6 +217,9 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
     #: How a seed is refined (:func:`crane_ocp.structure.refine` keywords): from the seed's
     #: own arcs and without boundary arcs by default.
     seed_refinement: Mapping[str, Any] = {"boundary_arcs": False, "guess": "arcs"}
+    #: Refine the grid's structure by default (``False`` where no refinement finishes, e.g.
+    #: a nonlinear model with many interior arcs: the grid optimum is then the answer).
+    refines: bool = True
     #: Tightening rounds after a grid solve whose dense check fails (:meth:`tighten`).
     margin_rounds: int = 0
     #: Solve from a start with IPOPT's close-start options (see
@@ -461,7 +464,7 @@ class GridSolver(Generic[SpecT]):
         return Attempt(name, grid, margin, rounds, False)
 
     def run(self, spec: SpecT, *, family: Family[SpecT, ResultT] | None = None,
-            refine_structure: bool = True, global_check: bool = False,
+            refine_structure: bool | None = None, global_check: bool = False,
             warm_start: bool = False, initial_state: Mapping[str, float] | None = None
             ) -> ResultT:
         """:func:`solve` on this built grid (its method and options for any retry).
@@ -603,7 +606,7 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
 
 def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
           solver: GridSolver[SpecT] | None = None, method: Method | None = None,
-          options: SolverOptions | None = None, refine_structure: bool = True,
+          options: SolverOptions | None = None, refine_structure: bool | None = None,
           global_check: bool = False, warm_start: bool = False,
           initial_state: Mapping[str, float] | None = None) -> ResultT:
     """Run the pipeline on ``spec``: grid solve, refinement with seeds, global check, result.
@@ -620,8 +623,8 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
         A built grid solver of the family on ``intervals`` (built here when not given).
     method, options
         The grid solve's transcription and solver options (see :class:`GridSolver`).
-    refine_structure : bool
-        Refine the grid solution's switching structure.
+    refine_structure : bool, optional
+        Refine the grid solution's switching structure (default: :attr:`Family.refines`).
     global_check : bool
         Run the independent global check where the family has one, with its retries.
     warm_start : bool
@@ -640,6 +643,8 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
     initial = dict(initial_state or {})
     attempts = solver.attempts(spec, warm_start=warm_start, initial_state=initial)
     grid = best_attempt(attempts).grid
+    if refine_structure is None:
+        refine_structure = family.refines
     refinement = _refined(family, spec, grid) if refine_structure and grid.success else None
     run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts, initial)
     move = family.independent_move(spec) if global_check else None

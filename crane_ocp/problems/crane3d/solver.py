@@ -91,6 +91,7 @@ class Crane3DFamily(Family[Crane3DSpec, Crane3DResult]):
     """
 
     close_starts = False
+    refines = False
 
     def __init__(self, variant: str = "unconstrained", template: Crane3DSpec | None = None, *,
                  braking_directions: Sequence[int] | None = None, starts: Starts | None = None,

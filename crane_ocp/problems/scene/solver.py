@@ -79,6 +79,7 @@ class SceneSolver(Family[Scene, SceneResult]):
 
     margin_rounds = _BACKOFF_ROUNDS
     close_starts = False
+    refines = False
 
     def __init__(self, scene: Scene, *, intervals: int = 150, substeps: int = 4,
                  model: str = "nonlinear", options: SolverOptions | None = None) -> None:
