@@ -30,7 +30,7 @@ from typing import Any
 
 from crane_ocp.checks import MoveCheck, model_validity
 from crane_ocp.solution import Solution
-from crane_ocp.structure import Refinement
+from crane_ocp.structure import Refinement, Structure
 
 __all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict",
            "refined_dict", "spec_entries", "UNIT_SUFFIXES"]
@@ -327,3 +327,27 @@ class RefinedResult(Result):
         if self.refinement is not None and self.refinement.success:
             return self.refinement.solution
         return self.grid
+
+    @property
+    def final_time(self) -> float:
+        """Duration (s) of :attr:`solution`."""
+        return self.solution.final_time
+
+    @property
+    def structure(self) -> Structure | None:
+        """Refined arcs without empty ones, or ``None`` when not refined."""
+        return self.refinement.structure.nonempty() if self.refined else None  # type: ignore
+
+    @property
+    def switch_times(self) -> tuple[float, ...]:
+        """Times (s) at which the refined input changes arc (:attr:`structure`'s
+        boundaries), else ``()``."""
+        structure = self.structure
+        return () if structure is None else structure.boundaries
+
+    @property
+    def sequence(self) -> str:
+        """Arc labels of :attr:`structure`, ``*`` after a state-constrained arc (``0*``: a
+        cruise on the speed limit), else ``""``."""
+        structure = self.structure
+        return "" if structure is None else structure.marked_sequence()

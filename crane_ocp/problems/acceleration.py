@@ -144,43 +144,27 @@ class AccelerationSpec(GridSizing):
 
 
 
-def acceleration_problem(
-    *,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    mode: str = "bang-bang",
-    gravity: float = GRAVITY,
-    intervals: int = 100,
-    model: Model | None = None,
-) -> Problem:
+def acceleration_problem(*, intervals: int = 100, model: Model | None = None,
+                         **move: Any) -> Problem:
     """The minimum-time acceleration problem (7)-(9) as a :class:`~crane_ocp.problem.Problem`.
 
     Parameters
     ----------
-    rope_length : float
-        l (m), > 0.
-    max_speed : float
-        Target trolley speed (m/s), > 0.
-    max_acceleration : float
-        a_max (m/s^2), > 0.
-    mode : {"bang-bang", "bang-off-bang"}
-        ``|u| <= a_max`` or ``0 <= u <= a_max``.
-    gravity : float
-        g (m/s^2).
     intervals : int
         Control intervals N, at least :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per
         pendulum period over ``max_speed / max_acceleration`` (a lower bound of the time).
     model : Model, optional
         A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
         (default: that model).
+    **move
+        The keywords of :class:`AccelerationSpec`: ``rope_length`` (m), ``max_speed`` (m/s),
+        ``max_acceleration`` (m/s^2), ``mode`` and ``gravity`` (m/s^2).
 
     Returns
     -------
     Problem
     """
-    spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
-    return _acceleration_problem(spec, intervals, model)
+    return _acceleration_problem(AccelerationSpec(**move), intervals, model)
 
 
 def _acceleration_problem(spec: AccelerationSpec, intervals: int,
@@ -513,8 +497,8 @@ class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
         return _acceleration_problem(spec, intervals, self.model)
 
     def template(self, intervals: int) -> Problem:
-        return acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
-                                    mode=self.mode, intervals=intervals, model=self.model)
+        return _acceleration_problem(AccelerationSpec(20.0, 3.0, 1.0, self.mode), intervals,
+                                     self.model)
 
     def grid_method(self) -> Method:
         return MultipleShooting(Exact() if self.model.is_linear else RK4())
@@ -601,34 +585,27 @@ class AccelerationSolver:
         self.grid = GridSolver(self.family, self.intervals, method=method, options=options)
         self.transcribed: TranscribedProblem = self.grid.transcribed
 
-    def solve(
-        self,
-        *,
-        rope_length: float,
-        max_speed: float,
-        max_acceleration: float,
-        gravity: float = GRAVITY,
-        refine_structure: bool = True,
-        warm_start: bool = False,
-    ) -> AccelerationResult:
+    def solve(self, *, refine_structure: bool = True, warm_start: bool = False,
+              **move: float) -> AccelerationResult:
         """Solve on the built NLP (new bounds and parameters, no rebuild), then refine.
 
         Parameters
         ----------
-        rope_length, max_speed, max_acceleration, gravity : float
-            See :class:`AccelerationSpec` (the mode is the solver's).
         refine_structure : bool
             Refine the switching structure (one stage per arc).
         warm_start : bool
             Start IPOPT from the last successful grid solution of this solver (a close start,
             as from the closed form; the refinement of the same structure reuses its built
             solver), e.g. for a neighbouring rope length.
+        **move : float
+            ``rope_length``, ``max_speed``, ``max_acceleration`` and ``gravity`` of
+            :class:`AccelerationSpec` (the mode is the solver's).
 
         Returns
         -------
         AccelerationResult
         """
-        spec = AccelerationSpec(rope_length, max_speed, max_acceleration, self.mode, gravity)
+        spec = AccelerationSpec(mode=self.mode, **move)
         return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start)
 
     def solve_spec(self, spec: AccelerationSpec, *, refine_structure: bool = True,
@@ -676,11 +653,8 @@ def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
     -------
     Guess or None
     """
-    try:
-        exact = analytic_switching(rope_length=spec.rope_length, max_speed=spec.max_speed,
-                                   max_acceleration=spec.max_acceleration, mode=spec.mode,
-                                   gravity=spec.gravity)
-    except ValidityError:
+    exact = _analytic(spec)[0]
+    if exact is None:
         return None
     top = spec.max_acceleration
     bottom = -top if spec.mode == "bang-bang" else 0.0
@@ -757,17 +731,13 @@ def seed_structures(spec: AccelerationSpec,
 
 def solve_acceleration(
     *,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    mode: str = "bang-bang",
-    gravity: float = GRAVITY,
     intervals: int = 100,
     refine_structure: bool = True,
     method: Method | None = None,
     options: SolverOptions | None = None,
     global_check: bool = False,
     model: str = "linear",
+    **move: Any,
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
 
@@ -775,8 +745,6 @@ def solve_acceleration(
 
     Parameters
     ----------
-    rope_length, max_speed, max_acceleration, mode, gravity
-        See :class:`AccelerationSpec`.
     intervals : int
         Control intervals N.
     refine_structure : bool
@@ -793,15 +761,18 @@ def solve_acceleration(
     model : {"linear", "nonlinear"}
         The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
         re-simulation (CVODES) are all on that model.
+    **move
+        The keywords of :class:`AccelerationSpec`: ``rope_length`` (m), ``max_speed`` (m/s),
+        ``max_acceleration`` (m/s^2), ``mode`` and ``gravity`` (m/s^2).
 
     Returns
     -------
     AccelerationResult
     """
-    spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
+    spec = AccelerationSpec(**move)
     spec.require_resolution(intervals)  # every rule before anything is built
-    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options,
-                                model=model)
+    solver = AccelerationSolver(mode=spec.mode, intervals=intervals, method=method,
+                                options=options, model=model)
     return solver.solve_spec(spec, refine_structure=refine_structure,
                              global_check=global_check)
 

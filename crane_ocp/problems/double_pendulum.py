@@ -442,30 +442,9 @@ class DoublePendulumResult(RefinedResult):
         default_factory=dict, repr=False)
 
     @property
-    def final_time(self) -> float:
-        """Duration of the optimal move (s)."""
-        return self.solution.final_time
-
-    @property
     def profile(self) -> PiecewiseConstant:
         """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
         return input_profile(self.solution)
-
-    @property
-    def switch_times(self) -> tuple[float, ...]:
-        """Times (s) where the refined acceleration changes level, else ``()``."""
-        if not self.refined:
-            return ()
-        arcs = self.refinement.structure.nonempty().arcs  # type: ignore[union-attr]
-        return tuple(b.start for b in arcs[1:])
-
-    @property
-    def sequence(self) -> str:
-        """Arc labels of the refined structure (``0*`` a cruise on the speed limit)."""
-        if not self.refined:
-            return ""
-        arcs = self.refinement.structure.nonempty().arcs  # type: ignore[union-attr]
-        return " ".join(a.label + ("*" if a.held_states else "") for a in arcs)
 
     def _payload(self) -> dict[str, Any]:
         """The ``crane-ocp transfer --model double-pendulum --json`` entries."""

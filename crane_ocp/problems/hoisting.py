@@ -11,6 +11,7 @@ and sets the sequential and constant-rope recipes beside it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -54,42 +55,9 @@ __all__ = [
 ]
 
 
-def _check_hoist(initial_rope_length: float, final_rope_length: float, max_hoist_speed: float,
-                 max_hoist_acceleration: float,
-                 rope_limits: tuple[float, float] | None) -> tuple[float, float, float, float,
-                                                                   float, float]:
-    l0 = require_positive("initial_rope_length", initial_rope_length)
-    l1 = require_positive("final_rope_length", final_rope_length)
-    if l1 == l0:
-        raise InvalidParameterError(
-            "final_rope_length", f"must differ from initial_rope_length = {l0:g} m (a transfer "
-            "without hoisting is the constant-rope transfer, solve_transfer)", final_rope_length)
-    vh = require_positive("max_hoist_speed", max_hoist_speed)
-    ah = require_positive("max_hoist_acceleration", max_hoist_acceleration)
-    if rope_limits is None:
-        lo, hi = min(l0, l1), max(l0, l1)
-    else:
-        if len(rope_limits) != 2:
-            raise InvalidParameterError("rope_limits", "must be (shortest, longest) in m",
-                                        rope_limits)
-        lo = require_positive("rope_limits[0]", rope_limits[0])
-        hi = require_positive("rope_limits[1]", rope_limits[1])
-        if lo > hi:
-            raise InfeasibleProblemError("rope_limits", "shortest must be <= longest",
-                                         rope_limits)
-    for label, length in (("initial_rope_length", l0), ("final_rope_length", l1)):
-        if not lo <= length <= hi:
-            raise InfeasibleProblemError(label, f"outside the rope limits [{lo:g}, {hi:g}] m",
-                                         length)
-    return l0, l1, vh, ah, lo, hi
-
-
-def _hoist_time(change: float, speed: float, acceleration: float) -> float:
-    """Minimum time (s) of a rest-to-rest rope change of ``change`` m (trapezoidal)."""
-    change = abs(change)
-    if change * acceleration >= speed**2:
-        return change / speed + speed / acceleration
-    return 2.0 * math.sqrt(change / acceleration)
+def _fields(source: Any) -> dict[str, Any]:
+    """The fields of :class:`HoistingTransferSpec` read off ``source`` (a spec or result)."""
+    return {f.name: getattr(source, f.name) for f in dataclasses.fields(HoistingTransferSpec)}
 
 
 def _hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
@@ -143,21 +111,40 @@ class HoistingTransferSpec(GridSizing):
     gravity: float = GRAVITY
 
     def __post_init__(self) -> None:
-        for name in ("distance", "max_speed", "max_acceleration", "gravity"):
-            object.__setattr__(self, name, require_positive(name, getattr(self, name)))
-        l0, l1, vh, ah, lo, hi = _check_hoist(self.initial_rope_length, self.final_rope_length,
-                                              self.max_hoist_speed, self.max_hoist_acceleration,
-                                              self.rope_limits)
-        for name, value in (("initial_rope_length", l0), ("final_rope_length", l1),
-                            ("max_hoist_speed", vh), ("max_hoist_acceleration", ah),
-                            ("rope_limits", (lo, hi))):
-            object.__setattr__(self, name, value)
+        def positive(*names: str) -> None:
+            for name in names:
+                object.__setattr__(self, name, require_positive(name, getattr(self, name)))
+
+        positive("distance", "max_speed", "max_acceleration", "gravity", "initial_rope_length",
+                 "final_rope_length")
+        l0, l1, limits = self.initial_rope_length, self.final_rope_length, self.rope_limits
+        if l1 == l0:
+            raise InvalidParameterError(
+                "final_rope_length", f"must differ from initial_rope_length = {l0:g} m (a "
+                "transfer without hoisting is the constant-rope transfer, solve_transfer)", l1)
+        positive("max_hoist_speed", "max_hoist_acceleration")
+        if limits is None:
+            lo, hi = min(l0, l1), max(l0, l1)
+        else:
+            if len(limits) != 2:
+                raise InvalidParameterError("rope_limits", "must be (shortest, longest) in m",
+                                            limits)
+            lo = require_positive("rope_limits[0]", limits[0])
+            hi = require_positive("rope_limits[1]", limits[1])
+            if lo > hi:
+                raise InfeasibleProblemError("rope_limits", "shortest must be <= longest",
+                                             limits)
+        for label, length in (("initial_rope_length", l0), ("final_rope_length", l1)):
+            if not lo <= length <= hi:
+                raise InfeasibleProblemError(label, f"outside the rope limits [{lo:g}, {hi:g}] m",
+                                             length)
+        object.__setattr__(self, "rope_limits", (lo, hi))
 
     @property
     def hoist_time(self) -> float:
         """Minimum time (s) of the rope change alone (trapezoidal at the hoist limits)."""
-        return _hoist_time(self.final_rope_length - self.initial_rope_length,
-                           self.max_hoist_speed, self.max_hoist_acceleration)
+        return unshaped_time(abs(self.final_rope_length - self.initial_rope_length),
+                             self.max_hoist_speed, self.max_hoist_acceleration)
 
     @property
     def shortest_time(self) -> float:
@@ -173,20 +160,8 @@ class HoistingTransferSpec(GridSizing):
 
 
 
-def hoisting_transfer_problem(
-    *,
-    distance: float,
-    initial_rope_length: float,
-    final_rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    max_hoist_speed: float,
-    max_hoist_acceleration: float,
-    rope_limits: tuple[float, float] | None = None,
-    gravity: float = GRAVITY,
-    intervals: int = 150,
-    model: Model | None = None,
-) -> Problem:
+def hoisting_transfer_problem(*, intervals: int = 150, model: Model | None = None,
+                              **move: Any) -> Problem:
     """Minimum-time transfer while the rope goes from ``initial`` to ``final_rope_length``.
 
     On the hoisting model (25) (:func:`~crane_ocp.models.hoisting_pendulum`): trolley
@@ -197,21 +172,20 @@ def hoisting_transfer_problem(
 
     Parameters
     ----------
-    distance, initial_rope_length, final_rope_length, max_speed, max_acceleration, \
-max_hoist_speed, max_hoist_acceleration, rope_limits, gravity
-        See :class:`HoistingTransferSpec`.
     intervals : int
         Control intervals N, enough to resolve the shortest pendulum period.
     model : Model, optional
         A model with the states and inputs of :func:`~crane_ocp.models.hoisting_pendulum`.
+    **move
+        The keywords of :class:`HoistingTransferSpec` (``distance``, ``initial_rope_length``,
+        ``final_rope_length``, ``max_speed``, ``max_acceleration``, ``max_hoist_speed``,
+        ``max_hoist_acceleration``, ``rope_limits``, ``gravity``).
 
     Returns
     -------
     Problem
     """
-    spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
-                                max_acceleration, max_hoist_speed, max_hoist_acceleration,
-                                rope_limits, gravity)
+    spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)
     return _hoisting_transfer_problem(spec, intervals, model)
 
@@ -284,10 +258,6 @@ class HoistingTransferResult(RefinedResult):
     baselines: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, repr=False)
 
     @property
-    def final_time(self) -> float:
-        return self.solution.final_time
-
-    @property
     def profile(self) -> PiecewiseConstant:
         """Trolley and hoist accelerations (m/s^2, two rows) as merged constant arcs."""
         return input_profile(self.solution, rows=2)
@@ -328,10 +298,13 @@ class HoistingTransferResult(RefinedResult):
     @property
     def spec(self) -> HoistingTransferSpec:
         """The move as a :class:`HoistingTransferSpec`."""
-        return HoistingTransferSpec(self.distance, self.initial_rope_length,
-                                    self.final_rope_length, self.max_speed,
-                                    self.max_acceleration, self.max_hoist_speed,
-                                    self.max_hoist_acceleration, self.rope_limits, self.gravity)
+        return HoistingTransferSpec(**_fields(self))
+
+
+#: The move the grid NLP is built on (the template of every spec).
+_TEMPLATE: dict[str, Any] = {
+    "distance": 50.0, "initial_rope_length": 20.0, "final_rope_length": 7.0, "max_speed": 3.0,
+    "max_acceleration": 1.0, "max_hoist_speed": 1.0, "max_hoist_acceleration": 0.5}
 
 
 class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult]):
@@ -356,10 +329,7 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
         return _hoisting_transfer_problem(spec, intervals, None)
 
     def template(self, intervals: int) -> Problem:
-        return hoisting_transfer_problem(
-            distance=50.0, initial_rope_length=20.0, final_rope_length=7.0, max_speed=3.0,
-            max_acceleration=1.0, max_hoist_speed=1.0, max_hoist_acceleration=0.5,
-            intervals=intervals)
+        return hoisting_transfer_problem(intervals=intervals, **_TEMPLATE)
 
     def grid_method(self) -> Method:
         return MultipleShooting(RK4(self.substeps))
@@ -372,20 +342,17 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
 
     def assemble(self, run: Run[HoistingTransferSpec]) -> HoistingTransferResult:
         spec, best = run.spec, run.solution
-        d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
-        l0, l1 = spec.initial_rope_length, spec.final_rope_length
-        vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
-        lo, hi = spec.rope_limits  # type: ignore[misc]  # set by the spec's validation
         profile = input_profile(best, rows=2)
         x0 = np.array(best.states[:, 0])
         model = models.hoisting()
-        final, sway = hoisting_end(model, profile, x0, g)
+        final, sway = hoisting_end(model, profile, x0, spec.gravity)
         target = run.grid.problem.final_state
         terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
-        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, g)
-        table = _hoisting_baselines(d, l0, l1, v, a, vh, ah, g) if self.baselines else {}
-        return HoistingTransferResult(d, l0, l1, v, a, vh, ah, g, (lo, hi), run.grid,
-                                      run.refinement, float(terminal), sway, sway_nl, table)
+        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, spec.gravity)
+        table = _hoisting_baselines(spec) if self.baselines else {}
+        return HoistingTransferResult(**_fields(spec), grid=run.grid, refinement=run.refinement,
+                                      terminal_error=float(terminal), residual_sway=sway,
+                                      residual_sway_nonlinear=sway_nl, baselines=table)
 
 
 class HoistingTransferSolver:
@@ -408,21 +375,8 @@ class HoistingTransferSolver:
         self.grid = GridSolver(self.family, self.intervals, options=options)
         self.transcribed = self.grid.transcribed
 
-    def solve(
-        self,
-        *,
-        distance: float,
-        initial_rope_length: float,
-        final_rope_length: float,
-        max_speed: float,
-        max_acceleration: float,
-        max_hoist_speed: float,
-        max_hoist_acceleration: float,
-        rope_limits: tuple[float, float] | None = None,
-        gravity: float = GRAVITY,
-        refine_structure: bool = False,
-        baselines: bool = True,
-    ) -> HoistingTransferResult:
+    def solve(self, *, refine_structure: bool = False, baselines: bool = True,
+              **move: Any) -> HoistingTransferResult:
         """Solve, re-simulate on model (25) and its nonlinear form, and compare.
 
         ``refine_structure`` is off by default: the optimal hoist input switches many times,
@@ -432,19 +386,6 @@ class HoistingTransferSolver:
 
         Parameters
         ----------
-        distance : float
-            D (m), > 0.
-        initial_rope_length, final_rope_length : float
-            Rope lengths at the start and the end (m), > 0 and different.
-        max_speed, max_acceleration : float
-            Trolley limits ``|x'| <= vmax`` (m/s) and ``|u| <= a_max`` (m/s^2), > 0.
-        max_hoist_speed, max_hoist_acceleration : float
-            Hoist limits on ``|l'|`` (m/s) and ``|l''|`` (m/s^2), > 0.
-        rope_limits : tuple of 2 floats, optional
-            Shortest and longest admissible rope (m); default: the interval between the two
-            lengths.
-        gravity : float
-            g (m/s^2), > 0.
         refine_structure : bool
             Refine the grid solution (one stage per arc, CVODES).
         baselines : bool
@@ -452,11 +393,12 @@ class HoistingTransferSolver:
             other, the faster order) and the constant-rope recipes of
             :func:`~crane_ocp.baselines.transfer_baselines` (designed for the mean rope length)
             with the hoist running from the start.
+        **move
+            The keywords of :class:`HoistingTransferSpec` (SI units; ``rope_limits`` by
+            default the interval between the two lengths).
         """
-        spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
-                                    max_acceleration, max_hoist_speed, max_hoist_acceleration,
-                                    rope_limits, gravity)
-        return self.solve_spec(spec, refine_structure=refine_structure, baselines=baselines)
+        return self.solve_spec(HoistingTransferSpec(**move), refine_structure=refine_structure,
+                               baselines=baselines)
 
     def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
                    baselines: bool = True) -> HoistingTransferResult:
@@ -475,9 +417,10 @@ class HoistingTransferSolver:
         return self.grid.run(spec, family=family, refine_structure=refine_structure)
 
 
-def _hoisting_baselines(distance: float, l0: float, l1: float, speed: float,
-                        acceleration: float, hoist_speed: float, hoist_acceleration: float,
-                        gravity: float) -> dict[str, dict[str, Any]]:
+def _hoisting_baselines(spec: HoistingTransferSpec) -> dict[str, dict[str, Any]]:
+    distance, speed, acceleration = spec.distance, spec.max_speed, spec.max_acceleration
+    l0, l1, gravity = spec.initial_rope_length, spec.final_rope_length, spec.gravity
+    hoist_speed, hoist_acceleration = spec.max_hoist_speed, spec.max_hoist_acceleration
     hoist = _hoist_profile(l1 - l0, hoist_speed, hoist_acceleration)
     hoist_time = hoist.total_duration
     solver = TransferSolver(intervals=150)
@@ -527,43 +470,29 @@ def _two_inputs(first: PiecewiseConstant, second: PiecewiseConstant,
     return PiecewiseConstant(np.diff(edges), np.vstack([values(first), values(second)]))
 
 
-def solve_hoisting_transfer(
-    *,
-    distance: float,
-    initial_rope_length: float,
-    final_rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    max_hoist_speed: float,
-    max_hoist_acceleration: float,
-    rope_limits: tuple[float, float] | None = None,
-    gravity: float = GRAVITY,
-    intervals: int = 150,
-    refine_structure: bool = False,
-    baselines: bool = True,
-    options: SolverOptions | None = None,
-) -> HoistingTransferResult:
+def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = False,
+                            baselines: bool = True, options: SolverOptions | None = None,
+                            **move: Any) -> HoistingTransferResult:
     """Build and solve the hoisting transfer once; see :class:`HoistingTransferSolver`.
 
     Parameters
     ----------
-    distance, initial_rope_length, final_rope_length, max_speed, max_acceleration, \
-max_hoist_speed, max_hoist_acceleration, rope_limits, gravity
-        See :class:`HoistingTransferSpec`.
     intervals : int
         Control intervals N.
     refine_structure, baselines : bool
         See :meth:`HoistingTransferSolver.solve`.
     options : SolverOptions, optional
         IPOPT options.
+    **move
+        The keywords of :class:`HoistingTransferSpec` (``distance``, ``initial_rope_length``,
+        ``final_rope_length``, ``max_speed``, ``max_acceleration``, ``max_hoist_speed``,
+        ``max_hoist_acceleration``, ``rope_limits``, ``gravity``).
 
     Returns
     -------
     HoistingTransferResult
     """
-    spec = HoistingTransferSpec(distance, initial_rope_length, final_rope_length, max_speed,
-                                max_acceleration, max_hoist_speed, max_hoist_acceleration,
-                                rope_limits, gravity)
+    spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)  # validates before building anything
     return HoistingTransferSolver(intervals=intervals, options=options).solve_spec(
         spec, refine_structure=refine_structure, baselines=baselines)

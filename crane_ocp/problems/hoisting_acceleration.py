@@ -145,11 +145,6 @@ class HoistingAccelerationResult(RefinedResult):
     double_stage_reason: str | None = None
 
     @property
-    def final_time(self) -> float:
-        """Time-optimal acceleration time on model (25) (s)."""
-        return self.solution.final_time
-
-    @property
     def switch_times(self) -> tuple[float, ...]:
         if self.refinement is None or not self.refinement.success:
             return ()

@@ -154,33 +154,14 @@ class TransferSpec(GridSizing):
 
 
 # ------------------------------------------------------------------ constant-rope problem
-def transfer_problem(
-    *,
-    distance: float,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    intervals: int = 150,
-    robust: bool = False,
-    model: Model | None = None,
-    upper_time: float | None = None,
-) -> Problem:
+def transfer_problem(*, intervals: int = 150, robust: bool = False, model: Model | None = None,
+                     upper_time: float | None = None, **move: float) -> Problem:
     """The minimum-time rest-to-rest transfer as a :class:`~crane_ocp.problem.Problem`.
+
+    The speed bound holds at every node (speed is piecewise linear, so everywhere).
 
     Parameters
     ----------
-    distance : float
-        D (m), > 0: from position 0 to D.
-    rope_length : float
-        l (m), > 0 (a model parameter, so one built problem serves many lengths).
-    max_speed : float
-        vmax (m/s): ``|speed| <= vmax`` at every node (speed is piecewise linear, so
-        everywhere).
-    max_acceleration : float
-        a_max (m/s^2): ``|u| <= a_max``.
-    gravity : float
-        g (m/s^2).
     intervals : int
         Control intervals N, at least :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per
         pendulum period over the shortest possible duration of the move (the unshaped one).
@@ -192,12 +173,17 @@ def transfer_problem(
         ``robust``, of :func:`robust_pendulum`).
     upper_time : float, optional
         Upper bound of the free duration (s); default 10 times the guess.
+    **move : float
+        The keywords of :class:`TransferSpec`: ``distance`` D (m, from 0 to D),
+        ``rope_length`` l (m; a model parameter, so one built problem serves many lengths),
+        ``max_speed`` (m/s, ``|speed| <= vmax``), ``max_acceleration`` (m/s^2,
+        ``|u| <= a_max``) and ``gravity`` (m/s^2).
 
     Returns
     -------
     Problem
     """
-    spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
+    spec = TransferSpec(**move)
     spec.require_resolution(intervals)
     return _transfer_problem(spec, intervals, robust, model, upper_time)
 
@@ -290,11 +276,6 @@ class TransferResult(RefinedResult):
     global_check: Mapping[str, Any] | None = field(default=None, repr=False)
     model: str = "linear"
 
-    @property
-    def final_time(self) -> float:
-        """Duration of the optimal move (s)."""
-        return self.solution.final_time
-
     def independent_check(self) -> MoveCheck:
         """The reported move re-simulated independently (exact linear pendulum, numpy):
         rest at ``distance`` without sway, ``|u| <= a_max``, ``|speed| <= vmax``; positions
@@ -313,22 +294,6 @@ class TransferResult(RefinedResult):
 
     def _nonlinear_residual(self) -> float | None:
         return self.residual_sway_nonlinear
-
-    @property
-    def structure(self) -> Structure | None:
-        """Refined arcs without empty ones, or ``None``."""
-        return self.refinement.structure.nonempty() if self.refined else None  # type: ignore
-
-    @property
-    def switch_times(self) -> tuple[float, ...]:
-        """Times (s) at which the acceleration changes level (refined), else ``()``."""
-        structure = self.structure
-        return () if structure is None else structure.boundaries
-
-    @property
-    def sequence(self) -> str:
-        structure = self.structure
-        return structure.marked_sequence() if structure is not None else ""
 
     @property
     def profile(self) -> PiecewiseConstant:
@@ -588,40 +553,24 @@ class TransferSolver:
     def model(self) -> Model:
         return self.transcribed.model
 
-    def solve_grid(self, *, distance: float, rope_length: float, max_speed: float,
-                   max_acceleration: float, gravity: float = GRAVITY,
-                   warm_start: bool = False) -> Solution:
+    def solve_grid(self, *, warm_start: bool = False, **move: float) -> Solution:
         """Only the grid solve, on the built NLP (new bounds and parameters, no rebuild).
 
         Parameters
         ----------
-        distance, rope_length, max_speed, max_acceleration, gravity : float
-            See :func:`transfer_problem` (m, m, m/s, m/s^2, m/s^2).
         warm_start : bool
             Start IPOPT from the last successful grid solution of this solver.
+        **move : float
+            The keywords of :class:`TransferSpec` (m, m, m/s, m/s^2, m/s^2).
         """
-        spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
-        return self.grid.solve(spec, warm_start=warm_start)
+        return self.grid.solve(TransferSpec(**move), warm_start=warm_start)
 
-    def solve(
-        self,
-        *,
-        distance: float,
-        rope_length: float,
-        max_speed: float,
-        max_acceleration: float,
-        gravity: float = GRAVITY,
-        refine_structure: bool = True,
-        warm_start: bool = False,
-        baselines: bool = True,
-        nonlinear: bool = True,
-    ) -> TransferResult:
+    def solve(self, *, refine_structure: bool = True, warm_start: bool = False,
+              baselines: bool = True, nonlinear: bool = True, **move: float) -> TransferResult:
         """Grid solve, refinement, residual sway on both pendulum models, baselines.
 
         Parameters
         ----------
-        distance, rope_length, max_speed, max_acceleration, gravity : float
-            See :func:`transfer_problem`.
         refine_structure : bool
             Refine the switching structure (one stage per arc).
         warm_start : bool
@@ -630,10 +579,11 @@ class TransferSolver:
             Also build and measure the recipes of :mod:`crane_ocp.baselines`.
         nonlinear : bool
             Measure residual sway on the nonlinear pendulum too (CVODES).
+        **move : float
+            The keywords of :class:`TransferSpec` (see :func:`transfer_problem`).
         """
-        spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
-        return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start,
-                               baselines=baselines, nonlinear=nonlinear)
+        return self.solve_spec(TransferSpec(**move), refine_structure=refine_structure,
+                               warm_start=warm_start, baselines=baselines, nonlinear=nonlinear)
 
     def solve_spec(self, spec: TransferSpec, *, refine_structure: bool = True,
                    warm_start: bool = False, baselines: bool = True,
@@ -663,11 +613,6 @@ class TransferSolver:
 
 def solve_transfer(
     *,
-    distance: float,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
     intervals: int = 150,
     refine_structure: bool = True,
     robust: float | None = None,
@@ -677,13 +622,12 @@ def solve_transfer(
     options: SolverOptions | None = None,
     global_check: bool = False,
     model: str = "linear",
+    **move: float,
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
 
     Parameters
     ----------
-    distance, rope_length, max_speed, max_acceleration, gravity : float
-        See :func:`transfer_problem`.
     intervals : int
         Control intervals N.
     refine_structure : bool
@@ -710,9 +654,11 @@ def solve_transfer(
         The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`): the optimum, its
         refinement, certificate and re-simulation (CVODES) are all on that model; not with
         ``robust``.
+    **move : float
+        The keywords of :class:`TransferSpec` (see :func:`transfer_problem`).
     """
     # the move's own rules (numbers, grid resolution), before anything is built
-    spec = TransferSpec(distance, rope_length, max_speed, max_acceleration, gravity)
+    spec = TransferSpec(**move)
     spec.require_resolution(intervals)
     error = None if robust is None else require_in_range("robust", robust, 0.0, 0.9)
     require_choice("model", model, MODELS)
