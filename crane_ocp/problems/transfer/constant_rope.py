@@ -323,21 +323,20 @@ class TransferResult(RefinedResult):
             Relative rope-length errors ``l_true / l_design - 1`` (each > -1); default 61 points on
             ``[-0.3, 0.3]`` (:func:`~crane_ocp.baselines.sensitivity_curve`).
         """
-        curves = {"optimum": sensitivity_curve("optimum", self.profile,
-                                               design_rope_length=self.rope_length,
-                                               relative_errors=relative_errors,
-                                               gravity=self.gravity)}
+        return {name: sensitivity_curve(name, profile, design_rope_length=self.rope_length,
+                                        relative_errors=relative_errors, gravity=self.gravity)
+                for name, profile in self._profiles().items()}
+
+    def _profiles(self, baselines: tuple[str, ...] | None = None
+                  ) -> dict[str, PiecewiseConstant]:
+        """The optimum's, the robust variant's and the available baselines' accelerations."""
+        profiles: dict[str, PiecewiseConstant] = {"optimum": self.profile}
         if self.robust_variant is not None:
-            curves["robust"] = sensitivity_curve(
-                "robust", self.robust_variant.profile, design_rope_length=self.rope_length,
-                relative_errors=relative_errors, gravity=self.gravity)
+            profiles["robust"] = self.robust_variant.profile
         for name, item in self.baselines.items():
-            if isinstance(item, Baseline):
-                curves[name] = sensitivity_curve(name, item.profile,
-                                                 design_rope_length=self.rope_length,
-                                                 relative_errors=relative_errors,
-                                                 gravity=self.gravity)
-        return curves
+            if isinstance(item, Baseline) and (baselines is None or name in baselines):
+                profiles[name] = item.profile
+        return profiles
 
     def responses(self, baselines: tuple[str, ...] | None = None,
                   points: int = 1500) -> dict[str, tuple[PiecewiseConstant, np.ndarray,
@@ -359,14 +358,8 @@ class TransferResult(RefinedResult):
             ``(position, speed, sway_angle, sway_rate)`` at those times, shape (4, points).
         """
         require_integer("points", points, minimum=2)
-        profiles: dict[str, PiecewiseConstant] = {"optimum": self.profile}
-        if self.robust_variant is not None:
-            profiles["robust"] = self.robust_variant.profile
-        for name, item in self.baselines.items():
-            if isinstance(item, Baseline) and (baselines is None or name in baselines):
-                profiles[name] = item.profile
         out = {}
-        for name, profile in profiles.items():
+        for name, profile in self._profiles(baselines).items():
             t = np.linspace(0.0, profile.total_duration, points)
             out[name] = (profile, t, linear_sway_response(profile, t, self.rope_length,
                                                           self.gravity))
@@ -432,8 +425,7 @@ class TransferResult(RefinedResult):
     @property
     def spec(self) -> TransferSpec:
         """The move as a :class:`TransferSpec`."""
-        return TransferSpec(self.distance, self.rope_length, self.max_speed,
-                            self.max_acceleration, self.gravity)
+        return TransferSpec(*(getattr(self, f.name) for f in dataclasses.fields(TransferSpec)))
 
 
 class TransferFamily(Family[TransferSpec, TransferResult]):
@@ -496,18 +488,17 @@ class TransferFamily(Family[TransferSpec, TransferResult]):
 
     def assemble(self, run: Run[TransferSpec]) -> TransferResult:
         spec = run.spec
-        d, l, v, a, g = (spec.distance, spec.rope_length, spec.max_speed,
-                         spec.max_acceleration, spec.gravity)
+        l, g = spec.rope_length, spec.gravity
         profile = input_profile(run.solution)
         linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
         swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
                  if self.nonlinear or self.model_name == "nonlinear" else math.nan)
-        table = (transfer_baselines(distance=d, rope_length=l, max_speed=v,
-                                    max_acceleration=a, gravity=g, nonlinear=self.nonlinear)
-                 if self.baselines else {})
-        return TransferResult(d, l, v, a, g, self.robust, run.grid, run.refinement, linear,
-                              swing, table, global_check=run.global_check,
-                              model=self.model_name)
+        move = {f.name: getattr(spec, f.name) for f in dataclasses.fields(TransferSpec)}
+        table = transfer_baselines(**move, nonlinear=self.nonlinear) if self.baselines else {}
+        return TransferResult(**move, robust=self.robust, grid=run.grid,
+                              refinement=run.refinement, residual_sway=linear,
+                              residual_sway_nonlinear=swing, baselines=table,
+                              global_check=run.global_check, model=self.model_name)
 
 
 class TransferSolver:
