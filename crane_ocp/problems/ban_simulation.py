@@ -155,14 +155,16 @@ class BanRun:
         return float(np.max(np.abs(self.final_speeds)))
 
     @property
+    def _tail(self) -> int:
+        """Index of the first sample of the last quarter of the run."""
+        time = self.time
+        return int(np.searchsorted(time, time[-1] - 0.25 * (time[-1] - time[0])))
+
+    @property
     def tail_travel(self) -> float:
         """Largest distance (m) a drive covers in the last quarter of the run."""
-        time = self.time
-        start = int(np.searchsorted(time, time[-1] - 0.25 * (time[-1] - time[0])))
-        return float(max(
-            abs(self.trajectory.state(n)[-1] - self.trajectory.state(n)[start])
-            for n in _POSITION_STATES
-        ))
+        return float(max(abs(self.trajectory.state(n)[-1] - self.trajectory.state(n)[self._tail])
+                         for n in _POSITION_STATES))
 
     @property
     def max_lyapunov_increase(self) -> float:
@@ -187,9 +189,7 @@ class BanRun:
     @property
     def final_swing_amplitude(self) -> float:
         """Largest total swing angle (rad) in the last quarter of the run."""
-        time = self.time
-        start = int(np.searchsorted(time, time[-1] - 0.25 * (time[-1] - time[0])))
-        return float(np.max(self.swing[start:]))
+        return float(np.max(self.swing[self._tail:]))
 
     def converged(self, speed_tolerance: float = 1e-6) -> bool:
         """True when every final drive speed is at most ``speed_tolerance`` (m/s).

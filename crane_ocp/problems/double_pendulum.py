@@ -223,17 +223,13 @@ def propagate_double_pendulum(profile: PiecewiseConstant, spec: DoublePendulumSp
         return np.array([pos + vel * h + 0.5 * u * h * h, vel + u * h, th[0], rt[0], th[1],
                          rt[1]])
 
-    edges = profile.boundaries
-    levels = profile.values[0]
-    if times is None:
-        state = x0
-        for h, u in zip(profile.durations, levels, strict=True):
-            state = advance(state, float(u), float(h))
-        return state
-    out = np.empty((6, len(times)))
+    edges, levels = profile.boundaries, profile.values[0]
     starts = [x0]
     for h, u in zip(profile.durations, levels, strict=True):
         starts.append(advance(starts[-1], float(u), float(h)))
+    if times is None:
+        return starts[-1]
+    out = np.empty((6, len(times)))
     for j, t in enumerate(np.asarray(times, dtype=float)):
         k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
         if t >= edges[-1]:
@@ -345,15 +341,21 @@ class DoublePendulumBaseline:
             "time_s": self.total_time,
             "penalty_percent": None if optimum_time is None else
             100.0 * (self.total_time / optimum_time - 1.0),
-            "residual_sway_deg": math.degrees(self.linear.largest),
-            "residual_sway_hook_deg": math.degrees(self.linear.hook),
-            "residual_sway_payload_deg": math.degrees(self.linear.payload),
-            "residual_sway_nonlinear_deg": math.degrees(self.nonlinear.largest),
-            "residual_sway_hook_nonlinear_deg": math.degrees(self.nonlinear.hook),
-            "residual_sway_payload_nonlinear_deg": math.degrees(self.nonlinear.payload),
+            **_sway_entries(self.linear, self.nonlinear),
             "final_position_m": self.final_position,
             "notes": list(self.notes),
         }
+
+
+def _sway_entries(linear: DoublePendulumSway, nonlinear: DoublePendulumSway
+                  ) -> dict[str, float]:
+    """The residual sways (deg) of both angles on both models, JSON-ready."""
+    out = {}
+    for suffix, sway in (("", linear), ("_nonlinear", nonlinear)):
+        out[f"residual_sway{suffix}_deg"] = math.degrees(sway.largest)
+        out[f"residual_sway_hook{suffix}_deg"] = math.degrees(sway.hook)
+        out[f"residual_sway_payload{suffix}_deg"] = math.degrees(sway.payload)
+    return out
 
 
 def _zv(omega: float, gravity: float) -> Shaper:
@@ -467,12 +469,7 @@ class DoublePendulumResult(RefinedResult):
             "switch_times_s": list(self.switch_times),
             "sequence": self.sequence,
             "terminal_error": self.terminal_error,
-            "residual_sway_deg": math.degrees(self.linear.largest),
-            "residual_sway_hook_deg": math.degrees(self.linear.hook),
-            "residual_sway_payload_deg": math.degrees(self.linear.payload),
-            "residual_sway_nonlinear_deg": math.degrees(self.nonlinear.largest),
-            "residual_sway_hook_nonlinear_deg": math.degrees(self.nonlinear.hook),
-            "residual_sway_payload_nonlinear_deg": math.degrees(self.nonlinear.payload),
+            **_sway_entries(self.linear, self.nonlinear),
             "grid": solve_dict(self.grid),
             "refined": refined_dict(self.refinement),
             "baselines": table,

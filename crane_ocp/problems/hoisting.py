@@ -266,8 +266,8 @@ class HoistingTransferResult(RefinedResult):
     def switch_times(self) -> tuple[float, ...]:
         """Switches of the trolley acceleration (s): refined if available, else read off the
         grid (nodes where the input crosses zero between bound arcs)."""
-        if self.refinement is not None and self.refinement.success:
-            return self.refinement.structure.nonempty().input_switch_times("acceleration")
+        if self.structure is not None:
+            return self.structure.input_switch_times("acceleration")
         profile = input_profile(self.grid)
         levels = profile.values[0]
         edges = profile.boundaries

@@ -9,6 +9,7 @@ inputs once.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -27,6 +28,7 @@ from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import DoubleStage
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
+from crane_ocp.problems.acceleration import MODES
 from crane_ocp.problems.moves import hoisting_end, input_profile
 from crane_ocp.problems.pipeline import Family, Run
 from crane_ocp.results import RefinedResult, certificate_dict, spec_entries
@@ -37,10 +39,6 @@ from crane_ocp.transcription import CVODES, RK4, Method, MultipleShooting
 
 __all__ = ["MODES", "HoistingAccelerationSpec", "HoistingAccelerationResult",
            "hoisting_acceleration"]
-
-#: Input constraints: ``|u| <= a_max`` or ``0 <= u <= a_max``.
-MODES = ("bang-bang", "bang-off-bang")
-
 
 @dataclass(frozen=True)
 class HoistingAccelerationSpec:
@@ -146,9 +144,9 @@ class HoistingAccelerationResult(RefinedResult):
 
     @property
     def switch_times(self) -> tuple[float, ...]:
-        if self.refinement is None or not self.refinement.success:
-            return ()
-        return self.refinement.structure.nonempty().input_switch_times("acceleration")
+        """Times (s) at which the refined trolley acceleration changes level, else ``()``."""
+        structure = self.structure
+        return () if structure is None else structure.input_switch_times("acceleration")
 
     @property
     def profile(self) -> PiecewiseConstant:
@@ -187,9 +185,7 @@ class HoistingAccelerationResult(RefinedResult):
     @property
     def spec(self) -> HoistingAccelerationSpec:
         """The inputs as a :class:`HoistingAccelerationSpec`."""
-        return HoistingAccelerationSpec(self.initial_rope_length, self.final_rope_length,
-                                        self.hoist_speed, self.max_speed,
-                                        self.max_acceleration, self.mode, self.gravity)
+        return HoistingAccelerationSpec(**_fields(self))
 
 
 class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccelerationResult]):
@@ -236,21 +232,26 @@ class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccele
 
     def assemble(self, run: Run[HoistingAccelerationSpec]) -> HoistingAccelerationResult:
         spec, best = run.spec, run.solution
-        l0, l1, vh = spec.initial_rope_length, spec.final_rope_length, spec.hoist_speed
-        v, a, g = spec.max_speed, spec.max_acceleration, spec.gravity
         profile = input_profile(best, rows=2)
         x0 = np.array(best.states[:, 0])
-        _, sway = hoisting_end(models.hoisting(), profile, x0, g)
-        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, g)
+        _, sway = hoisting_end(models.hoisting(), profile, x0, spec.gravity)
+        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, spec.gravity)
+        move = _fields(spec)
         try:
             pattern: DoubleStage | None = DoubleStage(
-                initial_rope_length=l0, final_rope_length=l1, hoist_speed=vh, max_speed=v,
-                max_acceleration=a, gravity=g)
+                **{k: v for k, v in move.items() if k != "mode"})
             reason = None
         except ValidityError as error:
             pattern, reason = None, str(error)
-        return HoistingAccelerationResult(l0, l1, vh, v, a, g, spec.mode, run.grid,
-                                          run.refinement, sway, sway_nl, pattern, reason)
+        return HoistingAccelerationResult(**move, grid=run.grid, refinement=run.refinement,
+                                          residual_sway=sway, residual_sway_nonlinear=sway_nl,
+                                          double_stage=pattern, double_stage_reason=reason)
+
+
+def _fields(source: Any) -> dict[str, Any]:
+    """The fields of :class:`HoistingAccelerationSpec` read off ``source`` (spec or result)."""
+    return {f.name: getattr(source, f.name)
+            for f in dataclasses.fields(HoistingAccelerationSpec)}
 
 
 def hoisting_acceleration(
