@@ -329,11 +329,6 @@ class RefinedResult(Result):
         return self.grid
 
     @property
-    def final_time(self) -> float:
-        """Duration (s) of :attr:`solution`."""
-        return self.solution.final_time
-
-    @property
     def structure(self) -> Structure | None:
         """Refined arcs without empty ones, or ``None`` when not refined."""
         return self.refinement.structure.nonempty() if self.refined else None  # type: ignore
@@ -351,3 +346,8 @@ class RefinedResult(Result):
         cruise on the speed limit), else ``""``."""
         structure = self.structure
         return "" if structure is None else structure.marked_sequence()
+
+    @property
+    def final_time(self) -> float:
+        """Duration (s) of :attr:`solution`."""
+        return self.solution.final_time

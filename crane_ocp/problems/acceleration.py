@@ -11,6 +11,7 @@ structure and compares.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -157,8 +158,7 @@ def acceleration_problem(*, intervals: int = 100, model: Model | None = None,
         A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
         (default: that model).
     **move
-        The keywords of :class:`AccelerationSpec`: ``rope_length`` (m), ``max_speed`` (m/s),
-        ``max_acceleration`` (m/s^2), ``mode`` and ``gravity`` (m/s^2).
+        See :func:`acceleration_problem`.
 
     Returns
     -------
@@ -301,20 +301,22 @@ class NumericSwitching:
         -------
         dict
         """
-        return {
-            "final_time_s": self.final_time,
-            "switch_times_s": list(self.switch_times),
-            "xi_rad": self.xi,
-            "eta_rad": self.eta,
-            "arc_angles_rad": list(self.arc_angles),
-            "sequence": self.sequence,
-            "iterations": self.iterations,
-            "solve_time_s": self.solve_time,
-            "build_time_s": self.build_time,
-            "success": self.success,
-            "status": self.status,
-            "method": self.method,
-        }
+        return _entries(self)
+
+
+def _entries(record: AnalyticSwitching | NumericSwitching) -> dict[str, Any]:
+    """A switching record's fields as JSON entries, named with their unit (s, rad)."""
+    out = {}
+    for item in dataclasses.fields(record):
+        value = getattr(record, item.name)
+        out[item.name + _SUFFIXES.get(item.name, "")] = (
+            list(value) if isinstance(value, tuple) else value)
+    return out
+
+
+#: JSON key suffix (unit) of the fields of the switching records.
+_SUFFIXES = {"final_time": "_s", "switch_times": "_s", "xi": "_rad", "eta": "_rad",
+             "arc_angles": "_rad", "solve_time": "_s", "build_time": "_s"}
 
 
 @dataclass(frozen=True)
@@ -418,13 +420,9 @@ class AccelerationResult(Result):
         analytic: dict[str, Any]
         if self.analytic is None:
             analytic = {"available": False, "reason": self.analytic_reason,
-                        "final_time_s": None, "switch_times_s": None, "xi_rad": None,
-                        "eta_rad": None}
+                        **dict.fromkeys(("final_time_s", "switch_times_s", "xi_rad", "eta_rad"))}
         else:
-            a = self.analytic
-            analytic = {"available": True, "final_time_s": a.final_time,
-                        "switch_times_s": list(a.switch_times), "xi_rad": a.xi,
-                        "eta_rad": a.eta}
+            analytic = {"available": True, **_entries(self.analytic)}
         out: dict[str, Any] = {
             **spec_entries(self.spec),
             "model": self.model,
@@ -762,8 +760,7 @@ def solve_acceleration(
         The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
         re-simulation (CVODES) are all on that model.
     **move
-        The keywords of :class:`AccelerationSpec`: ``rope_length`` (m), ``max_speed`` (m/s),
-        ``max_acceleration`` (m/s^2), ``mode`` and ``gravity`` (m/s^2).
+        See :func:`acceleration_problem`.
 
     Returns
     -------

@@ -177,9 +177,7 @@ def hoisting_transfer_problem(*, intervals: int = 150, model: Model | None = Non
     model : Model, optional
         A model with the states and inputs of :func:`~crane_ocp.models.hoisting_pendulum`.
     **move
-        The keywords of :class:`HoistingTransferSpec` (``distance``, ``initial_rope_length``,
-        ``final_rope_length``, ``max_speed``, ``max_acceleration``, ``max_hoist_speed``,
-        ``max_hoist_acceleration``, ``rope_limits``, ``gravity``).
+        See :func:`hoisting_transfer_problem`.
 
     Returns
     -------
@@ -394,8 +392,8 @@ class HoistingTransferSolver:
             :func:`~crane_ocp.baselines.transfer_baselines` (designed for the mean rope length)
             with the hoist running from the start.
         **move
-            The keywords of :class:`HoistingTransferSpec` (SI units; ``rope_limits`` by
-            default the interval between the two lengths).
+            The keywords of :class:`HoistingTransferSpec` (see
+            :func:`hoisting_transfer_problem`).
         """
         return self.solve_spec(HoistingTransferSpec(**move), refine_structure=refine_structure,
                                baselines=baselines)
@@ -484,9 +482,7 @@ def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = Fa
     options : SolverOptions, optional
         IPOPT options.
     **move
-        The keywords of :class:`HoistingTransferSpec` (``distance``, ``initial_rope_length``,
-        ``final_rope_length``, ``max_speed``, ``max_acceleration``, ``max_hoist_speed``,
-        ``max_hoist_acceleration``, ``rope_limits``, ``gravity``).
+        See :func:`hoisting_transfer_problem`.
 
     Returns
     -------

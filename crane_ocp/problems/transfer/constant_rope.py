@@ -562,14 +562,8 @@ class TransferSolver:
 
         Parameters
         ----------
-        refine_structure : bool
-            Refine the switching structure (one stage per arc).
-        warm_start : bool
-            Start IPOPT from the last successful grid solution of this solver.
-        baselines : bool
-            Also build and measure the recipes of :mod:`crane_ocp.baselines`.
-        nonlinear : bool
-            Measure residual sway on the nonlinear pendulum too (CVODES).
+        refine_structure, warm_start, baselines, nonlinear : bool
+            See :meth:`solve_spec`.
         **move : float
             The keywords of :class:`TransferSpec` (see :func:`transfer_problem`).
         """
