@@ -74,14 +74,9 @@ STATE_TOLERANCE = 1e-5
 _ANGLES = ("hook_angle", "hook_rate", "payload_angle", "payload_rate")
 
 
-@functools.cache
-def _linear() -> Model:
-    return double_pendulum(linear=True)
-
-
-@functools.cache
-def _nonlinear() -> Model:
-    return double_pendulum(linear=False)
+#: The linearised and the nonlinear double pendulum, built once.
+_linear = functools.cache(functools.partial(double_pendulum, linear=True))
+_nonlinear = functools.cache(functools.partial(double_pendulum, linear=False))
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import functools
 
 from crane_ocp.models import (
-    Model,
     hoisting_pendulum,
     linear_pendulum,
     nonlinear_pendulum,
@@ -22,37 +21,14 @@ from crane_ocp.models import (
 __all__ = ["pendulum", "nonlinear", "hoisting", "crane", "spherical"]
 
 
-@functools.cache
-def pendulum() -> Model:
-    """:func:`~crane_ocp.models.linear_pendulum` (Hong et al. eq. (1)), built once."""
-    return linear_pendulum()
-
-
-@functools.cache
-def nonlinear() -> Model:
-    """:func:`~crane_ocp.models.nonlinear_pendulum`, built once."""
-    return nonlinear_pendulum()
-
-
-@functools.cache
-def hoisting(nonlinear: bool = False) -> Model:
-    """:func:`~crane_ocp.models.hoisting_pendulum` (eq. (25)), built once per form.
-
-    Parameters
-    ----------
-    nonlinear : bool
-        The nonlinear form (``g sin(phi)``, ``x'' cos(phi)``) instead of eq. (25).
-    """
-    return hoisting_pendulum(nonlinear=nonlinear)
-
-
-@functools.cache
-def crane() -> Model:
-    """:func:`~crane_ocp.models.overhead_crane` (Ban et al. eq. (16)), built once."""
-    return overhead_crane()
-
-
-@functools.cache
-def spherical() -> Model:
-    """:func:`~crane_ocp.models.spherical_crane`, built once."""
-    return spherical_crane()
+#: :func:`~crane_ocp.models.linear_pendulum` (Hong et al. eq. (1)), built once.
+pendulum = functools.cache(linear_pendulum)
+#: :func:`~crane_ocp.models.nonlinear_pendulum`, built once.
+nonlinear = functools.cache(nonlinear_pendulum)
+#: :func:`~crane_ocp.models.hoisting_pendulum` (eq. (25)), built once per form (its
+#: ``nonlinear`` flag: ``g sin(phi)``, ``x'' cos(phi)`` instead of eq. (25)).
+hoisting = functools.cache(hoisting_pendulum)
+#: :func:`~crane_ocp.models.overhead_crane` (Ban et al. eq. (16)), built once.
+crane = functools.cache(overhead_crane)
+#: :func:`~crane_ocp.models.spherical_crane`, built once.
+spherical = functools.cache(spherical_crane)
