@@ -416,17 +416,15 @@ class HoistingTransferSolver:
 
 
 def _hoisting_baselines(spec: HoistingTransferSpec) -> dict[str, dict[str, Any]]:
-    distance, speed, acceleration = spec.distance, spec.max_speed, spec.max_acceleration
     l0, l1, gravity = spec.initial_rope_length, spec.final_rope_length, spec.gravity
-    hoist_speed, hoist_acceleration = spec.max_hoist_speed, spec.max_hoist_acceleration
-    hoist = _hoist_profile(l1 - l0, hoist_speed, hoist_acceleration)
+    hoist = _hoist_profile(l1 - l0, spec.max_hoist_speed, spec.max_hoist_acceleration)
     hoist_time = hoist.total_duration
     solver = TransferSolver(intervals=150)
+    trolley: dict[str, Any] = {"distance": spec.distance, "max_speed": spec.max_speed,
+                               "max_acceleration": spec.max_acceleration, "gravity": gravity}
     orders = {}
     for first, length in (("hoist", l1), ("travel", l0)):
-        travel = solver.solve(distance=distance, rope_length=length, max_speed=speed,
-                              max_acceleration=acceleration, gravity=gravity, baselines=False,
-                              nonlinear=False)
+        travel = solver.solve(rope_length=length, baselines=False, nonlinear=False, **trolley)
         orders[first] = (hoist_time + travel.final_time, travel.residual_sway, travel.success)
     first = min(orders, key=lambda k: orders[k][0])
     total, sway, ok = orders[first]
@@ -437,16 +435,14 @@ def _hoisting_baselines(spec: HoistingTransferSpec) -> dict[str, dict[str, Any]]
     design = 0.5 * (l0 + l1)
     model = models.hoisting()
     x0 = np.array([0.0, 0.0, l0, 0.0, 0.0, 0.0])
-    for name, item in transfer_baselines(distance=distance, rope_length=design,
-                                         max_speed=speed, max_acceleration=acceleration,
-                                         gravity=gravity, nonlinear=False).items():
+    for name, item in transfer_baselines(rope_length=design, nonlinear=False,
+                                         **trolley).items():
         if isinstance(item, ValidityError):
             table[name] = {"available": False, "reason": str(item), "time_s": None,
                            "residual_sway_deg": None}
             continue
-        trolley = item.profile
-        end = max(trolley.total_duration, hoist_time)
-        both = _two_inputs(trolley, hoist, end)
+        end = max(item.profile.total_duration, hoist_time)
+        both = _two_inputs(item.profile, hoist, end)
         _, sway = hoisting_end(model, both, x0, gravity)
         table[name] = {"available": True, "time_s": end, "residual_sway_deg": math.degrees(sway),
                        "notes": [f"designed for the mean rope length {design:g} m, hoist "
