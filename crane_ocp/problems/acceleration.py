@@ -26,12 +26,7 @@ from crane_ocp.checks import (
     pendulum_scales,
     require_magnitude,
 )
-from crane_ocp.errors import (
-    InvalidParameterError,
-    ValidityError,
-    require_choice,
-    require_integer,
-)
+from crane_ocp.errors import InvalidParameterError, ValidityError, require_choice, require_integer
 from crane_ocp.global_check import LinearMove
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles

@@ -43,12 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.errors import (
-    InvalidParameterError,
-    require_choice,
-    require_finite,
-    require_positive,
-)
+from crane_ocp.errors import InvalidParameterError, require_choice, require_finite, require_positive
 from crane_ocp.lyapunov import (
     LyapunovSamples,
     evaluate_lyapunov,

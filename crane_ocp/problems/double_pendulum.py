@@ -37,11 +37,7 @@ from crane_ocp.baselines import (
     merge_arcs,
     unshaped_transfer,
 )
-from crane_ocp.errors import (
-    InvalidParameterError,
-    ValidityError,
-    require_positive,
-)
+from crane_ocp.errors import InvalidParameterError, ValidityError, require_positive
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
