@@ -324,9 +324,7 @@ class RefinedResult(Result):
     @property
     def solution(self) -> Solution:
         """The refined solution when available, else the grid solution."""
-        if self.refinement is not None and self.refinement.success:
-            return self.refinement.solution
-        return self.grid
+        return self.refinement.solution if self.refined else self.grid  # type: ignore[union-attr]
 
     @property
     def structure(self) -> Structure | None:
