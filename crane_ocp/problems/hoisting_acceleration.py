@@ -254,18 +254,8 @@ def _fields(source: Any) -> dict[str, Any]:
             for f in dataclasses.fields(HoistingAccelerationSpec)}
 
 
-def hoisting_acceleration(
-    *,
-    initial_rope_length: float = 20.0,
-    final_rope_length: float = 7.0,
-    hoist_speed: float = 1.0,
-    max_speed: float = 3.0,
-    max_acceleration: float = 1.0,
-    mode: str = "bang-bang",
-    gravity: float = GRAVITY,
-    intervals: int = 100,
-    refine_structure: bool = True,
-) -> HoistingAccelerationResult:
+def hoisting_acceleration(*, intervals: int = 100, refine_structure: bool = True,
+                          **move: Any) -> HoistingAccelerationResult:
     """Time-optimal acceleration on the time-varying model (25) beside Hong's double stage.
 
     The rope length follows ``l(t) = l0 + b t`` with ``b = -hoist_speed`` when shortening (the
@@ -277,20 +267,20 @@ def hoisting_acceleration(
 
     Parameters
     ----------
-    initial_rope_length, final_rope_length, hoist_speed, max_speed, max_acceleration, mode, \
-gravity
-        See :class:`HoistingAccelerationSpec`.
     intervals : int
         Control intervals N, >= 2.
     refine_structure : bool
         Refine the switching structure (CVODES at 1e-13).
+    **move
+        The keywords of :class:`HoistingAccelerationSpec` (``initial_rope_length``,
+        ``final_rope_length``, ``hoist_speed``, ``max_speed``, ``max_acceleration``, ``mode``,
+        ``gravity``), each by default Hong's case.
 
     Returns
     -------
     HoistingAccelerationResult
     """
-    spec = HoistingAccelerationSpec(initial_rope_length, final_rope_length, hoist_speed,
-                                    max_speed, max_acceleration, mode, gravity)
+    spec = HoistingAccelerationSpec(**move)
     require_integer("intervals", intervals, minimum=2)
     return pipeline.solve(HoistingAccelerationFamily(spec), spec, intervals=intervals,
                           refine_structure=refine_structure)

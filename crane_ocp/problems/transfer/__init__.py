@@ -59,10 +59,6 @@ def __getattr__(name: str) -> Any:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     warnings.warn(f"crane_ocp.problems.transfer.{name} moved to {_MOVED[name]}.{name}",
                   DeprecationWarning, stacklevel=2)
-    if _MOVED[name].endswith("hoisting_acceleration"):
-        from crane_ocp.problems import hoisting_acceleration
+    from crane_ocp.problems import hoisting, hoisting_acceleration
 
-        return getattr(hoisting_acceleration, name)
-    from crane_ocp.problems import hoisting
-
-    return getattr(hoisting, name)
+    return getattr(hoisting_acceleration if "acceleration" in _MOVED[name] else hoisting, name)
