@@ -37,15 +37,7 @@ from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import Result, certificate_dict, spec_entries
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Arc, Refinement, Structure, detect_structure
-from crane_ocp.transcription import (
-    RK4,
-    Exact,
-    Guess,
-    Method,
-    MultipleShooting,
-    SolverOptions,
-    TranscribedProblem,
-)
+from crane_ocp.transcription import RK4, Exact, Guess, Method, MultipleShooting, SolverOptions
 
 __all__ = [
     "MODES",
@@ -576,7 +568,7 @@ class AccelerationSolver:
         self.closed_form_start = self.family.closed_form_start
         self.intervals = require_integer("intervals", intervals, minimum=2)
         self.grid = GridSolver(self.family, self.intervals, method=method, options=options)
-        self.transcribed: TranscribedProblem = self.grid.transcribed
+        self.transcribed = self.grid.transcribed
 
     def solve(self, *, refine_structure: bool = True, warm_start: bool = False,
               **move: float) -> AccelerationResult:

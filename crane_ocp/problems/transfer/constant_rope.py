@@ -74,13 +74,7 @@ from crane_ocp.simulate import (
 )
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure
-from crane_ocp.transcription import (
-    Exact,
-    Method,
-    MultipleShooting,
-    SolverOptions,
-    TranscribedProblem,
-)
+from crane_ocp.transcription import Exact, Method, MultipleShooting, SolverOptions
 
 __all__ = [
     "ROBUST_STATES",
@@ -538,7 +532,7 @@ class TransferSolver:
         self.family = TransferFamily(robust, model)
         self.robust, self.model_name = self.family.robust, self.family.model_name
         self.grid = GridSolver(self.family, self.intervals, method=method, options=options)
-        self.transcribed: TranscribedProblem = self.grid.transcribed
+        self.transcribed = self.grid.transcribed
 
     @property
     def model(self) -> Model:
