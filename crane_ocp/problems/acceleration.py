@@ -11,6 +11,7 @@ structure and compares.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -25,12 +26,7 @@ from crane_ocp.checks import (
     pendulum_scales,
     require_magnitude,
 )
-from crane_ocp.errors import (
-    InvalidParameterError,
-    ValidityError,
-    require_choice,
-    require_integer,
-)
+from crane_ocp.errors import InvalidParameterError, ValidityError, require_choice, require_integer
 from crane_ocp.global_check import LinearMove
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
@@ -41,15 +37,7 @@ from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import Result, certificate_dict, spec_entries
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Arc, Refinement, Structure, detect_structure
-from crane_ocp.transcription import (
-    RK4,
-    Exact,
-    Guess,
-    Method,
-    MultipleShooting,
-    SolverOptions,
-    TranscribedProblem,
-)
+from crane_ocp.transcription import RK4, Exact, Guess, Method, MultipleShooting, SolverOptions
 
 __all__ = [
     "MODES",
@@ -144,43 +132,26 @@ class AccelerationSpec(GridSizing):
 
 
 
-def acceleration_problem(
-    *,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    mode: str = "bang-bang",
-    gravity: float = GRAVITY,
-    intervals: int = 100,
-    model: Model | None = None,
-) -> Problem:
+def acceleration_problem(*, intervals: int = 100, model: Model | None = None,
+                         **move: Any) -> Problem:
     """The minimum-time acceleration problem (7)-(9) as a :class:`~crane_ocp.problem.Problem`.
 
     Parameters
     ----------
-    rope_length : float
-        l (m), > 0.
-    max_speed : float
-        Target trolley speed (m/s), > 0.
-    max_acceleration : float
-        a_max (m/s^2), > 0.
-    mode : {"bang-bang", "bang-off-bang"}
-        ``|u| <= a_max`` or ``0 <= u <= a_max``.
-    gravity : float
-        g (m/s^2).
     intervals : int
         Control intervals N, at least :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per
         pendulum period over ``max_speed / max_acceleration`` (a lower bound of the time).
     model : Model, optional
         A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
         (default: that model).
+    **move
+        See :func:`acceleration_problem`.
 
     Returns
     -------
     Problem
     """
-    spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
-    return _acceleration_problem(spec, intervals, model)
+    return _acceleration_problem(AccelerationSpec(**move), intervals, model)
 
 
 def _acceleration_problem(spec: AccelerationSpec, intervals: int,
@@ -317,20 +288,22 @@ class NumericSwitching:
         -------
         dict
         """
-        return {
-            "final_time_s": self.final_time,
-            "switch_times_s": list(self.switch_times),
-            "xi_rad": self.xi,
-            "eta_rad": self.eta,
-            "arc_angles_rad": list(self.arc_angles),
-            "sequence": self.sequence,
-            "iterations": self.iterations,
-            "solve_time_s": self.solve_time,
-            "build_time_s": self.build_time,
-            "success": self.success,
-            "status": self.status,
-            "method": self.method,
-        }
+        return _entries(self)
+
+
+def _entries(record: AnalyticSwitching | NumericSwitching) -> dict[str, Any]:
+    """A switching record's fields as JSON entries, named with their unit (s, rad)."""
+    out = {}
+    for item in dataclasses.fields(record):
+        value = getattr(record, item.name)
+        out[item.name + _SUFFIXES.get(item.name, "")] = (
+            list(value) if isinstance(value, tuple) else value)
+    return out
+
+
+#: JSON key suffix (unit) of the fields of the switching records.
+_SUFFIXES = {"final_time": "_s", "switch_times": "_s", "xi": "_rad", "eta": "_rad",
+             "arc_angles": "_rad", "solve_time": "_s", "build_time": "_s"}
 
 
 @dataclass(frozen=True)
@@ -434,13 +407,9 @@ class AccelerationResult(Result):
         analytic: dict[str, Any]
         if self.analytic is None:
             analytic = {"available": False, "reason": self.analytic_reason,
-                        "final_time_s": None, "switch_times_s": None, "xi_rad": None,
-                        "eta_rad": None}
+                        **dict.fromkeys(("final_time_s", "switch_times_s", "xi_rad", "eta_rad"))}
         else:
-            a = self.analytic
-            analytic = {"available": True, "final_time_s": a.final_time,
-                        "switch_times_s": list(a.switch_times), "xi_rad": a.xi,
-                        "eta_rad": a.eta}
+            analytic = {"available": True, **_entries(self.analytic)}
         out: dict[str, Any] = {
             **spec_entries(self.spec),
             "model": self.model,
@@ -513,8 +482,8 @@ class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
         return _acceleration_problem(spec, intervals, self.model)
 
     def template(self, intervals: int) -> Problem:
-        return acceleration_problem(rope_length=20.0, max_speed=3.0, max_acceleration=1.0,
-                                    mode=self.mode, intervals=intervals, model=self.model)
+        return _acceleration_problem(AccelerationSpec(20.0, 3.0, 1.0, self.mode), intervals,
+                                     self.model)
 
     def grid_method(self) -> Method:
         return MultipleShooting(Exact() if self.model.is_linear else RK4())
@@ -599,36 +568,29 @@ class AccelerationSolver:
         self.closed_form_start = self.family.closed_form_start
         self.intervals = require_integer("intervals", intervals, minimum=2)
         self.grid = GridSolver(self.family, self.intervals, method=method, options=options)
-        self.transcribed: TranscribedProblem = self.grid.transcribed
+        self.transcribed = self.grid.transcribed
 
-    def solve(
-        self,
-        *,
-        rope_length: float,
-        max_speed: float,
-        max_acceleration: float,
-        gravity: float = GRAVITY,
-        refine_structure: bool = True,
-        warm_start: bool = False,
-    ) -> AccelerationResult:
+    def solve(self, *, refine_structure: bool = True, warm_start: bool = False,
+              **move: float) -> AccelerationResult:
         """Solve on the built NLP (new bounds and parameters, no rebuild), then refine.
 
         Parameters
         ----------
-        rope_length, max_speed, max_acceleration, gravity : float
-            See :class:`AccelerationSpec` (the mode is the solver's).
         refine_structure : bool
             Refine the switching structure (one stage per arc).
         warm_start : bool
             Start IPOPT from the last successful grid solution of this solver (a close start,
             as from the closed form; the refinement of the same structure reuses its built
             solver), e.g. for a neighbouring rope length.
+        **move : float
+            ``rope_length``, ``max_speed``, ``max_acceleration`` and ``gravity`` of
+            :class:`AccelerationSpec` (the mode is the solver's).
 
         Returns
         -------
         AccelerationResult
         """
-        spec = AccelerationSpec(rope_length, max_speed, max_acceleration, self.mode, gravity)
+        spec = AccelerationSpec(mode=self.mode, **move)
         return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start)
 
     def solve_spec(self, spec: AccelerationSpec, *, refine_structure: bool = True,
@@ -676,11 +638,8 @@ def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
     -------
     Guess or None
     """
-    try:
-        exact = analytic_switching(rope_length=spec.rope_length, max_speed=spec.max_speed,
-                                   max_acceleration=spec.max_acceleration, mode=spec.mode,
-                                   gravity=spec.gravity)
-    except ValidityError:
+    exact = _analytic(spec)[0]
+    if exact is None:
         return None
     top = spec.max_acceleration
     bottom = -top if spec.mode == "bang-bang" else 0.0
@@ -757,17 +716,13 @@ def seed_structures(spec: AccelerationSpec,
 
 def solve_acceleration(
     *,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    mode: str = "bang-bang",
-    gravity: float = GRAVITY,
     intervals: int = 100,
     refine_structure: bool = True,
     method: Method | None = None,
     options: SolverOptions | None = None,
     global_check: bool = False,
     model: str = "linear",
+    **move: Any,
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
 
@@ -775,8 +730,6 @@ def solve_acceleration(
 
     Parameters
     ----------
-    rope_length, max_speed, max_acceleration, mode, gravity
-        See :class:`AccelerationSpec`.
     intervals : int
         Control intervals N.
     refine_structure : bool
@@ -793,15 +746,17 @@ def solve_acceleration(
     model : {"linear", "nonlinear"}
         The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
         re-simulation (CVODES) are all on that model.
+    **move
+        See :func:`acceleration_problem`.
 
     Returns
     -------
     AccelerationResult
     """
-    spec = AccelerationSpec(rope_length, max_speed, max_acceleration, mode, gravity)
+    spec = AccelerationSpec(**move)
     spec.require_resolution(intervals)  # every rule before anything is built
-    solver = AccelerationSolver(mode=mode, intervals=intervals, method=method, options=options,
-                                model=model)
+    solver = AccelerationSolver(mode=spec.mode, intervals=intervals, method=method,
+                                options=options, model=model)
     return solver.solve_spec(spec, refine_structure=refine_structure,
                              global_check=global_check)
 

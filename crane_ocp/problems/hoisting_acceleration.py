@@ -9,6 +9,7 @@ inputs once.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -27,6 +28,7 @@ from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import DoubleStage
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
+from crane_ocp.problems.acceleration import MODES
 from crane_ocp.problems.moves import hoisting_end, input_profile
 from crane_ocp.problems.pipeline import Family, Run
 from crane_ocp.results import RefinedResult, certificate_dict, spec_entries
@@ -37,10 +39,6 @@ from crane_ocp.transcription import CVODES, RK4, Method, MultipleShooting
 
 __all__ = ["MODES", "HoistingAccelerationSpec", "HoistingAccelerationResult",
            "hoisting_acceleration"]
-
-#: Input constraints: ``|u| <= a_max`` or ``0 <= u <= a_max``.
-MODES = ("bang-bang", "bang-off-bang")
-
 
 @dataclass(frozen=True)
 class HoistingAccelerationSpec:
@@ -145,15 +143,10 @@ class HoistingAccelerationResult(RefinedResult):
     double_stage_reason: str | None = None
 
     @property
-    def final_time(self) -> float:
-        """Time-optimal acceleration time on model (25) (s)."""
-        return self.solution.final_time
-
-    @property
     def switch_times(self) -> tuple[float, ...]:
-        if self.refinement is None or not self.refinement.success:
-            return ()
-        return self.refinement.structure.nonempty().input_switch_times("acceleration")
+        """Times (s) at which the refined trolley acceleration changes level, else ``()``."""
+        structure = self.structure
+        return () if structure is None else structure.input_switch_times("acceleration")
 
     @property
     def profile(self) -> PiecewiseConstant:
@@ -192,9 +185,7 @@ class HoistingAccelerationResult(RefinedResult):
     @property
     def spec(self) -> HoistingAccelerationSpec:
         """The inputs as a :class:`HoistingAccelerationSpec`."""
-        return HoistingAccelerationSpec(self.initial_rope_length, self.final_rope_length,
-                                        self.hoist_speed, self.max_speed,
-                                        self.max_acceleration, self.mode, self.gravity)
+        return HoistingAccelerationSpec(**_fields(self))
 
 
 class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccelerationResult]):
@@ -241,35 +232,30 @@ class HoistingAccelerationFamily(Family[HoistingAccelerationSpec, HoistingAccele
 
     def assemble(self, run: Run[HoistingAccelerationSpec]) -> HoistingAccelerationResult:
         spec, best = run.spec, run.solution
-        l0, l1, vh = spec.initial_rope_length, spec.final_rope_length, spec.hoist_speed
-        v, a, g = spec.max_speed, spec.max_acceleration, spec.gravity
         profile = input_profile(best, rows=2)
         x0 = np.array(best.states[:, 0])
-        _, sway = hoisting_end(models.hoisting(), profile, x0, g)
-        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, g)
+        _, sway = hoisting_end(models.hoisting(), profile, x0, spec.gravity)
+        _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, spec.gravity)
+        move = _fields(spec)
         try:
             pattern: DoubleStage | None = DoubleStage(
-                initial_rope_length=l0, final_rope_length=l1, hoist_speed=vh, max_speed=v,
-                max_acceleration=a, gravity=g)
+                **{k: v for k, v in move.items() if k != "mode"})
             reason = None
         except ValidityError as error:
             pattern, reason = None, str(error)
-        return HoistingAccelerationResult(l0, l1, vh, v, a, g, spec.mode, run.grid,
-                                          run.refinement, sway, sway_nl, pattern, reason)
+        return HoistingAccelerationResult(**move, grid=run.grid, refinement=run.refinement,
+                                          residual_sway=sway, residual_sway_nonlinear=sway_nl,
+                                          double_stage=pattern, double_stage_reason=reason)
 
 
-def hoisting_acceleration(
-    *,
-    initial_rope_length: float = 20.0,
-    final_rope_length: float = 7.0,
-    hoist_speed: float = 1.0,
-    max_speed: float = 3.0,
-    max_acceleration: float = 1.0,
-    mode: str = "bang-bang",
-    gravity: float = GRAVITY,
-    intervals: int = 100,
-    refine_structure: bool = True,
-) -> HoistingAccelerationResult:
+def _fields(source: Any) -> dict[str, Any]:
+    """The fields of :class:`HoistingAccelerationSpec` read off ``source`` (spec or result)."""
+    return {f.name: getattr(source, f.name)
+            for f in dataclasses.fields(HoistingAccelerationSpec)}
+
+
+def hoisting_acceleration(*, intervals: int = 100, refine_structure: bool = True,
+                          **move: Any) -> HoistingAccelerationResult:
     """Time-optimal acceleration on the time-varying model (25) beside Hong's double stage.
 
     The rope length follows ``l(t) = l0 + b t`` with ``b = -hoist_speed`` when shortening (the
@@ -281,20 +267,20 @@ def hoisting_acceleration(
 
     Parameters
     ----------
-    initial_rope_length, final_rope_length, hoist_speed, max_speed, max_acceleration, mode, \
-gravity
-        See :class:`HoistingAccelerationSpec`.
     intervals : int
         Control intervals N, >= 2.
     refine_structure : bool
         Refine the switching structure (CVODES at 1e-13).
+    **move
+        The keywords of :class:`HoistingAccelerationSpec` (``initial_rope_length``,
+        ``final_rope_length``, ``hoist_speed``, ``max_speed``, ``max_acceleration``, ``mode``,
+        ``gravity``), each by default Hong's case.
 
     Returns
     -------
     HoistingAccelerationResult
     """
-    spec = HoistingAccelerationSpec(initial_rope_length, final_rope_length, hoist_speed,
-                                    max_speed, max_acceleration, mode, gravity)
+    spec = HoistingAccelerationSpec(**move)
     require_integer("intervals", intervals, minimum=2)
     return pipeline.solve(HoistingAccelerationFamily(spec), spec, intervals=intervals,
                           refine_structure=refine_structure)
