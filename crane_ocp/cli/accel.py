@@ -150,10 +150,9 @@ def run_drive(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed command line.
     """
-    drive.validate(args, "accel")
-    args.intervals = drive.grid_size(args, "accel")
-    if args.max_jerk is not None:
-        return drive.present(args, "accel", drive.solve(args, "accel"))
+    code = drive.jerk_limited(args, "accel")
+    if code is not None:
+        return code
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed, max_acceleration=args.max_accel,
         mode=args.mode, gravity=args.gravity, intervals=args.intervals,

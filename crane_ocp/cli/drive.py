@@ -8,8 +8,9 @@ FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text 
 :func:`add_arguments` adds the options to a command's parser; :func:`requested` and
 :func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
 :class:`~crane_ocp.problems.drive.JerkSpec`. The commands
-(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) solve the
-move, :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
+(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) open with
+:func:`jerk_limited` (the jerk-limited move, solved and presented) or solve their jerk-free
+move; :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
 samples, prints, draws and exports it.
 """
 
@@ -18,7 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
-import math
 import sys
 import warnings
 from collections.abc import Callable
@@ -45,7 +45,7 @@ from crane_ocp.problems.drive import (
     propagate_jerk_pendulum,
     solve_jerk_limited,
 )
-from crane_ocp.problems.moves import GridSizing
+from crane_ocp.problems.moves import GridSizing, unshaped_time
 from crane_ocp.problems.sampling import (
     SampledPlan,
     check_sample_time,
@@ -56,8 +56,8 @@ from crane_ocp.problems.transfer import TransferSpec
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
-__all__ = ["Motion", "add_arguments", "requested", "validate", "spec", "solve", "jerk_free",
-           "present", "report"]
+__all__ = ["Motion", "add_arguments", "requested", "validate", "jerk_limited", "spec", "solve",
+           "jerk_free", "present", "report"]
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
@@ -112,13 +112,10 @@ def _shortest_time(args: argparse.Namespace, kind: str) -> float:
     """A lower bound of the move's duration (s), for the sample-time rule."""
     v = require_positive("--max-speed", args.max_speed)
     a = require_positive("--max-accel", args.max_accel)
-    j = math.inf if args.max_jerk is None else args.max_jerk
-    if kind == "accel":
-        return v / a if math.isinf(j) else JerkSpec("accel", 1.0, 1.0, v, a, j).shortest_time
-    d = require_positive("--distance", args.distance)
-    if math.isinf(j):
-        return d / v + v / a if d * a >= v * v else 2.0 * math.sqrt(d / a)
-    return JerkSpec("transfer", d, 1.0, v, a, j).shortest_time
+    d = 1.0 if kind == "accel" else require_positive("--distance", args.distance)
+    if args.max_jerk is not None:
+        return JerkSpec(kind, d, 1.0, v, a, args.max_jerk).shortest_time
+    return v / a if kind == "accel" else unshaped_time(d, v, a)
 
 
 def validate(args: argparse.Namespace, kind: str) -> None:
@@ -185,6 +182,22 @@ def grid_size(args: argparse.Namespace, kind: str) -> int:
     return intervals
 
 
+def jerk_limited(args: argparse.Namespace, kind: str) -> int | None:
+    """The opening every command's drive options share: :func:`validate`, the grid size
+    (:func:`grid_size`, into ``args.intervals``) and, with ``--max-jerk``, the jerk-limited
+    optimum (:func:`solve`, :func:`present`): its exit code, else ``None`` (the command then
+    solves its jerk-free move and presents it through :func:`jerk_free`).
+
+    Parameters
+    ----------
+    args, kind
+        As for :func:`validate`.
+    """
+    validate(args, kind)
+    args.intervals = grid_size(args, kind)
+    return present(args, kind, solve(args, kind)) if args.max_jerk is not None else None
+
+
 def spec(args: argparse.Namespace, kind: str) -> JerkSpec:
     """The jerk-limited move of the parsed options (with ``--max-jerk``).
 
@@ -236,13 +249,20 @@ def solve(args: argparse.Namespace, kind: str) -> Motion:
     result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
                                 intervals=args.intervals, refine_structure=not args.no_refine,
                                 options=SolverOptions(max_iterations=args.max_iterations))
-    data = result.as_dict()
     tau = args.drive_time_constant
-    if tau is not None:
-        data["drive_time_constant_s"] = tau
-        data["peak_speed_reference_m_s"] = float(np.max(np.abs(result.speed_reference(tau))))
+    data = _with_lag(result.as_dict(), tau, lambda: float(np.max(np.abs(
+        result.speed_reference(tau)))))
     return Motion(result, data, report(result), partial(acceleration_from_jerk, result.jerk),
                   result.final_time)
+
+
+def _with_lag(data: dict[str, Any], tau: float | None,
+              peak: Callable[[], float]) -> dict[str, Any]:
+    """``data`` with the drive lag's entries when ``tau`` (s) is given (``peak()``: the
+    largest speed reference, m/s)."""
+    if tau is not None:
+        data.update(drive_time_constant_s=tau, peak_speed_reference_m_s=peak())
+    return data
 
 
 def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant, text: str,
@@ -258,13 +278,9 @@ def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant,
     profile : PiecewiseConstant
         The trolley acceleration (m/s^2) of ``result``.
     """
-    data = result.as_dict()
-    data["max_jerk_m_s3"] = None
-    end = profile.total_duration
-    tau = args.drive_time_constant
-    if tau is not None:
-        data["drive_time_constant_s"] = tau
-        data["peak_speed_reference_m_s"] = _continuous_reference(profile, tau)
+    end, tau = profile.total_duration, args.drive_time_constant
+    data = _with_lag({**result.as_dict(), "max_jerk_m_s3": None}, tau,
+                     lambda: _continuous_reference(profile, tau))
 
     def acceleration(t: np.ndarray) -> np.ndarray:
         return profile(np.minimum(t, np.nextafter(end, 0.0)))[0]

@@ -181,10 +181,9 @@ def run_drive(args: argparse.Namespace) -> int:
     args : argparse.Namespace
         The parsed command line.
     """
-    drive.validate(args, "transfer")
-    args.intervals = drive.grid_size(args, "transfer")
-    if args.max_jerk is not None:
-        return drive.present(args, "transfer", drive.solve(args, "transfer"))
+    code = drive.jerk_limited(args, "transfer")
+    if code is not None:
+        return code
     result = solve_transfer(
         distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, gravity=args.gravity, intervals=args.intervals,

@@ -52,7 +52,7 @@ from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems.moves import GridSizing, input_profile
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict
+from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import (
@@ -448,17 +448,17 @@ def jerk_baselines(spec: JerkSpec) -> dict[str, JerkBaseline]:
         raise InvalidParameterError("spec.kind", "baselines are rest-to-rest transfers",
                                     spec.kind)
     base = s_curve(spec.distance, spec.max_speed, spec.max_acceleration, spec.max_jerk)
-    profiles = {"s-curve": (base, ("jerk-limited trapezoid, closed form",))}
+    profiles = {"s-curve": (base, "jerk-limited trapezoid, closed form")}
     for name in ("zv", "zvd"):
         shaper = input_shaper(name, rope_length=spec.rope_length, gravity=spec.gravity)
-        profiles[f"s-curve-{name}"] = (convolve(base, shaper), (
-            f"S-curve through the {name.upper()} shaper (jerk convolved)",))
+        profiles[f"s-curve-{name}"] = (convolve(base, shaper), f"S-curve through the "
+                                       f"{name.upper()} shaper (jerk convolved)")
     out = {}
-    for name, (profile, notes) in profiles.items():
+    for name, (profile, note) in profiles.items():
         profile = merge_arcs(profile, tolerance=1e-12)
         final = propagate_jerk_pendulum(profile, spec.rope_length, spec.gravity)
         out[name] = JerkBaseline(name, profile, final,
-                                 _residual(final, spec.rope_length, spec.gravity), notes)
+                                 _residual(final, spec.rope_length, spec.gravity), (note,))
     return out
 
 
@@ -552,16 +552,10 @@ class JerkLimitedResult(RefinedResult):
         structure = self.structure
         if structure is None:
             return []
-        out = []
-        for arc in structure.arcs:
-            held = "speed" if arc.label == "0" and self._on_speed_limit(arc) else (
-                arc.held_states[0][0] if arc.held_states else None)
-            out.append({"jerk": arc.label, "start_s": arc.start, "end_s": arc.end,
-                        "held": held})
-        return out
-
-    def _on_speed_limit(self, arc: Arc) -> bool:
-        return any(n == "acceleration" and v == 0.0 for n, v in arc.held_states)
+        return [{"jerk": arc.label, "start_s": arc.start, "end_s": arc.end,
+                 "held": "speed" if arc.label == "0" and ("acceleration", 0.0) in
+                 arc.held_states else (arc.held_states[0][0] if arc.held_states else None)}
+                for arc in structure.arcs]
 
     @property
     def switch_times(self) -> tuple[float, ...]:
@@ -592,15 +586,11 @@ class JerkLimitedResult(RefinedResult):
     def _payload(self) -> dict[str, Any]:
         spec = self.spec
         optimum = self.final_time if self.success else None
-        refinement = self.refinement
+        entries = spec_entries(spec)
+        if spec.kind == "accel":
+            entries["distance_m"] = None
         return {
-            "problem": f"jerk-limited-{spec.kind}",
-            "distance_m": spec.distance if spec.kind == "transfer" else None,
-            "rope_length_m": spec.rope_length,
-            "max_speed_m_s": spec.max_speed,
-            "max_acceleration_m_s2": spec.max_acceleration,
-            "max_jerk_m_s3": spec.max_jerk,
-            "gravity_m_s2": spec.gravity,
+            "problem": f"jerk-limited-{spec.kind}", **entries,
             "final_time_s": self.final_time,
             "jerk_free_time_s": self.jerk_free_time,
             "gap_to_jerk_free_s": self.gap,
@@ -611,7 +601,7 @@ class JerkLimitedResult(RefinedResult):
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "grid": solve_dict(self.grid),
-            "refined": refined_dict(refinement),
+            "refined": refined_dict(self.refinement),
             "baselines": {name: item.as_dict(optimum) for name, item in self.baselines.items()},
             **({"mode": "bang-bang", "analytic": {
                 "available": False, "reason": "no closed form under a jerk limit",
@@ -700,17 +690,14 @@ def structure_from_jerk_free(jerk_free: Structure, max_jerk: float) -> Structure
         pieces.append((end - tail, end, math.copysign(max_jerk, -levels[-2])))
     out: list[Arc] = []
     level_of = {max_jerk: UPPER, -max_jerk: LOWER}
-    held_values = []
-    for arc in arcs:
-        held_values.append(float(arc.values[0]) if not arc.held_states else 0.0)
     index = 0
     for start, end, jerk in pieces:
         if jerk is None:
             # which jerk-free arc this hold belongs to: the one containing its midpoint
             mid = 0.5 * (start + end)
             index = next((k for k, a in enumerate(arcs) if a.start <= mid <= a.end), index)
-            value = held_values[index]
-            out.append(Arc(0, start, end, (INTERIOR,), (0.0,), (("acceleration", value),)))
+            out.append(Arc(0, start, end, (INTERIOR,), (0.0,),
+                           (("acceleration", levels[index + 1]),)))
         elif out and out[-1].values[0] == jerk:
             last = out[-1]
             out[-1] = Arc(0, last.start, end, last.levels, last.values)

@@ -31,9 +31,11 @@ the true ``w = sqrt(g / l)`` (:func:`free_swing_amplitude`).
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -47,7 +49,8 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY
 from crane_ocp.models.drive import gust_profile, lagged_pendulum
-from crane_ocp.problems.drive import JerkLimitedResult, propagate_jerk_pendulum
+from crane_ocp.problems.drive import JerkLimitedResult, acceleration_from_jerk
+from crane_ocp.problems.moves import unshaped_time
 from crane_ocp.problems.sampling import speed_reference
 from crane_ocp.simulate import PiecewiseConstant, simulate
 
@@ -135,8 +138,7 @@ class RobustnessSpec:
     @property
     def shortest_time(self) -> float:
         """The unshaped move's time (s), a lower bound of every plan's duration."""
-        d, v, a = self.distance, self.max_speed, self.max_acceleration
-        return d / v + v / a if d * a >= v * v else 2.0 * math.sqrt(d / a)
+        return unshaped_time(self.distance, self.max_speed, self.max_acceleration)
 
 
 @dataclass(frozen=True)
@@ -217,32 +219,29 @@ def _rk4_chunk(references: np.ndarray, sample_time: float, gravity: float, rope:
     ``references`` has shape (plans, cycles) (shorter plans padded with 0); ``rope``, ``tau``,
     ``gust`` have shape (samples,), ``start`` (plans, samples).
     """
-    shape = (references.shape[0], rope.size)
-    v, phi, rate = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    y = np.zeros((3, references.shape[0], rope.size))  # speed, sway angle, sway rate
     rope, tau, gust = rope[None, :], tau[None, :], gust[None, :]
     h = sample_time / SUBSTEPS
 
-    def rhs(t: float, v: np.ndarray, phi: np.ndarray, rate: np.ndarray,
-            r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def rhs(t: float, y: np.ndarray, r: np.ndarray) -> np.ndarray:
+        v, phi, rate = y
         a = (r - v) / tau
         wind = gust_profile(t, gust, start, duration)
-        return a, rate, (-gravity * np.sin(phi) - (a - wind) * np.cos(phi)) / rope
+        return np.stack([a, rate, (-gravity * np.sin(phi) - (a - wind) * np.cos(phi)) / rope])
 
     tail = int(math.ceil(settle / sample_time))
-    levels = np.hstack([references, np.zeros((shape[0], tail))])
+    levels = np.hstack([references, np.zeros((references.shape[0], tail))])
     t = 0.0
     for k in range(levels.shape[1]):
         r = levels[:, k:k + 1]
         for _ in range(SUBSTEPS):
-            k1 = rhs(t, v, phi, rate, r)
-            k2 = rhs(t + h / 2, v + h / 2 * k1[0], phi + h / 2 * k1[1], rate + h / 2 * k1[2], r)
-            k3 = rhs(t + h / 2, v + h / 2 * k2[0], phi + h / 2 * k2[1], rate + h / 2 * k2[2], r)
-            k4 = rhs(t + h, v + h * k3[0], phi + h * k3[1], rate + h * k3[2], r)
-            v = v + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            phi = phi + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            rate = rate + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+            k1 = rhs(t, y, r)
+            k2 = rhs(t + h / 2, y + h / 2 * k1, r)
+            k3 = rhs(t + h / 2, y + h / 2 * k2, r)
+            k4 = rhs(t + h, y + h * k3, r)
+            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             t += h
-    return free_swing_amplitude(phi, rate, np.sqrt(gravity / rope))
+    return free_swing_amplitude(y[1], y[2], np.sqrt(gravity / rope))
 
 
 def simulate_plan(plan: Plan, *, rope_length: float, time_constant: float, gust: float,
@@ -370,53 +369,34 @@ def _plans(spec: RobustnessSpec, jerk_limited: Any = None) -> tuple[list[Plan], 
                               max_speed=spec.max_speed, max_acceleration=spec.max_acceleration,
                               gravity=spec.gravity, robust=spec.rope_error or 0.1,
                               nonlinear=False)
-    plans: list[Plan] = []
-    missing: dict[str, str] = {}
-
-    def from_profile(name: str, profile: PiecewiseConstant) -> Plan:
-        edges = profile.boundaries
-        speeds = np.concatenate([[0.0], np.cumsum(profile.durations * profile.values[0])])
-
-        def speed(t: np.ndarray) -> np.ndarray:
-            k = np.clip(np.searchsorted(edges, t, side="right") - 1, 0,
-                        profile.values.shape[1] - 1)
-            return speeds[k] + profile.values[0][k] * (np.minimum(t, edges[-1]) - edges[k])
-
-        return plan_setpoints(name, speed, profile.total_duration, ts, tau)
-
-    if transfer.success:
-        plans.append(from_profile("optimum", transfer.profile))
-    else:
-        missing["optimum"] = f"solve failed: {transfer.status}"
-    variant = transfer.robust_variant
-    if variant is not None and variant.success:
-        plans.append(from_profile("robust", variant.profile))
-    else:
-        missing["robust"] = "robust variant not solved"
     jerk = jerk_limited if jerk_limited is not None else solve_jerk_limited(
         distance=spec.distance, rope_length=spec.rope_length, max_speed=spec.max_speed,
         max_acceleration=spec.max_acceleration, max_jerk=spec.max_jerk, gravity=spec.gravity,
         baselines=False, compare_jerk_free=True)
-    if jerk.success:
-        profile = jerk.jerk
-        plans.append(plan_setpoints(
-            "jerk-limited", lambda t: propagate_jerk_pendulum(
-                profile, spec.rope_length, spec.gravity, times=t)[1],
-            jerk.final_time, ts, tau))
-    else:
-        missing["jerk-limited"] = f"solve failed: {jerk.status}"
-    valid = [item for item in (transfer.baselines.get(name) for name in HONG_PATTERNS)
-             if isinstance(item, Baseline)]
-    if not valid:
-        missing["hong"] = "no Hong recipe is valid for this move"
-    else:
-        plans.append(from_profile("hong", valid[0].profile))
-    for name in ("zv", "zvd"):
-        item = transfer.baselines.get(name)
-        if isinstance(item, Baseline):
-            plans.append(from_profile(name, item.profile))
-        else:
-            missing[name] = str(item)
+    variant = transfer.robust_variant
+    hong = [item for item in (transfer.baselines.get(name) for name in HONG_PATTERNS)
+            if isinstance(item, Baseline)]
+    # Every plan's acceleration (m/s^2) as constant arcs, or why it is missing.
+    profiles: dict[str, Any] = {
+        "optimum": transfer.profile if transfer.success
+        else f"solve failed: {transfer.status}",
+        "robust": variant.profile if variant is not None and variant.success
+        else "robust variant not solved",
+        "jerk-limited": None if jerk.success else f"solve failed: {jerk.status}",
+        "hong": hong[0].profile if hong else "no Hong recipe is valid for this move",
+        **{name: item.profile if isinstance(item, Baseline) else str(item)
+           for name, item in ((n, transfer.baselines.get(n)) for n in ("zv", "zvd"))}}
+    plans: list[Plan] = []
+    missing: dict[str, str] = {}
+    for name, profile in profiles.items():
+        if isinstance(profile, str):
+            missing[name] = profile
+        elif profile is None:  # the jerk-limited speed, in closed form
+            plans.append(plan_setpoints(name, lambda t: jerk.states(t)[1], jerk.final_time,
+                                        ts, tau))
+        else:  # the speed is the integral of the acceleration, as the jerk's is
+            plans.append(plan_setpoints(name, partial(acceleration_from_jerk, profile),
+                                        profile.total_duration, ts, tau))
     return plans, missing
 
 
@@ -469,22 +449,18 @@ def robustness(spec: RobustnessSpec, *, workers: int = 1,
     start = fraction[None, :] * (times[:, None] - spec.gust_duration)
     chunks = [c for c in np.array_split(np.arange(n), workers) if c.size]
     sway = np.empty((len(plans), n))
-    owned = None
-    if executor is None and workers > 1:
-        owned = concurrent.futures.ProcessPoolExecutor(max_workers=workers)
-        executor = owned
-    try:
-        jobs = []
+    owned = (concurrent.futures.ProcessPoolExecutor(max_workers=workers)
+             if executor is None and workers > 1 else None)
+    pool = owned or executor
+    with owned or contextlib.nullcontext():
+        jobs: list[tuple[np.ndarray, Any]] = []
         for index in chunks:
             args = (references, spec.sample_time, spec.gravity, rope[index], tau[index],
                     gust[index], start[:, index], spec.gust_duration, settle)
-            jobs.append((index, _rk4_chunk(*args) if executor is None
-                         else executor.submit(_rk4_chunk, *args)))
+            jobs.append((index, _rk4_chunk(*args) if pool is None
+                         else pool.submit(_rk4_chunk, *args)))
         for index, job in jobs:
-            sway[:, index] = job if isinstance(job, np.ndarray) else job.result()
-    finally:
-        if owned is not None:
-            owned.shutdown()
+            sway[:, index] = job if pool is None else job.result()
     stats = {}
     for i, plan in enumerate(plans):
         padded = Plan(plan.name, plan.time, plan.speed, references[i])
