@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -134,18 +135,13 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError("--workers", "must be >= 0", args.workers)
     if args.table is not None and Path(args.table).suffix.lower() != ".csv":
         raise InvalidParameterError("--table", "must name a .csv file", args.table)
-    names = {"max_acceleration": "--max-accel", "time_constant": "--drive-time-constant",
-             "gust": "--gust", "samples": "--samples"}
+    # Every field of the spec is the option of its name, but for these two.
+    names = {"max_acceleration": "max_accel", "time_constant": "drive_time_constant"}
     try:
-        spec = RobustnessSpec(
-            distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
-            max_acceleration=args.max_accel, max_jerk=args.max_jerk,
-            rope_error=args.rope_error, time_constant=args.drive_time_constant,
-            tau_error=args.tau_error, sample_time=args.sample_time, gust=args.gust,
-            gust_duration=args.gust_duration, samples=args.samples, seed=args.seed,
-            gravity=args.gravity)
+        spec = RobustnessSpec(**{item.name: getattr(args, names.get(item.name, item.name))
+                                 for item in dataclasses.fields(RobustnessSpec)})
     except InvalidParameterError as error:
-        option = names.get(error.parameter, "--" + error.parameter.replace("_", "-"))
+        option = "--" + names.get(error.parameter, error.parameter).replace("_", "-")
         raise InvalidParameterError(option, error.rule, error.value) from None
     result = robustness(spec, workers=min(workers, spec.samples))
     if args.json:

@@ -96,13 +96,8 @@ _REST = {"position": 0.0, "speed": 0.0, "acceleration": 0.0, "sway_angle": 0.0,
 
 
 @functools.cache
-def _model() -> Model:
-    return jerk_pendulum()
-
-
-@functools.cache
-def _nonlinear_model() -> Model:
-    return jerk_pendulum(nonlinear=True)
+def _model(nonlinear: bool = False) -> Model:
+    return jerk_pendulum(nonlinear=nonlinear)
 
 
 def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
@@ -123,7 +118,7 @@ def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
     -------
     float
     """
-    model = _nonlinear_model()
+    model = _model(nonlinear=True)
     final = simulate(model, jerk, np.zeros(5),
                      model.parameter_values(rope_length=rope_length, gravity=gravity),
                      points_per_arc=2).final_state
@@ -192,7 +187,6 @@ class JerkSpec(GridSizing):
     def resolution_span(self) -> tuple[float, float]:
         """The S-curve's time and the period (s)."""
         return self.shortest_time, self.period
-
 
 
 def jerk_limited_problem(spec: JerkSpec, intervals: int = 150,
@@ -808,7 +802,6 @@ class JerkLimitedSolver:
         if spec.kind != self.kind:
             raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
                                         spec.kind)
-        spec.require_resolution(self.intervals)
         family = JerkFamily(self.kind, baselines, jerk_free_time, jerk_free_structure)
         return self.grid.run(spec, family=family, refine_structure=refine_structure)
 
