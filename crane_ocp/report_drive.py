@@ -17,7 +17,6 @@ from crane_ocp.problems.drive import (
     JerkLimitedSolver,
     JerkSpec,
     acceleration_from_jerk,
-    jerk_baselines,
     jerk_free_reference,
 )
 from crane_ocp.problems.robustness import RobustnessSpec, robustness
@@ -73,14 +72,12 @@ def drive_example(out: Path, *, quick: bool = False,
     move = DRIVE_EXAMPLE
     jerks = (1.0,) if quick else (1.0, 2.0, 5.0, 10.0, 100.0)
     say("drive-ready motion: jerk-limited optima")
-    spec0 = JerkSpec("transfer", **move, max_jerk=1.0)
-    reference, arcs = jerk_free_reference(spec0)
+    reference, arcs = jerk_free_reference(JerkSpec("transfer", **move, max_jerk=1.0))
     solver = JerkLimitedSolver(kind="transfer")
-    results = {}
-    for jerk in jerks:
-        results[jerk] = solver.solve(JerkSpec("transfer", **move, max_jerk=jerk),
-                                     baselines=jerk == 1.0, jerk_free_time=reference,
-                                     jerk_free_structure=arcs)
+    results = {jerk: solver.solve(JerkSpec("transfer", **move, max_jerk=jerk),
+                                  baselines=jerk == 1.0, jerk_free_time=reference,
+                                  jerk_free_structure=arcs) for jerk in jerks}
+    optimum = results[1.0]  # its baselines measured
     free = solve_transfer(**move, baselines=False, nonlinear=False)
     profiles = {}
     for jerk in jerks[:3]:
@@ -94,10 +91,8 @@ def drive_example(out: Path, *, quick: bool = False,
     jerk_png = out / "drive_jerk_limited.png"
     plot_jerk_profiles(profiles, title="jerk-limited against jerk-free optimum, l = 20 m, "
                        "D = 50 m", path=jerk_png)
-    baselines = jerk_baselines(spec0)
     say("drive-ready motion: PLC-sampled setpoints")
     ts, tau = (0.05 if quick else 0.01), 0.2
-    optimum = results[1.0]
     plan = sample_plan(lambda t: acceleration_from_jerk(optimum.jerk, t), optimum.final_time,
                        sample_time=ts, distance=move["distance"],
                        rope_length=move["rope_length"], max_speed=move["max_speed"],
@@ -117,7 +112,7 @@ def drive_example(out: Path, *, quick: bool = False,
     plot_robustness({n: s.sway for n, s in study.plans.items()},
                     {n: s.time for n, s in study.plans.items()},
                     title="residual sway, l = 20 m +-10 %, D = 50 m", path=box_png)
-    best = results[1.0].final_time
+    baselines, best = optimum.baselines, optimum.final_time
     data = {"jerk_free_time_s": reference,
             "jerk_limited": {f"{j:g}": {"final_time_s": r.final_time, "gap_s": r.gap,
                                         "certified": r.certified, "sequence": r.sequence}
