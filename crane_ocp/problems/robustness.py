@@ -47,6 +47,7 @@ from crane_ocp.errors import (
     require_nonnegative,
     require_positive,
 )
+from crane_ocp.integrators import rk4_steps
 from crane_ocp.models import GRAVITY
 from crane_ocp.models.drive import gust_profile, lagged_pendulum
 from crane_ocp.problems.drive import JerkLimitedResult, acceleration_from_jerk
@@ -219,29 +220,20 @@ def _rk4_chunk(references: np.ndarray, sample_time: float, gravity: float, rope:
     ``references`` has shape (plans, cycles) (shorter plans padded with 0); ``rope``, ``tau``,
     ``gust`` have shape (samples,), ``start`` (plans, samples).
     """
-    y = np.zeros((3, references.shape[0], rope.size))  # speed, sway angle, sway rate
+    y = np.zeros((4, references.shape[0], rope.size))  # time, speed, sway angle, sway rate
     rope, tau, gust = rope[None, :], tau[None, :], gust[None, :]
-    h = sample_time / SUBSTEPS
 
-    def rhs(t: float, y: np.ndarray, r: np.ndarray) -> np.ndarray:
-        v, phi, rate = y
+    def rhs(y: np.ndarray, r: np.ndarray) -> np.ndarray:
+        t, v, phi, rate = y
         a = (r - v) / tau
         wind = gust_profile(t, gust, start, duration)
-        return np.stack([a, rate, (-gravity * np.sin(phi) - (a - wind) * np.cos(phi)) / rope])
+        return np.stack([np.ones_like(t), a, rate,
+                         (-gravity * np.sin(phi) - (a - wind) * np.cos(phi)) / rope])
 
     tail = int(math.ceil(settle / sample_time))
-    levels = np.hstack([references, np.zeros((references.shape[0], tail))])
-    t = 0.0
-    for k in range(levels.shape[1]):
-        r = levels[:, k:k + 1]
-        for _ in range(SUBSTEPS):
-            k1 = rhs(t, y, r)
-            k2 = rhs(t + h / 2, y + h / 2 * k1, r)
-            k3 = rhs(t + h / 2, y + h / 2 * k2, r)
-            k4 = rhs(t + h, y + h * k3, r)
-            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t += h
-    return free_swing_amplitude(y[1], y[2], np.sqrt(gravity / rope))
+    for r in np.hstack([references, np.zeros((references.shape[0], tail))]).T:
+        y = rk4_steps(partial(rhs, r=r[:, None]), y, sample_time, SUBSTEPS)
+    return free_swing_amplitude(y[2], y[3], np.sqrt(gravity / rope))
 
 
 def simulate_plan(plan: Plan, *, rope_length: float, time_constant: float, gust: float,
