@@ -228,6 +228,8 @@ class Motion:
         Duration of the move (s).
     plot : callable, optional
         Writes the command's own figure to a path when no drive figure is drawn.
+    peak_reference : callable, optional
+        The largest speed reference ``max |v + tau a|`` (m/s) for a drive lag tau (s).
     """
 
     result: Any
@@ -236,6 +238,7 @@ class Motion:
     acceleration: Callable[[np.ndarray], np.ndarray]
     final_time: float
     plot: Callable[[str], None] | None = None
+    peak_reference: Callable[[float], float] | None = None
 
 
 def solve(args: argparse.Namespace, kind: str) -> Motion:
@@ -249,20 +252,9 @@ def solve(args: argparse.Namespace, kind: str) -> Motion:
     result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
                                 intervals=args.intervals, refine_structure=not args.no_refine,
                                 options=SolverOptions(max_iterations=args.max_iterations))
-    tau = args.drive_time_constant
-    data = _with_lag(result.as_dict(), tau, lambda: float(np.max(np.abs(
-        result.speed_reference(tau)))))
-    return Motion(result, data, report(result), partial(acceleration_from_jerk, result.jerk),
-                  result.final_time)
-
-
-def _with_lag(data: dict[str, Any], tau: float | None,
-              peak: Callable[[], float]) -> dict[str, Any]:
-    """``data`` with the drive lag's entries when ``tau`` (s) is given (``peak()``: the
-    largest speed reference, m/s)."""
-    if tau is not None:
-        data.update(drive_time_constant_s=tau, peak_speed_reference_m_s=peak())
-    return data
+    return Motion(result, result.as_dict(), report(result),
+                  partial(acceleration_from_jerk, result.jerk), result.final_time,
+                  peak_reference=lambda tau: float(np.max(np.abs(result.speed_reference(tau)))))
 
 
 def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant, text: str,
@@ -278,14 +270,13 @@ def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant,
     profile : PiecewiseConstant
         The trolley acceleration (m/s^2) of ``result``.
     """
-    end, tau = profile.total_duration, args.drive_time_constant
-    data = _with_lag({**result.as_dict(), "max_jerk_m_s3": None}, tau,
-                     lambda: _continuous_reference(profile, tau))
+    end = profile.total_duration
 
     def acceleration(t: np.ndarray) -> np.ndarray:
         return profile(np.minimum(t, np.nextafter(end, 0.0)))[0]
 
-    return Motion(result, data, text, acceleration, end, plot)
+    return Motion(result, {**result.as_dict(), "max_jerk_m_s3": None}, text, acceleration, end,
+                  plot, partial(_continuous_reference, profile))
 
 
 def _continuous_reference(profile: PiecewiseConstant, tau: float) -> float:
@@ -417,6 +408,10 @@ def present(args: argparse.Namespace, kind: str, motion: Motion) -> int:
     motion : Motion
         From :func:`solve` or :func:`jerk_free`.
     """
+    tau = args.drive_time_constant
+    if tau is not None and motion.peak_reference is not None:
+        motion.data.update(drive_time_constant_s=tau,
+                           peak_speed_reference_m_s=motion.peak_reference(tau))
     plan = _plan(args, kind, motion)
     print(to_json(motion.data) if args.json
           else "\n".join([motion.text, *_sampled_lines(motion.data)]))
