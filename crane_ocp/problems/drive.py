@@ -497,14 +497,10 @@ class JerkLimitedResult(RefinedResult):
         exempts state-constrained arcs from the singular-arc test, so a hold that is not on
         the limit would be an unverified singular arc."""
         structure = self.structure
-        if structure is None:
-            return True
-        for arc in structure.arcs:
-            if ("acceleration", 0.0) in arc.held_states:
-                speed = float(self.states([0.5 * (arc.start + arc.end)])[1, 0])
-                if abs(speed) < self.spec.max_speed * (1.0 - 1e-6):
-                    return False
-        return True
+        return structure is None or not any(
+            abs(float(self.states([0.5 * (arc.start + arc.end)])[1, 0]))
+            < self.spec.max_speed * (1.0 - 1e-6)
+            for arc in structure.arcs if ("acceleration", 0.0) in arc.held_states)
 
     @property
     def certified(self) -> bool | None:

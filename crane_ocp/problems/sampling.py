@@ -424,30 +424,25 @@ def sample_plan(
     tau = check_time_constant(time_constant)
     require_integer("max_extra_cycles", max_extra_cycles, minimum=0)
     first = max(int(math.ceil(t_star / ts - 1e-9)), 2)
-    tried: list[int] = []
-    plan: SampledPlan | None = None
     options = options or SolverOptions(tolerance=1e-10, constraint_tolerance=1e-11)
-    for cycles in range(first, first + max_extra_cycles + 1):
-        tried.append(cycles)
+    for cycles in range(first, first + max_extra_cycles + 1):  # at least once
         problem = _problem(kind, cycles, ts, distance, max_speed, max_acceleration, max_jerk,
                            rope_length, gravity)
         mids = (np.arange(cycles) + 0.5) * ts * t_star / (cycles * ts)
         guess_a = np.clip(np.asarray(acceleration(mids), dtype=float), -max_acceleration,
                           max_acceleration)
-        states = propagate_zoh(guess_a, ts, rope_length, gravity)
         previous = np.concatenate([[0.0], guess_a])
-        inputs = np.vstack([guess_a, np.diff(previous) / ts])
-        guess = Guess(durations=[cycles * ts], states=np.vstack([states, previous]),
-                      inputs=inputs)
-        transcribed = build(problem, MultipleShooting(Exact()), options=options)
-        solution = transcribed.solve(initial_guess=guess)
+        guess = Guess(durations=[cycles * ts], inputs=np.vstack([guess_a, np.diff(previous) / ts]),
+                      states=np.vstack([propagate_zoh(guess_a, ts, rope_length, gravity),
+                                        previous]))
+        solution = build(problem, MultipleShooting(Exact()), options=options).solve(
+            initial_guess=guess)
         setpoints = np.asarray(solution.inputs[0], dtype=float).copy()
         exact = propagate_zoh(setpoints, ts, rope_length, gravity)
         plan = SampledPlan(kind, ts, t_star, setpoints, exact,
                            speed_reference(exact[1], ts, tau), tau, distance, rope_length,
                            max_speed, max_acceleration, gravity, max_jerk, solution,
-                           tuple(tried))
+                           tuple(range(first, cycles + 1)))
         if plan.success:
-            return plan
-    assert plan is not None  # noqa: S101 - the loop runs at least once (internal invariant)
+            break
     return plan
