@@ -33,6 +33,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import math
+import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import partial
@@ -417,9 +418,8 @@ def robustness(spec: RobustnessSpec, *, workers: int = 1,
 
     require_integer("workers", workers, minimum=1)
     begin = time.perf_counter()
-    if jerk_limited is not None and (jerk_limited.spec.max_jerk != spec.max_jerk
-                                     or jerk_limited.spec.distance != spec.distance
-                                     or jerk_limited.spec.rope_length != spec.rope_length):
+    move = operator.attrgetter("max_jerk", "distance", "rope_length")
+    if jerk_limited is not None and move(jerk_limited.spec) != move(spec):
         raise InvalidParameterError("jerk_limited", "must be the optimum of this move and "
                                     "max_jerk", jerk_limited.spec)
     plans, missing = _plans(spec, jerk_limited)
