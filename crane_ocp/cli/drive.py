@@ -29,12 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.cli.main import (
-    certificate_line,
-    outcome_of,
-    output_file,
-    require_automatic_grid,
-)
+from crane_ocp.cli.main import certificate_line, outcome_of, output_file, require_automatic_grid
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.export import check_setpoint_path, export_setpoints, to_json
 from crane_ocp.problems.acceleration import AccelerationSpec
@@ -183,10 +178,9 @@ def grid_size(args: argparse.Namespace, kind: str) -> int:
 
 
 def jerk_limited(args: argparse.Namespace, kind: str) -> int | None:
-    """The opening every command's drive options share: :func:`validate`, the grid size
-    (:func:`grid_size`, into ``args.intervals``) and, with ``--max-jerk``, the jerk-limited
-    optimum (:func:`solve`, :func:`present`): its exit code, else ``None`` (the command then
-    solves its jerk-free move and presents it through :func:`jerk_free`).
+    """The commands' shared opening: :func:`validate`, ``args.intervals`` (:func:`grid_size`)
+    and with ``--max-jerk`` the exit code of the optimum (:func:`solve`, :func:`present`), else
+    ``None`` (the command presents its jerk-free move through :func:`jerk_free`).
 
     Parameters
     ----------
@@ -364,13 +358,14 @@ def _plot_profiles(args: argparse.Namespace, kind: str, result: JerkLimitedResul
     """The jerk-limited optimum beside its baselines (acceleration, speed, sway)."""
     from crane_ocp.plots.drive import plot_jerk_profiles
 
-    t = np.linspace(0.0, result.final_time, 1500)
-    profiles = {f"J = {args.max_jerk:g} m/s$^3$": (t, result.states(t)[[2, 1, 3]])}
-    for name, item in result.baselines.items():
-        tb = np.linspace(0.0, item.total_time, 1500)
-        xb = propagate_jerk_pendulum(item.jerk, args.rope_length, args.gravity, times=tb)
-        profiles[name] = (tb, xb[[2, 1, 3]])
-    plot_jerk_profiles(profiles, title=f"jerk-limited {kind}", path=args.plot)
+    def signals(jerk: PiecewiseConstant, end: float) -> tuple[np.ndarray, np.ndarray]:
+        t = np.linspace(0.0, end, 1500)
+        return t, propagate_jerk_pendulum(jerk, args.rope_length, args.gravity, times=t)[[2, 1, 3]]
+
+    plot_jerk_profiles({f"J = {args.max_jerk:g} m/s$^3$": signals(result.jerk, result.final_time),
+                        **{name: signals(item.jerk, item.total_time)
+                           for name, item in result.baselines.items()}},
+                       title=f"jerk-limited {kind}", path=args.plot)
 
 
 def _figures(args: argparse.Namespace, kind: str, motion: Motion,

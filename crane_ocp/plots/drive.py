@@ -52,9 +52,8 @@ def plot_jerk_profiles(
     figure, axes = _motion_axes("acceleration (m/s$^2$)")
     for i, (name, (t, signals)) in enumerate(profiles.items()):
         style = {"lw": 2.0 if i == 0 else 1.2, "ls": "-" if i == 0 else ("--", ":", "-.")[i % 3]}
-        axes[0].plot(t, signals[0], label=name, **style)
-        axes[1].plot(t, signals[1], **style)
-        axes[2].plot(t, np.degrees(signals[2]), **style)
+        for ax, y in zip(axes, (signals[0], signals[1], np.degrees(signals[2])), strict=True):
+            ax.plot(t, y, label=name, **style)  # the legend is on the first panel
     axes[0].legend(fontsize=8, loc="upper right")
     if title:
         axes[0].set_title(title)

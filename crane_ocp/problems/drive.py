@@ -55,34 +55,13 @@ from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
-from crane_ocp.structure import (
-    INTERIOR,
-    LOWER,
-    UPPER,
-    Arc,
-    Refinement,
-    Structure,
-    detect_structure,
-)
+from crane_ocp.structure import INTERIOR, LOWER, UPPER, Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import SolverOptions
 
-__all__ = [
-    "KINDS",
-    "JerkSpec",
-    "JerkBaseline",
-    "JerkLimitedResult",
-    "JerkLimitedSolver",
-    "jerk_limited_problem",
-    "solve_jerk_limited",
-    "propagate_jerk_pendulum",
-    "s_curve",
-    "s_curve_time",
-    "jerk_baselines",
-    "acceleration_from_jerk",
-    "structure_from_jerk_free",
-    "jerk_free_reference",
-    "nonlinear_residual_sway",
-]
+__all__ = ["KINDS", "JerkSpec", "JerkBaseline", "JerkLimitedResult", "JerkLimitedSolver",
+           "jerk_limited_problem", "solve_jerk_limited", "propagate_jerk_pendulum", "s_curve",
+           "s_curve_time", "jerk_baselines", "acceleration_from_jerk", "structure_from_jerk_free",
+           "jerk_free_reference", "nonlinear_residual_sway"]
 
 #: The two problems.
 KINDS = ("transfer", "accel")

@@ -40,16 +40,8 @@ from crane_ocp.problem import Mayer, PathConstraint, Problem, Stage
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import Exact, Guess, MultipleShooting, SolverOptions, build
 
-__all__ = [
-    "LARGEST_SAMPLE_FRACTION",
-    "SampledPlan",
-    "sampled_model",
-    "sample_plan",
-    "propagate_zoh",
-    "speed_reference",
-    "check_sample_time",
-    "check_time_constant",
-]
+__all__ = ["LARGEST_SAMPLE_FRACTION", "SampledPlan", "sampled_model", "sample_plan",
+           "propagate_zoh", "speed_reference", "check_sample_time", "check_time_constant"]
 
 #: The sample time may be at most this fraction of the continuous move's duration.
 LARGEST_SAMPLE_FRACTION = 0.05
