@@ -44,6 +44,7 @@ import numpy as np
 from crane_ocp.baselines import HONG_PATTERNS, Baseline
 from crane_ocp.errors import (
     InvalidParameterError,
+    require_in_range,
     require_integer,
     require_nonnegative,
     require_positive,
@@ -121,10 +122,7 @@ class RobustnessSpec:
                      "time_constant", "sample_time", "gust_duration", "gravity"):
             object.__setattr__(self, name, require_positive(name, getattr(self, name)))
         for name in ("rope_error", "tau_error"):
-            value = require_nonnegative(name, getattr(self, name))
-            if value > 0.9:
-                raise InvalidParameterError(name, "must be at most 0.9", value)
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, require_in_range(name, getattr(self, name), 0.0, 0.9))
         object.__setattr__(self, "gust", require_nonnegative("gust", self.gust))
         object.__setattr__(self, "samples", require_integer("samples", self.samples,
                                                             minimum=1))
