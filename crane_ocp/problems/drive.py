@@ -159,7 +159,7 @@ class JerkSpec(GridSizing):
     def shortest_time(self) -> float:
         """The S-curve's duration (s) (trolley alone, sway ignored): a lower bound."""
         if self.kind == "accel":
-            return _ramp_time(self.max_speed, self.max_acceleration, self.max_jerk)
+            return _ramp(self.max_speed, self.max_acceleration, self.max_jerk)[2]
         return s_curve_time(self.distance, self.max_speed, self.max_acceleration,
                             self.max_jerk)
 
@@ -285,19 +285,15 @@ def _residual(state: np.ndarray, rope_length: float, gravity: float) -> float:
 
 
 # --------------------------------------------------------------------------- S-curve
-def _ramp_time(speed: float, max_acceleration: float, max_jerk: float) -> float:
-    """Time (s) of the jerk-limited ramp from rest to ``speed``."""
-    if speed * max_jerk >= max_acceleration**2:
-        return speed / max_acceleration + max_acceleration / max_jerk
-    return 2.0 * math.sqrt(speed / max_jerk)
-
-
-def _ramp(speed: float, max_acceleration: float, max_jerk: float) -> tuple[float, float]:
-    """``(t1, t2)``: jerk arc and constant-acceleration arc (s) of the ramp to ``speed``."""
+def _ramp(speed: float, max_acceleration: float,
+          max_jerk: float) -> tuple[float, float, float]:
+    """``(t1, t2, T)``: jerk arc, constant-acceleration arc and duration (s) of the
+    jerk-limited ramp from rest to ``speed``."""
     if speed * max_jerk >= max_acceleration**2:
         t1 = max_acceleration / max_jerk
-        return t1, speed / max_acceleration - t1
-    return math.sqrt(speed / max_jerk), 0.0
+        return t1, speed / max_acceleration - t1, speed / max_acceleration + t1
+    t1 = math.sqrt(speed / max_jerk)
+    return t1, 0.0, 2.0 * t1
 
 
 def s_curve_time(distance: float, max_speed: float, max_acceleration: float,
@@ -339,21 +335,19 @@ def s_curve(distance: float, max_speed: float, max_acceleration: float,
     PiecewiseConstant
         Jerk (m/s^3) on seven arcs (some of zero length).
     """
-    d = require_positive("distance", distance)
-    v = require_positive("max_speed", max_speed)
-    a = require_positive("max_acceleration", max_acceleration)
-    j = require_positive("max_jerk", max_jerk)
-    if v * _ramp_time(v, a, j) > d:
+    d, v, a, j = (require_positive(name, value) for name, value in (
+        ("distance", distance), ("max_speed", max_speed),
+        ("max_acceleration", max_acceleration), ("max_jerk", max_jerk)))
+    if v * _ramp(v, a, j)[2] > d:
         low, high = 0.0, v
         for _ in range(200):
             middle = 0.5 * (low + high)
             if middle in (low, high):
                 break
-            low, high = (middle, high) if middle * _ramp_time(middle, a, j) <= d else (low,
-                                                                                       middle)
+            low, high = (middle, high) if middle * _ramp(middle, a, j)[2] <= d else (low, middle)
         v = low
-    t1, t2 = _ramp(v, a, j)
-    cruise = max(d / v - _ramp_time(v, a, j), 0.0)
+    t1, t2, ramp = _ramp(v, a, j)
+    cruise = max(d / v - ramp, 0.0)
     return PiecewiseConstant(np.array([t1, t2, t1, cruise, t1, t2, t1]),
                              np.array([[j, 0.0, -j, 0.0, -j, 0.0, j]]))
 
