@@ -290,8 +290,7 @@ def report(result: JerkLimitedResult) -> str:
     result : JerkLimitedResult
         The optimum.
     """
-    data = result.as_dict()
-    spec = result.spec
+    data, spec = result.as_dict(), result.spec
     head = (f"D = {spec.distance:g} m, " if spec.kind == "transfer" else "")
     lines = [f"Jerk-limited time-optimal {spec.kind}: {head}l = {spec.rope_length:g} m, vmax = "
              f"{spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2, J = "
@@ -333,11 +332,6 @@ def _sampled_lines(data: dict[str, Any]) -> list[str]:
     return out
 
 
-def _with_suffix(path: str, suffix: str) -> Path:
-    target = Path(path)
-    return target.with_name(f"{target.stem}{suffix}{target.suffix or '.png'}")
-
-
 def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | None:
     """The PLC plan of ``--sample-time`` (its figures added to ``motion.data``)."""
     if args.sample_time is None or not motion.result.success:
@@ -348,9 +342,7 @@ def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | 
                        rope_length=args.rope_length, max_speed=args.max_speed,
                        max_acceleration=args.max_accel, max_jerk=args.max_jerk,
                        gravity=args.gravity, time_constant=tau or 0.0)
-    motion.data.update(plan.as_dict())
-    if tau is None:
-        motion.data["drive_time_constant_s"] = None
+    motion.data.update(plan.as_dict(), drive_time_constant_s=tau)  # None: no drive lag
     return plan
 
 
@@ -379,7 +371,9 @@ def _figures(args: argparse.Namespace, kind: str, motion: Motion,
         from crane_ocp.plots.drive import plot_setpoints
 
         table = plan.table()
-        target = args.plot if not written else str(_with_suffix(args.plot, "_setpoints"))
+        first = Path(args.plot)  # a second figure beside the first: ``NAME_setpoints.png``
+        target = (str(first.with_name(f"{first.stem}_setpoints{first.suffix or '.png'}"))
+                  if written else args.plot)
         plot_setpoints(table["time_s"], table["acceleration_m_s2"], table["speed_m_s"],
                        table["speed_reference_m_s"], table["sway_angle_rad"],
                        sample_time=plan.sample_time, path=target)
@@ -403,10 +397,9 @@ def present(args: argparse.Namespace, kind: str, motion: Motion) -> int:
     motion : Motion
         From :func:`solve` or :func:`jerk_free`.
     """
-    tau = args.drive_time_constant
-    if tau is not None and motion.peak_reference is not None:
-        motion.data.update(drive_time_constant_s=tau,
-                           peak_speed_reference_m_s=motion.peak_reference(tau))
+    if (tau := args.drive_time_constant) is not None and motion.peak_reference is not None:
+        motion.data.update(drive_time_constant_s=tau, peak_speed_reference_m_s=(
+            motion.peak_reference(tau)))
     plan = _plan(args, kind, motion)
     print(to_json(motion.data) if args.json
           else "\n".join([motion.text, *_sampled_lines(motion.data)]))
