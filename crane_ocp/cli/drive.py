@@ -8,8 +8,9 @@ FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text 
 :func:`add_arguments` adds the options to a command's parser; :func:`requested` and
 :func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
 :class:`~crane_ocp.problems.drive.JerkSpec`. The commands
-(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) solve the
-move, :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
+(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) open with
+:func:`jerk_limited` (the jerk-limited move, solved and presented) or solve their jerk-free
+move; :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
 samples, prints, draws and exports it.
 """
 
@@ -18,7 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
-import math
 import sys
 import warnings
 from collections.abc import Callable
@@ -29,12 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.cli.main import (
-    certificate_line,
-    outcome_of,
-    output_file,
-    require_automatic_grid,
-)
+from crane_ocp.cli.main import certificate_line, outcome_of, output_file, require_automatic_grid
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.export import check_setpoint_path, export_setpoints, to_json
 from crane_ocp.problems.acceleration import AccelerationSpec
@@ -45,7 +40,7 @@ from crane_ocp.problems.drive import (
     propagate_jerk_pendulum,
     solve_jerk_limited,
 )
-from crane_ocp.problems.moves import GridSizing
+from crane_ocp.problems.moves import GridSizing, unshaped_time
 from crane_ocp.problems.sampling import (
     SampledPlan,
     check_sample_time,
@@ -56,8 +51,8 @@ from crane_ocp.problems.transfer import TransferSpec
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
-__all__ = ["Motion", "add_arguments", "requested", "validate", "spec", "solve", "jerk_free",
-           "present", "report"]
+__all__ = ["Motion", "add_arguments", "requested", "validate", "jerk_limited", "spec", "solve",
+           "jerk_free", "present", "report"]
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
@@ -112,13 +107,10 @@ def _shortest_time(args: argparse.Namespace, kind: str) -> float:
     """A lower bound of the move's duration (s), for the sample-time rule."""
     v = require_positive("--max-speed", args.max_speed)
     a = require_positive("--max-accel", args.max_accel)
-    j = math.inf if args.max_jerk is None else args.max_jerk
-    if kind == "accel":
-        return v / a if math.isinf(j) else JerkSpec("accel", 1.0, 1.0, v, a, j).shortest_time
-    d = require_positive("--distance", args.distance)
-    if math.isinf(j):
-        return d / v + v / a if d * a >= v * v else 2.0 * math.sqrt(d / a)
-    return JerkSpec("transfer", d, 1.0, v, a, j).shortest_time
+    d = 1.0 if kind == "accel" else require_positive("--distance", args.distance)
+    if args.max_jerk is not None:
+        return JerkSpec(kind, d, 1.0, v, a, args.max_jerk).shortest_time
+    return v / a if kind == "accel" else unshaped_time(d, v, a)
 
 
 def validate(args: argparse.Namespace, kind: str) -> None:
@@ -185,6 +177,21 @@ def grid_size(args: argparse.Namespace, kind: str) -> int:
     return intervals
 
 
+def jerk_limited(args: argparse.Namespace, kind: str) -> int | None:
+    """The commands' shared opening: :func:`validate`, ``args.intervals`` (:func:`grid_size`)
+    and with ``--max-jerk`` the exit code of the optimum (:func:`solve`, :func:`present`), else
+    ``None`` (the command presents its jerk-free move through :func:`jerk_free`).
+
+    Parameters
+    ----------
+    args, kind
+        As for :func:`validate`.
+    """
+    validate(args, kind)
+    args.intervals = grid_size(args, kind)
+    return present(args, kind, solve(args, kind)) if args.max_jerk is not None else None
+
+
 def spec(args: argparse.Namespace, kind: str) -> JerkSpec:
     """The jerk-limited move of the parsed options (with ``--max-jerk``).
 
@@ -215,6 +222,8 @@ class Motion:
         Duration of the move (s).
     plot : callable, optional
         Writes the command's own figure to a path when no drive figure is drawn.
+    peak_reference : callable, optional
+        The largest speed reference ``max |v + tau a|`` (m/s) for a drive lag tau (s).
     """
 
     result: Any
@@ -223,6 +232,7 @@ class Motion:
     acceleration: Callable[[np.ndarray], np.ndarray]
     final_time: float
     plot: Callable[[str], None] | None = None
+    peak_reference: Callable[[float], float] | None = None
 
 
 def solve(args: argparse.Namespace, kind: str) -> Motion:
@@ -236,13 +246,9 @@ def solve(args: argparse.Namespace, kind: str) -> Motion:
     result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
                                 intervals=args.intervals, refine_structure=not args.no_refine,
                                 options=SolverOptions(max_iterations=args.max_iterations))
-    data = result.as_dict()
-    tau = args.drive_time_constant
-    if tau is not None:
-        data["drive_time_constant_s"] = tau
-        data["peak_speed_reference_m_s"] = float(np.max(np.abs(result.speed_reference(tau))))
-    return Motion(result, data, report(result), partial(acceleration_from_jerk, result.jerk),
-                  result.final_time)
+    return Motion(result, result.as_dict(), report(result),
+                  partial(acceleration_from_jerk, result.jerk), result.final_time,
+                  peak_reference=lambda tau: float(np.max(np.abs(result.speed_reference(tau)))))
 
 
 def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant, text: str,
@@ -258,18 +264,13 @@ def jerk_free(args: argparse.Namespace, result: Any, profile: PiecewiseConstant,
     profile : PiecewiseConstant
         The trolley acceleration (m/s^2) of ``result``.
     """
-    data = result.as_dict()
-    data["max_jerk_m_s3"] = None
     end = profile.total_duration
-    tau = args.drive_time_constant
-    if tau is not None:
-        data["drive_time_constant_s"] = tau
-        data["peak_speed_reference_m_s"] = _continuous_reference(profile, tau)
 
     def acceleration(t: np.ndarray) -> np.ndarray:
         return profile(np.minimum(t, np.nextafter(end, 0.0)))[0]
 
-    return Motion(result, data, text, acceleration, end, plot)
+    return Motion(result, {**result.as_dict(), "max_jerk_m_s3": None}, text, acceleration, end,
+                  plot, partial(_continuous_reference, profile))
 
 
 def _continuous_reference(profile: PiecewiseConstant, tau: float) -> float:
@@ -289,8 +290,7 @@ def report(result: JerkLimitedResult) -> str:
     result : JerkLimitedResult
         The optimum.
     """
-    data = result.as_dict()
-    spec = result.spec
+    data, spec = result.as_dict(), result.spec
     head = (f"D = {spec.distance:g} m, " if spec.kind == "transfer" else "")
     lines = [f"Jerk-limited time-optimal {spec.kind}: {head}l = {spec.rope_length:g} m, vmax = "
              f"{spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2, J = "
@@ -332,11 +332,6 @@ def _sampled_lines(data: dict[str, Any]) -> list[str]:
     return out
 
 
-def _with_suffix(path: str, suffix: str) -> Path:
-    target = Path(path)
-    return target.with_name(f"{target.stem}{suffix}{target.suffix or '.png'}")
-
-
 def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | None:
     """The PLC plan of ``--sample-time`` (its figures added to ``motion.data``)."""
     if args.sample_time is None or not motion.result.success:
@@ -347,9 +342,7 @@ def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | 
                        rope_length=args.rope_length, max_speed=args.max_speed,
                        max_acceleration=args.max_accel, max_jerk=args.max_jerk,
                        gravity=args.gravity, time_constant=tau or 0.0)
-    motion.data.update(plan.as_dict())
-    if tau is None:
-        motion.data["drive_time_constant_s"] = None
+    motion.data.update(plan.as_dict(), drive_time_constant_s=tau)  # None: no drive lag
     return plan
 
 
@@ -357,13 +350,14 @@ def _plot_profiles(args: argparse.Namespace, kind: str, result: JerkLimitedResul
     """The jerk-limited optimum beside its baselines (acceleration, speed, sway)."""
     from crane_ocp.plots.drive import plot_jerk_profiles
 
-    t = np.linspace(0.0, result.final_time, 1500)
-    profiles = {f"J = {args.max_jerk:g} m/s$^3$": (t, result.states(t)[[2, 1, 3]])}
-    for name, item in result.baselines.items():
-        tb = np.linspace(0.0, item.total_time, 1500)
-        xb = propagate_jerk_pendulum(item.jerk, args.rope_length, args.gravity, times=tb)
-        profiles[name] = (tb, xb[[2, 1, 3]])
-    plot_jerk_profiles(profiles, title=f"jerk-limited {kind}", path=args.plot)
+    def signals(jerk: PiecewiseConstant, end: float) -> tuple[np.ndarray, np.ndarray]:
+        t = np.linspace(0.0, end, 1500)
+        return t, propagate_jerk_pendulum(jerk, args.rope_length, args.gravity, times=t)[[2, 1, 3]]
+
+    plot_jerk_profiles({f"J = {args.max_jerk:g} m/s$^3$": signals(result.jerk, result.final_time),
+                        **{name: signals(item.jerk, item.total_time)
+                           for name, item in result.baselines.items()}},
+                       title=f"jerk-limited {kind}", path=args.plot)
 
 
 def _figures(args: argparse.Namespace, kind: str, motion: Motion,
@@ -377,7 +371,9 @@ def _figures(args: argparse.Namespace, kind: str, motion: Motion,
         from crane_ocp.plots.drive import plot_setpoints
 
         table = plan.table()
-        target = args.plot if not written else str(_with_suffix(args.plot, "_setpoints"))
+        first = Path(args.plot)  # a second figure beside the first: ``NAME_setpoints.png``
+        target = (str(first.with_name(f"{first.stem}_setpoints{first.suffix or '.png'}"))
+                  if written else args.plot)
         plot_setpoints(table["time_s"], table["acceleration_m_s2"], table["speed_m_s"],
                        table["speed_reference_m_s"], table["sway_angle_rad"],
                        sample_time=plan.sample_time, path=target)
@@ -401,6 +397,9 @@ def present(args: argparse.Namespace, kind: str, motion: Motion) -> int:
     motion : Motion
         From :func:`solve` or :func:`jerk_free`.
     """
+    if (tau := args.drive_time_constant) is not None and motion.peak_reference is not None:
+        motion.data.update(drive_time_constant_s=tau, peak_speed_reference_m_s=(
+            motion.peak_reference(tau)))
     plan = _plan(args, kind, motion)
     print(to_json(motion.data) if args.json
           else "\n".join([motion.text, *_sampled_lines(motion.data)]))

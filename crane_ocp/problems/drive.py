@@ -52,37 +52,16 @@ from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems.moves import GridSizing, input_profile
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict
+from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
-from crane_ocp.structure import (
-    INTERIOR,
-    LOWER,
-    UPPER,
-    Arc,
-    Refinement,
-    Structure,
-    detect_structure,
-)
+from crane_ocp.structure import INTERIOR, LOWER, UPPER, Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import SolverOptions
 
-__all__ = [
-    "KINDS",
-    "JerkSpec",
-    "JerkBaseline",
-    "JerkLimitedResult",
-    "JerkLimitedSolver",
-    "jerk_limited_problem",
-    "solve_jerk_limited",
-    "propagate_jerk_pendulum",
-    "s_curve",
-    "s_curve_time",
-    "jerk_baselines",
-    "acceleration_from_jerk",
-    "structure_from_jerk_free",
-    "jerk_free_reference",
-    "nonlinear_residual_sway",
-]
+__all__ = ["KINDS", "JerkSpec", "JerkBaseline", "JerkLimitedResult", "JerkLimitedSolver",
+           "jerk_limited_problem", "solve_jerk_limited", "propagate_jerk_pendulum", "s_curve",
+           "s_curve_time", "jerk_baselines", "acceleration_from_jerk", "structure_from_jerk_free",
+           "jerk_free_reference", "nonlinear_residual_sway"]
 
 #: The two problems.
 KINDS = ("transfer", "accel")
@@ -96,13 +75,8 @@ _REST = {"position": 0.0, "speed": 0.0, "acceleration": 0.0, "sway_angle": 0.0,
 
 
 @functools.cache
-def _model() -> Model:
-    return jerk_pendulum()
-
-
-@functools.cache
-def _nonlinear_model() -> Model:
-    return jerk_pendulum(nonlinear=True)
+def _model(nonlinear: bool = False) -> Model:
+    return jerk_pendulum(nonlinear=nonlinear)
 
 
 def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
@@ -123,7 +97,7 @@ def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
     -------
     float
     """
-    model = _nonlinear_model()
+    model = _model(nonlinear=True)
     final = simulate(model, jerk, np.zeros(5),
                      model.parameter_values(rope_length=rope_length, gravity=gravity),
                      points_per_arc=2).final_state
@@ -185,14 +159,13 @@ class JerkSpec(GridSizing):
     def shortest_time(self) -> float:
         """The S-curve's duration (s) (trolley alone, sway ignored): a lower bound."""
         if self.kind == "accel":
-            return _ramp_time(self.max_speed, self.max_acceleration, self.max_jerk)
+            return _ramp(self.max_speed, self.max_acceleration, self.max_jerk)[2]
         return s_curve_time(self.distance, self.max_speed, self.max_acceleration,
                             self.max_jerk)
 
     def resolution_span(self) -> tuple[float, float]:
         """The S-curve's time and the period (s)."""
         return self.shortest_time, self.period
-
 
 
 def jerk_limited_problem(spec: JerkSpec, intervals: int = 150,
@@ -312,19 +285,15 @@ def _residual(state: np.ndarray, rope_length: float, gravity: float) -> float:
 
 
 # --------------------------------------------------------------------------- S-curve
-def _ramp_time(speed: float, max_acceleration: float, max_jerk: float) -> float:
-    """Time (s) of the jerk-limited ramp from rest to ``speed``."""
-    if speed * max_jerk >= max_acceleration**2:
-        return speed / max_acceleration + max_acceleration / max_jerk
-    return 2.0 * math.sqrt(speed / max_jerk)
-
-
-def _ramp(speed: float, max_acceleration: float, max_jerk: float) -> tuple[float, float]:
-    """``(t1, t2)``: jerk arc and constant-acceleration arc (s) of the ramp to ``speed``."""
+def _ramp(speed: float, max_acceleration: float,
+          max_jerk: float) -> tuple[float, float, float]:
+    """``(t1, t2, T)``: jerk arc, constant-acceleration arc and duration (s) of the
+    jerk-limited ramp from rest to ``speed``."""
     if speed * max_jerk >= max_acceleration**2:
         t1 = max_acceleration / max_jerk
-        return t1, speed / max_acceleration - t1
-    return math.sqrt(speed / max_jerk), 0.0
+        return t1, speed / max_acceleration - t1, speed / max_acceleration + t1
+    t1 = math.sqrt(speed / max_jerk)
+    return t1, 0.0, 2.0 * t1
 
 
 def s_curve_time(distance: float, max_speed: float, max_acceleration: float,
@@ -366,21 +335,19 @@ def s_curve(distance: float, max_speed: float, max_acceleration: float,
     PiecewiseConstant
         Jerk (m/s^3) on seven arcs (some of zero length).
     """
-    d = require_positive("distance", distance)
-    v = require_positive("max_speed", max_speed)
-    a = require_positive("max_acceleration", max_acceleration)
-    j = require_positive("max_jerk", max_jerk)
-    if v * _ramp_time(v, a, j) > d:
+    d, v, a, j = (require_positive(name, value) for name, value in (
+        ("distance", distance), ("max_speed", max_speed),
+        ("max_acceleration", max_acceleration), ("max_jerk", max_jerk)))
+    if v * _ramp(v, a, j)[2] > d:
         low, high = 0.0, v
         for _ in range(200):
             middle = 0.5 * (low + high)
             if middle in (low, high):
                 break
-            low, high = (middle, high) if middle * _ramp_time(middle, a, j) <= d else (low,
-                                                                                       middle)
+            low, high = (middle, high) if middle * _ramp(middle, a, j)[2] <= d else (low, middle)
         v = low
-    t1, t2 = _ramp(v, a, j)
-    cruise = max(d / v - _ramp_time(v, a, j), 0.0)
+    t1, t2, ramp = _ramp(v, a, j)
+    cruise = max(d / v - ramp, 0.0)
     return PiecewiseConstant(np.array([t1, t2, t1, cruise, t1, t2, t1]),
                              np.array([[j, 0.0, -j, 0.0, -j, 0.0, j]]))
 
@@ -448,17 +415,17 @@ def jerk_baselines(spec: JerkSpec) -> dict[str, JerkBaseline]:
         raise InvalidParameterError("spec.kind", "baselines are rest-to-rest transfers",
                                     spec.kind)
     base = s_curve(spec.distance, spec.max_speed, spec.max_acceleration, spec.max_jerk)
-    profiles = {"s-curve": (base, ("jerk-limited trapezoid, closed form",))}
+    profiles = {"s-curve": (base, "jerk-limited trapezoid, closed form")}
     for name in ("zv", "zvd"):
         shaper = input_shaper(name, rope_length=spec.rope_length, gravity=spec.gravity)
-        profiles[f"s-curve-{name}"] = (convolve(base, shaper), (
-            f"S-curve through the {name.upper()} shaper (jerk convolved)",))
+        profiles[f"s-curve-{name}"] = (convolve(base, shaper), f"S-curve through the "
+                                       f"{name.upper()} shaper (jerk convolved)")
     out = {}
-    for name, (profile, notes) in profiles.items():
+    for name, (profile, note) in profiles.items():
         profile = merge_arcs(profile, tolerance=1e-12)
         final = propagate_jerk_pendulum(profile, spec.rope_length, spec.gravity)
         out[name] = JerkBaseline(name, profile, final,
-                                 _residual(final, spec.rope_length, spec.gravity), notes)
+                                 _residual(final, spec.rope_length, spec.gravity), (note,))
     return out
 
 
@@ -503,14 +470,10 @@ class JerkLimitedResult(RefinedResult):
         exempts state-constrained arcs from the singular-arc test, so a hold that is not on
         the limit would be an unverified singular arc."""
         structure = self.structure
-        if structure is None:
-            return True
-        for arc in structure.arcs:
-            if ("acceleration", 0.0) in arc.held_states:
-                speed = float(self.states([0.5 * (arc.start + arc.end)])[1, 0])
-                if abs(speed) < self.spec.max_speed * (1.0 - 1e-6):
-                    return False
-        return True
+        return structure is None or not any(
+            abs(float(self.states([0.5 * (arc.start + arc.end)])[1, 0]))
+            < self.spec.max_speed * (1.0 - 1e-6)
+            for arc in structure.arcs if ("acceleration", 0.0) in arc.held_states)
 
     @property
     def certified(self) -> bool | None:
@@ -552,16 +515,10 @@ class JerkLimitedResult(RefinedResult):
         structure = self.structure
         if structure is None:
             return []
-        out = []
-        for arc in structure.arcs:
-            held = "speed" if arc.label == "0" and self._on_speed_limit(arc) else (
-                arc.held_states[0][0] if arc.held_states else None)
-            out.append({"jerk": arc.label, "start_s": arc.start, "end_s": arc.end,
-                        "held": held})
-        return out
-
-    def _on_speed_limit(self, arc: Arc) -> bool:
-        return any(n == "acceleration" and v == 0.0 for n, v in arc.held_states)
+        return [{"jerk": arc.label, "start_s": arc.start, "end_s": arc.end,
+                 "held": "speed" if arc.label == "0" and ("acceleration", 0.0) in
+                 arc.held_states else (arc.held_states[0][0] if arc.held_states else None)}
+                for arc in structure.arcs]
 
     @property
     def switch_times(self) -> tuple[float, ...]:
@@ -592,15 +549,11 @@ class JerkLimitedResult(RefinedResult):
     def _payload(self) -> dict[str, Any]:
         spec = self.spec
         optimum = self.final_time if self.success else None
-        refinement = self.refinement
+        entries = spec_entries(spec)
+        if spec.kind == "accel":
+            entries["distance_m"] = None
         return {
-            "problem": f"jerk-limited-{spec.kind}",
-            "distance_m": spec.distance if spec.kind == "transfer" else None,
-            "rope_length_m": spec.rope_length,
-            "max_speed_m_s": spec.max_speed,
-            "max_acceleration_m_s2": spec.max_acceleration,
-            "max_jerk_m_s3": spec.max_jerk,
-            "gravity_m_s2": spec.gravity,
+            "problem": f"jerk-limited-{spec.kind}", **entries,
             "final_time_s": self.final_time,
             "jerk_free_time_s": self.jerk_free_time,
             "gap_to_jerk_free_s": self.gap,
@@ -611,7 +564,7 @@ class JerkLimitedResult(RefinedResult):
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": math.degrees(self.residual_sway_nonlinear),
             "grid": solve_dict(self.grid),
-            "refined": refined_dict(refinement),
+            "refined": refined_dict(self.refinement),
             "baselines": {name: item.as_dict(optimum) for name, item in self.baselines.items()},
             **({"mode": "bang-bang", "analytic": {
                 "available": False, "reason": "no closed form under a jerk limit",
@@ -700,17 +653,14 @@ def structure_from_jerk_free(jerk_free: Structure, max_jerk: float) -> Structure
         pieces.append((end - tail, end, math.copysign(max_jerk, -levels[-2])))
     out: list[Arc] = []
     level_of = {max_jerk: UPPER, -max_jerk: LOWER}
-    held_values = []
-    for arc in arcs:
-        held_values.append(float(arc.values[0]) if not arc.held_states else 0.0)
     index = 0
     for start, end, jerk in pieces:
         if jerk is None:
             # which jerk-free arc this hold belongs to: the one containing its midpoint
             mid = 0.5 * (start + end)
             index = next((k for k, a in enumerate(arcs) if a.start <= mid <= a.end), index)
-            value = held_values[index]
-            out.append(Arc(0, start, end, (INTERIOR,), (0.0,), (("acceleration", value),)))
+            out.append(Arc(0, start, end, (INTERIOR,), (0.0,),
+                           (("acceleration", levels[index + 1]),)))
         elif out and out[-1].values[0] == jerk:
             last = out[-1]
             out[-1] = Arc(0, last.start, end, last.levels, last.values)
@@ -821,7 +771,6 @@ class JerkLimitedSolver:
         if spec.kind != self.kind:
             raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
                                         spec.kind)
-        spec.require_resolution(self.intervals)
         family = JerkFamily(self.kind, baselines, jerk_free_time, jerk_free_structure)
         return self.grid.run(spec, family=family, refine_structure=refine_structure)
 
