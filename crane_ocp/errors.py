@@ -8,8 +8,8 @@ parameter and the rule it broke.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
 
 __all__ = [
     "CraneOCPError",
@@ -24,6 +24,9 @@ __all__ = [
     "require_integer",
     "require_choice",
 ]
+
+
+_Check = TypeVar("_Check", bound=Callable[..., Any])
 
 
 class CraneOCPError(Exception):
@@ -41,53 +44,34 @@ class _RuleError(CraneOCPError, ValueError):
         super().__init__(f"{parameter}{shown}: {rule}")
 
 
-class InvalidParameterError(_RuleError):
-    """A parameter is not a number of the required kind (NaN, infinite, wrong sign...).
-
-    The message reads ``"<parameter> = <value>: <rule>"``.
+#: The ``Parameters`` section of the rule errors' docstrings (one constructor, one text).
+_RULE_PARAMETERS = """
 
     Parameters
     ----------
     parameter : str
-        Name of the offending parameter.
+        Name of the parameter (or group of parameters) concerned.
     rule : str
         The rule it broke, in words.
     value : object, optional
         The value that was given (left out of the message when ``None``).
-
-    Attributes
-    ----------
-    parameter, rule, value
-        As given.
     """
+
+
+class InvalidParameterError(_RuleError):
+    __doc__ = ("A parameter is not a number of the required kind (NaN, infinite, wrong sign...)."
+               '\n\n    The message reads ``"<parameter> = <value>: <rule>"``; attributes '
+               "``parameter``, ``rule`` and ``value`` as given." + _RULE_PARAMETERS)
 
 
 class ValidityError(_RuleError):
-    """Parameters are valid numbers but outside a closed form's domain of validity.
-
-    Parameters
-    ----------
-    parameter : str
-        Name of the parameter (or group of parameters) concerned.
-    rule : str
-        The rule that does not hold, in words.
-    value : object, optional
-        The value that was given (left out of the message when ``None``).
-    """
+    __doc__ = ("Parameters are valid numbers but outside a closed form's domain of validity."
+               + _RULE_PARAMETERS)
 
 
 class InfeasibleProblemError(_RuleError):
-    """A problem is infeasible by inspection (detected before any solve).
-
-    Parameters
-    ----------
-    parameter : str
-        Name of the parameter (or group of parameters) concerned.
-    rule : str
-        The rule that does not hold, in words.
-    value : object, optional
-        The value that was given (left out of the message when ``None``).
-    """
+    __doc__ = "A problem is infeasible by inspection (detected before any solve)." + (
+        _RULE_PARAMETERS)
 
 
 class SolverFailedError(CraneOCPError, RuntimeError):
@@ -106,6 +90,24 @@ class SolverFailedError(CraneOCPError, RuntimeError):
         detail = f": {message}" if message else ""
         super().__init__(f"solver failed with status {status!r}{detail}")
 
+#: The parameters every ``require_*`` helper documents first.
+_NAME_AND_VALUE = """
+
+    Parameters
+    ----------
+    name : str
+        Name of the checked value, used in the error message.
+    value : object
+        The value to check.
+"""
+
+
+def _name_and_value(check: _Check) -> _Check:
+    """``check`` with :data:`_NAME_AND_VALUE` heading the parameters its docstring lists."""
+    summary, _, more = (check.__doc__ or "").partition("\n\n")
+    check.__doc__ = summary + _NAME_AND_VALUE + more
+    return check
+
 
 def _as_float(name: str, value: Any) -> float:
     if isinstance(value, bool):
@@ -117,65 +119,39 @@ def _as_float(name: str, value: Any) -> float:
     return number
 
 
+@_name_and_value
 def require_finite(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not a finite real number.
-
-    Parameters
-    ----------
-    name : str
-        Name of the checked value, used in the error message.
-    value : object
-        The value to check.
-    """
+    """Return ``value`` as a float, or raise if it is not a finite real number."""
     number = _as_float(name, value)
     if not math.isfinite(number):
         raise InvalidParameterError(name, "must be finite (not NaN or infinite)", value)
     return number
 
 
+@_name_and_value
 def require_positive(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and > 0.
-
-    Parameters
-    ----------
-    name : str
-        Name of the checked value, used in the error message.
-    value : object
-        The value to check.
-    """
+    """Return ``value`` as a float, or raise unless it is finite and > 0."""
     number = require_finite(name, value)
     if number <= 0.0:
         raise InvalidParameterError(name, "must be > 0", value)
     return number
 
 
+@_name_and_value
 def require_nonnegative(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and >= 0.
-
-    Parameters
-    ----------
-    name : str
-        Name of the checked value, used in the error message.
-    value : object
-        The value to check.
-    """
+    """Return ``value`` as a float, or raise unless it is finite and >= 0."""
     number = require_finite(name, value)
     if number < 0.0:
         raise InvalidParameterError(name, "must be >= 0", value)
     return number
 
 
+@_name_and_value
 def require_in_range(
     name: str, value: Any, lower: float, upper: float, *, inclusive: bool = True
 ) -> float:
     """Return ``value`` as a float, or raise unless ``lower <= value <= upper``.
 
-    Parameters
-    ----------
-    name : str
-        Name of the checked value, used in the error message.
-    value : object
-        The value to check.
     lower, upper : float
         Bounds of the admissible range (the value's unit).
     inclusive : bool
@@ -189,15 +165,10 @@ def require_in_range(
     return number
 
 
+@_name_and_value
 def require_integer(name: str, value: Any, minimum: int = 1) -> int:
     """Return ``value`` as an int, or raise unless it is an integer >= ``minimum``.
 
-    Parameters
-    ----------
-    name : str
-        Name of the checked value, used in the error message.
-    value : object
-        The value to check.
     minimum : int
         Smallest admissible value.
     """
@@ -211,15 +182,10 @@ def require_integer(name: str, value: Any, minimum: int = 1) -> int:
     return number
 
 
+@_name_and_value
 def require_choice(name: str, value: Any, choices: Iterable[str]) -> str:
     """Return ``value`` unless it is not one of ``choices``.
 
-    Parameters
-    ----------
-    name : str
-        Name of the checked value, used in the error message.
-    value : object
-        The value to check.
     choices : iterable of str
         The admissible values.
     """

@@ -41,3 +41,15 @@ def test_unknown_names_raise_attribute_error():
         assert "no_such_name" in str(error)
     else:
         raise AssertionError("no AttributeError")
+
+
+def test_type_checking_imports_and_all_name_every_export():
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse(Path(crane_ocp.__file__).read_text())
+    guarded = next(node for node in tree.body if isinstance(node, ast.If))
+    imported = {f"{node.module}:{alias.name}" for node in guarded.body
+                if isinstance(node, ast.ImportFrom) for alias in node.names}
+    assert imported == {f"{module}:{name}" for name, module in crane_ocp._EXPORTS.items()}
+    assert sorted(crane_ocp.__all__) == sorted(crane_ocp._EXPORTS)
