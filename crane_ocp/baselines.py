@@ -52,22 +52,9 @@ from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import BangBang, BangOffBang, ConstantRopePattern, Trapezoidal
 from crane_ocp.simulate import PiecewiseConstant, propagate_linear_pendulum, residual_sway
 
-__all__ = [
-    "BASELINES",
-    "HONG_PATTERNS",
-    "SHAPERS",
-    "Baseline",
-    "Shaper",
-    "SensitivityCurve",
-    "hong_transfer",
-    "unshaped_transfer",
-    "shaped_transfer",
-    "input_shaper",
-    "convolve",
-    "transfer_baselines",
-    "sensitivity_curve",
-    "merge_arcs",
-]
+__all__ = ["BASELINES", "HONG_PATTERNS", "SHAPERS", "Baseline", "Shaper", "SensitivityCurve",
+           "hong_transfer", "unshaped_transfer", "shaped_transfer", "input_shaper", "convolve",
+           "transfer_baselines", "sensitivity_curve", "merge_arcs"]
 
 #: Hong's recipe names and the acceleration pattern each uses.
 HONG_PATTERNS: dict[str, type[ConstantRopePattern]] = {

@@ -11,19 +11,9 @@ import math
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
-__all__ = [
-    "CraneOCPError",
-    "InvalidParameterError",
-    "ValidityError",
-    "InfeasibleProblemError",
-    "SolverFailedError",
-    "require_finite",
-    "require_positive",
-    "require_nonnegative",
-    "require_in_range",
-    "require_integer",
-    "require_choice",
-]
+__all__ = ["CraneOCPError", "InvalidParameterError", "ValidityError", "InfeasibleProblemError",
+           "SolverFailedError", "require_finite", "require_positive", "require_nonnegative",
+           "require_in_range", "require_integer", "require_choice"]
 
 
 _Check = TypeVar("_Check", bound=Callable[..., Any])

@@ -72,23 +72,10 @@ from crane_ocp.errors import (
 from crane_ocp.models import Model
 from crane_ocp.simulate import Trajectory
 
-__all__ = [
-    "MotorAxis",
-    "MOTOR_AXES",
-    "shortest_time_constant",
-    "MotorConstraint",
-    "LyapunovSamples",
-    "lyapunov_function",
-    "lyapunov_rate",
-    "motor_constraints",
-    "motor_path_constraints",
-    "interval_end_constraints",
-    "motor_speed_after",
-    "limit_voltage",
-    "lyapunov_limiter",
-    "evaluate_lyapunov",
-    "dense_motor_constraints",
-]
+__all__ = ["MotorAxis", "MOTOR_AXES", "shortest_time_constant", "MotorConstraint",
+           "LyapunovSamples", "lyapunov_function", "lyapunov_rate", "motor_constraints",
+           "motor_path_constraints", "interval_end_constraints", "motor_speed_after",
+           "limit_voltage", "lyapunov_limiter", "evaluate_lyapunov", "dense_motor_constraints"]
 
 Weight: TypeAlias = float | ca.SX
 

@@ -55,22 +55,9 @@ from crane_ocp.simulate import (
     residual_sway_hoisting,
 )
 
-__all__ = [
-    "VelocityPattern",
-    "ConstantRopePattern",
-    "Trapezoidal",
-    "Stepped",
-    "SteppedFirst",
-    "SteppedSecond",
-    "BangBang",
-    "BangOffBang",
-    "DoubleStage",
-    "DOUBLE_STAGE_READINGS",
-    "bang_bang_eta",
-    "bang_bang_angles",
-    "bang_off_bang_angles",
-    "solve_bang_bang_xi",
-]
+__all__ = ["VelocityPattern", "ConstantRopePattern", "Trapezoidal", "Stepped", "SteppedFirst",
+           "SteppedSecond", "BangBang", "BangOffBang", "DoubleStage", "DOUBLE_STAGE_READINGS",
+           "bang_bang_eta", "bang_bang_angles", "bang_off_bang_angles", "solve_bang_bang_xi"]
 
 #: The two readings of T_d in eqs. (27)-(29) offered by :class:`DoubleStage`.
 DOUBLE_STAGE_READINGS: tuple[str, ...] = ("table1", "self-consistent")
@@ -280,12 +267,8 @@ class ConstantRopePattern(VelocityPattern):
 
     rope_length: float
 
-    _positive_fields: ClassVar[tuple[str, ...]] = (
-        "rope_length",
-        "max_speed",
-        "max_acceleration",
-        "gravity",
-    )
+    _positive_fields: ClassVar[tuple[str, ...]] = ("rope_length", "max_speed",
+                                                   "max_acceleration", "gravity")
 
     @property
     def angular_frequency(self) -> float:
@@ -704,13 +687,8 @@ class DoubleStage(VelocityPattern):
 
     name: ClassVar[str] = "double-stage"
     _positive_fields: ClassVar[tuple[str, ...]] = (
-        "initial_rope_length",
-        "final_rope_length",
-        "hoist_speed",
-        "max_speed",
-        "max_acceleration",
-        "gravity",
-    )
+        "initial_rope_length", "final_rope_length", "hoist_speed", "max_speed",
+        "max_acceleration", "gravity")
 
     averaging_time: float = field(init=False, compare=False, default=math.nan)
     damping: float = field(init=False, compare=False, default=math.nan)

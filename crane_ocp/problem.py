@@ -41,20 +41,9 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import Model
 
-__all__ = [
-    "FreeTime",
-    "PathConstraint",
-    "Stage",
-    "MinimumTime",
-    "Mayer",
-    "Lagrange",
-    "CostSum",
-    "DurationSum",
-    "Problem",
-    "MIN_INTERVALS_PER_PERIOD",
-    "require_resolution",
-    "sized_intervals",
-]
+__all__ = ["FreeTime", "PathConstraint", "Stage", "MinimumTime", "Mayer", "Lagrange", "CostSum",
+           "DurationSum", "Problem", "MIN_INTERVALS_PER_PERIOD", "require_resolution",
+           "sized_intervals"]
 
 #: Fewest control intervals per oscillation period (of the fastest mode, e.g. the pendulum at
 #: its shortest rope) that a grid may have. Each arc of a sway-free motion lasts a fraction of

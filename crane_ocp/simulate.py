@@ -29,18 +29,9 @@ from crane_ocp.errors import (
 from crane_ocp.integrators import CVODES, RK4
 from crane_ocp.models import GRAVITY, Model, hoisting_pendulum, linear_pendulum, nonlinear_pendulum
 
-__all__ = [
-    "PiecewiseConstant",
-    "PiecewisePolynomial",
-    "Trajectory",
-    "simulate",
-    "SwayResult",
-    "linear_sway_response",
-    "propagate_linear_pendulum",
-    "propagate_damped_pendulum",
-    "residual_sway",
-    "residual_sway_hoisting",
-]
+__all__ = ["PiecewiseConstant", "PiecewisePolynomial", "Trajectory", "simulate", "SwayResult",
+           "linear_sway_response", "propagate_linear_pendulum", "propagate_damped_pendulum",
+           "residual_sway", "residual_sway_hoisting"]
 
 FeedbackLaw = Callable[[float, np.ndarray], Sequence[float] | np.ndarray]
 

@@ -87,17 +87,8 @@ from crane_ocp.patterns import BangBang, BangOffBang, SteppedFirst, SteppedSecon
 from crane_ocp.problems.acceleration import AccelerationSolver, acceleration_problem
 from crane_ocp.problems.transfer import TransferSolver, transfer_problem
 
-__all__ = [
-    "SweepSettings",
-    "SweepRow",
-    "SweepResult",
-    "PoolExecutor",
-    "sweep",
-    "run_chunk",
-    "solver_builds",
-    "PATTERN_COLUMNS",
-    "BASELINE_COLUMNS",
-]
+__all__ = ["SweepSettings", "SweepRow", "SweepResult", "PoolExecutor", "sweep", "run_chunk",
+           "solver_builds", "PATTERN_COLUMNS", "BASELINE_COLUMNS"]
 
 #: Closed-form acceleration patterns in the sweep, column name -> pattern class.
 PATTERN_COLUMNS = {

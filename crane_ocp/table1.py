@@ -31,23 +31,10 @@ from crane_ocp.patterns import (
 )
 from crane_ocp.simulate import PiecewiseConstant, linear_sway_response, simulate
 
-__all__ = [
-    "PAPER_SOURCE",
-    "PAPER_TABLE1",
-    "TABLE1_MAX_SPEED",
-    "TABLE1_MAX_ACCELERATION",
-    "TABLE1_ROPE_LENGTHS",
-    "TABLE1_HOIST",
-    "AGREEMENT_TOLERANCE",
-    "SWAY_FREE_TOLERANCE",
-    "Table1Row",
-    "table1_patterns",
-    "table1_rows",
-    "table1_json",
-    "format_table1",
-    "sway_history",
-    "phase_arcs",
-]
+__all__ = ["PAPER_SOURCE", "PAPER_TABLE1", "TABLE1_MAX_SPEED", "TABLE1_MAX_ACCELERATION",
+           "TABLE1_ROPE_LENGTHS", "TABLE1_HOIST", "AGREEMENT_TOLERANCE", "SWAY_FREE_TOLERANCE",
+           "Table1Row", "table1_patterns", "table1_rows", "table1_json", "format_table1",
+           "sway_history", "phase_arcs"]
 
 #: Where the published numbers come from.
 PAPER_SOURCE = (

@@ -36,19 +36,7 @@ from crane_ocp.models.crane3d import (
 from crane_ocp.models.double_pendulum import double_pendulum, natural_frequencies
 from crane_ocp.models.pendulum import hoisting_pendulum, linear_pendulum, nonlinear_pendulum
 
-__all__ = [
-    "Symbol",
-    "Parameter",
-    "Model",
-    "linear_pendulum",
-    "nonlinear_pendulum",
-    "hoisting_pendulum",
-    "overhead_crane",
-    "spherical_crane",
-    "custom_model",
-    "GRAVITY",
-    "OVERHEAD_CRANE_PARAMETERS",
-    "OVERHEAD_CRANE_STATES",
-    "double_pendulum",
-    "natural_frequencies",
-]
+__all__ = ["Symbol", "Parameter", "Model", "linear_pendulum", "nonlinear_pendulum",
+           "hoisting_pendulum", "overhead_crane", "spherical_crane", "custom_model", "GRAVITY",
+           "OVERHEAD_CRANE_PARAMETERS", "OVERHEAD_CRANE_STATES", "double_pendulum",
+           "natural_frequencies"]

@@ -39,13 +39,8 @@ import numpy as np
 from crane_ocp.errors import require_positive
 from crane_ocp.models.base import GRAVITY, GRAVITY_PARAMETER, Model, Parameter, Symbol, custom_model
 
-__all__ = [
-    "DOUBLE_PENDULUM_STATES",
-    "double_pendulum",
-    "lagrange_equations",
-    "natural_frequencies",
-    "modal_matrices",
-]
+__all__ = ["DOUBLE_PENDULUM_STATES", "double_pendulum", "lagrange_equations", "natural_frequencies",
+           "modal_matrices"]
 
 #: States of the double pendulum, in vector order.
 DOUBLE_PENDULUM_STATES = (

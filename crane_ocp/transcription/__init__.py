@@ -31,27 +31,10 @@ from crane_ocp.transcription.multiple_shooting import MultipleShooting, interval
 from crane_ocp.transcription.nlp import TranscribedProblem, structure_key
 from crane_ocp.transcription.options import Guess, SolverOptions
 
-__all__ = [
-    "RK4",
-    "Exact",
-    "CVODES",
-    "Integrator",
-    "Method",
-    "MultipleShooting",
-    "DirectCollocation",
-    "SolverOptions",
-    "Guess",
-    "TranscribedProblem",
-    "IpoptBackend",
-    "FatropBackend",
-    "Layout",
-    "IntervalModel",
-    "build",
-    "solve",
-    "structure_key",
-    "interval_bound",
-    "expm_taylor",
-]
+__all__ = ["RK4", "Exact", "CVODES", "Integrator", "Method", "MultipleShooting",
+           "DirectCollocation", "SolverOptions", "Guess", "TranscribedProblem", "IpoptBackend",
+           "FatropBackend", "Layout", "IntervalModel", "build", "solve", "structure_key",
+           "interval_bound", "expm_taylor"]
 
 
 def build(
