@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -66,6 +66,24 @@ HONG_PATTERNS: dict[str, type[ConstantRopePattern]] = {
 SHAPERS: tuple[str, ...] = ("zv", "zvd")
 #: Every baseline, in report order.
 BASELINES: tuple[str, ...] = (*HONG_PATTERNS, "unshaped", *SHAPERS)
+_Function = TypeVar("_Function", bound=Callable[..., Any])
+
+
+#: The parameters of a move that every baseline function documents (at ``<move>``).
+_MOVE_PARAMETERS = """distance : float
+        Move length D (m), > 0.
+    rope_length : float
+        True rope length l (m) at which the sway is measured.
+    max_speed, max_acceleration : float
+        vmax (m/s) and a_max (m/s^2), > 0.
+    gravity : float
+        g (m/s^2).
+"""
+
+
+def _move_parameters(function: _Function) -> _Function:
+    function.__doc__ = (function.__doc__ or "").replace("<move>\n", _MOVE_PARAMETERS)
+    return function
 
 
 def _check_move(distance: float, max_speed: float, max_acceleration: float,
@@ -216,17 +234,10 @@ def _hong_pattern(kind: type[ConstantRopePattern], speed: float, max_acceleratio
                 gravity=gravity)
 
 
-def hong_transfer(
-    pattern: str,
-    *,
-    distance: float,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    design_rope_length: float | None = None,
-    nonlinear: bool = True,
-) -> Baseline:
+@_move_parameters
+def hong_transfer(pattern: str, *, distance: float, rope_length: float, max_speed: float,
+                  max_acceleration: float, gravity: float = GRAVITY,
+                  design_rope_length: float | None = None, nonlinear: bool = True) -> Baseline:
     """Hong's recipe: sway-free acceleration pattern, cruise, mirrored deceleration.
 
     Parameters
@@ -234,14 +245,7 @@ def hong_transfer(
     pattern : {"hong-bang-bang", "hong-bang-off-bang", "hong-trapezoidal"}
         The acceleration pattern (:class:`~crane_ocp.patterns.BangBang`,
         :class:`~crane_ocp.patterns.BangOffBang`, :class:`~crane_ocp.patterns.Trapezoidal`).
-    distance : float
-        Move length D (m), > 0.
-    rope_length : float
-        True rope length l (m) at which the sway is measured.
-    max_speed, max_acceleration : float
-        vmax (m/s) and a_max (m/s^2).
-    gravity : float
-        g (m/s^2).
+    <move>
     design_rope_length : float, optional
         Rope length the pattern is designed for (m); default ``rope_length``.
     nonlinear : bool
@@ -299,15 +303,10 @@ def _unshaped_profile(distance: float, max_speed: float,
     return merge_arcs(profile), notes
 
 
-def unshaped_transfer(
-    *,
-    distance: float,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    nonlinear: bool = True,
-) -> Baseline:
+@_move_parameters
+def unshaped_transfer(*, distance: float, rope_length: float, max_speed: float,
+                      max_acceleration: float, gravity: float = GRAVITY,
+                      nonlinear: bool = True) -> Baseline:
     """Maximum acceleration, cruise at ``max_speed``, maximum deceleration (or triangular).
 
     Parameters are those of :func:`hong_transfer`. Total time ``D / vmax + vmax / a_max``, or
@@ -315,14 +314,7 @@ def unshaped_transfer(
 
     Parameters
     ----------
-    distance : float
-        Move length D (m), > 0.
-    rope_length : float
-        True rope length l (m) at which the sway is measured.
-    max_speed, max_acceleration : float
-        vmax (m/s) and a_max (m/s^2), > 0.
-    gravity : float
-        g (m/s^2).
+    <move>
     nonlinear : bool
         Also measure the residual sway on the nonlinear pendulum.
     """
@@ -413,17 +405,10 @@ def convolve(profile: PiecewiseConstant, shaper: Shaper) -> PiecewiseConstant:
     return merge_arcs(PiecewiseConstant(np.diff(breaks), values), tolerance=1e-14)
 
 
-def shaped_transfer(
-    shaper: str,
-    *,
-    distance: float,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    design_rope_length: float | None = None,
-    nonlinear: bool = True,
-) -> Baseline:
+@_move_parameters
+def shaped_transfer(shaper: str, *, distance: float, rope_length: float, max_speed: float,
+                    max_acceleration: float, gravity: float = GRAVITY,
+                    design_rope_length: float | None = None, nonlinear: bool = True) -> Baseline:
     """The unshaped move through a ZV or ZVD shaper tuned to ``design_rope_length``.
 
     Parameters are those of :func:`hong_transfer`; ``shaper`` is ``"zv"`` or ``"zvd"``. Total
@@ -433,14 +418,7 @@ def shaped_transfer(
     ----------
     shaper : {"zv", "zvd"}
         Zero-vibration or zero-vibration-derivative shaper.
-    distance : float
-        Move length D (m), > 0.
-    rope_length : float
-        True rope length l (m) at which the sway is measured.
-    max_speed, max_acceleration : float
-        vmax (m/s) and a_max (m/s^2), > 0.
-    gravity : float
-        g (m/s^2).
+    <move>
     design_rope_length : float, optional
         Rope length the shaper is tuned to (m); default ``rope_length``.
     nonlinear : bool
@@ -457,28 +435,16 @@ def shaped_transfer(
                     gravity=g, nonlinear=nonlinear, notes=notes)
 
 
-def transfer_baselines(
-    *,
-    distance: float,
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    names: Sequence[str] = BASELINES,
-    nonlinear: bool = True,
-) -> dict[str, Baseline | ValidityError]:
+@_move_parameters
+def transfer_baselines(*, distance: float, rope_length: float, max_speed: float,
+                       max_acceleration: float, gravity: float = GRAVITY,
+                       names: Sequence[str] = BASELINES,
+                       nonlinear: bool = True) -> dict[str, Baseline | ValidityError]:
     """Every baseline of :data:`BASELINES` (or ``names``) for one move.
 
     Parameters
     ----------
-    distance : float
-        Move length D (m), > 0.
-    rope_length : float
-        True rope length l (m) at which the sway is measured.
-    max_speed, max_acceleration : float
-        vmax (m/s) and a_max (m/s^2), > 0.
-    gravity : float
-        g (m/s^2).
+    <move>
     names : sequence of str
         Recipes to build, from :data:`BASELINES`.
     nonlinear : bool
@@ -561,14 +527,9 @@ class SensitivityCurve:
                 "residual_sway_deg": np.degrees(self.residual_sway).tolist()}
 
 
-def sensitivity_curve(
-    name: str,
-    profile: PiecewiseConstant,
-    *,
-    design_rope_length: float,
-    relative_errors: Sequence[float] | np.ndarray | None = None,
-    gravity: float = GRAVITY,
-) -> SensitivityCurve:
+def sensitivity_curve(name: str, profile: PiecewiseConstant, *, design_rope_length: float,
+                      relative_errors: Sequence[float] | np.ndarray | None = None,
+                      gravity: float = GRAVITY) -> SensitivityCurve:
     """Residual sway of ``profile`` when the rope is ``design * (1 + e)`` long.
 
     Parameters

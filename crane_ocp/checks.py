@@ -87,9 +87,8 @@ def _arc(x: np.ndarray, u: float, h: float, w: float, g: float) -> np.ndarray:
                      steady + p0 * c + r0 * s / w, -p0 * w * s + r0 * c])
 
 
-def pendulum_states(durations: Sequence[float] | np.ndarray,
-                    values: Sequence[float] | np.ndarray, rope_length: float,
-                    gravity: float, initial: Sequence[float] | None = None,
+def pendulum_states(durations: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray,
+                    rope_length: float, gravity: float, initial: Sequence[float] | None = None,
                     points_per_arc: int = 0) -> np.ndarray:
     """States ``[position, speed, sway_angle, sway_rate]`` of the linear pendulum (1).
 
@@ -284,9 +283,8 @@ def _move_check(final: np.ndarray, arc_speeds: np.ndarray, sway: np.ndarray,
 
 
 def check_nonlinear_move(durations: Sequence[float] | np.ndarray,
-                         values: Sequence[float] | np.ndarray, *,
-                         rope_length: float, gravity: float, max_acceleration: float,
-                         input_bounds: tuple[float, float],
+                         values: Sequence[float] | np.ndarray, *, rope_length: float,
+                         gravity: float, max_acceleration: float, input_bounds: tuple[float, float],
                          target: Sequence[float | None], max_speed: float | None = None,
                          length_scale: float | None = None,
                          tolerance: float = TOLERANCE) -> MoveCheck:
@@ -296,27 +294,6 @@ def check_nonlinear_move(durations: Sequence[float] | np.ndarray,
     The trolley's position and speed do not depend on the load (the drive sets ``x''``), so
     the speed bound is checked at the arc ends as on the linear model; the sway is the
     CVODES solution (50 points per arc for the largest angle).
-
-    Parameters
-    ----------
-    durations, values : sequence of float
-        Arcs (s) and their accelerations (m/s^2).
-    rope_length, gravity, max_acceleration : float
-        l (m), g (m/s^2), a_max (m/s^2).
-    input_bounds : (float, float)
-        Admissible accelerations (m/s^2).
-    target : sequence of float or None
-        Final ``[position, speed, sway_angle, sway_rate]``; ``None`` leaves one free.
-    max_speed : float, optional
-        ``|speed| <= max_speed`` (m/s).
-    length_scale : float, optional
-        Scale of positions (m), as in :func:`check_linear_move`.
-    tolerance : float
-        Largest accepted scaled error.
-
-    Returns
-    -------
-    MoveCheck
     """
     d = np.asarray(durations, dtype=float)
     u = np.asarray(values, dtype=float)
@@ -334,16 +311,27 @@ def check_nonlinear_move(durations: Sequence[float] | np.ndarray,
                        method="nonlinear pendulum by CVODES (abstol = reltol = 1e-12)")
 
 
-def check_linear_move(durations: Sequence[float] | np.ndarray,
-                      values: Sequence[float] | np.ndarray, *,
-                      rope_length: float, gravity: float, max_acceleration: float,
-                      input_bounds: tuple[float, float],
-                      target: Sequence[float | None], max_speed: float | None = None,
-                      length_scale: float | None = None,
+def check_linear_move(durations: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray,
+                      *, rope_length: float, gravity: float, max_acceleration: float,
+                      input_bounds: tuple[float, float], target: Sequence[float | None],
+                      max_speed: float | None = None, length_scale: float | None = None,
                       tolerance: float = TOLERANCE) -> MoveCheck:
-    """Re-simulate a piecewise-constant trolley acceleration on the linear pendulum and
-    check it.
+    """Re-simulate a piecewise-constant trolley acceleration on the linear pendulum and check it.
+    """
+    d = np.asarray(durations, dtype=float)
+    u = np.asarray(values, dtype=float)
+    states = pendulum_states(d, u, rope_length, gravity)
+    dense = pendulum_states(d, u, rope_length, gravity, points_per_arc=16)
+    return _move_check(states[:, -1], states[1], dense[2], d, u, rope_length=rope_length,
+                       gravity=gravity, max_acceleration=max_acceleration,
+                       input_bounds=input_bounds, target=target, max_speed=max_speed,
+                       length_scale=length_scale, tolerance=tolerance,
+                       method="exact linear-pendulum propagation (numpy, independent of "
+                              "the engine)")
 
+
+#: The parameters of both move checks.
+_MOVE_CHECK_PARAMETERS = """
     Parameters
     ----------
     durations, values : sequence of float
@@ -364,17 +352,9 @@ def check_linear_move(durations: Sequence[float] | np.ndarray,
     Returns
     -------
     MoveCheck
-    """
-    d = np.asarray(durations, dtype=float)
-    u = np.asarray(values, dtype=float)
-    states = pendulum_states(d, u, rope_length, gravity)
-    dense = pendulum_states(d, u, rope_length, gravity, points_per_arc=16)
-    return _move_check(states[:, -1], states[1], dense[2], d, u, rope_length=rope_length,
-                       gravity=gravity, max_acceleration=max_acceleration,
-                       input_bounds=input_bounds, target=target, max_speed=max_speed,
-                       length_scale=length_scale, tolerance=tolerance,
-                       method="exact linear-pendulum propagation (numpy, independent of "
-                              "the engine)")
+"""
+check_linear_move.__doc__ = (check_linear_move.__doc__ or "") + _MOVE_CHECK_PARAMETERS
+check_nonlinear_move.__doc__ = (check_nonlinear_move.__doc__ or "") + _MOVE_CHECK_PARAMETERS
 
 
 def model_validity(max_sway_rad: float, nonlinear_residual_rad: float | None = None,

@@ -827,8 +827,7 @@ def polished_optimum(move: LinearMove, arcs: Sequence[tuple[float, float, Any]],
 
 
 def global_check(move: LinearMove, final_time: float, *, tolerance: float | None = None,
-                 intervals: int | None = None,
-                 cache: dict[str, Any] | None = None,
+                 intervals: int | None = None, cache: dict[str, Any] | None = None,
                  refinement: Any = None) -> dict[str, Any]:
     """Compare a result's minimum time with the independent optimum; JSON-ready.
 

@@ -169,12 +169,8 @@ def _weights(trolley_weight: Weight, girder_weight: Weight, hoist_weight: Weight
     return out
 
 
-def lyapunov_function(
-    model: Model,
-    trolley_weight: Weight = 1.0,
-    girder_weight: Weight = 1.0,
-    hoist_weight: Weight = 1.0,
-) -> ca.SX:
+def lyapunov_function(model: Model, trolley_weight: Weight = 1.0, girder_weight: Weight = 1.0,
+                      hoist_weight: Weight = 1.0) -> ca.SX:
     """``V = (a x2^2 + b x4^2 + c x6^2) / 2`` of Ban et al. (28), in m^2/s^2 for unit weights.
 
     Parameters
@@ -197,12 +193,8 @@ def lyapunov_function(
     )
 
 
-def lyapunov_rate(
-    model: Model,
-    trolley_weight: Weight = 1.0,
-    girder_weight: Weight = 1.0,
-    hoist_weight: Weight = 1.0,
-) -> ca.SX:
+def lyapunov_rate(model: Model, trolley_weight: Weight = 1.0, girder_weight: Weight = 1.0,
+                  hoist_weight: Weight = 1.0) -> ca.SX:
     """``V' = dV/dx . f(x, u, p)`` (29) along the model's dynamics (m^2/s^3 for unit weights).
 
     For the drive equations (13)-(15) this is
@@ -300,14 +292,8 @@ def motor_path_constraints(model: Model) -> tuple[Any, ...]:
     )
 
 
-def motor_speed_after(
-    initial_speed: Any,
-    voltage: Any,
-    radius: Any,
-    gain: Any,
-    time_constant: Any,
-    elapsed: Any,
-) -> Any:
+def motor_speed_after(initial_speed: Any, voltage: Any, radius: Any, gain: Any, time_constant: Any,
+                      elapsed: Any) -> Any:
     """Motor speed after ``elapsed`` seconds of constant ``voltage``, exact solution of (13).
 
     ``x_v(t) = r K u + (x_v(0) - r K u) exp(-t / tau)``: monotone in ``t`` from ``x_v(0)``
@@ -393,14 +379,8 @@ def _positive_array(name: str, value: Any) -> np.ndarray:
     return array
 
 
-def limit_voltage(
-    speed: Any,
-    voltage: Any,
-    radius: Any,
-    gain: Any,
-    time_constant: Any = None,
-    sample_time: float | None = None,
-) -> np.ndarray:
+def limit_voltage(speed: Any, voltage: Any, radius: Any, gain: Any, time_constant: Any = None,
+                  sample_time: float | None = None) -> np.ndarray:
     """The raw ``voltage`` limited by (33)-(35) for either sign of the motor ``speed``.
 
     Parameters
@@ -446,13 +426,9 @@ def _axis_parameters(model: Model, parameters: np.ndarray) -> tuple[np.ndarray, 
     return column("radius"), column("gain"), column("time_constant")
 
 
-def lyapunov_limiter(
-    model: Model,
-    raw_voltages: Callable[[float], Sequence[float] | np.ndarray],
-    parameters: Sequence[float] | np.ndarray | None = None,
-    *,
-    sample_time: float | None = None,
-) -> Callable[[float, np.ndarray], np.ndarray]:
+def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[float] | np.ndarray],
+                     parameters: Sequence[float] | np.ndarray | None = None, *,
+                     sample_time: float | None = None) -> Callable[[float, np.ndarray], np.ndarray]:
     """Feedback law ``law(t, x)`` applying (33)-(35) to ``raw_voltages(t)`` on all three axes.
 
     Parameters
@@ -546,12 +522,8 @@ class LyapunovSamples:
         return float(np.max(self.motor_constraints))
 
 
-def evaluate_lyapunov(
-    trajectory: Trajectory,
-    trolley_weight: float = 1.0,
-    girder_weight: float = 1.0,
-    hoist_weight: float = 1.0,
-) -> LyapunovSamples:
+def evaluate_lyapunov(trajectory: Trajectory, trolley_weight: float = 1.0,
+                      girder_weight: float = 1.0, hoist_weight: float = 1.0) -> LyapunovSamples:
     """``V``, ``V'`` and ``x_v x_v'`` at the samples of a :class:`~crane_ocp.simulate.Trajectory`.
 
     Parameters
@@ -581,13 +553,8 @@ def evaluate_lyapunov(
     return LyapunovSamples(*arrays)
 
 
-def dense_motor_constraints(
-    trajectory: Trajectory,
-    points_per_interval: int = 9,
-    *,
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-) -> np.ndarray:
+def dense_motor_constraints(trajectory: Trajectory, points_per_interval: int = 9, *,
+                            abstol: float = 1e-12, reltol: float = 1e-12) -> np.ndarray:
     """Largest ``x_v x_v'`` inside every sampling interval, by CVODES re-integration.
 
     Each interval ``[t_k, t_k+1]`` of the trajectory is integrated again by CVODES from the

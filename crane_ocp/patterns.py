@@ -462,14 +462,9 @@ def _rope_parameter(
     return omega, speed * omega / acceleration, least, acceleration
 
 
-def bang_bang_angles(
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    *,
-    enforce_assumption_ii: bool = True,
-) -> tuple[float, float]:
+def bang_bang_angles(rope_length: float, max_speed: float, max_acceleration: float,
+                     gravity: float = GRAVITY, *,
+                     enforce_assumption_ii: bool = True) -> tuple[float, float]:
     """Switching angles ``(xi, eta)`` (rad) of the time-optimal bang-bang pattern.
 
     Solves eqs. (20)-(21): ``eta = 2 atan(sin xi / (2 - cos xi))`` and

@@ -885,14 +885,9 @@ SECTIONS: tuple[Section, ...] = (
 )
 
 
-def write_report(
-    out_dir: str | os.PathLike[str] = "report",
-    *,
-    quick: bool = False,
-    progress: Progress | None = _stderr_progress,
-    intervals: int | None = None,
-    sections: Sequence[Section] | None = None,
-) -> Report:
+def write_report(out_dir: str | os.PathLike[str] = "report", *, quick: bool = False,
+                 progress: Progress | None = _stderr_progress, intervals: int | None = None,
+                 sections: Sequence[Section] | None = None) -> Report:
     """Compute and write the report: each section computed, then all of them rendered under
     their numbered headings.
 

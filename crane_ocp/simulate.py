@@ -282,20 +282,12 @@ def _polynomial_arc(model: Model, points: tuple[float, ...], outputs: int, absto
                           "quad_err_con": True})
 
 
-def simulate(
-    model: Model,
-    control: PiecewiseConstant | PiecewisePolynomial | FeedbackLaw,
-    initial_state: Sequence[float] | np.ndarray,
-    parameters: Sequence[float] | np.ndarray | None = None,
-    *,
-    duration: float | None = None,
-    method: str = "cvodes",
-    points_per_arc: int = 50,
-    time_step: float = 1e-3,
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-    start_time: float = 0.0,
-) -> Trajectory:
+def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | FeedbackLaw,
+             initial_state: Sequence[float] | np.ndarray,
+             parameters: Sequence[float] | np.ndarray | None = None, *,
+             duration: float | None = None, method: str = "cvodes", points_per_arc: int = 50,
+             time_step: float = 1e-3, abstol: float = 1e-12, reltol: float = 1e-12,
+             start_time: float = 0.0) -> Trajectory:
     """Integrate ``model`` from ``initial_state`` under ``control``.
 
     Parameters
@@ -377,10 +369,8 @@ def simulate(
                          breaks, t_start)
 
 
-def _simulate_polynomial(
-    model: Model, profile: PiecewisePolynomial, x0: np.ndarray, p: np.ndarray,
-    points: int, abstol: float, reltol: float, t_start: float,
-) -> Trajectory:
+def _simulate_polynomial(model: Model, profile: PiecewisePolynomial, x0: np.ndarray, p: np.ndarray,
+                         points: int, abstol: float, reltol: float, t_start: float) -> Trajectory:
     points = max(int(points), 2)
     integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
     times, states, inputs = [], [], []
@@ -403,10 +393,9 @@ def _simulate_polynomial(
     return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
 
 
-def _simulate_profile_cvodes(
-    model: Model, profile: PiecewiseConstant, x0: np.ndarray, p: np.ndarray,
-    points: int, abstol: float, reltol: float, t_start: float = 0.0,
-) -> Trajectory:
+def _simulate_profile_cvodes(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
+                             p: np.ndarray, points: int, abstol: float, reltol: float,
+                             t_start: float = 0.0) -> Trajectory:
     points = max(int(points), 2)
     cvodes = CVODES(float(abstol), float(reltol))
     integrator = cvodes.arc(model, points)
@@ -427,10 +416,8 @@ def _simulate_profile_cvodes(
     return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
 
 
-def _simulate_rk4(
-    model: Model, law: FeedbackLaw, x0: np.ndarray, p: np.ndarray, total: float,
-    time_step: float, breaks: np.ndarray, t_start: float = 0.0,
-) -> Trajectory:
+def _simulate_rk4(model: Model, law: FeedbackLaw, x0: np.ndarray, p: np.ndarray, total: float,
+                  time_step: float, breaks: np.ndarray, t_start: float = 0.0) -> Trajectory:
     step = _rk4_step(model)
     # Steps never straddle an arc boundary of a profile.
     grid = [0.0]
@@ -528,10 +515,8 @@ def _pendulum_initial_state(initial_state: Sequence[float] | np.ndarray | None) 
     return x0
 
 
-def _advance_linear(
-    state: np.ndarray, acceleration: float, duration: np.ndarray | float, omega: float,
-    gravity: float,
-) -> np.ndarray:
+def _advance_linear(state: np.ndarray, acceleration: float, duration: np.ndarray | float,
+                    omega: float, gravity: float) -> np.ndarray:
     """Exact solution of eq. (1) after ``duration`` (s) of constant ``acceleration``.
 
     About the arc centre ``phi_c = -u/g`` the point ``(phi - phi_c, phi'/w)`` turns clockwise
@@ -561,13 +546,9 @@ def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[floa
     return length, g, float(np.sqrt(g / length))
 
 
-def linear_sway_response(
-    profile: PiecewiseConstant,
-    time: Any,
-    rope_length: float,
-    gravity: float = GRAVITY,
-    initial_state: Sequence[float] | np.ndarray | None = None,
-) -> np.ndarray:
+def linear_sway_response(profile: PiecewiseConstant, time: Any, rope_length: float,
+                         gravity: float = GRAVITY,
+                         initial_state: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
     """Exact states of the linear pendulum (1) under a piecewise-constant acceleration.
 
     No ODE solver: each constant arc is a rotation in the ``(phi, phi'/w)`` plane about the
@@ -652,13 +633,8 @@ def propagate_linear_pendulum(
     )
 
 
-def propagate_damped_pendulum(
-    profile: PiecewiseConstant,
-    *,
-    damping: float,
-    natural_frequency: float,
-    average_rope_length: float,
-) -> SwayResult:
+def propagate_damped_pendulum(profile: PiecewiseConstant, *, damping: float,
+                              natural_frequency: float, average_rope_length: float) -> SwayResult:
     """Exact propagation of the time-invariant damped approximation (30) of Hong et al.
 
     ``phi'' + 2 zeta phi' + w0^2 phi = -u / l_ave`` from rest; on an arc of constant ``u``
@@ -717,15 +693,9 @@ def _pendulum_model(kind: str) -> Model:
     }[kind]()
 
 
-def residual_sway(
-    profile: PiecewiseConstant,
-    rope_length: float,
-    gravity: float = GRAVITY,
-    *,
-    model: str = "linear",
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-) -> SwayResult:
+def residual_sway(profile: PiecewiseConstant, rope_length: float, gravity: float = GRAVITY, *,
+                  model: str = "linear", abstol: float = 1e-12,
+                  reltol: float = 1e-12) -> SwayResult:
     """Sway left at the end of a trolley acceleration profile, for a constant rope length.
 
     Parameters
@@ -764,17 +734,10 @@ def residual_sway(
     )
 
 
-def residual_sway_hoisting(
-    profile: PiecewiseConstant,
-    *,
-    initial_rope_length: float,
-    rope_speed: float,
-    gravity: float = GRAVITY,
-    nonlinear: bool = False,
-    duration: float | None = None,
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-) -> SwayResult:
+def residual_sway_hoisting(profile: PiecewiseConstant, *, initial_rope_length: float,
+                           rope_speed: float, gravity: float = GRAVITY, nonlinear: bool = False,
+                           duration: float | None = None, abstol: float = 1e-12,
+                           reltol: float = 1e-12) -> SwayResult:
     """Sway under a trolley profile while the rope length changes as ``l(t) = a + b t``.
 
     Integrates the time-varying model (25), ``l phi'' + 2 l' phi' + g phi = -u`` (or its

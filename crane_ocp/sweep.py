@@ -589,17 +589,11 @@ def _check_case(settings: SweepSettings, length: float, speed: float, accel: flo
             f"{speed:g} m/s, max acceleration {accel:g} m/s^2)", error.value) from None
 
 
-def sweep(
-    rope_lengths: float | Iterable[float],
-    *,
-    max_speeds: float | Iterable[float] = 3.0,
-    max_accelerations: float | Iterable[float] = 1.0,
-    settings: SweepSettings | None = None,
-    workers: int = 1,
-    executor: concurrent.futures.Executor | None = None,
-    chunk_size: int | None = None,
-    progress: Callable[[int, int, SweepRow], None] | None = None,
-) -> SweepResult:
+def sweep(rope_lengths: float | Iterable[float], *, max_speeds: float | Iterable[float] = 3.0,
+          max_accelerations: float | Iterable[float] = 1.0, settings: SweepSettings | None = None,
+          workers: int = 1, executor: concurrent.futures.Executor | None = None,
+          chunk_size: int | None = None,
+          progress: Callable[[int, int, SweepRow], None] | None = None) -> SweepResult:
     """Solve every combination of rope length (m), maximum speed (m/s), maximum acceleration
     (m/s^2).
 

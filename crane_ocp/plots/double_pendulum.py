@@ -26,14 +26,9 @@ def _style(name: str) -> dict[str, Any]:
     return {"color": color, "ls": line, "lw": width}
 
 
-def plot_double_pendulum(
-    result: DoublePendulumResult,
-    *,
-    plans: tuple[str, ...] | None = None,
-    after_s: float = 10.0,
-    title: str = "",
-    path: str | Path | None = None,
-) -> matplotlib.figure.Figure:
+def plot_double_pendulum(result: DoublePendulumResult, *, plans: tuple[str, ...] | None = None,
+                         after_s: float = 10.0, title: str = "",
+                         path: str | Path | None = None) -> matplotlib.figure.Figure:
     """Trolley acceleration, hook angle and payload angle over time for every plan.
 
     The angles come from the exact modal propagation of the linearised model and continue

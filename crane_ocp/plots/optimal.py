@@ -19,14 +19,9 @@ def _steps(solution: Solution, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.append(t, solution.final_time), np.append(u, u[-1])
 
 
-def plot_refinement(
-    refinement: Refinement,
-    *,
-    states: tuple[str, ...] = ("speed", "sway_angle"),
-    analytic_switch_times: tuple[float, ...] | None = None,
-    title: str = "",
-    path: str | Path | None = None,
-) -> matplotlib.figure.Figure:
+def plot_refinement(refinement: Refinement, *, states: tuple[str, ...] = ("speed", "sway_angle"),
+                    analytic_switch_times: tuple[float, ...] | None = None, title: str = "",
+                    path: str | Path | None = None) -> matplotlib.figure.Figure:
     """Grid and refined inputs, chosen states (dense) and the switching function.
 
     Parameters

@@ -35,11 +35,8 @@ def _label(pattern: VelocityPattern) -> str:
     return pattern.name
 
 
-def velocity_patterns_figure(
-    patterns: Sequence[VelocityPattern] | None = None,
-    *,
-    path: PathLike | None = None,
-) -> Figure:
+def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, *,
+                             path: PathLike | None = None) -> Figure:
     """Speed and sway angle versus time of velocity patterns, side by side.
 
     One column per rope length (constant-rope patterns) plus one for the hoisting patterns;
@@ -103,15 +100,10 @@ def velocity_patterns_figure(
     return save_figure(figure, path)
 
 
-def phase_plane_figure(
-    pattern: ConstantRopePattern | PiecewiseConstant,
-    *,
-    rope_length: float | None = None,
-    gravity: float = GRAVITY,
-    path: PathLike | None = None,
-    ax: Axes | None = None,
-    samples_per_arc: int = 200,
-) -> Figure:
+def phase_plane_figure(pattern: ConstantRopePattern | PiecewiseConstant, *,
+                       rope_length: float | None = None, gravity: float = GRAVITY,
+                       path: PathLike | None = None, ax: Axes | None = None,
+                       samples_per_arc: int = 200) -> Figure:
     """Phase plane ``phi`` versus ``phi'/w`` of an acceleration profile (Fig. 6 and Fig. 7),
     from :func:`crane_ocp.table1.phase_arcs`.
 

@@ -31,13 +31,8 @@ def _style(name: str) -> dict[str, Any]:
     return {"color": color, "ls": line, "lw": width}
 
 
-def plot_transfer(
-    result: TransferResult,
-    *,
-    baselines: tuple[str, ...] | None = None,
-    title: str = "",
-    path: str | Path | None = None,
-) -> matplotlib.figure.Figure:
+def plot_transfer(result: TransferResult, *, baselines: tuple[str, ...] | None = None,
+                  title: str = "", path: str | Path | None = None) -> matplotlib.figure.Figure:
     """Acceleration, speed and sway of the optimal transfer beside the recipes.
 
     Parameters
@@ -94,13 +89,9 @@ def plot_transfer(
     return save_figure(fig, path)
 
 
-def plot_sensitivity(
-    curves: Mapping[str, SensitivityCurve],
-    *,
-    rope_length_error: float | None = None,
-    title: str = "",
-    path: str | Path | None = None,
-) -> matplotlib.figure.Figure:
+def plot_sensitivity(curves: Mapping[str, SensitivityCurve], *,
+                     rope_length_error: float | None = None, title: str = "",
+                     path: str | Path | None = None) -> matplotlib.figure.Figure:
     """Residual sway against the true/design rope length (the shapers' sensitivity plot).
 
     Parameters

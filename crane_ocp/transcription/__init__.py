@@ -37,13 +37,8 @@ __all__ = ["RK4", "Exact", "CVODES", "Integrator", "Method", "MultipleShooting",
            "interval_bound", "expm_taylor"]
 
 
-def build(
-    problem: Problem,
-    method: Method | None = None,
-    *,
-    options: SolverOptions | None = None,
-    cache: CacheSetting = None,
-) -> TranscribedProblem:
+def build(problem: Problem, method: Method | None = None, *, options: SolverOptions | None = None,
+          cache: CacheSetting = None) -> TranscribedProblem:
     """Transcribe ``problem`` with ``method`` and build its IPOPT solver.
 
     Parameters
@@ -74,14 +69,9 @@ def build(
     return cached_build(problem, method, options or SolverOptions(), resolve(cache))
 
 
-def solve(
-    problem: Problem,
-    method: Method | None = None,
-    *,
-    options: SolverOptions | None = None,
-    parameters: Mapping[str, float] | None = None,
-    initial_guess: Guess | Solution | None = None,
-) -> Solution:
+def solve(problem: Problem, method: Method | None = None, *, options: SolverOptions | None = None,
+          parameters: Mapping[str, float] | None = None,
+          initial_guess: Guess | Solution | None = None) -> Solution:
     """Build and solve in one call; see :func:`build` and :meth:`TranscribedProblem.solve`.
 
     Parameters

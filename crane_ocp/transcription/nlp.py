@@ -641,14 +641,9 @@ class TranscribedProblem:
                 and self.method.build_choices(problem) == self.build_choices)
 
     # ------------------------------------------------------------------------ solve
-    def solve(
-        self,
-        *,
-        parameters: Mapping[str, float] | None = None,
-        initial_guess: Guess | Solution | None = None,
-        problem: Problem | None = None,
-        close_start: bool = False,
-    ) -> Solution:
+    def solve(self, *, parameters: Mapping[str, float] | None = None,
+              initial_guess: Guess | Solution | None = None, problem: Problem | None = None,
+              close_start: bool = False) -> Solution:
         """Solve the NLP.
 
         Parameters
