@@ -137,9 +137,8 @@ def require_nonnegative(name: str, value: Any) -> float:
 
 
 @_name_and_value
-def require_in_range(
-    name: str, value: Any, lower: float, upper: float, *, inclusive: bool = True
-) -> float:
+def require_in_range(name: str, value: Any, lower: float, upper: float, *,
+                     inclusive: bool = True) -> float:
     """Return ``value`` as a float, or raise unless ``lower <= value <= upper``.
 
     lower, upper : float

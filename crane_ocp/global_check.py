@@ -456,9 +456,8 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
     return t, arcs, residual, False, np.zeros(0)
 
 
-def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]],
-                       t: np.ndarray, lam: Any, points: int = 64
-                       ) -> tuple[float, int, float]:
+def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
+                       lam: Any, points: int = 64) -> tuple[float, int, float]:
     """The smallest multiplier of the speed bound on the cruise arcs (scaled; the minimum
     principle needs it >= 0), the arc and the time inside it where it is smallest.
 
@@ -693,8 +692,7 @@ class IndependentOptimum:
         return self.final_time if self.converged else self.grid_upper_bound
 
 
-def independent_optimum(move: LinearMove, intervals: int | None = None,
-                        max_insertions: int = 200,
+def independent_optimum(move: LinearMove, intervals: int | None = None, max_insertions: int = 200,
                         time_budget: float | None = None) -> IndependentOptimum:
     """LP bisection on a uniform exact grid, then Newton polishing of its arcs.
 

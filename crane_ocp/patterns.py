@@ -450,9 +450,8 @@ def solve_bang_bang_xi(rope_parameter: float) -> float:
     return lower if abs(f(lower)) <= abs(f(upper)) else upper
 
 
-def _rope_parameter(
-    rope_length: float, max_speed: float, max_acceleration: float, gravity: float
-) -> tuple[float, float, float, float]:
+def _rope_parameter(rope_length: float, max_speed: float, max_acceleration: float,
+                    gravity: float) -> tuple[float, float, float, float]:
     length = require_positive("rope_length", rope_length)
     speed = require_positive("max_speed", max_speed)
     acceleration = require_positive("max_acceleration", max_acceleration)
@@ -520,9 +519,8 @@ def bang_bang_angles(rope_length: float, max_speed: float, max_acceleration: flo
     return xi, float(bang_bang_eta(xi))
 
 
-def bang_off_bang_angles(
-    rope_length: float, max_speed: float, max_acceleration: float, gravity: float = GRAVITY
-) -> tuple[float, float]:
+def bang_off_bang_angles(rope_length: float, max_speed: float, max_acceleration: float,
+                         gravity: float = GRAVITY) -> tuple[float, float]:
     """Angles ``(xi, eta)`` (rad) of the bang-off-bang pattern, eqs. (22)-(24).
 
     ``xi / w = vmax / (2 a_max)`` (eq. (23)) and ``tan(eta/2) = sin xi / (1 - cos xi)``
@@ -818,15 +816,8 @@ class DoubleStage(VelocityPattern):
                 f"w_d) = {beta:.6g} m/s^2 must not exceed max_acceleration",
                 self.max_acceleration,
             )
-        self._set(
-            averaging_time=averaging,
-            damping=zeta,
-            natural_frequency=w0,
-            average_rope_length=average,
-            damped_frequency=wd,
-            alpha=alpha,
-            beta=beta,
-        )
+        self._set(averaging_time=averaging, damping=zeta, natural_frequency=w0,
+                  average_rope_length=average, damped_frequency=wd, alpha=alpha, beta=beta)
         return ((0.5 * period, alpha), (0.5 * period, beta))
 
     def residual_sway(self, model: str = "linear", *, after_hoist: bool = False) -> SwayResult:
@@ -854,17 +845,10 @@ class DoubleStage(VelocityPattern):
                 raise InvalidParameterError(
                     "after_hoist", "applies to the time-varying models only", after_hoist
                 )
-            return propagate_damped_pendulum(
-                self.profile,
-                damping=self.damping,
-                natural_frequency=self.natural_frequency,
-                average_rope_length=self.average_rope_length,
-            )
-        return residual_sway_hoisting(
-            self.profile,
-            initial_rope_length=self.initial_rope_length,
-            rope_speed=self.hoist_rate,
-            gravity=self.gravity,
-            nonlinear=model == "nonlinear",
-            duration=self.hoisting_duration if after_hoist else None,
-        )
+            return propagate_damped_pendulum(self.profile, damping=self.damping,
+                                             natural_frequency=self.natural_frequency,
+                                             average_rope_length=self.average_rope_length)
+        return residual_sway_hoisting(self.profile, initial_rope_length=self.initial_rope_length,
+                                      rope_speed=self.hoist_rate, gravity=self.gravity,
+                                      nonlinear=model == "nonlinear",
+                                      duration=self.hoisting_duration if after_hoist else None)

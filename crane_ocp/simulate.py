@@ -119,10 +119,8 @@ class PiecewiseConstant(_Arcs):
         other : PiecewiseConstant
             Profile with the same number of inputs, appended after this one's last arc.
         """
-        return PiecewiseConstant(
-            np.concatenate([self.durations, other.durations]),
-            np.concatenate([self.values, other.values], axis=1),
-        )
+        return PiecewiseConstant(np.concatenate([self.durations, other.durations]),
+                                 np.concatenate([self.values, other.values], axis=1))
 
 
 def lagrange_basis(points: Sequence[float], tau: Any) -> Any:

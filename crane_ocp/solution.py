@@ -246,9 +246,8 @@ class Solution:
         expr = model.symbol(expression) if isinstance(expression, str) else ca.SX(expression)
         return model.time_function(expr)
 
-    def sample(
-        self, expression: str | ca.SX, grid: str = "node", *, points_per_interval: int = 20
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, expression: str | ca.SX, grid: str = "node", *,
+               points_per_interval: int = 20) -> tuple[np.ndarray, np.ndarray]:
         """Values of a state, input, model expression or SX expression on a time grid.
 
         Parameters

@@ -163,14 +163,8 @@ def table1_patterns(gravity: float = GRAVITY) -> list[VelocityPattern]:
     ]
     start, end, hoist_speed = TABLE1_HOIST
     patterns += [
-        DoubleStage(
-            initial_rope_length=start,
-            final_rope_length=end,
-            hoist_speed=hoist_speed,
-            reading=reading,
-            gravity=g,
-            **common,
-        )
+        DoubleStage(initial_rope_length=start, final_rope_length=end, hoist_speed=hoist_speed,
+                    reading=reading, gravity=g, **common)
         for reading in DOUBLE_STAGE_READINGS
     ]
     return patterns
@@ -268,27 +262,15 @@ def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> 
                 f"it beats the time-optimal sway-free {fastest:.4f} s only by leaving the load "
                 f"swinging"
             )
-    return Table1Row(
-        pattern=pattern.name,
-        rope_length_m=start,
-        rope_length_end_m=end,
-        reading=reading,
-        paper_time_s=paper,
-        time_s=time,
-        difference_s=difference,
-        agrees_with_paper=agrees,
-        final_speed_m_s=pattern.final_speed,
-        distance_m=pattern.distance,
-        residual_sway_deg=linear.residual_amplitude_deg,
-        residual_sway_nonlinear_deg=nonlinear.residual_amplitude_deg,
-        residual_sway_model=models[0],
-        residual_sway_nonlinear_model=models[1],
-        residual_sway_approximate_deg=approximate,
-        residual_sway_after_hoist_deg=after,
-        residual_sway_nonlinear_after_hoist_deg=after_nonlinear,
-        sway_free=sway_free,
-        remark="; ".join(remarks),
-    )
+    return Table1Row(pattern=pattern.name, rope_length_m=start, rope_length_end_m=end,
+                     reading=reading, paper_time_s=paper, time_s=time, difference_s=difference,
+                     agrees_with_paper=agrees, final_speed_m_s=pattern.final_speed,
+                     distance_m=pattern.distance, residual_sway_deg=linear.residual_amplitude_deg,
+                     residual_sway_nonlinear_deg=nonlinear.residual_amplitude_deg,
+                     residual_sway_model=models[0], residual_sway_nonlinear_model=models[1],
+                     residual_sway_approximate_deg=approximate, residual_sway_after_hoist_deg=after,
+                     residual_sway_nonlinear_after_hoist_deg=after_nonlinear, sway_free=sway_free,
+                     remark="; ".join(remarks))
 
 
 def table1_rows(gravity: float = GRAVITY) -> list[Table1Row]:
@@ -393,9 +375,8 @@ def _with_cruise(profile: PiecewiseConstant, end: float) -> PiecewiseConstant:
     return profile.then(PiecewiseConstant([extra], [0.0]))
 
 
-def sway_history(
-    pattern: VelocityPattern, end_time: float, samples: int = 600
-) -> tuple[np.ndarray, np.ndarray]:
+def sway_history(pattern: VelocityPattern, end_time: float,
+                 samples: int = 600) -> tuple[np.ndarray, np.ndarray]:
     """Sway angle (rad) of ``pattern`` from rest until ``end_time`` (s), cruising afterwards.
 
     Constant rope: eq. (1), exact. :class:`~crane_ocp.patterns.DoubleStage`: the time-varying
@@ -430,13 +411,10 @@ def sway_history(
         two = PiecewiseConstant(profile.durations, levels)
         model = hoisting_pendulum()
         per_arc = max(int(samples) // max(profile.durations.size, 1), 2)
-        trajectory = simulate(
-            model,
-            two,
-            [0.0, 0.0, pattern.initial_rope_length, pattern.hoist_rate, 0.0, 0.0],
-            model.parameter_values(gravity=pattern.gravity),
-            points_per_arc=per_arc,
-        )
+        trajectory = simulate(model, two,
+                              [0.0, 0.0, pattern.initial_rope_length, pattern.hoist_rate, 0.0, 0.0],
+                              model.parameter_values(gravity=pattern.gravity),
+                              points_per_arc=per_arc)
         return trajectory.time, trajectory.state("sway_angle")
     raise InvalidParameterError("pattern", "must be a VelocityPattern", type(pattern))
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from crane_ocp.cli import drive
 from crane_ocp.cli.main import (
-    add_method_arguments,
+    add_solve_arguments,
     check_lines,
     figure_path,
     method_from,
@@ -46,16 +46,8 @@ def register(subparsers: Any) -> None:
                         help="pendulum model: the small-angle one of Hong et al. (default) or "
                         "the nonlinear l phi'' + g sin(phi) = -x'' cos(phi) (solved, refined, "
                         "certified and re-simulated by CVODES on it; no global check)")
-    parser.add_argument("--intervals", type=int,
-                        help="control intervals N (default: 100, more for a long acceleration "
-                        "against the pendulum period)")
-    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
-    parser.add_argument("--no-global-check", action="store_true",
-                        help="skip the independent global check (LP bisection on an exact grid "
-                        "and switching-time Newton, no IPOPT) of the refined optimum")
-    add_method_arguments(parser)
-    parser.add_argument("--max-iterations", type=int, default=3000,
-                        help="IPOPT iteration limit of the grid solve")
+    add_solve_arguments(parser, "control intervals N (default: 100, more for a long "
+                        "acceleration against the pendulum period)")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path, help="write a figure")
     drive.add_arguments(parser, export=True)

@@ -7,7 +7,13 @@ import math
 import sys
 from typing import Any
 
-from crane_ocp.cli.main import outcome, output_file, present, require_automatic_grid
+from crane_ocp.cli.main import (
+    baseline_lines,
+    outcome,
+    output_file,
+    present,
+    require_automatic_grid,
+)
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.problems.double_pendulum import (
     DoublePendulumResult,
@@ -87,18 +93,11 @@ def report(result: DoublePendulumResult) -> str:
         f" deg, payload {data['residual_sway_payload_deg']:.2e} deg; nonlinear model: hook "
         f"{data['residual_sway_hook_nonlinear_deg']:.3g} deg, payload "
         f"{data['residual_sway_payload_nonlinear_deg']:.3g} deg")
-    lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'hook lin.':>10} "
-                 f"{'payload lin.':>13} {'payload nonlin.':>16}")
-    for name, row in data["baselines"].items():
-        if not row["available"]:
-            lines.append(f"  {name:<20} unavailable: {row['reason']}")
-            continue
-        penalty = row["penalty_percent"]
-        lines.append(
-            f"  {name:<20} {row['time_s']:>10.4f} "
-            f"{'-' if penalty is None else f'{penalty:+.2f} %':>9} "
-            f"{row['residual_sway_hook_deg']:>6.2e} deg {row['residual_sway_payload_deg']:>9.2e}"
-            f" deg {row['residual_sway_payload_nonlinear_deg']:>12.2e} deg")
+    lines += baseline_lines(
+        data["baselines"], f"{'hook lin.':>10} {'payload lin.':>13} {'payload nonlin.':>16}",
+        lambda row: f"{row['residual_sway_hook_deg']:>6.2e} deg "
+        f"{row['residual_sway_payload_deg']:>9.2e} deg "
+        f"{row['residual_sway_payload_nonlinear_deg']:>12.2e} deg")
     return "\n".join(lines)
 
 

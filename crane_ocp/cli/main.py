@@ -104,6 +104,35 @@ def certificate_line(cert: dict[str, Any]) -> str:
             f"{'passed' if cert['passed'] else 'NOT passed'}")
 
 
+def add_solve_arguments(parser: argparse.ArgumentParser, intervals_help: str,
+                        solves: str = "grid solve") -> None:
+    """``--intervals`` (its help given), ``--no-refine``, ``--no-global-check``, the method
+    flags and ``--max-iterations`` (of the ``solves``) of ``accel`` and ``transfer``."""
+    parser.add_argument("--intervals", type=int, help=intervals_help)
+    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
+    parser.add_argument("--no-global-check", action="store_true",
+                        help="skip the independent global check (LP bisection on an exact grid "
+                        "and switching-time Newton, no IPOPT) of the refined optimum")
+    add_method_arguments(parser)
+    parser.add_argument("--max-iterations", type=int, default=3000,
+                        help=f"IPOPT iteration limit of the {solves}")
+
+
+def baseline_lines(baselines: dict[str, dict[str, Any]], header: str,
+                   row: Callable[[dict[str, Any]], str]) -> list[str]:
+    """The report lines of a result's ``as_dict()["baselines"]``: the columns, then per
+    baseline its name, time (s), penalty and ``row(baseline)``, or why it is unavailable."""
+    lines = [f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {header}"]
+    for name, item in baselines.items():
+        if not item["available"]:
+            lines.append(f"  {name:<20} unavailable: {item['reason']}")
+            continue
+        penalty = item["penalty_percent"]
+        lines.append(f"  {name:<20} {item['time_s']:>10.4f} "
+                     f"{'-' if penalty is None else f'{penalty:+.2f} %':>9} {row(item)}")
+    return lines
+
+
 def add_method_arguments(parser: argparse.ArgumentParser) -> None:
     """``--method``, ``--degree`` and ``--scheme``: the transcription of the grid solve."""
     parser.add_argument("--method", choices=("shooting", "collocation"), default="shooting",

@@ -9,7 +9,8 @@ from typing import Any
 from crane_ocp.cli import double_pendulum, drive
 from crane_ocp.cli.accel import model_check_lines
 from crane_ocp.cli.main import (
-    add_method_arguments,
+    add_solve_arguments,
+    baseline_lines,
     certificate_line,
     figure_path,
     method_from,
@@ -44,16 +45,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--max-accel", type=float, default=1.0,
                         help="trolley acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
-    parser.add_argument("--intervals", type=int,
-                        help="control intervals N (default: 150, more for a move that is long "
-                        "against the pendulum period)")
-    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
-    parser.add_argument("--no-global-check", action="store_true",
-                        help="skip the independent global check (LP bisection on an exact grid "
-                        "and switching-time Newton, no IPOPT) of the refined optimum")
-    add_method_arguments(parser)
-    parser.add_argument("--max-iterations", type=int, default=3000,
-                        help="IPOPT iteration limit of the grid solves")
+    add_solve_arguments(parser, "control intervals N (default: 150, more for a move that is "
+                        "long against the pendulum period)", "grid solves")
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
                         help="final rope length (m): hoist during the move")
     parser.add_argument("--hoist-speed", type=float,
@@ -101,18 +94,11 @@ def report(result: TransferResult) -> str:
     lines.append(f"  residual sway: linear {data['residual_sway_deg']:.2e} deg, nonlinear "
                  f"pendulum {data['residual_sway_nonlinear_deg']:.3g} deg")
     lines.extend(model_check_lines(data))
-    lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'sway lin.':>11} "
-                 f"{'sway nonlin.':>13}")
-    for name, row in data["baselines"].items():
-        if not row["available"]:
-            lines.append(f"  {name:<20} unavailable: {row['reason']}")
-            continue
-        penalty = row["penalty_percent"]
-        lines.append(
-            f"  {name:<20} {row['time_s']:>10.4f} "
-            f"{'-' if penalty is None else f'{penalty:+.2f} %':>9} "
-            f"{row['residual_sway_deg']:>7.1e} deg {_deg(row['residual_sway_nonlinear_deg']):>9}"
-            f" deg" + (f"  ({'; '.join(row['notes'])})" if row["notes"] else ""))
+    lines += baseline_lines(
+        data["baselines"], f"{'sway lin.':>11} {'sway nonlin.':>13}",
+        lambda row: f"{row['residual_sway_deg']:>7.1e} deg "
+        f"{_deg(row['residual_sway_nonlinear_deg']):>9} deg"
+        + (f"  ({'; '.join(row['notes'])})" if row["notes"] else ""))
     robust = data["robust"]
     if robust is not None:
         lines.append(f"  robust variant (zero d(sway)/d(l)): T = {robust['final_time_s']:.6f} s,"

@@ -305,9 +305,8 @@ class Model:
         """
         return ca.Function(name, [self.t, self.x, self.u, self.p], [expression])
 
-    def parameter_values(
-        self, values: Mapping[str, float] | None = None, **overrides: float
-    ) -> NDArray[Any]:
+    def parameter_values(self, values: Mapping[str, float] | None = None,
+                         **overrides: float) -> NDArray[Any]:
         """Parameter vector from the defaults and the given overrides, validated.
 
         Parameters

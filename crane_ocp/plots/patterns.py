@@ -154,23 +154,13 @@ def phase_plane_figure(pattern: ConstantRopePattern | PiecewiseConstant, *,
     centres_seen: dict[float, str] = {}
     for arc, level, _, states in phase_arcs(profile, length, g, samples_per_arc):
         colour = centres_seen.setdefault(level, colours[len(centres_seen) % len(colours)])
-        ax.plot(
-            np.degrees(states[2]),
-            np.degrees(states[3] / omega),
-            color=colour,
-            label=f"arc {arc + 1}: u = {level:+.3g} m/s^2",
-        )
+        ax.plot(np.degrees(states[2]), np.degrees(states[3] / omega), color=colour,
+                label=f"arc {arc + 1}: u = {level:+.3g} m/s^2")
         ax.plot(np.degrees(states[2, -1]), np.degrees(states[3, -1] / omega), "o", color=colour)
     for level, colour in centres_seen.items():
         ax.plot(np.degrees(-level / g), 0.0, "x", color=colour, markersize=10, mew=2)
-        ax.annotate(
-            f"centre -u/g\n(u = {level:+.3g})",
-            (np.degrees(-level / g), 0.0),
-            textcoords="offset points",
-            xytext=(4, 6),
-            fontsize="x-small",
-            color=colour,
-        )
+        ax.annotate(f"centre -u/g\n(u = {level:+.3g})", (np.degrees(-level / g), 0.0),
+                    textcoords="offset points", xytext=(4, 6), fontsize="x-small", color=colour)
     ax.plot(0.0, 0.0, "ks", markersize=5, label="origin (rest, no sway)")
     ax.axhline(0.0, color="0.7", linewidth=0.8)
     ax.axvline(0.0, color="0.7", linewidth=0.8)
