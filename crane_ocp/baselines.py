@@ -60,8 +60,7 @@ __all__ = ["BASELINES", "HONG_PATTERNS", "SHAPERS", "Baseline", "Shaper", "Sensi
 HONG_PATTERNS: dict[str, type[ConstantRopePattern]] = {
     "hong-bang-bang": BangBang,
     "hong-bang-off-bang": BangOffBang,
-    "hong-trapezoidal": Trapezoidal,
-}
+    "hong-trapezoidal": Trapezoidal}
 #: Input shapers by name.
 SHAPERS: tuple[str, ...] = ("zv", "zvd")
 #: Every baseline, in report order.
@@ -191,8 +190,7 @@ class Baseline:
             "cruise_speed_m_s": self.cruise_speed,
             "final_position_m": self.final_position,
             "design_rope_length_m": self.design_rope_length,
-            "notes": list(self.notes),
-        }
+            "notes": list(self.notes)}
 
 
 def _measure(name: str, profile: PiecewiseConstant, *, distance: float, rope_length: float,

@@ -42,8 +42,7 @@ MAGNITUDES: dict[str, tuple[float, float, str]] = {
     "distance": (1e-9, 1e7, "m"),
     "max_speed": (1e-9, 1e3, "m/s"),
     "max_acceleration": (1e-6, 1e6, "m/s^2"),
-    "gravity": (1e-3, 1e3, "m/s^2"),
-}
+    "gravity": (1e-3, 1e3, "m/s^2")}
 
 #: Largest sway angle (deg) up to which the small-angle (linear) pendulum is trusted.
 SMALL_ANGLE_LIMIT_DEG = 10.0

@@ -162,8 +162,7 @@ def require_integer(name: str, value: Any, minimum: int = 1) -> int:
         Smallest admissible value.
     """
     if isinstance(value, bool) or not isinstance(value, (int,)) and not (
-        isinstance(value, float) and value.is_integer()
-    ):
+        isinstance(value, float) and value.is_integer()):
         raise InvalidParameterError(name, "must be an integer", value)
     number = int(value)
     if number < minimum:

@@ -115,8 +115,7 @@ MOTOR_AXES: tuple[MotorAxis, ...] = (
     MotorAxis("girder", "girder_speed", "girder_voltage", "girder_radius", "girder_gain",
               "girder_time_constant", "(31)/(34)"),
     MotorAxis("hoist", "rope_speed", "hoist_voltage", "hoist_radius", "hoist_gain",
-              "hoist_time_constant", "(32)/(35)"),
-)
+              "hoist_time_constant", "(32)/(35)"))
 
 
 def shortest_time_constant(model: Model, parameters: Any) -> float:
@@ -143,17 +142,14 @@ def _check_model(model: Model) -> None:
                 (axis.voltage_input, model.input_names),
                 (axis.radius, model.parameter_names),
                 (axis.gain, model.parameter_names),
-                (axis.time_constant, model.parameter_names),
-            )
-            if name not in names
-        ]
+                (axis.time_constant, model.parameter_names))
+            if name not in names]
         if missing:
             raise InvalidParameterError(
                 "model",
                 "needs the drive states, inputs and parameters of overhead_crane(); missing "
                 + ", ".join(missing),
-                model.name,
-            )
+                model.name)
 
 
 def _weights(trolley_weight: Weight, girder_weight: Weight, hoist_weight: Weight) -> list[Any]:
@@ -267,8 +263,7 @@ def motor_constraints(model: Model) -> tuple[MotorConstraint, ...]:
         expression = model.x[index] * model.rhs[index]
         out.append(
             MotorConstraint(axis.name, axis.speed_state, axis.voltage_input, axis.equation,
-                            ca.SX(expression))
-        )
+                            ca.SX(expression)))
     return tuple(out)
 
 
@@ -288,8 +283,7 @@ def motor_path_constraints(model: Model) -> tuple[Any, ...]:
 
     return tuple(
         PathConstraint(c.expression, upper=0.0, name=f"lyapunov_{c.axis}", enforce="intervals")
-        for c in motor_constraints(model)
-    )
+        for c in motor_constraints(model))
 
 
 def motor_speed_after(initial_speed: Any, voltage: Any, radius: Any, gain: Any, time_constant: Any,
@@ -317,8 +311,7 @@ def motor_speed_after(initial_speed: Any, voltage: Any, radius: Any, gain: Any, 
     """
     symbolic = any(
         isinstance(v, (ca.SX, ca.MX))
-        for v in (initial_speed, voltage, radius, gain, time_constant, elapsed)
-    )
+        for v in (initial_speed, voltage, radius, gain, time_constant, elapsed))
     if symbolic:
         target = radius * gain * voltage
         return target + (initial_speed - target) * ca.exp(-elapsed / time_constant)
@@ -465,8 +458,7 @@ def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[floa
                                         raw.size)
         u = raw.copy()
         u[input_index] = limit_voltage(
-            np.asarray(x)[speed_index], raw[input_index], radius, gain, tau, sample_time
-        )
+            np.asarray(x)[speed_index], raw[input_index], radius, gain, tau, sample_time)
         return u
 
     return law
@@ -591,8 +583,7 @@ def dense_motor_constraints(trajectory: Trajectory, points_per_interval: int = 9
     integrator = ca.integrator(
         "dense_motor", "cvodes", ode, 0.0, grid,
         {"abstol": require_positive("abstol", abstol), "reltol": require_positive("reltol", reltol),
-         "max_num_steps": 100000},
-    )
+         "max_num_steps": 100000})
     starts = trajectory.states[:, keep]
     inputs = trajectory.inputs[:, keep]
     p_rep = np.repeat(np.asarray(trajectory.parameters, float)[:, None], keep.size, axis=1)
@@ -604,8 +595,7 @@ def dense_motor_constraints(trajectory: Trajectory, points_per_interval: int = 9
     p_all = np.repeat(np.asarray(trajectory.parameters, float)[:, None], states.shape[1], axis=1)
     constraint = ca.Function(
         "g", [model.x, model.u, model.p],
-        [ca.vertcat(*(c.expression for c in motor_constraints(model)))],
-    )
+        [ca.vertcat(*(c.expression for c in motor_constraints(model)))])
     values = np.asarray(constraint(states, inputs_all, p_all), dtype=float).reshape(3, -1)
     return values.max(axis=1)
 

@@ -97,8 +97,7 @@ class VelocityPattern:
     max_acceleration: float
     gravity: float = GRAVITY
     _arcs: tuple[tuple[float, float], ...] = field(
-        init=False, repr=False, compare=False, default=()
-    )
+        init=False, repr=False, compare=False, default=())
 
     #: Short name used in tables and JSON (``"bang-bang"``).
     name: ClassVar[str] = "pattern"
@@ -232,8 +231,7 @@ class VelocityPattern:
         t = _times(time)
         durations, levels, speeds = self.durations, self.levels, self._boundary_speeds
         starts = np.concatenate(
-            [[0.0], np.cumsum(speeds[:-1] * durations + 0.5 * levels * durations**2)]
-        )
+            [[0.0], np.cumsum(speeds[:-1] * durations + 0.5 * levels * durations**2)])
         index, inside, tau = self._locate(t)
         p = starts[index] + speeds[index] * tau + 0.5 * levels[index] * tau**2
         end = self.acceleration_time
@@ -317,8 +315,7 @@ class Trapezoidal(ConstantRopePattern):
                 "max_acceleration",
                 f"the trapezoidal pattern accelerates at max_speed / T = {level:.6g} m/s^2 for "
                 f"one period T = {self.period:.6g} s, which needs max_acceleration >= that",
-                self.max_acceleration,
-            )
+                self.max_acceleration)
         return ((self.period, level),)
 
 
@@ -352,8 +349,7 @@ class Stepped(ConstantRopePattern):
                 f"(2 max_acceleration) = {t1:.6g} s to end no later than the second pulse "
                 f"starts at T2 = {t2:.6g} s; this is assumption (iii) max_acceleration >= "
                 f"max_speed / T = {self.max_speed / self.period:.6g} m/s^2",
-                self.max_acceleration,
-            )
+                self.max_acceleration)
         return ((t1, a), (t2 - t1, 0.0), (t1, a))
 
 
@@ -432,8 +428,7 @@ def solve_bang_bang_xi(rope_parameter: float) -> float:
             "rope_parameter",
             "eq. (21) has a root xi in (0, pi] only for K_l = vmax w / a_max <= 2 pi "
             "(assumption (iii))",
-            k,
-        )
+            k)
 
     def f(x: float) -> float:
         return 2.0 * x - 2.0 * math.atan(math.sin(x) / (2.0 - math.cos(x))) - k
@@ -497,15 +492,13 @@ def bang_bang_angles(rope_length: float, max_speed: float, max_acceleration: flo
         the speed leaves ``[0, vmax]`` during the notch, against assumption (ii).
     """
     omega, k, least, acceleration = _rope_parameter(
-        rope_length, max_speed, max_acceleration, gravity
-    )
+        rope_length, max_speed, max_acceleration, gravity)
     if acceleration < least:
         raise ValidityError(
             "max_acceleration",
             f"bang-bang needs assumption (iii) max_acceleration >= max_speed / T = {least:.6g} "
             f"m/s^2 (K_l = vmax w / a_max = {k:.6g} must be <= 2 pi)",
-            acceleration,
-        )
+            acceleration)
     if enforce_assumption_ii and k < math.pi / 3.0:
         most = 3.0 * max_speed * omega / math.pi
         raise ValidityError(
@@ -513,8 +506,7 @@ def bang_bang_angles(rope_length: float, max_speed: float, max_acceleration: flo
             f"bang-bang needs assumption (ii) 0 <= speed <= max_speed, which holds only for "
             f"K_l = vmax w / a_max >= pi/3, i.e. max_acceleration <= 3 vmax w / pi = "
             f"{most:.6g} m/s^2 (K_l = {k:.6g}: eta > xi, the notch reverses the trolley)",
-            acceleration,
-        )
+            acceleration)
     xi = solve_bang_bang_xi(k)
     return xi, float(bang_bang_eta(xi))
 
@@ -544,16 +536,14 @@ def bang_off_bang_angles(rope_length: float, max_speed: float, max_acceleration:
         (iii), ``a_max >= vmax / T``, fails.
     """
     omega, _, least, acceleration = _rope_parameter(
-        rope_length, max_speed, max_acceleration, gravity
-    )
+        rope_length, max_speed, max_acceleration, gravity)
     xi = omega * max_speed / (2.0 * acceleration)
     if acceleration < least:
         raise ValidityError(
             "max_acceleration",
             f"bang-off-bang needs a coasting time eta/w = (pi - xi)/w >= 0, i.e. assumption "
             f"(iii) max_acceleration >= max_speed / T = {least:.6g} m/s^2 (xi = {xi:.6g} rad)",
-            acceleration,
-        )
+            acceleration)
     # 1 - cos(xi) written 2 sin^2(xi / 2): the same (22) without cancellation for a pulse
     # far shorter than a period (xi = 5e-9 rad would give eta = pi instead of pi - xi)
     eta = 2.0 * math.atan2(math.sin(xi), 2.0 * math.sin(0.5 * xi) ** 2)
@@ -572,8 +562,7 @@ class _Notched(ConstantRopePattern):
 
     def _build(self) -> Sequence[tuple[float, float]]:
         xi, eta = type(self)._angles(
-            self.rope_length, self.max_speed, self.max_acceleration, self.gravity
-        )
+            self.rope_length, self.max_speed, self.max_acceleration, self.gravity)
         self._set(xi=xi, eta=eta)
         w, a = self.angular_frequency, self.max_acceleration
         return ((xi / w, a), (eta / w, self._middle * a), (xi / w, a))
@@ -749,8 +738,7 @@ class DoubleStage(VelocityPattern):
                 "hoist_speed",
                 f"the damped model (30) needs w_d^2 = w0^2 - zeta^2 > 0; with T_avg = "
                 f"{averaging_time:.6g} s, w0^2 = {w0**2:.6g} and zeta^2 = {zeta**2:.6g} 1/s^2",
-                self.hoist_speed,
-            )
+                self.hoist_speed)
         return zeta, w0, average, wd_squared
 
     def _fixed_point(self) -> float:
@@ -772,8 +760,7 @@ class DoubleStage(VelocityPattern):
                 "final_rope_length",
                 f"self-consistent reading: no fixed point T_d = 2 pi / w_d(T_d) within the "
                 f"hoisting duration {duration:.6g} s (the acceleration would outlast the hoist)",
-                self.final_rope_length,
-            )
+                self.final_rope_length)
         lower, upper = float(grid[index - 1]), float(grid[index])
         for _ in range(200):
             middle = 0.5 * (lower + upper)
@@ -791,8 +778,7 @@ class DoubleStage(VelocityPattern):
                 "final_rope_length",
                 "the double-stage pattern is for hoisting: it must differ from "
                 "initial_rope_length (use a constant-rope pattern otherwise)",
-                self.final_rope_length,
-            )
+                self.final_rope_length)
         duration = self.hoisting_duration
         averaging = duration if self.reading == "table1" else self._fixed_point()
         zeta, w0, average, wd_squared = self._require_damped(averaging)
@@ -804,8 +790,7 @@ class DoubleStage(VelocityPattern):
                 f"the acceleration time T_d = 2 pi / w_d = {period:.6g} s must not exceed the "
                 f"hoisting duration |l1 - l0| / hoist_speed = {duration:.6g} s, so that "
                 f"l = a + b t (eq. (26)) holds throughout",
-                self.final_rope_length,
-            )
+                self.final_rope_length)
         ratio = math.exp(-zeta * math.pi / wd)
         alpha = 2.0 * self.max_speed / (period * (1.0 + ratio))
         beta = alpha * ratio
@@ -814,8 +799,7 @@ class DoubleStage(VelocityPattern):
                 "max_acceleration",
                 f"the double-stage levels alpha = {alpha:.6g} and beta = alpha exp(-zeta pi / "
                 f"w_d) = {beta:.6g} m/s^2 must not exceed max_acceleration",
-                self.max_acceleration,
-            )
+                self.max_acceleration)
         self._set(averaging_time=averaging, damping=zeta, natural_frequency=w0,
                   average_rope_length=average, damped_frequency=wd, alpha=alpha, beta=beta)
         return ((0.5 * period, alpha), (0.5 * period, beta))
@@ -843,8 +827,7 @@ class DoubleStage(VelocityPattern):
         if model == "approximate":
             if after_hoist:
                 raise InvalidParameterError(
-                    "after_hoist", "applies to the time-varying models only", after_hoist
-                )
+                    "after_hoist", "applies to the time-varying models only", after_hoist)
             return propagate_damped_pendulum(self.profile, damping=self.damping,
                                              natural_frequency=self.natural_frequency,
                                              average_rope_length=self.average_rope_length)

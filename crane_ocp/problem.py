@@ -172,8 +172,7 @@ class PathConstraint:
     def __post_init__(self) -> None:
         if self.enforce not in ("intervals", "nodes"):
             raise InvalidParameterError(
-                "PathConstraint.enforce", "must be 'intervals' or 'nodes'", self.enforce
-            )
+                "PathConstraint.enforce", "must be 'intervals' or 'nodes'", self.enforce)
         # Keep the caller's object: built problems recognise a constraint by its expression.
         expression = (self.expression if isinstance(self.expression, ca.SX)
                       else ca.SX(self.expression))
@@ -243,8 +242,7 @@ class Stage:
                     raise InvalidParameterError(f"{label}[{key!r}]", "must not be NaN", pair)
                 if lo > hi:
                     raise InfeasibleProblemError(
-                        f"{label}[{key!r}]", "lower bound must be <= upper bound", pair
-                    )
+                        f"{label}[{key!r}]", "lower bound must be <= upper bound", pair)
         for key, value in self.fixed_inputs.items():
             require_finite(f"fixed_inputs[{key!r}]", value)
         object.__setattr__(self, "path_constraints", tuple(self.path_constraints))
@@ -488,16 +486,14 @@ class Problem:
                 lo, hi = stage.input_bounds.get(name, (-math.inf, math.inf))
                 if not lo <= value <= hi:
                     raise InfeasibleProblemError(
-                        f"stages[{i}].fixed_inputs[{name!r}]", f"must lie in [{lo}, {hi}]", value
-                    )
+                        f"stages[{i}].fixed_inputs[{name!r}]", f"must lie in [{lo}, {hi}]", value)
         if not isinstance(self.cost, (MinimumTime, Mayer, Lagrange, CostSum)):
             raise InvalidParameterError("cost", "must be MinimumTime, Mayer, Lagrange or a sum "
                                         "of them", self.cost)
         if any(isinstance(c, MinimumTime) for _, c in self.cost.terms()) and not all(
                 s.free for s in stages):
             raise InvalidParameterError(
-                "cost", "MinimumTime needs every stage duration to be FreeTime", "MinimumTime"
-            )
+                "cost", "MinimumTime needs every stage duration to be FreeTime", "MinimumTime")
         for _, term in self.cost.terms():
             if isinstance(term, Mayer) and ca.depends_on(ca.SX(term.expression), model.u):
                 raise InvalidParameterError("cost", "a Mayer term may use x(t_f) and p only, "
@@ -510,8 +506,7 @@ class Problem:
                 v_lo, v_hi = value if isinstance(value, tuple) else (value, value)
                 if v_hi < lo or v_lo > hi:
                     raise InfeasibleProblemError(
-                        f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value
-                    )
+                        f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value)
         model.parameter_values(self.parameters)
 
     def nominal(self, name: str) -> float:

@@ -63,8 +63,7 @@ _HOIST_ACCELERATION_M_S2 = 0.5
 #: The 3D crane: (start, target) as (x m, y m, l m); the second move in the full report only.
 _CRANE3D_MOVES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
     ((0.0, 0.0, 20.0), (20.0, 10.0, 12.0)),
-    ((0.0, 0.0, 15.0), (30.0, 5.0, 15.0)),
-)
+    ((0.0, 0.0, 15.0), (30.0, 5.0, 15.0)))
 
 
 def _stderr_progress(message: str) -> None:
@@ -132,10 +131,8 @@ class ReportRun:
                 "solves": len(values["solve_s"]),
                 "build_s_median": statistics.median(values["build_s"]),
                 "solve_s_median": statistics.median(values["solve_s"]),
-                "iterations_median": statistics.median(values["iterations"]),
-            }
-            for name, values in self.solves.items()
-        ]
+                "iterations_median": statistics.median(values["iterations"])}
+            for name, values in self.solves.items()]
 
     @functools.cached_property
     def solvers(self) -> dict[str, AccelerationSolver]:
@@ -292,8 +289,7 @@ def _table1(run: ReportRun) -> Part:
             "remark": row.remark,
             "grid_time_s": None,
             "refined_time_s": None,
-            "optimum_residual_sway_nonlinear_deg": None,
-        }
+            "optimum_residual_sway_nonlinear_deg": None}
         res = (optimum.get((row.pattern, row.rope_length_m))
                if row.pattern != "double-stage" else None)
         if res is not None and res.refined is not None:
@@ -313,8 +309,7 @@ def _table1_text(part: Part, run: ReportRun) -> str:
         ("paper_time_s", "paper (s)"), ("time_s", "closed form (s)"),
         ("grid_time_s", "optimum, grid (s)"), ("refined_time_s", "optimum, refined (s)"),
         ("residual_sway_deg", "sway linear (deg)"),
-        ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
-    ]
+        ("residual_sway_nonlinear_deg", "sway nonlinear (deg)")]
     text = [
         f"Acceleration from rest to {TABLE1_MAX_SPEED:g} m/s with a_max = "
         f"{TABLE1_MAX_ACCELERATION:g} m/s^2. *paper* is the published value; *closed form* is "
@@ -325,8 +320,7 @@ def _table1_text(part: Part, run: ReportRun) -> str:
         "of the acceleration, on the linear model (exact propagation) and the nonlinear one "
         "(CVODES).\n",
         _markdown(table, columns, digits=6),
-        "\nWhere the computation disagrees with the paper or a pattern is not sway-free:\n",
-    ]
+        "\nWhere the computation disagrees with the paper or a pattern is not sway-free:\n"]
     remarks = [f"- **{e['pattern']}, l = {e['rope_length_m']} m"
                + (f" ({e['reading']})" if e["reading"] else "") + f"**: {e['remark']}"
                for e in table if e["remark"]]
@@ -456,8 +450,7 @@ def _angles_text(part: Part, run: ReportRun) -> str:
                   [("intervals", "N"), ("grid_final_time_error_s", "grid final time (s)"),
                    ("grid_switch_time_error_s", "grid switch times (s)"),
                    ("refined_switch_time_error_s", "refined switch times (s)")]),
-        "\n![grid convergence](grid_convergence.png)\n",
-    ]
+        "\n![grid convergence](grid_convergence.png)\n"]
     return "".join(text)
 
 
@@ -481,8 +474,7 @@ def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
             "worst_sway_30_percent_deg": None if curve is None else math.degrees(
                 curve.worst(_ROPE_LENGTH_ERROR)),
             "structure": source.get("sequence", ""),
-            "notes": source.get("notes") or ([source["reason"]] if "reason" in source else []),
-        }
+            "notes": source.get("notes") or ([source["reason"]] if "reason" in source else [])}
 
     rows = [row("optimum", data, 0.0), row("robust", robust, robust["penalty_percent"])]
     rows += [row(name, item, item["penalty_percent"]) for name, item in data["baselines"].items()]
@@ -541,8 +533,7 @@ def _transfers(run: ReportRun) -> Part:
          "penalty_percent": stage.get("time_penalty_percent"),
          "sway_model25_deg": stage.get("residual_sway_model25_deg"),
          "sway_nonlinear_deg": stage.get("residual_sway_nonlinear_deg"),
-         "sway_model30_deg": stage.get("residual_sway_damped_model30_deg")},
-    ]
+         "sway_model30_deg": stage.get("residual_sway_damped_model30_deg")}]
     # The transfer with hoisting (full report only).
     hoisting_transfer: dict[str, Any] | None = None
     hoisting_rows: list[dict[str, Any]] = []
@@ -643,8 +634,7 @@ def _transfers_text(part: Part, run: ReportRun) -> str:
                                ("penalty_percent", "penalty (%)"),
                                ("sway_model25_deg", "sway on (25) (deg)"),
                                ("sway_nonlinear_deg", "sway nonlinear (deg)"),
-                               ("sway_model30_deg", "sway on (30) (deg)")]),
-    ]
+                               ("sway_model30_deg", "sway on (30) (deg)")])]
     if stage.get("available"):
         text.append(
             f"\nThe double stage takes {stage['acceleration_time_s']:.4f} s "
@@ -670,8 +660,7 @@ def _transfers_text(part: Part, run: ReportRun) -> str:
                                       ("residual_sway_deg", "sway on (25) (deg)"),
                                       ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
                                       ("notes", "notes")]),
-            "\n![hoisting transfer](hoisting_transfer.png)\n",
-        ]
+            "\n![hoisting transfer](hoisting_transfer.png)\n"]
     return "".join(text)
 
 
@@ -691,8 +680,7 @@ def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, An
             "lyapunov_max_violation": variant["lyapunov_max_violation"],
             "max_swing_deg": variant["max_swing_deg"],
             "residual_swing_deg": variant["residual_swing_deg"],
-            "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"],
-        })
+            "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"]})
     return rows
 
 
@@ -825,8 +813,7 @@ def _crane3d_text(part: Part, run: ReportRun) -> str:
                           ("grid_time_s", "grid on (16) (s)"),
                           ("refined_time_s", "refined on (16) (s)"),
                           ("refined_sequence", "arcs"), ("xi_error_rad", "xi error (rad)"),
-                          ("eta_error_rad", "eta error (rad)")], digits=6),
-    ]
+                          ("eta_error_rad", "eta error (rad)")], digits=6)]
     return "".join(text)
 
 
@@ -837,8 +824,7 @@ def _solver_text(part: Part, run: ReportRun) -> str:
         "problem; build = NLP construction and IPOPT set-up, solve = the IPOPT call.\n\n",
         _markdown(table, [("problem", "problem"), ("solves", "solves"),
                           ("build_s_median", "build (s)"), ("solve_s_median", "solve (s)"),
-                          ("iterations_median", "iterations")]),
-    ]
+                          ("iterations_median", "iterations")])]
     return "".join(text)
 
 
@@ -881,8 +867,7 @@ SECTIONS: tuple[Section, ...] = (
     Section(DRIVE_TITLE, "drive",
             lambda run: Part(*drive_example(run.out, quick=run.quick, progress=run.progress)),
             lambda part, run: drive_text(part.facts)),
-    Section("Solver figures", "solver", lambda run: Part(run.solver_table()), _solver_text),
-)
+    Section("Solver figures", "solver", lambda run: Part(run.solver_table()), _solver_text))
 
 
 def write_report(out_dir: str | os.PathLike[str] = "report", *, quick: bool = False,
@@ -932,8 +917,7 @@ def write_report(out_dir: str | os.PathLike[str] = "report", *, quick: bool = Fa
         f"({'quick' if quick else 'full'} mode, g = {GRAVITY} m/s^2, SI units, angles in "
         "degrees for reading).\n",
         *(f"\n## {number}. {section.title}\n{section.render(part, run)}"
-          for number, (section, part) in enumerate(zip(chosen, parts, strict=True), 1)),
-    ]
+          for number, (section, part) in enumerate(zip(chosen, parts, strict=True), 1))]
     elapsed = time.perf_counter() - start
     failures = run.failures
     data.update(elapsed_s=elapsed, failures=list(failures), machine=machine_description())
@@ -966,8 +950,7 @@ def headline(data: dict[str, Any], figures_folder: str = "") -> str:
                          ("paper_time_s", "paper (s)"), ("time_s", "closed form (s)"),
                          ("refined_time_s", "numerical optimum (s)"),
                          ("residual_sway_deg", "residual sway (deg)")], digits=6),
-        "\n",
-    ]
+        "\n"]
     transfers = [{**e, "rope_length_m": f"{e['rope_length_m']:g}"}
                  for e in data["transfers"]["table"]
                  if e["move"] in ("optimum", "hong-bang-bang", "zvd", "unshaped")]

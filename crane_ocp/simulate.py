@@ -322,8 +322,7 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
     x0 = np.asarray(initial_state, dtype=float).ravel()
     if x0.size != model.nx or not np.all(np.isfinite(x0)):
         raise InvalidParameterError(
-            "initial_state", f"must be {model.nx} finite numbers", x0.tolist()
-        )
+            "initial_state", f"must be {model.nx} finite numbers", x0.tolist())
     p = model.parameter_values() if parameters is None else np.asarray(parameters, float).ravel()
     if p.size != model.np:
         raise InvalidParameterError("parameters", f"must have {model.np} entries", p.size)
@@ -332,8 +331,7 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
     if isinstance(control, PiecewisePolynomial):
         if control.n_inputs != model.nu:
             raise InvalidParameterError(
-                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs
-            )
+                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs)
         if method != "cvodes" or duration is not None:
             raise InvalidParameterError("control", "a polynomial profile is simulated by "
                                         "'cvodes' over its own duration", method)
@@ -342,8 +340,7 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
     if isinstance(control, PiecewiseConstant):
         if control.n_inputs != model.nu:
             raise InvalidParameterError(
-                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs
-            )
+                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs)
         profile = control
         if duration is not None:
             extra = require_positive("duration", duration) - profile.total_duration
@@ -494,8 +491,7 @@ def _single_input_profile(profile: PiecewiseConstant) -> tuple[np.ndarray, np.nd
         raise InvalidParameterError("profile", "must be a PiecewiseConstant", type(profile))
     if profile.n_inputs != 1:
         raise InvalidParameterError(
-            "profile", "must have one input row (the trolley acceleration)", profile.n_inputs
-        )
+            "profile", "must have one input row (the trolley acceleration)", profile.n_inputs)
     return profile.durations, profile.values[0]
 
 
@@ -508,8 +504,7 @@ def _pendulum_initial_state(initial_state: Sequence[float] | np.ndarray | None) 
             "initial_state",
             "must be 4 finite numbers [position (m), speed (m/s), sway_angle (rad), "
             "sway_rate (rad/s)]",
-            x0.tolist(),
-        )
+            x0.tolist())
     return x0
 
 
@@ -533,9 +528,7 @@ def _advance_linear(state: np.ndarray, acceleration: float, duration: np.ndarray
             position + speed * h + 0.5 * acceleration * h**2,
             speed + acceleration * h + 0.0 * h,
             centre + new_offset,
-            omega * new_scaled_rate,
-        ]
-    )
+            omega * new_scaled_rate])
 
 
 def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[float, float, float]:
@@ -578,8 +571,7 @@ def linear_sway_response(profile: PiecewiseConstant, time: Any, rope_length: flo
     total = float(np.sum(durations))
     if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > total * (1 + 1e-12)):
         raise InvalidParameterError(
-            "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range"
-        )
+            "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range")
     boundaries = np.concatenate([[0.0], np.cumsum(durations)])
     starts = [x0]
     for duration, level in zip(durations, levels, strict=True):
@@ -589,8 +581,7 @@ def linear_sway_response(profile: PiecewiseConstant, time: Any, rope_length: flo
     for arc in np.unique(index):
         mask = index == arc
         out[:, mask] = _advance_linear(
-            starts[arc], float(levels[arc]), t[mask] - boundaries[arc], omega, g
-        )
+            starts[arc], float(levels[arc]), t[mask] - boundaries[arc], omega, g)
     return out
 
 
@@ -627,8 +618,7 @@ def propagate_linear_pendulum(
     position, speed, angle, rate = map(float, state)
     return SwayResult(
         float(np.sum(durations)), position, speed, angle, rate, omega, length,
-        "linear_pendulum (exact)",
-    )
+        "linear_pendulum (exact)")
 
 
 def propagate_damped_pendulum(profile: PiecewiseConstant, *, damping: float,
@@ -662,8 +652,7 @@ def propagate_damped_pendulum(profile: PiecewiseConstant, *, damping: float,
     length = require_positive("average_rope_length", average_rope_length)
     if not w0**2 - zeta**2 > 0.0:
         raise InvalidParameterError(
-            "damping", f"needs w_d^2 = w0^2 - zeta^2 > 0 (w0 = {w0:g} rad/s)", zeta
-        )
+            "damping", f"needs w_d^2 = w0^2 - zeta^2 > 0 (w0 = {w0:g} rad/s)", zeta)
     wd = float(np.sqrt(w0**2 - zeta**2))
     position = speed = angle = rate = 0.0
     for duration, level in zip(durations, levels, strict=True):
@@ -677,8 +666,7 @@ def propagate_damped_pendulum(profile: PiecewiseConstant, *, damping: float,
         speed += u * h
     return SwayResult(
         float(np.sum(durations)), position, speed, float(angle), float(rate), w0, length,
-        "damped approximation (30) (exact)",
-    )
+        "damped approximation (30) (exact)")
 
 
 @functools.lru_cache(maxsize=4)
@@ -723,13 +711,11 @@ def residual_sway(profile: PiecewiseConstant, rope_length: float, gravity: float
     pendulum = _pendulum_model("nonlinear")
     trajectory = simulate(
         pendulum, profile, np.zeros(4), pendulum.parameter_values(rope_length=length, gravity=g),
-        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
-    )
+        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol)
     position, speed, angle, rate = map(float, trajectory.final_state)
     return SwayResult(
         profile.total_duration, position, speed, angle, rate, omega, length,
-        "nonlinear_pendulum (CVODES)",
-    )
+        "nonlinear_pendulum (CVODES)")
 
 
 def residual_sway_hoisting(profile: PiecewiseConstant, *, initial_rope_length: float,
@@ -772,8 +758,7 @@ def residual_sway_hoisting(profile: PiecewiseConstant, *, initial_rope_length: f
     end = profile.total_duration if duration is None else require_positive("duration", duration)
     if not a + b * end > 0.0:
         raise InvalidParameterError(
-            "rope_speed", f"the rope length a + b t must stay > 0 m until t = {end:g} s", b
-        )
+            "rope_speed", f"the rope length a + b t must stay > 0 m until t = {end:g} s", b)
     levels = profile.values[0]
     durations = profile.durations
     if end > profile.total_duration:
@@ -781,16 +766,13 @@ def residual_sway_hoisting(profile: PiecewiseConstant, *, initial_rope_length: f
         levels = np.append(levels, 0.0)
     elif end < profile.total_duration:
         raise InvalidParameterError(
-            "duration", f"must be >= the profile's {profile.total_duration:g} s", end
-        )
+            "duration", f"must be >= the profile's {profile.total_duration:g} s", end)
     two_inputs = PiecewiseConstant(durations, np.vstack([levels, np.zeros_like(levels)]))
     model = _pendulum_model("hoisting-nonlinear" if nonlinear else "hoisting")
     trajectory = simulate(
         model, two_inputs, [0.0, 0.0, a, b, 0.0, 0.0], model.parameter_values(gravity=g),
-        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
-    )
+        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol)
     position, speed, length, _, angle, rate = map(float, trajectory.final_state)
     return SwayResult(
         end, position, speed, angle, rate, float(np.sqrt(g / length)), length,
-        f"{model.name} (CVODES)",
-    )
+        f"{model.name} (CVODES)")

@@ -31,8 +31,7 @@ _EXPLANATIONS = {
     "Error_In_Step_Computation": "failed: the linear solver could not compute a step",
     "Invalid_Number_Detected": "failed: a function returned NaN or inf",
     "Nonfinite_Result": "failed: the result contains NaN or inf",
-    "Maximum_CpuTime_Exceeded": "not converged: the CPU time limit was reached",
-}
+    "Maximum_CpuTime_Exceeded": "not converged: the CPU time limit was reached"}
 
 
 @dataclass(frozen=True)
@@ -72,8 +71,7 @@ class SolverStatus:
         """
         status = str(stats.get("return_status", "unknown"))
         success = bool(stats.get("success", False)) and status in (
-            "Solve_Succeeded", "Solved_To_Acceptable_Level"
-        )
+            "Solve_Succeeded", "Solved_To_Acceptable_Level")
         message = _EXPLANATIONS.get(status, f"IPOPT returned {status}")
         return cls(success, status, int(stats.get("iter_count", -1)), message)
 
@@ -294,8 +292,7 @@ class Solution:
                 s = int(stage_of[k])
                 traj = simulate(
                     self.problem.stage_model(s), self._interval_profile(k),
-                    self.states[:, k], self.parameters, points_per_arc=points, start_time=t0,
-                )
+                    self.states[:, k], self.parameters, points_per_arc=points, start_time=t0)
                 yield k, t0, self._with_applied_inputs(traj, s)
             t0 += h
 

@@ -96,8 +96,7 @@ PATTERN_COLUMNS = {
     "stepped_1": SteppedFirst,
     "stepped_2": SteppedSecond,
     "bang_bang": BangBang,
-    "bang_off_bang": BangOffBang,
-}
+    "bang_off_bang": BangOffBang}
 #: Transfer baselines in the sweep, column name -> baseline name.
 BASELINE_COLUMNS = {name.replace("-", "_"): name for name in BASELINES}
 
@@ -483,8 +482,7 @@ class SweepResult:
             "executor": self.executor,
             "cases": len(self.rows),
             "problems_per_second": self.problems_per_second,
-            "rows": [row.as_dict() for row in self.rows],
-        }
+            "rows": [row.as_dict() for row in self.rows]}
 
     def write_csv(self, path: str | Path) -> Path:
         """One line per case, one column per :class:`SweepRow` field (``nan`` empty).

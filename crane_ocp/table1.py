@@ -56,8 +56,7 @@ PAPER_TABLE1: Mapping[tuple[str, float], float] = {
     ("bang-bang", 7.0): 4.116,
     ("bang-off-bang", 20.0): 5.986,
     ("bang-off-bang", 7.0): 4.154,
-    ("double-stage", 20.0): 7.418,
-}
+    ("double-stage", 20.0): 7.418}
 
 #: The drive limits and rope lengths of Table 1 (problem data stated in the paper's text).
 TABLE1_MAX_SPEED = 3.0  # m/s
@@ -76,8 +75,7 @@ _CONSTANT_ROPE: tuple[type[ConstantRopePattern], ...] = (
     SteppedFirst,
     SteppedSecond,
     BangBang,
-    BangOffBang,
-)
+    BangOffBang)
 
 
 @dataclass(frozen=True)
@@ -159,14 +157,12 @@ def table1_patterns(gravity: float = GRAVITY) -> list[VelocityPattern]:
     patterns: list[VelocityPattern] = [
         cls(rope_length=length, gravity=g, **common)
         for length in TABLE1_ROPE_LENGTHS
-        for cls in _CONSTANT_ROPE
-    ]
+        for cls in _CONSTANT_ROPE]
     start, end, hoist_speed = TABLE1_HOIST
     patterns += [
         DoubleStage(initial_rope_length=start, final_rope_length=end, hoist_speed=hoist_speed,
                     reading=reading, gravity=g, **common)
-        for reading in DOUBLE_STAGE_READINGS
-    ]
+        for reading in DOUBLE_STAGE_READINGS]
     return patterns
 
 
@@ -182,8 +178,7 @@ def _stepped_second_prediction(pattern: SteppedSecond) -> float:
         * pattern.max_acceleration
         / pattern.gravity
         * abs(math.sin(w * pattern.first_pulse_duration / 2.0))
-        * abs(math.cos(w * pattern.second_pulse_start / 2.0))
-    )
+        * abs(math.cos(w * pattern.second_pulse_start / 2.0)))
 
 
 def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> Table1Row:
@@ -196,8 +191,7 @@ def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> 
         start, end, reading = (
             pattern.initial_rope_length,
             pattern.final_rope_length,
-            pattern.reading,
-        )
+            pattern.reading)
         linear = pattern.residual_sway("linear")
         nonlinear = pattern.residual_sway("nonlinear")
         approximate = pattern.residual_sway("approximate").residual_amplitude_deg
@@ -224,8 +218,7 @@ def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> 
 
     if not agrees:
         remarks.append(
-            f"computed {time:.4f} s disagrees with the paper's {paper:.3f} s ({difference:+.3f} s)"
-        )
+            f"computed {time:.4f} s disagrees with the paper's {paper:.3f} s ({difference:+.3f} s)")
     elif abs(difference) > 0.5 * AGREEMENT_TOLERANCE:
         remarks.append(
             f"computed {time:.5f} s rounds to {time:.3f} s, not the paper's {paper:.3f} s "
@@ -239,8 +232,7 @@ def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> 
             )
         else:
             remarks.append(
-                f"T_d = 2 pi / w_d(T_d) = {time:.4f} s is the fixed point of eqs. (27)-(30)"
-            )
+                f"T_d = 2 pi / w_d(T_d) = {time:.4f} s is the fixed point of eqs. (27)-(30)")
         remarks.append(
             f"sway-free on the approximate model (30) ({approximate:.1e} deg) but not on the "
             f"exact model (25): {linear.residual_amplitude_deg:.3f} deg at the end of the "
@@ -306,8 +298,7 @@ def table1_json(rows: list[Table1Row] | None = None) -> dict[str, Any]:
         "max_speed_m_s": TABLE1_MAX_SPEED,
         "max_acceleration_m_s2": TABLE1_MAX_ACCELERATION,
         "hoist_speed_m_s": TABLE1_HOIST[2],
-        "sway_free_tolerance_rad": SWAY_FREE_TOLERANCE,
-    }
+        "sway_free_tolerance_rad": SWAY_FREE_TOLERANCE}
 
 
 def format_table1(rows: list[Table1Row] | None = None) -> str:
@@ -331,15 +322,13 @@ def format_table1(rows: list[Table1Row] | None = None) -> str:
         "sqrt(phi^2 + (phi'/w)^2) at the end of the acceleration)",
         "",
         header,
-        "-" * len(header),
-    ]
+        "-" * len(header)]
     notes: list[str] = []
     for row in rows:
         rope = (
             f"{row.rope_length_m:g}"
             if row.rope_length_end_m == row.rope_length_m
-            else f"{row.rope_length_m:g}->{row.rope_length_end_m:g}"
-        )
+            else f"{row.rope_length_m:g}->{row.rope_length_end_m:g}")
         mark = ""
         if row.remark:
             notes.append(row.remark)

@@ -173,8 +173,7 @@ def run(args: argparse.Namespace) -> int:
         intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
-        model=args.model,
-    )
+        model=args.model)
     if args.json:
         print(to_json({**result.as_dict(), "max_jerk_m_s3": None}))
     else:
@@ -185,8 +184,7 @@ def run(args: argparse.Namespace) -> int:
         plot_refinement(
             result.refinement,
             analytic_switch_times=result.analytic.switch_times if result.analytic else None,
-            title=f"{result.mode}, l = {result.rope_length:g} m", path=args.plot,
-        )
+            title=f"{result.mode}, l = {result.rope_length:g} m", path=args.plot)
         if not args.json:
             print(f"figure written to {args.plot}")
     return outcome("accel", result.success, result.status, result.certified)

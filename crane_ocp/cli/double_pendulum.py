@@ -75,8 +75,7 @@ def report(result: DoublePendulumResult) -> str:
         f" vmax = {spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2",
         f"  modes     w = {w1:.6f}, {w2:.6f} rad/s (periods {2 * math.pi / w1:.4f}, "
         f"{2 * math.pi / w2:.4f} s)",
-        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})",
-    ]
+        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
     if data["sequence"]:
         lines.append(f"  arcs      {data['sequence']}   (0* = cruise on the speed limit)")
     refined = data["refined"]

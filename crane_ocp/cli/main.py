@@ -33,8 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
     parser = argparse.ArgumentParser(
         prog="crane-ocp",
-        description="Time-optimal sway-free crane motion: closed forms and numerical optima.",
-    )
+        description="Time-optimal sway-free crane motion: closed forms and numerical optima.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMAND_MODULES:
         importlib.import_module(f"crane_ocp.cli.{name}").register(subparsers)

@@ -79,8 +79,7 @@ def report(result: TransferResult) -> str:
     lines = [
         f"Time-optimal transfer: D = {result.distance:g} m, l = {result.rope_length:g} m, "
         f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2",
-        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})",
-    ]
+        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
     if data["sequence"]:
         lines.append(f"  arcs      {data['sequence']}   (0* = cruise on the speed limit)")
         lines.append("  switches  [" + ", ".join(f"{t:.6f}" for t in data["switch_times_s"])
@@ -220,8 +219,7 @@ def _run_hoisting(args: argparse.Namespace) -> HoistingTransferResult:
         max_hoist_acceleration=args.hoist_accel,
         rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
         gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
-        options=SolverOptions(max_iterations=args.max_iterations),
-    )
+        options=SolverOptions(max_iterations=args.max_iterations))
     acceleration = None
     if hoisting.success and args.max_speed / args.max_accel < abs(
             args.hoist_to - args.rope_length) / args.hoist_speed:
@@ -259,8 +257,7 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         refine_structure=not args.no_refine, robust=args.robust, method=method_from(args),
         options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
-        model="nonlinear" if args.model == "nonlinear" else "linear",
-    )
+        model="nonlinear" if args.model == "nonlinear" else "linear")
     print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json
           else report(result))
     if args.plot:

@@ -71,8 +71,7 @@ class Parameter(Symbol):
 #: The gravity parameter ``gravity`` (m/s^2, default :data:`GRAVITY`) of every crane model.
 GRAVITY_PARAMETER = Parameter(
     "gravity", "m/s^2", "gravitational acceleration g", default=GRAVITY, lower=0.0,
-    source="standard gravity, as in Hong et al.",
-)
+    source="standard gravity, as in Hong et al.")
 
 
 def _as_symbols(items: Sequence[Symbol | str | tuple[str, ...]]) -> tuple[Symbol, ...]:
@@ -131,8 +130,7 @@ class Model:
     def __post_init__(self) -> None:
         if self.rhs.shape != (len(self.states), 1):
             raise InvalidParameterError(
-                "rhs", f"must have one entry per state ({len(self.states)})", self.rhs.shape
-            )
+                "rhs", f"must have one entry per state ({len(self.states)})", self.rhs.shape)
         names = [s.name for s in (*self.states, *self.inputs, *self.parameters)]
         names += list(self.expressions)
         duplicates = {n for n in names if names.count(n) > 1}
@@ -140,8 +138,7 @@ class Model:
             raise InvalidParameterError("names", "must be unique", sorted(duplicates))
         timed = ca.Function(
             f"{self.name}_ft", [self.t, self.x, self.u, self.p], [self.rhs],
-            ["t", "x", "u", "p"], ["xdot"]
-        )
+            ["t", "x", "u", "p"], ["xdot"])
         object.__setattr__(self, "_time_dynamics", timed)
         object.__setattr__(self, "_time_dependent", bool(ca.depends_on(self.rhs, self.t)))
 
@@ -239,8 +236,7 @@ class Model:
             "name",
             f"is not a state, input, parameter or expression of model {self.name!r} "
             f"(states: {', '.join(self.state_names)}; inputs: {', '.join(self.input_names)})",
-            name,
-        )
+            name)
 
     # ------------------------------------------------------------- functions
     @property
@@ -326,8 +322,7 @@ class Model:
             raise InvalidParameterError(
                 "parameters",
                 f"unknown for model {self.name!r}; known: {', '.join(self.parameter_names)}",
-                sorted(unknown),
-            )
+                sorted(unknown))
         out = np.empty(self.np)
         for i, par in enumerate(self.parameters):
             value = require_finite(par.name, given.get(par.name, par.default))
@@ -372,8 +367,7 @@ class Model:
         A = ca.jacobian(self.rhs, self.x)
         B = ca.jacobian(self.rhs, self.u)
         zero = ca.substitute(
-            self.rhs, ca.vertcat(self.x, self.u), ca.DM.zeros(self.nx + self.nu, 1)
-        )
+            self.rhs, ca.vertcat(self.x, self.u), ca.DM.zeros(self.nx + self.nu, 1))
         return A, B, zero
 
     def with_inputs(self, applied: ca.SX, name: str | None = None) -> Model:
@@ -395,8 +389,7 @@ class Model:
             parameters=self.parameters, x=self.x, u=self.u, p=self.p,
             rhs=substitute(self.rhs),
             expressions={k: substitute(v) for k, v in self.expressions.items()},
-            expression_units=dict(self.expression_units), t=self.t,
-        )
+            expression_units=dict(self.expression_units), t=self.t)
 
     def describe(self) -> str:
         """A table of every symbol with its unit, for people."""
@@ -407,8 +400,7 @@ class Model:
         lines.append("  parameters:")
         lines += [
             f"    {s.name:<22} [{s.unit}]  default {s.default:g}  {s.description}"
-            for s in self.parameters
-        ]
+            for s in self.parameters]
         return "\n".join(lines)
 
 

@@ -40,8 +40,7 @@ OVERHEAD_CRANE_PARAMETERS: tuple[Parameter, ...] = (
               "1 m/s rope speed at 10 V with r_z = 0.4 m (Hong et al. Table 1)"),
     Parameter("hoist_time_constant", "s", "hoist motor time constant tau_z", 0.3, 0.0,
               "assumed drive time constant"),
-    GRAVITY_PARAMETER,
-)
+    GRAVITY_PARAMETER)
 
 OVERHEAD_CRANE_STATES: tuple[Symbol, ...] = (
     Symbol("trolley_position", "m", "x1 = x, trolley position"),
@@ -53,8 +52,7 @@ OVERHEAD_CRANE_STATES: tuple[Symbol, ...] = (
     Symbol("load_x", "m", "x7 = X, load position along the trolley axis"),
     Symbol("load_x_speed", "m/s", "x8 = X'"),
     Symbol("load_y", "m", "x9 = Y, load position along the girder axis"),
-    Symbol("load_y_speed", "m/s", "x10 = Y'"),
-)
+    Symbol("load_y_speed", "m/s", "x10 = Y'"))
 
 
 def overhead_crane() -> Model:
@@ -83,20 +81,17 @@ def overhead_crane() -> Model:
             x[7],
             -g * (x[6] - x[0]) / x[4],
             x[9],
-            -g * (x[8] - x[2]) / x[4],
-        ]
+            -g * (x[8] - x[2]) / x[4]]
 
     inputs = (
         Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
         Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
-        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"),
-    )
+        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
         return {
             "swing_x": (ca.asin((x[6] - x[0]) / x[4]), "rad"),
-            "swing_y": (ca.asin((x[8] - x[2]) / x[4]), "rad"),
-        }
+            "swing_y": (ca.asin((x[8] - x[2]) / x[4]), "rad")}
 
     return custom_model("overhead_crane", OVERHEAD_CRANE_STATES, inputs, f,
                         OVERHEAD_CRANE_PARAMETERS, expressions=expressions)
@@ -165,8 +160,7 @@ def spherical_crane() -> Model:
         return (
             -x[1] / tx + rx * kx / tx * u[0],
             -x[3] / ty + ry * ky / ty * u[1],
-            -x[5] / tz + rz * kz / tz * u[2],
-        )
+            -x[5] / tz + rz * kz / tz * u[2])
 
     def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
         g = p[9]
@@ -175,12 +169,10 @@ def spherical_crane() -> Model:
         l, dl = x[4], x[5]
         dthx, dthy = x[7], x[9]
         ddthx = (
-            -(ddx * cx + g * sx) / (l * cy) - 2 * dl / l * dthx + 2 * sy / cy * dthx * dthy
-        )
+            -(ddx * cx + g * sx) / (l * cy) - 2 * dl / l * dthx + 2 * sy / cy * dthx * dthy)
         ddthy = (
             (ddx * sx * sy - ddy * cy - g * cx * sy) / l - 2 * dl / l * dthy
-            - sy * cy * dthx**2
-        )
+            - sy * cy * dthx**2)
         return [x[1], ddx, x[3], ddy, dl, ddl, dthx, ddthx, dthy, ddthy]
 
     states = (
@@ -189,13 +181,11 @@ def spherical_crane() -> Model:
                "theta_x, rope angle from the vertical projected on the x-z plane"),
         Symbol("swing_rate_x", "rad/s", "theta_x'"),
         Symbol("swing_angle_y", "rad", "theta_y, rope angle out of the x-z plane"),
-        Symbol("swing_rate_y", "rad/s", "theta_y'"),
-    )
+        Symbol("swing_rate_y", "rad/s", "theta_y'"))
     inputs = (
         Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
         Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
-        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"),
-    )
+        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
         sx, cx, sy, cy = unit_vectors(x)
@@ -211,8 +201,7 @@ def spherical_crane() -> Model:
             "load_y_speed": (speed_y, "m/s"),
             "swing_x": (ca.asin(sx * cy), "rad"),
             "swing_y": (ca.asin(sy), "rad"),
-            "swing_angle": (ca.atan2(ca.sqrt((sx * cy) ** 2 + sy**2), cx * cy), "rad"),
-        }
+            "swing_angle": (ca.atan2(ca.sqrt((sx * cy) ** 2 + sy**2), cx * cy), "rad")}
 
     return custom_model("spherical_crane", states, inputs, f, OVERHEAD_CRANE_PARAMETERS,
                         expressions=expressions)

@@ -49,8 +49,7 @@ DOUBLE_PENDULUM_STATES = (
     Symbol("hook_angle", "rad", "rope angle theta1 of the hook from the vertical"),
     Symbol("hook_rate", "rad/s", "rate theta1' of the hook angle"),
     Symbol("payload_angle", "rad", "rigging angle theta2 of the payload from the vertical"),
-    Symbol("payload_rate", "rad/s", "rate theta2' of the payload angle"),
-)
+    Symbol("payload_rate", "rad/s", "rate theta2' of the payload angle"))
 _INPUT = Symbol("acceleration", "m/s^2", "trolley acceleration x'' (input)")
 _PARAMETERS = (
     Parameter("rope_length", "m", "rope length l1 from the trolley to the hook", default=10.0,
@@ -59,8 +58,7 @@ _PARAMETERS = (
               default=5.0, lower=0.0, source="issue 12 example"),
     Parameter("mass_ratio", "-", "payload mass over hook mass m2/m1", default=4.0, lower=0.0,
               source="issue 12 example"),
-    GRAVITY_PARAMETER,
-)
+    GRAVITY_PARAMETER)
 
 
 def lagrange_equations(x: ca.SX, u: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -111,8 +109,7 @@ def _expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
     l1, l2 = p[0], p[1]
     return {
         "hook_position": (x[0] + l1 * ca.sin(x[2]), "m"),
-        "load_position": (x[0] + l1 * ca.sin(x[2]) + l2 * ca.sin(x[4]), "m"),
-    }
+        "load_position": (x[0] + l1 * ca.sin(x[2]) + l2 * ca.sin(x[4]), "m")}
 
 
 def double_pendulum(linear: bool = False) -> Model:

@@ -29,8 +29,7 @@ JERK_STATES = (
     Symbol("speed", "m/s", "trolley speed"),
     Symbol("acceleration", "m/s^2", "trolley acceleration x'' (a state: bounded on intervals)"),
     Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
-    Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"),
-)
+    Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"))
 _JERK = Symbol("jerk", "m/s^3", "trolley jerk x''' (input)")
 
 
@@ -130,8 +129,7 @@ def lagged_pendulum() -> Model:
         Parameter("gust_magnitude", "m/s^2", "peak horizontal gust force per unit load mass",
                   default=0.0),
         Parameter("gust_start", "s", "start of the gust", default=0.0),
-        Parameter("gust_duration", "s", "duration of the gust", default=1.0, lower=0.0),
-    )
+        Parameter("gust_duration", "s", "duration of the gust", default=1.0, lower=0.0))
 
     def f(t: ca.SX, x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
         l, g, tau = p[0], p[1], p[2]

@@ -26,21 +26,18 @@ PENDULUM_STATES = (
     Symbol("position", "m", "trolley position"),
     Symbol("speed", "m/s", "trolley speed"),
     Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
-    Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"),
-)
+    Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"))
 _TROLLEY_ACCELERATION = Symbol("acceleration", "m/s^2", "trolley acceleration x'' (input)")
 #: The fixed rope length parameter ``rope_length`` (m, default 20 m, Hong et al. Table 1).
 ROPE_LENGTH_PARAMETER = Parameter(
-    "rope_length", "m", "rope length l", default=20.0, lower=0.0, source="Hong et al. Table 1"
-)
+    "rope_length", "m", "rope length l", default=20.0, lower=0.0, source="Hong et al. Table 1")
 
 
 def _pendulum_expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
     omega = ca.sqrt(p[1] / p[0])
     return {
         "residual_amplitude": (ca.sqrt(x[2] ** 2 + (x[3] / omega) ** 2), "rad"),
-        "load_position": (x[0] + p[0] * ca.sin(x[2]), "m"),
-    }
+        "load_position": (x[0] + p[0] * ca.sin(x[2]), "m")}
 
 
 def linear_pendulum() -> Model:
@@ -109,8 +106,7 @@ def hoisting_pendulum(nonlinear: bool = False) -> Model:
         Symbol("rope_length", "m", "rope length l"),
         Symbol("rope_speed", "m/s", "rope length rate l' (negative while hoisting up)"),
         PENDULUM_STATES[2],
-        PENDULUM_STATES[3],
-    )
+        PENDULUM_STATES[3])
     inputs = (_TROLLEY_ACCELERATION, Symbol("hoist_acceleration", "m/s^2", "rope acceleration l''"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:

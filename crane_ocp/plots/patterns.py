@@ -83,8 +83,7 @@ def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, 
                 "label": _label(pattern),
                 "linestyle": _LINE_STYLES[index % len(_LINE_STYLES)],
                 "linewidth": 1.4 + 0.6 * index,
-                "zorder": 10 - index,
-            }
+                "zorder": 10 - index}
             time, angle = sway_history(pattern, end)
             speed_axis.plot(time, pattern.speed(time), **style)
             sway_axis.plot(time, np.degrees(angle), **style)
@@ -142,8 +141,7 @@ def phase_plane_figure(pattern: ConstantRopePattern | PiecewiseConstant, *,
         title = f"profile, l = {length:g} m"
     else:
         raise InvalidParameterError(
-            "pattern", "must be a constant-rope pattern or a PiecewiseConstant", type(pattern)
-        )
+            "pattern", "must be a constant-rope pattern or a PiecewiseConstant", type(pattern))
     omega = math.sqrt(g / length)
     if ax is None:
         figure = Figure(figsize=(6.0, 5.6))

@@ -93,5 +93,4 @@ def solve(problem: Problem, method: Method | None = None, *, options: SolverOpti
     Solution
     """
     return build(problem, method, options=options).solve(
-        parameters=parameters, initial_guess=initial_guess
-    )
+        parameters=parameters, initial_guess=initial_guess)

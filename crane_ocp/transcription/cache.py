@@ -169,8 +169,7 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
                      for weight, term in problem.cost.terms()],
             "duration_sums": [None if d.stages is None else list(d.stages)
                               for d in problem.duration_sums],
-            "expressions": expressions,
-        }
+            "expressions": expressions}
     except Exception:  # any failure only means "not cached": the build itself reports errors
         return None
     text = json.dumps(description, sort_keys=True, default=repr)

@@ -83,8 +83,7 @@ def structure_key(problem: Problem, method: Method) -> tuple[Any, ...]:
         tuple(tuple(sorted((k, id(v)) for k, v in s.input_laws.items())) for s in problem.stages),
         tuple(id(c) for c in problem.final_constraints),
         tuple((w, type(c), id(getattr(c, "expression", None))) for w, c in problem.cost.terms()),
-        tuple(d.stages for d in problem.duration_sums),
-    )
+        tuple(d.stages for d in problem.duration_sums))
 
 
 @dataclass(eq=False)
@@ -673,8 +672,7 @@ class TranscribedProblem:
                 self._structure:
             raise InvalidParameterError(
                 "problem", "must have the structure of the built problem (rebuild instead)",
-                "different structure",
-            )
+                "different structure")
         p = problem.parameter_values(parameters)
         bounds = self.bounds(problem)
         x0, warm = self._initial_point(problem, initial_guess, bounds)

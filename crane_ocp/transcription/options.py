@@ -115,8 +115,7 @@ class SolverOptions:
                                         self.bound_relax_factor)
         if self.hessian not in ("exact", "limited-memory"):
             raise InvalidParameterError(
-                "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian
-            )
+                "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian)
         if self.solver == "fatrop" and self.hessian != "exact":
             raise InvalidParameterError(
                 "SolverOptions.hessian", "must be 'exact' with solver='fatrop' (CasADi's Fatrop "
