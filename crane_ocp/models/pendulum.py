@@ -1,13 +1,6 @@
-"""Pendulum models of Hong et al. (1997): linear (1), nonlinear, and hoisting (25).
-
-:func:`linear_pendulum`
-    Hong et al. (1997) eq. (1)/(7): ``phi'' + (g/l) phi = -x''/l``.
-:func:`nonlinear_pendulum`
-    ``l phi'' + g sin(phi) = -x'' cos(phi)`` (fixed rope length).
-:func:`hoisting_pendulum`
-    Hong et al. eq. (25): ``l phi'' + 2 l' phi' + g phi = -u`` with rope length and rope
-    speed as states and the hoist acceleration as a second input.
-"""
+"""Pendulum models of Hong et al. (1997): :func:`linear_pendulum` (eqs. (1)/(7)),
+:func:`nonlinear_pendulum` and :func:`hoisting_pendulum` (eq. (25)); their equations are
+listed in :mod:`crane_ocp.models`."""
 
 from __future__ import annotations
 
