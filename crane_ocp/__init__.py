@@ -179,8 +179,7 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
     "structure": "Certificate Refinement Structure detect_structure refine",
     "sweep": "SweepResult SweepSettings sweep",
     "transcription": "CVODES RK4 DirectCollocation Exact Guess Method MultipleShooting "
-                     "SolverOptions TranscribedProblem build solve",
-}
+                     "SolverOptions TranscribedProblem build solve"}
 _EXPORTS: dict[str, str] = {name: f"crane_ocp.{module}" for module, names in
                              _EXPORTS_BY_MODULE.items() for name in names.split()}
 

@@ -40,8 +40,7 @@ __all__ = ["PAPER_SOURCE", "PAPER_TABLE1", "TABLE1_MAX_SPEED", "TABLE1_MAX_ACCEL
 PAPER_SOURCE = (
     "K.-S. Hong, S.-C. Sohn, M. H. Lee, 'Sway Control of a Container Crane (Part II): "
     "Regulation of the Pendulum Sway through Patternizing Trolley Moving Velocity', J. Control, "
-    "Automation and Systems Engineering (ICASE) 3(2), 1997, Table 1"
-)
+    "Automation and Systems Engineering (ICASE) 3(2), 1997, Table 1")
 
 #: Published data: Table 1 of Hong, Sohn & Lee (1997), acceleration times (s), keyed by
 #: (pattern, rope length at the start (m)). Cited as printed; not used in any computation.
@@ -166,19 +165,12 @@ def table1_patterns(gravity: float = GRAVITY) -> list[VelocityPattern]:
     return patterns
 
 
-def _degrees(angle: float) -> float:
-    return math.degrees(angle)
-
-
 def _stepped_second_prediction(pattern: SteppedSecond) -> float:
     """Residual amplitude (rad) predicted by the paper's own eq. (5) for stepped #2."""
     w = pattern.angular_frequency
-    return (
-        4.0
-        * pattern.max_acceleration
-        / pattern.gravity
-        * abs(math.sin(w * pattern.first_pulse_duration / 2.0))
-        * abs(math.cos(w * pattern.second_pulse_start / 2.0)))
+    return (4.0 * pattern.max_acceleration / pattern.gravity
+            * abs(math.sin(w * pattern.first_pulse_duration / 2.0))
+            * abs(math.cos(w * pattern.second_pulse_start / 2.0)))
 
 
 def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> Table1Row:
@@ -188,17 +180,14 @@ def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> 
     after: float | None
     after_nonlinear: float | None
     if isinstance(pattern, DoubleStage):
-        start, end, reading = (
-            pattern.initial_rope_length,
-            pattern.final_rope_length,
-            pattern.reading)
+        start, end, reading = (pattern.initial_rope_length, pattern.final_rope_length,
+                               pattern.reading)
         linear = pattern.residual_sway("linear")
         nonlinear = pattern.residual_sway("nonlinear")
         approximate = pattern.residual_sway("approximate").residual_amplitude_deg
         after = pattern.residual_sway("linear", after_hoist=True).residual_amplitude_deg
-        after_nonlinear = pattern.residual_sway(
-            "nonlinear", after_hoist=True
-        ).residual_amplitude_deg
+        after_nonlinear = pattern.residual_sway("nonlinear",
+                                                after_hoist=True).residual_amplitude_deg
         models = ("eq. (25), l = a + b t (CVODES)", "eq. (25) with sin/cos (CVODES)")
     elif isinstance(pattern, ConstantRopePattern):
         start = end = pattern.rope_length
@@ -222,38 +211,33 @@ def _row(pattern: VelocityPattern, fastest_sway_free: Mapping[float, float]) -> 
     elif abs(difference) > 0.5 * AGREEMENT_TOLERANCE:
         remarks.append(
             f"computed {time:.5f} s rounds to {time:.3f} s, not the paper's {paper:.3f} s "
-            f"(off by {difference:+.5f} s, less than one unit of its last digit)"
-        )
+            f"(off by {difference:+.5f} s, less than one unit of its last digit)")
     if isinstance(pattern, DoubleStage):
         if reading == "table1":
             remarks.append(
                 f"reproduces Table 1 only with T_d = {pattern.averaging_time:.4g} s (the hoisting "
-                f"duration) inside eqs. (27)-(29), not the {time:.4f} s period it produces"
-            )
+                f"duration) inside eqs. (27)-(29), not the {time:.4f} s period it produces")
         else:
             remarks.append(
                 f"T_d = 2 pi / w_d(T_d) = {time:.4f} s is the fixed point of eqs. (27)-(30)")
         remarks.append(
             f"sway-free on the approximate model (30) ({approximate:.1e} deg) but not on the "
             f"exact model (25): {linear.residual_amplitude_deg:.3f} deg at the end of the "
-            f"acceleration, {after:.3f} deg once the hoist stops at {end:g} m"
-        )
+            f"acceleration, {after:.3f} deg once the hoist stops at {end:g} m")
     elif not sway_free:
         if isinstance(pattern, SteppedSecond):
-            predicted = _degrees(_stepped_second_prediction(pattern))
+            predicted = math.degrees(_stepped_second_prediction(pattern))
             remarks.append(
                 f"not sway-free: leaves {linear.residual_amplitude_deg:.3f} deg "
                 f"(eq. (5) gives {predicted:.3f} deg); T2' = pi/(2w) + T1/2 is where the sway "
-                f"rate, not the angle, vanishes (section 2.2 sets phi' to zero)"
-            )
+                f"rate, not the angle, vanishes (section 2.2 sets phi' to zero)")
         else:
             remarks.append(f"not sway-free: leaves {linear.residual_amplitude_deg:.3g} deg")
         fastest = fastest_sway_free.get(start)
         if fastest is not None and time < fastest:
             remarks.append(
                 f"it beats the time-optimal sway-free {fastest:.4f} s only by leaving the load "
-                f"swinging"
-            )
+                f"swinging")
     return Table1Row(pattern=pattern.name, rope_length_m=start, rope_length_end_m=end,
                      reading=reading, paper_time_s=paper, time_s=time, difference_s=difference,
                      agrees_with_paper=agrees, final_speed_m_s=pattern.final_speed,
@@ -313,8 +297,7 @@ def format_table1(rows: list[Table1Row] | None = None) -> str:
     rows = table1_rows() if rows is None else rows
     header = (
         f"{'pattern':<15} {'rope (m)':<9} {'reading':<16} {'paper (s)':>9} "
-        f"{'computed (s)':>12} {'sway lin (deg)':>14} {'sway nonlin (deg)':>17}  note"
-    )
+        f"{'computed (s)':>12} {'sway lin (deg)':>14} {'sway nonlin (deg)':>17}  note")
     lines = [
         "Table 1 of Hong, Sohn & Lee (1997): acceleration time from rest to "
         f"{TABLE1_MAX_SPEED:g} m/s, a_max = {TABLE1_MAX_ACCELERATION:g} m/s^2",
@@ -336,21 +319,18 @@ def format_table1(rows: list[Table1Row] | None = None) -> str:
         lines.append(
             f"{row.pattern:<15} {rope:<9} {row.reading or '':<16} {row.paper_time_s:>9.3f} "
             f"{row.time_s:>12.4f} {row.residual_sway_deg:>14.4f} "
-            f"{row.residual_sway_nonlinear_deg:>17.4f}  {mark}"
-        )
+            f"{row.residual_sway_nonlinear_deg:>17.4f}  {mark}")
     lines += [
         "",
         "Linear sway: eq. (1) by exact propagation (double-stage: eq. (25) with l = a + b t, "
-        "CVODES); nonlinear: the same with sin/cos (CVODES).",
-    ]
+        "CVODES); nonlinear: the same with sin/cos (CVODES)."]
     free = [row for row in rows if row.sway_free]
     if free:
         worst = max(free, key=lambda row: row.residual_sway_nonlinear_deg)
         lines.append(
             f"Patterns sway-free on eq. (1) (residual < {SWAY_FREE_TOLERANCE:g} rad) still "
             f"leave up to {worst.residual_sway_nonlinear_deg:.3f} deg on the nonlinear "
-            f"pendulum ({worst.pattern}, {worst.rope_length_m:g} m)."
-        )
+            f"pendulum ({worst.pattern}, {worst.rope_length_m:g} m).")
     if notes:
         lines += ["", "Notes:"] + [f"[{i}] {note}" for i, note in enumerate(notes, start=1)]
     return "\n".join(lines)

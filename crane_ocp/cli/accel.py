@@ -34,8 +34,7 @@ def register(subparsers: Any) -> None:
         "accel",
         help="time-optimal acceleration to full speed with zero sway (Hong et al. (7)-(24))",
         description="Solve the minimum-time acceleration problem by multiple shooting, refine "
-        "its switching structure and compare with the closed forms (20)-(24).",
-    )
+        "its switching structure and compare with the closed forms (20)-(24).")
     parser.add_argument("--rope-length", type=float, default=20.0, help="rope length l (m)")
     parser.add_argument("--max-speed", type=float, default=3.0, help="target speed (m/s)")
     parser.add_argument("--max-accel", type=float, default=1.0,
@@ -75,8 +74,7 @@ def report(result: AccelerationResult) -> str:
     lines = [
         f"Minimum-time acceleration ({result.mode}): l = {result.rope_length:g} m, "
         f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2, "
-        f"w = {result.omega:.6f} rad/s",
-    ]
+        f"w = {result.omega:.6f} rad/s"]
     analytic = data["analytic"]
     if analytic["available"]:
         lines.append(_row("analytic", analytic, None))

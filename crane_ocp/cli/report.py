@@ -15,8 +15,7 @@ def register(subparsers: Any) -> None:
         "report",
         help="reproduce both papers and the optima beside them: DIR/report.md + figures",
         description="Compute every table and figure of the crane_ocp report in one run and "
-        "write DIR/report.md (with PNG figures and report.json beside it).",
-    )
+        "write DIR/report.md (with PNG figures and report.json beside it).")
     parser.add_argument("--out", default="report", metavar="DIR", type=output_folder,
                         help="output folder (default: report)")
     parser.add_argument("--quick", action="store_true",

@@ -32,8 +32,7 @@ def register(subparsers: Any) -> None:
         description="Solve Hong's acceleration problem (both modes) and the time-optimal "
         "transfer for every combination of rope length, speed limit and acceleration limit, on "
         "built parametric problems with warm starts, optionally in parallel; write CSV, JSON "
-        "and figures. Values are a comma list (5,7,20) or START:STOP:COUNT (5:40:8).",
-    )
+        "and figures. Values are a comma list (5,7,20) or START:STOP:COUNT (5:40:8).")
     parser.add_argument("--rope-lengths", default="5:40:8", help="rope lengths l (m)")
     parser.add_argument("--max-speeds", default="3", help="speed limits vmax (m/s)")
     parser.add_argument("--max-accels", default="1", help="acceleration limits a_max (m/s^2)")

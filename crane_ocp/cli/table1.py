@@ -27,8 +27,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
             "Acceleration times of the trapezoidal, stepped #1/#2, bang-bang, bang-off-bang "
             "(l = 20 m and 7 m) and double-stage (hoisting 20 m -> 7 m) patterns for "
             "vmax = 3 m/s, a_max = 1 m/s^2: the paper's value, the computed value and the "
-            "residual sway (deg) on the linear and the nonlinear pendulum."
-        ))
+            "residual sway (deg) on the linear and the nonlinear pendulum."))
     parser.add_argument(
         "--json", action="store_true", help='print {"rows": [...]} as JSON instead of a table')
     parser.add_argument(

@@ -36,8 +36,7 @@ def register(subparsers: Any) -> None:
         "zero sway at both ends (multiple shooting, structure refinement), re-simulate it on "
         "the nonlinear pendulum, and compare Hong's recipes, the unshaped move and the ZV/ZVD "
         "shapers. With --hoist-to the rope changes length during the move (hoisting model "
-        "(25)); with --robust the final sway is also made insensitive to the rope length.",
-    )
+        "(25)); with --robust the final sway is also made insensitive to the rope length.")
     parser.add_argument("--rope-length", type=float, default=20.0,
                         help="rope length l (m); the initial one when hoisting")
     parser.add_argument("--distance", type=float, default=50.0, help="move length D (m)")
@@ -124,8 +123,7 @@ def report_hoisting(result: HoistingTransferResult,
         f"{data['grid']['intervals']}, {data['grid']['solve_time_s'] * 1e3:.0f} ms)",
         f"  re-simulated on model (25) (CVODES): terminal error {data['terminal_error']:.1e}, "
         f"residual sway {data['residual_sway_deg']:.2e} deg; nonlinear "
-        f"{data['residual_sway_nonlinear_deg']:.3g} deg",
-    ]
+        f"{data['residual_sway_nonlinear_deg']:.3g} deg"]
     for name, row in data["baselines"].items():
         if not row.get("available"):
             lines.append(f"  {name:<20} unavailable: {row.get('reason', '')}")

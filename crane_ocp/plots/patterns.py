@@ -63,8 +63,7 @@ def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, 
         elif isinstance(pattern, DoubleStage):
             key = (
                 f"hoisting {pattern.initial_rope_length:g} m -> {pattern.final_rope_length:g} m "
-                f"at {pattern.hoist_speed:g} m/s"
-            )
+                f"at {pattern.hoist_speed:g} m/s")
         else:
             raise InvalidParameterError("patterns", "must hold VelocityPattern objects", pattern)
         groups.setdefault(key, []).append(pattern)

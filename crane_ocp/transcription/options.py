@@ -119,8 +119,7 @@ class SolverOptions:
         if self.solver == "fatrop" and self.hessian != "exact":
             raise InvalidParameterError(
                 "SolverOptions.hessian", "must be 'exact' with solver='fatrop' (CasADi's Fatrop "
-                "interface has no quasi-Newton Hessian)", self.hessian
-            )
+                "interface has no quasi-Newton Hessian)", self.hessian)
 
     def ipopt(self, close_start: bool = False) -> dict[str, Any]:
         """The options dictionary for ``casadi.nlpsol``.
