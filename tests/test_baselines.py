@@ -174,9 +174,7 @@ def test_convolution_keeps_area_and_bounds():
         (lambda: input_shaper("zvdd", rope_length=5.0), "name"),
         (lambda: sensitivity_curve("x", PiecewiseConstant([1.0], [1.0]),
                                    design_rope_length=5.0, relative_errors=[-1.5]),
-         "relative_errors"),
-    ],
-)
+         "relative_errors")])
 def test_bad_input_is_rejected(call, match):
     with pytest.raises(errors.CraneOCPError, match=match):
         call()

@@ -105,8 +105,7 @@ def test_key_separates_structures():
         "input law": problem.with_(stages=[stage.with_(input_laws={
             "acceleration": -x[2]})]),
         "two stages": problem.with_(stages=[stage.with_(intervals=20),
-                                            stage.with_(intervals=20)]),
-    }
+                                            stage.with_(intervals=20)])}
     keys = {name: key(p) for name, p in variants.items()}
     keys["method"] = key(problem, MultipleShooting(RK4(4)))
     keys["collocation"] = key(problem, DirectCollocation(3))
@@ -183,8 +182,7 @@ def test_a_second_process_loads_the_cached_solver(tmp_path):
         "t = build(p, MultipleShooting(RK4()), cache=sys.argv[1])\n"
         "s = t.solve()\n"
         "print(json.dumps({'from_cache': t.from_cache, 'time': s.final_time,"
-        " 'states': s.states.tolist()}))\n"
-    )
+        " 'states': s.states.tolist()}))\n")
     env = {k: v for k, v in os.environ.items() if k != "CRANE_OCP_NO_CACHE"}
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
                          text=True, check=True, env=env, timeout=120)

@@ -28,8 +28,7 @@ UNWRITABLE = "/proc/crane_ocp_cannot_write_here/out.csv"
     (["transfer", "--distance", "10", "--rope-length", "5", "--rigging-length", "5"],
      "--rigging-length"),
     (["transfer", "--distance", "10", "--rope-length", "5", "--mass-ratio", "2"],
-     "--mass-ratio"),
-])
+     "--mass-ratio")])
 def test_invalid_input_exits_2_naming_the_parameter(capsys, argv, named):
     assert main(argv) == 2
     assert named in capsys.readouterr().err
@@ -39,8 +38,7 @@ def test_invalid_input_exits_2_naming_the_parameter(capsys, argv, named):
     ["transfer", "--model", "double-pendulum", "--export", UNWRITABLE],
     ["transfer", "--max-jerk", "1", "--sample-time", "0.01", "--export", UNWRITABLE],
     ["scene", "--export", UNWRITABLE, "scene.json"],
-    ["robustness", "--table", UNWRITABLE],
-])
+    ["robustness", "--table", UNWRITABLE]])
 def test_unwritable_outputs_are_refused_before_any_solve(capsys, argv):
     with pytest.raises(SystemExit) as stop:
         main(argv)

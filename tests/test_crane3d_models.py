@@ -74,8 +74,7 @@ def test_equations_of_motion_match_euler_lagrange():
     momentum = ca.gradient(lagrangian, dq)[3:]
     mass = ca.jacobian(momentum, dq)
     residual_without_angles = (
-        mass[:, :3] @ ddq_drive + ca.jacobian(momentum, q) @ dq - ca.gradient(lagrangian, q)[3:]
-    )
+        mass[:, :3] @ ddq_drive + ca.jacobian(momentum, q) @ dq - ca.gradient(lagrangian, q)[3:])
     angles_dd = -ca.solve(mass[:, 3:], residual_without_angles)
     euler_lagrange = ca.Function("el", [q, dq, ddq_drive, g], [angles_dd])
     p0 = SPHERICAL.parameter_values()

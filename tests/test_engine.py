@@ -22,12 +22,8 @@ from crane_ocp.transcription import RK4, Exact, MultipleShooting, SolverOptions,
 
 
 def double_integrator():
-    return custom_model(
-        "double_integrator",
-        [("position", "m"), ("speed", "m/s")],
-        [("acceleration", "m/s^2")],
-        lambda x, u, p: [x[1], u[0]],
-    )
+    return custom_model("double_integrator", [("position", "m"), ("speed", "m/s")],
+                        [("acceleration", "m/s^2")], lambda x, u, p: [x[1], u[0]])
 
 
 def nonlinear_double_integrator():
@@ -41,8 +37,7 @@ def rest_to_rest(model, distance: float, accel: float, intervals: int = 40, **st
         [Stage(FreeTime(2.0), intervals, input_bounds={"acceleration": (-accel, accel)},
                **stage_kw)],
         initial_state={"position": 0.0, "speed": 0.0},
-        final_state={"position": distance, "speed": 0.0},
-    )
+        final_state={"position": distance, "speed": 0.0})
 
 
 @pytest.mark.parametrize(("distance", "accel"), [(1.0, 1.0), (10.0, 0.5), (3.0, 2.0)])
@@ -175,8 +170,7 @@ def test_infeasible_problem_reports_failure():
         initial_state={"position": 0.0, "speed": 0.0},
         final_state={"position": 10.0, "speed": 0.0},
         cost=__import__("crane_ocp.problem", fromlist=["Lagrange"]).Lagrange(
-            model.u[0] ** 2),
-    )
+            model.u[0] ** 2))
     result = solve(problem, options=SolverOptions(max_iterations=200))
     assert not result.success
     assert result.status.status in ("Infeasible_Problem_Detected", "Restoration_Failed",
@@ -212,8 +206,7 @@ def test_whole_interval_path_constraint_holds_under_dense_simulation():
                path_constraints=(constraint,))],
         initial_state={"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0},
         final_state={"position": 10.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0},
-        parameters={"rope_length": 7.0},
-    )
+        parameters={"rope_length": 7.0})
     result = solve(problem)
     assert result.success
     _, speed = result.sample("speed", grid="node")
@@ -259,8 +252,7 @@ def _rk4_numpy_crane(x0, voltages, duration, p, steps):
             x[3], (ry * ky * u[1] - x[3]) / ty,
             x[5], (rz * kz * u[2] - x[5]) / tz,
             x[7], -g * (x[6] - x[0]) / x[4],
-            x[9], -g * (x[8] - x[2]) / x[4],
-        ])
+            x[9], -g * (x[8] - x[2]) / x[4]])
 
     return rk4_steps(lambda x: f(x, voltages), np.array(x0, dtype=float), duration, steps)
 
@@ -349,9 +341,7 @@ def test_solution_is_immutable_and_sampled_with_names():
         (lambda: custom_model("m", ["a", "b"], ["u"], lambda x, u, p: None),
          "calling it with symbols failed"),
         (lambda: custom_model("m", ["a", "b"], ["u"], lambda x, u, p: [x[1], p[0]]),
-         r"no parameters\); calling it with symbols failed"),
-    ],
-)
+         r"no parameters\); calling it with symbols failed")])
 def test_bad_input_is_rejected_before_any_solve(make, match):
     with pytest.raises(errors.CraneOCPError, match=match):
         make()
@@ -381,8 +371,7 @@ def test_lagrange_cost_fixed_time_matches_minimum_energy_closed_form():
             model, [Stage(horizon, n)],
             initial_state={"position": 0.0, "speed": 0.0},
             final_state={"position": distance, "speed": 0.0},
-            cost=Lagrange(model.u[0] ** 2),
-        )
+            cost=Lagrange(model.u[0] ** 2))
         result = solve(problem, MultipleShooting(RK4(1)))
         assert result.success
         costs.append(result.objective)
@@ -401,8 +390,7 @@ def test_mayer_cost_and_cvodes_integrator():
     problem = Problem(
         model, [Stage(2.0, 10, input_bounds={"acceleration": (-0.5, 0.5)})],
         initial_state={"position": 0.0, "speed": 0.0},
-        cost=Mayer(-model.x[0]),
-    )
+        cost=Mayer(-model.x[0]))
     for method in (MultipleShooting(RK4(1)), MultipleShooting(CVODES()),
                    MultipleShooting(Exact())):
         # IPOPT relaxes variable bounds by its bound_relax_factor (1e-8, relative), so the
@@ -428,8 +416,7 @@ def test_refinement_holds_an_active_path_constraint_by_an_input_law():
         model, [Stage(FreeTime(5.0), 60, input_bounds={"speed_command": (-10.0, 10.0)},
                       path_constraints=(rate,))],
         initial_state={"position": 0.0, "speed": 0.0},
-        final_state={"position": distance, "speed": 0.0},
-    )
+        final_state={"position": distance, "speed": 0.0})
     grid = solve(problem, MultipleShooting(Exact()))
     assert grid.success
     exact = 2 * math.sqrt(distance / accel)

@@ -47,8 +47,7 @@ def _explicit_rate(x, u, p, a, b, c):
     return (
         a * x[1] * (rx * kx / tx * u[0] - x[1] / tx)
         + b * x[3] * (ry * ky / ty * u[1] - x[3] / ty)
-        + c * x[5] * (rz * kz / tz * u[2] - x[5] / tz)
-    )
+        + c * x[5] * (rz * kz / tz * u[2] - x[5] / tz))
 
 
 @pytest.mark.parametrize("factory", [overhead_crane, spherical_crane])
@@ -115,8 +114,7 @@ def _random_axis(rng: np.random.Generator) -> dict[str, float]:
     return {
         "radius": rng.uniform(0.1, 0.6),
         "gain": rng.uniform(0.1, 3.0),
-        "time_constant": rng.uniform(0.05, 2.0),
-    }
+        "time_constant": rng.uniform(0.05, 2.0)}
 
 
 def test_closed_form_speed_matches_simulation_of_the_model():

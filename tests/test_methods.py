@@ -36,8 +36,7 @@ METHODS = {
     "ms-cvodes": MultipleShooting(CVODES()),
     "ms-exact": MultipleShooting(Exact()),
     "radau": DirectCollocation(3, "radau"),
-    "legendre": DirectCollocation(3, "legendre"),
-}
+    "legendre": DirectCollocation(3, "legendre")}
 TIGHT = SolverOptions(tolerance=1e-13, constraint_tolerance=1e-13)
 
 
@@ -52,8 +51,7 @@ def rest_to_rest(distance=4.0, accel=1.0, intervals=30, **problem_kw):
         [co.Stage(FreeTime(3.0), intervals, input_bounds={"acceleration": (-accel, accel)})],
         initial_state={"position": 0.0, "speed": 0.0},
         final_state=problem_kw.pop("final_state", {"position": distance, "speed": 0.0}),
-        **problem_kw,
-    )
+        **problem_kw)
 
 
 @pytest.mark.parametrize("name", list(METHODS))
@@ -80,8 +78,7 @@ def test_every_method_recovers_hong_bang_bang_angles(name):
         model, [co.Stage(FreeTime(6.0), intervals=40, input_bounds={"acceleration": (-1, 1)})],
         initial_state={"position": 0, "speed": 0, "sway_angle": 0, "sway_rate": 0},
         final_state={"speed": 3.0, "sway_angle": 0, "sway_rate": 0},
-        parameters={"rope_length": 20.0},
-    )
+        parameters={"rope_length": 20.0})
     grid = solve(problem, METHODS[name])
     assert grid.success, grid.status
     result = refine(grid)

@@ -37,14 +37,8 @@ def make(cls, rope_length=20.0, **overrides):
 
 
 def hoist(reading="table1", **overrides):
-    kwargs = dict(
-        initial_rope_length=20.0,
-        final_rope_length=7.0,
-        hoist_speed=1.0,
-        max_speed=VMAX,
-        max_acceleration=AMAX,
-        reading=reading,
-    )
+    kwargs = dict(initial_rope_length=20.0, final_rope_length=7.0, hoist_speed=1.0, max_speed=VMAX,
+                  max_acceleration=AMAX, reading=reading)
     kwargs.update(overrides)
     return DoubleStage(**kwargs)
 
@@ -61,8 +55,7 @@ def test_paper_values_are_transcribed_as_published():
         "stepped-1": (5.986, 4.154),
         "stepped-2": (4.493, 3.577),
         "bang-bang": (5.701, 4.116),
-        "bang-off-bang": (5.986, 4.154),
-    }
+        "bang-off-bang": (5.986, 4.154)}
     for name, (long_rope, short_rope) in published.items():
         assert PAPER_TABLE1[(name, 20.0)] == long_rope
         assert PAPER_TABLE1[(name, 7.0)] == short_rope
@@ -84,8 +77,7 @@ def test_acceleration_times_against_the_papers_formulas(length):
     # Section 2.1: T3 = pi/w + vmax/(2 a); section 2.2: T3' = pi/(2w) + T1/2 + T1.
     assert make(SteppedFirst, length).acceleration_time == pytest.approx(math.pi / w + t1, 1e-14)
     assert make(SteppedSecond, length).acceleration_time == pytest.approx(
-        math.pi / (2 * w) + 1.5 * t1, 1e-14
-    )
+        math.pi / (2 * w) + 1.5 * t1, 1e-14)
 
 
 def test_double_stage_table1_reading_reproduces_7418_with_the_hoisting_duration():
@@ -122,22 +114,16 @@ def test_double_stage_levels_follow_eq_35_and_reach_max_speed(reading):
     assert pattern.final_speed == pytest.approx(VMAX, rel=1e-14)
     assert max(pattern.alpha, pattern.beta) <= AMAX
     # Eq. (34): at T_d/2, phi = -alpha/g (1 + exp(-zeta pi / w_d)) and phi' = 0 on model (30).
-    half = propagate_damped_pendulum(
-        PiecewiseConstant([pattern.arcs[0][0]], [pattern.alpha]),
-        damping=zeta,
-        natural_frequency=pattern.natural_frequency,
-        average_rope_length=pattern.average_rope_length,
-    )
+    half = propagate_damped_pendulum(PiecewiseConstant([pattern.arcs[0][0]], [pattern.alpha]),
+                                     damping=zeta, natural_frequency=pattern.natural_frequency,
+                                     average_rope_length=pattern.average_rope_length)
     ratio = math.exp(-zeta * math.pi / wd)
     assert half.sway_angle == pytest.approx(-pattern.alpha / G * (1 + ratio), rel=1e-12)
     assert abs(half.sway_rate) < 1e-14
     # Eq. (33): constant alpha for a whole period leaves phi(T_d) = -alpha/g (1 - e^{-zeta T_d}).
-    full = propagate_damped_pendulum(
-        PiecewiseConstant([pattern.period], [pattern.alpha]),
-        damping=zeta,
-        natural_frequency=pattern.natural_frequency,
-        average_rope_length=pattern.average_rope_length,
-    )
+    full = propagate_damped_pendulum(PiecewiseConstant([pattern.period], [pattern.alpha]),
+                                     damping=zeta, natural_frequency=pattern.natural_frequency,
+                                     average_rope_length=pattern.average_rope_length)
     expected = -pattern.alpha / G * (1 - math.exp(-zeta * pattern.period))
     assert full.sway_angle == pytest.approx(expected, rel=1e-12)
 
@@ -155,8 +141,7 @@ def test_bang_bang_angles_satisfy_20_and_21(length):
     expected = ((xi / w, AMAX), (eta / w, -AMAX), (xi / w, AMAX))
     np.testing.assert_allclose(np.array(pattern.arcs), np.array(expected), rtol=1e-15)
     np.testing.assert_allclose(
-        pattern.switch_times, [xi / w, (xi + eta) / w, (2 * xi + eta) / w], rtol=1e-14
-    )
+        pattern.switch_times, [xi / w, (xi + eta) / w, (2 * xi + eta) / w], rtol=1e-14)
 
 
 def test_left_side_of_21_is_strictly_increasing_so_the_root_is_unique():
@@ -186,8 +171,7 @@ def test_solver_finds_the_single_root_for_any_rope_parameter(k):
 def test_bang_bang_eta_is_vectorised():
     xi = np.array([[0.5, 1.0], [2.0, 3.0]])
     np.testing.assert_allclose(
-        bang_bang_eta(xi), 2 * np.arctan(np.sin(xi) / (2 - np.cos(xi))), rtol=1e-15
-    )
+        bang_bang_eta(xi), 2 * np.arctan(np.sin(xi) / (2 - np.cos(xi))), rtol=1e-15)
     assert isinstance(bang_bang_eta(1.0), float)
 
 
@@ -217,8 +201,7 @@ def test_bang_off_bang_equals_stepped_first(length):
 # --------------------------------------------------------------------- shared behaviour
 ALL_PATTERNS = [make(cls, length) for cls in CONSTANT_CLASSES for length in (20.0, 7.0)] + [
     hoist("table1"),
-    hoist("self-consistent"),
-]
+    hoist("self-consistent")]
 IDS = [f"{p.name}-{getattr(p, 'rope_length', getattr(p, 'reading', ''))}" for p in ALL_PATTERNS]
 
 
@@ -238,17 +221,14 @@ def test_speed_and_position_integrate_acceleration(pattern):
     t = np.linspace(-0.5, end, 400001)
     acceleration = pattern.acceleration(t)
     speed = np.concatenate(
-        [[0.0], np.cumsum(0.5 * (acceleration[1:] + acceleration[:-1]) * np.diff(t))]
-    )
+        [[0.0], np.cumsum(0.5 * (acceleration[1:] + acceleration[:-1]) * np.diff(t))])
     np.testing.assert_allclose(pattern.speed(t), speed, atol=2e-4)
     exact_speed = pattern.speed(t)
     position = np.concatenate(
-        [[0.0], np.cumsum(0.5 * (exact_speed[1:] + exact_speed[:-1]) * np.diff(t))]
-    )
+        [[0.0], np.cumsum(0.5 * (exact_speed[1:] + exact_speed[:-1]) * np.diff(t))])
     np.testing.assert_allclose(pattern.position(t), position, atol=1e-8)
     assert pattern.distance == pytest.approx(
-        float(pattern.position(pattern.acceleration_time)), rel=1e-15
-    )
+        float(pattern.position(pattern.acceleration_time)), rel=1e-15)
     # Cruise after the acceleration, rest before it.
     assert pattern.acceleration(end) == 0.0 and pattern.acceleration(-0.1) == 0.0
     assert pattern.speed(-0.1) == 0.0 and pattern.position(-0.1) == 0.0
@@ -321,9 +301,7 @@ def test_invalid_numbers_are_rejected_by_name(cls, name, bad):
         "hoist_speed",
         "max_speed",
         "max_acceleration",
-        "gravity",
-    ],
-)
+        "gravity"])
 def test_double_stage_rejects_invalid_numbers_by_name(name, bad):
     with pytest.raises(InvalidParameterError) as error:
         hoist(**{name: bad})

@@ -49,16 +49,8 @@ def make(cls, length, max_speed=3.0, max_acceleration=1.0):
 
 def cvodes_final(model, profile, parameters, x0=None):
     x0 = np.zeros(model.nx) if x0 is None else x0
-    return simulate(
-        model,
-        profile,
-        x0,
-        parameters,
-        method="cvodes",
-        points_per_arc=2,
-        abstol=1e-13,
-        reltol=1e-13,
-    ).final_state
+    return simulate(model, profile, x0, parameters, method="cvodes", points_per_arc=2, abstol=1e-13,
+                    reltol=1e-13).final_state
 
 
 def rk4_final(model, profile, parameters, x0=None):
@@ -72,8 +64,7 @@ def test_exact_propagation_agrees_with_cvodes_to_1e8(cls, length):
     exact = pattern.residual_sway("linear")
     model = linear_pendulum()
     final = cvodes_final(
-        model, pattern.profile, model.parameter_values(rope_length=length, gravity=G)
-    )
+        model, pattern.profile, model.parameter_values(rope_length=length, gravity=G))
     w = math.sqrt(G / length)
     assert abs(exact.sway_angle - final[2]) < 1e-8
     assert abs(exact.sway_rate / w - final[3] / w) < 1e-8
@@ -97,15 +88,8 @@ def test_dense_exact_response_matches_cvodes_everywhere():
     pattern = make(BangBang, 20.0)
     profile = pattern.profile.then(PiecewiseConstant([3.0], [0.0]))
     model = linear_pendulum()
-    trajectory = simulate(
-        model,
-        profile,
-        np.zeros(4),
-        model.parameter_values(rope_length=20.0),
-        points_per_arc=40,
-        abstol=1e-13,
-        reltol=1e-13,
-    )
+    trajectory = simulate(model, profile, np.zeros(4), model.parameter_values(rope_length=20.0),
+                          points_per_arc=40, abstol=1e-13, reltol=1e-13)
     # Arc boundaries appear twice in a trajectory; the exact response is right-continuous,
     # and states are continuous, so both samples agree with it.
     exact = linear_sway_response(profile, trajectory.time, 20.0)
@@ -168,8 +152,7 @@ def damped_model():
     parameters = (
         Parameter("damping", "1/s", default=0.0, lower=-np.inf),
         Parameter("w0", "rad/s", default=1.0, lower=0.0),
-        Parameter("l_ave", "m", default=10.0, lower=0.0),
-    )
+        Parameter("l_ave", "m", default=10.0, lower=0.0))
 
     def f(x, u, p):
         return [x[1], u[0], x[3], -2 * p[0] * x[3] - p[1] ** 2 * x[2] - u[0] / p[2]]
@@ -183,24 +166,17 @@ def test_double_stage_is_sway_free_on_model_30_checked_by_cvodes(reading):
     exact = pattern.residual_sway("approximate")
     assert exact.residual_amplitude < 1e-12
     model = damped_model()
-    final = cvodes_final(
-        model,
-        pattern.profile,
-        [pattern.damping, pattern.natural_frequency, pattern.average_rope_length],
-    )
+    final = cvodes_final(model, pattern.profile,
+                         [pattern.damping, pattern.natural_frequency, pattern.average_rope_length])
     assert abs(final[2]) < 1e-9 and abs(final[3]) < 1e-9
     assert abs(final[1] - 3.0) < 1e-9
     # A profile that is not designed for (30): exact propagation still matches CVODES.
     profile = PiecewiseConstant([1.3, 2.0, 0.7], [0.4, -0.2, 0.9])
-    result = propagate_damped_pendulum(
-        profile,
-        damping=pattern.damping,
-        natural_frequency=pattern.natural_frequency,
-        average_rope_length=pattern.average_rope_length,
-    )
+    result = propagate_damped_pendulum(profile, damping=pattern.damping,
+                                       natural_frequency=pattern.natural_frequency,
+                                       average_rope_length=pattern.average_rope_length)
     final = cvodes_final(
-        model, profile, [pattern.damping, pattern.natural_frequency, pattern.average_rope_length]
-    )
+        model, profile, [pattern.damping, pattern.natural_frequency, pattern.average_rope_length])
     assert abs(result.sway_angle - final[2]) < 1e-9
     assert abs(result.sway_rate - final[3]) < 1e-9
 
@@ -249,15 +225,13 @@ def test_user_profile_and_initial_state():
     model = linear_pendulum()
     final = cvodes_final(model, profile, model.parameter_values(rope_length=12.0), np.array(x0))
     np.testing.assert_allclose(
-        [exact.position, exact.speed, exact.sway_angle, exact.sway_rate], final, atol=1e-10
-    )
+        [exact.position, exact.speed, exact.sway_angle, exact.sway_rate], final, atol=1e-10)
 
 
 def test_sway_result_reports_degrees_for_people():
     result = make(SteppedSecond, 20.0).residual_sway()
     assert result.residual_amplitude_deg == pytest.approx(
-        math.degrees(result.residual_amplitude), rel=1e-15
-    )
+        math.degrees(result.residual_amplitude), rel=1e-15)
 
 
 def test_residual_sway_input_checks():
@@ -282,8 +256,7 @@ def test_residual_sway_input_checks():
         residual_sway_hoisting(profile, initial_rope_length=5.0, rope_speed=-1.0, duration=0.5)
     with pytest.raises(InvalidParameterError):
         propagate_damped_pendulum(
-            profile, damping=2.0, natural_frequency=1.0, average_rope_length=10.0
-        )
+            profile, damping=2.0, natural_frequency=1.0, average_rope_length=10.0)
 
 
 def test_casadi_is_the_integrator_behind_the_nonlinear_numbers():

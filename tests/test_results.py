@@ -89,8 +89,7 @@ class _Checked(Result):
      Status.SUCCESS, "Solve_Succeeded", False, Status.NOT_CERTIFIED),
     (_solve(True, "Solve_Succeeded"), _refinement(False, "Maximum_Iterations_Exceeded", True),
      Status.REFINEMENT_FAILED, "Maximum_Iterations_Exceeded", False,
-     Status.REFINEMENT_FAILED),
-])
+     Status.REFINEMENT_FAILED)])
 def test_success_status_and_certificate_come_from_the_steps(grid, refinement, code, text,
                                                             certified, outcome):
     result = _Refined(grid, refinement)
@@ -129,8 +128,7 @@ def test_a_failed_check_fails_a_solved_result():
      "final_rope_length"),
     (lambda: HoistingTransferSpec(50.0, 20.0, 7.0, 3.0, 1.0, 0.0, 0.5), "max_hoist_speed"),
     (lambda: HoistingAccelerationSpec(hoist_speed=-1.0), "hoist_speed"),
-    (lambda: HoistingAccelerationSpec(max_acceleration=0.2), "max_speed"),
-])
+    (lambda: HoistingAccelerationSpec(max_acceleration=0.2), "max_speed")])
 def test_specs_reject_bad_input_naming_the_parameter(build, parameter):
     with pytest.raises(errors.CraneOCPError) as caught:
         build()
@@ -203,8 +201,7 @@ def test_every_public_name_resolves():
     ("solve_hoisting_transfer", "crane_ocp.problems.hoisting"),
     ("hoisting_transfer_problem", "crane_ocp.problems.hoisting"),
     ("HoistingTransferResult", "crane_ocp.problems.hoisting"),
-    ("HoistingTransferSolver", "crane_ocp.problems.hoisting"),
-])
+    ("HoistingTransferSolver", "crane_ocp.problems.hoisting")])
 def test_moved_names_stay_as_deprecated_aliases(name, home):
     from crane_ocp.problems import transfer
 

@@ -118,8 +118,7 @@ def cli_json(capsys):
       "bang-off-bang"], lambda l: math.pi * math.sqrt(l / 9.81) + 0.001 / 2e4),
     # three steps a sixth of a period apart at 100 m/s: T = P/3 + vmax / a
     (["--rope-length", "0.05", "--max-speed", "100", "--max-accel", "1e4"],
-     lambda l: 2 * math.pi * math.sqrt(l / 9.81) / 3 + 100 / 1e4),
-])
+     lambda l: 2 * math.pi * math.sqrt(l / 9.81) / 3 + 100 / 1e4)])
 def test_extreme_accelerations_certify_at_their_velocity_step_times(argv, reference,
                                                                     cli_json):
     code, data = cli_json(["accel", *argv])

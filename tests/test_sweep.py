@@ -121,9 +121,7 @@ def test_files_are_written(serial, tmp_path):
          "settings"),
         (lambda: parse_values("--rope-lengths", "5:40"), "START:STOP:COUNT"),
         (lambda: parse_values("--rope-lengths", "5,abc"), "comma list"),
-        (lambda: PoolExecutor(object()), "apply_async"),
-    ],
-)
+        (lambda: PoolExecutor(object()), "apply_async")])
 def test_bad_input_is_rejected(call, match):
     with pytest.raises(errors.CraneOCPError, match=match):
         call()

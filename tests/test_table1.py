@@ -28,8 +28,7 @@ REQUIRED_KEYS = {
     "time_s",
     "residual_sway_deg",
     "residual_sway_nonlinear_deg",
-    "remark",
-}
+    "remark"}
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -120,15 +119,8 @@ def test_cli_plot_writes_a_png_and_keeps_json_on_stdout(tmp_path, capsys):
 
 def test_python_dash_m_runs_the_command():
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    done = subprocess.run(
-        [sys.executable, "-m", "crane_ocp", "table1", "--json"],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    done = subprocess.run([sys.executable, "-m", "crane_ocp", "table1", "--json"], cwd=ROOT,
+                          env=env, capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     assert len(json.loads(done.stdout)["rows"]) == 12
 
@@ -136,8 +128,7 @@ def test_python_dash_m_runs_the_command():
 def test_phase_plane_of_a_pattern_and_of_a_bare_profile(tmp_path):
     target = tmp_path / "phase.png"
     figure = phase_plane_figure(
-        BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0), path=target
-    )
+        BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0), path=target)
     assert isinstance(figure, Figure) and target.read_bytes()[:8] == PNG
     axis = figure.axes[0]
     # Arc centres phi_c = -u/g are marked (deg) at +-a/g.
@@ -153,13 +144,8 @@ def test_phase_plane_of_a_pattern_and_of_a_bare_profile(tmp_path):
     assert phase_plane_figure(off, ax=axes[1]) is axes[1].figure
     with pytest.raises(InvalidParameterError):
         phase_plane_figure(profile)
-    hoisting = DoubleStage(
-        initial_rope_length=20.0,
-        final_rope_length=7.0,
-        hoist_speed=1.0,
-        max_speed=3.0,
-        max_acceleration=1.0,
-    )
+    hoisting = DoubleStage(initial_rope_length=20.0, final_rope_length=7.0, hoist_speed=1.0,
+                           max_speed=3.0, max_acceleration=1.0)
     with pytest.raises(InvalidParameterError):
         phase_plane_figure(hoisting)  # type: ignore[arg-type]
     plt.close("all")
@@ -168,8 +154,7 @@ def test_phase_plane_of_a_pattern_and_of_a_bare_profile(tmp_path):
 def test_velocity_patterns_figure_of_chosen_patterns(tmp_path):
     chosen = [
         SteppedSecond(rope_length=20.0, max_speed=3.0, max_acceleration=1.0),
-        BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0),
-    ]
+        BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0)]
     target = tmp_path / "two.png"
     figure = velocity_patterns_figure(chosen, path=target)
     assert len(figure.axes) == 2 and target.read_bytes()[:8] == PNG
