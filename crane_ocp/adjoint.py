@@ -107,8 +107,7 @@ def _matrices(model: Any, parameters: np.ndarray) -> tuple[np.ndarray, np.ndarra
         a, b, c = (np.asarray(v, dtype=float) for v in function(parameters))
         return a, b, c.ravel()
 
-    return _MATRICES.get_or_make((model, tuple(np.asarray(parameters, dtype=float).tolist())),
-                                 make)
+    return _MATRICES.get_or_make((model, tuple(np.asarray(parameters, dtype=float).tolist())), make)
 
 
 def exact_step(model: Any, parameters: np.ndarray, state: np.ndarray, inputs: np.ndarray,
@@ -305,8 +304,7 @@ def _make_integrator(problem: Problem, stage: int, points: int) -> ca.Function:
     dynamics = ca.vertcat(f, -ca.gradient(hamiltonian, x))
     now = t_end - tau * h
     dynamics = ca.substitute(dynamics, t, now)
-    dae = {"x": ca.vertcat(x, lam), "p": ca.vertcat(u, p, h, t_end), "t": tau,
-           "ode": -h * dynamics}
+    dae = {"x": ca.vertcat(x, lam), "p": ca.vertcat(u, p, h, t_end), "t": tau, "ode": -h * dynamics}
     grid = list(np.linspace(0.0, 1.0, points + 1)[1:])
     return ca.integrator("adjoint", "cvodes", dae, 0.0, grid,
                          {"abstol": 1e-13, "reltol": 1e-13, "max_num_steps": 100000})

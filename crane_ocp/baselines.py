@@ -185,8 +185,7 @@ class Baseline:
             "time_s": self.total_time,
             "residual_sway_deg": math.degrees(self.residual_sway),
             "residual_sway_nonlinear_deg": None if nonlinear is None else math.degrees(nonlinear),
-            "penalty_percent": None if optimum_time is None else self.penalty_percent(
-                optimum_time),
+            "penalty_percent": None if optimum_time is None else self.penalty_percent(optimum_time),
             "cruise_speed_m_s": self.cruise_speed,
             "final_position_m": self.final_position,
             "design_rope_length_m": self.design_rope_length,

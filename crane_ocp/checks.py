@@ -263,8 +263,7 @@ def _move_check(final: np.ndarray, arc_speeds: np.ndarray, sway: np.ndarray,
     scales = move_scales(rope_length=rope_length, gravity=gravity, max_speed=vscale,
                          max_acceleration=max_acceleration, distance=target[0],
                          length_scale=length_scale)
-    names = ("terminal_position", "terminal_speed", "terminal_sway_angle",
-             "terminal_sway_rate")
+    names = ("terminal_position", "terminal_speed", "terminal_sway_angle", "terminal_sway_rate")
     keys = ("position_m", "speed_m_s", "sway_angle_rad", "sway_rate_rad_s")
     errors: dict[str, float] = {}
     for i, (name, key) in enumerate(zip(names, keys, strict=True)):
@@ -274,8 +273,7 @@ def _move_check(final: np.ndarray, arc_speeds: np.ndarray, sway: np.ndarray,
     errors["input_bound"] = float(max(0.0, np.max(u - hi, initial=0.0),
                                       np.max(lo - u, initial=0.0))) / max_acceleration
     if max_speed is not None:
-        errors["speed_bound"] = float(max(0.0, np.max(np.abs(arc_speeds)) - max_speed)
-                                      ) / max_speed
+        errors["speed_bound"] = float(max(0.0, np.max(np.abs(arc_speeds)) - max_speed)) / max_speed
     errors["negative_duration"] = float(max(0.0, -np.min(d, initial=0.0))) / period
     errors = {k: (math.inf if not math.isfinite(v) else v) for k, v in errors.items()}
     return MoveCheck(errors, scales, tolerance, float(np.max(np.abs(sway))), method=method)

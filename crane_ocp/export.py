@@ -217,8 +217,7 @@ def check_setpoint_path(path: str | os.PathLike[str]) -> Path:
     """
     target = Path(path)
     if target.suffix.lower() not in SETPOINT_FORMATS or target.is_dir():
-        raise InvalidParameterError("--export", "must name a .csv, .json or .st file",
-                                    str(path))
+        raise InvalidParameterError("--export", "must name a .csv, .json or .st file", str(path))
     return check_export_path(target.with_suffix(".csv")).with_suffix(target.suffix)
 
 
@@ -288,8 +287,7 @@ def export_setpoints(path: str | os.PathLike[str], table: Mapping[str, np.ndarra
               f"{_st_real(_number(metadata.get('sample_time_s', math.nan)))};"]
     for name, values in arrays.items():
         lines.append(f"    {_st_name(name)} : ARRAY[0..{rows - 1}] OF REAL := [")
-        chunks = [", ".join(_st_real(v) for v in values[i:i + 6])
-                  for i in range(0, rows, 6)]
+        chunks = [", ".join(_st_real(v) for v in values[i:i + 6]) for i in range(0, rows, 6)]
         lines.append(",\n".join("        " + chunk for chunk in chunks))
         lines.append("    ];")
     lines.append("END_VAR")

@@ -387,8 +387,7 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
 
         def merit(x: np.ndarray, rho: float, period: float = period,
                   constraints: Any = constraints) -> float:
-            return float(np.sum(x) / period
-                         + rho * np.sum(np.abs(constraints(x).full())))
+            return float(np.sum(x) / period + rho * np.sum(np.abs(constraints(x).full())))
 
         for _ in range(100):
             f, j = (v.full() for v in function(zk))
@@ -673,8 +672,7 @@ class IndependentOptimum:
             return None
         arcs, start = [], 0.0
         bounds = self.input_bounds
-        for duration, value, cruise in zip(self.durations, self.values, self.cruise,
-                                           strict=True):
+        for duration, value, cruise in zip(self.durations, self.values, self.cruise, strict=True):
             if cruise:
                 level = "interior"
                 held: tuple[tuple[str, float], ...] = (
@@ -733,8 +731,7 @@ def independent_optimum(move: LinearMove, intervals: int | None = None, max_inse
             break
         intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
     for _ in range(max_insertions):
-        if not converged or (time_budget is not None
-                             and time.process_time() - cpu > time_budget):
+        if not converged or (time_budget is not None and time.process_time() - cpu > time_budget):
             break
         # where the bound's multiplier is negative (or smallest), leaving the speed limit
         # saves time: insert a dip (brake, accelerate back) there and polish again; keep the

@@ -123,8 +123,7 @@ class RK4:
             xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             qk = qk + dt / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
             tk = tk + dt
-        return ca.Function("F_rk4", [x, u, t0, h, p], [xk, qk], _INTERVAL_INPUTS,
-                           _INTERVAL_OUTPUTS)
+        return ca.Function("F_rk4", [x, u, t0, h, p], [xk, qk], _INTERVAL_INPUTS, _INTERVAL_OUTPUTS)
 
 
 def expm_taylor(matrix: ca.SX, terms: int, squarings: int) -> ca.SX:

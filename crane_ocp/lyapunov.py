@@ -129,8 +129,7 @@ def shortest_time_constant(model: Model, parameters: Any) -> float:
     parameters : array_like
         Parameter vector of ``model``.
     """
-    return min(float(parameters[model.parameter_index(axis.time_constant)])
-               for axis in MOTOR_AXES)
+    return min(float(parameters[model.parameter_index(axis.time_constant)]) for axis in MOTOR_AXES)
 
 
 def _check_model(model: Model) -> None:
@@ -347,8 +346,7 @@ def interval_end_constraints(model: Model, interval: Any) -> ca.SX:
         ``interval`` when it is a symbol).
     """
     _check_model(model)
-    h = interval if isinstance(interval, (ca.SX, ca.MX)) else require_positive("interval",
-                                                                               interval)
+    h = interval if isinstance(interval, (ca.SX, ca.MX)) else require_positive("interval", interval)
     out = []
     for axis in MOTOR_AXES:
         r, k, tau = (model.symbol(n) for n in (axis.radius, axis.gain, axis.time_constant))

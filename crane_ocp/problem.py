@@ -444,8 +444,7 @@ class Problem:
         for label, values in (("initial_state", self.initial_state),
                               ("final_state", self.final_state)):
             if not isinstance(values, Mapping):
-                raise InvalidParameterError(label, "must be a mapping {state name: value}",
-                                            values)
+                raise InvalidParameterError(label, "must be a mapping {state name: value}", values)
             for name, value in values.items():
                 model.state_index(name)
                 if label == "final_state" and isinstance(value, (tuple, list)):
@@ -465,8 +464,7 @@ class Problem:
                     require_finite(f"{label}[{name!r}]", value)
         for i, total in enumerate(self.duration_sums):
             if not isinstance(total, DurationSum):
-                raise InvalidParameterError(f"duration_sums[{i}]", "must be a DurationSum",
-                                            total)
+                raise InvalidParameterError(f"duration_sums[{i}]", "must be a DurationSum", total)
             for index in total.stages or ():
                 if index >= len(stages):
                     raise InvalidParameterError(f"duration_sums[{i}].stages",
@@ -532,8 +530,7 @@ class Problem:
         else:
             self.model.input_index(name)
             values = [*(b for st in self.stages for b in st.input_bounds.get(name, ())),
-                      *(st.fixed_inputs[name] for st in self.stages
-                        if name in st.fixed_inputs)]
+                      *(st.fixed_inputs[name] for st in self.stages if name in st.fixed_inputs)]
         finite = [abs(float(x)) for x in values if math.isfinite(x) and x != 0.0]
         return max(finite) if finite else 1.0
 

@@ -355,8 +355,7 @@ def _angles(run: ReportRun) -> Part:
                                       max_acceleration=TABLE1_MAX_ACCELERATION,
                                       warm_start=True)
             run.check(f"switching angles {mode} l = {rope:g} m", res.success, res.status)
-            run.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)",
-                           res.grid)
+            run.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)", res.grid)
             data["rope_length_m"].append(float(rope))
             data["xi_closed_form_rad"].append(xi)
             data["eta_closed_form_rad"].append(eta)
@@ -469,8 +468,7 @@ def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
             "penalty_percent": penalty,
             "residual_sway_deg": source["residual_sway_deg"],
             "residual_sway_nonlinear_deg": source["residual_sway_nonlinear_deg"],
-            "worst_sway_10_percent_deg": None if curve is None else math.degrees(
-                curve.worst(0.1)),
+            "worst_sway_10_percent_deg": None if curve is None else math.degrees(curve.worst(0.1)),
             "worst_sway_30_percent_deg": None if curve is None else math.degrees(
                 curve.worst(_ROPE_LENGTH_ERROR)),
             "structure": source.get("sequence", ""),
@@ -737,8 +735,7 @@ def _crane3d(run: ReportRun) -> Part:
         angles = link.angles("refined") or (None, None)
         links.append({"mode": mode, "hong_time_s": link.hong_final_time,
                       "grid_time_s": link.grid.final_time,
-                      "refined_time_s": None if link.refined is None
-                      else link.refined.final_time,
+                      "refined_time_s": None if link.refined is None else link.refined.final_time,
                       "refined_sequence": link.refined_sequence,
                       "xi_rad": angles[0], "eta_rad": angles[1],
                       "xi_error_rad": errors.get("xi_rad"),

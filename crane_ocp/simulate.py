@@ -254,8 +254,7 @@ class Trajectory:
         """
         f = self.model.time_function(self.model.symbol(name))
         p = np.repeat(self.parameters[:, None], self.time.size, axis=1)
-        return np.asarray(f(self.time[None, :], self.states, self.inputs, p),
-                          dtype=float).ravel()
+        return np.asarray(f(self.time[None, :], self.states, self.inputs, p), dtype=float).ravel()
 
 
 @functools.lru_cache(maxsize=64)
@@ -335,8 +334,7 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
         if method != "cvodes" or duration is not None:
             raise InvalidParameterError("control", "a polynomial profile is simulated by "
                                         "'cvodes' over its own duration", method)
-        return _simulate_polynomial(model, control, x0, p, points_per_arc, abstol, reltol,
-                                    t_start)
+        return _simulate_polynomial(model, control, x0, p, points_per_arc, abstol, reltol, t_start)
     if isinstance(control, PiecewiseConstant):
         if control.n_inputs != model.nu:
             raise InvalidParameterError(

@@ -346,8 +346,7 @@ class Solution:
         """
         model = model or self.model
         if model.nx != self.model.nx or model.nu != self.model.nu:
-            raise InvalidParameterError("model", "must have the same states and inputs",
-                                        model.name)
+            raise InvalidParameterError("model", "must have the same states and inputs", model.name)
         p = (model.parameter_values(parameters) if parameters is not None or model is not
              self.model else self.parameters)
         options: dict[str, Any] = {"points_per_arc": points_per_interval, "abstol": abstol,

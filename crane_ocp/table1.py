@@ -421,7 +421,6 @@ def phase_arcs(profile: PiecewiseConstant, rope_length: float, gravity: float = 
         if end <= start:
             continue
         time = np.linspace(start, end, samples)
-        out.append((arc, float(levels[arc]), time,
-                    linear_sway_response(profile, time, length, g)))
+        out.append((arc, float(levels[arc]), time, linear_sway_response(profile, time, length, g)))
     return out
 

@@ -139,8 +139,7 @@ def test_shaper_sensitivity_matches_the_textbook_curves():
         for length, sway in zip(curve.rope_lengths, curve.residual_sway, strict=True):
             w = math.sqrt(G / length)
             factor = abs(math.cos(math.pi * w / (2 * wd))) ** power
-            assert sway == pytest.approx(superposition_sway(unshaped, length) * factor,
-                                         abs=1e-12)
+            assert sway == pytest.approx(superposition_sway(unshaped, length) * factor, abs=1e-12)
         assert curve.worst(0.0) < 1e-12
         assert curve.worst(0.3) == pytest.approx(np.max(curve.residual_sway))
 

@@ -102,10 +102,8 @@ def test_key_separates_structures():
         "final constraint": problem.with_(final_constraints=[x[0] - x[1]]),
         "cost weight": problem.with_(cost=2.0 * MinimumTime()),
         "cost term": problem.with_(cost=MinimumTime() + 0.1 * Lagrange(x[2] ** 2)),
-        "input law": problem.with_(stages=[stage.with_(input_laws={
-            "acceleration": -x[2]})]),
-        "two stages": problem.with_(stages=[stage.with_(intervals=20),
-                                            stage.with_(intervals=20)])}
+        "input law": problem.with_(stages=[stage.with_(input_laws={"acceleration": -x[2]})]),
+        "two stages": problem.with_(stages=[stage.with_(intervals=20), stage.with_(intervals=20)])}
     keys = {name: key(p) for name, p in variants.items()}
     keys["method"] = key(problem, MultipleShooting(RK4(4)))
     keys["collocation"] = key(problem, DirectCollocation(3))
@@ -192,8 +190,7 @@ def test_a_second_process_loads_the_cached_solver(tmp_path):
     np.testing.assert_allclose(np.array(child["states"]), fresh.states, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("damage", ["garbage", "truncated", "empty", "json", "swap",
-                                    "forged"])
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "empty", "json", "swap", "forged"])
 def test_a_damaged_entry_is_rebuilt(tmp_path, damage):
     problem = accel()
     reference = build(problem, METHOD).solve()

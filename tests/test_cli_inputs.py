@@ -27,8 +27,7 @@ UNWRITABLE = "/proc/crane_ocp_cannot_write_here/out.csv"
     (["crane3d", "--start", "0", "0", "1e6", "--target", "5", "10", "12"], "start[2]"),
     (["transfer", "--distance", "10", "--rope-length", "5", "--rigging-length", "5"],
      "--rigging-length"),
-    (["transfer", "--distance", "10", "--rope-length", "5", "--mass-ratio", "2"],
-     "--mass-ratio")])
+    (["transfer", "--distance", "10", "--rope-length", "5", "--mass-ratio", "2"], "--mass-ratio")])
 def test_invalid_input_exits_2_naming_the_parameter(capsys, argv, named):
     assert main(argv) == 2
     assert named in capsys.readouterr().err
@@ -75,8 +74,7 @@ def test_the_double_pendulum_grid_is_sized_without_intervals(capsys):
             "8", "--rigging-length", "1", "--max-speed", "2", "--max-accel", "1",
             "--no-refine", "--json"]
     probe = DoublePendulumSpec(60.0, 8.0, 1.0, 4.0, 2.0, 1.0, intervals=10**9)
-    needed = -(-MIN_INTERVALS_PER_PERIOD * probe.resolution_span()[0]
-               // probe.resolution_span()[1])
+    needed = -(-MIN_INTERVALS_PER_PERIOD * probe.resolution_span()[0] // probe.resolution_span()[1])
     assert needed > 150  # the old default grid was refused for this move
     code = main(argv)
     out = capsys.readouterr()

@@ -158,8 +158,7 @@ def _corrected_small_angle_model():
         return ca.vertcat(rhs[:7], -(p[9] - ddl) * (x[6] - x[0]) / x[4], rhs[8],
                           -(p[9] - ddl) * (x[8] - x[2]) / x[4])
 
-    return custom_model("overhead_crane_corrected", SMALL.states, SMALL.inputs, f,
-                        SMALL.parameters)
+    return custom_model("overhead_crane_corrected", SMALL.states, SMALL.inputs, f, SMALL.parameters)
 
 
 @pytest.mark.parametrize(

@@ -140,8 +140,7 @@ def test_close_start_reaches_the_same_optimum_in_fewer_iterations():
     built = build(problem, MultipleShooting(Exact()))
     previous = built.solve(parameters={"rope_length": 20.0})
     cold = built.solve(parameters={"rope_length": 20.5})
-    close = built.solve(parameters={"rope_length": 20.5}, initial_guess=previous,
-                        close_start=True)
+    close = built.solve(parameters={"rope_length": 20.5}, initial_guess=previous, close_start=True)
     assert cold.success and close.success
     # IPOPT's tol 1e-8 bounds the KKT error of the scaled NLP (objective T / T_guess): the
     # complementarity of the ~200 input bounds, each up to 1e-8 of the move time, lets the
@@ -169,8 +168,7 @@ def test_infeasible_problem_reports_failure():
         [Stage(2.0, 20, input_bounds={"acceleration": (-1.0, 1.0)})],  # needs >= 2 sqrt(10) s
         initial_state={"position": 0.0, "speed": 0.0},
         final_state={"position": 10.0, "speed": 0.0},
-        cost=__import__("crane_ocp.problem", fromlist=["Lagrange"]).Lagrange(
-            model.u[0] ** 2))
+        cost=__import__("crane_ocp.problem", fromlist=["Lagrange"]).Lagrange(model.u[0] ** 2))
     result = solve(problem, options=SolverOptions(max_iterations=200))
     assert not result.success
     assert result.status.status in ("Infeasible_Problem_Detected", "Restoration_Failed",
@@ -391,8 +389,7 @@ def test_mayer_cost_and_cvodes_integrator():
         model, [Stage(2.0, 10, input_bounds={"acceleration": (-0.5, 0.5)})],
         initial_state={"position": 0.0, "speed": 0.0},
         cost=Mayer(-model.x[0]))
-    for method in (MultipleShooting(RK4(1)), MultipleShooting(CVODES()),
-                   MultipleShooting(Exact())):
+    for method in (MultipleShooting(RK4(1)), MultipleShooting(CVODES()), MultipleShooting(Exact())):
         # IPOPT relaxes variable bounds by its bound_relax_factor (1e-8, relative), so the
         # input may exceed 0.5 by ~5e-9 and x(T) = 1 by ~2e-9.
         result = solve(problem, method, options=SolverOptions(tolerance=1e-12))

@@ -37,8 +37,7 @@ def kkt_residuals(transcribed, solution) -> tuple[float, float]:
     block-major NLP at the solution, with CasADi's own derivatives of that NLP."""
     nlp = transcribed.nlp
     x, p = nlp["x"], nlp["p"]
-    fun = ca.Function("kkt", [x, p], [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x),
-                                      nlp["g"]])
+    fun = ca.Function("kkt", [x, p], [ca.gradient(nlp["f"], x), ca.jacobian(nlp["g"], x), nlp["g"]])
     raw = solution.nlp_point
     grad, jac, g = fun(raw["x"], solution.parameters)
     stationarity = (np.asarray(grad).ravel() + np.asarray(jac.T @ ca.DM(raw["lam_g"])).ravel()

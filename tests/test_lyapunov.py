@@ -45,8 +45,7 @@ def _explicit_rate(x, u, p, a, b, c):
     """Eq. (29) typed in from the paper."""
     rx, kx, tx, ry, ky, ty, rz, kz, tz = p[:9]
     return (
-        a * x[1] * (rx * kx / tx * u[0] - x[1] / tx)
-        + b * x[3] * (ry * ky / ty * u[1] - x[3] / ty)
+        a * x[1] * (rx * kx / tx * u[0] - x[1] / tx) + b * x[3] * (ry * ky / ty * u[1] - x[3] / ty)
         + c * x[5] * (rz * kz / tz * u[2] - x[5] / tz))
 
 
@@ -124,8 +123,7 @@ def test_closed_form_speed_matches_simulation_of_the_model():
     for _ in range(10):
         x0 = [0, rng.normal(), 0, rng.normal(), 10, rng.normal(), 0, 0, 0, 0]
         u = rng.uniform(-10, 10, size=3)
-        trajectory = simulate(model, PiecewiseConstant([1.3], u[:, None]), x0, p,
-                              points_per_arc=30)
+        trajectory = simulate(model, PiecewiseConstant([1.3], u[:, None]), x0, p, points_per_arc=30)
         for k, axis in enumerate(MOTOR_AXES):
             r, gain, tau = (p[model.parameter_index(n)]
                             for n in (axis.radius, axis.gain, axis.time_constant))

@@ -108,8 +108,7 @@ def _lq_problem(intervals: int):
 
 
 @pytest.mark.parametrize(("scheme", "degree", "order"),
-                         [("radau", 2, 3), ("radau", 3, 5), ("legendre", 1, 2),
-                          ("legendre", 2, 4)])
+                         [("radau", 2, 3), ("radau", 3, 5), ("legendre", 1, 2), ("legendre", 2, 4)])
 def test_smooth_lq_problem_converges_at_the_scheme_order(scheme, degree, order):
     """min int_0^1 (x^2 + u^2) dt, x' = u, x(0) = 1 has J* = tanh(1) (Riccati). With
     polynomial inputs the cost error falls as h^(2d-1) (Radau) and h^(2d) (Legendre): the
@@ -158,8 +157,7 @@ def test_time_dependent_dynamics_minimum_energy(name):
                             lambda t, x, u, p: [x[1], u[0] + t], time_dependent=True)
     assert model.time_dependent and not model.is_linear
     collocation = name in ("radau", "legendre")
-    method = (DirectCollocation(3, name, inputs="polynomial") if collocation
-              else METHODS[name])
+    method = (DirectCollocation(3, name, inputs="polynomial") if collocation else METHODS[name])
     problem = co.Problem(model, [co.Stage(1.0, 20 if collocation else 40)],
                          initial_state={"position": 0.0, "speed": 0.0},
                          final_state={"position": 1.0, "speed": 0.0},
@@ -196,8 +194,7 @@ def test_weighted_sum_of_minimum_time_and_energy(name):
     problem = co.Problem(model, [co.Stage(FreeTime(2.0), 30)],
                          initial_state={"position": 0.0, "speed": 0.0},
                          final_state={"position": 1.0, "speed": 0.0}, cost=cost)
-    method = (DirectCollocation(3, inputs="polynomial") if name == "radau"
-              else METHODS[name])
+    method = (DirectCollocation(3, inputs="polynomial") if name == "radau" else METHODS[name])
     solution = solve(problem, method, options=TIGHT)
     t_star = math.sqrt(6.0)
     tol = 1e-8 if name == "radau" else 2e-3  # constant inputs: O(h^2) in energy
@@ -310,8 +307,7 @@ def test_solutions_expose_variables_and_multipliers_by_name():
     assert blocks["collocation_states"].shape == (2 * 2, 12)
     np.testing.assert_array_equal(blocks["states"], solution.states)
     lam = transcribed.multipliers(solution)
-    np.testing.assert_array_equal(lam["continuity"].reshape(2, 12, order="F"),
-                                  solution.costates)
+    np.testing.assert_array_equal(lam["continuity"].reshape(2, 12, order="F"), solution.costates)
     other = build(rest_to_rest(intervals=12)).solve()
     with pytest.raises(errors.InvalidParameterError, match="not a solution of this"):
         transcribed.variables(other)

@@ -210,8 +210,7 @@ def test_bad_output_places_are_rejected_before_the_run(monkeypatch, tmp_path, ca
     assert main(["report", "--quick", "--out", str(tmp_path / "r"),
                  "--readme", str(tmp_path / "missing.md")]) == 2
     assert "readme" in capsys.readouterr().err
-    assert main(["report", "--quick", "--out", str(tmp_path / "r"),
-                 "--readme", str(a_file)]) == 2
+    assert main(["report", "--quick", "--out", str(tmp_path / "r"), "--readme", str(a_file)]) == 2
     assert "headline:start" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["sweep", "--rope-lengths", "5,7", "--out", str(a_file)])

@@ -97,10 +97,8 @@ def test_success_status_and_certificate_come_from_the_steps(grid, refinement, co
     assert result.success is (code is Status.SUCCESS)
     assert result.certified is certified
     assert result.outcome is outcome
-    assert result.as_dict() == {"success": result.success, "status": text,
-                                "certified": certified}
-    assert result.solution is (refinement.solution if refinement and refinement.success
-                               else grid)
+    assert result.as_dict() == {"success": result.success, "status": text, "certified": certified}
+    assert result.solution is (refinement.solution if refinement and refinement.success else grid)
 
 
 def test_a_failed_check_fails_a_solved_result():

@@ -93,8 +93,7 @@ def test_a_problem_without_magnitudes_is_solved_unscaled():
     problem = Problem(model, [Stage(FreeTime(6.0), 40,
                                     input_bounds={"acceleration": (-1.0, 1.0)},
                                     state_bounds={"speed": (0.0, 3.0)})],
-                      initial_state={"position": 0, "speed": 0, "sway_angle": 0,
-                                     "sway_rate": 0},
+                      initial_state={"position": 0, "speed": 0, "sway_angle": 0, "sway_rate": 0},
                       final_state={"speed": 3.0, "sway_angle": 0, "sway_rate": 0})
     transcribed = build(problem, MultipleShooting())
     d, r, s = transcribed.backend.scaling(problem, problem.parameter_values(None),
@@ -132,8 +131,7 @@ def test_extreme_accelerations_certify_at_their_velocity_step_times(argv, refere
 def test_bang_off_bang_eta_has_no_cancellation_for_short_pulses():
     # eta = pi - xi (eq. (22)); 1 - cos(xi) rounds to 0 for xi = 5e-9 rad (eta was pi)
     for speed, accel in ((0.001, 1e4), (3.0, 1.0), (1.0, 1e3)):
-        xi, eta = bang_off_bang_angles(rope_length=1000.0, max_speed=speed,
-                                       max_acceleration=accel)
+        xi, eta = bang_off_bang_angles(rope_length=1000.0, max_speed=speed, max_acceleration=accel)
         assert eta == pytest.approx(math.pi - xi, abs=1e-15)  # two ulps of pi
 
 
@@ -181,8 +179,7 @@ def test_a_touch_of_the_speed_limit_inside_an_arc_is_kept():
 
 def test_refine_rejects_an_unknown_guess():
     solver = TransferSolver(intervals=60)
-    result = solver.solve_spec(TransferSpec(10.0, 20.0, 3.0, 1.0), baselines=False,
-                               nonlinear=False)
+    result = solver.solve_spec(TransferSpec(10.0, 20.0, 3.0, 1.0), baselines=False, nonlinear=False)
     with pytest.raises(errors.InvalidParameterError, match="guess"):
         refine(result.grid, guess="closed-form")
 

@@ -59,8 +59,7 @@ def test_closed_forms_and_numerical_optima_agree_inside_validity(serial):
 
 
 def test_outside_validity_closed_forms_are_absent_but_numbers_remain():
-    result = sweep([20.0], max_accelerations=[0.2],
-                   settings=SweepSettings(transfer=False))
+    result = sweep([20.0], max_accelerations=[0.2], settings=SweepSettings(transfer=False))
     (row,) = result.rows
     assert math.isnan(row.accel_bang_bang_s) and math.isnan(row.xi_bang_bang_closed)
     assert row.accel_success and row.accel_optimum_bang_bang_s > 3.0 / 0.2
@@ -97,8 +96,7 @@ def test_files_are_written(serial, tmp_path):
     assert [float(r["rope_length"]) for r in rows] == list(LENGTHS)
     data = json.loads(paths["json"].read_text())
     assert data["cases"] == len(LENGTHS)
-    assert data["rows"][0]["transfer_optimum_s"] == pytest.approx(
-        result.rows[0].transfer_optimum_s)
+    assert data["rows"][0]["transfer_optimum_s"] == pytest.approx(result.rows[0].transfer_optimum_s)
     for key in ("times", "angles"):
         assert paths[key].stat().st_size > 10_000
     np.testing.assert_allclose(result.column("rope_length"), LENGTHS)

@@ -149,11 +149,9 @@ def method_from(args: argparse.Namespace) -> Method | None:
     if args.method == "collocation":
         return DirectCollocation(args.degree, args.scheme)
     if args.degree != 3:
-        raise InvalidParameterError("--degree", "applies to --method collocation only",
-                                    args.degree)
+        raise InvalidParameterError("--degree", "applies to --method collocation only", args.degree)
     if args.scheme != "radau":
-        raise InvalidParameterError("--scheme", "applies to --method collocation only",
-                                    args.scheme)
+        raise InvalidParameterError("--scheme", "applies to --method collocation only", args.scheme)
     return None
 
 

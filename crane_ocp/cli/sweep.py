@@ -188,8 +188,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     uncertified = [row for row in result.rows
                    if settings.refine and ((settings.acceleration and not row.accel_certified)
-                                           or (settings.transfer
-                                               and not row.transfer_certified))]
+                                           or (settings.transfer and not row.transfer_certified))]
     if uncertified:
         print(f"crane-ocp sweep: {len(uncertified)} case(s) solved but not certified (see the "
               "accel_certified / transfer_certified columns)", file=sys.stderr)

@@ -185,8 +185,7 @@ def run_drive(args: argparse.Namespace) -> int:
 
 def _check_options(args: argparse.Namespace) -> None:
     """The rules between the options of the plain (not drive-ready) transfers."""
-    if args.method != "shooting" and (args.model == "double-pendulum"
-                                      or args.hoist_to is not None):
+    if args.method != "shooting" and (args.model == "double-pendulum" or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
     if args.model == "nonlinear" and args.hoist_to is not None:
@@ -256,8 +255,7 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
         model="nonlinear" if args.model == "nonlinear" else "linear")
-    print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json
-          else report(result))
+    print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json else report(result))
     if args.plot:
         from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
 
@@ -265,8 +263,7 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         written = [args.plot]
         if args.robust is not None:
             sensitivity = _sensitivity_path(args.plot)
-            plot_sensitivity(result.sensitivity(), rope_length_error=args.robust,
-                             path=sensitivity)
+            plot_sensitivity(result.sensitivity(), rope_length_error=args.robust, path=sensitivity)
             written.append(str(sensitivity))
         if not args.json:
             print("figure written to " + ", ".join(written))

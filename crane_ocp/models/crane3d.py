@@ -168,11 +168,9 @@ def spherical_crane() -> Model:
         ddx, ddy, ddl = accelerations(x, u, p)
         l, dl = x[4], x[5]
         dthx, dthy = x[7], x[9]
-        ddthx = (
-            -(ddx * cx + g * sx) / (l * cy) - 2 * dl / l * dthx + 2 * sy / cy * dthx * dthy)
+        ddthx = (-(ddx * cx + g * sx) / (l * cy) - 2 * dl / l * dthx + 2 * sy / cy * dthx * dthy)
         ddthy = (
-            (ddx * sx * sy - ddy * cy - g * cx * sy) / l - 2 * dl / l * dthy
-            - sy * cy * dthx**2)
+            (ddx * sx * sy - ddy * cy - g * cx * sy) / l - 2 * dl / l * dthy - sy * cy * dthx**2)
         return [x[1], ddx, x[3], ddy, dl, ddl, dthx, ddthx, dthy, ddthy]
 
     states = (

@@ -119,8 +119,7 @@ def _expression_digest(problem: Problem) -> str:
         outputs.append(ca.SX(lagrange))
     outputs.extend(ca.SX(term.expression) for _, term in problem.cost.terms()
                    if hasattr(term, "expression"))
-    function = ca.Function("crane_ocp_fingerprint", [model.t, model.x, model.u, model.p],
-                           outputs)
+    function = ca.Function("crane_ocp_fingerprint", [model.t, model.x, model.u, model.p], outputs)
     return hashlib.sha256(function.serialize().encode()).hexdigest()
 
 
@@ -215,8 +214,7 @@ def resolve(cache: CacheSetting) -> Path | None:
 
 def _checked(cache: CacheSetting) -> CacheSetting:
     if cache is not None and not isinstance(cache, (bool, str, os.PathLike)) or cache == "":
-        raise InvalidParameterError("cache", "must be True, False, None or a directory path",
-                                    cache)
+        raise InvalidParameterError("cache", "must be True, False, None or a directory path", cache)
     return cache
 
 
@@ -305,8 +303,7 @@ def _checksum(data: bytes) -> list[int]:
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                         suffix=".tmp")
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)

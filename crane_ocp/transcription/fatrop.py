@@ -128,14 +128,12 @@ class FatropNLP:
             end = r0[:nx]
             r, q = block.function(Ts, x0, end, u, e, k, p, data)
             rows = ca.vertcat(x1 - end, T1 - Ts, r[nx:])
-            stage_fun = ca.Function(f"fatrop_stage{s}", [Ts, x0, v, x1, T1, k, p, data],
-                                    [rows, q])
+            stage_fun = ca.Function(f"fatrop_stage{s}", [Ts, x0, v, x1, T1, k, p, data], [rows, q])
             # Costate correction: d(other rows)/d(x1) at the block-major point, transposed.
             mu = sym.sym("mu", block.rows - nx)
             r_b, _ = block.function(Ts, x0, x1, u, e, k, p, data)
             share = ca.jtimes(r_b[nx:], x1, mu, True) if block.rows > nx else sym.zeros(nx)
-            share_fun = ca.Function(f"fatrop_share{s}", [Ts, x0, v, x1, k, p, data, mu],
-                                    [share])
+            share_fun = ca.Function(f"fatrop_share{s}", [Ts, x0, v, x1, k, p, data, mu], [share])
             h = T[s, k0:k1] / problem.stages[s].intervals
             if n_data:
                 # The stage data (e.g. transition matrices) must be per interval here, from
@@ -146,8 +144,7 @@ class FatropNLP:
                 # then does not differentiate through the matrix exponential.
                 hs, ps = ca.MX.sym("h"), ca.MX.sym("p", model.np)
                 frozen = ca.floor(hs * FROZEN_SCALE) / FROZEN_SCALE
-                dfun = ca.Function("data", [hs, ps],
-                                   [method.stage_data(problem, s, frozen, ps)])
+                dfun = ca.Function("data", [hs, ps], [method.stage_data(problem, s, frozen, ps)])
                 D = dfun.map(n, "serial")(h, P)
             else:
                 D = ca.MX(0, n)
@@ -184,8 +181,7 @@ class FatropNLP:
             L = ca.reshape(lam_sym[start:start + rows * n], rows, n)
             mapped = share_fun.map("share_map", "serial", n, [5], [])
             shares.append(mapped(*args[:4], args[5], args[6], args[7], L[nz:, :]))
-        self._share = ca.Function("fatrop_costate_share", [w, P, lam_sym],
-                                  [ca.horzcat(*shares)])
+        self._share = ca.Function("fatrop_costate_share", [w, P, lam_sym], [ca.horzcat(*shares)])
         self._g: ca.Function | None = None
         self._index_maps()
 
@@ -375,8 +371,7 @@ class FatropBackend(IpoptBackend):
             # Fatrop relaxes the bounds (by ~1e-8) and cannot be told not to: project.
             x = np.clip(x, bounds["lbx"], bounds["ubx"])
             violation = fatrop.violation(x, p, bounds)
-            if violation <= max(self.transcribed.options.constraint_tolerance,
-                                ACCEPTED_VIOLATION):
+            if violation <= max(self.transcribed.options.constraint_tolerance, ACCEPTED_VIOLATION):
                 return self.transcribed.read_solution(problem, p, x, lx, lg, float(out["f"]),
                                                       status, wall)
             status = SolverStatus(False, "Fatrop_Infeasible_Point", status.iterations,

@@ -162,8 +162,7 @@ class IpoptBackend(Backend):
             np.maximum.at(largest, np.asarray(rows, int),
                           np.abs(np.asarray(jac.nonzeros(), dtype=float)))
         r = np.where(largest > 0, 1.0 / np.where(largest > 0, largest, 1.0), 1.0)
-        grad = np.abs(np.asarray(self.solver.get_function("nlp_grad_f")(v0, unit)[1],
-                                 dtype=float))
+        grad = np.abs(np.asarray(self.solver.get_function("nlp_grad_f")(v0, unit)[1], dtype=float))
         top = float(np.max(grad, initial=0.0))
         # The objective only up: down, IPOPT's tolerances would loosen with it (by the move
         # time for a minimum-time cost), and IPOPT takes gradients above 100 down itself.
