@@ -364,8 +364,7 @@ class Solution:
         x, t0 = self.states[:, 0], 0.0
         for s, stage in enumerate(self.problem.stages):
             ints = self.interval_stage == s
-            applied = ca.substitute(self.problem.applied_inputs(s),
-                                    ca.vertcat(own.x, own.u, own.p),
+            applied = ca.substitute(self.problem.applied_inputs(s), ca.vertcat(own.x, own.u, own.p),
                                     ca.vertcat(model.x, model.u, model.p))
             stage_model = model.with_inputs(applied) if stage.input_laws else model
             traj = simulate(stage_model, PiecewiseConstant(durations[ints], self.inputs[:, ints]),
