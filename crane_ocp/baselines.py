@@ -57,10 +57,9 @@ __all__ = ["BASELINES", "HONG_PATTERNS", "SHAPERS", "Baseline", "Shaper", "Sensi
            "transfer_baselines", "sensitivity_curve", "merge_arcs"]
 
 #: Hong's recipe names and the acceleration pattern each uses.
-HONG_PATTERNS: dict[str, type[ConstantRopePattern]] = {
-    "hong-bang-bang": BangBang,
-    "hong-bang-off-bang": BangOffBang,
-    "hong-trapezoidal": Trapezoidal}
+HONG_PATTERNS: dict[str, type[ConstantRopePattern]] = {"hong-bang-bang": BangBang,
+                                                       "hong-bang-off-bang": BangOffBang,
+                                                       "hong-trapezoidal": Trapezoidal}
 #: Input shapers by name.
 SHAPERS: tuple[str, ...] = ("zv", "zvd")
 #: Every baseline, in report order.

@@ -37,12 +37,11 @@ __all__ = ["MAGNITUDES", "SMALL_ANGLE_LIMIT_DEG", "TOLERANCE", "require_magnitud
 
 #: Inputs accepted as physical (SI): beyond these a crane problem is meaningless and
 #: floating point would only run to divergence. ``name: (lowest, highest, unit)``.
-MAGNITUDES: dict[str, tuple[float, float, str]] = {
-    "rope_length": (1e-3, 1e4, "m"),
-    "distance": (1e-9, 1e7, "m"),
-    "max_speed": (1e-9, 1e3, "m/s"),
-    "max_acceleration": (1e-6, 1e6, "m/s^2"),
-    "gravity": (1e-3, 1e3, "m/s^2")}
+MAGNITUDES: dict[str, tuple[float, float, str]] = {"rope_length": (1e-3, 1e4, "m"),
+                                                   "distance": (1e-9, 1e7, "m"),
+                                                   "max_speed": (1e-9, 1e3, "m/s"),
+                                                   "max_acceleration": (1e-6, 1e6, "m/s^2"),
+                                                   "gravity": (1e-3, 1e3, "m/s^2")}
 
 #: Largest sway angle (deg) up to which the small-angle (linear) pendulum is trusted.
 SMALL_ANGLE_LIMIT_DEG = 10.0

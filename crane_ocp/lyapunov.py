@@ -136,12 +136,11 @@ def _check_model(model: Model) -> None:
     for axis in MOTOR_AXES:
         missing = [
             name
-            for name, names in (
-                (axis.speed_state, model.state_names),
-                (axis.voltage_input, model.input_names),
-                (axis.radius, model.parameter_names),
-                (axis.gain, model.parameter_names),
-                (axis.time_constant, model.parameter_names))
+            for name, names in ((axis.speed_state, model.state_names),
+                                (axis.voltage_input, model.input_names),
+                                (axis.radius, model.parameter_names),
+                                (axis.gain, model.parameter_names),
+                                (axis.time_constant, model.parameter_names))
             if name not in names]
         if missing:
             raise InvalidParameterError(

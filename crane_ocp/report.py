@@ -126,12 +126,10 @@ class ReportRun:
     def solver_table(self) -> list[dict[str, Any]]:
         """The medians of :attr:`solves` per problem, one row (a dict) each."""
         return [
-            {
-                "problem": name,
-                "solves": len(values["solve_s"]),
-                "build_s_median": statistics.median(values["build_s"]),
-                "solve_s_median": statistics.median(values["solve_s"]),
-                "iterations_median": statistics.median(values["iterations"])}
+            {"problem": name, "solves": len(values["solve_s"]),
+             "build_s_median": statistics.median(values["build_s"]),
+             "solve_s_median": statistics.median(values["solve_s"]),
+             "iterations_median": statistics.median(values["iterations"])}
             for name, values in self.solves.items()]
 
     @functools.cached_property
@@ -666,19 +664,16 @@ def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, An
     rows = []
     for variant in comparison.as_dict()["variants"]:
         structure = variant["structure"]
-        rows.append({
-            "move": move,
-            "variant": variant["variant"],
-            "time_s": variant["final_time_s"],
-            "time_cost_s": variant["time_cost_s"],
-            "time_cost_percent": 100.0 * variant["time_cost_relative"],
-            "trolley": structure["trolley"]["sequence"],
-            "girder": structure["girder"]["sequence"],
-            "hoist": structure["hoist"]["sequence"],
-            "lyapunov_max_violation": variant["lyapunov_max_violation"],
-            "max_swing_deg": variant["max_swing_deg"],
-            "residual_swing_deg": variant["residual_swing_deg"],
-            "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"]})
+        rows.append({"move": move, "variant": variant["variant"], "time_s": variant["final_time_s"],
+                     "time_cost_s": variant["time_cost_s"],
+                     "time_cost_percent": 100.0 * variant["time_cost_relative"],
+                     "trolley": structure["trolley"]["sequence"],
+                     "girder": structure["girder"]["sequence"],
+                     "hoist": structure["hoist"]["sequence"],
+                     "lyapunov_max_violation": variant["lyapunov_max_violation"],
+                     "max_swing_deg": variant["max_swing_deg"],
+                     "residual_swing_deg": variant["residual_swing_deg"],
+                     "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"]})
     return rows
 
 

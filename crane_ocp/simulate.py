@@ -522,11 +522,8 @@ def _advance_linear(state: np.ndarray, acceleration: float, duration: np.ndarray
     new_offset = offset * cos + scaled_rate * sin
     new_scaled_rate = scaled_rate * cos - offset * sin
     return np.array(
-        [
-            position + speed * h + 0.5 * acceleration * h**2,
-            speed + acceleration * h + 0.0 * h,
-            centre + new_offset,
-            omega * new_scaled_rate])
+        [position + speed * h + 0.5 * acceleration * h**2, speed + acceleration * h + 0.0 * h,
+         centre + new_offset, omega * new_scaled_rate])
 
 
 def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[float, float, float]:

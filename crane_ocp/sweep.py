@@ -91,12 +91,8 @@ __all__ = ["SweepSettings", "SweepRow", "SweepResult", "PoolExecutor", "sweep", 
            "solver_builds", "PATTERN_COLUMNS", "BASELINE_COLUMNS"]
 
 #: Closed-form acceleration patterns in the sweep, column name -> pattern class.
-PATTERN_COLUMNS = {
-    "trapezoidal": Trapezoidal,
-    "stepped_1": SteppedFirst,
-    "stepped_2": SteppedSecond,
-    "bang_bang": BangBang,
-    "bang_off_bang": BangOffBang}
+PATTERN_COLUMNS = {"trapezoidal": Trapezoidal, "stepped_1": SteppedFirst,
+                   "stepped_2": SteppedSecond, "bang_bang": BangBang, "bang_off_bang": BangOffBang}
 #: Transfer baselines in the sweep, column name -> baseline name.
 BASELINE_COLUMNS = {name.replace("-", "_"): name for name in BASELINES}
 
@@ -475,14 +471,10 @@ class SweepResult:
             ``settings``, ``wall_time_s``, ``workers``, ``executor``, ``cases``,
             ``problems_per_second`` and ``rows`` (:meth:`SweepRow.as_dict` each).
         """
-        return {
-            "settings": dataclasses.asdict(self.settings),
-            "wall_time_s": self.wall_time,
-            "workers": self.workers,
-            "executor": self.executor,
-            "cases": len(self.rows),
-            "problems_per_second": self.problems_per_second,
-            "rows": [row.as_dict() for row in self.rows]}
+        return {"settings": dataclasses.asdict(self.settings), "wall_time_s": self.wall_time,
+                "workers": self.workers, "executor": self.executor, "cases": len(self.rows),
+                "problems_per_second": self.problems_per_second,
+                "rows": [row.as_dict() for row in self.rows]}
 
     def write_csv(self, path: str | Path) -> Path:
         """One line per case, one column per :class:`SweepRow` field (``nan`` empty).

@@ -44,18 +44,17 @@ PAPER_SOURCE = (
 
 #: Published data: Table 1 of Hong, Sohn & Lee (1997), acceleration times (s), keyed by
 #: (pattern, rope length at the start (m)). Cited as printed; not used in any computation.
-PAPER_TABLE1: Mapping[tuple[str, float], float] = {
-    ("trapezoidal", 20.0): 8.971,
-    ("trapezoidal", 7.0): 5.307,
-    ("stepped-1", 20.0): 5.986,
-    ("stepped-1", 7.0): 4.154,
-    ("stepped-2", 20.0): 4.493,
-    ("stepped-2", 7.0): 3.577,
-    ("bang-bang", 20.0): 5.701,
-    ("bang-bang", 7.0): 4.116,
-    ("bang-off-bang", 20.0): 5.986,
-    ("bang-off-bang", 7.0): 4.154,
-    ("double-stage", 20.0): 7.418}
+PAPER_TABLE1: Mapping[tuple[str, float], float] = {("trapezoidal", 20.0): 8.971,
+                                                   ("trapezoidal", 7.0): 5.307,
+                                                   ("stepped-1", 20.0): 5.986,
+                                                   ("stepped-1", 7.0): 4.154,
+                                                   ("stepped-2", 20.0): 4.493,
+                                                   ("stepped-2", 7.0): 3.577,
+                                                   ("bang-bang", 20.0): 5.701,
+                                                   ("bang-bang", 7.0): 4.116,
+                                                   ("bang-off-bang", 20.0): 5.986,
+                                                   ("bang-off-bang", 7.0): 4.154,
+                                                   ("double-stage", 20.0): 7.418}
 
 #: The drive limits and rope lengths of Table 1 (problem data stated in the paper's text).
 TABLE1_MAX_SPEED = 3.0  # m/s
@@ -69,12 +68,8 @@ AGREEMENT_TOLERANCE = 1e-3
 #: A pattern is called sway-free when its residual amplitude is below this (rad).
 SWAY_FREE_TOLERANCE = 1e-9
 
-_CONSTANT_ROPE: tuple[type[ConstantRopePattern], ...] = (
-    Trapezoidal,
-    SteppedFirst,
-    SteppedSecond,
-    BangBang,
-    BangOffBang)
+_CONSTANT_ROPE: tuple[type[ConstantRopePattern], ...] = (Trapezoidal, SteppedFirst, SteppedSecond,
+                                                         BangBang, BangOffBang)
 
 
 @dataclass(frozen=True)
@@ -276,13 +271,9 @@ def table1_json(rows: list[Table1Row] | None = None) -> dict[str, Any]:
         Default: :func:`table1_rows`.
     """
     rows = table1_rows() if rows is None else rows
-    return {
-        "rows": [row.to_dict() for row in rows],
-        "source": PAPER_SOURCE,
-        "max_speed_m_s": TABLE1_MAX_SPEED,
-        "max_acceleration_m_s2": TABLE1_MAX_ACCELERATION,
-        "hoist_speed_m_s": TABLE1_HOIST[2],
-        "sway_free_tolerance_rad": SWAY_FREE_TOLERANCE}
+    return {"rows": [row.to_dict() for row in rows], "source": PAPER_SOURCE,
+            "max_speed_m_s": TABLE1_MAX_SPEED, "max_acceleration_m_s2": TABLE1_MAX_ACCELERATION,
+            "hoist_speed_m_s": TABLE1_HOIST[2], "sway_free_tolerance_rad": SWAY_FREE_TOLERANCE}
 
 
 def format_table1(rows: list[Table1Row] | None = None) -> str:

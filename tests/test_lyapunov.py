@@ -110,10 +110,8 @@ def test_motor_constraints_are_speed_times_acceleration():
 
 
 def _random_axis(rng: np.random.Generator) -> dict[str, float]:
-    return {
-        "radius": rng.uniform(0.1, 0.6),
-        "gain": rng.uniform(0.1, 3.0),
-        "time_constant": rng.uniform(0.05, 2.0)}
+    return {"radius": rng.uniform(0.1, 0.6), "gain": rng.uniform(0.1, 3.0),
+            "time_constant": rng.uniform(0.05, 2.0)}
 
 
 def test_closed_form_speed_matches_simulation_of_the_model():

@@ -31,12 +31,9 @@ from crane_ocp.transcription import (
     solve,
 )
 
-METHODS = {
-    "ms-rk4": MultipleShooting(RK4()),
-    "ms-cvodes": MultipleShooting(CVODES()),
-    "ms-exact": MultipleShooting(Exact()),
-    "radau": DirectCollocation(3, "radau"),
-    "legendre": DirectCollocation(3, "legendre")}
+METHODS = {"ms-rk4": MultipleShooting(RK4()), "ms-cvodes": MultipleShooting(CVODES()),
+           "ms-exact": MultipleShooting(Exact()), "radau": DirectCollocation(3, "radau"),
+           "legendre": DirectCollocation(3, "legendre")}
 TIGHT = SolverOptions(tolerance=1e-13, constraint_tolerance=1e-13)
 
 

@@ -50,12 +50,9 @@ def omega(length):
 # ------------------------------------------------------------------------------ Table 1
 def test_paper_values_are_transcribed_as_published():
     # Table 1 as printed in the paper (a guard against a typo in PAPER_TABLE1).
-    published = {
-        "trapezoidal": (8.971, 5.307),
-        "stepped-1": (5.986, 4.154),
-        "stepped-2": (4.493, 3.577),
-        "bang-bang": (5.701, 4.116),
-        "bang-off-bang": (5.986, 4.154)}
+    published = {"trapezoidal": (8.971, 5.307), "stepped-1": (5.986, 4.154),
+                 "stepped-2": (4.493, 3.577), "bang-bang": (5.701, 4.116),
+                 "bang-off-bang": (5.986, 4.154)}
     for name, (long_rope, short_rope) in published.items():
         assert PAPER_TABLE1[(name, 20.0)] == long_rope
         assert PAPER_TABLE1[(name, 7.0)] == short_rope
@@ -295,13 +292,8 @@ def test_invalid_numbers_are_rejected_by_name(cls, name, bad):
 @pytest.mark.parametrize("bad", BAD_NUMBERS, ids=repr)
 @pytest.mark.parametrize(
     "name",
-    [
-        "initial_rope_length",
-        "final_rope_length",
-        "hoist_speed",
-        "max_speed",
-        "max_acceleration",
-        "gravity"])
+    ["initial_rope_length", "final_rope_length", "hoist_speed", "max_speed", "max_acceleration",
+     "gravity"])
 def test_double_stage_rejects_invalid_numbers_by_name(name, bad):
     with pytest.raises(InvalidParameterError) as error:
         hoist(**{name: bad})

@@ -149,10 +149,9 @@ def test_nonlinear_residual_of_sway_free_patterns_scales_with_the_cube_of_the_am
 
 
 def damped_model():
-    parameters = (
-        Parameter("damping", "1/s", default=0.0, lower=-np.inf),
-        Parameter("w0", "rad/s", default=1.0, lower=0.0),
-        Parameter("l_ave", "m", default=10.0, lower=0.0))
+    parameters = (Parameter("damping", "1/s", default=0.0, lower=-np.inf),
+                  Parameter("w0", "rad/s", default=1.0, lower=0.0),
+                  Parameter("l_ave", "m", default=10.0, lower=0.0))
 
     def f(x, u, p):
         return [x[1], u[0], x[3], -2 * p[0] * x[3] - p[1] ** 2 * x[2] - u[0] / p[2]]

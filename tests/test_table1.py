@@ -21,14 +21,8 @@ from crane_ocp.table1 import PAPER_TABLE1, format_table1, table1_json, table1_ro
 
 ROOT = Path(__file__).resolve().parents[1]
 PATTERNS = {"trapezoidal", "stepped-1", "stepped-2", "bang-bang", "bang-off-bang", "double-stage"}
-REQUIRED_KEYS = {
-    "pattern",
-    "rope_length_m",
-    "paper_time_s",
-    "time_s",
-    "residual_sway_deg",
-    "residual_sway_nonlinear_deg",
-    "remark"}
+REQUIRED_KEYS = {"pattern", "rope_length_m", "paper_time_s", "time_s", "residual_sway_deg",
+                 "residual_sway_nonlinear_deg", "remark"}
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -152,9 +146,8 @@ def test_phase_plane_of_a_pattern_and_of_a_bare_profile(tmp_path):
 
 
 def test_velocity_patterns_figure_of_chosen_patterns(tmp_path):
-    chosen = [
-        SteppedSecond(rope_length=20.0, max_speed=3.0, max_acceleration=1.0),
-        BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0)]
+    chosen = [SteppedSecond(rope_length=20.0, max_speed=3.0, max_acceleration=1.0),
+              BangBang(rope_length=20.0, max_speed=3.0, max_acceleration=1.0)]
     target = tmp_path / "two.png"
     figure = velocity_patterns_figure(chosen, path=target)
     assert len(figure.axes) == 2 and target.read_bytes()[:8] == PNG

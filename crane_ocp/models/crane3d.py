@@ -71,27 +71,19 @@ def overhead_crane() -> Model:
 
     def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
         rx, kx, tx, ry, ky, ty, rz, kz, tz, g = (p[i] for i in range(10))
-        return [
-            x[1],
-            -x[1] / tx + rx * kx / tx * u[0],
-            x[3],
-            -x[3] / ty + ry * ky / ty * u[1],
-            x[5],
-            -x[5] / tz + rz * kz / tz * u[2],
-            x[7],
-            -g * (x[6] - x[0]) / x[4],
-            x[9],
-            -g * (x[8] - x[2]) / x[4]]
+        return [x[1], -x[1] / tx + rx * kx / tx * u[0],
+                x[3], -x[3] / ty + ry * ky / ty * u[1],
+                x[5], -x[5] / tz + rz * kz / tz * u[2],
+                x[7], -g * (x[6] - x[0]) / x[4],
+                x[9], -g * (x[8] - x[2]) / x[4]]
 
-    inputs = (
-        Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
-        Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
-        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"))
+    inputs = (Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
+              Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
+              Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
-        return {
-            "swing_x": (ca.asin((x[6] - x[0]) / x[4]), "rad"),
-            "swing_y": (ca.asin((x[8] - x[2]) / x[4]), "rad")}
+        return {"swing_x": (ca.asin((x[6] - x[0]) / x[4]), "rad"),
+                "swing_y": (ca.asin((x[8] - x[2]) / x[4]), "rad")}
 
     return custom_model("overhead_crane", OVERHEAD_CRANE_STATES, inputs, f,
                         OVERHEAD_CRANE_PARAMETERS, expressions=expressions)
@@ -157,10 +149,9 @@ def spherical_crane() -> Model:
     def accelerations(x: ca.SX, u: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         rx, kx, tx, ry, ky, ty, rz, kz, tz = (p[i] for i in range(9))
         # written exactly as in overhead_crane(), so both models give identical drive motions
-        return (
-            -x[1] / tx + rx * kx / tx * u[0],
-            -x[3] / ty + ry * ky / ty * u[1],
-            -x[5] / tz + rz * kz / tz * u[2])
+        return (-x[1] / tx + rx * kx / tx * u[0],
+                -x[3] / ty + ry * ky / ty * u[1],
+                -x[5] / tz + rz * kz / tz * u[2])
 
     def f(x: ca.SX, u: ca.SX, p: ca.SX) -> list[ca.SX]:
         g = p[9]
@@ -180,10 +171,9 @@ def spherical_crane() -> Model:
         Symbol("swing_rate_x", "rad/s", "theta_x'"),
         Symbol("swing_angle_y", "rad", "theta_y, rope angle out of the x-z plane"),
         Symbol("swing_rate_y", "rad/s", "theta_y'"))
-    inputs = (
-        Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
-        Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
-        Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"))
+    inputs = (Symbol("trolley_voltage", "V", "u1 = v_x, trolley motor voltage"),
+              Symbol("girder_voltage", "V", "u2 = v_y, girder motor voltage"),
+              Symbol("hoist_voltage", "V", "u3 = v_z, hoist motor voltage"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
         sx, cx, sy, cy = unit_vectors(x)
@@ -191,15 +181,11 @@ def spherical_crane() -> Model:
         offset_x, offset_y = l * sx * cy, l * sy
         speed_x = x[1] + dl * sx * cy + l * (cx * cy * dthx - sx * sy * dthy)
         speed_y = x[3] + dl * sy + l * cy * dthy
-        return {
-            "load_x": (x[0] + offset_x, "m"),
-            "load_y": (x[2] + offset_y, "m"),
-            "load_z": (-l * cx * cy, "m"),
-            "load_x_speed": (speed_x, "m/s"),
-            "load_y_speed": (speed_y, "m/s"),
-            "swing_x": (ca.asin(sx * cy), "rad"),
-            "swing_y": (ca.asin(sy), "rad"),
-            "swing_angle": (ca.atan2(ca.sqrt((sx * cy) ** 2 + sy**2), cx * cy), "rad")}
+        return {"load_x": (x[0] + offset_x, "m"), "load_y": (x[2] + offset_y, "m"),
+                "load_z": (-l * cx * cy, "m"), "load_x_speed": (speed_x, "m/s"),
+                "load_y_speed": (speed_y, "m/s"), "swing_x": (ca.asin(sx * cy), "rad"),
+                "swing_y": (ca.asin(sy), "rad"),
+                "swing_angle": (ca.atan2(ca.sqrt((sx * cy) ** 2 + sy**2), cx * cy), "rad")}
 
     return custom_model("spherical_crane", states, inputs, f, OVERHEAD_CRANE_PARAMETERS,
                         expressions=expressions)

@@ -107,9 +107,8 @@ def lagrange_equations(x: ca.SX, u: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 def _expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
     l1, l2 = p[0], p[1]
-    return {
-        "hook_position": (x[0] + l1 * ca.sin(x[2]), "m"),
-        "load_position": (x[0] + l1 * ca.sin(x[2]) + l2 * ca.sin(x[4]), "m")}
+    return {"hook_position": (x[0] + l1 * ca.sin(x[2]), "m"),
+            "load_position": (x[0] + l1 * ca.sin(x[2]) + l2 * ca.sin(x[4]), "m")}
 
 
 def double_pendulum(linear: bool = False) -> Model:

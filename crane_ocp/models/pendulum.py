@@ -15,11 +15,10 @@ __all__ = ["linear_pendulum", "nonlinear_pendulum", "hoisting_pendulum", "PENDUL
 
 #: The states of the trolley pendulum: position (m), speed (m/s), sway angle (rad), sway rate
 #: (rad/s).
-PENDULUM_STATES = (
-    Symbol("position", "m", "trolley position"),
-    Symbol("speed", "m/s", "trolley speed"),
-    Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
-    Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"))
+PENDULUM_STATES = (Symbol("position", "m", "trolley position"),
+                   Symbol("speed", "m/s", "trolley speed"),
+                   Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
+                   Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"))
 _TROLLEY_ACCELERATION = Symbol("acceleration", "m/s^2", "trolley acceleration x'' (input)")
 #: The fixed rope length parameter ``rope_length`` (m, default 20 m, Hong et al. Table 1).
 ROPE_LENGTH_PARAMETER = Parameter(
@@ -28,9 +27,8 @@ ROPE_LENGTH_PARAMETER = Parameter(
 
 def _pendulum_expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
     omega = ca.sqrt(p[1] / p[0])
-    return {
-        "residual_amplitude": (ca.sqrt(x[2] ** 2 + (x[3] / omega) ** 2), "rad"),
-        "load_position": (x[0] + p[0] * ca.sin(x[2]), "m")}
+    return {"residual_amplitude": (ca.sqrt(x[2] ** 2 + (x[3] / omega) ** 2), "rad"),
+            "load_position": (x[0] + p[0] * ca.sin(x[2]), "m")}
 
 
 def linear_pendulum() -> Model:
@@ -93,13 +91,9 @@ def hoisting_pendulum(nonlinear: bool = False) -> Model:
             ddphi = -(2 * dl * dphi + g * phi + u[0]) / l
         return [x[1], u[0], dl, u[1], dphi, ddphi]
 
-    states = (
-        PENDULUM_STATES[0],
-        PENDULUM_STATES[1],
-        Symbol("rope_length", "m", "rope length l"),
-        Symbol("rope_speed", "m/s", "rope length rate l' (negative while hoisting up)"),
-        PENDULUM_STATES[2],
-        PENDULUM_STATES[3])
+    states = (PENDULUM_STATES[0], PENDULUM_STATES[1], Symbol("rope_length", "m", "rope length l"),
+              Symbol("rope_speed", "m/s", "rope length rate l' (negative while hoisting up)"),
+              PENDULUM_STATES[2], PENDULUM_STATES[3])
     inputs = (_TROLLEY_ACCELERATION, Symbol("hoist_acceleration", "m/s^2", "rope acceleration l''"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:

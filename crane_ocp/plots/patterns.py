@@ -78,11 +78,8 @@ def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, 
         for index, pattern in enumerate(members):
             # Later lines are wider and drawn below the earlier ones, so that coinciding
             # patterns (stepped #1 and bang-off-bang) both show.
-            style = {
-                "label": _label(pattern),
-                "linestyle": _LINE_STYLES[index % len(_LINE_STYLES)],
-                "linewidth": 1.4 + 0.6 * index,
-                "zorder": 10 - index}
+            style = {"label": _label(pattern), "linestyle": _LINE_STYLES[index % len(_LINE_STYLES)],
+                     "linewidth": 1.4 + 0.6 * index, "zorder": 10 - index}
             time, angle = sway_history(pattern, end)
             speed_axis.plot(time, pattern.speed(time), **style)
             sway_axis.plot(time, np.degrees(angle), **style)
