@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -61,6 +61,7 @@ __all__ = ["VelocityPattern", "ConstantRopePattern", "Trapezoidal", "Stepped", "
 
 #: The two readings of T_d in eqs. (27)-(29) offered by :class:`DoubleStage`.
 DOUBLE_STAGE_READINGS: tuple[str, ...] = ("table1", "self-consistent")
+_Method = TypeVar("_Method", bound=Callable[..., Any])
 
 
 def _times(time: Any) -> np.ndarray:
@@ -72,6 +73,18 @@ def _times(time: Any) -> np.ndarray:
 
 def _scalar_or_array(values: np.ndarray, time: Any) -> float | np.ndarray:
     return float(values) if np.ndim(time) == 0 else values
+
+
+def _of_time(method: _Method) -> _Method:
+    """``method`` with the ``time`` parameter of the pattern evaluations documented."""
+    method.__doc__ = (method.__doc__ or "") + """
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time (s) from the start of the acceleration.
+        """
+    return method
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -188,51 +201,34 @@ class VelocityPattern:
         return PiecewiseConstant([d for d, _ in arcs], [a for _, a in arcs])
 
     # ----------------------------------------------------------- evaluation
-    def _locate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _locate(self, time: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        t = _times(time)
         boundaries = self.boundaries
         index = np.clip(np.searchsorted(boundaries, t, side="right") - 1, 0, len(self._arcs) - 1)
         inside = (t >= 0.0) & (t < boundaries[-1])
-        return index, inside, t - boundaries[index]
+        return t, index, inside, t - boundaries[index]
 
+    @_of_time
     def acceleration(self, time: Any) -> float | np.ndarray:
-        """Trolley acceleration (m/s^2) at ``time`` (s); right-continuous at switches.
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
-        t = _times(time)
-        index, inside, _ = self._locate(t)
+        """Trolley acceleration (m/s^2) at ``time`` (s); right-continuous at switches."""
+        _, index, inside, _ = self._locate(time)
         return _scalar_or_array(np.where(inside, self.levels[index], 0.0), time)
 
+    @_of_time
     def speed(self, time: Any) -> float | np.ndarray:
-        """Trolley speed (m/s) at ``time`` (s).
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
-        t = _times(time)
-        index, inside, tau = self._locate(t)
+        """Trolley speed (m/s) at ``time`` (s)."""
+        t, index, inside, tau = self._locate(time)
         v = self._boundary_speeds[index] + self.levels[index] * tau
         out = np.where(inside, v, np.where(t < 0.0, 0.0, self.final_speed))
         return _scalar_or_array(out, time)
 
+    @_of_time
     def position(self, time: Any) -> float | np.ndarray:
-        """Trolley position (m) at ``time`` (s), 0 at time 0.
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
-        t = _times(time)
+        """Trolley position (m) at ``time`` (s), 0 at time 0."""
         durations, levels, speeds = self.durations, self.levels, self._boundary_speeds
         starts = np.concatenate(
             [[0.0], np.cumsum(speeds[:-1] * durations + 0.5 * levels * durations**2)])
-        index, inside, tau = self._locate(t)
+        t, index, inside, tau = self._locate(time)
         p = starts[index] + speeds[index] * tau + 0.5 * levels[index] * tau**2
         end = self.acceleration_time
         cruise = starts[-1] + self.final_speed * (t - end)
@@ -695,14 +691,9 @@ class DoubleStage(VelocityPattern):
         """``|l1 - l0| / hoist_speed`` (s)."""
         return abs(self.final_rope_length - self.initial_rope_length) / self.hoist_speed
 
+    @_of_time
     def rope_length_at(self, time: Any) -> float | np.ndarray:
-        """Rope length (m) at ``time`` (s): a + b t during the hoist, constant outside.
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
+        """Rope length (m) at ``time`` (s): a + b t during the hoist, constant outside."""
         t = np.clip(_times(time), 0.0, self.hoisting_duration)
         return _scalar_or_array(self.initial_rope_length + self.hoist_rate * t, time)
 
