@@ -327,18 +327,15 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
         raise InvalidParameterError("parameters", f"must have {model.np} entries", p.size)
 
     t_start = float(start_time)
+    if isinstance(control, _Arcs) and control.n_inputs != model.nu:
+        raise InvalidParameterError("control", f"must have {model.nu} input rows for {model.name}",
+                                    control.n_inputs)
     if isinstance(control, PiecewisePolynomial):
-        if control.n_inputs != model.nu:
-            raise InvalidParameterError(
-                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs)
         if method != "cvodes" or duration is not None:
             raise InvalidParameterError("control", "a polynomial profile is simulated by "
                                         "'cvodes' over its own duration", method)
         return _simulate_polynomial(model, control, x0, p, points_per_arc, abstol, reltol, t_start)
     if isinstance(control, PiecewiseConstant):
-        if control.n_inputs != model.nu:
-            raise InvalidParameterError(
-                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs)
         profile = control
         if duration is not None:
             extra = require_positive("duration", duration) - profile.total_duration
