@@ -133,13 +133,8 @@ def model_check_lines(data: dict[str, Any]) -> list[str]:
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-    """
+    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`) for the parsed
+    ``args``; the exit code."""
     drive.validate(args, "accel")
     args.intervals = drive.grid_size(args, "accel")
     if args.max_jerk is not None:

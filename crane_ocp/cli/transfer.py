@@ -157,13 +157,8 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-    """
+    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`) for the parsed
+    ``args``; the exit code."""
     drive.validate(args, "transfer")
     args.intervals = drive.grid_size(args, "transfer")
     if args.max_jerk is not None:
