@@ -28,14 +28,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
             "(l = 20 m and 7 m) and double-stage (hoisting 20 m -> 7 m) patterns for "
             "vmax = 3 m/s, a_max = 1 m/s^2: the paper's value, the computed value and the "
             "residual sway (deg) on the linear and the nonlinear pendulum."))
-    parser.add_argument(
-        "--json", action="store_true", help='print {"rows": [...]} as JSON instead of a table')
-    parser.add_argument(
-        "--plot",
-        metavar="FILE.png",
-        type=figure_path,
-        default=None,
-        help="also draw speed and sway angle versus time of every pattern into FILE")
+    parser.add_argument("--json", action="store_true",
+                        help='print {"rows": [...]} as JSON instead of a table')
+    parser.add_argument("--plot", metavar="FILE.png", type=figure_path, default=None,
+                        help="also draw speed and sway angle versus time of every pattern into "
+                        "FILE")
     parser.set_defaults(func=run)
     return parser
 
