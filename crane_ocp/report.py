@@ -275,19 +275,14 @@ def _table1(run: ReportRun) -> Part:
                 run.record(f"acceleration {mode} refinement", res.refined)
     table: list[dict[str, Any]] = []
     for row in rows:
-        entry = {
-            "pattern": row.pattern,
-            "rope_length_m": f"{row.rope_length_m:g}" if row.pattern != "double-stage"
-            else f"{row.rope_length_m:g}->{row.rope_length_end_m:g}",
-            "reading": row.reading,
-            "paper_time_s": row.paper_time_s,
-            "time_s": row.time_s,
-            "residual_sway_deg": row.residual_sway_deg,
-            "residual_sway_nonlinear_deg": row.residual_sway_nonlinear_deg,
-            "remark": row.remark,
-            "grid_time_s": None,
-            "refined_time_s": None,
-            "optimum_residual_sway_nonlinear_deg": None}
+        entry = {"pattern": row.pattern,
+                 "rope_length_m": f"{row.rope_length_m:g}" if row.pattern != "double-stage"
+                 else f"{row.rope_length_m:g}->{row.rope_length_end_m:g}",
+                 **{key: getattr(row, key) for key in (
+                     "reading", "paper_time_s", "time_s", "residual_sway_deg",
+                     "residual_sway_nonlinear_deg", "remark")},
+                 "grid_time_s": None, "refined_time_s": None,
+                 "optimum_residual_sway_nonlinear_deg": None}
         res = (optimum.get((row.pattern, row.rope_length_m))
                if row.pattern != "double-stage" else None)
         if res is not None and res.refined is not None:
@@ -661,20 +656,15 @@ def _transfers_text(part: Part, run: ReportRun) -> str:
 
 
 def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, Any]]:
-    rows = []
-    for variant in comparison.as_dict()["variants"]:
-        structure = variant["structure"]
-        rows.append({"move": move, "variant": variant["variant"], "time_s": variant["final_time_s"],
-                     "time_cost_s": variant["time_cost_s"],
-                     "time_cost_percent": 100.0 * variant["time_cost_relative"],
-                     "trolley": structure["trolley"]["sequence"],
-                     "girder": structure["girder"]["sequence"],
-                     "hoist": structure["hoist"]["sequence"],
-                     "lyapunov_max_violation": variant["lyapunov_max_violation"],
-                     "max_swing_deg": variant["max_swing_deg"],
-                     "residual_swing_deg": variant["residual_swing_deg"],
-                     "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"]})
-    return rows
+    return [{"move": move, "variant": variant["variant"], "time_s": variant["final_time_s"],
+             "time_cost_s": variant["time_cost_s"],
+             "time_cost_percent": 100.0 * variant["time_cost_relative"],
+             **{axis: variant["structure"][axis]["sequence"]
+                for axis in ("trolley", "girder", "hoist")},
+             **{key: variant[key] for key in ("lyapunov_max_violation", "max_swing_deg",
+                                              "residual_swing_deg",
+                                              "residual_swing_nonlinear_deg")}}
+            for variant in comparison.as_dict()["variants"]]
 
 
 def _crane3d(run: ReportRun) -> Part:
@@ -683,17 +673,15 @@ def _crane3d(run: ReportRun) -> Part:
     progress("Fig. 3/4: the 3D crane with raw and with limited voltages (RK4)")
     ban = simulate_ban()
     runs = {"fig3": ban.summary(False), "fig4": ban.summary(True)}
-    ban_rows = [{
-        "figure": f"{summary['figure']} ({'limited' if summary['limiter'] else 'raw'})",
-        "max_final_speed_m_s": summary["max_final_speed_m_per_s"],
-        "tail_travel_m": summary["tail_travel_m"],
-        "relative_lyapunov_increase": summary["relative_lyapunov_increase"],
-        "max_motor_constraint_m2_s3": summary["max_motor_constraint_m2_per_s3"],
-        "max_swing_deg": summary["max_swing_deg"],
-        "final_swing_amplitude_deg": summary["final_swing_amplitude_deg"],
-        "spherical_max_swing_deg": summary["spherical_max_swing_deg"],
-        "model_difference_swing_deg": summary["model_difference_swing_deg"],
-    } for summary in runs.values()]
+    # The summaries' entries, two of them renamed to the report's units.
+    renamed = {"max_final_speed_m_s": "max_final_speed_m_per_s",
+               "max_motor_constraint_m2_s3": "max_motor_constraint_m2_per_s3"}
+    ban_rows = [{"figure": f"{summary['figure']} ({'limited' if summary['limiter'] else 'raw'})",
+                 **{key: summary[renamed.get(key, key)] for key in (
+                     "max_final_speed_m_s", "tail_travel_m", "relative_lyapunov_increase",
+                     "max_motor_constraint_m2_s3", "max_swing_deg", "final_swing_amplitude_deg",
+                     "spherical_max_swing_deg", "model_difference_swing_deg")}}
+                for summary in runs.values()]
     claims = ban.claims
     figures = [_save(response_figure(ban, spherical=True), out / "ban_fig3_fig4.png"),
                _save(lyapunov_figure(ban), out / "ban_lyapunov.png")]
