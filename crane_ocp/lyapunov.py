@@ -134,20 +134,14 @@ def shortest_time_constant(model: Model, parameters: Any) -> float:
 
 def _check_model(model: Model) -> None:
     for axis in MOTOR_AXES:
-        missing = [
-            name
-            for name, names in ((axis.speed_state, model.state_names),
-                                (axis.voltage_input, model.input_names),
-                                (axis.radius, model.parameter_names),
-                                (axis.gain, model.parameter_names),
-                                (axis.time_constant, model.parameter_names))
-            if name not in names]
+        wanted = [(axis.speed_state, model.state_names), (axis.voltage_input, model.input_names),
+                  *((name, model.parameter_names)
+                    for name in (axis.radius, axis.gain, axis.time_constant))]
+        missing = [name for name, names in wanted if name not in names]
         if missing:
-            raise InvalidParameterError(
-                "model",
-                "needs the drive states, inputs and parameters of overhead_crane(); missing "
-                + ", ".join(missing),
-                model.name)
+            raise InvalidParameterError("model", "needs the drive states, inputs and parameters "
+                                        "of overhead_crane(); missing " + ", ".join(missing),
+                                        model.name)
 
 
 def _weights(trolley_weight: Weight, girder_weight: Weight, hoist_weight: Weight) -> list[Any]:
