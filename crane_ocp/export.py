@@ -200,20 +200,11 @@ def export_scene(result: SceneResult, path: str | os.PathLike[str]) -> Path:
 
 def check_setpoint_path(path: str | os.PathLike[str]) -> Path:
     """Reject a setpoint export target before any solve: a ``.csv``, ``.json`` or ``.st``
-    file in a writable place.
+    file in a writable place; returns the path and raises as :func:`check_export_path` does.
 
     Parameters
     ----------
     path : str or path-like
-
-    Returns
-    -------
-    pathlib.Path
-
-    Raises
-    ------
-    InvalidParameterError
-        Naming ``--export`` and the rule.
     """
     target = Path(path)
     if target.suffix.lower() not in SETPOINT_FORMATS or target.is_dir():
