@@ -334,7 +334,7 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
         if method != "cvodes" or duration is not None:
             raise InvalidParameterError("control", "a polynomial profile is simulated by "
                                         "'cvodes' over its own duration", method)
-        return _simulate_polynomial(model, control, x0, p, points_per_arc, abstol, reltol, t_start)
+        return _simulate_cvodes(model, control, x0, p, points_per_arc, abstol, reltol, t_start)
     if isinstance(control, PiecewiseConstant):
         profile = control
         if duration is not None:
@@ -342,8 +342,7 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
             if extra > 0:
                 profile = profile.then(PiecewiseConstant([extra], profile.values[:, -1:]))
         if method == "cvodes":
-            return _simulate_profile_cvodes(model, profile, x0, p, points_per_arc, abstol, reltol,
-                                            t_start)
+            return _simulate_cvodes(model, profile, x0, p, points_per_arc, abstol, reltol, t_start)
         law: FeedbackLaw = lambda t, x: profile(t - t_start)[:, 0]  # noqa: E731
         total = profile.total_duration
         breaks = profile.boundaries
@@ -359,50 +358,39 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
                          breaks, t_start)
 
 
-def _simulate_polynomial(model: Model, profile: PiecewisePolynomial, x0: np.ndarray, p: np.ndarray,
-                         points: int, abstol: float, reltol: float, t_start: float) -> Trajectory:
+def _simulate_cvodes(model: Model, profile: PiecewiseConstant | PiecewisePolynomial,
+                     x0: np.ndarray, p: np.ndarray, points: int, abstol: float, reltol: float,
+                     t_start: float) -> Trajectory:
+    """CVODES over every arc of positive duration of a constant or polynomial profile, with
+    ``points`` output times per arc (both ends included)."""
     points = max(int(points), 2)
-    integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
+    if isinstance(profile, PiecewisePolynomial):
+        integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
+        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
+    else:
+        cvodes = CVODES(float(abstol), float(reltol))
+        integrator = cvodes.arc(model, points)
     times, states, inputs = [], [], []
     x, t0 = x0, t_start
     for k, duration in enumerate(profile.durations):
         if duration == 0.0:
             continue
-        coefficients = profile.values[:, k, :].ravel(order="F")
-        out = integrator(x0=x, p=np.concatenate([coefficients, p, [duration, t0]]))
-        xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
-        tk = t0 + duration * np.linspace(0.0, 1.0, points)
-        times.append(tk)
-        states.append(xs)
-        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
-        inputs.append(profile.values[:, k, :] @ basis)
-        x, t0 = xs[:, -1], t0 + duration
-    if not times:
-        times, states = [np.array([t_start])], [x0[:, None]]
-        inputs = [profile(0.0)]
-    return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
-
-
-def _simulate_profile_cvodes(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
-                             p: np.ndarray, points: int, abstol: float, reltol: float,
-                             t_start: float = 0.0) -> Trajectory:
-    points = max(int(points), 2)
-    cvodes = CVODES(float(abstol), float(reltol))
-    integrator = cvodes.arc(model, points)
-    times, states, inputs = [], [], []
-    x, t0 = x0, t_start
-    for duration, level in zip(profile.durations, profile.values.T, strict=True):
-        if duration == 0.0:
-            continue
-        out = integrator(x0=x, p=cvodes.parameters(model, level, p, duration, t0))
+        if isinstance(profile, PiecewisePolynomial):
+            values = profile.values[:, k, :]
+            out = integrator(x0=x, p=np.concatenate([values.ravel(order="F"), p, [duration, t0]]))
+            inputs.append(values @ basis)
+        else:
+            level = profile.values[:, k]
+            out = integrator(x0=x, p=cvodes.parameters(model, level, p, duration, t0))
+            inputs.append(np.repeat(level[:, None], points, axis=1))
         xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
         times.append(t0 + duration * np.linspace(0.0, 1.0, points))
         states.append(xs)
-        inputs.append(np.repeat(level[:, None], points, axis=1))
         x, t0 = xs[:, -1], t0 + duration
     if not times:
         times, states = [np.array([t_start])], [x0[:, None]]
-        inputs = [profile.values[:, :1]]
+        inputs = [profile(0.0) if isinstance(profile, PiecewisePolynomial)
+                  else profile.values[:, :1]]
     return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
 
 
