@@ -387,8 +387,7 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
 
         def merit(x: np.ndarray, rho: float, period: float = period,
                   constraints: Any = constraints) -> float:
-            return float(np.sum(x) / period
-                         + rho * np.sum(np.abs(constraints(x).full())))
+            return float(np.sum(x) / period + rho * np.sum(np.abs(constraints(x).full())))
 
         for _ in range(100):
             f, j = (v.full() for v in function(zk))
@@ -456,9 +455,8 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
     return t, arcs, residual, False, np.zeros(0)
 
 
-def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]],
-                       t: np.ndarray, lam: Any, points: int = 64
-                       ) -> tuple[float, int, float]:
+def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
+                       lam: Any, points: int = 64) -> tuple[float, int, float]:
     """The smallest multiplier of the speed bound on the cruise arcs (scaled; the minimum
     principle needs it >= 0), the arc and the time inside it where it is smallest.
 
@@ -674,8 +672,7 @@ class IndependentOptimum:
             return None
         arcs, start = [], 0.0
         bounds = self.input_bounds
-        for duration, value, cruise in zip(self.durations, self.values, self.cruise,
-                                           strict=True):
+        for duration, value, cruise in zip(self.durations, self.values, self.cruise, strict=True):
             if cruise:
                 level = "interior"
                 held: tuple[tuple[str, float], ...] = (
@@ -693,8 +690,7 @@ class IndependentOptimum:
         return self.final_time if self.converged else self.grid_upper_bound
 
 
-def independent_optimum(move: LinearMove, intervals: int | None = None,
-                        max_insertions: int = 200,
+def independent_optimum(move: LinearMove, intervals: int | None = None, max_insertions: int = 200,
                         time_budget: float | None = None) -> IndependentOptimum:
     """LP bisection on a uniform exact grid, then Newton polishing of its arcs.
 
@@ -735,8 +731,7 @@ def independent_optimum(move: LinearMove, intervals: int | None = None,
             break
         intervals = min(1600, 2 * intervals)  # a finer grid shows the structure better
     for _ in range(max_insertions):
-        if not converged or (time_budget is not None
-                             and time.process_time() - cpu > time_budget):
+        if not converged or (time_budget is not None and time.process_time() - cpu > time_budget):
             break
         # where the bound's multiplier is negative (or smallest), leaving the speed limit
         # saves time: insert a dip (brake, accelerate back) there and polish again; keep the
@@ -827,8 +822,7 @@ def polished_optimum(move: LinearMove, arcs: Sequence[tuple[float, float, Any]],
 
 
 def global_check(move: LinearMove, final_time: float, *, tolerance: float | None = None,
-                 intervals: int | None = None,
-                 cache: dict[str, Any] | None = None,
+                 intervals: int | None = None, cache: dict[str, Any] | None = None,
                  refinement: Any = None) -> dict[str, Any]:
     """Compare a result's minimum time with the independent optimum; JSON-ready.
 

@@ -72,23 +72,10 @@ from crane_ocp.errors import (
 from crane_ocp.models import Model
 from crane_ocp.simulate import Trajectory
 
-__all__ = [
-    "MotorAxis",
-    "MOTOR_AXES",
-    "shortest_time_constant",
-    "MotorConstraint",
-    "LyapunovSamples",
-    "lyapunov_function",
-    "lyapunov_rate",
-    "motor_constraints",
-    "motor_path_constraints",
-    "interval_end_constraints",
-    "motor_speed_after",
-    "limit_voltage",
-    "lyapunov_limiter",
-    "evaluate_lyapunov",
-    "dense_motor_constraints",
-]
+__all__ = ["MotorAxis", "MOTOR_AXES", "shortest_time_constant", "MotorConstraint",
+           "LyapunovSamples", "lyapunov_function", "lyapunov_rate", "motor_constraints",
+           "motor_path_constraints", "interval_end_constraints", "motor_speed_after",
+           "limit_voltage", "lyapunov_limiter", "evaluate_lyapunov", "dense_motor_constraints"]
 
 Weight: TypeAlias = float | ca.SX
 
@@ -128,8 +115,7 @@ MOTOR_AXES: tuple[MotorAxis, ...] = (
     MotorAxis("girder", "girder_speed", "girder_voltage", "girder_radius", "girder_gain",
               "girder_time_constant", "(31)/(34)"),
     MotorAxis("hoist", "rope_speed", "hoist_voltage", "hoist_radius", "hoist_gain",
-              "hoist_time_constant", "(32)/(35)"),
-)
+              "hoist_time_constant", "(32)/(35)"))
 
 
 def shortest_time_constant(model: Model, parameters: Any) -> float:
@@ -143,30 +129,19 @@ def shortest_time_constant(model: Model, parameters: Any) -> float:
     parameters : array_like
         Parameter vector of ``model``.
     """
-    return min(float(parameters[model.parameter_index(axis.time_constant)])
-               for axis in MOTOR_AXES)
+    return min(float(parameters[model.parameter_index(axis.time_constant)]) for axis in MOTOR_AXES)
 
 
 def _check_model(model: Model) -> None:
     for axis in MOTOR_AXES:
-        missing = [
-            name
-            for name, names in (
-                (axis.speed_state, model.state_names),
-                (axis.voltage_input, model.input_names),
-                (axis.radius, model.parameter_names),
-                (axis.gain, model.parameter_names),
-                (axis.time_constant, model.parameter_names),
-            )
-            if name not in names
-        ]
+        wanted = [(axis.speed_state, model.state_names), (axis.voltage_input, model.input_names),
+                  *((name, model.parameter_names)
+                    for name in (axis.radius, axis.gain, axis.time_constant))]
+        missing = [name for name, names in wanted if name not in names]
         if missing:
-            raise InvalidParameterError(
-                "model",
-                "needs the drive states, inputs and parameters of overhead_crane(); missing "
-                + ", ".join(missing),
-                model.name,
-            )
+            raise InvalidParameterError("model", "needs the drive states, inputs and parameters "
+                                        "of overhead_crane(); missing " + ", ".join(missing),
+                                        model.name)
 
 
 def _weights(trolley_weight: Weight, girder_weight: Weight, hoist_weight: Weight) -> list[Any]:
@@ -182,12 +157,8 @@ def _weights(trolley_weight: Weight, girder_weight: Weight, hoist_weight: Weight
     return out
 
 
-def lyapunov_function(
-    model: Model,
-    trolley_weight: Weight = 1.0,
-    girder_weight: Weight = 1.0,
-    hoist_weight: Weight = 1.0,
-) -> ca.SX:
+def lyapunov_function(model: Model, trolley_weight: Weight = 1.0, girder_weight: Weight = 1.0,
+                      hoist_weight: Weight = 1.0) -> ca.SX:
     """``V = (a x2^2 + b x4^2 + c x6^2) / 2`` of Ban et al. (28), in m^2/s^2 for unit weights.
 
     Parameters
@@ -210,12 +181,8 @@ def lyapunov_function(
     )
 
 
-def lyapunov_rate(
-    model: Model,
-    trolley_weight: Weight = 1.0,
-    girder_weight: Weight = 1.0,
-    hoist_weight: Weight = 1.0,
-) -> ca.SX:
+def lyapunov_rate(model: Model, trolley_weight: Weight = 1.0, girder_weight: Weight = 1.0,
+                  hoist_weight: Weight = 1.0) -> ca.SX:
     """``V' = dV/dx . f(x, u, p)`` (29) along the model's dynamics (m^2/s^3 for unit weights).
 
     For the drive equations (13)-(15) this is
@@ -288,8 +255,7 @@ def motor_constraints(model: Model) -> tuple[MotorConstraint, ...]:
         expression = model.x[index] * model.rhs[index]
         out.append(
             MotorConstraint(axis.name, axis.speed_state, axis.voltage_input, axis.equation,
-                            ca.SX(expression))
-        )
+                            ca.SX(expression)))
     return tuple(out)
 
 
@@ -309,18 +275,11 @@ def motor_path_constraints(model: Model) -> tuple[Any, ...]:
 
     return tuple(
         PathConstraint(c.expression, upper=0.0, name=f"lyapunov_{c.axis}", enforce="intervals")
-        for c in motor_constraints(model)
-    )
+        for c in motor_constraints(model))
 
 
-def motor_speed_after(
-    initial_speed: Any,
-    voltage: Any,
-    radius: Any,
-    gain: Any,
-    time_constant: Any,
-    elapsed: Any,
-) -> Any:
+def motor_speed_after(initial_speed: Any, voltage: Any, radius: Any, gain: Any, time_constant: Any,
+                      elapsed: Any) -> Any:
     """Motor speed after ``elapsed`` seconds of constant ``voltage``, exact solution of (13).
 
     ``x_v(t) = r K u + (x_v(0) - r K u) exp(-t / tau)``: monotone in ``t`` from ``x_v(0)``
@@ -344,8 +303,7 @@ def motor_speed_after(
     """
     symbolic = any(
         isinstance(v, (ca.SX, ca.MX))
-        for v in (initial_speed, voltage, radius, gain, time_constant, elapsed)
-    )
+        for v in (initial_speed, voltage, radius, gain, time_constant, elapsed))
     if symbolic:
         target = radius * gain * voltage
         return target + (initial_speed - target) * ca.exp(-elapsed / time_constant)
@@ -381,8 +339,7 @@ def interval_end_constraints(model: Model, interval: Any) -> ca.SX:
         ``interval`` when it is a symbol).
     """
     _check_model(model)
-    h = interval if isinstance(interval, (ca.SX, ca.MX)) else require_positive("interval",
-                                                                               interval)
+    h = interval if isinstance(interval, (ca.SX, ca.MX)) else require_positive("interval", interval)
     out = []
     for axis in MOTOR_AXES:
         r, k, tau = (model.symbol(n) for n in (axis.radius, axis.gain, axis.time_constant))
@@ -406,14 +363,8 @@ def _positive_array(name: str, value: Any) -> np.ndarray:
     return array
 
 
-def limit_voltage(
-    speed: Any,
-    voltage: Any,
-    radius: Any,
-    gain: Any,
-    time_constant: Any = None,
-    sample_time: float | None = None,
-) -> np.ndarray:
+def limit_voltage(speed: Any, voltage: Any, radius: Any, gain: Any, time_constant: Any = None,
+                  sample_time: float | None = None) -> np.ndarray:
     """The raw ``voltage`` limited by (33)-(35) for either sign of the motor ``speed``.
 
     Parameters
@@ -459,13 +410,9 @@ def _axis_parameters(model: Model, parameters: np.ndarray) -> tuple[np.ndarray, 
     return column("radius"), column("gain"), column("time_constant")
 
 
-def lyapunov_limiter(
-    model: Model,
-    raw_voltages: Callable[[float], Sequence[float] | np.ndarray],
-    parameters: Sequence[float] | np.ndarray | None = None,
-    *,
-    sample_time: float | None = None,
-) -> Callable[[float, np.ndarray], np.ndarray]:
+def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[float] | np.ndarray],
+                     parameters: Sequence[float] | np.ndarray | None = None, *,
+                     sample_time: float | None = None) -> Callable[[float, np.ndarray], np.ndarray]:
     """Feedback law ``law(t, x)`` applying (33)-(35) to ``raw_voltages(t)`` on all three axes.
 
     Parameters
@@ -502,8 +449,7 @@ def lyapunov_limiter(
                                         raw.size)
         u = raw.copy()
         u[input_index] = limit_voltage(
-            np.asarray(x)[speed_index], raw[input_index], radius, gain, tau, sample_time
-        )
+            np.asarray(x)[speed_index], raw[input_index], radius, gain, tau, sample_time)
         return u
 
     return law
@@ -559,12 +505,8 @@ class LyapunovSamples:
         return float(np.max(self.motor_constraints))
 
 
-def evaluate_lyapunov(
-    trajectory: Trajectory,
-    trolley_weight: float = 1.0,
-    girder_weight: float = 1.0,
-    hoist_weight: float = 1.0,
-) -> LyapunovSamples:
+def evaluate_lyapunov(trajectory: Trajectory, trolley_weight: float = 1.0,
+                      girder_weight: float = 1.0, hoist_weight: float = 1.0) -> LyapunovSamples:
     """``V``, ``V'`` and ``x_v x_v'`` at the samples of a :class:`~crane_ocp.simulate.Trajectory`.
 
     Parameters
@@ -594,13 +536,8 @@ def evaluate_lyapunov(
     return LyapunovSamples(*arrays)
 
 
-def dense_motor_constraints(
-    trajectory: Trajectory,
-    points_per_interval: int = 9,
-    *,
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-) -> np.ndarray:
+def dense_motor_constraints(trajectory: Trajectory, points_per_interval: int = 9, *,
+                            abstol: float = 1e-12, reltol: float = 1e-12) -> np.ndarray:
     """Largest ``x_v x_v'`` inside every sampling interval, by CVODES re-integration.
 
     Each interval ``[t_k, t_k+1]`` of the trajectory is integrated again by CVODES from the
@@ -637,8 +574,7 @@ def dense_motor_constraints(
     integrator = ca.integrator(
         "dense_motor", "cvodes", ode, 0.0, grid,
         {"abstol": require_positive("abstol", abstol), "reltol": require_positive("reltol", reltol),
-         "max_num_steps": 100000},
-    )
+         "max_num_steps": 100000})
     starts = trajectory.states[:, keep]
     inputs = trajectory.inputs[:, keep]
     p_rep = np.repeat(np.asarray(trajectory.parameters, float)[:, None], keep.size, axis=1)
@@ -650,8 +586,7 @@ def dense_motor_constraints(
     p_all = np.repeat(np.asarray(trajectory.parameters, float)[:, None], states.shape[1], axis=1)
     constraint = ca.Function(
         "g", [model.x, model.u, model.p],
-        [ca.vertcat(*(c.expression for c in motor_constraints(model)))],
-    )
+        [ca.vertcat(*(c.expression for c in motor_constraints(model)))])
     values = np.asarray(constraint(states, inputs_all, p_all), dtype=float).reshape(3, -1)
     return values.max(axis=1)
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -55,25 +55,13 @@ from crane_ocp.simulate import (
     residual_sway_hoisting,
 )
 
-__all__ = [
-    "VelocityPattern",
-    "ConstantRopePattern",
-    "Trapezoidal",
-    "Stepped",
-    "SteppedFirst",
-    "SteppedSecond",
-    "BangBang",
-    "BangOffBang",
-    "DoubleStage",
-    "DOUBLE_STAGE_READINGS",
-    "bang_bang_eta",
-    "bang_bang_angles",
-    "bang_off_bang_angles",
-    "solve_bang_bang_xi",
-]
+__all__ = ["VelocityPattern", "ConstantRopePattern", "Trapezoidal", "Stepped", "SteppedFirst",
+           "SteppedSecond", "BangBang", "BangOffBang", "DoubleStage", "DOUBLE_STAGE_READINGS",
+           "bang_bang_eta", "bang_bang_angles", "bang_off_bang_angles", "solve_bang_bang_xi"]
 
 #: The two readings of T_d in eqs. (27)-(29) offered by :class:`DoubleStage`.
 DOUBLE_STAGE_READINGS: tuple[str, ...] = ("table1", "self-consistent")
+_Method = TypeVar("_Method", bound=Callable[..., Any])
 
 
 def _times(time: Any) -> np.ndarray:
@@ -85,6 +73,18 @@ def _times(time: Any) -> np.ndarray:
 
 def _scalar_or_array(values: np.ndarray, time: Any) -> float | np.ndarray:
     return float(values) if np.ndim(time) == 0 else values
+
+
+def _of_time(method: _Method) -> _Method:
+    """``method`` with the ``time`` parameter of the pattern evaluations documented."""
+    method.__doc__ = (method.__doc__ or "") + """
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time (s) from the start of the acceleration.
+        """
+    return method
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,8 +110,7 @@ class VelocityPattern:
     max_acceleration: float
     gravity: float = GRAVITY
     _arcs: tuple[tuple[float, float], ...] = field(
-        init=False, repr=False, compare=False, default=()
-    )
+        init=False, repr=False, compare=False, default=())
 
     #: Short name used in tables and JSON (``"bang-bang"``).
     name: ClassVar[str] = "pattern"
@@ -202,52 +201,34 @@ class VelocityPattern:
         return PiecewiseConstant([d for d, _ in arcs], [a for _, a in arcs])
 
     # ----------------------------------------------------------- evaluation
-    def _locate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _locate(self, time: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        t = _times(time)
         boundaries = self.boundaries
         index = np.clip(np.searchsorted(boundaries, t, side="right") - 1, 0, len(self._arcs) - 1)
         inside = (t >= 0.0) & (t < boundaries[-1])
-        return index, inside, t - boundaries[index]
+        return t, index, inside, t - boundaries[index]
 
+    @_of_time
     def acceleration(self, time: Any) -> float | np.ndarray:
-        """Trolley acceleration (m/s^2) at ``time`` (s); right-continuous at switches.
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
-        t = _times(time)
-        index, inside, _ = self._locate(t)
+        """Trolley acceleration (m/s^2) at ``time`` (s); right-continuous at switches."""
+        _, index, inside, _ = self._locate(time)
         return _scalar_or_array(np.where(inside, self.levels[index], 0.0), time)
 
+    @_of_time
     def speed(self, time: Any) -> float | np.ndarray:
-        """Trolley speed (m/s) at ``time`` (s).
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
-        t = _times(time)
-        index, inside, tau = self._locate(t)
+        """Trolley speed (m/s) at ``time`` (s)."""
+        t, index, inside, tau = self._locate(time)
         v = self._boundary_speeds[index] + self.levels[index] * tau
         out = np.where(inside, v, np.where(t < 0.0, 0.0, self.final_speed))
         return _scalar_or_array(out, time)
 
+    @_of_time
     def position(self, time: Any) -> float | np.ndarray:
-        """Trolley position (m) at ``time`` (s), 0 at time 0.
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
-        t = _times(time)
+        """Trolley position (m) at ``time`` (s), 0 at time 0."""
         durations, levels, speeds = self.durations, self.levels, self._boundary_speeds
         starts = np.concatenate(
-            [[0.0], np.cumsum(speeds[:-1] * durations + 0.5 * levels * durations**2)]
-        )
-        index, inside, tau = self._locate(t)
+            [[0.0], np.cumsum(speeds[:-1] * durations + 0.5 * levels * durations**2)])
+        t, index, inside, tau = self._locate(time)
         p = starts[index] + speeds[index] * tau + 0.5 * levels[index] * tau**2
         end = self.acceleration_time
         cruise = starts[-1] + self.final_speed * (t - end)
@@ -280,12 +261,8 @@ class ConstantRopePattern(VelocityPattern):
 
     rope_length: float
 
-    _positive_fields: ClassVar[tuple[str, ...]] = (
-        "rope_length",
-        "max_speed",
-        "max_acceleration",
-        "gravity",
-    )
+    _positive_fields: ClassVar[tuple[str, ...]] = ("rope_length", "max_speed",
+                                                   "max_acceleration", "gravity")
 
     @property
     def angular_frequency(self) -> float:
@@ -334,8 +311,7 @@ class Trapezoidal(ConstantRopePattern):
                 "max_acceleration",
                 f"the trapezoidal pattern accelerates at max_speed / T = {level:.6g} m/s^2 for "
                 f"one period T = {self.period:.6g} s, which needs max_acceleration >= that",
-                self.max_acceleration,
-            )
+                self.max_acceleration)
         return ((self.period, level),)
 
 
@@ -369,8 +345,7 @@ class Stepped(ConstantRopePattern):
                 f"(2 max_acceleration) = {t1:.6g} s to end no later than the second pulse "
                 f"starts at T2 = {t2:.6g} s; this is assumption (iii) max_acceleration >= "
                 f"max_speed / T = {self.max_speed / self.period:.6g} m/s^2",
-                self.max_acceleration,
-            )
+                self.max_acceleration)
         return ((t1, a), (t2 - t1, 0.0), (t1, a))
 
 
@@ -449,8 +424,7 @@ def solve_bang_bang_xi(rope_parameter: float) -> float:
             "rope_parameter",
             "eq. (21) has a root xi in (0, pi] only for K_l = vmax w / a_max <= 2 pi "
             "(assumption (iii))",
-            k,
-        )
+            k)
 
     def f(x: float) -> float:
         return 2.0 * x - 2.0 * math.atan(math.sin(x) / (2.0 - math.cos(x))) - k
@@ -467,9 +441,8 @@ def solve_bang_bang_xi(rope_parameter: float) -> float:
     return lower if abs(f(lower)) <= abs(f(upper)) else upper
 
 
-def _rope_parameter(
-    rope_length: float, max_speed: float, max_acceleration: float, gravity: float
-) -> tuple[float, float, float, float]:
+def _rope_parameter(rope_length: float, max_speed: float, max_acceleration: float,
+                    gravity: float) -> tuple[float, float, float, float]:
     length = require_positive("rope_length", rope_length)
     speed = require_positive("max_speed", max_speed)
     acceleration = require_positive("max_acceleration", max_acceleration)
@@ -479,14 +452,9 @@ def _rope_parameter(
     return omega, speed * omega / acceleration, least, acceleration
 
 
-def bang_bang_angles(
-    rope_length: float,
-    max_speed: float,
-    max_acceleration: float,
-    gravity: float = GRAVITY,
-    *,
-    enforce_assumption_ii: bool = True,
-) -> tuple[float, float]:
+def bang_bang_angles(rope_length: float, max_speed: float, max_acceleration: float,
+                     gravity: float = GRAVITY, *,
+                     enforce_assumption_ii: bool = True) -> tuple[float, float]:
     """Switching angles ``(xi, eta)`` (rad) of the time-optimal bang-bang pattern.
 
     Solves eqs. (20)-(21): ``eta = 2 atan(sin xi / (2 - cos xi))`` and
@@ -520,15 +488,13 @@ def bang_bang_angles(
         the speed leaves ``[0, vmax]`` during the notch, against assumption (ii).
     """
     omega, k, least, acceleration = _rope_parameter(
-        rope_length, max_speed, max_acceleration, gravity
-    )
+        rope_length, max_speed, max_acceleration, gravity)
     if acceleration < least:
         raise ValidityError(
             "max_acceleration",
             f"bang-bang needs assumption (iii) max_acceleration >= max_speed / T = {least:.6g} "
             f"m/s^2 (K_l = vmax w / a_max = {k:.6g} must be <= 2 pi)",
-            acceleration,
-        )
+            acceleration)
     if enforce_assumption_ii and k < math.pi / 3.0:
         most = 3.0 * max_speed * omega / math.pi
         raise ValidityError(
@@ -536,15 +502,13 @@ def bang_bang_angles(
             f"bang-bang needs assumption (ii) 0 <= speed <= max_speed, which holds only for "
             f"K_l = vmax w / a_max >= pi/3, i.e. max_acceleration <= 3 vmax w / pi = "
             f"{most:.6g} m/s^2 (K_l = {k:.6g}: eta > xi, the notch reverses the trolley)",
-            acceleration,
-        )
+            acceleration)
     xi = solve_bang_bang_xi(k)
     return xi, float(bang_bang_eta(xi))
 
 
-def bang_off_bang_angles(
-    rope_length: float, max_speed: float, max_acceleration: float, gravity: float = GRAVITY
-) -> tuple[float, float]:
+def bang_off_bang_angles(rope_length: float, max_speed: float, max_acceleration: float,
+                         gravity: float = GRAVITY) -> tuple[float, float]:
     """Angles ``(xi, eta)`` (rad) of the bang-off-bang pattern, eqs. (22)-(24).
 
     ``xi / w = vmax / (2 a_max)`` (eq. (23)) and ``tan(eta/2) = sin xi / (1 - cos xi)``
@@ -568,16 +532,14 @@ def bang_off_bang_angles(
         (iii), ``a_max >= vmax / T``, fails.
     """
     omega, _, least, acceleration = _rope_parameter(
-        rope_length, max_speed, max_acceleration, gravity
-    )
+        rope_length, max_speed, max_acceleration, gravity)
     xi = omega * max_speed / (2.0 * acceleration)
     if acceleration < least:
         raise ValidityError(
             "max_acceleration",
             f"bang-off-bang needs a coasting time eta/w = (pi - xi)/w >= 0, i.e. assumption "
             f"(iii) max_acceleration >= max_speed / T = {least:.6g} m/s^2 (xi = {xi:.6g} rad)",
-            acceleration,
-        )
+            acceleration)
     # 1 - cos(xi) written 2 sin^2(xi / 2): the same (22) without cancellation for a pulse
     # far shorter than a period (xi = 5e-9 rad would give eta = pi instead of pi - xi)
     eta = 2.0 * math.atan2(math.sin(xi), 2.0 * math.sin(0.5 * xi) ** 2)
@@ -596,8 +558,7 @@ class _Notched(ConstantRopePattern):
 
     def _build(self) -> Sequence[tuple[float, float]]:
         xi, eta = type(self)._angles(
-            self.rope_length, self.max_speed, self.max_acceleration, self.gravity
-        )
+            self.rope_length, self.max_speed, self.max_acceleration, self.gravity)
         self._set(xi=xi, eta=eta)
         w, a = self.angular_frequency, self.max_acceleration
         return ((xi / w, a), (eta / w, self._middle * a), (xi / w, a))
@@ -704,13 +665,8 @@ class DoubleStage(VelocityPattern):
 
     name: ClassVar[str] = "double-stage"
     _positive_fields: ClassVar[tuple[str, ...]] = (
-        "initial_rope_length",
-        "final_rope_length",
-        "hoist_speed",
-        "max_speed",
-        "max_acceleration",
-        "gravity",
-    )
+        "initial_rope_length", "final_rope_length", "hoist_speed", "max_speed",
+        "max_acceleration", "gravity")
 
     averaging_time: float = field(init=False, compare=False, default=math.nan)
     damping: float = field(init=False, compare=False, default=math.nan)
@@ -735,14 +691,9 @@ class DoubleStage(VelocityPattern):
         """``|l1 - l0| / hoist_speed`` (s)."""
         return abs(self.final_rope_length - self.initial_rope_length) / self.hoist_speed
 
+    @_of_time
     def rope_length_at(self, time: Any) -> float | np.ndarray:
-        """Rope length (m) at ``time`` (s): a + b t during the hoist, constant outside.
-
-        Parameters
-        ----------
-        time : float or array_like
-            Time (s) from the start of the acceleration.
-        """
+        """Rope length (m) at ``time`` (s): a + b t during the hoist, constant outside."""
         t = np.clip(_times(time), 0.0, self.hoisting_duration)
         return _scalar_or_array(self.initial_rope_length + self.hoist_rate * t, time)
 
@@ -778,8 +729,7 @@ class DoubleStage(VelocityPattern):
                 "hoist_speed",
                 f"the damped model (30) needs w_d^2 = w0^2 - zeta^2 > 0; with T_avg = "
                 f"{averaging_time:.6g} s, w0^2 = {w0**2:.6g} and zeta^2 = {zeta**2:.6g} 1/s^2",
-                self.hoist_speed,
-            )
+                self.hoist_speed)
         return zeta, w0, average, wd_squared
 
     def _fixed_point(self) -> float:
@@ -801,8 +751,7 @@ class DoubleStage(VelocityPattern):
                 "final_rope_length",
                 f"self-consistent reading: no fixed point T_d = 2 pi / w_d(T_d) within the "
                 f"hoisting duration {duration:.6g} s (the acceleration would outlast the hoist)",
-                self.final_rope_length,
-            )
+                self.final_rope_length)
         lower, upper = float(grid[index - 1]), float(grid[index])
         for _ in range(200):
             middle = 0.5 * (lower + upper)
@@ -820,8 +769,7 @@ class DoubleStage(VelocityPattern):
                 "final_rope_length",
                 "the double-stage pattern is for hoisting: it must differ from "
                 "initial_rope_length (use a constant-rope pattern otherwise)",
-                self.final_rope_length,
-            )
+                self.final_rope_length)
         duration = self.hoisting_duration
         averaging = duration if self.reading == "table1" else self._fixed_point()
         zeta, w0, average, wd_squared = self._require_damped(averaging)
@@ -833,8 +781,7 @@ class DoubleStage(VelocityPattern):
                 f"the acceleration time T_d = 2 pi / w_d = {period:.6g} s must not exceed the "
                 f"hoisting duration |l1 - l0| / hoist_speed = {duration:.6g} s, so that "
                 f"l = a + b t (eq. (26)) holds throughout",
-                self.final_rope_length,
-            )
+                self.final_rope_length)
         ratio = math.exp(-zeta * math.pi / wd)
         alpha = 2.0 * self.max_speed / (period * (1.0 + ratio))
         beta = alpha * ratio
@@ -843,17 +790,9 @@ class DoubleStage(VelocityPattern):
                 "max_acceleration",
                 f"the double-stage levels alpha = {alpha:.6g} and beta = alpha exp(-zeta pi / "
                 f"w_d) = {beta:.6g} m/s^2 must not exceed max_acceleration",
-                self.max_acceleration,
-            )
-        self._set(
-            averaging_time=averaging,
-            damping=zeta,
-            natural_frequency=w0,
-            average_rope_length=average,
-            damped_frequency=wd,
-            alpha=alpha,
-            beta=beta,
-        )
+                self.max_acceleration)
+        self._set(averaging_time=averaging, damping=zeta, natural_frequency=w0,
+                  average_rope_length=average, damped_frequency=wd, alpha=alpha, beta=beta)
         return ((0.5 * period, alpha), (0.5 * period, beta))
 
     def residual_sway(self, model: str = "linear", *, after_hoist: bool = False) -> SwayResult:
@@ -879,19 +818,11 @@ class DoubleStage(VelocityPattern):
         if model == "approximate":
             if after_hoist:
                 raise InvalidParameterError(
-                    "after_hoist", "applies to the time-varying models only", after_hoist
-                )
-            return propagate_damped_pendulum(
-                self.profile,
-                damping=self.damping,
-                natural_frequency=self.natural_frequency,
-                average_rope_length=self.average_rope_length,
-            )
-        return residual_sway_hoisting(
-            self.profile,
-            initial_rope_length=self.initial_rope_length,
-            rope_speed=self.hoist_rate,
-            gravity=self.gravity,
-            nonlinear=model == "nonlinear",
-            duration=self.hoisting_duration if after_hoist else None,
-        )
+                    "after_hoist", "applies to the time-varying models only", after_hoist)
+            return propagate_damped_pendulum(self.profile, damping=self.damping,
+                                             natural_frequency=self.natural_frequency,
+                                             average_rope_length=self.average_rope_length)
+        return residual_sway_hoisting(self.profile, initial_rope_length=self.initial_rope_length,
+                                      rope_speed=self.hoist_rate, gravity=self.gravity,
+                                      nonlinear=model == "nonlinear",
+                                      duration=self.hoisting_duration if after_hoist else None)

@@ -41,20 +41,9 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import Model
 
-__all__ = [
-    "FreeTime",
-    "PathConstraint",
-    "Stage",
-    "MinimumTime",
-    "Mayer",
-    "Lagrange",
-    "CostSum",
-    "DurationSum",
-    "Problem",
-    "MIN_INTERVALS_PER_PERIOD",
-    "require_resolution",
-    "sized_intervals",
-]
+__all__ = ["FreeTime", "PathConstraint", "Stage", "MinimumTime", "Mayer", "Lagrange", "CostSum",
+           "DurationSum", "Problem", "MIN_INTERVALS_PER_PERIOD", "require_resolution",
+           "sized_intervals"]
 
 #: Fewest control intervals per oscillation period (of the fastest mode, e.g. the pendulum at
 #: its shortest rope) that a grid may have. Each arc of a sway-free motion lasts a fraction of
@@ -183,8 +172,7 @@ class PathConstraint:
     def __post_init__(self) -> None:
         if self.enforce not in ("intervals", "nodes"):
             raise InvalidParameterError(
-                "PathConstraint.enforce", "must be 'intervals' or 'nodes'", self.enforce
-            )
+                "PathConstraint.enforce", "must be 'intervals' or 'nodes'", self.enforce)
         # Keep the caller's object: built problems recognise a constraint by its expression.
         expression = (self.expression if isinstance(self.expression, ca.SX)
                       else ca.SX(self.expression))
@@ -254,8 +242,7 @@ class Stage:
                     raise InvalidParameterError(f"{label}[{key!r}]", "must not be NaN", pair)
                 if lo > hi:
                     raise InfeasibleProblemError(
-                        f"{label}[{key!r}]", "lower bound must be <= upper bound", pair
-                    )
+                        f"{label}[{key!r}]", "lower bound must be <= upper bound", pair)
         for key, value in self.fixed_inputs.items():
             require_finite(f"fixed_inputs[{key!r}]", value)
         object.__setattr__(self, "path_constraints", tuple(self.path_constraints))
@@ -457,8 +444,7 @@ class Problem:
         for label, values in (("initial_state", self.initial_state),
                               ("final_state", self.final_state)):
             if not isinstance(values, Mapping):
-                raise InvalidParameterError(label, "must be a mapping {state name: value}",
-                                            values)
+                raise InvalidParameterError(label, "must be a mapping {state name: value}", values)
             for name, value in values.items():
                 model.state_index(name)
                 if label == "final_state" and isinstance(value, (tuple, list)):
@@ -478,8 +464,7 @@ class Problem:
                     require_finite(f"{label}[{name!r}]", value)
         for i, total in enumerate(self.duration_sums):
             if not isinstance(total, DurationSum):
-                raise InvalidParameterError(f"duration_sums[{i}]", "must be a DurationSum",
-                                            total)
+                raise InvalidParameterError(f"duration_sums[{i}]", "must be a DurationSum", total)
             for index in total.stages or ():
                 if index >= len(stages):
                     raise InvalidParameterError(f"duration_sums[{i}].stages",
@@ -499,16 +484,14 @@ class Problem:
                 lo, hi = stage.input_bounds.get(name, (-math.inf, math.inf))
                 if not lo <= value <= hi:
                     raise InfeasibleProblemError(
-                        f"stages[{i}].fixed_inputs[{name!r}]", f"must lie in [{lo}, {hi}]", value
-                    )
+                        f"stages[{i}].fixed_inputs[{name!r}]", f"must lie in [{lo}, {hi}]", value)
         if not isinstance(self.cost, (MinimumTime, Mayer, Lagrange, CostSum)):
             raise InvalidParameterError("cost", "must be MinimumTime, Mayer, Lagrange or a sum "
                                         "of them", self.cost)
         if any(isinstance(c, MinimumTime) for _, c in self.cost.terms()) and not all(
                 s.free for s in stages):
             raise InvalidParameterError(
-                "cost", "MinimumTime needs every stage duration to be FreeTime", "MinimumTime"
-            )
+                "cost", "MinimumTime needs every stage duration to be FreeTime", "MinimumTime")
         for _, term in self.cost.terms():
             if isinstance(term, Mayer) and ca.depends_on(ca.SX(term.expression), model.u):
                 raise InvalidParameterError("cost", "a Mayer term may use x(t_f) and p only, "
@@ -521,8 +504,7 @@ class Problem:
                 v_lo, v_hi = value if isinstance(value, tuple) else (value, value)
                 if v_hi < lo or v_lo > hi:
                     raise InfeasibleProblemError(
-                        f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value
-                    )
+                        f"{label}[{name!r}]", f"outside its state bounds [{lo}, {hi}]", value)
         model.parameter_values(self.parameters)
 
     def nominal(self, name: str) -> float:
@@ -548,8 +530,7 @@ class Problem:
         else:
             self.model.input_index(name)
             values = [*(b for st in self.stages for b in st.input_bounds.get(name, ())),
-                      *(st.fixed_inputs[name] for st in self.stages
-                        if name in st.fixed_inputs)]
+                      *(st.fixed_inputs[name] for st in self.stages if name in st.fixed_inputs)]
         finite = [abs(float(x)) for x in values if math.isfinite(x) and x != 0.0]
         return max(finite) if finite else 1.0
 

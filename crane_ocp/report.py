@@ -63,8 +63,7 @@ _HOIST_ACCELERATION_M_S2 = 0.5
 #: The 3D crane: (start, target) as (x m, y m, l m); the second move in the full report only.
 _CRANE3D_MOVES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
     ((0.0, 0.0, 20.0), (20.0, 10.0, 12.0)),
-    ((0.0, 0.0, 15.0), (30.0, 5.0, 15.0)),
-)
+    ((0.0, 0.0, 15.0), (30.0, 5.0, 15.0)))
 
 
 def _stderr_progress(message: str) -> None:
@@ -127,15 +126,11 @@ class ReportRun:
     def solver_table(self) -> list[dict[str, Any]]:
         """The medians of :attr:`solves` per problem, one row (a dict) each."""
         return [
-            {
-                "problem": name,
-                "solves": len(values["solve_s"]),
-                "build_s_median": statistics.median(values["build_s"]),
-                "solve_s_median": statistics.median(values["solve_s"]),
-                "iterations_median": statistics.median(values["iterations"]),
-            }
-            for name, values in self.solves.items()
-        ]
+            {"problem": name, "solves": len(values["solve_s"]),
+             "build_s_median": statistics.median(values["build_s"]),
+             "solve_s_median": statistics.median(values["solve_s"]),
+             "iterations_median": statistics.median(values["iterations"])}
+            for name, values in self.solves.items()]
 
     @functools.cached_property
     def solvers(self) -> dict[str, AccelerationSolver]:
@@ -280,20 +275,14 @@ def _table1(run: ReportRun) -> Part:
                 run.record(f"acceleration {mode} refinement", res.refined)
     table: list[dict[str, Any]] = []
     for row in rows:
-        entry = {
-            "pattern": row.pattern,
-            "rope_length_m": f"{row.rope_length_m:g}" if row.pattern != "double-stage"
-            else f"{row.rope_length_m:g}->{row.rope_length_end_m:g}",
-            "reading": row.reading,
-            "paper_time_s": row.paper_time_s,
-            "time_s": row.time_s,
-            "residual_sway_deg": row.residual_sway_deg,
-            "residual_sway_nonlinear_deg": row.residual_sway_nonlinear_deg,
-            "remark": row.remark,
-            "grid_time_s": None,
-            "refined_time_s": None,
-            "optimum_residual_sway_nonlinear_deg": None,
-        }
+        entry = {"pattern": row.pattern,
+                 "rope_length_m": f"{row.rope_length_m:g}" if row.pattern != "double-stage"
+                 else f"{row.rope_length_m:g}->{row.rope_length_end_m:g}",
+                 **{key: getattr(row, key) for key in (
+                     "reading", "paper_time_s", "time_s", "residual_sway_deg",
+                     "residual_sway_nonlinear_deg", "remark")},
+                 "grid_time_s": None, "refined_time_s": None,
+                 "optimum_residual_sway_nonlinear_deg": None}
         res = (optimum.get((row.pattern, row.rope_length_m))
                if row.pattern != "double-stage" else None)
         if res is not None and res.refined is not None:
@@ -313,8 +302,7 @@ def _table1_text(part: Part, run: ReportRun) -> str:
         ("paper_time_s", "paper (s)"), ("time_s", "closed form (s)"),
         ("grid_time_s", "optimum, grid (s)"), ("refined_time_s", "optimum, refined (s)"),
         ("residual_sway_deg", "sway linear (deg)"),
-        ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
-    ]
+        ("residual_sway_nonlinear_deg", "sway nonlinear (deg)")]
     text = [
         f"Acceleration from rest to {TABLE1_MAX_SPEED:g} m/s with a_max = "
         f"{TABLE1_MAX_ACCELERATION:g} m/s^2. *paper* is the published value; *closed form* is "
@@ -325,8 +313,7 @@ def _table1_text(part: Part, run: ReportRun) -> str:
         "of the acceleration, on the linear model (exact propagation) and the nonlinear one "
         "(CVODES).\n",
         _markdown(table, columns, digits=6),
-        "\nWhere the computation disagrees with the paper or a pattern is not sway-free:\n",
-    ]
+        "\nWhere the computation disagrees with the paper or a pattern is not sway-free:\n"]
     remarks = [f"- **{e['pattern']}, l = {e['rope_length_m']} m"
                + (f" ({e['reading']})" if e["reading"] else "") + f"**: {e['remark']}"
                for e in table if e["remark"]]
@@ -361,8 +348,7 @@ def _angles(run: ReportRun) -> Part:
                                       max_acceleration=TABLE1_MAX_ACCELERATION,
                                       warm_start=True)
             run.check(f"switching angles {mode} l = {rope:g} m", res.success, res.status)
-            run.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)",
-                           res.grid)
+            run.record(f"acceleration {mode} grid N={solvers[mode].intervals} (warm)", res.grid)
             data["rope_length_m"].append(float(rope))
             data["xi_closed_form_rad"].append(xi)
             data["eta_closed_form_rad"].append(eta)
@@ -456,8 +442,7 @@ def _angles_text(part: Part, run: ReportRun) -> str:
                   [("intervals", "N"), ("grid_final_time_error_s", "grid final time (s)"),
                    ("grid_switch_time_error_s", "grid switch times (s)"),
                    ("refined_switch_time_error_s", "refined switch times (s)")]),
-        "\n![grid convergence](grid_convergence.png)\n",
-    ]
+        "\n![grid convergence](grid_convergence.png)\n"]
     return "".join(text)
 
 
@@ -476,13 +461,11 @@ def _transfer_rows(result: TransferResult, curves: dict[str, SensitivityCurve]
             "penalty_percent": penalty,
             "residual_sway_deg": source["residual_sway_deg"],
             "residual_sway_nonlinear_deg": source["residual_sway_nonlinear_deg"],
-            "worst_sway_10_percent_deg": None if curve is None else math.degrees(
-                curve.worst(0.1)),
+            "worst_sway_10_percent_deg": None if curve is None else math.degrees(curve.worst(0.1)),
             "worst_sway_30_percent_deg": None if curve is None else math.degrees(
                 curve.worst(_ROPE_LENGTH_ERROR)),
             "structure": source.get("sequence", ""),
-            "notes": source.get("notes") or ([source["reason"]] if "reason" in source else []),
-        }
+            "notes": source.get("notes") or ([source["reason"]] if "reason" in source else [])}
 
     rows = [row("optimum", data, 0.0), row("robust", robust, robust["penalty_percent"])]
     rows += [row(name, item, item["penalty_percent"]) for name, item in data["baselines"].items()]
@@ -541,8 +524,7 @@ def _transfers(run: ReportRun) -> Part:
          "penalty_percent": stage.get("time_penalty_percent"),
          "sway_model25_deg": stage.get("residual_sway_model25_deg"),
          "sway_nonlinear_deg": stage.get("residual_sway_nonlinear_deg"),
-         "sway_model30_deg": stage.get("residual_sway_damped_model30_deg")},
-    ]
+         "sway_model30_deg": stage.get("residual_sway_damped_model30_deg")}]
     # The transfer with hoisting (full report only).
     hoisting_transfer: dict[str, Any] | None = None
     hoisting_rows: list[dict[str, Any]] = []
@@ -643,8 +625,7 @@ def _transfers_text(part: Part, run: ReportRun) -> str:
                                ("penalty_percent", "penalty (%)"),
                                ("sway_model25_deg", "sway on (25) (deg)"),
                                ("sway_nonlinear_deg", "sway nonlinear (deg)"),
-                               ("sway_model30_deg", "sway on (30) (deg)")]),
-    ]
+                               ("sway_model30_deg", "sway on (30) (deg)")])]
     if stage.get("available"):
         text.append(
             f"\nThe double stage takes {stage['acceleration_time_s']:.4f} s "
@@ -670,30 +651,20 @@ def _transfers_text(part: Part, run: ReportRun) -> str:
                                       ("residual_sway_deg", "sway on (25) (deg)"),
                                       ("residual_sway_nonlinear_deg", "sway nonlinear (deg)"),
                                       ("notes", "notes")]),
-            "\n![hoisting transfer](hoisting_transfer.png)\n",
-        ]
+            "\n![hoisting transfer](hoisting_transfer.png)\n"]
     return "".join(text)
 
 
 def _crane3d_rows(comparison: Crane3DComparison, move: str) -> list[dict[str, Any]]:
-    rows = []
-    for variant in comparison.as_dict()["variants"]:
-        structure = variant["structure"]
-        rows.append({
-            "move": move,
-            "variant": variant["variant"],
-            "time_s": variant["final_time_s"],
-            "time_cost_s": variant["time_cost_s"],
-            "time_cost_percent": 100.0 * variant["time_cost_relative"],
-            "trolley": structure["trolley"]["sequence"],
-            "girder": structure["girder"]["sequence"],
-            "hoist": structure["hoist"]["sequence"],
-            "lyapunov_max_violation": variant["lyapunov_max_violation"],
-            "max_swing_deg": variant["max_swing_deg"],
-            "residual_swing_deg": variant["residual_swing_deg"],
-            "residual_swing_nonlinear_deg": variant["residual_swing_nonlinear_deg"],
-        })
-    return rows
+    return [{"move": move, "variant": variant["variant"], "time_s": variant["final_time_s"],
+             "time_cost_s": variant["time_cost_s"],
+             "time_cost_percent": 100.0 * variant["time_cost_relative"],
+             **{axis: variant["structure"][axis]["sequence"]
+                for axis in ("trolley", "girder", "hoist")},
+             **{key: variant[key] for key in ("lyapunov_max_violation", "max_swing_deg",
+                                              "residual_swing_deg",
+                                              "residual_swing_nonlinear_deg")}}
+            for variant in comparison.as_dict()["variants"]]
 
 
 def _crane3d(run: ReportRun) -> Part:
@@ -702,17 +673,15 @@ def _crane3d(run: ReportRun) -> Part:
     progress("Fig. 3/4: the 3D crane with raw and with limited voltages (RK4)")
     ban = simulate_ban()
     runs = {"fig3": ban.summary(False), "fig4": ban.summary(True)}
-    ban_rows = [{
-        "figure": f"{summary['figure']} ({'limited' if summary['limiter'] else 'raw'})",
-        "max_final_speed_m_s": summary["max_final_speed_m_per_s"],
-        "tail_travel_m": summary["tail_travel_m"],
-        "relative_lyapunov_increase": summary["relative_lyapunov_increase"],
-        "max_motor_constraint_m2_s3": summary["max_motor_constraint_m2_per_s3"],
-        "max_swing_deg": summary["max_swing_deg"],
-        "final_swing_amplitude_deg": summary["final_swing_amplitude_deg"],
-        "spherical_max_swing_deg": summary["spherical_max_swing_deg"],
-        "model_difference_swing_deg": summary["model_difference_swing_deg"],
-    } for summary in runs.values()]
+    # The summaries' entries, two of them renamed to the report's units.
+    renamed = {"max_final_speed_m_s": "max_final_speed_m_per_s",
+               "max_motor_constraint_m2_s3": "max_motor_constraint_m2_per_s3"}
+    ban_rows = [{"figure": f"{summary['figure']} ({'limited' if summary['limiter'] else 'raw'})",
+                 **{key: summary[renamed.get(key, key)] for key in (
+                     "max_final_speed_m_s", "tail_travel_m", "relative_lyapunov_increase",
+                     "max_motor_constraint_m2_s3", "max_swing_deg", "final_swing_amplitude_deg",
+                     "spherical_max_swing_deg", "model_difference_swing_deg")}}
+                for summary in runs.values()]
     claims = ban.claims
     figures = [_save(response_figure(ban, spherical=True), out / "ban_fig3_fig4.png"),
                _save(lyapunov_figure(ban), out / "ban_lyapunov.png")]
@@ -749,8 +718,7 @@ def _crane3d(run: ReportRun) -> Part:
         angles = link.angles("refined") or (None, None)
         links.append({"mode": mode, "hong_time_s": link.hong_final_time,
                       "grid_time_s": link.grid.final_time,
-                      "refined_time_s": None if link.refined is None
-                      else link.refined.final_time,
+                      "refined_time_s": None if link.refined is None else link.refined.final_time,
                       "refined_sequence": link.refined_sequence,
                       "xi_rad": angles[0], "eta_rad": angles[1],
                       "xi_error_rad": errors.get("xi_rad"),
@@ -825,8 +793,7 @@ def _crane3d_text(part: Part, run: ReportRun) -> str:
                           ("grid_time_s", "grid on (16) (s)"),
                           ("refined_time_s", "refined on (16) (s)"),
                           ("refined_sequence", "arcs"), ("xi_error_rad", "xi error (rad)"),
-                          ("eta_error_rad", "eta error (rad)")], digits=6),
-    ]
+                          ("eta_error_rad", "eta error (rad)")], digits=6)]
     return "".join(text)
 
 
@@ -837,8 +804,7 @@ def _solver_text(part: Part, run: ReportRun) -> str:
         "problem; build = NLP construction and IPOPT set-up, solve = the IPOPT call.\n\n",
         _markdown(table, [("problem", "problem"), ("solves", "solves"),
                           ("build_s_median", "build (s)"), ("solve_s_median", "solve (s)"),
-                          ("iterations_median", "iterations")]),
-    ]
+                          ("iterations_median", "iterations")])]
     return "".join(text)
 
 
@@ -881,18 +847,12 @@ SECTIONS: tuple[Section, ...] = (
     Section(DRIVE_TITLE, "drive",
             lambda run: Part(*drive_example(run.out, quick=run.quick, progress=run.progress)),
             lambda part, run: drive_text(part.facts)),
-    Section("Solver figures", "solver", lambda run: Part(run.solver_table()), _solver_text),
-)
+    Section("Solver figures", "solver", lambda run: Part(run.solver_table()), _solver_text))
 
 
-def write_report(
-    out_dir: str | os.PathLike[str] = "report",
-    *,
-    quick: bool = False,
-    progress: Progress | None = _stderr_progress,
-    intervals: int | None = None,
-    sections: Sequence[Section] | None = None,
-) -> Report:
+def write_report(out_dir: str | os.PathLike[str] = "report", *, quick: bool = False,
+                 progress: Progress | None = _stderr_progress, intervals: int | None = None,
+                 sections: Sequence[Section] | None = None) -> Report:
     """Compute and write the report: each section computed, then all of them rendered under
     their numbered headings.
 
@@ -937,8 +897,7 @@ def write_report(
         f"({'quick' if quick else 'full'} mode, g = {GRAVITY} m/s^2, SI units, angles in "
         "degrees for reading).\n",
         *(f"\n## {number}. {section.title}\n{section.render(part, run)}"
-          for number, (section, part) in enumerate(zip(chosen, parts, strict=True), 1)),
-    ]
+          for number, (section, part) in enumerate(zip(chosen, parts, strict=True), 1))]
     elapsed = time.perf_counter() - start
     failures = run.failures
     data.update(elapsed_s=elapsed, failures=list(failures), machine=machine_description())
@@ -971,8 +930,7 @@ def headline(data: dict[str, Any], figures_folder: str = "") -> str:
                          ("paper_time_s", "paper (s)"), ("time_s", "closed form (s)"),
                          ("refined_time_s", "numerical optimum (s)"),
                          ("residual_sway_deg", "residual sway (deg)")], digits=6),
-        "\n",
-    ]
+        "\n"]
     transfers = [{**e, "rope_length_m": f"{e['rope_length_m']:g}"}
                  for e in data["transfers"]["table"]
                  if e["move"] in ("optimum", "hong-bang-bang", "zvd", "unshaped")]

@@ -29,18 +29,9 @@ from crane_ocp.errors import (
 from crane_ocp.integrators import CVODES, RK4
 from crane_ocp.models import GRAVITY, Model, hoisting_pendulum, linear_pendulum, nonlinear_pendulum
 
-__all__ = [
-    "PiecewiseConstant",
-    "PiecewisePolynomial",
-    "Trajectory",
-    "simulate",
-    "SwayResult",
-    "linear_sway_response",
-    "propagate_linear_pendulum",
-    "propagate_damped_pendulum",
-    "residual_sway",
-    "residual_sway_hoisting",
-]
+__all__ = ["PiecewiseConstant", "PiecewisePolynomial", "Trajectory", "simulate", "SwayResult",
+           "linear_sway_response", "propagate_linear_pendulum", "propagate_damped_pendulum",
+           "residual_sway", "residual_sway_hoisting"]
 
 FeedbackLaw = Callable[[float, np.ndarray], Sequence[float] | np.ndarray]
 
@@ -128,10 +119,8 @@ class PiecewiseConstant(_Arcs):
         other : PiecewiseConstant
             Profile with the same number of inputs, appended after this one's last arc.
         """
-        return PiecewiseConstant(
-            np.concatenate([self.durations, other.durations]),
-            np.concatenate([self.values, other.values], axis=1),
-        )
+        return PiecewiseConstant(np.concatenate([self.durations, other.durations]),
+                                 np.concatenate([self.values, other.values], axis=1))
 
 
 def lagrange_basis(points: Sequence[float], tau: Any) -> Any:
@@ -265,8 +254,7 @@ class Trajectory:
         """
         f = self.model.time_function(self.model.symbol(name))
         p = np.repeat(self.parameters[:, None], self.time.size, axis=1)
-        return np.asarray(f(self.time[None, :], self.states, self.inputs, p),
-                          dtype=float).ravel()
+        return np.asarray(f(self.time[None, :], self.states, self.inputs, p), dtype=float).ravel()
 
 
 @functools.lru_cache(maxsize=64)
@@ -291,20 +279,12 @@ def _polynomial_arc(model: Model, points: tuple[float, ...], outputs: int, absto
                           "quad_err_con": True})
 
 
-def simulate(
-    model: Model,
-    control: PiecewiseConstant | PiecewisePolynomial | FeedbackLaw,
-    initial_state: Sequence[float] | np.ndarray,
-    parameters: Sequence[float] | np.ndarray | None = None,
-    *,
-    duration: float | None = None,
-    method: str = "cvodes",
-    points_per_arc: int = 50,
-    time_step: float = 1e-3,
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-    start_time: float = 0.0,
-) -> Trajectory:
+def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | FeedbackLaw,
+             initial_state: Sequence[float] | np.ndarray,
+             parameters: Sequence[float] | np.ndarray | None = None, *,
+             duration: float | None = None, method: str = "cvodes", points_per_arc: int = 50,
+             time_step: float = 1e-3, abstol: float = 1e-12, reltol: float = 1e-12,
+             start_time: float = 0.0) -> Trajectory:
     """Integrate ``model`` from ``initial_state`` under ``control``.
 
     Parameters
@@ -341,36 +321,28 @@ def simulate(
     x0 = np.asarray(initial_state, dtype=float).ravel()
     if x0.size != model.nx or not np.all(np.isfinite(x0)):
         raise InvalidParameterError(
-            "initial_state", f"must be {model.nx} finite numbers", x0.tolist()
-        )
+            "initial_state", f"must be {model.nx} finite numbers", x0.tolist())
     p = model.parameter_values() if parameters is None else np.asarray(parameters, float).ravel()
     if p.size != model.np:
         raise InvalidParameterError("parameters", f"must have {model.np} entries", p.size)
 
     t_start = float(start_time)
+    if isinstance(control, _Arcs) and control.n_inputs != model.nu:
+        raise InvalidParameterError("control", f"must have {model.nu} input rows for {model.name}",
+                                    control.n_inputs)
     if isinstance(control, PiecewisePolynomial):
-        if control.n_inputs != model.nu:
-            raise InvalidParameterError(
-                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs
-            )
         if method != "cvodes" or duration is not None:
             raise InvalidParameterError("control", "a polynomial profile is simulated by "
                                         "'cvodes' over its own duration", method)
-        return _simulate_polynomial(model, control, x0, p, points_per_arc, abstol, reltol,
-                                    t_start)
+        return _simulate_cvodes(model, control, x0, p, points_per_arc, abstol, reltol, t_start)
     if isinstance(control, PiecewiseConstant):
-        if control.n_inputs != model.nu:
-            raise InvalidParameterError(
-                "control", f"must have {model.nu} input rows for {model.name}", control.n_inputs
-            )
         profile = control
         if duration is not None:
             extra = require_positive("duration", duration) - profile.total_duration
             if extra > 0:
                 profile = profile.then(PiecewiseConstant([extra], profile.values[:, -1:]))
         if method == "cvodes":
-            return _simulate_profile_cvodes(model, profile, x0, p, points_per_arc, abstol, reltol,
-                                            t_start)
+            return _simulate_cvodes(model, profile, x0, p, points_per_arc, abstol, reltol, t_start)
         law: FeedbackLaw = lambda t, x: profile(t - t_start)[:, 0]  # noqa: E731
         total = profile.total_duration
         breaks = profile.boundaries
@@ -386,60 +358,44 @@ def simulate(
                          breaks, t_start)
 
 
-def _simulate_polynomial(
-    model: Model, profile: PiecewisePolynomial, x0: np.ndarray, p: np.ndarray,
-    points: int, abstol: float, reltol: float, t_start: float,
-) -> Trajectory:
+def _simulate_cvodes(model: Model, profile: PiecewiseConstant | PiecewisePolynomial,
+                     x0: np.ndarray, p: np.ndarray, points: int, abstol: float, reltol: float,
+                     t_start: float) -> Trajectory:
+    """CVODES over every arc of positive duration of a constant or polynomial profile, with
+    ``points`` output times per arc (both ends included)."""
     points = max(int(points), 2)
-    integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
+    if isinstance(profile, PiecewisePolynomial):
+        integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
+        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
+    else:
+        cvodes = CVODES(float(abstol), float(reltol))
+        integrator = cvodes.arc(model, points)
     times, states, inputs = [], [], []
     x, t0 = x0, t_start
     for k, duration in enumerate(profile.durations):
         if duration == 0.0:
             continue
-        coefficients = profile.values[:, k, :].ravel(order="F")
-        out = integrator(x0=x, p=np.concatenate([coefficients, p, [duration, t0]]))
-        xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
-        tk = t0 + duration * np.linspace(0.0, 1.0, points)
-        times.append(tk)
-        states.append(xs)
-        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
-        inputs.append(profile.values[:, k, :] @ basis)
-        x, t0 = xs[:, -1], t0 + duration
-    if not times:
-        times, states = [np.array([t_start])], [x0[:, None]]
-        inputs = [profile(0.0)]
-    return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
-
-
-def _simulate_profile_cvodes(
-    model: Model, profile: PiecewiseConstant, x0: np.ndarray, p: np.ndarray,
-    points: int, abstol: float, reltol: float, t_start: float = 0.0,
-) -> Trajectory:
-    points = max(int(points), 2)
-    cvodes = CVODES(float(abstol), float(reltol))
-    integrator = cvodes.arc(model, points)
-    times, states, inputs = [], [], []
-    x, t0 = x0, t_start
-    for duration, level in zip(profile.durations, profile.values.T, strict=True):
-        if duration == 0.0:
-            continue
-        out = integrator(x0=x, p=cvodes.parameters(model, level, p, duration, t0))
+        if isinstance(profile, PiecewisePolynomial):
+            values = profile.values[:, k, :]
+            out = integrator(x0=x, p=np.concatenate([values.ravel(order="F"), p, [duration, t0]]))
+            inputs.append(values @ basis)
+        else:
+            level = profile.values[:, k]
+            out = integrator(x0=x, p=cvodes.parameters(model, level, p, duration, t0))
+            inputs.append(np.repeat(level[:, None], points, axis=1))
         xs = np.hstack([x[:, None], np.asarray(out["xf"], dtype=float)])
         times.append(t0 + duration * np.linspace(0.0, 1.0, points))
         states.append(xs)
-        inputs.append(np.repeat(level[:, None], points, axis=1))
         x, t0 = xs[:, -1], t0 + duration
     if not times:
         times, states = [np.array([t_start])], [x0[:, None]]
-        inputs = [profile.values[:, :1]]
+        inputs = [profile(0.0) if isinstance(profile, PiecewisePolynomial)
+                  else profile.values[:, :1]]
     return Trajectory(model, np.concatenate(times), np.hstack(states), np.hstack(inputs), p)
 
 
-def _simulate_rk4(
-    model: Model, law: FeedbackLaw, x0: np.ndarray, p: np.ndarray, total: float,
-    time_step: float, breaks: np.ndarray, t_start: float = 0.0,
-) -> Trajectory:
+def _simulate_rk4(model: Model, law: FeedbackLaw, x0: np.ndarray, p: np.ndarray, total: float,
+                  time_step: float, breaks: np.ndarray, t_start: float = 0.0) -> Trajectory:
     step = _rk4_step(model)
     # Steps never straddle an arc boundary of a profile.
     grid = [0.0]
@@ -518,8 +474,7 @@ def _single_input_profile(profile: PiecewiseConstant) -> tuple[np.ndarray, np.nd
         raise InvalidParameterError("profile", "must be a PiecewiseConstant", type(profile))
     if profile.n_inputs != 1:
         raise InvalidParameterError(
-            "profile", "must have one input row (the trolley acceleration)", profile.n_inputs
-        )
+            "profile", "must have one input row (the trolley acceleration)", profile.n_inputs)
     return profile.durations, profile.values[0]
 
 
@@ -532,15 +487,12 @@ def _pendulum_initial_state(initial_state: Sequence[float] | np.ndarray | None) 
             "initial_state",
             "must be 4 finite numbers [position (m), speed (m/s), sway_angle (rad), "
             "sway_rate (rad/s)]",
-            x0.tolist(),
-        )
+            x0.tolist())
     return x0
 
 
-def _advance_linear(
-    state: np.ndarray, acceleration: float, duration: np.ndarray | float, omega: float,
-    gravity: float,
-) -> np.ndarray:
+def _advance_linear(state: np.ndarray, acceleration: float, duration: np.ndarray | float,
+                    omega: float, gravity: float) -> np.ndarray:
     """Exact solution of eq. (1) after ``duration`` (s) of constant ``acceleration``.
 
     About the arc centre ``phi_c = -u/g`` the point ``(phi - phi_c, phi'/w)`` turns clockwise
@@ -555,13 +507,8 @@ def _advance_linear(
     new_offset = offset * cos + scaled_rate * sin
     new_scaled_rate = scaled_rate * cos - offset * sin
     return np.array(
-        [
-            position + speed * h + 0.5 * acceleration * h**2,
-            speed + acceleration * h + 0.0 * h,
-            centre + new_offset,
-            omega * new_scaled_rate,
-        ]
-    )
+        [position + speed * h + 0.5 * acceleration * h**2, speed + acceleration * h + 0.0 * h,
+         centre + new_offset, omega * new_scaled_rate])
 
 
 def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[float, float, float]:
@@ -570,13 +517,9 @@ def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[floa
     return length, g, float(np.sqrt(g / length))
 
 
-def linear_sway_response(
-    profile: PiecewiseConstant,
-    time: Any,
-    rope_length: float,
-    gravity: float = GRAVITY,
-    initial_state: Sequence[float] | np.ndarray | None = None,
-) -> np.ndarray:
+def linear_sway_response(profile: PiecewiseConstant, time: Any, rope_length: float,
+                         gravity: float = GRAVITY,
+                         initial_state: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
     """Exact states of the linear pendulum (1) under a piecewise-constant acceleration.
 
     No ODE solver: each constant arc is a rotation in the ``(phi, phi'/w)`` plane about the
@@ -608,8 +551,7 @@ def linear_sway_response(
     total = float(np.sum(durations))
     if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > total * (1 + 1e-12)):
         raise InvalidParameterError(
-            "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range"
-        )
+            "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range")
     boundaries = np.concatenate([[0.0], np.cumsum(durations)])
     starts = [x0]
     for duration, level in zip(durations, levels, strict=True):
@@ -619,8 +561,7 @@ def linear_sway_response(
     for arc in np.unique(index):
         mask = index == arc
         out[:, mask] = _advance_linear(
-            starts[arc], float(levels[arc]), t[mask] - boundaries[arc], omega, g
-        )
+            starts[arc], float(levels[arc]), t[mask] - boundaries[arc], omega, g)
     return out
 
 
@@ -657,17 +598,11 @@ def propagate_linear_pendulum(
     position, speed, angle, rate = map(float, state)
     return SwayResult(
         float(np.sum(durations)), position, speed, angle, rate, omega, length,
-        "linear_pendulum (exact)",
-    )
+        "linear_pendulum (exact)")
 
 
-def propagate_damped_pendulum(
-    profile: PiecewiseConstant,
-    *,
-    damping: float,
-    natural_frequency: float,
-    average_rope_length: float,
-) -> SwayResult:
+def propagate_damped_pendulum(profile: PiecewiseConstant, *, damping: float,
+                              natural_frequency: float, average_rope_length: float) -> SwayResult:
     """Exact propagation of the time-invariant damped approximation (30) of Hong et al.
 
     ``phi'' + 2 zeta phi' + w0^2 phi = -u / l_ave`` from rest; on an arc of constant ``u``
@@ -697,8 +632,7 @@ def propagate_damped_pendulum(
     length = require_positive("average_rope_length", average_rope_length)
     if not w0**2 - zeta**2 > 0.0:
         raise InvalidParameterError(
-            "damping", f"needs w_d^2 = w0^2 - zeta^2 > 0 (w0 = {w0:g} rad/s)", zeta
-        )
+            "damping", f"needs w_d^2 = w0^2 - zeta^2 > 0 (w0 = {w0:g} rad/s)", zeta)
     wd = float(np.sqrt(w0**2 - zeta**2))
     position = speed = angle = rate = 0.0
     for duration, level in zip(durations, levels, strict=True):
@@ -712,8 +646,7 @@ def propagate_damped_pendulum(
         speed += u * h
     return SwayResult(
         float(np.sum(durations)), position, speed, float(angle), float(rate), w0, length,
-        "damped approximation (30) (exact)",
-    )
+        "damped approximation (30) (exact)")
 
 
 @functools.lru_cache(maxsize=4)
@@ -726,15 +659,9 @@ def _pendulum_model(kind: str) -> Model:
     }[kind]()
 
 
-def residual_sway(
-    profile: PiecewiseConstant,
-    rope_length: float,
-    gravity: float = GRAVITY,
-    *,
-    model: str = "linear",
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-) -> SwayResult:
+def residual_sway(profile: PiecewiseConstant, rope_length: float, gravity: float = GRAVITY, *,
+                  model: str = "linear", abstol: float = 1e-12,
+                  reltol: float = 1e-12) -> SwayResult:
     """Sway left at the end of a trolley acceleration profile, for a constant rope length.
 
     Parameters
@@ -764,26 +691,17 @@ def residual_sway(
     pendulum = _pendulum_model("nonlinear")
     trajectory = simulate(
         pendulum, profile, np.zeros(4), pendulum.parameter_values(rope_length=length, gravity=g),
-        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
-    )
+        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol)
     position, speed, angle, rate = map(float, trajectory.final_state)
     return SwayResult(
         profile.total_duration, position, speed, angle, rate, omega, length,
-        "nonlinear_pendulum (CVODES)",
-    )
+        "nonlinear_pendulum (CVODES)")
 
 
-def residual_sway_hoisting(
-    profile: PiecewiseConstant,
-    *,
-    initial_rope_length: float,
-    rope_speed: float,
-    gravity: float = GRAVITY,
-    nonlinear: bool = False,
-    duration: float | None = None,
-    abstol: float = 1e-12,
-    reltol: float = 1e-12,
-) -> SwayResult:
+def residual_sway_hoisting(profile: PiecewiseConstant, *, initial_rope_length: float,
+                           rope_speed: float, gravity: float = GRAVITY, nonlinear: bool = False,
+                           duration: float | None = None, abstol: float = 1e-12,
+                           reltol: float = 1e-12) -> SwayResult:
     """Sway under a trolley profile while the rope length changes as ``l(t) = a + b t``.
 
     Integrates the time-varying model (25), ``l phi'' + 2 l' phi' + g phi = -u`` (or its
@@ -820,8 +738,7 @@ def residual_sway_hoisting(
     end = profile.total_duration if duration is None else require_positive("duration", duration)
     if not a + b * end > 0.0:
         raise InvalidParameterError(
-            "rope_speed", f"the rope length a + b t must stay > 0 m until t = {end:g} s", b
-        )
+            "rope_speed", f"the rope length a + b t must stay > 0 m until t = {end:g} s", b)
     levels = profile.values[0]
     durations = profile.durations
     if end > profile.total_duration:
@@ -829,16 +746,13 @@ def residual_sway_hoisting(
         levels = np.append(levels, 0.0)
     elif end < profile.total_duration:
         raise InvalidParameterError(
-            "duration", f"must be >= the profile's {profile.total_duration:g} s", end
-        )
+            "duration", f"must be >= the profile's {profile.total_duration:g} s", end)
     two_inputs = PiecewiseConstant(durations, np.vstack([levels, np.zeros_like(levels)]))
     model = _pendulum_model("hoisting-nonlinear" if nonlinear else "hoisting")
     trajectory = simulate(
         model, two_inputs, [0.0, 0.0, a, b, 0.0, 0.0], model.parameter_values(gravity=g),
-        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol,
-    )
+        method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol)
     position, speed, length, _, angle, rate = map(float, trajectory.final_state)
     return SwayResult(
         end, position, speed, angle, rate, float(np.sqrt(g / length)), length,
-        f"{model.name} (CVODES)",
-    )
+        f"{model.name} (CVODES)")

@@ -31,8 +31,7 @@ _EXPLANATIONS = {
     "Error_In_Step_Computation": "failed: the linear solver could not compute a step",
     "Invalid_Number_Detected": "failed: a function returned NaN or inf",
     "Nonfinite_Result": "failed: the result contains NaN or inf",
-    "Maximum_CpuTime_Exceeded": "not converged: the CPU time limit was reached",
-}
+    "Maximum_CpuTime_Exceeded": "not converged: the CPU time limit was reached"}
 
 
 @dataclass(frozen=True)
@@ -72,8 +71,7 @@ class SolverStatus:
         """
         status = str(stats.get("return_status", "unknown"))
         success = bool(stats.get("success", False)) and status in (
-            "Solve_Succeeded", "Solved_To_Acceptable_Level"
-        )
+            "Solve_Succeeded", "Solved_To_Acceptable_Level")
         message = _EXPLANATIONS.get(status, f"IPOPT returned {status}")
         return cls(success, status, int(stats.get("iter_count", -1)), message)
 
@@ -246,9 +244,8 @@ class Solution:
         expr = model.symbol(expression) if isinstance(expression, str) else ca.SX(expression)
         return model.time_function(expr)
 
-    def sample(
-        self, expression: str | ca.SX, grid: str = "node", *, points_per_interval: int = 20
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, expression: str | ca.SX, grid: str = "node", *,
+               points_per_interval: int = 20) -> tuple[np.ndarray, np.ndarray]:
         """Values of a state, input, model expression or SX expression on a time grid.
 
         Parameters
@@ -295,8 +292,7 @@ class Solution:
                 s = int(stage_of[k])
                 traj = simulate(
                     self.problem.stage_model(s), self._interval_profile(k),
-                    self.states[:, k], self.parameters, points_per_arc=points, start_time=t0,
-                )
+                    self.states[:, k], self.parameters, points_per_arc=points, start_time=t0)
                 yield k, t0, self._with_applied_inputs(traj, s)
             t0 += h
 
@@ -350,8 +346,7 @@ class Solution:
         """
         model = model or self.model
         if model.nx != self.model.nx or model.nu != self.model.nu:
-            raise InvalidParameterError("model", "must have the same states and inputs",
-                                        model.name)
+            raise InvalidParameterError("model", "must have the same states and inputs", model.name)
         p = (model.parameter_values(parameters) if parameters is not None or model is not
              self.model else self.parameters)
         options: dict[str, Any] = {"points_per_arc": points_per_interval, "abstol": abstol,
@@ -369,8 +364,7 @@ class Solution:
         x, t0 = self.states[:, 0], 0.0
         for s, stage in enumerate(self.problem.stages):
             ints = self.interval_stage == s
-            applied = ca.substitute(self.problem.applied_inputs(s),
-                                    ca.vertcat(own.x, own.u, own.p),
+            applied = ca.substitute(self.problem.applied_inputs(s), ca.vertcat(own.x, own.u, own.p),
                                     ca.vertcat(model.x, model.u, model.p))
             stage_model = model.with_inputs(applied) if stage.input_laws else model
             traj = simulate(stage_model, PiecewiseConstant(durations[ints], self.inputs[:, ints]),

@@ -87,26 +87,12 @@ from crane_ocp.patterns import BangBang, BangOffBang, SteppedFirst, SteppedSecon
 from crane_ocp.problems.acceleration import AccelerationSolver, acceleration_problem
 from crane_ocp.problems.transfer import TransferSolver, transfer_problem
 
-__all__ = [
-    "SweepSettings",
-    "SweepRow",
-    "SweepResult",
-    "PoolExecutor",
-    "sweep",
-    "run_chunk",
-    "solver_builds",
-    "PATTERN_COLUMNS",
-    "BASELINE_COLUMNS",
-]
+__all__ = ["SweepSettings", "SweepRow", "SweepResult", "PoolExecutor", "sweep", "run_chunk",
+           "solver_builds", "PATTERN_COLUMNS", "BASELINE_COLUMNS"]
 
 #: Closed-form acceleration patterns in the sweep, column name -> pattern class.
-PATTERN_COLUMNS = {
-    "trapezoidal": Trapezoidal,
-    "stepped_1": SteppedFirst,
-    "stepped_2": SteppedSecond,
-    "bang_bang": BangBang,
-    "bang_off_bang": BangOffBang,
-}
+PATTERN_COLUMNS = {"trapezoidal": Trapezoidal, "stepped_1": SteppedFirst,
+                   "stepped_2": SteppedSecond, "bang_bang": BangBang, "bang_off_bang": BangOffBang}
 #: Transfer baselines in the sweep, column name -> baseline name.
 BASELINE_COLUMNS = {name.replace("-", "_"): name for name in BASELINES}
 
@@ -485,15 +471,10 @@ class SweepResult:
             ``settings``, ``wall_time_s``, ``workers``, ``executor``, ``cases``,
             ``problems_per_second`` and ``rows`` (:meth:`SweepRow.as_dict` each).
         """
-        return {
-            "settings": dataclasses.asdict(self.settings),
-            "wall_time_s": self.wall_time,
-            "workers": self.workers,
-            "executor": self.executor,
-            "cases": len(self.rows),
-            "problems_per_second": self.problems_per_second,
-            "rows": [row.as_dict() for row in self.rows],
-        }
+        return {"settings": dataclasses.asdict(self.settings), "wall_time_s": self.wall_time,
+                "workers": self.workers, "executor": self.executor, "cases": len(self.rows),
+                "problems_per_second": self.problems_per_second,
+                "rows": [row.as_dict() for row in self.rows]}
 
     def write_csv(self, path: str | Path) -> Path:
         """One line per case, one column per :class:`SweepRow` field (``nan`` empty).
@@ -598,17 +579,11 @@ def _check_case(settings: SweepSettings, length: float, speed: float, accel: flo
             f"{speed:g} m/s, max acceleration {accel:g} m/s^2)", error.value) from None
 
 
-def sweep(
-    rope_lengths: float | Iterable[float],
-    *,
-    max_speeds: float | Iterable[float] = 3.0,
-    max_accelerations: float | Iterable[float] = 1.0,
-    settings: SweepSettings | None = None,
-    workers: int = 1,
-    executor: concurrent.futures.Executor | None = None,
-    chunk_size: int | None = None,
-    progress: Callable[[int, int, SweepRow], None] | None = None,
-) -> SweepResult:
+def sweep(rope_lengths: float | Iterable[float], *, max_speeds: float | Iterable[float] = 3.0,
+          max_accelerations: float | Iterable[float] = 1.0, settings: SweepSettings | None = None,
+          workers: int = 1, executor: concurrent.futures.Executor | None = None,
+          chunk_size: int | None = None,
+          progress: Callable[[int, int, SweepRow], None] | None = None) -> SweepResult:
     """Solve every combination of rope length (m), maximum speed (m/s), maximum acceleration
     (m/s^2).
 

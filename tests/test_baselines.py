@@ -139,8 +139,7 @@ def test_shaper_sensitivity_matches_the_textbook_curves():
         for length, sway in zip(curve.rope_lengths, curve.residual_sway, strict=True):
             w = math.sqrt(G / length)
             factor = abs(math.cos(math.pi * w / (2 * wd))) ** power
-            assert sway == pytest.approx(superposition_sway(unshaped, length) * factor,
-                                         abs=1e-12)
+            assert sway == pytest.approx(superposition_sway(unshaped, length) * factor, abs=1e-12)
         assert curve.worst(0.0) < 1e-12
         assert curve.worst(0.3) == pytest.approx(np.max(curve.residual_sway))
 
@@ -174,9 +173,7 @@ def test_convolution_keeps_area_and_bounds():
         (lambda: input_shaper("zvdd", rope_length=5.0), "name"),
         (lambda: sensitivity_curve("x", PiecewiseConstant([1.0], [1.0]),
                                    design_rope_length=5.0, relative_errors=[-1.5]),
-         "relative_errors"),
-    ],
-)
+         "relative_errors")])
 def test_bad_input_is_rejected(call, match):
     with pytest.raises(errors.CraneOCPError, match=match):
         call()

@@ -45,10 +45,8 @@ def _explicit_rate(x, u, p, a, b, c):
     """Eq. (29) typed in from the paper."""
     rx, kx, tx, ry, ky, ty, rz, kz, tz = p[:9]
     return (
-        a * x[1] * (rx * kx / tx * u[0] - x[1] / tx)
-        + b * x[3] * (ry * ky / ty * u[1] - x[3] / ty)
-        + c * x[5] * (rz * kz / tz * u[2] - x[5] / tz)
-    )
+        a * x[1] * (rx * kx / tx * u[0] - x[1] / tx) + b * x[3] * (ry * ky / ty * u[1] - x[3] / ty)
+        + c * x[5] * (rz * kz / tz * u[2] - x[5] / tz))
 
 
 @pytest.mark.parametrize("factory", [overhead_crane, spherical_crane])
@@ -112,11 +110,8 @@ def test_motor_constraints_are_speed_times_acceleration():
 
 
 def _random_axis(rng: np.random.Generator) -> dict[str, float]:
-    return {
-        "radius": rng.uniform(0.1, 0.6),
-        "gain": rng.uniform(0.1, 3.0),
-        "time_constant": rng.uniform(0.05, 2.0),
-    }
+    return {"radius": rng.uniform(0.1, 0.6), "gain": rng.uniform(0.1, 3.0),
+            "time_constant": rng.uniform(0.05, 2.0)}
 
 
 def test_closed_form_speed_matches_simulation_of_the_model():
@@ -126,8 +121,7 @@ def test_closed_form_speed_matches_simulation_of_the_model():
     for _ in range(10):
         x0 = [0, rng.normal(), 0, rng.normal(), 10, rng.normal(), 0, 0, 0, 0]
         u = rng.uniform(-10, 10, size=3)
-        trajectory = simulate(model, PiecewiseConstant([1.3], u[:, None]), x0, p,
-                              points_per_arc=30)
+        trajectory = simulate(model, PiecewiseConstant([1.3], u[:, None]), x0, p, points_per_arc=30)
         for k, axis in enumerate(MOTOR_AXES):
             r, gain, tau = (p[model.parameter_index(n)]
                             for n in (axis.radius, axis.gain, axis.time_constant))

@@ -31,13 +31,9 @@ from crane_ocp.transcription import (
     solve,
 )
 
-METHODS = {
-    "ms-rk4": MultipleShooting(RK4()),
-    "ms-cvodes": MultipleShooting(CVODES()),
-    "ms-exact": MultipleShooting(Exact()),
-    "radau": DirectCollocation(3, "radau"),
-    "legendre": DirectCollocation(3, "legendre"),
-}
+METHODS = {"ms-rk4": MultipleShooting(RK4()), "ms-cvodes": MultipleShooting(CVODES()),
+           "ms-exact": MultipleShooting(Exact()), "radau": DirectCollocation(3, "radau"),
+           "legendre": DirectCollocation(3, "legendre")}
 TIGHT = SolverOptions(tolerance=1e-13, constraint_tolerance=1e-13)
 
 
@@ -52,8 +48,7 @@ def rest_to_rest(distance=4.0, accel=1.0, intervals=30, **problem_kw):
         [co.Stage(FreeTime(3.0), intervals, input_bounds={"acceleration": (-accel, accel)})],
         initial_state={"position": 0.0, "speed": 0.0},
         final_state=problem_kw.pop("final_state", {"position": distance, "speed": 0.0}),
-        **problem_kw,
-    )
+        **problem_kw)
 
 
 @pytest.mark.parametrize("name", list(METHODS))
@@ -80,8 +75,7 @@ def test_every_method_recovers_hong_bang_bang_angles(name):
         model, [co.Stage(FreeTime(6.0), intervals=40, input_bounds={"acceleration": (-1, 1)})],
         initial_state={"position": 0, "speed": 0, "sway_angle": 0, "sway_rate": 0},
         final_state={"speed": 3.0, "sway_angle": 0, "sway_rate": 0},
-        parameters={"rope_length": 20.0},
-    )
+        parameters={"rope_length": 20.0})
     grid = solve(problem, METHODS[name])
     assert grid.success, grid.status
     result = refine(grid)
@@ -111,8 +105,7 @@ def _lq_problem(intervals: int):
 
 
 @pytest.mark.parametrize(("scheme", "degree", "order"),
-                         [("radau", 2, 3), ("radau", 3, 5), ("legendre", 1, 2),
-                          ("legendre", 2, 4)])
+                         [("radau", 2, 3), ("radau", 3, 5), ("legendre", 1, 2), ("legendre", 2, 4)])
 def test_smooth_lq_problem_converges_at_the_scheme_order(scheme, degree, order):
     """min int_0^1 (x^2 + u^2) dt, x' = u, x(0) = 1 has J* = tanh(1) (Riccati). With
     polynomial inputs the cost error falls as h^(2d-1) (Radau) and h^(2d) (Legendre): the
@@ -161,8 +154,7 @@ def test_time_dependent_dynamics_minimum_energy(name):
                             lambda t, x, u, p: [x[1], u[0] + t], time_dependent=True)
     assert model.time_dependent and not model.is_linear
     collocation = name in ("radau", "legendre")
-    method = (DirectCollocation(3, name, inputs="polynomial") if collocation
-              else METHODS[name])
+    method = (DirectCollocation(3, name, inputs="polynomial") if collocation else METHODS[name])
     problem = co.Problem(model, [co.Stage(1.0, 20 if collocation else 40)],
                          initial_state={"position": 0.0, "speed": 0.0},
                          final_state={"position": 1.0, "speed": 0.0},
@@ -199,8 +191,7 @@ def test_weighted_sum_of_minimum_time_and_energy(name):
     problem = co.Problem(model, [co.Stage(FreeTime(2.0), 30)],
                          initial_state={"position": 0.0, "speed": 0.0},
                          final_state={"position": 1.0, "speed": 0.0}, cost=cost)
-    method = (DirectCollocation(3, inputs="polynomial") if name == "radau"
-              else METHODS[name])
+    method = (DirectCollocation(3, inputs="polynomial") if name == "radau" else METHODS[name])
     solution = solve(problem, method, options=TIGHT)
     t_star = math.sqrt(6.0)
     tol = 1e-8 if name == "radau" else 2e-3  # constant inputs: O(h^2) in energy
@@ -313,8 +304,7 @@ def test_solutions_expose_variables_and_multipliers_by_name():
     assert blocks["collocation_states"].shape == (2 * 2, 12)
     np.testing.assert_array_equal(blocks["states"], solution.states)
     lam = transcribed.multipliers(solution)
-    np.testing.assert_array_equal(lam["continuity"].reshape(2, 12, order="F"),
-                                  solution.costates)
+    np.testing.assert_array_equal(lam["continuity"].reshape(2, 12, order="F"), solution.costates)
     other = build(rest_to_rest(intervals=12)).solve()
     with pytest.raises(errors.InvalidParameterError, match="not a solution of this"):
         transcribed.variables(other)

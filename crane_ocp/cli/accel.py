@@ -10,7 +10,7 @@ import numpy as np
 
 from crane_ocp.cli import drive
 from crane_ocp.cli.main import (
-    add_method_arguments,
+    add_solve_arguments,
     check_lines,
     figure_path,
     method_from,
@@ -34,8 +34,7 @@ def register(subparsers: Any) -> None:
         "accel",
         help="time-optimal acceleration to full speed with zero sway (Hong et al. (7)-(24))",
         description="Solve the minimum-time acceleration problem by multiple shooting, refine "
-        "its switching structure and compare with the closed forms (20)-(24).",
-    )
+        "its switching structure and compare with the closed forms (20)-(24).")
     parser.add_argument("--rope-length", type=float, default=20.0, help="rope length l (m)")
     parser.add_argument("--max-speed", type=float, default=3.0, help="target speed (m/s)")
     parser.add_argument("--max-accel", type=float, default=1.0,
@@ -46,16 +45,8 @@ def register(subparsers: Any) -> None:
                         help="pendulum model: the small-angle one of Hong et al. (default) or "
                         "the nonlinear l phi'' + g sin(phi) = -x'' cos(phi) (solved, refined, "
                         "certified and re-simulated by CVODES on it; no global check)")
-    parser.add_argument("--intervals", type=int,
-                        help="control intervals N (default: 100, more for a long acceleration "
-                        "against the pendulum period)")
-    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
-    parser.add_argument("--no-global-check", action="store_true",
-                        help="skip the independent global check (LP bisection on an exact grid "
-                        "and switching-time Newton, no IPOPT) of the refined optimum")
-    add_method_arguments(parser)
-    parser.add_argument("--max-iterations", type=int, default=3000,
-                        help="IPOPT iteration limit of the grid solve")
+    add_solve_arguments(parser, "control intervals N (default: 100, more for a long "
+                        "acceleration against the pendulum period)")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path, help="write a figure")
     drive.add_arguments(parser, export=True)
@@ -83,8 +74,7 @@ def report(result: AccelerationResult) -> str:
     lines = [
         f"Minimum-time acceleration ({result.mode}): l = {result.rope_length:g} m, "
         f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2, "
-        f"w = {result.omega:.6f} rad/s",
-    ]
+        f"w = {result.omega:.6f} rad/s"]
     analytic = data["analytic"]
     if analytic["available"]:
         lines.append(_row("analytic", analytic, None))
@@ -143,13 +133,8 @@ def model_check_lines(data: dict[str, Any]) -> list[str]:
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-    """
+    """``crane-ocp accel`` with drive options (:mod:`crane_ocp.cli.drive`) for the parsed
+    ``args``; the exit code."""
     code = drive.jerk_limited(args, "accel")
     if code is not None:
         return code
@@ -180,8 +165,7 @@ def run(args: argparse.Namespace) -> int:
         intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
-        model=args.model,
-    )
+        model=args.model)
     if args.json:
         print(to_json({**result.as_dict(), "max_jerk_m_s3": None}))
     else:
@@ -192,8 +176,7 @@ def run(args: argparse.Namespace) -> int:
         plot_refinement(
             result.refinement,
             analytic_switch_times=result.analytic.switch_times if result.analytic else None,
-            title=f"{result.mode}, l = {result.rope_length:g} m", path=args.plot,
-        )
+            title=f"{result.mode}, l = {result.rope_length:g} m", path=args.plot)
         if not args.json:
             print(f"figure written to {args.plot}")
     return outcome("accel", result.success, result.status, result.certified)

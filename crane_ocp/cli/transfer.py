@@ -9,7 +9,8 @@ from typing import Any
 from crane_ocp.cli import double_pendulum, drive
 from crane_ocp.cli.accel import model_check_lines
 from crane_ocp.cli.main import (
-    add_method_arguments,
+    add_solve_arguments,
+    baseline_lines,
     certificate_line,
     figure_path,
     method_from,
@@ -35,8 +36,7 @@ def register(subparsers: Any) -> None:
         "zero sway at both ends (multiple shooting, structure refinement), re-simulate it on "
         "the nonlinear pendulum, and compare Hong's recipes, the unshaped move and the ZV/ZVD "
         "shapers. With --hoist-to the rope changes length during the move (hoisting model "
-        "(25)); with --robust the final sway is also made insensitive to the rope length.",
-    )
+        "(25)); with --robust the final sway is also made insensitive to the rope length.")
     parser.add_argument("--rope-length", type=float, default=20.0,
                         help="rope length l (m); the initial one when hoisting")
     parser.add_argument("--distance", type=float, default=50.0, help="move length D (m)")
@@ -44,16 +44,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--max-accel", type=float, default=1.0,
                         help="trolley acceleration limit a_max (m/s^2)")
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
-    parser.add_argument("--intervals", type=int,
-                        help="control intervals N (default: 150, more for a move that is long "
-                        "against the pendulum period)")
-    parser.add_argument("--no-refine", action="store_true", help="skip the refinement")
-    parser.add_argument("--no-global-check", action="store_true",
-                        help="skip the independent global check (LP bisection on an exact grid "
-                        "and switching-time Newton, no IPOPT) of the refined optimum")
-    add_method_arguments(parser)
-    parser.add_argument("--max-iterations", type=int, default=3000,
-                        help="IPOPT iteration limit of the grid solves")
+    add_solve_arguments(parser, "control intervals N (default: 150, more for a move that is "
+                        "long against the pendulum period)", "grid solves")
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
                         help="final rope length (m): hoist during the move")
     parser.add_argument("--hoist-speed", type=float,
@@ -86,8 +78,7 @@ def report(result: TransferResult) -> str:
     lines = [
         f"Time-optimal transfer: D = {result.distance:g} m, l = {result.rope_length:g} m, "
         f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2",
-        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})",
-    ]
+        f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
     if data["sequence"]:
         lines.append(f"  arcs      {data['sequence']}   (0* = cruise on the speed limit)")
         lines.append("  switches  [" + ", ".join(f"{t:.6f}" for t in data["switch_times_s"])
@@ -101,18 +92,11 @@ def report(result: TransferResult) -> str:
     lines.append(f"  residual sway: linear {data['residual_sway_deg']:.2e} deg, nonlinear "
                  f"pendulum {data['residual_sway_nonlinear_deg']:.3g} deg")
     lines.extend(model_check_lines(data))
-    lines.append(f"  {'baseline':<20} {'time [s]':>10} {'penalty':>9} {'sway lin.':>11} "
-                 f"{'sway nonlin.':>13}")
-    for name, row in data["baselines"].items():
-        if not row["available"]:
-            lines.append(f"  {name:<20} unavailable: {row['reason']}")
-            continue
-        penalty = row["penalty_percent"]
-        lines.append(
-            f"  {name:<20} {row['time_s']:>10.4f} "
-            f"{'-' if penalty is None else f'{penalty:+.2f} %':>9} "
-            f"{row['residual_sway_deg']:>7.1e} deg {_deg(row['residual_sway_nonlinear_deg']):>9}"
-            f" deg" + (f"  ({'; '.join(row['notes'])})" if row["notes"] else ""))
+    lines += baseline_lines(
+        data["baselines"], f"{'sway lin.':>11} {'sway nonlin.':>13}",
+        lambda row: f"{row['residual_sway_deg']:>7.1e} deg "
+        f"{_deg(row['residual_sway_nonlinear_deg']):>9} deg"
+        + (f"  ({'; '.join(row['notes'])})" if row["notes"] else ""))
     robust = data["robust"]
     if robust is not None:
         lines.append(f"  robust variant (zero d(sway)/d(l)): T = {robust['final_time_s']:.6f} s,"
@@ -139,8 +123,7 @@ def report_hoisting(result: HoistingTransferResult,
         f"{data['grid']['intervals']}, {data['grid']['solve_time_s'] * 1e3:.0f} ms)",
         f"  re-simulated on model (25) (CVODES): terminal error {data['terminal_error']:.1e}, "
         f"residual sway {data['residual_sway_deg']:.2e} deg; nonlinear "
-        f"{data['residual_sway_nonlinear_deg']:.3g} deg",
-    ]
+        f"{data['residual_sway_nonlinear_deg']:.3g} deg"]
     for name, row in data["baselines"].items():
         if not row.get("available"):
             lines.append(f"  {name:<20} unavailable: {row.get('reason', '')}")
@@ -174,13 +157,8 @@ def _sensitivity_path(path: str) -> Path:
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`); the exit code.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-    """
+    """``crane-ocp transfer`` with drive options (:mod:`crane_ocp.cli.drive`) for the parsed
+    ``args``; the exit code."""
     code = drive.jerk_limited(args, "transfer")
     if code is not None:
         return code
@@ -201,8 +179,7 @@ def run_drive(args: argparse.Namespace) -> int:
 
 def _check_options(args: argparse.Namespace) -> None:
     """The rules between the options of the plain (not drive-ready) transfers."""
-    if args.method != "shooting" and (args.model == "double-pendulum"
-                                      or args.hoist_to is not None):
+    if args.method != "shooting" and (args.model == "double-pendulum" or args.hoist_to is not None):
         raise InvalidParameterError("--method", "collocation applies to the constant-rope "
                                     "single-pendulum transfer", args.method)
     if args.model == "nonlinear" and args.hoist_to is not None:
@@ -233,8 +210,7 @@ def _run_hoisting(args: argparse.Namespace) -> HoistingTransferResult:
         max_hoist_acceleration=args.hoist_accel,
         rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
         gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
-        options=SolverOptions(max_iterations=args.max_iterations),
-    )
+        options=SolverOptions(max_iterations=args.max_iterations))
     acceleration = None
     if hoisting.success and args.max_speed / args.max_accel < abs(
             args.hoist_to - args.rope_length) / args.hoist_speed:
@@ -272,10 +248,8 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         refine_structure=not args.no_refine, robust=args.robust, method=method_from(args),
         options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
-        model="nonlinear" if args.model == "nonlinear" else "linear",
-    )
-    print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json
-          else report(result))
+        model="nonlinear" if args.model == "nonlinear" else "linear")
+    print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json else report(result))
     if args.plot:
         from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
 
@@ -283,8 +257,7 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         written = [args.plot]
         if args.robust is not None:
             sensitivity = _sensitivity_path(args.plot)
-            plot_sensitivity(result.sensitivity(), rope_length_error=args.robust,
-                             path=sensitivity)
+            plot_sensitivity(result.sensitivity(), rope_length_error=args.robust, path=sensitivity)
             written.append(str(sensitivity))
         if not args.json:
             print("figure written to " + ", ".join(written))

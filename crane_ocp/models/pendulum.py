@@ -1,13 +1,6 @@
-"""Pendulum models of Hong et al. (1997): linear (1), nonlinear, and hoisting (25).
-
-:func:`linear_pendulum`
-    Hong et al. (1997) eq. (1)/(7): ``phi'' + (g/l) phi = -x''/l``.
-:func:`nonlinear_pendulum`
-    ``l phi'' + g sin(phi) = -x'' cos(phi)`` (fixed rope length).
-:func:`hoisting_pendulum`
-    Hong et al. eq. (25): ``l phi'' + 2 l' phi' + g phi = -u`` with rope length and rope
-    speed as states and the hoist acceleration as a second input.
-"""
+"""Pendulum models of Hong et al. (1997): :func:`linear_pendulum` (eqs. (1)/(7)),
+:func:`nonlinear_pendulum` and :func:`hoisting_pendulum` (eq. (25)); their equations are
+listed in :mod:`crane_ocp.models`."""
 
 from __future__ import annotations
 
@@ -22,25 +15,20 @@ __all__ = ["linear_pendulum", "nonlinear_pendulum", "hoisting_pendulum", "PENDUL
 
 #: The states of the trolley pendulum: position (m), speed (m/s), sway angle (rad), sway rate
 #: (rad/s).
-PENDULUM_STATES = (
-    Symbol("position", "m", "trolley position"),
-    Symbol("speed", "m/s", "trolley speed"),
-    Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
-    Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"),
-)
+PENDULUM_STATES = (Symbol("position", "m", "trolley position"),
+                   Symbol("speed", "m/s", "trolley speed"),
+                   Symbol("sway_angle", "rad", "rope angle from the vertical, phi"),
+                   Symbol("sway_rate", "rad/s", "rate of the rope angle, phi'"))
 _TROLLEY_ACCELERATION = Symbol("acceleration", "m/s^2", "trolley acceleration x'' (input)")
 #: The fixed rope length parameter ``rope_length`` (m, default 20 m, Hong et al. Table 1).
 ROPE_LENGTH_PARAMETER = Parameter(
-    "rope_length", "m", "rope length l", default=20.0, lower=0.0, source="Hong et al. Table 1"
-)
+    "rope_length", "m", "rope length l", default=20.0, lower=0.0, source="Hong et al. Table 1")
 
 
 def _pendulum_expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:
     omega = ca.sqrt(p[1] / p[0])
-    return {
-        "residual_amplitude": (ca.sqrt(x[2] ** 2 + (x[3] / omega) ** 2), "rad"),
-        "load_position": (x[0] + p[0] * ca.sin(x[2]), "m"),
-    }
+    return {"residual_amplitude": (ca.sqrt(x[2] ** 2 + (x[3] / omega) ** 2), "rad"),
+            "load_position": (x[0] + p[0] * ca.sin(x[2]), "m")}
 
 
 def linear_pendulum() -> Model:
@@ -103,14 +91,9 @@ def hoisting_pendulum(nonlinear: bool = False) -> Model:
             ddphi = -(2 * dl * dphi + g * phi + u[0]) / l
         return [x[1], u[0], dl, u[1], dphi, ddphi]
 
-    states = (
-        PENDULUM_STATES[0],
-        PENDULUM_STATES[1],
-        Symbol("rope_length", "m", "rope length l"),
-        Symbol("rope_speed", "m/s", "rope length rate l' (negative while hoisting up)"),
-        PENDULUM_STATES[2],
-        PENDULUM_STATES[3],
-    )
+    states = (PENDULUM_STATES[0], PENDULUM_STATES[1], Symbol("rope_length", "m", "rope length l"),
+              Symbol("rope_speed", "m/s", "rope length rate l' (negative while hoisting up)"),
+              PENDULUM_STATES[2], PENDULUM_STATES[3])
     inputs = (_TROLLEY_ACCELERATION, Symbol("hoist_acceleration", "m/s^2", "rope acceleration l''"))
 
     def expressions(x: ca.SX, u: ca.SX, p: ca.SX) -> dict[str, tuple[Any, str]]:

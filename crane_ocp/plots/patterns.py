@@ -35,11 +35,8 @@ def _label(pattern: VelocityPattern) -> str:
     return pattern.name
 
 
-def velocity_patterns_figure(
-    patterns: Sequence[VelocityPattern] | None = None,
-    *,
-    path: PathLike | None = None,
-) -> Figure:
+def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, *,
+                             path: PathLike | None = None) -> Figure:
     """Speed and sway angle versus time of velocity patterns, side by side.
 
     One column per rope length (constant-rope patterns) plus one for the hoisting patterns;
@@ -66,8 +63,7 @@ def velocity_patterns_figure(
         elif isinstance(pattern, DoubleStage):
             key = (
                 f"hoisting {pattern.initial_rope_length:g} m -> {pattern.final_rope_length:g} m "
-                f"at {pattern.hoist_speed:g} m/s"
-            )
+                f"at {pattern.hoist_speed:g} m/s")
         else:
             raise InvalidParameterError("patterns", "must hold VelocityPattern objects", pattern)
         groups.setdefault(key, []).append(pattern)
@@ -82,12 +78,8 @@ def velocity_patterns_figure(
         for index, pattern in enumerate(members):
             # Later lines are wider and drawn below the earlier ones, so that coinciding
             # patterns (stepped #1 and bang-off-bang) both show.
-            style = {
-                "label": _label(pattern),
-                "linestyle": _LINE_STYLES[index % len(_LINE_STYLES)],
-                "linewidth": 1.4 + 0.6 * index,
-                "zorder": 10 - index,
-            }
+            style = {"label": _label(pattern), "linestyle": _LINE_STYLES[index % len(_LINE_STYLES)],
+                     "linewidth": 1.4 + 0.6 * index, "zorder": 10 - index}
             time, angle = sway_history(pattern, end)
             speed_axis.plot(time, pattern.speed(time), **style)
             sway_axis.plot(time, np.degrees(angle), **style)
@@ -103,15 +95,10 @@ def velocity_patterns_figure(
     return save_figure(figure, path)
 
 
-def phase_plane_figure(
-    pattern: ConstantRopePattern | PiecewiseConstant,
-    *,
-    rope_length: float | None = None,
-    gravity: float = GRAVITY,
-    path: PathLike | None = None,
-    ax: Axes | None = None,
-    samples_per_arc: int = 200,
-) -> Figure:
+def phase_plane_figure(pattern: ConstantRopePattern | PiecewiseConstant, *,
+                       rope_length: float | None = None, gravity: float = GRAVITY,
+                       path: PathLike | None = None, ax: Axes | None = None,
+                       samples_per_arc: int = 200) -> Figure:
     """Phase plane ``phi`` versus ``phi'/w`` of an acceleration profile (Fig. 6 and Fig. 7),
     from :func:`crane_ocp.table1.phase_arcs`.
 
@@ -150,8 +137,7 @@ def phase_plane_figure(
         title = f"profile, l = {length:g} m"
     else:
         raise InvalidParameterError(
-            "pattern", "must be a constant-rope pattern or a PiecewiseConstant", type(pattern)
-        )
+            "pattern", "must be a constant-rope pattern or a PiecewiseConstant", type(pattern))
     omega = math.sqrt(g / length)
     if ax is None:
         figure = Figure(figsize=(6.0, 5.6))
@@ -162,23 +148,13 @@ def phase_plane_figure(
     centres_seen: dict[float, str] = {}
     for arc, level, _, states in phase_arcs(profile, length, g, samples_per_arc):
         colour = centres_seen.setdefault(level, colours[len(centres_seen) % len(colours)])
-        ax.plot(
-            np.degrees(states[2]),
-            np.degrees(states[3] / omega),
-            color=colour,
-            label=f"arc {arc + 1}: u = {level:+.3g} m/s^2",
-        )
+        ax.plot(np.degrees(states[2]), np.degrees(states[3] / omega), color=colour,
+                label=f"arc {arc + 1}: u = {level:+.3g} m/s^2")
         ax.plot(np.degrees(states[2, -1]), np.degrees(states[3, -1] / omega), "o", color=colour)
     for level, colour in centres_seen.items():
         ax.plot(np.degrees(-level / g), 0.0, "x", color=colour, markersize=10, mew=2)
-        ax.annotate(
-            f"centre -u/g\n(u = {level:+.3g})",
-            (np.degrees(-level / g), 0.0),
-            textcoords="offset points",
-            xytext=(4, 6),
-            fontsize="x-small",
-            color=colour,
-        )
+        ax.annotate(f"centre -u/g\n(u = {level:+.3g})", (np.degrees(-level / g), 0.0),
+                    textcoords="offset points", xytext=(4, 6), fontsize="x-small", color=colour)
     ax.plot(0.0, 0.0, "ks", markersize=5, label="origin (rest, no sway)")
     ax.axhline(0.0, color="0.7", linewidth=0.8)
     ax.axvline(0.0, color="0.7", linewidth=0.8)

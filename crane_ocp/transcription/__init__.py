@@ -31,36 +31,14 @@ from crane_ocp.transcription.multiple_shooting import MultipleShooting, interval
 from crane_ocp.transcription.nlp import TranscribedProblem, structure_key
 from crane_ocp.transcription.options import Guess, SolverOptions
 
-__all__ = [
-    "RK4",
-    "Exact",
-    "CVODES",
-    "Integrator",
-    "Method",
-    "MultipleShooting",
-    "DirectCollocation",
-    "SolverOptions",
-    "Guess",
-    "TranscribedProblem",
-    "IpoptBackend",
-    "FatropBackend",
-    "Layout",
-    "IntervalModel",
-    "build",
-    "solve",
-    "structure_key",
-    "interval_bound",
-    "expm_taylor",
-]
+__all__ = ["RK4", "Exact", "CVODES", "Integrator", "Method", "MultipleShooting",
+           "DirectCollocation", "SolverOptions", "Guess", "TranscribedProblem", "IpoptBackend",
+           "FatropBackend", "Layout", "IntervalModel", "build", "solve", "structure_key",
+           "interval_bound", "expm_taylor"]
 
 
-def build(
-    problem: Problem,
-    method: Method | None = None,
-    *,
-    options: SolverOptions | None = None,
-    cache: CacheSetting = None,
-) -> TranscribedProblem:
+def build(problem: Problem, method: Method | None = None, *, options: SolverOptions | None = None,
+          cache: CacheSetting = None) -> TranscribedProblem:
     """Transcribe ``problem`` with ``method`` and build its IPOPT solver.
 
     Parameters
@@ -91,14 +69,9 @@ def build(
     return cached_build(problem, method, options or SolverOptions(), resolve(cache))
 
 
-def solve(
-    problem: Problem,
-    method: Method | None = None,
-    *,
-    options: SolverOptions | None = None,
-    parameters: Mapping[str, float] | None = None,
-    initial_guess: Guess | Solution | None = None,
-) -> Solution:
+def solve(problem: Problem, method: Method | None = None, *, options: SolverOptions | None = None,
+          parameters: Mapping[str, float] | None = None,
+          initial_guess: Guess | Solution | None = None) -> Solution:
     """Build and solve in one call; see :func:`build` and :meth:`TranscribedProblem.solve`.
 
     Parameters
@@ -120,5 +93,4 @@ def solve(
     Solution
     """
     return build(problem, method, options=options).solve(
-        parameters=parameters, initial_guess=initial_guess
-    )
+        parameters=parameters, initial_guess=initial_guess)

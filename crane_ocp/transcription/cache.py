@@ -119,8 +119,7 @@ def _expression_digest(problem: Problem) -> str:
         outputs.append(ca.SX(lagrange))
     outputs.extend(ca.SX(term.expression) for _, term in problem.cost.terms()
                    if hasattr(term, "expression"))
-    function = ca.Function("crane_ocp_fingerprint", [model.t, model.x, model.u, model.p],
-                           outputs)
+    function = ca.Function("crane_ocp_fingerprint", [model.t, model.x, model.u, model.p], outputs)
     return hashlib.sha256(function.serialize().encode()).hexdigest()
 
 
@@ -169,8 +168,7 @@ def fingerprint(problem: Problem, method: Method, options: SolverOptions) -> str
                      for weight, term in problem.cost.terms()],
             "duration_sums": [None if d.stages is None else list(d.stages)
                               for d in problem.duration_sums],
-            "expressions": expressions,
-        }
+            "expressions": expressions}
     except Exception:  # any failure only means "not cached": the build itself reports errors
         return None
     text = json.dumps(description, sort_keys=True, default=repr)
@@ -216,8 +214,7 @@ def resolve(cache: CacheSetting) -> Path | None:
 
 def _checked(cache: CacheSetting) -> CacheSetting:
     if cache is not None and not isinstance(cache, (bool, str, os.PathLike)) or cache == "":
-        raise InvalidParameterError("cache", "must be True, False, None or a directory path",
-                                    cache)
+        raise InvalidParameterError("cache", "must be True, False, None or a directory path", cache)
     return cache
 
 
@@ -306,8 +303,7 @@ def _checksum(data: bytes) -> list[int]:
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                         suffix=".tmp")
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)

@@ -115,13 +115,11 @@ class SolverOptions:
                                         self.bound_relax_factor)
         if self.hessian not in ("exact", "limited-memory"):
             raise InvalidParameterError(
-                "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian
-            )
+                "SolverOptions.hessian", "must be 'exact' or 'limited-memory'", self.hessian)
         if self.solver == "fatrop" and self.hessian != "exact":
             raise InvalidParameterError(
                 "SolverOptions.hessian", "must be 'exact' with solver='fatrop' (CasADi's Fatrop "
-                "interface has no quasi-Newton Hessian)", self.hessian
-            )
+                "interface has no quasi-Newton Hessian)", self.hessian)
 
     def ipopt(self, close_start: bool = False) -> dict[str, Any]:
         """The options dictionary for ``casadi.nlpsol``.
