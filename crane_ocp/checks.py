@@ -86,7 +86,8 @@ def _arc(x: np.ndarray, u: float, h: float, w: float, g: float) -> np.ndarray:
 
 
 def pendulum_states(durations: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray,
-                    rope_length: float, gravity: float, initial: Sequence[float] | None = None,
+                    rope_length: float, gravity: float,
+                    initial: Sequence[float] | np.ndarray | None = None,
                     points_per_arc: int = 0) -> np.ndarray:
     """States ``[position, speed, sway_angle, sway_rate]`` of the linear pendulum (1).
 
@@ -282,10 +283,11 @@ def check_nonlinear_move(durations: Sequence[float] | np.ndarray,
                          values: Sequence[float] | np.ndarray, *, rope_length: float,
                          gravity: float, max_acceleration: float, input_bounds: tuple[float, float],
                          target: Sequence[float | None], max_speed: float | None = None,
-                         length_scale: float | None = None,
-                         tolerance: float = TOLERANCE) -> MoveCheck:
+                         length_scale: float | None = None, tolerance: float = TOLERANCE,
+                         initial_state: Sequence[float] | None = None) -> MoveCheck:
     """:func:`check_linear_move` on the nonlinear pendulum
-    (``l phi'' + g sin(phi) = -x'' cos(phi)``), integrated by CVODES at 1e-12 from rest.
+    (``l phi'' + g sin(phi) = -x'' cos(phi)``), integrated by CVODES at 1e-12 from
+    ``initial_state``.
 
     The trolley's position and speed do not depend on the load (the drive sets ``x''``), so
     the speed bound is checked at the arc ends as on the linear model; the sway is the
@@ -295,10 +297,11 @@ def check_nonlinear_move(durations: Sequence[float] | np.ndarray,
     u = np.asarray(values, dtype=float)
     keep = d > 0.0
     model = nonlinear_pendulum()
-    trajectory = simulate(model, PiecewiseConstant(d[keep], u[keep]), np.zeros(4),
+    start = np.zeros(4) if initial_state is None else np.asarray(initial_state, dtype=float)
+    trajectory = simulate(model, PiecewiseConstant(d[keep], u[keep]), start,
                           model.parameter_values(rope_length=rope_length, gravity=gravity),
                           abstol=1e-12, reltol=1e-12)
-    speeds = pendulum_states(d, u, rope_length, gravity)[1]
+    speeds = pendulum_states(d, u, rope_length, gravity, start)[1]
     return _move_check(trajectory.final_state, speeds, trajectory.states[2], d, u,
                        rope_length=rope_length, gravity=gravity,
                        max_acceleration=max_acceleration, input_bounds=input_bounds,
@@ -311,13 +314,14 @@ def check_linear_move(durations: Sequence[float] | np.ndarray, values: Sequence[
                       *, rope_length: float, gravity: float, max_acceleration: float,
                       input_bounds: tuple[float, float], target: Sequence[float | None],
                       max_speed: float | None = None, length_scale: float | None = None,
-                      tolerance: float = TOLERANCE) -> MoveCheck:
+                      tolerance: float = TOLERANCE,
+                      initial_state: Sequence[float] | None = None) -> MoveCheck:
     """Re-simulate a piecewise-constant trolley acceleration on the linear pendulum and check it.
     """
     d = np.asarray(durations, dtype=float)
     u = np.asarray(values, dtype=float)
-    states = pendulum_states(d, u, rope_length, gravity)
-    dense = pendulum_states(d, u, rope_length, gravity, points_per_arc=16)
+    states = pendulum_states(d, u, rope_length, gravity, initial_state)
+    dense = pendulum_states(d, u, rope_length, gravity, initial_state, points_per_arc=16)
     return _move_check(states[:, -1], states[1], dense[2], d, u, rope_length=rope_length,
                        gravity=gravity, max_acceleration=max_acceleration,
                        input_bounds=input_bounds, target=target, max_speed=max_speed,
@@ -344,6 +348,9 @@ _MOVE_CHECK_PARAMETERS = """
         Scale of positions (m): default the move length, at least ``vmax`` times a period.
     tolerance : float
         Largest accepted scaled error.
+    initial_state : sequence of 4 float, optional
+        ``[position, speed, sway_angle, sway_rate]`` the move starts from (m, m/s, rad,
+        rad/s; default rest at 0).
 
     Returns
     -------

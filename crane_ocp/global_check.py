@@ -22,9 +22,10 @@ the independent optimum that :func:`global_check` compares a result with.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -40,7 +41,7 @@ __all__ = ["LinearMove", "grid_minimum_time", "IndependentOptimum", "independent
 
 @dataclass(frozen=True)
 class LinearMove:
-    """A minimum-time problem of the linear pendulum from rest (SI units).
+    """A minimum-time problem of the linear pendulum (SI units), from rest or a given state.
 
     Attributes
     ----------
@@ -52,6 +53,8 @@ class LinearMove:
         Trolley speed bounds (m/s).
     target : (float or None, float, float, float)
         Final ``[position, speed, sway_angle, sway_rate]``; the position may be free.
+    start : (float, float, float, float)
+        Initial ``[position, speed, sway_angle, sway_rate]`` (default rest at 0).
     """
 
     rope_length: float
@@ -59,6 +62,27 @@ class LinearMove:
     input_bounds: tuple[float, float]
     speed_bounds: tuple[float, float]
     target: tuple[float | None, float, float, float]
+    start: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    #: The pendulum's state names, in the order of :attr:`start` and :attr:`target`.
+    STATES = ("position", "speed", "sway_angle", "sway_rate")
+
+    def posed(self, initial_state: Mapping[str, float]) -> LinearMove:
+        """This move from ``initial_state`` (by the names of :attr:`STATES`, SI units; the
+        others keep their :attr:`start` values).
+
+        Parameters
+        ----------
+        initial_state : mapping of str to float
+            The measured state.
+        """
+        unknown = set(initial_state) - set(self.STATES)
+        if unknown:
+            raise InvalidParameterError("initial_state", "names states of the pendulum "
+                                        f"{self.STATES}", sorted(unknown))
+        start = tuple(float(initial_state.get(name, value))
+                      for name, value in zip(self.STATES, self.start, strict=True))
+        return dataclasses.replace(self, start=start)  # type: ignore[arg-type]
 
     @classmethod
     def transfer(cls, distance: float, rope_length: float, max_speed: float,
@@ -140,12 +164,24 @@ class LinearMove:
                                              "sway_rate_rad_s")])
 
     def lower_time(self) -> float:
-        """The trolley-alone minimum time (s): a lower bound of every move's duration."""
+        """The trolley-alone minimum time (s) from :attr:`start`: a lower bound of every
+        move's duration (the double integrator's bang-bang, or bang-cruise-bang, optimum; a
+        trolley too fast to stop before the target brakes past it and comes back)."""
         a, v = self.amax, self.vmax
+        x0, v0 = float(self.start[0]), float(self.start[1])
         if self.target[0] is None:
-            return v / a
-        d = abs(float(self.target[0]))
-        return d / v + v / a if d * a >= v * v else 2.0 * math.sqrt(d / a)
+            return abs(float(self.target[1]) - v0) / a
+        to_go = float(self.target[0]) - x0
+        along = v0 * (math.copysign(1.0, to_go) if to_go else math.copysign(1.0, v0))
+        to_go = abs(to_go)
+        if along > 0.0 and along * along > 2.0 * a * to_go:  # brake past the target, return
+            return along / a + LinearMove.transfer(
+                along * along / (2.0 * a) - to_go, self.rope_length, v, a).lower_time()
+        peak = math.sqrt(along * along / 2.0 + a * to_go)
+        if peak <= v:
+            return (2.0 * peak - along) / a
+        return ((v - along) / a + v / a
+                + (to_go - (v * v - along * along) / (2.0 * a) - v * v / (2.0 * a)) / v)
 
 
 def _transition(h: float, w: float, g: float) -> tuple[np.ndarray, np.ndarray]:
@@ -189,7 +225,7 @@ def _reach(move: LinearMove, duration: float, n: int) -> tuple[float, np.ndarray
     ubx[:n] = move.input_bounds[1] / amax
     lbx[n + 1::4] = move.speed_bounds[0] / scale[1]
     ubx[n + 1::4] = move.speed_bounds[1] / scale[1]
-    lbx[n:n + 4] = ubx[n:n + 4] = 0.0
+    lbx[n:n + 4] = ubx[n:n + 4] = np.asarray(move.start) / scale
     for i, value in enumerate(move.target):
         if value is not None and i != move.objective:
             lbx[n + 4 * n + i] = ubx[n + 4 * n + i] = value / scale[i]
@@ -326,9 +362,10 @@ def _arcs_from_grid(move: LinearMove, duration: float, inputs: np.ndarray,
     return [(float(v), float(d), c or False) for v, d, c in arcs]
 
 
-def _chain(taus: Any, values: Sequence[float], w: float, g: float) -> list[Any]:
-    """States after every arc (casadi SX or floats), exact propagation from rest."""
-    x = [0.0, 0.0, 0.0, 0.0]
+def _chain(taus: Any, values: Sequence[float], w: float, g: float,
+           start: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> list[Any]:
+    """States after every arc (casadi SX or floats), exact propagation from ``start``."""
+    x = list(start)
     out = []
     for tau, u in zip(taus, values, strict=True):
         c, s = ca.cos(w * tau), ca.sin(w * tau)
@@ -358,7 +395,7 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
         values = [a[0] for a in arcs]
         m = len(arcs)
         tau = ca.SX.sym("tau", m)
-        ends = _chain([tau[i] for i in range(m)], values, move.omega, move.gravity)
+        ends = _chain([tau[i] for i in range(m)], values, move.omega, move.gravity, move.start)
         cons = [(ends[-1][i] - move.target[i]) / scale[i] for i in range(4)
                 if move.target[i] is not None]
         entry: dict[int, int] = {}  # cruise arc -> row of its entry constraint
@@ -574,7 +611,7 @@ def _speed_violations(move: LinearMove, arcs: list[tuple[float, float, Any]],
     """Arcs (not the last) at whose end the speed exceeds a bound by more than ``1e-9
     vmax``, with the bound's cruise label (``"c+"`` or ``"c-"``)."""
     values = [a[0] for a in arcs]
-    ends = _chain(list(t), values, move.omega, move.gravity)
+    ends = _chain(list(t), values, move.omega, move.gravity, move.start)
     slack = 1e-9 * move.vmax
     out: dict[int, str] = {}
     for i, x in enumerate(ends[:-1]):

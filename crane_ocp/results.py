@@ -33,7 +33,7 @@ from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure
 
 __all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict",
-           "refined_dict", "spec_entries", "UNIT_SUFFIXES"]
+           "refined_dict", "spec_entries", "unit_suffix", "UNIT_SUFFIXES"]
 
 #: JSON key suffix of every spec field with a unit (SI): ``rope_length`` -> ``rope_length_m``.
 UNIT_SUFFIXES = {
@@ -349,3 +349,42 @@ class RefinedResult(Result):
     def final_time(self) -> float:
         """Duration (s) of :attr:`solution`."""
         return self.solution.final_time
+
+    @property
+    def initial_state(self) -> dict[str, float]:
+        """The state the move starts from, by model state name (SI units; 0 where the
+        problem leaves a state free at the start)."""
+        problem = self.grid.problem
+        return {name: float(problem.initial_state.get(name, 0.0))
+                for name in problem.model.state_names}
+
+    @property
+    def at_rest(self) -> bool:
+        """The move starts at rest: every speed, angle and rate of :attr:`initial_state` is 0
+        (a position is where the move starts, not a motion)."""
+        return all(value == 0.0 for name, value in self.initial_state.items()
+                   if not _is_position(name))
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary: ``success``, ``status``, ``certified``, the problem's own
+        entries and ``initial_state`` (each state under its name with its unit's suffix,
+        ``"speed_m_s"``)."""
+        model = self.grid.problem.model
+        return {**super().as_dict(), "initial_state": {
+            f"{name}_{unit_suffix(model.unit(name))}": value
+            for name, value in self.initial_state.items()}}
+
+
+def _is_position(name: str) -> bool:
+    return name == "position" or name.endswith("_position") or name == "rope_length"
+
+
+def unit_suffix(unit: str) -> str:
+    """The JSON key suffix of an SI unit: ``"m/s"`` -> ``"m_s"``, ``"m/s^2"`` -> ``"m_s2"``.
+
+    Parameters
+    ----------
+    unit : str
+        An SI unit as the models write it.
+    """
+    return unit.replace("/", "_").replace("^", "").replace(" ", "")

@@ -660,14 +660,15 @@ def _pendulum_model(kind: str) -> Model:
 
 
 def residual_sway(profile: PiecewiseConstant, rope_length: float, gravity: float = GRAVITY, *,
-                  model: str = "linear", abstol: float = 1e-12,
-                  reltol: float = 1e-12) -> SwayResult:
+                  model: str = "linear", abstol: float = 1e-12, reltol: float = 1e-12,
+                  initial_state: Sequence[float] | np.ndarray | None = None) -> SwayResult:
     """Sway left at the end of a trolley acceleration profile, for a constant rope length.
 
     Parameters
     ----------
     profile : PiecewiseConstant
-        Trolley acceleration (m/s^2), starting from rest with the load hanging still.
+        Trolley acceleration (m/s^2), from rest with the load hanging still unless
+        ``initial_state`` says otherwise.
     rope_length : float
         l (m).
     gravity : float
@@ -677,6 +678,8 @@ def residual_sway(profile: PiecewiseConstant, rope_length: float, gravity: float
         ``l phi'' + g sin(phi) = -x'' cos(phi)`` integrated by CVODES at ``abstol``/``reltol``.
     abstol, reltol : float
         CVODES tolerances of the ``"nonlinear"`` model.
+    initial_state : sequence of 4 float, optional
+        ``[position, speed, sway_angle, sway_rate]`` at the start (default rest at 0).
 
     Returns
     -------
@@ -685,12 +688,13 @@ def residual_sway(profile: PiecewiseConstant, rope_length: float, gravity: float
     """
     require_choice("model", model, ("linear", "nonlinear"))
     if model == "linear":
-        return propagate_linear_pendulum(profile, rope_length, gravity)
+        return propagate_linear_pendulum(profile, rope_length, gravity, initial_state)
     _single_input_profile(profile)
     length, g, omega = _check_pendulum_parameters(rope_length, gravity)
     pendulum = _pendulum_model("nonlinear")
     trajectory = simulate(
-        pendulum, profile, np.zeros(4), pendulum.parameter_values(rope_length=length, gravity=g),
+        pendulum, profile, np.zeros(4) if initial_state is None else np.asarray(initial_state),
+        pendulum.parameter_values(rope_length=length, gravity=g),
         method="cvodes", points_per_arc=2, abstol=abstol, reltol=reltol)
     position, speed, angle, rate = map(float, trajectory.final_state)
     return SwayResult(

@@ -648,6 +648,8 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
     refinement = _refined(family, spec, grid) if refine_structure and grid.success else None
     run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts, initial)
     move = family.independent_move(spec) if global_check else None
+    if move is not None and initial:
+        move = move.posed(initial)
     if move is None:
         return family.assemble(run)
     return globally_checked(family, run, move, method=method, options=options)[1]

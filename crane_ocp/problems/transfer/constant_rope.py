@@ -271,9 +271,10 @@ class TransferResult(RefinedResult):
     model: str = "linear"
 
     def independent_check(self) -> MoveCheck:
-        """The reported move re-simulated independently (exact linear pendulum, numpy):
-        rest at ``distance`` without sway, ``|u| <= a_max``, ``|speed| <= vmax``; positions
-        scaled by the move length, speeds by vmax, angles by ``a_max / g``."""
+        """The reported move re-simulated independently (exact linear pendulum, numpy) from
+        :attr:`initial_state`: rest at ``distance`` without sway, ``|u| <= a_max``,
+        ``|speed| <= vmax``; positions scaled by the move length, speeds by vmax, angles by
+        ``a_max / g``."""
         cached = self.__dict__.get("_move_check")
         if cached is None:
             solution = self.solution
@@ -282,12 +283,20 @@ class TransferResult(RefinedResult):
                 solution.interval_durations, solution.inputs[0], rope_length=self.rope_length,
                 gravity=self.gravity, max_acceleration=self.max_acceleration,
                 input_bounds=(-self.max_acceleration, self.max_acceleration),
-                target=(self.distance, 0.0, 0.0, 0.0), max_speed=self.max_speed)
+                target=(self.distance, 0.0, 0.0, 0.0), max_speed=self.max_speed,
+                initial_state=self.pendulum_start)
             object.__setattr__(self, "_move_check", cached)
         return cached
 
     def _nonlinear_residual(self) -> float | None:
         return self.residual_sway_nonlinear
+
+    @property
+    def pendulum_start(self) -> tuple[float, float, float, float]:
+        """:attr:`initial_state` as ``[position, speed, sway_angle, sway_rate]`` (m, m/s,
+        rad, rad/s)."""
+        start = self.initial_state
+        return tuple(start[name] for name in LinearMove.STATES)  # type: ignore[return-value]
 
     @property
     def profile(self) -> PiecewiseConstant:
@@ -484,11 +493,16 @@ class TransferFamily(Family[TransferSpec, TransferResult]):
         spec = run.spec
         l, g = spec.rope_length, spec.gravity
         profile = input_profile(run.solution)
-        linear = propagate_linear_pendulum(profile, l, g).residual_amplitude
-        swing = (residual_sway(profile, l, g, model="nonlinear").residual_amplitude
+        start = [run.initial_state.get(name, 0.0) for name in LinearMove.STATES]
+        linear = propagate_linear_pendulum(profile, l, g, start).residual_amplitude
+        swing = (residual_sway(profile, l, g, model="nonlinear",
+                               initial_state=start).residual_amplitude
                  if self.nonlinear or self.model_name == "nonlinear" else math.nan)
         move = {f.name: getattr(spec, f.name) for f in dataclasses.fields(TransferSpec)}
-        table = transfer_baselines(**move, nonlinear=self.nonlinear) if self.baselines else {}
+        # the baselines are rest-to-rest recipes: measured only for a move from rest
+        at_rest = not any(start[1:])
+        table = (transfer_baselines(**move, nonlinear=self.nonlinear)
+                 if self.baselines and at_rest else {})
         return TransferResult(**move, robust=self.robust, grid=run.grid,
                               refinement=run.refinement, residual_sway=linear,
                               residual_sway_nonlinear=swing, baselines=table,
@@ -566,7 +580,8 @@ class TransferSolver:
 
     def solve_spec(self, spec: TransferSpec, *, refine_structure: bool = True,
                    warm_start: bool = False, baselines: bool = True,
-                   nonlinear: bool = True, global_check: bool = False) -> TransferResult:
+                   nonlinear: bool = True, global_check: bool = False,
+                   initial_state: Mapping[str, float] | None = None) -> TransferResult:
         """:meth:`solve` for a validated :class:`TransferSpec`.
 
         Parameters
@@ -581,13 +596,13 @@ class TransferSolver:
             Also build and measure the recipes of :mod:`crane_ocp.baselines`.
         nonlinear : bool
             Measure residual sway on the nonlinear pendulum too (CVODES).
-        global_check : bool
+        global_check, initial_state
             See :func:`solve_transfer`.
         """
         return self.grid.run(spec, family=self.family.measuring(baselines=baselines,
                                                                 nonlinear=nonlinear),
                              refine_structure=refine_structure, global_check=global_check,
-                             warm_start=warm_start)
+                             warm_start=warm_start, initial_state=initial_state)
 
 
 def solve_transfer(
@@ -601,6 +616,7 @@ def solve_transfer(
     options: SolverOptions | None = None,
     global_check: bool = False,
     model: str = "linear",
+    initial_state: Mapping[str, float] | None = None,
     **move: float,
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
@@ -633,6 +649,11 @@ def solve_transfer(
         The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`): the optimum, its
         refinement, certificate and re-simulation (CVODES) are all on that model; not with
         ``robust``.
+    initial_state : mapping of str to float, optional
+        The measured state the move starts from: ``position`` (m), ``speed`` (m/s, negative
+        away from the target), ``sway_angle`` (rad, the rope's angle from the vertical as in
+        the model) and ``sway_rate`` (rad/s); missing ones are 0 (default: rest at 0). The
+        target stays at ``distance`` from the origin.
     **move : float
         The keywords of :class:`TransferSpec` (see :func:`transfer_problem`).
     """
@@ -644,14 +665,17 @@ def solve_transfer(
     if error is not None and model != "linear":
         raise InvalidParameterError("model", "must be 'linear' with robust (the sensitivity "
                                     "model is linear)", model)
-    kwargs = {"refine_structure": refine_structure, "nonlinear": nonlinear}
-    result = TransferSolver(intervals=intervals, method=method, options=options,
-                            model=model).solve_spec(spec, baselines=baselines,
-                                                    global_check=global_check, **kwargs)
+    def solved(robust: bool, baselines: bool, global_check: bool) -> TransferResult:
+        solver = TransferSolver(intervals=intervals, robust=robust, method=method,
+                                options=options, model=model)
+        return solver.solve_spec(spec, baselines=baselines, global_check=global_check,
+                                 refine_structure=refine_structure, nonlinear=nonlinear,
+                                 initial_state=initial_state)
+
+    result = solved(False, baselines, global_check)
     if error is None:
         return result
-    variant = TransferSolver(intervals=intervals, robust=True, method=method,
-                             options=options).solve_spec(spec, baselines=False, **kwargs)
+    variant = solved(True, False, False)
     # the robust variant beside the checked result (its global check kept)
     return dataclasses.replace(result, robust_variant=variant, rope_length_error=error)
 
