@@ -78,8 +78,10 @@ class Certificate:
         On state-constrained arcs (and their junction nodes), the largest multiplier of the
         held state bound with the wrong sign (a bound that pulls the state instead of holding
         it back), relative to ``max |lambda|``; 0 when every such multiplier has the sign of
-        its bound. Needs the unrefined problem to know which bound is held (``parent`` of
-        :func:`certify`), else 0.
+        its bound. On an arc of zero length (a touch point of a bound of order 2, or a
+        boundary arc that came out empty) the nodes are one instant and the sum of their
+        multipliers, the costate's jump there, is checked. Needs the unrefined problem to
+        know which bound is held (``parent`` of :func:`certify`), else 0.
     dense_points : int
         Sub-intervals per control interval at which the conditions were checked.
     """
@@ -294,6 +296,7 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
     sign = 0.0
     if parent is not None:
         first = np.concatenate([[0], np.cumsum(solution.intervals)])
+        instant = 1e-9 * max(solution.final_time, 1.0)
         for s, arc in enumerate(structure.arcs):
             bounds = parent.stages[arc.stage].state_bounds
             for name, value in arc.held_states:
@@ -304,6 +307,11 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
                     continue
                 i = model.state_index(name)
                 values = mu[i, first[s]:first[s + 1] + 1]
+                if arc.duration <= instant:
+                    # A touch point (an arc of zero length): its nodes are one instant, and
+                    # the NLP may split the jump between them as it likes; their sum is the
+                    # multiplier of the jump at that instant.
+                    values = np.array([np.sum(values)])
                 # > 0 holds a state at its upper bound, < 0 at its lower bound.
                 wrong = -values if on_upper else values
                 sign = max(sign, float(np.max(wrong, initial=0.0)) / scale)

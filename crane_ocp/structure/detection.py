@@ -7,15 +7,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from crane_ocp.problem import Stage
+from crane_ocp.adjoint import propagate_piecewise
+from crane_ocp.problem import Problem, Stage
 from crane_ocp.solution import Solution
 
 __all__ = ["Arc", "Structure", "detect_structure", "UPPER", "LOWER", "INTERIOR", "FIXED", "PATH",
-           "bound_scale", "parse_path_level"]
+           "bound_scale", "parse_path_level", "rate_state", "held_on_bound", "dense_states",
+           "touch_points", "with_touch_points", "Touch"]
 
 UPPER, LOWER, INTERIOR, FIXED = "upper", "lower", "interior", "fixed"
 #: Level of an input held by a path constraint: ``"path:<constraint index>:<upper|lower>"``.
@@ -615,7 +618,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
 
 def detect_structure(
     solution: Solution, *, tolerance: float = 1e-3, max_transition: int = 2,
-    merge_tolerance: float = 1e-9, state_tolerance: float = 1e-6,
+    merge_tolerance: float = 1e-9, state_tolerance: float = 1e-6, touches: bool = True,
 ) -> Structure:
     """Arc sequence of a grid solution, with sub-grid switching times.
 
@@ -638,6 +641,12 @@ def detect_structure(
         neighbouring bound arcs are estimated below the grid spacing. Gaps of at most
         ``max_transition + 1`` nodes off the bound inside such an arc are excursions shorter
         than the grid resolves; each becomes two bound arcs between two state-constrained arcs.
+    touches : bool
+        Insert a touch point (a state-constrained arc of zero length, :func:`with_touch_points`)
+        wherever the re-simulated grid solution reaches a state bound of order 2 at an
+        isolated extremum (within ``state_tolerance``, relative, or beyond it between the
+        nodes) more than a grid interval away from the arcs held on that bound
+        (:func:`touch_points`).
 
     Returns
     -------
@@ -684,5 +693,252 @@ def detect_structure(
             stage_arcs.append(Arc(s, float(start), float(end), tuple(levels), tuple(values)))
         arcs += _state_constrained_arcs(stage_arcs, solution, stage, state_tolerance,
                                         max_transition + 1)
-    return Structure(tuple(arcs), model.input_names)
+    structure = Structure(tuple(arcs), model.input_names)
+    if touches:
+        spacing = float(np.max(solution.interval_durations, initial=0.0))
+        structure = with_touch_points(structure, model, touch_points(
+            solution, structure, tolerance=state_tolerance, margin=spacing))
+    return structure
 
+
+
+# ------------------------------------------------ state bounds of order 2: touch points
+#: The rate state of a state of order 2, by (model, state name); "" for none.
+_RATES: dict[tuple[int, str], str] = {}
+
+
+def rate_state(model: Any, name: str) -> str | None:
+    """The state that is the rate of state ``name`` when a bound on ``name`` is of order 2:
+    ``name``'s rate does not involve the inputs and is itself a state (``x_i' = x_m``) whose
+    rate does (``sway_angle' = sway_rate``, ``sway_rate' = -(g/l) sway_angle - u/l``).
+    ``None`` for a bound of order 1 (``speed' = u``) or any other case.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    name : str
+        One of its states.
+
+    Returns
+    -------
+    str or None
+    """
+    key = (id(model), name)
+    if key not in _RATES:
+        found = ""
+        rate = model.rhs[model.state_index(name)]
+        if not ca.depends_on(rate, model.u):
+            for m, other in enumerate(model.state_names):
+                if ca.is_equal(rate, model.x[m], 2) and ca.depends_on(model.rhs[m], model.u):
+                    found = other
+                    break
+        _RATES[key] = found
+    return _RATES[key] or None
+
+
+def held_on_bound(model: Any, name: str, bound: float) -> tuple[tuple[str, float], ...]:
+    """:attr:`Arc.held_states` of an arc on which state ``name`` stays on ``bound``: the state,
+    and for a bound of order 2 (:func:`rate_state`) its rate at zero too, so that a
+    piecewise-constant input keeps the state on the bound between the nodes as well (on a
+    boundary arc) or makes the bound an extremum (at a touch point, an arc of zero length).
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    name : str
+        A state.
+    bound : float
+        The bound (the state's unit).
+
+    Returns
+    -------
+    tuple of (str, float)
+    """
+    rate = rate_state(model, name)
+    return ((name, float(bound)),) + (((rate, 0.0),) if rate is not None else ())
+
+
+def dense_states(solution: Solution, points: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """The states at ``points + 1`` evenly spaced times of every interval, re-integrated from
+    the interval's start node: exactly (matrix exponential) for a linear, time-invariant model
+    with piecewise-constant inputs and no laws, else by :meth:`Solution.dense` (CVODES).
+
+    Parameters
+    ----------
+    solution : Solution
+        Any solution.
+    points : int
+        Sub-intervals per control interval.
+
+    Returns
+    -------
+    times : numpy.ndarray, shape (n,)
+        In s, in time order (interval ends appear twice).
+    states : numpy.ndarray, shape (nx, n)
+    """
+    model = solution.model
+    exact = (model.is_linear and not model.time_dependent and solution.input_points is None
+             and not any(s.input_laws for s in solution.problem.stages))
+    if not exact:
+        t, x, _ = solution.dense(points + 1)
+        return t, x
+    times, states = [], []
+    for k, (t0, h) in enumerate(zip(solution.time[:-1], solution.interval_durations,
+                                    strict=True)):
+        if h <= 0:
+            continue
+        steps = np.full(points, h / points)
+        inputs = np.repeat(solution.inputs[:, k:k + 1], points, axis=1)
+        states.append(propagate_piecewise(model, solution.parameters, solution.states[:, k],
+                                          steps, inputs))
+        times.append(t0 + np.linspace(0.0, h, points + 1))
+    if not times:
+        return solution.time.copy(), solution.states.copy()
+    return np.concatenate(times), np.hstack(states)
+
+
+@dataclass(frozen=True)
+class Touch:
+    """A touch point: a state reaches its bound of order 2 at an isolated time.
+
+    Attributes
+    ----------
+    stage : int
+        Stage of the original problem.
+    time : float
+        Estimated time (s) of the extremum (the rate's zero).
+    name : str
+        The state.
+    bound : float
+        The bound it touches (the state's unit).
+    excess : float
+        How far the re-simulated state passes the bound there (the state's unit, > 0 beyond
+        it, < 0 short of it).
+    """
+
+    stage: int
+    time: float
+    name: str
+    bound: float
+    excess: float
+
+
+def touch_points(solution: Solution, structure: Structure, *, parent: Problem | None = None,
+                 tolerance: float = 1e-6, margin: float = 0.0,
+                 points: int = 16) -> tuple[Touch, ...]:
+    """The isolated extrema at which the re-simulated ``solution`` (:func:`dense_states`)
+    reaches or passes a state bound of order 2 (:func:`rate_state`) of its stage.
+
+    An extremum is where the rate state changes sign towards the bound and back (its time by
+    linear interpolation of the rate); it counts when the state there is within ``tolerance``
+    times :func:`bound_scale` of the bound or beyond it (a grid solution passes the bound
+    between two nodes that lie on it), and when it lies more than ``margin`` (s) away from
+    every arc of ``structure`` that holds the state on that bound (a boundary arc, whose ends
+    are junctions, not touch points).
+
+    Parameters
+    ----------
+    solution : Solution
+        A solution of the problem the structure is of (grid or refined).
+    structure : Structure
+        Its arcs (original stage indices in :attr:`Arc.stage`).
+    parent : Problem, optional
+        The problem whose stages :attr:`Arc.stage` numbers (default: the solution's own, a
+        grid solution's; a refined solution's is the problem that was refined).
+    tolerance : float
+        Relative distance to the bound that counts as reaching it; a negative value asks for
+        a state beyond the bound by more than ``-tolerance`` (relative).
+    margin : float
+        Distance (s) from the held arcs within which an extremum is a junction.
+    points : int
+        Samples per control interval.
+
+    Returns
+    -------
+    tuple of Touch
+        In time order.
+    """
+    problem, model = parent or solution.problem, solution.model
+    orders = {name: rate_state(model, name) for stage in problem.stages
+              for name in stage.state_bounds}
+    if not any(orders.values()):
+        return ()
+    times, states = dense_states(solution, points)
+    found: list[Touch] = []
+    for arc_stage in sorted({a.stage for a in structure.arcs}):
+        arcs = [a for a in structure.arcs if a.stage == arc_stage]
+        begin, end = arcs[0].start, arcs[-1].end
+        stage = problem.stages[arc_stage]
+        inside = (times >= begin) & (times <= end)
+        t = times[inside]
+        for name, (lo, hi) in stage.state_bounds.items():
+            rate = orders.get(name)
+            if rate is None:
+                continue
+            x = states[model.state_index(name), inside]
+            r = states[model.state_index(rate), inside]
+            scale = bound_scale(lo, hi)
+            for bound, direction in ((hi, 1.0), (lo, -1.0)):
+                if not math.isfinite(bound):
+                    continue
+                held = [(a.start - margin, a.end + margin) for a in arcs
+                        if (name, float(bound)) in a.held_states]
+                d, q = direction * (x - bound), direction * r
+                turn = np.flatnonzero((q[:-1] > 0) & (q[1:] <= 0) & (t[1:] > t[:-1]))
+                for k in turn:
+                    tau = float(t[k] + (t[k + 1] - t[k]) * q[k] / (q[k] - q[k + 1]))
+                    excess = float(max(d[k], d[k + 1]))
+                    if excess < -tolerance * scale if tolerance >= 0 else \
+                            excess <= -tolerance * scale:
+                        continue
+                    if any(a <= tau <= b for a, b in held):
+                        continue
+                    found.append(Touch(arc_stage, tau, name, float(bound), excess))
+    return tuple(sorted(found, key=lambda touch: touch.time))
+
+
+def with_touch_points(structure: Structure, model: Any,
+                      touches: Sequence[Touch]) -> Structure:
+    """``structure`` with an arc of zero length at every touch point, holding the state on
+    its bound and its rate at zero (:func:`held_on_bound`): the arc it falls in is split there
+    (a touch at an arc's end goes between the two arcs). The inputs of the new arc are
+    interior (fixed inputs stay fixed), so the refinement may also open it into a boundary arc
+    of positive length where the input that holds the state there is admissible.
+
+    Parameters
+    ----------
+    structure : Structure
+        The arcs.
+    model : Model
+        The model (for the rate states).
+    touches : sequence of Touch
+        From :func:`touch_points`.
+
+    Returns
+    -------
+    Structure
+    """
+    arcs = list(structure.arcs)
+    for touch in touches:
+        held = held_on_bound(model, touch.name, touch.bound)
+        index = next((i for i, a in enumerate(arcs) if a.stage == touch.stage
+                      and a.start <= touch.time <= a.end and not a.held_states), None)
+        if index is None:
+            continue
+        arc = arcs[index]
+        levels = tuple(FIXED if level == FIXED else INTERIOR for level in arc.levels)
+        point = Arc(arc.stage, touch.time, touch.time, levels, arc.values, held)
+        near = 1e-9 * max(1.0, abs(touch.time))
+        if touch.time - arc.start <= near:
+            arcs[index:index] = [Arc(arc.stage, arc.start, arc.start, levels, arc.values,
+                                     held)]
+        elif arc.end - touch.time <= near:
+            arcs[index + 1:index + 1] = [Arc(arc.stage, arc.end, arc.end, levels,
+                                             arc.values, held)]
+        else:
+            arcs[index:index + 1] = [
+                Arc(arc.stage, arc.start, touch.time, arc.levels, arc.values), point,
+                Arc(arc.stage, touch.time, arc.end, arc.levels, arc.values)]
+    return Structure(tuple(arcs), structure.input_names)
