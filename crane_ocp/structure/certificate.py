@@ -21,7 +21,15 @@ from crane_ocp.adjoint import (
 from crane_ocp.memo import Memo
 from crane_ocp.problem import MinimumTime, Problem
 from crane_ocp.solution import Solution
-from crane_ocp.structure.detection import FIXED, INTERIOR, LOWER, UPPER, Structure, bound_scale
+from crane_ocp.structure.detection import (
+    FIXED,
+    INTERIOR,
+    LOWER,
+    UPPER,
+    Structure,
+    bound_scale,
+    rate_state,
+)
 
 __all__ = ["Certificate", "certify", "hamiltonian_parts", "switch_time_errors",
            "FUNCTION_CACHE_SIZE"]
@@ -84,6 +92,14 @@ class Certificate:
         know which bound is held (``parent`` of :func:`certify`), else 0.
     dense_points : int
         Sub-intervals per control interval at which the conditions were checked.
+    state_violation : float
+        Largest excess over a state bound of order 2 of the unrefined problem
+        (:func:`~crane_ocp.structure.detection.rate_state`, e.g. a sway limit) at the dense
+        points of the re-integrated states, relative to
+        :func:`~crane_ocp.structure.detection.bound_scale`: such a state can pass its bound
+        between two nodes that respect it, and 0 means it does not (a bound of order 1 is
+        monotone between the nodes of a bound arc). Needs ``parent`` of :func:`certify`,
+        else 0.
     """
 
     terminal_error: float
@@ -95,6 +111,7 @@ class Certificate:
     adjoint_residual: float = 0.0
     multiplier_sign_violation: float = 0.0
     dense_points: int = 0
+    state_violation: float = 0.0
 
     def passed(self, terminal: float = 1e-10, switching: float = 1e-6) -> bool:
         """True when all checks hold to the given tolerances.
@@ -103,7 +120,8 @@ class Certificate:
         ----------
         terminal : float
             Largest admissible terminal-condition error of the re-simulation (relative to
-            each state's nominal magnitude).
+            each state's nominal magnitude), and state-bound excess between the nodes
+            (:attr:`state_violation`).
         switching : float
             Largest admissible switching-function residual, sign violation, singular-arc
             residual, Hamiltonian spread, adjoint residual and multiplier sign violation
@@ -120,6 +138,7 @@ class Certificate:
             See :meth:`passed`.
         """
         checks = [("terminal_error", self.terminal_error, terminal),
+                  ("state_violation", self.state_violation, terminal),
                   ("switching_residual", self.switching_residual, switching),
                   ("sign_violation", self.sign_violation, switching),
                   ("singular_residual", self.singular_residual, switching),
@@ -220,7 +239,26 @@ def certify(solution: Solution, structure: Structure, *, parent: Problem | None 
     # 4. Adjoint equation and jump conditions at the inner nodes.
     adjoint, multiplier_sign = _adjoint_checks(solution, structure, dense, parent)
     return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)),
-                       spread, sigma, float(singular), adjoint, multiplier_sign, dense_points)
+                       spread, sigma, float(singular), adjoint, multiplier_sign, dense_points,
+                       _state_violation(solution, structure, dense, parent))
+
+
+def _state_violation(solution: Solution, structure: Structure, dense: DenseCostates,
+                     parent: Problem | None) -> float:
+    """:attr:`Certificate.state_violation` at the dense points of ``dense``."""
+    if parent is None:
+        return 0.0
+    model = solution.model
+    worst = 0.0
+    for s, arc in enumerate(structure.arcs):
+        intervals = solution.interval_stage == s
+        for name, (lo, hi) in parent.stages[arc.stage].state_bounds.items():
+            if rate_state(model, name) is None or not np.any(intervals):
+                continue
+            x = dense.states[model.state_index(name)][intervals]
+            excess = max(float(np.max(x - hi)), float(np.max(lo - x)), 0.0)
+            worst = max(worst, excess / bound_scale(lo, hi))
+    return worst
 
 
 def _binding_sums(solution: Solution, tolerance: float = 1e-9) -> bool:

@@ -616,6 +616,87 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     return out
 
 
+def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance: float,
+                   max_gap: int) -> list[Arc]:
+    """Boundary arcs of state bounds of order 2 (:func:`rate_state`) inside the interior arcs
+    of one stage that :func:`_state_constrained_arcs` left unheld.
+
+    On such an arc the grid input chatters about the one that keeps the state on its bound
+    (it holds the state at the nodes only), and the junction intervals need not be on the
+    bound. The longest run of nodes on a bound (gaps of at most ``max_gap`` nodes closed),
+    spanning at least two intervals, becomes an arc held by :func:`held_on_bound` with the
+    mean grid input of the run, after an arc of zero length that holds the entry; an interior
+    remainder of at most ``max_gap`` intervals beside it goes to the bound arc on its other
+    side (the refinement moves the junction).
+    """
+    model, t = solution.model, solution.time
+    orders = [(name, pair) for name, pair in stage.state_bounds.items()
+              if rate_state(model, name) is not None]
+    if not orders:
+        return arcs
+    out: list[Arc] = []
+    for arc in arcs:
+        if arc.held_states or INTERIOR not in arc.levels:
+            out.append(arc)
+            continue
+        span = 1e-9 * max(1.0, abs(arc.end))
+        nodes = np.flatnonzero((t >= arc.start - span) & (t <= arc.end + span))
+        best: tuple[int, int, str, float] | None = None
+        for name, (lo, hi) in orders:
+            x = solution.states[model.state_index(name), nodes]
+            for bound in (lo, hi):
+                if not math.isfinite(bound):
+                    continue
+                runs: list[tuple[int, int]] = []
+                for a, b in _runs(np.abs(x - bound) <= tolerance * bound_scale(lo, hi)):
+                    if runs and a - runs[-1][1] - 1 <= max_gap:
+                        runs[-1] = (runs[-1][0], b)
+                    else:
+                        runs.append((a, b))
+                for a, b in runs:
+                    if b - a >= 2 and (best is None or b - a > best[1] - best[0]):
+                        best = (a, b, name, float(bound))
+        if best is None:
+            out.append(arc)
+            continue
+        a, b, name, bound = best
+        k0, k1 = int(nodes[a]), int(nodes[b])
+        values = tuple(float(np.mean(solution.inputs[j, k0:k1])) if level == INTERIOR else v
+                       for j, (level, v) in enumerate(zip(arc.levels, arc.values, strict=True)))
+        begin, finish = max(float(t[k0]), arc.start), min(float(t[k1]), arc.end)
+        if begin > arc.start:
+            out.append(Arc(arc.stage, arc.start, begin, arc.levels, arc.values))
+        held = held_on_bound(model, name, bound)
+        # The entry: state on its bound with zero rate at one instant (an arc of zero
+        # length); the refinement's input law keeps it there on the arc.
+        out.append(Arc(arc.stage, begin, begin, arc.levels, values, held))
+        out.append(Arc(arc.stage, begin, finish, arc.levels, values, held))
+        if finish < arc.end:
+            out.append(Arc(arc.stage, finish, arc.end, arc.levels, arc.values))
+    # Short interior remainders beside a boundary arc: junction intervals of the bound arc on
+    # their other side.
+    spacing = float(np.max(np.diff(t), initial=0.0))
+    merged: list[Arc] = []
+    for i, arc in enumerate(out):
+        before = merged[-1] if merged else None
+        after = out[i + 1] if i + 1 < len(out) else None
+        short = (not arc.held_states and INTERIOR in arc.levels
+                 and arc.duration <= max_gap * spacing * (1 + 1e-9))
+        bang = [n for n in (before, after) if n is not None and not n.held_states
+                and INTERIOR not in n.levels]
+        beside = [n for n in (before, after) if n is not None and len(n.held_states) > 1]
+        if short and bang and beside:
+            if before is not None and before is bang[0]:
+                merged[-1] = Arc(before.stage, before.start, arc.end, before.levels,
+                                 before.values)
+            elif after is not None:
+                out[i + 1] = Arc(after.stage, arc.start, after.end, after.levels,
+                                 after.values, after.held_states)
+            continue
+        merged.append(arc)
+    return merged
+
+
 def detect_structure(
     solution: Solution, *, tolerance: float = 1e-3, max_transition: int = 2,
     merge_tolerance: float = 1e-9, state_tolerance: float = 1e-6, touches: bool = True,
@@ -691,8 +772,9 @@ def detect_structure(
                     k = np.clip(np.searchsorted(t, mid) - 1, 0, len(t) - 2) + first[s]
                     values.append(float(solution.inputs[j, k]))
             stage_arcs.append(Arc(s, float(start), float(end), tuple(levels), tuple(values)))
-        arcs += _state_constrained_arcs(stage_arcs, solution, stage, state_tolerance,
-                                        max_transition + 1)
+        stage_arcs = _state_constrained_arcs(stage_arcs, solution, stage, state_tolerance,
+                                             max_transition + 1)
+        arcs += _boundary_arcs(stage_arcs, solution, stage, state_tolerance, max_transition + 1)
     structure = Structure(tuple(arcs), model.input_names)
     if touches:
         spacing = float(np.max(solution.interval_durations, initial=0.0))
@@ -832,9 +914,10 @@ def touch_points(solution: Solution, structure: Structure, *, parent: Problem | 
     reaches or passes a state bound of order 2 (:func:`rate_state`) of its stage.
 
     An extremum is where the rate state changes sign towards the bound and back (its time by
-    linear interpolation of the rate); it counts when the state there is within ``tolerance``
-    times :func:`bound_scale` of the bound or beyond it (a grid solution passes the bound
-    between two nodes that lie on it), and when it lies more than ``margin`` (s) away from
+    linear interpolation of the rate), more than ``margin`` inside its stage; it counts when
+    the state there is within ``tolerance`` times :func:`bound_scale` of the bound or beyond
+    it (a grid solution passes the bound between two nodes that lie on it), and when it lies
+    more than ``margin`` (s) away from
     every arc of ``structure`` that holds the state on that bound (a boundary arc, whose ends
     are junctions, not touch points).
 
@@ -886,9 +969,11 @@ def touch_points(solution: Solution, structure: Structure, *, parent: Problem | 
                 held = [(a.start - margin, a.end + margin) for a in arcs
                         if (name, float(bound)) in a.held_states]
                 d, q = direction * (x - bound), direction * r
-                turn = np.flatnonzero((q[:-1] > 0) & (q[1:] <= 0) & (t[1:] > t[:-1]))
+                turn = np.flatnonzero((q[:-1] > 0) & (q[1:] < 0) & (t[1:] > t[:-1]))
                 for k in turn:
                     tau = float(t[k] + (t[k + 1] - t[k]) * q[k] / (q[k] - q[k + 1]))
+                    if not begin + margin < tau < end - margin:
+                        continue  # at a stage's end: a terminal condition, not a touch
                     excess = float(max(d[k], d[k + 1]))
                     if excess < -tolerance * scale if tolerance >= 0 else \
                             excess <= -tolerance * scale:

@@ -29,6 +29,9 @@ from crane_ocp.structure.detection import (
     bound_scale,
     detect_structure,
     parse_path_level,
+    rate_state,
+    touch_points,
+    with_touch_points,
 )
 from crane_ocp.transcription import (
     CVODES,
@@ -105,6 +108,49 @@ def _law(model: Any, stage: Stage, name: str, level: str) -> ca.SX:
         pc.expression - bound) / ca.jacobian(pc.expression, u))
 
 
+def _boundary_law(model: Any, name: str, rate: str, input_name: str) -> ca.SX:
+    """The input ``input_name`` that keeps state ``name`` on a bound of order 2 once it is
+    there with zero rate (:func:`~crane_ocp.structure.detection.rate_state` ``rate``): for
+    ``c'' = rate' = f(x, u)``, ``u_j = u_j - c'' / (dc''/du_j)`` (exact for ``f`` affine in
+    ``u_j``, as for the pendulum's ``-(g/l) phi - u/l``, where it is ``-g phi``). One
+    expression per (model, state, input), like :func:`_law`."""
+    second = model.rhs[model.state_index(rate)]
+    u = model.u[model.input_index(input_name)]
+    return _LAWS.get_or_make((second, model, name, input_name, "order 2"),
+                             lambda: u - second / ca.jacobian(second, u))
+
+
+def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
+                 laws: dict[str, ca.SX]) -> dict[str, tuple[float, float]]:
+    """The state bounds of the refined stage of ``arc`` (and its input laws, into ``laws``).
+
+    A state-constrained arc keeps its state on the bound at every node of the arc: with a
+    first-order constraint (speed, whose rate is the input) this fixes the input on the arc
+    exactly (zero acceleration on a cruise at the speed limit); an arc of zero length holds a
+    bound of order 2 and its rate (a touch point, or the entry of a boundary arc). A boundary
+    arc of positive length on a bound of order 2 instead has its interior input follow
+    :func:`_boundary_law` from that entry, and neither the state's bound nor its rate's is
+    imposed on its nodes: the law keeps them (holding them at every node too would make the
+    NLP's constraints, and so its multipliers, degenerate).
+    """
+    state_bounds = dict(stage.state_bounds)
+    order_two = [(name, rate) for name, _ in arc.held_states
+                 if (rate := rate_state(model, name)) is not None]
+    if order_two and arc.duration > 0:
+        name, rate = order_two[0]
+        second = model.rhs[model.state_index(rate)]
+        for input_name, level in zip(model.input_names, arc.levels, strict=True):
+            if level == INTERIOR and input_name not in fixed and ca.depends_on(
+                    second, model.u[model.input_index(input_name)]):
+                laws[input_name] = _boundary_law(model, name, rate, input_name)
+                break
+        for held in (name, rate):
+            state_bounds.pop(held, None)
+        return state_bounds
+    state_bounds.update({name: (value, value) for name, value in arc.held_states})
+    return state_bounds
+
+
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
                      min_duration: float, own_scales: bool = False
                      ) -> tuple[Problem, np.ndarray]:
@@ -120,6 +166,7 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
                 fixed[name] = value
             elif level.startswith(PATH):
                 laws[name] = _law(model, parent, name, level)
+        state_bounds = _held_bounds(model, arc, parent, fixed, laws)
         if len(fixed) + len(laws) == model.nu:
             n = intervals_per_arc
         else:
@@ -129,11 +176,6 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
             inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
             n = max(intervals_per_arc, int(inside))
         upper = parent.duration.upper if isinstance(parent.duration, FreeTime) else math.inf
-        # A state-constrained arc keeps its state on the bound at every node of the arc: with
-        # a first-order constraint (speed, whose rate is the input) this fixes the input on the
-        # arc exactly (zero acceleration on a cruise at the speed limit).
-        state_bounds = dict(parent.state_bounds)
-        state_bounds.update({name: (value, value) for name, value in arc.held_states})
         stages.append(parent.with_(
             duration=FreeTime(max(arc.duration, min_duration), 0.0, upper,
                               max(arc.duration, min_duration) if own_scales else None),
@@ -331,7 +373,10 @@ def refine(
         other = _refine_once(solution, repaired, intervals_per_arc, method, options, guess)
         better = other.solution.objective < result.solution.objective - 1e-12 * max(
             1.0, abs(result.solution.objective))
-        if not (other.success and (other.certified or better)):
+        # Touch points added where the state passed its bound: slower, and kept when they
+        # bring the state back within it.
+        within = other.certificate.state_violation < result.certificate.state_violation
+        if not (other.success and (other.certified or better or within)):
             break
         result = other
     return result
@@ -348,6 +393,11 @@ MAX_REPAIRS = 3
 def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Structure | None:
     """The arcs the minimum principle asks for where the certificate of ``refinement``
     fails, or None when it points at no arc to insert.
+
+    A state of order 2 that passes its bound between the nodes
+    (:attr:`Certificate.state_violation`) points at missing touch points: one at every
+    extremum beyond the bound (:func:`~crane_ocp.structure.detection.touch_points`,
+    :func:`~crane_ocp.structure.detection.with_touch_points`), before anything else.
 
     Two failures point at a missing pair of switches:
 
@@ -372,6 +422,10 @@ def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Struc
     """
     solution, structure = refinement.solution, refinement.structure
     parent, model = refinement.grid.problem, solution.model
+    if refinement.certificate.state_violation > 0.0:
+        passed = touch_points(solution, structure, parent=parent, tolerance=-1e-12)
+        if passed:
+            return with_touch_points(structure, model, passed)
     mu = solution.state_multipliers
     dense = dense_costates(solution, refinement.certificate.dense_points or 8)
     sigma, _, _ = hamiltonian_parts(solution, dense)
