@@ -86,9 +86,10 @@ class Certificate:
         On state-constrained arcs (and their junction nodes), the largest multiplier of the
         held state bound with the wrong sign (a bound that pulls the state instead of holding
         it back), relative to ``max |lambda|``; 0 when every such multiplier has the sign of
-        its bound. On an arc of zero length (a touch point of a bound of order 2, or a
-        boundary arc that came out empty) the nodes are one instant and the sum of their
-        multipliers, the costate's jump there, is checked. Needs the unrefined problem to
+        its bound. Nodes at one instant (the ends of an arc of zero length: a touch point of a
+        bound of order 2, or a boundary arc that came out empty) count as one, with the sum
+        of their multipliers (the costate's jump there); a boundary arc of a bound of order 2
+        counts its entry and exit as one. Needs the unrefined problem to
         know which bound is held (``parent`` of :func:`certify`), else 0.
     dense_points : int
         Sub-intervals per control interval at which the conditions were checked.
@@ -335,7 +336,14 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
     if parent is not None:
         first = np.concatenate([[0], np.cumsum(solution.intervals)])
         instant = 1e-9 * max(solution.final_time, 1.0)
-        for s, arc in enumerate(structure.arcs):
+        # Nodes at one instant (the ends of arcs of zero length): the NLP may split a jump
+        # between them as it likes; their sum is the multiplier of the jump at that instant.
+        group = np.concatenate([[0], np.cumsum(np.diff(solution.time) > instant)])
+        summed = np.zeros((int(group[-1]) + 1, model.nx))
+        np.add.at(summed, group, mu[:, :group.size].T)
+        summed = summed.T
+        arcs = structure.arcs
+        for s, arc in enumerate(arcs):
             bounds = parent.stages[arc.stage].state_bounds
             for name, value in arc.held_states:
                 lo, hi = bounds.get(name, (-math.inf, math.inf))
@@ -344,12 +352,16 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
                 if on_upper == on_lower:  # held at a value that is not (only) one bound
                     continue
                 i = model.state_index(name)
-                values = mu[i, first[s]:first[s + 1] + 1]
-                if arc.duration <= instant:
-                    # A touch point (an arc of zero length): its nodes are one instant, and
-                    # the NLP may split the jump between them as it likes; their sum is the
-                    # multiplier of the jump at that instant.
-                    values = np.array([np.sum(values)])
+                values = summed[i, np.unique(group[first[s]:first[s + 1] + 1])]
+                if rate_state(model, name) is not None:
+                    if arc.duration <= instant and s + 1 < len(arcs) and \
+                            arcs[s + 1].held_states == arc.held_states:
+                        continue  # the entry of a boundary arc: checked with it
+                    if arc.duration > instant:
+                        # A boundary arc of a bound of order 2 holds the bound from its entry
+                        # to its exit, where its multipliers sit and trade against each other
+                        # (the input keeps the state there between them): their sum counts.
+                        values = np.array([np.sum(values)])
                 # > 0 holds a state at its upper bound, < 0 at its lower bound.
                 wrong = -values if on_upper else values
                 sign = max(sign, float(np.max(wrong, initial=0.0)) / scale)

@@ -616,6 +616,29 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     return out
 
 
+def _remainder(solution: Solution, stage: Stage, arc: Arc, start: float, end: float,
+               tolerance: float) -> Arc:
+    """The part ``[start, end]`` (s) of interior ``arc`` beside a boundary arc: held on a
+    state bound of order 1 when every node of it lies there (a boundary arc of a sway limit
+    that ends on the speed limit goes on as a cruise), else interior."""
+    model, t = solution.model, solution.time
+    span = 1e-9 * max(1.0, abs(end))
+    nodes = np.flatnonzero((t >= start - span) & (t <= end + span))
+    for name, (lo, hi) in stage.state_bounds.items():
+        if rate_state(model, name) is not None or nodes.size < 2:
+            continue
+        x = solution.states[model.state_index(name), nodes]
+        for bound in (lo, hi):
+            if math.isfinite(bound) and np.all(np.abs(x - bound) <= tolerance *
+                                               bound_scale(lo, hi)):
+                values = tuple(float(np.mean(solution.inputs[j, nodes[:-1]]))
+                               if level == INTERIOR else v for j, (level, v)
+                               in enumerate(zip(arc.levels, arc.values, strict=True)))
+                return Arc(arc.stage, start, end, arc.levels, values,
+                           held_on_bound(model, name, bound))
+    return Arc(arc.stage, start, end, arc.levels, arc.values)
+
+
 def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance: float,
                    max_gap: int) -> list[Arc]:
     """Boundary arcs of state bounds of order 2 (:func:`rate_state`) inside the interior arcs
@@ -625,9 +648,10 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
     (it holds the state at the nodes only), and the junction intervals need not be on the
     bound. The longest run of nodes on a bound (gaps of at most ``max_gap`` nodes closed),
     spanning at least two intervals, becomes an arc held by :func:`held_on_bound` with the
-    mean grid input of the run, after an arc of zero length that holds the entry; an interior
-    remainder of at most ``max_gap`` intervals beside it goes to the bound arc on its other
-    side (the refinement moves the junction).
+    mean grid input of the run, after an arc of zero length that holds the entry. A remainder
+    of the interior arc on another state bound at all its nodes is held there
+    (:func:`_remainder`); any other of at most ``max_gap`` intervals beside the boundary arc
+    goes to the bound arc on its other side (the refinement moves the junction).
     """
     model, t = solution.model, solution.time
     orders = [(name, pair) for name, pair in stage.state_bounds.items()
@@ -665,14 +689,14 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
                        for j, (level, v) in enumerate(zip(arc.levels, arc.values, strict=True)))
         begin, finish = max(float(t[k0]), arc.start), min(float(t[k1]), arc.end)
         if begin > arc.start:
-            out.append(Arc(arc.stage, arc.start, begin, arc.levels, arc.values))
+            out.append(_remainder(solution, stage, arc, arc.start, begin, tolerance))
         held = held_on_bound(model, name, bound)
         # The entry: state on its bound with zero rate at one instant (an arc of zero
-        # length); the refinement's input law keeps it there on the arc.
+        # length); the refinement's input keeps it there on the arc.
         out.append(Arc(arc.stage, begin, begin, arc.levels, values, held))
         out.append(Arc(arc.stage, begin, finish, arc.levels, values, held))
         if finish < arc.end:
-            out.append(Arc(arc.stage, finish, arc.end, arc.levels, arc.values))
+            out.append(_remainder(solution, stage, arc, finish, arc.end, tolerance))
     # Short interior remainders beside a boundary arc: junction intervals of the bound arc on
     # their other side.
     spacing = float(np.max(np.diff(t), initial=0.0))

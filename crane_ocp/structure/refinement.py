@@ -120,18 +120,47 @@ def _boundary_law(model: Any, name: str, rate: str, input_name: str) -> ca.SX:
                              lambda: u - second / ca.jacobian(second, u))
 
 
+def _boundary_input(model: Any, arc: Arc, input_name: str, second: ca.SX,
+                    parameters: np.ndarray) -> float | None:
+    """The constant input that keeps the second derivative ``second`` of a bound of order 2
+    zero on ``arc``, when ``second`` involves no state but the held ones (the pendulum's
+    ``-(g/l) phi - u/l`` on ``phi = b``: ``u = -g b``), by Newton's method from the arc's
+    value; ``None`` when it involves another state (the input then follows a law)."""
+    held = {name: value for name, value in arc.held_states}
+    others = [model.x[i] for i, name in enumerate(model.state_names) if name not in held]
+    if others and ca.depends_on(second, ca.vertcat(*others)):
+        return None
+    j = model.input_index(input_name)
+    u = model.u[j]
+    f = ca.Function("second", [model.x, model.u, model.p], [second, ca.jacobian(second, u)])
+    x = np.zeros(model.nx)
+    for name, value in held.items():
+        x[model.state_index(name)] = value
+    inputs = np.array(arc.values, dtype=float)
+    for _ in range(20):
+        value, slope = (float(v) for v in f(x, inputs, parameters))
+        if slope == 0.0:
+            return None
+        inputs[j] -= value / slope
+        if abs(value) <= 1e-15 * max(1.0, abs(slope * inputs[j])):
+            break
+    return float(inputs[j])
+
+
 def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
-                 laws: dict[str, ca.SX]) -> dict[str, tuple[float, float]]:
+                 laws: dict[str, ca.SX], parameters: np.ndarray
+                 ) -> dict[str, tuple[float, float]]:
     """The state bounds of the refined stage of ``arc`` (and its input laws, into ``laws``).
 
     A state-constrained arc keeps its state on the bound at every node of the arc: with a
     first-order constraint (speed, whose rate is the input) this fixes the input on the arc
     exactly (zero acceleration on a cruise at the speed limit); an arc of zero length holds a
     bound of order 2 and its rate (a touch point, or the entry of a boundary arc). A boundary
-    arc of positive length on a bound of order 2 instead has its interior input follow
-    :func:`_boundary_law` from that entry, and neither the state's bound nor its rate's is
-    imposed on its nodes: the law keeps them (holding them at every node too would make the
-    NLP's constraints, and so its multipliers, degenerate).
+    arc of positive length on a bound of order 2 instead has its interior input fixed at the
+    value that keeps the bound (:func:`_boundary_input`), or following :func:`_boundary_law`
+    where that value is not constant, from that entry, and neither the state's bound nor its
+    rate's is imposed on its nodes: the input keeps them (holding them at every node too would
+    make the NLP's constraints, and so its multipliers, degenerate).
     """
     state_bounds = dict(stage.state_bounds)
     order_two = [(name, rate) for name, _ in arc.held_states
@@ -142,7 +171,11 @@ def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
         for input_name, level in zip(model.input_names, arc.levels, strict=True):
             if level == INTERIOR and input_name not in fixed and ca.depends_on(
                     second, model.u[model.input_index(input_name)]):
-                laws[input_name] = _boundary_law(model, name, rate, input_name)
+                value = _boundary_input(model, arc, input_name, second, parameters)
+                if value is not None:
+                    fixed[input_name] = value
+                else:
+                    laws[input_name] = _boundary_law(model, name, rate, input_name)
                 break
         for held in (name, rate):
             state_bounds.pop(held, None)
@@ -151,13 +184,23 @@ def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
     return state_bounds
 
 
+def _is_entry(structure: Structure, index: int) -> bool:
+    """True when arc ``index`` is the entry of a boundary arc of a bound of order 2: an arc of
+    zero length holding a state and its rate, followed by an arc that holds the same."""
+    arcs = structure.arcs
+    arc = arcs[index]
+    return (arc.duration <= 0.0 and len(arc.held_states) > 1 and index + 1 < len(arcs)
+            and arcs[index + 1].held_states == arc.held_states
+            and arcs[index + 1].duration > 0.0)
+
+
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
                      min_duration: float, own_scales: bool = False
                      ) -> tuple[Problem, np.ndarray]:
     problem, model = solution.problem, solution.model
     stages: list[Stage] = []
     grid_t = solution.time
-    for arc in structure.arcs:
+    for index, arc in enumerate(structure.arcs):
         parent = problem.stages[arc.stage]
         fixed = dict(parent.fixed_inputs)
         laws = dict(parent.input_laws)
@@ -166,7 +209,7 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
                 fixed[name] = value
             elif level.startswith(PATH):
                 laws[name] = _law(model, parent, name, level)
-        state_bounds = _held_bounds(model, arc, parent, fixed, laws)
+        state_bounds = _held_bounds(model, arc, parent, fixed, laws, solution.parameters)
         if len(fixed) + len(laws) == model.nu:
             n = intervals_per_arc
         else:
@@ -176,6 +219,8 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
             inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
             n = max(intervals_per_arc, int(inside))
         upper = parent.duration.upper if isinstance(parent.duration, FreeTime) else math.inf
+        if _is_entry(structure, index):
+            upper = 0.0  # the entry instant of a boundary arc stays an instant
         stages.append(parent.with_(
             duration=FreeTime(max(arc.duration, min_duration), 0.0, upper,
                               max(arc.duration, min_duration) if own_scales else None),
@@ -360,9 +405,9 @@ def refine(
         reduced = Structure(tuple(a for i, a in enumerate(structure.arcs) if i not in collapsed),
                             structure.input_names)
         other = _refine_once(solution, reduced, intervals_per_arc, method, options, guess)
-        if other.success and (not result.success or other.solution.objective
-                              <= result.solution.objective + 1e-12 * max(
-                                  1.0, abs(result.solution.objective))):
+        if other.success and _no_worse_within(other, result) and (
+                not result.success or other.solution.objective
+                <= result.solution.objective + 1e-12 * max(1.0, abs(result.solution.objective))):
             result = other
     for _ in range(MAX_REPAIRS if repairs is None else repairs):
         if not result.success or result.certified:
@@ -376,10 +421,19 @@ def refine(
         # Touch points added where the state passed its bound: slower, and kept when they
         # bring the state back within it.
         within = other.certificate.state_violation < result.certificate.state_violation
+        better = better and _no_worse_within(other, result)
         if not (other.success and (other.certified or better or within)):
             break
         result = other
     return result
+
+
+def _no_worse_within(other: Refinement, result: Refinement) -> bool:
+    """True unless ``other`` passes a state bound of order 2 between the nodes by more than
+    ``result`` does (and than the certificate allows): a faster solution that leaves the
+    bound is no better."""
+    allowed = max(result.certificate.state_violation, 1e-10)
+    return other.certificate.state_violation <= allowed
 
 
 #: Most IPOPT iterations of a refinement solve with the default options.
