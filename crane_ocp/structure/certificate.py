@@ -353,7 +353,7 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
                     continue
                 i = model.state_index(name)
                 values = summed[i, np.unique(group[first[s]:first[s + 1] + 1])]
-                if rate_state(model, name) is not None:
+                if rate_state(model, name) in dict(arc.held_states):
                     if arc.duration <= instant and s + 1 < len(arcs) and \
                             arcs[s + 1].held_states == arc.held_states:
                         continue  # the entry of a boundary arc: checked with it

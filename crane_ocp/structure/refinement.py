@@ -163,8 +163,9 @@ def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
     make the NLP's constraints, and so its multipliers, degenerate).
     """
     state_bounds = dict(stage.state_bounds)
-    order_two = [(name, rate) for name, _ in arc.held_states
-                 if (rate := rate_state(model, name)) is not None]
+    held = dict(arc.held_states)
+    order_two = [(name, rate) for name in held
+                 if (rate := rate_state(model, name)) is not None and rate in held]
     if order_two and arc.duration > 0:
         name, rate = order_two[0]
         second = model.rhs[model.state_index(rate)]
@@ -177,8 +178,8 @@ def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
                 else:
                     laws[input_name] = _boundary_law(model, name, rate, input_name)
                 break
-        for held in (name, rate):
-            state_bounds.pop(held, None)
+        for kept in (name, rate):
+            state_bounds.pop(kept, None)
         return state_bounds
     state_bounds.update({name: (value, value) for name, value in arc.held_states})
     return state_bounds
