@@ -909,6 +909,8 @@ def dense_states(solution: Solution, points: int = 16) -> tuple[np.ndarray, np.n
 class Touch:
     """A touch point: a state reaches its bound of order 2 at an isolated time.
 
+    Found by :func:`touch_points`, inserted by :func:`with_touch_points`.
+
     Attributes
     ----------
     stage : int
