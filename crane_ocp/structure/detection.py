@@ -617,26 +617,39 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
 
 
 def _remainder(solution: Solution, stage: Stage, arc: Arc, start: float, end: float,
-               tolerance: float) -> Arc:
-    """The part ``[start, end]`` (s) of interior ``arc`` beside a boundary arc: held on a
-    state bound of order 1 when every node of it lies there (a boundary arc of a sway limit
-    that ends on the speed limit goes on as a cruise), else interior."""
+               tolerance: float, after: bool) -> list[Arc]:
+    """The part ``[start, end]`` (s) of interior ``arc`` before (``after`` False) or after a
+    boundary arc: held on a state bound of order 1 from the boundary arc on while its nodes
+    lie there (a boundary arc of a sway limit that ends on the speed limit goes on as a
+    cruise), the rest interior."""
     model, t = solution.model, solution.time
     span = 1e-9 * max(1.0, abs(end))
     nodes = np.flatnonzero((t >= start - span) & (t <= end + span))
+    if not after:
+        nodes = nodes[::-1]
     for name, (lo, hi) in stage.state_bounds.items():
         if rate_state(model, name) is not None or nodes.size < 2:
             continue
         x = solution.states[model.state_index(name), nodes]
         for bound in (lo, hi):
-            if math.isfinite(bound) and np.all(np.abs(x - bound) <= tolerance *
-                                               bound_scale(lo, hi)):
-                values = tuple(float(np.mean(solution.inputs[j, nodes[:-1]]))
-                               if level == INTERIOR else v for j, (level, v)
-                               in enumerate(zip(arc.levels, arc.values, strict=True)))
-                return Arc(arc.stage, start, end, arc.levels, values,
-                           held_on_bound(model, name, bound))
-    return Arc(arc.stage, start, end, arc.levels, arc.values)
+            on = np.abs(x - bound) <= tolerance * bound_scale(lo, hi)
+            count = int(np.argmin(on)) if not np.all(on) else on.size
+            if not math.isfinite(bound) or count < 2:
+                continue
+            edge = float(t[nodes[count - 1]])
+            cut = sorted(int(k) for k in nodes[:count])
+            values = tuple(float(np.mean(solution.inputs[j, cut[0]:cut[-1]]))
+                           if level == INTERIOR else v for j, (level, v)
+                           in enumerate(zip(arc.levels, arc.values, strict=True)))
+            held = held_on_bound(model, name, bound)
+            if after:
+                pieces = [Arc(arc.stage, start, edge, arc.levels, values, held),
+                          Arc(arc.stage, edge, end, arc.levels, arc.values)]
+            else:
+                pieces = [Arc(arc.stage, start, edge, arc.levels, arc.values),
+                          Arc(arc.stage, edge, end, arc.levels, values, held)]
+            return [p for p in pieces if p.duration > 0]
+    return [Arc(arc.stage, start, end, arc.levels, arc.values)]
 
 
 def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance: float,
@@ -649,9 +662,9 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
     bound. The longest run of nodes on a bound (gaps of at most ``max_gap`` nodes closed),
     spanning at least two intervals, becomes an arc held by :func:`held_on_bound` with the
     mean grid input of the run, after an arc of zero length that holds the entry. A remainder
-    of the interior arc on another state bound at all its nodes is held there
-    (:func:`_remainder`); any other of at most ``max_gap`` intervals beside the boundary arc
-    goes to the bound arc on its other side (the refinement moves the junction).
+    of the interior arc on another state bound next to the boundary arc is held there
+    (:func:`_remainder`); what is left of it, if at most ``max_gap`` intervals long beside a
+    held arc, goes to the bound arc on its other side (the refinement moves the junction).
     """
     model, t = solution.model, solution.time
     orders = [(name, pair) for name, pair in stage.state_bounds.items()
@@ -659,6 +672,7 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
     if not orders:
         return arcs
     out: list[Arc] = []
+    produced: set[int] = set()  # ids of the remainders
     for arc in arcs:
         if arc.held_states or INTERIOR not in arc.levels:
             out.append(arc)
@@ -689,14 +703,18 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
                        for j, (level, v) in enumerate(zip(arc.levels, arc.values, strict=True)))
         begin, finish = max(float(t[k0]), arc.start), min(float(t[k1]), arc.end)
         if begin > arc.start:
-            out.append(_remainder(solution, stage, arc, arc.start, begin, tolerance))
+            pieces = _remainder(solution, stage, arc, arc.start, begin, tolerance, False)
+            out += pieces
+            produced.update(id(p) for p in pieces)
         held = held_on_bound(model, name, bound)
         # The entry: state on its bound with zero rate at one instant (an arc of zero
         # length); the refinement's input keeps it there on the arc.
         out.append(Arc(arc.stage, begin, begin, arc.levels, values, held))
         out.append(Arc(arc.stage, begin, finish, arc.levels, values, held))
         if finish < arc.end:
-            out.append(_remainder(solution, stage, arc, finish, arc.end, tolerance))
+            pieces = _remainder(solution, stage, arc, finish, arc.end, tolerance, True)
+            out += pieces
+            produced.update(id(p) for p in pieces)
     # Short interior remainders beside a boundary arc: junction intervals of the bound arc on
     # their other side.
     spacing = float(np.max(np.diff(t), initial=0.0))
@@ -704,11 +722,11 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
     for i, arc in enumerate(out):
         before = merged[-1] if merged else None
         after = out[i + 1] if i + 1 < len(out) else None
-        short = (not arc.held_states and INTERIOR in arc.levels
+        short = (id(arc) in produced and not arc.held_states
                  and arc.duration <= max_gap * spacing * (1 + 1e-9))
         bang = [n for n in (before, after) if n is not None and not n.held_states
                 and INTERIOR not in n.levels]
-        beside = [n for n in (before, after) if n is not None and len(n.held_states) > 1]
+        beside = [n for n in (before, after) if n is not None and n.held_states]
         if short and bang and beside:
             if before is not None and before is bang[0]:
                 merged[-1] = Arc(before.stage, before.start, arc.end, before.levels,
@@ -803,7 +821,7 @@ def detect_structure(
     if touches:
         spacing = float(np.max(solution.interval_durations, initial=0.0))
         structure = with_touch_points(structure, model, touch_points(
-            solution, structure, tolerance=state_tolerance, margin=spacing))
+            solution, structure, tolerance=state_tolerance, margin=(max_transition + 1) * spacing))
     return structure
 
 

@@ -28,6 +28,7 @@ from crane_ocp.structure.detection import (
     Structure,
     bound_scale,
     detect_structure,
+    held_on_bound,
     parse_path_level,
     rate_state,
     touch_points,
@@ -289,14 +290,14 @@ def _with_boundary_arcs(solution: Solution, structure: Structure,
         elif offset > 0:
             x = simulate(model, PiecewiseConstant([offset], np.array(a.values)[:, None]), x,
                          solution.parameters, points_per_arc=2).final_state
-        held = []
+        held: list[tuple[str, float]] = []
         for name, (lo, hi) in stage.state_bounds.items():
             value = x[model.state_index(name)]
             scale = bound_scale(lo, hi)
             for bound, beyond in ((hi, value >= hi - tolerance * scale),
                                   (lo, value <= lo + tolerance * scale)):
                 if math.isfinite(bound) and beyond:
-                    held.append((name, float(bound)))
+                    held += held_on_bound(model, name, bound)
                     break
         if not held:
             continue
