@@ -5,6 +5,8 @@ arc sequence of every input with sub-grid switching times (:func:`detect_structu
 :mod:`.refinement` re-solves with one stage per arc and free arc durations (:func:`refine`);
 :mod:`.certificate` checks the result by re-simulation and the minimum principle (Hong et al.
 eq. (16)-(17)) on the whole horizon (:class:`Certificate`). Any model, any multi-stage problem.
+State bounds of order 2 (a sway limit) are met at touch points and on boundary arcs, and the
+certificate checks the costate jumps there and the re-simulated state between the nodes.
 """
 
 from __future__ import annotations

@@ -1,6 +1,12 @@
 """Arc detection: the arc sequence of every input (upper or lower bound, inside, held on a path
 constraint) per stage, switching times estimated below the grid spacing from the input's area,
-and state-constrained arcs (:attr:`Arc.held_states`, e.g. a cruise at the speed limit)."""
+and state-constrained arcs (:attr:`Arc.held_states`, e.g. a cruise at the speed limit).
+
+A state bound of order 2 (:func:`rate_state`: the input appears in the state's second
+derivative, as in a sway limit) is met on boundary arcs that hold the state and its rate
+(:func:`held_on_bound`), or at touch points, arcs of zero length found where the re-simulated
+grid reaches the bound at an isolated extremum (:func:`touch_points`,
+:func:`with_touch_points`)."""
 
 from __future__ import annotations
 
@@ -538,8 +544,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
         if INTERIOR not in arc.levels:
             out.append(arc)
             continue
-        span = 1e-9 * max(1.0, abs(arc.end))
-        nodes = np.flatnonzero((t >= arc.start - span) & (t <= arc.end + span))
+        nodes = _nodes_in(t, arc.start, arc.end)
         found = (_held_bound(solution, stage, nodes, tolerance, max_gap) if nodes.size >= 4
                  else None)
         if found is None:
@@ -616,6 +621,18 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     return out
 
 
+def _nodes_in(t: np.ndarray, start: float, end: float) -> np.ndarray:
+    """Indices of the nodes ``t`` (s) in ``[start, end]``, to rounding."""
+    span = 1e-9 * max(1.0, abs(end))
+    return np.flatnonzero((t >= start - span) & (t <= end + span))
+
+
+def _mean_values(solution: Solution, arc: Arc, k0: int, k1: int) -> tuple[float, ...]:
+    """:attr:`Arc.values` with each interior input's mean over grid intervals ``k0 .. k1-1``."""
+    return tuple(float(np.mean(solution.inputs[j, k0:k1])) if level == INTERIOR else v
+                 for j, (level, v) in enumerate(zip(arc.levels, arc.values, strict=True)))
+
+
 def _remainder(solution: Solution, stage: Stage, arc: Arc, start: float, end: float,
                tolerance: float, after: bool) -> list[Arc]:
     """The part ``[start, end]`` (s) of interior ``arc`` before (``after`` False) or after a
@@ -623,8 +640,7 @@ def _remainder(solution: Solution, stage: Stage, arc: Arc, start: float, end: fl
     lie there (a boundary arc of a sway limit that ends on the speed limit goes on as a
     cruise), the rest interior."""
     model, t = solution.model, solution.time
-    span = 1e-9 * max(1.0, abs(end))
-    nodes = np.flatnonzero((t >= start - span) & (t <= end + span))
+    nodes = _nodes_in(t, start, end)
     if not after:
         nodes = nodes[::-1]
     for name, (lo, hi) in stage.state_bounds.items():
@@ -638,9 +654,7 @@ def _remainder(solution: Solution, stage: Stage, arc: Arc, start: float, end: fl
                 continue
             edge = float(t[nodes[count - 1]])
             cut = sorted(int(k) for k in nodes[:count])
-            values = tuple(float(np.mean(solution.inputs[j, cut[0]:cut[-1]]))
-                           if level == INTERIOR else v for j, (level, v)
-                           in enumerate(zip(arc.levels, arc.values, strict=True)))
+            values = _mean_values(solution, arc, cut[0], cut[-1])
             held = held_on_bound(model, name, bound)
             if after:
                 pieces = [Arc(arc.stage, start, edge, arc.levels, values, held),
@@ -677,8 +691,7 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
         if arc.held_states or INTERIOR not in arc.levels:
             out.append(arc)
             continue
-        span = 1e-9 * max(1.0, abs(arc.end))
-        nodes = np.flatnonzero((t >= arc.start - span) & (t <= arc.end + span))
+        nodes = _nodes_in(t, arc.start, arc.end)
         best: tuple[int, int, str, float] | None = None
         for name, (lo, hi) in orders:
             x = solution.states[model.state_index(name), nodes]
@@ -699,8 +712,7 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
             continue
         a, b, name, bound = best
         k0, k1 = int(nodes[a]), int(nodes[b])
-        values = tuple(float(np.mean(solution.inputs[j, k0:k1])) if level == INTERIOR else v
-                       for j, (level, v) in enumerate(zip(arc.levels, arc.values, strict=True)))
+        values = _mean_values(solution, arc, k0, k1)
         begin, finish = max(float(t[k0]), arc.start), min(float(t[k1]), arc.end)
         if begin > arc.start:
             pieces = _remainder(solution, stage, arc, arc.start, begin, tolerance, False)
