@@ -28,7 +28,6 @@ from crane_ocp.structure.detection import (
     Structure,
     bound_scale,
     detect_structure,
-    held_on_bound,
     parse_path_level,
     rate_state,
     touch_points,
@@ -297,7 +296,7 @@ def _with_boundary_arcs(solution: Solution, structure: Structure,
             for bound, beyond in ((hi, value >= hi - tolerance * scale),
                                   (lo, value <= lo + tolerance * scale)):
                 if math.isfinite(bound) and beyond:
-                    held += held_on_bound(model, name, bound)
+                    held.append((name, float(bound)))
                     break
         if not held:
             continue
