@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from crane_ocp.adjoint import propagate_piecewise
+from crane_ocp.memo import Memo
 from crane_ocp.problem import Problem, Stage
 from crane_ocp.solution import Solution
 
@@ -840,7 +841,7 @@ def detect_structure(
 
 # ------------------------------------------------ state bounds of order 2: touch points
 #: The rate state of a state of order 2, by (model, state name); "" for none.
-_RATES: dict[tuple[int, str], str] = {}
+_RATES: Memo[str] = Memo("structure.rate_states", 256)
 
 
 def rate_state(model: Any, name: str) -> str | None:
@@ -860,17 +861,15 @@ def rate_state(model: Any, name: str) -> str | None:
     -------
     str or None
     """
-    key = (id(model), name)
-    if key not in _RATES:
-        found = ""
+    def make() -> str:
         rate = model.rhs[model.state_index(name)]
-        if not ca.depends_on(rate, model.u):
-            for m, other in enumerate(model.state_names):
-                if ca.is_equal(rate, model.x[m], 2) and ca.depends_on(model.rhs[m], model.u):
-                    found = other
-                    break
-        _RATES[key] = found
-    return _RATES[key] or None
+        if ca.depends_on(rate, model.u):
+            return ""
+        return next((other for m, other in enumerate(model.state_names)
+                     if ca.is_equal(rate, model.x[m], 2)
+                     and ca.depends_on(model.rhs[m], model.u)), "")
+
+    return _RATES.get_or_make((model, name), make) or None
 
 
 def held_on_bound(model: Any, name: str, bound: float) -> tuple[tuple[str, float], ...]:
