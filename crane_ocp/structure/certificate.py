@@ -21,7 +21,15 @@ from crane_ocp.adjoint import (
 from crane_ocp.memo import Memo
 from crane_ocp.problem import MinimumTime, Problem
 from crane_ocp.solution import Solution
-from crane_ocp.structure.detection import FIXED, INTERIOR, LOWER, UPPER, Structure, bound_scale
+from crane_ocp.structure.detection import (
+    FIXED,
+    INTERIOR,
+    LOWER,
+    UPPER,
+    Structure,
+    bound_scale,
+    rate_state,
+)
 
 __all__ = ["Certificate", "certify", "hamiltonian_parts", "switch_time_errors",
            "FUNCTION_CACHE_SIZE"]
@@ -78,10 +86,21 @@ class Certificate:
         On state-constrained arcs (and their junction nodes), the largest multiplier of the
         held state bound with the wrong sign (a bound that pulls the state instead of holding
         it back), relative to ``max |lambda|``; 0 when every such multiplier has the sign of
-        its bound. Needs the unrefined problem to know which bound is held (``parent`` of
-        :func:`certify`), else 0.
+        its bound. Nodes at one instant (the ends of an arc of zero length: a touch point of a
+        bound of order 2, or a boundary arc that came out empty) count as one, with the sum
+        of their multipliers (the costate's jump there); a boundary arc of a bound of order 2
+        counts its entry and exit as one. Needs the unrefined problem to
+        know which bound is held (``parent`` of :func:`certify`), else 0.
     dense_points : int
         Sub-intervals per control interval at which the conditions were checked.
+    state_violation : float
+        Largest excess over a state bound of order 2 of the unrefined problem
+        (:func:`~crane_ocp.structure.detection.rate_state`, e.g. a sway limit) at the dense
+        points of the re-integrated states, relative to
+        :func:`~crane_ocp.structure.detection.bound_scale`: such a state can pass its bound
+        between two nodes that respect it, and 0 means it does not (a bound of order 1 is
+        monotone between the nodes of a bound arc). Needs ``parent`` of :func:`certify`,
+        else 0.
     """
 
     terminal_error: float
@@ -93,6 +112,7 @@ class Certificate:
     adjoint_residual: float = 0.0
     multiplier_sign_violation: float = 0.0
     dense_points: int = 0
+    state_violation: float = 0.0
 
     def passed(self, terminal: float = 1e-10, switching: float = 1e-6) -> bool:
         """True when all checks hold to the given tolerances.
@@ -101,7 +121,8 @@ class Certificate:
         ----------
         terminal : float
             Largest admissible terminal-condition error of the re-simulation (relative to
-            each state's nominal magnitude).
+            each state's nominal magnitude), and state-bound excess between the nodes
+            (:attr:`state_violation`).
         switching : float
             Largest admissible switching-function residual, sign violation, singular-arc
             residual, Hamiltonian spread, adjoint residual and multiplier sign violation
@@ -118,6 +139,7 @@ class Certificate:
             See :meth:`passed`.
         """
         checks = [("terminal_error", self.terminal_error, terminal),
+                  ("state_violation", self.state_violation, terminal),
                   ("switching_residual", self.switching_residual, switching),
                   ("sign_violation", self.sign_violation, switching),
                   ("singular_residual", self.singular_residual, switching),
@@ -218,7 +240,26 @@ def certify(solution: Solution, structure: Structure, *, parent: Problem | None 
     # 4. Adjoint equation and jump conditions at the inner nodes.
     adjoint, multiplier_sign = _adjoint_checks(solution, structure, dense, parent)
     return Certificate(float(terminal), float(switching), float(max(wrong_sign, 0.0)),
-                       spread, sigma, float(singular), adjoint, multiplier_sign, dense_points)
+                       spread, sigma, float(singular), adjoint, multiplier_sign, dense_points,
+                       _state_violation(solution, structure, dense, parent))
+
+
+def _state_violation(solution: Solution, structure: Structure, dense: DenseCostates,
+                     parent: Problem | None) -> float:
+    """:attr:`Certificate.state_violation` at the dense points of ``dense``."""
+    if parent is None:
+        return 0.0
+    model = solution.model
+    worst = 0.0
+    for s, arc in enumerate(structure.arcs):
+        intervals = solution.interval_stage == s
+        for name, (lo, hi) in parent.stages[arc.stage].state_bounds.items():
+            if rate_state(model, name) is None or not np.any(intervals):
+                continue
+            x = dense.states[model.state_index(name)][intervals]
+            excess = max(float(np.max(x - hi)), float(np.max(lo - x)), 0.0)
+            worst = max(worst, excess / bound_scale(lo, hi))
+    return worst
 
 
 def _binding_sums(solution: Solution, tolerance: float = 1e-9) -> bool:
@@ -294,7 +335,15 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
     sign = 0.0
     if parent is not None:
         first = np.concatenate([[0], np.cumsum(solution.intervals)])
-        for s, arc in enumerate(structure.arcs):
+        instant = 1e-9 * max(solution.final_time, 1.0)
+        # Nodes at one instant (the ends of arcs of zero length): the NLP may split a jump
+        # between them as it likes; their sum is the multiplier of the jump at that instant.
+        group = np.concatenate([[0], np.cumsum(np.diff(solution.time) > instant)])
+        summed = np.zeros((int(group[-1]) + 1, model.nx))
+        np.add.at(summed, group, mu[:, :group.size].T)
+        summed = summed.T
+        arcs = structure.arcs
+        for s, arc in enumerate(arcs):
             bounds = parent.stages[arc.stage].state_bounds
             for name, value in arc.held_states:
                 lo, hi = bounds.get(name, (-math.inf, math.inf))
@@ -303,7 +352,16 @@ def _adjoint_checks(solution: Solution, structure: Structure, dense: DenseCostat
                 if on_upper == on_lower:  # held at a value that is not (only) one bound
                     continue
                 i = model.state_index(name)
-                values = mu[i, first[s]:first[s + 1] + 1]
+                values = summed[i, np.unique(group[first[s]:first[s + 1] + 1])]
+                if rate_state(model, name) in dict(arc.held_states):
+                    if arc.duration <= instant and s + 1 < len(arcs) and \
+                            arcs[s + 1].held_states == arc.held_states:
+                        continue  # the entry of a boundary arc: checked with it
+                    if arc.duration > instant:
+                        # A boundary arc of a bound of order 2 holds the bound from its entry
+                        # to its exit, where its multipliers sit and trade against each other
+                        # (the input keeps the state there between them): their sum counts.
+                        values = np.array([np.sum(values)])
                 # > 0 holds a state at its upper bound, < 0 at its lower bound.
                 wrong = -values if on_upper else values
                 sign = max(sign, float(np.max(wrong, initial=0.0)) / scale)

@@ -1,21 +1,31 @@
 """Arc detection: the arc sequence of every input (upper or lower bound, inside, held on a path
 constraint) per stage, switching times estimated below the grid spacing from the input's area,
-and state-constrained arcs (:attr:`Arc.held_states`, e.g. a cruise at the speed limit)."""
+and state-constrained arcs (:attr:`Arc.held_states`, e.g. a cruise at the speed limit).
+
+A state bound of order 2 (:func:`rate_state`: the input appears in the state's second
+derivative, as in a sway limit) is met on boundary arcs that hold the state and its rate
+(:func:`held_on_bound`), or at touch points, arcs of zero length found where the re-simulated
+grid reaches the bound at an isolated extremum (:func:`touch_points`,
+:func:`with_touch_points`)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from crane_ocp.problem import Stage
+from crane_ocp.adjoint import propagate_piecewise
+from crane_ocp.memo import Memo
+from crane_ocp.problem import Problem, Stage
 from crane_ocp.solution import Solution
 
 __all__ = ["Arc", "Structure", "detect_structure", "UPPER", "LOWER", "INTERIOR", "FIXED", "PATH",
-           "bound_scale", "parse_path_level"]
+           "bound_scale", "parse_path_level", "rate_state", "held_on_bound", "dense_states",
+           "touch_points", "with_touch_points", "Touch"]
 
 UPPER, LOWER, INTERIOR, FIXED = "upper", "lower", "interior", "fixed"
 #: Level of an input held by a path constraint: ``"path:<constraint index>:<upper|lower>"``.
@@ -535,8 +545,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
         if INTERIOR not in arc.levels:
             out.append(arc)
             continue
-        span = 1e-9 * max(1.0, abs(arc.end))
-        nodes = np.flatnonzero((t >= arc.start - span) & (t <= arc.end + span))
+        nodes = _nodes_in(t, arc.start, arc.end)
         found = (_held_bound(solution, stage, nodes, tolerance, max_gap) if nodes.size >= 4
                  else None)
         if found is None:
@@ -613,9 +622,139 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     return out
 
 
+def _nodes_in(t: np.ndarray, start: float, end: float) -> np.ndarray:
+    """Indices of the nodes ``t`` (s) in ``[start, end]``, to rounding."""
+    span = 1e-9 * max(1.0, abs(end))
+    return np.flatnonzero((t >= start - span) & (t <= end + span))
+
+
+def _mean_values(solution: Solution, arc: Arc, k0: int, k1: int) -> tuple[float, ...]:
+    """:attr:`Arc.values` with each interior input's mean over grid intervals ``k0 .. k1-1``."""
+    return tuple(float(np.mean(solution.inputs[j, k0:k1])) if level == INTERIOR else v
+                 for j, (level, v) in enumerate(zip(arc.levels, arc.values, strict=True)))
+
+
+def _remainder(solution: Solution, stage: Stage, arc: Arc, start: float, end: float,
+               tolerance: float, after: bool) -> list[Arc]:
+    """The part ``[start, end]`` (s) of interior ``arc`` before (``after`` False) or after a
+    boundary arc: held on a state bound of order 1 from the boundary arc on while its nodes
+    lie there (a boundary arc of a sway limit that ends on the speed limit goes on as a
+    cruise), the rest interior."""
+    model, t = solution.model, solution.time
+    nodes = _nodes_in(t, start, end)
+    if not after:
+        nodes = nodes[::-1]
+    for name, (lo, hi) in stage.state_bounds.items():
+        if rate_state(model, name) is not None or nodes.size < 2:
+            continue
+        x = solution.states[model.state_index(name), nodes]
+        for bound in (lo, hi):
+            on = np.abs(x - bound) <= tolerance * bound_scale(lo, hi)
+            count = int(np.argmin(on)) if not np.all(on) else on.size
+            if not math.isfinite(bound) or count < 2:
+                continue
+            edge = float(t[nodes[count - 1]])
+            cut = sorted(int(k) for k in nodes[:count])
+            values = _mean_values(solution, arc, cut[0], cut[-1])
+            held = held_on_bound(model, name, bound)
+            if after:
+                pieces = [Arc(arc.stage, start, edge, arc.levels, values, held),
+                          Arc(arc.stage, edge, end, arc.levels, arc.values)]
+            else:
+                pieces = [Arc(arc.stage, start, edge, arc.levels, arc.values),
+                          Arc(arc.stage, edge, end, arc.levels, values, held)]
+            return [p for p in pieces if p.duration > 0]
+    return [Arc(arc.stage, start, end, arc.levels, arc.values)]
+
+
+def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance: float,
+                   max_gap: int) -> list[Arc]:
+    """Boundary arcs of state bounds of order 2 (:func:`rate_state`) inside the interior arcs
+    of one stage that :func:`_state_constrained_arcs` left unheld.
+
+    On such an arc the grid input chatters about the one that keeps the state on its bound
+    (it holds the state at the nodes only), and the junction intervals need not be on the
+    bound. The longest run of nodes on a bound (gaps of at most ``max_gap`` nodes closed),
+    spanning at least two intervals, becomes an arc held by :func:`held_on_bound` with the
+    mean grid input of the run, after an arc of zero length that holds the entry. A remainder
+    of the interior arc on another state bound next to the boundary arc is held there
+    (:func:`_remainder`); what is left of it, if at most ``max_gap`` intervals long beside a
+    held arc, goes to the bound arc on its other side (the refinement moves the junction).
+    """
+    model, t = solution.model, solution.time
+    orders = [(name, pair) for name, pair in stage.state_bounds.items()
+              if rate_state(model, name) is not None]
+    if not orders:
+        return arcs
+    out: list[Arc] = []
+    produced: set[int] = set()  # ids of the remainders
+    for arc in arcs:
+        if arc.held_states or INTERIOR not in arc.levels:
+            out.append(arc)
+            continue
+        nodes = _nodes_in(t, arc.start, arc.end)
+        best: tuple[int, int, str, float] | None = None
+        for name, (lo, hi) in orders:
+            x = solution.states[model.state_index(name), nodes]
+            for bound in (lo, hi):
+                if not math.isfinite(bound):
+                    continue
+                runs: list[tuple[int, int]] = []
+                for a, b in _runs(np.abs(x - bound) <= tolerance * bound_scale(lo, hi)):
+                    if runs and a - runs[-1][1] - 1 <= max_gap:
+                        runs[-1] = (runs[-1][0], b)
+                    else:
+                        runs.append((a, b))
+                for a, b in runs:
+                    if b - a >= 2 and (best is None or b - a > best[1] - best[0]):
+                        best = (a, b, name, float(bound))
+        if best is None:
+            out.append(arc)
+            continue
+        a, b, name, bound = best
+        k0, k1 = int(nodes[a]), int(nodes[b])
+        values = _mean_values(solution, arc, k0, k1)
+        begin, finish = max(float(t[k0]), arc.start), min(float(t[k1]), arc.end)
+        if begin > arc.start:
+            pieces = _remainder(solution, stage, arc, arc.start, begin, tolerance, False)
+            out += pieces
+            produced.update(id(p) for p in pieces)
+        held = held_on_bound(model, name, bound)
+        # The entry: state on its bound with zero rate at one instant (an arc of zero
+        # length); the refinement's input keeps it there on the arc.
+        out.append(Arc(arc.stage, begin, begin, arc.levels, values, held))
+        out.append(Arc(arc.stage, begin, finish, arc.levels, values, held))
+        if finish < arc.end:
+            pieces = _remainder(solution, stage, arc, finish, arc.end, tolerance, True)
+            out += pieces
+            produced.update(id(p) for p in pieces)
+    # Short interior remainders beside a boundary arc: junction intervals of the bound arc on
+    # their other side.
+    spacing = float(np.max(np.diff(t), initial=0.0))
+    merged: list[Arc] = []
+    for i, arc in enumerate(out):
+        before = merged[-1] if merged else None
+        after = out[i + 1] if i + 1 < len(out) else None
+        short = (id(arc) in produced and not arc.held_states
+                 and arc.duration <= max_gap * spacing * (1 + 1e-9))
+        bang = [n for n in (before, after) if n is not None and not n.held_states
+                and INTERIOR not in n.levels]
+        beside = [n for n in (before, after) if n is not None and n.held_states]
+        if short and bang and beside:
+            if before is not None and before is bang[0]:
+                merged[-1] = Arc(before.stage, before.start, arc.end, before.levels,
+                                 before.values)
+            elif after is not None:
+                out[i + 1] = Arc(after.stage, arc.start, after.end, after.levels,
+                                 after.values, after.held_states)
+            continue
+        merged.append(arc)
+    return merged
+
+
 def detect_structure(
     solution: Solution, *, tolerance: float = 1e-3, max_transition: int = 2,
-    merge_tolerance: float = 1e-9, state_tolerance: float = 1e-6,
+    merge_tolerance: float = 1e-9, state_tolerance: float = 1e-6, touches: bool = True,
 ) -> Structure:
     """Arc sequence of a grid solution, with sub-grid switching times.
 
@@ -638,6 +777,12 @@ def detect_structure(
         neighbouring bound arcs are estimated below the grid spacing. Gaps of at most
         ``max_transition + 1`` nodes off the bound inside such an arc are excursions shorter
         than the grid resolves; each becomes two bound arcs between two state-constrained arcs.
+    touches : bool
+        Insert a touch point (a state-constrained arc of zero length, :func:`with_touch_points`)
+        wherever the re-simulated grid solution reaches a state bound of order 2 at an
+        isolated extremum (within ``state_tolerance``, relative, or beyond it between the
+        nodes) more than a grid interval away from the arcs held on that bound
+        (:func:`touch_points`).
 
     Returns
     -------
@@ -682,7 +827,258 @@ def detect_structure(
                     k = np.clip(np.searchsorted(t, mid) - 1, 0, len(t) - 2) + first[s]
                     values.append(float(solution.inputs[j, k]))
             stage_arcs.append(Arc(s, float(start), float(end), tuple(levels), tuple(values)))
-        arcs += _state_constrained_arcs(stage_arcs, solution, stage, state_tolerance,
-                                        max_transition + 1)
-    return Structure(tuple(arcs), model.input_names)
+        stage_arcs = _state_constrained_arcs(stage_arcs, solution, stage, state_tolerance,
+                                             max_transition + 1)
+        arcs += _boundary_arcs(stage_arcs, solution, stage, state_tolerance, max_transition + 1)
+    structure = Structure(tuple(arcs), model.input_names)
+    if touches:
+        spacing = float(np.max(solution.interval_durations, initial=0.0))
+        structure = with_touch_points(structure, model, touch_points(
+            solution, structure, tolerance=state_tolerance, margin=(max_transition + 1) * spacing))
+    return structure
 
+
+
+# ------------------------------------------------ state bounds of order 2: touch points
+#: The rate state of a state of order 2, by (model, state name); "" for none.
+_RATES: Memo[str] = Memo("structure.rate_states", 256)
+
+
+def rate_state(model: Any, name: str) -> str | None:
+    """The state that is the rate of state ``name`` when a bound on ``name`` is of order 2:
+    ``name``'s rate does not involve the inputs and is itself a state (``x_i' = x_m``) whose
+    rate does (``sway_angle' = sway_rate``, ``sway_rate' = -(g/l) sway_angle - u/l``).
+    ``None`` for a bound of order 1 (``speed' = u``) or any other case.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    name : str
+        One of its states.
+
+    Returns
+    -------
+    str or None
+    """
+    def make() -> str:
+        rate = model.rhs[model.state_index(name)]
+        if ca.depends_on(rate, model.u):
+            return ""
+        return next((other for m, other in enumerate(model.state_names)
+                     if ca.is_equal(rate, model.x[m], 2)
+                     and ca.depends_on(model.rhs[m], model.u)), "")
+
+    return _RATES.get_or_make((model, name), make) or None
+
+
+def held_on_bound(model: Any, name: str, bound: float) -> tuple[tuple[str, float], ...]:
+    """:attr:`Arc.held_states` of an arc on which state ``name`` stays on ``bound``: the state,
+    and for a bound of order 2 (:func:`rate_state`) its rate at zero too, so that a
+    piecewise-constant input keeps the state on the bound between the nodes as well (on a
+    boundary arc) or makes the bound an extremum (at a touch point, an arc of zero length).
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    name : str
+        A state.
+    bound : float
+        The bound (the state's unit).
+
+    Returns
+    -------
+    tuple of (str, float)
+    """
+    rate = rate_state(model, name)
+    return ((name, float(bound)),) + (((rate, 0.0),) if rate is not None else ())
+
+
+def dense_states(solution: Solution, points: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """The states at ``points + 1`` evenly spaced times of every interval, re-integrated from
+    the interval's start node: exactly (matrix exponential) for a linear, time-invariant model
+    with piecewise-constant inputs and no laws, else by :meth:`Solution.dense` (CVODES).
+
+    Parameters
+    ----------
+    solution : Solution
+        Any solution.
+    points : int
+        Sub-intervals per control interval.
+
+    Returns
+    -------
+    times : numpy.ndarray, shape (n,)
+        In s, in time order (interval ends appear twice).
+    states : numpy.ndarray, shape (nx, n)
+    """
+    model = solution.model
+    exact = (model.is_linear and not model.time_dependent and solution.input_points is None
+             and not any(s.input_laws for s in solution.problem.stages))
+    if not exact:
+        t, x, _ = solution.dense(points + 1)
+        return t, x
+    times, states = [], []
+    for k, (t0, h) in enumerate(zip(solution.time[:-1], solution.interval_durations,
+                                    strict=True)):
+        if h <= 0:
+            continue
+        steps = np.full(points, h / points)
+        inputs = np.repeat(solution.inputs[:, k:k + 1], points, axis=1)
+        states.append(propagate_piecewise(model, solution.parameters, solution.states[:, k],
+                                          steps, inputs))
+        times.append(t0 + np.linspace(0.0, h, points + 1))
+    if not times:
+        return solution.time.copy(), solution.states.copy()
+    return np.concatenate(times), np.hstack(states)
+
+
+@dataclass(frozen=True)
+class Touch:
+    """A touch point: a state reaches its bound of order 2 at an isolated time.
+
+    Found by :func:`touch_points`, inserted by :func:`with_touch_points`.
+
+    Attributes
+    ----------
+    stage : int
+        Stage of the original problem.
+    time : float
+        Estimated time (s) of the extremum (the rate's zero).
+    name : str
+        The state.
+    bound : float
+        The bound it touches (the state's unit).
+    excess : float
+        How far the re-simulated state passes the bound there (the state's unit, > 0 beyond
+        it, < 0 short of it).
+    """
+
+    stage: int
+    time: float
+    name: str
+    bound: float
+    excess: float
+
+
+def touch_points(solution: Solution, structure: Structure, *, parent: Problem | None = None,
+                 tolerance: float = 1e-6, margin: float = 0.0,
+                 points: int = 16) -> tuple[Touch, ...]:
+    """The isolated extrema at which the re-simulated ``solution`` (:func:`dense_states`)
+    reaches or passes a state bound of order 2 (:func:`rate_state`) of its stage.
+
+    An extremum is where the rate state changes sign towards the bound and back (its time by
+    linear interpolation of the rate), more than ``margin`` inside its stage; it counts when
+    the state there is within ``tolerance`` times :func:`bound_scale` of the bound or beyond
+    it (a grid solution passes the bound between two nodes that lie on it), and when it lies
+    more than ``margin`` (s) away from
+    every arc of ``structure`` that holds the state on that bound (a boundary arc, whose ends
+    are junctions, not touch points).
+
+    Parameters
+    ----------
+    solution : Solution
+        A solution of the problem the structure is of (grid or refined).
+    structure : Structure
+        Its arcs (original stage indices in :attr:`Arc.stage`).
+    parent : Problem, optional
+        The problem whose stages :attr:`Arc.stage` numbers (default: the solution's own, a
+        grid solution's; a refined solution's is the problem that was refined).
+    tolerance : float
+        Relative distance to the bound that counts as reaching it; a negative value asks for
+        a state beyond the bound by more than ``-tolerance`` (relative).
+    margin : float
+        Distance (s) from the held arcs within which an extremum is a junction.
+    points : int
+        Samples per control interval.
+
+    Returns
+    -------
+    tuple of Touch
+        In time order.
+    """
+    problem, model = parent or solution.problem, solution.model
+    orders = {name: rate_state(model, name) for stage in problem.stages
+              for name in stage.state_bounds}
+    if not any(orders.values()):
+        return ()
+    times, states = dense_states(solution, points)
+    found: list[Touch] = []
+    for arc_stage in sorted({a.stage for a in structure.arcs}):
+        arcs = [a for a in structure.arcs if a.stage == arc_stage]
+        begin, end = arcs[0].start, arcs[-1].end
+        stage = problem.stages[arc_stage]
+        inside = (times >= begin) & (times <= end)
+        t = times[inside]
+        for name, (lo, hi) in stage.state_bounds.items():
+            rate = orders.get(name)
+            if rate is None:
+                continue
+            x = states[model.state_index(name), inside]
+            r = states[model.state_index(rate), inside]
+            scale = bound_scale(lo, hi)
+            for bound, direction in ((hi, 1.0), (lo, -1.0)):
+                if not math.isfinite(bound):
+                    continue
+                held = [(a.start - margin, a.end + margin) for a in arcs
+                        if (name, float(bound)) in a.held_states]
+                d, q = direction * (x - bound), direction * r
+                turn = np.flatnonzero((q[:-1] > 0) & (q[1:] < 0) & (t[1:] > t[:-1]))
+                for k in turn:
+                    tau = float(t[k] + (t[k + 1] - t[k]) * q[k] / (q[k] - q[k + 1]))
+                    if not begin + margin < tau < end - margin:
+                        continue  # at a stage's end: a terminal condition, not a touch
+                    excess = float(max(d[k], d[k + 1]))
+                    if excess < -tolerance * scale if tolerance >= 0 else \
+                            excess <= -tolerance * scale:
+                        continue
+                    if any(a <= tau <= b for a, b in held):
+                        continue
+                    found.append(Touch(arc_stage, tau, name, float(bound), excess))
+    return tuple(sorted(found, key=lambda touch: touch.time))
+
+
+def with_touch_points(structure: Structure, model: Any,
+                      touches: Sequence[Touch]) -> Structure:
+    """``structure`` with an arc of zero length at every touch point, holding the state on
+    its bound and its rate at zero (:func:`held_on_bound`): the arc it falls in is split there
+    (a touch at an arc's end goes between the two arcs). The inputs of the new arc are
+    interior (fixed inputs stay fixed), so the refinement may also open it into a boundary arc
+    of positive length where the input that holds the state there is admissible.
+
+    Parameters
+    ----------
+    structure : Structure
+        The arcs.
+    model : Model
+        The model (for the rate states).
+    touches : sequence of Touch
+        From :func:`touch_points`.
+
+    Returns
+    -------
+    Structure
+    """
+    arcs = list(structure.arcs)
+    for touch in touches:
+        held = held_on_bound(model, touch.name, touch.bound)
+        index = next((i for i, a in enumerate(arcs) if a.stage == touch.stage
+                      and a.start <= touch.time <= a.end and not a.held_states), None)
+        if index is None:
+            continue
+        arc = arcs[index]
+        levels = tuple(FIXED if level == FIXED else INTERIOR for level in arc.levels)
+        point = Arc(arc.stage, touch.time, touch.time, levels, arc.values, held)
+        near = 1e-9 * max(1.0, abs(touch.time))
+        if touch.time - arc.start <= near:
+            arcs[index:index] = [Arc(arc.stage, arc.start, arc.start, levels, arc.values,
+                                     held)]
+        elif arc.end - touch.time <= near:
+            arcs[index + 1:index + 1] = [Arc(arc.stage, arc.end, arc.end, levels,
+                                             arc.values, held)]
+        else:
+            arcs[index:index + 1] = [
+                Arc(arc.stage, arc.start, touch.time, arc.levels, arc.values), point,
+                Arc(arc.stage, touch.time, arc.end, arc.levels, arc.values)]
+    return Structure(tuple(arcs), structure.input_names)

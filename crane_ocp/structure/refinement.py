@@ -29,6 +29,9 @@ from crane_ocp.structure.detection import (
     bound_scale,
     detect_structure,
     parse_path_level,
+    rate_state,
+    touch_points,
+    with_touch_points,
 )
 from crane_ocp.transcription import (
     CVODES,
@@ -105,13 +108,100 @@ def _law(model: Any, stage: Stage, name: str, level: str) -> ca.SX:
         pc.expression - bound) / ca.jacobian(pc.expression, u))
 
 
+def _boundary_law(model: Any, name: str, rate: str, input_name: str) -> ca.SX:
+    """The input ``input_name`` that keeps state ``name`` on a bound of order 2 once it is
+    there with zero rate (:func:`~crane_ocp.structure.detection.rate_state` ``rate``): for
+    ``c'' = rate' = f(x, u)``, ``u_j = u_j - c'' / (dc''/du_j)`` (exact for ``f`` affine in
+    ``u_j``, as for the pendulum's ``-(g/l) phi - u/l``, where it is ``-g phi``). One
+    expression per (model, state, input), like :func:`_law`."""
+    second = model.rhs[model.state_index(rate)]
+    u = model.u[model.input_index(input_name)]
+    return _LAWS.get_or_make((second, model, name, input_name, "order 2"),
+                             lambda: u - second / ca.jacobian(second, u))
+
+
+def _boundary_input(model: Any, arc: Arc, input_name: str, second: ca.SX,
+                    parameters: np.ndarray) -> float | None:
+    """The constant input that keeps the second derivative ``second`` of a bound of order 2
+    zero on ``arc``, when ``second`` involves no state but the held ones (the pendulum's
+    ``-(g/l) phi - u/l`` on ``phi = b``: ``u = -g b``), by Newton's method from the arc's
+    value; ``None`` when it involves another state (the input then follows a law)."""
+    held = {name: value for name, value in arc.held_states}
+    others = [model.x[i] for i, name in enumerate(model.state_names) if name not in held]
+    if others and ca.depends_on(second, ca.vertcat(*others)):
+        return None
+    j = model.input_index(input_name)
+    u = model.u[j]
+    f = ca.Function("second", [model.x, model.u, model.p], [second, ca.jacobian(second, u)])
+    x = np.zeros(model.nx)
+    for name, value in held.items():
+        x[model.state_index(name)] = value
+    inputs = np.array(arc.values, dtype=float)
+    for _ in range(20):
+        value, slope = (float(v) for v in f(x, inputs, parameters))
+        if slope == 0.0:
+            return None
+        inputs[j] -= value / slope
+        if abs(value) <= 1e-15 * max(1.0, abs(slope * inputs[j])):
+            break
+    return float(inputs[j])
+
+
+def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
+                 laws: dict[str, ca.SX], parameters: np.ndarray
+                 ) -> dict[str, tuple[float, float]]:
+    """The state bounds of the refined stage of ``arc`` (and its input laws, into ``laws``).
+
+    A state-constrained arc keeps its state on the bound at every node of the arc: with a
+    first-order constraint (speed, whose rate is the input) this fixes the input on the arc
+    exactly (zero acceleration on a cruise at the speed limit); an arc of zero length holds a
+    bound of order 2 and its rate (a touch point, or the entry of a boundary arc). A boundary
+    arc of positive length on a bound of order 2 instead has its interior input fixed at the
+    value that keeps the bound (:func:`_boundary_input`), or following :func:`_boundary_law`
+    where that value is not constant, from that entry, and neither the state's bound nor its
+    rate's is imposed on its nodes: the input keeps them (holding them at every node too would
+    make the NLP's constraints, and so its multipliers, degenerate).
+    """
+    state_bounds = dict(stage.state_bounds)
+    held = dict(arc.held_states)
+    order_two = [(name, rate) for name in held
+                 if (rate := rate_state(model, name)) is not None and rate in held]
+    if order_two and arc.duration > 0:
+        name, rate = order_two[0]
+        second = model.rhs[model.state_index(rate)]
+        for input_name, level in zip(model.input_names, arc.levels, strict=True):
+            if level == INTERIOR and input_name not in fixed and ca.depends_on(
+                    second, model.u[model.input_index(input_name)]):
+                value = _boundary_input(model, arc, input_name, second, parameters)
+                if value is not None:
+                    fixed[input_name] = value
+                else:
+                    laws[input_name] = _boundary_law(model, name, rate, input_name)
+                break
+        for kept in (name, rate):
+            state_bounds.pop(kept, None)
+        return state_bounds
+    state_bounds.update({name: (value, value) for name, value in arc.held_states})
+    return state_bounds
+
+
+def _is_entry(structure: Structure, index: int) -> bool:
+    """True when arc ``index`` is the entry of a boundary arc of a bound of order 2: an arc of
+    zero length holding a state and its rate, followed by an arc that holds the same."""
+    arcs = structure.arcs
+    arc = arcs[index]
+    return (arc.duration <= 0.0 and len(arc.held_states) > 1 and index + 1 < len(arcs)
+            and arcs[index + 1].held_states == arc.held_states
+            and arcs[index + 1].duration > 0.0)
+
+
 def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc: int,
                      min_duration: float, own_scales: bool = False
                      ) -> tuple[Problem, np.ndarray]:
     problem, model = solution.problem, solution.model
     stages: list[Stage] = []
     grid_t = solution.time
-    for arc in structure.arcs:
+    for index, arc in enumerate(structure.arcs):
         parent = problem.stages[arc.stage]
         fixed = dict(parent.fixed_inputs)
         laws = dict(parent.input_laws)
@@ -120,6 +210,7 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
                 fixed[name] = value
             elif level.startswith(PATH):
                 laws[name] = _law(model, parent, name, level)
+        state_bounds = _held_bounds(model, arc, parent, fixed, laws, solution.parameters)
         if len(fixed) + len(laws) == model.nu:
             n = intervals_per_arc
         else:
@@ -129,11 +220,8 @@ def _refined_problem(solution: Solution, structure: Structure, intervals_per_arc
             inside = np.sum((grid_t[:-1] >= arc.start - 1e-12) & (grid_t[1:] <= arc.end + 1e-12))
             n = max(intervals_per_arc, int(inside))
         upper = parent.duration.upper if isinstance(parent.duration, FreeTime) else math.inf
-        # A state-constrained arc keeps its state on the bound at every node of the arc: with
-        # a first-order constraint (speed, whose rate is the input) this fixes the input on the
-        # arc exactly (zero acceleration on a cruise at the speed limit).
-        state_bounds = dict(parent.state_bounds)
-        state_bounds.update({name: (value, value) for name, value in arc.held_states})
+        if _is_entry(structure, index):
+            upper = 0.0  # the entry instant of a boundary arc stays an instant
         stages.append(parent.with_(
             duration=FreeTime(max(arc.duration, min_duration), 0.0, upper,
                               max(arc.duration, min_duration) if own_scales else None),
@@ -201,7 +289,7 @@ def _with_boundary_arcs(solution: Solution, structure: Structure,
         elif offset > 0:
             x = simulate(model, PiecewiseConstant([offset], np.array(a.values)[:, None]), x,
                          solution.parameters, points_per_arc=2).final_state
-        held = []
+        held: list[tuple[str, float]] = []
         for name, (lo, hi) in stage.state_bounds.items():
             value = x[model.state_index(name)]
             scale = bound_scale(lo, hi)
@@ -318,9 +406,9 @@ def refine(
         reduced = Structure(tuple(a for i, a in enumerate(structure.arcs) if i not in collapsed),
                             structure.input_names)
         other = _refine_once(solution, reduced, intervals_per_arc, method, options, guess)
-        if other.success and (not result.success or other.solution.objective
-                              <= result.solution.objective + 1e-12 * max(
-                                  1.0, abs(result.solution.objective))):
+        if other.success and _no_worse_within(other, result) and (
+                not result.success or other.solution.objective
+                <= result.solution.objective + 1e-12 * max(1.0, abs(result.solution.objective))):
             result = other
     for _ in range(MAX_REPAIRS if repairs is None else repairs):
         if not result.success or result.certified:
@@ -331,10 +419,22 @@ def refine(
         other = _refine_once(solution, repaired, intervals_per_arc, method, options, guess)
         better = other.solution.objective < result.solution.objective - 1e-12 * max(
             1.0, abs(result.solution.objective))
-        if not (other.success and (other.certified or better)):
+        # Touch points added where the state passed its bound: slower, and kept when they
+        # bring the state back within it.
+        within = other.certificate.state_violation < result.certificate.state_violation
+        better = better and _no_worse_within(other, result)
+        if not (other.success and (other.certified or better or within)):
             break
         result = other
     return result
+
+
+def _no_worse_within(other: Refinement, result: Refinement) -> bool:
+    """True unless ``other`` passes a state bound of order 2 between the nodes by more than
+    ``result`` does (and than the certificate allows): a faster solution that leaves the
+    bound is no better."""
+    allowed = max(result.certificate.state_violation, 1e-10)
+    return other.certificate.state_violation <= allowed
 
 
 #: Most IPOPT iterations of a refinement solve with the default options.
@@ -348,6 +448,11 @@ MAX_REPAIRS = 3
 def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Structure | None:
     """The arcs the minimum principle asks for where the certificate of ``refinement``
     fails, or None when it points at no arc to insert.
+
+    A state of order 2 that passes its bound between the nodes
+    (:attr:`Certificate.state_violation`) points at missing touch points: one at every
+    extremum beyond the bound (:func:`~crane_ocp.structure.detection.touch_points`,
+    :func:`~crane_ocp.structure.detection.with_touch_points`), before anything else.
 
     Two failures point at a missing pair of switches:
 
@@ -372,6 +477,10 @@ def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Struc
     """
     solution, structure = refinement.solution, refinement.structure
     parent, model = refinement.grid.problem, solution.model
+    if refinement.certificate.state_violation > 0.0:
+        passed = touch_points(solution, structure, parent=parent, tolerance=-1e-12)
+        if passed:
+            return with_touch_points(structure, model, passed)
     mu = solution.state_multipliers
     dense = dense_costates(solution, refinement.certificate.dense_points or 8)
     sigma, _, _ = hamiltonian_parts(solution, dense)
