@@ -226,17 +226,24 @@ def _reach(move: LinearMove, duration: float, n: int) -> tuple[float, np.ndarray
     lbx[n + 1::4] = move.speed_bounds[0] / scale[1]
     ubx[n + 1::4] = move.speed_bounds[1] / scale[1]
     lbx[n:n + 4] = ubx[n:n + 4] = np.asarray(move.start) / scale
+    # From rest, reaching beyond the goal in T means reaching it exactly (scale the move
+    # down), so the LP maximises the objective; from a moving or swinging state it does not
+    # (a trolley too fast to stop before the target reaches beyond it, and must come back):
+    # the goal is then an equality, and the LP a feasibility problem.
+    moving = any(move.start[1:])
     for i, value in enumerate(move.target):
-        if value is not None and i != move.objective:
+        if value is not None and (i != move.objective or moving):
             lbx[n + 4 * n + i] = ubx[n + 4 * n + i] = value / scale[i]
     cost = np.zeros(nv)
-    cost[n + 4 * n + move.objective] = -1.0
+    cost[n + 4 * n + move.objective] = 0.0 if moving else -1.0
     out = solver(g=cost, a=a, lba=np.zeros(4 * n), uba=np.zeros(4 * n), lbx=lbx, ubx=ubx)
     if not solver.stats()["success"]:
         return -math.inf, np.zeros(n), np.zeros((4, n + 1))
     x = np.array(out["x"]).ravel()
     states = x[n:].reshape(n + 1, 4).T * scale[:, None]
-    return float(-out["cost"]) * scale[move.objective], x[:n] * amax, states
+    reached = float(states[move.objective, -1]) if moving else float(-out["cost"]) * scale[
+        move.objective]
+    return reached, x[:n] * amax, states
 
 
 _TRIPLETS: dict[int, tuple[list[int], list[int]]] = {}
@@ -359,7 +366,17 @@ def _arcs_from_grid(move: LinearMove, duration: float, inputs: np.ndarray,
             f = min(max(f, 0.0), 1.0)
             push(first, f * h, first_cruise)
             push(second, (1.0 - f) * h, second_cruise)
-    return [(float(v), float(d), c or False) for v, d, c in arcs]
+    # a partial interval the LP solved to within its own tolerance of a bound leaves a
+    # sliver of the other extreme: no arc (the polish would start from a spurious switch)
+    merged: list[list[Any]] = []
+    for value, length, cruise in arcs:
+        if length <= 1e-6 * h:
+            continue
+        if merged and merged[-1][0] == value and merged[-1][2] == cruise:
+            merged[-1][1] += length
+        else:
+            merged.append([value, length, cruise])
+    return [(float(v), float(d), c or False) for v, d, c in merged]
 
 
 def _chain(taus: Any, values: Sequence[float], w: float, g: float,

@@ -49,7 +49,12 @@ def test_result_status_is_the_old_string():
 
 # ------------------------------------------------------------------------ Result base
 def _solve(success: bool, status: str) -> SimpleNamespace:
-    return SimpleNamespace(success=success, status=SimpleNamespace(status=status))
+    # a trolley model's problem from x = 2 m at 0.5 m/s (the JSON's initial state)
+    model = SimpleNamespace(state_names=("position", "speed"),
+                            unit={"position": "m", "speed": "m/s"}.__getitem__)
+    problem = SimpleNamespace(model=model, initial_state={"position": 2.0, "speed": 0.5})
+    return SimpleNamespace(success=success, status=SimpleNamespace(status=status),
+                           problem=problem)
 
 
 def _refinement(success: bool, status: str, passed: bool) -> SimpleNamespace:
@@ -97,7 +102,9 @@ def test_success_status_and_certificate_come_from_the_steps(grid, refinement, co
     assert result.success is (code is Status.SUCCESS)
     assert result.certified is certified
     assert result.outcome is outcome
-    assert result.as_dict() == {"success": result.success, "status": text, "certified": certified}
+    assert result.as_dict() == {"success": result.success, "status": text, "certified": certified,
+                                "initial_state": {"position_m": 2.0, "speed_m_s": 0.5}}
+    assert result.initial_state == {"position": 2.0, "speed": 0.5} and not result.at_rest
     assert result.solution is (refinement.solution if refinement and refinement.success else grid)
 
 
