@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from crane_ocp.cli import double_pendulum, drive
+from crane_ocp.cli import double_pendulum, drive, initial
 from crane_ocp.cli.accel import model_check_lines
 from crane_ocp.cli.main import (
     add_solve_arguments,
@@ -27,6 +27,9 @@ from crane_ocp.problems.hoisting_acceleration import (
 from crane_ocp.problems.transfer import TransferResult, TransferSpec, solve_transfer
 from crane_ocp.transcription import SolverOptions
 
+#: The states a constant-rope transfer may start from (``--initial-...``).
+PENDULUM_STATES = ("position", "speed", "sway_angle", "sway_rate")
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -46,6 +49,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     add_solve_arguments(parser, "control intervals N (default: 150, more for a move that is "
                         "long against the pendulum period)", "grid solves")
+    initial.add_arguments(parser, PENDULUM_STATES)
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
                         help="final rope length (m): hoist during the move")
     parser.add_argument("--hoist-speed", type=float,
@@ -248,7 +252,8 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         refine_structure=not args.no_refine, robust=args.robust, method=method_from(args),
         options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
-        model="nonlinear" if args.model == "nonlinear" else "linear")
+        model="nonlinear" if args.model == "nonlinear" else "linear",
+        initial_state=initial.initial_state(args, PENDULUM_STATES) or None)
     print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json else report(result))
     if args.plot:
         from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
@@ -281,6 +286,16 @@ def run(args: argparse.Namespace) -> int:
     else:
         args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
         args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
+    moving = initial.initial_state(args, PENDULUM_STATES)  # checked before any solve
+    if moving and (drive.requested(args) or args.hoist_to is not None
+                   or args.model == "double-pendulum"):
+        raise InvalidParameterError(
+            next(initial.STATE_FLAGS[name].flag for name in moving),
+            "applies to the constant-rope transfer (not yet with --hoist-to, the drive options "
+            "or --model double-pendulum)", next(iter(moving.values())))
+    if abs(moving.get("speed", 0.0)) > args.max_speed:
+        raise InvalidParameterError("--initial-speed", "must lie within +-(--max-speed) "
+                                    f"= +-{args.max_speed:g} m/s", moving["speed"])
     if drive.requested(args):
         return run_drive(args)
     method_from(args)  # collocation options without --method collocation are refused here
