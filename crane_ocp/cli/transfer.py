@@ -289,10 +289,11 @@ def run(args: argparse.Namespace) -> int:
     moving = initial.initial_state(args, PENDULUM_STATES)  # checked before any solve
     if moving and (drive.requested(args) or args.hoist_to is not None
                    or args.model == "double-pendulum"):
+        name = next(name for name, value in moving.items() if value)
         raise InvalidParameterError(
-            next(initial.STATE_FLAGS[name].flag for name in moving),
-            "applies to the constant-rope transfer (not yet with --hoist-to, the drive options "
-            "or --model double-pendulum)", next(iter(moving.values())))
+            initial.STATE_FLAGS[name].flag, "applies to the constant-rope transfer (not yet "
+            "with --hoist-to, the drive options or --model double-pendulum)",
+            moving[name] / initial.STATE_FLAGS[name].to_si)
     if abs(moving.get("speed", 0.0)) > args.max_speed:
         raise InvalidParameterError("--initial-speed", "must lie within +-(--max-speed) "
                                     f"= +-{args.max_speed:g} m/s", moving["speed"])
