@@ -365,14 +365,25 @@ class RefinedResult(Result):
         return all(value == 0.0 for name, value in self.initial_state.items()
                    if not _is_position(name))
 
+    @property
+    def sway_limit(self) -> float | None:
+        """The sway limit (rad) the move was posed with: the bound ``|angle| <= b`` on the
+        model's angle states (``crane_ocp.problems.pipeline.Pose``), ``None`` without one."""
+        problem = self.grid.problem
+        limits = [hi for name, (lo, hi) in problem.stages[0].state_bounds.items()
+                  if name.endswith("_angle") and math.isfinite(hi) and lo == -hi]
+        return min(limits) if limits else None
+
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary: ``success``, ``status``, ``certified``, the problem's own
-        entries and ``initial_state`` (each state under its name with its unit's suffix,
-        ``"speed_m_s"``)."""
+        entries, ``initial_state`` (each state under its name with its unit's suffix,
+        ``"speed_m_s"``) and ``sway_limit_deg`` (``None`` without a limit)."""
         model = self.grid.problem.model
+        limit = self.sway_limit
         return {**super().as_dict(), "initial_state": {
             f"{name}_{unit_suffix(model.unit(name))}": value
-            for name, value in self.initial_state.items()}}
+            for name, value in self.initial_state.items()},
+            "sway_limit_deg": None if limit is None else math.degrees(limit)}
 
 
 def _is_position(name: str) -> bool:

@@ -52,7 +52,8 @@ def _solve(success: bool, status: str) -> SimpleNamespace:
     # a trolley model's problem from x = 2 m at 0.5 m/s (the JSON's initial state)
     model = SimpleNamespace(state_names=("position", "speed"),
                             unit={"position": "m", "speed": "m/s"}.__getitem__)
-    problem = SimpleNamespace(model=model, initial_state={"position": 2.0, "speed": 0.5})
+    problem = SimpleNamespace(model=model, initial_state={"position": 2.0, "speed": 0.5},
+                              stages=(SimpleNamespace(state_bounds={"speed": (-1.0, 1.0)}),))
     return SimpleNamespace(success=success, status=SimpleNamespace(status=status),
                            problem=problem)
 
@@ -103,7 +104,8 @@ def test_success_status_and_certificate_come_from_the_steps(grid, refinement, co
     assert result.certified is certified
     assert result.outcome is outcome
     assert result.as_dict() == {"success": result.success, "status": text, "certified": certified,
-                                "initial_state": {"position_m": 2.0, "speed_m_s": 0.5}}
+                                "initial_state": {"position_m": 2.0, "speed_m_s": 0.5},
+                                "sway_limit_deg": None}
     assert result.initial_state == {"position": 2.0, "speed": 0.5} and not result.at_rest
     assert result.solution is (refinement.solution if refinement and refinement.success else grid)
 

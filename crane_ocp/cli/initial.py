@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from crane_ocp.errors import InvalidParameterError, require_finite
 
-__all__ = ["StateFlag", "STATE_FLAGS", "add_arguments", "initial_state"]
+__all__ = ["StateFlag", "STATE_FLAGS", "add_arguments", "initial_state", "sway_limit"]
 
 
 @dataclass(frozen=True)
@@ -123,3 +123,25 @@ def initial_state(args: argparse.Namespace, states: Sequence[str]) -> dict[str, 
                                         f"{flag.largest:g}] {flag.unit}", value)
         given[name] = value * flag.to_si
     return given if any(value != 0.0 for value in given.values()) else {}
+
+
+def sway_limit(args: argparse.Namespace) -> float | None:
+    """``--max-sway-deg`` in rad (``None`` when not given), checked before any solve.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (its ``max_sway_deg``).
+
+    Raises
+    ------
+    InvalidParameterError
+        A limit that is not a finite number in (0, 60] deg (the message names the flag).
+    """
+    degrees = getattr(args, "max_sway_deg", None)
+    if degrees is None:
+        return None
+    value = require_finite("--max-sway-deg", degrees)
+    if not 0.0 < value <= 60.0:
+        raise InvalidParameterError("--max-sway-deg", "must lie in (0, 60] deg", degrees)
+    return math.radians(value)

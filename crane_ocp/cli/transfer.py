@@ -50,6 +50,10 @@ def register(subparsers: Any) -> None:
     add_solve_arguments(parser, "control intervals N (default: 150, more for a move that is "
                         "long against the pendulum period)", "grid solves")
     initial.add_arguments(parser, PENDULUM_STATES)
+    parser.add_argument("--max-sway-deg", type=float, metavar="DEG",
+                        help="largest sway angle during the move (deg; default: no limit): a "
+                        "state bound of order 2, refined and certified (the LP global check "
+                        "then does not apply)")
     parser.add_argument("--hoist-to", type=float, metavar="LENGTH",
                         help="final rope length (m): hoist during the move")
     parser.add_argument("--hoist-speed", type=float,
@@ -253,7 +257,8 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
         model="nonlinear" if args.model == "nonlinear" else "linear",
-        initial_state=initial.initial_state(args, PENDULUM_STATES) or None)
+        initial_state=initial.initial_state(args, PENDULUM_STATES) or None,
+        sway_limit=initial.sway_limit(args))
     print(to_json({**result.as_dict(), "max_jerk_m_s3": None}) if args.json else report(result))
     if args.plot:
         from crane_ocp.plots.transfer import plot_sensitivity, plot_transfer
@@ -287,13 +292,25 @@ def run(args: argparse.Namespace) -> int:
         args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
         args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
     moving = initial.initial_state(args, PENDULUM_STATES)  # checked before any solve
-    if moving and (drive.requested(args) or args.hoist_to is not None
-                   or args.model == "double-pendulum"):
-        name = next(name for name, value in moving.items() if value)
-        raise InvalidParameterError(
-            initial.STATE_FLAGS[name].flag, "applies to the constant-rope transfer (not yet "
-            "with --hoist-to, the drive options or --model double-pendulum)",
-            moving[name] / initial.STATE_FLAGS[name].to_si)
+    for unsupported, what in ((drive.requested(args), "the drive options"),
+                              (args.hoist_to is not None, "--hoist-to"),
+                              (args.model == "double-pendulum", "--model double-pendulum")):
+        if moving and unsupported:
+            name = next(name for name, value in moving.items() if value)
+            raise InvalidParameterError(
+                initial.STATE_FLAGS[name].flag, f"is not available with {what}",
+                moving[name] / initial.STATE_FLAGS[name].to_si)
+    limit = initial.sway_limit(args)
+    for unsupported, what in ((drive.requested(args), "the drive options"),
+                              (args.hoist_to is not None, "--hoist-to"),
+                              (args.robust is not None, "--robust")):
+        if limit is not None and unsupported:
+            raise InvalidParameterError("--max-sway-deg", f"is not available with {what}",
+                                        args.max_sway_deg)
+    if limit is not None and abs(moving.get("sway_angle", 0.0)) > limit:
+        raise InvalidParameterError("--initial-sway-deg", "must lie within the sway limit "
+                                    f"+-{args.max_sway_deg:g} deg (--max-sway-deg)",
+                                    args.initial_sway_deg)
     if abs(moving.get("speed", 0.0)) > args.max_speed:
         raise InvalidParameterError("--initial-speed", "must lie within +-(--max-speed) "
                                     f"= +-{args.max_speed:g} m/s", moving["speed"])

@@ -50,7 +50,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from crane_ocp.errors import CraneOCPError
+from crane_ocp.errors import CraneOCPError, InvalidParameterError, require_positive
 from crane_ocp.global_check import LinearMove, global_check
 from crane_ocp.problem import Problem
 from crane_ocp.results import Result
@@ -66,8 +66,8 @@ from crane_ocp.transcription import (
     build,
 )
 
-__all__ = ["Family", "Run", "Attempt", "GridSolver", "best_attempt", "posed", "settled_start",
-           "refine_seeded", "globally_checked", "solve", "RETRY_SECONDS"]
+__all__ = ["Family", "Run", "Attempt", "Pose", "GridSolver", "best_attempt", "posed",
+           "settled_start", "refine_seeded", "globally_checked", "solve", "RETRY_SECONDS"]
 
 SpecT = TypeVar("SpecT")
 ResultT = TypeVar("ResultT", bound=Result)
@@ -103,21 +103,64 @@ class Attempt:
     passed: bool = True
 
 
-def posed(problem: Problem, initial_state: Mapping[str, float]) -> Problem:
-    """``problem`` started from ``initial_state`` (state name to value, SI units) over its own
-    initial values; the problem validates the names, the values and the first stage's state
-    bounds, before any solver runs.
+@dataclass(frozen=True)
+class Pose:
+    """How a move is posed beyond its spec, the same for every family: where it starts and
+    how far the load may swing on the way. Validated once, before anything is built.
+
+    Attributes
+    ----------
+    initial_state : mapping of str to float
+        The measured state the move starts from, by model state name (SI units), over the
+        formulation's own (empty: as formulated, at rest).
+    sway_limit : float or None
+        Largest ``|sway angle|`` (rad) during the move, on the family's
+        :attr:`Family.sway_states` (``None``: no limit); in ``(0, pi/2)``.
+    """
+
+    initial_state: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    sway_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "initial_state", dict(self.initial_state))
+        if self.sway_limit is not None:
+            limit = require_positive("sway_limit", self.sway_limit)
+            if limit >= math.pi / 2:
+                raise InvalidParameterError("sway_limit", "must be below pi/2 rad (90 deg)",
+                                            limit)
+            object.__setattr__(self, "sway_limit", limit)
+
+
+def posed(problem: Problem, initial_state: Mapping[str, float] | Pose,
+          sway_states: Sequence[str] = ("sway_angle",)) -> Problem:
+    """``problem`` started from the pose's initial state (state name to value, SI units) over
+    its own initial values, with ``|x| <= sway_limit`` on the ``sway_states`` of every stage;
+    the problem validates the names, the values and the first stage's state bounds (an
+    initial sway beyond the limit is refused), before any solver runs.
 
     Parameters
     ----------
     problem : Problem
         A formulated problem (from rest, as a family formulates it).
-    initial_state : mapping of str to float
-        The measured state (empty: ``problem`` itself).
+    initial_state : mapping of str to float, or Pose
+        The measured state, or the whole :class:`Pose` (empty: ``problem`` itself).
+    sway_states : sequence of str
+        The states the sway limit bounds (:attr:`Family.sway_states`).
     """
-    if not initial_state:
-        return problem
-    return problem.with_(initial_state={**problem.initial_state, **initial_state})
+    pose = initial_state if isinstance(initial_state, Pose) else Pose(initial_state)
+    if pose.initial_state:
+        problem = problem.with_(initial_state={**problem.initial_state, **pose.initial_state})
+    if pose.sway_limit is not None:
+        b = pose.sway_limit
+        stages = []
+        for stage in problem.stages:
+            bounds = dict(stage.state_bounds)
+            for name in sway_states:
+                lo, hi = bounds.get(name, (-math.inf, math.inf))
+                bounds[name] = (max(lo, -b), min(hi, b))
+            stages.append(stage.with_(state_bounds=bounds))
+        problem = problem.with_(stages=stages)
+    return problem
 
 
 def settled_start(problem: Problem) -> Guess:
@@ -176,9 +219,8 @@ class Run(Generic[SpecT]):
         Control intervals of the grid.
     attempts : tuple of Attempt
         Every start of the grid solve (the kept one's grid is :attr:`grid`).
-    initial_state : mapping of str to float
-        The measured state the move starts from, by model state name (SI units) over the
-        formulation's own (empty: as formulated, at rest).
+    pose : Pose
+        The measured start and the sway limit the move was posed with.
     """
 
     spec: SpecT
@@ -187,7 +229,12 @@ class Run(Generic[SpecT]):
     global_check: Mapping[str, Any] | None = None
     intervals: int = 0
     attempts: tuple[Attempt, ...] = ()
-    initial_state: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    pose: Pose = dataclasses.field(default_factory=lambda: Pose())
+
+    @property
+    def initial_state(self) -> Mapping[str, float]:
+        """:attr:`Pose.initial_state` of :attr:`pose`."""
+        return self.pose.initial_state
 
     @property
     def solution(self) -> Solution:
@@ -217,6 +264,8 @@ class Family(abc.ABC, Generic[SpecT, ResultT]):
     #: How a seed is refined (:func:`crane_ocp.structure.refine` keywords): from the seed's
     #: own arcs and without boundary arcs by default.
     seed_refinement: Mapping[str, Any] = {"boundary_arcs": False, "guess": "arcs"}
+    #: The states a sway limit bounds (:class:`Pose`).
+    sway_states: tuple[str, ...] = ("sway_angle",)
     #: Refine the grid's structure by default (``False`` where no refinement finishes, e.g.
     #: a nonlinear model with many interior arcs: the grid optimum is then the answer).
     refines: bool = True
@@ -391,8 +440,8 @@ class GridSolver(Generic[SpecT]):
             family.template(intervals), method or family.grid_method(), options=options)
         self.last: Solution | None = None
 
-    def solve(self, spec: SpecT, *, warm_start: bool = False,
-              initial_state: Mapping[str, float] | None = None) -> Solution:
+    def solve(self, spec: SpecT, *, warm_start: bool = False, pose: Pose | None = None
+              ) -> Solution:
         """The grid solution of ``spec``: that of :func:`best_attempt` of :meth:`attempts`.
 
         Parameters
@@ -401,14 +450,13 @@ class GridSolver(Generic[SpecT]):
             A validated spec of the family.
         warm_start : bool
             Start from the last successful grid solution of this solver.
-        initial_state : mapping of str to float, optional
+        pose : Pose, optional
             See :meth:`attempts`.
         """
-        return best_attempt(self.attempts(spec, warm_start=warm_start,
-                                          initial_state=initial_state)).grid
+        return best_attempt(self.attempts(spec, warm_start=warm_start, pose=pose)).grid
 
-    def attempts(self, spec: SpecT, *, warm_start: bool = False,
-                 initial_state: Mapping[str, float] | None = None) -> tuple[Attempt, ...]:
+    def attempts(self, spec: SpecT, *, warm_start: bool = False, pose: Pose | None = None
+                 ) -> tuple[Attempt, ...]:
         """The grid solve of ``spec`` from each start: the last solution (``warm_start``) or
         the family's starts (:meth:`Family.starts`), each tightened while its dense check fails
         (:meth:`Family.tighten`); when no start succeeds, IPOPT's default start is tried, and
@@ -420,32 +468,32 @@ class GridSolver(Generic[SpecT]):
             A validated spec of the family.
         warm_start : bool
             Start from the last successful grid solution of this solver.
-        initial_state : mapping of str to float, optional
-            The state the move starts from (:func:`posed`).
+        pose : Pose, optional
+            The measured start and the sway limit (:func:`posed`; default: as formulated).
         """
         family = self.family
-        initial = dict(initial_state or {})
-        problem = posed(family.formulate(spec, self.intervals), initial)
+        pose = pose or Pose()
+        problem = posed(family.formulate(spec, self.intervals), pose, family.sway_states)
         parameters = family.parameters(spec)
         starts: Mapping[str, Guess | Solution | None] = (
             {"warm": self.last} if warm_start and self.last is not None
             else family.starts(spec, problem))
-        tried = [self._attempt(spec, name, problem, parameters, guess, initial)
+        tried = [self._attempt(spec, name, problem, parameters, guess, pose)
                  for name, guess in starts.items()]
         fallbacks: dict[str, Guess | None] = {} if None in starts.values() else {"default": None}
-        if initial:
+        if pose.initial_state:
             fallbacks["settled"] = settled_start(problem)
         for name, guess in fallbacks.items():
             if any(a.grid.success for a in tried):
                 break
-            tried.append(self._attempt(spec, name, problem, parameters, guess, initial))
+            tried.append(self._attempt(spec, name, problem, parameters, guess, pose))
         best = best_attempt(tried)
         if best.grid.success:
             self.last = best.grid
         return tuple(tried)
 
     def _attempt(self, spec: SpecT, name: str, problem: Problem, parameters: dict[str, float],
-                 guess: Guess | Solution | None, initial: Mapping[str, float]) -> Attempt:
+                 guess: Guess | Solution | None, pose: Pose) -> Attempt:
         family = self.family
         grid = self.transcribed.solve(problem=problem, initial_guess=guess, parameters=parameters,
                                       close_start=family.close_starts and guess is not None)
@@ -458,15 +506,16 @@ class GridSolver(Generic[SpecT]):
                 break
             margin, rounds = following, rounds + 1
             grid = self.transcribed.solve(
-                problem=posed(family.tightened(spec, self.intervals, margin), initial),
+                problem=posed(family.tightened(spec, self.intervals, margin), pose,
+                              family.sway_states),
                 initial_guess=grid,
                 parameters=parameters, close_start=family.close_starts)
         return Attempt(name, grid, margin, rounds, False)
 
     def run(self, spec: SpecT, *, family: Family[SpecT, ResultT] | None = None,
             refine_structure: bool | None = None, global_check: bool = False,
-            warm_start: bool = False, initial_state: Mapping[str, float] | None = None
-            ) -> ResultT:
+            warm_start: bool = False, initial_state: Mapping[str, float] | None = None,
+            sway_limit: float | None = None) -> ResultT:
         """:func:`solve` on this built grid (its method and options for any retry).
 
         Parameters
@@ -478,13 +527,13 @@ class GridSolver(Generic[SpecT]):
             formulate the same problems, e.g. one that measures more).
         refine_structure, global_check, warm_start : bool
             See :func:`solve`.
-        initial_state : mapping of str to float, optional
+        initial_state, sway_limit
             See :func:`solve`.
         """
         return solve(family or self.family, spec, intervals=self.intervals, solver=self,
                      method=self.transcribed.method, options=self.transcribed.options,
                      refine_structure=refine_structure, global_check=global_check,
-                     warm_start=warm_start, initial_state=initial_state)
+                     warm_start=warm_start, initial_state=initial_state, sway_limit=sway_limit)
 
 
 def refine_seeded(grid: Solution, seeds: Sequence[Structure],
@@ -592,12 +641,11 @@ def globally_checked(family: Family[SpecT, ResultT], run: Run[SpecT], move: Line
     while not passed and run.refinement is not None and 2 * n <= family.max_retry_intervals:
         n *= 2
         attempts = GridSolver(family, n, method=method, options=options).attempts(
-            run.spec, initial_state=run.initial_state)
+            run.spec, pose=run.pose)
         grid = best_attempt(attempts).grid
         refinement = _refined(family, run.spec, grid) if grid.success else None
         again, again_result = checked(
-            Run(run.spec, grid, refinement, None, n, attempts, run.initial_state),
-            retried_intervals=n)
+            Run(run.spec, grid, refinement, None, n, attempts, run.pose), retried_intervals=n)
         if _better(again_result, again.final_time, result, run.final_time):
             run, result = again, again_result
             passed = bool(run.global_check["passed"])  # type: ignore[index]
@@ -608,7 +656,8 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
           solver: GridSolver[SpecT] | None = None, method: Method | None = None,
           options: SolverOptions | None = None, refine_structure: bool | None = None,
           global_check: bool = False, warm_start: bool = False,
-          initial_state: Mapping[str, float] | None = None) -> ResultT:
+          initial_state: Mapping[str, float] | None = None,
+          sway_limit: float | None = None) -> ResultT:
     """Run the pipeline on ``spec``: grid solve, refinement with seeds, global check, result.
 
     Parameters
@@ -633,6 +682,9 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
         The measured state the move starts from, by model state name (SI units: e.g.
         ``{"position": 1.0, "speed": 0.5, "sway_angle": 0.02, "sway_rate": 0.0}``), over the
         formulation's own (its rest); the target stays the formulation's (:func:`posed`).
+    sway_limit : float, optional
+        Largest ``|sway angle|`` (rad) during the move, on :attr:`Family.sway_states`: a state
+        bound of order 2, whose touch points and boundary arcs the refinement resolves.
 
     Returns
     -------
@@ -640,16 +692,18 @@ def solve(family: Family[SpecT, ResultT], spec: SpecT, *, intervals: int,
         :meth:`Family.assemble` of the kept run.
     """
     solver = solver or GridSolver(family, intervals, method=method, options=options)
-    initial = dict(initial_state or {})
-    attempts = solver.attempts(spec, warm_start=warm_start, initial_state=initial)
+    pose = Pose(initial_state or {}, sway_limit)
+    attempts = solver.attempts(spec, warm_start=warm_start, pose=pose)
     grid = best_attempt(attempts).grid
     if refine_structure is None:
         refine_structure = family.refines
     refinement = _refined(family, spec, grid) if refine_structure and grid.success else None
-    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts, initial)
+    run: Run[SpecT] = Run(spec, grid, refinement, None, solver.intervals, attempts, pose)
     move = family.independent_move(spec) if global_check else None
-    if move is not None and initial:
-        move = move.posed(initial)
+    if move is not None and pose.sway_limit is not None:
+        move = None  # the LP check knows no sway limit: the certificate alone checks
+    if move is not None and pose.initial_state:
+        move = move.posed(pose.initial_state)
     if move is None:
         return family.assemble(run)
     return globally_checked(family, run, move, method=method, options=options)[1]

@@ -581,7 +581,8 @@ class TransferSolver:
     def solve_spec(self, spec: TransferSpec, *, refine_structure: bool = True,
                    warm_start: bool = False, baselines: bool = True,
                    nonlinear: bool = True, global_check: bool = False,
-                   initial_state: Mapping[str, float] | None = None) -> TransferResult:
+                   initial_state: Mapping[str, float] | None = None,
+                   sway_limit: float | None = None) -> TransferResult:
         """:meth:`solve` for a validated :class:`TransferSpec`.
 
         Parameters
@@ -596,13 +597,14 @@ class TransferSolver:
             Also build and measure the recipes of :mod:`crane_ocp.baselines`.
         nonlinear : bool
             Measure residual sway on the nonlinear pendulum too (CVODES).
-        global_check, initial_state
+        global_check, initial_state, sway_limit
             See :func:`solve_transfer`.
         """
         return self.grid.run(spec, family=self.family.measuring(baselines=baselines,
                                                                 nonlinear=nonlinear),
                              refine_structure=refine_structure, global_check=global_check,
-                             warm_start=warm_start, initial_state=initial_state)
+                             warm_start=warm_start, initial_state=initial_state,
+                             sway_limit=sway_limit)
 
 
 def solve_transfer(
@@ -617,6 +619,7 @@ def solve_transfer(
     global_check: bool = False,
     model: str = "linear",
     initial_state: Mapping[str, float] | None = None,
+    sway_limit: float | None = None,
     **move: float,
 ) -> TransferResult:
     """Build and solve the transfer once, with baselines and optionally the robust variant.
@@ -654,6 +657,10 @@ def solve_transfer(
         away from the target), ``sway_angle`` (rad, the rope's angle from the vertical as in
         the model) and ``sway_rate`` (rad/s); missing ones are 0 (default: rest at 0). The
         target stays at ``distance`` from the origin.
+    sway_limit : float, optional
+        Largest ``|sway_angle|`` (rad) during the move (a state bound of order 2: its touch
+        points and boundary arcs are refined and certified); the LP global check, which knows
+        no sway limit, does not apply then.
     **move : float
         The keywords of :class:`TransferSpec` (see :func:`transfer_problem`).
     """
@@ -670,7 +677,7 @@ def solve_transfer(
                                 options=options, model=model)
         return solver.solve_spec(spec, baselines=baselines, global_check=global_check,
                                  refine_structure=refine_structure, nonlinear=nonlinear,
-                                 initial_state=initial_state)
+                                 initial_state=initial_state, sway_limit=sway_limit)
 
     result = solved(False, baselines, global_check)
     if error is None:
