@@ -33,6 +33,7 @@ from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.plots import save_figure
 from crane_ocp.plots.crane3d import lyapunov_figure, response_figure
 from crane_ocp.plots.crane3d_transfer import transfer_figure
+from crane_ocp.plots.posed import exact_response, plot_posed_moves
 from crane_ocp.plots.transfer import plot_hoisting_transfer, plot_sensitivity, plot_transfer
 from crane_ocp.problems.acceleration import AccelerationResult, AccelerationSolver
 from crane_ocp.problems.ban_simulation import simulate_ban
@@ -41,9 +42,10 @@ from crane_ocp.problems.double_pendulum import double_pendulum_report_section
 from crane_ocp.problems.hoisting import solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
 from crane_ocp.problems.scene import scene_report_section
-from crane_ocp.problems.transfer import TransferResult, solve_transfer
+from crane_ocp.problems.transfer import TransferResult, TransferSpec, solve_transfer
 from crane_ocp.report_drive import DRIVE_TITLE, drive_example, drive_text
 from crane_ocp.report_terminal import double_pendulum_example, scene_example
+from crane_ocp.results import spec_entries
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 
 __all__ = ["SECTIONS", "Part", "Report", "ReportRun", "Section", "headline",
@@ -60,6 +62,12 @@ _ROPE_LENGTH_ERROR = 0.3
 _HOIST_ROPE_LENGTHS_M = (20.0, 7.0)
 _HOIST_SPEED_M_S = 1.0
 _HOIST_ACCELERATION_M_S2 = 0.5
+#: Moves posed beyond rest: the transfer from a swinging start (position m, speed m/s, sway
+#: angle deg, sway rate deg/s), and the sway-limited 35 m move on a 12 m rope (2.5 m/s,
+#: 0.8 m/s^2) whose free optimum swings 9.2 deg, at these limits (deg).
+_SWINGING_START = (0.0, 0.0, 3.0, -1.0)
+_SWAY_MOVE = (35.0, 12.0, 2.5, 0.8)
+_SWAY_LIMITS_DEG = (12.0, 5.0, 3.0)
 #: The 3D crane: (start, target) as (x m, y m, l m); the second move in the full report only.
 _CRANE3D_MOVES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
     ((0.0, 0.0, 20.0), (20.0, 10.0, 12.0)),
@@ -832,6 +840,76 @@ def _below_heading(markdown: str) -> str:
 
 
 #: The report's sections, in order; :func:`write_report` numbers them 1, 2, ...
+def _posed(run: ReportRun) -> Part:
+    """The transfer from a swinging start beside the one from rest, and the sway-limited
+    moves beside the free optimum."""
+    move = TransferSpec(_TRANSFER_DISTANCE_M, _TRANSFER_ROPE_LENGTHS_M[0], TABLE1_MAX_SPEED,
+                        TABLE1_MAX_ACCELERATION)
+    sway_move = TransferSpec(*_SWAY_MOVE)
+
+    def solved(spec: TransferSpec, **posed: Any) -> TransferResult:
+        return solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
+                              max_speed=spec.max_speed, max_acceleration=spec.max_acceleration,
+                              baselines=False, **posed)
+
+    x0, v0, phi0, rate0 = _SWINGING_START
+    run.progress(f"transfer D = {move.distance:g} m from rest and from a {phi0:g} deg "
+                 "swing (global check from the measured state)")
+    start = {"position": x0, "speed": v0, "sway_angle": math.radians(phi0),
+             "sway_rate": math.radians(rate0)}
+    swinging = {"from rest": solved(move, global_check=True),
+                f"from a {phi0:g} deg swing": solved(move, global_check=True,
+                                                     initial_state=start)}
+    run.progress(f"transfer D = {sway_move.distance:g} m: free and sway-limited to "
+                 + ", ".join(f"{d:g}" for d in _SWAY_LIMITS_DEG) + " deg")
+    limited = {"free": solved(sway_move)}
+    for degrees in _SWAY_LIMITS_DEG:
+        limited[f"|sway| <= {degrees:g} deg"] = solved(sway_move,
+                                                       sway_limit=math.radians(degrees))
+    rows = []
+    for group, results in (("swinging start", swinging), ("sway limit", limited)):
+        for label, result in results.items():
+            _record_transfer(run, "posed transfer", result, 150, f"{group}: {label}")
+            _, states = exact_response(result, 64)
+            check = result.global_check or {}
+            rows.append({"group": group, "move": label, "time_s": result.final_time,
+                         "certified": result.certified, "global_check": check.get("passed"),
+                         "largest_sway_deg": math.degrees(float(np.max(np.abs(states[2])))),
+                         "sway_limit_deg": result.as_dict()["sway_limit_deg"],
+                         "structure": result.sequence})
+    figures = [_save(plot_posed_moves(swinging, title=(
+        f"D = {move.distance:g} m, l = {move.rope_length:g} m: from rest and from a "
+        f"{phi0:g} deg swing ({rate0:g} deg/s)")), run.out / "posed_swinging_start.png"),
+        _save(plot_posed_moves(limited, sway_limits=True, title=(
+            f"D = {sway_move.distance:g} m, l = {sway_move.rope_length:g} m: free "
+            "and sway-limited")), run.out / "posed_sway_limit.png")]
+    return Part({"swinging_start": dict(zip(("position_m", "speed_m_s", "sway_angle_deg",
+                                              "sway_rate_deg_s"), _SWINGING_START,
+                                             strict=True)),
+                 "sway_move": spec_entries(sway_move),
+                 "table": rows}, figures)
+
+
+def _posed_text(part: Part, run: ReportRun) -> str:
+    rows = part.data["table"]
+    columns = [("group", "case"), ("move", "move"), ("time_s", "time (s)"),
+               ("certified", "certified"), ("global_check", "global check"),
+               ("largest_sway_deg", "largest sway, exact (deg)"),
+               ("sway_limit_deg", "limit (deg)"), ("structure", "structure")]
+    return "\n\n".join([
+        "Every problem starts from a measured state and may limit the sway on the way: both "
+        "are posed once in the shared pipeline (`crane_ocp.problems.pipeline.Pose`). From a "
+        "moving or swinging state the global check solves its LP from the same state, with the "
+        "target as an equality; the sway limit is a state bound of order 2, whose touch points "
+        "and boundary arcs the structure refinement resolves and the certificate checks (the LP "
+        "check knows no sway limit). The largest sway is the plan's exact re-simulation from its "
+        "own initial state (64 points per arc). CLI: `crane-ocp transfer --initial-position M "
+        "--initial-speed M_S --initial-sway-deg DEG --initial-sway-rate-deg-s DEG_S` and "
+        "`--max-sway-deg DEG`.",
+        _markdown(rows, columns, 6),
+        *(f"![{f.stem}]({f.name})" for f in part.figures)])
+
+
 SECTIONS: tuple[Section, ...] = (
     Section("Table 1 of Hong, Sohn & Lee (1997)", "table1", _table1, _table1_text),
     Section("Switching angles xi and eta over rope length", "angles", _angles, _angles_text),
@@ -840,6 +918,7 @@ SECTIONS: tuple[Section, ...] = (
     Section("Container-terminal scene: hoisting over the stacks", "terminal.scene", _scene,
             lambda part, run: _below_heading(scene_report_section(
                 part.facts["result"], figure=part.figures[0].name))),
+    Section("Moves from a measured state, and a sway limit", "posed", _posed, _posed_text),
     Section("Double pendulum: heavy hook and payload", "terminal.double_pendulum",
             _double_pendulum,
             lambda part, run: _below_heading(double_pendulum_report_section(
