@@ -7,12 +7,18 @@ the speed by ``0 <= speed <= max_speed`` (assumption (ii)). Where assumption (ii
 optimum has two switches, and the closed forms (20)-(21) and (22)-(24) give the angles
 ``xi`` and ``eta``; :func:`solve_acceleration` solves numerically, refines the switching
 structure and compares.
+
+The same problem from a measured state (``initial_state``: a trolley already moving, a load
+already swinging; the position is free here) and with a sway limit during the acceleration
+(``sway_limit``) is posed by the pipeline (:class:`~crane_ocp.problems.pipeline.Pose`); the
+closed forms then do not apply (they are from rest and without a sway limit).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,7 +40,7 @@ from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import GridSizing
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import Result, certificate_dict, spec_entries
+from crane_ocp.results import RefinedResult, Result, certificate_dict, spec_entries
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import RK4, Exact, Guess, Method, MultipleShooting, SolverOptions
@@ -291,6 +297,25 @@ class NumericSwitching:
         return _entries(self)
 
 
+@dataclass(frozen=True)
+class _GridPose(RefinedResult):
+    """A grid solution read as a :class:`~crane_ocp.results.RefinedResult` reads its pose
+    (initial state, sway limit and their JSON entries), for a result that is not one."""
+
+    grid: Solution
+    refinement: Refinement | None = None
+
+    def pose_entries(self) -> dict[str, Any]:
+        """The ``initial_state`` and ``sway_limit_deg`` entries of :meth:`as_dict`."""
+        data = self.as_dict()
+        return {key: data[key] for key in ("initial_state", "sway_limit_deg")}
+
+
+#: Why the closed forms are not compared from a moving state or with a sway limit.
+NOT_FROM_REST = ("the closed forms (20)-(24) hold for the acceleration from rest without a "
+                 "sway limit only")
+
+
 def _entries(record: AnalyticSwitching | NumericSwitching) -> dict[str, Any]:
     """A switching record's fields as JSON entries, named with their unit (s, rad)."""
     out = {}
@@ -352,11 +377,27 @@ class AccelerationResult(Result):
     def _refinement(self) -> Refinement | None:
         return self.refinement
 
+    @property
+    def initial_state(self) -> dict[str, float]:
+        """The state the acceleration starts from, by model state name (SI units), as
+        :attr:`RefinedResult.initial_state <crane_ocp.results.RefinedResult.initial_state>`."""
+        return _GridPose(self.grid_solution).initial_state
+
+    @property
+    def at_rest(self) -> bool:
+        """The acceleration starts at rest (see :attr:`initial_state`)."""
+        return _GridPose(self.grid_solution).at_rest
+
+    @property
+    def sway_limit(self) -> float | None:
+        """The sway limit (rad) the acceleration was posed with (``None``: none)."""
+        return _GridPose(self.grid_solution).sway_limit
+
     def independent_check(self) -> MoveCheck:
         """The reported acceleration (refined when solved, else grid) re-simulated
-        independently (exact linear pendulum, numpy): speed vmax without sway at the end,
-        the input bounds of the mode and ``0 <= speed <= vmax``; speeds scaled by vmax,
-        angles by ``a_max / g``, positions by vmax times a period."""
+        independently (exact linear pendulum, numpy) from :attr:`initial_state`: speed vmax
+        without sway at the end, the input bounds of the mode and ``0 <= speed <= vmax``;
+        speeds scaled by vmax, angles by ``a_max / g``, positions by vmax times a period."""
         cached = self.__dict__.get("_move_check")
         if cached is None:
             refined = self.refinement is not None and self.refinement.success
@@ -368,7 +409,8 @@ class AccelerationResult(Result):
                 gravity=self.gravity, max_acceleration=a,
                 input_bounds=(-a if self.mode == "bang-bang" else 0.0, a),
                 target=(None, v, 0.0, 0.0), max_speed=v,
-                length_scale=v * 2.0 * math.pi / self.omega)
+                length_scale=v * 2.0 * math.pi / self.omega,
+                initial_state=[self.initial_state[name] for name in LinearMove.STATES])
             object.__setattr__(self, "_move_check", cached)
         return cached
 
@@ -412,6 +454,7 @@ class AccelerationResult(Result):
             analytic = {"available": True, **_entries(self.analytic)}
         out: dict[str, Any] = {
             **spec_entries(self.spec),
+            **_GridPose(self.grid_solution).pose_entries(),
             "model": self.model,
             "analytic": analytic,
             "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
@@ -489,7 +532,9 @@ class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
         return MultipleShooting(Exact() if self.model.is_linear else RK4())
 
     def start(self, spec: AccelerationSpec, problem: Problem) -> Guess | None:
-        if not (self.closed_form_start and self.model_name == "linear"):
+        # the closed form starts from rest: from a measured state IPOPT's default start
+        if not (self.closed_form_start and self.model_name == "linear") \
+                or any(problem.initial_state.values()):
             return None
         return closed_form_guess(spec, problem.stages[0].intervals, problem)
 
@@ -504,7 +549,9 @@ class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
 
     def assemble(self, run: Run[AccelerationSpec]) -> AccelerationResult:
         spec, grid, refinement = run.spec, run.grid, run.refinement
-        analytic, reason = _analytic(spec)
+        posed = _GridPose(grid)
+        analytic, reason = (_analytic(spec) if posed.at_rest and posed.sway_limit is None
+                            else (None, NOT_FROM_REST))
         omega = spec.omega
         grid_numeric = NumericSwitching.from_structure(grid, detect_structure(grid), omega)
         refined = (None if refinement is None else NumericSwitching.from_structure(
@@ -594,7 +641,9 @@ class AccelerationSolver:
         return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start)
 
     def solve_spec(self, spec: AccelerationSpec, *, refine_structure: bool = True,
-                   warm_start: bool = False, global_check: bool = False) -> AccelerationResult:
+                   warm_start: bool = False, global_check: bool = False,
+                   initial_state: Mapping[str, float] | None = None,
+                   sway_limit: float | None = None) -> AccelerationResult:
         """:meth:`solve` for a validated :class:`AccelerationSpec` of this solver's mode.
 
         Parameters
@@ -605,7 +654,7 @@ class AccelerationSolver:
             Refine the switching structure (one stage per arc).
         warm_start : bool
             Start IPOPT from the last successful grid solution of this solver.
-        global_check : bool
+        global_check, initial_state, sway_limit
             See :func:`solve_acceleration`.
         """
         if spec.mode != self.mode:
@@ -613,7 +662,8 @@ class AccelerationSolver:
                                         spec.mode)
         spec.require_resolution(self.intervals)
         return self.grid.run(spec, refine_structure=refine_structure,
-                             global_check=global_check, warm_start=warm_start)
+                             global_check=global_check, warm_start=warm_start,
+                             initial_state=initial_state, sway_limit=sway_limit)
 
 
 def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
@@ -722,6 +772,8 @@ def solve_acceleration(
     options: SolverOptions | None = None,
     global_check: bool = False,
     model: str = "linear",
+    initial_state: Mapping[str, float] | None = None,
+    sway_limit: float | None = None,
     **move: Any,
 ) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once.
@@ -746,6 +798,15 @@ def solve_acceleration(
     model : {"linear", "nonlinear"}
         The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
         re-simulation (CVODES) are all on that model.
+    initial_state : mapping of str to float, optional
+        The measured state the acceleration starts from: ``speed`` (m/s, within
+        ``[0, max_speed]``), ``sway_angle`` (rad, from the vertical) and ``sway_rate``
+        (rad/s); missing ones are 0 (default: rest). The position is free in this problem.
+        The closed forms are then not compared (:data:`NOT_FROM_REST`).
+    sway_limit : float, optional
+        Largest ``|sway_angle|`` (rad) during the acceleration (a state bound of order 2,
+        refined and certified); the LP global check, which knows no sway limit, does not
+        apply then.
     **move
         See :func:`acceleration_problem`.
 
@@ -758,7 +819,8 @@ def solve_acceleration(
     solver = AccelerationSolver(mode=spec.mode, intervals=intervals, method=method,
                                 options=options, model=model)
     return solver.solve_spec(spec, refine_structure=refine_structure,
-                             global_check=global_check)
+                             global_check=global_check, initial_state=initial_state,
+                             sway_limit=sway_limit)
 
 
 #: Finest grid the global-check retries of :func:`solve_acceleration` go to.
