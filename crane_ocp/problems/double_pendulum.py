@@ -14,6 +14,15 @@ linear modes: ``sum_k |V_ik| a_k`` with ``a_k = sqrt(q_k^2 + (q_k'/w_k)^2)`` the
 mode k and ``V`` the mode shapes (``theta = V q``). For the nonlinear run the same measure is
 applied to its final state.
 
+From a measured state (``initial_state``: trolley position and speed, both angles and their
+rates) every measure starts from that state; with a sway limit ``|payload_angle| <= b`` (the
+payload's angle from the vertical, an absolute angle in this model) the dense exact
+re-simulation's largest payload angle is checked against it. On the linearisation the payload
+angle's second derivative does not hold the input, ``theta2'' = (1 + r) g (theta1 - theta2) /
+l2`` (while ``theta1''`` holds ``-u / l1``): its bound is of order 4, whose touch points and
+boundary arcs the structure refinement does not know (it knows those of order 2), so a limit
+that is reached is met by the grid solve at its nodes, and the certificate decides.
+
 Baselines (all measured on both models, never assumed): ``zv-two-mode`` (the unshaped move
 through the ZV shaper of each mode, convolved), ``zv-single-mode`` and Hong's recipes
 designed for a single pendulum of length ``l1 + l2`` (they ignore the hook), and ``unshaped``.
@@ -43,7 +52,7 @@ from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems.moves import GridSizing, input_profile, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, refined_dict, solve_dict, spec_entries
+from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure, detect_structure
@@ -283,10 +292,12 @@ def double_pendulum_sway(final_state: np.ndarray, spec: DoublePendulumSpec) -> D
                               (float(amplitude[0]), float(amplitude[1])), x)
 
 
-def _nonlinear_sway(profile: PiecewiseConstant, spec: DoublePendulumSpec) -> DoublePendulumSway:
+def _nonlinear_sway(profile: PiecewiseConstant, spec: DoublePendulumSpec,
+                    start: np.ndarray | None = None) -> DoublePendulumSway:
     model = _nonlinear()
     p = model.parameter_values(spec.parameters)
-    final = simulate(model, profile, np.zeros(6), p, points_per_arc=2).final_state
+    final = simulate(model, profile, np.zeros(6) if start is None else start, p,
+                     points_per_arc=2).final_state
     return double_pendulum_sway(final, spec)
 
 
@@ -439,6 +450,36 @@ class DoublePendulumResult(RefinedResult):
         """The optimal trolley acceleration (m/s^2) as merged constant arcs."""
         return input_profile(self.solution)
 
+    @property
+    def start(self) -> np.ndarray:
+        """:attr:`initial_state` as a vector in the model's state order (m, m/s, rad,
+        rad/s)."""
+        return np.array(list(self.initial_state.values()))
+
+    @property
+    def max_sway(self) -> tuple[float, float]:
+        """Largest ``|hook_angle|`` and ``|payload_angle|`` (rad) during the move, by the
+        independent modal propagation from :attr:`start`, 64 points per arc."""
+        cached = self.__dict__.get("_max_sway")
+        if cached is None:
+            profile = self.profile
+            times = np.concatenate([np.linspace(t0, t1, 65) for t0, t1 in zip(
+                profile.boundaries[:-1], profile.boundaries[1:], strict=True)])
+            states = propagate_double_pendulum(profile, self.spec, self.start, times)
+            cached = (float(np.max(np.abs(states[2]))), float(np.max(np.abs(states[4]))))
+            object.__setattr__(self, "_max_sway", cached)
+        return cached
+
+    def _check(self) -> tuple[Status, str] | None:
+        limit = self.sway_limit
+        # the re-simulation of a certified refinement keeps the limit to its tolerances: the
+        # check accepts 1e-9 rad (relative), far below any sway that matters
+        if limit is not None and self.max_sway[1] > limit * (1.0 + 1e-9) + 1e-12:
+            return Status.CHECK_FAILED, (
+                f"Check_Failed (payload sway {math.degrees(self.max_sway[1]):.9g} deg beyond "
+                f"the limit {math.degrees(limit):.9g} deg)")
+        return None
+
     def _payload(self) -> dict[str, Any]:
         """The ``crane-ocp transfer --model double-pendulum --json`` entries."""
         spec = self.spec
@@ -461,6 +502,8 @@ class DoublePendulumResult(RefinedResult):
             "sequence": self.sequence,
             "terminal_error": self.terminal_error,
             **_sway_entries(self.linear, self.nonlinear),
+            "max_sway_hook_deg": math.degrees(self.max_sway[0]),
+            "max_sway_payload_deg": math.degrees(self.max_sway[1]),
             "grid": solve_dict(self.grid),
             "refined": refined_dict(self.refinement),
             "baselines": table,
@@ -479,6 +522,9 @@ class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
     baselines : bool
         Also build and measure the recipes.
     """
+
+    #: A sway limit bounds the payload's angle from the vertical (see the module docstring).
+    sway_states = ("payload_angle",)
 
     def __init__(self, spec: DoublePendulumSpec, baselines: bool = True) -> None:
         self.spec, self.baselines = spec, bool(baselines)
@@ -500,12 +546,16 @@ class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
     def assemble(self, run: Run[DoublePendulumSpec]) -> DoublePendulumResult:
         spec = run.spec
         profile = input_profile(run.solution)
-        final = propagate_double_pendulum(profile, spec)
+        start = np.array([run.initial_state.get(name, 0.0) for name in _linear().state_names])
+        final = propagate_double_pendulum(profile, spec, start)
         terminal = max(abs(final[0] - spec.distance), abs(final[1]))
-        table = double_pendulum_baselines(spec) if self.baselines else {}
+        # the baselines are rest-to-rest recipes: measured only for a move from rest
+        at_rest = not any(start[1:]) and run.pose.sway_limit is None
+        table = double_pendulum_baselines(spec) if self.baselines and at_rest else {}
         return DoublePendulumResult(spec, run.grid, run.refinement,
                                     double_pendulum_sway(final, spec),
-                                    _nonlinear_sway(profile, spec), float(terminal), table)
+                                    _nonlinear_sway(profile, spec, start), float(terminal),
+                                    table)
 
 
 class DoublePendulumSolver:
@@ -530,7 +580,8 @@ class DoublePendulumSolver:
         self.transcribed = self.grid.transcribed
 
     def solve(self, spec: DoublePendulumSpec | None = None, *, refine_structure: bool = True,
-              baselines: bool = True) -> DoublePendulumResult:
+              baselines: bool = True, initial_state: Mapping[str, float] | None = None,
+              sway_limit: float | None = None) -> DoublePendulumResult:
         """Grid solve, refinement, independent verification on both models, baselines.
 
         Parameters
@@ -540,7 +591,14 @@ class DoublePendulumSolver:
         refine_structure : bool
             Refine the switching structure and certify it.
         baselines : bool
-            Also build and measure the recipes.
+            Also build and measure the recipes (from rest without a sway limit only).
+        initial_state : mapping of str to float, optional
+            The measured state the move starts from, by state name (SI units): ``position``
+            (m), ``speed`` (m/s), ``hook_angle``, ``payload_angle`` (rad, from the vertical)
+            and their rates ``hook_rate``, ``payload_rate`` (rad/s); missing ones are 0
+            (default: rest at 0). The target stays at ``distance`` from the origin.
+        sway_limit : float, optional
+            Largest ``|payload_angle|`` (rad) during the move (see the module docstring).
 
         Returns
         -------
@@ -551,12 +609,14 @@ class DoublePendulumSolver:
             raise InvalidParameterError("spec.intervals", "must equal the built solver's "
                                         f"{self.spec.intervals}", spec.intervals)
         return self.grid.run(spec, family=DoublePendulumFamily(self.spec, baselines),
-                             refine_structure=refine_structure)
+                             refine_structure=refine_structure, initial_state=initial_state,
+                             sway_limit=sway_limit)
 
 
 def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = True,
-                          baselines: bool = True, options: SolverOptions | None = None
-                          ) -> DoublePendulumResult:
+                          baselines: bool = True, options: SolverOptions | None = None,
+                          initial_state: Mapping[str, float] | None = None,
+                          sway_limit: float | None = None) -> DoublePendulumResult:
     """Build and solve the double-pendulum transfer once; see :class:`DoublePendulumSolver`.
 
     Parameters
@@ -564,6 +624,8 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
     spec : DoublePendulumSpec
         The validated move and double pendulum.
     refine_structure, baselines : bool
+        See :meth:`DoublePendulumSolver.solve`.
+    initial_state, sway_limit
         See :meth:`DoublePendulumSolver.solve`.
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
@@ -579,7 +641,8 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
     >>> result = solve_double_pendulum(spec, baselines=False)  # doctest: +SKIP
     """
     return DoublePendulumSolver(spec, options=options).solve(
-        refine_structure=refine_structure, baselines=baselines)
+        refine_structure=refine_structure, baselines=baselines, initial_state=initial_state,
+        sway_limit=sway_limit)
 
 
 def double_pendulum_report_section(result: DoublePendulumResult) -> str:
