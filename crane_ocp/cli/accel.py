@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.cli import drive
+from crane_ocp.cli import drive, initial
 from crane_ocp.cli.main import (
     add_solve_arguments,
     check_lines,
@@ -17,6 +17,7 @@ from crane_ocp.cli.main import (
     outcome,
     require_automatic_grid,
 )
+from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
 from crane_ocp.problems.acceleration import (
     MODELS,
@@ -49,8 +50,43 @@ def register(subparsers: Any) -> None:
                         "acceleration against the pendulum period)")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path, help="write a figure")
+    initial.add_arguments(parser, STATES)
+    parser.add_argument("--max-sway-deg", type=float, metavar="DEG",
+                        help="largest sway angle during the acceleration (deg; default: no "
+                        "limit): a state bound of order 2, refined and certified (the LP "
+                        "global check and the closed forms then do not apply)")
     drive.add_arguments(parser, export=True)
     parser.set_defaults(func=run)
+
+
+#: The states the acceleration may start from (its position is free: no flag).
+STATES = ("speed", "sway_angle", "sway_rate")
+
+
+def posed(args: argparse.Namespace) -> tuple[dict[str, float], float | None]:
+    """The measured start and the sway limit of the command line, checked before any solve:
+    an initial speed within ``[0, --max-speed]`` (the problem's speed bound), an initial sway
+    within ``--max-sway-deg``, neither with the drive options (each refusal names its flag).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``crane-ocp accel`` arguments.
+    """
+    moving, limit = initial.initial_state(args, STATES), initial.sway_limit(args)
+    if drive.requested(args) and (moving or limit is not None):
+        name = next((name for name, value in moving.items() if value), None)
+        flag = "--max-sway-deg" if name is None else initial.STATE_FLAGS[name].flag
+        raise InvalidParameterError(flag, "is not available with the drive options",
+                                    getattr(args, flag[2:].replace("-", "_")))
+    if not 0.0 <= moving.get("speed", 0.0) <= args.max_speed:
+        raise InvalidParameterError("--initial-speed", "must lie within [0, --max-speed] = "
+                                    f"[0, {args.max_speed:g}] m/s", args.initial_speed)
+    if limit is not None and abs(moving.get("sway_angle", 0.0)) > limit:
+        raise InvalidParameterError("--initial-sway-deg", "must lie within the sway limit "
+                                    f"+-{args.max_sway_deg:g} deg (--max-sway-deg)",
+                                    args.initial_sway_deg)
+    return moving, limit
 
 
 def _row(label: str, values: dict[str, Any] | None, errors: dict[str, float] | None) -> str:
@@ -75,6 +111,11 @@ def report(result: AccelerationResult) -> str:
         f"Minimum-time acceleration ({result.mode}): l = {result.rope_length:g} m, "
         f"vmax = {result.max_speed:g} m/s, a_max = {result.max_acceleration:g} m/s^2, "
         f"w = {result.omega:.6f} rad/s"]
+    if not result.at_rest or result.sway_limit is not None:
+        start = ", ".join(f"{name} {value:g}" for name, value in data["initial_state"].items())
+        limit = data["sway_limit_deg"]
+        lines.append(f"  from      {start}; sway limit "
+                     f"{'none' if limit is None else f'{limit:g} deg'}")
     analytic = data["analytic"]
     if analytic["available"]:
         lines.append(_row("analytic", analytic, None))
@@ -150,6 +191,7 @@ def run_drive(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    moving, limit = posed(args)
     if drive.requested(args):
         return run_drive(args)
     intervals = args.intervals
@@ -165,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
         intervals=intervals, refine_structure=not args.no_refine,
         method=method_from(args), options=SolverOptions(max_iterations=args.max_iterations),
         global_check=not (args.no_global_check or args.no_refine),
-        model=args.model)
+        model=args.model, initial_state=moving or None, sway_limit=limit)
     if args.json:
         print(to_json({**result.as_dict(), "max_jerk_m_s3": None}))
     else:

@@ -7,6 +7,7 @@ import math
 import sys
 from typing import Any
 
+from crane_ocp.cli import initial
 from crane_ocp.cli.main import (
     baseline_lines,
     outcome,
@@ -28,8 +29,14 @@ __all__ = ["add_arguments", "run", "report", "SWAY_LIMIT_DEG"]
 SWAY_LIMIT_DEG = 1e-6
 #: Defaults of ``--rigging-length`` (m) and ``--mass-ratio``.
 RIGGING_LENGTH, MASS_RATIO = 5.0, 4.0
-#: The flags of the double pendulum alone.
-FLAGS = ("rigging_length", "mass_ratio")
+#: The double pendulum's angle states a move may start from (beside position and speed,
+#: whose flags ``crane-ocp transfer`` adds for every model).
+ANGLE_STATES = ("hook_angle", "hook_rate", "payload_angle", "payload_rate")
+#: The flags of the double pendulum alone (argparse destinations; ``None`` when not given).
+FLAGS = ("rigging_length", "mass_ratio",
+         *(initial.STATE_FLAGS[name].dest for name in ANGLE_STATES))
+#: Its states, in the model's order.
+STATES = ("position", "speed", *ANGLE_STATES)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,6 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="double pendulum: write the optimal trajectory as CSV; single "
                         "pendulum with --sample-time: write the PLC setpoints (.csv, .json "
                         "or .st)")
+    initial.add_arguments(parser, ANGLE_STATES)
+    # not given: None, so that another model refuses them (``FLAGS``); 0 (rest) in run
+    parser.set_defaults(**dict.fromkeys(FLAGS[2:]))
 
 
 def report(result: DoublePendulumResult) -> str:
@@ -76,6 +86,12 @@ def report(result: DoublePendulumResult) -> str:
         f"  modes     w = {w1:.6f}, {w2:.6f} rad/s (periods {2 * math.pi / w1:.4f}, "
         f"{2 * math.pi / w2:.4f} s)",
         f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
+    if not result.at_rest or result.sway_limit is not None:
+        start = ", ".join(f"{name} {value:g}" for name, value in data["initial_state"].items())
+        limit = data["sway_limit_deg"]
+        lines.append(f"  from      {start}; payload sway limit "
+                     f"{'none' if limit is None else f'{limit:g} deg'} (largest during the "
+                     f"move {data['max_sway_payload_deg']:.9g} deg)")
     if data["sequence"]:
         lines.append(f"  arcs      {data['sequence']}   (0* = cruise on the speed limit)")
     refined = data["refined"]
@@ -111,13 +127,28 @@ def run(args: argparse.Namespace) -> int:
     if args.robust is not None or args.hoist_to is not None:
         raise InvalidParameterError("--model", "double-pendulum takes neither --robust nor "
                                     "--hoist-to", args.model)
+    for name in ("sway_angle", "sway_rate"):  # the single pendulum's
+        flag = initial.STATE_FLAGS[name]
+        if getattr(args, flag.dest):
+            raise InvalidParameterError(flag.flag, "applies to the single pendulum; the double "
+                                        "pendulum starts from --initial-hook-sway-deg, "
+                                        "--initial-payload-sway-deg and their rates",
+                                        getattr(args, flag.dest))
+    for dest in FLAGS[2:]:
+        setattr(args, dest, getattr(args, dest) or 0.0)
+    moving, limit = initial.initial_state(args, STATES), initial.sway_limit(args)
+    if limit is not None and abs(moving.get("payload_angle", 0.0)) > limit:
+        raise InvalidParameterError("--initial-payload-sway-deg", "must lie within the sway "
+                                    f"limit +-{args.max_sway_deg:g} deg (--max-sway-deg, on the "
+                                    "payload)", args.initial_payload_sway_deg)
     spec = _spec(args)
     if args.export:
         from crane_ocp.export import check_export_path
 
         check_export_path(args.export)
     result = solve_double_pendulum(spec, refine_structure=not args.no_refine,
-                                   options=SolverOptions(max_iterations=args.max_iterations))
+                                   options=SolverOptions(max_iterations=args.max_iterations),
+                                   initial_state=moving or None, sway_limit=limit)
     present(args, result, lambda: report(result),
             plot=lambda path: _plot(result, path), export=lambda path: _export(result, path))
     code = outcome("transfer", result.success, result.status, result.certified)
