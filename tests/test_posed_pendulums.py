@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from crane_ocp.checks import pendulum_states
+from crane_ocp.checks import check_nonlinear_move, pendulum_states
 from crane_ocp.cli.main import main
 from crane_ocp.problems.acceleration import solve_acceleration
 from crane_ocp.problems.double_pendulum import (
@@ -85,6 +85,20 @@ def test_accel_sway_limit(accel) -> None:
         assert limited.as_dict()["sway_limit_deg"] == pytest.approx(degrees, rel=1e-12)
         times.append(limited.refined.final_time)
     assert accel.refined.final_time < times[0] < times[1]
+
+
+def test_accel_nonlinear_from_a_measured_state() -> None:
+    start = {"speed": 1.0, "sway_angle": math.radians(1.0)}
+    result = solve_acceleration(intervals=60, model="nonlinear", initial_state=start, **ACCEL)
+    assert result.certified and result.success
+    check = result.independent_check()  # CVODES from the given state
+    assert check.passed and "CVODES" in check.method
+    solution = result.refinement.solution
+    from_rest = check_nonlinear_move(
+        solution.interval_durations, solution.inputs[0], rope_length=20.0, gravity=9.81,
+        max_acceleration=1.0, input_bounds=(-1.0, 1.0), target=(None, 3.0, 0.0, 0.0),
+        max_speed=3.0)
+    assert not from_rest.passed  # the move is the state's: from rest it ends off the target
 
 
 def test_double_from_rest(double) -> None:

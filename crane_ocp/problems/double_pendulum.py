@@ -550,7 +550,7 @@ class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
         final = propagate_double_pendulum(profile, spec, start)
         terminal = max(abs(final[0] - spec.distance), abs(final[1]))
         # the baselines are rest-to-rest recipes: measured only for a move from rest
-        at_rest = not any(start[1:]) and run.pose.sway_limit is None
+        at_rest = not any(start[1:])
         table = double_pendulum_baselines(spec) if self.baselines and at_rest else {}
         return DoublePendulumResult(spec, run.grid, run.refinement,
                                     double_pendulum_sway(final, spec),
@@ -591,7 +591,7 @@ class DoublePendulumSolver:
         refine_structure : bool
             Refine the switching structure and certify it.
         baselines : bool
-            Also build and measure the recipes (from rest without a sway limit only).
+            Also build and measure the recipes (from rest only).
         initial_state : mapping of str to float, optional
             The measured state the move starts from, by state name (SI units): ``position``
             (m), ``speed`` (m/s), ``hook_angle``, ``payload_angle`` (rad, from the vertical)
