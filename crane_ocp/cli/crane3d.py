@@ -7,9 +7,13 @@ import argparse
 import math
 from typing import Any
 
+from crane_ocp.cli import initial
 from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
-from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver
+from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver, crane_state
+from crane_ocp.problems.crane3d.solver import MOVING_VARIANTS
+from crane_ocp.problems.crane3d.spec import MOTIONS
 
 _CHOICES = (*VARIANTS, "all")
 
@@ -33,6 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         default=(0.0, 0.0, 20.0), help="start x (m), y (m), rope length (m)")
     parser.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "L"),
                         default=(20.0, 10.0, 12.0), help="target x (m), y (m), rope length (m)")
+    initial.add_arguments(parser, MOTIONS)
     parser.add_argument("--variant", choices=_CHOICES, default="unconstrained",
                         help="which variant to report (default unconstrained; 'all' compares "
                         "the three)")
@@ -114,11 +119,25 @@ def _text(data: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``crane-ocp crane3d``; returns the exit code."""
+    moving = initial.initial_state(args, MOTIONS)  # checked before any solve
+    variants = VARIANTS if args.variant == "all" else (args.variant,)
+    for name, value in moving.items():
+        flag = initial.STATE_FLAGS[name]
+        if args.variant not in MOVING_VARIANTS:
+            raise InvalidParameterError(flag.flag, f"is not available with --variant "
+                                        f"{args.variant} (from rest only; from a moving state: "
+                                        f"{', '.join(MOVING_VARIANTS)})", value / flag.to_si)
+        axis = ("trolley_speed", "girder_speed", "rope_speed").index(name) \
+            if name.endswith("_speed") else None
+        if axis is not None and args.speed_limit is not None \
+                and abs(value) > args.speed_limit[axis]:
+            raise InvalidParameterError(flag.flag, "must lie within +-(--speed-limit) = "
+                                        f"+-{args.speed_limit[axis]:g} m/s", value)
     solver = Crane3DSolver(intervals=args.intervals, substeps=args.substeps,
                             minimise_effort=not args.no_effort)
-    variants = VARIANTS if args.variant == "all" else (args.variant,)
     comparison: Crane3DComparison = solver.compare(
-        start=tuple(args.start), target=tuple(args.target), variants=variants, **_limits(args))
+        start=tuple(args.start), target=tuple(args.target), variants=variants,
+        initial_state=crane_state(args.start, moving) if moving else None, **_limits(args))
     reference = comparison.reference
     if args.variant == "all":
         data: dict[str, Any] = comparison.as_dict()

@@ -76,6 +76,18 @@ STATE_FLAGS: Mapping[str, StateFlag] = {
                                "payload sway angle (from the vertical)", 60.0),
     "payload_rate": StateFlag("--initial-payload-sway-rate-deg-s", "deg/s", _DEG,
                               "payload sway rate", 360.0),
+    # the 3D crane (crane_ocp.problems.crane3d.spec.MOTIONS: its drives' speeds and the swing
+    # outputs asin((X - x)/l), asin((Y - y)/l) of overhead_crane, from which the load is placed)
+    "trolley_speed": StateFlag("--initial-trolley-speed", "m/s", 1.0, "trolley speed", 1e3),
+    "girder_speed": StateFlag("--initial-girder-speed", "m/s", 1.0, "girder speed", 1e3),
+    "swing_x": StateFlag("--initial-sway-x-deg", "deg", _DEG,
+                         "swing along the trolley axis, asin((X - x)/l)", 60.0),
+    "swing_x_rate": StateFlag("--initial-sway-x-rate-deg-s", "deg/s", _DEG,
+                              "swing rate along the trolley axis", 360.0),
+    "swing_y": StateFlag("--initial-sway-y-deg", "deg", _DEG,
+                         "swing along the girder axis, asin((Y - y)/l)", 60.0),
+    "swing_y_rate": StateFlag("--initial-sway-y-rate-deg-s", "deg/s", _DEG,
+                              "swing rate along the girder axis", 360.0),
 }
 
 

@@ -7,9 +7,12 @@ import math
 import sys
 from typing import Any
 
+from crane_ocp.cli import initial
 from crane_ocp.cli.main import figure_path, outcome, output_file, present
+from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import check_export_path, export_scene
 from crane_ocp.problems.scene import START_NAMES, SceneResult, load_scene, solve_scene
+from crane_ocp.problems.scene.solver import MOVING_STATES
 from crane_ocp.transcription import SolverOptions
 
 __all__ = ["register", "run", "report"]
@@ -38,6 +41,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--starts", nargs="+", choices=START_NAMES, default=list(START_NAMES),
                         help="starts of the multi-start")
     parser.add_argument("--max-iterations", type=int, default=3000, help="IPOPT iterations")
+    initial.add_arguments(parser, MOVING_STATES)
+    parser.add_argument("--max-sway-deg", type=float, metavar="DEG",
+                        help="largest sway angle during the move (deg; default: no limit): a "
+                        "node bound, backed off until the dense re-simulation keeps it")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--plot", metavar="FILE.png", type=figure_path,
                         help="write the load path over the stacks and the inputs")
@@ -96,11 +103,23 @@ def run(args: argparse.Namespace) -> int:
         Parsed arguments of ``crane-ocp scene``.
     """
     scene = load_scene(args.file)
+    moving = initial.initial_state(args, MOVING_STATES)  # checked before any solve
+    limit = initial.sway_limit(args)
+    bounds = {"speed": scene.trolley.max_speed_m_s, "rope_speed": scene.hoist.max_speed_m_s,
+              "sway_angle": math.inf if limit is None else limit}
+    for name, largest in bounds.items():
+        if abs(moving.get(name, 0.0)) > largest:
+            flag = initial.STATE_FLAGS[name]
+            raise InvalidParameterError(flag.flag, "must lie within the scene's limit +-"
+                                        f"{largest / flag.to_si:g} {flag.unit}"
+                                        + (" (--max-sway-deg)" if name == "sway_angle" else ""),
+                                        moving[name] / flag.to_si)
     if args.export:
         check_export_path(args.export)
     result = solve_scene(scene, intervals=args.intervals, model=args.model,
                          starts=tuple(args.starts),
-                         options=SolverOptions(max_iterations=args.max_iterations))
+                         options=SolverOptions(max_iterations=args.max_iterations),
+                         initial_state=moving or None, sway_limit=limit)
     present(args, result, lambda: report(result), plot=lambda path: _plot(result, path),
             export=lambda path: _export(result, path))
     code = outcome("scene", result.success, result.status)
@@ -108,7 +127,10 @@ def run(args: argparse.Namespace) -> int:
         print("crane-ocp scene: check failed: the dense re-simulation on the nonlinear model "
               f"gives min clearance {_m(result.min_clearance)} (required "
               f"{scene.clearance_m:g} m) and residual sway "
-              f"{math.degrees(result.residual_sway):.3g} deg", file=sys.stderr)
+              f"{math.degrees(result.residual_sway):.3g} deg"
+              + ("" if result.sway_limit is None else
+                 f", largest sway {math.degrees(result.max_sway):.6g} deg (limit "
+                 f"{math.degrees(result.sway_limit):g} deg)"), file=sys.stderr)
         return 1
     return code
 

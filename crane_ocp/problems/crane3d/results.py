@@ -38,7 +38,7 @@ from crane_ocp.problems.crane3d.spec import (
     drive_constants,
     spherical_state,
 )
-from crane_ocp.results import Result, ResultStatus, Status
+from crane_ocp.results import Result, ResultStatus, Status, unit_suffix
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import detect_structure
@@ -258,6 +258,8 @@ class Crane3DResult(Result):
         t = self.final_time
         cost = None if reference is None else t - reference.final_time
         first = self.minimum_time
+        model = models.crane()
+        start = {**crane_state(self.spec.start), **first.problem.initial_state}
         out: dict[str, Any] = {
             "variant": self.variant,
             "start": list(self.spec.start),
@@ -290,6 +292,8 @@ class Crane3DResult(Result):
                 "effort_V2s": self.solution.objective if self.effort_refined else None,
             },
             "intervals": sum(first.intervals),
+            "initial_state": {f"{name}_{unit_suffix(model.unit(name))}": float(start[name])
+                              for name in model.state_names},
         }
         return out
 
@@ -457,7 +461,8 @@ def analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution
     corrected, change = _project(durations, raw, stage_of, requirements, p)
     gravity = float(p[model.parameter_index("gravity")])
     period = 2 * math.pi * math.sqrt(spec.target[2] / gravity)
-    x0 = np.array([crane_state(spec.start)[n] for n in model.state_names])
+    start = {**crane_state(spec.start), **first.problem.initial_state}  # the measured start
+    x0 = np.array([start[n] for n in model.state_names])
     profile = PiecewiseConstant(durations[keep], corrected[:, keep])
     trajectory = _simulate_with_rest(model, profile, x0, p, period, points)
     exact = _simulate_with_rest(models.spherical(), profile, spherical_state(x0), p, period,

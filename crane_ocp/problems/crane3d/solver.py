@@ -26,13 +26,19 @@ from crane_ocp.problems.crane3d.formulation import (
     structure_signature,
 )
 from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult, analyse
-from crane_ocp.problems.crane3d.spec import EFFORT_TIME_SLACK, VARIANTS, Crane3DSpec, crane3d_spec
-from crane_ocp.problems.pipeline import Attempt, Family, GridSolver, Run
+from crane_ocp.problems.crane3d.spec import (
+    EFFORT_TIME_SLACK,
+    VARIANTS,
+    Crane3DSpec,
+    crane3d_spec,
+    crane_state,
+)
+from crane_ocp.problems.pipeline import Attempt, Family, GridSolver, Pose, Run, posed
 from crane_ocp.solution import Solution
 from crane_ocp.transcription import RK4, Guess, Method, MultipleShooting, SolverOptions
 
 __all__ = ["Crane3DFamily", "Crane3DEffortFamily", "Crane3DSolver", "solve_crane3d",
-           "compare_crane3d"]
+           "compare_crane3d", "moving_start", "MOVING_VARIANTS"]
 
 #: How :meth:`Crane3DSolver.compare` starts the constrained variants (package docstring).
 #: ``"warm"`` (default): the braking variant in the linear form with the speed signs in which
@@ -54,6 +60,53 @@ CONSISTENT_STRETCHES = (1.1, 1.2)
 WARM_IPOPT = {"mu_strategy": "adaptive"}
 
 Starts = Mapping[str, Guess | Solution | None]
+
+#: The variants that may start from a moving state. The free drive stage of
+#: ``"lyapunov-braking"`` takes any start and its braking stage (30)-(32) needs none; the
+#: ``"lyapunov-consistent"`` variant's linear form rests on a start at rest (a speed that only
+#: rises in magnitude, then falls, never changes sign only from rest, and an axis without a
+#: displacement is held at 0 V), so it refuses a moving start.
+MOVING_VARIANTS: tuple[str, ...] = ("unconstrained", "lyapunov-braking")
+
+
+def moving_start(spec: Crane3DSpec, variants: Sequence[str],
+                 initial_state: Mapping[str, float] | None) -> dict[str, float]:
+    """The measured state of (16) the move starts from, by state name (SI units), over the
+    rest state at ``spec.start`` (empty: from rest), checked before any solve.
+
+    Parameters
+    ----------
+    spec : Crane3DSpec
+        The validated transfer.
+    variants : sequence of str
+        The variants to solve.
+    initial_state : mapping of str to float, optional
+        States of (16) (e.g. :func:`~crane_ocp.problems.crane3d.spec.crane_state` with a
+        motion); entries equal to the rest state's are dropped.
+
+    Raises
+    ------
+    InvalidParameterError
+        A moving start of a variant outside :data:`MOVING_VARIANTS`; unknown names, values
+        and bounds are checked by the posed problem.
+    """
+    rest = crane_state(spec.start)
+    moving = {name: float(v) for name, v in (initial_state or {}).items()
+              if name not in rest or float(v) != rest[name]}
+    refused = [v for v in variants if v not in MOVING_VARIANTS]
+    if moving and refused:
+        raise InvalidParameterError("initial_state", f"the {refused[0]!r} variant assumes a "
+                                    "start at rest (its motor constraints are derived around "
+                                    "the rest); variants from a moving state: "
+                                    f"{MOVING_VARIANTS}", sorted(moving))
+    return moving
+
+
+def _moving(spec: Crane3DSpec, first: Solution) -> Pose:
+    """The pose of the measured start ``first`` was solved from (empty from rest)."""
+    rest = crane_state(spec.start)
+    return Pose({name: v for name, v in first.problem.initial_state.items()
+                 if name in rest and v != rest[name]})
 
 
 def _guess(start: Guess | Solution | None) -> Guess | None:
@@ -179,13 +232,15 @@ class Crane3DEffortFamily(Crane3DFamily):
                                       states=np.vstack([first.states, first.time * scale]),
                                       inputs=first.inputs)}
 
-    def _plain(self, spec: Crane3DSpec, timed: Solution) -> Solution:
+    def _plain(self, spec: Crane3DSpec, timed: Solution, pose: Pose | None = None
+               ) -> Solution:
         """``timed`` (on the clocked model) as a solution on (16) of the effort problem with
-        the stage durations found (fixed)."""
+        the stage durations found (fixed), from the measured start of ``pose``."""
         stages = crane3d_stages(spec, self.variant, timed.intervals,
                                 braking_directions=self.directions)
         problem = rest_to_rest(spec, [s.with_(duration=max(d, 1e-12)) for s, d in zip(
             stages, timed.stage_durations, strict=True)], cost=Lagrange(effort_expression()))
+        problem = posed(problem, pose or Pose(), ())
         nx = models.crane().nx
         return replace(timed, problem=problem, states=timed.states[:nx],
                        costates=timed.costates[:nx], input_points=None, collocation_points=None,
@@ -250,15 +305,18 @@ class Crane3DSolver:
 
     def _attempts(self, spec: Crane3DSpec, variant: str, starts: Starts | None = None,
                   options: SolverOptions | None = None,
-                  braking_directions: Sequence[int] | None = None) -> tuple[Attempt, ...]:
+                  braking_directions: Sequence[int] | None = None,
+                  initial_state: Mapping[str, float] | None = None) -> tuple[Attempt, ...]:
         family = Crane3DFamily(variant, spec, braking_directions=braking_directions,
                                starts=starts, substeps=self.substeps, owner=self)
-        return self._grid(family, options).attempts(spec)
+        pose = Pose(moving_start(spec, (variant,), initial_state))
+        return self._grid(family, options).attempts(spec, pose=pose)
 
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
                      initial_guess: Guess | Solution | None = None,
                      braking_directions: Sequence[int] | None = None,
-                     options: SolverOptions | None = None) -> Solution:
+                     options: SolverOptions | None = None,
+                     initial_state: Mapping[str, float] | None = None) -> Solution:
         """Step 1: the minimum-time solve of one variant from one start (no checks).
 
         Parameters
@@ -274,9 +332,11 @@ class Crane3DSolver:
             restriction of the products to one sign pattern.
         options : SolverOptions, optional
             IPOPT options of this solve (default: the solver's).
+        initial_state : mapping of str to float, optional
+            The measured state of (16) the move starts from (:func:`moving_start`).
         """
         return self._attempts(spec, variant, {"guess": initial_guess}, options,
-                              braking_directions)[0].grid
+                              braking_directions, initial_state)[0].grid
 
     def minimum_effort(self, spec: Crane3DSpec, variant: str, first: Solution) -> Solution:
         """Step 2: :class:`Crane3DEffortFamily`'s solve at the total time of ``first``, as a
@@ -287,14 +347,17 @@ class Crane3DSolver:
         spec, variant : Crane3DSpec, str
             The validated transfer and the variant ``first`` solved.
         first : Solution
-            The minimum-time solution of step 1; its total time (s) bounds this solve.
+            The minimum-time solution of step 1; its total time (s) bounds this solve, its
+            initial state is this solve's.
         """
         family = Crane3DEffortFamily(variant, first, spec, substeps=self.substeps)
-        return family._plain(spec, self._grid(family).attempts(spec)[0].grid)
+        pose = _moving(spec, first)
+        return family._plain(spec, self._grid(family).attempts(spec, pose=pose)[0].grid, pose)
 
     def solve(self, *, start: Sequence[float], target: Sequence[float],
               variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
-              **limits: Any) -> Crane3DResult:
+              initial_state: Mapping[str, float] | None = None, **limits: Any
+              ) -> Crane3DResult:
         """Solve and check one variant: :meth:`solve_spec` of :func:`crane3d_spec`.
 
         Parameters
@@ -305,16 +368,19 @@ class Crane3DSolver:
             One of :data:`VARIANTS`.
         initial_guess : Guess or Solution, optional
             See :meth:`minimum_time`.
+        initial_state : mapping of str to float, optional
+            See :meth:`minimum_time` (``start`` is then the position the move starts at).
         **limits
             ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
             ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
         """
         require_choice("variant", variant, VARIANTS)
         return self.solve_spec(crane3d_spec(start=start, target=target, **limits), variant,
-                               initial_guess=initial_guess)
+                               initial_guess=initial_guess, initial_state=initial_state)
 
     def solve_spec(self, spec: Crane3DSpec, variant: str = "unconstrained", *,
-                   initial_guess: Guess | Solution | None = None) -> Crane3DResult:
+                   initial_guess: Guess | Solution | None = None,
+                   initial_state: Mapping[str, float] | None = None) -> Crane3DResult:
         """The pipeline's :meth:`~crane_ocp.problems.pipeline.GridSolver.run` of
         :class:`Crane3DFamily` for a validated ``spec``, without structure refinement (when
         ``initial_guess`` fails, IPOPT's default start is solved too).
@@ -325,10 +391,13 @@ class Crane3DSolver:
             The validated transfer and one of :data:`VARIANTS`.
         initial_guess : Guess or Solution, optional
             See :meth:`minimum_time`.
+        initial_state : mapping of str to float, optional
+            See :meth:`minimum_time`.
         """
         family = Crane3DFamily(variant, spec, starts={"guess": initial_guess},
                                substeps=self.substeps, owner=self)
-        return self._grid(family).run(spec, refine_structure=False)
+        return self._grid(family).run(spec, refine_structure=False, initial_state=moving_start(
+            spec, (variant,), initial_state) or None)
 
     def finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
         """The checked result of ``variant`` from its minimum-time solution ``first``, with
@@ -350,7 +419,9 @@ class Crane3DSolver:
         return analyse(spec, variant, first, reported, refined, effort_status, self.points)
 
     def compare(self, *, start: Sequence[float], target: Sequence[float],
-                variants: Sequence[str] = VARIANTS, **limits: Any) -> Crane3DComparison:
+                variants: Sequence[str] = VARIANTS,
+                initial_state: Mapping[str, float] | None = None,
+                **limits: Any) -> Crane3DComparison:
         """The unconstrained variant and the requested constrained ones, started from it as
         :attr:`strategy` says (:meth:`minimum_times`), checked and compared.
 
@@ -360,13 +431,16 @@ class Crane3DSolver:
             ``(x, y, l)`` at rest (m).
         variants : sequence of str
             Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
+        initial_state : mapping of str to float, optional
+            See :meth:`minimum_time` (:data:`MOVING_VARIANTS` only).
         **limits
             Of :func:`crane3d_spec`, as for :meth:`solve`.
         """
-        return self.compare_spec(crane3d_spec(start=start, target=target, **limits), variants)
+        return self.compare_spec(crane3d_spec(start=start, target=target, **limits), variants,
+                                 initial_state)
 
-    def compare_spec(self, spec: Crane3DSpec,
-                     variants: Sequence[str] = VARIANTS) -> Crane3DComparison:
+    def compare_spec(self, spec: Crane3DSpec, variants: Sequence[str] = VARIANTS,
+                     initial_state: Mapping[str, float] | None = None) -> Crane3DComparison:
         """:meth:`compare` for a validated ``spec``.
 
         Parameters
@@ -375,12 +449,15 @@ class Crane3DSolver:
             The validated transfer.
         variants : sequence of str
             Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
+        initial_state : mapping of str to float, optional
+            See :meth:`compare`.
         """
-        firsts, resolved, _ = self.minimum_times(spec, variants)
+        firsts, resolved, _ = self.minimum_times(spec, variants, initial_state)
         return Crane3DComparison(tuple(self.finish(spec, v, firsts[v]) for v in VARIANTS
                                        if v in firsts), resolved)
 
     def minimum_times(self, spec: Crane3DSpec, variants: Sequence[str] = VARIANTS,
+                      initial_state: Mapping[str, float] | None = None
                       ) -> tuple[dict[str, Solution], str | None, dict[str, list[Solution]]]:
         """Step 1 of :meth:`compare`: the minimum-time solves of the unconstrained variant and
         the requested constrained ones, started as :attr:`strategy` says (:data:`STRATEGIES`).
@@ -391,6 +468,8 @@ class Crane3DSolver:
             The validated transfer.
         variants : sequence of str
             Variants of :data:`VARIANTS` (the unconstrained one always is solved).
+        initial_state : mapping of str to float, optional
+            See :meth:`compare`.
 
         Returns
         -------
@@ -404,6 +483,7 @@ class Crane3DSolver:
         chosen = list(dict.fromkeys(["unconstrained", *variants]))
         for name in chosen:
             require_choice("variants", name, VARIANTS)
+        moving = moving_start(spec, chosen, initial_state)
         solves: dict[str, list[Solution]] = {name: [] for name in chosen}
         warm = replace(self.options, extra={**WARM_IPOPT, **self.options.extra}) \
             if self.strategy == "warm" else None
@@ -411,8 +491,8 @@ class Crane3DSolver:
         def first(name: str, starts: Starts, options: SolverOptions | None = None,
                   directions: Sequence[int] | None = None) -> list[Solution]:
             """Every named start's solution (never IPOPT's default after failed ones)."""
-            tried = [a.grid for a in self._attempts(spec, name, starts, options, directions)
-                     ][:len(starts)]
+            tried = [a.grid for a in self._attempts(spec, name, starts, options, directions,
+                                                    moving)][:len(starts)]
             solves[name] += tried
             return tried
 
@@ -452,6 +532,7 @@ class Crane3DSolver:
 def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
                   variant: str = "unconstrained", intervals: int = 100, substeps: int = 2,
                   minimise_effort: bool = True, options: SolverOptions | None = None,
+                  initial_state: Mapping[str, float] | None = None,
                   **limits: Any) -> Crane3DResult:
     """Build, solve and check one variant: :meth:`Crane3DSolver.solve` of a new solver
     (``intervals``, ``substeps``, ``minimise_effort``, ``options``: see
@@ -465,19 +546,23 @@ def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
         One of :data:`VARIANTS`.
     intervals, substeps, minimise_effort, options
         Of :class:`Crane3DSolver`.
+    initial_state : mapping of str to float, optional
+        The measured state of (16) the move starts from (:func:`moving_start`).
     **limits
         Of :func:`crane3d_spec`.
     """
     require_choice("variant", variant, VARIANTS)
     spec = crane3d_spec(start=start, target=target, **limits)
     return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                         minimise_effort=minimise_effort).solve_spec(spec, variant)
+                         minimise_effort=minimise_effort).solve_spec(spec, variant,
+                                                                    initial_state=initial_state)
 
 
 def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
                     variants: Sequence[str] = VARIANTS, intervals: int = 100,
                     substeps: int = 2, minimise_effort: bool = True,
                     options: SolverOptions | None = None,
+                    initial_state: Mapping[str, float] | None = None,
                     **limits: Any) -> Crane3DComparison:
     """Solve and compare variants of one transfer: :meth:`Crane3DSolver.compare` of a new
     solver (every input checked before any build).
@@ -490,6 +575,8 @@ def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
         Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
     intervals, substeps, minimise_effort, options
         Of :class:`Crane3DSolver`.
+    initial_state : mapping of str to float, optional
+        The measured state of (16) the move starts from (:func:`moving_start`).
     **limits
         Of :func:`crane3d_spec`.
     """
@@ -497,4 +584,5 @@ def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
     for name in variants:
         require_choice("variants", name, VARIANTS)
     return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                         minimise_effort=minimise_effort).compare_spec(spec, variants)
+                         minimise_effort=minimise_effort).compare_spec(spec, variants,
+                                                                      initial_state)

@@ -31,6 +31,7 @@ __all__ = [
     "crane3d_spec",
     "crane_state",
     "spherical_state",
+    "MOTIONS",
 ]
 
 
@@ -85,23 +86,56 @@ def drive_constants(parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
 
 
 # ------------------------------------------------------------------------- states
-def crane_state(position: Sequence[float]) -> dict[str, float]:
-    """State of (16) at rest at ``(x, y, l)`` with the load hanging still, by state name.
+#: The motions :func:`crane_state` accepts beside the position: the drive speeds (m/s) and
+#: the swing of the load, ``swing_x = asin((X - x)/l)`` and ``swing_y = asin((Y - y)/l)``
+#: (rad, the outputs of :func:`~crane_ocp.models.overhead_crane`) and their rates (rad/s).
+MOTIONS: tuple[str, ...] = ("trolley_speed", "girder_speed", "rope_speed", "swing_x",
+                            "swing_x_rate", "swing_y", "swing_y_rate")
+
+
+def crane_state(position: Sequence[float], motion: Mapping[str, float] | None = None
+                ) -> dict[str, float]:
+    """State of (16) at ``(x, y, l)``, by state name: at rest with the load hanging still, or
+    with the drive speeds and the load's swing of ``motion``.
 
     Parameters
     ----------
     position : sequence of 3 floats
         Trolley position x (m), girder position y (m), rope length l (m, > 0).
+    motion : mapping of str to float, optional
+        Entries of :data:`MOTIONS` (SI units; absent ones 0): the load is put at
+        ``X = x + l sin(swing_x)`` with ``X' = x' + l' sin(swing_x) + l cos(swing_x)
+        swing_x_rate``, likewise ``Y``.
 
     Returns
     -------
     dict of str to float
+
+    Raises
+    ------
+    InvalidParameterError
+        An unknown motion, a value that is not finite, a swing of 90 deg or more.
     """
     x, y, length = _triple("position", position)
     require_positive("position[2] (rope length)", length)
-    return {"trolley_position": x, "trolley_speed": 0.0, "girder_position": y,
-            "girder_speed": 0.0, "rope_length": length, "rope_speed": 0.0,
-            "load_x": x, "load_x_speed": 0.0, "load_y": y, "load_y_speed": 0.0}
+    given = dict(motion or {})
+    for name, value in given.items():
+        if name not in MOTIONS:
+            raise InvalidParameterError("motion", f"must name states of {MOTIONS}", name)
+        require_finite(f"motion[{name!r}]", value)
+    m = {name: float(given.get(name, 0.0)) for name in MOTIONS}
+    state = {"trolley_position": x, "trolley_speed": m["trolley_speed"], "girder_position": y,
+             "girder_speed": m["girder_speed"], "rope_length": length,
+             "rope_speed": m["rope_speed"]}
+    for axis, at, speed in (("x", x, "trolley_speed"), ("y", y, "girder_speed")):
+        angle, rate = m[f"swing_{axis}"], m[f"swing_{axis}_rate"]
+        if not abs(angle) < math.pi / 2:
+            raise InvalidParameterError(f"motion['swing_{axis}']", "must be below 90 deg",
+                                        angle)
+        state[f"load_{axis}"] = at + length * math.sin(angle)
+        state[f"load_{axis}_speed"] = (m[speed] + m["rope_speed"] * math.sin(angle)
+                                       + length * math.cos(angle) * rate)
+    return state
 
 
 def spherical_state(state: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ re-simulation on the nonlinear hoisting pendulum."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,22 +90,33 @@ class SceneCheck:
     residual_sway: float
     terminal_error: float
 
+    @property
+    def max_sway(self) -> float:
+        """Largest ``|sway angle|`` (rad) at the dense points (the transfer only)."""
+        return float(np.max(np.abs(self.trajectory.state("sway_angle"))))
+
 
 def resimulate(scene: Scene, profile: PiecewiseConstant, model: Model,
-               points: int = 12) -> Trajectory:
-    """``profile`` simulated on a hoisting ``model`` from the scene's initial state at rest
+               points: int = 12, initial_state: Mapping[str, float] | None = None
+               ) -> Trajectory:
+    """``profile`` simulated on a hoisting ``model`` from the scene's initial state, at rest
+    or with the speeds, sway and sway rate of ``initial_state`` (by state name, SI units)
     (CVODES, ``points`` per arc)."""
-    x0 = np.array([scene.trolley.start_m, 0.0, scene.hoist.start_rope_m, 0.0, 0.0, 0.0])
+    start = {"position": scene.trolley.start_m, "rope_length": scene.hoist.start_rope_m,
+             **(initial_state or {})}
+    x0 = np.array([float(start.get(name, 0.0)) for name in model.state_names])
     return simulate(model, profile, x0, model.parameter_values(gravity=scene.gravity),
                     points_per_arc=points)
 
 
-def check_profile(scene: Scene, profile: PiecewiseConstant, points: int = 12) -> SceneCheck:
+def check_profile(scene: Scene, profile: PiecewiseConstant, points: int = 12,
+                  initial_state: Mapping[str, float] | None = None) -> SceneCheck:
     """Dense re-simulation of ``profile`` (trolley and rope accelerations, m/s^2) in ``scene``
-    on the nonlinear hoisting model from the initial state, ``points`` per arc."""
+    on the nonlinear hoisting model from the initial state (at rest, or ``initial_state``:
+    see :func:`resimulate`), ``points`` per arc."""
     model = models.hoisting(True)
     t, h = scene.trolley, scene.hoist
-    traj = resimulate(scene, profile, model, points)
+    traj = resimulate(scene, profile, model, points, initial_state)
     lx, ly = load_xy(scene, traj.states, model)
     final = traj.final_state
     omega = math.sqrt(scene.gravity / final[model.state_index("rope_length")])

@@ -12,7 +12,7 @@ import numpy as np
 from crane_ocp.problems.scene.baselines import SceneBaseline
 from crane_ocp.problems.scene.checks import SceneCheck, grid_profile
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, Scene
-from crane_ocp.results import Result
+from crane_ocp.results import Result, unit_suffix
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
 from crane_ocp.solution import Solution
 
@@ -65,6 +65,8 @@ class SceneStart:
 
 #: Largest residual sway (rad) on the dense re-simulation of a move that passes its checks.
 SWAY_LIMIT = math.radians(1e-3)
+#: How far (rad) the dense re-simulation's sway may exceed a sway limit for the move to pass.
+SWAY_LIMIT_TOLERANCE = math.radians(1e-6)
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,11 @@ class SceneResult(Result):
     baselines : mapping of str to SceneBaseline
     structure_note : str
         Whether and why the structure was not refined.
+    initial_state : mapping of str to float
+        The measured speeds, sway and sway rate the move starts with, by state name (SI
+        units; empty: at rest).
+    sway_limit : float or None
+        Largest ``|sway angle|`` (rad) allowed during the move (``None``: no limit).
     """
 
     scene: Scene
@@ -88,6 +95,8 @@ class SceneResult(Result):
     starts: tuple[SceneStart, ...] = field(repr=False)
     baselines: Mapping[str, SceneBaseline] = field(default_factory=dict, repr=False)
     structure_note: str = ""
+    initial_state: Mapping[str, float] = field(default_factory=dict)
+    sway_limit: float | None = None
 
     @property
     def solution(self) -> Solution:
@@ -130,10 +139,22 @@ class SceneResult(Result):
         return self.best.check.residual_sway
 
     @property
+    def max_sway(self) -> float:
+        """Largest ``|sway angle|`` (rad) on the dense re-simulation."""
+        return self.best.check.max_sway
+
+    @property
+    def sway_limit_ok(self) -> bool:
+        """No sway limit, or the dense re-simulation keeps within it to
+        :data:`SWAY_LIMIT_TOLERANCE`."""
+        return self.sway_limit is None or self.max_sway <= self.sway_limit + SWAY_LIMIT_TOLERANCE
+
+    @property
     def checks_passed(self) -> bool:
         """Solved, clearance kept on the dense re-simulation, residual sway below
-        :data:`SWAY_LIMIT`."""
-        return self.success and self.best.clearance_ok and self.residual_sway <= SWAY_LIMIT
+        :data:`SWAY_LIMIT`, the sway limit kept (:attr:`sway_limit_ok`)."""
+        return (self.success and self.best.clearance_ok and self.residual_sway <= SWAY_LIMIT
+                and self.sway_limit_ok)
 
     @property
     def profile(self) -> PiecewiseConstant:
@@ -164,14 +185,15 @@ class SceneResult(Result):
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (``crane-ocp scene --json``)."""
         sol, check = self.solution, self.best.check
+        model = sol.problem.model
+        x0 = {**{name: 0.0 for name in model.state_names}, **sol.problem.initial_state}
         optimum = self.final_time if self.success else None
         return {
             "problem": "scene", "success": self.success, "status": str(self.status),
             "checks_passed": self.checks_passed, "final_time_s": self.final_time,
             "min_clearance_m": self.min_clearance, "required_clearance_m": self.scene.clearance_m,
             "residual_sway_deg": math.degrees(self.residual_sway),
-            "max_sway_angle_deg": math.degrees(float(np.max(np.abs(
-                self.dense.state("sway_angle"))))),
+            "max_sway_angle_deg": math.degrees(self.max_sway),
             "terminal_error": check.terminal_error, "best_start": self.best.name,
             "starts": [s.as_dict() for s in self.starts],
             "stages": [stage.name for stage in sol.problem.stages],
@@ -181,4 +203,8 @@ class SceneResult(Result):
             "structure": self.structure_note,
             "baselines": {n: b.as_dict(optimum) for n, b in self.baselines.items()},
             "time_saved_percent": {n: self.saved_percent(n) for n in self.baselines},
-            "note": self.note}
+            "note": self.note,
+            "initial_state": {f"{name}_{unit_suffix(model.unit(name))}": float(x0[name])
+                              for name in model.state_names},
+            "sway_limit_deg": None if self.sway_limit is None else math.degrees(self.sway_limit),
+            "sway_limit_ok": self.sway_limit_ok}

@@ -25,7 +25,7 @@ from crane_ocp.problems.scene.checks import (
     ramp_time,
     resimulate,
 )
-from crane_ocp.problems.scene.results import SceneResult, SceneStart
+from crane_ocp.problems.scene.results import SWAY_LIMIT_TOLERANCE, SceneResult, SceneStart
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, START_NAMES, Scene
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
@@ -34,6 +34,9 @@ from crane_ocp.transcription import RK4, Guess, Method, MultipleShooting, Solver
 
 #: Re-solves with the stack constraints tightened before a scene move is given up on.
 _BACKOFF_ROUNDS = 4
+
+#: The states a scene move may start from beside its own position and rope length (SI units).
+MOVING_STATES = ("speed", "rope_speed", "sway_angle", "sway_rate")
 
 
 class _Layout(NamedTuple):
@@ -121,6 +124,9 @@ class SceneSolver(Family[Scene, SceneResult]):
         self._names: Sequence[str] = START_NAMES
         self._table: Mapping[str, SceneBaseline] = {}
         self._checks: dict[int, tuple[Solution, SceneCheck]] = {}
+        self._initial: dict[str, float] = {}
+        self._sway_limit: float | None = None
+        self._sway_backoff = 0.0
 
     # ---------------------------------------------------------------- formulation
     def _total_guess(self) -> float:
@@ -206,7 +212,12 @@ class SceneSolver(Family[Scene, SceneResult]):
         return self.problem
 
     def tightened(self, spec: Scene, intervals: int, margin: float) -> Problem:
-        return self._problem(margin)
+        problem = self._problem(margin)
+        if self._sway_limit is None or self._sway_backoff == 0.0:
+            return problem
+        b = self._sway_limit - self._sway_backoff
+        return problem.with_(stages=[stage.with_(state_bounds={
+            **stage.state_bounds, "sway_angle": (-b, b)}) for stage in problem.stages])
 
     def grid_method(self) -> Method:
         return MultipleShooting(RK4(self.substeps))
@@ -222,14 +233,30 @@ class SceneSolver(Family[Scene, SceneResult]):
     def _dense(self, grid: Solution) -> SceneCheck:
         """The dense check of ``grid``, simulated once per solve."""
         if self._checks.get(id(grid), (None,))[0] is not grid:
-            self._checks[id(grid)] = (grid, check_profile(self.scene, grid_profile(grid)))
+            self._checks[id(grid)] = (grid, check_profile(self.scene, grid_profile(grid),
+                                                          initial_state=self._initial))
         return self._checks[id(grid)][1]
 
     def tighten(self, spec: Scene, grid: Solution, margin: float) -> float | None:
-        clearance = self._dense(grid).min_clearance
-        if clearance is None or clearance >= spec.clearance_m - CLEARANCE_TOLERANCE:
-            return None
-        return margin + (1.5 * (spec.clearance_m - clearance) + CLEARANCE_TOLERANCE)
+        """The dense check: the clearance, and the sway limit where there is one. A clearance
+        short by ``d`` backs the stack constraints off by ``1.5 d + CLEARANCE_TOLERANCE``; a
+        dense sway beyond the limit by ``e`` backs the node bound ``|sway| <= limit`` off by
+        ``1.5 e + SWAY_LIMIT_TOLERANCE`` (never below the initial sway), and the clearance by
+        at least ``CLEARANCE_TOLERANCE`` so that every round has a larger margin (the sway
+        back-off restarts with each start, at margin 0)."""
+        check = self._dense(grid)
+        if margin == 0.0:
+            self._sway_backoff = 0.0
+        clearance, step = check.min_clearance, 0.0
+        if clearance is not None and clearance < spec.clearance_m - CLEARANCE_TOLERANCE:
+            step = 1.5 * (spec.clearance_m - clearance) + CLEARANCE_TOLERANCE
+        limit = self._sway_limit
+        if limit is not None and check.max_sway > limit + SWAY_LIMIT_TOLERANCE:
+            room = limit - abs(self._initial.get("sway_angle", 0.0))
+            self._sway_backoff = min(self._sway_backoff + 1.5 * (check.max_sway - limit)
+                                     + SWAY_LIMIT_TOLERANCE, 0.5 * room)
+            step = max(step, CLEARANCE_TOLERANCE)
+        return None if step == 0.0 else margin + step
 
     def assemble(self, run: Run[Scene]) -> SceneResult:
         scene = run.spec
@@ -237,7 +264,8 @@ class SceneSolver(Family[Scene, SceneResult]):
                                  scene.clearance_m) for a in run.attempts)
         kept = best_attempt(run.attempts)
         best = next(s for s, a in zip(tried, run.attempts, strict=True) if a is kept)
-        return SceneResult(scene, best, tried, self._table, self._structure_note(best))
+        return SceneResult(scene, best, tried, self._table, self._structure_note(best),
+                           dict(run.initial_state), run.pose.sway_limit)
 
     # ----------------------------------------------------------------------- guesses
     def _node_times(self, durations: np.ndarray) -> np.ndarray:
@@ -322,8 +350,9 @@ class SceneSolver(Family[Scene, SceneResult]):
             low, scene.clearing_rope(ob) - 0.5) for _, _, ob in crossed])
 
     # -------------------------------------------------------------------------- solve
-    def solve(self, *, starts: Sequence[str] = START_NAMES, baselines: bool = True
-              ) -> SceneResult:
+    def solve(self, *, starts: Sequence[str] = START_NAMES, baselines: bool = True,
+              initial_state: Mapping[str, float] | None = None,
+              sway_limit: float | None = None) -> SceneResult:
         """Solve from every start, keep the best verified one, and build the baselines.
 
         Parameters
@@ -332,7 +361,15 @@ class SceneSolver(Family[Scene, SceneResult]):
             Names of :data:`START_NAMES` to try (those that do not apply are skipped).
         baselines : bool
             Also build the sequential and the overlapped move (the ``"sequential"`` start
-            needs them).
+            needs them). They are rest-to-rest moves: from a moving state there are none.
+        initial_state : mapping of str to float, optional
+            The measured speeds, sway and sway rate the move starts with (names of
+            :data:`MOVING_STATES`, SI units; the position and rope length are the scene's);
+            checked against the scene's limits by the posed problem, before any solve.
+        sway_limit : float, optional
+            Largest ``|sway angle|`` (rad) during the move: a node bound, backed off while the
+            dense re-simulation exceeds it (:meth:`tighten`); :attr:`SceneResult.sway_limit_ok`
+            says whether the dense re-simulation keeps it.
 
         Returns
         -------
@@ -342,10 +379,15 @@ class SceneSolver(Family[Scene, SceneResult]):
             raise InvalidParameterError("starts", "must name at least one start", starts)
         for name in starts:
             require_choice("starts", name, START_NAMES)
-        self._names, self._checks = tuple(starts), {}
-        self._table = scene_baselines(self.scene) if baselines else {}
+        moving = {name: float(v) for name, v in (initial_state or {}).items() if v != 0.0}
+        for name in moving:
+            require_choice("initial_state", name, MOVING_STATES)
+        self._names, self._checks, self._initial = tuple(starts), {}, moving
+        self._sway_limit, self._sway_backoff = sway_limit, 0.0
+        self._table = scene_baselines(self.scene) if baselines and not moving else {}
         return solve(self, self.scene, intervals=self.intervals, solver=self.grid,
-                     refine_structure=False)
+                     refine_structure=False, initial_state=moving or None,
+                     sway_limit=sway_limit)
 
     def _structure_note(self, best: SceneStart) -> str:
         solution = best.solution
@@ -383,7 +425,9 @@ class SceneSolver(Family[Scene, SceneResult]):
 
 def solve_scene(scene: Scene, *, intervals: int = 150, substeps: int = 4,
                 model: str = "nonlinear", starts: Sequence[str] = START_NAMES,
-                baselines: bool = True, options: SolverOptions | None = None) -> SceneResult:
+                baselines: bool = True, options: SolverOptions | None = None,
+                initial_state: Mapping[str, float] | None = None,
+                sway_limit: float | None = None) -> SceneResult:
     """Build and solve a scene; see :class:`SceneSolver`.
 
     Parameters
@@ -392,7 +436,7 @@ def solve_scene(scene: Scene, *, intervals: int = 150, substeps: int = 4,
         The validated scene.
     intervals, substeps, model, options
         See :class:`SceneSolver`.
-    starts, baselines
+    starts, baselines, initial_state, sway_limit
         See :meth:`SceneSolver.solve`.
 
     Returns
@@ -400,4 +444,6 @@ def solve_scene(scene: Scene, *, intervals: int = 150, substeps: int = 4,
     SceneResult
     """
     return SceneSolver(scene, intervals=intervals, substeps=substeps, model=model,
-                       options=options).solve(starts=starts, baselines=baselines)
+                       options=options).solve(starts=starts, baselines=baselines,
+                                              initial_state=initial_state,
+                                              sway_limit=sway_limit)
