@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     """Handler of ``crane-ocp crane3d``; returns the exit code."""
     moving = initial.initial_state(args, MOTIONS)  # checked before any solve
     variants = VARIANTS if args.variant == "all" else (args.variant,)
-    for name, value in moving.items():
+    for name, value in ((n, v) for n, v in moving.items() if v != 0.0):
         flag = initial.STATE_FLAGS[name]
         if args.variant not in MOVING_VARIANTS:
             raise InvalidParameterError(flag.flag, f"is not available with --variant "
