@@ -25,7 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="time-optimal 3D transfer of the overhead crane (16), Lyapunov variants",
         description=(
             "Move the 3D overhead crane of Ban et al. (2005), eq. (16), from START to TARGET "
-            "(trolley x, girder y, rope length l; at rest, load hanging still) in minimum time "
+            "(trolley x, girder y, rope length l; at rest, load hanging still, unless the "
+            "--initial-... flags give the drives' speeds and the load's swing at START) in "
+            "minimum time "
             "with all three drives at once, then at that time with minimum voltage effort. A "
             "constrained variant is compared with the unconstrained optimum (time cost). The "
             "result is re-simulated by CVODES on (16) and on a fully nonlinear spherical "
@@ -162,7 +164,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         start, target = ", ".join(f"{v:g}" for v in args.start), \
             ", ".join(f"{v:g}" for v in args.target)
-        print(f"3D transfer ({start}) -> ({target}) [x m, y m, l m], N = {solver.intervals}")
+        print(f"3D transfer ({start}) -> ({target}) [x m, y m, l m], N = {solver.intervals}"
+              + ("" if not moving else ", from " + ", ".join(
+                  f"{initial.STATE_FLAGS[n].flag} {v / initial.STATE_FLAGS[n].to_si:g}"
+                  for n, v in moving.items() if v != 0.0)))
         print(text)
         if args.plot:
             print(f"figure written to {args.plot}")

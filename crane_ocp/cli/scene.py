@@ -77,6 +77,12 @@ def report(result: SceneResult) -> str:
         f", residual sway {data['residual_sway_deg']:.2e} deg, largest sway "
         f"{data['max_sway_angle_deg']:.3g} deg, terminal error {data['terminal_error']:.1e}",
         f"  {data['note']}",
+        *(["  from a measured state: " + ", ".join(
+            f"{k} {v:g}" for k, v in data["initial_state"].items())] if result.initial_state
+          else []),
+        *([f"  sway limit {data['sway_limit_deg']:g} deg: "
+           + ("kept" if data["sway_limit_ok"] else "EXCEEDED") + " on the dense re-simulation"]
+          if result.sway_limit is not None else []),
         "  starts:",
     ]
     for s in data["starts"]:
