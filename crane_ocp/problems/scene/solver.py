@@ -243,7 +243,17 @@ class SceneSolver(Family[Scene, SceneResult]):
         dense sway beyond the limit by ``e`` backs the node bound ``|sway| <= limit`` off by
         ``1.5 e + SWAY_LIMIT_TOLERANCE`` (never below the initial sway), and the clearance by
         at least ``CLEARANCE_TOLERANCE`` so that every round has a larger margin (the sway
-        back-off restarts with each start, at margin 0)."""
+        back-off restarts with each start, at margin 0).
+
+        Parameters
+        ----------
+        spec : Scene
+            The scene.
+        grid : Solution
+            A successful grid solution.
+        margin : float
+            The clearance back-off (m) it was solved with.
+        """
         check = self._dense(grid)
         if margin == 0.0:
             self._sway_backoff = 0.0
