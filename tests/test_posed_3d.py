@@ -4,6 +4,7 @@ given state, a sway limit kept by the dense re-simulation, bad input refused nam
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -12,7 +13,12 @@ import pytest
 from crane_ocp import InvalidParameterError
 from crane_ocp.cli.main import main
 from crane_ocp.models import hoisting_pendulum
-from crane_ocp.problems.crane3d import TERMINAL_TOLERANCE, Crane3DSolver, crane_state
+from crane_ocp.problems.crane3d import (
+    TERMINAL_TOLERANCE,
+    Crane3DSolver,
+    crane3d_spec,
+    crane_state,
+)
 from crane_ocp.problems.crane3d.solver import moving_start
 from crane_ocp.problems.scene import clearance_along, scene_from_dict, solve_scene
 from crane_ocp.problems.scene.checks import grid_profile
@@ -31,7 +37,8 @@ def rest3d():
 
 
 def _state_at(result, t: float) -> tuple[float, dict[str, float]]:
-    """The dense CVODES re-simulation's point nearest ``t`` (s): its time and state."""
+    """The point of the dense CVODES re-simulation ``result.trajectory`` nearest ``t`` (s):
+    its time and state by name."""
     traj = result.trajectory
     k = int(np.argmin(np.abs(traj.time - t)))
     return float(traj.time[k]), dict(zip(traj.model.state_names, traj.states[:, k],
@@ -101,15 +108,17 @@ def test_crane3d_motion_places_the_load():
 
 
 def test_crane3d_consistent_variant_refuses_a_moving_start():
-    spec_state = crane_state(START, {"trolley_speed": 0.5})
-    with pytest.raises(InvalidParameterError, match="lyapunov-consistent"):
-        Crane3DSolver(intervals=N).solve(start=START, target=TARGET,
-                                         variant="lyapunov-consistent", initial_state=spec_state)
+    """Its linear form needs a start at rest: refused before any build; the rest state
+    itself is no moving start."""
     solver = Crane3DSolver(intervals=N)
-    from crane_ocp.problems.crane3d import crane3d_spec
+    for call in (solver.solve, solver.compare):
+        with pytest.raises(InvalidParameterError, match="lyapunov-consistent"):
+            call(start=START, target=TARGET, initial_state=crane_state(
+                START, {"trolley_speed": 0.5}), **({"variant": "lyapunov-consistent"}
+                                                    if call == solver.solve else {}))
+    assert not solver.grids
     assert moving_start(crane3d_spec(start=START, target=TARGET), ("lyapunov-consistent",),
                         crane_state(START)) == {}
-    assert not solver.grids  # refused before any build
 
 
 @pytest.mark.parametrize("argv, flag", [
@@ -190,6 +199,39 @@ def test_scene_sway_limit(free_scene):
     assert times == sorted(times) and times[0] < times[-1]
 
 
+PLAIN = {"rail_height_m": 30.0,
+         "trolley": {"start_m": 0.0, "end_m": 20.0, "max_speed_m_s": 2.0, "max_accel_m_s2": 0.8},
+         "hoist": {"start_rope_m": 15.0, "end_rope_m": 10.0, "min_rope_m": 5.0,
+                   "max_rope_m": 20.0, "max_speed_m_s": 1.0, "max_accel_m_s2": 0.5}}
+
+
+@pytest.mark.parametrize("data, intervals, fractions", [(PLAIN, 40, (0.2, 0.4)),
+                                                        (EXAMPLE_SCENE, 60, (0.1,))])
+def test_scene_principle_of_optimality(data, intervals, fractions):
+    """From the state of the scene's optimal move at t (its dense CVODES re-simulation; the
+    scene then starts at that trolley position and rope length), the remaining time is T - t
+    to what the grid resolves. Like the 3D crane the scene is a grid optimum (RK4, no
+    refinement), so the scale is delta = |T_N - T_2N| from rest (7e-3 s plain, 2e-2 s over
+    the stack) and the remaining move, on a grid of the same density, agrees within 2 delta
+    (observed: 2e-8 and 4e-7 s for the plain move, whose one free stage the remaining grid
+    nearly reproduces; 3e-3 s over the stack, where the stage boundaries at the stack edges
+    move with the grid)."""
+    scene = scene_from_dict(data)
+    plan, finer = (solve_scene(scene, intervals=n, starts=("straight",), baselines=False)
+                   for n in (intervals, 2 * intervals))
+    total, delta = plan.final_time, abs(plan.final_time - finer.final_time)
+    for fraction in fractions:
+        t, state = _state_at(plan.best.check, fraction * total)
+        moved = {**data, "trolley": {**data["trolley"], "start_m": state["position"]},
+                 "hoist": {**data["hoist"], "start_rope_m": state["rope_length"]}}
+        rest = solve_scene(scene_from_dict(moved), intervals=max(16, round(
+            intervals * (total - t) / total)), starts=("straight",), baselines=False,
+            initial_state={n: state[n] for n in ("speed", "rope_speed", "sway_angle",
+                                                 "sway_rate")})
+        assert rest.success and rest.checks_passed
+        assert abs(rest.final_time + t - total) <= 2 * delta
+
+
 @pytest.mark.parametrize("extra, flag", [
     (["--initial-speed", "nan"], "--initial-speed"),
     (["--initial-speed", "9"], "--initial-speed"),
@@ -198,7 +240,6 @@ def test_scene_sway_limit(free_scene):
     (["--max-sway-deg", "0"], "--max-sway-deg"),
 ])
 def test_scene_cli_refuses_bad_initial_state(tmp_path, capsys, extra, flag):
-    import json
     path = tmp_path / "scene.json"
     path.write_text(json.dumps(EXAMPLE_SCENE))
     assert main(["scene", str(path), *extra]) == 2
