@@ -307,9 +307,9 @@ class Crane3DSolver:
                   options: SolverOptions | None = None,
                   braking_directions: Sequence[int] | None = None,
                   initial_state: Mapping[str, float] | None = None) -> tuple[Attempt, ...]:
+        pose = Pose(moving_start(spec, (variant,), initial_state))
         family = Crane3DFamily(variant, spec, braking_directions=braking_directions,
                                starts=starts, substeps=self.substeps, owner=self)
-        pose = Pose(moving_start(spec, (variant,), initial_state))
         return self._grid(family, options).attempts(spec, pose=pose)
 
     def minimum_time(self, spec: Crane3DSpec, variant: str, *,
@@ -394,10 +394,10 @@ class Crane3DSolver:
         initial_state : mapping of str to float, optional
             See :meth:`minimum_time`.
         """
+        moving = moving_start(spec, (variant,), initial_state)
         family = Crane3DFamily(variant, spec, starts={"guess": initial_guess},
                                substeps=self.substeps, owner=self)
-        return self._grid(family).run(spec, refine_structure=False, initial_state=moving_start(
-            spec, (variant,), initial_state) or None)
+        return self._grid(family).run(spec, refine_structure=False, initial_state=moving or None)
 
     def finish(self, spec: Crane3DSpec, variant: str, first: Solution) -> Crane3DResult:
         """The checked result of ``variant`` from its minimum-time solution ``first``, with
