@@ -41,6 +41,13 @@ variant that comes out faster than the unconstrained one (IPOPT may or may not p
 the deciding axis' switch) triggers a re-solve of the unconstrained problem from it, so none
 is reported faster beyond IPOPT's accuracy (:data:`TIME_TOLERANCE`).
 
+From a measured state. ``initial_state`` (:meth:`Crane3DSolver.solve`,
+:meth:`~Crane3DSolver.compare`; states of (16), e.g. :func:`crane_state` with the drives'
+speeds and the load's swing) is posed by the pipeline over the rest at ``start``; the results
+re-simulate from it. The unconstrained and braking variants take a moving start (the braking
+stage's (30)-(32) hold whatever the start); the consistent variant's linear form rests on a
+start at rest and refuses one (:data:`~crane_ocp.problems.crane3d.solver.MOVING_VARIANTS`).
+
 Bounds hold on whole intervals: under a constant voltage a speed is monotone and its
 acceleration decays, so node speed bounds and left-end acceleration bounds suffice. Rope
 length bounds hold at the nodes only (the dense violation is reported).

@@ -22,6 +22,12 @@ crossings interpolated) measures the smallest clearance, and where it falls shor
 re-solved from the previous solution. Obstacles outside the travel span keep the load beside
 them for the whole move.
 
+From a measured state and with a sway limit (:meth:`SceneSolver.solve`): the move may start
+with the trolley's and hoist's speeds and a sway (the position and rope length are the
+scene's), re-simulated from it (no rest-to-rest baselines then), and ``|sway| <= limit`` is a
+node bound on ``sway_angle``, backed off like the clearance while the dense re-simulation
+exceeds it (:attr:`SceneResult.sway_limit_ok`).
+
 Local optima are real (lift early or late, lower early or late, stay high between stacks or
 dip): several starts from distinct classes of initial guesses are solved on one built NLP and
 the best is reported with the others listed (:attr:`SceneResult.starts`).
