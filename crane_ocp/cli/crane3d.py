@@ -7,9 +7,13 @@ import argparse
 import math
 from typing import Any
 
+from crane_ocp.cli import initial
 from crane_ocp.cli.main import figure_path, outcome
+from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
-from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver
+from crane_ocp.problems.crane3d import VARIANTS, Crane3DComparison, Crane3DSolver, crane_state
+from crane_ocp.problems.crane3d.solver import MOVING_VARIANTS
+from crane_ocp.problems.crane3d.spec import MOTIONS
 
 _CHOICES = (*VARIANTS, "all")
 
@@ -21,7 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="time-optimal 3D transfer of the overhead crane (16), Lyapunov variants",
         description=(
             "Move the 3D overhead crane of Ban et al. (2005), eq. (16), from START to TARGET "
-            "(trolley x, girder y, rope length l; at rest, load hanging still) in minimum time "
+            "(trolley x, girder y, rope length l; at rest, load hanging still, unless the "
+            "--initial-... flags give the drives' speeds and the load's swing at START) in "
+            "minimum time "
             "with all three drives at once, then at that time with minimum voltage effort. A "
             "constrained variant is compared with the unconstrained optimum (time cost). The "
             "result is re-simulated by CVODES on (16) and on a fully nonlinear spherical "
@@ -33,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         default=(0.0, 0.0, 20.0), help="start x (m), y (m), rope length (m)")
     parser.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "L"),
                         default=(20.0, 10.0, 12.0), help="target x (m), y (m), rope length (m)")
+    initial.add_arguments(parser, MOTIONS)
     parser.add_argument("--variant", choices=_CHOICES, default="unconstrained",
                         help="which variant to report (default unconstrained; 'all' compares "
                         "the three)")
@@ -114,11 +121,25 @@ def _text(data: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``crane-ocp crane3d``; returns the exit code."""
+    moving = initial.initial_state(args, MOTIONS)  # checked before any solve
+    variants = VARIANTS if args.variant == "all" else (args.variant,)
+    for name, value in ((n, v) for n, v in moving.items() if v != 0.0):
+        flag = initial.STATE_FLAGS[name]
+        if args.variant not in MOVING_VARIANTS:
+            raise InvalidParameterError(flag.flag, f"is not available with --variant "
+                                        f"{args.variant} (from rest only; from a moving state: "
+                                        f"{', '.join(MOVING_VARIANTS)})", value / flag.to_si)
+        axis = ("trolley_speed", "girder_speed", "rope_speed").index(name) \
+            if name.endswith("_speed") else None
+        if axis is not None and args.speed_limit is not None \
+                and abs(value) > args.speed_limit[axis]:
+            raise InvalidParameterError(flag.flag, "must lie within +-(--speed-limit) = "
+                                        f"+-{args.speed_limit[axis]:g} m/s", value)
     solver = Crane3DSolver(intervals=args.intervals, substeps=args.substeps,
                             minimise_effort=not args.no_effort)
-    variants = VARIANTS if args.variant == "all" else (args.variant,)
     comparison: Crane3DComparison = solver.compare(
-        start=tuple(args.start), target=tuple(args.target), variants=variants, **_limits(args))
+        start=tuple(args.start), target=tuple(args.target), variants=variants,
+        initial_state=crane_state(args.start, moving) if moving else None, **_limits(args))
     reference = comparison.reference
     if args.variant == "all":
         data: dict[str, Any] = comparison.as_dict()
@@ -143,7 +164,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         start, target = ", ".join(f"{v:g}" for v in args.start), \
             ", ".join(f"{v:g}" for v in args.target)
-        print(f"3D transfer ({start}) -> ({target}) [x m, y m, l m], N = {solver.intervals}")
+        print(f"3D transfer ({start}) -> ({target}) [x m, y m, l m], N = {solver.intervals}"
+              + ("" if not moving else ", from " + ", ".join(
+                  f"{initial.STATE_FLAGS[n].flag} {v / initial.STATE_FLAGS[n].to_si:g}"
+                  for n, v in moving.items() if v != 0.0)))
         print(text)
         if args.plot:
             print(f"figure written to {args.plot}")
