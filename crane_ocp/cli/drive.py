@@ -4,6 +4,9 @@
 ``--sample-time TS`` re-plans the move exactly on the PLC cycle and ``--drive-time-constant
 TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export
 FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
+The jerk-limited move may start from a measured state (:mod:`crane_ocp.cli.initial`: the
+command's ``--initial-...`` flags and this group's ``--initial-acceleration``, a state of the jerk
+model only); the PLC re-plan and the jerk-free drive options are from rest only.
 
 :func:`add_arguments` adds the options to a command's parser; :func:`requested` and
 :func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
@@ -29,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_ocp.cli import initial
 from crane_ocp.cli.main import certificate_line, outcome_of, output_file, require_automatic_grid
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.export import check_setpoint_path, export_setpoints, to_json
@@ -51,13 +55,16 @@ from crane_ocp.problems.transfer import TransferSpec
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
-__all__ = ["Motion", "add_arguments", "requested", "validate", "jerk_limited", "spec", "solve",
-           "jerk_free", "present", "report"]
+__all__ = ["JERK_STATES", "Motion", "add_arguments", "requested", "measured", "validate",
+           "jerk_limited", "spec", "solve", "jerk_free", "present", "report"]
+
+#: The states a jerk-limited move may start from (the command's ``--initial-...`` flags).
+JERK_STATES = ("position", "speed", "acceleration", "sway_angle", "sway_rate")
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
-    """``--max-jerk``, ``--drive-time-constant``, ``--sample-time`` (and ``--export`` when
-    the command has none).
+    """``--max-jerk``, ``--drive-time-constant``, ``--sample-time``, ``--initial-acceleration``
+    (and ``--export`` when the command has none).
 
     Parameters
     ----------
@@ -79,11 +86,26 @@ def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> N
         parser.add_argument("--export", metavar="FILE", type=output_file,
                             help="with --sample-time: write the setpoints, one row per cycle "
                             "(.csv, .json with metadata, or .st IEC 61131-3 structured text)")
+    initial.add_arguments(parser, ("acceleration",))
+
+
+def measured(args: argparse.Namespace) -> dict[str, float]:
+    """The measured state of the command's ``--initial-...`` flags among :data:`JERK_STATES`
+    (SI units; empty at rest), checked (:func:`crane_ocp.cli.initial.initial_state`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
+    return initial.initial_state(args, [name for name in JERK_STATES
+                                        if hasattr(args, initial.STATE_FLAGS[name].dest)])
 
 
 def requested(args: argparse.Namespace) -> bool:
     """True when a drive option is given; raises InvalidParameterError (before any solve) for
-    a model other than the single pendulum.
+    a model other than the single pendulum, and for ``--initial-acceleration`` without
+    ``--max-jerk`` (the acceleration is a state of the jerk model only).
 
     Parameters
     ----------
@@ -92,6 +114,9 @@ def requested(args: argparse.Namespace) -> bool:
     """
     given = [name for name in ("max_jerk", "drive_time_constant", "sample_time")
              if getattr(args, name, None) is not None]
+    if measured(args).get("acceleration") and args.max_jerk is None:
+        raise InvalidParameterError("--initial-acceleration", "is a state of the jerk-limited "
+                                    "move only: give --max-jerk", args.initial_acceleration)
     # The single small-angle pendulum: ``--model pendulum`` of transfer, ``linear`` of accel.
     single = getattr(args, "model", "pendulum") in ("pendulum", "linear")
     if given and not single:
@@ -141,6 +166,7 @@ def validate(args: argparse.Namespace, kind: str) -> None:
                                     args.hoist_to)
     if args.drive_time_constant is not None:
         check_time_constant(args.drive_time_constant)
+    _check_measured(args)
     if args.sample_time is not None:
         check_sample_time(args.sample_time, _shortest_time(args, kind))
     if args.export is not None:
@@ -148,6 +174,27 @@ def validate(args: argparse.Namespace, kind: str) -> None:
             raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
                                         "setpoints: give --sample-time", args.export)
         check_setpoint_path(args.export)
+
+
+def _check_measured(args: argparse.Namespace) -> None:
+    """The rules of a measured start (:func:`measured`) of the drive options."""
+    moving = measured(args)
+    if not moving:
+        return
+    first = next(name for name, value in moving.items() if value)
+    flag = initial.STATE_FLAGS[first]
+    for unsupported, what in ((args.max_jerk is None, "the jerk-free drive options (give "
+                               "--max-jerk)"),
+                              (args.sample_time is not None, "--sample-time (the PLC re-plan "
+                               "starts from rest)")):
+        if unsupported:
+            raise InvalidParameterError(flag.flag, f"is not available with {what}",
+                                        moving[first] / flag.to_si)
+    for name, limit, option in (("acceleration", args.max_accel, "--max-accel"),
+                                ("speed", args.max_speed, "--max-speed")):
+        if abs(moving.get(name, 0.0)) > limit:
+            raise InvalidParameterError(initial.STATE_FLAGS[name].flag, f"must lie within "
+                                        f"+-({option}) = +-{limit:g}", moving[name])
 
 
 def grid_size(args: argparse.Namespace, kind: str) -> int:
@@ -245,7 +292,8 @@ def solve(args: argparse.Namespace, kind: str) -> Motion:
     """
     result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
                                 intervals=args.intervals, refine_structure=not args.no_refine,
-                                options=SolverOptions(max_iterations=args.max_iterations))
+                                options=SolverOptions(max_iterations=args.max_iterations),
+                                initial_state=measured(args) or None)
     return Motion(result, result.as_dict(), report(result),
                   partial(acceleration_from_jerk, result.jerk), result.final_time,
                   peak_reference=lambda tau: float(np.max(np.abs(result.speed_reference(tau)))))

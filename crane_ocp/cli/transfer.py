@@ -292,8 +292,8 @@ def run(args: argparse.Namespace) -> int:
         args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
         args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
     moving = initial.initial_state(args, PENDULUM_STATES)  # checked before any solve
-    for unsupported, what in ((drive.requested(args), "the drive options"),
-                              (args.hoist_to is not None, "--hoist-to"),
+    # the drive options check a measured start themselves (crane_ocp.cli.drive.validate)
+    for unsupported, what in ((args.hoist_to is not None, "--hoist-to"),
                               (args.model == "double-pendulum", "--model double-pendulum")):
         if moving and unsupported:
             name = next(name for name, value in moving.items() if value)

@@ -80,25 +80,28 @@ def _model(nonlinear: bool = False) -> Model:
 
 
 def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
-                            gravity: float = GRAVITY) -> float:
+                            gravity: float = GRAVITY, initial_state: Any = None) -> float:
     """Residual sway (rad) of a jerk profile on the nonlinear pendulum (CVODES, 1e-12):
     ``sqrt(phi^2 + (phi'/w)^2)`` at the end.
 
     Parameters
     ----------
     jerk : PiecewiseConstant
-        Jerk arcs (m/s^3), from rest.
+        Jerk arcs (m/s^3).
     rope_length : float
         l (m).
     gravity : float
         g (m/s^2).
+    initial_state : array_like, optional
+        ``(position, speed, acceleration, sway_angle, sway_rate)`` at the start, default rest.
 
     Returns
     -------
     float
     """
     model = _model(nonlinear=True)
-    final = simulate(model, jerk, np.zeros(5),
+    start = np.zeros(5) if initial_state is None else np.asarray(initial_state, float)
+    final = simulate(model, jerk, start,
                      model.parameter_values(rope_length=rope_length, gravity=gravity),
                      points_per_arc=2).final_state
     return _residual(final, rope_length, gravity)
@@ -531,8 +534,16 @@ class JerkLimitedResult(RefinedResult):
         """``final_time - jerk_free_time`` (s), or ``None``."""
         return None if self.jerk_free_time is None else self.final_time - self.jerk_free_time
 
+    @property
+    def start(self) -> tuple[float, ...]:
+        """:attr:`initial_state` as ``(position, speed, acceleration, sway_angle,
+        sway_rate)`` (m, m/s, m/s^2, rad, rad/s)."""
+        start = self.initial_state
+        return tuple(start[name] for name in _REST)
+
     def states(self, times: Any) -> np.ndarray:
-        """The optimal move's states at ``times`` (s), shape (5, n) (closed form).
+        """The optimal move's states at ``times`` (s) from :attr:`start`, shape (5, n)
+        (closed form).
 
         Parameters
         ----------
@@ -544,7 +555,7 @@ class JerkLimitedResult(RefinedResult):
         numpy.ndarray
         """
         return propagate_jerk_pendulum(self.jerk, self.spec.rope_length, self.spec.gravity,
-                                       times=times)
+                                       self.start, times=times)
 
     def _payload(self) -> dict[str, Any]:
         spec = self.spec
@@ -714,15 +725,21 @@ class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
     def assemble(self, run: Run[JerkSpec]) -> JerkLimitedResult:
         spec = run.spec
         jerk = input_profile(run.solution)
-        final = propagate_jerk_pendulum(jerk, spec.rope_length, spec.gravity)
+        # the independent propagation from the measured state (rest by default)
+        start = [run.initial_state.get(name, 0.0) for name in _REST]
+        final = propagate_jerk_pendulum(jerk, spec.rope_length, spec.gravity, start)
         error = np.abs(final - np.array([spec.distance, 0.0, 0.0, 0.0, 0.0]))
         if spec.kind == "accel":
             error[0] = 0.0
             error[1] = abs(final[1] - spec.max_speed)
-        table = jerk_baselines(spec) if self.baselines and spec.kind == "transfer" else {}
+        # the S-curves are rest-to-rest recipes: measured only for a move from rest
+        at_rest = not any(start[1:])
+        table = (jerk_baselines(spec) if self.baselines and spec.kind == "transfer" and at_rest
+                 else {})
         return JerkLimitedResult(spec, run.grid, run.refinement, final, float(np.max(error)),
                                  _residual(final, spec.rope_length, spec.gravity),
-                                 nonlinear_residual_sway(jerk, spec.rope_length, spec.gravity),
+                                 nonlinear_residual_sway(jerk, spec.rope_length, spec.gravity,
+                                                         start),
                                  self.jerk_free_time, table)
 
 
@@ -747,7 +764,8 @@ class JerkLimitedSolver:
 
     def solve(self, spec: JerkSpec, *, refine_structure: bool = True, baselines: bool = True,
               jerk_free_time: float | None = None,
-              jerk_free_structure: Structure | None = None) -> JerkLimitedResult:
+              jerk_free_structure: Structure | None = None,
+              initial_state: Mapping[str, float] | None = None) -> JerkLimitedResult:
         """Grid solve, refinement and certificate, independent verification, baselines.
 
         Parameters
@@ -763,6 +781,8 @@ class JerkLimitedSolver:
             Its refined arcs: a second arc sequence to refine
             (:func:`structure_from_jerk_free`), for jerk arcs shorter than a grid interval;
             the certified candidate of smaller final time is kept.
+        initial_state : mapping of str to float, optional
+            See :func:`solve_jerk_limited`.
 
         Returns
         -------
@@ -772,10 +792,12 @@ class JerkLimitedSolver:
             raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
                                         spec.kind)
         family = JerkFamily(self.kind, baselines, jerk_free_time, jerk_free_structure)
-        return self.grid.run(spec, family=family, refine_structure=refine_structure)
+        return self.grid.run(spec, family=family, refine_structure=refine_structure,
+                             initial_state=initial_state)
 
 
-def jerk_free_reference(spec: JerkSpec, intervals: int = 150
+def jerk_free_reference(spec: JerkSpec, intervals: int = 150,
+                        initial_state: Mapping[str, float] | None = None
                         ) -> tuple[float | None, Structure | None]:
     """The jerk-free optimum with the other limits of ``spec``: its duration (s) and refined
     arcs, or ``(None, None)`` if it was not solved and certified.
@@ -785,19 +807,27 @@ def jerk_free_reference(spec: JerkSpec, intervals: int = 150
     spec : JerkSpec
     intervals : int
         Grid intervals of the jerk-free transfer.
+    initial_state : mapping of str to float, optional
+        The jerk-limited move's measured state (:func:`solve_jerk_limited`): the jerk-free
+        transfer starts from it; it has no acceleration state, so a state with an
+        acceleration (or an acceleration from a state) has no jerk-free reference.
 
     Returns
     -------
     tuple of (float or None, Structure or None)
     """
     result: Any
+    start = {name: value for name, value in (initial_state or {}).items() if value != 0.0}
+    if start and (spec.kind != "transfer" or "acceleration" in start):
+        return None, None
     if spec.kind == "transfer":
         from crane_ocp.problems.transfer import solve_transfer
 
         result = solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
                                 max_speed=spec.max_speed,
                                 max_acceleration=spec.max_acceleration, gravity=spec.gravity,
-                                intervals=intervals, baselines=False, nonlinear=False)
+                                intervals=intervals, baselines=False, nonlinear=False,
+                                initial_state=start or None)
         time = result.final_time
     else:
         from crane_ocp.problems.acceleration import solve_acceleration
@@ -825,6 +855,7 @@ def solve_jerk_limited(
     baselines: bool = True,
     compare_jerk_free: bool = True,
     options: SolverOptions | None = None,
+    initial_state: Mapping[str, float] | None = None,
 ) -> JerkLimitedResult:
     """Build and solve a jerk-limited time-optimal move once.
 
@@ -842,6 +873,13 @@ def solve_jerk_limited(
     compare_jerk_free : bool
         Also solve the jerk-free optimum for the gap.
     options : SolverOptions, optional
+    initial_state : mapping of str to float, optional
+        The measured state the move starts from: ``position`` (m), ``speed`` (m/s),
+        ``acceleration`` (m/s^2, within ``+-max_acceleration``), ``sway_angle`` (rad) and
+        ``sway_rate`` (rad/s); missing ones are 0 (default: rest at 0). The target stays the
+        problem's (rest at ``distance``, or ``max_speed`` for ``"accel"``); the S-curve
+        baselines are measured from rest only, the jerk-free reference from the same state
+        without an acceleration (:func:`jerk_free_reference`).
 
     Returns
     -------
@@ -854,8 +892,8 @@ def solve_jerk_limited(
     """
     spec = JerkSpec(kind, distance, rope_length, max_speed, max_acceleration, max_jerk, gravity)
     spec.require_resolution(intervals)
-    reference, arcs = jerk_free_reference(spec, intervals) if compare_jerk_free else (None,
-                                                                                       None)
+    reference, arcs = (jerk_free_reference(spec, intervals, initial_state)
+                       if compare_jerk_free else (None, None))
     return JerkLimitedSolver(kind=kind, intervals=intervals, options=options).solve(
         spec, refine_structure=refine_structure, baselines=baselines,
-        jerk_free_time=reference, jerk_free_structure=arcs)
+        jerk_free_time=reference, jerk_free_structure=arcs, initial_state=initial_state)
