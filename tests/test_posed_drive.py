@@ -1,0 +1,123 @@
+"""The jerk-limited transfer from a measured state (issue 20): unchanged from rest, the principle
+of optimality, the independent re-simulation from the state, and the CLI's refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from crane_ocp import simulate
+from crane_ocp.cli.main import main
+from crane_ocp.models.drive import jerk_pendulum
+from crane_ocp.problems.drive import (
+    nonlinear_residual_sway,
+    propagate_jerk_pendulum,
+    solve_jerk_limited,
+)
+
+#: A small move (a few seconds of solving on a modest grid).
+MOVE = {"distance": 12.0, "rope_length": 5.0, "max_speed": 1.5, "max_acceleration": 0.6,
+        "max_jerk": 1.0}
+N = 60
+#: The certified optimum of MOVE from rest on N intervals (before issue 20, main d506b6d).
+REST_TIME = 11.47548823399199
+STATES = ("position", "speed", "acceleration", "sway_angle", "sway_rate")
+CLI_MOVE = ["transfer", "--distance", "12", "--rope-length", "5", "--max-speed", "1.5",
+            "--max-accel", "0.6"]
+
+
+@pytest.fixture(scope="module")
+def rest():
+    return solve_jerk_limited(**MOVE, intervals=N, compare_jerk_free=False)
+
+
+def test_from_rest_nothing_changes(rest):
+    assert rest.success and rest.certified and rest.at_rest
+    # 1e-9 s: the issue's bound for "unchanged" (the refined optimum repeats to ~1e-13 s)
+    assert rest.final_time == pytest.approx(REST_TIME, abs=1e-9)
+    zero = solve_jerk_limited(**MOVE, intervals=N, compare_jerk_free=False,
+                              initial_state=dict.fromkeys(STATES, 0.0))
+    assert zero.final_time == rest.final_time and set(zero.baselines) == set(rest.baselines)
+
+
+@pytest.mark.parametrize("t", [0.3, 3.5])  # inside a jerk arc: no arc starts on its bound
+def test_principle_of_optimality(rest, t):
+    start = dict(zip(STATES, map(float, rest.states([t])[:, 0]), strict=True))
+    later = solve_jerk_limited(**MOVE, intervals=N, initial_state=start)
+    assert later.success and later.certified and not later.at_rest
+    # 1e-7 s: the issue's bound; both optima are refined to ~1e-12 s (switching times solved
+    # by Newton on exact propagation)
+    assert later.final_time == pytest.approx(rest.final_time - t, abs=1e-7)
+    # the state is a moving one: no rest-to-rest S-curves, no jerk-free reference (it has no
+    # acceleration state)
+    assert later.baselines == {} and later.jerk_free_time is None
+    data = later.as_dict()
+    assert data["initial_state"]["acceleration_m_s2"] == pytest.approx(start["acceleration"])
+
+
+def test_independent_resimulation_from_the_measured_state():
+    start = {"position": 0.0, "speed": 0.4, "acceleration": 0.2, "sway_angle": 0.02,
+             "sway_rate": -0.01}
+    result = solve_jerk_limited(**MOVE, intervals=N, compare_jerk_free=False,
+                                initial_state=start)
+    assert result.success and result.certified
+    x0 = np.array([start[name] for name in STATES])
+    assert result.start == tuple(x0)
+    # closed form from the state: the target at rest (1e-7: TERMINAL_TOLERANCE of a success)
+    final = propagate_jerk_pendulum(result.jerk, MOVE["rope_length"], 9.81, x0)
+    np.testing.assert_allclose(final, [MOVE["distance"], 0, 0, 0, 0], atol=1e-7)
+    assert result.terminal_error < 1e-7
+    np.testing.assert_allclose(result.states([0.0])[:, 0], x0, atol=1e-15)
+    # CVODES on the engine's jerk model agrees with the closed form (1e-9: its tolerances 1e-13)
+    model = jerk_pendulum()
+    cvodes = simulate(model, result.jerk, x0, model.parameter_values(
+        rope_length=MOVE["rope_length"], gravity=9.81), points_per_arc=2, abstol=1e-13,
+        reltol=1e-13).final_state
+    np.testing.assert_allclose(cvodes, final, atol=1e-9)
+    # the nonlinear re-simulation starts from the state too: from rest it would differ
+    assert nonlinear_residual_sway(result.jerk, MOVE["rope_length"], 9.81, x0) == \
+        result.residual_sway_nonlinear
+    assert nonlinear_residual_sway(result.jerk, MOVE["rope_length"], 9.81) != \
+        result.residual_sway_nonlinear
+
+
+def test_jerk_free_reference_from_a_state_without_acceleration():
+    start = {"position": 2.0, "speed": 0.8}
+    result = solve_jerk_limited(**MOVE, intervals=N, initial_state=start)
+    assert result.success and result.certified
+    # the jerk-free move from the same state is a relaxation: never slower
+    assert result.jerk_free_time is not None and result.gap > 0.0
+    assert result.final_time < REST_TIME
+
+
+def test_cli_transfer_with_max_jerk_from_a_state(capsys):
+    assert main([*CLI_MOVE, "--max-jerk", "1", "--initial-position", "2",
+                 "--initial-speed", "0.5", "--initial-acceleration", "0.3",
+                 "--initial-sway-deg", "1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["success"] and data["certified"] and data["baselines"] == {}
+    assert data["initial_state"]["acceleration_m_s2"] == 0.3
+    assert data["initial_state"]["sway_angle_rad"] == pytest.approx(math.radians(1.0))
+
+
+@pytest.mark.parametrize("extra, flag", [
+    (["--max-jerk", "1", "--initial-acceleration", "nan"], "--initial-acceleration"),
+    (["--max-jerk", "1", "--initial-acceleration", "0.7"], "--initial-acceleration"),
+    (["--max-jerk", "1", "--initial-speed", "1.6"], "--initial-speed"),
+    (["--initial-acceleration", "0.1"], "--initial-acceleration"),
+    (["--max-jerk", "1", "--sample-time", "0.05", "--initial-speed", "0.5"], "--sample-time"),
+    (["--sample-time", "0.05", "--initial-speed", "0.5"], "--max-jerk"),
+    (["--drive-time-constant", "0.2", "--initial-sway-deg", "1"], "--initial-sway-deg"),
+    (["--hoist-to", "8", "--initial-speed", "0.5"], "--hoist-to"),
+])
+def test_cli_refuses_before_solving(extra, flag, capsys):
+    assert main([*CLI_MOVE, *extra]) == 2
+    assert flag in capsys.readouterr().err
+
+
+def test_cli_accel_initial_acceleration_needs_max_jerk(capsys):
+    assert main(["accel", "--initial-acceleration", "0.1"]) == 2
+    assert "--max-jerk" in capsys.readouterr().err
