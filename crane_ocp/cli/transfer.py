@@ -19,6 +19,7 @@ from crane_ocp.cli.main import (
 )
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
+from crane_ocp.problems.hoisting import INITIAL_STATES as HOISTING_STATES
 from crane_ocp.problems.hoisting import HoistingTransferResult, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import (
     HoistingAccelerationResult,
@@ -50,6 +51,7 @@ def register(subparsers: Any) -> None:
     add_solve_arguments(parser, "control intervals N (default: 150, more for a move that is "
                         "long against the pendulum period)", "grid solves")
     initial.add_arguments(parser, PENDULUM_STATES)
+    initial.add_arguments(parser, ("rope_speed",))  # with --hoist-to (_run_hoisting)
     parser.add_argument("--max-sway-deg", type=float, metavar="DEG",
                         help="largest sway angle during the move (deg; default: no limit): a "
                         "state bound of order 2, refined and certified (the LP global check "
@@ -210,7 +212,12 @@ def _check_options(args: argparse.Namespace) -> None:
 
 
 def _run_hoisting(args: argparse.Namespace) -> HoistingTransferResult:
-    """The transfer while hoisting to ``--hoist-to``, printed and drawn."""
+    """The transfer while hoisting to ``--hoist-to``, printed and drawn (from the measured
+    state of the ``--initial-...`` flags: the rope length is ``--rope-length``)."""
+    start = initial.initial_state(args, HOISTING_STATES)
+    if abs(start.get("rope_speed", 0.0)) > args.hoist_speed:
+        raise InvalidParameterError("--initial-rope-speed", "must lie within +-(--hoist-speed) "
+                                    f"= +-{args.hoist_speed:g} m/s", start["rope_speed"])
     hoisting = solve_hoisting_transfer(
         distance=args.distance, initial_rope_length=args.rope_length,
         final_rope_length=args.hoist_to, max_speed=args.max_speed,
@@ -218,9 +225,10 @@ def _run_hoisting(args: argparse.Namespace) -> HoistingTransferResult:
         max_hoist_acceleration=args.hoist_accel,
         rope_limits=tuple(args.rope_limits) if args.rope_limits else None,
         gravity=args.gravity, intervals=150 if args.intervals is None else args.intervals,
-        options=SolverOptions(max_iterations=args.max_iterations))
+        options=SolverOptions(max_iterations=args.max_iterations), initial_state=start or None)
     acceleration = None
-    if hoisting.success and args.max_speed / args.max_accel < abs(
+    # accelerating while hoisting is a move from rest, beside a move from rest only
+    if hoisting.success and hoisting.at_rest and args.max_speed / args.max_accel < abs(
             args.hoist_to - args.rope_length) / args.hoist_speed:
         acceleration = hoisting_acceleration(
             initial_rope_length=args.rope_length, final_rope_length=args.hoist_to,
@@ -284,7 +292,8 @@ def run(args: argparse.Namespace) -> int:
     if args.hoist_to is None:
         for flag, value in (("--hoist-speed", args.hoist_speed),
                             ("--hoist-accel", args.hoist_accel),
-                            ("--rope-limits", args.rope_limits)):
+                            ("--rope-limits", args.rope_limits),
+                            ("--initial-rope-speed", args.initial_rope_speed or None)):
             if value is not None:
                 raise InvalidParameterError(flag, "applies to hoisting transfers only (give "
                                             "--hoist-to)", value)
@@ -292,9 +301,9 @@ def run(args: argparse.Namespace) -> int:
         args.hoist_speed = 1.0 if args.hoist_speed is None else args.hoist_speed
         args.hoist_accel = 0.5 if args.hoist_accel is None else args.hoist_accel
     moving = initial.initial_state(args, PENDULUM_STATES)  # checked before any solve
-    # the drive options check a measured start themselves (crane_ocp.cli.drive.validate)
-    for unsupported, what in ((args.hoist_to is not None, "--hoist-to"),
-                              (args.model == "double-pendulum", "--model double-pendulum")):
+    # the drive options and --hoist-to check a measured start themselves (drive.validate,
+    # _run_hoisting)
+    for unsupported, what in ((args.model == "double-pendulum", "--model double-pendulum"),):
         if moving and unsupported:
             name = next(name for name, value in moving.items() if value)
             raise InvalidParameterError(

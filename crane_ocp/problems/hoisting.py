@@ -6,7 +6,10 @@ hoist acceleration being the second input of the hoisting model (25)
 once; :func:`hoisting_transfer_problem` states it, :class:`HoistingTransferSolver` builds it
 once and solves many moves, :func:`solve_hoisting_transfer` does both once;
 :class:`HoistingTransferResult` re-simulates the optimum on model (25) and its nonlinear form
-and sets the sequential and constant-rope recipes beside it.
+and sets the sequential and constant-rope recipes beside it. A move may start from a measured
+state (``initial_state``: trolley position and speed, rope speed, sway angle and rate; the rope
+length is ``initial_rope_length``), re-simulated from it; the recipes are measured from rest
+only.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ __all__ = [
     "HoistingTransferResult",
     "HoistingTransferSolver",
     "solve_hoisting_transfer",
+    "INITIAL_STATES",
 ]
 
 
@@ -299,6 +303,25 @@ class HoistingTransferResult(RefinedResult):
         return HoistingTransferSpec(**_fields(self))
 
 
+#: The states a hoisting transfer may start from (``initial_state``; the rope length is the
+#: spec's ``initial_rope_length``), and those of them that are a motion.
+INITIAL_STATES = ("position", "speed", "rope_speed", "sway_angle", "sway_rate")
+_MOVING = INITIAL_STATES[1:]
+
+
+def _checked_start(initial_state: Mapping[str, float] | None) -> dict[str, float]:
+    """``initial_state`` of a hoisting transfer, refused when it sets another state than
+    :data:`INITIAL_STATES` (the initial rope length is the spec's)."""
+    start = dict(initial_state or {})
+    for name in start:
+        if name not in INITIAL_STATES:
+            raise InvalidParameterError(
+                f"initial_state[{name!r}]", f"a hoisting transfer starts from "
+                f"{', '.join(INITIAL_STATES)} (the rope length is initial_rope_length)",
+                start[name])
+    return start
+
+
 #: The move the grid NLP is built on (the template of every spec).
 _TEMPLATE: dict[str, Any] = {
     "distance": 50.0, "initial_rope_length": 20.0, "final_rope_length": 7.0, "max_speed": 3.0,
@@ -341,13 +364,17 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
     def assemble(self, run: Run[HoistingTransferSpec]) -> HoistingTransferResult:
         spec, best = run.spec, run.solution
         profile = input_profile(best, rows=2)
-        x0 = np.array(best.states[:, 0])
         model = models.hoisting()
+        # re-simulated from the posed start (rest, or the measured state), not the solution's
+        start = run.grid.problem.initial_state
+        x0 = np.array([start[name] for name in model.state_names], dtype=float)
         final, sway = hoisting_end(model, profile, x0, spec.gravity)
         target = run.grid.problem.final_state
         terminal = max(abs(final[model.state_index(n)] - value) for n, value in target.items())
         _, sway_nl = hoisting_end(models.hoisting(True), profile, x0, spec.gravity)
-        table = _hoisting_baselines(spec) if self.baselines else {}
+        # the recipes are rest-to-rest moves: measured only for a move from rest
+        at_rest = not any(run.initial_state.get(name) for name in _MOVING)
+        table = _hoisting_baselines(spec) if self.baselines and at_rest else {}
         return HoistingTransferResult(**_fields(spec), grid=run.grid, refinement=run.refinement,
                                       terminal_error=float(terminal), residual_sway=sway,
                                       residual_sway_nonlinear=sway_nl, baselines=table)
@@ -374,6 +401,7 @@ class HoistingTransferSolver:
         self.transcribed = self.grid.transcribed
 
     def solve(self, *, refine_structure: bool = False, baselines: bool = True,
+              initial_state: Mapping[str, float] | None = None,
               **move: Any) -> HoistingTransferResult:
         """Solve, re-simulate on model (25) and its nonlinear form, and compare.
 
@@ -390,16 +418,20 @@ class HoistingTransferSolver:
             Also measure the recipes: the sequential move (hoist and travel one after the
             other, the faster order) and the constant-rope recipes of
             :func:`~crane_ocp.baselines.transfer_baselines` (designed for the mean rope length)
-            with the hoist running from the start.
+            with the hoist running from the start; from rest only.
+        initial_state : mapping of str to float, optional
+            The measured state the move starts from (SI units): ``position``, ``speed``,
+            ``rope_speed``, ``sway_angle``, ``sway_rate``; missing ones are 0 (default: rest).
         **move
             The keywords of :class:`HoistingTransferSpec` (see
             :func:`hoisting_transfer_problem`).
         """
         return self.solve_spec(HoistingTransferSpec(**move), refine_structure=refine_structure,
-                               baselines=baselines)
+                               baselines=baselines, initial_state=initial_state)
 
     def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
-                   baselines: bool = True) -> HoistingTransferResult:
+                   baselines: bool = True, initial_state: Mapping[str, float] | None = None
+                   ) -> HoistingTransferResult:
         """:meth:`solve` for a validated :class:`HoistingTransferSpec`.
 
         Parameters
@@ -410,9 +442,12 @@ class HoistingTransferSolver:
             Refine the grid solution (one stage per arc, CVODES).
         baselines : bool
             Also measure the recipes (see :meth:`solve`).
+        initial_state : mapping of str to float, optional
+            See :meth:`solve`.
         """
         family = HoistingTransferFamily(self.family.substeps, baselines)
-        return self.grid.run(spec, family=family, refine_structure=refine_structure)
+        return self.grid.run(spec, family=family, refine_structure=refine_structure,
+                             initial_state=_checked_start(initial_state))
 
 
 def _hoisting_baselines(spec: HoistingTransferSpec) -> dict[str, dict[str, Any]]:
@@ -466,6 +501,7 @@ def _two_inputs(first: PiecewiseConstant, second: PiecewiseConstant,
 
 def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = False,
                             baselines: bool = True, options: SolverOptions | None = None,
+                            initial_state: Mapping[str, float] | None = None,
                             **move: Any) -> HoistingTransferResult:
     """Build and solve the hoisting transfer once; see :class:`HoistingTransferSolver`.
 
@@ -477,6 +513,8 @@ def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = Fa
         See :meth:`HoistingTransferSolver.solve`.
     options : SolverOptions, optional
         IPOPT options.
+    initial_state : mapping of str to float, optional
+        See :meth:`HoistingTransferSolver.solve`.
     **move
         See :func:`hoisting_transfer_problem`.
 
@@ -486,5 +524,6 @@ def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = Fa
     """
     spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)  # validates before building anything
+    start = _checked_start(initial_state)
     return HoistingTransferSolver(intervals=intervals, options=options).solve_spec(
-        spec, refine_structure=refine_structure, baselines=baselines)
+        spec, refine_structure=refine_structure, baselines=baselines, initial_state=start)
