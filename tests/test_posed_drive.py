@@ -1,5 +1,6 @@
-"""The jerk-limited transfer from a measured state (issue 20): unchanged from rest, the principle
-of optimality, the independent re-simulation from the state, and the CLI's refusals."""
+"""The jerk-limited and the hoisting transfer from a measured state (issue 20): unchanged from
+rest, the principle of optimality, the independent re-simulation from the state, and the CLI's
+refusals."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from crane_ocp import simulate
+from crane_ocp import InvalidParameterError, simulate
 from crane_ocp.cli.main import main
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problems.drive import (
@@ -17,6 +18,7 @@ from crane_ocp.problems.drive import (
     propagate_jerk_pendulum,
     solve_jerk_limited,
 )
+from crane_ocp.problems.hoisting import solve_hoisting_transfer
 
 #: A small move (a few seconds of solving on a modest grid).
 MOVE = {"distance": 12.0, "rope_length": 5.0, "max_speed": 1.5, "max_acceleration": 0.6,
@@ -25,6 +27,10 @@ N = 60
 #: The certified optimum of MOVE from rest on N intervals (before issue 20, main d506b6d).
 REST_TIME = 11.47548823399199
 STATES = ("position", "speed", "acceleration", "sway_angle", "sway_rate")
+#: A small hoisting transfer, its grid optimum from rest on N intervals (main d506b6d).
+HOIST = {"distance": 12.0, "final_rope_length": 4.0, "max_speed": 1.5, "max_acceleration": 0.6,
+         "max_hoist_speed": 0.8, "max_hoist_acceleration": 0.4, "rope_limits": (4.0, 8.0)}
+HOIST_REST_TIME = 10.895532408739472
 CLI_MOVE = ["transfer", "--distance", "12", "--rope-length", "5", "--max-speed", "1.5",
             "--max-accel", "0.6"]
 
@@ -111,7 +117,11 @@ def test_cli_transfer_with_max_jerk_from_a_state(capsys):
     (["--max-jerk", "1", "--sample-time", "0.05", "--initial-speed", "0.5"], "--sample-time"),
     (["--sample-time", "0.05", "--initial-speed", "0.5"], "--max-jerk"),
     (["--drive-time-constant", "0.2", "--initial-sway-deg", "1"], "--initial-sway-deg"),
-    (["--hoist-to", "8", "--initial-speed", "0.5"], "--hoist-to"),
+    (["--initial-rope-speed", "0.2"], "--initial-rope-speed"),
+    (["--hoist-to", "3", "--hoist-speed", "0.8", "--initial-rope-speed", "-0.9"],
+     "--initial-rope-speed"),
+    (["--hoist-to", "3", "--initial-rope-speed", "nan"], "--initial-rope-speed"),
+    (["--hoist-to", "3", "--initial-speed", "0.5", "--max-sway-deg", "5"], "--max-sway-deg"),
 ])
 def test_cli_refuses_before_solving(extra, flag, capsys):
     assert main([*CLI_MOVE, *extra]) == 2
@@ -121,3 +131,51 @@ def test_cli_refuses_before_solving(extra, flag, capsys):
 def test_cli_accel_initial_acceleration_needs_max_jerk(capsys):
     assert main(["accel", "--initial-acceleration", "0.1"]) == 2
     assert "--max-jerk" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def hoisting():
+    return solve_hoisting_transfer(intervals=N, baselines=False, initial_rope_length=8.0,
+                                   **HOIST)
+
+
+def test_hoisting_from_rest_nothing_changes(hoisting):
+    assert hoisting.success and hoisting.at_rest
+    assert hoisting.final_time == pytest.approx(HOIST_REST_TIME, abs=1e-9)
+
+
+@pytest.mark.parametrize("k", [10, 20])
+def test_hoisting_principle_of_optimality(hoisting, k):
+    # the answer is the RK4 grid optimum (not refined): started at node k with the rope length
+    # there, on the remaining N - k intervals, the same grid problem's tail is optimal
+    solution = hoisting.solution
+    t = float(np.sum(solution.interval_durations[:k]))
+    state = dict(zip(solution.problem.model.state_names, map(float, solution.states[:, k]),
+                     strict=True))
+    length = state.pop("rope_length")
+    later = solve_hoisting_transfer(intervals=N - k, initial_rope_length=length,
+                                    initial_state=state, **HOIST)
+    assert later.success and not later.at_rest and later.baselines == {}
+    # 1e-7 s: both grid optima are solved by IPOPT to 1e-8 (seen: ~5e-9 s)
+    assert later.final_time == pytest.approx(hoisting.final_time - t, abs=1e-7)
+    # re-simulated by CVODES on model (25) from the measured state: 1e-5 as from rest
+    # (tests/test_transfer.py, the RK4 grid's own error)
+    assert later.terminal_error < 1e-5
+    assert later.initial_state["rope_speed"] == state["rope_speed"]
+
+
+def test_hoisting_initial_rope_length_is_the_spec_s():
+    with pytest.raises(InvalidParameterError, match="rope_length"):
+        solve_hoisting_transfer(intervals=N, initial_rope_length=8.0,
+                                initial_state={"rope_length": 7.0}, **HOIST)
+
+
+def test_cli_hoisting_from_a_state(capsys):
+    assert main([*CLI_MOVE[:4], "8", *CLI_MOVE[5:], "--hoist-to", "4", "--hoist-speed", "0.8",
+                 "--hoist-accel", "0.4", "--intervals", str(N), "--initial-speed", "0.5",
+                 "--initial-rope-speed", "-0.3", "--initial-sway-deg", "2", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["success"] and data["baselines"] == {}
+    assert data["acceleration_while_hoisting"] is None  # a move from rest: not beside this one
+    assert data["initial_state"]["rope_speed_m_s"] == -0.3
+    assert data["initial_state"]["rope_length_m"] == 8.0
