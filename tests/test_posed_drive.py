@@ -128,11 +128,6 @@ def test_cli_refuses_before_solving(extra, flag, capsys):
     assert flag in capsys.readouterr().err
 
 
-def test_cli_accel_initial_acceleration_needs_max_jerk(capsys):
-    assert main(["accel", "--initial-acceleration", "0.1"]) == 2
-    assert "--max-jerk" in capsys.readouterr().err
-
-
 @pytest.fixture(scope="module")
 def hoisting():
     return solve_hoisting_transfer(intervals=N, baselines=False, initial_rope_length=8.0,

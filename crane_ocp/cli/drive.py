@@ -4,9 +4,9 @@
 ``--sample-time TS`` re-plans the move exactly on the PLC cycle and ``--drive-time-constant
 TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export
 FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
-The jerk-limited move may start from a measured state (:mod:`crane_ocp.cli.initial`: the
-command's ``--initial-...`` flags and this group's ``--initial-acceleration``, a state of the jerk
-model only); the PLC re-plan and the jerk-free drive options are from rest only.
+The jerk-limited move may start from a measured state (:func:`measured`: the command's
+``--initial-...`` flags of :data:`JERK_STATES`, of which ``--initial-acceleration`` is a state of
+the jerk model only); the PLC re-plan and the jerk-free drive options are from rest only.
 
 :func:`add_arguments` adds the options to a command's parser; :func:`requested` and
 :func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
@@ -63,8 +63,8 @@ JERK_STATES = ("position", "speed", "acceleration", "sway_angle", "sway_rate")
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
-    """``--max-jerk``, ``--drive-time-constant``, ``--sample-time``, ``--initial-acceleration``
-    (and ``--export`` when the command has none).
+    """``--max-jerk``, ``--drive-time-constant``, ``--sample-time`` (and ``--export`` when
+    the command has none).
 
     Parameters
     ----------
@@ -86,7 +86,6 @@ def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> N
         parser.add_argument("--export", metavar="FILE", type=output_file,
                             help="with --sample-time: write the setpoints, one row per cycle "
                             "(.csv, .json with metadata, or .st IEC 61131-3 structured text)")
-    initial.add_arguments(parser, ("acceleration",))
 
 
 def measured(args: argparse.Namespace) -> dict[str, float]:

@@ -50,8 +50,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
     add_solve_arguments(parser, "control intervals N (default: 150, more for a move that is "
                         "long against the pendulum period)", "grid solves")
-    initial.add_arguments(parser, PENDULUM_STATES)
-    initial.add_arguments(parser, ("rope_speed",))  # with --hoist-to (_run_hoisting)
+    # --initial-acceleration with --max-jerk (cli.drive), --initial-rope-speed with --hoist-to
+    initial.add_arguments(parser, (*PENDULUM_STATES, "acceleration", "rope_speed"))
     parser.add_argument("--max-sway-deg", type=float, metavar="DEG",
                         help="largest sway angle during the move (deg; default: no limit): a "
                         "state bound of order 2, refined and certified (the LP global check "
