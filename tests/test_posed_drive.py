@@ -99,14 +99,25 @@ def test_jerk_free_reference_from_a_state_without_acceleration():
     assert result.final_time < REST_TIME
 
 
-def test_cli_transfer_with_max_jerk_from_a_state(capsys):
+def test_cli_transfer_with_max_jerk_from_a_state(capsys, tmp_path):
+    export = tmp_path / "plan.json"
     assert main([*CLI_MOVE, "--max-jerk", "1", "--initial-position", "2",
                  "--initial-speed", "0.5", "--initial-acceleration", "0.3",
-                 "--initial-sway-deg", "1", "--json"]) == 0
+                 "--initial-sway-deg", "1", "--sample-time", "0.05", "--export", str(export),
+                 "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["success"] and data["certified"] and data["baselines"] == {}
     assert data["initial_state"]["acceleration_m_s2"] == 0.3
     assert data["initial_state"]["sway_angle_rad"] == pytest.approx(math.radians(1.0))
+    # the PLC re-plan from the same state, checked by exact ZOH propagation from it
+    assert data["sampled_success"] and data["sampled_terminal_error"] < 1e-8
+    assert data["sampled_final_time_s"] >= data["final_time_s"]
+    document = json.loads(export.read_text())
+    assert document["metadata"]["initial_state"]["speed"] == 0.5
+    first = {name: column[0] for name, column in document["table"].items()}
+    assert (first["position_m"], first["speed_m_s"]) == (2.0, 0.5)
+    # the first setpoint moves from the measured acceleration within J TS
+    assert abs(first["acceleration_m_s2"] - 0.3) <= 1.0 * 0.05 * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("extra, flag", [
@@ -114,7 +125,6 @@ def test_cli_transfer_with_max_jerk_from_a_state(capsys):
     (["--max-jerk", "1", "--initial-acceleration", "0.7"], "--initial-acceleration"),
     (["--max-jerk", "1", "--initial-speed", "1.6"], "--initial-speed"),
     (["--initial-acceleration", "0.1"], "--initial-acceleration"),
-    (["--max-jerk", "1", "--sample-time", "0.05", "--initial-speed", "0.5"], "--sample-time"),
     (["--sample-time", "0.05", "--initial-speed", "0.5"], "--max-jerk"),
     (["--drive-time-constant", "0.2", "--initial-sway-deg", "1"], "--initial-sway-deg"),
     (["--initial-rope-speed", "0.2"], "--initial-rope-speed"),

@@ -6,7 +6,8 @@ TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`);
 FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
 The jerk-limited move may start from a measured state (:func:`measured`: the command's
 ``--initial-...`` flags of :data:`JERK_STATES`, of which ``--initial-acceleration`` is a state of
-the jerk model only); the PLC re-plan and the jerk-free drive options are from rest only.
+the jerk model only), and so may its PLC re-plan; the jerk-free drive options are from rest
+only.
 
 :func:`add_arguments` adds the options to a command's parser; :func:`requested` and
 :func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
@@ -182,13 +183,9 @@ def _check_measured(args: argparse.Namespace) -> None:
         return
     first = next(name for name, value in moving.items() if value)
     flag = initial.STATE_FLAGS[first]
-    for unsupported, what in ((args.max_jerk is None, "the jerk-free drive options (give "
-                               "--max-jerk)"),
-                              (args.sample_time is not None, "--sample-time (the PLC re-plan "
-                               "starts from rest)")):
-        if unsupported:
-            raise InvalidParameterError(flag.flag, f"is not available with {what}",
-                                        moving[first] / flag.to_si)
+    if args.max_jerk is None:
+        raise InvalidParameterError(flag.flag, "is not available with the jerk-free drive "
+                                    "options (give --max-jerk)", moving[first] / flag.to_si)
     for name, limit, option in (("acceleration", args.max_accel, "--max-accel"),
                                 ("speed", args.max_speed, "--max-speed")):
         if abs(moving.get(name, 0.0)) > limit:
@@ -294,7 +291,8 @@ def solve(args: argparse.Namespace, kind: str) -> Motion:
                                 options=SolverOptions(max_iterations=args.max_iterations),
                                 initial_state=measured(args) or None)
     return Motion(result, result.as_dict(), report(result),
-                  partial(acceleration_from_jerk, result.jerk), result.final_time,
+                  partial(acceleration_from_jerk, result.jerk,
+                          initial_acceleration=result.start[2]), result.final_time,
                   peak_reference=lambda tau: float(np.max(np.abs(result.speed_reference(tau)))))
 
 
@@ -388,7 +386,8 @@ def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | 
                        kind=kind, distance=args.distance if kind == "transfer" else 0.0,
                        rope_length=args.rope_length, max_speed=args.max_speed,
                        max_acceleration=args.max_accel, max_jerk=args.max_jerk,
-                       gravity=args.gravity, time_constant=tau or 0.0)
+                       gravity=args.gravity, time_constant=tau or 0.0,
+                       initial_state=measured(args) or None)
     motion.data.update(plan.as_dict(), drive_time_constant_s=tau)  # None: no drive lag
     return plan
 
@@ -397,11 +396,14 @@ def _plot_profiles(args: argparse.Namespace, kind: str, result: JerkLimitedResul
     """The jerk-limited optimum beside its baselines (acceleration, speed, sway)."""
     from crane_ocp.plots.drive import plot_jerk_profiles
 
-    def signals(jerk: PiecewiseConstant, end: float) -> tuple[np.ndarray, np.ndarray]:
+    def signals(jerk: PiecewiseConstant, end: float, start: Any = None
+                ) -> tuple[np.ndarray, np.ndarray]:
         t = np.linspace(0.0, end, 1500)
-        return t, propagate_jerk_pendulum(jerk, args.rope_length, args.gravity, times=t)[[2, 1, 3]]
+        return t, propagate_jerk_pendulum(jerk, args.rope_length, args.gravity, start,
+                                          times=t)[[2, 1, 3]]
 
-    plot_jerk_profiles({f"J = {args.max_jerk:g} m/s$^3$": signals(result.jerk, result.final_time),
+    plot_jerk_profiles({f"J = {args.max_jerk:g} m/s$^3$": signals(result.jerk, result.final_time,
+                                                                  result.start),
                         **{name: signals(item.jerk, item.total_time)
                            for name, item in result.baselines.items()}},
                        title=f"jerk-limited {kind}", path=args.plot)

@@ -258,8 +258,9 @@ def propagate_jerk_pendulum(jerk: PiecewiseConstant, rope_length: float,
     return out
 
 
-def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any) -> np.ndarray:
-    """The acceleration ``a(t) = int_0^t j`` (m/s^2) of a jerk profile at ``times`` (s).
+def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any,
+                           initial_acceleration: float = 0.0) -> np.ndarray:
+    """The acceleration ``a(t) = a(0) + int_0^t j`` (m/s^2) of a jerk profile at ``times`` (s).
 
     Parameters
     ----------
@@ -267,13 +268,16 @@ def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any) -> np.ndarray:
         Jerk arcs (m/s^3).
     times : array_like
         Times (s).
+    initial_acceleration : float
+        ``a(0)`` (m/s^2).
 
     Returns
     -------
     numpy.ndarray
     """
     edges = jerk.boundaries
-    a_edges = np.concatenate([[0.0], np.cumsum(jerk.durations * jerk.values[0])])
+    a_edges = initial_acceleration + np.concatenate([[0.0],
+                                                     np.cumsum(jerk.durations * jerk.values[0])])
     t = np.asarray(times, dtype=float)
     k = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, jerk.values.shape[1] - 1)
     local = np.minimum(t, edges[-1]) - edges[k]

@@ -8,7 +8,9 @@ plan is exact, not approximate), terminal conditions as equalities, and ``n`` th
 whole number of cycles that is feasible, searched upward from ``ceil(T* / TS)``. With a jerk
 limit ``J`` the acceleration may change by at most ``J TS`` from one cycle to the next (from
 and to rest included): a model state ``previous_acceleration`` carries the last cycle's
-setpoint (two path constraints on the nodes).
+setpoint (two path constraints on the nodes). A plan may start from a measured state
+(``initial_state``: position, speed, sway angle and rate, and the acceleration the jerk limit
+starts from); the exact ZOH check propagates from it.
 
 Drive lag: a speed loop ``v' = (v_ref - v) / tau`` reproduces the planned speed at every cycle
 boundary when ``v_ref`` on cycle k is ``(v_{k+1} - e v_k) / (1 - e)`` with ``e = exp(-TS/tau)``
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -118,7 +121,7 @@ def sampled_model() -> Model:
 
 
 def propagate_zoh(acceleration: Any, sample_time: float, rope_length: float,
-                  gravity: float = GRAVITY) -> np.ndarray:
+                  gravity: float = GRAVITY, initial_state: Any = None) -> np.ndarray:
     """Exact propagation of the linear pendulum under a zero-order-held acceleration.
 
     Closed form per cycle (acceleration ``a`` constant): the sway swings about ``-a / g``,
@@ -132,19 +135,23 @@ def propagate_zoh(acceleration: Any, sample_time: float, rope_length: float,
         TS (s).
     rope_length, gravity : float
         l (m), g (m/s^2).
+    initial_state : array_like, optional
+        ``(position, speed, sway_angle, sway_rate)`` at the start, default rest at 0.
 
     Returns
     -------
     numpy.ndarray
         States ``(position, speed, sway_angle, sway_rate)`` at every cycle boundary, shape
-        (4, n + 1), from rest at 0.
+        (4, n + 1), from ``initial_state``.
     """
     a = np.asarray(acceleration, dtype=float).ravel()
     w = math.sqrt(gravity / rope_length)
     c, s = math.cos(w * sample_time), math.sin(w * sample_time)
     h = sample_time
     out = np.zeros((4, a.size + 1))
-    x, v, phi, rate = 0.0, 0.0, 0.0, 0.0
+    if initial_state is not None:
+        out[:, 0] = np.asarray(initial_state, dtype=float).ravel()
+    x, v, phi, rate = map(float, out[:, 0])
     for k, ak in enumerate(a):
         e = phi + ak / gravity
         x, v = x + v * h + 0.5 * ak * h * h, v + ak * h
@@ -204,6 +211,10 @@ class SampledPlan:
         The feasibility solve on the cycle grid.
     tried : tuple of int
         Cycle counts tried, in order.
+    initial_state : mapping of str to float
+        The measured state the plan starts from (``position``, ``speed``, ``sway_angle``,
+        ``sway_rate``, and ``acceleration``, the setpoint before the first cycle; SI units;
+        empty: rest).
     """
 
     kind: str
@@ -221,6 +232,7 @@ class SampledPlan:
     max_jerk: float | None
     solution: Solution = field(repr=False)
     tried: tuple[int, ...] = ()
+    initial_state: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def cycles(self) -> int:
@@ -265,8 +277,10 @@ class SampledPlan:
 
     @property
     def largest_jerk(self) -> float:
-        """``max |a_{k+1} - a_k| / TS`` over the cycles, from and to rest (m/s^3)."""
-        steps = np.diff(np.concatenate([[0.0], self.acceleration, [0.0]]))
+        """``max |a_{k+1} - a_k| / TS`` over the cycles, from the initial acceleration and to
+        rest (m/s^3)."""
+        start = self.initial_state.get("acceleration", 0.0)
+        steps = np.diff(np.concatenate([[start], self.acceleration, [0.0]]))
         return float(np.max(np.abs(steps))) / self.sample_time
 
     @property
@@ -318,6 +332,7 @@ class SampledPlan:
             "gravity_m_s2": self.gravity,
             "drive_time_constant_s": self.time_constant,
             "peak_speed_reference_m_s": self.peak_speed_reference,
+            **({"initial_state": dict(self.initial_state)} if self.initial_state else {}),
         }
 
     def as_dict(self) -> dict[str, Any]:
@@ -339,7 +354,7 @@ class SampledPlan:
 
 def _problem(kind: str, cycles: int, sample_time: float, distance: float, max_speed: float,
              max_acceleration: float, max_jerk: float | None, rope_length: float,
-             gravity: float) -> Problem:
+             gravity: float, start: Mapping[str, float]) -> Problem:
     model = sampled_model()
     a, v = max_acceleration, max_speed
     x, u = model.x, model.u
@@ -354,8 +369,9 @@ def _problem(kind: str, cycles: int, sample_time: float, distance: float, max_sp
                   input_bounds={"acceleration": (-a, a), "previous_rate": (-rate, rate)},
                   state_bounds={"speed": (-v, v) if kind == "transfer" else (0.0, v)},
                   path_constraints=paths, name="PLC cycles")
-    initial = {"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0,
-               "previous_acceleration": 0.0}
+    initial = {name: start.get(name, 0.0) for name in ("position", "speed", "sway_angle",
+                                                       "sway_rate")}
+    initial["previous_acceleration"] = start.get("acceleration", 0.0)
     final: dict[str, float | tuple[float, float]] = {"speed": 0.0 if kind == "transfer" else v,
                                                      "sway_angle": 0.0, "sway_rate": 0.0}
     if kind == "transfer":
@@ -383,6 +399,7 @@ def sample_plan(
     time_constant: float = 0.0,
     max_extra_cycles: int = EXTRA_CYCLES,
     options: SolverOptions | None = None,
+    initial_state: Mapping[str, float] | None = None,
 ) -> SampledPlan:
     """The continuous optimum re-planned on the PLC cycle (see the module docstring).
 
@@ -405,6 +422,9 @@ def sample_plan(
     max_extra_cycles : int
         Cycle counts tried: ``ceil(T*/TS)`` up to that plus this.
     options : SolverOptions, optional
+    initial_state : mapping of str to float, optional
+        The measured state (:attr:`SampledPlan.initial_state`; default: rest); ``acceleration``
+        is the setpoint before the first cycle, from which the jerk limit counts.
 
     Returns
     -------
@@ -417,24 +437,26 @@ def sample_plan(
     require_integer("max_extra_cycles", max_extra_cycles, minimum=0)
     first = max(int(math.ceil(t_star / ts - 1e-9)), 2)
     options = options or SolverOptions(tolerance=1e-10, constraint_tolerance=1e-11)
+    start = {name: float(value) for name, value in (initial_state or {}).items()}
+    x0 = [start.get(name, 0.0) for name in ("position", "speed", "sway_angle", "sway_rate")]
     for cycles in range(first, first + max_extra_cycles + 1):  # at least once
         problem = _problem(kind, cycles, ts, distance, max_speed, max_acceleration, max_jerk,
-                           rope_length, gravity)
+                           rope_length, gravity, start)
         mids = (np.arange(cycles) + 0.5) * ts * t_star / (cycles * ts)
         guess_a = np.clip(np.asarray(acceleration(mids), dtype=float), -max_acceleration,
                           max_acceleration)
-        previous = np.concatenate([[0.0], guess_a])
+        previous = np.concatenate([[start.get("acceleration", 0.0)], guess_a])
         guess = Guess(durations=[cycles * ts], inputs=np.vstack([guess_a, np.diff(previous) / ts]),
-                      states=np.vstack([propagate_zoh(guess_a, ts, rope_length, gravity),
+                      states=np.vstack([propagate_zoh(guess_a, ts, rope_length, gravity, x0),
                                         previous]))
         solution = build(problem, MultipleShooting(Exact()), options=options).solve(
             initial_guess=guess)
         setpoints = np.asarray(solution.inputs[0], dtype=float).copy()
-        exact = propagate_zoh(setpoints, ts, rope_length, gravity)
+        exact = propagate_zoh(setpoints, ts, rope_length, gravity, x0)
         plan = SampledPlan(kind, ts, t_star, setpoints, exact,
                            speed_reference(exact[1], ts, tau), tau, distance, rope_length,
                            max_speed, max_acceleration, gravity, max_jerk, solution,
-                           tuple(range(first, cycles + 1)))
+                           tuple(range(first, cycles + 1)), start)
         if plan.success:
             break
     return plan
