@@ -341,6 +341,9 @@ def report(result: JerkLimitedResult) -> str:
              f"{spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2, J = "
              f"{spec.max_jerk:g} m/s^3",
              f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
+    if not result.at_rest:
+        lines.append("  from      " + ", ".join(f"{name} {value:g}" for name, value in
+                                                data["initial_state"].items()))
     if data["jerk_free_time_s"] is not None:
         lines.append(f"  jerk-free T = {data['jerk_free_time_s']:.9f} s, gap "
                      f"{data['gap_to_jerk_free_s']:.6f} s")
