@@ -159,7 +159,7 @@ def test_the_command_line_from_a_swinging_start():
     (("--initial-sway-deg", "75"), "--initial-sway-deg"),
     (("--initial-sway-deg", "4", "--max-sway-deg", "3"), "--initial-sway-deg"),
     (("--max-sway-deg", "0"), "--max-sway-deg"),
-    (("--initial-speed", "1", "--hoist-to", "10"), "--initial-speed"),
+    (("--initial-acceleration", "0.5"), "--initial-acceleration"),
     (("--max-sway-deg", "5", "--robust", "0.1"), "--max-sway-deg")])
 def test_bad_initial_states_are_refused_before_any_solve(flags, named):
     done = _cli(*flags)

@@ -4,6 +4,10 @@
 ``--sample-time TS`` re-plans the move exactly on the PLC cycle and ``--drive-time-constant
 TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export
 FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
+The jerk-limited move may start from a measured state (:func:`measured`: the command's
+``--initial-...`` flags of :data:`JERK_STATES`, of which ``--initial-acceleration`` is a state of
+the jerk model only), and so may its PLC re-plan; the jerk-free drive options are from rest
+only.
 
 :func:`add_arguments` adds the options to a command's parser; :func:`requested` and
 :func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
@@ -29,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_ocp.cli import initial
 from crane_ocp.cli.main import certificate_line, outcome_of, output_file, require_automatic_grid
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.export import check_setpoint_path, export_setpoints, to_json
@@ -51,8 +56,11 @@ from crane_ocp.problems.transfer import TransferSpec
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.transcription import SolverOptions
 
-__all__ = ["Motion", "add_arguments", "requested", "validate", "jerk_limited", "spec", "solve",
-           "jerk_free", "present", "report"]
+__all__ = ["JERK_STATES", "Motion", "add_arguments", "requested", "measured", "validate",
+           "jerk_limited", "spec", "solve", "jerk_free", "present", "report"]
+
+#: The states a jerk-limited move may start from (the command's ``--initial-...`` flags).
+JERK_STATES = ("position", "speed", "acceleration", "sway_angle", "sway_rate")
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> None:
@@ -81,9 +89,23 @@ def add_arguments(parser: argparse.ArgumentParser, *, export: bool = False) -> N
                             "(.csv, .json with metadata, or .st IEC 61131-3 structured text)")
 
 
+def measured(args: argparse.Namespace) -> dict[str, float]:
+    """The measured state of the command's ``--initial-...`` flags among :data:`JERK_STATES`
+    (SI units; empty at rest), checked (:func:`crane_ocp.cli.initial.initial_state`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
+    return initial.initial_state(args, [name for name in JERK_STATES
+                                        if hasattr(args, initial.STATE_FLAGS[name].dest)])
+
+
 def requested(args: argparse.Namespace) -> bool:
     """True when a drive option is given; raises InvalidParameterError (before any solve) for
-    a model other than the single pendulum.
+    a model other than the single pendulum, and for ``--initial-acceleration`` without
+    ``--max-jerk`` (the acceleration is a state of the jerk model only).
 
     Parameters
     ----------
@@ -92,6 +114,9 @@ def requested(args: argparse.Namespace) -> bool:
     """
     given = [name for name in ("max_jerk", "drive_time_constant", "sample_time")
              if getattr(args, name, None) is not None]
+    if measured(args).get("acceleration") and args.max_jerk is None:
+        raise InvalidParameterError("--initial-acceleration", "is a state of the jerk-limited "
+                                    "move only: give --max-jerk", args.initial_acceleration)
     # The single small-angle pendulum: ``--model pendulum`` of transfer, ``linear`` of accel.
     single = getattr(args, "model", "pendulum") in ("pendulum", "linear")
     if given and not single:
@@ -141,6 +166,7 @@ def validate(args: argparse.Namespace, kind: str) -> None:
                                     args.hoist_to)
     if args.drive_time_constant is not None:
         check_time_constant(args.drive_time_constant)
+    _check_measured(args)
     if args.sample_time is not None:
         check_sample_time(args.sample_time, _shortest_time(args, kind))
     if args.export is not None:
@@ -148,6 +174,23 @@ def validate(args: argparse.Namespace, kind: str) -> None:
             raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
                                         "setpoints: give --sample-time", args.export)
         check_setpoint_path(args.export)
+
+
+def _check_measured(args: argparse.Namespace) -> None:
+    """The rules of a measured start (:func:`measured`) of the drive options."""
+    moving = measured(args)
+    if not moving:
+        return
+    first = next(name for name, value in moving.items() if value)
+    flag = initial.STATE_FLAGS[first]
+    if args.max_jerk is None:
+        raise InvalidParameterError(flag.flag, "is not available with the jerk-free drive "
+                                    "options (give --max-jerk)", moving[first] / flag.to_si)
+    for name, limit, option in (("acceleration", args.max_accel, "--max-accel"),
+                                ("speed", args.max_speed, "--max-speed")):
+        if abs(moving.get(name, 0.0)) > limit:
+            raise InvalidParameterError(initial.STATE_FLAGS[name].flag, f"must lie within "
+                                        f"+-({option}) = +-{limit:g}", moving[name])
 
 
 def grid_size(args: argparse.Namespace, kind: str) -> int:
@@ -245,9 +288,11 @@ def solve(args: argparse.Namespace, kind: str) -> Motion:
     """
     result = solve_jerk_limited(**dataclasses.asdict(spec(args, kind)),
                                 intervals=args.intervals, refine_structure=not args.no_refine,
-                                options=SolverOptions(max_iterations=args.max_iterations))
+                                options=SolverOptions(max_iterations=args.max_iterations),
+                                initial_state=measured(args) or None)
     return Motion(result, result.as_dict(), report(result),
-                  partial(acceleration_from_jerk, result.jerk), result.final_time,
+                  partial(acceleration_from_jerk, result.jerk,
+                          initial_acceleration=result.start[2]), result.final_time,
                   peak_reference=lambda tau: float(np.max(np.abs(result.speed_reference(tau)))))
 
 
@@ -296,6 +341,9 @@ def report(result: JerkLimitedResult) -> str:
              f"{spec.max_speed:g} m/s, a_max = {spec.max_acceleration:g} m/s^2, J = "
              f"{spec.max_jerk:g} m/s^3",
              f"  optimum   T = {data['final_time_s']:.9f} s  ({data['status']})"]
+    if not result.at_rest:
+        lines.append("  from      " + ", ".join(f"{name} {value:g}" for name, value in
+                                                data["initial_state"].items()))
     if data["jerk_free_time_s"] is not None:
         lines.append(f"  jerk-free T = {data['jerk_free_time_s']:.9f} s, gap "
                      f"{data['gap_to_jerk_free_s']:.6f} s")
@@ -341,7 +389,8 @@ def _plan(args: argparse.Namespace, kind: str, motion: Motion) -> SampledPlan | 
                        kind=kind, distance=args.distance if kind == "transfer" else 0.0,
                        rope_length=args.rope_length, max_speed=args.max_speed,
                        max_acceleration=args.max_accel, max_jerk=args.max_jerk,
-                       gravity=args.gravity, time_constant=tau or 0.0)
+                       gravity=args.gravity, time_constant=tau or 0.0,
+                       initial_state=measured(args) or None)
     motion.data.update(plan.as_dict(), drive_time_constant_s=tau)  # None: no drive lag
     return plan
 
@@ -350,11 +399,14 @@ def _plot_profiles(args: argparse.Namespace, kind: str, result: JerkLimitedResul
     """The jerk-limited optimum beside its baselines (acceleration, speed, sway)."""
     from crane_ocp.plots.drive import plot_jerk_profiles
 
-    def signals(jerk: PiecewiseConstant, end: float) -> tuple[np.ndarray, np.ndarray]:
+    def signals(jerk: PiecewiseConstant, end: float, start: Any = None
+                ) -> tuple[np.ndarray, np.ndarray]:
         t = np.linspace(0.0, end, 1500)
-        return t, propagate_jerk_pendulum(jerk, args.rope_length, args.gravity, times=t)[[2, 1, 3]]
+        return t, propagate_jerk_pendulum(jerk, args.rope_length, args.gravity, start,
+                                          times=t)[[2, 1, 3]]
 
-    plot_jerk_profiles({f"J = {args.max_jerk:g} m/s$^3$": signals(result.jerk, result.final_time),
+    plot_jerk_profiles({f"J = {args.max_jerk:g} m/s$^3$": signals(result.jerk, result.final_time,
+                                                                  result.start),
                         **{name: signals(item.jerk, item.total_time)
                            for name, item in result.baselines.items()}},
                        title=f"jerk-limited {kind}", path=args.plot)
