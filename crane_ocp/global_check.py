@@ -196,13 +196,22 @@ def _transition(h: float, w: float, g: float) -> tuple[np.ndarray, np.ndarray]:
 _LP: dict[int, tuple[Any, ca.Sparsity]] = {}
 
 
+#: Simplex iterations of one LP of the bisection (HiGHS). Near the minimum time from a moving
+#: state the LP's feasible set shrinks to a point, where the simplex can stall; past this
+#: count the LP counts as not reaching the target (so the bracket stays an upper bound), and
+#: the count, unlike a time limit, gives the same answer on every machine.
+LP_ITERATION_LIMIT = 20000
+
+
 def _lp_solver(n: int) -> tuple[Any, ca.Sparsity]:
     if n not in _LP:
         nv = n + 4 * (n + 1)
         sparsity = ca.Sparsity.triplet(4 * n, nv, *_triplets(n))
         solver = ca.conic("global_check_lp", "highs",
                           {"a": sparsity, "h": ca.Sparsity(nv, nv)},
-                          {"highs": {"output_flag": False}, "error_on_fail": False})
+                          {"highs": {"output_flag": False,
+                                     "simplex_iteration_limit": LP_ITERATION_LIMIT},
+                           "error_on_fail": False})
         _LP[n] = (solver, sparsity)
     return _LP[n]
 
