@@ -864,7 +864,7 @@ def _posed(run: ReportRun) -> Part:
                  + ", ".join(f"{d:g}" for d in _SWAY_LIMITS_DEG) + " deg")
     limited = {"free": solved(sway_move)}
     for degrees in _SWAY_LIMITS_DEG:
-        limited[f"|sway| <= {degrees:g} deg"] = solved(sway_move,
+        limited[f"sway <= {degrees:g} deg"] = solved(sway_move,
                                                        sway_limit=math.radians(degrees))
     rows = []
     for group, results in (("swinging start", swinging), ("sway limit", limited)):
@@ -907,7 +907,7 @@ def _posed_text(part: Part, run: ReportRun) -> str:
         "--initial-speed M_S --initial-sway-deg DEG --initial-sway-rate-deg-s DEG_S` and "
         "`--max-sway-deg DEG`.",
         _markdown(rows, columns, 6),
-        *(f"![{f.stem}]({f.name})" for f in part.figures)])
+        *(f"![{f.stem}]({f.name})" for f in part.figures)]) + "\n"
 
 
 SECTIONS: tuple[Section, ...] = (
