@@ -561,25 +561,37 @@ def refine_seeded(grid: Solution, seeds: Sequence[Structure],
         The refinements' transcription (:meth:`Family.refinement_method`).
     """
     how = Family.seed_refinement if how is None else how
-    best = refine(grid, structure, method=method)
-    if best.certified and not always:
+    # the grid's own structure can be unusable (a held arc at the start on a bound the
+    # measured state misses by rounding): then the seeds alone, and its error if none serves
+    try:
+        best: Refinement | None = refine(grid, structure, method=method)
+        failure: CraneOCPError | None = None
+    except CraneOCPError as error:
+        best, failure = None, error
+    if best is not None and best.certified and not always:
         return best
     for seed in seeds:
         try:
             candidate = refine(grid, seed, method=method, **how)
         except CraneOCPError:
             continue
-        if candidate.certified and (not best.certified
-                                    or candidate.final_time < best.final_time):
+        if best is None or (candidate.certified and (
+                not best.certified or candidate.final_time < best.final_time)):
             best = candidate
+    if best is None:
+        raise failure  # type: ignore[misc]
     return best
 
 
-def _refined(family: Family[SpecT, Any], spec: SpecT, grid: Solution) -> Refinement:
-    """:func:`refine_seeded` with the family's detection, seeds and refinement method."""
-    return refine_seeded(grid, family.seeds(spec), family.detected(grid),
-                         always=family.always_seed, how=family.seed_refinement,
-                         method=family.refinement_method())
+def _refined(family: Family[SpecT, Any], spec: SpecT, grid: Solution) -> Refinement | None:
+    """:func:`refine_seeded` with the family's detection, seeds and refinement method;
+    ``None`` when no structure could be posed (the result is then the grid's, not refined)."""
+    try:
+        return refine_seeded(grid, family.seeds(spec), family.detected(grid),
+                             always=family.always_seed, how=family.seed_refinement,
+                             method=family.refinement_method())
+    except CraneOCPError:
+        return None
 
 
 def _better(again: Result, again_time: float, result: Result, result_time: float) -> bool:
