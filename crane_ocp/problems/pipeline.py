@@ -446,11 +446,7 @@ class GridSolver(Generic[SpecT]):
 
         Parameters
         ----------
-        spec : object
-            A validated spec of the family.
-        warm_start : bool
-            Start from the last successful grid solution of this solver.
-        pose : Pose, optional
+        spec, warm_start, pose
             See :meth:`attempts`.
         """
         return best_attempt(self.attempts(spec, warm_start=warm_start, pose=pose)).grid
