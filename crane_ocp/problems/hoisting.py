@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from crane_ocp.baselines import merge_arcs, transfer_baselines
+from crane_ocp.baselines import transfer_baselines
 from crane_ocp.errors import (
     InfeasibleProblemError,
     InvalidParameterError,
@@ -35,6 +35,7 @@ from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models
 from crane_ocp.problems.moves import (
     GridSizing,
+    hoist_profile,
     hoisting_end,
     input_profile,
     pendulum_period,
@@ -62,16 +63,6 @@ __all__ = [
 def _fields(source: Any) -> dict[str, Any]:
     """The fields of :class:`HoistingTransferSpec` read off ``source`` (a spec or result)."""
     return {f.name: getattr(source, f.name) for f in dataclasses.fields(HoistingTransferSpec)}
-
-
-def _hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
-    """The time-optimal (trapezoidal) hoist acceleration for a signed rope change (m)."""
-    sign = math.copysign(1.0, change)
-    peak = min(speed, math.sqrt(abs(change) * acceleration))
-    ramp = peak / acceleration
-    cruise = max(abs(change) - peak * ramp, 0.0) / peak
-    return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
-                                        [sign * acceleration, 0.0, -sign * acceleration]))
 
 
 
@@ -452,7 +443,7 @@ class HoistingTransferSolver:
 
 def _hoisting_baselines(spec: HoistingTransferSpec) -> dict[str, dict[str, Any]]:
     l0, l1, gravity = spec.initial_rope_length, spec.final_rope_length, spec.gravity
-    hoist = _hoist_profile(l1 - l0, spec.max_hoist_speed, spec.max_hoist_acceleration)
+    hoist = hoist_profile(l1 - l0, spec.max_hoist_speed, spec.max_hoist_acceleration)
     hoist_time = hoist.total_duration
     solver = TransferSolver(intervals=150)
     trolley: dict[str, Any] = {"distance": spec.distance, "max_speed": spec.max_speed,

@@ -20,7 +20,7 @@ from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 
 __all__ = ["GridSizing", "pendulum_period", "unshaped_time", "time_guess", "input_profile",
-           "hoisting_end"]
+           "hoisting_end", "hoist_profile"]
 
 
 class GridSizing:
@@ -147,3 +147,24 @@ def hoisting_end(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
     sway = float(np.hypot(final[model.state_index("sway_angle")],
                           final[model.state_index("sway_rate")] / omega))
     return final, sway
+
+
+def hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
+    """The time-optimal (trapezoidal, or triangular when the speed limit is not reached) rope
+    acceleration (m/s^2) for a signed rope change (m), from rest to rest.
+
+    Parameters
+    ----------
+    change : float
+        Final minus initial rope length (m); 0 gives a single empty arc.
+    speed, acceleration : float
+        Hoist speed (m/s) and acceleration (m/s^2) limits, > 0.
+    """
+    if change == 0.0:
+        return PiecewiseConstant([0.0], [0.0])
+    sign = math.copysign(1.0, change)
+    peak = min(speed, math.sqrt(abs(change) * acceleration))
+    ramp = peak / acceleration
+    cruise = max(abs(change) - peak * ramp, 0.0) / peak
+    return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
+                                        [sign * acceleration, 0.0, -sign * acceleration]))

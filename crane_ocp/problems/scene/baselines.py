@@ -13,23 +13,11 @@ import numpy as np
 from crane_ocp.baselines import merge_arcs
 from crane_ocp.errors import InfeasibleProblemError
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
-from crane_ocp.problems.moves import pendulum_period
+from crane_ocp.problems.moves import hoist_profile, pendulum_period
 from crane_ocp.problems.scene.checks import check_profile, ramp_time
 from crane_ocp.problems.scene.spec import Scene
 from crane_ocp.problems.transfer import TransferSolver
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
-
-
-def _hoist_profile(change: float, speed: float, acceleration: float) -> PiecewiseConstant:
-    """The time-optimal (trapezoidal) rope acceleration for a signed rope change (m)."""
-    if change == 0.0:
-        return PiecewiseConstant([0.0], [0.0])
-    sign = math.copysign(1.0, change)
-    peak = min(speed, math.sqrt(abs(change) * acceleration))
-    ramp = peak / acceleration
-    cruise = max(abs(change) - peak * ramp, 0.0) / peak
-    return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
-                                        [sign * acceleration, 0.0, -sign * acceleration]))
 
 
 def _rows(*parts: tuple[int, PiecewiseConstant, float]) -> PiecewiseConstant:
@@ -144,8 +132,8 @@ def scene_baselines(scene: Scene) -> dict[str, SceneBaseline]:
     candidates, why = _travel_rope(scene)
     plans = []
     for rope in candidates:
-        lift = _hoist_profile(rope - h.start_rope_m, h.max_speed_m_s, h.max_accel_m_s2)
-        lower = _hoist_profile(h.end_rope_m - rope, h.max_speed_m_s, h.max_accel_m_s2)
+        lift = hoist_profile(rope - h.start_rope_m, h.max_speed_m_s, h.max_accel_m_s2)
+        lower = hoist_profile(h.end_rope_m - rope, h.max_speed_m_s, h.max_accel_m_s2)
         plans.append((lift.total_duration + _travel(scene, rope, False)[0].total_duration
                       + lower.total_duration, rope, lift, lower))
     if not plans:  # pragma: no cover - Scene validation guarantees a candidate
