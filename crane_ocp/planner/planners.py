@@ -1,0 +1,708 @@
+"""The planner objects: one per problem family, built once, re-planning from measured states.
+
+See :mod:`crane_ocp.planner` for the design note.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_ocp.checks import require_magnitude
+from crane_ocp.errors import (
+    CraneOCPError,
+    InvalidParameterError,
+    require_finite,
+    require_integer,
+    require_nonnegative,
+    require_positive,
+)
+from crane_ocp.models import GRAVITY
+from crane_ocp.planner.switching import (
+    NewtonResult,
+    Sequence,
+    certify,
+    newton,
+    propagate,
+    scales,
+    switching_functions,
+)
+from crane_ocp.problems.acceleration import AccelerationSolver, AccelerationSpec
+from crane_ocp.problems.transfer import TransferSolver, TransferSpec
+from crane_ocp.structure import Structure
+
+__all__ = ["Plan", "Planner", "TransferPlanner", "AccelerationPlanner", "PATHS",
+           "FALLBACK_TOLERANCE"]
+
+#: The paths a plan can come from.
+PATHS = ("warm", "full", "fallback")
+
+#: Largest scaled terminal error of the last valid plan replayed from a new state for it to
+#: serve as the fallback (the scales of :func:`crane_ocp.planner.switching.scales`).
+FALLBACK_TOLERANCE = 1e-2
+
+#: Pendulum states of the transfer, in the order of a state vector.
+TRANSFER_STATES = ("position", "speed", "sway_angle", "sway_rate")
+#: States of the acceleration problem (the position is free there).
+ACCELERATION_STATES = ("speed", "sway_angle", "sway_rate")
+
+
+def _times(time: Any) -> np.ndarray:
+    t = np.asarray(time, dtype=float)
+    if not np.all(np.isfinite(t)) or np.any(t < 0.0):
+        raise InvalidParameterError("time", "must be finite and >= 0 (s from the plan's start)")
+    return t
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan: piecewise-constant trolley accelerations from a measured state.
+
+    Attributes
+    ----------
+    levels : numpy.ndarray
+        Trolley acceleration on each arc (m/s^2).
+    switch_times : numpy.ndarray
+        End of each arc (s from the plan's start); ``switch_times[-1] == final_time``.
+    final_time : float
+        Duration of the plan (s).
+    path : {"warm", "full", "fallback"}
+        ``"warm"``: switching-time Newton on the last plan's structure; ``"full"``: the
+        pipeline; ``"fallback"``: no certified plan (the last valid plan or a shaped stop).
+    certified : bool
+        The plan is the certified time optimum from its start (never on the fallback).
+    status : str
+        ``"certified"`` or what happened, in words.
+    iterations : int
+        Newton iterations of the warm path (0 on the full path and the fallback).
+    initial_state : numpy.ndarray
+        ``[position, speed, sway_angle, sway_rate]`` the plan starts from (m, m/s, rad,
+        rad/s; position 0 for the acceleration problem, whose position is free).
+    rope_length, gravity : float
+        The l (m) and g (m/s^2) the plan was made for.
+    sequence : str
+        Arc labels (``"+ 0* -"``; empty when the plan has no structure to warm-start from).
+    cruise_bounds : numpy.ndarray
+        Per arc: +1 cruise on the upper speed bound, -1 on the lower one, 0 otherwise.
+    state_names : tuple of str
+        The states :meth:`state` returns, in order.
+    """
+
+    levels: np.ndarray
+    switch_times: np.ndarray
+    final_time: float
+    path: str
+    certified: bool
+    status: str
+    iterations: int
+    initial_state: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    rope_length: float = math.nan
+    gravity: float = GRAVITY
+    sequence: str = ""
+    cruise_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    state_names: tuple[str, ...] = TRANSFER_STATES
+
+    @property
+    def durations(self) -> np.ndarray:
+        """Duration of each arc (s)."""
+        return np.diff(self.switch_times, prepend=0.0)
+
+    def acceleration(self, time: Any) -> np.ndarray:
+        """Trolley acceleration (m/s^2) at ``time`` (s from the plan's start, >= 0; any
+        shape), 0 after :attr:`final_time`.
+
+        Parameters
+        ----------
+        time : float or array_like
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        t = _times(time)
+        arc = np.searchsorted(self.switch_times, t, side="right")
+        return np.append(self.levels, 0.0)[arc]
+
+    def state(self, time: Any) -> np.ndarray:
+        """The state at ``time`` (s from the plan's start, >= 0), exact propagation of the
+        linear pendulum (sin/cos) from :attr:`initial_state`, shape ``time.shape + (k,)``
+        with the k :attr:`state_names` (4 for the transfer, 3 for the acceleration).
+
+        Parameters
+        ----------
+        time : float or array_like
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        full = propagate(self.durations, self.levels, self.initial_state, self.rope_length,
+                         self.gravity, _times(time))
+        return full[..., 4 - len(self.state_names):]
+
+
+@dataclass(frozen=True)
+class _Arcs:
+    """Arcs to re-solve: the sequence and start durations (s)."""
+
+    sequence: Sequence
+    durations: np.ndarray
+
+
+class Planner(abc.ABC):
+    """A planner of one problem family: ``plan(state, target)`` returns the certified
+    time-optimal plan from a measured state (see :mod:`crane_ocp.planner`).
+
+    A subclass says what the family's state, target, bounds and pipeline are
+    (:meth:`start`, :meth:`goal`, :meth:`parameters`, :meth:`solve_full`,
+    :meth:`shaped_stop`); the warm path, the full path and the fallback are written once here.
+
+    Parameters
+    ----------
+    rope_length : float
+        l (m) of the plans unless a call gives another.
+    max_acceleration : float
+        a_max (m/s^2): ``|u| <= a_max``.
+    gravity : float
+        g (m/s^2).
+    max_iterations : int
+        Newton step cap of the warm path.
+    global_check : bool
+        Run the pipeline's independent global check on the full path (slower, seconds).
+    """
+
+    #: Names of the entries of a state vector of the family.
+    STATES: tuple[str, ...] = TRANSFER_STATES
+    #: Fixed terminal states (indices into [position, speed, sway_angle, sway_rate]).
+    TERMINAL: tuple[int, ...] = (0, 1, 2, 3)
+
+    def __init__(self, *, rope_length: float, max_acceleration: float,
+                 gravity: float = GRAVITY, max_iterations: int = 8,
+                 global_check: bool = False) -> None:
+        self.rope_length = require_magnitude("rope_length", rope_length)
+        self.max_acceleration = require_magnitude("max_acceleration", max_acceleration)
+        self.gravity = require_magnitude("gravity", gravity)
+        self.max_iterations = require_integer("max_iterations", max_iterations, minimum=1)
+        self.global_check = bool(global_check)
+        self._last: Plan | None = None  # the last plan returned
+        self._valid: Plan | None = None  # the last certified plan with a structure
+        self._valid_offset = 0.0  # s from the start of _valid to that of _last
+
+    # ------------------------------------------------------------------ family hooks
+    @abc.abstractmethod
+    def start(self, state: Any) -> np.ndarray:
+        """The validated measured state as ``[position, speed, sway_angle, sway_rate]``.
+
+        Parameters
+        ----------
+        state : array_like
+            The family's state vector (:attr:`STATES`).
+        """
+
+    @abc.abstractmethod
+    def goal(self, target: Any) -> float:
+        """The validated target (the family's unit).
+
+        Parameters
+        ----------
+        target : float
+            The family's target.
+        """
+
+    @abc.abstractmethod
+    def parameters(self, start: np.ndarray, goal: float, rope_length: float) -> np.ndarray:
+        """The parameter vector of the switching-time functions
+        (:data:`~crane_ocp.planner.switching.PARAMETERS`).
+
+        Parameters
+        ----------
+        start : numpy.ndarray
+            ``[position, speed, sway_angle, sway_rate]``.
+        goal : float
+            The validated target.
+        rope_length : float
+            l (m).
+        """
+
+    @abc.abstractmethod
+    def solve_full(self, start: np.ndarray, goal: float, rope_length: float) -> Any:
+        """The pipeline's result from ``start`` (a result with ``certified``, ``status`` and
+        the refined ``structure``), or raise :class:`~crane_ocp.errors.CraneOCPError`.
+
+        Parameters
+        ----------
+        start : numpy.ndarray
+            ``[position, speed, sway_angle, sway_rate]``.
+        goal : float
+            The validated target.
+        rope_length : float
+            l (m).
+        """
+
+    @abc.abstractmethod
+    def shaped_stop(self, start: np.ndarray, goal: float,
+                    rope_length: float) -> tuple[np.ndarray, np.ndarray]:
+        """The safe fallback's arcs ``(durations s, accelerations m/s^2)``.
+
+        Parameters
+        ----------
+        start : numpy.ndarray
+            ``[position, speed, sway_angle, sway_rate]``.
+        goal : float
+            The validated target.
+        rope_length : float
+            l (m).
+        """
+
+    # ------------------------------------------------------------------ public
+    @property
+    def last_plan(self) -> Plan | None:
+        """The last plan returned (``None`` before the first or after :meth:`reset`)."""
+        return self._last
+
+    def reset(self) -> None:
+        """Forget the last plan: the next :meth:`plan` takes the full path."""
+        self._last = self._valid = None
+        self._valid_offset = 0.0
+
+    def plan(self, state: Any, target: Any, rope_length: float | None = None, *,
+             elapsed: float | None = None, allow_full: bool = True) -> Plan:
+        """The time-optimal plan from the measured ``state`` to ``target``.
+
+        Parameters
+        ----------
+        state : array_like
+            The measured state (:attr:`STATES`, SI units).
+        target : float
+            The family's target (the transfer's position in m, the acceleration's speed in
+            m/s).
+        rope_length : float, optional
+            l (m) to plan with (e.g. an estimate); default the planner's.
+        elapsed : float, optional
+            Time (s) since the start of the last plan returned; default: found by projecting
+            ``state`` on the last certified plan's trajectory.
+        allow_full : bool
+            Whether the full pipeline may run (seconds) when the warm path fails; if not,
+            the fallback is returned then.
+
+        Returns
+        -------
+        Plan
+        """
+        start = self.start(state)
+        goal = self.goal(target)
+        rope = self.rope_length if rope_length is None else require_magnitude(
+            "rope_length", rope_length)
+        since = None if elapsed is None else require_nonnegative("elapsed", elapsed)
+        p = self.parameters(start, goal, rope)
+        why = "no previous plan"
+        plan: Plan | None = None
+        valid_elapsed = None if since is None else since + self._valid_offset
+        if self._valid is not None:
+            if valid_elapsed is None:
+                valid_elapsed = self._locate(self._valid, start)
+            plan, why = self._warm(self._valid, start, p, valid_elapsed)
+        if plan is None and allow_full:
+            plan, why_full = self._full(start, goal, rope, p)
+            why = f"{why}; {why_full}" if plan is None else why
+        if plan is None:
+            plan = self._fallback(start, goal, rope, p, valid_elapsed, why)
+        self._remember(plan, since)
+        return plan
+
+    # ------------------------------------------------------------------ the paths
+    def _remember(self, plan: Plan, since: float | None) -> None:
+        if plan.certified and plan.sequence:
+            self._valid, self._valid_offset = plan, 0.0
+        elif self._valid is not None:
+            self._valid_offset += since or 0.0
+        self._last = plan
+
+    def _locate(self, last: Plan, start: np.ndarray) -> float:
+        """The time on ``last`` whose state is nearest ``start`` (scaled), on 513 points."""
+        times = np.linspace(0.0, last.final_time, 513)
+        states = propagate(last.durations, last.levels, last.initial_state, last.rope_length,
+                           last.gravity, times)
+        p = self.parameters(start, 0.0, last.rope_length)
+        scale = np.asarray(scales(p))
+        used = np.array(self.STATES_MASK)
+        error = np.sum(((states - start) / scale)[:, used] ** 2, axis=1)
+        return float(times[int(np.argmin(error))])
+
+    #: Which of [position, speed, sway_angle, sway_rate] locate a state on a plan.
+    STATES_MASK: tuple[bool, ...] = (True, True, True, True)
+
+    def _remaining(self, last: Plan, start: np.ndarray, p: np.ndarray,
+                   elapsed: float) -> _Arcs | str:
+        """The last plan's arcs after ``elapsed`` (s), the current one shortened; a state in
+        a cruise below its bound gets a bang arc back to the bound first."""
+        ends = last.switch_times
+        period = 2.0 * math.pi * math.sqrt(p[8] / p[9])
+        first = int(np.searchsorted(ends, elapsed + 1e-9 * period, side="right"))
+        if first >= len(ends):
+            return "the last plan is finished"
+        durations = ends[first:] - np.concatenate([[elapsed], ends[first:-1]])
+        durations[0] = ends[first] - elapsed
+        signs = np.sign(last.levels[first:]).astype(int)
+        bounds = last.cruise_bounds[first:].astype(int)
+        levels = tuple(int(s) for s in signs)
+        held = tuple(int(b) for b in bounds)
+        if held[0]:
+            bound = p[13] if held[0] > 0 else p[12]
+            gap = bound - start[1]
+            if abs(gap) > 1e-9 * max(abs(p[12]), abs(p[13])):
+                if gap * held[0] < 0.0:
+                    return "the measured speed is beyond the cruise's bound"
+                # back to the bound on the bang arc of the bound's side, then the cruise
+                levels, held = (held[0], *levels), (0, *held)
+                durations = np.concatenate([[abs(gap) / self.max_acceleration], durations])
+        return _Arcs(Sequence(levels, held, self.TERMINAL), durations)
+
+    def _solve_arcs(self, arcs: _Arcs, p: np.ndarray) -> tuple[NewtonResult, str]:
+        functions = switching_functions(arcs.sequence)
+        result = newton(functions, arcs.durations, p, self.max_iterations)
+        return result, certify(functions, result, p).reason
+
+    def _warm(self, last: Plan, start: np.ndarray, p: np.ndarray,
+              elapsed: float) -> tuple[Plan | None, str]:
+        p = p.copy()
+        arcs = self._remaining(last, start, p, elapsed)
+        if isinstance(arcs, str):
+            return None, f"warm path: {arcs}"
+        if arcs.sequence.bounds[0]:
+            # on the bound (to rounding): exactly on it
+            p[1] = p[13] if arcs.sequence.bounds[0] > 0 else p[12]
+        result, reason = self._solve_arcs(arcs, p)
+        iterations = result.iterations
+        if reason != "certified" and len(arcs.sequence) > 1 and not arcs.sequence.bounds[1]:
+            # the current arc may have ended already on the new state's time: without it
+            shorter = _Arcs(Sequence(arcs.sequence.levels[1:], arcs.sequence.bounds[1:],
+                                     self.TERMINAL), arcs.durations[1:])
+            if shorter.sequence.bounds[0]:
+                p[1] = p[13] if shorter.sequence.bounds[0] > 0 else p[12]
+                if abs(start[1] - p[1]) > 1e-9 * max(abs(p[12]), abs(p[13])):
+                    return None, f"warm path: {reason}"
+            retry, retry_reason = self._solve_arcs(shorter, p)
+            iterations += retry.iterations
+            if retry_reason == "certified":
+                arcs, result, reason = shorter, retry, retry_reason
+        if reason != "certified":
+            return None, f"warm path: {reason}"
+        return self._make(arcs.sequence, result.durations, p, "warm", True, "certified",
+                          iterations), "certified"
+
+    def _make(self, sequence: Sequence, durations: np.ndarray, p: np.ndarray, path: str,
+              certified: bool, status: str, iterations: int) -> Plan:
+        levels = np.where(np.asarray(sequence.levels) > 0, p[11],
+                          np.where(np.asarray(sequence.levels) < 0, p[10], 0.0))
+        return Plan(levels=levels, switch_times=np.cumsum(durations),
+                    final_time=float(np.sum(durations)), path=path, certified=certified,
+                    status=status, iterations=iterations, initial_state=p[:4].copy(),
+                    rope_length=float(p[8]), gravity=float(p[9]), sequence=sequence.label,
+                    cruise_bounds=np.asarray(sequence.bounds, dtype=int),
+                    state_names=self.STATES)
+
+    def _full(self, start: np.ndarray, goal: float, rope: float,
+              p: np.ndarray) -> tuple[Plan | None, str]:
+        try:
+            result = self.solve_full(start, goal, rope)
+        except CraneOCPError as error:
+            return None, f"full path refused: {error}"
+        if not result.certified:
+            return None, f"full path not certified ({result.status})"
+        arcs = self._structure_arcs(result.structure, p)
+        if arcs is None:
+            return None, "full path: a structure the warm path cannot represent"
+        # polished on exact arcs by the warm path's own Newton and certificate
+        polished = newton(switching_functions(arcs.sequence), arcs.durations, p,
+                          self.max_iterations)
+        reason = certify(switching_functions(arcs.sequence), polished, p).reason
+        durations = polished.durations if reason == "certified" else arcs.durations
+        status = "certified" if reason == "certified" else (
+            f"certified by the pipeline (its own certificate: {reason})")
+        return self._make(arcs.sequence, durations, p, "full", True, status, 0), "certified"
+
+    def _structure_arcs(self, structure: Structure | None, p: np.ndarray) -> _Arcs | None:
+        """The refined structure's arcs as a :class:`Sequence` with their durations."""
+        if structure is None:
+            return None
+        levels, held, durations = [], [], []
+        vscale = max(abs(p[12]), abs(p[13]))
+        for arc in structure.arcs:
+            if arc.duration <= 1e-12:
+                continue
+            speeds = [value for name, value in arc.held_states if name == "speed"]
+            if speeds:
+                if abs(speeds[0] - p[13]) <= 1e-6 * vscale:
+                    held.append(1)
+                elif abs(speeds[0] - p[12]) <= 1e-6 * vscale:
+                    held.append(-1)
+                else:
+                    return None
+                levels.append(0)
+            elif arc.levels[0] in ("upper", "lower"):
+                held.append(0)
+                levels.append(1 if arc.levels[0] == "upper" else -1)
+            else:
+                return None
+            durations.append(arc.duration)
+        if not durations:
+            return None
+        return _Arcs(Sequence(tuple(levels), tuple(held), self.TERMINAL), np.array(durations))
+
+    def _fallback(self, start: np.ndarray, goal: float, rope: float, p: np.ndarray,
+                  elapsed: float | None, why: str) -> Plan:
+        last = self._valid
+        if last is not None and elapsed is not None and elapsed < last.final_time:
+            durations = last.switch_times - elapsed
+            keep = durations > 0.0
+            durations = np.diff(np.concatenate([[0.0], durations[keep]]))
+            levels = last.levels[keep]
+            end = propagate(durations, levels, start, rope, self.gravity,
+                            np.array(float(np.sum(durations))))
+            error = max(abs(end[i] - p[4 + i]) / s for i, s in
+                        zip(self.TERMINAL, (scales(p)[i] for i in self.TERMINAL), strict=True))
+            speeds = propagate(durations, levels, start, rope, self.gravity,
+                               np.cumsum(durations))[:, 1]
+            slack = 1e-6 * max(abs(p[12]), abs(p[13]))
+            if error <= FALLBACK_TOLERANCE and np.all(speeds <= p[13] + slack) and np.all(
+                    speeds >= p[12] - slack):
+                return Plan(levels=levels, switch_times=np.cumsum(durations),
+                            final_time=float(np.sum(durations)), path="fallback",
+                            certified=False,
+                            status=f"fallback: the last valid plan shifted by {elapsed:.3f} s "
+                                   f"(scaled terminal error {error:.1e}; {why})",
+                            iterations=0, initial_state=start.copy(), rope_length=rope,
+                            gravity=self.gravity, state_names=self.STATES)
+        durations, levels = self.shaped_stop(start, goal, rope)
+        return Plan(levels=levels, switch_times=np.cumsum(durations),
+                    final_time=float(np.sum(durations)), path="fallback", certified=False,
+                    status=f"fallback: shaped stop ({why})", iterations=0,
+                    initial_state=start.copy(), rope_length=rope, gravity=self.gravity,
+                    state_names=self.STATES)
+
+    # ------------------------------------------------------------------ shared helpers
+    def _state_vector(self, state: Any) -> np.ndarray:
+        """``state`` as a float vector of the family's length, finite, with a sway angle
+        inside the model's range ``|phi| < pi/2``."""
+        try:
+            vector = np.asarray(state, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise InvalidParameterError("state", "must be a sequence of real numbers "
+                                        f"{self.STATES}", state) from None
+        if vector.shape != (len(self.STATES),):
+            raise InvalidParameterError("state", f"must have {len(self.STATES)} entries "
+                                        f"{self.STATES}", state)
+        if not np.all(np.isfinite(vector)):
+            raise InvalidParameterError("state", "must be finite (not NaN or infinite)", state)
+        sway = vector[self.STATES.index("sway_angle")]
+        if abs(sway) >= math.pi / 2:
+            raise InvalidParameterError("state", "sway_angle must lie within (-pi/2, pi/2) "
+                                        "rad, the pendulum model's range", state)
+        return vector
+
+    def _shaped_speed_change(self, speed: float, goal_speed: float,
+                             rope: float) -> tuple[np.ndarray, np.ndarray]:
+        """A ZV-shaped speed change (two half-amplitude steps half a period apart): it adds
+        no sway of its own to the load."""
+        half = math.pi * math.sqrt(rope / self.gravity)
+        change = goal_speed - speed
+        if abs(change) <= 1e-12:
+            return np.array([half]), np.array([0.0])
+        length = abs(change) / self.max_acceleration
+        edges = np.unique([0.0, length, half, half + length])
+        middle = 0.5 * (edges[1:] + edges[:-1])
+        covered = ((middle < length).astype(float)
+                   + ((middle > half) & (middle < half + length)).astype(float))
+        return np.diff(edges), 0.5 * math.copysign(self.max_acceleration, change) * covered
+
+
+class TransferPlanner(Planner):
+    """The transfer to a target position, from any measured state (constant rope).
+
+    Parameters
+    ----------
+    rope_length : float
+        l (m).
+    max_speed : float
+        vmax (m/s): ``|speed| <= vmax``.
+    max_acceleration : float
+        a_max (m/s^2): ``|u| <= a_max``.
+    gravity : float
+        g (m/s^2).
+    max_iterations : int
+        Newton step cap of the warm path.
+    global_check : bool
+        Run the pipeline's independent global check on the full path.
+
+    Examples
+    --------
+    >>> planner = TransferPlanner(rope_length=20.0, max_speed=3.0, max_acceleration=1.0)
+    >>> plan = planner.plan((0.0, 0.0, 0.0, 0.0), 50.0)
+    >>> plan.path, round(plan.final_time, 6)
+    ('full', 20.252229)
+    """
+
+    STATES = TRANSFER_STATES
+    TERMINAL = (0, 1, 2, 3)
+
+    def __init__(self, rope_length: float, max_speed: float, max_acceleration: float,
+                 gravity: float = GRAVITY, *, max_iterations: int = 8,
+                 global_check: bool = False) -> None:
+        super().__init__(rope_length=rope_length, max_acceleration=max_acceleration,
+                         gravity=gravity, max_iterations=max_iterations,
+                         global_check=global_check)
+        self.max_speed = require_magnitude("max_speed", max_speed)
+        self._solvers: dict[int, TransferSolver] = {}
+
+    def start(self, state: Any) -> np.ndarray:
+        vector = self._state_vector(state)
+        slack = 1e-9 * self.max_speed
+        if abs(vector[1]) > self.max_speed and abs(vector[1]) <= self.max_speed + slack:
+            vector[1] = math.copysign(self.max_speed, vector[1])  # on the bound to rounding
+        return vector
+
+    def goal(self, target: Any) -> float:
+        return require_finite("target", target)
+
+    def parameters(self, start: np.ndarray, goal: float, rope_length: float) -> np.ndarray:
+        a, v = self.max_acceleration, self.max_speed
+        return np.array([*start, goal, 0.0, 0.0, 0.0, rope_length, self.gravity, -a, a, -v, v])
+
+    def solve_full(self, start: np.ndarray, goal: float, rope_length: float) -> Any:
+        # the pipeline moves from its origin to distance > 0: shift the frame (the problem
+        # does not depend on where the origin is)
+        distance = goal if goal > 0.0 else 1.0 + abs(goal - start[0])
+        shift = distance - goal
+        spec = TransferSpec(distance, rope_length, self.max_speed, self.max_acceleration,
+                            self.gravity)
+        intervals = spec.sized_intervals()
+        solver = self._solvers.get(intervals)
+        if solver is None:
+            solver = self._solvers[intervals] = TransferSolver(intervals=intervals)
+        initial: Mapping[str, float] = dict(zip(TRANSFER_STATES, (start[0] + shift, *start[1:]),
+                                                strict=True))
+        return solver.solve_spec(spec, baselines=False, nonlinear=False,
+                                 global_check=self.global_check, initial_state=initial)
+
+    def shaped_stop(self, start: np.ndarray, goal: float,
+                    rope_length: float) -> tuple[np.ndarray, np.ndarray]:
+        return self._shaped_speed_change(float(start[1]), 0.0, rope_length)
+
+
+class AccelerationPlanner(Planner):
+    """Hong's acceleration problem (bang-bang mode, ``|u| <= a_max``): reach a target speed
+    sway-free in minimum time, ``0 <= speed <= target``, from a measured state.
+
+    Parameters
+    ----------
+    rope_length : float
+        l (m).
+    max_acceleration : float
+        a_max (m/s^2).
+    gravity : float
+        g (m/s^2).
+    max_iterations : int
+        Newton step cap of the warm path.
+    global_check : bool
+        Run the pipeline's independent global check on the full path.
+
+    Examples
+    --------
+    >>> planner = AccelerationPlanner(rope_length=20.0, max_acceleration=1.0)
+    >>> plan = planner.plan((0.0, 0.0, 0.0), 3.0)
+    >>> plan.sequence, round(plan.final_time, 6)
+    ('+ - +', 5.700637)
+    """
+
+    STATES = ACCELERATION_STATES
+    TERMINAL = (1, 2, 3)
+    STATES_MASK = (False, True, True, True)
+
+    def __init__(self, rope_length: float, max_acceleration: float, gravity: float = GRAVITY,
+                 *, max_iterations: int = 8, global_check: bool = False) -> None:
+        super().__init__(rope_length=rope_length, max_acceleration=max_acceleration,
+                         gravity=gravity, max_iterations=max_iterations,
+                         global_check=global_check)
+        self._solvers: dict[int, AccelerationSolver] = {}
+
+    def start(self, state: Any) -> np.ndarray:
+        return np.concatenate([[0.0], self._state_vector(state)])
+
+    def goal(self, target: Any) -> float:
+        return require_positive("target_speed", target)
+
+    def plan(self, state: Any, target_speed: Any, rope_length: float | None = None, *,
+             elapsed: float | None = None, allow_full: bool = True) -> Plan:
+        """The time-optimal acceleration from the measured ``state`` to ``target_speed``.
+
+        Parameters
+        ----------
+        state : array_like
+            ``(speed m/s, sway_angle rad, sway_rate rad/s)``.
+        target_speed : float
+            The speed to reach sway-free (m/s), > 0; also the speed bound
+            ``0 <= speed <= target_speed``.
+        rope_length : float, optional
+            l (m) to plan with; default the planner's.
+        elapsed : float, optional
+            Time (s) since the start of the last plan returned (default: found by projection).
+        allow_full : bool
+            Whether the full pipeline may run when the warm path fails.
+
+        Returns
+        -------
+        Plan
+        """
+        return super().plan(state, target_speed, rope_length, elapsed=elapsed,
+                            allow_full=allow_full)
+
+    def parameters(self, start: np.ndarray, goal: float, rope_length: float) -> np.ndarray:
+        a = self.max_acceleration
+        return np.array([*start, 0.0, goal, 0.0, 0.0, rope_length, self.gravity, -a, a,
+                         0.0, goal])
+
+    def solve_full(self, start: np.ndarray, goal: float, rope_length: float) -> Any:
+        spec = AccelerationSpec(rope_length, goal, self.max_acceleration, "bang-bang",
+                                self.gravity)
+        intervals = spec.sized_intervals()
+        solver = self._solvers.get(intervals)
+        if solver is None:
+            solver = self._solvers[intervals] = AccelerationSolver(mode="bang-bang",
+                                                                   intervals=intervals)
+        initial = dict(zip(ACCELERATION_STATES, start[1:], strict=True))
+        result = solver.solve_spec(spec, global_check=self.global_check,
+                                   initial_state=initial)
+        return _AccelerationView(result)
+
+    def shaped_stop(self, start: np.ndarray, goal: float,
+                    rope_length: float) -> tuple[np.ndarray, np.ndarray]:
+        return self._shaped_speed_change(float(start[1]), goal, rope_length)
+
+
+@dataclass(frozen=True)
+class _AccelerationView:
+    """An acceleration result read as the planner reads a result (``certified``,
+    ``status``, ``structure``)."""
+
+    result: Any
+
+    @property
+    def certified(self) -> bool:
+        return bool(self.result.certified)
+
+    @property
+    def status(self) -> str:
+        return str(self.result.status)
+
+    @property
+    def structure(self) -> Structure | None:
+        refinement = self.result.refinement
+        return None if refinement is None else refinement.structure

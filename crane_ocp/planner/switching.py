@@ -1,0 +1,436 @@
+"""Switching-time expressions of the linear pendulum, their Newton iteration and certificate.
+
+Everything here is built from one CasADi SX expression graph per arc sequence (the code
+generator of the planner's C and Structured Text reads the same graph):
+
+- :func:`switching_functions` builds, once per :class:`Sequence`, the KKT residual of
+  ``min sum(h) / P`` subject to the terminal conditions and the cruise entries, its Jacobian
+  (the Hessian of the Lagrangian beside the constraint Jacobian), and the certificate's
+  quantities (scaled terminal residual, speeds at the arc ends, the switching function at
+  fixed fractions of every arc);
+- :func:`newton` runs the KKT Newton iteration with a fixed iteration cap;
+- :func:`certify` applies the minimum principle's sign conditions to the certificate's
+  quantities;
+- :func:`propagate` is the same exact propagation in numpy, vectorised over arcs (cumulative
+  sums of the affine maps, the pendulum as a complex rotation) and over times.
+
+The parameter vector of every function is ``[position, speed, sway_angle, sway_rate]`` of the
+start (m, m/s, rad, rad/s), the target state (same units; unused entries ignored), the rope
+length l (m), gravity g (m/s^2), the input bounds (m/s^2) and the speed bounds (m/s):
+:data:`PARAMETERS`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["PARAMETERS", "DENSE_FRACTIONS", "Sequence", "SwitchingFunctions",
+           "switching_functions", "NewtonResult", "newton", "CertificateResult", "certify",
+           "propagate", "scales"]
+
+#: Names of the entries of the parameter vector ``p`` of every switching-time function.
+PARAMETERS = ("position", "speed", "sway_angle", "sway_rate",
+              "target_position", "target_speed", "target_sway_angle", "target_sway_rate",
+              "rope_length", "gravity", "lower_acceleration", "upper_acceleration",
+              "lower_speed", "upper_speed")
+
+#: Fractions of every arc where the certificate evaluates the switching function.
+DENSE_FRACTIONS = (np.arange(24) + 0.5) / 24
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """An arc sequence: the level and the held speed bound of every arc.
+
+    Attributes
+    ----------
+    levels : tuple of int
+        Per arc: +1 (upper acceleration bound), -1 (lower bound) or 0 (a cruise).
+    bounds : tuple of int
+        Per arc: +1 for a cruise on the upper speed bound, -1 on the lower one, 0 for a bang
+        arc.
+    terminal : tuple of int
+        Indices of the fixed terminal states (0 position, 1 speed, 2 sway angle, 3 sway rate).
+    """
+
+    levels: tuple[int, ...]
+    bounds: tuple[int, ...]
+    terminal: tuple[int, ...]
+
+    @property
+    def label(self) -> str:
+        """Arc labels, ``"+ 0* -"`` style (``0*``: a cruise on a speed bound)."""
+        return " ".join("0*" if b else ("+" if u > 0 else "-")
+                        for u, b in zip(self.levels, self.bounds, strict=True))
+
+    @property
+    def entries(self) -> tuple[int, ...]:
+        """Cruise arcs after the first arc: each has an entry condition (speed on its bound
+        at its start)."""
+        return tuple(i for i, b in enumerate(self.bounds) if b and i > 0)
+
+    @property
+    def conditions(self) -> int:
+        """Number of conditions: terminal states and cruise entries."""
+        return len(self.terminal) + len(self.entries)
+
+    def __len__(self) -> int:
+        return len(self.levels)
+
+
+def scales(parameters: Any) -> list[Any]:
+    """Scales of [position, speed, sway angle, sway rate] (m, m/s, rad, rad/s) from the
+    parameter vector: ``vmax^2 / a_max``, ``vmax``, ``a_max / g``, ``a_max / g * w``
+    (casadi or numpy, elementwise).
+
+    Parameters
+    ----------
+    parameters : array_like or casadi.SX
+        The parameter vector (:data:`PARAMETERS`).
+    """
+    p = parameters
+    rope, gravity = p[8], p[9]
+    amax = ca.fmax(ca.fabs(p[10]), ca.fabs(p[11])) if isinstance(p, ca.SX) else max(
+        abs(p[10]), abs(p[11]))
+    vmax = ca.fmax(ca.fabs(p[12]), ca.fabs(p[13])) if isinstance(p, ca.SX) else max(
+        abs(p[12]), abs(p[13]))
+    sqrt = ca.sqrt if isinstance(p, ca.SX) else math.sqrt
+    angle = amax / gravity
+    return [vmax * vmax / amax, vmax, angle, angle * sqrt(gravity / rope)]
+
+
+@dataclass(frozen=True)
+class SwitchingFunctions:
+    """The CasADi functions of one arc sequence (built once, see :func:`switching_functions`).
+
+    Attributes
+    ----------
+    sequence : Sequence
+        The arcs.
+    kkt : casadi.Function
+        ``(z, p) -> (F, K)``: ``z = [h; lambda]`` (arc durations in s, then the multipliers of
+        the scaled conditions), ``F`` the KKT residual ``[1/P + J' lambda; c]``, ``K`` its
+        Jacobian.
+    check : casadi.Function
+        ``(z, p) -> (c, speeds, switching)``: the scaled conditions, the speed at every arc's
+        end (m/s) and the switching function ``S = p_v - p_r / l`` at
+        :data:`DENSE_FRACTIONS` of every arc (row per arc).
+    """
+
+    sequence: Sequence
+    kkt: Any
+    check: Any
+
+
+def _chain(h: Any, sequence: Sequence, p: Any) -> list[list[Any]]:
+    """States after every arc, exact propagation (symbolic; built once per sequence)."""
+    w = ca.sqrt(p[9] / p[8])
+    x = [p[0], p[1], p[2], p[3]]
+    out = []
+    for i, level in enumerate(sequence.levels):
+        u = p[11] if level > 0 else (p[10] if level < 0 else 0.0)
+        c, s = ca.cos(w * h[i]), ca.sin(w * h[i])
+        rest = -u / p[9]
+        offset = x[2] - rest
+        x = [x[0] + x[1] * h[i] + 0.5 * u * h[i] * h[i], x[1] + u * h[i],
+             rest + offset * c + x[3] * s / w, -offset * w * s + x[3] * c]
+        out.append(x)
+    return out
+
+
+_CACHE: dict[Sequence, SwitchingFunctions] = {}
+
+
+def switching_functions(sequence: Sequence) -> SwitchingFunctions:
+    """The switching-time functions of ``sequence``, built once and cached.
+
+    Parameters
+    ----------
+    sequence : Sequence
+        The arcs.
+
+    Returns
+    -------
+    SwitchingFunctions
+    """
+    cached = _CACHE.get(sequence)
+    if cached is not None:
+        return cached
+    m, n = len(sequence), sequence.conditions
+    h = ca.SX.sym("h", m)
+    lam = ca.SX.sym("lam", n)
+    p = ca.SX.sym("p", len(PARAMETERS))
+    scale = scales(p)
+    ends = _chain(h, sequence, p)
+    conditions = [(ends[-1][i] - p[4 + i]) / scale[i] for i in sequence.terminal]
+    for i in sequence.entries:
+        bound = p[13] if sequence.bounds[i] > 0 else p[12]
+        conditions.append((ends[i - 1][1] - bound) / scale[1])
+    c = ca.vertcat(*conditions)
+    period = 2.0 * math.pi * ca.sqrt(p[8] / p[9])
+    lagrangian = ca.sum1(h) / period + ca.dot(lam, c)
+    z = ca.vertcat(h, lam)
+    residual = ca.vertcat(ca.gradient(lagrangian, h), c)
+    kkt = ca.Function("kkt", [z, p], [residual, ca.jacobian(residual, z)])
+
+    # The switching function S(t) = dL/dx(t) . B, B = [0, 1, 0, -1/l]: a needle variation
+    # du on [t, t + dt] changes the Lagrangian by S du dt. dL/dx(t) sums the terminal
+    # multipliers propagated back from T and the entry multipliers of the later cruises,
+    # each through the free dynamics' transition matrix.
+    w = ca.sqrt(p[9] / p[8])
+    rope = p[8]
+    starts = [0.0] + [ca.sum1(h[:k]) for k in range(1, m)]
+    total = ca.sum1(h)
+    terminal = [0.0, 0.0, 0.0, 0.0]
+    for k, i in enumerate(sequence.terminal):
+        terminal[i] = lam[k] / scale[i]
+    sources = [(total, terminal)]
+    for k, j in enumerate(sequence.entries):
+        sources.append((starts[j], [0.0, lam[len(sequence.terminal) + k] / scale[1], 0.0,
+                                    0.0]))
+    rows = []
+    for i in range(m):
+        times = starts[i] + h[i] * ca.DM(DENSE_FRACTIONS)
+        row = ca.SX.zeros(len(DENSE_FRACTIONS), 1)
+        for index, (when, g) in enumerate(sources):
+            if index > 0 and sequence.entries[index - 1] <= i:
+                continue  # an entry at or before this arc does not act on it
+            delta = when - times
+            row += (g[1] + delta * g[0]
+                    - (ca.sin(w * delta) / w * g[2] + ca.cos(w * delta) * g[3]) / rope)
+        rows.append(row.T)
+    speeds = ca.vertcat(*[e[1] for e in ends])
+    check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)])
+    functions = SwitchingFunctions(sequence, kkt, check)
+    _CACHE[sequence] = functions
+    return functions
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """The end of a KKT Newton iteration.
+
+    Attributes
+    ----------
+    durations : numpy.ndarray
+        Arc durations h (s).
+    multipliers : numpy.ndarray
+        Multipliers of the scaled conditions (terminal ones first, then the cruise entries).
+    converged : bool
+        ``max |F| <= tolerance`` within the cap.
+    iterations : int
+        Newton steps taken.
+    residual : float
+        The last ``max |F|``.
+    """
+
+    durations: np.ndarray
+    multipliers: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+
+
+def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.ndarray,
+           max_iterations: int, tolerance: float = 1e-12) -> NewtonResult:
+    """Newton on the KKT conditions of ``min sum(h) / P`` s.t. the scaled conditions, from
+    ``durations`` (s), the multipliers started at the least-squares ones; at most
+    ``max_iterations`` steps, each one call of the CasADi function and one dense solve
+    (least squares when the system is singular, e.g. more conditions than arcs). A step that
+    would make a duration negative is shortened to keep every duration at least a tenth of its
+    value.
+
+    Parameters
+    ----------
+    functions : SwitchingFunctions
+        The sequence's functions.
+    durations : numpy.ndarray
+        Start durations (s), one per arc.
+    parameters : numpy.ndarray
+        The parameter vector (:data:`PARAMETERS`).
+    max_iterations : int
+        Newton step cap.
+    tolerance : float
+        Convergence threshold on ``max |F|`` (scaled).
+
+    Returns
+    -------
+    NewtonResult
+    """
+    m = len(functions.sequence)
+    n = functions.sequence.conditions
+    h = np.asarray(durations, dtype=float)
+    z = np.concatenate([h, np.zeros(n)])
+    value, jacobian = functions.kkt(z, parameters)
+    f, k = value.full().ravel(), jacobian.full()
+    # lambda from the stationarity at the start: J' lambda = -1/P (least squares)
+    z[m:] = np.linalg.lstsq(k[m:, :m].T, -f[:m], rcond=None)[0]
+    residual = math.inf
+    for iteration in range(max_iterations + 1):
+        value, jacobian = functions.kkt(z, parameters)
+        f = value.full().ravel()
+        residual = float(np.max(np.abs(f)))
+        if residual <= tolerance:
+            return NewtonResult(z[:m], z[m:], True, iteration, residual)
+        if iteration == max_iterations:
+            break
+        k = jacobian.full()
+        try:
+            if n > m:
+                raise np.linalg.LinAlgError  # overdetermined: least squares
+            step = np.linalg.solve(k, -f)
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(k, -f, rcond=None)[0]
+        ratio = 1.0
+        shrinking = step[:m] < 0.0
+        if np.any(shrinking):
+            ratio = min(1.0, float(np.min(-0.9 * z[:m][shrinking] / step[:m][shrinking])))
+        z = z + ratio * step
+    return NewtonResult(z[:m], z[m:], False, max_iterations, residual)
+
+
+@dataclass(frozen=True)
+class CertificateResult:
+    """The warm path's certificate of one switching-time solution.
+
+    Attributes
+    ----------
+    passed : bool
+        Every condition below holds.
+    reason : str
+        ``"certified"`` or the first failed condition, in words.
+    terminal_residual : float
+        Largest scaled condition residual.
+    """
+
+    passed: bool
+    reason: str
+    terminal_residual: float
+
+
+#: Largest scaled terminal residual of a certified plan.
+TERMINAL_TOLERANCE = 1e-9
+#: A duration below this fraction of the period is a vanishing arc (a structure change).
+VANISHING = 1e-9
+#: Largest scaled violation of a sign condition (relative to the switching function's size).
+SIGN_TOLERANCE = 1e-6
+
+
+def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
+            parameters: np.ndarray) -> CertificateResult:
+    """The certificate: terminal conditions by exact propagation (scaled residual <=
+    :data:`TERMINAL_TOLERANCE`), no vanishing arc, the speed bounds at every arc end (the
+    speed is piecewise linear), and the minimum principle's signs: the switching function
+    has the sign that makes each bang arc's level optimal (``S <= 0`` on ``+``, ``>= 0`` on
+    ``-``), and on a cruise the sign that keeps the speed bound active, at
+    :data:`DENSE_FRACTIONS` of every arc; every cruise entry's multiplier has the sign of a
+    bound that holds the speed back.
+
+    Parameters
+    ----------
+    functions : SwitchingFunctions
+        The sequence's functions.
+    newton_result : NewtonResult
+        The Newton iteration's end.
+    parameters : numpy.ndarray
+        The parameter vector (:data:`PARAMETERS`).
+
+    Returns
+    -------
+    CertificateResult
+    """
+    sequence = functions.sequence
+    h, lam = newton_result.durations, newton_result.multipliers
+    if not newton_result.converged:
+        return CertificateResult(False, "newton did not converge in "
+                                 f"{newton_result.iterations} iterations (KKT residual "
+                                 f"{newton_result.residual:.1e})", math.inf)
+    period = 2.0 * math.pi * math.sqrt(parameters[8] / parameters[9])
+    shortest = int(np.argmin(h))
+    if h[shortest] < VANISHING * period:
+        return CertificateResult(False, f"arc {shortest} vanishes (duration "
+                                 f"{h[shortest]:.1e} s): the structure changes", math.inf)
+    conditions, speeds, switching = (v.full() for v in functions.check(
+        np.concatenate([h, lam]), parameters))
+    worst = float(np.max(np.abs(conditions), initial=0.0))
+    if worst > TERMINAL_TOLERANCE:
+        return CertificateResult(False, f"scaled terminal residual {worst:.1e} above "
+                                 f"{TERMINAL_TOLERANCE:.0e}", worst)
+    slack = 1e-9 * max(abs(parameters[12]), abs(parameters[13]))
+    speeds = speeds.ravel()
+    if np.any(speeds > parameters[13] + slack) or np.any(speeds < parameters[12] - slack):
+        return CertificateResult(False, "the speed leaves its bounds between the arcs", worst)
+    # the sign each arc needs S to have (times S it must be <= 0): the level on a bang arc,
+    # the bound's side on a cruise (only a dip away from the bound is admissible there)
+    need = np.where(np.asarray(sequence.bounds) != 0, sequence.bounds, sequence.levels)
+    signed = switching * need[:, None]
+    size = float(np.max(np.abs(switching), initial=0.0)) or 1.0
+    if np.max(signed) > SIGN_TOLERANCE * size:
+        arc = int(np.argmax(np.max(signed, axis=1)))
+        return CertificateResult(False, f"sign condition of the minimum principle fails on arc "
+                                 f"{arc} ({sequence.label.split()[arc]}): the structure "
+                                 "changes", worst)
+    entry = lam[len(sequence.terminal):] * np.array([sequence.bounds[i]
+                                                     for i in sequence.entries])
+    if entry.size and np.min(entry) < -SIGN_TOLERANCE * (float(np.max(np.abs(lam))) or 1.0):
+        return CertificateResult(False, "a cruise entry's multiplier pulls the speed onto "
+                                 "its bound: the structure changes", worst)
+    return CertificateResult(True, "certified", worst)
+
+
+def propagate(durations: np.ndarray, accelerations: np.ndarray, start: np.ndarray,
+              rope_length: float, gravity: float, times: np.ndarray) -> np.ndarray:
+    """Exact linear-pendulum states ``[position, speed, sway_angle, sway_rate]`` at ``times``
+    (s, >= 0) under piecewise-constant accelerations (m/s^2) on arcs of ``durations`` (s),
+    held at 0 after the last arc; vectorised over arcs (cumulative sums; the pendulum as the
+    complex rotation ``phi - i phi'/w``) and times.
+
+    Parameters
+    ----------
+    durations, accelerations : numpy.ndarray
+        Arcs (s) and their accelerations (m/s^2).
+    start : numpy.ndarray
+        ``[position, speed, sway_angle, sway_rate]`` at time 0 (m, m/s, rad, rad/s).
+    rope_length, gravity : float
+        l (m), g (m/s^2).
+    times : numpy.ndarray
+        Times (s), any shape.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``times.shape + (4,)``.
+    """
+    w = math.sqrt(gravity / rope_length)
+    h = np.append(np.asarray(durations, dtype=float), np.inf)
+    u = np.append(np.asarray(accelerations, dtype=float), 0.0)
+    finite_h, finite_u = h[:-1], u[:-1]
+    speed_end = start[1] + np.cumsum(finite_u * finite_h)
+    speed_start = np.concatenate([[start[1]], speed_end])
+    position_end = start[0] + np.cumsum(speed_start[:-1] * finite_h
+                                        + 0.5 * finite_u * finite_h**2)
+    position_start = np.concatenate([[start[0]], position_end])
+    phase = np.concatenate([[0.0], np.cumsum(w * finite_h)])
+    rest = -finite_u / gravity
+    back = np.exp(-1j * phase)
+    zeta0 = start[2] - 1j * start[3] / w
+    zeta_start = np.exp(1j * phase) * (zeta0 + np.concatenate(
+        [[0.0], np.cumsum(rest * (back[1:] - back[:-1]))]))
+    t = np.asarray(times, dtype=float)
+    node = np.concatenate([[0.0], np.cumsum(finite_h)])
+    arc = np.clip(np.searchsorted(node, t, side="right") - 1, 0, len(h) - 1)
+    tau = t - node[arc]
+    a = u[arc]
+    arc_rest = np.append(rest, 0.0)[arc]
+    zeta = arc_rest + (zeta_start[arc] - arc_rest) * np.exp(1j * w * tau)
+    out = np.empty(t.shape + (4,))
+    out[..., 0] = position_start[arc] + speed_start[arc] * tau + 0.5 * a * tau**2
+    out[..., 1] = speed_start[arc] + a * tau
+    out[..., 2] = zeta.real
+    out[..., 3] = -w * zeta.imag
+    return out
