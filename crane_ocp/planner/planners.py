@@ -52,6 +52,25 @@ TRANSFER_STATES = ("position", "speed", "sway_angle", "sway_rate")
 ACCELERATION_STATES = ("speed", "sway_angle", "sway_rate")
 
 
+def _merged(arcs: _Arcs, keep: np.ndarray, durations: np.ndarray,
+            terminal: tuple[int, ...]) -> _Arcs:
+    """``arcs`` with only the ``keep`` ones (at ``durations``), equal neighbours merged."""
+    levels: list[int] = []
+    bounds: list[int] = []
+    kept: list[float] = []
+    for level, bound, duration, stays in zip(arcs.sequence.levels, arcs.sequence.bounds,
+                                              durations, keep, strict=True):
+        if not stays:
+            continue
+        if levels and levels[-1] == level and bounds[-1] == bound:
+            kept[-1] += float(duration)
+        else:
+            levels.append(level)
+            bounds.append(bound)
+            kept.append(float(duration))
+    return _Arcs(Sequence(tuple(levels), tuple(bounds), terminal), np.array(kept))
+
+
 def _times(time: Any) -> np.ndarray:
     t = np.asarray(time, dtype=float)
     if not np.all(np.isfinite(t)) or np.any(t < 0.0):
@@ -91,6 +110,9 @@ class Plan:
         Per arc: +1 cruise on the upper speed bound, -1 on the lower one, 0 otherwise.
     state_names : tuple of str
         The states :meth:`state` returns, in order.
+    multipliers : numpy.ndarray
+        KKT multipliers of the scaled conditions (terminal states, then cruise entries) the
+        plan was certified with (empty on the fallback).
     """
 
     levels: np.ndarray
@@ -106,6 +128,7 @@ class Plan:
     sequence: str = ""
     cruise_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     state_names: tuple[str, ...] = TRANSFER_STATES
+    multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def durations(self) -> np.ndarray:
@@ -150,10 +173,11 @@ class Plan:
 
 @dataclass(frozen=True)
 class _Arcs:
-    """Arcs to re-solve: the sequence and start durations (s)."""
+    """Arcs to re-solve: the sequence, start durations (s) and start multipliers."""
 
     sequence: Sequence
     durations: np.ndarray
+    multipliers: np.ndarray | None = None
 
 
 class Planner(abc.ABC):
@@ -273,7 +297,8 @@ class Planner(abc.ABC):
         self._valid_offset = 0.0
 
     def plan(self, state: Any, target: Any, rope_length: float | None = None, *,
-             elapsed: float | None = None, allow_full: bool = True) -> Plan:
+             elapsed: float | None = None, allow_full: bool = True,
+             previous: Plan | None = None) -> Plan:
         """The time-optimal plan from the measured ``state`` to ``target``.
 
         Parameters
@@ -291,6 +316,9 @@ class Planner(abc.ABC):
         allow_full : bool
             Whether the full pipeline may run (seconds) when the warm path fails; if not,
             the fallback is returned then.
+        previous : Plan, optional
+            Warm-start from this certified plan instead of the planner's last one
+            (``elapsed`` then counts from its start).
 
         Returns
         -------
@@ -304,6 +332,11 @@ class Planner(abc.ABC):
         p = self.parameters(start, goal, rope)
         why = "no previous plan"
         plan: Plan | None = None
+        if previous is not None:
+            if not (previous.certified and previous.sequence):
+                raise InvalidParameterError("previous", "must be a certified plan with a "
+                                            "structure", previous.status)
+            self._valid, self._valid_offset = previous, 0.0
         valid_elapsed = None if since is None else since + self._valid_offset
         if self._valid is not None:
             if valid_elapsed is None:
@@ -354,6 +387,14 @@ class Planner(abc.ABC):
         bounds = last.cruise_bounds[first:].astype(int)
         levels = tuple(int(s) for s in signs)
         held = tuple(int(b) for b in bounds)
+        # the multipliers of the conditions left: the terminal ones, then the remaining
+        # cruises' entries (a cruise now first has none)
+        terminal = len(self.TERMINAL)
+        old_entries = [i for i, b in enumerate(last.cruise_bounds) if b and i > 0]
+        carried = [last.multipliers[terminal + k] for k, i in enumerate(old_entries)
+                   if i > first] if len(last.multipliers) else []
+        multipliers = (np.concatenate([last.multipliers[:terminal], carried])
+                       if len(last.multipliers) else None)
         if held[0]:
             bound = p[13] if held[0] > 0 else p[12]
             gap = bound - start[1]
@@ -363,11 +404,23 @@ class Planner(abc.ABC):
                 # back to the bound on the bang arc of the bound's side, then the cruise
                 levels, held = (held[0], *levels), (0, *held)
                 durations = np.concatenate([[abs(gap) / self.max_acceleration], durations])
-        return _Arcs(Sequence(levels, held, self.TERMINAL), durations)
+                if multipliers is not None:
+                    entry = ([last.multipliers[terminal + old_entries.index(first)]]
+                             if first in old_entries else [0.0])
+                    multipliers = np.concatenate([multipliers[:terminal], entry,
+                                                  multipliers[terminal:]])
+        return _Arcs(Sequence(levels, held, self.TERMINAL), durations, multipliers)
 
     def _solve_arcs(self, arcs: _Arcs, p: np.ndarray) -> tuple[NewtonResult, str]:
+        held = arcs.sequence.bounds[0]
+        if held:
+            bound = p[13] if held > 0 else p[12]
+            if abs(p[1] - bound) <= 1e-9 * max(abs(p[12]), abs(p[13])):
+                p = p.copy()
+                p[1] = bound  # a cruise first: on its bound (to rounding)
         functions = switching_functions(arcs.sequence)
-        result = newton(functions, arcs.durations, p, self.max_iterations)
+        result = newton(functions, arcs.durations, p, self.max_iterations,
+                        multipliers=arcs.multipliers)
         return result, certify(functions, result, p).reason
 
     def _warm(self, last: Plan, start: np.ndarray, p: np.ndarray,
@@ -384,7 +437,7 @@ class Planner(abc.ABC):
         if reason != "certified" and len(arcs.sequence) > 1 and not arcs.sequence.bounds[1]:
             # the current arc may have ended already on the new state's time: without it
             shorter = _Arcs(Sequence(arcs.sequence.levels[1:], arcs.sequence.bounds[1:],
-                                     self.TERMINAL), arcs.durations[1:])
+                                     self.TERMINAL), arcs.durations[1:])  # lstsq multipliers
             if shorter.sequence.bounds[0]:
                 p[1] = p[13] if shorter.sequence.bounds[0] > 0 else p[12]
                 if abs(start[1] - p[1]) > 1e-9 * max(abs(p[12]), abs(p[13])):
@@ -396,10 +449,11 @@ class Planner(abc.ABC):
         if reason != "certified":
             return None, f"warm path: {reason}"
         return self._make(arcs.sequence, result.durations, p, "warm", True, "certified",
-                          iterations), "certified"
+                          iterations, result.multipliers), "certified"
 
     def _make(self, sequence: Sequence, durations: np.ndarray, p: np.ndarray, path: str,
-              certified: bool, status: str, iterations: int) -> Plan:
+              certified: bool, status: str, iterations: int,
+              multipliers: np.ndarray | None = None) -> Plan:
         levels = np.where(np.asarray(sequence.levels) > 0, p[11],
                           np.where(np.asarray(sequence.levels) < 0, p[10], 0.0))
         return Plan(levels=levels, switch_times=np.cumsum(durations),
@@ -407,7 +461,8 @@ class Planner(abc.ABC):
                     status=status, iterations=iterations, initial_state=p[:4].copy(),
                     rope_length=float(p[8]), gravity=float(p[9]), sequence=sequence.label,
                     cruise_bounds=np.asarray(sequence.bounds, dtype=int),
-                    state_names=self.STATES)
+                    state_names=self.STATES,
+                    multipliers=np.zeros(0) if multipliers is None else multipliers.copy())
 
     def _full(self, start: np.ndarray, goal: float, rope: float,
               p: np.ndarray) -> tuple[Plan | None, str]:
@@ -420,14 +475,22 @@ class Planner(abc.ABC):
         arcs = self._structure_arcs(result.structure, p)
         if arcs is None:
             return None, "full path: a structure the warm path cannot represent"
-        # polished on exact arcs by the warm path's own Newton and certificate
-        polished = newton(switching_functions(arcs.sequence), arcs.durations, p,
-                          self.max_iterations)
-        reason = certify(switching_functions(arcs.sequence), polished, p).reason
-        durations = polished.durations if reason == "certified" else arcs.durations
-        status = "certified" if reason == "certified" else (
-            f"certified by the pipeline (its own certificate: {reason})")
-        return self._make(arcs.sequence, durations, p, "full", True, status, 0), "certified"
+        # polished on exact arcs by the warm path's own Newton and certificate; arcs the
+        # polish makes vanish (a dip of microseconds where the grid rounds a start on a
+        # bound) are dropped and the rest polished again
+        period = 2.0 * math.pi * math.sqrt(rope / self.gravity)
+        for _ in range(3):
+            polished, reason = self._solve_arcs(arcs, p)
+            tiny = polished.durations < 1e-6 * period
+            if reason == "certified" or not np.any(tiny) or np.all(tiny):
+                break
+            arcs = _merged(arcs, ~tiny, polished.durations, self.TERMINAL)
+        ours = reason == "certified"
+        durations = polished.durations if ours else arcs.durations
+        status = "certified" if ours else (
+            f"certified by the pipeline (the warm path's certificate: {reason})")
+        return self._make(arcs.sequence, durations, p, "full", True, status, 0,
+                          polished.multipliers if ours else None), "certified"
 
     def _structure_arcs(self, structure: Structure | None, p: np.ndarray) -> _Arcs | None:
         """The refined structure's arcs as a :class:`Sequence` with their durations."""
@@ -640,7 +703,8 @@ class AccelerationPlanner(Planner):
         return require_positive("target_speed", target)
 
     def plan(self, state: Any, target_speed: Any, rope_length: float | None = None, *,
-             elapsed: float | None = None, allow_full: bool = True) -> Plan:
+             elapsed: float | None = None, allow_full: bool = True,
+             previous: Plan | None = None) -> Plan:
         """The time-optimal acceleration from the measured ``state`` to ``target_speed``.
 
         Parameters
@@ -656,13 +720,15 @@ class AccelerationPlanner(Planner):
             Time (s) since the start of the last plan returned (default: found by projection).
         allow_full : bool
             Whether the full pipeline may run when the warm path fails.
+        previous : Plan, optional
+            Warm-start from this certified plan instead of the planner's last one.
 
         Returns
         -------
         Plan
         """
         return super().plan(state, target_speed, rope_length, elapsed=elapsed,
-                            allow_full=allow_full)
+                            allow_full=allow_full, previous=previous)
 
     def parameters(self, start: np.ndarray, goal: float, rope_length: float) -> np.ndarray:
         a = self.max_acceleration

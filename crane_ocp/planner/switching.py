@@ -104,27 +104,83 @@ def scales(parameters: Any) -> list[Any]:
     return [vmax * vmax / amax, vmax, angle, angle * sqrt(gravity / rope)]
 
 
-@dataclass(frozen=True)
-class SwitchingFunctions:
-    """The CasADi functions of one arc sequence (built once, see :func:`switching_functions`).
+class _Buffered:
+    """One CasADi function evaluated on preallocated numpy buffers (no conversion per call:
+    ``casadi.Function.buffer``); the outputs are dense and overwritten by the next call."""
 
-    Attributes
+    def __init__(self, function: Any) -> None:
+        self.function = function
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = []
+        buffer, self._evaluate = function.buffer()
+        for i, array in enumerate(self.inputs):
+            buffer.set_arg(i, memoryview(array.data))
+        for i in range(function.n_out()):
+            rows, columns = function.size_out(i)
+            flat = np.zeros(rows * columns)
+            buffer.set_res(i, memoryview(flat.data))
+            self.outputs.append(flat.reshape((rows, columns), order="F"))
+        self._buffer = buffer  # keeps the bound memory alive
+
+    def __call__(self, *arguments: np.ndarray) -> list[np.ndarray]:
+        for array, value in zip(self.inputs, arguments, strict=True):
+            array[:] = value
+        self._evaluate()
+        return self.outputs
+
+
+class SwitchingFunctions:
+    """The CasADi functions of one arc sequence (built once, see :func:`switching_functions`),
+    with buffered numpy evaluation.
+
+    Parameters
     ----------
     sequence : Sequence
         The arcs.
     kkt : casadi.Function
         ``(z, p) -> (F, K)``: ``z = [h; lambda]`` (arc durations in s, then the multipliers of
         the scaled conditions), ``F`` the KKT residual ``[1/P + J' lambda; c]``, ``K`` its
-        Jacobian.
+        (dense) Jacobian.
     check : casadi.Function
         ``(z, p) -> (c, speeds, switching)``: the scaled conditions, the speed at every arc's
         end (m/s) and the switching function ``S = p_v - p_r / l`` at
         :data:`DENSE_FRACTIONS` of every arc (row per arc).
     """
 
-    sequence: Sequence
-    kkt: Any
-    check: Any
+    def __init__(self, sequence: Sequence, kkt: Any, check: Any) -> None:
+        self.sequence = sequence
+        self.kkt = kkt
+        self.check = check
+        self._kkt = _Buffered(kkt)
+        self._check = _Buffered(check)
+
+    def evaluate_kkt(self, z: np.ndarray, parameters: np.ndarray) -> tuple[np.ndarray,
+                                                                            np.ndarray]:
+        """``F`` (shape (m + n,)) and ``K`` (m + n, m + n) at ``z``; overwritten by the next
+        call.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            Durations (s) and multipliers.
+        parameters : numpy.ndarray
+            The parameter vector (:data:`PARAMETERS`).
+        """
+        value, jacobian = self._kkt(z, parameters)
+        return value[:, 0], jacobian
+
+    def evaluate_check(self, z: np.ndarray, parameters: np.ndarray) -> list[np.ndarray]:
+        """The scaled conditions, the arc-end speeds (m/s) and the switching function (row per
+        arc) at ``z``; overwritten by the next call.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            Durations (s) and multipliers.
+        parameters : numpy.ndarray
+            The parameter vector (:data:`PARAMETERS`).
+        """
+        return self._check(z, parameters)
 
 
 def _chain(h: Any, sequence: Sequence, p: Any) -> list[list[Any]]:
@@ -176,7 +232,7 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     lagrangian = ca.sum1(h) / period + ca.dot(lam, c)
     z = ca.vertcat(h, lam)
     residual = ca.vertcat(ca.gradient(lagrangian, h), c)
-    kkt = ca.Function("kkt", [z, p], [residual, ca.jacobian(residual, z)])
+    kkt = ca.Function("kkt", [z, p], [residual, ca.densify(ca.jacobian(residual, z))])
 
     # The switching function S(t) = dL/dx(t) . B, B = [0, 1, 0, -1/l]: a needle variation
     # du on [t, t + dt] changes the Lagrangian by S du dt. dL/dx(t) sums the terminal
@@ -237,9 +293,10 @@ class NewtonResult:
 
 
 def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.ndarray,
-           max_iterations: int, tolerance: float = 1e-12) -> NewtonResult:
+           max_iterations: int, tolerance: float = 1e-12,
+           multipliers: np.ndarray | None = None) -> NewtonResult:
     """Newton on the KKT conditions of ``min sum(h) / P`` s.t. the scaled conditions, from
-    ``durations`` (s), the multipliers started at the least-squares ones; at most
+    ``durations`` (s) and ``multipliers`` (default the least-squares ones); at most
     ``max_iterations`` steps, each one call of the CasADi function and one dense solve
     (least squares when the system is singular, e.g. more conditions than arcs). A step that
     would make a duration negative is shortened to keep every duration at least a tenth of its
@@ -257,6 +314,8 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
         Newton step cap.
     tolerance : float
         Convergence threshold on ``max |F|`` (scaled).
+    multipliers : numpy.ndarray, optional
+        Start multipliers (e.g. the last plan's), one per condition.
 
     Returns
     -------
@@ -264,22 +323,23 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
     """
     m = len(functions.sequence)
     n = functions.sequence.conditions
-    h = np.asarray(durations, dtype=float)
-    z = np.concatenate([h, np.zeros(n)])
-    value, jacobian = functions.kkt(z, parameters)
-    f, k = value.full().ravel(), jacobian.full()
-    # lambda from the stationarity at the start: J' lambda = -1/P (least squares)
-    z[m:] = np.linalg.lstsq(k[m:, :m].T, -f[:m], rcond=None)[0]
+    z = np.empty(m + n)
+    z[:m] = durations
+    if multipliers is None or len(multipliers) != n:
+        z[m:] = 0.0
+        f, k = functions.evaluate_kkt(z, parameters)
+        # lambda from the stationarity at the start: J' lambda = -1/P (least squares)
+        z[m:] = np.linalg.lstsq(k[m:, :m].T, -f[:m], rcond=None)[0]
+    else:
+        z[m:] = multipliers
     residual = math.inf
     for iteration in range(max_iterations + 1):
-        value, jacobian = functions.kkt(z, parameters)
-        f = value.full().ravel()
-        residual = float(np.max(np.abs(f)))
+        f, k = functions.evaluate_kkt(z, parameters)
+        residual = float(abs(f).max())
         if residual <= tolerance:
             return NewtonResult(z[:m], z[m:], True, iteration, residual)
         if iteration == max_iterations:
             break
-        k = jacobian.full()
         try:
             if n > m:
                 raise np.linalg.LinAlgError  # overdetermined: least squares
@@ -355,8 +415,8 @@ def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
     if h[shortest] < VANISHING * period:
         return CertificateResult(False, f"arc {shortest} vanishes (duration "
                                  f"{h[shortest]:.1e} s): the structure changes", math.inf)
-    conditions, speeds, switching = (v.full() for v in functions.check(
-        np.concatenate([h, lam]), parameters))
+    conditions, speeds, switching = functions.evaluate_check(np.concatenate([h, lam]),
+                                                             parameters)
     worst = float(np.max(np.abs(conditions), initial=0.0))
     if worst > TERMINAL_TOLERANCE:
         return CertificateResult(False, f"scaled terminal residual {worst:.1e} above "
