@@ -132,7 +132,7 @@ def _loop(counter: str, stop: Expression | int, body: Sequence_[Statement],
                Const(stop) if isinstance(stop, int) else stop, tuple(body))
 
 
-def _solver(size: int) -> Function:
+def _solver(size: int, prefix: str) -> Function:
     """``solve_<size>(A, b, x)``: ``A x = b`` by Gaussian elimination with partial pivoting
     (``A`` column-major, overwritten with ``b``); returns 1 when a pivot is zero."""
     n = size
@@ -165,7 +165,7 @@ def _solver(size: int) -> Function:
               start=row + 1),
         Assign(Index(x, row), _v("held") / cell(row, row))])
     return Function(
-        f"crane_solve_{n}",
+        f"{prefix}solve_{n}",
         (Parameter(a, n * n, writes=True), Parameter(b, n, writes=True),
          Parameter(x, n, writes=True)),
         (Variable("col", integer=True), Variable("row", integer=True),
@@ -175,14 +175,14 @@ def _solver(size: int) -> Function:
         doc=f"solve a dense {n} x {n} system by Gaussian elimination with partial pivoting")
 
 
-def _sequence_functions(index: int, sequence: Sequence) -> tuple[Function, ...]:
+def _sequence_functions(index: int, sequence: Sequence, prefix: str) -> tuple[Function, ...]:
     """The KKT and check functions of ``sequence`` and its Newton-and-certificate function
     ``crane_newton_<index>(p, z)``: 0 certified, 2 not converged, 3 not certified."""
     functions = switching_functions(sequence)
     m, n = len(sequence), sequence.conditions
     size = m + n
-    kkt = from_casadi(functions.kkt, f"crane_kkt_{index}")
-    check = from_casadi(functions.check, f"crane_check_{index}")
+    kkt = from_casadi(functions.kkt, f"{prefix}kkt_{index}")
+    check = from_casadi(functions.check, f"{prefix}check_{index}")
     fractions = len(DENSE_FRACTIONS)
     p, z = "parameters", "unknowns"
     k, it = _v("k"), _v("iteration")
@@ -190,13 +190,13 @@ def _sequence_functions(index: int, sequence: Sequence) -> tuple[Function, ...]:
               _loop("k", size, [Assign(_v("residual"),
                                        _fmax(_v("residual"), _fabs(Index("value", k))))])]
     step = [_loop("k", size, [Assign(Index("rhs", k), -Index("value", k))]),
-            Call(f"crane_solve_{size}", (_v("jacobian"), _v("rhs"), _v("step")),
+            Call(f"{prefix}solve_{size}", (_v("jacobian"), _v("rhs"), _v("newton_step")),
                  _v("singular")),
             If(Binary("!=", _v("singular"), Const(0)), (Break(),)),
             Assign(_v("ratio"), Const(1.0)),
-            _loop("k", m, [If(Index("step", k).lt(0.0), (Assign(
-                _v("ratio"), _fmin(_v("ratio"), -0.9 * Index(z, k) / Index("step", k))),))]),
-            _loop("k", size, [Assign(Index(z, k), Index(z, k) + _v("ratio") * Index("step", k))])]
+            _loop("k", m, [If(Index("newton_step", k).lt(0.0), (Assign(
+                _v("ratio"), _fmin(_v("ratio"), -0.9 * Index(z, k) / Index("newton_step", k))),))]),
+            _loop("k", size, [Assign(Index(z, k), Index(z, k) + _v("ratio") * Index("newton_step", k))])]
     newton = [Assign(_v("converged"), Const(0)), Assign(_v("singular"), Const(0)),
               _loop("iteration", NEWTON_CAP + 1, [
                   Call(kkt.name, (_v(z), _v(p), _v("value"), _v("jacobian"))),
@@ -241,9 +241,9 @@ def _sequence_functions(index: int, sequence: Sequence) -> tuple[Function, ...]:
                                   (Return(Const(3)),)))
     body = (*newton, *certificate, Return(Const(0)))
     newton_function = Function(
-        f"crane_newton_{index}", (Parameter(p, N_PARAMETERS), Parameter(z, size, writes=True)),
+        f"{prefix}newton_{index}", (Parameter(p, N_PARAMETERS), Parameter(z, size, writes=True)),
         (Variable("value", size), Variable("jacobian", size * size), Variable("rhs", size),
-         Variable("step", size), Variable("conditions", n), Variable("speeds", m),
+         Variable("newton_step", size), Variable("conditions", n), Variable("speeds", m),
          Variable("switching", m * fractions), Variable("k", integer=True),
          Variable("iteration", integer=True), Variable("converged", integer=True),
          Variable("singular", integer=True), Variable("residual"), Variable("ratio"),
@@ -326,25 +326,27 @@ def planner_module(problem: str, structure: StructureMap, ranges: dict[str, tupl
     -------
     Module
         Ends with ``crane_plan_<problem>_core(inputs, levels, switches, info)`` (``info`` =
-        ``[n_arcs, final_time]``) and ``crane_setpoint_core``.
+        ``[n_arcs, final_time]``) and ``crane_<problem>_setpoint_core``; every other name
+        starts with ``crane_<problem>_``.
     """
+    prefix = f"crane_{problem}_"
     functions: list[Function] = []
     sizes = sorted({len(s) + s.conditions for s in structure.sequences})
-    functions += [_solver(size) for size in sizes]
+    functions += [_solver(size, prefix) for size in sizes]
     for index, sequence in enumerate(structure.sequences):
-        functions += _sequence_functions(index, sequence)
+        functions += _sequence_functions(index, sequence, prefix)
     width = structure.width
-    tables = (Table("crane_map_sequence", tuple(float(i) for i in structure.node_sequence),
+    tables = (Table(f"{prefix}map_sequence", tuple(float(i) for i in structure.node_sequence),
                     integer=True),
-              Table("crane_map_seed", tuple(v for seed in structure.node_seed
+              Table(f"{prefix}map_seed", tuple(v for seed in structure.node_seed
                                             for v in (*seed, *[0.0] * (width - len(seed))))))
-    functions.append(_core(problem, structure, ranges, gravity, sway_limits))
-    functions.append(_setpoint())
+    functions.append(_core(problem, structure, ranges, gravity, sway_limits, prefix))
+    functions.append(_setpoint(prefix))
     return Module(tuple(functions), tables)
 
 
 def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, float]],
-          gravity: float, sway_limits: tuple[float, float]) -> Function:
+          gravity: float, sway_limits: tuple[float, float], prefix: str) -> Function:
     transfer = problem == "transfer"
     names = (["rope_length", "distance", "max_speed", "max_accel"] if transfer
              else ["rope_length", "max_speed", "max_accel"])
@@ -432,20 +434,20 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
         size = m + n
         present = None
         for node, _ in corners:
-            term = Index("crane_map_sequence", node).equals(Const(index))
+            term = Index(f"{prefix}map_sequence", node).equals(Const(index))
             present = term if present is None else present | term
         assert present is not None  # noqa: S101 - internal
         seed: list[Statement] = [Assign(_v("total_weight"), Const(0.0)),
                                  _loop("k", size, [Assign(Index("unknowns", _v("k")),
                                                           Const(0.0))])]
         for node, weight in corners:
-            mine = Select(Index("crane_map_sequence", node).equals(Const(index)), weight,
+            mine = Select(Index(f"{prefix}map_sequence", node).equals(Const(index)), weight,
                           Const(0.0))
             seed += [Assign(_v("weight"), mine),
                      Assign(_v("total_weight"), _v("total_weight") + _v("weight")),
                      _loop("k", size, [Assign(Index("unknowns", _v("k")),
                                               Index("unknowns", _v("k")) + _v("weight") * Index(
-                                                  "crane_map_seed", node * width + _v("k"))))])]
+                                                  f"{prefix}map_seed", node * width + _v("k")))])]
         seed += [If(_v("total_weight").le(0.0), (Assign(_v("total_weight"), Const(1.0)),)),
                  _loop("k", size, [Assign(Index("unknowns", _v("k")),
                                           Index("unknowns", _v("k")) / _v("total_weight"))]),
@@ -459,7 +461,7 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
                        Assign(_at("levels", arc), levels[arc]),
                        Assign(_at("switches", arc), _v("held"))]
         accept.append(Assign(_v("final_time"), _v("held")))
-        solve = [Call(f"crane_newton_{index}", (_v("parameters"), _v("unknowns_" + str(size))),
+        solve = [Call(f"{prefix}newton_{index}", (_v("parameters"), _v("unknowns_" + str(size))),
                       _v("outcome"))]
         # the Newton function takes an exactly sized array: copy in and out
         copy_in = _loop("k", size, [Assign(Index(f"unknowns_{size}", _v("k")),
@@ -505,7 +507,7 @@ def _emit_plan() -> list[Statement]:
             Assign(_at("info", 1), _v("final_time"))]
 
 
-def _setpoint() -> Function:
+def _setpoint(prefix: str) -> Function:
     """``crane_setpoint_core(levels, switches, info, time, out)``: the level of the arc that
     holds ``time`` (0 before the start and from the end on)."""
     body: list[Statement] = [
@@ -521,7 +523,7 @@ def _setpoint() -> Function:
                                  _loop("k", MAX_ARCS, [If(_at("info", 0).gt(Unary("real", _v("k"))),
                                                           (Assign(_v("limit"), _v("k") + 1),))])]
     return Function(
-        "crane_setpoint_core",
+        f"{prefix}setpoint_core",
         (Parameter("levels", MAX_ARCS), Parameter("switches", MAX_ARCS), Parameter("info", 2),
          Parameter("time"), Parameter("value", 1, writes=True)),
         (Variable("k", integer=True), Variable("n_arcs", integer=True),
