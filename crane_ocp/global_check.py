@@ -34,6 +34,7 @@ import numpy as np
 
 from crane_ocp.checks import move_scales
 from crane_ocp.errors import InvalidParameterError
+from crane_ocp.memo import Memo
 
 __all__ = ["LinearMove", "grid_minimum_time", "IndependentOptimum", "independent_optimum",
            "polished_optimum", "structure_arcs", "global_check"]
@@ -193,9 +194,6 @@ def _transition(h: float, w: float, g: float) -> tuple[np.ndarray, np.ndarray]:
     return phi, gamma
 
 
-_LP: dict[int, tuple[Any, ca.Sparsity]] = {}
-
-
 #: Simplex iterations of one LP of the bisection (HiGHS). Near the minimum time from a moving
 #: state the LP's feasible set shrinks to a point, where the simplex can stall; past this
 #: count the LP counts as not reaching the target (so the bracket stays an upper bound), and
@@ -203,23 +201,36 @@ _LP: dict[int, tuple[Any, ca.Sparsity]] = {}
 LP_ITERATION_LIMIT = 20000
 
 
-def _lp_solver(n: int) -> tuple[Any, ca.Sparsity]:
-    if n not in _LP:
+#: Most LP solvers (and their triplets) kept, by grid intervals.
+LP_CACHE_SIZE = 16
+_LP: Memo[tuple[Any, tuple[list[int], list[int]]]] = Memo("global_check.lp", LP_CACHE_SIZE)
+
+
+def _lp_solver(n: int) -> tuple[Any, tuple[list[int], list[int]]]:
+    """HiGHS for the LP of ``n`` intervals, and the (rows, columns) of its constraint
+    matrix: per interval ``k`` and state ``i``, ``x_(k+1,i)``, then ``x_(k,j)`` for every
+    state ``j``, then ``u_k``."""
+    def make() -> tuple[Any, tuple[list[int], list[int]]]:
         nv = n + 4 * (n + 1)
-        sparsity = ca.Sparsity.triplet(4 * n, nv, *_triplets(n))
+        k, i = np.repeat(np.arange(n), 4), np.tile(np.arange(4), n)
+        rows = np.repeat(4 * k + i, 6).tolist()
+        cols = np.column_stack([n + 4 * (k + 1) + i, n + 4 * k[:, None] + np.arange(4),
+                                k]).ravel().tolist()
+        sparsity = ca.Sparsity.triplet(4 * n, nv, rows, cols)
         solver = ca.conic("global_check_lp", "highs",
                           {"a": sparsity, "h": ca.Sparsity(nv, nv)},
                           {"highs": {"output_flag": False,
                                      "simplex_iteration_limit": LP_ITERATION_LIMIT},
                            "error_on_fail": False})
-        _LP[n] = (solver, sparsity)
-    return _LP[n]
+        return solver, (rows, cols)
+
+    return _LP.get_or_make(n, make)
 
 
 def _reach(move: LinearMove, duration: float, n: int) -> tuple[float, np.ndarray, np.ndarray]:
     """Largest reachable objective (position or speed, SI) in ``duration`` s on ``n``
     intervals, with the inputs (m/s^2) and node states of the maximiser (scaled LP)."""
-    solver, sparsity = _lp_solver(n)
+    solver, triplets = _lp_solver(n)
     scale = move.scales()
     amax = move.amax
     phi, gamma = _transition(duration / n, move.omega, move.gravity)
@@ -228,7 +239,7 @@ def _reach(move: LinearMove, duration: float, n: int) -> tuple[float, np.ndarray
     nv = n + 4 * (n + 1)
     # the triplets are ordered (per k, i): x_{k+1,i}: 1, x_{k,j}: -phi_ij, u_k: -gamma_i
     block = np.column_stack([np.ones(4), -phi_s, -gamma_s]).ravel()
-    a = ca.DM.triplet(*_triplets(n), ca.DM(np.tile(block, n)), 4 * n, nv)
+    a = ca.DM.triplet(*triplets, ca.DM(np.tile(block, n)), 4 * n, nv)
     lbx, ubx = np.full(nv, -np.inf), np.full(nv, np.inf)
     lbx[:n] = move.input_bounds[0] / amax
     ubx[:n] = move.input_bounds[1] / amax
@@ -253,26 +264,6 @@ def _reach(move: LinearMove, duration: float, n: int) -> tuple[float, np.ndarray
     reached = float(states[move.objective, -1]) if moving else float(-out["cost"]) * scale[
         move.objective]
     return reached, x[:n] * amax, states
-
-
-_TRIPLETS: dict[int, tuple[list[int], list[int]]] = {}
-
-
-def _triplets(n: int) -> tuple[list[int], list[int]]:
-    if n not in _TRIPLETS:
-        rows, cols = [], []
-        for k in range(n):
-            for i in range(4):
-                r = 4 * k + i
-                rows.append(r)
-                cols.append(n + 4 * (k + 1) + i)
-                for j in range(4):
-                    rows.append(r)
-                    cols.append(n + 4 * k + j)
-                rows.append(r)
-                cols.append(k)
-        _TRIPLETS[n] = (rows, cols)
-    return _TRIPLETS[n]
 
 
 def _reaches(move: LinearMove, duration: float, n: int) -> bool:
@@ -342,19 +333,10 @@ def _arcs_from_grid(move: LinearMove, duration: float, inputs: np.ndarray,
             labels.append(("lo", lo))
         else:
             labels.append(("p", float(u)))
-    arcs: list[list[Any]] = []  # [value, duration, cruise]
-
-    def push(value: float, length: float, cruise: bool | str) -> None:
-        if length <= 0.0:
-            return
-        if arcs and arcs[-1][0] == value and arcs[-1][2] == cruise:
-            arcs[-1][1] += length
-        else:
-            arcs.append([value, length, cruise])
-
+    pieces: list[tuple[float, float, Any]] = []  # (value, duration, cruise)
     for k, (label, u) in enumerate(labels):
         if label != "p":
-            push(u, h, label.startswith("c") and label)
+            pieces.append((u, h, label.startswith("c") and label))
             continue
         before = next((lab for lab in reversed(labels[:k]) if lab[0] != "p"), None)
         after = next((lab for lab in labels[k + 1:] if lab[0] != "p"), None)
@@ -367,25 +349,30 @@ def _arcs_from_grid(move: LinearMove, duration: float, inputs: np.ndarray,
             other = lo if abs(first - hi) < abs(first - lo) else hi
             f = (u - other) / (first - other) if first != other else 1.0
             f = min(max(f, 0.0), 1.0)
-            push(first, 0.5 * f * h, first_cruise)
-            push(other, (1.0 - f) * h, False)
-            push(first, 0.5 * f * h, first_cruise)
+            pieces += [(first, 0.5 * f * h, first_cruise), (other, (1.0 - f) * h, False),
+                       (first, 0.5 * f * h, first_cruise)]
         else:
             f = (u - second) / (first - second) if first != second else 0.5
             f = min(max(f, 0.0), 1.0)
-            push(first, f * h, first_cruise)
-            push(second, (1.0 - f) * h, second_cruise)
+            pieces += [(first, f * h, first_cruise), (second, (1.0 - f) * h, second_cruise)]
     # a partial interval the LP solved to within its own tolerance of a bound leaves a
     # sliver of the other extreme: no arc (the polish would start from a spurious switch)
-    merged: list[list[Any]] = []
-    for value, length, cruise in arcs:
-        if length <= 1e-6 * h:
-            continue
-        if merged and merged[-1][0] == value and merged[-1][2] == cruise:
-            merged[-1][1] += length
-        else:
-            merged.append([value, length, cruise])
+    merged = _merged(_merged(pieces, 0.0), 1e-6 * h)
     return [(float(v), float(d), c or False) for v, d, c in merged]
+
+
+def _merged(arcs: Sequence[Sequence[Any]], shortest: float) -> list[list[Any]]:
+    """``(value, duration, cruise)`` arcs longer than ``shortest`` (s), neighbours of one
+    value and cruise joined."""
+    out: list[list[Any]] = []
+    for value, length, cruise in arcs:
+        if length <= shortest:
+            continue
+        if out and out[-1][0] == value and out[-1][2] == cruise:
+            out[-1][1] += length
+        else:
+            out.append([value, length, cruise])
+    return out
 
 
 def _chain(taus: Any, values: Sequence[float], w: float, g: float,
@@ -518,10 +505,11 @@ def _polish(move: LinearMove, arcs: list[tuple[float, float, Any]],
     return t, arcs, residual, False, np.zeros(0)
 
 
-def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
-                       lam: Any, points: int = 64) -> tuple[float, int, float]:
-    """The smallest multiplier of the speed bound on the cruise arcs (scaled; the minimum
-    principle needs it >= 0), the arc and the time inside it where it is smallest.
+def _speed_multiplier(move: LinearMove, lam: Any, total: float, times: np.ndarray,
+                      cruise: str) -> tuple[np.ndarray, float]:
+    """The speed bound's multiplier at ``times`` (s) of a cruise on the bound ``cruise``
+    (``"c+"`` or ``"c-"``) of a move of ``total`` s with terminal multipliers ``lam``, and
+    its norm ``max(|nu_x|, max |lambda_phi| / l)``.
 
     With ``H = 1 + lambda' f`` the pendulum costates are ``lambda_p(t) = exp(A_p'(T - t))
     nu_p`` from the terminal multipliers ``nu`` (no state constraint acts on them), the
@@ -530,76 +518,59 @@ def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]], t
     bound).
     """
     scale = move.scales()
-    period = move.period
-    fixed = [i for i in range(4) if move.target[i] is not None]
-    nu = np.zeros(4)
-    for k, i in enumerate(fixed):
-        nu[i] = lam[k] * period / scale[i]
-    w, rope = move.omega, move.rope_length
-    total = float(np.sum(t))
-    starts = np.concatenate([[0.0], np.cumsum(t)[:-1]])
-    worst, where, when = math.inf, -1, math.nan
-    norm = 0.0
-    samples = []
-    for j, (_, _, cruise) in enumerate(arcs):
-        if not cruise or t[j] <= 0.0:
-            continue
-        times = starts[j] + t[j] * (np.arange(points) + 0.5) / points
-        back = w * (total - times)
-        lam_phi = np.cos(back) * nu[2] - w * np.sin(back) * nu[3]
-        mu = -nu[0] + lam_phi / rope
-        if cruise == "c-":
-            mu = -mu
-        norm = max(norm, abs(nu[0]), float(np.max(np.abs(lam_phi))) / rope)
-        samples.append((j, times, mu))
-    for j, times, mu in samples:
-        k = int(np.argmin(mu))
-        value = float(mu[k]) / (norm or 1.0)
-        if value < worst:
-            worst, where, when = value, j, float(times[k])
-    return worst, where, when
-
-
-def _cruise_minima(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
-                   lam: Any) -> list[tuple[float, int, float]]:
-    """Interior local minima ``(scaled multiplier, arc, time)`` of the speed bound's
-    multiplier over every cruise arc, smallest first."""
-    out = []
-    starts = np.concatenate([[0.0], np.cumsum(t)[:-1]])
-    for j, (_, _, cruise) in enumerate(arcs):
-        if not cruise or t[j] <= 0.0:
-            continue
-        one = [(v, d, c if i == j else False) for i, (v, d, c) in enumerate(arcs)]
-        pieces = max(2, int(math.ceil(2 * t[j] / move.period)))
-        for p in range(pieces):
-            sub = np.array(t, dtype=float)
-            # the multiplier on the p-th piece of the arc only
-            lo, hi = starts[j] + t[j] * p / pieces, starts[j] + t[j] * (p + 1) / pieces
-            value, _, when = _cruise_multiplier_window(move, one, sub, lam, j, lo, hi)
-            if starts[j] < when < starts[j] + t[j]:
-                out.append((value, j, when))
-    return sorted(out)
-
-
-def _cruise_multiplier_window(move: LinearMove, arcs: list[tuple[float, float, Any]],
-                              t: np.ndarray, lam: np.ndarray, j: int, lo: float, hi: float,
-                              points: int = 48) -> tuple[float, int, float]:
-    scale = move.scales()
     fixed = [i for i in range(4) if move.target[i] is not None]
     nu = np.zeros(4)
     for k, i in enumerate(fixed):
         nu[i] = lam[k] * move.period / scale[i]
     w, rope = move.omega, move.rope_length
-    total = float(np.sum(t))
-    times = lo + (hi - lo) * (np.arange(points) + 0.5) / points
     back = w * (total - times)
     lam_phi = np.cos(back) * nu[2] - w * np.sin(back) * nu[3]
     mu = -nu[0] + lam_phi / rope
-    if arcs[j][2] == "c-":
-        mu = -mu
-    norm = max(abs(nu[0]), float(np.max(np.abs(lam_phi))) / rope) or 1.0
-    k = int(np.argmin(mu))
-    return float(mu[k]) / norm, j, float(times[k])
+    return (-mu if cruise == "c-" else mu), max(abs(nu[0]), float(np.max(np.abs(lam_phi))) / rope)
+
+
+def _cruise_multiplier(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
+                       lam: Any, points: int = 64) -> tuple[float, int, float]:
+    """The smallest multiplier of the speed bound on the cruise arcs (scaled; the minimum
+    principle needs it >= 0), the arc and the time inside it where it is smallest
+    (:func:`_speed_multiplier`)."""
+    total = float(np.sum(t))
+    starts = np.concatenate([[0.0], np.cumsum(t)[:-1]])
+    samples = []
+    for j, (_, _, cruise) in enumerate(arcs):
+        if not cruise or t[j] <= 0.0:
+            continue
+        times = starts[j] + t[j] * (np.arange(points) + 0.5) / points
+        samples.append((j, times, *_speed_multiplier(move, lam, total, times, cruise)))
+    norm = max([0.0, *(size for *_, size in samples)]) or 1.0
+    worst, where, when = math.inf, -1, math.nan
+    for j, times, mu, _ in samples:
+        k = int(np.argmin(mu))
+        if float(mu[k]) / norm < worst:
+            worst, where, when = float(mu[k]) / norm, j, float(times[k])
+    return worst, where, when
+
+
+def _cruise_minima(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,
+                   lam: Any, points: int = 48) -> list[tuple[float, int, float]]:
+    """Interior local minima ``(scaled multiplier, arc, time)`` of the speed bound's
+    multiplier over every cruise arc, smallest first: the smallest of ``points`` samples on
+    each piece (at most half a period long) of the arc."""
+    out = []
+    total = float(np.sum(t))
+    starts = np.concatenate([[0.0], np.cumsum(t)[:-1]])
+    for j, (_, _, cruise) in enumerate(arcs):
+        if not cruise or t[j] <= 0.0:
+            continue
+        pieces = max(2, int(math.ceil(2 * t[j] / move.period)))
+        for p in range(pieces):
+            lo, hi = starts[j] + t[j] * p / pieces, starts[j] + t[j] * (p + 1) / pieces
+            times = lo + (hi - lo) * (np.arange(points) + 0.5) / points
+            mu, norm = _speed_multiplier(move, lam, total, times, cruise)
+            k = int(np.argmin(mu))
+            if starts[j] < float(times[k]) < starts[j] + t[j]:
+                out.append((float(mu[k]) / (norm or 1.0), j, float(times[k])))
+    return sorted(out)
 
 
 def _insert_dip(move: LinearMove, arcs: list[tuple[float, float, Any]], t: np.ndarray,

@@ -1,34 +1,15 @@
 """Closed-form trolley velocity patterns of Hong, Sohn & Lee (1997).
 
 Every pattern is an immutable object built from keyword arguments in SI units (m, s, m/s,
-m/s^2; angles in rad). It knows its acceleration *arcs* (duration, constant acceleration),
-switch times, acceleration time, peak speed and the distance travelled while accelerating,
-and evaluates acceleration, speed and position at any time (vectorised over numpy arrays).
-
-Constant rope length l (section II of the paper; eq. (1), ``w = sqrt(g/l)``, ``T = 2 pi/w``):
-
-:class:`Trapezoidal`
-    Constant acceleration ``vmax / T`` for one full period T.
-:class:`SteppedFirst`, :class:`SteppedSecond`
-    Two pulses of ``a_max`` lasting ``T1 = vmax / (2 a_max)``, eq. (3); the second starts at
-    ``T2 = pi / w`` (#1, section 2.1) or at ``T2' = pi / (2 w) + T1 / 2`` (#2, section 2.2).
-:class:`BangBang`
-    The time-optimal notched pattern, eqs. (20)-(21): ``+a_max`` for ``xi/w``, ``-a_max`` for
-    ``eta/w``, ``+a_max`` for ``xi/w``.
-:class:`BangOffBang`
-    Eqs. (22)-(24) with ``0 <= u <= a_max``: ``+a_max`` for ``xi/w``, coast for ``eta/w``,
-    ``+a_max`` for ``xi/w``.
-
-Hoisting with ``l(t) = a + b t`` (section III, eqs. (25)-(35)):
-
-:class:`DoubleStage`
-    ``alpha`` until ``T_d/2``, then ``beta = alpha exp(-zeta pi / w_d)`` until ``T_d``, designed
-    on the damped time-invariant approximation (30).
-
-Each constructor checks its inputs (finite, > 0) before any computation, then the domain of
-validity of its closed form, raising :class:`~crane_ocp.errors.InvalidParameterError` or
-:class:`~crane_ocp.errors.ValidityError` with the parameter and the rule. The patterns are
-*not* assumed to be sway-free: :meth:`VelocityPattern.residual_sway` measures it.
+m/s^2; angles in rad): its acceleration *arcs* (duration, constant acceleration), switch
+times, peak speed and distance, and acceleration, speed and position at any time (vectorised).
+Constant rope length (section II, eq. (1), ``w = sqrt(g/l)``, ``T = 2 pi/w``):
+:class:`Trapezoidal`, :class:`SteppedFirst`, :class:`SteppedSecond`, :class:`BangBang`,
+:class:`BangOffBang`; hoisting with ``l(t) = a + b t`` (section III): :class:`DoubleStage`.
+Each class states its closed form. Constructors check their inputs (finite, > 0) and then the
+domain of their closed form (:class:`~crane_ocp.errors.InvalidParameterError`,
+:class:`~crane_ocp.errors.ValidityError`). No pattern is assumed sway-free:
+:meth:`VelocityPattern.residual_sway` measures it.
 """
 
 from __future__ import annotations
@@ -426,10 +407,13 @@ def solve_bang_bang_xi(rope_parameter: float) -> float:
             "(assumption (iii))",
             k)
 
-    def f(x: float) -> float:
-        return 2.0 * x - 2.0 * math.atan(math.sin(x) / (2.0 - math.cos(x))) - k
+    return _bisect(lambda x: 2.0 * x - 2.0 * math.atan(math.sin(x) / (2.0 - math.cos(x))) - k,
+                   0.0, math.pi)
 
-    lower, upper = 0.0, math.pi
+
+def _bisect(f: Callable[[float], float], lower: float, upper: float) -> float:
+    """The root (to adjacent floating-point numbers) of ``f`` increasing through zero on
+    ``[lower, upper]``: the end of the last bracket with the smaller ``|f|``."""
     for _ in range(200):
         middle = 0.5 * (lower + upper)
         if middle in (lower, upper):
@@ -752,16 +736,7 @@ class DoubleStage(VelocityPattern):
                 f"self-consistent reading: no fixed point T_d = 2 pi / w_d(T_d) within the "
                 f"hoisting duration {duration:.6g} s (the acceleration would outlast the hoist)",
                 self.final_rope_length)
-        lower, upper = float(grid[index - 1]), float(grid[index])
-        for _ in range(200):
-            middle = 0.5 * (lower + upper)
-            if middle in (lower, upper):
-                break
-            if gap(middle) >= 0.0:
-                upper = middle
-            else:
-                lower = middle
-        return lower if abs(gap(lower)) <= abs(gap(upper)) else upper
+        return _bisect(gap, float(grid[index - 1]), float(grid[index]))
 
     def _build(self) -> Sequence[tuple[float, float]]:
         if self.final_rope_length == self.initial_rope_length:

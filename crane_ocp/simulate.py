@@ -194,9 +194,14 @@ class PiecewisePolynomial(_Arcs):
         bounds = self.boundaries
         index = self._arc_index(t)
         h = np.where(self.durations[index] > 0, self.durations[index], 1.0)
-        tau = (t - bounds[index]) / h
-        basis = np.array(lagrange_basis(self.points, tau))  # (d, nt)
+        basis = _basis(self.points, (t - bounds[index]) / h)
         return np.einsum("ijk,kj->ij", self.values[:, index, :], basis)
+
+
+def _basis(points: Sequence[float], tau: np.ndarray) -> np.ndarray:
+    """:func:`lagrange_basis` at the times ``tau`` as an array (d, len(tau)), also for one
+    point (whose polynomial is the constant 1)."""
+    return np.array([np.broadcast_to(ell, tau.shape) for ell in lagrange_basis(points, tau)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -366,7 +371,7 @@ def _simulate_cvodes(model: Model, profile: PiecewiseConstant | PiecewisePolynom
     points = max(int(points), 2)
     if isinstance(profile, PiecewisePolynomial):
         integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
-        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
+        basis = _basis(profile.points, np.linspace(0.0, 1.0, points))
     else:
         cvodes = CVODES(float(abstol), float(reltol))
         integrator = cvodes.arc(model, points)
@@ -511,6 +516,15 @@ def _advance_linear(state: np.ndarray, acceleration: float, duration: np.ndarray
          centre + new_offset, omega * new_scaled_rate])
 
 
+def _arc_starts(profile: PiecewiseConstant, omega: float, gravity: float,
+                initial_state: Sequence[float] | np.ndarray | None) -> list[np.ndarray]:
+    """The linear pendulum's state at the start of every arc of ``profile`` and at its end."""
+    starts = [_pendulum_initial_state(initial_state)]
+    for duration, level in zip(profile.durations, profile.values[0], strict=True):
+        starts.append(_advance_linear(starts[-1], float(level), float(duration), omega, gravity))
+    return starts
+
+
 def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[float, float, float]:
     length = require_positive("rope_length", rope_length)
     g = require_positive("gravity", gravity)
@@ -546,16 +560,13 @@ def linear_sway_response(profile: PiecewiseConstant, time: Any, rope_length: flo
     """
     durations, levels = _single_input_profile(profile)
     _, g, omega = _check_pendulum_parameters(rope_length, gravity)
-    x0 = _pendulum_initial_state(initial_state)
+    starts = _arc_starts(profile, omega, g, initial_state)
     t = np.atleast_1d(np.asarray(time, dtype=float)).ravel()
     total = float(np.sum(durations))
     if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > total * (1 + 1e-12)):
         raise InvalidParameterError(
             "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range")
     boundaries = np.concatenate([[0.0], np.cumsum(durations)])
-    starts = [x0]
-    for duration, level in zip(durations, levels, strict=True):
-        starts.append(_advance_linear(starts[-1], float(level), float(duration), omega, g))
     index = np.clip(np.searchsorted(boundaries, t, side="right") - 1, 0, durations.size - 1)
     out = np.empty((4, t.size))
     for arc in np.unique(index):
@@ -590,12 +601,9 @@ def propagate_linear_pendulum(
         Final speed (m/s), phi (rad), phi' (rad/s) and the residual amplitude
         ``sqrt(phi^2 + (phi'/w)^2)`` (rad), ``w = sqrt(g/l)``.
     """
-    durations, levels = _single_input_profile(profile)
+    durations, _ = _single_input_profile(profile)
     length, g, omega = _check_pendulum_parameters(rope_length, gravity)
-    state = _pendulum_initial_state(initial_state)
-    for duration, level in zip(durations, levels, strict=True):
-        state = _advance_linear(state, float(level), float(duration), omega, g)
-    position, speed, angle, rate = map(float, state)
+    position, speed, angle, rate = map(float, _arc_starts(profile, omega, g, initial_state)[-1])
     return SwayResult(
         float(np.sum(durations)), position, speed, angle, rate, omega, length,
         "linear_pendulum (exact)")
