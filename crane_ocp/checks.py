@@ -61,10 +61,6 @@ def require_magnitude(name: str, value: Any) -> float:
         The parameter's name, a key of :data:`MAGNITUDES` (named in the error).
     value : float
         Its value in the unit of :data:`MAGNITUDES`.
-
-    Returns
-    -------
-    float
     """
     number = require_positive(name, value)
     lower, upper, unit = MAGNITUDES[name]
@@ -240,10 +236,6 @@ def pendulum_scales(names: Sequence[str], **move: Any) -> dict[str, float]:
         The model's state and input names.
     **move
         The keyword arguments of :func:`move_scales`.
-
-    Returns
-    -------
-    dict
     """
     scales = move_scales(**move)
     return {name: scales[key] for name, key in _PENDULUM_SCALES.items() if name in names}
@@ -351,10 +343,6 @@ _MOVE_CHECK_PARAMETERS = """
     initial_state : sequence of 4 float, optional
         ``[position, speed, sway_angle, sway_rate]`` the move starts from (m, m/s, rad,
         rad/s; default rest at 0).
-
-    Returns
-    -------
-    MoveCheck
 """
 check_linear_move.__doc__ = (check_linear_move.__doc__ or "") + _MOVE_CHECK_PARAMETERS
 check_nonlinear_move.__doc__ = (check_nonlinear_move.__doc__ or "") + _MOVE_CHECK_PARAMETERS

@@ -98,10 +98,6 @@ class LinearMove:
             vmax (m/s) and a_max (m/s^2).
         gravity : float
             g (m/s^2).
-
-        Returns
-        -------
-        LinearMove
         """
         return cls(rope_length, gravity, (-max_acceleration, max_acceleration),
                    (-max_speed, max_speed), (distance, 0.0, 0.0, 0.0))
@@ -121,10 +117,6 @@ class LinearMove:
             ``-a_max <= u`` (bang-bang) or ``0 <= u`` (bang-off-bang).
         gravity : float
             g (m/s^2).
-
-        Returns
-        -------
-        LinearMove
         """
         lower = -max_acceleration if mode == "bang-bang" else 0.0
         return cls(rope_length, gravity, (lower, max_acceleration), (0.0, max_speed),
@@ -695,10 +687,6 @@ class IndependentOptimum:
         ----------
         input_name, state_name : str
             The model's acceleration input and speed state.
-
-        Returns
-        -------
-        Structure or None
         """
         from crane_ocp.structure import Arc, Structure
 
@@ -741,10 +729,6 @@ def independent_optimum(move: LinearMove, intervals: int | None = None, max_inse
         CPU seconds of this process after which no further dip is tried. Default: no time
         bound, only ``max_insertions``, so that the answer never depends on the machine's
         speed or load.
-
-    Returns
-    -------
-    IndependentOptimum
     """
     start = time.perf_counter()
     cpu = time.process_time()  # the budget is CPU time: the same answer on a loaded machine
@@ -810,10 +794,6 @@ def structure_arcs(structure: Any, move: LinearMove) -> list[tuple[float, float,
     ----------
     structure : Structure
     move : LinearMove
-
-    Returns
-    -------
-    list of (float, float, str or False)
     """
     low, high = move.speed_bounds
     out: list[tuple[float, float, Any]] = []
@@ -841,10 +821,6 @@ def polished_optimum(move: LinearMove, arcs: Sequence[tuple[float, float, Any]],
         The LP's upper bound of the minimum time (s).
     intervals : int
         The LP's grid, for the record.
-
-    Returns
-    -------
-    IndependentOptimum
     """
     start = time.perf_counter()
     kept = [(float(v), float(d), c or False) for v, d, c in arcs if d > 0.0 or c]

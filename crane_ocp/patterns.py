@@ -784,10 +784,6 @@ class DoubleStage(VelocityPattern):
             With ``"linear"``/``"nonlinear"``: the state when the hoist stops at
             ``final_rope_length`` (the trolley cruising after ``T_d``); the amplitude then
             stays constant at that rope length on the linear model.
-
-        Returns
-        -------
-        SwayResult
         """
         require_choice("model", model, ("approximate", "linear", "nonlinear"))
         if model == "approximate":

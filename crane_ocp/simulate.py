@@ -317,10 +317,6 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
         Time (s) at the start, for time-dependent models; the trajectory's time starts there.
     time_step : float
         RK4 step (s) of ``method="rk4"``.
-
-    Returns
-    -------
-    Trajectory
     """
     require_choice("method", method, ("cvodes", "rk4"))
     x0 = np.asarray(initial_state, dtype=float).ravel()

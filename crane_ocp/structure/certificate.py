@@ -37,70 +37,56 @@ __all__ = ["Certificate", "certify", "hamiltonian_parts", "switch_time_errors",
 @dataclass(frozen=True)
 class Certificate:
     """Independent checks of a refined solution: the boundary conditions by re-simulation and
-    the minimum principle on the whole horizon.
-
-    The costate between the nodes comes from integrating the adjoint equation backward from
-    every interval's end (:func:`crane_ocp.adjoint.dense_costates`), so the conditions are
-    checked at ``dense_points + 1`` points of every interval, not only at the nodes.
+    the minimum principle at ``dense_points + 1`` points of every interval (the costate
+    between the nodes integrated backward from every interval's end,
+    :func:`crane_ocp.adjoint.dense_costates`). Residuals are relative; 0 is exact.
 
     Attributes
     ----------
     terminal_error : float
-        Largest deviation of the prescribed final states, each relative to the state's
-        nominal magnitude (:meth:`~crane_ocp.problem.Problem.nominal`), and of the final
-        constraints (absolute), after re-simulating the refined input from the initial state:
-        exact propagation (matrix exponential) for a linear, time-invariant model, CVODES at
-        1e-14 otherwise.
+        Largest deviation of the prescribed final states (each relative to its
+        :meth:`~crane_ocp.problem.Problem.nominal` magnitude) and of the final constraints
+        (absolute) after re-simulating the refined input from the initial state: matrix
+        exponential for a linear, time-invariant model, else CVODES at 1e-14.
     switching_residual : float
         Largest ``|sigma_j|`` at the switching times of input ``j``, relative to
-        ``max |sigma_j|``; the minimum principle wants 0.
+        ``max |sigma_j|``.
     sign_violation : float
-        The Hamiltonian-minimum condition at the dense points: the largest ``sigma_j`` of the
-        wrong sign on a bound arc (``sigma_j <= 0`` on an upper bound, ``>= 0`` on a lower
-        bound, the first-order condition for ``u_j`` to minimise ``H`` over its bounds),
-        relative to ``max |sigma_j|``; 0 when every bound arc's bound minimises ``H``
-        everywhere on the arc. A missing arc (the input should switch inside an arc) shows
-        here.
+        Largest ``sigma_j`` of the wrong sign on a bound arc at the dense points (``sigma_j
+        <= 0`` on an upper bound, ``>= 0`` on a lower one: the bound minimises ``H``),
+        relative to ``max |sigma_j|``; a missing arc shows here.
     hamiltonian_spread : float
         ``max |H| / w_T`` with ``H = w_T + L + lambda^T f`` at the dense points of bound arcs
-        away from active state bounds: a free final time wants H = 0. NaN (not checked)
+        away from active state bounds (a free final time wants H = 0); NaN (not checked)
         without a minimum-time term or when duration sums fix or bound the total time.
     switching_function : numpy.ndarray, shape (nu, n_intervals)
-        ``sigma_j`` at the end of every interval of the refined solution.
+        ``sigma_j`` at the end of every interval.
     singular_residual : float
         Largest ``|sigma_j|`` at the dense points of arcs where input ``j`` is strictly inside
         its bounds and no state or path constraint holds it, relative to
-        ``sum_i |lambda_i| |df_i/du_j|`` (the size ``sigma_j`` would have without
-        cancellation). The minimum principle wants 0 there (a singular arc); an interior arc
-        the refinement could not resolve into bound arcs fails this check instead of passing
-        the others vacuously.
+        ``sum_i |lambda_i| |df_i/du_j|`` (its size without cancellation): a singular arc
+        wants 0, so an unresolved interior arc fails here.
     adjoint_residual : float
         At every inner node, ``|lambda_(k-1) - lambda(t_k+) - mu_k|`` relative to
         ``max |lambda|``: the NLP's costate before the node against the adjoint integrated
-        back to the node from the next one, corrected by the state-bound multiplier ``mu_k``
-        of the node. 0 means the costates solve the adjoint equation and jump only by the
-        multipliers of active state bounds (the jump conditions at the ends of
-        state-constrained arcs). Nodes next to a stage with path constraints are left out
-        (their multipliers enter too).
+        back from the next one, corrected by the node's state-bound multiplier ``mu_k`` (the
+        jump conditions at the ends of state-constrained arcs). Nodes next to a stage with
+        path constraints are left out.
     multiplier_sign_violation : float
-        On state-constrained arcs (and their junction nodes), the largest multiplier of the
-        held state bound with the wrong sign (a bound that pulls the state instead of holding
-        it back), relative to ``max |lambda|``; 0 when every such multiplier has the sign of
-        its bound. Nodes at one instant (the ends of an arc of zero length: a touch point of a
-        bound of order 2, or a boundary arc that came out empty) count as one, with the sum
-        of their multipliers (the costate's jump there); a boundary arc of a bound of order 2
-        counts its entry and exit as one. Needs the unrefined problem to
-        know which bound is held (``parent`` of :func:`certify`), else 0.
+        Largest multiplier of a held state bound with the wrong sign (pulling the state
+        instead of holding it back) on state-constrained arcs and their junctions, relative
+        to ``max |lambda|``. Nodes at one instant (a touch point, an empty boundary arc)
+        count as one with the sum of their multipliers, and so do the entry and exit of a
+        boundary arc of a bound of order 2. Needs ``parent`` of :func:`certify`, else 0.
     dense_points : int
         Sub-intervals per control interval at which the conditions were checked.
     state_violation : float
         Largest excess over a state bound of order 2 of the unrefined problem
         (:func:`~crane_ocp.structure.detection.rate_state`, e.g. a sway limit) at the dense
         points of the re-integrated states, relative to
-        :func:`~crane_ocp.structure.detection.bound_scale`: such a state can pass its bound
-        between two nodes that respect it, and 0 means it does not (a bound of order 1 is
-        monotone between the nodes of a bound arc). Needs ``parent`` of :func:`certify`,
-        else 0.
+        :func:`~crane_ocp.structure.detection.bound_scale` (such a state can pass its bound
+        between two nodes on it; one of order 1 is monotone there). Needs ``parent`` of
+        :func:`certify`, else 0.
     """
 
     terminal_error: float

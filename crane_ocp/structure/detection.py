@@ -194,10 +194,6 @@ class Structure:
         ----------
         tolerance : float
             Shortest kept duration (s).
-
-        Returns
-        -------
-        Structure
         """
         return Structure(tuple(a for a in self.arcs if a.duration > tolerance),
                          self.input_names)
@@ -233,10 +229,6 @@ class Structure:
             ``sqrt(g / l)`` (rad/s).
         outer : str
             :attr:`Arc.label` of the first and last arc.
-
-        Returns
-        -------
-        tuple of 2 floats or None
         """
         if len(self.arcs) != 3 or not self.arcs[0].label == self.arcs[2].label == outer:
             return None
@@ -783,10 +775,6 @@ def detect_structure(
         isolated extremum (within ``state_tolerance``, relative, or beyond it between the
         nodes) more than a grid interval away from the arcs held on that bound
         (:func:`touch_points`).
-
-    Returns
-    -------
-    Structure
     """
     problem, model = solution.problem, solution.model
     t_all = solution.time
@@ -856,10 +844,6 @@ def rate_state(model: Any, name: str) -> str | None:
         The model.
     name : str
         One of its states.
-
-    Returns
-    -------
-    str or None
     """
     def make() -> str:
         rate = model.rhs[model.state_index(name)]
@@ -886,10 +870,6 @@ def held_on_bound(model: Any, name: str, bound: float) -> tuple[tuple[str, float
         A state.
     bound : float
         The bound (the state's unit).
-
-    Returns
-    -------
-    tuple of (str, float)
     """
     rate = rate_state(model, name)
     return ((name, float(bound)),) + (((rate, 0.0),) if rate is not None else ())
@@ -1055,10 +1035,6 @@ def with_touch_points(structure: Structure, model: Any,
         The model (for the rate states).
     touches : sequence of Touch
         From :func:`touch_points`.
-
-    Returns
-    -------
-    Structure
     """
     arcs = list(structure.arcs)
     for touch in touches:

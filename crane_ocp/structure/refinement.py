@@ -470,10 +470,6 @@ def repaired_structure(refinement: Refinement, tolerance: float = 1e-6) -> Struc
         A refinement whose certificate fails.
     tolerance : float
         Relative size of a wrong sign that counts (that of :meth:`Certificate.passed`).
-
-    Returns
-    -------
-    Structure or None
     """
     solution, structure = refinement.solution, refinement.structure
     parent, model = refinement.grid.problem, solution.model
