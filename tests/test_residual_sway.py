@@ -25,6 +25,7 @@ from crane_ocp.patterns import (
 )
 from crane_ocp.simulate import (
     PiecewiseConstant,
+    PiecewisePolynomial,
     linear_sway_response,
     propagate_damped_pendulum,
     propagate_linear_pendulum,
@@ -266,3 +267,26 @@ def test_casadi_is_the_integrator_behind_the_nonlinear_numbers():
     loose = residual_sway(pattern.profile, 7.0, model="nonlinear", abstol=1e-4, reltol=1e-4)
     assert tight.sway_angle != loose.sway_angle
     assert abs(tight.sway_angle - loose.sway_angle) < 1e-3
+
+
+def test_one_point_polynomial_profile_is_a_constant_also_on_an_empty_arc():
+    # One interpolation point: its Lagrange polynomial is the constant 1, so the input is that
+    # value everywhere; an arc of zero duration is evaluated (not integrated) at its start.
+    rng = np.random.default_rng(18)
+    pendulum = linear_pendulum()
+    for _ in range(5):
+        level, point = float(rng.uniform(-2.0, 2.0)), float(rng.uniform(0.0, 1.0))
+        empty = PiecewisePolynomial([0.0], [point], [[[level]]])
+        assert np.array_equal(empty([0.0, 0.0]), [[level, level]])
+        still = simulate(pendulum, empty, [0.0, 0.0, 0.0, 0.0])
+        assert np.array_equal(still.inputs, [[level]]) and np.array_equal(still.time, [0.0])
+        duration, length = float(rng.uniform(0.5, 3.0)), float(rng.uniform(1.0, 30.0))
+        moving = simulate(pendulum, PiecewisePolynomial([duration], [point], [[[level]]]),
+                          [0.0, 0.0, 0.0, 0.0],
+                          pendulum.parameter_values(rope_length=length, gravity=9.81),
+                          points_per_arc=5)
+        assert np.array_equal(moving.inputs, np.full((1, 5), level))
+        # The same constant input propagated exactly (sin/cos): CVODES at 1e-12 agrees.
+        exact = linear_sway_response(PiecewiseConstant([duration], [level]), moving.time,
+                                     rope_length=length, gravity=9.81)
+        assert np.max(np.abs(moving.states - exact)) < 1e-9

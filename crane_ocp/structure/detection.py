@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -179,8 +179,7 @@ class Structure:
             last = kept[-1] if kept else None
             if (last is not None and last.stage == arc.stage and last.levels == arc.levels
                     and last.held_states == arc.held_states):
-                kept[-1] = Arc(last.stage, last.start, arc.end, last.levels, last.values,
-                               last.held_states)
+                kept[-1] = replace(last, end=arc.end)
             else:
                 kept.append(arc)
         return Structure(tuple(kept), self.input_names)
@@ -532,7 +531,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     for i, original in enumerate(arcs):
         arc = original
         if next_start is not None:
-            arc = Arc(arc.stage, next_start, arc.end, arc.levels, arc.values, arc.held_states)
+            arc = replace(arc, start=next_start)
             next_start = None
         if INTERIOR not in arc.levels:
             out.append(arc)
@@ -606,8 +605,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
             pieces.append(tail)
             end = tail.end
         if previous is not None and start != arc.start:
-            out[-1] = Arc(previous.stage, previous.start, start, previous.levels,
-                          previous.values, previous.held_states)
+            out[-1] = replace(previous, end=start)
         out += pieces
         if following is not None and end != arc.end:
             next_start = end
@@ -734,11 +732,9 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
         beside = [n for n in (before, after) if n is not None and n.held_states]
         if short and bang and beside:
             if before is not None and before is bang[0]:
-                merged[-1] = Arc(before.stage, before.start, arc.end, before.levels,
-                                 before.values)
+                merged[-1] = replace(before, end=arc.end)
             elif after is not None:
-                out[i + 1] = Arc(after.stage, arc.start, after.end, after.levels,
-                                 after.values, after.held_states)
+                out[i + 1] = replace(after, start=arc.start)
             continue
         merged.append(arc)
     return merged

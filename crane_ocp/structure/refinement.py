@@ -5,7 +5,7 @@ the certificate asks for (:func:`repaired_structure`) are inserted."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -150,17 +150,15 @@ def _boundary_input(model: Any, arc: Arc, input_name: str, second: ca.SX,
 def _held_bounds(model: Any, arc: Arc, stage: Stage, fixed: dict[str, float],
                  laws: dict[str, ca.SX], parameters: np.ndarray
                  ) -> dict[str, tuple[float, float]]:
-    """The state bounds of the refined stage of ``arc`` (and its input laws, into ``laws``).
+    """The state bounds of the refined stage of ``arc`` (its input laws go into ``laws``).
 
-    A state-constrained arc keeps its state on the bound at every node of the arc: with a
-    first-order constraint (speed, whose rate is the input) this fixes the input on the arc
-    exactly (zero acceleration on a cruise at the speed limit); an arc of zero length holds a
-    bound of order 2 and its rate (a touch point, or the entry of a boundary arc). A boundary
-    arc of positive length on a bound of order 2 instead has its interior input fixed at the
-    value that keeps the bound (:func:`_boundary_input`), or following :func:`_boundary_law`
-    where that value is not constant, from that entry, and neither the state's bound nor its
-    rate's is imposed on its nodes: the input keeps them (holding them at every node too would
-    make the NLP's constraints, and so its multipliers, degenerate).
+    A state-constrained arc keeps its state on the bound at every node: for a bound of order 1
+    (speed) this fixes the input (no acceleration on a cruise at the speed limit); an arc of
+    zero length holds a bound of order 2 and its rate (a touch point, or a boundary arc's
+    entry). A boundary arc of positive length on a bound of order 2 instead fixes its interior
+    input at the value that keeps the bound (:func:`_boundary_input`), or lets it follow
+    :func:`_boundary_law`, from that entry, and imposes neither bound on its nodes (doing so
+    too would make the NLP's constraints, and so its multipliers, degenerate).
     """
     state_bounds = dict(stage.state_bounds)
     held = dict(arc.held_states)
@@ -325,47 +323,42 @@ def refine(
     Parameters
     ----------
     solution : Solution
-        A grid solution (any method). Stages of fixed duration (a fixed horizon) keep it: the
-        durations of their arcs are free with a fixed sum, so the switching times inside a
-        fixed horizon are refined too.
+        A grid solution (any method). A stage of fixed duration keeps it: its arcs' durations
+        are free with a fixed sum, so switching times inside a fixed horizon are refined too.
     structure : Structure, optional
         Defaults to :func:`detect_structure` of ``solution``.
     intervals_per_arc : int
-        Control intervals on each arc whose inputs are all on bounds (more intervals give
-        more costate samples for the certificate; the input is constant either way).
+        Control intervals on each arc whose inputs are all on bounds (more costate samples
+        for the certificate; the input is constant either way).
     method : MultipleShooting, optional
         Default: exact propagation for a linear, time-invariant model without a Lagrange
-        cost; CVODES at 1e-13 (tighter than the certificate's terminal tolerance) otherwise.
+        cost, else CVODES at 1e-13 (tighter than the certificate's terminal tolerance).
     options : SolverOptions, optional
-        Default: IPOPT tolerance 1e-12, and the barrier parameter started at 1e-6
-        (``mu_init``): the guess is already close, and IPOPT's default start (0.1) pushes the
-        arc durations away from it, sometimes into another local optimum; at most
-        :data:`REFINE_ITERATIONS` iterations (a refinement that converges does so in a few
-        dozen; one that wanders for thousands on a long move is reported failed instead).
+        Default: IPOPT tolerance 1e-12, the barrier parameter started at 1e-6 (``mu_init``:
+        the guess is close, and IPOPT's 0.1 pushes the durations away from it, sometimes into
+        another local optimum), at most :data:`REFINE_ITERATIONS` iterations (a refinement
+        that converges does so in a few dozen).
     boundary_arcs : bool
         Insert a state-constrained arc of free, initially zero, duration wherever the input
         switches between opposite bounds while a state bound is met (within
-        ``boundary_tolerance``, relative) at the estimated switch: boundary arcs shorter than
-        a control interval do not show on the grid. Where such an arc comes out with zero
-        length (a touch point), the problem is also solved without it and the better
-        solution kept, since even a zero-length arc forces the state onto its bound.
+        ``boundary_tolerance``, relative) at the switch: boundary arcs shorter than a control
+        interval do not show on the grid. Where one comes out empty (a touch point), the
+        problem is also solved without it and the better solution kept (even an empty arc
+        forces the state onto its bound).
     boundary_tolerance : float
-        Relative distance to a state bound within which it counts as met (see
-        ``boundary_arcs``).
+        Relative distance to a state bound within which it counts as met.
     repairs : int, optional
         While the certificate fails, up to this many rounds (default :data:`MAX_REPAIRS`)
-        insert the arcs the minimum principle asks for (:func:`repaired_structure`) and solve
-        again; a round is kept when it is certified or faster. 0 returns the first solve.
+        of :func:`repaired_structure` and a new solve, each kept when certified or faster;
+        0 returns the first solve.
     guess : {"grid", "arcs"}
-        Where the states of the initial guess come from: the grid solution interpolated at
-        the new nodes (``"grid"``, for a structure detected on it), or the arcs' inputs
-        (:attr:`Arc.values`) propagated from the initial state over the structure's own
-        arc durations (``"arcs"``: exact for a linear, time-invariant model, else CVODES at
-        1e-12), so the guess has no continuity gaps, and every arc's duration is solved in
-        units of its own (:attr:`~crane_ocp.problem.FreeTime.scale`). Use ``"arcs"`` for a
-        structure with accurate switching times from elsewhere (an independent solver, a
-        closed form): a start with gaps between many short arcs can stall IPOPT where a
-        gap-free one converges in a few iterations.
+        The initial states: the grid solution interpolated at the new nodes (``"grid"``, for
+        a structure detected on it), or the arcs' inputs (:attr:`Arc.values`) propagated
+        from the initial state over the structure's own durations (``"arcs"``: exact for a
+        linear, time-invariant model, else CVODES at 1e-12), gap-free, with every arc's
+        duration solved in units of its own (:attr:`~crane_ocp.problem.FreeTime.scale`).
+        Use ``"arcs"`` for accurate switching times from elsewhere (an independent solver, a
+        closed form): a start with gaps between many short arcs can stall IPOPT.
 
     Returns
     -------
@@ -375,8 +368,7 @@ def refine(
     Raises
     ------
     SolverFailedError
-        With status ``"No_Structure"`` when the structure has no arc of positive length (a
-        degenerate grid solution, e.g. a final time of about zero).
+        ``"No_Structure"`` when no arc has positive length (a degenerate grid solution).
     """
     require_choice("guess", guess, GUESSES)
     structure = structure or detect_structure(solution)
@@ -581,9 +573,7 @@ def _held_dip(arc: Arc, stage: Stage, model: Any, mu: np.ndarray, times: np.ndar
             levels = tuple(level if k == j else INTERIOR for k in range(len(arc.levels)))
             values = tuple(value if k == j else v for k, v in enumerate(arc.values))
             dips.append(Arc(arc.stage, a, b, levels, values))
-        pieces = [Arc(arc.stage, arc.start, start, arc.levels, arc.values, arc.held_states),
-                  *dips,
-                  Arc(arc.stage, end, arc.end, arc.levels, arc.values, arc.held_states)]
+        pieces = [replace(arc, end=start), *dips, replace(arc, start=end)]
         return [p for p in pieces if p.duration > 0]
     return None
 
@@ -655,8 +645,5 @@ def _built(problem: Problem, method: MultipleShooting,
 
 def _structure_of_refined(refined: Solution, detected: Structure) -> Structure:
     bounds = refined.stage_boundaries
-    arcs = tuple(
-        Arc(a.stage, float(bounds[i]), float(bounds[i + 1]), a.levels, a.values, a.held_states)
-        for i, a in enumerate(detected.arcs)
-    )
-    return Structure(arcs, detected.input_names)
+    return Structure(tuple(replace(a, start=float(bounds[i]), end=float(bounds[i + 1]))
+                           for i, a in enumerate(detected.arcs)), detected.input_names)
