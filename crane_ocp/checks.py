@@ -1,20 +1,12 @@
 """Independent checks of the ready-made results: success is re-simulated, not believed.
 
-A result of :mod:`crane_ocp.problems` is successful only when its input, re-simulated here
-with hand-written exact propagation of the linear pendulum (numpy sin/cos, not the engine's
-integrators), meets the terminal conditions, the input bounds and the speed bound within
-tolerances *scaled to the problem* (:func:`move_scales`): positions by the move length (or
-the distance covered at full speed over a period), speeds by the fastest speed the move can
-reach, sway angles by the largest sway the drive can cause and times by the pendulum period.
-
-:func:`require_magnitude`
-    Physically meaningful ranges of the inputs (a rope of 1e300 m is refused before any
-    work).
-:func:`pendulum_states`
-    Exact linear-pendulum states at arc ends and dense points of a piecewise-constant input.
-:func:`check_linear_move`, :class:`MoveCheck`
-    The re-simulation check; :attr:`MoveCheck.failure` names the failed condition and by how
-    much.
+A result of :mod:`crane_ocp.problems` is successful only when its input, re-simulated here by
+hand-written exact propagation of the linear pendulum (numpy sin/cos, :func:`pendulum_states`,
+not the engine's integrators), meets the terminal conditions and the input and speed bounds
+within tolerances scaled to the problem (:func:`move_scales`): :func:`check_linear_move`
+gives a :class:`MoveCheck`, whose :attr:`~MoveCheck.failure` names the failed condition and
+by how much. :func:`require_magnitude` refuses inputs beyond physical ranges (a rope of
+1e300 m) before any work.
 """
 
 from __future__ import annotations

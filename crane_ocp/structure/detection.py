@@ -759,18 +759,15 @@ def detect_structure(
     merge_tolerance : float
         Switches of different inputs closer than this (s) are one.
     state_tolerance : float
-        An interior arc whose nodes (but the first and last) lie within ``state_tolerance *
-        max(1, |bound|)`` of a state bound of its stage is state-constrained
-        (:attr:`Arc.held_states`), e.g. a cruise at the speed limit; its junctions with the
-        neighbouring bound arcs are estimated below the grid spacing. Gaps of at most
-        ``max_transition + 1`` nodes off the bound inside such an arc are excursions shorter
-        than the grid resolves; each becomes two bound arcs between two state-constrained arcs.
+        An interior arc whose nodes (but the first and last) lie within ``state_tolerance``
+        times :func:`bound_scale` of a state bound of its stage is state-constrained
+        (:attr:`Arc.held_states`, e.g. a cruise at the speed limit), its junctions estimated
+        below the grid spacing; a gap of at most ``max_transition + 1`` nodes off the bound
+        inside it (an excursion the grid does not resolve) becomes two bound arcs.
     touches : bool
-        Insert a touch point (a state-constrained arc of zero length, :func:`with_touch_points`)
-        wherever the re-simulated grid solution reaches a state bound of order 2 at an
-        isolated extremum (within ``state_tolerance``, relative, or beyond it between the
-        nodes) more than a grid interval away from the arcs held on that bound
-        (:func:`touch_points`).
+        Insert the touch points of bounds of order 2 (:func:`touch_points` within
+        ``state_tolerance``, more than ``max_transition + 1`` grid intervals from the arcs
+        held on the bound; :func:`with_touch_points`).
     """
     problem, model = solution.problem, solution.model
     t_all = solution.time
@@ -944,13 +941,11 @@ def touch_points(solution: Solution, structure: Structure, *, parent: Problem | 
     """The isolated extrema at which the re-simulated ``solution`` (:func:`dense_states`)
     reaches or passes a state bound of order 2 (:func:`rate_state`) of its stage.
 
-    An extremum is where the rate state changes sign towards the bound and back (its time by
-    linear interpolation of the rate), more than ``margin`` inside its stage; it counts when
-    the state there is within ``tolerance`` times :func:`bound_scale` of the bound or beyond
-    it (a grid solution passes the bound between two nodes that lie on it), and when it lies
-    more than ``margin`` (s) away from
-    every arc of ``structure`` that holds the state on that bound (a boundary arc, whose ends
-    are junctions, not touch points).
+    An extremum is where the rate changes sign towards the bound and back (its time by linear
+    interpolation of the rate), more than ``margin`` (s) inside its stage and away from every
+    arc of ``structure`` that holds the state on that bound (whose ends are junctions); it
+    counts when the state there is within ``tolerance`` times :func:`bound_scale` of the bound
+    or beyond it (a grid solution passes the bound between two nodes on it).
 
     Parameters
     ----------
