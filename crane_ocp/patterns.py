@@ -178,8 +178,7 @@ class VelocityPattern:
     @property
     def deceleration_profile(self) -> PiecewiseConstant:
         """:attr:`deceleration_arcs` as a :class:`~crane_ocp.simulate.PiecewiseConstant`."""
-        arcs = self.deceleration_arcs
-        return PiecewiseConstant([d for d, _ in arcs], [a for _, a in arcs])
+        return PiecewiseConstant(self.durations[::-1], -self.levels[::-1])
 
     # ----------------------------------------------------------- evaluation
     def _locate(self, time: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -447,22 +446,11 @@ def bang_bang_angles(rope_length: float, max_speed: float, max_acceleration: flo
 
     Parameters
     ----------
-    rope_length : float
-        l (m).
-    max_speed : float
-        vmax (m/s).
-    max_acceleration : float
-        a_max (m/s^2).
-    gravity : float
-        g (m/s^2).
+    rope_length, max_speed, max_acceleration, gravity : float
+        l (m), vmax (m/s), a_max (m/s^2), g (m/s^2).
     enforce_assumption_ii : bool
         Reject ``K_l < pi/3`` (see below). Pass False to get the root of (20)-(21) anyway,
         e.g. for a problem without the speed limits of assumption (ii).
-
-    Returns
-    -------
-    tuple of float
-        ``(xi, eta)`` (rad).
 
     Raises
     ------
@@ -503,11 +491,6 @@ def bang_off_bang_angles(rope_length: float, max_speed: float, max_acceleration:
     ----------
     rope_length, max_speed, max_acceleration, gravity : float
         l (m), vmax (m/s), a_max (m/s^2), g (m/s^2).
-
-    Returns
-    -------
-    tuple of float
-        ``(xi, eta)`` (rad).
 
     Raises
     ------
