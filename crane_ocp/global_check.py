@@ -14,10 +14,8 @@ the partial intervals split into the two neighbouring levels, cruise arcs on the
 kept) start a Newton iteration on the optimality (KKT) conditions of the switching-time
 problem, minimise ``sum(tau)`` subject to the terminal conditions and cruise entries at the
 speed limit, with exact derivatives of the same closed-form propagation. The polished time is
-the independent optimum that :func:`global_check` compares a result with.
-
-:func:`grid_minimum_time`, :func:`independent_optimum`, :func:`global_check`,
-:class:`IndependentOptimum`.
+the independent optimum (:func:`independent_optimum`) that :func:`global_check` compares a
+result with.
 """
 
 from __future__ import annotations
@@ -109,10 +107,8 @@ class LinearMove:
 
         Parameters
         ----------
-        rope_length : float
-            l (m).
-        max_speed, max_acceleration : float
-            vmax (m/s) and a_max (m/s^2).
+        rope_length, max_speed, max_acceleration : float
+            l (m), vmax (m/s) and a_max (m/s^2).
         mode : {"bang-bang", "bang-off-bang"}
             ``-a_max <= u`` (bang-bang) or ``0 <= u`` (bang-off-bang).
         gravity : float

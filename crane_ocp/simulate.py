@@ -136,11 +136,12 @@ def lagrange_basis(points: Sequence[float], tau: Any) -> Any:
     Returns
     -------
     list
-        ``ell_j(tau)`` for every point ``j`` (same type as ``tau``).
+        ``ell_j(tau)`` for every point ``j`` (same type and shape as ``tau``, also for one
+        point, whose polynomial is the constant 1).
     """
     out = []
     for j, pj in enumerate(points):
-        term: Any = 1.0
+        term: Any = np.ones_like(tau) if isinstance(tau, np.ndarray) else 1.0
         for m, pm in enumerate(points):
             if m != j:
                 term = term * (tau - pm) / (pj - pm)
@@ -194,14 +195,8 @@ class PiecewisePolynomial(_Arcs):
         bounds = self.boundaries
         index = self._arc_index(t)
         h = np.where(self.durations[index] > 0, self.durations[index], 1.0)
-        basis = _basis(self.points, (t - bounds[index]) / h)
+        basis = np.array(lagrange_basis(self.points, (t - bounds[index]) / h))  # (d, nt)
         return np.einsum("ijk,kj->ij", self.values[:, index, :], basis)
-
-
-def _basis(points: Sequence[float], tau: np.ndarray) -> np.ndarray:
-    """:func:`lagrange_basis` at the times ``tau`` as an array (d, len(tau)), also for one
-    point (whose polynomial is the constant 1)."""
-    return np.array([np.broadcast_to(ell, tau.shape) for ell in lagrange_basis(points, tau)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -367,7 +362,7 @@ def _simulate_cvodes(model: Model, profile: PiecewiseConstant | PiecewisePolynom
     points = max(int(points), 2)
     if isinstance(profile, PiecewisePolynomial):
         integrator = _polynomial_arc(model, profile.points, points, float(abstol), float(reltol))
-        basis = _basis(profile.points, np.linspace(0.0, 1.0, points))
+        basis = np.array(lagrange_basis(profile.points, np.linspace(0.0, 1.0, points)))
     else:
         cvodes = CVODES(float(abstol), float(reltol))
         integrator = cvodes.arc(model, points)
