@@ -76,6 +76,8 @@ _MOVE_PARAMETERS = """distance : float
         vmax (m/s) and a_max (m/s^2), > 0.
     gravity : float
         g (m/s^2).
+    nonlinear : bool
+        Also measure the residual sway on the nonlinear pendulum.
 """
 
 
@@ -84,9 +86,10 @@ def _move_parameters(function: _Function) -> _Function:
     return function
 
 
-def _check_move(distance: float, max_speed: float, max_acceleration: float,
-                gravity: float) -> tuple[float, float, float, float]:
-    return (require_positive("distance", distance), require_positive("max_speed", max_speed),
+def _check_move(distance: float, rope_length: float, max_speed: float, max_acceleration: float,
+                gravity: float) -> tuple[float, float, float, float, float]:
+    return (require_positive("distance", distance), require_positive("rope_length", rope_length),
+            require_positive("max_speed", max_speed),
             require_positive("max_acceleration", max_acceleration),
             require_positive("gravity", gravity))
 
@@ -244,8 +247,6 @@ def hong_transfer(pattern: str, *, distance: float, rope_length: float, max_spee
     <move>
     design_rope_length : float, optional
         Rope length the pattern is designed for (m); default ``rope_length``.
-    nonlinear : bool
-        Also measure the residual sway on the nonlinear pendulum.
 
     Returns
     -------
@@ -254,8 +255,8 @@ def hong_transfer(pattern: str, *, distance: float, rope_length: float, max_spee
         accelerating to the cruise speed ``v``.
     """
     require_choice("pattern", pattern, tuple(HONG_PATTERNS))
-    d, v_max, a_max, g = _check_move(distance, max_speed, max_acceleration, gravity)
-    true_length = require_positive("rope_length", rope_length)
+    d, true_length, v_max, a_max, g = _check_move(distance, rope_length, max_speed,
+                                                  max_acceleration, gravity)
     design = require_positive("design_rope_length",
                               true_length if design_rope_length is None else design_rope_length)
     kind = HONG_PATTERNS[pattern]
@@ -303,19 +304,15 @@ def _unshaped_profile(distance: float, max_speed: float,
 def unshaped_transfer(*, distance: float, rope_length: float, max_speed: float,
                       max_acceleration: float, gravity: float = GRAVITY,
                       nonlinear: bool = True) -> Baseline:
-    """Maximum acceleration, cruise at ``max_speed``, maximum deceleration (or triangular).
-
-    Parameters are those of :func:`hong_transfer`. Total time ``D / vmax + vmax / a_max``, or
-    ``2 sqrt(D / a_max)`` for a short move.
+    """Maximum acceleration, cruise at ``max_speed``, maximum deceleration (or triangular):
+    total time ``D / vmax + vmax / a_max``, or ``2 sqrt(D / a_max)`` for a short move.
 
     Parameters
     ----------
     <move>
-    nonlinear : bool
-        Also measure the residual sway on the nonlinear pendulum.
     """
-    d, v_max, a_max, g = _check_move(distance, max_speed, max_acceleration, gravity)
-    length = require_positive("rope_length", rope_length)
+    d, length, v_max, a_max, g = _check_move(distance, rope_length, max_speed, max_acceleration,
+                                             gravity)
     profile, notes = _unshaped_profile(d, v_max, a_max)
     return _measure("unshaped", profile, distance=d, rope_length=length,
                     design_rope_length=length, gravity=g, nonlinear=nonlinear, notes=notes)
@@ -405,10 +402,8 @@ def convolve(profile: PiecewiseConstant, shaper: Shaper) -> PiecewiseConstant:
 def shaped_transfer(shaper: str, *, distance: float, rope_length: float, max_speed: float,
                     max_acceleration: float, gravity: float = GRAVITY,
                     design_rope_length: float | None = None, nonlinear: bool = True) -> Baseline:
-    """The unshaped move through a ZV or ZVD shaper tuned to ``design_rope_length``.
-
-    Parameters are those of :func:`hong_transfer`; ``shaper`` is ``"zv"`` or ``"zvd"``. Total
-    time: the unshaped time plus ``pi / w`` (ZV) or ``2 pi / w`` (ZVD).
+    """The unshaped move through a ZV or ZVD shaper tuned to ``design_rope_length``: the
+    unshaped time plus ``pi / w`` (ZV) or ``2 pi / w`` (ZVD).
 
     Parameters
     ----------
@@ -417,12 +412,10 @@ def shaped_transfer(shaper: str, *, distance: float, rope_length: float, max_spe
     <move>
     design_rope_length : float, optional
         Rope length the shaper is tuned to (m); default ``rope_length``.
-    nonlinear : bool
-        Also measure the residual sway on the nonlinear pendulum.
     """
     require_choice("shaper", shaper, SHAPERS)
-    d, v_max, a_max, g = _check_move(distance, max_speed, max_acceleration, gravity)
-    length = require_positive("rope_length", rope_length)
+    d, length, v_max, a_max, g = _check_move(distance, rope_length, max_speed, max_acceleration,
+                                             gravity)
     design = require_positive("design_rope_length",
                               length if design_rope_length is None else design_rope_length)
     unshaped, notes = _unshaped_profile(d, v_max, a_max)
@@ -443,8 +436,6 @@ def transfer_baselines(*, distance: float, rope_length: float, max_speed: float,
     <move>
     names : sequence of str
         Recipes to build, from :data:`BASELINES`.
-    nonlinear : bool
-        Also measure the residual sway on the nonlinear pendulum.
 
     Returns
     -------
@@ -452,8 +443,7 @@ def transfer_baselines(*, distance: float, rope_length: float, max_speed: float,
         A recipe whose closed form cannot be built for these numbers maps to the
         :class:`~crane_ocp.errors.ValidityError` that says why.
     """
-    _check_move(distance, max_speed, max_acceleration, gravity)
-    require_positive("rope_length", rope_length)
+    _check_move(distance, rope_length, max_speed, max_acceleration, gravity)
     out: dict[str, Baseline | ValidityError] = {}
     common: dict[str, Any] = {
         "distance": distance, "rope_length": rope_length, "max_speed": max_speed,

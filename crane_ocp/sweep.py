@@ -3,55 +3,22 @@
 :func:`sweep` solves Hong's acceleration problem (both modes) and the rest-to-rest transfer
 for every combination of rope length, maximum speed and maximum acceleration, and sets the
 closed forms of :mod:`crane_ocp.patterns` and the recipes of :mod:`crane_ocp.baselines` beside
-the optima. Each worker builds every NLP once (rope length and gravity are NLP parameters,
-speed and acceleration limits are bounds) and walks its share of the cases in order, each
-solve warm-started from the previous one.
+the optima. Each worker process builds every NLP once (rope length and gravity are NLP
+parameters, the limits are bounds; :func:`solver_builds` counts the builds) and walks its
+chunks of consecutive rope lengths, each solve warm-started from the previous one and the first
+of a chunk cold, so the rows depend on the chunks only, not on where or in what order they ran.
 
-Parallel runs
--------------
-The cases are cut into contiguous chunks (consecutive rope lengths, so warm starts stay
-good) and each chunk is one task ``executor.submit(run_chunk, chunk, settings)``. Any
-:class:`concurrent.futures.Executor` works; ``workers > 1`` without an executor uses a local
-:class:`~concurrent.futures.ProcessPoolExecutor`. The task function and its arguments are
-plain picklable objects, so the same call runs on a cluster:
+Parallel runs: each chunk is one picklable task ``executor.submit(run_chunk, chunk,
+settings)`` on any :class:`concurrent.futures.Executor` (``workers > 1`` alone starts a local
+:class:`~concurrent.futures.ProcessPoolExecutor`): a Dask ``client.get_executor()`` (with
+``pure=False`` to time repeated identical sweeps), or Ray's ``ray.util.multiprocessing.Pool``
+through :class:`PoolExecutor`; the README's "Sweeps on a cluster" shows both. Workers must be
+processes with one thread each: the CasADi functions of one process are not thread-safe, so
+thread pools and threaded or in-process Dask workers are refused, and tasks of one process are
+serialised on a lock all the same.
 
-Dask (``distributed``)::
-
-    from distributed import Client
-    client = Client("tcp://scheduler:8786")          # or Client() for a local cluster
-    result = sweep(rope_lengths, executor=client.get_executor(), chunk_size=4)
-
-(``client.get_executor(pure=False)`` to time repeated identical sweeps: by default Dask may
-hand back a chunk's result it still holds instead of solving it again.)
-
-Ray, through its multiprocessing-compatible pool and :class:`PoolExecutor`::
-
-    import ray
-    from ray.util.multiprocessing import Pool
-    ray.init(address="auto")
-    result = sweep(rope_lengths, executor=PoolExecutor(Pool()), chunk_size=4)
-
-(:class:`PoolExecutor` adapts anything with ``apply_async(fn, args, kwds, callback,
-error_callback)`` -- :class:`multiprocessing.pool.Pool` and Ray's pool alike -- to the
-executor interface.) ``pip install "crane_ocp[cluster]"`` installs both; the workers need
-crane_ocp installed too.
-
-Each task carries only numbers: a chunk of ``(rope length, speed, acceleration)`` tuples and
-the frozen :class:`SweepSettings`. Each worker process builds its NLPs on its first chunk
-and reuses them for every later one (a process-wide cache; :func:`solver_builds` counts the
-builds of a process). The first case of every chunk starts cold, so the rows depend on the
-chunks only, not on which worker ran which chunk or in what order. Rows come back in case
-order; ``progress`` is called as chunks finish.
-
-Workers must be processes, not threads: the CasADi functions of one process (solvers, cached
-integrators) are not thread-safe, so thread pools and Dask workers with several threads or
-sharing a process are refused (start Dask workers with ``--nthreads 1``, a
-``LocalCluster(processes=True, threads_per_worker=1)``; Ray's pool runs one process per
-worker). Tasks of one process are serialised on a lock all the same.
-
-Results: :class:`SweepResult` with one :class:`SweepRow` per case, written as CSV and JSON,
-and figures of the times against rope length (every pattern, every recipe and the optima)
-and of the switching angles xi and eta (closed form against numerical).
+Results: :class:`SweepResult`, one :class:`SweepRow` per case, written as CSV and JSON; its
+figures are :func:`crane_ocp.plots.transfer.write_sweep_figures`.
 """
 
 from __future__ import annotations
@@ -138,14 +105,6 @@ class SweepSettings:
 class SweepRow:
     """One case of a sweep. Times in s, angles in rad; ``nan`` where not available.
 
-    ``accel_<pattern>_s`` are closed-form acceleration times of the patterns (``nan``
-    outside their validity); ``accel_optimum_<mode>_s`` the refined numerical optima of the
-    acceleration problem with ``|u| <= a_max`` (bang-bang) and ``0 <= u <= a_max``
-    (bang-off-bang); ``xi_/eta_<mode>_closed|numeric`` the switching angles of eqs. (20)-(24)
-    and of the refined optimum (``nan`` when its structure is not ``+ * +``);
-    ``transfer_optimum_s`` the refined optimal transfer and ``transfer_<baseline>_s`` the
-    recipes' times.
-
     Attributes
     ----------
     rope_length : float
@@ -159,10 +118,11 @@ class SweepRow:
     accel_bang_bang_s, accel_bang_off_bang_s : float
         Closed-form acceleration times of the bang-bang and bang-off-bang patterns (s).
     accel_optimum_bang_bang_s, accel_optimum_bang_off_bang_s : float
-        Numerical optima of the acceleration problem (s): refined, or the grid solution
-        when the structure is not refined.
+        Numerical optima of the acceleration problem with ``|u| <= a_max`` (bang-bang) and
+        ``0 <= u <= a_max`` (bang-off-bang) (s): refined, or the grid solution unrefined.
     xi_bang_bang_closed, xi_bang_bang_numeric, eta_bang_bang_closed, eta_bang_bang_numeric : float
-        Switching angles of eqs. (20)-(21) and of the refined bang-bang optimum (rad).
+        Switching angles of eqs. (20)-(21) and of the refined bang-bang optimum (rad; the
+        numeric ones ``nan`` unless its structure is ``+ * +``).
     xi_bang_off_bang_closed, xi_bang_off_bang_numeric : float
         Pulse angle of eqs. (22)-(24) and of the refined bang-off-bang optimum (rad).
     eta_bang_off_bang_closed, eta_bang_off_bang_numeric : float
@@ -343,12 +303,8 @@ def _solve_case(case: tuple[float, float, float], settings: SweepSettings,
 def run_chunk(cases: Sequence[tuple[float, float, float]],
               settings: SweepSettings) -> list[SweepRow]:
     """Solve consecutive cases ``(rope_length m, max_speed m/s, max_acceleration m/s^2)`` on
-    this process's built problems, warm-starting each from the previous one.
-
-    This is the task a sweep submits to its executor: it carries only numbers (the cases and
-    the frozen settings); the problems are built once per process (:func:`solver_builds`).
-    The first case of a chunk starts cold, so a chunk's rows do not depend on what the
-    worker solved before it.
+    this process's built problems, warm-starting each from the previous one: the task a sweep
+    submits to its executor (see the module docstring).
 
     Parameters
     ----------
