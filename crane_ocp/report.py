@@ -9,6 +9,7 @@ as data, and shows progress. It is built on the public API only. The report is t
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -848,9 +849,7 @@ def _posed(run: ReportRun) -> Part:
     sway_move = TransferSpec(*_SWAY_MOVE)
 
     def solved(spec: TransferSpec, **posed: Any) -> TransferResult:
-        return solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
-                              max_speed=spec.max_speed, max_acceleration=spec.max_acceleration,
-                              baselines=False, **posed)
+        return solve_transfer(**dataclasses.asdict(spec), baselines=False, **posed)
 
     x0, v0, phi0, rate0 = _SWINGING_START
     run.progress(f"transfer D = {move.distance:g} m from rest and from a {phi0:g} deg "

@@ -600,8 +600,7 @@ def sweep(rope_lengths: float | Iterable[float], *, max_speeds: float | Iterable
         if workers == 1:
             workers = _executor_workers(executor) or 1
     if chunk_size is None:
-        chunk_size = total if not parallel else max(1, math.ceil(total / (2 * workers)))
-    chunk_size = require_integer("chunk_size", chunk_size, minimum=1)
+        chunk_size = max(1, math.ceil(total / (2 * workers)))
     chunks = [cases[i:i + chunk_size] for i in range(0, total, chunk_size)]
     own = executor is None
     pool = executor or concurrent.futures.ProcessPoolExecutor(max_workers=workers)

@@ -186,9 +186,7 @@ def run(args: argparse.Namespace) -> int:
     if failed:
         print(f"crane-ocp sweep: {len(failed)} case(s) failed to solve", file=sys.stderr)
         return 1
-    uncertified = [row for row in result.rows
-                   if settings.refine and ((settings.acceleration and not row.accel_certified)
-                                           or (settings.transfer and not row.transfer_certified))]
+    uncertified = [row for row in result.rows if _certified(row, settings).startswith("no:")]
     if uncertified:
         print(f"crane-ocp sweep: {len(uncertified)} case(s) solved but not certified (see the "
               "accel_certified / transfer_certified columns)", file=sys.stderr)
