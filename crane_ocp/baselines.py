@@ -13,12 +13,10 @@ pendulum (1), CVODES on the nonlinear pendulum), never assumed.
 ``unshaped``
     Maximum acceleration, cruise at ``max_speed``, maximum deceleration.
 ``zv``, ``zvd``
-    The unshaped move passed through Singer and Seering's zero-vibration (ZV) and
-    zero-vibration-and-derivative (ZVD) input shapers tuned to the pendulum frequency
-    ``w = sqrt(g / l)``: the shaped acceleration is the convolution of the unshaped one with
-    the impulse sequence (amplitudes ``1/2, 1/2`` at ``0, pi/w``; ``1/4, 1/2, 1/4`` at
-    ``0, pi/w, 2 pi/w``). The amplitudes are positive and sum to 1, so the shaped move keeps
-    the acceleration and speed limits and travels the same distance.
+    The unshaped move convolved with Singer and Seering's zero-vibration (ZV) or
+    zero-vibration-and-derivative (ZVD) impulses tuned to ``w = sqrt(g / l)``
+    (:func:`input_shaper`): positive amplitudes summing to 1, so the shaped move keeps the
+    acceleration and speed limits and travels the same distance.
 
 Short moves that never reach ``max_speed`` cruise at a lower speed: the unshaped move is then
 triangular (cruise speed ``sqrt(distance * max_acceleration)``), and Hong's recipe uses the

@@ -1,8 +1,5 @@
-"""Figures of the velocity patterns: speed and sway versus time, and the phase plane.
-
-Every function returns the :class:`matplotlib.figure.Figure` and saves it when given a path.
-Angles are shown in degrees (the API computes in rad).
-"""
+"""Figures of the velocity patterns: speed and sway versus time, and the phase plane (angles
+shown in degrees; the API computes in rad)."""
 
 from __future__ import annotations
 
