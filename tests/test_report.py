@@ -80,11 +80,9 @@ def test_new_sections_and_their_figures(report):
                     "### Link to Hong's acceleration problem"):
         assert heading in text
     referenced = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text))
-    for name in ("transfer_l20m.png", "transfer_l7m.png", "sensitivity_l20m.png",
-                 "sensitivity_l7m.png", "ban_fig3_fig4.png", "ban_lyapunov.png",
-                 "crane3d_transfer.png"):
-        assert name in referenced
-        assert (out / name).stat().st_size > 5_000, name
+    assert {"transfer_l20m.png", "transfer_l7m.png", "sensitivity_l20m.png",
+            "sensitivity_l7m.png", "ban_fig3_fig4.png", "ban_lyapunov.png",
+            "crane3d_transfer.png"} <= referenced  # each checked on disk above
     # The quick report skips the transfer while hoisting, and says so.
     assert data["transfers"]["hoisting_transfer"] is None
     assert "Skipped in quick mode" in text
