@@ -456,7 +456,7 @@ class SweepResult:
         Parameters
         ----------
         path : str or Path
-            File to write (its folder is created if needed).
+            As for :meth:`write_csv`.
         """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

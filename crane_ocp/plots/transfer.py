@@ -221,10 +221,8 @@ def plot_sweep_angles(result: SweepResult, *, path: str | Path | None = None
 
     Parameters
     ----------
-    result : SweepResult
-        E.g. :func:`~crane_ocp.sweep.sweep`.
-    path : str or Path, optional
-        Where to save the PNG.
+    result, path
+        As for :func:`plot_sweep_times`.
     """
     fig, axes, groups = _sweep_grid(result, 2, 11)
     for row, (v, a, order, x) in enumerate(groups):
