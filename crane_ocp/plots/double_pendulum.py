@@ -46,10 +46,6 @@ def plot_double_pendulum(result: DoublePendulumResult, *, plans: tuple[str, ...]
         Figure title (empty for none).
     path : str or Path, optional
         Where to save the figure.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     from crane_ocp.problems.double_pendulum import (
         DoublePendulumBaseline,

@@ -44,10 +44,6 @@ def plot_jerk_profiles(
         signals ``(acceleration m/s^2, speed m/s, sway angle rad)``, shape (3, n).
     title : str
     path : str or Path, optional
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     figure, axes = _motion_axes("acceleration (m/s$^2$)")
     for i, (name, (t, signals)) in enumerate(profiles.items()):
@@ -87,10 +83,6 @@ def plot_setpoints(
         TS (s), for the title.
     title : str
     path : str or Path, optional
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     figure, axes = _motion_axes("acceleration setpoint (m/s$^2$)")
     axes[0].step(time, acceleration, where="post", lw=1.2, color="C0")
@@ -122,10 +114,6 @@ def plot_robustness(
         Move time (s) by plan, for the labels.
     title : str
     path : str or Path, optional
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     figure = matplotlib.figure.Figure(figsize=(8.5, 4.8))
     ax = figure.subplots()

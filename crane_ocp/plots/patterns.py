@@ -46,10 +46,6 @@ def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, 
         Defaults to the patterns of Table 1 (:func:`crane_ocp.table1.table1_patterns`).
     path : str or path-like, optional
         Where to save the figure (format from the extension).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     if patterns is None:
         patterns = table1_patterns()
@@ -117,10 +113,6 @@ def phase_plane_figure(pattern: ConstantRopePattern | PiecewiseConstant, *,
         Draw into these axes instead of a new figure.
     samples_per_arc : int
         Points drawn on each arc.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     if isinstance(pattern, ConstantRopePattern):
         profile, length, g = pattern.profile, pattern.rope_length, pattern.gravity

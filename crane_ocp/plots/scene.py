@@ -38,10 +38,6 @@ def plot_scene(result: SceneResult, *, title: str = "",
         Figure title (empty for none).
     path : str or Path, optional
         Where to save the figure.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     scene = result.scene
     fig = matplotlib.figure.Figure(figsize=(10, 9), layout="constrained")
