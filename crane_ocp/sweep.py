@@ -556,9 +556,8 @@ def sweep(rope_lengths: float | Iterable[float], *, max_speeds: float | Iterable
         ``executor`` is given. With an executor, 1 means "as many as it has": the workers of
         a Dask client, the processes of a pool (else 1).
     executor : concurrent.futures.Executor, optional
-        Where to run the chunks (see the module docstring for Dask and Ray); it is not shut
-        down here. Tasks must run in separate processes (CasADi functions are not
-        thread-safe): thread pools and threaded or in-process Dask workers are refused.
+        Where to run the chunks, in separate processes (see the module docstring: Dask, Ray,
+        and what is refused); it is not shut down here.
     chunk_size : int, optional
         Cases per task; default: the cases split evenly over ``2 * workers`` tasks (one task
         when serial).
