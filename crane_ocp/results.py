@@ -32,8 +32,8 @@ from crane_ocp.checks import MoveCheck, model_validity
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure
 
-__all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict",
-           "refined_dict", "spec_entries", "unit_suffix", "UNIT_SUFFIXES"]
+__all__ = ["Status", "ResultStatus", "Result", "PosedResult", "RefinedResult", "certificate_dict",
+           "solve_dict", "refined_dict", "spec_entries", "unit_suffix", "UNIT_SUFFIXES"]
 
 #: JSON key suffix of every spec field with a unit (SI): ``rope_length`` -> ``rope_length_m``.
 UNIT_SUFFIXES = {
@@ -297,7 +297,50 @@ class Result:
         return {**self._status_dict(), **self._payload()}
 
 
-class RefinedResult(Result):
+class PosedResult(Result):
+    """A :class:`Result` of a move the pipeline posed (``crane_ocp.problems.pipeline.Pose``:
+    a measured start, a sway limit), read off the problem of its grid solution, which the
+    subclass gives by ``_grid_solution()``."""
+
+    def _grid_solution(self) -> Solution:
+        """The grid solution, whose problem is the posed move."""
+        raise NotImplementedError
+
+    @property
+    def initial_state(self) -> dict[str, float]:
+        """The state the move starts from, by model state name (SI units; 0 where the
+        problem leaves a state free at the start)."""
+        problem = self._grid_solution().problem
+        return {name: float(problem.initial_state.get(name, 0.0))
+                for name in problem.model.state_names}
+
+    @property
+    def at_rest(self) -> bool:
+        """The move starts at rest: every speed, angle and rate of :attr:`initial_state` is 0
+        (a position is where the move starts, not a motion)."""
+        return all(value == 0.0 for name, value in self.initial_state.items()
+                   if not _is_position(name))
+
+    @property
+    def sway_limit(self) -> float | None:
+        """The sway limit (rad) the move was posed with: the bound ``|angle| <= b`` on the
+        model's angle states (``crane_ocp.problems.pipeline.Pose``), ``None`` without one."""
+        problem = self._grid_solution().problem
+        limits = [hi for name, (lo, hi) in problem.stages[0].state_bounds.items()
+                  if name.endswith("_angle") and math.isfinite(hi) and lo == -hi]
+        return min(limits) if limits else None
+
+    def pose_entries(self) -> dict[str, Any]:
+        """``initial_state`` (each state under its name with its unit's suffix,
+        ``"speed_m_s"``) and ``sway_limit_deg`` (``None`` without a limit), JSON-ready."""
+        model = self._grid_solution().problem.model
+        limit = self.sway_limit
+        return {"initial_state": {f"{name}_{unit_suffix(model.unit(name))}": value
+                                  for name, value in self.initial_state.items()},
+                "sway_limit_deg": None if limit is None else math.degrees(limit)}
+
+
+class RefinedResult(PosedResult):
     """A :class:`Result` of a grid solve and an optional refinement.
 
     The subclass (a dataclass) has the fields ``grid`` (:class:`~crane_ocp.solution.Solution`)
@@ -307,6 +350,9 @@ class RefinedResult(Result):
 
     grid: Solution
     refinement: Refinement | None
+
+    def _grid_solution(self) -> Solution:
+        return self.grid
 
     def _solves(self) -> Sequence[Solution]:
         if self.refinement is None:
@@ -350,40 +396,10 @@ class RefinedResult(Result):
         """Duration (s) of :attr:`solution`."""
         return self.solution.final_time
 
-    @property
-    def initial_state(self) -> dict[str, float]:
-        """The state the move starts from, by model state name (SI units; 0 where the
-        problem leaves a state free at the start)."""
-        problem = self.grid.problem
-        return {name: float(problem.initial_state.get(name, 0.0))
-                for name in problem.model.state_names}
-
-    @property
-    def at_rest(self) -> bool:
-        """The move starts at rest: every speed, angle and rate of :attr:`initial_state` is 0
-        (a position is where the move starts, not a motion)."""
-        return all(value == 0.0 for name, value in self.initial_state.items()
-                   if not _is_position(name))
-
-    @property
-    def sway_limit(self) -> float | None:
-        """The sway limit (rad) the move was posed with: the bound ``|angle| <= b`` on the
-        model's angle states (``crane_ocp.problems.pipeline.Pose``), ``None`` without one."""
-        problem = self.grid.problem
-        limits = [hi for name, (lo, hi) in problem.stages[0].state_bounds.items()
-                  if name.endswith("_angle") and math.isfinite(hi) and lo == -hi]
-        return min(limits) if limits else None
-
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary: ``success``, ``status``, ``certified``, the problem's own
-        entries, ``initial_state`` (each state under its name with its unit's suffix,
-        ``"speed_m_s"``) and ``sway_limit_deg`` (``None`` without a limit)."""
-        model = self.grid.problem.model
-        limit = self.sway_limit
-        return {**super().as_dict(), "initial_state": {
-            f"{name}_{unit_suffix(model.unit(name))}": value
-            for name, value in self.initial_state.items()},
-            "sway_limit_deg": None if limit is None else math.degrees(limit)}
+        entries and :meth:`~PosedResult.pose_entries`."""
+        return {**super().as_dict(), **self.pose_entries()}
 
 
 def _is_position(name: str) -> bool:

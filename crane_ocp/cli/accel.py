@@ -82,11 +82,18 @@ def posed(args: argparse.Namespace) -> tuple[dict[str, float], float | None]:
     if not 0.0 <= moving.get("speed", 0.0) <= args.max_speed:
         raise InvalidParameterError("--initial-speed", "must lie within [0, --max-speed] = "
                                     f"[0, {args.max_speed:g}] m/s", args.initial_speed)
+    require_sway_within_limit(args, moving, limit)
+    return moving, limit
+
+
+def require_sway_within_limit(args: argparse.Namespace, moving: dict[str, float],
+                              limit: float | None) -> None:
+    """Refuse, before any solve, a start ``moving`` (SI units) of ``args`` whose sway is
+    beyond ``limit`` (rad, ``--max-sway-deg``; ``None``: no limit)."""
     if limit is not None and abs(moving.get("sway_angle", 0.0)) > limit:
         raise InvalidParameterError("--initial-sway-deg", "must lie within the sway limit "
                                     f"+-{args.max_sway_deg:g} deg (--max-sway-deg)",
                                     args.initial_sway_deg)
-    return moving, limit
 
 
 def _row(label: str, values: dict[str, Any] | None, errors: dict[str, float] | None) -> str:
@@ -199,8 +206,7 @@ def run(args: argparse.Namespace) -> int:
         spec = AccelerationSpec(args.rope_length, args.max_speed, args.max_accel,
                                 args.mode, args.gravity)
         intervals = spec.sized_intervals()
-        require_automatic_grid(intervals, spec.max_speed / spec.max_acceleration,
-                               2.0 * math.pi / spec.omega)
+        require_automatic_grid(intervals, *spec.resolution_span())
     result = solve_acceleration(
         rope_length=args.rope_length, max_speed=args.max_speed,
         max_acceleration=args.max_accel, mode=args.mode, gravity=args.gravity,

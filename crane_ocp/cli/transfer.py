@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from crane_ocp.cli import double_pendulum, drive, initial
-from crane_ocp.cli.accel import model_check_lines
+from crane_ocp.cli.accel import model_check_lines, require_sway_within_limit
 from crane_ocp.cli.main import (
     add_solve_arguments,
     baseline_lines,
@@ -256,7 +256,7 @@ def _run_constant_rope(args: argparse.Namespace) -> TransferResult:
         spec = TransferSpec(args.distance, args.rope_length, args.max_speed, args.max_accel,
                             args.gravity)
         intervals = spec.sized_intervals()
-        require_automatic_grid(intervals, spec.shortest_time, spec.period,
+        require_automatic_grid(intervals, *spec.resolution_span(),
                                "--distance/--max-speed/--max-accel")
     result = solve_transfer(
         distance=args.distance, rope_length=args.rope_length, max_speed=args.max_speed,
@@ -309,10 +309,7 @@ def run(args: argparse.Namespace) -> int:
         if limit is not None and unsupported:
             raise InvalidParameterError("--max-sway-deg", f"is not available with {what}",
                                         args.max_sway_deg)
-    if limit is not None and abs(moving.get("sway_angle", 0.0)) > limit:
-        raise InvalidParameterError("--initial-sway-deg", "must lie within the sway limit "
-                                    f"+-{args.max_sway_deg:g} deg (--max-sway-deg)",
-                                    args.initial_sway_deg)
+    require_sway_within_limit(args, moving, limit)
     if abs(moving.get("speed", 0.0)) > args.max_speed:
         raise InvalidParameterError("--initial-speed", "must lie within +-(--max-speed) "
                                     f"= +-{args.max_speed:g} m/s", moving["speed"])

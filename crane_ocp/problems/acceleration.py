@@ -1,17 +1,11 @@
 """Hong et al.'s acceleration problem: from rest to full speed with zero sway, in minimum time.
 
-The trolley starts at rest with the load hanging still and must reach the maximum speed
-``max_speed`` (m/s) with zero sway angle and rate (eq. (9)), the acceleration bounded by
+The trolley must reach ``max_speed`` (m/s) with zero sway angle and rate (eq. (9)), with
 ``|u| <= max_acceleration`` (bang-bang) or ``0 <= u <= max_acceleration`` (bang-off-bang) and
-the speed by ``0 <= speed <= max_speed`` (assumption (ii)). Where assumption (iii) holds, the
-optimum has two switches, and the closed forms (20)-(21) and (22)-(24) give the angles
-``xi`` and ``eta``; :func:`solve_acceleration` solves numerically, refines the switching
-structure and compares.
-
-The same problem from a measured state (``initial_state``: a trolley already moving, a load
-already swinging; the position is free here) and with a sway limit during the acceleration
-(``sway_limit``) is posed by the pipeline (:class:`~crane_ocp.problems.pipeline.Pose`); the
-closed forms then do not apply (they are from rest and without a sway limit).
+``0 <= speed <= max_speed`` (assumption (ii)). Where assumption (iii) holds, the optimum has
+two switches, whose angles ``xi`` and ``eta`` the closed forms (20)-(24) give; they hold from
+rest without a sway limit only (a measured start and a sway limit are posed by
+:class:`~crane_ocp.problems.pipeline.Pose`; the position is free here).
 """
 
 from __future__ import annotations
@@ -40,26 +34,15 @@ from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import GridSizing
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.results import RefinedResult, Result, certificate_dict, spec_entries
+from crane_ocp.results import PosedResult, certificate_dict, spec_entries
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import RK4, Exact, Guess, Method, MultipleShooting, SolverOptions
 
-__all__ = [
-    "MODES",
-    "AnalyticSwitching",
-    "NumericSwitching",
-    "AccelerationSpec",
-    "AccelerationResult",
-    "AccelerationSolver",
-    "AccelerationFamily",
-    "acceleration_problem",
-    "solve_acceleration",
-    "seed_structures",
-    "closed_form_guess",
-    "MODELS",
-    "pendulum_model",
-]
+__all__ = ["MODES", "AnalyticSwitching", "NumericSwitching", "AccelerationSpec",
+           "AccelerationResult", "AccelerationSolver", "AccelerationFamily",
+           "acceleration_problem", "solve_acceleration", "seed_structures", "closed_form_guess",
+           "MODELS", "pendulum_model"]
 
 #: The two input constraints of Hong et al.: ``|u| <= a_max``, and ``0 <= u <= a_max``.
 MODES = ("bang-bang", "bang-off-bang")
@@ -82,10 +65,6 @@ def pendulum_model(model: str) -> Model:
     ----------
     model : {"linear", "nonlinear"}
         See :data:`MODELS`.
-
-    Returns
-    -------
-    Model
     """
     require_choice("model", model, MODELS)
     return models.pendulum() if model == "linear" else models.nonlinear()
@@ -137,7 +116,6 @@ class AccelerationSpec(GridSizing):
         return self.max_speed / self.max_acceleration, 2.0 * math.pi / self.omega
 
 
-
 def acceleration_problem(*, intervals: int = 100, model: Model | None = None,
                          **move: Any) -> Problem:
     """The minimum-time acceleration problem (7)-(9) as a :class:`~crane_ocp.problem.Problem`.
@@ -151,7 +129,7 @@ def acceleration_problem(*, intervals: int = 100, model: Model | None = None,
         A pendulum model with the states and input of :func:`~crane_ocp.models.linear_pendulum`
         (default: that model).
     **move
-        See :func:`acceleration_problem`.
+        The keywords of :class:`AccelerationSpec` (m, m/s, m/s^2, mode, m/s^2).
 
     Returns
     -------
@@ -212,9 +190,6 @@ class AnalyticSwitching:
 class NumericSwitching:
     """Final time, switch times and angles read off a numerical solution.
 
-    ``xi`` and ``eta`` are ``None`` unless the structure is the two-switch ``+ * +`` form.
-    ``arc_angles`` are ``w`` times every arc duration (rad).
-
     Attributes
     ----------
     final_time : float
@@ -222,7 +197,7 @@ class NumericSwitching:
     switch_times : tuple of float
         Times (s) of the arc boundaries.
     xi, eta : float or None
-        Switching angles (rad).
+        Switching angles (rad); ``None`` unless the structure is the two-switch ``+ * +``.
     arc_angles : tuple of float
         ``w`` times every arc duration (rad).
     sequence : str
@@ -288,27 +263,8 @@ class NumericSwitching:
         )
 
     def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (times in s, angles in rad, as the key suffixes say).
-
-        Returns
-        -------
-        dict
-        """
+        """JSON-ready dictionary (times in s, angles in rad, as the key suffixes say)."""
         return _entries(self)
-
-
-@dataclass(frozen=True)
-class _GridPose(RefinedResult):
-    """A grid solution read as a :class:`~crane_ocp.results.RefinedResult` reads its pose
-    (initial state, sway limit and their JSON entries), for a result that is not one."""
-
-    grid: Solution
-    refinement: Refinement | None = None
-
-    def pose_entries(self) -> dict[str, Any]:
-        """The ``initial_state`` and ``sway_limit_deg`` entries of :meth:`as_dict`."""
-        data = self.as_dict()
-        return {key: data[key] for key in ("initial_state", "sway_limit_deg")}
 
 
 #: Why the closed forms are not compared from a moving state or with a sway limit.
@@ -332,7 +288,7 @@ _SUFFIXES = {"final_time": "_s", "switch_times": "_s", "xi": "_rad", "eta": "_ra
 
 
 @dataclass(frozen=True)
-class AccelerationResult(Result):
+class AccelerationResult(PosedResult):
     """Closed form beside the numerical optimum.
 
     Attributes
@@ -369,6 +325,9 @@ class AccelerationResult(Result):
     global_check: dict[str, Any] | None = None
     model: str = "linear"
 
+    def _grid_solution(self) -> Solution:
+        return self.grid_solution
+
     def _solves(self) -> tuple[Solution, ...]:
         if self.refinement is None:
             return (self.grid_solution,)
@@ -376,22 +335,6 @@ class AccelerationResult(Result):
 
     def _refinement(self) -> Refinement | None:
         return self.refinement
-
-    @property
-    def initial_state(self) -> dict[str, float]:
-        """The state the acceleration starts from, by model state name (SI units), as
-        :attr:`RefinedResult.initial_state <crane_ocp.results.RefinedResult.initial_state>`."""
-        return _GridPose(self.grid_solution).initial_state
-
-    @property
-    def at_rest(self) -> bool:
-        """The acceleration starts at rest (see :attr:`initial_state`)."""
-        return _GridPose(self.grid_solution).at_rest
-
-    @property
-    def sway_limit(self) -> float | None:
-        """The sway limit (rad) the acceleration was posed with (``None``: none)."""
-        return _GridPose(self.grid_solution).sway_limit
 
     def independent_check(self) -> MoveCheck:
         """The reported acceleration (refined when solved, else grid) re-simulated
@@ -454,7 +397,7 @@ class AccelerationResult(Result):
             analytic = {"available": True, **_entries(self.analytic)}
         out: dict[str, Any] = {
             **spec_entries(self.spec),
-            **_GridPose(self.grid_solution).pose_entries(),
+            **self.pose_entries(),
             "model": self.model,
             "analytic": analytic,
             "grid": {**self.grid.as_dict(), "errors": self.errors("grid")},
@@ -509,7 +452,11 @@ class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
     model : {"linear", "nonlinear"}
         The pendulum (:data:`MODELS`).
     closed_form_start : bool
-        See :class:`AccelerationSolver`.
+        On the linear pendulum, where the closed forms are valid, start the grid solve from
+        the closed-form optimum sampled on the grid (:func:`closed_form_guess`, a close
+        start): 5 iterations at N = 100 instead of 14 (bang-bang) and 41 (bang-off-bang). The
+        answer is decided as from any other start; a close start that fails is solved again
+        from the default start.
     """
 
     max_retry_intervals = 800
@@ -549,8 +496,8 @@ class AccelerationFamily(Family[AccelerationSpec, "AccelerationResult"]):
 
     def assemble(self, run: Run[AccelerationSpec]) -> AccelerationResult:
         spec, grid, refinement = run.spec, run.grid, run.refinement
-        posed = _GridPose(grid)
-        analytic, reason = (_analytic(spec) if posed.at_rest and posed.sway_limit is None
+        moving = any(value for name, value in run.initial_state.items() if name != "position")
+        analytic, reason = (_analytic(spec) if not moving and run.pose.sway_limit is None
                             else (None, NOT_FROM_REST))
         omega = spec.omega
         grid_numeric = NumericSwitching.from_structure(grid, detect_structure(grid), omega)
@@ -574,12 +521,14 @@ def _analytic(spec: AccelerationSpec) -> tuple[AnalyticSwitching | None, str | N
 
 
 class AccelerationSolver:
-    """The acceleration problem built once, solved for many rope lengths and limits.
+    """The acceleration problem built once (a :class:`~crane_ocp.problems.pipeline.GridSolver`
+    of :class:`AccelerationFamily`), solved for many rope lengths and limits.
 
     Parameters
     ----------
-    mode : {"bang-bang", "bang-off-bang"}
-        Input constraint: ``|u| <= a_max`` or ``0 <= u <= a_max``.
+    mode, model, closed_form_start
+        See :class:`AccelerationFamily` (the nonlinear pendulum is solved by RK4 multiple
+        shooting on the grid and refined with CVODES).
     intervals : int
         Control intervals N.
     method : Method, optional
@@ -587,16 +536,6 @@ class AccelerationSolver:
         of piecewise-constant inputs); RK4 or CVODES for another pendulum model.
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
-    model : {"linear", "nonlinear"}
-        The pendulum (:data:`MODELS`); the nonlinear one is solved by RK4 multiple shooting on
-        the grid and refined with CVODES.
-    closed_form_start : bool
-        On the linear pendulum, where the closed forms (20)-(24) are valid, start the grid
-        solve from the closed-form optimum sampled on the grid (IPOPT's close start,
-        :attr:`~crane_ocp.transcription.SolverOptions.close_start`): 5 iterations at N = 100
-        instead of 14 (bang-bang) and 41 (bang-off-bang). The grid, its refinement and the
-        certificate decide the answer as from any other start; a close start that fails is
-        solved again from the default start.
 
     Examples
     --------
@@ -623,19 +562,11 @@ class AccelerationSolver:
 
         Parameters
         ----------
-        refine_structure : bool
-            Refine the switching structure (one stage per arc).
-        warm_start : bool
-            Start IPOPT from the last successful grid solution of this solver (a close start,
-            as from the closed form; the refinement of the same structure reuses its built
-            solver), e.g. for a neighbouring rope length.
+        refine_structure, warm_start : bool
+            See :meth:`solve_spec`.
         **move : float
             ``rope_length``, ``max_speed``, ``max_acceleration`` and ``gravity`` of
             :class:`AccelerationSpec` (the mode is the solver's).
-
-        Returns
-        -------
-        AccelerationResult
         """
         spec = AccelerationSpec(mode=self.mode, **move)
         return self.solve_spec(spec, refine_structure=refine_structure, warm_start=warm_start)
@@ -653,7 +584,9 @@ class AccelerationSolver:
         refine_structure : bool
             Refine the switching structure (one stage per arc).
         warm_start : bool
-            Start IPOPT from the last successful grid solution of this solver.
+            Start IPOPT from the last successful grid solution of this solver (a close start;
+            the refinement of the same structure reuses its built solver), e.g. for a
+            neighbouring rope length.
         global_check, initial_state, sway_limit
             See :func:`solve_acceleration`.
         """
@@ -776,9 +709,9 @@ def solve_acceleration(
     sway_limit: float | None = None,
     **move: Any,
 ) -> AccelerationResult:
-    """Build, solve and refine the acceleration problem once.
-
-    See :class:`AccelerationSolver` to solve many cases on one built problem.
+    """Build, solve and refine the acceleration problem once (:func:`pipeline.solve
+    <crane_ocp.problems.pipeline.solve>` of :class:`AccelerationFamily`); see
+    :class:`AccelerationSolver` to solve many cases on one built problem.
 
     Parameters
     ----------
@@ -786,29 +719,22 @@ def solve_acceleration(
         Control intervals N.
     refine_structure : bool
         Refine the switching structure.
-    method : Method, optional
+    method, options, model
         See :class:`AccelerationSolver`.
-    options : SolverOptions, optional
-        IPOPT options.
     global_check : bool
-        Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
-        (no IPOPT); while the refined optimum is slower, solve again on doubled grids (up to
-        :data:`MAX_RETRY_INTERVALS`), else return it not certified. Linear model only: on
-        the nonlinear one the result's ``global_check`` entry says it is not applicable.
-    model : {"linear", "nonlinear"}
-        The pendulum (:data:`MODELS`): the optimum, its refinement, certificate and
-        re-simulation (CVODES) are all on that model.
+        Compare with the independent solver and retry on doubled grids (up to
+        :data:`MAX_RETRY_INTERVALS`; see :func:`~crane_ocp.problems.pipeline.solve`). Linear
+        model only: on the nonlinear one the result's ``global_check`` entry says it is not
+        applicable.
     initial_state : mapping of str to float, optional
-        The measured state the acceleration starts from: ``speed`` (m/s, within
-        ``[0, max_speed]``), ``sway_angle`` (rad, from the vertical) and ``sway_rate``
-        (rad/s); missing ones are 0 (default: rest). The position is free in this problem.
+        The measured start: ``speed`` (m/s, within ``[0, max_speed]``), ``sway_angle`` (rad)
+        and ``sway_rate`` (rad/s); missing ones are 0 (default: rest); the position is free.
         The closed forms are then not compared (:data:`NOT_FROM_REST`).
     sway_limit : float, optional
-        Largest ``|sway_angle|`` (rad) during the acceleration (a state bound of order 2,
-        refined and certified); the LP global check, which knows no sway limit, does not
-        apply then.
+        Largest ``|sway_angle|`` (rad) during the acceleration (see
+        :func:`~crane_ocp.problems.pipeline.solve`; no LP global check then).
     **move
-        See :func:`acceleration_problem`.
+        The keywords of :class:`AccelerationSpec`.
 
     Returns
     -------

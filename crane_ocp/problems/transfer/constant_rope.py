@@ -2,24 +2,14 @@
 
 The trolley starts at rest at 0 with the load hanging still and must stop at ``distance``
 (m) with the load still again, with ``|u| <= max_acceleration`` (m/s^2) and
-``|speed| <= max_speed`` (m/s). Unlike Hong et al.'s recipe (sway-free acceleration, cruise,
-mirrored deceleration) the optimum may let the load swing on the way: only the end must be
-sway-free. On the linear pendulum its structure is a bang-bang acceleration to the speed
-limit, cruise arcs *on* the speed limit (zero acceleration: state-constrained arcs), short
-"dips" below the limit that steer the phase of the swing, and the mirrored deceleration; the
-refinement of :mod:`crane_ocp.structure` resolves every arc, including the cruise arcs and
-boundary arcs shorter than a control interval.
-
-:class:`TransferSpec`
-    The move, validated once.
-:func:`transfer_problem`, :class:`TransferSolver`, :func:`solve_transfer`
-    Constant rope; :class:`TransferResult` also carries the baselines of
-    :mod:`crane_ocp.baselines`, the residual sway on the nonlinear pendulum and, optionally,
-    the robust variant (on :func:`~crane_ocp.problems.sensitivity.robust_pendulum`: the
-    transfer also ends with zero ``d(sway)/d(rope length)``).
-
-The hoisting problems live in :mod:`crane_ocp.problems.hoisting` (transfer while hoisting) and
-:mod:`crane_ocp.problems.hoisting_acceleration` (Hong's hoisting case).
+``|speed| <= max_speed`` (m/s). Unlike Hong et al.'s recipe the load may swing on the way:
+the optimum is a bang-bang acceleration to the speed limit, cruise arcs *on* the limit
+(state-constrained arcs), short "dips" below it that steer the swing's phase, and the mirrored
+deceleration, every arc resolved by the refinement of :mod:`crane_ocp.structure`.
+:class:`TransferResult` carries the baselines of :mod:`crane_ocp.baselines`, the residual sway
+on the nonlinear pendulum and, optionally, the robust variant (on
+:func:`~crane_ocp.problems.sensitivity.robust_pendulum`: also zero ``d(sway)/d(rope length)``
+at the end).
 """
 
 from __future__ import annotations
@@ -76,20 +66,9 @@ from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure
 from crane_ocp.transcription import Exact, Method, MultipleShooting, SolverOptions
 
-__all__ = [
-    "ROBUST_STATES",
-    "sensitivity_model",
-    "robust_pendulum",
-    "TransferSpec",
-    "transfer_problem",
-    "TransferResult",
-    "TransferSolver",
-    "solve_transfer",
-    "TransferFamily",
-    "structure_sequence",
-    "MAX_RETRY_INTERVALS",
-    "RETRY_SECONDS",
-]
+__all__ = ["ROBUST_STATES", "sensitivity_model", "robust_pendulum", "TransferSpec",
+           "transfer_problem", "TransferResult", "TransferSolver", "solve_transfer",
+           "TransferFamily", "structure_sequence", "MAX_RETRY_INTERVALS", "RETRY_SECONDS"]
 
 _REST = {"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
 
@@ -146,8 +125,6 @@ class TransferSpec(GridSizing):
         return self.shortest_time, self.period
 
 
-
-# ------------------------------------------------------------------ constant-rope problem
 def transfer_problem(*, intervals: int = 150, robust: bool = False, model: Model | None = None,
                      upper_time: float | None = None, **move: float) -> Problem:
     """The minimum-time rest-to-rest transfer as a :class:`~crane_ocp.problem.Problem`.
@@ -168,10 +145,8 @@ def transfer_problem(*, intervals: int = 150, robust: bool = False, model: Model
     upper_time : float, optional
         Upper bound of the free duration (s); default 10 times the guess.
     **move : float
-        The keywords of :class:`TransferSpec`: ``distance`` D (m, from 0 to D),
-        ``rope_length`` l (m; a model parameter, so one built problem serves many lengths),
-        ``max_speed`` (m/s, ``|speed| <= vmax``), ``max_acceleration`` (m/s^2,
-        ``|u| <= a_max``) and ``gravity`` (m/s^2).
+        The keywords of :class:`TransferSpec` (m, m, m/s, m/s^2, m/s^2; the rope length is a
+        model parameter, so one built problem serves many lengths).
 
     Returns
     -------
@@ -510,25 +485,22 @@ class TransferFamily(Family[TransferSpec, TransferResult]):
 
 
 class TransferSolver:
-    """The constant-rope transfer built once, solved for many moves and rope lengths.
+    """The constant-rope transfer built once (a :class:`~crane_ocp.problems.pipeline.GridSolver`
+    of :class:`TransferFamily`), solved for many moves and rope lengths.
 
     Parameters
     ----------
     intervals : int
-        Control intervals N of the grid problem. The grid must resolve the pendulum: at least
-        :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` intervals per period over the
-        shortest possible duration of the move, else
-        :class:`~crane_ocp.errors.InvalidParameterError` before any solve (N = 150 suits
-        D = 50 m down to l = 1 m).
-    robust : bool
-        Solve the robust variant (zero d(sway)/d(rope length) at the end).
+        Control intervals N of the grid problem, enough to resolve the pendulum over each
+        move (:meth:`TransferSpec.require_resolution`; N = 150 suits D = 50 m down to
+        l = 1 m).
+    robust, model
+        See :class:`TransferFamily` (the nonlinear pendulum is solved by RK4 multiple
+        shooting on the grid and refined with CVODES).
     method : Method, optional
         Default: exact propagation of the (linear) model.
     options : SolverOptions, optional
         IPOPT options of the grid solve.
-    model : {"linear", "nonlinear"}
-        The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`); the nonlinear one is
-        solved by RK4 multiple shooting on the grid and refined with CVODES.
 
     Examples
     --------
@@ -622,7 +594,9 @@ def solve_transfer(
     sway_limit: float | None = None,
     **move: float,
 ) -> TransferResult:
-    """Build and solve the transfer once, with baselines and optionally the robust variant.
+    """Build and solve the transfer once (:func:`pipeline.solve
+    <crane_ocp.problems.pipeline.solve>` of :class:`TransferFamily`), with baselines and
+    optionally the robust variant.
 
     Parameters
     ----------
@@ -633,34 +607,28 @@ def solve_transfer(
     robust : float, optional
         Also solve the robust variant (zero d(sway)/d(l) at the end) and report every
         profile's worst residual sway for true rope lengths within ``+-robust`` (relative,
-        in ``[0, 0.9]``) of ``rope_length``.
+        in ``[0, 0.9]``) of ``rope_length``; the global check is the plain optimum's.
     baselines, nonlinear : bool
-        See :meth:`TransferSolver.solve`.
+        See :meth:`TransferSolver.solve_spec`.
     method : Method, optional
         Transcription of the grid solves (default: multiple shooting with exact
         propagation); the refinement always propagates exactly.
     options : SolverOptions, optional
         IPOPT options of the grid solves.
     global_check : bool
-        Compare the optimum with the independent solver of :mod:`crane_ocp.global_check`
-        (no IPOPT). When the refined optimum is slower than the independent one, the
-        structure was incomplete: the grid is doubled (up to
-        :data:`MAX_RETRY_INTERVALS`) and the move solved and refined again, until the
-        check passes; else the result is returned not certified. Linear model only: on the
-        nonlinear one the result's ``global_check`` entry says it is not applicable.
+        Compare with the independent solver and retry on doubled grids (up to
+        :data:`MAX_RETRY_INTERVALS`; see :func:`~crane_ocp.problems.pipeline.solve`). Linear
+        model only: on the nonlinear one the result's ``global_check`` entry says it is not
+        applicable.
     model : {"linear", "nonlinear"}
-        The pendulum (:data:`~crane_ocp.problems.acceleration.MODELS`): the optimum, its
-        refinement, certificate and re-simulation (CVODES) are all on that model; not with
-        ``robust``.
+        See :class:`TransferFamily`; not with ``robust``.
     initial_state : mapping of str to float, optional
-        The measured state the move starts from: ``position`` (m), ``speed`` (m/s, negative
-        away from the target), ``sway_angle`` (rad, the rope's angle from the vertical as in
-        the model) and ``sway_rate`` (rad/s); missing ones are 0 (default: rest at 0). The
-        target stays at ``distance`` from the origin.
+        The measured start: ``position`` (m), ``speed`` (m/s, negative away from the
+        target), ``sway_angle`` (rad) and ``sway_rate`` (rad/s); missing ones are 0
+        (default: rest at 0). The target stays at ``distance`` from the origin.
     sway_limit : float, optional
-        Largest ``|sway_angle|`` (rad) during the move (a state bound of order 2: its touch
-        points and boundary arcs are refined and certified); the LP global check, which knows
-        no sway limit, does not apply then.
+        Largest ``|sway_angle|`` (rad) during the move (see
+        :func:`~crane_ocp.problems.pipeline.solve`; no LP global check then).
     **move : float
         The keywords of :class:`TransferSpec` (see :func:`transfer_problem`).
     """
