@@ -402,6 +402,24 @@ def test_cli_json_and_exit_codes(capsys):
     assert "--distance/--max-speed/--max-accel" in err and "needs 2829 intervals" in err
 
 
+def test_cli_robust_json_keeps_the_global_check(capsys):
+    """``transfer --robust 0.1 --json`` (issue 18): the plain optimum beside its robust variant
+    keeps the independent global check of the plain transfer, the same figures as
+    ``transfer --json`` gives without ``--robust`` (the same move, the same LP and Newton)."""
+    move = ["transfer", "--rope-length", "7", "--distance", "50", "--json"]
+    assert main(move) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main([*move, "--robust", "0.1"]) == 0
+    robust = json.loads(capsys.readouterr().out)
+    check = robust["global_check"]
+    assert check is not None and check["passed"] is True and robust["certified"] is True
+    assert abs(check["independent_time_s"] - robust["final_time_s"]) <= check["tolerance_s"]
+    assert check["independent_time_s"] == plain["global_check"]["independent_time_s"]
+    assert abs(robust["final_time_s"] - plain["final_time_s"]) <= 1e-9
+    assert robust["robust"]["final_time_s"] > robust["final_time_s"]  # robustness costs time
+    assert robust["robust"]["rope_length_error"] == 0.1
+
+
 def test_cli_exits_1_when_the_certificate_does_not_pass(capsys, monkeypatch):
     """A refined solution that IPOPT calls optimal but whose certificate fails is not
     reported as a success (the CLI's rule: exit 1 when a check does not pass)."""
