@@ -190,6 +190,8 @@ class AnalyticSwitching:
 class NumericSwitching:
     """Final time, switch times and angles read off a numerical solution.
 
+    ``xi`` and ``eta`` are ``None`` unless the structure is the two-switch ``+ * +`` form.
+
     Attributes
     ----------
     final_time : float
@@ -197,7 +199,7 @@ class NumericSwitching:
     switch_times : tuple of float
         Times (s) of the arc boundaries.
     xi, eta : float or None
-        Switching angles (rad); ``None`` unless the structure is the two-switch ``+ * +``.
+        Switching angles (rad).
     arc_angles : tuple of float
         ``w`` times every arc duration (rad).
     sequence : str
@@ -697,18 +699,11 @@ def seed_structures(spec: AccelerationSpec,
     return seeds
 
 
-def solve_acceleration(
-    *,
-    intervals: int = 100,
-    refine_structure: bool = True,
-    method: Method | None = None,
-    options: SolverOptions | None = None,
-    global_check: bool = False,
-    model: str = "linear",
-    initial_state: Mapping[str, float] | None = None,
-    sway_limit: float | None = None,
-    **move: Any,
-) -> AccelerationResult:
+def solve_acceleration(*, intervals: int = 100, refine_structure: bool = True,
+                       method: Method | None = None, options: SolverOptions | None = None,
+                       global_check: bool = False, model: str = "linear",
+                       initial_state: Mapping[str, float] | None = None,
+                       sway_limit: float | None = None, **move: Any) -> AccelerationResult:
     """Build, solve and refine the acceleration problem once (:func:`pipeline.solve
     <crane_ocp.problems.pipeline.solve>` of :class:`AccelerationFamily`); see
     :class:`AccelerationSolver` to solve many cases on one built problem.

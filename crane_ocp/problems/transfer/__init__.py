@@ -27,9 +27,20 @@ from crane_ocp.problems.transfer.constant_rope import (
     transfer_problem,
 )
 
-__all__ = ["ROBUST_STATES", "sensitivity_model", "robust_pendulum", "TransferSpec",
-           "transfer_problem", "TransferResult", "TransferSolver", "solve_transfer",
-           "TransferFamily", "structure_sequence", "MAX_RETRY_INTERVALS", "RETRY_SECONDS"]
+__all__ = [
+    "ROBUST_STATES",
+    "sensitivity_model",
+    "robust_pendulum",
+    "TransferSpec",
+    "transfer_problem",
+    "TransferResult",
+    "TransferSolver",
+    "solve_transfer",
+    "TransferFamily",
+    "structure_sequence",
+    "MAX_RETRY_INTERVALS",
+    "RETRY_SECONDS",
+]
 
 # ------------------------------------------------- deprecated aliases of the hoisting names
 _MOVED = {

@@ -66,9 +66,20 @@ from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure
 from crane_ocp.transcription import Exact, Method, MultipleShooting, SolverOptions
 
-__all__ = ["ROBUST_STATES", "sensitivity_model", "robust_pendulum", "TransferSpec",
-           "transfer_problem", "TransferResult", "TransferSolver", "solve_transfer",
-           "TransferFamily", "structure_sequence", "MAX_RETRY_INTERVALS", "RETRY_SECONDS"]
+__all__ = [
+    "ROBUST_STATES",
+    "sensitivity_model",
+    "robust_pendulum",
+    "TransferSpec",
+    "transfer_problem",
+    "TransferResult",
+    "TransferSolver",
+    "solve_transfer",
+    "TransferFamily",
+    "structure_sequence",
+    "MAX_RETRY_INTERVALS",
+    "RETRY_SECONDS",
+]
 
 _REST = {"position": 0.0, "speed": 0.0, "sway_angle": 0.0, "sway_rate": 0.0}
 
@@ -579,21 +590,12 @@ class TransferSolver:
                              sway_limit=sway_limit)
 
 
-def solve_transfer(
-    *,
-    intervals: int = 150,
-    refine_structure: bool = True,
-    robust: float | None = None,
-    baselines: bool = True,
-    nonlinear: bool = True,
-    method: Method | None = None,
-    options: SolverOptions | None = None,
-    global_check: bool = False,
-    model: str = "linear",
-    initial_state: Mapping[str, float] | None = None,
-    sway_limit: float | None = None,
-    **move: float,
-) -> TransferResult:
+def solve_transfer(*, intervals: int = 150, refine_structure: bool = True,
+                   robust: float | None = None, baselines: bool = True, nonlinear: bool = True,
+                   method: Method | None = None, options: SolverOptions | None = None,
+                   global_check: bool = False, model: str = "linear",
+                   initial_state: Mapping[str, float] | None = None,
+                   sway_limit: float | None = None, **move: float) -> TransferResult:
     """Build and solve the transfer once (:func:`pipeline.solve
     <crane_ocp.problems.pipeline.solve>` of :class:`TransferFamily`), with baselines and
     optionally the robust variant.
