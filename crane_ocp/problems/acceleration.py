@@ -130,10 +130,6 @@ def acceleration_problem(*, intervals: int = 100, model: Model | None = None,
         (default: that model).
     **move
         The keywords of :class:`AccelerationSpec` (m, m/s, m/s^2, mode, m/s^2).
-
-    Returns
-    -------
-    Problem
     """
     return _acceleration_problem(AccelerationSpec(**move), intervals, model)
 
@@ -242,10 +238,6 @@ class NumericSwitching:
             Its arcs (arcs shorter than 1e-12 s are dropped).
         omega : float
             Pendulum frequency w = sqrt(g / l) (rad/s) the angles are measured with.
-
-        Returns
-        -------
-        NumericSwitching
         """
         arcs = structure.without_empty(1e-12)
         two_switch = arcs.switching_angles(omega, outer="+")
@@ -618,10 +610,6 @@ def closed_form_guess(spec: AccelerationSpec, intervals: int, problem: Problem
         Control intervals N of the grid.
     problem : Problem
         The grid problem (its model and parameters propagate the guess).
-
-    Returns
-    -------
-    Guess or None
     """
     exact = _analytic(spec)[0]
     if exact is None:
@@ -730,10 +718,6 @@ def solve_acceleration(*, intervals: int = 100, refine_structure: bool = True,
         :func:`~crane_ocp.problems.pipeline.solve`; no LP global check then).
     **move
         The keywords of :class:`AccelerationSpec`.
-
-    Returns
-    -------
-    AccelerationResult
     """
     spec = AccelerationSpec(**move)
     spec.require_resolution(intervals)  # every rule before anything is built

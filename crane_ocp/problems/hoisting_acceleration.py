@@ -275,10 +275,6 @@ def hoisting_acceleration(*, intervals: int = 100, refine_structure: bool = True
         The keywords of :class:`HoistingAccelerationSpec` (``initial_rope_length``,
         ``final_rope_length``, ``hoist_speed``, ``max_speed``, ``max_acceleration``, ``mode``,
         ``gravity``), each by default Hong's case.
-
-    Returns
-    -------
-    HoistingAccelerationResult
     """
     spec = HoistingAccelerationSpec(**move)
     require_integer("intervals", intervals, minimum=2)

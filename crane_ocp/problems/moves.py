@@ -45,10 +45,6 @@ class GridSizing:
         ----------
         default : int, optional
             N when the resolution rule asks for fewer (default :attr:`default_intervals`).
-
-        Returns
-        -------
-        int
         """
         return sized_intervals(*self.resolution_span(),
                                self.default_intervals if default is None else default)

@@ -158,10 +158,6 @@ def transfer_problem(*, intervals: int = 150, robust: bool = False, model: Model
     **move : float
         The keywords of :class:`TransferSpec` (m, m, m/s, m/s^2, m/s^2; the rope length is a
         model parameter, so one built problem serves many lengths).
-
-    Returns
-    -------
-    Problem
     """
     spec = TransferSpec(**move)
     spec.require_resolution(intervals)
@@ -361,10 +357,6 @@ class TransferResult(RefinedResult):
         ----------
         points_per_arc : int
             Output points per constant arc.
-
-        Returns
-        -------
-        Trajectory
         """
         model = models.nonlinear()
         return simulate(model, self.profile, np.zeros(4),
