@@ -167,10 +167,6 @@ def model_check_lines(data: dict[str, Any]) -> list[str]:
     ----------
     data : dict
         A result's ``as_dict()``.
-
-    Returns
-    -------
-    list of str
     """
     figures = data.get("global_check")
     if figures is None or figures.get("applicable", True):

@@ -199,8 +199,7 @@ def _check_options(args: argparse.Namespace) -> None:
                                  or args.hoist_to is not None):
         raise InvalidParameterError("--no-global-check", "applies to the constant-rope "
                                     "linear single-pendulum transfer (the only one checked "
-                                    "globally)",
-                                    True)
+                                    "globally)", True)
     if args.model == "double-pendulum":
         return
     if args.export is not None:
