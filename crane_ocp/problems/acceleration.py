@@ -76,16 +76,10 @@ class AccelerationSpec(GridSizing):
 
     Attributes
     ----------
-    rope_length : float
-        l (m), > 0.
-    max_speed : float
-        Target trolley speed vmax (m/s), > 0.
-    max_acceleration : float
-        a_max (m/s^2), > 0.
+    rope_length, max_speed, max_acceleration, gravity : float
+        l (m), the target trolley speed vmax (m/s), a_max (m/s^2) and g (m/s^2), each > 0.
     mode : {"bang-bang", "bang-off-bang"}
         ``|u| <= a_max`` or ``0 <= u <= a_max``.
-    gravity : float
-        g (m/s^2), > 0.
 
     Raises
     ------
@@ -575,14 +569,10 @@ class AccelerationSolver:
         ----------
         spec : AccelerationSpec
             The validated move; its mode must be this solver's.
-        refine_structure : bool
-            Refine the switching structure (one stage per arc).
-        warm_start : bool
-            Start IPOPT from the last successful grid solution of this solver (a close start;
-            the refinement of the same structure reuses its built solver), e.g. for a
-            neighbouring rope length.
-        global_check, initial_state, sway_limit
-            See :func:`solve_acceleration`.
+        refine_structure, warm_start, global_check, initial_state, sway_limit
+            See :func:`~crane_ocp.problems.pipeline.solve` and :func:`solve_acceleration`
+            (``warm_start``: a close start from this solver's last grid solution, e.g. for a
+            neighbouring rope length).
         """
         if spec.mode != self.mode:
             raise InvalidParameterError("spec.mode", f"must be the solver's mode {self.mode!r}",

@@ -90,16 +90,9 @@ class TransferSpec(GridSizing):
 
     Attributes
     ----------
-    distance : float
-        D (m), > 0: from position 0 to D.
-    rope_length : float
-        l (m), > 0.
-    max_speed : float
-        vmax (m/s), > 0: ``|speed| <= vmax``.
-    max_acceleration : float
-        a_max (m/s^2), > 0: ``|u| <= a_max``.
-    gravity : float
-        g (m/s^2), > 0.
+    distance, rope_length, max_speed, max_acceleration, gravity : float
+        D (m, from position 0 to D), l (m), vmax (m/s, ``|speed| <= vmax``), a_max (m/s^2,
+        ``|u| <= a_max``) and g (m/s^2), each > 0.
 
     Raises
     ------
@@ -564,16 +557,10 @@ class TransferSolver:
         ----------
         spec : TransferSpec
             The validated move.
-        refine_structure : bool
-            Refine the switching structure (one stage per arc).
-        warm_start : bool
-            Start IPOPT from the last successful grid solution of this solver.
-        baselines : bool
-            Also build and measure the recipes of :mod:`crane_ocp.baselines`.
-        nonlinear : bool
-            Measure residual sway on the nonlinear pendulum too (CVODES).
-        global_check, initial_state, sway_limit
-            See :func:`solve_transfer`.
+        baselines, nonlinear : bool
+            See :class:`TransferFamily`.
+        refine_structure, warm_start, global_check, initial_state, sway_limit
+            See :func:`~crane_ocp.problems.pipeline.solve` and :func:`solve_transfer`.
         """
         return self.grid.run(spec, family=self.family.measuring(baselines=baselines,
                                                                 nonlinear=nonlinear),
