@@ -50,13 +50,11 @@ class HoistingAccelerationSpec:
         Rope lengths at the start and the end of the hoist (m), > 0 and different.
     hoist_speed : float
         ``|l'|`` (m/s), > 0, constant from the start.
-    max_speed, max_acceleration : float
-        Target trolley speed (m/s) and ``a_max`` (m/s^2), > 0; reaching ``max_speed`` must take
-        less than the hoist.
+    max_speed, max_acceleration, gravity : float
+        Target trolley speed (m/s), ``a_max`` (m/s^2) and g (m/s^2), > 0; reaching
+        ``max_speed`` must take less than the hoist.
     mode : {"bang-bang", "bang-off-bang"}
         ``|u| <= a_max`` or ``0 <= u <= a_max``.
-    gravity : float
-        g (m/s^2), > 0.
 
     Raises
     ------
@@ -108,10 +106,8 @@ class HoistingAccelerationResult(RefinedResult):
 
     Attributes
     ----------
-    initial_rope_length, final_rope_length : float
-        Rope lengths at the start and the end of the hoist (m).
-    hoist_speed : float
-        ``|l'|`` (m/s), constant from the start.
+    initial_rope_length, final_rope_length, hoist_speed : float
+        Rope lengths at the start and the end of the hoist (m), ``|l'|`` (m/s).
     max_speed, max_acceleration, gravity : float
         m/s, m/s^2, m/s^2.
     mode : str
