@@ -3,8 +3,8 @@
 The trolley must reach ``max_speed`` (m/s) with zero sway angle and rate (eq. (9)), with
 ``|u| <= max_acceleration`` (bang-bang) or ``0 <= u <= max_acceleration`` (bang-off-bang) and
 ``0 <= speed <= max_speed`` (assumption (ii)). Where assumption (iii) holds, the optimum has
-two switches, whose angles ``xi`` and ``eta`` the closed forms (20)-(24) give; they hold from
-rest without a sway limit only (a measured start and a sway limit are posed by
+two switches, whose angles ``xi`` and ``eta`` the closed forms (20)-(21) and (22)-(24) give;
+they hold from rest without a sway limit only (a measured start and a sway limit are posed by
 :class:`~crane_ocp.problems.pipeline.Pose`; the position is free here).
 """
 
