@@ -590,7 +590,7 @@ def solve_transfer(*, intervals: int = 150, refine_structure: bool = True,
         profile's worst residual sway for true rope lengths within ``+-robust`` (relative,
         in ``[0, 0.9]``) of ``rope_length``; the global check is the plain optimum's.
     baselines, nonlinear : bool
-        See :meth:`TransferSolver.solve_spec`.
+        See :class:`TransferFamily`.
     method : Method, optional
         Transcription of the grid solves (default: multiple shooting with exact
         propagation); the refinement always propagates exactly.
