@@ -17,7 +17,7 @@ from crane_ocp.problems.drive import (
     JerkLimitedSolver,
     JerkSpec,
     acceleration_from_jerk,
-    jerk_free_reference,
+    jerk_free_arcs,
 )
 from crane_ocp.problems.robustness import RobustnessSpec, robustness
 from crane_ocp.problems.sampling import sample_plan
@@ -72,13 +72,13 @@ def drive_example(out: Path, *, quick: bool = False,
     move = DRIVE_EXAMPLE
     jerks = (1.0,) if quick else (1.0, 2.0, 5.0, 10.0, 100.0)
     say("drive-ready motion: jerk-limited optima")
-    reference, arcs = jerk_free_reference(JerkSpec("transfer", **move, max_jerk=1.0))
+    free = solve_transfer(**move, baselines=False, nonlinear=False)  # solved once
+    reference, arcs = jerk_free_arcs(free)
     solver = JerkLimitedSolver(kind="transfer")
     results = {jerk: solver.solve(JerkSpec("transfer", **move, max_jerk=jerk),
                                   baselines=jerk == 1.0, jerk_free_time=reference,
                                   jerk_free_structure=arcs) for jerk in jerks}
     optimum = results[1.0]  # its baselines measured
-    free = solve_transfer(**move, baselines=False, nonlinear=False)
     profiles = {}
     for jerk in jerks[:3]:
         result = results[jerk]

@@ -162,10 +162,6 @@ def double_pendulum_problem(spec: DoublePendulumSpec, model: Model | None = None
         The validated move and double pendulum.
     model : Model, optional
         Default: the linearised double pendulum.
-
-    Returns
-    -------
-    Problem
     """
     slow = 2.0 * math.pi / spec.frequencies[0]
     guess = spec.unshaped_time + 0.5 * slow
@@ -275,10 +271,6 @@ def double_pendulum_sway(final_state: np.ndarray, spec: DoublePendulumSpec) -> D
         Shape (6,), in the order of the model's states.
     spec : DoublePendulumSpec
         The double pendulum (lengths, mass ratio, gravity).
-
-    Returns
-    -------
-    DoublePendulumSway
     """
     modes = spec.modes
     omega, shapes = modes["omega"], modes["V"]
@@ -599,10 +591,6 @@ class DoublePendulumSolver:
             (default: rest at 0). The target stays at ``distance`` from the origin.
         sway_limit : float, optional
             Largest ``|payload_angle|`` (rad) during the move (see the module docstring).
-
-        Returns
-        -------
-        DoublePendulumResult
         """
         spec = spec or self.spec
         if spec.intervals != self.spec.intervals:
@@ -629,10 +617,6 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
         See :meth:`DoublePendulumSolver.solve`.
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
-
-    Returns
-    -------
-    DoublePendulumResult
 
     Examples
     --------

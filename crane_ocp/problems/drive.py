@@ -61,7 +61,7 @@ from crane_ocp.transcription import SolverOptions
 __all__ = ["KINDS", "JerkSpec", "JerkBaseline", "JerkLimitedResult", "JerkLimitedSolver",
            "jerk_limited_problem", "solve_jerk_limited", "propagate_jerk_pendulum", "s_curve",
            "s_curve_time", "jerk_baselines", "acceleration_from_jerk", "structure_from_jerk_free",
-           "jerk_free_reference", "nonlinear_residual_sway"]
+           "jerk_free_reference", "jerk_free_arcs", "nonlinear_residual_sway"]
 
 #: The two problems.
 KINDS = ("transfer", "accel")
@@ -88,16 +88,10 @@ def nonlinear_residual_sway(jerk: PiecewiseConstant, rope_length: float,
     ----------
     jerk : PiecewiseConstant
         Jerk arcs (m/s^3).
-    rope_length : float
-        l (m).
-    gravity : float
-        g (m/s^2).
+    rope_length, gravity : float
+        l (m), g (m/s^2).
     initial_state : array_like, optional
         ``(position, speed, acceleration, sway_angle, sway_rate)`` at the start, default rest.
-
-    Returns
-    -------
-    float
     """
     model = _model(nonlinear=True)
     start = np.zeros(5) if initial_state is None else np.asarray(initial_state, float)
@@ -117,16 +111,8 @@ class JerkSpec(GridSizing):
     kind : {"transfer", "accel"}
     distance : float
         D (m), > 0 (ignored by ``"accel"``).
-    rope_length : float
-        l (m), > 0.
-    max_speed : float
-        vmax (m/s), > 0.
-    max_acceleration : float
-        a_max (m/s^2), > 0.
-    max_jerk : float
-        J (m/s^3), > 0, finite.
-    gravity : float
-        g (m/s^2), > 0.
+    rope_length, max_speed, max_acceleration, max_jerk, gravity : float
+        l (m), vmax (m/s), a_max (m/s^2), J (m/s^3), g (m/s^2), each > 0 and finite.
 
     Raises
     ------
@@ -182,10 +168,6 @@ def jerk_limited_problem(spec: JerkSpec, intervals: int = 150,
         Control intervals N (piecewise-constant jerk).
     model : Model, optional
         Default :func:`~crane_ocp.models.drive.jerk_pendulum`.
-
-    Returns
-    -------
-    Problem
     """
     v, a, j = spec.max_speed, spec.max_acceleration, spec.max_jerk
     guess = spec.shortest_time + 0.5 * spec.period
@@ -270,10 +252,6 @@ def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any,
         Times (s).
     initial_acceleration : float
         ``a(0)`` (m/s^2).
-
-    Returns
-    -------
-    numpy.ndarray
     """
     edges = jerk.boundaries
     a_edges = initial_acceleration + np.concatenate([[0.0],
@@ -313,10 +291,6 @@ def s_curve_time(distance: float, max_speed: float, max_acceleration: float,
         Move length D (m).
     max_speed, max_acceleration, max_jerk : float
         Limits (m/s, m/s^2, m/s^3).
-
-    Returns
-    -------
-    float
     """
     return s_curve(distance, max_speed, max_acceleration, max_jerk).total_duration
 
@@ -393,10 +367,6 @@ class JerkBaseline:
         ----------
         optimum_time : float, optional
             The optimum's time (s), for the penalty in percent.
-
-        Returns
-        -------
-        dict
         """
         return {"available": True, "time_s": self.total_time,
                 "penalty_percent": None if optimum_time is None else
@@ -496,25 +466,9 @@ class JerkLimitedResult(RefinedResult):
         return None
 
     @property
-    def final_time(self) -> float:
-        """Duration of the optimal move (s)."""
-        return self.solution.final_time
-
-    @property
     def jerk(self) -> PiecewiseConstant:
         """The optimal jerk (m/s^3) as merged constant arcs."""
         return input_profile(self.solution)
-
-    @property
-    def structure(self) -> Structure | None:
-        """Refined arcs without empty ones, or ``None``."""
-        return self.refinement.structure.nonempty() if self.refined else None  # type: ignore
-
-    @property
-    def sequence(self) -> str:
-        """Jerk arcs (``+``, ``-``; ``0*`` acceleration or speed on its limit)."""
-        structure = self.structure
-        return structure.marked_sequence() if structure is not None else ""
 
     @property
     def arcs(self) -> list[dict[str, Any]]:
@@ -526,12 +480,6 @@ class JerkLimitedResult(RefinedResult):
                  "held": "speed" if arc.label == "0" and ("acceleration", 0.0) in
                  arc.held_states else (arc.held_states[0][0] if arc.held_states else None)}
                 for arc in structure.arcs]
-
-    @property
-    def switch_times(self) -> tuple[float, ...]:
-        """Times (s) at which the jerk changes level (refined), else ``()``."""
-        structure = self.structure
-        return () if structure is None else structure.boundaries
 
     @property
     def gap(self) -> float | None:
@@ -553,10 +501,6 @@ class JerkLimitedResult(RefinedResult):
         ----------
         times : array_like
             Times (s) from the start of the move.
-
-        Returns
-        -------
-        numpy.ndarray
         """
         return propagate_jerk_pendulum(self.jerk, self.spec.rope_length, self.spec.gravity,
                                        self.start, times=times)
@@ -597,10 +541,6 @@ class JerkLimitedResult(RefinedResult):
             The drive's speed-loop time constant tau (s).
         points : int
             Number of evenly spaced samples over the move.
-
-        Returns
-        -------
-        numpy.ndarray
         """
         t = np.linspace(0.0, self.final_time, points)
         x = self.states(t)
@@ -694,7 +634,7 @@ class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
     ----------
     kind : {"transfer", "accel"}
     baselines : bool
-        Measure the S-curve baselines (transfers).
+        Measure the S-curve baselines (transfers, from rest).
     jerk_free_time : float, optional
         The jerk-free optimum (s), reported beside the gap.
     jerk_free_structure : Structure, optional
@@ -748,7 +688,8 @@ class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
 
 
 class JerkLimitedSolver:
-    """The jerk-limited problem built once, solved for many moves.
+    """The grid of one kind built once (:class:`~crane_ocp.problems.pipeline.GridSolver` of
+    :class:`JerkFamily`), solved for many moves.
 
     Parameters
     ----------
@@ -770,27 +711,18 @@ class JerkLimitedSolver:
               jerk_free_time: float | None = None,
               jerk_free_structure: Structure | None = None,
               initial_state: Mapping[str, float] | None = None) -> JerkLimitedResult:
-        """Grid solve, refinement and certificate, independent verification, baselines.
+        """The pipeline's run of ``spec`` (:meth:`~crane_ocp.problems.pipeline.GridSolver.run`).
 
         Parameters
         ----------
         spec : JerkSpec
             Of this solver's kind.
         refine_structure : bool
-        baselines : bool
-            Measure the S-curve baselines (transfers).
-        jerk_free_time : float, optional
-            The jerk-free optimum (s), reported beside the gap.
-        jerk_free_structure : Structure, optional
-            Its refined arcs: a second arc sequence to refine
-            (:func:`structure_from_jerk_free`), for jerk arcs shorter than a grid interval;
-            the certified candidate of smaller final time is kept.
+            Refine the grid's arcs and certify them.
+        baselines, jerk_free_time, jerk_free_structure
+            See :class:`JerkFamily` (the seed's certified refinement is kept when faster).
         initial_state : mapping of str to float, optional
             See :func:`solve_jerk_limited`.
-
-        Returns
-        -------
-        JerkLimitedResult
         """
         if spec.kind != self.kind:
             raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
@@ -800,11 +732,25 @@ class JerkLimitedSolver:
                              initial_state=initial_state)
 
 
+def jerk_free_arcs(result: Any) -> tuple[float | None, Structure | None]:
+    """The duration (s) and refined arcs of a jerk-free optimum (a transfer or an
+    acceleration), or ``(None, None)`` unless it was solved and certified.
+
+    Parameters
+    ----------
+    result : TransferResult or AccelerationResult
+        Of :func:`~crane_ocp.problems.transfer.solve_transfer` or
+        :func:`~crane_ocp.problems.acceleration.solve_acceleration`.
+    """
+    if not (result.success and result.certified) or result.refinement is None:
+        return None, None
+    return result.refinement.final_time, result.refinement.structure.nonempty()
+
+
 def jerk_free_reference(spec: JerkSpec, intervals: int = 150,
                         initial_state: Mapping[str, float] | None = None
                         ) -> tuple[float | None, Structure | None]:
-    """The jerk-free optimum with the other limits of ``spec``: its duration (s) and refined
-    arcs, or ``(None, None)`` if it was not solved and certified.
+    """The jerk-free optimum with the other limits of ``spec``: :func:`jerk_free_arcs` of it.
 
     Parameters
     ----------
@@ -815,34 +761,22 @@ def jerk_free_reference(spec: JerkSpec, intervals: int = 150,
         The jerk-limited move's measured state (:func:`solve_jerk_limited`): the jerk-free
         transfer starts from it; it has no acceleration state, so a state with an
         acceleration (or an acceleration from a state) has no jerk-free reference.
-
-    Returns
-    -------
-    tuple of (float or None, Structure or None)
     """
-    result: Any
     start = {name: value for name, value in (initial_state or {}).items() if value != 0.0}
     if start and (spec.kind != "transfer" or "acceleration" in start):
         return None, None
-    if spec.kind == "transfer":
-        from crane_ocp.problems.transfer import solve_transfer
-
-        result = solve_transfer(distance=spec.distance, rope_length=spec.rope_length,
-                                max_speed=spec.max_speed,
-                                max_acceleration=spec.max_acceleration, gravity=spec.gravity,
-                                intervals=intervals, baselines=False, nonlinear=False,
-                                initial_state=start or None)
-        time = result.final_time
-    else:
+    if spec.kind == "accel":
         from crane_ocp.problems.acceleration import solve_acceleration
 
-        result = solve_acceleration(rope_length=spec.rope_length, max_speed=spec.max_speed,
-                                    max_acceleration=spec.max_acceleration,
-                                    gravity=spec.gravity)
-        time = result.refinement.final_time if result.refinement is not None else None
-    if not (result.success and result.certified):
-        return None, None
-    return time, result.refinement.structure.nonempty()
+        return jerk_free_arcs(solve_acceleration(
+            rope_length=spec.rope_length, max_speed=spec.max_speed,
+            max_acceleration=spec.max_acceleration, gravity=spec.gravity))
+    from crane_ocp.problems.transfer import solve_transfer
+
+    return jerk_free_arcs(solve_transfer(
+        distance=spec.distance, rope_length=spec.rope_length, max_speed=spec.max_speed,
+        max_acceleration=spec.max_acceleration, gravity=spec.gravity, intervals=intervals,
+        baselines=False, nonlinear=False, initial_state=start or None))
 
 
 def solve_jerk_limited(
@@ -861,7 +795,7 @@ def solve_jerk_limited(
     options: SolverOptions | None = None,
     initial_state: Mapping[str, float] | None = None,
 ) -> JerkLimitedResult:
-    """Build and solve a jerk-limited time-optimal move once.
+    """Build and solve a jerk-limited time-optimal move once (:class:`JerkLimitedSolver`).
 
     Parameters
     ----------
@@ -873,21 +807,15 @@ def solve_jerk_limited(
     refine_structure : bool
         Refine and certify.
     baselines : bool
-        S-curve, S-curve + ZV, S-curve + ZVD (transfers).
+        S-curve, S-curve + ZV, S-curve + ZVD (transfers from rest).
     compare_jerk_free : bool
-        Also solve the jerk-free optimum for the gap.
+        Also solve the jerk-free optimum (:func:`jerk_free_reference`) for the gap and a seed.
     options : SolverOptions, optional
     initial_state : mapping of str to float, optional
         The measured state the move starts from: ``position`` (m), ``speed`` (m/s),
         ``acceleration`` (m/s^2, within ``+-max_acceleration``), ``sway_angle`` (rad) and
         ``sway_rate`` (rad/s); missing ones are 0 (default: rest at 0). The target stays the
-        problem's (rest at ``distance``, or ``max_speed`` for ``"accel"``); the S-curve
-        baselines are measured from rest only, the jerk-free reference from the same state
-        without an acceleration (:func:`jerk_free_reference`).
-
-    Returns
-    -------
-    JerkLimitedResult
+        problem's (rest at ``distance``, or ``max_speed`` for ``"accel"``).
 
     Examples
     --------

@@ -173,10 +173,6 @@ def hoisting_transfer_problem(*, intervals: int = 150, model: Model | None = Non
         A model with the states and inputs of :func:`~crane_ocp.models.hoisting_pendulum`.
     **move
         See :func:`hoisting_transfer_problem`.
-
-    Returns
-    -------
-    Problem
     """
     spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)
@@ -508,10 +504,6 @@ def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = Fa
         See :meth:`HoistingTransferSolver.solve`.
     **move
         See :func:`hoisting_transfer_problem`.
-
-    Returns
-    -------
-    HoistingTransferResult
     """
     spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)  # validates before building anything

@@ -64,10 +64,6 @@ def check_sample_time(sample_time: float, move_time: float | None = None) -> flo
     move_time : float, optional
         A lower bound of the move's duration (s).
 
-    Returns
-    -------
-    float
-
     Raises
     ------
     InvalidParameterError
@@ -90,10 +86,6 @@ def check_time_constant(time_constant: float) -> float:
     ----------
     time_constant : float
         The drive's speed-loop time constant (s).
-
-    Returns
-    -------
-    float
     """
     return require_nonnegative("--drive-time-constant", time_constant)
 
