@@ -90,20 +90,10 @@ class DoublePendulumSpec(GridSizing):
 
     Parameters
     ----------
-    distance : float
-        D (m), > 0.
-    rope_length : float
-        l1, trolley to hook (m), > 0.
-    rigging_length : float
-        l2, hook to payload (m), > 0.
-    mass_ratio : float
-        m2/m1 (-), > 0.
-    max_speed : float
-        vmax (m/s), > 0.
-    max_acceleration : float
-        a_max (m/s^2), > 0.
-    gravity : float
-        g (m/s^2), > 0.
+    distance, rope_length, rigging_length : float
+        D, l1 (trolley to hook) and l2 (hook to payload) (m), > 0.
+    mass_ratio, max_speed, max_acceleration, gravity : float
+        m2/m1 (-), vmax (m/s), a_max (m/s^2) and g (m/s^2), > 0.
     intervals : int
         Control intervals N; at least
         :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per period of the fast mode over
@@ -551,7 +541,8 @@ class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
 
 
 class DoublePendulumSolver:
-    """The double-pendulum transfer built once (exact propagation of the linear model).
+    """The double-pendulum transfer's grid built once (a
+    :class:`~crane_ocp.problems.pipeline.GridSolver` of :class:`DoublePendulumFamily`).
 
     Parameters
     ----------
@@ -574,7 +565,7 @@ class DoublePendulumSolver:
     def solve(self, spec: DoublePendulumSpec | None = None, *, refine_structure: bool = True,
               baselines: bool = True, initial_state: Mapping[str, float] | None = None,
               sway_limit: float | None = None) -> DoublePendulumResult:
-        """Grid solve, refinement, independent verification on both models, baselines.
+        """The pipeline's run of ``spec``, verified on both models, beside the baselines.
 
         Parameters
         ----------
@@ -605,15 +596,13 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
                           baselines: bool = True, options: SolverOptions | None = None,
                           initial_state: Mapping[str, float] | None = None,
                           sway_limit: float | None = None) -> DoublePendulumResult:
-    """Build and solve the double-pendulum transfer once; see :class:`DoublePendulumSolver`.
+    """Build and solve the double-pendulum transfer once (:class:`DoublePendulumSolver`).
 
     Parameters
     ----------
     spec : DoublePendulumSpec
         The validated move and double pendulum.
-    refine_structure, baselines : bool
-        See :meth:`DoublePendulumSolver.solve`.
-    initial_state, sway_limit
+    refine_structure, baselines, initial_state, sway_limit
         See :meth:`DoublePendulumSolver.solve`.
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).

@@ -65,8 +65,6 @@ def _fields(source: Any) -> dict[str, Any]:
     return {f.name: getattr(source, f.name) for f in dataclasses.fields(HoistingTransferSpec)}
 
 
-
-
 @dataclass(frozen=True)
 class HoistingTransferSpec(GridSizing):
     """A transfer while hoisting, validated once (SI units).
@@ -154,7 +152,6 @@ class HoistingTransferSpec(GridSizing):
         return self.shortest_time, pendulum_period(lo, self.gravity)
 
 
-
 def hoisting_transfer_problem(*, intervals: int = 150, model: Model | None = None,
                               **move: Any) -> Problem:
     """Minimum-time transfer while the rope goes from ``initial`` to ``final_rope_length``.
@@ -172,15 +169,10 @@ def hoisting_transfer_problem(*, intervals: int = 150, model: Model | None = Non
     model : Model, optional
         A model with the states and inputs of :func:`~crane_ocp.models.hoisting_pendulum`.
     **move
-        See :func:`hoisting_transfer_problem`.
+        The keywords of :class:`HoistingTransferSpec`.
     """
     spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)
-    return _hoisting_transfer_problem(spec, intervals, model)
-
-
-def _hoisting_transfer_problem(spec: HoistingTransferSpec, intervals: int,
-                               model: Model | None) -> Problem:
     d, v, a, g = spec.distance, spec.max_speed, spec.max_acceleration, spec.gravity
     l0, l1 = spec.initial_rope_length, spec.final_rope_length
     vh, ah = spec.max_hoist_speed, spec.max_hoist_acceleration
@@ -207,10 +199,10 @@ class HoistingTransferResult(RefinedResult):
 
     Attributes
     ----------
-    distance, initial_rope_length, final_rope_length : float
-        m.
-    max_speed, max_acceleration, max_hoist_speed, max_hoist_acceleration, gravity : float
-        m/s, m/s^2, m/s, m/s^2, m/s^2.
+    distance, initial_rope_length, final_rope_length, max_speed, max_acceleration : float
+        The move (:class:`HoistingTransferSpec`; m, m, m, m/s, m/s^2).
+    max_hoist_speed, max_hoist_acceleration, gravity : float
+        Its hoist limits and gravity (m/s, m/s^2, m/s^2).
     rope_limits : tuple of float
         Shortest and longest admissible rope (m).
     grid : Solution
@@ -325,7 +317,7 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
     substeps : int
         RK4 steps per interval.
     baselines : bool
-        Also measure the recipes (see :meth:`HoistingTransferSolver.solve`).
+        Also measure the recipes (see :meth:`HoistingTransferSolver.solve_spec`).
     """
 
     def __init__(self, substeps: int = 4, baselines: bool = True) -> None:
@@ -333,8 +325,7 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
         self.baselines = bool(baselines)
 
     def formulate(self, spec: HoistingTransferSpec, intervals: int) -> Problem:
-        spec.require_resolution(intervals)
-        return _hoisting_transfer_problem(spec, intervals, None)
+        return hoisting_transfer_problem(intervals=intervals, **_fields(spec))
 
     def template(self, intervals: int) -> Problem:
         return hoisting_transfer_problem(intervals=intervals, **_TEMPLATE)
@@ -368,7 +359,8 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
 
 
 class HoistingTransferSolver:
-    """The hoisting transfer built once (RK4 multiple shooting on model (25)).
+    """The hoisting transfer's grid built once (a
+    :class:`~crane_ocp.problems.pipeline.GridSolver` of :class:`HoistingTransferFamily`).
 
     Parameters
     ----------
@@ -390,7 +382,22 @@ class HoistingTransferSolver:
     def solve(self, *, refine_structure: bool = False, baselines: bool = True,
               initial_state: Mapping[str, float] | None = None,
               **move: Any) -> HoistingTransferResult:
-        """Solve, re-simulate on model (25) and its nonlinear form, and compare.
+        """:meth:`solve_spec` of ``HoistingTransferSpec(**move)``.
+
+        Parameters
+        ----------
+        refine_structure, baselines, initial_state
+            See :meth:`solve_spec`.
+        **move
+            The keywords of :class:`HoistingTransferSpec`.
+        """
+        return self.solve_spec(HoistingTransferSpec(**move), refine_structure=refine_structure,
+                               baselines=baselines, initial_state=initial_state)
+
+    def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
+                   baselines: bool = True, initial_state: Mapping[str, float] | None = None
+                   ) -> HoistingTransferResult:
+        """The pipeline's run of ``spec``, re-simulated on model (25) and its nonlinear form.
 
         ``refine_structure`` is off by default: the optimal hoist input switches many times,
         touching the rope limits (the hoist pumps the pendulum), so the refinement is slow
@@ -399,6 +406,8 @@ class HoistingTransferSolver:
 
         Parameters
         ----------
+        spec : HoistingTransferSpec
+            The validated move.
         refine_structure : bool
             Refine the grid solution (one stage per arc, CVODES).
         baselines : bool
@@ -409,28 +418,6 @@ class HoistingTransferSolver:
         initial_state : mapping of str to float, optional
             The measured state the move starts from (SI units): ``position``, ``speed``,
             ``rope_speed``, ``sway_angle``, ``sway_rate``; missing ones are 0 (default: rest).
-        **move
-            The keywords of :class:`HoistingTransferSpec` (see
-            :func:`hoisting_transfer_problem`).
-        """
-        return self.solve_spec(HoistingTransferSpec(**move), refine_structure=refine_structure,
-                               baselines=baselines, initial_state=initial_state)
-
-    def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
-                   baselines: bool = True, initial_state: Mapping[str, float] | None = None
-                   ) -> HoistingTransferResult:
-        """:meth:`solve` for a validated :class:`HoistingTransferSpec`.
-
-        Parameters
-        ----------
-        spec : HoistingTransferSpec
-            The validated move.
-        refine_structure : bool
-            Refine the grid solution (one stage per arc, CVODES).
-        baselines : bool
-            Also measure the recipes (see :meth:`solve`).
-        initial_state : mapping of str to float, optional
-            See :meth:`solve`.
         """
         family = HoistingTransferFamily(self.family.substeps, baselines)
         return self.grid.run(spec, family=family, refine_structure=refine_structure,
@@ -490,20 +477,18 @@ def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = Fa
                             baselines: bool = True, options: SolverOptions | None = None,
                             initial_state: Mapping[str, float] | None = None,
                             **move: Any) -> HoistingTransferResult:
-    """Build and solve the hoisting transfer once; see :class:`HoistingTransferSolver`.
+    """Build and solve the hoisting transfer once (:class:`HoistingTransferSolver`).
 
     Parameters
     ----------
     intervals : int
         Control intervals N.
-    refine_structure, baselines : bool
-        See :meth:`HoistingTransferSolver.solve`.
+    refine_structure, baselines, initial_state
+        See :meth:`HoistingTransferSolver.solve_spec`.
     options : SolverOptions, optional
         IPOPT options.
-    initial_state : mapping of str to float, optional
-        See :meth:`HoistingTransferSolver.solve`.
     **move
-        See :func:`hoisting_transfer_problem`.
+        The keywords of :class:`HoistingTransferSpec`.
     """
     spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)  # validates before building anything
