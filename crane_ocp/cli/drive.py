@@ -1,21 +1,16 @@
 """The drive options of ``crane-ocp accel`` and ``crane-ocp transfer``: an option group.
 
-``--max-jerk J`` asks for the jerk-limited optimum (:mod:`crane_ocp.problems.drive`),
-``--sample-time TS`` re-plans the move exactly on the PLC cycle and ``--drive-time-constant
-TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export
-FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
-The jerk-limited move may start from a measured state (:func:`measured`: the command's
-``--initial-...`` flags of :data:`JERK_STATES`, of which ``--initial-acceleration`` is a state of
-the jerk model only), and so may its PLC re-plan; the jerk-free drive options are from rest
-only.
+``--max-jerk J`` poses the jerk-limited move (:mod:`crane_ocp.problems.drive`, from a measured
+state too: the command's ``--initial-...`` flags of :data:`JERK_STATES`), ``--sample-time TS``
+re-plans the move exactly on the PLC cycle, ``--drive-time-constant TAU`` compensates a
+first-order speed loop (:mod:`crane_ocp.problems.sampling`) and ``--export FILE`` writes the
+setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
 
-:func:`add_arguments` adds the options to a command's parser; :func:`requested` and
-:func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
-:class:`~crane_ocp.problems.drive.JerkSpec`. The commands
-(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) open with
-:func:`jerk_limited` (the jerk-limited move, solved and presented) or solve their jerk-free
-move; :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
-samples, prints, draws and exports it.
+As :mod:`crane_ocp.cli.initial`: :func:`add_arguments` adds the options, :func:`requested` and
+:func:`validate` check them before any solve, :func:`spec` and :func:`measured` turn them into
+the jerk-limited problem's spec and start. The commands open with :func:`jerk_limited`, or
+solve their jerk-free move and hand it (:func:`jerk_free`) to :func:`present`, which re-plans,
+prints, draws and exports it.
 """
 
 from __future__ import annotations
@@ -255,10 +250,8 @@ class Motion:
     ----------
     result : object
         The jerk-limited or jerk-free result (``success``, ``status``, ``certified``).
-    data : dict
-        Its JSON data with the drive keys (completed by :func:`present`).
-    text : str
-        Its report for people.
+    data, text : dict, str
+        Its JSON data with the drive keys (completed by :func:`present`), its report.
     acceleration : callable
         The trolley acceleration (m/s^2) at given times (s).
     final_time : float

@@ -50,7 +50,7 @@ from crane_ocp.errors import InvalidParameterError, ValidityError, require_posit
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems.moves import GridSizing, input_profile, unshaped_time
+from crane_ocp.problems.moves import GridSizing, input_profile, propagate_arcs, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
@@ -209,20 +209,7 @@ def propagate_double_pendulum(profile: PiecewiseConstant, spec: DoublePendulumSp
         return np.array([pos + vel * h + 0.5 * u * h * h, vel + u * h, th[0], rt[0], th[1],
                          rt[1]])
 
-    edges, levels = profile.boundaries, profile.values[0]
-    starts = [x0]
-    for h, u in zip(profile.durations, levels, strict=True):
-        starts.append(advance(starts[-1], float(u), float(h)))
-    if times is None:
-        return starts[-1]
-    out = np.empty((6, len(times)))
-    for j, t in enumerate(np.asarray(times, dtype=float)):
-        k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
-        if t >= edges[-1]:
-            out[:, j] = advance(starts[-1], 0.0, float(t - edges[-1]))
-        else:
-            out[:, j] = advance(starts[k], float(levels[k]), float(t - edges[k]))
-    return out
+    return propagate_arcs(advance, profile, x0, times)
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,7 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems.moves import GridSizing, input_profile
+from crane_ocp.problems.moves import GridSizing, input_profile, propagate_arcs
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
@@ -223,21 +223,7 @@ def propagate_jerk_pendulum(jerk: PiecewiseConstant, rope_length: float,
                          a1, -a1 / gravity + e * c + de / w * s,
                          -j / gravity - e * w * s + de * c])
 
-    levels, durations = jerk.values[0], jerk.durations
-    starts = [x0]
-    for h, j in zip(durations, levels, strict=True):
-        starts.append(advance(starts[-1], float(j), float(h)))
-    if times is None:
-        return starts[-1]
-    edges = jerk.boundaries
-    out = np.empty((5, np.size(times)))
-    for i, t in enumerate(np.asarray(times, dtype=float).ravel()):
-        if t >= edges[-1]:
-            out[:, i] = advance(starts[-1], 0.0, float(t - edges[-1]))
-        else:
-            k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
-            out[:, i] = advance(starts[k], float(levels[k]), float(t - edges[k]))
-    return out
+    return propagate_arcs(advance, jerk, x0, times)
 
 
 def acceleration_from_jerk(jerk: PiecewiseConstant, times: Any,

@@ -9,6 +9,8 @@ another's private names.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +22,7 @@ from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 
 __all__ = ["GridSizing", "pendulum_period", "unshaped_time", "time_guess", "input_profile",
-           "hoisting_end", "hoist_profile"]
+           "hoisting_end", "hoist_profile", "propagate_arcs"]
 
 
 class GridSizing:
@@ -168,3 +170,42 @@ def hoist_profile(change: float, speed: float, acceleration: float) -> Piecewise
     cruise = max(abs(change) - peak * ramp, 0.0) / peak
     return merge_arcs(PiecewiseConstant([ramp, cruise, ramp],
                                         [sign * acceleration, 0.0, -sign * acceleration]))
+
+
+def propagate_arcs(advance: Callable[[np.ndarray, float, float], np.ndarray],
+                   profile: PiecewiseConstant, initial_state: np.ndarray,
+                   times: Any = None) -> np.ndarray:
+    """A closed-form propagation along ``profile``'s arcs (one input row, 0 after its end).
+
+    Parameters
+    ----------
+    advance : callable
+        ``advance(state, level, h)``: the state ``h`` s after ``state`` under the constant
+        input ``level``, exact on one arc.
+    profile : PiecewiseConstant
+        The input.
+    initial_state : numpy.ndarray
+        The state at time 0.
+    times : array_like, optional
+        Times (s) of the returned states; default only the end.
+
+    Returns
+    -------
+    numpy.ndarray
+        The state at the end, or one column per time.
+    """
+    edges, levels = profile.boundaries, profile.values[0]
+    starts = [initial_state]
+    for h, level in zip(profile.durations, levels, strict=True):
+        starts.append(advance(starts[-1], float(level), float(h)))
+    if times is None:
+        return starts[-1]
+    samples = np.asarray(times, dtype=float).ravel()
+    out = np.empty((initial_state.size, samples.size))
+    for i, t in enumerate(samples):
+        if t >= edges[-1]:
+            out[:, i] = advance(starts[-1], 0.0, float(t - edges[-1]))
+        else:
+            k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
+            out[:, i] = advance(starts[k], float(levels[k]), float(t - edges[k]))
+    return out
