@@ -79,8 +79,7 @@ def check_sample_time(sample_time: float, move_time: float | None = None) -> flo
 
 
 def check_time_constant(time_constant: float) -> float:
-    """``tau`` (s) >= 0 and finite; raises InvalidParameterError naming
-    ``--drive-time-constant``.
+    """``tau`` (s) >= 0 and finite, else InvalidParameterError naming ``--drive-time-constant``.
 
     Parameters
     ----------
@@ -123,10 +122,8 @@ def propagate_zoh(acceleration: Any, sample_time: float, rope_length: float,
     ----------
     acceleration : array_like
         One setpoint per cycle (m/s^2).
-    sample_time : float
-        TS (s).
-    rope_length, gravity : float
-        l (m), g (m/s^2).
+    sample_time, rope_length, gravity : float
+        TS (s), l (m), g (m/s^2).
     initial_state : array_like, optional
         ``(position, speed, sway_angle, sway_rate)`` at the start, default rest at 0.
 
@@ -183,10 +180,8 @@ class SampledPlan:
     Attributes
     ----------
     kind : {"transfer", "accel"}
-    sample_time : float
-        TS (s).
-    continuous_time : float
-        T* of the continuous optimum (s).
+    sample_time, continuous_time : float
+        TS (s) and T* of the continuous optimum (s).
     acceleration : numpy.ndarray
         One setpoint per cycle (m/s^2), shape (n,).
     states : numpy.ndarray
@@ -197,6 +192,7 @@ class SampledPlan:
     time_constant : float
         tau (s) of the drive's speed loop (0: no lag).
     distance, rope_length, max_speed, max_acceleration, gravity : float
+        The move: D (m), l (m), vmax (m/s), a_max (m/s^2), g (m/s^2).
     max_jerk : float or None
         J (m/s^3); ``|a_{k+1} - a_k| <= J TS``.
     solution : Solution
