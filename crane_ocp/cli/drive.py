@@ -144,6 +144,21 @@ def validate(args: argparse.Namespace, kind: str) -> None:
     kind : {"transfer", "accel"}
         The command.
     """
+    _check_combinations(args, kind)
+    if args.drive_time_constant is not None:
+        check_time_constant(args.drive_time_constant)
+    _check_measured(args)
+    if args.sample_time is not None:
+        check_sample_time(args.sample_time, _shortest_time(args, kind))
+    if args.export is not None:
+        if args.sample_time is None:
+            raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
+                                        "setpoints: give --sample-time", args.export)
+        check_setpoint_path(args.export)
+
+
+def _check_combinations(args: argparse.Namespace, kind: str) -> None:
+    """``--max-jerk`` itself and the command's options the drive options exclude."""
     if getattr(args, "method", "shooting") != "shooting":
         raise InvalidParameterError("--method", "drive options (--max-jerk, --sample-time, "
                                     "--drive-time-constant) use multiple shooting", args.method)
@@ -159,16 +174,6 @@ def validate(args: argparse.Namespace, kind: str) -> None:
         raise InvalidParameterError("--hoist-to", "drive options (--max-jerk, --sample-time, "
                                     "--drive-time-constant) apply to the constant rope",
                                     args.hoist_to)
-    if args.drive_time_constant is not None:
-        check_time_constant(args.drive_time_constant)
-    _check_measured(args)
-    if args.sample_time is not None:
-        check_sample_time(args.sample_time, _shortest_time(args, kind))
-    if args.export is not None:
-        if args.sample_time is None:
-            raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
-                                        "setpoints: give --sample-time", args.export)
-        check_setpoint_path(args.export)
 
 
 def _check_measured(args: argparse.Namespace) -> None:
