@@ -13,12 +13,8 @@ from typing import Any
 import numpy as np
 
 from crane_ocp.plots.drive import plot_jerk_profiles, plot_robustness, plot_setpoints
-from crane_ocp.problems.drive import (
-    JerkLimitedSolver,
-    JerkSpec,
-    acceleration_from_jerk,
-    jerk_free_arcs,
-)
+from crane_ocp.problems.drive import JerkFamily, JerkSpec, acceleration_from_jerk, jerk_free_arcs
+from crane_ocp.problems.pipeline import GridSolver
 from crane_ocp.problems.robustness import RobustnessSpec, robustness
 from crane_ocp.problems.sampling import sample_plan
 from crane_ocp.problems.transfer import solve_transfer
@@ -74,10 +70,10 @@ def drive_example(out: Path, *, quick: bool = False,
     say("drive-ready motion: jerk-limited optima")
     free = solve_transfer(**move, baselines=False, nonlinear=False)  # solved once
     reference, arcs = jerk_free_arcs(free)
-    solver = JerkLimitedSolver(kind="transfer")
-    results = {jerk: solver.solve(JerkSpec("transfer", **move, max_jerk=jerk),
-                                  baselines=jerk == 1.0, jerk_free_time=reference,
-                                  jerk_free_structure=arcs) for jerk in jerks}
+    solver = GridSolver(JerkFamily("transfer"), 150)  # built once for every J
+    results = {jerk: solver.run(JerkSpec("transfer", **move, max_jerk=jerk),
+                                family=JerkFamily("transfer", jerk == 1.0, reference, arcs))
+               for jerk in jerks}
     optimum = results[1.0]  # its baselines measured
     profiles = {}
     for jerk in jerks[:3]:

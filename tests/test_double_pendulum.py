@@ -174,3 +174,20 @@ def test_cli_json_keys_and_exit_codes(capsys, tmp_path):
     assert main(["transfer", "--model", "double-pendulum", "--mass-ratio", "-2"]) == 2
     assert "mass_ratio" in capsys.readouterr().err
     assert main(["transfer", "--export", str(tmp_path / "x.csv")]) == 2
+
+
+def test_the_old_solver_is_a_deprecated_alias_of_the_pipeline():
+    """``DoublePendulumSolver`` keeps its signature and its answer (the grid's, to the last
+    bit) and its checks, and says what replaces it."""
+    from crane_ocp.problems.double_pendulum import DoublePendulumSolver
+
+    spec = DoublePendulumSpec(**EXAMPLE)
+    with pytest.warns(DeprecationWarning, match="GridSolver"):
+        solver = DoublePendulumSolver(spec)
+    old = solver.solve(refine_structure=False, baselines=False)
+    new = solve_double_pendulum(spec, refine_structure=False, baselines=False)
+    assert old.final_time == new.final_time and old.grid.iterations == new.grid.iterations
+    with pytest.raises(InvalidParameterError, match="spec.intervals"):
+        solver.solve(DoublePendulumSpec(**EXAMPLE, intervals=160))
+    with pytest.raises(InvalidParameterError, match="spec"), pytest.warns(DeprecationWarning):
+        DoublePendulumSolver(EXAMPLE)  # type: ignore[arg-type]

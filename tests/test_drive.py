@@ -12,6 +12,7 @@ from crane_ocp import InvalidParameterError, PiecewiseConstant, simulate
 from crane_ocp.cli.main import main
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problems.drive import (
+    JerkFamily,
     JerkLimitedSolver,
     JerkSpec,
     acceleration_from_jerk,
@@ -21,6 +22,7 @@ from crane_ocp.problems.drive import (
     s_curve,
     solve_jerk_limited,
 )
+from crane_ocp.problems.pipeline import GridSolver
 
 G = 9.81
 MOVE = {"distance": 50.0, "rope_length": 20.0, "max_speed": 3.0, "max_acceleration": 1.0}
@@ -102,11 +104,11 @@ def test_jerk_limited_optimum_tends_to_the_jerk_free_one():
     spec = JerkSpec("transfer", **MOVE, max_jerk=10.0)
     reference, arcs = jerk_free_reference(spec)
     assert reference == pytest.approx(JERK_FREE, abs=1e-6)
-    solver = JerkLimitedSolver(kind="transfer")
+    solver = GridSolver(JerkFamily("transfer"), 150)  # built once for both limits
     gaps = []
     for jerk in (10.0, 100.0):
-        result = solver.solve(JerkSpec("transfer", **MOVE, max_jerk=jerk), baselines=False,
-                              jerk_free_time=reference, jerk_free_structure=arcs)
+        result = solver.run(JerkSpec("transfer", **MOVE, max_jerk=jerk),
+                            family=JerkFamily("transfer", False, reference, arcs))
         assert result.success and result.certified, jerk
         gaps.append(result.gap)
         assert 0.0 < result.gap <= 1.01 * MOVE["max_acceleration"] / jerk
@@ -158,3 +160,17 @@ def test_cli_plain_json_keeps_its_keys_and_adds_max_jerk(capsys):
     assert main(["accel", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["max_jerk_m_s3"] is None and "refined" in data and "analytic" in data
+
+
+def test_the_old_solver_is_a_deprecated_alias_of_the_pipeline_run():
+    """``JerkLimitedSolver`` keeps its signature and its answer (the grid's, no refinement:
+    one IPOPT solve each) and says what replaces it."""
+    spec = JerkSpec("transfer", **MOVE, max_jerk=2.0)
+    with pytest.warns(DeprecationWarning, match="GridSolver"):
+        solver = JerkLimitedSolver(kind="transfer")
+    old = solver.solve(spec, refine_structure=False, baselines=False)
+    new = GridSolver(JerkFamily("transfer"), 150).run(
+        spec, family=JerkFamily("transfer", False), refine_structure=False)
+    assert old.final_time == new.final_time and old.grid.iterations == new.grid.iterations
+    with pytest.raises(InvalidParameterError, match="spec.kind"):
+        solver.solve(JerkSpec("accel", **MOVE, max_jerk=2.0))

@@ -184,3 +184,15 @@ def test_cli_hoisting_from_a_state(capsys):
     assert data["acceleration_while_hoisting"] is None  # a move from rest: not beside this one
     assert data["initial_state"]["rope_speed_m_s"] == -0.3
     assert data["initial_state"]["rope_length_m"] == 8.0
+
+
+def test_the_old_hoisting_solver_is_a_deprecated_alias_of_the_pipeline(hoisting):
+    """``HoistingTransferSolver`` keeps its signature and its answer (the same grid
+    optimum to the last bit) and says what replaces it."""
+    from crane_ocp.problems.hoisting import HoistingTransferSolver
+
+    with pytest.warns(DeprecationWarning, match="GridSolver"):
+        solver = HoistingTransferSolver(intervals=N)
+    old = solver.solve(baselines=False, initial_rope_length=8.0, **HOIST)
+    assert old.final_time == hoisting.final_time
+    assert old.grid.iterations == hoisting.grid.iterations

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,7 +52,7 @@ from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems.moves import GridSizing, input_profile, propagate_arcs, unshaped_time
-from crane_ocp.problems.pipeline import Family, GridSolver, Run
+from crane_ocp.problems.pipeline import Family, GridSolver, Run, solve
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
@@ -63,7 +64,6 @@ __all__ = [
     "DoublePendulumSway",
     "DoublePendulumBaseline",
     "DoublePendulumResult",
-    "DoublePendulumSolver",
     "DoublePendulumFamily",
     "double_pendulum_problem",
     "double_pendulum_baselines",
@@ -528,23 +528,15 @@ class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
 
 
 class DoublePendulumSolver:
-    """The double-pendulum transfer's grid built once (a
-    :class:`~crane_ocp.problems.pipeline.GridSolver` of :class:`DoublePendulumFamily`).
-
-    Parameters
-    ----------
-    spec : DoublePendulumSpec
-        The move the NLP is built for; :meth:`solve` accepts others with the same
-        ``intervals`` (new bounds and parameters, no rebuild).
-    options : SolverOptions, optional
-        IPOPT options of the grid solve.
-    """
+    """Deprecated: a :class:`~crane_ocp.problems.pipeline.GridSolver` of
+    :class:`DoublePendulumFamily` builds the grid once; :func:`solve_double_pendulum`."""
 
     def __init__(self, spec: DoublePendulumSpec, *, options: SolverOptions | None = None
                  ) -> None:
-        if not isinstance(spec, DoublePendulumSpec):
-            raise InvalidParameterError("spec", "must be a DoublePendulumSpec", type(spec))
-        self.spec = spec
+        warnings.warn("DoublePendulumSolver is deprecated: use crane_ocp.problems.pipeline."
+                      "GridSolver(DoublePendulumFamily(spec), spec.intervals) or "
+                      "solve_double_pendulum", DeprecationWarning, stacklevel=2)
+        self.spec = _checked(spec)
         self.family = DoublePendulumFamily(spec)
         self.grid = GridSolver(self.family, spec.intervals, options=options)
         self.transcribed = self.grid.transcribed
@@ -552,24 +544,6 @@ class DoublePendulumSolver:
     def solve(self, spec: DoublePendulumSpec | None = None, *, refine_structure: bool = True,
               baselines: bool = True, initial_state: Mapping[str, float] | None = None,
               sway_limit: float | None = None) -> DoublePendulumResult:
-        """The pipeline's run of ``spec``, verified on both models, beside the baselines.
-
-        Parameters
-        ----------
-        spec : DoublePendulumSpec, optional
-            Default: the spec the solver was built for.
-        refine_structure : bool
-            Refine the switching structure and certify it.
-        baselines : bool
-            Also build and measure the recipes (from rest only).
-        initial_state : mapping of str to float, optional
-            The measured state the move starts from, by state name (SI units): ``position``
-            (m), ``speed`` (m/s), ``hook_angle``, ``payload_angle`` (rad, from the vertical)
-            and their rates ``hook_rate``, ``payload_rate`` (rad/s); missing ones are 0
-            (default: rest at 0). The target stays at ``distance`` from the origin.
-        sway_limit : float, optional
-            Largest ``|payload_angle|`` (rad) during the move (see the module docstring).
-        """
         spec = spec or self.spec
         if spec.intervals != self.spec.intervals:
             raise InvalidParameterError("spec.intervals", "must equal the built solver's "
@@ -579,20 +553,37 @@ class DoublePendulumSolver:
                              sway_limit=sway_limit)
 
 
+def _checked(spec: DoublePendulumSpec) -> DoublePendulumSpec:
+    if not isinstance(spec, DoublePendulumSpec):
+        raise InvalidParameterError("spec", "must be a DoublePendulumSpec", type(spec))
+    return spec
+
+
 def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = True,
                           baselines: bool = True, options: SolverOptions | None = None,
                           initial_state: Mapping[str, float] | None = None,
                           sway_limit: float | None = None) -> DoublePendulumResult:
-    """Build and solve the double-pendulum transfer once (:class:`DoublePendulumSolver`).
+    """Build and solve the double-pendulum transfer once: the pipeline
+    (:func:`~crane_ocp.problems.pipeline.solve`) of :class:`DoublePendulumFamily`, verified on
+    both models, beside the baselines.
 
     Parameters
     ----------
     spec : DoublePendulumSpec
         The validated move and double pendulum.
-    refine_structure, baselines, initial_state, sway_limit
-        See :meth:`DoublePendulumSolver.solve`.
+    refine_structure : bool
+        Refine the switching structure and certify it.
+    baselines : bool
+        Also build and measure the recipes (from rest only).
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
+    initial_state : mapping of str to float, optional
+        The measured state the move starts from, by state name (SI units): ``position``
+        (m), ``speed`` (m/s), ``hook_angle``, ``payload_angle`` (rad, from the vertical)
+        and their rates ``hook_rate``, ``payload_rate`` (rad/s); missing ones are 0
+        (default: rest at 0). The target stays at ``distance`` from the origin.
+    sway_limit : float, optional
+        Largest ``|payload_angle|`` (rad) during the move (see the module docstring).
 
     Examples
     --------
@@ -600,9 +591,9 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
     ...                           mass_ratio=4.0, max_speed=2.0, max_acceleration=1.0)
     >>> result = solve_double_pendulum(spec, baselines=False)  # doctest: +SKIP
     """
-    return DoublePendulumSolver(spec, options=options).solve(
-        refine_structure=refine_structure, baselines=baselines, initial_state=initial_state,
-        sway_limit=sway_limit)
+    return solve(DoublePendulumFamily(_checked(spec), baselines), spec,
+                 intervals=spec.intervals, options=options, refine_structure=refine_structure,
+                 initial_state=initial_state, sway_limit=sway_limit)
 
 
 def double_pendulum_report_section(result: DoublePendulumResult) -> str:

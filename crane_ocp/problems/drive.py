@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,14 +52,14 @@ from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.drive import jerk_pendulum
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems.moves import GridSizing, input_profile, propagate_arcs
-from crane_ocp.problems.pipeline import Family, GridSolver, Run
+from crane_ocp.problems.pipeline import Family, GridSolver, Run, solve
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import INTERIOR, LOWER, UPPER, Arc, Refinement, Structure, detect_structure
 from crane_ocp.transcription import SolverOptions
 
-__all__ = ["KINDS", "JerkSpec", "JerkBaseline", "JerkLimitedResult", "JerkLimitedSolver",
+__all__ = ["KINDS", "JerkSpec", "JerkBaseline", "JerkLimitedResult", "JerkFamily",
            "jerk_limited_problem", "solve_jerk_limited", "propagate_jerk_pendulum", "s_curve",
            "s_curve_time", "jerk_baselines", "acceleration_from_jerk", "structure_from_jerk_free",
            "jerk_free_reference", "jerk_free_arcs", "nonlinear_residual_sway"]
@@ -638,6 +639,9 @@ class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
         self.jerk_free_structure = jerk_free_structure
 
     def formulate(self, spec: JerkSpec, intervals: int) -> Problem:
+        if spec.kind != self.kind:
+            raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
+                                        spec.kind)
         spec.require_resolution(intervals)
         return jerk_limited_problem(spec, intervals, _model())
 
@@ -674,20 +678,14 @@ class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
 
 
 class JerkLimitedSolver:
-    """The grid of one kind built once (:class:`~crane_ocp.problems.pipeline.GridSolver` of
-    :class:`JerkFamily`), solved for many moves.
-
-    Parameters
-    ----------
-    kind : {"transfer", "accel"}
-    intervals : int
-        Control intervals N of the grid problem.
-    options : SolverOptions, optional
-        IPOPT options of the grid solve.
-    """
+    """Deprecated: a :class:`~crane_ocp.problems.pipeline.GridSolver` of :class:`JerkFamily`
+    builds the grid once; :func:`solve_jerk_limited`."""
 
     def __init__(self, *, kind: str = "transfer", intervals: int = 150,
                  options: SolverOptions | None = None) -> None:
+        warnings.warn("JerkLimitedSolver is deprecated: use crane_ocp.problems.pipeline."
+                      "GridSolver(JerkFamily(kind), intervals) or solve_jerk_limited",
+                      DeprecationWarning, stacklevel=2)
         self.kind = require_choice("kind", kind, KINDS)
         self.intervals = require_integer("intervals", intervals, minimum=2)
         self.grid = GridSolver(JerkFamily(kind), self.intervals, options=options)
@@ -697,22 +695,6 @@ class JerkLimitedSolver:
               jerk_free_time: float | None = None,
               jerk_free_structure: Structure | None = None,
               initial_state: Mapping[str, float] | None = None) -> JerkLimitedResult:
-        """The pipeline's run of ``spec`` (:meth:`~crane_ocp.problems.pipeline.GridSolver.run`).
-
-        Parameters
-        ----------
-        spec : JerkSpec
-            Of this solver's kind.
-        refine_structure : bool
-            Refine the grid's arcs and certify them.
-        baselines, jerk_free_time, jerk_free_structure
-            See :class:`JerkFamily` (the seed's certified refinement is kept when faster).
-        initial_state : mapping of str to float, optional
-            See :func:`solve_jerk_limited`.
-        """
-        if spec.kind != self.kind:
-            raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
-                                        spec.kind)
         family = JerkFamily(self.kind, baselines, jerk_free_time, jerk_free_structure)
         return self.grid.run(spec, family=family, refine_structure=refine_structure,
                              initial_state=initial_state)
@@ -781,7 +763,8 @@ def solve_jerk_limited(
     options: SolverOptions | None = None,
     initial_state: Mapping[str, float] | None = None,
 ) -> JerkLimitedResult:
-    """Build and solve a jerk-limited time-optimal move once (:class:`JerkLimitedSolver`).
+    """Build and solve a jerk-limited time-optimal move once: the pipeline
+    (:func:`~crane_ocp.problems.pipeline.solve`) of :class:`JerkFamily`.
 
     Parameters
     ----------
@@ -812,6 +795,6 @@ def solve_jerk_limited(
     spec.require_resolution(intervals)
     reference, arcs = (jerk_free_reference(spec, intervals, initial_state)
                        if compare_jerk_free else (None, None))
-    return JerkLimitedSolver(kind=kind, intervals=intervals, options=options).solve(
-        spec, refine_structure=refine_structure, baselines=baselines,
-        jerk_free_time=reference, jerk_free_structure=arcs, initial_state=initial_state)
+    return solve(JerkFamily(kind, baselines, reference, arcs), spec, intervals=intervals,
+                 options=options, refine_structure=refine_structure,
+                 initial_state=initial_state)

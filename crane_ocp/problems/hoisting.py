@@ -2,9 +2,9 @@
 
 The rope length goes from ``initial_rope_length`` to ``final_rope_length`` during the move, the
 hoist acceleration being the second input of the hoisting model (25)
-(:func:`~crane_ocp.models.hoisting_pendulum`). :class:`HoistingTransferSpec` validates a move
-once; :func:`hoisting_transfer_problem` states it, :class:`HoistingTransferSolver` builds it
-once and solves many moves, :func:`solve_hoisting_transfer` does both once;
+(:func:`~crane_ocp.models.hoisting_pendulum`): :class:`HoistingTransferSpec` validates a move,
+:func:`hoisting_transfer_problem` states it, :class:`HoistingTransferFamily` is its part of the
+pipeline (:mod:`crane_ocp.problems.pipeline`) and :func:`solve_hoisting_transfer` runs it once.
 :class:`HoistingTransferResult` re-simulates the optimum on model (25) and its nonlinear form
 and sets the sequential and constant-rope recipes beside it. A move may start from a measured
 state (``initial_state``: trolley position and speed, rope speed, sway angle and rate; the rope
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,7 +43,7 @@ from crane_ocp.problems.moves import (
     time_guess,
     unshaped_time,
 )
-from crane_ocp.problems.pipeline import Family, GridSolver, Run
+from crane_ocp.problems.pipeline import Family, GridSolver, Run, solve
 from crane_ocp.problems.transfer.constant_rope import TransferSolver
 from crane_ocp.results import RefinedResult, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant
@@ -54,7 +55,7 @@ __all__ = [
     "HoistingTransferSpec",
     "hoisting_transfer_problem",
     "HoistingTransferResult",
-    "HoistingTransferSolver",
+    "HoistingTransferFamily",
     "solve_hoisting_transfer",
     "INITIAL_STATES",
 ]
@@ -317,7 +318,10 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
     substeps : int
         RK4 steps per interval.
     baselines : bool
-        Also measure the recipes (see :meth:`HoistingTransferSolver.solve_spec`).
+        Also measure the recipes, from rest only: the sequential move (hoist and travel one
+        after the other, the faster order) and the constant-rope recipes of
+        :func:`~crane_ocp.baselines.transfer_baselines` (designed for the mean rope length)
+        with the hoist running from the start.
     """
 
     def __init__(self, substeps: int = 4, baselines: bool = True) -> None:
@@ -359,21 +363,14 @@ class HoistingTransferFamily(Family[HoistingTransferSpec, HoistingTransferResult
 
 
 class HoistingTransferSolver:
-    """The hoisting transfer's grid built once (a
-    :class:`~crane_ocp.problems.pipeline.GridSolver` of :class:`HoistingTransferFamily`).
-
-    Parameters
-    ----------
-    intervals : int
-        Control intervals N.
-    substeps : int
-        RK4 steps per interval.
-    options : SolverOptions, optional
-        IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
-    """
+    """Deprecated: a :class:`~crane_ocp.problems.pipeline.GridSolver` of
+    :class:`HoistingTransferFamily` builds the grid once; :func:`solve_hoisting_transfer`."""
 
     def __init__(self, *, intervals: int = 150, substeps: int = 4,
                  options: SolverOptions | None = None) -> None:
+        warnings.warn("HoistingTransferSolver is deprecated: use crane_ocp.problems.pipeline."
+                      "GridSolver(HoistingTransferFamily(), intervals) or "
+                      "solve_hoisting_transfer", DeprecationWarning, stacklevel=2)
         self.intervals = require_integer("intervals", intervals, minimum=2)
         self.family = HoistingTransferFamily(substeps)
         self.grid = GridSolver(self.family, self.intervals, options=options)
@@ -382,43 +379,12 @@ class HoistingTransferSolver:
     def solve(self, *, refine_structure: bool = False, baselines: bool = True,
               initial_state: Mapping[str, float] | None = None,
               **move: Any) -> HoistingTransferResult:
-        """:meth:`solve_spec` of ``HoistingTransferSpec(**move)``.
-
-        Parameters
-        ----------
-        refine_structure, baselines, initial_state
-            See :meth:`solve_spec`.
-        **move
-            The keywords of :class:`HoistingTransferSpec`.
-        """
         return self.solve_spec(HoistingTransferSpec(**move), refine_structure=refine_structure,
                                baselines=baselines, initial_state=initial_state)
 
     def solve_spec(self, spec: HoistingTransferSpec, *, refine_structure: bool = False,
                    baselines: bool = True, initial_state: Mapping[str, float] | None = None
                    ) -> HoistingTransferResult:
-        """The pipeline's run of ``spec``, re-simulated on model (25) and its nonlinear form.
-
-        ``refine_structure`` is off by default: the optimal hoist input switches many times,
-        touching the rope limits (the hoist pumps the pendulum), so the refinement is slow
-        (CVODES per arc) and its certificate is not reliable; the grid solution is
-        re-simulated exactly instead.
-
-        Parameters
-        ----------
-        spec : HoistingTransferSpec
-            The validated move.
-        refine_structure : bool
-            Refine the grid solution (one stage per arc, CVODES).
-        baselines : bool
-            Also measure the recipes: the sequential move (hoist and travel one after the
-            other, the faster order) and the constant-rope recipes of
-            :func:`~crane_ocp.baselines.transfer_baselines` (designed for the mean rope length)
-            with the hoist running from the start; from rest only.
-        initial_state : mapping of str to float, optional
-            The measured state the move starts from (SI units): ``position``, ``speed``,
-            ``rope_speed``, ``sway_angle``, ``sway_rate``; missing ones are 0 (default: rest).
-        """
         family = HoistingTransferFamily(self.family.substeps, baselines)
         return self.grid.run(spec, family=family, refine_structure=refine_structure,
                              initial_state=_checked_start(initial_state))
@@ -477,21 +443,33 @@ def solve_hoisting_transfer(*, intervals: int = 150, refine_structure: bool = Fa
                             baselines: bool = True, options: SolverOptions | None = None,
                             initial_state: Mapping[str, float] | None = None,
                             **move: Any) -> HoistingTransferResult:
-    """Build and solve the hoisting transfer once (:class:`HoistingTransferSolver`).
+    """Build and solve the hoisting transfer once: the pipeline
+    (:func:`~crane_ocp.problems.pipeline.solve`) of :class:`HoistingTransferFamily`,
+    re-simulated on model (25) and its nonlinear form.
+
+    ``refine_structure`` is off by default: the optimal hoist input switches many times,
+    touching the rope limits (the hoist pumps the pendulum), so the refinement is slow
+    (CVODES per arc) and its certificate is not reliable; the grid solution is re-simulated
+    exactly instead.
 
     Parameters
     ----------
     intervals : int
         Control intervals N.
-    refine_structure, baselines, initial_state
-        See :meth:`HoistingTransferSolver.solve_spec`.
+    refine_structure : bool
+        Refine the grid solution (one stage per arc, CVODES).
+    baselines : bool
+        Also measure the recipes (see :class:`HoistingTransferFamily`).
     options : SolverOptions, optional
         IPOPT options.
+    initial_state : mapping of str to float, optional
+        The measured state the move starts from (SI units): ``position``, ``speed``,
+        ``rope_speed``, ``sway_angle``, ``sway_rate``; missing ones are 0 (default: rest).
     **move
         The keywords of :class:`HoistingTransferSpec`.
     """
     spec = HoistingTransferSpec(**move)
     spec.require_resolution(intervals)  # validates before building anything
-    start = _checked_start(initial_state)
-    return HoistingTransferSolver(intervals=intervals, options=options).solve_spec(
-        spec, refine_structure=refine_structure, baselines=baselines, initial_state=start)
+    return solve(HoistingTransferFamily(baselines=baselines), spec, intervals=intervals,
+                 options=options, refine_structure=refine_structure,
+                 initial_state=_checked_start(initial_state))
