@@ -639,8 +639,8 @@ class JerkFamily(Family[JerkSpec, JerkLimitedResult]):
         self.jerk_free_structure = jerk_free_structure
 
     def formulate(self, spec: JerkSpec, intervals: int) -> Problem:
-        if spec.kind != self.kind:
-            raise InvalidParameterError("spec.kind", f"must be the solver's {self.kind!r}",
+        if spec.kind != self.kind:  # the grid is built on this family's template
+            raise InvalidParameterError("spec.kind", f"must be the family's {self.kind!r}",
                                         spec.kind)
         spec.require_resolution(intervals)
         return jerk_limited_problem(spec, intervals, _model())
