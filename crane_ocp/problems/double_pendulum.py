@@ -3,11 +3,10 @@
 The trolley moves from rest at 0 to rest at ``distance`` (m), ``|u| <= max_acceleration``
 (m/s^2), ``|speed| <= max_speed`` (m/s), and both modes of the double pendulum of
 :mod:`crane_ocp.models.double_pendulum` (hook on rope l1, payload on rigging l2, mass ratio
-m2/m1) must be at rest at the end: ``theta1 = theta1' = theta2 = theta2' = 0``. The optimum
-is computed on the linearised model by exact propagation, refined into one stage per arc and
-certified from the minimum principle (:func:`crane_ocp.structure.refine`), and then verified
-*independently*: the optimal input is propagated in closed form mode by mode (no matrix
-exponential, no engine code) and by CVODES on the nonlinear Lagrange model.
+m2/m1) must be at rest at the end: ``theta1 = theta1' = theta2 = theta2' = 0``. The pipeline
+(:mod:`crane_ocp.problems.pipeline`) solves and certifies it on the linearised model (exact
+propagation); the optimal input is then verified *independently*, in closed form mode by mode
+(no matrix exponential, no engine code) and by CVODES on the nonlinear Lagrange model.
 
 Residual sway of an angle is the largest angle of the free swing after the move, on the
 linear modes: ``sum_k |V_ik| a_k`` with ``a_k = sqrt(q_k^2 + (q_k'/w_k)^2)`` the amplitude of

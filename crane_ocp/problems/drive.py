@@ -11,14 +11,14 @@ is piecewise linear and monotone on every interval); the jerk ``j = a'`` is the 
     From rest to ``vmax`` with zero sway and ``a = 0`` at the end (Hong's problem (7)-(9)
     under a jerk limit).
 
-The grid optimum (exact propagation) is refined into one stage per arc by
-:func:`crane_ocp.structure.refine` and certified from the minimum principle for this model:
-the switching function is the costate of the acceleration, ``sigma = lambda_a``; it must
-vanish where the jerk jumps between ``+J`` and ``-J`` and select the bound on every bound
-arc. Arcs with ``a`` on its bound (the jerk held at 0 by a first-order state constraint) and
-cruise arcs on the speed limit (second order: ``a = 0`` and ``j = 0`` there; the refinement
-holds ``a = 0`` on them, which keeps the speed constant, and the speed bound does the rest)
-are state-constrained arcs, exempt from the switching test as in the jerk-free problems.
+The pipeline (:mod:`crane_ocp.problems.pipeline`) refines and certifies the grid optimum;
+for this model the switching function is the costate of the acceleration, ``sigma =
+lambda_a``: it must vanish where the jerk jumps between ``+J`` and ``-J`` and select the bound
+on every bound arc. Arcs with ``a`` on its bound (the jerk held at 0 by a first-order state
+constraint) and cruise arcs on the speed limit (second order: ``a = 0`` and ``j = 0`` there;
+the refinement holds ``a = 0`` on them, which keeps the speed constant, and the speed bound
+does the rest) are state-constrained arcs, exempt from the switching test as in the jerk-free
+problems.
 
 Every optimum is verified *independently* (:func:`propagate_jerk_pendulum`: closed-form
 propagation with piecewise-constant jerk, no engine code). As ``J`` grows the optimum tends
