@@ -3,11 +3,10 @@
 The trolley moves from rest at 0 to rest at ``distance`` (m), ``|u| <= max_acceleration``
 (m/s^2), ``|speed| <= max_speed`` (m/s), and both modes of the double pendulum of
 :mod:`crane_ocp.models.double_pendulum` (hook on rope l1, payload on rigging l2, mass ratio
-m2/m1) must be at rest at the end: ``theta1 = theta1' = theta2 = theta2' = 0``. The optimum
-is computed on the linearised model by exact propagation, refined into one stage per arc and
-certified from the minimum principle (:func:`crane_ocp.structure.refine`), and then verified
-*independently*: the optimal input is propagated in closed form mode by mode (no matrix
-exponential, no engine code) and by CVODES on the nonlinear Lagrange model.
+m2/m1) must be at rest at the end: ``theta1 = theta1' = theta2 = theta2' = 0``. The pipeline
+(:mod:`crane_ocp.problems.pipeline`) solves and certifies it on the linearised model (exact
+propagation); the optimal input is then verified *independently*, in closed form mode by mode
+(no matrix exponential, no engine code) and by CVODES on the nonlinear Lagrange model.
 
 Residual sway of an angle is the largest angle of the free swing after the move, on the
 linear modes: ``sum_k |V_ik| a_k`` with ``a_k = sqrt(q_k^2 + (q_k'/w_k)^2)`` the amplitude of
@@ -32,6 +31,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,8 +50,8 @@ from crane_ocp.errors import InvalidParameterError, ValidityError, require_posit
 from crane_ocp.models import GRAVITY, Model
 from crane_ocp.models.double_pendulum import double_pendulum, modal_matrices
 from crane_ocp.problem import FreeTime, Problem, Stage
-from crane_ocp.problems.moves import GridSizing, input_profile, unshaped_time
-from crane_ocp.problems.pipeline import Family, GridSolver, Run
+from crane_ocp.problems.moves import GridSizing, input_profile, propagate_arcs, unshaped_time
+from crane_ocp.problems.pipeline import Family, GridSolver, Run, solve
 from crane_ocp.results import RefinedResult, Status, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 from crane_ocp.solution import Solution
@@ -63,7 +63,6 @@ __all__ = [
     "DoublePendulumSway",
     "DoublePendulumBaseline",
     "DoublePendulumResult",
-    "DoublePendulumSolver",
     "DoublePendulumFamily",
     "double_pendulum_problem",
     "double_pendulum_baselines",
@@ -90,20 +89,10 @@ class DoublePendulumSpec(GridSizing):
 
     Parameters
     ----------
-    distance : float
-        D (m), > 0.
-    rope_length : float
-        l1, trolley to hook (m), > 0.
-    rigging_length : float
-        l2, hook to payload (m), > 0.
-    mass_ratio : float
-        m2/m1 (-), > 0.
-    max_speed : float
-        vmax (m/s), > 0.
-    max_acceleration : float
-        a_max (m/s^2), > 0.
-    gravity : float
-        g (m/s^2), > 0.
+    distance, rope_length, rigging_length : float
+        D, l1 (trolley to hook) and l2 (hook to payload) (m), > 0.
+    mass_ratio, max_speed, max_acceleration, gravity : float
+        m2/m1 (-), vmax (m/s), a_max (m/s^2) and g (m/s^2), > 0.
     intervals : int
         Control intervals N; at least
         :data:`~crane_ocp.problem.MIN_INTERVALS_PER_PERIOD` per period of the fast mode over
@@ -162,10 +151,6 @@ def double_pendulum_problem(spec: DoublePendulumSpec, model: Model | None = None
         The validated move and double pendulum.
     model : Model, optional
         Default: the linearised double pendulum.
-
-    Returns
-    -------
-    Problem
     """
     slow = 2.0 * math.pi / spec.frequencies[0]
     guess = spec.unshaped_time + 0.5 * slow
@@ -223,20 +208,7 @@ def propagate_double_pendulum(profile: PiecewiseConstant, spec: DoublePendulumSp
         return np.array([pos + vel * h + 0.5 * u * h * h, vel + u * h, th[0], rt[0], th[1],
                          rt[1]])
 
-    edges, levels = profile.boundaries, profile.values[0]
-    starts = [x0]
-    for h, u in zip(profile.durations, levels, strict=True):
-        starts.append(advance(starts[-1], float(u), float(h)))
-    if times is None:
-        return starts[-1]
-    out = np.empty((6, len(times)))
-    for j, t in enumerate(np.asarray(times, dtype=float)):
-        k = int(np.clip(np.searchsorted(edges, t, side="right") - 1, 0, levels.size - 1))
-        if t >= edges[-1]:
-            out[:, j] = advance(starts[-1], 0.0, float(t - edges[-1]))
-        else:
-            out[:, j] = advance(starts[k], float(levels[k]), float(t - edges[k]))
-    return out
+    return propagate_arcs(advance, profile, x0, times)
 
 
 @dataclass(frozen=True)
@@ -275,10 +247,6 @@ def double_pendulum_sway(final_state: np.ndarray, spec: DoublePendulumSpec) -> D
         Shape (6,), in the order of the model's states.
     spec : DoublePendulumSpec
         The double pendulum (lengths, mass ratio, gravity).
-
-    Returns
-    -------
-    DoublePendulumSway
     """
     modes = spec.modes
     omega, shapes = modes["omega"], modes["V"]
@@ -559,22 +527,15 @@ class DoublePendulumFamily(Family[DoublePendulumSpec, DoublePendulumResult]):
 
 
 class DoublePendulumSolver:
-    """The double-pendulum transfer built once (exact propagation of the linear model).
-
-    Parameters
-    ----------
-    spec : DoublePendulumSpec
-        The move the NLP is built for; :meth:`solve` accepts others with the same
-        ``intervals`` (new bounds and parameters, no rebuild).
-    options : SolverOptions, optional
-        IPOPT options of the grid solve.
-    """
+    """Deprecated: a :class:`~crane_ocp.problems.pipeline.GridSolver` of
+    :class:`DoublePendulumFamily` builds the grid once; :func:`solve_double_pendulum`."""
 
     def __init__(self, spec: DoublePendulumSpec, *, options: SolverOptions | None = None
                  ) -> None:
-        if not isinstance(spec, DoublePendulumSpec):
-            raise InvalidParameterError("spec", "must be a DoublePendulumSpec", type(spec))
-        self.spec = spec
+        warnings.warn("DoublePendulumSolver is deprecated: use crane_ocp.problems.pipeline."
+                      "GridSolver(DoublePendulumFamily(spec), spec.intervals) or "
+                      "solve_double_pendulum", DeprecationWarning, stacklevel=2)
+        self.spec = _checked(spec)
         self.family = DoublePendulumFamily(spec)
         self.grid = GridSolver(self.family, spec.intervals, options=options)
         self.transcribed = self.grid.transcribed
@@ -582,28 +543,6 @@ class DoublePendulumSolver:
     def solve(self, spec: DoublePendulumSpec | None = None, *, refine_structure: bool = True,
               baselines: bool = True, initial_state: Mapping[str, float] | None = None,
               sway_limit: float | None = None) -> DoublePendulumResult:
-        """Grid solve, refinement, independent verification on both models, baselines.
-
-        Parameters
-        ----------
-        spec : DoublePendulumSpec, optional
-            Default: the spec the solver was built for.
-        refine_structure : bool
-            Refine the switching structure and certify it.
-        baselines : bool
-            Also build and measure the recipes (from rest only).
-        initial_state : mapping of str to float, optional
-            The measured state the move starts from, by state name (SI units): ``position``
-            (m), ``speed`` (m/s), ``hook_angle``, ``payload_angle`` (rad, from the vertical)
-            and their rates ``hook_rate``, ``payload_rate`` (rad/s); missing ones are 0
-            (default: rest at 0). The target stays at ``distance`` from the origin.
-        sway_limit : float, optional
-            Largest ``|payload_angle|`` (rad) during the move (see the module docstring).
-
-        Returns
-        -------
-        DoublePendulumResult
-        """
         spec = spec or self.spec
         if spec.intervals != self.spec.intervals:
             raise InvalidParameterError("spec.intervals", "must equal the built solver's "
@@ -613,26 +552,37 @@ class DoublePendulumSolver:
                              sway_limit=sway_limit)
 
 
+def _checked(spec: DoublePendulumSpec) -> DoublePendulumSpec:
+    if not isinstance(spec, DoublePendulumSpec):
+        raise InvalidParameterError("spec", "must be a DoublePendulumSpec", type(spec))
+    return spec
+
+
 def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = True,
                           baselines: bool = True, options: SolverOptions | None = None,
                           initial_state: Mapping[str, float] | None = None,
                           sway_limit: float | None = None) -> DoublePendulumResult:
-    """Build and solve the double-pendulum transfer once; see :class:`DoublePendulumSolver`.
+    """Build and solve the double-pendulum transfer once: the pipeline
+    (:func:`~crane_ocp.problems.pipeline.solve`) of :class:`DoublePendulumFamily`, verified on
+    both models, beside the baselines.
 
     Parameters
     ----------
     spec : DoublePendulumSpec
         The validated move and double pendulum.
-    refine_structure, baselines : bool
-        See :meth:`DoublePendulumSolver.solve`.
-    initial_state, sway_limit
-        See :meth:`DoublePendulumSolver.solve`.
+    refine_structure : bool
+        Refine the switching structure and certify it.
+    baselines : bool
+        Also build and measure the recipes (from rest only).
     options : SolverOptions, optional
         IPOPT options (default: :class:`~crane_ocp.transcription.SolverOptions` ``()``).
-
-    Returns
-    -------
-    DoublePendulumResult
+    initial_state : mapping of str to float, optional
+        The measured state the move starts from, by state name (SI units): ``position``
+        (m), ``speed`` (m/s), ``hook_angle``, ``payload_angle`` (rad, from the vertical)
+        and their rates ``hook_rate``, ``payload_rate`` (rad/s); missing ones are 0
+        (default: rest at 0). The target stays at ``distance`` from the origin.
+    sway_limit : float, optional
+        Largest ``|payload_angle|`` (rad) during the move (see the module docstring).
 
     Examples
     --------
@@ -640,9 +590,9 @@ def solve_double_pendulum(spec: DoublePendulumSpec, *, refine_structure: bool = 
     ...                           mass_ratio=4.0, max_speed=2.0, max_acceleration=1.0)
     >>> result = solve_double_pendulum(spec, baselines=False)  # doctest: +SKIP
     """
-    return DoublePendulumSolver(spec, options=options).solve(
-        refine_structure=refine_structure, baselines=baselines, initial_state=initial_state,
-        sway_limit=sway_limit)
+    return solve(DoublePendulumFamily(_checked(spec), baselines), spec,
+                 intervals=spec.intervals, options=options, refine_structure=refine_structure,
+                 initial_state=initial_state, sway_limit=sway_limit)
 
 
 def double_pendulum_report_section(result: DoublePendulumResult) -> str:
