@@ -25,15 +25,16 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from crane_ocp.checks import MoveCheck, model_validity
+from crane_ocp.models import Model
 from crane_ocp.solution import Solution
 from crane_ocp.structure import Refinement, Structure
 
 __all__ = ["Status", "ResultStatus", "Result", "RefinedResult", "certificate_dict", "solve_dict",
-           "refined_dict", "spec_entries", "unit_suffix", "UNIT_SUFFIXES"]
+           "refined_dict", "spec_entries", "state_entries", "unit_suffix", "UNIT_SUFFIXES"]
 
 #: JSON key suffix of every spec field with a unit (SI): ``rope_length`` -> ``rope_length_m``.
 UNIT_SUFFIXES = {
@@ -378,16 +379,29 @@ class RefinedResult(Result):
         """JSON-ready dictionary: ``success``, ``status``, ``certified``, the problem's own
         entries, ``initial_state`` (each state under its name with its unit's suffix,
         ``"speed_m_s"``) and ``sway_limit_deg`` (``None`` without a limit)."""
-        model = self.grid.problem.model
         limit = self.sway_limit
-        return {**super().as_dict(), "initial_state": {
-            f"{name}_{unit_suffix(model.unit(name))}": value
-            for name, value in self.initial_state.items()},
-            "sway_limit_deg": None if limit is None else math.degrees(limit)}
+        return {**super().as_dict(),
+                "initial_state": state_entries(self.grid.problem.model, self.initial_state),
+                "sway_limit_deg": None if limit is None else math.degrees(limit)}
 
 
 def _is_position(name: str) -> bool:
     return name == "position" or name.endswith("_position") or name == "rope_length"
+
+
+def state_entries(model: Model, state: Mapping[str, float]) -> dict[str, float]:
+    """The JSON entries of a state: every state of ``model`` under its name with its unit's
+    suffix (``"speed_m_s"``), 0 where ``state`` leaves it out.
+
+    Parameters
+    ----------
+    model : Model
+        The model whose states are named.
+    state : mapping of str to float
+        Values by state name (SI units).
+    """
+    return {f"{name}_{unit_suffix(model.unit(name))}": float(state.get(name, 0.0))
+            for name in model.state_names}
 
 
 def unit_suffix(unit: str) -> str:

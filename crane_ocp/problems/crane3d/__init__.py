@@ -1,5 +1,6 @@
 """Time-optimal 3D transfers of the overhead crane of Ban et al. (2005), with and without the
-Lyapunov motor constraints (30)-(32), and the link to Hong et al.'s pendulum problem.
+Lyapunov motor constraints (30)-(32), and the link to Hong et al.'s pendulum problem. The
+figures measured for the choices below are in ``docs/crane3d.md``.
 
 Transfers
 ---------
@@ -18,67 +19,48 @@ Linear form. From rest, ``|x_v|`` non-decreasing then non-increasing lets a spee
 change sign, so it keeps ``s_v = sign(target - start)`` and an axis that does not move never
 moves: the products are equivalent to ``s_v x_v >= 0`` (node bounds), ``s_v x_v' >= 0``
 (first stage) and ``s_v x_v' <= 0`` (second stage) at the left end of every interval, with
-``x_v' = (r K u - x_v)/tau``; under a constant voltage these hold on whole intervals. IPOPT
-solves this form in about a hundred iterations from the default guess, the product form in
-several hundred to over a thousand, into other local optima. Every transfer ends braking, so
-the braking variant is solved in the linear form too, with the speed signs in which the
+``x_v' = (r K u - x_v)/tau``; under a constant voltage these hold on whole intervals, and
+IPOPT solves this form far faster than the products. Every transfer ends braking, so the
+braking variant is solved in the linear form too, with the speed signs in which the
 unconstrained optimum ends (a restriction of (30)-(32) to one sign pattern: its optimum is
 feasible for the products, and started there the product form stays at it).
 
-Starts (:class:`Crane3DSolver`, ``STRATEGIES`` of :mod:`~crane_ocp.problems.crane3d.solver`).
-The unconstrained optimum comes first; the braking variant starts from it re-gridded so that
-the braking stage is its own braking tail, the consistent variant from it as it is, with
-IPOPT's adaptive barrier update. For (0, 0, 15) -> (30, 5, 15) at N = 100 this takes the
-braking variant from 153 to 22 iterations, the unconstrained re-solve from 23 to 12, and the
-consistent variant from three starts and 176 iterations to one start and 31, at a faster
-local optimum (14.0865 s instead of 14.1132 s). The grid problem has many local optima (the
-consistent variant of that move reached 14.0830 ... 15.9 s from other starts), so the start
-is a good one, not a certificate: elsewhere it was as fast as the multi-start (to 1e-6 s) or
-faster by up to 1e-4 s, but slower by 0.015 s on that move at N = 60 and by 0.002 s on
-(0, 0, 20) -> (20, 10, 12) at N = 40. ``strategy="previous"`` restores the product form and
-the multi-start (either variant falls back to it when its warm solve fails). A constrained
-variant that comes out faster than the unconstrained one (IPOPT may or may not put a node on
-the deciding axis' switch) triggers a re-solve of the unconstrained problem from it, so none
-is reported faster beyond IPOPT's accuracy (:data:`TIME_TOLERANCE`).
+Starts: the unconstrained optimum comes first and starts the constrained variants
+(:data:`~crane_ocp.problems.crane3d.solver.STRATEGIES`). The grid problem has many local
+optima, so a start is a good one, not a certificate. A constrained variant that comes out
+faster than the unconstrained one triggers a re-solve of the unconstrained problem from it, so
+none is reported faster beyond IPOPT's accuracy (:data:`TIME_TOLERANCE`).
 
-From a measured state. ``initial_state`` (:meth:`Crane3DSolver.solve`,
-:meth:`~Crane3DSolver.compare`; states of (16), e.g. :func:`crane_state` with the drives'
-speeds and the load's swing) is posed by the pipeline over the rest at ``start``; the results
-re-simulate from it. The unconstrained and braking variants take a moving start (the braking
-stage's (30)-(32) hold whatever the start); the consistent variant's linear form rests on a
-start at rest and refuses one (:data:`~crane_ocp.problems.crane3d.solver.MOVING_VARIANTS`).
+From a measured state, ``initial_state`` (states of (16), e.g. :func:`crane_state` with the
+drives' speeds and the load's swing) is posed by the pipeline over the rest at ``start``; the
+results re-simulate from it
+(:data:`~crane_ocp.problems.crane3d.solver.MOVING_VARIANTS` take one).
 
 Bounds hold on whole intervals: under a constant voltage a speed is monotone and its
 acceleration decays, so node speed bounds and left-end acceleration bounds suffice. Rope
 length bounds hold at the nodes only (the dense violation is reported).
 
-Minimum effort. The time is usually decided by one axis (for the default move the hoist,
-bang-bang with one switch); the others have slack and their minimum-time voltages are not
-unique. So (1) minimum time ``T*`` is followed by (2) minimum ``integral sum u_v^2 dt``
-(V^2 s) at total time ``T* (1 + EFFORT_TIME_SLACK)`` (at exactly ``T*`` the NLP is
-degenerate), pinned by a clock state with a free stage boundary. The reported structure per
-axis is that of (2), the minimum time that of (1).
+Minimum effort. The time is usually decided by one axis; the others have slack and their
+minimum-time voltages are not unique. So (1) minimum time ``T*`` is followed by (2) minimum
+``integral sum u_v^2 dt`` (V^2 s) at total time ``T* (1 + EFFORT_TIME_SLACK)``
+(:class:`Crane3DEffortFamily`). The reported structure per axis is that of (2), the minimum
+time that of (1).
 
-Exactness. The NLP propagates (16) by RK4, about ``1e-7 m/s`` per interval from the exact
-``x_v(t) = rKu + (x_v(0) - rKu) e^{-t/tau}`` at N = 100, so a speed braked to zero at a node
-overshoots and ``x_v x_v'`` is positive by ``~1e-6 m^2/s^3``. The reported voltages are the
-optimised ones projected interval by interval, along the exact drive solution, onto those
-for which each stage's constraints hold on the whole interval
+Exactness. The NLP propagates (16) by RK4, off the exact
+``x_v(t) = rKu + (x_v(0) - rKu) e^{-t/tau}`` by its truncation error, so a speed braked to zero
+at a node overshoots and ``x_v x_v'`` is slightly positive. The reported voltages are the
+optimised ones projected interval by interval, along the exact drive solution, onto those for
+which each stage's constraints hold on the whole interval
 (:func:`crane_ocp.lyapunov.limit_voltage` with ``sample_time`` when braking; no deceleration
-below the holding voltage when accelerating). The projection moves them by the RK4 error
-(``voltage_correction_max_V``, below 1e-3 V at N = 100); after it the constraints hold under
-dense CVODES re-simulation (:data:`CHECK_TOLERANCE`) to about 1e-11 m^2/s^3.
+below the holding voltage when accelerating); after it the constraints hold under dense
+CVODES re-simulation (:data:`CHECK_TOLERANCE`).
 
 Reports. :class:`Crane3DResult` re-simulates the projected voltages by CVODES on (16) and,
 from the mapped state (:func:`spherical_state`), on the nonlinear
 :func:`~crane_ocp.models.spherical_crane`, followed by one free pendulum period at 0 V (the
-residual swing is the largest swing angle in it). On (16) it is the grid error (about 1e-5
-deg at N = 100); on the spherical crane 0.4 deg for the default move: it swings by about
-15 deg and (16) drops ``l'' (X - x)/l`` (assumption 3 of Ban et al.), which the hoist's
-bang-bang makes large (in (16) the rope length tunes the pendulum, so the optimum moves the
-hoist even between equal rope lengths). With the hoist held and swings of a few degrees the
-models agree to about 1e-3 of the swing. :class:`Crane3DComparison` holds the variants and
-their time costs.
+residual swing is the largest swing angle in it). (16) drops ``l'' (X - x)/l`` (assumption 3
+of Ban et al.), so the two differ most where the hoist moves fast. :class:`Crane3DComparison`
+holds the variants and their time costs.
 
 Link to the pendulum
 --------------------
@@ -87,15 +69,13 @@ from rest to ``vmax`` with zero swing, ``|x''| <= a_max`` (or ``0 <= x'' <= a_ma
 constraint and a voltage limit that does not bind (``r K V >= vmax + tau a_max``): Hong et
 al.'s problem (7)-(9), since (16) gives ``phi'' + (g/l) phi = -x''/l`` for
 ``phi = (X - x)/l``. The grid's voltage is piecewise constant, so on an acceleration arc the
-acceleration relaxes as ``e^{-t/tau}`` inside each interval: the grid is slower by
-``O(h/tau)`` (0.12 s bang-bang, 0.09 s bang-off-bang at l = 20 m, vmax = 3 m/s,
-a_max = 1 m/s^2, tau = 0.5 s, N = 100, halving with N; angles within 0.1 rad).
-:func:`~crane_ocp.structure.refine` then solves one stage per detected arc
+acceleration relaxes as ``e^{-t/tau}`` inside each interval and the grid is slower by
+``O(h/tau)``. :func:`~crane_ocp.structure.refine` then solves one stage per detected arc
 (``A+``/``A-``/``A0``: the acceleration on its bound, ``u = (tau a + x')/(rK)``; ``V+``/``V-``:
-the voltage on its bound) by CVODES at 1e-12: the angles match Hong's closed forms to about
-1e-10 rad, confirmed by exact propagation of Hong's pendulum over the refined arcs. When the
-voltage binds (``r K V < vmax + tau a_max``) a ``V+`` arc appears at the end and the optimum
-is slower than Hong's; :func:`link_study` tabulates this.
+the voltage on its bound) by CVODES at 1e-12, confirmed by exact propagation of Hong's
+pendulum over the refined arcs. When the voltage binds (``r K V < vmax + tau a_max``) a ``V+``
+arc appears at the end and the optimum is slower than Hong's; :func:`link_study` tabulates
+this.
 
 Modules: :mod:`~crane_ocp.problems.crane3d.spec` (variants, tolerances, :func:`crane3d_spec`),
 :mod:`~crane_ocp.problems.crane3d.formulation` (stages and motor constraints),

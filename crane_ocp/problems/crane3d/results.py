@@ -38,7 +38,7 @@ from crane_ocp.problems.crane3d.spec import (
     drive_constants,
     spherical_state,
 )
-from crane_ocp.results import Result, ResultStatus, Status, unit_suffix
+from crane_ocp.results import Result, ResultStatus, Status, state_entries
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import detect_structure
@@ -258,7 +258,6 @@ class Crane3DResult(Result):
         t = self.final_time
         cost = None if reference is None else t - reference.final_time
         first = self.minimum_time
-        model = models.crane()
         start = {**crane_state(self.spec.start), **first.problem.initial_state}
         out: dict[str, Any] = {
             "variant": self.variant,
@@ -292,8 +291,7 @@ class Crane3DResult(Result):
                 "effort_V2s": self.solution.objective if self.effort_refined else None,
             },
             "intervals": sum(first.intervals),
-            "initial_state": {f"{name}_{unit_suffix(model.unit(name))}": float(start[name])
-                              for name in model.state_names},
+            "initial_state": state_entries(models.crane(), start),
         }
         return out
 

@@ -102,13 +102,6 @@ def moving_start(spec: Crane3DSpec, variants: Sequence[str],
     return moving
 
 
-def _moving(spec: Crane3DSpec, first: Solution) -> Pose:
-    """The pose of the measured start ``first`` was solved from (empty from rest)."""
-    rest = crane_state(spec.start)
-    return Pose({name: v for name, v in first.problem.initial_state.items()
-                 if name in rest and v != rest[name]})
-
-
 def _guess(start: Guess | Solution | None) -> Guess | None:
     """A start as a :class:`Guess` (a solution's multipliers belong to its own NLP)."""
     if isinstance(start, Solution):
@@ -351,7 +344,7 @@ class Crane3DSolver:
             initial state is this solve's.
         """
         family = Crane3DEffortFamily(variant, first, spec, substeps=self.substeps)
-        pose = _moving(spec, first)
+        pose = Pose(moving_start(spec, (), first.problem.initial_state))
         return family._plain(spec, self._grid(family).attempts(spec, pose=pose)[0].grid, pose)
 
     def solve(self, *, start: Sequence[float], target: Sequence[float],
@@ -534,28 +527,18 @@ def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
                   minimise_effort: bool = True, options: SolverOptions | None = None,
                   initial_state: Mapping[str, float] | None = None,
                   **limits: Any) -> Crane3DResult:
-    """Build, solve and check one variant: :meth:`Crane3DSolver.solve` of a new solver
-    (``intervals``, ``substeps``, ``minimise_effort``, ``options``: see
-    :class:`Crane3DSolver`).
+    """Build, solve and check one variant: :meth:`Crane3DSolver.solve` of a new solver.
 
     Parameters
     ----------
-    start, target : sequence of 3 floats
-        ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
-    variant : str
-        One of :data:`VARIANTS`.
+    start, target, variant, initial_state, limits
+        Of :meth:`Crane3DSolver.solve`.
     intervals, substeps, minimise_effort, options
         Of :class:`Crane3DSolver`.
-    initial_state : mapping of str to float, optional
-        The measured state of (16) the move starts from (:func:`moving_start`).
-    **limits
-        Of :func:`crane3d_spec`.
     """
-    require_choice("variant", variant, VARIANTS)
-    spec = crane3d_spec(start=start, target=target, **limits)
     return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                         minimise_effort=minimise_effort).solve_spec(spec, variant,
-                                                                    initial_state=initial_state)
+                         minimise_effort=minimise_effort).solve(
+        start=start, target=target, variant=variant, initial_state=initial_state, **limits)
 
 
 def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
@@ -569,20 +552,11 @@ def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
 
     Parameters
     ----------
-    start, target : sequence of 3 floats
-        ``(x, y, l)`` at rest: trolley position (m), girder position (m), rope length (m).
-    variants : sequence of str
-        Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
+    start, target, variants, initial_state, limits
+        Of :meth:`Crane3DSolver.compare`.
     intervals, substeps, minimise_effort, options
         Of :class:`Crane3DSolver`.
-    initial_state : mapping of str to float, optional
-        The measured state of (16) the move starts from (:func:`moving_start`).
-    **limits
-        Of :func:`crane3d_spec`.
     """
-    spec = crane3d_spec(start=start, target=target, **limits)
-    for name in variants:
-        require_choice("variants", name, VARIANTS)
     return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                         minimise_effort=minimise_effort).compare_spec(spec, variants,
-                                                                      initial_state)
+                         minimise_effort=minimise_effort).compare(
+        start=start, target=target, variants=variants, initial_state=initial_state, **limits)

@@ -12,7 +12,7 @@ import numpy as np
 from crane_ocp.problems.scene.baselines import SceneBaseline
 from crane_ocp.problems.scene.checks import SceneCheck, grid_profile
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, Scene
-from crane_ocp.results import Result, unit_suffix
+from crane_ocp.results import Result, state_entries
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
 from crane_ocp.solution import Solution
 
@@ -185,8 +185,6 @@ class SceneResult(Result):
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (``crane-ocp scene --json``)."""
         sol, check = self.solution, self.best.check
-        model = sol.problem.model
-        x0 = {**{name: 0.0 for name in model.state_names}, **sol.problem.initial_state}
         optimum = self.final_time if self.success else None
         return {
             "problem": "scene", "success": self.success, "status": str(self.status),
@@ -204,7 +202,6 @@ class SceneResult(Result):
             "baselines": {n: b.as_dict(optimum) for n, b in self.baselines.items()},
             "time_saved_percent": {n: self.saved_percent(n) for n in self.baselines},
             "note": self.note,
-            "initial_state": {f"{name}_{unit_suffix(model.unit(name))}": float(x0[name])
-                              for name in model.state_names},
+            "initial_state": state_entries(sol.problem.model, sol.problem.initial_state),
             "sway_limit_deg": None if self.sway_limit is None else math.degrees(self.sway_limit),
             "sway_limit_ok": self.sway_limit_ok}
