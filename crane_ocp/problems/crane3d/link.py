@@ -21,7 +21,7 @@ from crane_ocp.errors import (
 )
 from crane_ocp.models import GRAVITY
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
-from crane_ocp.problem import FreeTime, PathConstraint, Problem, Stage
+from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models
 from crane_ocp.problems.crane3d.formulation import rate_constraint
 from crane_ocp.problems.crane3d.spec import LINK_MODES, crane_state
@@ -254,9 +254,9 @@ class LinkSolver:
         self._refine_options = SolverOptions(tolerance=1e-12, constraint_tolerance=1e-12,
                                              hessian="limited-memory")
 
-    def _acceleration_constraint(self, max_acceleration: float) -> PathConstraint:
-        lower = -max_acceleration if self.mode == "bang-bang" else 0.0
-        return rate_constraint(0, lower, max_acceleration, "nodes")
+    def _lower(self, max_acceleration: float) -> float:
+        """The lower acceleration bound (m/s^2) of the mode: ``-a_max`` or 0."""
+        return -max_acceleration if self.mode == "bang-bang" else 0.0
 
     def grid_problem(self, *, rope_length: float, max_speed: float, max_acceleration: float,
                      voltage_limit: float, parameters: Mapping[str, float]) -> Problem:
@@ -275,7 +275,8 @@ class LinkSolver:
             input_bounds={"trolley_voltage": (-voltage_limit, voltage_limit)},
             fixed_inputs={"girder_voltage": 0.0, "hoist_voltage": 0.0},
             state_bounds={"trolley_speed": (0.0, max_speed)},
-            path_constraints=(self._acceleration_constraint(max_acceleration),),
+            path_constraints=(rate_constraint(0, self._lower(max_acceleration), max_acceleration,
+                                              "nodes"),),
             name="accelerate",
         )
         start = crane_state((0.0, 0.0, rope_length))
@@ -348,7 +349,7 @@ class LinkSolver:
         if acceleration not in self._grid:
             self._grid[acceleration] = build(problem, self.method)
         grid = self._grid[acceleration].solve(problem=problem)
-        lower = -acceleration if self.mode == "bang-bang" else 0.0
+        lower = self._lower(acceleration)
         arcs = _link_arcs(detect_structure(grid), lower)
         refined_arcs: tuple[LinkArc, ...]
         refined, refined_arcs, peak, residual = None, (), None, None
@@ -394,7 +395,6 @@ def pendulum_link(*, mode: str = "bang-bang", rope_length: float = 20.0, max_spe
     rope_length, max_speed, max_acceleration, voltage_limit, time_constant, parameters, refine
         Of :meth:`LinkSolver.solve`.
     """
-    require_choice("mode", mode, LINK_MODES)
     return LinkSolver(mode=mode, intervals=intervals).solve(
         rope_length=rope_length, max_speed=max_speed, max_acceleration=max_acceleration,
         voltage_limit=voltage_limit, time_constant=time_constant, parameters=parameters,

@@ -390,10 +390,12 @@ def _project(durations: np.ndarray, voltages: np.ndarray, stage_of: np.ndarray,
     return out, float(np.max(np.abs(out - voltages), initial=0.0))
 
 
-def _simulate_with_rest(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
-                        parameters: np.ndarray, rest: float, points: int) -> Trajectory:
-    full = profile.then(PiecewiseConstant([rest], np.zeros((3, 1))))
-    return simulate(model, full, x0, parameters, points_per_arc=points,
+def _check_simulation(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
+                      parameters: np.ndarray, rest: float | None, points: int) -> Trajectory:
+    """``profile`` simulated at :data:`CHECK_TOLERANCE`, followed by ``rest`` s at 0 V."""
+    if rest is not None:
+        profile = profile.then(PiecewiseConstant([rest], np.zeros((3, 1))))
+    return simulate(model, profile, x0, parameters, points_per_arc=points,
                     abstol=CHECK_TOLERANCE, reltol=CHECK_TOLERANCE)
 
 
@@ -462,18 +464,17 @@ def analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution
     start = {**crane_state(spec.start), **first.problem.initial_state}  # the measured start
     x0 = np.array([start[n] for n in model.state_names])
     profile = PiecewiseConstant(durations[keep], corrected[:, keep])
-    trajectory = _simulate_with_rest(model, profile, x0, p, period, points)
-    exact = _simulate_with_rest(models.spherical(), profile, spherical_state(x0), p, period,
-                                points)
+    trajectory = _check_simulation(model, profile, x0, p, period, points)
+    exact = _check_simulation(models.spherical(), profile, spherical_state(x0), p, period,
+                              points)
     arc_stage = stage_of[keep]
     n = arc_stage.size * points
     if requirements == (None, None):
         violation = unprojected = increase = None
     else:
         violation, increase = _lyapunov_check(trajectory, arc_stage, points, requirements)
-        raw_traj = simulate(model, PiecewiseConstant(durations[keep], raw[:, keep]), x0, p,
-                            points_per_arc=points, abstol=CHECK_TOLERANCE,
-                            reltol=CHECK_TOLERANCE)
+        raw_traj = _check_simulation(model, PiecewiseConstant(durations[keep], raw[:, keep]),
+                                     x0, p, None, points)
         unprojected, _ = _lyapunov_check(raw_traj, arc_stage, points, requirements)
     final = trajectory.states[:, n - 1]
     target = crane_state(spec.target)

@@ -355,17 +355,10 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        start, target : sequence of 3 floats
-            ``(x, y, l)`` at rest (m).
-        variant : str
-            One of :data:`VARIANTS`.
-        initial_guess : Guess or Solution, optional
-            See :meth:`minimum_time`.
-        initial_state : mapping of str to float, optional
-            See :meth:`minimum_time` (``start`` is then the position the move starts at).
-        **limits
-            ``voltage_limits``, ``speed_limits``, ``acceleration_limits``,
-            ``rope_length_bounds``, ``parameters`` of :func:`crane3d_spec`.
+        start, target, **limits
+            Of :func:`crane3d_spec` (``start`` is the position a measured state is at).
+        variant, initial_guess, initial_state
+            Of :meth:`solve_spec`.
         """
         require_choice("variant", variant, VARIANTS)
         return self.solve_spec(crane3d_spec(start=start, target=target, **limits), variant,
@@ -380,12 +373,8 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        spec, variant : Crane3DSpec, str
-            The validated transfer and one of :data:`VARIANTS`.
-        initial_guess : Guess or Solution, optional
-            See :meth:`minimum_time`.
-        initial_state : mapping of str to float, optional
-            See :meth:`minimum_time`.
+        spec, variant, initial_guess, initial_state
+            Of :meth:`minimum_time`.
         """
         moving = moving_start(spec, (variant,), initial_state)
         family = Crane3DFamily(variant, spec, starts={"guess": initial_guess},
@@ -420,14 +409,10 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        start, target : sequence of 3 floats
-            ``(x, y, l)`` at rest (m).
-        variants : sequence of str
-            Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
-        initial_state : mapping of str to float, optional
-            See :meth:`minimum_time` (:data:`MOVING_VARIANTS` only).
-        **limits
+        start, target, **limits
             Of :func:`crane3d_spec`, as for :meth:`solve`.
+        variants, initial_state
+            Of :meth:`minimum_times`.
         """
         return self.compare_spec(crane3d_spec(start=start, target=target, **limits), variants,
                                  initial_state)
@@ -438,12 +423,8 @@ class Crane3DSolver:
 
         Parameters
         ----------
-        spec : Crane3DSpec
-            The validated transfer.
-        variants : sequence of str
-            Variants of :data:`VARIANTS` to solve (the unconstrained one always is).
-        initial_state : mapping of str to float, optional
-            See :meth:`compare`.
+        spec, variants, initial_state
+            Of :meth:`minimum_times`.
         """
         firsts, resolved, _ = self.minimum_times(spec, variants, initial_state)
         return Crane3DComparison(tuple(self.finish(spec, v, firsts[v]) for v in VARIANTS
@@ -462,7 +443,7 @@ class Crane3DSolver:
         variants : sequence of str
             Variants of :data:`VARIANTS` (the unconstrained one always is solved).
         initial_state : mapping of str to float, optional
-            See :meth:`compare`.
+            See :meth:`minimum_time` (:data:`MOVING_VARIANTS` only).
 
         Returns
         -------

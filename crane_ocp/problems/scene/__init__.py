@@ -22,20 +22,16 @@ crossings interpolated) measures the smallest clearance, and where it falls shor
 re-solved from the previous solution. Obstacles outside the travel span keep the load beside
 them for the whole move.
 
-From a measured state and with a sway limit (:meth:`SceneSolver.solve`): the move may start
-with the trolley's and hoist's speeds and a sway (the position and rope length are the
-scene's), re-simulated from it (no rest-to-rest baselines then), and ``|sway| <= limit`` is a
-node bound on ``sway_angle``, backed off like the clearance while the dense re-simulation
-exceeds it (:attr:`SceneResult.sway_limit_ok`).
+From a measured state and with a sway limit: see :meth:`SceneSolver.solve` (the sway limit
+is a node bound backed off like the clearance, :meth:`SceneSolver.tighten`).
 
 Local optima are real (lift early or late, lower early or late, stay high between stacks or
 dip): several starts from distinct classes of initial guesses are solved on one built NLP and
 the best is reported with the others listed (:attr:`SceneResult.starts`).
 
-Structure: the clearance constraint is a second-order state constraint on the load height (it
-does not involve the inputs), which the refinement of :mod:`crane_ocp.structure` cannot turn
-into input laws; where it is active the grid optimum is reported as such, verified by the
-dense re-simulation, and :attr:`SceneResult.structure_note` says why it is not refined.
+Structure: the grid optimum is reported, verified by the dense re-simulation, not refined
+(:attr:`SceneResult.structure_note` says why: e.g. the clearance is a second-order state
+constraint, which the refinement of :mod:`crane_ocp.structure` cannot turn into input laws).
 
 Baselines (:func:`scene_baselines`): ``sequential`` (hoist to a travel height that clears
 every stack, travel by the constant-rope time-optimal sway-free transfer, lower; each phase
