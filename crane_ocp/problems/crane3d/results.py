@@ -38,7 +38,7 @@ from crane_ocp.problems.crane3d.spec import (
     drive_constants,
     spherical_state,
 )
-from crane_ocp.results import Result, ResultStatus, Status, state_entries
+from crane_ocp.results import Result, ResultStatus, Status, solve_dict, state_entries
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import detect_structure
@@ -280,10 +280,7 @@ class Crane3DResult(Result):
             "constraint_violations": dict(self.violations),
             "terminal_error": dict(self.terminal_error),
             "structure": {s.axis: s.as_dict() for s in self.structure},
-            "minimum_time_solve": {
-                "status": first.status.status, "iterations": first.iterations,
-                "solve_time_s": first.solve_time, "build_time_s": first.build_time,
-            },
+            "minimum_time_solve": solve_dict(first),
             "effort_solve": None if self.effort_status is None else {
                 "status": self.effort_status, "used": self.effort_refined,
                 "iterations": self.solution.iterations if self.effort_refined else None,

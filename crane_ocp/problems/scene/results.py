@@ -12,7 +12,7 @@ import numpy as np
 from crane_ocp.problems.scene.baselines import SceneBaseline
 from crane_ocp.problems.scene.checks import SceneCheck, grid_profile
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, Scene
-from crane_ocp.results import Result, state_entries
+from crane_ocp.results import Result, solve_dict, state_entries
 from crane_ocp.simulate import PiecewiseConstant, Trajectory
 from crane_ocp.solution import Solution
 
@@ -52,15 +52,14 @@ class SceneStart:
         return clearance is None or clearance >= self.required_clearance - CLEARANCE_TOLERANCE
 
     def as_dict(self) -> dict[str, Any]:
-        """JSON-ready summary."""
-        sol = self.solution
-        return {"name": self.name, "success": sol.success, "status": sol.status.status,
-                "final_time_s": sol.final_time, "min_clearance_m": self.check.min_clearance,
+        """JSON-ready summary: the grid solve (:func:`~crane_ocp.results.solve_dict`) and its
+        dense check."""
+        return {"name": self.name, "success": self.solution.success,
+                **solve_dict(self.solution), "min_clearance_m": self.check.min_clearance,
                 "clearance_ok": self.clearance_ok,
                 "residual_sway_deg": math.degrees(self.check.residual_sway),
                 "terminal_error": self.check.terminal_error,
-                "backoff_m": self.backoff, "backoff_rounds": self.rounds,
-                "iterations": sol.iterations, "solve_time_s": sol.solve_time}
+                "backoff_m": self.backoff, "backoff_rounds": self.rounds}
 
 
 #: Largest residual sway (rad) on the dense re-simulation of a move that passes its checks.
@@ -182,13 +181,13 @@ class SceneResult(Result):
                  f"({self.baselines[n].time:.3f} s)" for n in self.baselines]
         return f"optimum {self.final_time:.3f} s" + (": " + ", ".join(parts) if parts else "")
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (``crane-ocp scene --json``)."""
+    def _payload(self) -> dict[str, Any]:
+        """The ``crane-ocp scene --json`` entries beside the status ones."""
         sol, check = self.solution, self.best.check
         optimum = self.final_time if self.success else None
         return {
-            "problem": "scene", "success": self.success, "status": str(self.status),
-            "checks_passed": self.checks_passed, "final_time_s": self.final_time,
+            "problem": "scene", "checks_passed": self.checks_passed,
+            "final_time_s": self.final_time,
             "min_clearance_m": self.min_clearance, "required_clearance_m": self.scene.clearance_m,
             "residual_sway_deg": math.degrees(self.residual_sway),
             "max_sway_angle_deg": math.degrees(self.max_sway),
@@ -196,8 +195,7 @@ class SceneResult(Result):
             "starts": [s.as_dict() for s in self.starts],
             "stages": [stage.name for stage in sol.problem.stages],
             "stage_durations_s": list(sol.stage_durations),
-            "grid": {"intervals": int(sol.inputs.shape[1]), "iterations": sol.iterations,
-                     "solve_time_s": sol.solve_time, "build_time_s": sol.build_time},
+            "grid": solve_dict(sol),
             "structure": self.structure_note,
             "baselines": {n: b.as_dict(optimum) for n, b in self.baselines.items()},
             "time_saved_percent": {n: self.saved_percent(n) for n in self.baselines},
