@@ -512,14 +512,13 @@ def solve_crane3d(*, start: Sequence[float], target: Sequence[float],
 
     Parameters
     ----------
-    start, target, variant, initial_state, limits
-        Of :meth:`Crane3DSolver.solve`.
-    intervals, substeps, minimise_effort, options
-        Of :class:`Crane3DSolver`.
+    start, target, variant, initial_state, limits, intervals, substeps, minimise_effort, options
+        Of :meth:`Crane3DSolver.solve` and :class:`Crane3DSolver`.
     """
-    return Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
-                         minimise_effort=minimise_effort).solve(
-        start=start, target=target, variant=variant, initial_state=initial_state, **limits)
+    solver = Crane3DSolver(intervals=intervals, substeps=substeps, options=options,
+                           minimise_effort=minimise_effort)
+    return solver.solve(start=start, target=target, variant=variant,
+                        initial_state=initial_state, **limits)
 
 
 def compare_crane3d(*, start: Sequence[float], target: Sequence[float],
