@@ -232,17 +232,24 @@ def _keys(kind: type) -> list[str]:
     return [f.name for f in dataclasses.fields(kind)]
 
 
+def _require_fields(prefix: str, data: Mapping[str, Any], keys: list[str],
+                    required: list[str]) -> None:
+    """Refuse a field of ``data`` outside ``keys`` or a missing one of ``required``, named
+    with ``prefix`` (``"hoist."``)."""
+    unknown = sorted(set(data) - set(keys))
+    if unknown:
+        raise InvalidParameterError(prefix + unknown[0], "unknown field; known: "
+                                    + ", ".join(keys), data[unknown[0]])
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise InvalidParameterError(prefix + missing[0], "is required", None)
+
+
 def _record(name: str, data: Any, kind: type) -> dict[str, float]:
     keys = _keys(kind)
     if not isinstance(data, Mapping):
         raise InvalidParameterError(name, "must be an object {" + ", ".join(keys) + "}", data)
-    unknown = sorted(set(data) - set(keys))
-    if unknown:
-        raise InvalidParameterError(f"{name}.{unknown[0]}", "unknown field; known: "
-                                    + ", ".join(keys), data[unknown[0]])
-    missing = [k for k in keys if k not in data]
-    if missing:
-        raise InvalidParameterError(f"{name}.{missing[0]}", "is required", None)
+    _require_fields(f"{name}.", data, keys, keys)
     return {k: _number(f"{name}.{k}", data[k]) for k in keys}
 
 
@@ -266,14 +273,7 @@ def scene_from_dict(data: Any) -> Scene:
     """
     if not isinstance(data, Mapping):
         raise InvalidParameterError("scene", "must be a JSON object", type(data).__name__)
-    known = sorted(_keys(Scene))
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise InvalidParameterError(unknown[0], "unknown field; known: " + ", ".join(known),
-                                    data[unknown[0]])
-    missing = sorted({"rail_height_m", "trolley", "hoist"} - set(data))
-    if missing:
-        raise InvalidParameterError(missing[0], "is required", None)
+    _require_fields("", data, sorted(_keys(Scene)), ["hoist", "rail_height_m", "trolley"])
     obstacles = data.get("obstacles", [])
     if not isinstance(obstacles, list):
         raise InvalidParameterError("obstacles", "must be a list of objects", obstacles)
