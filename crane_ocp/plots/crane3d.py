@@ -81,7 +81,7 @@ def response_figure(
     result : BanSimulation
         E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
     path : path-like, optional
-        Where to save the figure (format from the suffix).
+        Where to save the figure (format from the suffix); ``None`` saves nothing.
     spherical : bool
         Also draw the runs of the spherical model (dotted).
 
@@ -104,10 +104,8 @@ def lyapunov_figure(
 
     Parameters
     ----------
-    result : BanSimulation
-        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
-    path : path-like, optional
-        Where to save the PNG; ``None`` saves nothing.
+    result, path
+        As for :func:`response_figure`.
 
     Returns
     -------
@@ -130,10 +128,8 @@ def summary_figure(
 
     Parameters
     ----------
-    result : BanSimulation
-        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
-    path : path-like, optional
-        Where to save the PNG; ``None`` saves nothing.
+    result, path
+        As for :func:`response_figure`.
     spherical : bool
         Also draw the spherical-model runs in the position and swing panels (dotted).
 
