@@ -79,7 +79,6 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         acceleration_problem,
         solve_acceleration,
     )
-    from crane_ocp.problems.ban_simulation import simulate_ban
     from crane_ocp.problems.crane3d import (
         Crane3DComparison,
         Crane3DResult,
@@ -99,7 +98,6 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         HoistingAccelerationResult,
         hoisting_acceleration,
     )
-    from crane_ocp.problems.robustness import RobustnessResult, RobustnessSpec, robustness
     from crane_ocp.problems.sampling import SampledPlan, sample_plan
     from crane_ocp.problems.scene import (
         HoistLimits,
@@ -127,6 +125,8 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
     )
     from crane_ocp.solution import Solution, SolverStatus
     from crane_ocp.structure import Certificate, Refinement, Structure, detect_structure, refine
+    from crane_ocp.studies.ban_simulation import simulate_ban
+    from crane_ocp.studies.robustness import RobustnessResult, RobustnessSpec, robustness
     from crane_ocp.sweep import SweepResult, SweepSettings, sweep
     from crane_ocp.transcription import (
         CVODES,
@@ -161,14 +161,14 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
                "Stage",
     "problems.acceleration": "AccelerationResult AccelerationSolver acceleration_problem "
                              "solve_acceleration",
-    "problems.ban_simulation": "simulate_ban",
+    "studies.ban_simulation": "simulate_ban",
     "problems.crane3d": "Crane3DComparison Crane3DResult Crane3DSolver compare_crane3d "
                         "pendulum_link solve_crane3d",
     "problems.double_pendulum": "DoublePendulumResult DoublePendulumSpec solve_double_pendulum",
     "problems.drive": "JerkLimitedResult JerkSpec s_curve solve_jerk_limited",
     "problems.hoisting": "HoistingTransferResult solve_hoisting_transfer",
     "problems.hoisting_acceleration": "HoistingAccelerationResult hoisting_acceleration",
-    "problems.robustness": "RobustnessResult RobustnessSpec robustness",
+    "studies.robustness": "RobustnessResult RobustnessSpec robustness",
     "problems.sampling": "SampledPlan sample_plan",
     "problems.scene": "HoistLimits Obstacle Scene SceneResult TrolleyLimits load_scene "
                       "scene_from_dict solve_scene",

@@ -44,7 +44,7 @@ The limiter (33)-(35)
 Held over a sample, this lets the speed cross zero inside the sample (and then the limiter
 holds the small speed of the other sign), so (30)-(32) fail on part of that sample.
 
-``sample_time=h`` (interval-exact, the default of :mod:`crane_ocp.problems.ban_simulation`):
+``sample_time=h`` (interval-exact, the default of :mod:`crane_ocp.studies.ban_simulation`):
 the projection of the raw voltage onto the voltages for which ``x_v x_v' <= 0`` holds on the
 whole sample: ``u`` is clipped to the interval between ``x_v/(rK)`` (no acceleration, (33)) and
 ``-x_v/(rK) e^{-h/tau} / (1 - e^{-h/tau})`` (the strongest braking that ends the sample at zero
@@ -75,7 +75,8 @@ from crane_ocp.simulate import Trajectory
 __all__ = ["MotorAxis", "MOTOR_AXES", "shortest_time_constant", "MotorConstraint",
            "LyapunovSamples", "lyapunov_function", "lyapunov_rate", "motor_constraints",
            "motor_path_constraints", "interval_end_constraints", "motor_speed_after",
-           "limit_voltage", "lyapunov_limiter", "evaluate_lyapunov", "dense_motor_constraints"]
+           "limit_voltage", "lyapunov_limiter", "evaluate_lyapunov", "dense_motor_constraints",
+           "swing_angle"]
 
 Weight: TypeAlias = float | ca.SX
 
@@ -130,6 +131,33 @@ def shortest_time_constant(model: Model, parameters: Any) -> float:
         Parameter vector of ``model``.
     """
     return min(float(parameters[model.parameter_index(axis.time_constant)]) for axis in MOTOR_AXES)
+
+
+def swing_angle(trajectory: Trajectory) -> np.ndarray:
+    """Total swing angle between rope and vertical (rad) along a 3D crane trajectory.
+
+    For :func:`~crane_ocp.models.spherical_crane` its ``swing_angle`` expression; for
+    :func:`~crane_ocp.models.overhead_crane` ``asin(rho / l)`` with ``rho`` the horizontal
+    distance of the load from the suspension point (the paper's theta of (1)-(3)).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        A simulation of :func:`~crane_ocp.models.overhead_crane` or
+        :func:`~crane_ocp.models.spherical_crane`.
+    """
+    model = trajectory.model
+    if "swing_angle" in model.expressions:
+        return trajectory.expression("swing_angle")
+    try:
+        offset_x = trajectory.state("load_x") - trajectory.state("trolley_position")
+        offset_y = trajectory.state("load_y") - trajectory.state("girder_position")
+        length = trajectory.state("rope_length")
+    except InvalidParameterError:
+        raise InvalidParameterError(
+            "trajectory", "is not of overhead_crane() or spherical_crane()", model.name
+        ) from None
+    return np.arcsin(np.minimum(np.hypot(offset_x, offset_y) / length, 1.0))
 
 
 def _check_model(model: Model) -> None:

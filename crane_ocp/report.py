@@ -36,7 +36,6 @@ from crane_ocp.plots.crane3d_transfer import transfer_figure
 from crane_ocp.plots.posed import exact_response, plot_posed_moves
 from crane_ocp.plots.transfer import plot_hoisting_transfer, plot_sensitivity, plot_transfer
 from crane_ocp.problems.acceleration import AccelerationResult, AccelerationSolver
-from crane_ocp.problems.ban_simulation import simulate_ban
 from crane_ocp.problems.crane3d import Crane3DComparison, Crane3DSolver, pendulum_link
 from crane_ocp.problems.double_pendulum import double_pendulum_report_section
 from crane_ocp.problems.hoisting import solve_hoisting_transfer
@@ -46,6 +45,7 @@ from crane_ocp.problems.transfer import TransferResult, TransferSpec, solve_tran
 from crane_ocp.report_drive import DRIVE_TITLE, drive_example, drive_text
 from crane_ocp.report_terminal import double_pendulum_example, scene_example
 from crane_ocp.results import spec_entries
+from crane_ocp.studies.ban_simulation import simulate_ban
 from crane_ocp.table1 import TABLE1_MAX_ACCELERATION, TABLE1_MAX_SPEED, table1_rows
 
 __all__ = ["SECTIONS", "Part", "Report", "ReportRun", "Section", "headline",

@@ -19,10 +19,10 @@ from crane_ocp.problems.drive import (
     acceleration_from_jerk,
     jerk_free_reference,
 )
-from crane_ocp.problems.robustness import RobustnessSpec, robustness
 from crane_ocp.problems.sampling import sample_plan
 from crane_ocp.problems.transfer import solve_transfer
 from crane_ocp.simulate import linear_sway_response
+from crane_ocp.studies.robustness import RobustnessSpec, robustness
 from crane_ocp.sweep import default_workers
 
 __all__ = ["DRIVE_EXAMPLE", "DRIVE_TITLE", "drive_example", "drive_section", "drive_text"]

@@ -13,13 +13,13 @@ from crane_ocp.cli.main import main
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.lyapunov import dense_motor_constraints, evaluate_lyapunov
 from crane_ocp.plots.crane3d import lyapunov_figure, response_figure, summary_figure
-from crane_ocp.problems.ban_simulation import (
+from crane_ocp.simulate import PiecewiseConstant, simulate
+from crane_ocp.studies.ban_simulation import (
     BanSimulation,
     default_raw_voltages,
     simulate_ban,
     swing_angle,
 )
-from crane_ocp.simulate import PiecewiseConstant, simulate
 
 SPEED_STATES = ("trolley_speed", "girder_speed", "rope_speed")
 

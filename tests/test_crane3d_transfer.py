@@ -14,12 +14,11 @@ from matplotlib.figure import Figure
 import crane_ocp.problems.crane3d as crane3d
 from crane_ocp.cli.main import main
 from crane_ocp.errors import InfeasibleProblemError, InvalidParameterError
-from crane_ocp.lyapunov import dense_motor_constraints
+from crane_ocp.lyapunov import dense_motor_constraints, swing_angle
 from crane_ocp.models import overhead_crane, spherical_crane
 from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
 from crane_ocp.plots.crane3d_transfer import link_figure, link_study_figure, transfer_figure
 from crane_ocp.problems import pipeline
-from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d import (
     TIME_TOLERANCE,
     VARIANTS,

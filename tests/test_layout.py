@@ -26,7 +26,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("models", "integrators", "patterns", "simulate"),
     ("problem", "transcription", "solution", "adjoint", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results", "export", "checks",
-     "global_check"),
+     "global_check", "studies"),
     ("plots",),
     ("report", "report_terminal", "report_drive"),
     ("cli",),

@@ -11,9 +11,9 @@ import pytest
 from crane_ocp.baselines import BASELINES
 from crane_ocp.cli.main import main
 from crane_ocp.patterns import DoubleStage, bang_bang_angles, bang_off_bang_angles
-from crane_ocp.problems.ban_simulation import simulate_ban
 from crane_ocp.problems.crane3d import TIME_TOLERANCE, VARIANTS, compare_crane3d
 from crane_ocp.problems.transfer import solve_transfer
+from crane_ocp.studies.ban_simulation import simulate_ban
 from crane_ocp.table1 import table1_rows
 
 ANGLES = {"bang-bang": bang_bang_angles, "bang-off-bang": bang_off_bang_angles}

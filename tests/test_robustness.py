@@ -4,6 +4,7 @@ physics of the comparison, CLI (table, figure, JSON) and input rules."""
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import math
 
@@ -11,14 +12,14 @@ import numpy as np
 import pytest
 
 from crane_ocp.cli.main import main
-from crane_ocp.problems.robustness import (
+from crane_ocp.problems.transfer import solve_transfer
+from crane_ocp.studies.robustness import (
     PLAN_NAMES,
     RobustnessSpec,
     _rk4_chunk,
     free_swing_amplitude,
     robustness,
 )
-from crane_ocp.problems.transfer import solve_transfer
 
 #: A short move (fast plans): D = 20 m, l = 5 m, vmax = 2 m/s, a_max = 1 m/s^2.
 SMALL = {"distance": 20.0, "rope_length": 5.0, "max_speed": 2.0, "max_acceleration": 1.0,
@@ -119,3 +120,17 @@ def test_cli_writes_table_figure_and_json(tmp_path, capsys):
 def test_cli_rejects_bad_input_before_solving(argv, word, capsys):
     assert main(["robustness", *argv]) == 2
     assert word in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("old, new", [
+    ("crane_ocp.problems.robustness", "crane_ocp.studies.robustness"),
+    ("crane_ocp.problems.ban_simulation", "crane_ocp.studies.ban_simulation"),
+    ("crane_ocp.problems.sensitivity", "crane_ocp.models.sensitivity"),
+])
+def test_old_paths_warn_and_forward(old, new):
+    alias, module = importlib.import_module(old), importlib.import_module(new)
+    for name in module.__all__:
+        with pytest.warns(DeprecationWarning, match=f"import {name} from {new}"):
+            assert getattr(alias, name) is getattr(module, name)
+    with pytest.raises(AttributeError):
+        alias.no_such_name  # noqa: B018

@@ -21,12 +21,12 @@ from crane_ocp import errors
 from crane_ocp.cli.main import main
 from crane_ocp.integrators import rk4_steps
 from crane_ocp.models import linear_pendulum
+from crane_ocp.models.sensitivity import robust_pendulum, sensitivity_model
 from crane_ocp.patterns import BangBang
 from crane_ocp.problem import MIN_INTERVALS_PER_PERIOD
 from crane_ocp.problems import pipeline as pipeline_module
 from crane_ocp.problems.hoisting import hoisting_transfer_problem, solve_hoisting_transfer
 from crane_ocp.problems.hoisting_acceleration import hoisting_acceleration
-from crane_ocp.problems.sensitivity import robust_pendulum, sensitivity_model
 from crane_ocp.problems.transfer import TransferSolver, solve_transfer, transfer_problem
 from crane_ocp.simulate import propagate_linear_pendulum
 

@@ -12,7 +12,7 @@ from typing import Any
 from crane_ocp.cli.main import figure_path, outcome, output_file
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
-from crane_ocp.problems.robustness import RobustnessResult, RobustnessSpec, robustness
+from crane_ocp.studies.robustness import RobustnessResult, RobustnessSpec, robustness
 from crane_ocp.sweep import default_workers
 
 __all__ = ["register", "run", "report", "table_rows"]

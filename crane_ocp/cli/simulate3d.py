@@ -8,7 +8,7 @@ import math
 from crane_ocp.cli.main import figure_path
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.export import to_json
-from crane_ocp.problems.ban_simulation import simulate_ban
+from crane_ocp.studies.ban_simulation import simulate_ban
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -22,7 +22,8 @@ Ready-made models
     A user's model from names and a function ``f(x, u, p)``.
 
 One module per model family: :mod:`~crane_ocp.models.base` (the :class:`Model` object),
-:mod:`~crane_ocp.models.pendulum`, :mod:`~crane_ocp.models.crane3d`. A new crane model is
+:mod:`~crane_ocp.models.pendulum`, :mod:`~crane_ocp.models.crane3d`,
+:mod:`~crane_ocp.models.sensitivity` (a model augmented with ``dx/dp``). A new crane model is
 one new module here.
 """
 
@@ -35,8 +36,9 @@ from crane_ocp.models.crane3d import (
 )
 from crane_ocp.models.double_pendulum import double_pendulum, natural_frequencies
 from crane_ocp.models.pendulum import hoisting_pendulum, linear_pendulum, nonlinear_pendulum
+from crane_ocp.models.sensitivity import robust_pendulum, sensitivity_model
 
 __all__ = ["Symbol", "Parameter", "Model", "linear_pendulum", "nonlinear_pendulum",
            "hoisting_pendulum", "overhead_crane", "spherical_crane", "custom_model", "GRAVITY",
            "OVERHEAD_CRANE_PARAMETERS", "OVERHEAD_CRANE_STATES", "double_pendulum",
-           "natural_frequencies"]
+           "natural_frequencies", "sensitivity_model", "robust_pendulum"]

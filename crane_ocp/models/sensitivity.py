@@ -1,8 +1,6 @@
 """Sensitivity models: a model augmented with ``dx/dp`` for one parameter.
 
-:func:`sensitivity_model` adds the sensitivities ``S = dx/dp`` of all states to one
-parameter (``S' = df/dx S + df/dp``); :func:`robust_pendulum` is the linear pendulum with its
-sensitivities to the rope length, the model of the rope-length-robust transfer
+:func:`robust_pendulum` is the model of the rope-length-robust transfer
 (:func:`crane_ocp.problems.transfer.transfer_problem` with ``robust=True``), whose end has zero
 ``d(sway)/d(rope length)`` too: the analogue of ZVD for a time-optimal move.
 """
@@ -13,8 +11,8 @@ import functools
 
 import casadi as ca
 
-from crane_ocp.models import Model, Symbol, custom_model
-from crane_ocp.problems import models
+from crane_ocp.models.base import Model, Symbol, custom_model
+from crane_ocp.models.pendulum import linear_pendulum
 
 __all__ = ["ROBUST_STATES", "sensitivity_model", "robust_pendulum"]
 
@@ -71,5 +69,5 @@ def robust_pendulum() -> Model:
     ``sway_angle_sensitivity`` is ``d(phi)/d(l)`` (rad/m) and ``sway_rate_sensitivity``
     ``d(phi')/d(l)`` (rad/(s m)); see :func:`sensitivity_model`.
     """
-    return sensitivity_model(models.pendulum(), "rope_length", name="robust_pendulum")
+    return sensitivity_model(linear_pendulum(), "rope_length", name="robust_pendulum")
 

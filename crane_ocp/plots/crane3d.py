@@ -1,6 +1,6 @@
 """Figures of the 3D crane of Ban et al. (2005): Fig. 3/4 responses and the Lyapunov function.
 
-Every function takes a :class:`~crane_ocp.problems.ban_simulation.BanSimulation`, returns the
+Every function takes a :class:`~crane_ocp.studies.ban_simulation.BanSimulation`, returns the
 :class:`matplotlib.figure.Figure` and saves it when given a path. Angles are plotted in
 degrees, everything else in SI units.
 """
@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 
 from crane_ocp.errors import InvalidParameterError
 from crane_ocp.plots import save_figure
-from crane_ocp.problems.ban_simulation import BanRun, BanSimulation
+from crane_ocp.studies.ban_simulation import BanRun, BanSimulation
 
 __all__ = ["response_figure", "lyapunov_figure", "summary_figure"]
 
@@ -79,7 +79,7 @@ def response_figure(
     Parameters
     ----------
     result : BanSimulation
-        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
+        E.g. :func:`~crane_ocp.studies.ban_simulation.simulate_ban`.
     path : path-like, optional
         Where to save the figure (format from the suffix).
     spherical : bool
@@ -105,7 +105,7 @@ def lyapunov_figure(
     Parameters
     ----------
     result : BanSimulation
-        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
+        E.g. :func:`~crane_ocp.studies.ban_simulation.simulate_ban`.
     path : path-like, optional
         Where to save the PNG; ``None`` saves nothing.
 
@@ -131,7 +131,7 @@ def summary_figure(
     Parameters
     ----------
     result : BanSimulation
-        E.g. :func:`~crane_ocp.problems.ban_simulation.simulate_ban`.
+        E.g. :func:`~crane_ocp.studies.ban_simulation.simulate_ban`.
     path : path-like, optional
         Where to save the PNG; ``None`` saves nothing.
     spherical : bool

@@ -5,16 +5,14 @@ on :class:`crane_ocp.results.Result`.
     Hong's acceleration problem (:class:`~crane_ocp.problems.acceleration.AccelerationSpec`).
 :mod:`~crane_ocp.problems.transfer`
     Rest-to-rest transfers with a constant rope, and robust to the rope length.
-:mod:`~crane_ocp.problems.sensitivity`
-    Models augmented with parameter sensitivities (the robust transfer's model).
 :mod:`~crane_ocp.problems.hoisting`
     Transfers while hoisting.
 :mod:`~crane_ocp.problems.hoisting_acceleration`
     Hong's hoisting case beside the double-stage pattern.
-:mod:`~crane_ocp.problems.ban_simulation`
-    Ban et al.'s Fig. 3/4 simulation with the Lyapunov motor constraints.
 :mod:`~crane_ocp.problems.crane3d`
     Time-optimal 3D transfers and the link to the pendulum problem (a package).
 
 The models of all of them are built once per process (:mod:`crane_ocp.problems.models`).
+``ban_simulation``, ``robustness`` (now in :mod:`crane_ocp.studies`) and ``sensitivity`` (now
+:mod:`crane_ocp.models.sensitivity`) are deprecated aliases here.
 """

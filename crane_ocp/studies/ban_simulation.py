@@ -49,6 +49,7 @@ from crane_ocp.lyapunov import (
     evaluate_lyapunov,
     lyapunov_limiter,
     shortest_time_constant,
+    swing_angle,
 )
 from crane_ocp.models import Model, overhead_crane, spherical_crane
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
@@ -76,33 +77,6 @@ def default_raw_voltages() -> PiecewiseConstant:
     """
     level = [3.0, -1.0, 3.0]
     return PiecewiseConstant([4.0, 1.5, 1.0], [level, level, level])
-
-
-def swing_angle(trajectory: Trajectory) -> np.ndarray:
-    """Total swing angle between rope and vertical (rad) along a 3D crane trajectory.
-
-    For :func:`~crane_ocp.models.spherical_crane` its ``swing_angle`` expression; for
-    :func:`~crane_ocp.models.overhead_crane` ``asin(rho / l)`` with ``rho`` the horizontal
-    distance of the load from the suspension point (the paper's theta of (1)-(3)).
-
-    Parameters
-    ----------
-    trajectory : Trajectory
-        A simulation of :func:`~crane_ocp.models.overhead_crane` or
-        :func:`~crane_ocp.models.spherical_crane`.
-    """
-    model = trajectory.model
-    if "swing_angle" in model.expressions:
-        return trajectory.expression("swing_angle")
-    try:
-        offset_x = trajectory.state("load_x") - trajectory.state("trolley_position")
-        offset_y = trajectory.state("load_y") - trajectory.state("girder_position")
-        length = trajectory.state("rope_length")
-    except InvalidParameterError:
-        raise InvalidParameterError(
-            "trajectory", "is not of overhead_crane() or spherical_crane()", model.name
-        ) from None
-    return np.arcsin(np.minimum(np.hypot(offset_x, offset_y) / length, 1.0))
 
 
 @dataclass(frozen=True, eq=False)

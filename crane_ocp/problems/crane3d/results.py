@@ -21,10 +21,10 @@ from crane_ocp.lyapunov import (
     motor_constraints,
     motor_speed_after,
     shortest_time_constant,
+    swing_angle,
 )
 from crane_ocp.models import Model
 from crane_ocp.problems import models
-from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d.spec import (
     AXIS_NAMES,
     CHECK_TOLERANCE,

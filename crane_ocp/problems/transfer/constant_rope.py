@@ -15,7 +15,7 @@ boundary arcs shorter than a control interval.
 :func:`transfer_problem`, :class:`TransferSolver`, :func:`solve_transfer`
     Constant rope; :class:`TransferResult` also carries the baselines of
     :mod:`crane_ocp.baselines`, the residual sway on the nonlinear pendulum and, optionally,
-    the robust variant (on :func:`~crane_ocp.problems.sensitivity.robust_pendulum`: the
+    the robust variant (on :func:`~crane_ocp.models.sensitivity.robust_pendulum`: the
     transfer also ends with zero ``d(sway)/d(rope length)``).
 
 The hoisting problems live in :mod:`crane_ocp.problems.hoisting` (transfer while hoisting) and
@@ -57,12 +57,12 @@ from crane_ocp.errors import (
 from crane_ocp.global_check import LinearMove
 from crane_ocp.integrators import RK4
 from crane_ocp.models import GRAVITY, Model
+from crane_ocp.models.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.acceleration import MODELS, nonlinear_entries, pendulum_model
 from crane_ocp.problems.moves import GridSizing, input_profile, pendulum_period, unshaped_time
 from crane_ocp.problems.pipeline import Family, GridSolver, Run
-from crane_ocp.problems.sensitivity import ROBUST_STATES, robust_pendulum, sensitivity_model
 from crane_ocp.results import RefinedResult, refined_dict, solve_dict, spec_entries
 from crane_ocp.simulate import (
     PiecewiseConstant,
