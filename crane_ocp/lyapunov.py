@@ -64,11 +64,7 @@ from typing import Any, TypeAlias
 import casadi as ca
 import numpy as np
 
-from crane_ocp.errors import (
-    InvalidParameterError,
-    require_integer,
-    require_positive,
-)
+from crane_ocp.errors import InvalidParameterError, require_integer, require_positive
 from crane_ocp.models import Model
 from crane_ocp.simulate import Trajectory
 
@@ -79,6 +75,9 @@ __all__ = ["MotorAxis", "MOTOR_AXES", "shortest_time_constant", "MotorConstraint
            "swing_angle"]
 
 Weight: TypeAlias = float | ca.SX
+
+#: The names of the weights ``a, b, c`` of (28), in the order of :data:`MOTOR_AXES`.
+_WEIGHT_NAMES = ("trolley_weight", "girder_weight", "hoist_weight")
 
 
 @dataclass(frozen=True)
@@ -110,13 +109,18 @@ class MotorAxis:
 
 #: The three drives of :func:`~crane_ocp.models.overhead_crane` and
 #: :func:`~crane_ocp.models.spherical_crane`, in the order of ``a, b, c`` in (28).
-MOTOR_AXES: tuple[MotorAxis, ...] = (
-    MotorAxis("trolley", "trolley_speed", "trolley_voltage", "trolley_radius", "trolley_gain",
-              "trolley_time_constant", "(30)/(33)"),
-    MotorAxis("girder", "girder_speed", "girder_voltage", "girder_radius", "girder_gain",
-              "girder_time_constant", "(31)/(34)"),
-    MotorAxis("hoist", "rope_speed", "hoist_voltage", "hoist_radius", "hoist_gain",
-              "hoist_time_constant", "(32)/(35)"))
+MOTOR_AXES: tuple[MotorAxis, ...] = tuple(
+    MotorAxis(name, speed, f"{name}_voltage", f"{name}_radius", f"{name}_gain",
+              f"{name}_time_constant", equation)
+    for name, speed, equation in (("trolley", "trolley_speed", "(30)/(33)"),
+                                  ("girder", "girder_speed", "(31)/(34)"),
+                                  ("hoist", "rope_speed", "(32)/(35)")))
+
+
+def _axis_values(model: Model, parameters: Any, field: str) -> np.ndarray:
+    """The parameter ``field`` (``"radius"``, ``"gain"``, ``"time_constant"``) of each axis."""
+    return np.array([float(parameters[model.parameter_index(getattr(axis, field))])
+                     for axis in MOTOR_AXES])
 
 
 def shortest_time_constant(model: Model, parameters: Any) -> float:
@@ -130,7 +134,7 @@ def shortest_time_constant(model: Model, parameters: Any) -> float:
     parameters : array_like
         Parameter vector of ``model``.
     """
-    return min(float(parameters[model.parameter_index(axis.time_constant)]) for axis in MOTOR_AXES)
+    return float(np.min(_axis_values(model, parameters, "time_constant")))
 
 
 def swing_angle(trajectory: Trajectory) -> np.ndarray:
@@ -172,17 +176,12 @@ def _check_model(model: Model) -> None:
                                         model.name)
 
 
-def _weights(trolley_weight: Weight, girder_weight: Weight, hoist_weight: Weight) -> list[Any]:
-    out: list[Any] = []
-    for name, weight in (("trolley_weight", trolley_weight), ("girder_weight", girder_weight),
-                         ("hoist_weight", hoist_weight)):
-        if isinstance(weight, ca.SX):
-            if weight.numel() != 1:
-                raise InvalidParameterError(name, "must be a scalar", weight.shape)
-            out.append(weight)
-        else:
-            out.append(require_positive(name, weight))
-    return out
+def _weight(name: str, weight: Weight) -> Any:
+    if not isinstance(weight, ca.SX):
+        return require_positive(name, weight)
+    if weight.numel() != 1:
+        raise InvalidParameterError(name, "must be a scalar", weight.shape)
+    return weight
 
 
 def lyapunov_function(model: Model, trolley_weight: Weight = 1.0, girder_weight: Weight = 1.0,
@@ -203,10 +202,10 @@ def lyapunov_function(model: Model, trolley_weight: Weight = 1.0, girder_weight:
         Scalar expression of ``model.x``.
     """
     _check_model(model)
-    weights = _weights(trolley_weight, girder_weight, hoist_weight)
-    return 0.5 * sum(
-        w * model.symbol(axis.speed_state) ** 2 for w, axis in zip(weights, MOTOR_AXES, strict=True)
-    )
+    weights = (trolley_weight, girder_weight, hoist_weight)
+    return 0.5 * sum(_weight(name, weight) * model.symbol(axis.speed_state) ** 2
+                     for name, weight, axis in zip(_WEIGHT_NAMES, weights, MOTOR_AXES,
+                                                   strict=True))
 
 
 def lyapunov_rate(model: Model, trolley_weight: Weight = 1.0, girder_weight: Weight = 1.0,
@@ -277,14 +276,16 @@ def motor_constraints(model: Model) -> tuple[MotorConstraint, ...]:
         Trolley, girder, hoist.
     """
     _check_model(model)
-    out = []
-    for axis in MOTOR_AXES:
-        index = model.state_index(axis.speed_state)
-        expression = model.x[index] * model.rhs[index]
-        out.append(
-            MotorConstraint(axis.name, axis.speed_state, axis.voltage_input, axis.equation,
-                            ca.SX(expression)))
-    return tuple(out)
+    return tuple(
+        MotorConstraint(axis.name, axis.speed_state, axis.voltage_input, axis.equation,
+                        ca.SX(model.x[i] * model.rhs[i]))
+        for axis, i in ((axis, model.state_index(axis.speed_state)) for axis in MOTOR_AXES))
+
+
+def _constraint_function(model: Model) -> ca.Function:
+    """``(x, u, p) -> [g_trolley, g_girder, g_hoist]`` of :func:`motor_constraints`."""
+    return ca.Function("g", [model.x, model.u, model.p],
+                       [ca.vertcat(*(c.expression for c in motor_constraints(model)))])
 
 
 def motor_path_constraints(model: Model) -> tuple[Any, ...]:
@@ -329,10 +330,8 @@ def motor_speed_after(initial_speed: Any, voltage: Any, radius: Any, gain: Any, 
     Same kind as the inputs
         ``x_v(t)`` (m/s).
     """
-    symbolic = any(
-        isinstance(v, (ca.SX, ca.MX))
-        for v in (initial_speed, voltage, radius, gain, time_constant, elapsed))
-    if symbolic:
+    values = (initial_speed, voltage, radius, gain, time_constant, elapsed)
+    if any(isinstance(v, (ca.SX, ca.MX)) for v in values):
         target = radius * gain * voltage
         return target + (initial_speed - target) * ca.exp(-elapsed / time_constant)
     r, k, tau = (_positive_array(n, v) for n, v in (("radius", radius), ("gain", gain),
@@ -406,10 +405,9 @@ def limit_voltage(speed: Any, voltage: Any, radius: Any, gain: Any, time_constan
     time_constant : float or array, optional
         ``tau`` (s), > 0; required with ``sample_time``.
     sample_time : float, optional
-        ``None``: the pointwise limiter (33)-(35) as written: ``u <= x_v/(rK)`` for ``x_v > 0``,
-        ``u >= x_v/(rK)`` for ``x_v < 0``, ``u`` unchanged for ``x_v = 0``. A number ``h`` (s): the
-        voltage is held for ``h`` and is clipped so that ``x_v x_v' <= 0`` holds on the whole
-        sample (see the module docstring); at ``x_v = 0`` the result is 0 V.
+        ``None``: the pointwise limiter (33)-(35) as written; a number ``h`` (s): the voltage
+        held for ``h``, clipped so that ``x_v x_v' <= 0`` holds on the whole sample (0 V at
+        ``x_v = 0``). Both are stated in the module docstring.
 
     Returns
     -------
@@ -429,13 +427,6 @@ def limit_voltage(speed: Any, voltage: Any, radius: Any, gain: Any, time_constan
     # Strongest braking that ends the sample exactly at zero speed: rKu (1 - e) + x e = 0.
     stop = -hold / np.expm1(h / tau)
     return np.clip(u, np.minimum(hold, stop), np.maximum(hold, stop))
-
-
-def _axis_parameters(model: Model, parameters: np.ndarray) -> tuple[np.ndarray, ...]:
-    def column(field: str) -> np.ndarray:
-        return np.array([parameters[model.parameter_index(getattr(a, field))] for a in MOTOR_AXES])
-
-    return column("radius"), column("gain"), column("time_constant")
 
 
 def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[float] | np.ndarray],
@@ -464,8 +455,15 @@ def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[floa
         ``law(t, x) -> u`` (V), shape (3,).
     """
     _check_model(model)
-    p = _parameter_vector(model, parameters)
-    radius, gain, tau = _axis_parameters(model, p)
+    p = model.parameter_values()
+    if parameters is not None:
+        given = np.asarray(parameters, dtype=float).ravel()
+        if given.size != model.np:
+            raise InvalidParameterError("parameters", f"must have {model.np} entries",
+                                        given.size)
+        p = model.parameter_values(dict(zip(model.parameter_names, given, strict=True)))
+    radius, gain, tau = (_axis_values(model, p, field)
+                         for field in ("radius", "gain", "time_constant"))
     speed_index = [model.state_index(a.speed_state) for a in MOTOR_AXES]
     input_index = [model.input_index(a.voltage_input) for a in MOTOR_AXES]
     offset = 0.0 if sample_time is None else 0.5 * require_positive("sample_time", sample_time)
@@ -481,15 +479,6 @@ def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[floa
         return u
 
     return law
-
-
-def _parameter_vector(model: Model, parameters: Sequence[float] | np.ndarray | None) -> np.ndarray:
-    if parameters is None:
-        return model.parameter_values()
-    p = np.asarray(parameters, dtype=float).ravel()
-    if p.size != model.np:
-        raise InvalidParameterError("parameters", f"must have {model.np} entries", p.size)
-    return model.parameter_values(dict(zip(model.parameter_names, p, strict=True)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -517,9 +506,7 @@ class LyapunovSamples:
     @property
     def max_increase(self) -> float:
         """Largest increase of ``V`` between consecutive samples (<= 0 when non-increasing)."""
-        if self.value.size < 2:
-            return 0.0
-        return float(np.max(np.diff(self.value)))
+        return float(np.max(np.diff(self.value))) if self.value.size >= 2 else 0.0
 
     @property
     def relative_max_increase(self) -> float:
@@ -531,6 +518,11 @@ class LyapunovSamples:
     def max_motor_constraint(self) -> float:
         """Largest sampled ``x_v x_v'`` over all axes (m^2/s^3); <= 0 where (30)-(32) hold."""
         return float(np.max(self.motor_constraints))
+
+
+def _parameter_columns(trajectory: Trajectory, count: int) -> np.ndarray:
+    """The trajectory's parameter vector repeated in ``count`` columns."""
+    return np.repeat(np.asarray(trajectory.parameters, dtype=float)[:, None], count, axis=1)
 
 
 def evaluate_lyapunov(trajectory: Trajectory, trolley_weight: float = 1.0,
@@ -550,15 +542,14 @@ def evaluate_lyapunov(trajectory: Trajectory, trolley_weight: float = 1.0,
     LyapunovSamples
     """
     model = trajectory.model
-    value = lyapunov_function(model, trolley_weight, girder_weight, hoist_weight)
-    rate = lyapunov_rate(model, trolley_weight, girder_weight, hoist_weight)
-    constraints = ca.vertcat(*(c.expression for c in motor_constraints(model)))
-    function = ca.Function("lyapunov", [model.x, model.u, model.p], [value, rate, constraints])
-    p = np.repeat(np.asarray(trajectory.parameters, dtype=float)[:, None], trajectory.time.size,
-                  axis=1)
-    v, dv, g = (np.asarray(out, dtype=float) for out in function(trajectory.states,
-                                                                 trajectory.inputs, p))
-    arrays = [np.array(trajectory.time, dtype=float), v.ravel(), dv.ravel(), g.reshape(3, -1)]
+    weights = (trolley_weight, girder_weight, hoist_weight)
+    function = ca.Function("lyapunov", [model.x, model.u, model.p],
+                           [lyapunov_function(model, *weights), lyapunov_rate(model, *weights)])
+    states, inputs = trajectory.states, trajectory.inputs
+    p = _parameter_columns(trajectory, trajectory.time.size)
+    v, dv = (np.asarray(out, dtype=float).ravel() for out in function(states, inputs, p))
+    g = np.asarray(_constraint_function(model)(states, inputs, p), dtype=float).reshape(3, -1)
+    arrays = [np.array(trajectory.time, dtype=float), v, dv, g]
     for array in arrays:
         array.setflags(write=False)
     return LyapunovSamples(*arrays)
@@ -603,18 +594,13 @@ def dense_motor_constraints(trajectory: Trajectory, points_per_interval: int = 9
         "dense_motor", "cvodes", ode, 0.0, grid,
         {"abstol": require_positive("abstol", abstol), "reltol": require_positive("reltol", reltol),
          "max_num_steps": 100000})
-    starts = trajectory.states[:, keep]
-    inputs = trajectory.inputs[:, keep]
-    p_rep = np.repeat(np.asarray(trajectory.parameters, float)[:, None], keep.size, axis=1)
-    params = np.vstack([inputs, p_rep, durations[keep][None, :]])
-    mapped = integrator.map(int(keep.size), "serial")
-    ends = np.asarray(mapped(x0=starts, p=params)["xf"], dtype=float)  # (nx, n*(points-1))
+    starts, inputs = trajectory.states[:, keep], trajectory.inputs[:, keep]
+    params = np.vstack([inputs, _parameter_columns(trajectory, keep.size),
+                        durations[keep][None, :]])
+    ends = np.asarray(integrator.map(int(keep.size), "serial")(x0=starts, p=params)["xf"],
+                      dtype=float)  # (nx, n*(points-1))
     states = np.hstack([starts, ends])
     inputs_all = np.hstack([inputs, np.repeat(inputs, points - 1, axis=1)])
-    p_all = np.repeat(np.asarray(trajectory.parameters, float)[:, None], states.shape[1], axis=1)
-    constraint = ca.Function(
-        "g", [model.x, model.u, model.p],
-        [ca.vertcat(*(c.expression for c in motor_constraints(model)))])
-    values = np.asarray(constraint(states, inputs_all, p_all), dtype=float).reshape(3, -1)
-    return values.max(axis=1)
-
+    values = _constraint_function(model)(states, inputs_all,
+                                         _parameter_columns(trajectory, states.shape[1]))
+    return np.asarray(values, dtype=float).reshape(3, -1).max(axis=1)
