@@ -254,39 +254,33 @@ def test_evaluate_lyapunov_and_dense_constraints_on_a_limited_simulation():
         samples.value[0] = 1.0
 
 
-def test_invalid_inputs_name_the_parameter():
-    model = overhead_crane()
-    with pytest.raises(InvalidParameterError, match="trolley_weight"):
-        lyapunov_function(model, 0.0)
-    with pytest.raises(InvalidParameterError, match="hoist_weight"):
-        lyapunov_rate(model, 1.0, 1.0, float("nan"))
-    with pytest.raises(InvalidParameterError, match="model"):
-        motor_constraints(linear_pendulum())
-    with pytest.raises(InvalidParameterError, match="radius"):
-        limit_voltage(1.0, 1.0, 0.0, 1.0)
-    with pytest.raises(InvalidParameterError, match="gain"):
-        limit_voltage(1.0, 1.0, 0.3, -1.0)
-    with pytest.raises(InvalidParameterError, match="time_constant"):
-        limit_voltage(1.0, 1.0, 0.3, 1.0, 0.0, sample_time=0.1)
-    with pytest.raises(InvalidParameterError, match="time_constant"):
-        limit_voltage(1.0, 1.0, 0.3, 1.0, sample_time=0.1)
-    with pytest.raises(InvalidParameterError, match="sample_time"):
-        limit_voltage(1.0, 1.0, 0.3, 1.0, 0.5, sample_time=-0.1)
-    with pytest.raises(InvalidParameterError, match="speed"):
-        limit_voltage(float("nan"), 1.0, 0.3, 1.0)
-    with pytest.raises(InvalidParameterError, match="time_constant"):
-        motor_speed_after(0.0, 1.0, 0.3, 1.0, -0.5, 1.0)
-    with pytest.raises(InvalidParameterError, match="elapsed"):
-        motor_speed_after(0.0, 1.0, 0.3, 1.0, 0.5, -1.0)
-    with pytest.raises(InvalidParameterError, match="interval"):
-        interval_end_constraints(model, 0.0)
-    bad = model.parameter_values()
-    bad[model.parameter_index("girder_time_constant")] = 0.0
-    with pytest.raises(InvalidParameterError, match="girder_time_constant"):
-        lyapunov_limiter(model, lambda t: [0, 0, 0], bad)
-    bad[model.parameter_index("girder_time_constant")] = float("nan")
-    with pytest.raises(InvalidParameterError, match="girder_time_constant"):
-        lyapunov_limiter(model, lambda t: [0, 0, 0], bad)
+def _bad_time_constant(value: float) -> np.ndarray:
+    bad = overhead_crane().parameter_values()
+    bad[overhead_crane().parameter_index("girder_time_constant")] = value
+    return bad
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: lyapunov_function(overhead_crane(), 0.0), "trolley_weight"),
+    (lambda: lyapunov_rate(overhead_crane(), 1.0, 1.0, float("nan")), "hoist_weight"),
+    (lambda: motor_constraints(linear_pendulum()), "model"),
+    (lambda: limit_voltage(1.0, 1.0, 0.0, 1.0), "radius"),
+    (lambda: limit_voltage(1.0, 1.0, 0.3, -1.0), "gain"),
+    (lambda: limit_voltage(1.0, 1.0, 0.3, 1.0, 0.0, sample_time=0.1), "time_constant"),
+    (lambda: limit_voltage(1.0, 1.0, 0.3, 1.0, sample_time=0.1), "time_constant"),
+    (lambda: limit_voltage(1.0, 1.0, 0.3, 1.0, 0.5, sample_time=-0.1), "sample_time"),
+    (lambda: limit_voltage(float("nan"), 1.0, 0.3, 1.0), "speed"),
+    (lambda: motor_speed_after(0.0, 1.0, 0.3, 1.0, -0.5, 1.0), "time_constant"),
+    (lambda: motor_speed_after(0.0, 1.0, 0.3, 1.0, 0.5, -1.0), "elapsed"),
+    (lambda: interval_end_constraints(overhead_crane(), 0.0), "interval"),
+    (lambda: lyapunov_limiter(overhead_crane(), lambda t: [0, 0, 0], _bad_time_constant(0.0)),
+     "girder_time_constant"),
+    (lambda: lyapunov_limiter(overhead_crane(), lambda t: [0, 0, 0],
+                              _bad_time_constant(float("nan"))), "girder_time_constant"),
+])
+def test_invalid_inputs_name_the_parameter(call, name):
+    with pytest.raises(InvalidParameterError, match=name):
+        call()
 
 
 def test_motor_path_constraints_for_the_optimiser():

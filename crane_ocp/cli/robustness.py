@@ -144,10 +144,7 @@ def run(args: argparse.Namespace) -> int:
         option = "--" + names.get(error.parameter, error.parameter).replace("_", "-")
         raise InvalidParameterError(option, error.rule, error.value) from None
     result = robustness(spec, workers=min(workers, spec.samples))
-    if args.json:
-        print(to_json(result.as_dict()))
-    else:
-        print(report(result))
+    print(to_json(result.as_dict()) if args.json else report(result))
     if args.table:
         target = Path(args.table)
         target.parent.mkdir(parents=True, exist_ok=True)
