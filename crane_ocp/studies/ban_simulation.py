@@ -22,12 +22,10 @@ travelling at 0.9, 0.6 and 0.3 m/s: nothing converges. With it the speed-up is r
 (``u = x_v/(rK)`` holds the speed, ``V' = 0``), the brake pulse is passed until each motor
 reaches zero speed, and from then on every motor gets 0 V: positions and rope length stop.
 
-The limiter acts as a zero-order hold of the RK4 step ``h`` (the law is evaluated at the
-start of each step and held over it). ``limiter="interval"`` (default) clips each held voltage
-so that (30)-(32) hold on the whole step (:func:`crane_ocp.lyapunov.limit_voltage` with
-``sample_time=h``); ``limiter="pointwise"`` applies (33)-(35) as written, which lets a speed
-cross zero inside the step at the end of braking and then holds the small reversed speed:
-the crane creeps at a speed of order ``rK|u| h / tau`` instead of stopping.
+The limiter's voltage is held over each RK4 step ``h``; ``limiter="interval"`` (default) and
+``"pointwise"`` are the two limiters of :mod:`crane_ocp.lyapunov` (``sample_time=h`` or
+``None``). The pointwise one lets the crane creep at a speed of order ``rK|u| h / tau``
+instead of stopping.
 
 Both runs are repeated on :func:`~crane_ocp.models.spherical_crane` (no small-angle
 assumption) with the same voltages (the limited voltage is a function of the motor speeds
@@ -54,14 +52,8 @@ from crane_ocp.lyapunov import (
 from crane_ocp.models import Model, overhead_crane, spherical_crane
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 
-__all__ = [
-    "BanRun",
-    "BanSimulation",
-    "default_raw_voltages",
-    "simulate_ban",
-    "swing_angle",
-    "DEFAULT_INITIAL_SPEEDS",
-]
+__all__ = ["BanRun", "BanSimulation", "default_raw_voltages", "simulate_ban", "swing_angle",
+           "DEFAULT_INITIAL_SPEEDS"]
 
 #: Trolley, girder and rope speed (m/s) at the start of the default scenario.
 DEFAULT_INITIAL_SPEEDS: tuple[float, float, float] = (0.6, 0.4, 0.2)
@@ -108,15 +100,18 @@ class BanRun:
         """Sample times (s)."""
         return self.trajectory.time
 
+    def _at(self, index: int, names: tuple[str, ...]) -> np.ndarray:
+        return np.array([self.trajectory.state(n)[index] for n in names])
+
     @property
     def final_speeds(self) -> np.ndarray:
         """Trolley, girder and rope speed at the end (m/s), shape (3,)."""
-        return np.array([self.trajectory.state(n)[-1] for n in _SPEED_STATES])
+        return self._at(-1, _SPEED_STATES)
 
     @property
     def final_positions(self) -> np.ndarray:
         """Trolley position, girder position and rope length at the end (m), shape (3,)."""
-        return np.array([self.trajectory.state(n)[-1] for n in _POSITION_STATES])
+        return self._at(-1, _POSITION_STATES)
 
     @property
     def max_final_speed(self) -> float:
@@ -132,8 +127,7 @@ class BanRun:
     @property
     def tail_travel(self) -> float:
         """Largest distance (m) a drive covers in the last quarter of the run."""
-        return float(max(abs(self.trajectory.state(n)[-1] - self.trajectory.state(n)[self._tail])
-                         for n in _POSITION_STATES))
+        return float(np.max(np.abs(self.final_positions - self._at(self._tail, _POSITION_STATES))))
 
     @property
     def max_lyapunov_increase(self) -> float:
@@ -315,25 +309,20 @@ class BanSimulation:
         }
 
 
-def _initial_states(
-    initial_rope_length: float, initial_speeds: Sequence[float]
-) -> tuple[np.ndarray, np.ndarray]:
+def _initial_states(initial_rope_length: float, initial_speeds: Sequence[float]
+                    ) -> tuple[np.ndarray, np.ndarray]:
     length = require_positive("initial_rope_length", initial_rope_length)
-    speeds = list(initial_speeds)
-    if len(speeds) != 3:
+    if len(speeds := list(initial_speeds)) != 3:
         raise InvalidParameterError(
-            "initial_speeds", "must be 3 speeds (trolley, girder, rope) in m/s", initial_speeds
-        )
+            "initial_speeds", "must be 3 speeds (trolley, girder, rope) in m/s", initial_speeds)
     vx, vy, vl = (require_finite(f"initial_speeds[{i}]", v) for i, v in enumerate(speeds))
     small = np.array([0.0, vx, 0.0, vy, length, vl, 0.0, vx, 0.0, vy])
     exact = np.array([0.0, vx, 0.0, vy, length, vl, 0.0, 0.0, 0.0, 0.0])
     return small, exact
 
 
-def _run(
-    model: Model, control: Any, x0: np.ndarray, p: np.ndarray, duration: float, step: float,
-    label: str, constrained: bool, weights: tuple[float, float, float],
-) -> BanRun:
+def _run(model: Model, control: Any, x0: np.ndarray, p: np.ndarray, duration: float,
+         step: float, label: str, constrained: bool, weights: tuple[float, ...]) -> BanRun:
     trajectory = simulate(model, control, x0, p, duration=duration, method="rk4", time_step=step)
     length = trajectory.state("rope_length")
     if not np.all(np.isfinite(trajectory.states)) or np.any(length <= 0):
@@ -342,14 +331,13 @@ def _run(
             "raw_voltages",
             f"shorten the rope to <= 0 m (at t = {trajectory.time[bad]:.3g} s on {model.name}); "
             "use a smaller hoist voltage, a longer initial_rope_length or a shorter duration",
-            "hoist voltage",
-        )
-    for array in (trajectory.time, trajectory.states, trajectory.inputs, trajectory.parameters):
-        array.setflags(write=False)
-    samples = evaluate_lyapunov(trajectory, *weights)
+            "hoist voltage")
     swing = swing_angle(trajectory)
-    swing.setflags(write=False)
-    return BanRun(f"{label}, {model.name}", constrained, trajectory, samples, swing)
+    for array in (trajectory.time, trajectory.states, trajectory.inputs, trajectory.parameters,
+                  swing):
+        array.setflags(write=False)
+    return BanRun(f"{label}, {model.name}", constrained, trajectory,
+                  evaluate_lyapunov(trajectory, *weights), swing)
 
 
 def simulate_ban(
@@ -407,16 +395,15 @@ def simulate_ban(
     require_choice("limiter", limiter, ("interval", "pointwise"))
     if len(tuple(weights)) != 3:
         raise InvalidParameterError("weights", "must be 3 numbers (a, b, c of eq. (28))", weights)
-    a, b, c = (require_positive(name, w) for name, w in
-               zip(("trolley_weight", "girder_weight", "hoist_weight"), weights, strict=True))
+    checked = tuple(require_positive(name, w) for name, w in
+                    zip(("trolley_weight", "girder_weight", "hoist_weight"), weights, strict=True))
     tolerance = require_positive("speed_tolerance", speed_tolerance)
     v_tolerance = require_positive("lyapunov_tolerance", lyapunov_tolerance)
     raw = default_raw_voltages() if raw_voltages is None else raw_voltages
     if not isinstance(raw, PiecewiseConstant) or raw.n_inputs != 3:
         raise InvalidParameterError(
             "raw_voltages", "must be a PiecewiseConstant with 3 rows (trolley, girder, hoist; V)",
-            type(raw).__name__,
-        )
+            type(raw).__name__)
     small_model, exact_model = overhead_crane(), spherical_crane()
     p = small_model.parameter_values(dict(parameters or {}))
     tau = shortest_time_constant(small_model, p)
@@ -426,19 +413,16 @@ def simulate_ban(
             f"longer steps misses the drives' dynamics (and is unstable beyond 2.8 tau)",
             time_step)
     x_small, x_exact = _initial_states(initial_rope_length, initial_speeds)
-
     sample_time = step if limiter == "interval" else None
     runs = {}
     for key, model, x0 in (("", small_model, x_small), ("spherical_", exact_model, x_exact)):
         law = lyapunov_limiter(model, raw, p, sample_time=sample_time)
         runs[key + "unconstrained"] = _run(model, raw, x0, p, total, step,
-                                           "unconstrained (Fig. 3)", False, (a, b, c))
+                                           "unconstrained (Fig. 3)", False, checked)
         runs[key + "constrained"] = _run(model, law, x0, p, total, step,
-                                         f"constrained (Fig. 4, {limiter} limiter)", True,
-                                         (a, b, c))
+                                         f"constrained (Fig. 4, {limiter} limiter)", True, checked)
     for array in (x_small, p):
         array.setflags(write=False)
     return BanSimulation(
         raw_voltages=raw, initial_state=x_small, parameters=p, duration=total, time_step=step,
-        limiter=limiter, speed_tolerance=tolerance, lyapunov_tolerance=v_tolerance, **runs,
-    )
+        limiter=limiter, speed_tolerance=tolerance, lyapunov_tolerance=v_tolerance, **runs)

@@ -55,6 +55,7 @@ from crane_ocp.models.drive import gust_profile, lagged_pendulum
 from crane_ocp.problems.drive import JerkLimitedResult, acceleration_from_jerk
 from crane_ocp.problems.moves import unshaped_time
 from crane_ocp.problems.sampling import speed_reference
+from crane_ocp.results import spec_entries
 from crane_ocp.simulate import PiecewiseConstant, simulate
 
 __all__ = ["RobustnessSpec", "Plan", "PlanStatistics", "RobustnessResult", "robustness",
@@ -336,10 +337,7 @@ class RobustnessResult:
         residual_sway_deg: {median, p95, max}}``."""
         spec = self.spec
         return {
-            "success": self.success,
-            "distance_m": spec.distance, "rope_length_m": spec.rope_length,
-            "max_speed_m_s": spec.max_speed, "max_acceleration_m_s2": spec.max_acceleration,
-            "max_jerk_m_s3": spec.max_jerk, "rope_error": spec.rope_error,
+            "success": self.success, **spec_entries(spec), "rope_error": spec.rope_error,
             "drive_time_constant_s": spec.time_constant, "tau_error": spec.tau_error,
             "sample_time_s": spec.sample_time, "gust_m_s2": spec.gust,
             "gust_duration_s": spec.gust_duration, "samples": spec.samples,
@@ -443,14 +441,12 @@ def robustness(spec: RobustnessSpec, *, workers: int = 1,
              if executor is None and workers > 1 else None)
     pool = owned or executor
     with owned or contextlib.nullcontext():
-        jobs: list[tuple[np.ndarray, Any]] = []
-        for index in chunks:
-            args = (references, spec.sample_time, spec.gravity, rope[index], tau[index],
-                    gust[index], start[:, index], spec.gust_duration, settle)
-            jobs.append((index, _rk4_chunk(*args) if pool is None
-                         else pool.submit(_rk4_chunk, *args)))
-        for index, job in jobs:
-            sway[:, index] = job if pool is None else job.result()
+        jobs = [(index, (references, spec.sample_time, spec.gravity, rope[index], tau[index],
+                         gust[index], start[:, index], spec.gust_duration, settle))
+                for index in chunks]
+        futures = [None if pool is None else pool.submit(_rk4_chunk, *args) for _, args in jobs]
+        for (index, args), future in zip(jobs, futures, strict=True):
+            sway[:, index] = _rk4_chunk(*args) if future is None else future.result()
     stats = {}
     for i, plan in enumerate(plans):
         padded = Plan(plan.name, plan.time, plan.speed, references[i])
