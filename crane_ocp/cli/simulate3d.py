@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from crane_ocp.cli.main import figure_path
-from crane_ocp.errors import InvalidParameterError
+from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.export import to_json
 from crane_ocp.studies.ban_simulation import simulate_ban
 
@@ -47,8 +46,7 @@ MAX_STEPS = 1_000_000
 def run(args: argparse.Namespace) -> int:
     """Handler of ``crane-ocp simulate3d``; returns the exit code."""
     for flag, value in (("--duration", args.duration), ("--time-step", args.time_step)):
-        if not (math.isfinite(value) and value > 0):
-            raise InvalidParameterError(flag, "must be a finite number > 0 (s)", value)
+        require_positive(flag, value)
     if args.duration / args.time_step > MAX_STEPS:
         raise InvalidParameterError(
             "--duration", f"must be at most {MAX_STEPS:,} time steps ({MAX_STEPS:,} x "
@@ -57,10 +55,8 @@ def run(args: argparse.Namespace) -> int:
     result = simulate_ban(duration=args.duration, time_step=args.time_step, limiter=args.limiter)
     summary = result.summary(args.constrained)
     claims = result.claims
-    if args.constrained:
-        holds = claims["constrained_converges"] and claims["constrained_lyapunov_non_increasing"]
-    else:
-        holds = claims["unconstrained_does_not_converge"]
+    holds = (claims["constrained_converges"] and claims["constrained_lyapunov_non_increasing"]
+             if args.constrained else claims["unconstrained_does_not_converge"])
     if args.plot:
         from crane_ocp.plots.crane3d import summary_figure
 
