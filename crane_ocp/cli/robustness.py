@@ -78,12 +78,9 @@ def table_rows(result: RobustnessResult) -> list[dict[str, Any]]:
     -------
     list of dict
     """
-    rows = []
-    for name, item in result.as_dict()["plans"].items():
-        sway = item["residual_sway_deg"]
-        rows.append({"plan": name, "time_s": item["time_s"], "median_deg": sway["median"],
-                     "p95_deg": sway["p95"], "max_deg": sway["max"]})
-    return rows
+    return [{"plan": name, "time_s": plan.time,
+             **{f"{key}_deg": value for key, value in plan.summary().items()}}
+            for name, plan in result.plans.items()]
 
 
 def report(result: RobustnessResult) -> str:
