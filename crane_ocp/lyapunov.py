@@ -267,8 +267,7 @@ def motor_constraints(model: Model) -> tuple[MotorConstraint, ...]:
     Parameters
     ----------
     model : Model
-        A model with the drive states, inputs and parameters of
-        :func:`~crane_ocp.models.overhead_crane`.
+        With the drives of :func:`~crane_ocp.models.overhead_crane` (:data:`MOTOR_AXES`).
 
     Returns
     -------
@@ -297,8 +296,7 @@ def motor_path_constraints(model: Model) -> tuple[Any, ...]:
     Parameters
     ----------
     model : Model
-        A model with the drive states, inputs and parameters of
-        :func:`~crane_ocp.models.overhead_crane`.
+        With the drives of :func:`~crane_ocp.models.overhead_crane` (:data:`MOTOR_AXES`).
     """
     from crane_ocp.problem import PathConstraint
 
@@ -354,8 +352,7 @@ def interval_end_constraints(model: Model, interval: Any) -> ca.SX:
     Parameters
     ----------
     model : Model
-        A model with the drive states, inputs and parameters of
-        :func:`~crane_ocp.models.overhead_crane`.
+        With the drives of :func:`~crane_ocp.models.overhead_crane` (:data:`MOTOR_AXES`).
     interval : float or casadi.SX
         ``h`` (s), > 0 when a number.
 
@@ -437,8 +434,7 @@ def lyapunov_limiter(model: Model, raw_voltages: Callable[[float], Sequence[floa
     Parameters
     ----------
     model : Model
-        A model with the drive states, inputs and parameters of
-        :func:`~crane_ocp.models.overhead_crane`.
+        With the drives of :func:`~crane_ocp.models.overhead_crane` (:data:`MOTOR_AXES`).
     raw_voltages : callable
         ``raw_voltages(t) -> [u1, u2, u3]`` (V); for a zero-order hold of period ``h`` it is
         sampled at ``t + h/2`` (the middle of the sample that starts at ``t``).

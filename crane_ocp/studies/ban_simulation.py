@@ -12,8 +12,8 @@ Scenario (defaults)
 *Initial state*: the crane is cruising when the simulation starts, trolley at 0.6 m/s, girder
 at 0.4 m/s, rope paying out at 0.2 m/s from 10 m (the steady state of 2 V on each drive with
 the default parameters of :func:`~crane_ocp.models.overhead_crane`), the load hanging plumb and
-moving with the trolley. It cannot start from rest: (30)-(32) make every ``|x_v|``
-non-increasing, so a crane at rest under the limiter stays at rest (``V(0) = 0``, ``V' <= 0``).
+moving with the trolley. It cannot start from rest: the limiter never starts a crane at rest
+(:mod:`crane_ocp.lyapunov`).
 
 *Raw voltages* (the same in both runs, :func:`default_raw_voltages`), on every drive:
 3 V for 4 s (speed up), -1 V for 1.5 s (an operator's brake pulse), then 3 V again for the rest
