@@ -532,10 +532,6 @@ def evaluate_lyapunov(trajectory: Trajectory, trolley_weight: float = 1.0,
         or a model with the same drives.
     trolley_weight, girder_weight, hoist_weight : float
         ``a, b, c`` of (28), > 0.
-
-    Returns
-    -------
-    LyapunovSamples
     """
     model = trajectory.model
     weights = (trolley_weight, girder_weight, hoist_weight)

@@ -73,10 +73,6 @@ def table_rows(result: RobustnessResult) -> list[dict[str, Any]]:
     Parameters
     ----------
     result : RobustnessResult
-
-    Returns
-    -------
-    list of dict
     """
     return [{"plan": name, "time_s": plan.time,
              **{f"{key}_deg": value for key, value in plan.summary().items()}}
@@ -89,10 +85,6 @@ def report(result: RobustnessResult) -> str:
     Parameters
     ----------
     result : RobustnessResult
-
-    Returns
-    -------
-    str
     """
     spec = result.spec
     lines = [

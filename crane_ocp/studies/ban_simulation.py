@@ -381,10 +381,6 @@ def simulate_ban(
         Final speed (m/s) below which a run counts as converged.
     lyapunov_tolerance : float
         Relative rise of ``V`` between samples accepted as round-off.
-
-    Returns
-    -------
-    BanSimulation
     """
     total = require_positive("duration", duration)
     requested = require_positive("time_step", time_step)

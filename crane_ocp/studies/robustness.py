@@ -176,10 +176,6 @@ def plan_setpoints(name: str, speed: Callable[[np.ndarray], np.ndarray], time: f
         The plan's duration (s).
     sample_time, time_constant : float
         TS (s), nominal tau (s).
-
-    Returns
-    -------
-    Plan
     """
     cycles = int(math.ceil(time / sample_time - 1e-9))
     t = sample_time * np.arange(cycles + 1)
@@ -201,10 +197,6 @@ def free_swing_amplitude(sway_angle: Any, sway_rate: Any, omega: Any) -> np.ndar
         phi' (rad/s).
     omega : array_like
         w = sqrt(g / l) (rad/s).
-
-    Returns
-    -------
-    numpy.ndarray
     """
     phi, rate, w = (np.asarray(v, dtype=float) for v in (sway_angle, sway_rate, omega))
     energy = 0.5 * rate**2 + w**2 * (1.0 - np.cos(phi))
@@ -254,10 +246,6 @@ def simulate_plan(plan: Plan, *, rope_length: float, time_constant: float, gust:
     gravity : float
     settle : float, optional
         Time (s) after the last setpoint; default :data:`SETTLE` times ``time_constant``.
-
-    Returns
-    -------
-    numpy.ndarray
     """
     model = lagged_pendulum()
     tail = settle if settle is not None else SETTLE * time_constant
@@ -405,10 +393,6 @@ def robustness(spec: RobustnessSpec, *, workers: int = 1,
         pool (not threads: the chunks hold the GIL).
     jerk_limited : JerkLimitedResult, optional
         The jerk-limited optimum of this move and ``spec.max_jerk``, if already solved.
-
-    Returns
-    -------
-    RobustnessResult
     """
     import time
 
