@@ -1,17 +1,6 @@
 """Deprecated alias of :mod:`crane_ocp.studies.ban_simulation` (a name imported here warns)."""
 
-from __future__ import annotations
+from crane_ocp import deprecation
+from crane_ocp.studies import ban_simulation as _new
 
-import warnings
-from typing import Any
-
-
-def __getattr__(name: str) -> Any:
-    """A public name of :mod:`crane_ocp.studies.ban_simulation`, with a DeprecationWarning."""
-    from crane_ocp.studies import ban_simulation
-
-    if name.startswith("_") or not hasattr(ban_simulation, name):
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    warnings.warn(f"{__name__} is deprecated: import {name} from {ban_simulation.__name__}",
-                  DeprecationWarning, stacklevel=2)
-    return getattr(ban_simulation, name)
+__getattr__ = deprecation.forward_names(__name__, _new)
