@@ -4,6 +4,7 @@ physics of the comparison, CLI (table, figure, JSON) and input rules."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib
 import json
 import math
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from crane_ocp.cli.main import main
+from crane_ocp.cli.robustness import _OPTIONS
 from crane_ocp.problems.transfer import solve_transfer
 from crane_ocp.studies.robustness import (
     PLAN_NAMES,
@@ -104,6 +106,10 @@ def test_cli_writes_table_figure_and_json(tmp_path, capsys):
     with table.open() as handle:
         assert len(list(csv.DictReader(handle))) == len(PLAN_NAMES)
     assert figure.stat().st_size > 10_000
+
+
+def test_every_spec_field_is_an_option():
+    assert set(_OPTIONS) == {item.name for item in dataclasses.fields(RobustnessSpec)}
 
 
 @pytest.mark.parametrize("argv, word", [

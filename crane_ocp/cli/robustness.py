@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +15,30 @@ from crane_ocp.studies.robustness import RobustnessResult, RobustnessSpec, robus
 from crane_ocp.sweep import default_workers
 
 __all__ = ["register", "run", "report", "table_rows"]
+
+#: ``(option, metavar, help)`` of every field of :class:`RobustnessSpec`, in the order of
+#: ``--help``; the option's default is the field's.
+_OPTIONS: dict[str, tuple[str, str | None, str]] = {
+    "rope_length": ("--rope-length", None, "design rope length (m)"),
+    "distance": ("--distance", None, "move length D (m)"),
+    "max_speed": ("--max-speed", None, "speed limit (m/s)"),
+    "max_acceleration": ("--max-accel", None, "acceleration limit (m/s^2)"),
+    "max_jerk": ("--max-jerk", None, "jerk limit of the jerk-limited plan (m/s^3)"),
+    "gravity": ("--gravity", None, "g (m/s^2)"),
+    "rope_error": ("--rope-error", "FRACTION",
+                   "true rope length uniform within +-FRACTION of the design"),
+    "time_constant": ("--drive-time-constant", "TAU",
+                      "nominal drive time constant (s) the references compensate"),
+    "tau_error": ("--tau-error", "FRACTION",
+                  "true drive time constant uniform within +-FRACTION of TAU"),
+    "sample_time": ("--sample-time", "TS", "PLC cycle (s): references held per cycle"),
+    "gust": ("--gust", "ACCEL", "peak horizontal gust force per unit load mass (m/s^2 = N/kg), "
+             "random sign, raised-cosine profile"),
+    "gust_duration": ("--gust-duration", None,
+                      "gust duration (s); its start is uniform within the move"),
+    "samples": ("--samples", None, "Monte Carlo samples"),
+    "seed": ("--seed", None, "random seed"),
+}
 
 
 def register(subparsers: Any) -> None:
@@ -34,29 +57,11 @@ def register(subparsers: Any) -> None:
         "mismatched time constant, a wrong rope length and a wind gust (seeded draws), and "
         "report the move time and the residual sway (median, 95th percentile, max).",
     )
-    parser.add_argument("--rope-length", type=float, default=20.0, help="design rope length (m)")
-    parser.add_argument("--distance", type=float, default=50.0, help="move length D (m)")
-    parser.add_argument("--max-speed", type=float, default=3.0, help="speed limit (m/s)")
-    parser.add_argument("--max-accel", type=float, default=1.0,
-                        help="acceleration limit (m/s^2)")
-    parser.add_argument("--max-jerk", type=float, default=1.0,
-                        help="jerk limit of the jerk-limited plan (m/s^3)")
-    parser.add_argument("--gravity", type=float, default=9.81, help="g (m/s^2)")
-    parser.add_argument("--rope-error", type=float, default=0.1, metavar="FRACTION",
-                        help="true rope length uniform within +-FRACTION of the design")
-    parser.add_argument("--drive-time-constant", type=float, default=0.2, metavar="TAU",
-                        help="nominal drive time constant (s) the references compensate")
-    parser.add_argument("--tau-error", type=float, default=0.25, metavar="FRACTION",
-                        help="true drive time constant uniform within +-FRACTION of TAU")
-    parser.add_argument("--sample-time", type=float, default=0.01, metavar="TS",
-                        help="PLC cycle (s): references held per cycle")
-    parser.add_argument("--gust", type=float, default=0.05, metavar="ACCEL",
-                        help="peak horizontal gust force per unit load mass (m/s^2 = N/kg), "
-                        "random sign, raised-cosine profile")
-    parser.add_argument("--gust-duration", type=float, default=3.0,
-                        help="gust duration (s); its start is uniform within the move")
-    parser.add_argument("--samples", type=int, default=200, help="Monte Carlo samples")
-    parser.add_argument("--seed", type=int, default=0, help="random seed")
+    defaults = RobustnessSpec()
+    for field, (option, metavar, help_text) in _OPTIONS.items():
+        default = getattr(defaults, field)
+        parser.add_argument(option, type=type(default), default=default, metavar=metavar,
+                            help=help_text)
     parser.add_argument("--workers", type=int, default=0,
                         help=f"parallel processes (0: all CPUs, here {default_workers()})")
     parser.add_argument("--table", metavar="FILE.csv", type=output_file,
@@ -124,13 +129,11 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError("--workers", "must be >= 0", args.workers)
     if args.table is not None and Path(args.table).suffix.lower() != ".csv":
         raise InvalidParameterError("--table", "must name a .csv file", args.table)
-    # Every field of the spec is the option of its name, but for these two.
-    names = {"max_acceleration": "max_accel", "time_constant": "drive_time_constant"}
     try:
-        spec = RobustnessSpec(**{item.name: getattr(args, names.get(item.name, item.name))
-                                 for item in dataclasses.fields(RobustnessSpec)})
+        spec = RobustnessSpec(**{field: getattr(args, option[2:].replace("-", "_"))
+                                 for field, (option, _, _) in _OPTIONS.items()})
     except InvalidParameterError as error:
-        option = "--" + names.get(error.parameter, error.parameter).replace("_", "-")
+        option = _OPTIONS.get(error.parameter, (error.parameter,))[0]
         raise InvalidParameterError(option, error.rule, error.value) from None
     result = robustness(spec, workers=min(workers, spec.samples))
     print(to_json(result.as_dict()) if args.json else report(result))
