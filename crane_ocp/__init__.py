@@ -161,14 +161,12 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
                "Stage",
     "problems.acceleration": "AccelerationResult AccelerationSolver acceleration_problem "
                              "solve_acceleration",
-    "studies.ban_simulation": "simulate_ban",
     "problems.crane3d": "Crane3DComparison Crane3DResult Crane3DSolver compare_crane3d "
                         "pendulum_link solve_crane3d",
     "problems.double_pendulum": "DoublePendulumResult DoublePendulumSpec solve_double_pendulum",
     "problems.drive": "JerkLimitedResult JerkSpec s_curve solve_jerk_limited",
     "problems.hoisting": "HoistingTransferResult solve_hoisting_transfer",
     "problems.hoisting_acceleration": "HoistingAccelerationResult hoisting_acceleration",
-    "studies.robustness": "RobustnessResult RobustnessSpec robustness",
     "problems.sampling": "SampledPlan sample_plan",
     "problems.scene": "HoistLimits Obstacle Scene SceneResult TrolleyLimits load_scene "
                       "scene_from_dict solve_scene",
@@ -177,6 +175,8 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
                 "residual_sway simulate",
     "solution": "Solution SolverStatus",
     "structure": "Certificate Refinement Structure detect_structure refine",
+    "studies.ban_simulation": "simulate_ban",
+    "studies.robustness": "RobustnessResult RobustnessSpec robustness",
     "sweep": "SweepResult SweepSettings sweep",
     "transcription": "CVODES RK4 DirectCollocation Exact Guess Method MultipleShooting "
                      "SolverOptions TranscribedProblem build solve"}
