@@ -44,7 +44,7 @@ PATHS = ("warm", "full", "fallback")
 
 #: Largest scaled terminal error of the last valid plan replayed from a new state for it to
 #: serve as the fallback (the scales of :func:`crane_ocp.planner.switching.scales`).
-FALLBACK_TOLERANCE = 1e-2
+FALLBACK_TOLERANCE = 5e-2
 
 #: Pendulum states of the transfer, in the order of a state vector.
 TRANSFER_STATES = ("position", "speed", "sway_angle", "sway_rate")
@@ -69,6 +69,42 @@ def _merged(arcs: _Arcs, keep: np.ndarray, durations: np.ndarray,
             bounds.append(bound)
             kept.append(float(duration))
     return _Arcs(Sequence(tuple(levels), tuple(bounds), terminal), np.array(kept))
+
+
+def _room(arcs: _Arcs, small: float) -> list[_Arcs]:
+    """The sequences the warm path tries, in order: the remaining arcs; without the current
+    arc (it may have ended by the new state's time); and, to give a state off the plan room
+    where the remaining arcs have no free duration left, one more short bang arc of the
+    opposite level before the first arc or after the last (``small`` s long)."""
+    sequence = arcs.sequence
+    levels, bounds, terminal = sequence.levels, sequence.bounds, sequence.terminal
+    out = [arcs]
+    if len(sequence) > 1 and not bounds[0] and not bounds[1]:
+        out.append(_Arcs(Sequence(levels[1:], bounds[1:], terminal), arcs.durations[1:],
+                         arcs.multipliers))
+    if not bounds[0]:
+        out.append(_Arcs(Sequence((-levels[0], *levels), (0, *bounds), terminal),
+                         np.concatenate([[small], arcs.durations]), arcs.multipliers))
+    if not bounds[-1]:
+        out.append(_Arcs(Sequence((*levels, -levels[-1]), (*bounds, 0), terminal),
+                         np.concatenate([arcs.durations, [small]]), arcs.multipliers))
+    return out
+
+
+def _prebuild(sequence: Sequence) -> None:
+    """Build the switching functions of every sequence the warm path can meet along a plan
+    of ``sequence`` (its suffixes, with a bang arc back to the bound before a cruise that is
+    first, and the variants of :func:`_room`), so that no re-plan in the cycle pays for
+    building one."""
+    for first in range(len(sequence)):
+        levels, bounds = sequence.levels[first:], sequence.bounds[first:]
+        heads = [(levels, bounds)]
+        if bounds[0]:
+            heads.append(((bounds[0], *levels), (0, *bounds)))
+        for head_levels, head_bounds in heads:
+            suffix = Sequence(head_levels, head_bounds, sequence.terminal)
+            for trial in _room(_Arcs(suffix, np.ones(len(suffix))), 1.0):
+                switching_functions(trial.sequence)
 
 
 def _times(time: Any) -> np.ndarray:
@@ -425,31 +461,19 @@ class Planner(abc.ABC):
 
     def _warm(self, last: Plan, start: np.ndarray, p: np.ndarray,
               elapsed: float) -> tuple[Plan | None, str]:
-        p = p.copy()
         arcs = self._remaining(last, start, p, elapsed)
         if isinstance(arcs, str):
             return None, f"warm path: {arcs}"
-        if arcs.sequence.bounds[0]:
-            # on the bound (to rounding): exactly on it
-            p[1] = p[13] if arcs.sequence.bounds[0] > 0 else p[12]
-        result, reason = self._solve_arcs(arcs, p)
-        iterations = result.iterations
-        if reason != "certified" and len(arcs.sequence) > 1 and not arcs.sequence.bounds[1]:
-            # the current arc may have ended already on the new state's time: without it
-            shorter = _Arcs(Sequence(arcs.sequence.levels[1:], arcs.sequence.bounds[1:],
-                                     self.TERMINAL), arcs.durations[1:])  # lstsq multipliers
-            if shorter.sequence.bounds[0]:
-                p[1] = p[13] if shorter.sequence.bounds[0] > 0 else p[12]
-                if abs(start[1] - p[1]) > 1e-9 * max(abs(p[12]), abs(p[13])):
-                    return None, f"warm path: {reason}"
-            retry, retry_reason = self._solve_arcs(shorter, p)
-            iterations += retry.iterations
-            if retry_reason == "certified":
-                arcs, result, reason = shorter, retry, retry_reason
-        if reason != "certified":
-            return None, f"warm path: {reason}"
-        return self._make(arcs.sequence, result.durations, p, "warm", True, "certified",
-                          iterations, result.multipliers), "certified"
+        iterations = 0
+        reasons = []
+        for trial in _room(arcs, 1e-3 * 2.0 * math.pi * math.sqrt(p[8] / p[9])):
+            result, reason = self._solve_arcs(trial, p)
+            iterations += result.iterations
+            if reason == "certified":
+                return self._make(trial.sequence, result.durations, p, "warm", True,
+                                  "certified", iterations, result.multipliers), "certified"
+            reasons.append(f"{trial.sequence.label}: {reason}")
+        return None, "warm path: " + "; ".join(reasons)
 
     def _make(self, sequence: Sequence, durations: np.ndarray, p: np.ndarray, path: str,
               certified: bool, status: str, iterations: int,
@@ -486,6 +510,7 @@ class Planner(abc.ABC):
                 break
             arcs = _merged(arcs, ~tiny, polished.durations, self.TERMINAL)
         ours = reason == "certified"
+        _prebuild(arcs.sequence)
         durations = polished.durations if ours else arcs.durations
         status = "certified" if ours else (
             f"certified by the pipeline (the warm path's certificate: {reason})")
@@ -498,10 +523,15 @@ class Planner(abc.ABC):
             return None
         levels, held, durations = [], [], []
         vscale = max(abs(p[12]), abs(p[13]))
+        speed = float(p[1])  # at the start of each arc, from the arcs' mean accelerations
         for arc in structure.arcs:
+            entry, speed = speed, speed + arc.values[0] * arc.duration
             if arc.duration <= 1e-12:
                 continue
             speeds = [value for name, value in arc.held_states if name == "speed"]
+            if not speeds and arc.levels[0] == "interior" and abs(arc.values[0]) <= (
+                    1e-6 * max(abs(p[10]), abs(p[11]))):
+                speeds = [entry]  # a coast: a cruise when it starts on a speed bound
             if speeds:
                 if abs(speeds[0] - p[13]) <= 1e-6 * vscale:
                     held.append(1)

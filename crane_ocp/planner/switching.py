@@ -297,7 +297,8 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
            multipliers: np.ndarray | None = None) -> NewtonResult:
     """Newton on the KKT conditions of ``min sum(h) / P`` s.t. the scaled conditions, from
     ``durations`` (s) and ``multipliers`` (default the least-squares ones); at most
-    ``max_iterations`` steps, each one call of the CasADi function and one dense solve
+    ``max_iterations`` steps (fewer when the residual stops halving from one step to the
+    next after the second), each one call of the CasADi function and one dense solve
     (least squares when the system is singular, e.g. more conditions than arcs). A step that
     would make a duration negative is shortened to keep every duration at least a tenth of its
     value.
@@ -335,11 +336,11 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
     residual = math.inf
     for iteration in range(max_iterations + 1):
         f, k = functions.evaluate_kkt(z, parameters)
-        residual = float(abs(f).max())
+        previous, residual = residual, float(abs(f).max())
         if residual <= tolerance:
             return NewtonResult(z[:m], z[m:], True, iteration, residual)
-        if iteration == max_iterations:
-            break
+        if iteration == max_iterations or (iteration >= 2 and residual > 0.5 * previous):
+            break  # the cap, or no longer contracting: not Newton's quadratic regime
         try:
             if n > m:
                 raise np.linalg.LinAlgError  # overdetermined: least squares
@@ -351,7 +352,7 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
         if np.any(shrinking):
             ratio = min(1.0, float(np.min(-0.9 * z[:m][shrinking] / step[:m][shrinking])))
         z = z + ratio * step
-    return NewtonResult(z[:m], z[m:], False, max_iterations, residual)
+    return NewtonResult(z[:m], z[m:], False, iteration, residual)
 
 
 @dataclass(frozen=True)
@@ -407,8 +408,8 @@ def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
     sequence = functions.sequence
     h, lam = newton_result.durations, newton_result.multipliers
     if not newton_result.converged:
-        return CertificateResult(False, "newton did not converge in "
-                                 f"{newton_result.iterations} iterations (KKT residual "
+        return CertificateResult(False, "newton did not converge (stopped after "
+                                 f"{newton_result.iterations} iterations, KKT residual "
                                  f"{newton_result.residual:.1e})", math.inf)
     period = 2.0 * math.pi * math.sqrt(parameters[8] / parameters[9])
     shortest = int(np.argmin(h))
