@@ -62,6 +62,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         bang_bang_angles,
         bang_off_bang_angles,
     )
+    from crane_ocp.planner import AccelerationPlanner, Plan, Planner, TransferPlanner
     from crane_ocp.problem import (
         CostSum,
         DurationSum,
@@ -157,6 +158,7 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
               "spherical_crane",
     "patterns": "BangBang BangOffBang DoubleStage SteppedFirst SteppedSecond Trapezoidal "
                 "VelocityPattern bang_bang_angles bang_off_bang_angles",
+    "planner": "AccelerationPlanner Plan Planner TransferPlanner",
     "problem": "CostSum DurationSum FreeTime Lagrange Mayer MinimumTime PathConstraint Problem "
                "Stage",
     "problems.acceleration": "AccelerationResult AccelerationSolver acceleration_problem "
@@ -192,7 +194,8 @@ __all__ = ["input_shaper", "sensitivity_curve", "transfer_baselines", "CraneOCPE
            "hoisting_pendulum", "linear_pendulum", "natural_frequencies", "nonlinear_pendulum",
            "overhead_crane", "spherical_crane", "BangBang", "BangOffBang", "DoubleStage",
            "SteppedFirst", "SteppedSecond", "Trapezoidal", "VelocityPattern", "bang_bang_angles",
-           "bang_off_bang_angles", "CostSum", "DurationSum", "FreeTime", "Lagrange", "Mayer",
+           "bang_off_bang_angles", "AccelerationPlanner", "Plan", "Planner", "TransferPlanner",
+           "CostSum", "DurationSum", "FreeTime", "Lagrange", "Mayer",
            "MinimumTime", "PathConstraint", "Problem", "Stage", "AccelerationResult",
            "AccelerationSolver", "acceleration_problem", "solve_acceleration", "simulate_ban",
            "Crane3DComparison", "Crane3DResult", "Crane3DSolver", "compare_crane3d",
