@@ -294,6 +294,22 @@ def test_seeded_random_states_are_certified_or_say_why(planner, nominal):
     assert certified >= 20  # the warm path serves most of the move
 
 
+def test_a_move_backwards_is_the_mirrored_move():
+    """The problem is symmetric under x -> -x (and phi -> -phi): the move to -20 m equals the
+    pipeline's move to +20 m, mirrored, and its warm re-plans stay on it."""
+    planner = TransferPlanner(rope_length=ROPE, max_speed=VMAX, max_acceleration=AMAX, gravity=G)
+    plan = planner.plan((0.0, 0.0, 0.0, 0.0), -20.0)
+    forward = _cold((0.0, 0.0, 0.0, 0.0), target=20.0, check=False)
+    assert plan.certified and plan.sequence == "- 0* + - 0* +"
+    assert forward.sequence == "+ 0* - + 0* -"
+    assert plan.final_time == pytest.approx(forward.final_time, abs=1e-9)
+    np.testing.assert_allclose(plan.cruise_bounds, [0, -1, 0, 0, -1, 0])
+    _confirm_transfer(plan, (0, 0, 0, 0), -20.0)
+    again = planner.plan(plan.state(3.0), -20.0, elapsed=3.0)
+    assert again.path == "warm" and again.certified
+    assert again.final_time == pytest.approx(plan.final_time - 3.0, abs=1e-9)
+
+
 # ------------------------------------------------------------------ bad input
 @pytest.mark.parametrize("kwargs, name", [
     ({"rope_length": -1.0}, "rope_length"),

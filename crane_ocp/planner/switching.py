@@ -153,6 +153,12 @@ class SwitchingFunctions:
         self.check = check
         self._kkt = _Buffered(kkt)
         self._check = _Buffered(check)
+        #: Per arc, the sign S must not have (S times it <= 0): the level on a bang arc,
+        #: the bound's side on a cruise.
+        self.forbidden = np.where(np.asarray(sequence.bounds) != 0, sequence.bounds,
+                                  sequence.levels)[:, None].astype(float)
+        #: The bound's side of every cruise entry.
+        self.entry_sides = np.array([sequence.bounds[i] for i in sequence.entries], dtype=float)
 
     def evaluate_kkt(self, z: np.ndarray, parameters: np.ndarray) -> tuple[np.ndarray,
                                                                             np.ndarray]:
@@ -232,7 +238,8 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     lagrangian = ca.sum1(h) / period + ca.dot(lam, c)
     z = ca.vertcat(h, lam)
     residual = ca.vertcat(ca.gradient(lagrangian, h), c)
-    kkt = ca.Function("kkt", [z, p], [residual, ca.densify(ca.jacobian(residual, z))])
+    kkt = ca.Function("kkt", [z, p], [residual, ca.densify(ca.jacobian(residual, z))],
+                      {"cse": True})
 
     # The switching function S(t) = dL/dx(t) . B, B = [0, 1, 0, -1/l]: a needle variation
     # du on [t, t + dt] changes the Lagrangian by S du dt. dL/dx(t) sums the terminal
@@ -261,7 +268,7 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
                     - (ca.sin(w * delta) / w * g[2] + ca.cos(w * delta) * g[3]) / rope)
         rows.append(row.T)
     speeds = ca.vertcat(*[e[1] for e in ends])
-    check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)])
+    check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)], {"cse": True})
     functions = SwitchingFunctions(sequence, kkt, check)
     _CACHE[sequence] = functions
     return functions
@@ -418,27 +425,24 @@ def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
                                  f"{h[shortest]:.1e} s): the structure changes", math.inf)
     conditions, speeds, switching = functions.evaluate_check(np.concatenate([h, lam]),
                                                              parameters)
-    worst = float(np.max(np.abs(conditions), initial=0.0))
+    worst = float(abs(conditions).max()) if conditions.size else 0.0
     if worst > TERMINAL_TOLERANCE:
         return CertificateResult(False, f"scaled terminal residual {worst:.1e} above "
                                  f"{TERMINAL_TOLERANCE:.0e}", worst)
     slack = 1e-9 * max(abs(parameters[12]), abs(parameters[13]))
-    speeds = speeds.ravel()
-    if np.any(speeds > parameters[13] + slack) or np.any(speeds < parameters[12] - slack):
+    if speeds.max() > parameters[13] + slack or speeds.min() < parameters[12] - slack:
         return CertificateResult(False, "the speed leaves its bounds between the arcs", worst)
     # the sign each arc needs S to have (times S it must be <= 0): the level on a bang arc,
     # the bound's side on a cruise (only a dip away from the bound is admissible there)
-    need = np.where(np.asarray(sequence.bounds) != 0, sequence.bounds, sequence.levels)
-    signed = switching * need[:, None]
-    size = float(np.max(np.abs(switching), initial=0.0)) or 1.0
-    if np.max(signed) > SIGN_TOLERANCE * size:
+    signed = switching * functions.forbidden
+    size = float(abs(switching).max()) or 1.0
+    if signed.max() > SIGN_TOLERANCE * size:
         arc = int(np.argmax(np.max(signed, axis=1)))
         return CertificateResult(False, f"sign condition of the minimum principle fails on arc "
                                  f"{arc} ({sequence.label.split()[arc]}): the structure "
                                  "changes", worst)
-    entry = lam[len(sequence.terminal):] * np.array([sequence.bounds[i]
-                                                     for i in sequence.entries])
-    if entry.size and np.min(entry) < -SIGN_TOLERANCE * (float(np.max(np.abs(lam))) or 1.0):
+    entry = lam[len(sequence.terminal):] * functions.entry_sides
+    if entry.size and entry.min() < -SIGN_TOLERANCE * (float(abs(lam).max()) or 1.0):
         return CertificateResult(False, "a cruise entry's multiplier pulls the speed onto "
                                  "its bound: the structure changes", worst)
     return CertificateResult(True, "certified", worst)
