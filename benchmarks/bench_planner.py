@@ -11,7 +11,8 @@ A run starts from the certified plan from rest and re-plans every ``step`` secon
 the acceleration, 0.5 s for the transfer) from the nominal plan's state then, perturbed by
 seeded noise (position 10 mm, speed 5 mm/s, sway 0.05 deg, sway rate 0.05 deg/s, one sigma;
 the speed kept within its bounds, as the drive's limiter does), each re-plan warm-started from
-the planner's last plan. The full path is not allowed
+the planner's last plan; ``Planner.prepare`` runs between re-plans (idle time, not timed),
+building the functions a warm plan on a new structure may need next. The full path is not allowed
 inside the timed re-plans (a PLC cycle cannot wait for it): a re-plan the warm path cannot
 certify is a fallback, counted with the time into the plan where it happened. For a sample of
 those, the cold full solve from the same state is run afterwards: its time, and the move time
@@ -58,6 +59,7 @@ class Measured:
     extra_s: list[float] = field(default_factory=list)
     missed: list[float] = field(default_factory=list)
     nominal_time: float = math.nan
+    prepared: int = 0
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -84,6 +86,7 @@ def run(family: str, planner: Planner, target: float, rest: np.ndarray, step: fl
             plan = planner.plan(state, target, elapsed=step, allow_full=False)
             out.replan_ms.append(1e3 * (time.perf_counter() - begin))
             out.replan_cpu_ms.append(1e3 * (time.thread_time() - begin_cpu))
+            out.prepared += planner.prepare()  # idle time between re-plans, not timed
             out.paths[plan.path] = out.paths.get(plan.path, 0) + 1
             out.by_path.setdefault(plan.path, []).append(out.replan_cpu_ms[-1])
             if plan.path == "warm":
@@ -189,7 +192,9 @@ def main() -> int:
     for measured, _ in rows:
         split = ", ".join(f"{path} {statistics.median(values):.3f} ms ({len(values)})"
                           for path, values in sorted(measured.by_path.items()))
-        lines.append(f"- {measured.family}: CPU median by path: {split}.")
+        lines.append(f"- {measured.family}: CPU median by path: {split}; "
+                     f"{measured.prepared} switching functions built in idle time "
+                     "(Planner.prepare) for warm plans on new structures.")
     lines.append("")
     for measured, _ in rows:
         if not measured.fallback_times:

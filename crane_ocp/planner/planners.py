@@ -27,6 +27,7 @@ from crane_ocp.planner.switching import (
     NewtonResult,
     Sequence,
     certify,
+    is_built,
     newton,
     propagate,
     scales,
@@ -91,11 +92,17 @@ def _room(arcs: _Arcs, small: float) -> list[_Arcs]:
     return out
 
 
-def _prebuild(sequence: Sequence) -> None:
-    """Build the switching functions of every sequence the warm path can meet along a plan
-    of ``sequence`` (its suffixes, with a bang arc back to the bound before a cruise that is
-    first, and the variants of :func:`_room`), so that no re-plan in the cycle pays for
-    building one."""
+def _plan_sequence(plan: Plan, terminal: tuple[int, ...]) -> Sequence:
+    """The arc sequence of a certified plan."""
+    return Sequence(tuple(int(v) for v in np.sign(plan.levels)),
+                    tuple(int(b) for b in plan.cruise_bounds), terminal)
+
+
+def _variants(sequence: Sequence) -> list[Sequence]:
+    """Every sequence the warm path can meet along a plan of ``sequence``: its suffixes, with
+    a bang arc back to the bound before a cruise that is first, and the variants of
+    :func:`_room`."""
+    out: list[Sequence] = []
     for first in range(len(sequence)):
         levels, bounds = sequence.levels[first:], sequence.bounds[first:]
         heads = [(levels, bounds)]
@@ -103,8 +110,16 @@ def _prebuild(sequence: Sequence) -> None:
             heads.append(((bounds[0], *levels), (0, *bounds)))
         for head_levels, head_bounds in heads:
             suffix = Sequence(head_levels, head_bounds, sequence.terminal)
-            for trial in _room(_Arcs(suffix, np.ones(len(suffix))), 1.0):
-                switching_functions(trial.sequence)
+            out.extend(trial.sequence for trial in _room(_Arcs(suffix, np.ones(len(suffix))),
+                                                         1.0))
+    return out
+
+
+def _prebuild(sequence: Sequence) -> None:
+    """Build the switching functions of every :func:`_variants` of ``sequence``, so that no
+    re-plan along its plans pays for building one."""
+    for variant in _variants(sequence):
+        switching_functions(variant)
 
 
 def _times(time: Any) -> np.ndarray:
@@ -326,6 +341,35 @@ class Planner(abc.ABC):
     def last_plan(self) -> Plan | None:
         """The last plan returned (``None`` before the first or after :meth:`reset`)."""
         return self._last
+
+    def prepare(self, limit: int | None = None) -> int:
+        """Build the switching functions the warm path may need next (tens of ms each), for
+        idle time between re-plans: a warm plan on a new structure leaves the functions of its
+        own variants unbuilt (the full path builds them at once).
+
+        Parameters
+        ----------
+        limit : int, optional
+            Build at most this many functions (default: all that are missing).
+
+        Returns
+        -------
+        int
+            The number of functions built.
+        """
+        budget = None if limit is None else require_integer("limit", limit, minimum=0)
+        built = 0
+        last = self._valid
+        if last is None or not last.sequence:
+            return 0
+        sequence = _plan_sequence(last, self.TERMINAL)
+        for variant in _variants(sequence):
+            if budget is not None and built >= budget:
+                break
+            if not is_built(variant):
+                switching_functions(variant)
+                built += 1
+        return built
 
     def reset(self) -> None:
         """Forget the last plan: the next :meth:`plan` takes the full path."""

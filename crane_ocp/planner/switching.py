@@ -30,8 +30,9 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["PARAMETERS", "DENSE_FRACTIONS", "Sequence", "SwitchingFunctions",
-           "switching_functions", "NewtonResult", "newton", "CertificateResult", "certify",
-           "propagate", "scales"]
+           "switching_functions", "is_built", "NewtonResult", "newton", "CertificateResult",
+           "certify", "propagate", "scales", "OVERDETERMINED_START", "TERMINAL_TOLERANCE",
+           "VANISHING", "SIGN_TOLERANCE"]
 
 #: Names of the entries of the parameter vector ``p`` of every switching-time function.
 PARAMETERS = ("position", "speed", "sway_angle", "sway_rate",
@@ -208,6 +209,17 @@ def _chain(h: Any, sequence: Sequence, p: Any) -> list[list[Any]]:
 _CACHE: dict[Sequence, SwitchingFunctions] = {}
 
 
+def is_built(sequence: Sequence) -> bool:
+    """Whether the functions of ``sequence`` are built already (:func:`switching_functions`).
+
+    Parameters
+    ----------
+    sequence : Sequence
+        The arcs.
+    """
+    return sequence in _CACHE
+
+
 def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     """The switching-time functions of ``sequence``, built once and cached.
 
@@ -274,6 +286,11 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     return functions
 
 
+#: Largest KKT residual at the start of a Newton iteration with more conditions than
+#: durations (a state on the plan to rounding); beyond it the structure changes.
+OVERDETERMINED_START = 1e-6
+
+
 @dataclass(frozen=True)
 class NewtonResult:
     """The end of a KKT Newton iteration.
@@ -290,6 +307,8 @@ class NewtonResult:
         Newton steps taken.
     residual : float
         The last ``max |F|``.
+    reason : str
+        Why it stopped unconverged (empty when converged or at the cap).
     """
 
     durations: np.ndarray
@@ -297,6 +316,7 @@ class NewtonResult:
     converged: bool
     iterations: int
     residual: float
+    reason: str = ""
 
 
 def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.ndarray,
@@ -306,7 +326,8 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
     ``durations`` (s) and ``multipliers`` (default the least-squares ones); at most
     ``max_iterations`` steps (fewer when the residual stops halving from one step to the
     next after the second), each one call of the CasADi function and one dense solve
-    (least squares when the system is singular, e.g. more conditions than arcs). A step that
+    (least squares when the system is singular or has more conditions than arcs; then only
+    from a start within :data:`OVERDETERMINED_START` of a solution). A step that
     would make a duration negative is shortened to keep every duration at least a tenth of its
     value.
 
@@ -346,6 +367,11 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
         previous, residual = residual, float(abs(f).max())
         if residual <= tolerance:
             return NewtonResult(z[:m], z[m:], True, iteration, residual)
+        if n > m and residual > OVERDETERMINED_START:
+            # more conditions than durations: solvable only from a state on the plan
+            return NewtonResult(z[:m], z[m:], False, iteration, residual,
+                                f"{n} conditions on {m} free durations, and the state is "
+                                "off the plan")
         if iteration == max_iterations or (iteration >= 2 and residual > 0.5 * previous):
             break  # the cap, or no longer contracting: not Newton's quadratic regime
         try:
@@ -414,6 +440,8 @@ def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
     """
     sequence = functions.sequence
     h, lam = newton_result.durations, newton_result.multipliers
+    if not newton_result.converged and newton_result.reason:
+        return CertificateResult(False, newton_result.reason, math.inf)
     if not newton_result.converged:
         return CertificateResult(False, "newton did not converge (stopped after "
                                  f"{newton_result.iterations} iterations, KKT residual "
