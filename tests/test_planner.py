@@ -294,6 +294,32 @@ def test_seeded_random_states_are_certified_or_say_why(planner, nominal):
     assert certified >= 20  # the warm path serves most of the move
 
 
+def test_a_new_structure_on_the_warm_path_is_prepared_for_the_next_re_plans(nominal):
+    """Late in the move (the last dip, 13.7 to 15.5 s) a state off the plan leaves the
+    remaining arcs no free duration; the warm path gives it room (one more arc) and may
+    certify a structure the full path never built the variants of; ``prepare`` builds them
+    (idle time), once."""
+    planner = TransferPlanner(rope_length=ROPE, max_speed=VMAX, max_acceleration=AMAX, gravity=G)
+    rng = np.random.default_rng(5)
+    labels = nominal.sequence.split()
+    suffixes = {" ".join(labels[k:]) for k in range(len(labels))}
+    new = None
+    for _ in range(60):
+        t = float(rng.uniform(13.7, 15.5))
+        start = nominal.state(t) + rng.normal(size=4) * [0.01, 0.005, 1e-3, 1e-3]
+        start[1] = min(start[1], VMAX)
+        plan = planner.plan(start, DISTANCE, elapsed=t, previous=nominal, allow_full=False)
+        if plan.certified and plan.sequence not in suffixes:
+            new = (plan, start)
+            break
+    assert new is not None, "no state needed a new structure"
+    plan, start = new
+    _confirm_transfer(plan, start, DISTANCE)
+    assert planner.prepare(limit=0) == 0
+    assert planner.prepare() > 0
+    assert planner.prepare() == 0
+
+
 def test_a_move_backwards_is_the_mirrored_move():
     """The problem is symmetric under x -> -x (and phi -> -phi): the move to -20 m equals the
     pipeline's move to +20 m, mirrored, and its warm re-plans stay on it."""

@@ -129,7 +129,7 @@ def _times(time: Any) -> np.ndarray:
     return t
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plan:
     """A plan: piecewise-constant trolley accelerations from a measured state.
 
