@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,24 +72,23 @@ def _merged(arcs: _Arcs, keep: np.ndarray, durations: np.ndarray,
     return _Arcs(Sequence(tuple(levels), tuple(bounds), terminal), np.array(kept))
 
 
-def _room(arcs: _Arcs, small: float) -> list[_Arcs]:
+def _room(arcs: _Arcs, small: float) -> Iterator[_Arcs]:
     """The sequences the warm path tries, in order: the remaining arcs; without the current
     arc (it may have ended by the new state's time); and, to give a state off the plan room
     where the remaining arcs have no free duration left, one more short bang arc of the
     opposite level before the first arc or after the last (``small`` s long)."""
     sequence = arcs.sequence
     levels, bounds, terminal = sequence.levels, sequence.bounds, sequence.terminal
-    out = [arcs]
+    yield arcs
     if len(sequence) > 1 and not bounds[0] and not bounds[1]:
-        out.append(_Arcs(Sequence(levels[1:], bounds[1:], terminal), arcs.durations[1:],
-                         arcs.multipliers))
+        yield _Arcs(Sequence(levels[1:], bounds[1:], terminal), arcs.durations[1:],
+                    arcs.multipliers)
     if not bounds[0]:
-        out.append(_Arcs(Sequence((-levels[0], *levels), (0, *bounds), terminal),
-                         np.concatenate([[small], arcs.durations]), arcs.multipliers))
+        yield _Arcs(Sequence((-levels[0], *levels), (0, *bounds), terminal),
+                    np.concatenate([[small], arcs.durations]), arcs.multipliers)
     if not bounds[-1]:
-        out.append(_Arcs(Sequence((*levels, -levels[-1]), (*bounds, 0), terminal),
-                         np.concatenate([arcs.durations, [small]]), arcs.multipliers))
-    return out
+        yield _Arcs(Sequence((*levels, -levels[-1]), (*bounds, 0), terminal),
+                    np.concatenate([arcs.durations, [small]]), arcs.multipliers)
 
 
 def _plan_sequence(plan: Plan, terminal: tuple[int, ...]) -> Sequence:
@@ -522,10 +521,10 @@ class Planner(abc.ABC):
     def _make(self, sequence: Sequence, durations: np.ndarray, p: np.ndarray, path: str,
               certified: bool, status: str, iterations: int,
               multipliers: np.ndarray | None = None) -> Plan:
-        levels = np.where(np.asarray(sequence.levels) > 0, p[11],
-                          np.where(np.asarray(sequence.levels) < 0, p[10], 0.0))
-        return Plan(levels=levels, switch_times=np.cumsum(durations),
-                    final_time=float(np.sum(durations)), path=path, certified=certified,
+        levels = np.array([p[10], 0.0, p[11]])[np.array(sequence.levels) + 1]
+        ends = np.cumsum(durations)
+        return Plan(levels=levels, switch_times=ends,
+                    final_time=float(ends[-1]), path=path, certified=certified,
                     status=status, iterations=iterations, initial_state=p[:4].copy(),
                     rope_length=float(p[8]), gravity=float(p[9]), sequence=sequence.label,
                     cruise_bounds=np.asarray(sequence.bounds, dtype=int),

@@ -382,8 +382,8 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
             step = np.linalg.lstsq(k, -f, rcond=None)[0]
         ratio = 1.0
         shrinking = step[:m] < 0.0
-        if np.any(shrinking):
-            ratio = min(1.0, float(np.min(-0.9 * z[:m][shrinking] / step[:m][shrinking])))
+        if shrinking.any():
+            ratio = min(1.0, float((-0.9 * z[:m][shrinking] / step[:m][shrinking]).min()))
         z = z + ratio * step
     return NewtonResult(z[:m], z[m:], False, iteration, residual)
 
