@@ -601,12 +601,11 @@ class Planner(abc.ABC):
             keep = durations > 0.0
             durations = np.diff(np.concatenate([[0.0], durations[keep]]))
             levels = last.levels[keep]
-            end = propagate(durations, levels, start, rope, self.gravity,
-                            np.array(float(np.sum(durations))))
-            error = max(abs(end[i] - p[4 + i]) / s for i, s in
-                        zip(self.TERMINAL, (scales(p)[i] for i in self.TERMINAL), strict=True))
-            speeds = propagate(durations, levels, start, rope, self.gravity,
-                               np.cumsum(durations))[:, 1]
+            nodes = propagate(durations, levels, start, rope, self.gravity,
+                              np.cumsum(durations))
+            scale = scales(p)
+            error = max(abs(nodes[-1, i] - p[4 + i]) / scale[i] for i in self.TERMINAL)
+            speeds = nodes[:, 1]
             slack = 1e-6 * max(abs(p[12]), abs(p[13]))
             if error <= FALLBACK_TOLERANCE and np.all(speeds <= p[13] + slack) and np.all(
                     speeds >= p[12] - slack):
