@@ -361,13 +361,13 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
     tracking_names = [i for i, n in enumerate(names) if n not in OPEN_LOOP]
     tracking = np.flatnonzero(np.isin(plan_of, tracking_names))
     table = np.zeros((tracking.size, cycles + 1, 4))
-    for position, lane in enumerate(tracking):
+    for position, lane in enumerate(tracking.tolist()):
         name = names[plan_of[lane]]
         table[position] = (plans.trapezoid_states if name == "feedback"
                            else plans.optimum_states)
     feedback = np.ones(tracking.size, dtype=bool)
     noise = np.zeros((tracking.size, cycles + 1))
-    for position, lane in enumerate(tracking):
+    for position, lane in enumerate(tracking.tolist()):
         generator = np.random.default_rng([spec.seed, 1, int(sample_of[lane])])
         noise[position] = spec.sensor_noise * generator.standard_normal(cycles + 1)
     closed = np.flatnonzero([names[plan_of[lane]] == "closed-loop" for lane in tracking])
@@ -383,7 +383,7 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
             return spec.distance
 
         replanner = Replanner(_PerLane(planners), target, closed.size, spec.replan_every,
-                              spec.handover, spec.sample_time)
+                              spec.handover, spec.sample_time, spec.max_speed)
     estimator = SwayEstimator(max(tracking.size, 1), rope_length=spec.rope_length,
                               rope_error=spec.rope_error, noise=spec.sensor_noise,
                               delay=spec.sensor_delay, sample_time=spec.sample_time,

@@ -196,6 +196,9 @@ class Replanner:
         terminal regulator, takes the move's tail (whose re-plans would have no slack).
     sample_time : float
         TS (s).
+    max_speed : float
+        The planner's speed limit (m/s): a measured speed a hair beyond it (the drive's
+        overshoot) is planned from the limit.
     clock : callable
         The timer of a re-plan (s), :func:`time.perf_counter`.
 
@@ -204,7 +207,9 @@ class Replanner:
     replan_seconds : list of list of float
         Each lane's re-plan times, measured around ``planner.plan``.
     fallbacks, replans : numpy.ndarray
-        Per lane: re-plans that returned the planner's fallback (not certified), all re-plans.
+        Per lane: re-plans that returned the planner's fallback or no certified plan (the
+        lane then keeps its current plan, unless the planner's fallback replaces it), and
+        all re-plans.
     """
 
     planner: Any
@@ -213,6 +218,7 @@ class Replanner:
     every: int
     handover: float
     sample_time: float
+    max_speed: float = math.inf
     clock: Callable[[], float] = time.perf_counter
     replan_seconds: list[list[float]] = field(init=False)
     fallbacks: np.ndarray = field(init=False)
@@ -233,7 +239,7 @@ class Replanner:
         self.paths = [{} for _ in range(self.lanes)]
 
     def update(self, cycle: int, estimates: np.ndarray, rope_lengths: np.ndarray,
-               table: np.ndarray) -> np.ndarray:
+               table: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Re-plan where due, writing the new plans' states into ``table`` from ``cycle`` on.
 
         Parameters
@@ -245,7 +251,9 @@ class Replanner:
         rope_lengths : numpy.ndarray
             Estimated rope lengths (m), shape (lanes,).
         table : numpy.ndarray
-            Reference states (lanes, cycles + 1, 4), written in place.
+            Reference states (tracking lanes, cycles + 1, 4), written in place.
+        rows : numpy.ndarray, optional
+            The row of ``table`` of each of this controller's lanes (default ``0..lanes-1``).
 
         Returns
         -------
@@ -257,27 +265,33 @@ class Replanner:
         moved = target != self.last_target
         self.last_target = target
         done = np.zeros(self.lanes, dtype=bool)
+        rows = np.arange(self.lanes) if rows is None else np.asarray(rows, dtype=int)
         if not moved and cycle % self.every:
             return done
         for lane in range(self.lanes):
             if not moved and self.plan_end[lane] - now < self.handover:
                 continue  # handed over to the terminal regulator
+            state = np.array(estimates[lane], dtype=float)
+            state[1] = min(max(state[1], -self.max_speed), self.max_speed)
             begin = self.clock()
-            plan = self.planner.plan(estimates[lane], target,
+            plan = self.planner.plan(state, target,
                                      rope_length=float(rope_lengths[lane]))
             self.replan_seconds[lane].append(self.clock() - begin)
             self.replans[lane] += 1
             path = str(getattr(plan, "path", "full"))
             self.paths[lane][path] = self.paths[lane].get(path, 0) + 1
-            if path == "fallback" or not getattr(plan, "certified", True):
+            certified = bool(getattr(plan, "certified", True))
+            if path == "fallback" or not certified:
                 self.fallbacks[lane] += 1
+            if path != "fallback" and not certified:
+                continue  # a failed plan that is not the planner's safe fallback: keep ours
             final = float(plan.final_time)
             remaining = table.shape[1] - cycle
             count = min(int(math.ceil(final / self.sample_time - 1e-9)) + 1, remaining)
             times = self.sample_time * np.arange(count)
             states = np.asarray(plan.state(times), float).reshape(count, 4)
-            table[lane, cycle:cycle + count] = states
-            table[lane, cycle + count:] = (target, 0.0, 0.0, 0.0)
+            table[rows[lane], cycle:cycle + count] = states
+            table[rows[lane], cycle + count:] = (target, 0.0, 0.0, 0.0)
             self.plan_end[lane] = now + final
             done[lane] = True
         return done

@@ -8,10 +8,12 @@ Per PLC cycle ``k`` (time ``t_k = k TS``), for every lane at once:
    of ``d`` cycles ago plus noise);
 2. tracking lanes update the estimator with the previous cycle's mean acceleration and that
    measurement; the closed-loop lanes re-plan where due (:class:`Replanner`);
-3. the controller's acceleration is the reference's cycle-mean acceleration plus the LQR on
-   the estimated deviation (tracking lanes), clipped to the drive's limits, and becomes the
-   held speed reference that takes the *nominal* drive to the wanted speed at ``t_{k+1}``;
-   open-loop lanes send their precomputed references;
+3. tracking lanes: the acceleration wanted is the reference's cycle-mean acceleration plus
+   the LQR on the estimated deviation, clipped to ``+-a_max``; the speed reference sent is
+   the reference trajectory's own lag-compensated speed reference (as an open-loop plan's)
+   plus the correction, as the extra speed the *nominal* drive gains over the cycle (so a
+   mismatched drive lag errs transiently, not on every cycle); open-loop lanes send their
+   precomputed references;
 4. the plant advances :data:`~crane_ocp.closed_loop.plant.SUBSTEPS` steps.
 """
 
@@ -202,16 +204,19 @@ def run_lanes(setup: LaneSetup, cycles: int, window: float,
             if setup.replanner is not None and setup.replanned.size:
                 chosen = setup.replanned
                 replanned[chosen] = setup.replanner.update(
-                    k, state[chosen], rope_estimate[chosen], setup.table[chosen])
+                    k, state[chosen], rope_estimate[chosen], setup.table, chosen)
             rows_now = setup.table[:, min(k, setup.table.shape[1] - 1)]
             rows_next = setup.table[:, min(k + 1, setup.table.shape[1] - 1)]
-            wanted = (rows_next[:, 1] - rows_now[:, 1]) / ts
-            deviation = state - rows_now
-            wanted = wanted - np.where(setup.feedback, deviation @ setup.gain, 0.0)
-            wanted = np.clip(wanted, -setup.max_acceleration, setup.max_acceleration)
-            next_speed = np.clip(speed + wanted * ts, -setup.max_speed, setup.max_speed)
-            command[track] = (next_speed - speed) / ts
-            reference[track] = speed_reference_for(speed, next_speed, ts, setup.time_constant)
+            feedforward = (rows_next[:, 1] - rows_now[:, 1]) / ts
+            correction = -np.where(setup.feedback, (state - rows_now) @ setup.gain, 0.0)
+            wanted = np.clip(feedforward + correction, -setup.max_acceleration,
+                             setup.max_acceleration)
+            command[track] = wanted
+            # the reference's own lag-compensated speed reference, plus the correction
+            # as the extra speed the nominal drive gains over the cycle
+            reference[track] = (
+                speed_reference_for(rows_now[:, 1], rows_next[:, 1], ts, setup.time_constant)
+                + (wanted - feedforward) * ts / (1.0 - e_nominal))
         open_lanes = np.ones(lanes, dtype=bool)
         open_lanes[track] = False
         if k < setup.open_loop.shape[1]:
