@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import copy
 import csv
 import json
 import math
@@ -97,6 +98,10 @@ class ClosedLoopSpec:
     handover : float
         Re-planning stops when the current plan has less than this left (s); the LQR is
         the terminal regulator from then on.
+    allow_full : bool
+        Whether a re-plan whose warm path fails may run the full pipeline (seconds, far
+        beyond a PLC cycle); if not, the planner's fallback is used. A target change always
+        may.
     samples : int
         Monte Carlo samples, >= 1.
     seed : int
@@ -124,6 +129,7 @@ class ClosedLoopSpec:
     sensor_delay: int = 1
     replan_every: int = 10
     handover: float = 1.0
+    allow_full: bool = False
     samples: int = 200
     seed: int = 0
     new_target: float | None = None
@@ -271,7 +277,9 @@ _PLANNERS: dict[tuple[float, ...], Any] = {}
 
 
 def default_planner(spec: ClosedLoopSpec) -> Any:
-    """A :class:`crane_ocp.planner.TransferPlanner` for the spec's move (one per lane).
+    """A :class:`crane_ocp.planner.TransferPlanner` for one lane, primed with the plan from
+    rest (the pipeline runs once per process; every lane gets a copy, so each lane's warm
+    path starts from its own last plan).
 
     Parameters
     ----------
@@ -283,8 +291,15 @@ def default_planner(spec: ClosedLoopSpec) -> Any:
     """
     from crane_ocp.planner import TransferPlanner  # type: ignore[import-not-found,unused-ignore]
 
-    return TransferPlanner(rope_length=spec.rope_length, max_speed=spec.max_speed,
-                           max_acceleration=spec.max_acceleration, gravity=spec.gravity)
+    key = (spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity,
+           spec.distance)
+    if key not in _PLANNERS:
+        template = TransferPlanner(rope_length=spec.rope_length, max_speed=spec.max_speed,
+                                   max_acceleration=spec.max_acceleration,
+                                   gravity=spec.gravity)
+        template.plan(np.zeros(4), spec.distance)
+        _PLANNERS[key] = template
+    return copy.deepcopy(_PLANNERS[key])
 
 
 @dataclass(frozen=True)
@@ -383,7 +398,8 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
             return spec.distance
 
         replanner = Replanner(_PerLane(planners), target, closed.size, spec.replan_every,
-                              spec.handover, spec.sample_time, spec.max_speed)
+                              spec.handover, spec.sample_time, spec.max_speed,
+                              allow_full=spec.allow_full)
     estimator = SwayEstimator(max(tracking.size, 1), rope_length=spec.rope_length,
                               rope_error=spec.rope_error, noise=spec.sensor_noise,
                               delay=spec.sensor_delay, sample_time=spec.sample_time,
@@ -435,10 +451,12 @@ class _PerLane:
     planners: list[Any]
     position: int = 0
 
-    def plan(self, state: np.ndarray, target: float, rope_length: float | None = None) -> Any:
+    def plan(self, state: np.ndarray, target: float, rope_length: float | None = None,
+             **options: Any) -> Any:
         planner = self.planners[self.position % len(self.planners)]
         self.position += 1
-        return planner.plan(np.asarray(state, float), target, rope_length=rope_length)
+        return planner.plan(np.asarray(state, float), target, rope_length=rope_length,
+                            **options)
 
 
 def _finite(value: float) -> float | None:

@@ -183,8 +183,10 @@ class Replanner:
     Parameters
     ----------
     planner : object
-        ``plan(state, target, rope_length=...)`` returning a plan with ``state(times)``,
-        ``final_time``, ``path`` and ``certified`` (:class:`crane_ocp.planner.TransferPlanner`).
+        ``plan(state, target, rope_length=..., elapsed=..., allow_full=...)`` returning a
+        plan with ``state(times)``, ``final_time``, ``path`` and ``certified``
+        (:class:`crane_ocp.planner.TransferPlanner`); ``elapsed`` is the time since the
+        lane's last plan was returned.
     target : callable
         ``target(time)`` (m), the target at a time (s): an operator may move it.
     lanes : int
@@ -199,6 +201,9 @@ class Replanner:
     max_speed : float
         The planner's speed limit (m/s): a measured speed a hair beyond it (the drive's
         overshoot) is planned from the limit.
+    allow_full : bool
+        Passed to the planner: whether a failed warm path may run the full pipeline (a
+        target change always may).
     clock : callable
         The timer of a re-plan (s), :func:`time.perf_counter`.
 
@@ -207,9 +212,10 @@ class Replanner:
     replan_seconds : list of list of float
         Each lane's re-plan times, measured around ``planner.plan``.
     fallbacks, replans : numpy.ndarray
-        Per lane: re-plans that returned the planner's fallback or no certified plan (the
-        lane then keeps its current plan, unless the planner's fallback replaces it), and
-        all re-plans.
+        Per lane: re-plans that returned the planner's fallback or no certified plan, and all
+        re-plans. On a fallback the lane keeps tracking its last valid plan (with the LQR);
+        the planner's own fallback (a replay or a shaped stop) is adopted only when the lane
+        has no plan yet.
     """
 
     planner: Any
@@ -219,11 +225,13 @@ class Replanner:
     handover: float
     sample_time: float
     max_speed: float = math.inf
+    allow_full: bool = False
     clock: Callable[[], float] = time.perf_counter
     replan_seconds: list[list[float]] = field(init=False)
     fallbacks: np.ndarray = field(init=False)
     replans: np.ndarray = field(init=False)
     plan_end: np.ndarray = field(init=False)
+    plan_start: np.ndarray = field(init=False)
     last_target: float = field(init=False)
     paths: list[dict[str, int]] = field(init=False)
 
@@ -235,6 +243,7 @@ class Replanner:
         self.fallbacks = np.zeros(self.lanes, dtype=int)
         self.replans = np.zeros(self.lanes, dtype=int)
         self.plan_end = np.full(self.lanes, np.inf)
+        self.plan_start = np.full(self.lanes, np.nan)
         self.last_target = math.nan
         self.paths = [{} for _ in range(self.lanes)]
 
@@ -273,18 +282,23 @@ class Replanner:
                 continue  # handed over to the terminal regulator
             state = np.array(estimates[lane], dtype=float)
             state[1] = min(max(state[1], -self.max_speed), self.max_speed)
+            since = now - self.plan_start[lane]
+            options: dict[str, Any] = {"allow_full": self.allow_full or moved}
+            if math.isfinite(since):
+                options["elapsed"] = since
             begin = self.clock()
-            plan = self.planner.plan(state, target,
-                                     rope_length=float(rope_lengths[lane]))
+            plan = self.planner.plan(state, target, rope_length=float(rope_lengths[lane]),
+                                     **options)
             self.replan_seconds[lane].append(self.clock() - begin)
+            self.plan_start[lane] = now
             self.replans[lane] += 1
             path = str(getattr(plan, "path", "full"))
             self.paths[lane][path] = self.paths[lane].get(path, 0) + 1
             certified = bool(getattr(plan, "certified", True))
             if path == "fallback" or not certified:
                 self.fallbacks[lane] += 1
-            if path != "fallback" and not certified:
-                continue  # a failed plan that is not the planner's safe fallback: keep ours
+            if not certified and math.isfinite(self.plan_end[lane]):
+                continue  # the fallback is the last valid plan: this lane's, tracked
             final = float(plan.final_time)
             remaining = table.shape[1] - cycle
             count = min(int(math.ceil(final / self.sample_time - 1e-9)) + 1, remaining)
