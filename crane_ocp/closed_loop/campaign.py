@@ -410,7 +410,8 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
         record_lane = int(np.flatnonzero((sample_of == record)
                                          & (plan_of == names.index(record_plan)))[0])
     setup = LaneSetup(plant, np.full(lanes, spec.distance), open_loop, tracking, table,
-                      feedback, lqr_gain(spec.rope_length, spec.gravity, spec.sample_time),
+                      feedback, lqr_gain(spec.rope_length, spec.gravity, spec.sample_time,
+                                        spec.time_constant),
                       estimator, noise, spec.sensor_delay, spec.sample_time,
                       spec.time_constant, spec.max_speed, spec.max_acceleration, replanner,
                       closed, None if spec.new_target is None or spec.at is None

@@ -29,12 +29,14 @@ import numpy as np
 from crane_ocp.errors import require_integer, require_nonnegative, require_positive
 from crane_ocp.simulate import PiecewiseConstant
 
-__all__ = ["pendulum_transition", "lqr_gain", "profile_states", "trapezoid_states",
-           "Replanner", "LQR_WEIGHTS"]
+__all__ = ["pendulum_transition", "drive_transition", "lqr_gain", "profile_states",
+           "trapezoid_states", "Replanner", "LQR_WEIGHTS"]
 
 #: The LQR's scales: a deviation of this size costs 1 (position m, speed m/s, sway rad,
-#: sway rate rad/s, acceleration m/s^2).
-LQR_WEIGHTS = (0.1, 0.05, math.radians(0.1), math.radians(1.0), 0.1)
+#: sway rate rad/s, speed reference correction m/s). Chosen on a grid for the slowest
+#: closed-loop mode's decay rate (>= 0.31 1/s for l = 18-22 m, tau = 0.15-0.25 s at
+#: TS = 0.01 s) with small gains, so the sensor's noise is not amplified.
+LQR_WEIGHTS = (0.1, 0.3, math.radians(0.1), math.radians(1.0), 0.03)
 
 
 def pendulum_transition(rope_length: float, gravity: float,
@@ -63,24 +65,69 @@ def pendulum_transition(rope_length: float, gravity: float,
     return a, b
 
 
-def lqr_gain(rope_length: float, gravity: float, sample_time: float,
-             weights: Sequence[float] = LQR_WEIGHTS) -> np.ndarray:
-    """The discrete LQR gain ``K`` (``a = -K dx``) of :func:`pendulum_transition`, from the
-    Riccati equation solved by the structure-preserving doubling algorithm.
+def drive_transition(rope_length: float, gravity: float, sample_time: float,
+                     time_constant: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact transition over one cycle of the linear pendulum on a trolley behind the drive,
+    with the held *speed reference* as input.
+
+    States ``(x, v, phi, phi')``; ``v' = (v_ref - v) / tau`` (``tau = 0``: the ideal drive,
+    whose speed ramps to ``v_ref`` over the cycle), ``phi'' = -(g/l) phi - v'/l``. The
+    matrix exponential of the augmented system is summed as its Taylor series (its norm is
+    ``TS / tau`` at most a few tenths, so 20 terms are exact to rounding).
 
     Parameters
     ----------
     rope_length, gravity, sample_time : float
         l (m), g (m/s^2), TS (s).
+    time_constant : float
+        Nominal drive tau (s), >= 0.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        ``A`` (4, 4) and ``B`` (4,).
+    """
+    if time_constant == 0.0:
+        a, b = pendulum_transition(rope_length, gravity, sample_time)
+        # a = (v_ref - v) / TS held over the cycle
+        return a - np.outer(b, [0.0, 1.0, 0.0, 0.0]) / sample_time, b / sample_time
+    w2, k = gravity / rope_length, 1.0 / time_constant
+    system = np.zeros((5, 5))
+    system[0, 1] = 1.0
+    system[1, 1], system[1, 4] = -k, k
+    system[2, 3] = 1.0
+    system[3, 2], system[3, 1], system[3, 4] = -w2, k / rope_length, -k / rope_length
+    scaled = system * sample_time
+    term, total = np.eye(5), np.eye(5)
+    for n in range(1, 21):
+        term = term @ scaled / n
+        total = total + term
+    return total[:4, :4], total[:4, 4]
+
+
+def lqr_gain(rope_length: float, gravity: float, sample_time: float,
+             time_constant: float = 0.0,
+             weights: Sequence[float] = LQR_WEIGHTS) -> np.ndarray:
+    """The discrete LQR gain ``K`` (``v_ref = v_ref,plan - K dx``) of
+    :func:`drive_transition`, from the Riccati equation solved by the structure-preserving
+    doubling algorithm.
+
+    Parameters
+    ----------
+    rope_length, gravity, sample_time : float
+        l (m), g (m/s^2), TS (s).
+    time_constant : float
+        Nominal drive tau (s).
     weights : sequence of float
-        Bryson scales of position, speed, sway, sway rate and acceleration.
+        Bryson scales of position (m), speed (m/s), sway (rad), sway rate (rad/s) and the
+        speed reference's correction (m/s).
 
     Returns
     -------
     numpy.ndarray
         Shape (4,).
     """
-    a, b = pendulum_transition(rope_length, gravity, sample_time)
+    a, b = drive_transition(rope_length, gravity, sample_time, time_constant)
     q = np.diag([1.0 / s**2 for s in weights[:4]])
     r = 1.0 / weights[4] ** 2
     g_k, h_k, a_k = np.outer(b, b) / r, q.copy(), a.copy()

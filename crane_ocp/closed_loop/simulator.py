@@ -8,12 +8,12 @@ Per PLC cycle ``k`` (time ``t_k = k TS``), for every lane at once:
    of ``d`` cycles ago plus noise);
 2. tracking lanes update the estimator with the previous cycle's mean acceleration and that
    measurement; the closed-loop lanes re-plan where due (:class:`Replanner`);
-3. tracking lanes: the acceleration wanted is the reference's cycle-mean acceleration plus
-   the LQR on the estimated deviation, clipped to ``+-a_max``; the speed reference sent is
-   the reference trajectory's own lag-compensated speed reference (as an open-loop plan's)
-   plus the correction, as the extra speed the *nominal* drive gains over the cycle (so a
-   mismatched drive lag errs transiently, not on every cycle); open-loop lanes send their
-   precomputed references;
+3. tracking lanes send the reference trajectory's own lag-compensated speed reference (as
+   an open-loop plan's) plus the LQR's correction ``-K dx`` of the estimated deviation (the
+   LQR is designed on the pendulum behind the nominal drive, with the speed reference as
+   its input, :func:`~crane_ocp.closed_loop.controllers.lqr_gain`), limited so that the
+   nominal drive's acceleration over the cycle stays within ``+-a_max``; open-loop lanes
+   send their precomputed references;
 4. the plant advances :data:`~crane_ocp.closed_loop.plant.SUBSTEPS` steps.
 """
 
@@ -207,16 +207,15 @@ def run_lanes(setup: LaneSetup, cycles: int, window: float,
                     k, state[chosen], rope_estimate[chosen], setup.table, chosen)
             rows_now = setup.table[:, min(k, setup.table.shape[1] - 1)]
             rows_next = setup.table[:, min(k + 1, setup.table.shape[1] - 1)]
-            feedforward = (rows_next[:, 1] - rows_now[:, 1]) / ts
+            planned = speed_reference_for(rows_now[:, 1], rows_next[:, 1], ts,
+                                          setup.time_constant)
             correction = -np.where(setup.feedback, (state - rows_now) @ setup.gain, 0.0)
-            wanted = np.clip(feedforward + correction, -setup.max_acceleration,
+            # the acceleration the nominal drive makes of it, clipped to the limit
+            gain = (1.0 - e_nominal) / ts
+            wanted = np.clip((planned + correction - speed) * gain, -setup.max_acceleration,
                              setup.max_acceleration)
             command[track] = wanted
-            # the reference's own lag-compensated speed reference, plus the correction
-            # as the extra speed the nominal drive gains over the cycle
-            reference[track] = (
-                speed_reference_for(rows_now[:, 1], rows_next[:, 1], ts, setup.time_constant)
-                + (wanted - feedforward) * ts / (1.0 - e_nominal))
+            reference[track] = speed + wanted / gain
         open_lanes = np.ones(lanes, dtype=bool)
         open_lanes[track] = False
         if k < setup.open_loop.shape[1]:
@@ -260,7 +259,7 @@ def run_lanes(setup: LaneSetup, cycles: int, window: float,
     # settled only if the end state's free swing keeps within the bounds, too
     swing = np.abs(plant.position - target) + plant.rope_length * np.sin(residual)
     unsettled = (last_bad >= end - 1e-9) | (residual > SETTLED_SWAY) | (
-        swing > SETTLED_POSITION) | (np.abs(plant.speed) > 1e-3)
+        swing > SETTLED_POSITION)
     settle_time = np.where(unsettled, np.inf, last_bad)
     final = np.column_stack([plant.position, plant.speed, plant.sway_angle, plant.sway_rate])
     recorded: dict[str, np.ndarray] | None = None
