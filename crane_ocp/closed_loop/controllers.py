@@ -30,13 +30,16 @@ from crane_ocp.errors import require_integer, require_nonnegative, require_posit
 from crane_ocp.simulate import PiecewiseConstant
 
 __all__ = ["pendulum_transition", "drive_transition", "lqr_gain", "profile_states",
-           "trapezoid_states", "Replanner", "LQR_WEIGHTS"]
+           "trapezoid_states", "Replanner", "LQR_WEIGHTS", "LQR_DECAY"]
 
 #: The LQR's scales: a deviation of this size costs 1 (position m, speed m/s, sway rad,
-#: sway rate rad/s, speed reference correction m/s). Chosen on a grid for the slowest
-#: closed-loop mode's decay rate (>= 0.31 1/s for l = 18-22 m, tau = 0.15-0.25 s at
-#: TS = 0.01 s) with small gains, so the sensor's noise is not amplified.
+#: sway rate rad/s, speed reference correction m/s). Without a prescribed decay, no
+#: choice of scales made the slowest mode decay faster than ~0.32 1/s.
 LQR_WEIGHTS = (0.1, 0.3, math.radians(0.1), math.radians(1.0), 0.03)
+#: The LQR's prescribed decay rate (1/s), 0: 0.5 1/s puts the nominal poles at >= 0.57 1/s
+#: (linear analysis, l = 18-22 m, tau = 0.15-0.25 s) but its large gains go unstable in the
+#: loop (the sensor delay, the estimator and the acceleration limit are not in the design).
+LQR_DECAY = 0.0
 
 
 def pendulum_transition(rope_length: float, gravity: float,
@@ -106,8 +109,8 @@ def drive_transition(rope_length: float, gravity: float, sample_time: float,
 
 
 def lqr_gain(rope_length: float, gravity: float, sample_time: float,
-             time_constant: float = 0.0,
-             weights: Sequence[float] = LQR_WEIGHTS) -> np.ndarray:
+             time_constant: float = 0.0, weights: Sequence[float] = LQR_WEIGHTS,
+             decay: float = LQR_DECAY) -> np.ndarray:
     """The discrete LQR gain ``K`` (``v_ref = v_ref,plan - K dx``) of
     :func:`drive_transition`, from the Riccati equation solved by the structure-preserving
     doubling algorithm.
@@ -121,6 +124,9 @@ def lqr_gain(rope_length: float, gravity: float, sample_time: float,
     weights : sequence of float
         Bryson scales of position (m), speed (m/s), sway (rad), sway rate (rad/s) and the
         speed reference's correction (m/s).
+    decay : float
+        Prescribed degree of stability (1/s): the LQR of the system scaled by
+        ``exp(decay TS)`` puts every nominal closed-loop pole at a decay rate >= ``decay``.
 
     Returns
     -------
@@ -128,6 +134,8 @@ def lqr_gain(rope_length: float, gravity: float, sample_time: float,
         Shape (4,).
     """
     a, b = drive_transition(rope_length, gravity, sample_time, time_constant)
+    scale = math.exp(require_nonnegative("decay", decay) * sample_time)
+    a, b = a * scale, b * scale
     q = np.diag([1.0 / s**2 for s in weights[:4]])
     r = 1.0 / weights[4] ** 2
     g_k, h_k, a_k = np.outer(b, b) / r, q.copy(), a.copy()
@@ -142,7 +150,7 @@ def lqr_gain(rope_length: float, gravity: float, sample_time: float,
         if done:
             break
     p = h_k
-    return np.asarray((b @ p @ a) / (r + b @ p @ b))
+    return np.asarray((b @ p @ a) / (r + b @ p @ b))  # scaled a, b: the same gain
 
 
 def profile_states(profile: PiecewiseConstant, times: np.ndarray, rope_length: float,
