@@ -27,7 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("problem", "transcription", "solution", "adjoint", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results", "export", "checks",
      "global_check"),
-    ("planner",),
+    ("planner", "closed_loop"),
     ("plots",),
     ("report", "report_terminal", "report_drive"),
     ("cli",),

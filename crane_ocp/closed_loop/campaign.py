@@ -309,24 +309,28 @@ class ChunkResult:
     Attributes
     ----------
     rows : list of dict
-        One per (plan, sample).
+        One per (plan, sample): the sample's draws, ``planned_end_s`` (the end of the last
+        plan adopted, s; the plan's time for the open-loop ones and the baselines),
+        ``time_s``, ``residual_sway_deg``, ``load_position_error_m``, ``replans``,
+        ``fallbacks``.
     replan_seconds : list of float
         Every re-plan's time (s), all closed-loop lanes.
     paths : dict of str to int
         Re-plans per planner path.
-    recorded : dict of str to numpy.ndarray or None
-        The exported sample's run.
+    recorded : dict of str to dict of str to numpy.ndarray
+        The recorded sample's runs, by plan (empty when none was recorded here).
     """
 
     rows: list[dict[str, Any]]
     replan_seconds: list[float]
     paths: dict[str, int]
-    recorded: dict[str, np.ndarray] | None
+    recorded: dict[str, dict[str, np.ndarray]]
 
 
 def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[int],
                 draws: Mapping[str, np.ndarray], *, names: Sequence[str] = PLAN_NAMES,
-                record: int | None = None, record_plan: str = "closed-loop",
+                record: int | None = None,
+                record_plans: Sequence[str] = ("closed-loop", "optimum"),
                 planner_factory: Callable[[ClosedLoopSpec], Any] | None = None,
                 progress: Callable[[int, int], None] | None = None) -> ChunkResult:
     """Run the chosen plans on some samples, vectorised (the task a campaign submits).
@@ -342,9 +346,9 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
     names : sequence of str
         Plans to run (of :data:`PLAN_NAMES`).
     record : int, optional
-        A sample whose run of ``record_plan`` is recorded step by step.
-    record_plan : str
-        The plan recorded (default the closed loop).
+        A sample whose runs of ``record_plans`` are recorded step by step.
+    record_plans : sequence of str
+        The plans recorded (default the closed loop and the open-loop optimum).
     planner_factory : callable, optional
         ``planner_factory(spec)`` -> planner (default :func:`default_planner`).
     progress : callable, optional
@@ -405,28 +409,32 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
                               delay=spec.sensor_delay, sample_time=spec.sample_time,
                               gravity=spec.gravity, disturbance=spec.gust) \
         if tracking.size else None
-    record_lane = None
-    if record is not None and record_plan in names and record in set(index.tolist()):
-        record_lane = int(np.flatnonzero((sample_of == record)
-                                         & (plan_of == names.index(record_plan)))[0])
+    record_lanes: dict[str, int] = {}
+    if record is not None and record in set(index.tolist()):
+        for name in record_plans:
+            if name in names:
+                record_lanes[name] = int(np.flatnonzero((sample_of == record)
+                                                        & (plan_of == names.index(name)))[0])
     setup = LaneSetup(plant, np.full(lanes, spec.distance), open_loop, tracking, table,
                       feedback, lqr_gain(spec.rope_length, spec.gravity, spec.sample_time,
                                         spec.time_constant),
                       estimator, noise, spec.sensor_delay, spec.sample_time,
                       spec.time_constant, spec.max_speed, spec.max_acceleration, replanner,
                       closed, None if spec.new_target is None or spec.at is None
-                      else (spec.new_target, spec.at), record_lane)
+                      else (spec.new_target, spec.at), record_lanes)
     window = 2.0 * math.pi * math.sqrt(float(np.max(rope)) / spec.gravity)
     outcome = run_lanes(setup, cycles, window, progress)
     rows = []
     replans = np.zeros(lanes, dtype=int)
     fallbacks = np.zeros(lanes, dtype=int)
+    planned_end = times.copy()
     seconds: list[float] = []
     paths: dict[str, int] = {}
     if replanner is not None:
         lanes_closed = tracking[closed]
         replans[lanes_closed] = replanner.replans
         fallbacks[lanes_closed] = replanner.fallbacks
+        planned_end[lanes_closed] = replanner.plan_end
         for lane_seconds, lane_paths in zip(replanner.replan_seconds, replanner.paths,
                                             strict=True):
             seconds += lane_seconds
@@ -436,6 +444,7 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
         rows.append({"plan": names[plan_of[lane]], "sample": int(sample_of[lane]),
                      "rope_length_m": float(rope[lane]), "drive_time_constant_s": float(tau[lane]),
                      "gust_m_s2": float(gust[lane]), "gust_start_s": float(start[lane]),
+                     "planned_end_s": float(planned_end[lane]),
                      "time_s": float(outcome.time[lane]),
                      "residual_sway_deg": math.degrees(float(outcome.residual_sway[lane])),
                      "load_position_error_m": float(outcome.load_position_error[lane]),
@@ -478,12 +487,15 @@ class ClosedLoopResult:
         Every re-plan's time (s), measured in the loop.
     paths : dict of str to int
         Re-plans per planner path (``warm``, ``full``, ``fallback``).
-    recorded : dict of str to numpy.ndarray or None
-        The exported sample's closed-loop run.
+    recorded : dict of str to dict of str to numpy.ndarray
+        The recorded sample's runs by plan (``closed-loop`` and ``optimum``), empty when no
+        sample was recorded.
     wall_time : float
         Seconds for the whole campaign.
     workers : int
     executor : str
+    recorded_sample : int or None
+        The sample of :attr:`recorded`.
     """
 
     spec: ClosedLoopSpec
@@ -491,10 +503,11 @@ class ClosedLoopResult:
     rows: tuple[dict[str, Any], ...]
     replan_seconds: np.ndarray = field(repr=False)
     paths: dict[str, int]
-    recorded: dict[str, np.ndarray] | None = field(repr=False)
+    recorded: dict[str, dict[str, np.ndarray]] = field(repr=False)
     wall_time: float
     workers: int
     executor: str
+    recorded_sample: int | None = None
 
     def column(self, plan: str, name: str) -> np.ndarray:
         """One column of one plan's rows, in sample order.
@@ -649,11 +662,12 @@ def closed_loop(spec: ClosedLoopSpec, *, workers: int = 1,
     for r in results:
         for path, value in r.paths.items():
             paths[path] = paths.get(path, 0) + value
-    recorded = next((r.recorded for r in results if r.recorded is not None), None)
+    recorded = next((r.recorded for r in results if r.recorded), {})
     kind = ("in process" if pool is None else "local processes" if owned
             else type(pool).__name__)
     return ClosedLoopResult(spec, plans, tuple(rows), seconds, paths, recorded,
-                            time.perf_counter() - begin, workers, kind)
+                            time.perf_counter() - begin, workers, kind,
+                            export_sample if recorded else None)
 
 
 def write_export(result: ClosedLoopResult, path: str | Path, sample: int) -> Path:
@@ -675,11 +689,11 @@ def write_export(result: ClosedLoopResult, path: str | Path, sample: int) -> Pat
     Path
         The JSON file written beside.
     """
-    if result.recorded is None:
+    if "closed-loop" not in result.recorded:
         raise InvalidParameterError("export_sample", "no closed-loop run was recorded", sample)
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    columns = result.recorded
+    columns = result.recorded["closed-loop"]
     with target.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(EXPORT_COLUMNS)

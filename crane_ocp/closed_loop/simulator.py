@@ -87,8 +87,8 @@ class LaneSetup:
         Positions (in ``tracking``) of the closed-loop lanes.
     target_change : (float, float) or None
         ``(new target m, at s)`` for the closed-loop lanes.
-    record : int or None
-        A lane whose every step is recorded (:data:`EXPORT_COLUMNS`).
+    record : dict of str to int
+        Lanes whose every step is recorded (:data:`EXPORT_COLUMNS`), by a name.
     """
 
     plant: PlantLanes
@@ -108,7 +108,7 @@ class LaneSetup:
     replanner: Replanner | None = None
     replanned: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     target_change: tuple[float, float] | None = None
-    record: int | None = None
+    record: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -126,15 +126,15 @@ class LaneOutcome:
         Largest ``|x + l sin(phi) - target|`` (m) over the last ``window`` s.
     final_state : numpy.ndarray
         (lanes, 4).
-    recorded : dict of str to numpy.ndarray or None
-        The recorded lane's columns.
+    recorded : dict of str to dict of str to numpy.ndarray
+        The recorded lanes' columns, by the names of :attr:`LaneSetup.record`.
     """
 
     time: np.ndarray
     residual_sway: np.ndarray
     load_position_error: np.ndarray
     final_state: np.ndarray
-    recorded: dict[str, np.ndarray] | None
+    recorded: dict[str, dict[str, np.ndarray]]
 
 
 def run_lanes(setup: LaneSetup, cycles: int, window: float,
@@ -168,14 +168,10 @@ def run_lanes(setup: LaneSetup, cycles: int, window: float,
     previous_speed = plant.speed[track].copy()
     acceleration: np.ndarray | None = None
     rope_estimate = np.full(track.size, np.nan)
-    rows: dict[str, list[float]] | None = (
-        {name: [] for name in ("time_s", "acceleration_command_m_s2",
-                               "trolley_acceleration_m_s2", "trolley_position_m",
-                               "trolley_speed_m_s", "sway_angle_rad", "sway_rate_rad_s",
-                               "gust_m_s2", "measured_sway_rad", "estimated_rope_length_m",
-                               "replanned")} if setup.record is not None else None)
-    record_track = (int(np.flatnonzero(track == setup.record)[0])
-                    if setup.record is not None and setup.record in track else None)
+    rows: dict[str, dict[str, list[float]]] = {
+        name: {column: [] for column in EXPORT_COLUMNS} for name in setup.record}
+    positions = {name: int(np.flatnonzero(track == lane)[0]) if lane in track else None
+                 for name, lane in setup.record.items()}
     e_nominal = 0.0 if setup.time_constant == 0.0 else math.exp(-ts / setup.time_constant)
     for k in range(cycles):
         now = k * ts
@@ -229,18 +225,15 @@ def run_lanes(setup: LaneSetup, cycles: int, window: float,
             gust = plant.gust_at(t + 0.5 * h)
             new_speed = drive_step(plant.speed, reference, cycle_speed, plant.time_constant, h, ts)
             accel = (new_speed - plant.speed) / h
-            if rows is not None and setup.record is not None:
-                lane = setup.record
+            for name, lane in setup.record.items():
+                place = positions[name]
                 values = (t, command[lane], accel[lane], plant.position[lane],
                           plant.speed[lane], plant.sway_angle[lane], plant.sway_rate[lane],
-                          gust[lane],
-                          measured[record_track] if record_track is not None else math.nan,
-                          rope_estimate[record_track] if record_track is not None
-                          else math.nan,
-                          float(substep == 0 and record_track is not None
-                                and bool(replanned[record_track])))
-                for name, value in zip(rows, values, strict=True):
-                    rows[name].append(float(value))
+                          gust[lane], math.nan if place is None else measured[place],
+                          math.nan if place is None else rope_estimate[place],
+                          float(substep == 0 and place is not None and bool(replanned[place])))
+                for column, value in zip(EXPORT_COLUMNS, values, strict=True):
+                    rows[name][column].append(float(value))
             plant.position = plant.position + plant.speed * h + 0.5 * accel * h * h
             plant.speed = new_speed
             plant.sway_angle, plant.sway_rate = pendulum_step(
@@ -262,7 +255,6 @@ def run_lanes(setup: LaneSetup, cycles: int, window: float,
         swing > SETTLED_POSITION)
     settle_time = np.where(unsettled, np.inf, last_bad)
     final = np.column_stack([plant.position, plant.speed, plant.sway_angle, plant.sway_rate])
-    recorded: dict[str, np.ndarray] | None = None
-    if rows is not None:
-        recorded = {name: np.asarray(values) for name, values in rows.items()}
+    recorded = {name: {column: np.asarray(values) for column, values in table.items()}
+                for name, table in rows.items()}
     return LaneOutcome(settle_time, residual, worst, final, recorded)
