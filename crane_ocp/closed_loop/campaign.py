@@ -102,6 +102,9 @@ class ClosedLoopSpec:
         Whether a re-plan whose warm path fails may run the full pipeline (seconds, far
         beyond a PLC cycle); if not, the planner's fallback is used. A target change always
         may.
+    full_retries : int
+        Without ``allow_full``: after a fallback, a lane's next re-plan may run the full
+        pipeline, this many times per lane.
     samples : int
         Monte Carlo samples, >= 1.
     seed : int
@@ -130,6 +133,7 @@ class ClosedLoopSpec:
     replan_every: int = 10
     handover: float = 1.0
     allow_full: bool = False
+    full_retries: int = 0
     samples: int = 200
     seed: int = 0
     new_target: float | None = None
@@ -148,7 +152,7 @@ class ClosedLoopSpec:
         object.__setattr__(self, "tau_error",
                            require_in_range("tau_error", self.tau_error, 0.0, 0.9))
         for name, minimum in (("sensor_delay", 0), ("replan_every", 1), ("samples", 1),
-                              ("seed", 0)):
+                              ("seed", 0), ("full_retries", 0)):
             object.__setattr__(self, name,
                                require_integer(name, getattr(self, name), minimum=minimum))
         shortest = self.shortest_time
@@ -403,7 +407,7 @@ def run_samples(spec: ClosedLoopSpec, plans: ClosedLoopPlans, samples: Sequence[
 
         replanner = Replanner(_PerLane(planners), target, closed.size, spec.replan_every,
                               spec.handover, spec.sample_time, spec.max_speed,
-                              allow_full=spec.allow_full)
+                              allow_full=spec.allow_full, full_retries=spec.full_retries)
     estimator = SwayEstimator(max(tracking.size, 1), rope_length=spec.rope_length,
                               rope_error=spec.rope_error, noise=spec.sensor_noise,
                               delay=spec.sensor_delay, sample_time=spec.sample_time,

@@ -259,6 +259,9 @@ class Replanner:
     allow_full : bool
         Passed to the planner: whether a failed warm path may run the full pipeline (a
         target change always may).
+    full_retries : int
+        Without ``allow_full``: after a fallback, the lane's next re-plan may run the full
+        pipeline, this many times per lane (a new structure for the warm path to follow).
     clock : callable
         The timer of a re-plan (s), :func:`time.perf_counter`.
 
@@ -281,6 +284,7 @@ class Replanner:
     sample_time: float
     max_speed: float = math.inf
     allow_full: bool = False
+    full_retries: int = 0
     clock: Callable[[], float] = time.perf_counter
     replan_seconds: list[list[float]] = field(init=False)
     fallbacks: np.ndarray = field(init=False)
@@ -289,6 +293,8 @@ class Replanner:
     plan_start: np.ndarray = field(init=False)
     last_target: float = field(init=False)
     paths: list[dict[str, int]] = field(init=False)
+    retries: np.ndarray = field(init=False)
+    failed: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         require_integer("every", self.every, minimum=1)
@@ -301,6 +307,8 @@ class Replanner:
         self.plan_start = np.full(self.lanes, np.nan)
         self.last_target = math.nan
         self.paths = [{} for _ in range(self.lanes)]
+        self.retries = np.full(self.lanes, self.full_retries, dtype=int)
+        self.failed = np.zeros(self.lanes, dtype=bool)
 
     def update(self, cycle: int, estimates: np.ndarray, rope_lengths: np.ndarray,
                table: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -338,7 +346,9 @@ class Replanner:
             state = np.array(estimates[lane], dtype=float)
             state[1] = min(max(state[1], -self.max_speed), self.max_speed)
             since = now - self.plan_start[lane]
-            options: dict[str, Any] = {"allow_full": self.allow_full or moved}
+            retry = bool(self.failed[lane] and self.retries[lane] > 0)
+            options: dict[str, Any] = {"allow_full": self.allow_full or moved or retry}
+            self.retries[lane] -= retry
             if math.isfinite(since):
                 options["elapsed"] = since
             begin = self.clock()
@@ -350,7 +360,8 @@ class Replanner:
             path = str(getattr(plan, "path", "full"))
             self.paths[lane][path] = self.paths[lane].get(path, 0) + 1
             certified = bool(getattr(plan, "certified", True))
-            if path == "fallback" or not certified:
+            self.failed[lane] = path == "fallback" or not certified
+            if self.failed[lane]:
                 self.fallbacks[lane] += 1
             if not certified and math.isfinite(self.plan_end[lane]):
                 continue  # the fallback is the last valid plan: this lane's, tracked
