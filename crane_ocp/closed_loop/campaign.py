@@ -61,12 +61,15 @@ from crane_ocp.problems.robustness import plan_setpoints
 from crane_ocp.simulate import PiecewiseConstant
 
 __all__ = ["PLAN_NAMES", "OPEN_LOOP", "ClosedLoopSpec", "ClosedLoopPlans", "ClosedLoopResult",
-           "closed_loop_plans", "closed_loop", "run_samples", "write_export"]
+           "closed_loop_plans", "closed_loop", "run_samples", "write_export", "DEFAULT_MARGIN",
+           "default_planner"]
 
 #: Plans and controllers, in report order.
 PLAN_NAMES = ("closed-loop", "optimum", "robust", "zv", "zvd", "feedback", "optimum+feedback")
 #: The open-loop players among them.
 OPEN_LOOP = ("optimum", "robust", "zv", "zvd")
+#: The closed loop's default acceleration margin under uncertainty (relative).
+DEFAULT_MARGIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,11 @@ class ClosedLoopSpec:
     full_retries : int
         Without ``allow_full``: after a fallback, a lane's next re-plan may run the full
         pipeline, this many times per lane.
+    margin : float, optional
+        The closed loop plans with ``a_max (1 - margin)``, leaving the LQR that much
+        acceleration on the plan's bang arcs, in ``[0, 0.5]``. Default
+        :data:`DEFAULT_MARGIN` when anything is uncertain or disturbed (rope, drive, gust,
+        sensor), else 0 (:attr:`planning_margin`).
     samples : int
         Monte Carlo samples, >= 1.
     seed : int
@@ -134,6 +142,7 @@ class ClosedLoopSpec:
     handover: float = 1.0
     allow_full: bool = False
     full_retries: int = 0
+    margin: float | None = None
     samples: int = 200
     seed: int = 0
     new_target: float | None = None
@@ -151,6 +160,8 @@ class ClosedLoopSpec:
                            require_in_range("rope_error", self.rope_error, 0.0, 0.5))
         object.__setattr__(self, "tau_error",
                            require_in_range("tau_error", self.tau_error, 0.0, 0.9))
+        if self.margin is not None:
+            object.__setattr__(self, "margin", require_in_range("margin", self.margin, 0.0, 0.5))
         for name, minimum in (("sensor_delay", 0), ("replan_every", 1), ("samples", 1),
                               ("seed", 0), ("full_retries", 0)):
             object.__setattr__(self, name,
@@ -176,6 +187,15 @@ class ClosedLoopSpec:
     def shortest_time(self) -> float:
         """The unshaped move's time (s), a lower bound of every plan's duration."""
         return unshaped_time(self.distance, self.max_speed, self.max_acceleration)
+
+    @property
+    def planning_margin(self) -> float:
+        """The margin the closed loop plans with (see :attr:`margin`)."""
+        if self.margin is not None:
+            return self.margin
+        uncertain = (self.rope_error > 0 or self.gust > 0 or self.sensor_noise > 0
+                     or self.sensor_delay > 0 or (self.time_constant > 0 and self.tau_error > 0))
+        return DEFAULT_MARGIN if uncertain else 0.0
 
 
 @dataclass(frozen=True)
@@ -281,9 +301,10 @@ _PLANNERS: dict[tuple[float, ...], Any] = {}
 
 
 def default_planner(spec: ClosedLoopSpec) -> Any:
-    """A :class:`crane_ocp.planner.TransferPlanner` for one lane, primed with the plan from
-    rest (the pipeline runs once per process; every lane gets a copy, so each lane's warm
-    path starts from its own last plan).
+    """A :class:`crane_ocp.planner.TransferPlanner` for one lane (at the acceleration limit
+    less :attr:`ClosedLoopSpec.planning_margin`), primed with the plan from rest (the
+    pipeline runs once per process; every lane gets a copy, so each lane's warm path starts
+    from its own last plan).
 
     Parameters
     ----------
@@ -295,12 +316,11 @@ def default_planner(spec: ClosedLoopSpec) -> Any:
     """
     from crane_ocp.planner import TransferPlanner  # type: ignore[import-not-found,unused-ignore]
 
-    key = (spec.rope_length, spec.max_speed, spec.max_acceleration, spec.gravity,
-           spec.distance)
+    acceleration = spec.max_acceleration * (1.0 - spec.planning_margin)
+    key = (spec.rope_length, spec.max_speed, acceleration, spec.gravity, spec.distance)
     if key not in _PLANNERS:
         template = TransferPlanner(rope_length=spec.rope_length, max_speed=spec.max_speed,
-                                   max_acceleration=spec.max_acceleration,
-                                   gravity=spec.gravity)
+                                   max_acceleration=acceleration, gravity=spec.gravity)
         template.plan(np.zeros(4), spec.distance)
         _PLANNERS[key] = template
     return copy.deepcopy(_PLANNERS[key])
@@ -578,7 +598,8 @@ class ClosedLoopResult:
             "gust_m_s2": spec.gust, "gust_duration_s": spec.gust_duration,
             "sensor_noise_deg": math.degrees(spec.sensor_noise),
             "sensor_delay_cycles": spec.sensor_delay, "replan_every": spec.replan_every,
-            "handover_s": spec.handover, "samples": spec.samples, "seed": spec.seed,
+            "handover_s": spec.handover, "planning_margin": spec.planning_margin,
+            "samples": spec.samples, "seed": spec.seed,
             "settled_within_m": SETTLED_POSITION,
             "settled_within_deg": math.degrees(SETTLED_SWAY),
             "workers": self.workers, "executor": self.executor,
