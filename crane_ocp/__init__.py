@@ -24,6 +24,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         sensitivity_curve,
         transfer_baselines,
     )
+    from crane_ocp.closed_loop import ClosedLoopResult, ClosedLoopSpec
     from crane_ocp.errors import (
         CraneOCPError,
         InfeasibleProblemError,
@@ -149,6 +150,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
 #: (``tests/test_package.py``).
 _EXPORTS_BY_MODULE: dict[str, str] = {
     "baselines": "input_shaper sensitivity_curve transfer_baselines",
+    "closed_loop": "ClosedLoopResult ClosedLoopSpec",
     "errors": "CraneOCPError InfeasibleProblemError InvalidParameterError SolverFailedError "
               "ValidityError",
     "lyapunov": "lyapunov_function lyapunov_rate motor_constraints motor_path_constraints",
@@ -185,7 +187,8 @@ _EXPORTS: dict[str, str] = {name: f"crane_ocp.{module}" for module, names in
 
 __version__ = "0.1.0"
 
-__all__ = ["input_shaper", "sensitivity_curve", "transfer_baselines", "CraneOCPError",
+__all__ = ["input_shaper", "sensitivity_curve", "transfer_baselines", "ClosedLoopResult",
+           "ClosedLoopSpec", "CraneOCPError",
            "InfeasibleProblemError", "InvalidParameterError", "SolverFailedError", "ValidityError",
            "lyapunov_function", "lyapunov_rate", "motor_constraints", "motor_path_constraints",
            "GRAVITY", "Model", "Parameter", "Symbol", "custom_model", "double_pendulum",

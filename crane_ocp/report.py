@@ -910,6 +910,66 @@ def _posed_text(part: Part, run: ReportRun) -> str:
         *(f"![{f.stem}]({f.name})" for f in part.figures)]) + "\n"
 
 
+#: The closed-loop Monte Carlo: samples of the full and the quick report (the quick one also
+#: re-plans less often), on the issue's move (D = 50 m, l = 20 m +-10 %, 3 m/s, 1 m/s^2).
+_CLOSED_LOOP_SAMPLES = (40, 2)
+
+
+def _closed_loop(run: ReportRun) -> Part:
+    from crane_ocp.closed_loop import ClosedLoopSpec, closed_loop
+    from crane_ocp.plots.closed_loop import plot_closed_loop_boxes, plot_closed_loop_run
+    from crane_ocp.sweep import default_workers
+
+    samples = _CLOSED_LOOP_SAMPLES[1 if run.quick else 0]
+    spec = ClosedLoopSpec(samples=samples, replan_every=20 if run.quick else 10)
+    run.progress(f"closed loop: Monte Carlo of {samples} samples, every plan")
+    result = closed_loop(spec, workers=min(default_workers(), samples), export_sample=0)
+    boxes, trace = run.out / "closed_loop_boxes.png", run.out / "closed_loop_run.png"
+    plot_closed_loop_boxes(result, path=boxes)
+    plot_closed_loop_run(result, path=trace)
+    return Part(result.as_dict(), [boxes, trace], {"result": result})
+
+
+def _closed_loop_text(part: Part, run: ReportRun) -> str:
+    data = part.data
+    rows = []
+    for name, item in data["plans"].items():
+        t, sway = item["time_s"], item["residual_sway_deg"]
+        rows.append({"plan": name, "time": "never" if t["median"] is None else t["median"],
+                     "p95": "never" if t["p95"] is None else t["p95"],
+                     "sway": sway["median"], "sway_p95": sway["p95"], "sway_max": sway["max"],
+                     "error": 1e3 * item["load_position_error_m"]["p95"]})
+    columns = [("plan", "plan"), ("time", "time median (s)"), ("p95", "time p95 (s)"),
+               ("sway", "sway median (deg)"), ("sway_p95", "sway p95 (deg)"),
+               ("sway_max", "sway max (deg)"), ("error", "load error p95 (mm)")]
+    closed = data["plans"]["closed-loop"]
+    ms = closed["replan_ms"]
+    timing = ("" if ms["median"] is None else
+              f" Re-plans took {ms['median']:.2f} ms median, {ms['p99']:.2f} ms p99 and "
+              f"{ms['max']:.2f} ms at most, measured in the loop; {closed['fallbacks']} of "
+              f"{closed['replans']} re-plans fell back (the warm path cannot certify a plan "
+              "from the move's last arcs, '+ 0* -', which leave no free parameter for the "
+              "sway; the lane then keeps tracking its last valid plan with the LQR).")
+    return "\n".join([
+        f"The issue's move (D = {data['distance_m']:g} m, l = {data['rope_length_m']:g} m "
+        f"+-{100 * data['rope_error']:g} %, drive lag {data['drive_time_constant_s']:g} s "
+        f"+-{100 * data['tau_error']:g} %, PLC cycle {data['sample_time_s']:g} s, a "
+        f"{data['gust_duration_s']:g} s gust of +-{data['gust_m_s2']:g} m/s^2, a sway sensor "
+        f"with {data['sensor_noise_deg']:g} deg noise and {data['sensor_delay_cycles']} "
+        f"cycle of delay), {data['samples']} samples with common random numbers: the closed "
+        f"loop (an extended Kalman filter on the sway that learns the rope length, the "
+        f"certified planner re-planning every {data['replan_every']} cycles at "
+        f"{100 * (1 - data['planning_margin']):g} % of the acceleration limit, the LQR on the "
+        "deviation and as the terminal regulator), the open-loop plans, and the LQR sway "
+        "feedback on the trapezoidal move and on the optimum. Time: until the load stays "
+        "within 50 mm of the target and 0.05 deg of the vertical ('never' within the "
+        f"simulated tail); nominal optimum {data['nominal_optimum_s']:.3f} s.{timing} CLI: "
+        "`crane-ocp closed-loop` (defaults: 200 samples).",
+        "",
+        _markdown(rows, columns, 4),
+        *(f"![{f.stem}]({f.name})" for f in part.figures)]) + "\n"
+
+
 SECTIONS: tuple[Section, ...] = (
     Section("Table 1 of Hong, Sohn & Lee (1997)", "table1", _table1, _table1_text),
     Section("Switching angles xi and eta over rope length", "angles", _angles, _angles_text),
@@ -926,6 +986,8 @@ SECTIONS: tuple[Section, ...] = (
     Section(DRIVE_TITLE, "drive",
             lambda run: Part(*drive_example(run.out, quick=run.quick, progress=run.progress)),
             lambda part, run: drive_text(part.facts)),
+    Section("Closed loop: re-planning from the estimated state", "closed_loop", _closed_loop,
+            _closed_loop_text),
     Section("Solver figures", "solver", lambda run: Part(run.solver_table()), _solver_text))
 
 
