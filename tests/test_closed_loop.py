@@ -199,10 +199,9 @@ def test_open_loop_plans_agree_with_the_robustness_study(plans):
 
 
 def test_an_operator_change_reaches_the_new_target_sway_free(plans):
-    """The target moves from 20 m to 14 m at 4 s (during the cruise): the re-plan stops the
-    load at 14 m without sway (while the planner finds no plan to the new target, the lane
-    keeps its last plan; the LQR keeps the load on it)."""
-    spec = ClosedLoopSpec(**SMALL, **IDEAL, new_target=14.0, at=4.0, samples=1)
+    """The target moves from 20 m to 14 m at 2 s (while accelerating): the re-plan stops the
+    load at 14 m without sway."""
+    spec = ClosedLoopSpec(**SMALL, **IDEAL, new_target=14.0, at=2.0, samples=1)
     chunk = run_samples(spec, plans, [0], _draws(spec), names=("closed-loop",), record=0)
     row = chunk.rows[0]
     run = chunk.recorded["closed-loop"]
@@ -210,7 +209,7 @@ def test_an_operator_change_reaches_the_new_target_sway_free(plans):
     assert math.isfinite(row["time_s"])
     assert abs(run["trolley_position_m"][-1] - 14.0) <= 0.05
     assert np.max(run["trolley_position_m"]) <= 14.05  # it never heads on to 20 m
-    after = (run["time_s"] > 4.0) & (run["replanned"] == 1.0)
+    after = (run["time_s"] > 2.0) & (run["replanned"] == 1.0)
     assert np.any(after)  # a plan to the new target was adopted
 
 
@@ -235,7 +234,7 @@ class _StuckPlanner:
 def test_fallbacks_are_handled_and_counted(plans):
     """A planner stuck on its fallback: every re-plan after the first is counted, the lane
     keeps tracking its last valid plan with the LQR, exactly as optimum+feedback does."""
-    spec = ClosedLoopSpec(**SMALL, samples=1)
+    spec = ClosedLoopSpec(**SMALL, samples=1, margin=0.0)
     chunk = run_samples(spec, plans, [0], _draws(spec),
                         names=("closed-loop", "optimum+feedback"),
                         planner_factory=lambda s: _StuckPlanner(default_planner(s)))

@@ -273,7 +273,9 @@ class Replanner:
         Per lane: re-plans that returned the planner's fallback or no certified plan, and all
         re-plans. On a fallback the lane keeps tracking its last valid plan (with the LQR);
         the planner's own fallback (a replay or a shaped stop) is adopted only when the lane
-        has no plan yet.
+        has no plan yet or the target has just moved (the last plan goes to the old one);
+        until a certified plan to a new target comes, every re-plan may run the full
+        pipeline.
     """
 
     planner: Any
@@ -295,6 +297,7 @@ class Replanner:
     paths: list[dict[str, int]] = field(init=False)
     retries: np.ndarray = field(init=False)
     failed: np.ndarray = field(init=False)
+    pending: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         require_integer("every", self.every, minimum=1)
@@ -309,6 +312,7 @@ class Replanner:
         self.paths = [{} for _ in range(self.lanes)]
         self.retries = np.full(self.lanes, self.full_retries, dtype=int)
         self.failed = np.zeros(self.lanes, dtype=bool)
+        self.pending = np.zeros(self.lanes, dtype=bool)
 
     def update(self, cycle: int, estimates: np.ndarray, rope_lengths: np.ndarray,
                table: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -338,16 +342,19 @@ class Replanner:
         self.last_target = target
         done = np.zeros(self.lanes, dtype=bool)
         rows = np.arange(self.lanes) if rows is None else np.asarray(rows, dtype=int)
+        if moved and np.isfinite(self.plan_end).any():
+            self.pending[:] = True  # a new target: no plan to it yet
         if not moved and cycle % self.every:
             return done
         for lane in range(self.lanes):
-            if not moved and self.plan_end[lane] - now < self.handover:
+            if not self.pending[lane] and self.plan_end[lane] - now < self.handover:
                 continue  # handed over to the terminal regulator
             state = np.array(estimates[lane], dtype=float)
             state[1] = min(max(state[1], -self.max_speed), self.max_speed)
             since = now - self.plan_start[lane]
             retry = bool(self.failed[lane] and self.retries[lane] > 0)
-            options: dict[str, Any] = {"allow_full": self.allow_full or moved or retry}
+            options: dict[str, Any] = {
+                "allow_full": self.allow_full or bool(self.pending[lane]) or retry}
             self.retries[lane] -= retry
             if math.isfinite(since):
                 options["elapsed"] = since
@@ -363,8 +370,9 @@ class Replanner:
             self.failed[lane] = path == "fallback" or not certified
             if self.failed[lane]:
                 self.fallbacks[lane] += 1
-            if not certified and math.isfinite(self.plan_end[lane]):
+            if not certified and math.isfinite(self.plan_end[lane]) and not moved:
                 continue  # the fallback is the last valid plan: this lane's, tracked
+            self.pending[lane] &= not certified  # on a new target, the planner's fallback
             final = float(plan.final_time)
             remaining = table.shape[1] - cycle
             count = min(int(math.ceil(final / self.sample_time - 1e-9)) + 1, remaining)
