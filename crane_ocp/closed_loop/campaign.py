@@ -560,10 +560,11 @@ class ClosedLoopResult:
         times = self.column(plan, "time_s")
         sway = self.column(plan, "residual_sway_deg")
         error = self.column(plan, "load_position_error_m")
+        with np.errstate(invalid="ignore"):  # inf (never settled) in the times
+            median, p95 = float(np.median(times)), float(np.percentile(times, 95))
         entry: dict[str, Any] = {
             "planned_time_s": self.plans.times[plan],
-            "time_s": {"median": _finite(float(np.median(times))),
-                       "p95": _finite(float(np.percentile(times, 95)))},
+            "time_s": {"median": _finite(median), "p95": _finite(p95)},
             "settled_fraction": float(np.mean(np.isfinite(times))),
             "residual_sway_deg": {"median": float(np.median(sway)),
                                   "p95": float(np.percentile(sway, 95)),
@@ -605,11 +606,10 @@ class ClosedLoopResult:
             "workers": self.workers, "executor": self.executor,
             "wall_time_s": self.wall_time}
         if spec.new_target is not None:
-            closed = self.column("closed-loop", "time_s")
+            times = data["plans"]["closed-loop"]["time_s"]
             data["operator_change"] = {
                 "new_target_m": spec.new_target, "at_s": spec.at,
-                "closed_loop_time_s": {"median": _finite(float(np.median(closed))),
-                                       "p95": _finite(float(np.percentile(closed, 95)))},
+                "closed_loop_time_s": dict(times),
                 "from_rest_optimum_s": self.plans.new_target_from_rest}
         return data
 
