@@ -73,6 +73,9 @@ def register(subparsers: Any) -> None:
     add("--handover", type=float, default=1.0,
         help="stop re-planning when the plan has less than this left (s); the LQR is the "
         "terminal regulator from then on")
+    add("--margin", type=float, metavar="FRACTION",
+        help="the closed loop plans at a_max (1 - FRACTION), room for the LQR on the bang "
+        "arcs (default: 0.05 when anything is uncertain, else 0)")
     add("--allow-full", action="store_true",
         help="let a failed warm re-plan run the full pipeline (seconds per call)")
     add("--samples", type=int, default=200, help="Monte Carlo samples")
@@ -119,7 +122,8 @@ def spec_from(args: argparse.Namespace) -> ClosedLoopSpec:
                   tau_error=args.tau_error, sample_time=args.sample_time, gust=args.gust,
                   gust_duration=args.gust_duration, sensor_noise=noise,
                   sensor_delay=args.sensor_delay_cycles, replan_every=args.replan_every,
-                  handover=args.handover, allow_full=args.allow_full, samples=args.samples,
+                  handover=args.handover, allow_full=args.allow_full, margin=args.margin,
+                  samples=args.samples,
                   seed=args.seed, new_target=args.new_target, at=args.at,
                   gravity=args.gravity)
     for name in ("new_target", "at"):
