@@ -27,7 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("problem", "transcription", "solution", "adjoint", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results", "export", "checks",
      "global_check", "studies"),
-    ("planner",),
+    ("planner", "closed_loop", "codegen"),
     ("plots",),
     ("report", "report_terminal", "report_drive"),
     ("cli",),
