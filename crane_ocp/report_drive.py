@@ -15,7 +15,6 @@ import numpy as np
 from crane_ocp.plots.drive import plot_jerk_profiles, plot_robustness, plot_setpoints
 from crane_ocp.problems.drive import JerkFamily, JerkSpec, acceleration_from_jerk, jerk_free_arcs
 from crane_ocp.problems.pipeline import GridSolver
-from crane_ocp.studies.robustness import RobustnessSpec, robustness
 from crane_ocp.problems.sampling import sample_plan
 from crane_ocp.problems.transfer import solve_transfer
 from crane_ocp.simulate import linear_sway_response

@@ -28,7 +28,7 @@ from crane_ocp.closed_loop import (
 from crane_ocp.closed_loop.campaign import default_planner
 from crane_ocp.closed_loop.controllers import drive_transition, pendulum_transition
 from crane_ocp.errors import InvalidParameterError
-from crane_ocp.problems.robustness import Plan, free_swing_amplitude, simulate_plan
+from crane_ocp.studies.robustness import Plan, free_swing_amplitude, simulate_plan
 
 SMALL = {"distance": 20.0, "rope_length": 5.0, "max_speed": 2.0, "max_acceleration": 1.0,
          "gust_duration": 2.0, "tail": 5.0}
@@ -175,7 +175,7 @@ def test_cli_json_keys_export_replay_and_plot(tmp_path, capsys):
 def test_open_loop_plans_agree_with_the_robustness_study(plans):
     """Same seed, same draws, the same lag-compensated setpoints: the open-loop optimum's
     residual sway statistics are the robustness study's simulation of it
-    (:func:`~crane_ocp.problems.robustness.simulate_plan`, CVODES at 1e-10 on its continuous
+    (:func:`~crane_ocp.studies.robustness.simulate_plan`, CVODES at 1e-10 on its continuous
     drive lag and gust, against this plant's holds per TS/4 step: an O(h^2) difference,
     measured ~1e-6 deg)."""
     spec = ClosedLoopSpec(**SMALL, samples=3, seed=3)

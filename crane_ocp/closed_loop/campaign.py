@@ -4,10 +4,10 @@ Controllers (:data:`PLAN_NAMES`): ``closed-loop`` (re-planning from the estimate
 :mod:`crane_ocp.closed_loop.controllers`), the open-loop players ``optimum``, ``robust``,
 ``zv`` and ``zvd`` (the plans of :mod:`crane_ocp.problems.transfer`, sent as the
 robustness study sends them: lag-compensated speed references per PLC cycle,
-:func:`crane_ocp.problems.robustness.plan_setpoints`), ``feedback`` (the trapezoidal move
+:func:`crane_ocp.studies.robustness.plan_setpoints`), ``feedback`` (the trapezoidal move
 with the LQR sway feedback) and ``optimum+feedback``.
 
-The draws are those of :func:`crane_ocp.problems.robustness.robustness` with the same seed
+The draws are those of :func:`crane_ocp.studies.robustness.robustness` with the same seed
 (rope length, drive time constant, gust sign, gust start as a fraction of each plan's move),
 so both agree on the open-loop plans; the sensor noise of sample ``i`` comes from its own
 generator ``default_rng([seed, 1, i])``, so a sample's row does not depend on which chunk or
@@ -57,8 +57,8 @@ from crane_ocp.errors import (
 from crane_ocp.models import GRAVITY
 from crane_ocp.problems.drive import acceleration_from_jerk
 from crane_ocp.problems.moves import unshaped_time
-from crane_ocp.problems.robustness import plan_setpoints
 from crane_ocp.simulate import PiecewiseConstant
+from crane_ocp.studies.robustness import plan_setpoints
 
 __all__ = ["PLAN_NAMES", "OPEN_LOOP", "ClosedLoopSpec", "ClosedLoopPlans", "ClosedLoopResult",
            "closed_loop_plans", "closed_loop", "run_samples", "write_export", "DEFAULT_MARGIN",
