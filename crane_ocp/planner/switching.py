@@ -146,12 +146,21 @@ class SwitchingFunctions:
         ``(z, p) -> (c, speeds, switching)``: the scaled conditions, the speed at every arc's
         end (m/s) and the switching function ``S = p_v - p_r / l`` at
         :data:`DENSE_FRACTIONS` of every arc (row per arc).
+    ends : casadi.Function, optional
+        ``(z, p) -> (c, speeds)``: the first two outputs of ``check``.
+    arc_switching : tuple of casadi.Function, optional
+        Per arc, ``(z, p, fraction) -> S`` at ``fraction`` (0 to 1) of the arc: the
+        expressions ``check`` evaluates at :data:`DENSE_FRACTIONS` (the code generator loops
+        over the fractions instead of unrolling them).
     """
 
-    def __init__(self, sequence: Sequence, kkt: Any, check: Any) -> None:
+    def __init__(self, sequence: Sequence, kkt: Any, check: Any, *, ends: Any = None,
+                 arc_switching: tuple[Any, ...] = ()) -> None:
         self.sequence = sequence
         self.kkt = kkt
         self.check = check
+        self.ends = ends
+        self.arc_switching = arc_switching
         self._kkt = _Buffered(kkt)
         self._check = _Buffered(check)
         #: Per arc, the sign S must not have (S times it <= 0): the level on a bang arc,
@@ -268,20 +277,24 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     for k, j in enumerate(sequence.entries):
         sources.append((starts[j], [0.0, lam[len(sequence.terminal) + k] / scale[1], 0.0,
                                     0.0]))
-    rows = []
+    fraction = ca.SX.sym("fraction")
+    arc_switching = []
     for i in range(m):
-        times = starts[i] + h[i] * ca.DM(DENSE_FRACTIONS)
-        row = ca.SX.zeros(len(DENSE_FRACTIONS), 1)
+        time = starts[i] + h[i] * fraction
+        value = ca.SX(0.0)
         for index, (when, g) in enumerate(sources):
             if index > 0 and sequence.entries[index - 1] <= i:
                 continue  # an entry at or before this arc does not act on it
-            delta = when - times
-            row += (g[1] + delta * g[0]
-                    - (ca.sin(w * delta) / w * g[2] + ca.cos(w * delta) * g[3]) / rope)
-        rows.append(row.T)
+            delta = when - time
+            value += (g[1] + delta * g[0]
+                      - (ca.sin(w * delta) / w * g[2] + ca.cos(w * delta) * g[3]) / rope)
+        arc_switching.append(ca.Function(f"switching_{i}", [z, p, fraction], [value]))
     speeds = ca.vertcat(*[e[1] for e in ends])
+    ends_function = ca.Function("ends", [z, p], [c, speeds], {"cse": True})
+    rows = [ca.horzcat(*[arc(z, p, f) for f in DENSE_FRACTIONS]) for arc in arc_switching]
     check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)], {"cse": True})
-    functions = SwitchingFunctions(sequence, kkt, check)
+    functions = SwitchingFunctions(sequence, kkt, check, ends=ends_function,
+                                   arc_switching=tuple(arc_switching))
     _CACHE[sequence] = functions
     return functions
 
