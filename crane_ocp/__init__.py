@@ -24,6 +24,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         sensitivity_curve,
         transfer_baselines,
     )
+    from crane_ocp.closed_loop import ClosedLoopResult, ClosedLoopSpec
     from crane_ocp.errors import (
         CraneOCPError,
         InfeasibleProblemError,
@@ -62,6 +63,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         bang_bang_angles,
         bang_off_bang_angles,
     )
+    from crane_ocp.planner import AccelerationPlanner, Plan, Planner, TransferPlanner
     from crane_ocp.problem import (
         CostSum,
         DurationSum,
@@ -79,7 +81,6 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         acceleration_problem,
         solve_acceleration,
     )
-    from crane_ocp.problems.ban_simulation import simulate_ban
     from crane_ocp.problems.crane3d import (
         Crane3DComparison,
         Crane3DResult,
@@ -99,7 +100,6 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
         HoistingAccelerationResult,
         hoisting_acceleration,
     )
-    from crane_ocp.problems.robustness import RobustnessResult, RobustnessSpec, robustness
     from crane_ocp.problems.sampling import SampledPlan, sample_plan
     from crane_ocp.problems.scene import (
         HoistLimits,
@@ -127,6 +127,8 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
     )
     from crane_ocp.solution import Solution, SolverStatus
     from crane_ocp.structure import Certificate, Refinement, Structure, detect_structure, refine
+    from crane_ocp.studies.ban_simulation import simulate_ban
+    from crane_ocp.studies.robustness import RobustnessResult, RobustnessSpec, robustness
     from crane_ocp.sweep import SweepResult, SweepSettings, sweep
     from crane_ocp.transcription import (
         CVODES,
@@ -149,6 +151,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time they l
 #: (``tests/test_package.py``).
 _EXPORTS_BY_MODULE: dict[str, str] = {
     "baselines": "input_shaper sensitivity_curve transfer_baselines",
+    "closed_loop": "ClosedLoopResult ClosedLoopSpec",
     "errors": "CraneOCPError InfeasibleProblemError InvalidParameterError SolverFailedError "
               "ValidityError",
     "lyapunov": "lyapunov_function lyapunov_rate motor_constraints motor_path_constraints",
@@ -157,18 +160,17 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
               "spherical_crane",
     "patterns": "BangBang BangOffBang DoubleStage SteppedFirst SteppedSecond Trapezoidal "
                 "VelocityPattern bang_bang_angles bang_off_bang_angles",
+    "planner": "AccelerationPlanner Plan Planner TransferPlanner",
     "problem": "CostSum DurationSum FreeTime Lagrange Mayer MinimumTime PathConstraint Problem "
                "Stage",
     "problems.acceleration": "AccelerationResult AccelerationSolver acceleration_problem "
                              "solve_acceleration",
-    "problems.ban_simulation": "simulate_ban",
     "problems.crane3d": "Crane3DComparison Crane3DResult Crane3DSolver compare_crane3d "
                         "pendulum_link solve_crane3d",
     "problems.double_pendulum": "DoublePendulumResult DoublePendulumSpec solve_double_pendulum",
     "problems.drive": "JerkLimitedResult JerkSpec s_curve solve_jerk_limited",
     "problems.hoisting": "HoistingTransferResult solve_hoisting_transfer",
     "problems.hoisting_acceleration": "HoistingAccelerationResult hoisting_acceleration",
-    "problems.robustness": "RobustnessResult RobustnessSpec robustness",
     "problems.sampling": "SampledPlan sample_plan",
     "problems.scene": "HoistLimits Obstacle Scene SceneResult TrolleyLimits load_scene "
                       "scene_from_dict solve_scene",
@@ -177,6 +179,8 @@ _EXPORTS_BY_MODULE: dict[str, str] = {
                 "residual_sway simulate",
     "solution": "Solution SolverStatus",
     "structure": "Certificate Refinement Structure detect_structure refine",
+    "studies.ban_simulation": "simulate_ban",
+    "studies.robustness": "RobustnessResult RobustnessSpec robustness",
     "sweep": "SweepResult SweepSettings sweep",
     "transcription": "CVODES RK4 DirectCollocation Exact Guess Method MultipleShooting "
                      "SolverOptions TranscribedProblem build solve"}
@@ -185,14 +189,16 @@ _EXPORTS: dict[str, str] = {name: f"crane_ocp.{module}" for module, names in
 
 __version__ = "0.1.0"
 
-__all__ = ["input_shaper", "sensitivity_curve", "transfer_baselines", "CraneOCPError",
+__all__ = ["input_shaper", "sensitivity_curve", "transfer_baselines", "ClosedLoopResult",
+           "ClosedLoopSpec", "CraneOCPError",
            "InfeasibleProblemError", "InvalidParameterError", "SolverFailedError", "ValidityError",
            "lyapunov_function", "lyapunov_rate", "motor_constraints", "motor_path_constraints",
            "GRAVITY", "Model", "Parameter", "Symbol", "custom_model", "double_pendulum",
            "hoisting_pendulum", "linear_pendulum", "natural_frequencies", "nonlinear_pendulum",
            "overhead_crane", "spherical_crane", "BangBang", "BangOffBang", "DoubleStage",
            "SteppedFirst", "SteppedSecond", "Trapezoidal", "VelocityPattern", "bang_bang_angles",
-           "bang_off_bang_angles", "CostSum", "DurationSum", "FreeTime", "Lagrange", "Mayer",
+           "bang_off_bang_angles", "AccelerationPlanner", "Plan", "Planner", "TransferPlanner",
+           "CostSum", "DurationSum", "FreeTime", "Lagrange", "Mayer",
            "MinimumTime", "PathConstraint", "Problem", "Stage", "AccelerationResult",
            "AccelerationSolver", "acceleration_problem", "solve_acceleration", "simulate_ban",
            "Crane3DComparison", "Crane3DResult", "Crane3DSolver", "compare_crane3d",

@@ -1,20 +1,12 @@
 """Independent checks of the ready-made results: success is re-simulated, not believed.
 
-A result of :mod:`crane_ocp.problems` is successful only when its input, re-simulated here
-with hand-written exact propagation of the linear pendulum (numpy sin/cos, not the engine's
-integrators), meets the terminal conditions, the input bounds and the speed bound within
-tolerances *scaled to the problem* (:func:`move_scales`): positions by the move length (or
-the distance covered at full speed over a period), speeds by the fastest speed the move can
-reach, sway angles by the largest sway the drive can cause and times by the pendulum period.
-
-:func:`require_magnitude`
-    Physically meaningful ranges of the inputs (a rope of 1e300 m is refused before any
-    work).
-:func:`pendulum_states`
-    Exact linear-pendulum states at arc ends and dense points of a piecewise-constant input.
-:func:`check_linear_move`, :class:`MoveCheck`
-    The re-simulation check; :attr:`MoveCheck.failure` names the failed condition and by how
-    much.
+A result of :mod:`crane_ocp.problems` is successful only when its input, re-simulated here by
+hand-written exact propagation of the linear pendulum (numpy sin/cos, :func:`pendulum_states`,
+not the engine's integrators), meets the terminal conditions and the input and speed bounds
+within tolerances scaled to the problem (:func:`move_scales`): :func:`check_linear_move`
+gives a :class:`MoveCheck`, whose :attr:`~MoveCheck.failure` names the failed condition and
+by how much. :func:`require_magnitude` refuses inputs beyond physical ranges (a rope of
+1e300 m) before any work.
 """
 
 from __future__ import annotations
@@ -61,10 +53,6 @@ def require_magnitude(name: str, value: Any) -> float:
         The parameter's name, a key of :data:`MAGNITUDES` (named in the error).
     value : float
         Its value in the unit of :data:`MAGNITUDES`.
-
-    Returns
-    -------
-    float
     """
     number = require_positive(name, value)
     lower, upper, unit = MAGNITUDES[name]
@@ -240,10 +228,6 @@ def pendulum_scales(names: Sequence[str], **move: Any) -> dict[str, float]:
         The model's state and input names.
     **move
         The keyword arguments of :func:`move_scales`.
-
-    Returns
-    -------
-    dict
     """
     scales = move_scales(**move)
     return {name: scales[key] for name, key in _PENDULUM_SCALES.items() if name in names}
@@ -351,10 +335,6 @@ _MOVE_CHECK_PARAMETERS = """
     initial_state : sequence of 4 float, optional
         ``[position, speed, sway_angle, sway_rate]`` the move starts from (m, m/s, rad,
         rad/s; default rest at 0).
-
-    Returns
-    -------
-    MoveCheck
 """
 check_linear_move.__doc__ = (check_linear_move.__doc__ or "") + _MOVE_CHECK_PARAMETERS
 check_nonlinear_move.__doc__ = (check_nonlinear_move.__doc__ or "") + _MOVE_CHECK_PARAMETERS

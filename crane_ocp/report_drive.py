@@ -13,16 +13,12 @@ from typing import Any
 import numpy as np
 
 from crane_ocp.plots.drive import plot_jerk_profiles, plot_robustness, plot_setpoints
-from crane_ocp.problems.drive import (
-    JerkLimitedSolver,
-    JerkSpec,
-    acceleration_from_jerk,
-    jerk_free_reference,
-)
-from crane_ocp.problems.robustness import RobustnessSpec, robustness
+from crane_ocp.problems.drive import JerkFamily, JerkSpec, acceleration_from_jerk, jerk_free_arcs
+from crane_ocp.problems.pipeline import GridSolver
 from crane_ocp.problems.sampling import sample_plan
 from crane_ocp.problems.transfer import solve_transfer
 from crane_ocp.simulate import linear_sway_response
+from crane_ocp.studies.robustness import RobustnessSpec, robustness
 from crane_ocp.sweep import default_workers
 
 __all__ = ["DRIVE_EXAMPLE", "DRIVE_TITLE", "drive_example", "drive_section", "drive_text"]
@@ -72,13 +68,13 @@ def drive_example(out: Path, *, quick: bool = False,
     move = DRIVE_EXAMPLE
     jerks = (1.0,) if quick else (1.0, 2.0, 5.0, 10.0, 100.0)
     say("drive-ready motion: jerk-limited optima")
-    reference, arcs = jerk_free_reference(JerkSpec("transfer", **move, max_jerk=1.0))
-    solver = JerkLimitedSolver(kind="transfer")
-    results = {jerk: solver.solve(JerkSpec("transfer", **move, max_jerk=jerk),
-                                  baselines=jerk == 1.0, jerk_free_time=reference,
-                                  jerk_free_structure=arcs) for jerk in jerks}
+    free = solve_transfer(**move, baselines=False, nonlinear=False)  # solved once
+    reference, arcs = jerk_free_arcs(free)
+    solver = GridSolver(JerkFamily("transfer"), 150)  # built once for every J
+    results = {jerk: solver.run(JerkSpec("transfer", **move, max_jerk=jerk),
+                                family=JerkFamily("transfer", jerk == 1.0, reference, arcs))
+               for jerk in jerks}
     optimum = results[1.0]  # its baselines measured
-    free = solve_transfer(**move, baselines=False, nonlinear=False)
     profiles = {}
     for jerk in jerks[:3]:
         result = results[jerk]

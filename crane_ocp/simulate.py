@@ -136,11 +136,12 @@ def lagrange_basis(points: Sequence[float], tau: Any) -> Any:
     Returns
     -------
     list
-        ``ell_j(tau)`` for every point ``j`` (same type as ``tau``).
+        ``ell_j(tau)`` for every point ``j`` (same type and shape as ``tau``, also for one
+        point, whose polynomial is the constant 1).
     """
     out = []
     for j, pj in enumerate(points):
-        term: Any = 1.0
+        term: Any = np.ones_like(tau) if isinstance(tau, np.ndarray) else 1.0
         for m, pm in enumerate(points):
             if m != j:
                 term = term * (tau - pm) / (pj - pm)
@@ -194,8 +195,7 @@ class PiecewisePolynomial(_Arcs):
         bounds = self.boundaries
         index = self._arc_index(t)
         h = np.where(self.durations[index] > 0, self.durations[index], 1.0)
-        tau = (t - bounds[index]) / h
-        basis = np.array(lagrange_basis(self.points, tau))  # (d, nt)
+        basis = np.array(lagrange_basis(self.points, (t - bounds[index]) / h))  # (d, nt)
         return np.einsum("ijk,kj->ij", self.values[:, index, :], basis)
 
 
@@ -312,10 +312,6 @@ def simulate(model: Model, control: PiecewiseConstant | PiecewisePolynomial | Fe
         Time (s) at the start, for time-dependent models; the trajectory's time starts there.
     time_step : float
         RK4 step (s) of ``method="rk4"``.
-
-    Returns
-    -------
-    Trajectory
     """
     require_choice("method", method, ("cvodes", "rk4"))
     x0 = np.asarray(initial_state, dtype=float).ravel()
@@ -511,6 +507,15 @@ def _advance_linear(state: np.ndarray, acceleration: float, duration: np.ndarray
          centre + new_offset, omega * new_scaled_rate])
 
 
+def _arc_starts(profile: PiecewiseConstant, omega: float, gravity: float,
+                initial_state: Sequence[float] | np.ndarray | None) -> list[np.ndarray]:
+    """The linear pendulum's state at the start of every arc of ``profile`` and at its end."""
+    starts = [_pendulum_initial_state(initial_state)]
+    for duration, level in zip(profile.durations, profile.values[0], strict=True):
+        starts.append(_advance_linear(starts[-1], float(level), float(duration), omega, gravity))
+    return starts
+
+
 def _check_pendulum_parameters(rope_length: float, gravity: float) -> tuple[float, float, float]:
     length = require_positive("rope_length", rope_length)
     g = require_positive("gravity", gravity)
@@ -546,16 +551,13 @@ def linear_sway_response(profile: PiecewiseConstant, time: Any, rope_length: flo
     """
     durations, levels = _single_input_profile(profile)
     _, g, omega = _check_pendulum_parameters(rope_length, gravity)
-    x0 = _pendulum_initial_state(initial_state)
+    starts = _arc_starts(profile, omega, g, initial_state)
     t = np.atleast_1d(np.asarray(time, dtype=float)).ravel()
     total = float(np.sum(durations))
     if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > total * (1 + 1e-12)):
         raise InvalidParameterError(
             "time", f"must be finite and within [0, {total:g}] s (the profile)", "out of range")
     boundaries = np.concatenate([[0.0], np.cumsum(durations)])
-    starts = [x0]
-    for duration, level in zip(durations, levels, strict=True):
-        starts.append(_advance_linear(starts[-1], float(level), float(duration), omega, g))
     index = np.clip(np.searchsorted(boundaries, t, side="right") - 1, 0, durations.size - 1)
     out = np.empty((4, t.size))
     for arc in np.unique(index):
@@ -590,12 +592,9 @@ def propagate_linear_pendulum(
         Final speed (m/s), phi (rad), phi' (rad/s) and the residual amplitude
         ``sqrt(phi^2 + (phi'/w)^2)`` (rad), ``w = sqrt(g/l)``.
     """
-    durations, levels = _single_input_profile(profile)
+    durations, _ = _single_input_profile(profile)
     length, g, omega = _check_pendulum_parameters(rope_length, gravity)
-    state = _pendulum_initial_state(initial_state)
-    for duration, level in zip(durations, levels, strict=True):
-        state = _advance_linear(state, float(level), float(duration), omega, g)
-    position, speed, angle, rate = map(float, state)
+    position, speed, angle, rate = map(float, _arc_starts(profile, omega, g, initial_state)[-1])
     return SwayResult(
         float(np.sum(durations)), position, speed, angle, rate, omega, length,
         "linear_pendulum (exact)")

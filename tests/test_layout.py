@@ -22,12 +22,12 @@ ROOT = Path(__file__).resolve().parents[1] / "crane_ocp"
 
 #: Lowest first. A module may import from its own layer and earlier ones.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "memo"),
+    ("errors", "memo", "deprecation"),
     ("models", "integrators", "patterns", "simulate"),
     ("problem", "transcription", "solution", "adjoint", "structure", "lyapunov"),
     ("problems", "baselines", "table1", "sweep", "results", "export", "checks",
-     "global_check"),
-    ("planner",),
+     "global_check", "studies"),
+    ("planner", "closed_loop", "codegen"),
     ("plots",),
     ("report", "report_terminal", "report_drive"),
     ("cli",),

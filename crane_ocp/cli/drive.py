@@ -1,21 +1,16 @@
 """The drive options of ``crane-ocp accel`` and ``crane-ocp transfer``: an option group.
 
-``--max-jerk J`` asks for the jerk-limited optimum (:mod:`crane_ocp.problems.drive`),
-``--sample-time TS`` re-plans the move exactly on the PLC cycle and ``--drive-time-constant
-TAU`` compensates a first-order speed loop (:mod:`crane_ocp.problems.sampling`); ``--export
-FILE`` writes the setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
-The jerk-limited move may start from a measured state (:func:`measured`: the command's
-``--initial-...`` flags of :data:`JERK_STATES`, of which ``--initial-acceleration`` is a state of
-the jerk model only), and so may its PLC re-plan; the jerk-free drive options are from rest
-only.
+``--max-jerk J`` poses the jerk-limited move (:mod:`crane_ocp.problems.drive`, from a measured
+state too: the command's ``--initial-...`` flags of :data:`JERK_STATES`), ``--sample-time TS``
+re-plans the move exactly on the PLC cycle, ``--drive-time-constant TAU`` compensates a
+first-order speed loop (:mod:`crane_ocp.problems.sampling`) and ``--export FILE`` writes the
+setpoints (``.csv``, ``.json`` or IEC 61131-3 structured text ``.st``).
 
-:func:`add_arguments` adds the options to a command's parser; :func:`requested` and
-:func:`validate` read them and :func:`spec` turns them into the jerk-limited problem's
-:class:`~crane_ocp.problems.drive.JerkSpec`. The commands
-(:func:`crane_ocp.cli.transfer.run_drive`, :func:`crane_ocp.cli.accel.run_drive`) open with
-:func:`jerk_limited` (the jerk-limited move, solved and presented) or solve their jerk-free
-move; :func:`solve` or :func:`jerk_free` make a :class:`Motion` of it and :func:`present`
-samples, prints, draws and exports it.
+As :mod:`crane_ocp.cli.initial`: :func:`add_arguments` adds the options, :func:`requested` and
+:func:`validate` check them before any solve, :func:`spec` and :func:`measured` turn them into
+the jerk-limited problem's spec and start. The commands open with :func:`jerk_limited`, or
+solve their jerk-free move and hand it (:func:`jerk_free`) to :func:`present`, which re-plans,
+prints, draws and exports it.
 """
 
 from __future__ import annotations
@@ -149,6 +144,21 @@ def validate(args: argparse.Namespace, kind: str) -> None:
     kind : {"transfer", "accel"}
         The command.
     """
+    _check_combinations(args, kind)
+    if args.drive_time_constant is not None:
+        check_time_constant(args.drive_time_constant)
+    _check_measured(args)
+    if args.sample_time is not None:
+        check_sample_time(args.sample_time, _shortest_time(args, kind))
+    if args.export is not None:
+        if args.sample_time is None:
+            raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
+                                        "setpoints: give --sample-time", args.export)
+        check_setpoint_path(args.export)
+
+
+def _check_combinations(args: argparse.Namespace, kind: str) -> None:
+    """``--max-jerk`` itself and the command's options the drive options exclude."""
     if getattr(args, "method", "shooting") != "shooting":
         raise InvalidParameterError("--method", "drive options (--max-jerk, --sample-time, "
                                     "--drive-time-constant) use multiple shooting", args.method)
@@ -164,16 +174,6 @@ def validate(args: argparse.Namespace, kind: str) -> None:
         raise InvalidParameterError("--hoist-to", "drive options (--max-jerk, --sample-time, "
                                     "--drive-time-constant) apply to the constant rope",
                                     args.hoist_to)
-    if args.drive_time_constant is not None:
-        check_time_constant(args.drive_time_constant)
-    _check_measured(args)
-    if args.sample_time is not None:
-        check_sample_time(args.sample_time, _shortest_time(args, kind))
-    if args.export is not None:
-        if args.sample_time is None:
-            raise InvalidParameterError("--export", "with the single pendulum it writes PLC "
-                                        "setpoints: give --sample-time", args.export)
-        check_setpoint_path(args.export)
 
 
 def _check_measured(args: argparse.Namespace) -> None:
@@ -255,10 +255,8 @@ class Motion:
     ----------
     result : object
         The jerk-limited or jerk-free result (``success``, ``status``, ``certified``).
-    data : dict
-        Its JSON data with the drive keys (completed by :func:`present`).
-    text : str
-        Its report for people.
+    data, text : dict, str
+        Its JSON data with the drive keys (completed by :func:`present`), its report.
     acceleration : callable
         The trolley acceleration (m/s^2) at given times (s).
     final_time : float

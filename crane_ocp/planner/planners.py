@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +27,7 @@ from crane_ocp.planner.switching import (
     NewtonResult,
     Sequence,
     certify,
+    is_built,
     newton,
     propagate,
     scales,
@@ -44,7 +45,7 @@ PATHS = ("warm", "full", "fallback")
 
 #: Largest scaled terminal error of the last valid plan replayed from a new state for it to
 #: serve as the fallback (the scales of :func:`crane_ocp.planner.switching.scales`).
-FALLBACK_TOLERANCE = 1e-2
+FALLBACK_TOLERANCE = 5e-2
 
 #: Pendulum states of the transfer, in the order of a state vector.
 TRANSFER_STATES = ("position", "speed", "sway_angle", "sway_rate")
@@ -71,6 +72,55 @@ def _merged(arcs: _Arcs, keep: np.ndarray, durations: np.ndarray,
     return _Arcs(Sequence(tuple(levels), tuple(bounds), terminal), np.array(kept))
 
 
+def _room(arcs: _Arcs, small: float) -> Iterator[_Arcs]:
+    """The sequences the warm path tries, in order: the remaining arcs; without the current
+    arc (it may have ended by the new state's time); and, to give a state off the plan room
+    where the remaining arcs have no free duration left, one more short bang arc of the
+    opposite level before the first arc or after the last (``small`` s long)."""
+    sequence = arcs.sequence
+    levels, bounds, terminal = sequence.levels, sequence.bounds, sequence.terminal
+    yield arcs
+    if len(sequence) > 1 and not bounds[0] and not bounds[1]:
+        yield _Arcs(Sequence(levels[1:], bounds[1:], terminal), arcs.durations[1:],
+                    arcs.multipliers)
+    if not bounds[0]:
+        yield _Arcs(Sequence((-levels[0], *levels), (0, *bounds), terminal),
+                    np.concatenate([[small], arcs.durations]), arcs.multipliers)
+    if not bounds[-1]:
+        yield _Arcs(Sequence((*levels, -levels[-1]), (*bounds, 0), terminal),
+                    np.concatenate([arcs.durations, [small]]), arcs.multipliers)
+
+
+def _plan_sequence(plan: Plan, terminal: tuple[int, ...]) -> Sequence:
+    """The arc sequence of a certified plan."""
+    return Sequence(tuple(int(v) for v in np.sign(plan.levels)),
+                    tuple(int(b) for b in plan.cruise_bounds), terminal)
+
+
+def _variants(sequence: Sequence) -> list[Sequence]:
+    """Every sequence the warm path can meet along a plan of ``sequence``: its suffixes, with
+    a bang arc back to the bound before a cruise that is first, and the variants of
+    :func:`_room`."""
+    out: list[Sequence] = []
+    for first in range(len(sequence)):
+        levels, bounds = sequence.levels[first:], sequence.bounds[first:]
+        heads = [(levels, bounds)]
+        if bounds[0]:
+            heads.append(((bounds[0], *levels), (0, *bounds)))
+        for head_levels, head_bounds in heads:
+            suffix = Sequence(head_levels, head_bounds, sequence.terminal)
+            out.extend(trial.sequence for trial in _room(_Arcs(suffix, np.ones(len(suffix))),
+                                                         1.0))
+    return out
+
+
+def _prebuild(sequence: Sequence) -> None:
+    """Build the switching functions of every :func:`_variants` of ``sequence``, so that no
+    re-plan along its plans pays for building one."""
+    for variant in _variants(sequence):
+        switching_functions(variant)
+
+
 def _times(time: Any) -> np.ndarray:
     t = np.asarray(time, dtype=float)
     if not np.all(np.isfinite(t)) or np.any(t < 0.0):
@@ -78,7 +128,7 @@ def _times(time: Any) -> np.ndarray:
     return t
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plan:
     """A plan: piecewise-constant trolley accelerations from a measured state.
 
@@ -291,6 +341,35 @@ class Planner(abc.ABC):
         """The last plan returned (``None`` before the first or after :meth:`reset`)."""
         return self._last
 
+    def prepare(self, limit: int | None = None) -> int:
+        """Build the switching functions the warm path may need next (tens of ms each), for
+        idle time between re-plans: a warm plan on a new structure leaves the functions of its
+        own variants unbuilt (the full path builds them at once).
+
+        Parameters
+        ----------
+        limit : int, optional
+            Build at most this many functions (default: all that are missing).
+
+        Returns
+        -------
+        int
+            The number of functions built.
+        """
+        budget = None if limit is None else require_integer("limit", limit, minimum=0)
+        built = 0
+        last = self._valid
+        if last is None or not last.sequence:
+            return 0
+        sequence = _plan_sequence(last, self.TERMINAL)
+        for variant in _variants(sequence):
+            if budget is not None and built >= budget:
+                break
+            if not is_built(variant):
+                switching_functions(variant)
+                built += 1
+        return built
+
     def reset(self) -> None:
         """Forget the last plan: the next :meth:`plan` takes the full path."""
         self._last = self._valid = None
@@ -425,39 +504,27 @@ class Planner(abc.ABC):
 
     def _warm(self, last: Plan, start: np.ndarray, p: np.ndarray,
               elapsed: float) -> tuple[Plan | None, str]:
-        p = p.copy()
         arcs = self._remaining(last, start, p, elapsed)
         if isinstance(arcs, str):
             return None, f"warm path: {arcs}"
-        if arcs.sequence.bounds[0]:
-            # on the bound (to rounding): exactly on it
-            p[1] = p[13] if arcs.sequence.bounds[0] > 0 else p[12]
-        result, reason = self._solve_arcs(arcs, p)
-        iterations = result.iterations
-        if reason != "certified" and len(arcs.sequence) > 1 and not arcs.sequence.bounds[1]:
-            # the current arc may have ended already on the new state's time: without it
-            shorter = _Arcs(Sequence(arcs.sequence.levels[1:], arcs.sequence.bounds[1:],
-                                     self.TERMINAL), arcs.durations[1:])  # lstsq multipliers
-            if shorter.sequence.bounds[0]:
-                p[1] = p[13] if shorter.sequence.bounds[0] > 0 else p[12]
-                if abs(start[1] - p[1]) > 1e-9 * max(abs(p[12]), abs(p[13])):
-                    return None, f"warm path: {reason}"
-            retry, retry_reason = self._solve_arcs(shorter, p)
-            iterations += retry.iterations
-            if retry_reason == "certified":
-                arcs, result, reason = shorter, retry, retry_reason
-        if reason != "certified":
-            return None, f"warm path: {reason}"
-        return self._make(arcs.sequence, result.durations, p, "warm", True, "certified",
-                          iterations, result.multipliers), "certified"
+        iterations = 0
+        reasons = []
+        for trial in _room(arcs, 1e-3 * 2.0 * math.pi * math.sqrt(p[8] / p[9])):
+            result, reason = self._solve_arcs(trial, p)
+            iterations += result.iterations
+            if reason == "certified":
+                return self._make(trial.sequence, result.durations, p, "warm", True,
+                                  "certified", iterations, result.multipliers), "certified"
+            reasons.append(f"{trial.sequence.label}: {reason}")
+        return None, "warm path: " + "; ".join(reasons)
 
     def _make(self, sequence: Sequence, durations: np.ndarray, p: np.ndarray, path: str,
               certified: bool, status: str, iterations: int,
               multipliers: np.ndarray | None = None) -> Plan:
-        levels = np.where(np.asarray(sequence.levels) > 0, p[11],
-                          np.where(np.asarray(sequence.levels) < 0, p[10], 0.0))
-        return Plan(levels=levels, switch_times=np.cumsum(durations),
-                    final_time=float(np.sum(durations)), path=path, certified=certified,
+        levels = np.array([p[10], 0.0, p[11]])[np.array(sequence.levels) + 1]
+        ends = np.cumsum(durations)
+        return Plan(levels=levels, switch_times=ends,
+                    final_time=float(ends[-1]), path=path, certified=certified,
                     status=status, iterations=iterations, initial_state=p[:4].copy(),
                     rope_length=float(p[8]), gravity=float(p[9]), sequence=sequence.label,
                     cruise_bounds=np.asarray(sequence.bounds, dtype=int),
@@ -486,6 +553,7 @@ class Planner(abc.ABC):
                 break
             arcs = _merged(arcs, ~tiny, polished.durations, self.TERMINAL)
         ours = reason == "certified"
+        _prebuild(arcs.sequence)
         durations = polished.durations if ours else arcs.durations
         status = "certified" if ours else (
             f"certified by the pipeline (the warm path's certificate: {reason})")
@@ -498,10 +566,15 @@ class Planner(abc.ABC):
             return None
         levels, held, durations = [], [], []
         vscale = max(abs(p[12]), abs(p[13]))
+        speed = float(p[1])  # at the start of each arc, from the arcs' mean accelerations
         for arc in structure.arcs:
+            entry, speed = speed, speed + arc.values[0] * arc.duration
             if arc.duration <= 1e-12:
                 continue
             speeds = [value for name, value in arc.held_states if name == "speed"]
+            if not speeds and arc.levels[0] == "interior" and abs(arc.values[0]) <= (
+                    1e-6 * max(abs(p[10]), abs(p[11]))):
+                speeds = [entry]  # a coast: a cruise when it starts on a speed bound
             if speeds:
                 if abs(speeds[0] - p[13]) <= 1e-6 * vscale:
                     held.append(1)
@@ -528,12 +601,11 @@ class Planner(abc.ABC):
             keep = durations > 0.0
             durations = np.diff(np.concatenate([[0.0], durations[keep]]))
             levels = last.levels[keep]
-            end = propagate(durations, levels, start, rope, self.gravity,
-                            np.array(float(np.sum(durations))))
-            error = max(abs(end[i] - p[4 + i]) / s for i, s in
-                        zip(self.TERMINAL, (scales(p)[i] for i in self.TERMINAL), strict=True))
-            speeds = propagate(durations, levels, start, rope, self.gravity,
-                               np.cumsum(durations))[:, 1]
+            nodes = propagate(durations, levels, start, rope, self.gravity,
+                              np.cumsum(durations))
+            scale = scales(p)
+            error = max(abs(nodes[-1, i] - p[4 + i]) / scale[i] for i in self.TERMINAL)
+            speeds = nodes[:, 1]
             slack = 1e-6 * max(abs(p[12]), abs(p[13]))
             if error <= FALLBACK_TOLERANCE and np.all(speeds <= p[13] + slack) and np.all(
                     speeds >= p[12] - slack):

@@ -30,8 +30,9 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["PARAMETERS", "DENSE_FRACTIONS", "Sequence", "SwitchingFunctions",
-           "switching_functions", "NewtonResult", "newton", "CertificateResult", "certify",
-           "propagate", "scales"]
+           "switching_functions", "is_built", "NewtonResult", "newton", "CertificateResult",
+           "certify", "propagate", "scales", "OVERDETERMINED_START", "TERMINAL_TOLERANCE",
+           "VANISHING", "SIGN_TOLERANCE"]
 
 #: Names of the entries of the parameter vector ``p`` of every switching-time function.
 PARAMETERS = ("position", "speed", "sway_angle", "sway_rate",
@@ -145,14 +146,29 @@ class SwitchingFunctions:
         ``(z, p) -> (c, speeds, switching)``: the scaled conditions, the speed at every arc's
         end (m/s) and the switching function ``S = p_v - p_r / l`` at
         :data:`DENSE_FRACTIONS` of every arc (row per arc).
+    ends : casadi.Function, optional
+        ``(z, p) -> (c, speeds)``: the first two outputs of ``check``.
+    arc_switching : tuple of casadi.Function, optional
+        Per arc, ``(z, p, fraction) -> S`` at ``fraction`` (0 to 1) of the arc: the
+        expressions ``check`` evaluates at :data:`DENSE_FRACTIONS` (the code generator loops
+        over the fractions instead of unrolling them).
     """
 
-    def __init__(self, sequence: Sequence, kkt: Any, check: Any) -> None:
+    def __init__(self, sequence: Sequence, kkt: Any, check: Any, *, ends: Any = None,
+                 arc_switching: tuple[Any, ...] = ()) -> None:
         self.sequence = sequence
         self.kkt = kkt
         self.check = check
+        self.ends = ends
+        self.arc_switching = arc_switching
         self._kkt = _Buffered(kkt)
         self._check = _Buffered(check)
+        #: Per arc, the sign S must not have (S times it <= 0): the level on a bang arc,
+        #: the bound's side on a cruise.
+        self.forbidden = np.where(np.asarray(sequence.bounds) != 0, sequence.bounds,
+                                  sequence.levels)[:, None].astype(float)
+        #: The bound's side of every cruise entry.
+        self.entry_sides = np.array([sequence.bounds[i] for i in sequence.entries], dtype=float)
 
     def evaluate_kkt(self, z: np.ndarray, parameters: np.ndarray) -> tuple[np.ndarray,
                                                                             np.ndarray]:
@@ -202,6 +218,17 @@ def _chain(h: Any, sequence: Sequence, p: Any) -> list[list[Any]]:
 _CACHE: dict[Sequence, SwitchingFunctions] = {}
 
 
+def is_built(sequence: Sequence) -> bool:
+    """Whether the functions of ``sequence`` are built already (:func:`switching_functions`).
+
+    Parameters
+    ----------
+    sequence : Sequence
+        The arcs.
+    """
+    return sequence in _CACHE
+
+
 def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     """The switching-time functions of ``sequence``, built once and cached.
 
@@ -232,7 +259,8 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     lagrangian = ca.sum1(h) / period + ca.dot(lam, c)
     z = ca.vertcat(h, lam)
     residual = ca.vertcat(ca.gradient(lagrangian, h), c)
-    kkt = ca.Function("kkt", [z, p], [residual, ca.densify(ca.jacobian(residual, z))])
+    kkt = ca.Function("kkt", [z, p], [residual, ca.densify(ca.jacobian(residual, z))],
+                      {"cse": True})
 
     # The switching function S(t) = dL/dx(t) . B, B = [0, 1, 0, -1/l]: a needle variation
     # du on [t, t + dt] changes the Lagrangian by S du dt. dL/dx(t) sums the terminal
@@ -249,22 +277,31 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     for k, j in enumerate(sequence.entries):
         sources.append((starts[j], [0.0, lam[len(sequence.terminal) + k] / scale[1], 0.0,
                                     0.0]))
-    rows = []
+    fraction = ca.SX.sym("fraction")
+    arc_switching = []
     for i in range(m):
-        times = starts[i] + h[i] * ca.DM(DENSE_FRACTIONS)
-        row = ca.SX.zeros(len(DENSE_FRACTIONS), 1)
+        time = starts[i] + h[i] * fraction
+        value = ca.SX(0.0)
         for index, (when, g) in enumerate(sources):
             if index > 0 and sequence.entries[index - 1] <= i:
                 continue  # an entry at or before this arc does not act on it
-            delta = when - times
-            row += (g[1] + delta * g[0]
-                    - (ca.sin(w * delta) / w * g[2] + ca.cos(w * delta) * g[3]) / rope)
-        rows.append(row.T)
+            delta = when - time
+            value += (g[1] + delta * g[0]
+                      - (ca.sin(w * delta) / w * g[2] + ca.cos(w * delta) * g[3]) / rope)
+        arc_switching.append(ca.Function(f"switching_{i}", [z, p, fraction], [value]))
     speeds = ca.vertcat(*[e[1] for e in ends])
-    check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)])
-    functions = SwitchingFunctions(sequence, kkt, check)
+    ends_function = ca.Function("ends", [z, p], [c, speeds], {"cse": True})
+    rows = [ca.horzcat(*[arc(z, p, f) for f in DENSE_FRACTIONS]) for arc in arc_switching]
+    check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)], {"cse": True})
+    functions = SwitchingFunctions(sequence, kkt, check, ends=ends_function,
+                                   arc_switching=tuple(arc_switching))
     _CACHE[sequence] = functions
     return functions
+
+
+#: Largest KKT residual at the start of a Newton iteration with more conditions than
+#: durations (a state on the plan to rounding); beyond it the structure changes.
+OVERDETERMINED_START = 1e-6
 
 
 @dataclass(frozen=True)
@@ -283,6 +320,8 @@ class NewtonResult:
         Newton steps taken.
     residual : float
         The last ``max |F|``.
+    reason : str
+        Why it stopped unconverged (empty when converged or at the cap).
     """
 
     durations: np.ndarray
@@ -290,6 +329,7 @@ class NewtonResult:
     converged: bool
     iterations: int
     residual: float
+    reason: str = ""
 
 
 def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.ndarray,
@@ -297,8 +337,10 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
            multipliers: np.ndarray | None = None) -> NewtonResult:
     """Newton on the KKT conditions of ``min sum(h) / P`` s.t. the scaled conditions, from
     ``durations`` (s) and ``multipliers`` (default the least-squares ones); at most
-    ``max_iterations`` steps, each one call of the CasADi function and one dense solve
-    (least squares when the system is singular, e.g. more conditions than arcs). A step that
+    ``max_iterations`` steps (fewer when the residual stops halving from one step to the
+    next after the second), each one call of the CasADi function and one dense solve
+    (least squares when the system is singular or has more conditions than arcs; then only
+    from a start within :data:`OVERDETERMINED_START` of a solution). A step that
     would make a duration negative is shortened to keep every duration at least a tenth of its
     value.
 
@@ -335,11 +377,16 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
     residual = math.inf
     for iteration in range(max_iterations + 1):
         f, k = functions.evaluate_kkt(z, parameters)
-        residual = float(abs(f).max())
+        previous, residual = residual, float(abs(f).max())
         if residual <= tolerance:
             return NewtonResult(z[:m], z[m:], True, iteration, residual)
-        if iteration == max_iterations:
-            break
+        if n > m and residual > OVERDETERMINED_START:
+            # more conditions than durations: solvable only from a state on the plan
+            return NewtonResult(z[:m], z[m:], False, iteration, residual,
+                                f"{n} conditions on {m} free durations, and the state is "
+                                "off the plan")
+        if iteration == max_iterations or (iteration >= 2 and residual > 0.5 * previous):
+            break  # the cap, or no longer contracting: not Newton's quadratic regime
         try:
             if n > m:
                 raise np.linalg.LinAlgError  # overdetermined: least squares
@@ -348,10 +395,10 @@ def newton(functions: SwitchingFunctions, durations: np.ndarray, parameters: np.
             step = np.linalg.lstsq(k, -f, rcond=None)[0]
         ratio = 1.0
         shrinking = step[:m] < 0.0
-        if np.any(shrinking):
-            ratio = min(1.0, float(np.min(-0.9 * z[:m][shrinking] / step[:m][shrinking])))
+        if shrinking.any():
+            ratio = min(1.0, float((-0.9 * z[:m][shrinking] / step[:m][shrinking]).min()))
         z = z + ratio * step
-    return NewtonResult(z[:m], z[m:], False, max_iterations, residual)
+    return NewtonResult(z[:m], z[m:], False, iteration, residual)
 
 
 @dataclass(frozen=True)
@@ -406,9 +453,11 @@ def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
     """
     sequence = functions.sequence
     h, lam = newton_result.durations, newton_result.multipliers
+    if not newton_result.converged and newton_result.reason:
+        return CertificateResult(False, newton_result.reason, math.inf)
     if not newton_result.converged:
-        return CertificateResult(False, "newton did not converge in "
-                                 f"{newton_result.iterations} iterations (KKT residual "
+        return CertificateResult(False, "newton did not converge (stopped after "
+                                 f"{newton_result.iterations} iterations, KKT residual "
                                  f"{newton_result.residual:.1e})", math.inf)
     period = 2.0 * math.pi * math.sqrt(parameters[8] / parameters[9])
     shortest = int(np.argmin(h))
@@ -417,27 +466,24 @@ def certify(functions: SwitchingFunctions, newton_result: NewtonResult,
                                  f"{h[shortest]:.1e} s): the structure changes", math.inf)
     conditions, speeds, switching = functions.evaluate_check(np.concatenate([h, lam]),
                                                              parameters)
-    worst = float(np.max(np.abs(conditions), initial=0.0))
+    worst = float(abs(conditions).max()) if conditions.size else 0.0
     if worst > TERMINAL_TOLERANCE:
         return CertificateResult(False, f"scaled terminal residual {worst:.1e} above "
                                  f"{TERMINAL_TOLERANCE:.0e}", worst)
     slack = 1e-9 * max(abs(parameters[12]), abs(parameters[13]))
-    speeds = speeds.ravel()
-    if np.any(speeds > parameters[13] + slack) or np.any(speeds < parameters[12] - slack):
+    if speeds.max() > parameters[13] + slack or speeds.min() < parameters[12] - slack:
         return CertificateResult(False, "the speed leaves its bounds between the arcs", worst)
     # the sign each arc needs S to have (times S it must be <= 0): the level on a bang arc,
     # the bound's side on a cruise (only a dip away from the bound is admissible there)
-    need = np.where(np.asarray(sequence.bounds) != 0, sequence.bounds, sequence.levels)
-    signed = switching * need[:, None]
-    size = float(np.max(np.abs(switching), initial=0.0)) or 1.0
-    if np.max(signed) > SIGN_TOLERANCE * size:
+    signed = switching * functions.forbidden
+    size = float(abs(switching).max()) or 1.0
+    if signed.max() > SIGN_TOLERANCE * size:
         arc = int(np.argmax(np.max(signed, axis=1)))
         return CertificateResult(False, f"sign condition of the minimum principle fails on arc "
                                  f"{arc} ({sequence.label.split()[arc]}): the structure "
                                  "changes", worst)
-    entry = lam[len(sequence.terminal):] * np.array([sequence.bounds[i]
-                                                     for i in sequence.entries])
-    if entry.size and np.min(entry) < -SIGN_TOLERANCE * (float(np.max(np.abs(lam))) or 1.0):
+    entry = lam[len(sequence.terminal):] * functions.entry_sides
+    if entry.size and entry.min() < -SIGN_TOLERANCE * (float(abs(lam).max()) or 1.0):
         return CertificateResult(False, "a cruise entry's multiplier pulls the speed onto "
                                  "its bound: the structure changes", worst)
     return CertificateResult(True, "certified", worst)

@@ -1,8 +1,5 @@
-"""Figures of the velocity patterns: speed and sway versus time, and the phase plane.
-
-Every function returns the :class:`matplotlib.figure.Figure` and saves it when given a path.
-Angles are shown in degrees (the API computes in rad).
-"""
+"""Figures of the velocity patterns: speed and sway versus time, and the phase plane (angles
+shown in degrees; the API computes in rad)."""
 
 from __future__ import annotations
 
@@ -49,10 +46,6 @@ def velocity_patterns_figure(patterns: Sequence[VelocityPattern] | None = None, 
         Defaults to the patterns of Table 1 (:func:`crane_ocp.table1.table1_patterns`).
     path : str or path-like, optional
         Where to save the figure (format from the extension).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     if patterns is None:
         patterns = table1_patterns()
@@ -120,10 +113,6 @@ def phase_plane_figure(pattern: ConstantRopePattern | PiecewiseConstant, *,
         Draw into these axes instead of a new figure.
     samples_per_arc : int
         Points drawn on each arc.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
     """
     if isinstance(pattern, ConstantRopePattern):
         profile, length, g = pattern.profile, pattern.rope_length, pattern.gravity

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -179,8 +179,7 @@ class Structure:
             last = kept[-1] if kept else None
             if (last is not None and last.stage == arc.stage and last.levels == arc.levels
                     and last.held_states == arc.held_states):
-                kept[-1] = Arc(last.stage, last.start, arc.end, last.levels, last.values,
-                               last.held_states)
+                kept[-1] = replace(last, end=arc.end)
             else:
                 kept.append(arc)
         return Structure(tuple(kept), self.input_names)
@@ -194,10 +193,6 @@ class Structure:
         ----------
         tolerance : float
             Shortest kept duration (s).
-
-        Returns
-        -------
-        Structure
         """
         return Structure(tuple(a for a in self.arcs if a.duration > tolerance),
                          self.input_names)
@@ -233,10 +228,6 @@ class Structure:
             ``sqrt(g / l)`` (rad/s).
         outer : str
             :attr:`Arc.label` of the first and last arc.
-
-        Returns
-        -------
-        tuple of 2 floats or None
         """
         if len(self.arcs) != 3 or not self.arcs[0].label == self.arcs[2].label == outer:
             return None
@@ -540,7 +531,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
     for i, original in enumerate(arcs):
         arc = original
         if next_start is not None:
-            arc = Arc(arc.stage, next_start, arc.end, arc.levels, arc.values, arc.held_states)
+            arc = replace(arc, start=next_start)
             next_start = None
         if INTERIOR not in arc.levels:
             out.append(arc)
@@ -614,8 +605,7 @@ def _state_constrained_arcs(arcs: list[Arc], solution: Solution, stage: Stage,
             pieces.append(tail)
             end = tail.end
         if previous is not None and start != arc.start:
-            out[-1] = Arc(previous.stage, previous.start, start, previous.levels,
-                          previous.values, previous.held_states)
+            out[-1] = replace(previous, end=start)
         out += pieces
         if following is not None and end != arc.end:
             next_start = end
@@ -742,11 +732,9 @@ def _boundary_arcs(arcs: list[Arc], solution: Solution, stage: Stage, tolerance:
         beside = [n for n in (before, after) if n is not None and n.held_states]
         if short and bang and beside:
             if before is not None and before is bang[0]:
-                merged[-1] = Arc(before.stage, before.start, arc.end, before.levels,
-                                 before.values)
+                merged[-1] = replace(before, end=arc.end)
             elif after is not None:
-                out[i + 1] = Arc(after.stage, arc.start, after.end, after.levels,
-                                 after.values, after.held_states)
+                out[i + 1] = replace(after, start=arc.start)
             continue
         merged.append(arc)
     return merged
@@ -771,22 +759,15 @@ def detect_structure(
     merge_tolerance : float
         Switches of different inputs closer than this (s) are one.
     state_tolerance : float
-        An interior arc whose nodes (but the first and last) lie within ``state_tolerance *
-        max(1, |bound|)`` of a state bound of its stage is state-constrained
-        (:attr:`Arc.held_states`), e.g. a cruise at the speed limit; its junctions with the
-        neighbouring bound arcs are estimated below the grid spacing. Gaps of at most
-        ``max_transition + 1`` nodes off the bound inside such an arc are excursions shorter
-        than the grid resolves; each becomes two bound arcs between two state-constrained arcs.
+        An interior arc whose nodes (but the first and last) lie within ``state_tolerance``
+        times :func:`bound_scale` of a state bound of its stage is state-constrained
+        (:attr:`Arc.held_states`, e.g. a cruise at the speed limit), its junctions estimated
+        below the grid spacing; a gap of at most ``max_transition + 1`` nodes off the bound
+        inside it (an excursion the grid does not resolve) becomes two bound arcs.
     touches : bool
-        Insert a touch point (a state-constrained arc of zero length, :func:`with_touch_points`)
-        wherever the re-simulated grid solution reaches a state bound of order 2 at an
-        isolated extremum (within ``state_tolerance``, relative, or beyond it between the
-        nodes) more than a grid interval away from the arcs held on that bound
-        (:func:`touch_points`).
-
-    Returns
-    -------
-    Structure
+        Insert the touch points of bounds of order 2 (:func:`touch_points` within
+        ``state_tolerance``, more than ``max_transition + 1`` grid intervals from the arcs
+        held on the bound; :func:`with_touch_points`).
     """
     problem, model = solution.problem, solution.model
     t_all = solution.time
@@ -856,10 +837,6 @@ def rate_state(model: Any, name: str) -> str | None:
         The model.
     name : str
         One of its states.
-
-    Returns
-    -------
-    str or None
     """
     def make() -> str:
         rate = model.rhs[model.state_index(name)]
@@ -886,10 +863,6 @@ def held_on_bound(model: Any, name: str, bound: float) -> tuple[tuple[str, float
         A state.
     bound : float
         The bound (the state's unit).
-
-    Returns
-    -------
-    tuple of (str, float)
     """
     rate = rate_state(model, name)
     return ((name, float(bound)),) + (((rate, 0.0),) if rate is not None else ())
@@ -968,13 +941,11 @@ def touch_points(solution: Solution, structure: Structure, *, parent: Problem | 
     """The isolated extrema at which the re-simulated ``solution`` (:func:`dense_states`)
     reaches or passes a state bound of order 2 (:func:`rate_state`) of its stage.
 
-    An extremum is where the rate state changes sign towards the bound and back (its time by
-    linear interpolation of the rate), more than ``margin`` inside its stage; it counts when
-    the state there is within ``tolerance`` times :func:`bound_scale` of the bound or beyond
-    it (a grid solution passes the bound between two nodes that lie on it), and when it lies
-    more than ``margin`` (s) away from
-    every arc of ``structure`` that holds the state on that bound (a boundary arc, whose ends
-    are junctions, not touch points).
+    An extremum is where the rate changes sign towards the bound and back (its time by linear
+    interpolation of the rate), more than ``margin`` (s) inside its stage and away from every
+    arc of ``structure`` that holds the state on that bound (whose ends are junctions); it
+    counts when the state there is within ``tolerance`` times :func:`bound_scale` of the bound
+    or beyond it (a grid solution passes the bound between two nodes on it).
 
     Parameters
     ----------
@@ -1055,10 +1026,6 @@ def with_touch_points(structure: Structure, model: Any,
         The model (for the rate states).
     touches : sequence of Touch
         From :func:`touch_points`.
-
-    Returns
-    -------
-    Structure
     """
     arcs = list(structure.arcs)
     for touch in touches:

@@ -21,10 +21,10 @@ from crane_ocp.lyapunov import (
     motor_constraints,
     motor_speed_after,
     shortest_time_constant,
+    swing_angle,
 )
 from crane_ocp.models import Model
 from crane_ocp.problems import models
-from crane_ocp.problems.ban_simulation import swing_angle
 from crane_ocp.problems.crane3d.spec import (
     AXIS_NAMES,
     CHECK_TOLERANCE,
@@ -38,7 +38,7 @@ from crane_ocp.problems.crane3d.spec import (
     drive_constants,
     spherical_state,
 )
-from crane_ocp.results import Result, ResultStatus, Status, unit_suffix
+from crane_ocp.results import Result, ResultStatus, Status, solve_dict, state_entries
 from crane_ocp.simulate import PiecewiseConstant, Trajectory, simulate
 from crane_ocp.solution import Solution
 from crane_ocp.structure import detect_structure
@@ -258,7 +258,6 @@ class Crane3DResult(Result):
         t = self.final_time
         cost = None if reference is None else t - reference.final_time
         first = self.minimum_time
-        model = models.crane()
         start = {**crane_state(self.spec.start), **first.problem.initial_state}
         out: dict[str, Any] = {
             "variant": self.variant,
@@ -281,10 +280,7 @@ class Crane3DResult(Result):
             "constraint_violations": dict(self.violations),
             "terminal_error": dict(self.terminal_error),
             "structure": {s.axis: s.as_dict() for s in self.structure},
-            "minimum_time_solve": {
-                "status": first.status.status, "iterations": first.iterations,
-                "solve_time_s": first.solve_time, "build_time_s": first.build_time,
-            },
+            "minimum_time_solve": solve_dict(first),
             "effort_solve": None if self.effort_status is None else {
                 "status": self.effort_status, "used": self.effort_refined,
                 "iterations": self.solution.iterations if self.effort_refined else None,
@@ -292,8 +288,7 @@ class Crane3DResult(Result):
                 "effort_V2s": self.solution.objective if self.effort_refined else None,
             },
             "intervals": sum(first.intervals),
-            "initial_state": {f"{name}_{unit_suffix(model.unit(name))}": float(start[name])
-                              for name in model.state_names},
+            "initial_state": state_entries(models.crane(), start),
         }
         return out
 
@@ -392,10 +387,12 @@ def _project(durations: np.ndarray, voltages: np.ndarray, stage_of: np.ndarray,
     return out, float(np.max(np.abs(out - voltages), initial=0.0))
 
 
-def _simulate_with_rest(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
-                        parameters: np.ndarray, rest: float, points: int) -> Trajectory:
-    full = profile.then(PiecewiseConstant([rest], np.zeros((3, 1))))
-    return simulate(model, full, x0, parameters, points_per_arc=points,
+def _check_simulation(model: Model, profile: PiecewiseConstant, x0: np.ndarray,
+                      parameters: np.ndarray, rest: float | None, points: int) -> Trajectory:
+    """``profile`` simulated at :data:`CHECK_TOLERANCE`, followed by ``rest`` s at 0 V."""
+    if rest is not None:
+        profile = profile.then(PiecewiseConstant([rest], np.zeros((3, 1))))
+    return simulate(model, profile, x0, parameters, points_per_arc=points,
                     abstol=CHECK_TOLERANCE, reltol=CHECK_TOLERANCE)
 
 
@@ -464,18 +461,17 @@ def analyse(spec: Crane3DSpec, variant: str, first: Solution, reported: Solution
     start = {**crane_state(spec.start), **first.problem.initial_state}  # the measured start
     x0 = np.array([start[n] for n in model.state_names])
     profile = PiecewiseConstant(durations[keep], corrected[:, keep])
-    trajectory = _simulate_with_rest(model, profile, x0, p, period, points)
-    exact = _simulate_with_rest(models.spherical(), profile, spherical_state(x0), p, period,
-                                points)
+    trajectory = _check_simulation(model, profile, x0, p, period, points)
+    exact = _check_simulation(models.spherical(), profile, spherical_state(x0), p, period,
+                              points)
     arc_stage = stage_of[keep]
     n = arc_stage.size * points
     if requirements == (None, None):
         violation = unprojected = increase = None
     else:
         violation, increase = _lyapunov_check(trajectory, arc_stage, points, requirements)
-        raw_traj = simulate(model, PiecewiseConstant(durations[keep], raw[:, keep]), x0, p,
-                            points_per_arc=points, abstol=CHECK_TOLERANCE,
-                            reltol=CHECK_TOLERANCE)
+        raw_traj = _check_simulation(model, PiecewiseConstant(durations[keep], raw[:, keep]),
+                                     x0, p, None, points)
         unprojected, _ = _lyapunov_check(raw_traj, arc_stage, points, requirements)
     final = trajectory.states[:, n - 1]
     target = crane_state(spec.target)
