@@ -21,7 +21,8 @@ from crane_ocp.transcription import DirectCollocation, Method, cache
 
 # Subcommand modules of crane_ocp.cli, in the order ``crane-ocp --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = ("table1", "accel", "simulate3d", "crane3d", "report",
-                                     "transfer", "sweep", "scene", "robustness", "closed_loop")
+                                     "transfer", "sweep", "scene", "robustness", "closed_loop",
+                                     "codegen")
 # The subcommands that build NLPs, which load built solvers from the solver cache
 # (crane_ocp.transcription.cache) unless given --no-cache or CRANE_OCP_NO_CACHE=1. Not
 # ``report``: it reports build times, which must be those of building.

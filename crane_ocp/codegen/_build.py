@@ -196,7 +196,7 @@ def _function_block(name: str) -> str:
     lines = [f"FUNCTION_BLOCK FB_CranePlan{name.capitalize()}", "VAR_INPUT"]
     lines += [f"    {n} : LREAL;" for n in inputs]
     if transfer:
-        lines.append(f"    initial_state : ARRAY[0..3] OF LREAL; (* m, m/s, rad, rad/s *)")
+        lines.append("    initial_state : ARRAY[0..3] OF LREAL; (* m, m/s, rad, rad/s *)")
     lines += ["END_VAR", "VAR_OUTPUT", "    status : DINT;", "    n_arcs : DINT;",
               "    final_time : LREAL;",
               f"    level : ARRAY[0..{MAX_ARCS - 1}] OF LREAL;",

@@ -215,7 +215,6 @@ def _walk(walk: _Continuation, axes: tuple[tuple[float, ...], ...],
     sequence_ids: list[int] = [0] * total
     seeds: list[tuple[float, ...]] = [()] * total
     states: dict[int, tuple[Sequence, np.ndarray]] = {}
-    done = 0
     for flat in range(total):
         index = np.unravel_index(flat, shape)
         rho = tuple(math.exp(axis[i]) for axis, i in zip(axes, index, strict=True))
@@ -228,7 +227,6 @@ def _walk(walk: _Continuation, axes: tuple[tuple[float, ...], ...],
         sequence_id, seed, sequence, z = walk.node(rho, previous)
         sequence_ids[flat], seeds[flat] = sequence_id, seed
         states[flat] = (sequence, z)
-        done += 1
         if progress is not None:
-            progress(done, total)
+            progress(flat + 1, total)
     return StructureMap(tuple(axes), tuple(walk.sequences), tuple(sequence_ids), tuple(seeds))

@@ -20,9 +20,12 @@ dimensionless multipliers).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence as Sequence_
 from dataclasses import dataclass
+
+import numpy as np
 
 from crane_ocp.codegen._program import (
     Assign,
@@ -142,7 +145,7 @@ def _solver(size: int, prefix: str) -> Function:
     def cell(r: Expression, c: Expression) -> Index:
         return Index(a, r + c * n)
 
-    swap = [_loop("k", n, [Assign(_v("held"), cell(col, k)),
+    swap: list[Statement] = [_loop("k", n, [Assign(_v("held"), cell(col, k)),
                            Assign(cell(col, k), cell(piv, k)), Assign(cell(piv, k), _v("held"))]),
             Assign(_v("held"), Index(b, col)), Assign(Index(b, col), Index(b, piv)),
             Assign(Index(b, piv), _v("held"))]
@@ -182,22 +185,28 @@ def _sequence_functions(index: int, sequence: Sequence, prefix: str) -> tuple[Fu
     m, n = len(sequence), sequence.conditions
     size = m + n
     kkt = from_casadi(functions.kkt, f"{prefix}kkt_{index}")
-    check = from_casadi(functions.check, f"{prefix}check_{index}")
+    ends = from_casadi(functions.ends, f"{prefix}ends_{index}")
+    arcs = tuple(from_casadi(f, f"{prefix}switching_{index}_{arc}")
+                 for arc, f in enumerate(functions.arc_switching))
     fractions = len(DENSE_FRACTIONS)
+    if not np.array_equal(DENSE_FRACTIONS, (np.arange(fractions) + 0.5) / fractions):
+        raise ValueError("the certificate's fractions are no longer (k + 1/2) / n: update the "
+                         "generated loop")
     p, z = "parameters", "unknowns"
     k, it = _v("k"), _v("iteration")
-    norm_f = [Assign(_v("residual"), Const(0.0)),
+    norm_f: list[Statement] = [Assign(_v("residual"), Const(0.0)),
               _loop("k", size, [Assign(_v("residual"),
                                        _fmax(_v("residual"), _fabs(Index("value", k))))])]
-    step = [_loop("k", size, [Assign(Index("rhs", k), -Index("value", k))]),
+    step: list[Statement] = [_loop("k", size, [Assign(Index("rhs", k), -Index("value", k))]),
             Call(f"{prefix}solve_{size}", (_v("jacobian"), _v("rhs"), _v("newton_step")),
                  _v("singular")),
             If(Binary("!=", _v("singular"), Const(0)), (Break(),)),
             Assign(_v("ratio"), Const(1.0)),
             _loop("k", m, [If(Index("newton_step", k).lt(0.0), (Assign(
                 _v("ratio"), _fmin(_v("ratio"), -0.9 * Index(z, k) / Index("newton_step", k))),))]),
-            _loop("k", size, [Assign(Index(z, k), Index(z, k) + _v("ratio") * Index("newton_step", k))])]
-    newton = [Assign(_v("converged"), Const(0)), Assign(_v("singular"), Const(0)),
+            _loop("k", size, [Assign(Index(z, k),
+                                     Index(z, k) + _v("ratio") * Index("newton_step", k))])]
+    newton: list[Statement] = [Assign(_v("converged"), Const(0)), Assign(_v("singular"), Const(0)),
               _loop("iteration", NEWTON_CAP + 1, [
                   Call(kkt.name, (_v(z), _v(p), _v("value"), _v("jacobian"))),
                   *norm_f,
@@ -211,13 +220,18 @@ def _sequence_functions(index: int, sequence: Sequence, prefix: str) -> tuple[Fu
     need = [b if b else u for u, b in zip(sequence.levels, sequence.bounds, strict=True)]
     certificate: list[Statement] = [
         _loop("k", m, [If(Index(z, k).lt(VANISHING * period), (Return(Const(3)),))]),
-        Call(check.name, (_v(z), _v(p), _v("conditions"), _v("speeds"), _v("switching"))),
+        Call(ends.name, (_v(z), _v(p), _v("conditions"), _v("speeds"))),
         _loop("k", n, [If(_fabs(Index("conditions", k)).gt(TERMINAL_TOLERANCE),
                           (Return(Const(3)),))]),
         Assign(_v("slack"), 1e-9 * vmax),
         _loop("k", m, [If(Index("speeds", k).gt(_at(p, 13) + _v("slack"))
                           | Index("speeds", k).lt(_at(p, 12) - _v("slack")),
                           (Return(Const(3)),))]),
+        *[_loop("k", fractions, [
+            Assign(_at("fraction", 0), (Unary("real", k) + 0.5) / float(fractions)),
+            Call(arc.name, (_v(z), _v(p), _v("fraction"), _v("switching_value"))),
+            Assign(Index("switching", Const(i) + k * m), _at("switching_value", 0))])
+          for i, arc in enumerate(arcs)],
         Assign(_v("largest"), Const(0.0)),
         _loop("k", m * fractions, [Assign(_v("largest"), _fmax(_v("largest"),
                                                               _fabs(Index("switching", k))))]),
@@ -239,7 +253,7 @@ def _sequence_functions(index: int, sequence: Sequence, prefix: str) -> tuple[Fu
             value = float(sequence.bounds[arc]) * _at(z, m + terminal + position)
             certificate.append(If(value.lt(-SIGN_TOLERANCE * _v("largest")),
                                   (Return(Const(3)),)))
-    body = (*newton, *certificate, Return(Const(0)))
+    body: tuple[Statement, ...] = (*newton, *certificate, Return(Const(0)))
     newton_function = Function(
         f"{prefix}newton_{index}", (Parameter(p, N_PARAMETERS), Parameter(z, size, writes=True)),
         (Variable("value", size), Variable("jacobian", size * size), Variable("rhs", size),
@@ -247,9 +261,10 @@ def _sequence_functions(index: int, sequence: Sequence, prefix: str) -> tuple[Fu
          Variable("switching", m * fractions), Variable("k", integer=True),
          Variable("iteration", integer=True), Variable("converged", integer=True),
          Variable("singular", integer=True), Variable("residual"), Variable("ratio"),
-         Variable("slack"), Variable("largest")),
+         Variable("slack"), Variable("largest"), Variable("fraction", 1),
+         Variable("switching_value", 1)),
         body, doc=f"Newton and certificate on the arcs {sequence.label}")
-    return kkt, check, newton_function
+    return (kkt, ends, *arcs, newton_function)
 
 
 def _zv_move(rise: Expression, cruise: Expression | None, half_period: Expression,
@@ -290,14 +305,19 @@ def _zv_move(rise: Expression, cruise: Expression | None, half_period: Expressio
     return statements
 
 
+def _every(terms: Sequence_[Expression]) -> Expression:
+    """``terms[0] and terms[1] and ...`` (at least one term)."""
+    return functools.reduce(lambda a, b: Binary("and", a, b), terms[1:], terms[0])
+
+
+def _some(terms: Sequence_[Expression]) -> Expression:
+    """``terms[0] or terms[1] or ...`` (at least one term)."""
+    return functools.reduce(lambda a, b: Binary("or", a, b), terms[1:], terms[0])
+
+
 def _valid(names: Sequence_[str]) -> Expression:
     """Every named input finite and positive (false for NaN: comparisons with NaN are)."""
-    condition: Expression | None = None
-    for name in names:
-        term = _v(name).gt(0.0) & _v(name).lt(1e300)
-        condition = term if condition is None else condition & term
-    assert condition is not None  # noqa: S101 - internal: at least one name
-    return condition
+    return _every([_v(name).gt(0.0) & _v(name).lt(1e300) for name in names])
 
 
 def _within(name: str, low: float, high: float) -> Expression:
@@ -358,14 +378,9 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
     body += [Assign(_at("info", 0), Const(0.0)), Assign(_at("info", 1), Const(0.0)),
              _loop("k", MAX_ARCS, [Assign(Index("levels", _v("k")), Const(0.0)),
                                    Assign(Index("switches", _v("k")), Const(0.0))])]
-    finite_start: Expression | None = None
-    if transfer:
-        for name in initial:
-            term = _fabs(_v(name)).lt(1e300)
-            finite_start = term if finite_start is None else finite_start & term
     valid = _valid(names)
-    if finite_start is not None:
-        valid = valid & finite_start
+    if transfer:
+        valid = _every([valid, *[_fabs(_v(name)).lt(1e300) for name in initial]])
     body.append(If(Unary("not", valid), (Return(Const(4)),)))
     amax, vmax, rope = _v("max_accel"), _v("max_speed"), _v("rope_length")
     body += [Assign(_v("omega"), Unary("sqrt", Const(gravity) / rope)),
@@ -379,13 +394,7 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
         body += _zv_move(_v("rise"), _v("cruise"), _v("half_period"), amax)
     else:
         body += _zv_move(rise, None, _v("half_period"), amax)
-    in_domain: Expression | None = None
-    for name in names:
-        key = "max_accel" if name == "max_accel" else name
-        low, high = ranges[key]
-        term = _within(name, low, high)
-        in_domain = term if in_domain is None else in_domain & term
-    assert in_domain is not None  # noqa: S101 - internal
+    in_domain = _every([_within(name, *ranges[name]) for name in names])
     if transfer:
         in_domain = (in_domain & _v("start_position").equals(0.0)
                      & _v("start_speed").equals(0.0)
@@ -393,13 +402,14 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
                      & _fabs(_v("start_rate")).le(sway_limits[1] * _v("omega")))
     body.append(If(Unary("not", in_domain), (*_emit_plan(), Return(Const(1)))))
     # the parameter vector of the switching-time functions
+    vector: list[Expression]
     if transfer:
         vector = [_v("start_position"), _v("start_speed"), _v("start_sway"), _v("start_rate"),
                   distance, Const(0.0), Const(0.0), Const(0.0), rope, Const(gravity), -amax,
                   amax, -vmax, vmax]
     else:
-        vector = [Const(0.0)] * 5 + [vmax, Const(0.0), Const(0.0), rope, Const(gravity), -amax,
-                                     amax, Const(0.0), vmax]
+        vector = [Const(0.0), Const(0.0), Const(0.0), Const(0.0), Const(0.0), vmax, Const(0.0),
+                  Const(0.0), rope, Const(gravity), -amax, amax, Const(0.0), vmax]
     body += [Assign(_at("parameters", i), value) for i, value in enumerate(vector)]
     # locate the cell: corners and weights (bilinear in log rho)
     coordinates = [Unary("log", _v("omega") * vmax / amax)]
@@ -421,9 +431,8 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
         c0, c1, f0, f1 = _v("cell_0"), _v("cell_1"), _v("fraction_0"), _v("fraction_1")
         for di in (0, 1):
             for dj in (0, 1):
-                node = (c0 + di) * stride + (c1 + dj)
-                weight = (f0 if di else 1.0 - f0) * (f1 if dj else 1.0 - f1)
-                corners.append((node, weight))
+                corners.append(((c0 + di) * stride + (c1 + dj),
+                                (f0 if di else 1.0 - f0) * (f1 if dj else 1.0 - f1)))
     else:
         c0, f0 = _v("cell_0"), _v("fraction_0")
         corners = [(c0, 1.0 - f0), (c0 + 1, f0)]
@@ -432,11 +441,8 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
     for index, sequence in enumerate(structure.sequences):
         m, n = len(sequence), sequence.conditions
         size = m + n
-        present = None
-        for node, _ in corners:
-            term = Index(f"{prefix}map_sequence", node).equals(Const(index))
-            present = term if present is None else present | term
-        assert present is not None  # noqa: S101 - internal
+        present = _some([Index(f"{prefix}map_sequence", node).equals(Const(index))
+                         for node, _ in corners])
         seed: list[Statement] = [Assign(_v("total_weight"), Const(0.0)),
                                  _loop("k", size, [Assign(Index("unknowns", _v("k")),
                                                           Const(0.0))])]
@@ -468,7 +474,7 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
                                            Index("unknowns", _v("k")))])
         copy_out = _loop("k", size, [Assign(Index("unknowns", _v("k")),
                                             Index(f"unknowns_{size}", _v("k")))])
-        total = [Assign(_v("candidate_time"), Const(0.0)),
+        total: list[Statement] = [Assign(_v("candidate_time"), Const(0.0)),
                  _loop("k", m, [Assign(_v("candidate_time"),
                                        _v("candidate_time") + Index("unknowns", _v("k")))])]
         body.append(If(present, (

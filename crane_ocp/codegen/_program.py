@@ -28,8 +28,8 @@ import casadi as ca
 from crane_ocp.errors import InvalidParameterError
 
 __all__ = ["Const", "Name", "Index", "Unary", "Binary", "Select", "Assign", "If", "For",
-           "Call", "Break", "Return", "Parameter", "Variable", "Function", "Table", "Module", "from_casadi",
-           "c_source", "structured_text", "python_source", "load_python"]
+           "Call", "Break", "Return", "Parameter", "Variable", "Function", "Table", "Module",
+           "from_casadi", "c_source", "structured_text", "python_source", "load_python"]
 
 
 class Operand:
@@ -146,7 +146,7 @@ class Select(Operand):
     if_false: Expression
 
 
-Expression = Union[Const, Name, Index, Unary, Binary, Select]
+Expression = Union[Const, Name, Index, Unary, Binary, Select]  # noqa: UP007 - a runtime alias
 
 
 @dataclass(frozen=True)
@@ -198,7 +198,7 @@ class Return:
     value: Expression
 
 
-Statement = Union[Assign, If, For, Call, Break, Return]
+Statement = Union[Assign, If, For, Call, Break, Return]  # noqa: UP007 - a runtime alias
 
 
 @dataclass(frozen=True)
@@ -277,7 +277,7 @@ RESERVED = {
     "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
     "union", "unsigned", "void", "volatile", "while", "by", "to", "of", "end_if", "end_for",
     "then", "elsif", "var", "end_var", "function", "end_function", "array", "true", "false",
-    "mod", "not", "and", "or", "xor", "exit", "real", "lreal", "dint", "int", "bool", "at",
+    "mod", "not", "and", "or", "xor", "exit", "real", "lreal", "dint", "bool", "at",
     "task", "step", "type", "from", "with", "on", "in", "is", "as", "sel", "abs", "min", "max",
     "sin", "cos", "tan", "sqrt", "exp", "ln", "log", "expt", "math",
 } | set(keyword.kwlist)
@@ -304,19 +304,21 @@ def _real_literal(value: float, *, structured: bool) -> str:
 # ---------------------------------------------------------------- expressions, three languages
 
 
-def _expression(node: Expression, language: int, scalars_out: frozenset[str] = frozenset()
-                ) -> str:
-    """``node`` in C (0), Structured Text (1) or Python (2)."""
+def _expression(node: Expression, language: int, tables: frozenset[str] = frozenset()) -> str:
+    """``node`` in C (0), Structured Text (1) or Python (2); in Structured Text an element of
+    one of the constant ``tables`` is a call of the table's function."""
     def recur(child: Expression) -> str:
-        return _expression(child, language, scalars_out)
+        return _expression(child, language, tables)
 
     if isinstance(node, Const):
-        if isinstance(node.value, bool) or isinstance(node.value, int):
+        if isinstance(node.value, int):
             return str(int(node.value)) if node.value >= 0 else f"({int(node.value)})"
         return _real_literal(node.value, structured=language == 1)
     if isinstance(node, Name):
         return node.name
     if isinstance(node, Index):
+        if language == 1 and node.array in tables:
+            return f"{node.array}({recur(node.index)})"
         return f"{node.array}[{recur(node.index)}]"
     if isinstance(node, Unary):
         if node.op == "neg":
@@ -424,33 +426,35 @@ def c_source(module: Module, *, prefix: str = "static ") -> str:
 # ---------------------------------------------------------------- IEC 61131-3 Structured Text
 
 
-def _st_statements(statements: Iterable[Statement], depth: int, function: str) -> list[str]:
+def _st_statements(statements: Iterable[Statement], depth: int, function: str,
+                    tables: frozenset[str]) -> list[str]:
     pad = "    " * depth
     lines: list[str] = []
     for statement in statements:
         if isinstance(statement, Assign):
-            lines.append(f"{pad}{_expression(statement.target, 1)} := "
-                         f"{_expression(statement.value, 1)};")
+            lines.append(f"{pad}{_expression(statement.target, 1, tables)} := "
+                         f"{_expression(statement.value, 1, tables)};")
         elif isinstance(statement, If):
-            lines.append(f"{pad}IF {_expression(statement.condition, 1)} THEN")
-            lines += _st_statements(statement.body, depth + 1, function)
+            lines.append(f"{pad}IF {_expression(statement.condition, 1, tables)} THEN")
+            lines += _st_statements(statement.body, depth + 1, function, tables)
             if statement.orelse:
                 lines.append(f"{pad}ELSE")
-                lines += _st_statements(statement.orelse, depth + 1, function)
+                lines += _st_statements(statement.orelse, depth + 1, function, tables)
             lines.append(f"{pad}END_IF;")
         elif isinstance(statement, For):
-            lines.append(f"{pad}FOR {statement.counter} := {_expression(statement.start, 1)} "
-                         f"TO {_expression(statement.stop, 1)} - 1 DO")
-            lines += _st_statements(statement.body, depth + 1, function)
+            start = _expression(statement.start, 1, tables)
+            lines.append(f"{pad}FOR {statement.counter} := {start} "
+                         f"TO {_expression(statement.stop, 1, tables)} - 1 DO")
+            lines += _st_statements(statement.body, depth + 1, function, tables)
             lines.append(f"{pad}END_FOR;")
         elif isinstance(statement, Call):
-            arguments = ", ".join(_expression(a, 1) for a in statement.arguments)
+            arguments = ", ".join(_expression(a, 1, tables) for a in statement.arguments)
             target = statement.result.name if statement.result else "ignored"
             lines.append(f"{pad}{target} := {statement.function}({arguments});")
         elif isinstance(statement, Break):
             lines.append(f"{pad}EXIT;")
         elif isinstance(statement, Return):
-            lines.append(f"{pad}{function} := {_expression(statement.value, 1)};")
+            lines.append(f"{pad}{function} := {_expression(statement.value, 1, tables)};")
             lines.append(f"{pad}RETURN;")
         else:
             raise TypeError(f"not a statement: {statement!r}")
@@ -474,14 +478,19 @@ def structured_text(module: Module) -> str:
     str
     """
     blocks = []
-    if module.tables:
-        lines = ["VAR_GLOBAL CONSTANT"]
-        for table in module.tables:
-            values = ", ".join(_expression(Const(int(v) if table.integer else float(v)), 1)
-                               for v in table.values)
-            lines.append(f"    {table.name} : {_st_type(len(table.values), table.integer)} := "
-                         f"[{values}];")
-        lines.append("END_VAR")
+    tables = frozenset(table.name for table in module.tables)
+    for table in module.tables:
+        # a function with a CASE, not an array initializer: parsers such as blark take
+        # minutes over long initializer lists
+        kind = _st_type(None, table.integer)
+        lines = [f"(* constant table of {len(table.values)} entries *)",
+                 f"FUNCTION {table.name} : {kind}", "VAR_INPUT", "    index : DINT;", "END_VAR",
+                 f"{table.name} := {_expression(Const(0 if table.integer else 0.0), 1)};",
+                 "CASE index OF"]
+        lines += [f"    {i}: {table.name} := "
+                  f"{_expression(Const(int(v) if table.integer else float(v)), 1)};"
+                  for i, v in enumerate(table.values)]
+        lines += ["END_CASE;", "END_FUNCTION"]
         blocks.append("\n".join(lines))
     for function in module.functions:
         lines = [f"(* {function.doc} *)"] if function.doc else []
@@ -500,7 +509,7 @@ def structured_text(module: Module) -> str:
         lines += [f"    {v.name} : {_st_type(v.size, v.integer)};" for v in function.locals]
         lines.append("    ignored : DINT;")
         lines.append("END_VAR")
-        lines += _st_statements(function.body, 1, function.name)
+        lines += _st_statements(function.body, 1, function.name, tables)
         lines.append("END_FUNCTION")
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks) + "\n"
@@ -670,6 +679,10 @@ def from_casadi(function: ca.Function, name: str, *, work: str = "work") -> Func
             if _CASADI_BINARY[op] in TRUTH:
                 value = Select(value, Const(1.0), Const(0.0))
             body.append(Assign(slot(out[0]), value))
+        elif op == ca.OP_SIGN:
+            x = slot(args[0])
+            body.append(Assign(slot(out[0]), Select(x.gt(0.0), Const(1.0), Select(
+                x.lt(0.0), Const(-1.0), Const(0.0)))))
         elif op == ca.OP_NOT:
             body.append(Assign(slot(out[0]), Select(Binary("==", slot(args[0]), Const(0.0)),
                                                     Const(1.0), Const(0.0))))
