@@ -28,8 +28,8 @@ import numpy as np
 import pytest
 
 from crane_ocp.cli.main import main
-from crane_ocp.codegen import STATUS, build, generate
-from crane_ocp.codegen._program import (
+from crane_ocp.codegen import STATUS, SWAY_LIMIT_DEG, build, generate
+from crane_ocp.codegen.instructions import (
     Module,
     c_source,
     from_casadi,
@@ -228,7 +228,7 @@ def test_status_codes_and_safe_plans(accel):
     assert library.setpoint(plan, -1.0) == 0.0
     assert library.setpoint(plan, plan.final_time) == 0.0
     assert all(code in STATUS for code in range(5))
-    # the transfer was not generated: its function says so, with an empty plan
+    # the transfer was not generated in this library: its function says so (empty plan)
     assert library.plan_transfer(20.0, 30.0, 2.0, 1.0).status == 1
 
 
@@ -296,6 +296,84 @@ def test_blark_parses_the_structured_text(accel):
     for block in skipped:
         unknown = {_shape(line) for line in block.splitlines()} - known
         assert all(header.match(line) for line in unknown), sorted(unknown)[:5]
+
+
+@pytest.fixture(scope="module")
+def transfer(tmp_path_factory: pytest.TempPathFactory):
+    """The generated transfer planner for its default (narrow) domain, compiled."""
+    if CC is None:
+        pytest.skip("no C compiler ('cc') on the PATH")
+    generated = generate("transfer", tmp_path_factory.mktemp("transfer"))
+    return generated, build(generated)
+
+
+def _propagate_transfer(levels: np.ndarray, ends: np.ndarray, rope_length: float,
+                        start: np.ndarray) -> tuple[np.ndarray, list[float]]:
+    """[position, speed, sway angle, sway rate] after the arcs from ``start`` and the speed
+    at every arc end: the test's matrix exponential of the linear model with the input as a
+    state."""
+    w2 = GRAVITY / rope_length
+    a = np.zeros((5, 5))
+    a[0, 1], a[1, 4], a[2, 3], a[3, 2], a[3, 4] = 1.0, 1.0, 1.0, -w2, -1.0 / rope_length
+    state = np.append(np.asarray(start, dtype=float), 0.0)
+    speeds, begin = [], 0.0
+    for level, end in zip(levels, ends, strict=True):
+        state[4] = level
+        state = _expm(a * (end - begin)) @ state
+        speeds.append(state[1])
+        begin = end
+    return state[:4], speeds
+
+
+@needs_cc
+def test_transfer_planner_in_its_domain(transfer):
+    """200 seeded random cases of the transfer's declared domain (from rest): status 0 in at
+    least 199, every certified plan re-simulated exactly (target reached at rest, no sway,
+    |speed| <= v), bit-identical to the Python evaluation on 20, and equal to the Python
+    planner's cold certified plan (the full pipeline) on 3 to 1e-9 s. A swinging or moving
+    start is outside the domain: status 1 and a safe plan that, from rest, reaches the target
+    sway-free; NaN is invalid (status 4)."""
+    from crane_ocp.planner import TransferPlanner
+
+    generated, library = transfer
+    ranges = generated.ranges["transfer"]
+    python = load_python(generated.modules["transfer"])["crane_plan_transfer_core"]
+    rng = np.random.default_rng(99)
+    limit = math.radians(SWAY_LIMIT_DEG)
+    statuses = []
+    for index in range(200):
+        rope, distance, speed, amax = (float(rng.uniform(*ranges[name])) for name in
+                                       ("rope_length", "distance", "max_speed", "max_accel"))
+        w = math.sqrt(GRAVITY / rope)
+        start = [0.0, 0.0, float(rng.uniform(-limit, limit)),
+                 float(rng.uniform(-limit, limit)) * w]
+        plan = library.plan_transfer(rope, distance, speed, amax, start)
+        statuses.append(plan.status)
+        if index < 20:
+            levels, switches, info = [0.0] * 16, [0.0] * 16, [0.0] * 2
+            code = python([rope, distance, speed, amax, *start], levels, switches, info)
+            assert code == plan.status and info == [float(plan.n_arcs), plan.final_time]
+            assert levels == list(plan.level) and switches == list(plan.switch_time)
+        if index < 3:
+            cold = TransferPlanner(rope, speed, amax).plan(start, distance)
+            assert cold.certified and abs(cold.final_time - plan.final_time) < 1e-9
+        if plan.status != 0:
+            continue
+        end, speeds = _propagate_transfer(plan.levels, plan.switch_times, rope, np.array(start))
+        scale = np.array([speed**2 / amax, speed, amax / GRAVITY, amax / GRAVITY * w])
+        assert np.max(np.abs((end - [distance, 0.0, 0.0, 0.0]) / scale)) < 1e-9
+        assert max(abs(v) for v in speeds) <= speed * (1 + 1e-9)
+    assert statuses.count(0) >= 199, {s: statuses.count(s) for s in set(statuses)}
+    moving = library.plan_transfer(20.0, 50.0, 3.0, 1.0, [0.0, 0.5, 0.0, 0.0])
+    assert moving.status == 1 and moving.n_arcs > 0
+    swinging = library.plan_transfer(20.0, 50.0, 3.0, 1.0, [0.0, 0.0, 0.01, 0.0])
+    assert swinging.status == (0 if SWAY_LIMIT_DEG else 1)
+    wide = library.plan_transfer(20.0, 80.0, 3.0, 1.0)   # outside the distance range
+    end, speeds = _propagate_transfer(wide.levels, wide.switch_times, 20.0, np.zeros(4))
+    assert wide.status == 1 and np.max(np.abs(end - [80.0, 0.0, 0.0, 0.0])) < 1e-9
+    assert max(abs(v) for v in speeds) <= 3.0 * (1 + 1e-12)
+    assert library.plan_transfer(20.0, math.nan, 3.0, 1.0).status == 4
+    assert library.plan_transfer(20.0, 50.0, 3.0, 1.0, None).status == 0
 
 
 def test_bad_input_is_refused_before_any_work(tmp_path: Path, capsys: pytest.CaptureFixture):

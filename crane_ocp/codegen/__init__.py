@@ -4,14 +4,14 @@ A time-optimal sway-free move with a known structure is a few switching times th
 small nonlinear system. :func:`generate` writes that computation as plain code for a declared
 domain of rope lengths, limits (and distances):
 
-1. **the structure map** (offline, :mod:`._map`): on a grid of the problem's dimensionless
+1. **the structure map** (offline, :mod:`.structure_map`): on a grid of the problem's dimensionless
    parameters the Python planner (:mod:`crane_ocp.planner`) finds the optimal arc sequence and
    its switching times, by continuation with the full pipeline wherever the structure changes;
-2. **the program** (:mod:`._planner`): per sequence, the planner's own CasADi expressions (the
-   KKT residual and Jacobian, the terminal conditions and the switching function) as
+2. **the program** (:mod:`.planner_program`): per sequence, the planner's own CasADi
+   expressions (the KKT residual and Jacobian, the terminal conditions and the switching function) as
    straight-line code, a fixed-cap Newton iteration and the certificate; per problem, the
    domain check, the look-up of the map with interpolated seeds and a safe ZV-shaped plan;
-3. **one instruction list, three languages** (:mod:`._program`): C99 for ``cc``, Structured
+3. **one instruction list, three languages** (:mod:`.instructions`): C99 for ``cc``, Structured
    Text for a PLC, and Python, which the tests execute to check the Structured Text's
    arithmetic against the compiled C.
 
@@ -25,7 +25,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from crane_ocp.codegen._build import (
+from crane_ocp.codegen.instructions import Module, load_python
+from crane_ocp.codegen.library import (
     COMPILE_FLAGS,
     HEADER,
     CranePlan,
@@ -34,9 +35,8 @@ from crane_ocp.codegen._build import (
     compile_library,
     st_file,
 )
-from crane_ocp.codegen._map import accel_map, rho_ranges, transfer_map
-from crane_ocp.codegen._planner import MAX_ARCS, STATUS, StructureMap, planner_module
-from crane_ocp.codegen._program import Module, load_python
+from crane_ocp.codegen.planner_program import MAX_ARCS, STATUS, StructureMap, planner_module
+from crane_ocp.codegen.structure_map import accel_map, rho_ranges, transfer_map
 from crane_ocp.errors import InvalidParameterError, require_positive
 from crane_ocp.models import GRAVITY
 
@@ -48,14 +48,20 @@ PROBLEMS = ("accel", "transfer")
 #: The declared domain each problem is generated for unless ranges are given (SI units).
 DEFAULT_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "accel": {"rope_length": (2.0, 50.0), "max_speed": (0.5, 3.0), "max_accel": (0.3, 2.0)},
-    "transfer": {"rope_length": (5.0, 30.0), "distance": (5.0, 60.0), "max_speed": (1.0, 3.0),
-                 "max_accel": (0.5, 1.5)},
+    # narrow: over wider boxes the optimal transfer needs more than MAX_ARCS arcs (its
+    # cruise dips multiply with the cruise's length in periods), e.g. 18 arcs at l = 19.4 m,
+    # D = 80 m, v = 1.97 m/s, a = 1.0 m/s^2; generating for them stops naming such a node
+    "transfer": {"rope_length": (19.0, 21.0), "distance": (48.0, 52.0),
+                 "max_speed": (2.9, 3.0), "max_accel": (0.95, 1.05)},
 }
 #: The transfer's initial sway angle (deg) within the domain, and its rate (deg times the
-#: pendulum's frequency w, rad/s).
-SWAY_LIMIT_DEG = 2.0
+#: pendulum's frequency w, rad/s). 0 for now: the map is computed from rest, and a sway of a
+#: quarter of a degree already changes the optimal structure (e.g. to ``+ - + 0* - + 0* -``),
+#: so a swinging start is outside the domain (status 1, the safe plan) until the map
+#: samples the initial sway too.
+SWAY_LIMIT_DEG = 0.0
 #: Grid nodes of the structure map per problem (per dimensionless parameter).
-NODES: dict[str, tuple[int, ...]] = {"accel": (48,), "transfer": (12, 16)}
+NODES: dict[str, tuple[int, ...]] = {"accel": (48,), "transfer": (6, 6)}
 
 
 @dataclass(frozen=True)
@@ -203,9 +209,12 @@ def _readme(domains: Mapping[str, Mapping[str, tuple[float, float]]],
                             in domain.items())
         lines.append(f"- `{problem}`: {entries} (m, m/s, m/s^2).")
         if problem == "transfer":
-            lines.append(f"  The trolley starts at rest at the origin, with a sway angle within "
-                         f"+-{SWAY_LIMIT_DEG:g} deg and a sway rate within +-{SWAY_LIMIT_DEG:g} "
-                         "deg times the pendulum's frequency sqrt(g/l).")
+            lines.append("  The trolley starts at rest at the origin"
+                         + (f", with a sway angle within +-{SWAY_LIMIT_DEG:g} deg and a sway "
+                            f"rate within +-{SWAY_LIMIT_DEG:g} deg times the pendulum's "
+                            "frequency sqrt(g/l)" if SWAY_LIMIT_DEG else
+                            " and the load at rest (a swinging start returns status 1 with the "
+                            "safe plan)") + ".")
         rho_v, rho_d = rho_ranges(dict(domain), gravity)
         structure = maps[problem]
         labels = ", ".join(f"`{s.label}`" for s in structure.sequences)

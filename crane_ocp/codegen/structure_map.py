@@ -1,6 +1,6 @@
 """The structure map, computed offline over a declared domain with the Python planner.
 
-Nodes are uniform in ``log rho`` (see :mod:`crane_ocp.codegen._planner`). Along the grid each
+Nodes are uniform in ``log rho`` (see :mod:`crane_ocp.codegen.planner_program`). Along the grid each
 node is solved by continuation: Newton on the switching times of the previous node's sequence,
 from its scaled durations and multipliers, kept when it passes the certificate; a node where it
 does not (the structure changes there) is solved by the full pipeline through the planner's
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crane_ocp.codegen._planner import MAX_ARCS, StructureMap
+from crane_ocp.codegen.planner_program import MAX_ARCS, StructureMap
 from crane_ocp.errors import ValidityError
 from crane_ocp.planner import AccelerationPlanner, Plan, TransferPlanner
 from crane_ocp.planner.switching import Sequence, certify, newton, switching_functions
@@ -26,7 +26,17 @@ __all__ = ["rho_ranges", "accel_map", "transfer_map", "Representative"]
 
 @dataclass(frozen=True)
 class Representative:
-    """The physical parameters a node is solved at: rope (m), acceleration bound (m/s^2)."""
+    """The physical parameters a node is solved at.
+
+    Parameters
+    ----------
+    rope_length : float
+        l (m).
+    max_accel : float
+        a_max (m/s^2).
+    gravity : float
+        g (m/s^2).
+    """
 
     rope_length: float
     max_accel: float
@@ -40,7 +50,16 @@ class Representative:
 
 def rho_ranges(ranges: dict[str, tuple[float, float]], gravity: float
                ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The extreme ``rho_v = w v / a`` and ``rho_d = w^2 D / a`` over the box ``ranges``."""
+    """The extreme ``rho_v = w v / a`` and ``rho_d = w^2 D / a`` over the box ``ranges``.
+
+    Parameters
+    ----------
+    ranges : dict
+        ``(low, high)`` of ``rope_length``, ``max_speed``, ``max_accel`` and (for
+        ``rho_d``) ``distance``, SI units.
+    gravity : float
+        g (m/s^2).
+    """
     (l_low, l_high), (v_low, v_high) = ranges["rope_length"], ranges["max_speed"]
     a_low, a_high = ranges["max_accel"]
     w_low, w_high = math.sqrt(gravity / l_high), math.sqrt(gravity / l_low)
@@ -76,12 +95,9 @@ class _Continuation:
         self.full_solves = 0
 
     def node(self, rho: tuple[float, ...],
-             previous: tuple[Sequence, np.ndarray] | None) -> tuple[int, tuple[float, ...],
+             candidates: list[tuple[Sequence, np.ndarray]]) -> tuple[int, tuple[float, ...],
                                                                      Sequence, np.ndarray]:
         p = self.parameters_of(*rho)
-        candidates: list[tuple[Sequence, np.ndarray]] = []
-        if previous is not None:
-            candidates.append(previous)
         for sequence, z in candidates:
             functions = switching_functions(sequence)
             m = len(sequence)
@@ -219,14 +235,32 @@ def _walk(walk: _Continuation, axes: tuple[tuple[float, ...], ...],
         index = np.unravel_index(flat, shape)
         rho = tuple(math.exp(axis[i]) for axis, i in zip(axes, index, strict=True))
         if index[-1] > 0:
-            previous = states.get(flat - 1)
+            previous = [states[flat - 1]]
         elif flat >= shape[-1]:
-            previous = states.get(flat - shape[-1])
+            previous = [states[flat - shape[-1]]]
         else:
-            previous = None
+            previous = []
         sequence_id, seed, sequence, z = walk.node(rho, previous)
         sequence_ids[flat], seeds[flat] = sequence_id, seed
         states[flat] = (sequence, z)
         if progress is not None:
             progress(flat + 1, total)
-    return StructureMap(tuple(axes), tuple(walk.sequences), tuple(sequence_ids), tuple(seeds))
+    # every cell's centre: a sequence none of its corners has (a small region between the
+    # nodes) is kept as an extra point, which the planner seeds from when the corners fail
+    extra: list[tuple[float, ...]] = []
+    cells = [c for c in np.ndindex(*shape)
+             if all(i < n - 1 for i, n in zip(c, shape, strict=True))]
+    for cell in cells:
+        corner_nodes = [int(np.ravel_multi_index(
+            tuple(i + b for i, b in zip(cell, bits, strict=True)), shape))
+            for bits in np.ndindex(*(2,) * len(shape))]
+        rho = tuple(math.exp(0.5 * (axis[i] + axis[i + 1]))
+                    for axis, i in zip(axes, cell, strict=True))
+        candidates = [states[node] for node in corner_nodes]
+        sequence_id, seed, sequence, z = walk.node(rho, candidates)
+        if sequence_id not in {sequence_ids[node] for node in corner_nodes}:
+            sequence_ids.append(sequence_id)
+            seeds.append(seed)
+            extra.append(tuple(i + 0.5 for i in cell))
+    return StructureMap(tuple(axes), tuple(walk.sequences), tuple(sequence_ids), tuple(seeds),
+                        tuple(extra))

@@ -1,10 +1,10 @@
-"""The embedded planner as a :class:`~crane_ocp.codegen._program.Module`: structure map,
+"""The embedded planner as a :class:`~crane_ocp.codegen.instructions.Module`: structure map,
 Newton on the switching times and the certificate, from the Python planner's expressions.
 
 For every arc sequence of the structure map, the KKT residual and Jacobian and the
 certificate's quantities are the CasADi functions of
 :func:`crane_ocp.planner.switching.switching_functions` (the ones the Python planner
-evaluates), turned into straight-line code by :func:`~crane_ocp.codegen._program.from_casadi`.
+evaluates), turned into straight-line code by :func:`~crane_ocp.codegen.instructions.from_casadi`.
 Around them this module writes, once per sequence, the same Newton iteration as
 :func:`crane_ocp.planner.switching.newton` (a dense solve by Gaussian elimination with partial
 pivoting instead of LAPACK, the same step shortening and cap) and the same certificate as
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crane_ocp.codegen._program import (
+from crane_ocp.codegen.instructions import (
     Assign,
     Binary,
     Break,
@@ -73,7 +73,7 @@ STATUS = {
     4: "invalid input (NaN, infinite, not positive, or out is NULL): out holds no motion",
 }
 #: Newton step cap of the generated planner, per candidate structure.
-NEWTON_CAP = 12
+NEWTON_CAP = 30
 #: Convergence threshold on max |KKT residual| (as :func:`~crane_ocp.planner.switching.newton`).
 NEWTON_TOLERANCE = 1e-12
 #: Parameter-vector length (:data:`crane_ocp.planner.switching.PARAMETERS`).
@@ -96,12 +96,16 @@ class StructureMap:
         Per node (row-major over the axes), the index into ``sequences``.
     node_seed : tuple of tuple of float
         Per node, ``(w h_1, ..., w h_m, lambda_1, ..., lambda_n)``.
+    extra_positions : tuple of tuple of float
+        Grid positions (in node steps) of extra points after the nodes in ``node_sequence``
+        and ``node_seed``: cell centres whose sequence none of the cell's corners has.
     """
 
     axes: tuple[tuple[float, ...], ...]
     sequences: tuple[Sequence, ...]
     node_sequence: tuple[int, ...]
     node_seed: tuple[tuple[float, ...], ...]
+    extra_positions: tuple[tuple[float, ...], ...] = ()
 
     @property
     def width(self) -> int:
@@ -356,13 +360,32 @@ def planner_module(problem: str, structure: StructureMap, ranges: dict[str, tupl
     for index, sequence in enumerate(structure.sequences):
         functions += _sequence_functions(index, sequence, prefix)
     width = structure.width
-    tables = (Table(f"{prefix}map_sequence", tuple(float(i) for i in structure.node_sequence),
-                    integer=True),
-              Table(f"{prefix}map_seed", tuple(v for seed in structure.node_seed
-                                            for v in (*seed, *[0.0] * (width - len(seed))))))
+    tables: tuple[Table, ...] = (
+        Table(f"{prefix}map_sequence", tuple(float(i) for i in structure.node_sequence),
+              integer=True),
+        Table(f"{prefix}map_seed", tuple(v for seed in structure.node_seed
+                                         for v in (*seed, *[0.0] * (width - len(seed))))))
+    tables += (Table(f"{prefix}map_nearest", _nearest(structure), integer=True),)
     functions.append(_core(problem, structure, ranges, gravity, sway_limits, prefix))
     functions.append(_setpoint(prefix))
     return Module(tuple(functions), tables)
+
+
+def _nearest(structure: StructureMap) -> tuple[float, ...]:
+    """Per node and sequence, the nearest node (in grid steps) with that sequence, -1 if
+    none, row-major: entry ``node * len(sequences) + sequence``."""
+    shape = tuple(len(axis) for axis in structure.axes)
+    nodes = np.array(np.unravel_index(np.arange(int(np.prod(shape))), shape), dtype=float).T
+    positions = np.vstack([nodes, np.array(structure.extra_positions, dtype=float).reshape(
+        -1, len(shape))])
+    ids = np.array(structure.node_sequence)
+    table: list[float] = []
+    for position in nodes:
+        distance = np.sum((positions - position) ** 2, axis=1)
+        for index in range(len(structure.sequences)):
+            mine = np.flatnonzero(ids == index)
+            table.append(float(mine[np.argmin(distance[mine])]) if mine.size else -1.0)
+    return tuple(table)
 
 
 def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, float]],
@@ -438,6 +461,7 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
         corners = [(c0, 1.0 - f0), (c0 + 1, f0)]
     body += [Assign(_v("best"), Const(1e300)),
              Assign(_v("status"), Const(3)), Assign(_v("any_converged"), Const(0))]
+    second_pass: list[Statement] = []
     for index, sequence in enumerate(structure.sequences):
         m, n = len(sequence), sequence.conditions
         size = m + n
@@ -477,11 +501,25 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
         total: list[Statement] = [Assign(_v("candidate_time"), Const(0.0)),
                  _loop("k", m, [Assign(_v("candidate_time"),
                                        _v("candidate_time") + Index("unknowns", _v("k")))])]
-        body.append(If(present, (
-            *seed, copy_in, *solve, copy_out,
+        attempt: list[Statement] = [
+            copy_in, *solve, copy_out,
             If(Binary("!=", _v("outcome"), Const(2)), (Assign(_v("any_converged"), Const(1)),)),
             If(_v("outcome").equals(Const(0)), (
-                *total, If(_v("candidate_time").lt(_v("best")), tuple(accept)))))))
+                *total, If(_v("candidate_time").lt(_v("best")), tuple(accept))))]
+        body.append(If(present, (*seed, *attempt)))
+        # a sequence no corner has: seeded from the nearest node that has it (tabulated per
+        # node and sequence), tried only when no corner's sequence was certified
+        nearest = Index(f"{prefix}map_nearest", corners[0][0] * len(structure.sequences)
+                        + index)
+        far_seed: list[Statement] = [
+            Assign(_v("node"), nearest),
+            _loop("k", size, [Assign(Index("unknowns", _v("k")), Index(
+                f"{prefix}map_seed", _v("node") * width + _v("k")))]),
+            _loop("k", m, [Assign(Index("unknowns", _v("k")),
+                                  Index("unknowns", _v("k")) / _v("omega"))])]
+        second_pass.append(If(Unary("not", present) & nearest.ge(Const(0)),
+                              (*far_seed, *attempt)))
+    body.append(If(Binary("!=", _v("status"), Const(0)), tuple(second_pass)))
     body += [If(Binary("!=", _v("status"), Const(0)),
                 (Assign(_v("status"), Select(_v("any_converged").equals(Const(1)), Const(3),
                                              Const(2))),)),
@@ -497,6 +535,7 @@ def _core(problem: str, structure: StructureMap, ranges: dict[str, tuple[float, 
                    Variable("n_arcs", integer=True), Variable("k", integer=True),
                    Variable("row", integer=True), Variable("status", integer=True),
                    Variable("outcome", integer=True), Variable("any_converged", integer=True),
+                   Variable("node", integer=True),
                    Variable("parameters", N_PARAMETERS), Variable("unknowns", width),
                    Variable("pulse_time", 8), Variable("pulse_change", 8),
                    *cell_vars, *[Variable(f"unknowns_{size}", size) for size in sizes]]

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from crane_ocp.codegen._planner import MAX_ARCS, STATUS
-from crane_ocp.codegen._program import Module, c_source, structured_text
+from crane_ocp.codegen.instructions import Module, c_source, structured_text
+from crane_ocp.codegen.planner_program import MAX_ARCS, STATUS
 from crane_ocp.errors import CraneOCPError, InvalidParameterError
 
 __all__ = ["HEADER", "c_files", "st_file", "compile_library", "CranePlan", "Library",

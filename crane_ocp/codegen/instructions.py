@@ -99,21 +99,41 @@ def _operand(value: Operand | float) -> Operand:
 
 @dataclass(frozen=True)
 class Const(Operand):
-    """A real (``float``) or integer (``int``) literal."""
+    """A real (``float``) or integer (``int``) literal.
+
+    Parameters
+    ----------
+    value : float or int
+        The literal.
+    """
 
     value: float | int
 
 
 @dataclass(frozen=True)
 class Name(Operand):
-    """A scalar variable or parameter."""
+    """A scalar variable or parameter.
+
+    Parameters
+    ----------
+    name : str
+        Its name.
+    """
 
     name: str
 
 
 @dataclass(frozen=True)
 class Index(Operand):
-    """Element ``index`` (an integer expression, from 0) of the array ``array``."""
+    """Element ``index`` (an integer expression, from 0) of the array ``array``.
+
+    Parameters
+    ----------
+    array : str
+        The array's name.
+    index : Expression
+        Integer position, from 0.
+    """
 
     array: str
     index: Expression
@@ -122,7 +142,14 @@ class Index(Operand):
 @dataclass(frozen=True)
 class Unary(Operand):
     """``op(operand)``: ``neg``, ``not``, ``real`` (an integer as a real), or an elementary
-    function of :data:`FUNCTIONS`."""
+    function of :data:`FUNCTIONS`.
+
+    Parameters
+    ----------
+    op : str
+        The operation.
+    operand : Expression
+    """
 
     op: str
     operand: Expression
@@ -130,7 +157,14 @@ class Unary(Operand):
 
 @dataclass(frozen=True)
 class Binary(Operand):
-    """``left op right``: arithmetic, a comparison, ``and``/``or``, ``pow``, ``fmin``, ``fmax``."""
+    """``left op right``: arithmetic, a comparison, ``and``/``or``, ``pow``, ``fmin``, ``fmax``.
+
+    Parameters
+    ----------
+    op : str
+        The operator (a key of :data:`OPERATORS` or :data:`CALLS`).
+    left, right : Expression
+    """
 
     op: str
     left: Expression
@@ -139,7 +173,12 @@ class Binary(Operand):
 
 @dataclass(frozen=True)
 class Select(Operand):
-    """``if_true`` where ``condition`` holds, else ``if_false`` (both evaluated)."""
+    """``if_true`` where ``condition`` holds, else ``if_false`` (both evaluated).
+
+    Parameters
+    ----------
+    condition, if_true, if_false : Expression
+    """
 
     condition: Expression
     if_true: Expression
@@ -151,7 +190,13 @@ Expression = Union[Const, Name, Index, Unary, Binary, Select]  # noqa: UP007 - a
 
 @dataclass(frozen=True)
 class Assign:
-    """``target := value``."""
+    """``target := value``.
+
+    Parameters
+    ----------
+    target : Name or Index
+    value : Expression
+    """
 
     target: Name | Index
     value: Expression
@@ -159,7 +204,13 @@ class Assign:
 
 @dataclass(frozen=True)
 class If:
-    """``if condition then body else orelse``."""
+    """``if condition then body else orelse``.
+
+    Parameters
+    ----------
+    condition : Expression
+    body, orelse : tuple of Statement
+    """
 
     condition: Expression
     body: tuple[Statement, ...]
@@ -168,7 +219,16 @@ class If:
 
 @dataclass(frozen=True)
 class For:
-    """``for counter from start while counter < stop, step 1`` (``counter`` an integer local)."""
+    """``for counter from start while counter < stop, step 1`` (``counter`` an integer local).
+
+    Parameters
+    ----------
+    counter : str
+        An integer local.
+    start, stop : Expression
+        Integer bounds (``stop`` excluded).
+    body : tuple of Statement
+    """
 
     counter: str
     start: Expression
@@ -179,7 +239,17 @@ class For:
 @dataclass(frozen=True)
 class Call:
     """Call ``function`` with ``arguments`` (array names as :class:`Name`, or scalar
-    expressions), storing its integer result in ``result`` (an integer local) if given."""
+    expressions), storing its integer result in ``result`` (an integer local) if given.
+
+    Parameters
+    ----------
+    function : str
+        The called function.
+    arguments : tuple of Expression
+        Array names (:class:`Name`) or scalar expressions, in parameter order.
+    result : Name, optional
+        Integer local for the returned status.
+    """
 
     function: str
     arguments: tuple[Expression, ...]
@@ -193,7 +263,12 @@ class Break:
 
 @dataclass(frozen=True)
 class Return:
-    """Return the integer ``value`` (a status) from the function."""
+    """Return the integer ``value`` (a status) from the function.
+
+    Parameters
+    ----------
+    value : Expression
+    """
 
     value: Expression
 
@@ -204,7 +279,18 @@ Statement = Union[Assign, If, For, Call, Break, Return]  # noqa: UP007 - a runti
 @dataclass(frozen=True)
 class Parameter:
     """A function parameter: a real or integer scalar (read only) or an array of ``size``
-    reals (``writes`` tells whether the function writes it)."""
+    reals (``writes`` tells whether the function writes it).
+
+    Parameters
+    ----------
+    name : str
+    size : int, optional
+        Array length; ``None`` for a scalar.
+    integer : bool
+        Integer (else real).
+    writes : bool
+        Whether the function writes the array.
+    """
 
     name: str
     size: int | None = None
@@ -214,7 +300,16 @@ class Parameter:
 
 @dataclass(frozen=True)
 class Variable:
-    """A local: a real or integer scalar, or an array of ``size`` reals."""
+    """A local: a real or integer scalar, or an array of ``size`` reals.
+
+    Parameters
+    ----------
+    name : str
+    size : int, optional
+        Array length; ``None`` for a scalar.
+    integer : bool
+        Integer (else real).
+    """
 
     name: str
     size: int | None = None
@@ -223,7 +318,17 @@ class Variable:
 
 @dataclass(frozen=True)
 class Function:
-    """A function returning an integer status."""
+    """A function returning an integer status.
+
+    Parameters
+    ----------
+    name : str
+    parameters : tuple of Parameter
+    locals : tuple of Variable
+    body : tuple of Statement
+    doc : str
+        A comment written above it.
+    """
 
     name: str
     parameters: tuple[Parameter, ...]
@@ -234,7 +339,15 @@ class Function:
 
 @dataclass(frozen=True)
 class Table:
-    """A constant array (read with :class:`Index`), shared by every function."""
+    """A constant array (read with :class:`Index`), shared by every function.
+
+    Parameters
+    ----------
+    name : str
+    values : tuple of float
+    integer : bool
+        Integer entries (else real).
+    """
 
     name: str
     values: tuple[float, ...]
@@ -243,7 +356,13 @@ class Table:
 
 @dataclass(frozen=True)
 class Module:
-    """Constant tables, then functions in call order: each calls only those before it."""
+    """Constant tables, then functions in call order: each calls only those before it.
+
+    Parameters
+    ----------
+    functions : tuple of Function
+    tables : tuple of Table
+    """
 
     functions: tuple[Function, ...] = field(default_factory=tuple)
     tables: tuple[Table, ...] = field(default_factory=tuple)
