@@ -10,7 +10,8 @@ domain of rope lengths, limits (and distances):
 2. **the program** (:mod:`.planner_program`): per sequence, the planner's own CasADi
    expressions (the KKT residual and Jacobian, the terminal conditions and the switching
    function) as straight-line code, a fixed-cap Newton iteration and the certificate; per
-   problem, the domain check, the look-up of the map with interpolated seeds and a safe ZV-shaped plan;
+   problem, the domain check, the look-up of the map with interpolated seeds and a safe
+   ZV-shaped plan;
 3. **one instruction list, three languages** (:mod:`.instructions`): C99 for ``cc``, Structured
    Text for a PLC, and Python, which the tests execute to check the Structured Text's
    arithmetic against the compiled C.
