@@ -277,10 +277,16 @@ def test_blark_parses_the_structured_text(accel):
         match = control.search(block)
         keep = not straight.search(block) and not (
             match and int(match.group(2)) != (smallest if match.group(1) == "newton" else size))
+        if keep and "CASE index OF" in block:  # a constant table: its first entries only
+            lines = block.splitlines()
+            first = lines.index("CASE index OF")
+            end = lines.index("END_CASE;")
+            skipped.append("\n".join(lines[first + 6:end]))
+            block = "\n".join(lines[:first + 6] + lines[end:])
         (parsed if keep else skipped).append(block)
     simple = {_shape(line) for block in skipped for line in block.splitlines()
-              if line.strip().endswith(";") and not re.match(r"\s*(VAR|END_|RETURN|EXIT)", line)
-              and ":=" in line}
+              if line.strip().endswith(";") and ":=" in line
+              and not re.match(r"\s*(VAR|END_|RETURN|EXIT|\d+:)", line)}
     openers = {_shape(line) for block in skipped for line in block.splitlines()
                if re.match(r"\s*(IF .* THEN|FOR .* DO)$", line)}
     closing = {"IF": "END_IF;", "FOR": "END_FOR;"}
