@@ -29,6 +29,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from crane_ocp.memo import Memo
+
 __all__ = ["PARAMETERS", "DENSE_FRACTIONS", "Sequence", "SwitchingFunctions",
            "switching_functions", "is_built", "NewtonResult", "newton", "CertificateResult",
            "certify", "propagate", "scales", "OVERDETERMINED_START", "TERMINAL_TOLERANCE",
@@ -215,7 +217,10 @@ def _chain(h: Any, sequence: Sequence, p: Any) -> list[list[Any]]:
     return out
 
 
-_CACHE: dict[Sequence, SwitchingFunctions] = {}
+#: Sequences whose functions are kept built (least recently used out first).
+FUNCTION_CACHE_SIZE = 128
+#: The built functions by arc sequence (the sequence decides them completely).
+_FUNCTIONS: Memo[SwitchingFunctions] = Memo("planner.switching_functions", FUNCTION_CACHE_SIZE)
 
 
 def is_built(sequence: Sequence) -> bool:
@@ -226,7 +231,7 @@ def is_built(sequence: Sequence) -> bool:
     sequence : Sequence
         The arcs.
     """
-    return sequence in _CACHE
+    return _FUNCTIONS.get(sequence) is not None
 
 
 def switching_functions(sequence: Sequence) -> SwitchingFunctions:
@@ -241,7 +246,7 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     -------
     SwitchingFunctions
     """
-    cached = _CACHE.get(sequence)
+    cached = _FUNCTIONS.get(sequence)
     if cached is not None:
         return cached
     m, n = len(sequence), sequence.conditions
@@ -295,8 +300,7 @@ def switching_functions(sequence: Sequence) -> SwitchingFunctions:
     check = ca.Function("check", [z, p], [c, speeds, ca.vertcat(*rows)], {"cse": True})
     functions = SwitchingFunctions(sequence, kkt, check, ends=ends_function,
                                    arc_switching=tuple(arc_switching))
-    _CACHE[sequence] = functions
-    return functions
+    return _FUNCTIONS.put(sequence, functions)
 
 
 #: Largest KKT residual at the start of a Newton iteration with more conditions than
