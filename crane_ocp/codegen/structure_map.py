@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crane_ocp.codegen.planner_program import MAX_ARCS, StructureMap
+from crane_ocp.codegen.planner_program import MAX_ARCS, NEWTON_CAP, StructureMap
 from crane_ocp.errors import ValidityError
 from crane_ocp.planner import AccelerationPlanner, Plan, TransferPlanner
 from crane_ocp.planner.switching import Sequence, certify, newton, switching_functions
@@ -103,7 +103,7 @@ class _Continuation:
             m = len(sequence)
             start = z.copy()
             start[:m] /= self.omega
-            result = newton(functions, start[:m], p, 12, multipliers=start[m:])
+            result = newton(functions, start[:m], p, NEWTON_CAP, multipliers=start[m:])
             if certify(functions, result, p).passed:
                 return self._store(sequence, result.durations, result.multipliers)
         self.full_solves += 1
