@@ -356,6 +356,12 @@ class Crane3DComparison(Result):
         }
 
 
+#: Largest ``-x_v x_v'`` (m^2/s^3) the accelerating stage's projection lets a voltage cause
+#: when it reverses a drive whose speed is at the optimiser's noise level (about 1e-9 m/s for
+#: an axis held idle): such a drive passes through zero, it does not decelerate a motion.
+REVERSAL_TOLERANCE = 1e-8
+
+
 @functools.cache
 def _motor_product_function() -> ca.Function:
     model = models.crane()
@@ -378,9 +384,12 @@ def _project(durations: np.ndarray, voltages: np.ndarray, stage_of: np.ndarray,
             u, x = out[j, k], speed[j]
             if requirement == "brake" and h > 0:
                 u = float(limit_voltage(x, u, radius[j], gain[j], tau[j], sample_time=float(h)))
-            elif requirement == "accelerate":
-                hold = x / factor[j]
-                u = max(u, hold) if x > 0 else (min(u, hold) if x < 0 else u)
+            elif requirement == "accelerate" and x * (factor[j] * u - x) < 0:
+                # u reverses the drive: x x' < 0 until the speed crosses zero, worst at the
+                # start. A speed at IPOPT's noise level (the drive idle so far) reverses
+                # harmlessly; holding it instead would lock the drive's sign for the stage.
+                if abs(x) * abs(factor[j] * u - x) / tau[j] > REVERSAL_TOLERANCE:
+                    u = x / factor[j]
             out[j, k] = u
         if h > 0:
             speed = np.asarray(motor_speed_after(speed, out[:, k], radius, gain, tau, float(h)))

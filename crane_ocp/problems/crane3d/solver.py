@@ -452,7 +452,8 @@ class Crane3DSolver:
         resolved : str or None
             The variant the unconstrained problem was re-solved from (it was faster).
         solves : dict of str to list of Solution
-            Every solve run for each variant, in order (for timings).
+            Every solve run for each variant, in order (for timings; a variant not requested
+            appears when the unconstrained re-solve went through it).
         """
         chosen = list(dict.fromkeys(["unconstrained", *variants]))
         for name in chosen:
@@ -467,7 +468,7 @@ class Crane3DSolver:
             """Every named start's solution (never IPOPT's default after failed ones)."""
             tried = [a.grid for a in self._attempts(spec, name, starts, options, directions,
                                                     moving)][:len(starts)]
-            solves[name] += tried
+            solves.setdefault(name, []).extend(tried)
             return tried
 
         firsts = {"unconstrained": first("unconstrained", {"default": None})[0]}
@@ -496,10 +497,20 @@ class Crane3DSolver:
         resolved = None
         for name in chosen[1:]:
             faster = firsts[name].final_time < firsts["unconstrained"].final_time
-            if firsts[name].success and faster:
-                again = first("unconstrained", {name: firsts[name]}, warm)[0]
-                if again.success and again.final_time < firsts["unconstrained"].final_time:
-                    firsts["unconstrained"], resolved = again, name
+            if not (firsts[name].success and faster):
+                continue
+            again = first("unconstrained", {name: firsts[name]}, warm)[0]
+            if not (again.success and again.final_time < firsts[name].final_time) \
+                    and name == "lyapunov-consistent":
+                # IPOPT started from the consistent optimum can slide back to the worse local
+                # optimum of the unconstrained problem; the braking variant, whose feasible
+                # set lies between the two, leads it to the better one (e.g. (0, 0, 19.36) ->
+                # (-5.38, -1.96, 6.31): 13.5041 s directly, 13.4649 s through it).
+                between = first("lyapunov-braking", {name: firsts[name]})[0]
+                if between.success:
+                    again = first("unconstrained", {"lyapunov-braking": between}, warm)[0]
+            if again.success and again.final_time < firsts["unconstrained"].final_time:
+                firsts["unconstrained"], resolved = again, name
         return firsts, resolved, solves
 
 
