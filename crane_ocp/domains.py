@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,7 +25,7 @@ import numpy as np
 
 from crane_ocp.errors import InvalidParameterError
 
-__all__ = ["DISTRIBUTIONS", "PRESENTATION_FLAGS", "Range", "Choice", "Domain",
+__all__ = ["DISTRIBUTIONS", "PRESENTATION_FLAGS", "Range", "Choice", "Relation", "Domain",
            "Crane3DDomain", "SceneDomain", "DOMAINS", "domain", "domains_of", "select",
            "epilog", "outside_note", "random_scene", "SCENE_FILE"]
 
@@ -154,6 +154,38 @@ class Choice:
 
 
 @dataclass(frozen=True)
+class Relation:
+    """A rule between inputs of a domain, beside their ranges: the drawn cases keep to it
+    (drawn again until they do) and a command that breaks it is outside the domain.
+
+    Parameters
+    ----------
+    text : str
+        The rule for people, in flags (``"--hoist-to at least 1 m from --rope-length"``).
+    names : tuple of str
+        The parameters (:attr:`Range.name`) it reads; it holds when one is absent.
+    holds : callable
+        Of the values of :attr:`names`, in order (floats in SI units): True when it holds.
+    """
+
+    text: str
+    names: tuple[str, ...]
+    holds: Callable[..., bool]
+
+    def holds_for(self, values: Mapping[str, Any]) -> bool:
+        """True when the inputs ``values`` (by parameter name) keep to the rule.
+
+        Parameters
+        ----------
+        values : mapping
+            By parameter name; a parameter absent leaves the rule holding.
+        """
+        if not all(name in values for name in self.names):
+            return True
+        return bool(self.holds(*(float(values[name]) for name in self.names)))
+
+
+@dataclass(frozen=True)
 class Domain:
     """The declared domain of one family of problems.
 
@@ -174,8 +206,8 @@ class Domain:
         ``{"--model": ("double-pendulum",)}``; ``("pendulum", "linear")`` accepts either).
     exports : str or None
         The suffix of the ``--export`` file every case writes (``"csv"``), or ``None``.
-    minimum_hoist : float
-        Hoisting: the smallest ``|--hoist-to - --rope-length|`` (m) drawn; 0 for none.
+    relations : tuple of Relation
+        Rules between the inputs beside their ranges.
     """
 
     family: str
@@ -185,7 +217,7 @@ class Domain:
     choices: tuple[Choice, ...] = ()
     fixed: Mapping[str, tuple[str | None, ...]] = field(default_factory=dict)
     exports: str | None = None
-    minimum_hoist: float = 0.0
+    relations: tuple[Relation, ...] = ()
 
     # ------------------------------------------------------------------ drawing
     def draw_parameters(self, rng: np.random.Generator) -> dict[str, Any]:
@@ -205,13 +237,8 @@ class Domain:
                     values[item.name] = value
             for choice in self.choices:
                 values[choice.flag] = choice.options[int(rng.integers(len(choice.options)))]
-            if self._rules_hold(values):
+            if all(relation.holds_for(values) for relation in self.relations):
                 return values
-
-    def _rules_hold(self, values: Mapping[str, Any]) -> bool:
-        if self.minimum_hoist and "hoist_to" in values and "rope_length" in values:
-            return abs(values["hoist_to"] - values["rope_length"]) >= self.minimum_hoist
-        return True
 
     def draw(self, rng: np.random.Generator) -> dict[str, Any]:
         """A random case of the domain: CLI flags and their values.
@@ -309,9 +336,8 @@ class Domain:
             if found.get(choice.flag) not in choice.options:
                 out.append(f"{choice.flag} {found.get(choice.flag)} not among "
                            f"{', '.join(choice.options)}")
-        if self.minimum_hoist and {"hoist_to", "rope_length"} <= set(found) and abs(
-                float(found["hoist_to"]) - float(found["rope_length"])) < self.minimum_hoist:
-            out.append(f"--hoist-to less than {self.minimum_hoist:g} m from --rope-length")
+        out += [f"{relation.text}: does not hold" for relation in self.relations
+                if not relation.holds_for(found)]
         return out
 
     def contains(self, values: Mapping[str, Any]) -> bool:
@@ -333,8 +359,7 @@ class Domain:
         """The domain in one paragraph, for ``--help`` and the docs."""
         parts = [item.describe() for item in self.ranges]
         parts += [choice.describe() for choice in self.choices]
-        if self.minimum_hoist:
-            parts.append(f"--hoist-to at least {self.minimum_hoist:g} m from --rope-length")
+        parts += [relation.text for relation in self.relations]
         if self.exports:
             parts.append(f"--export FILE.{self.exports}")
         selected = ", ".join(f"{flag} {values[0]}" for flag, values in self.fixed.items()
@@ -626,6 +651,19 @@ _CRANE3D_RANGES = (
 )
 _CRANE3D = "3D overhead crane of Ban et al. (16), default drives (3, 2, 1 m/s at 10 V)"
 
+#: Gravity (m/s^2) of the models' default parameters, for the relations below.
+_GRAVITY = 9.81
+#: Sway periods the acceleration may last, at most: past about 10 the time-optimal pattern has
+#: a notch in every period, each a few degrees of phase wide (4.3 deg for l = 0.80 m,
+#: vmax = 4.14 m/s, a_max = 0.219 m/s^2, 10.6 periods), finer than the grids of the solve and
+#: of its global check resolve (benchmarks/reliability.py seed 9: 3 of the first 130 cases,
+#: all past 10 periods, not certified).
+_PERIODS = 10.0
+_ACCELERATION_PERIODS = Relation(
+    f"acceleration time --max-speed / --max-accel at most {_PERIODS:g} sway periods "
+    "2 pi sqrt(l/g)", ("max_speed", "max_acceleration", "rope_length"),
+    lambda v, a, length: v / a <= _PERIODS * 2.0 * math.pi * math.sqrt(length / _GRAVITY))
+
 #: Every declared domain, in the campaign's order.
 DOMAINS: tuple[Domain, ...] = (
     Domain("acceleration", "accel", "Hong's acceleration to a target speed, linear pendulum",
@@ -634,7 +672,8 @@ DOMAINS: tuple[Domain, ...] = (
             Range("max_acceleration", "--max-accel", "m/s^2", 0.1, 3.0, "log-uniform")),
            (Choice("--mode", ("bang-bang", "bang-off-bang")),),
            {"--model": ("linear",), "--max-jerk": (None,), "--drive-time-constant": (None,),
-            "--sample-time": (None,)}),
+            "--sample-time": (None,)},
+           relations=(_ACCELERATION_PERIODS,)),
     Domain("transfer", "transfer", "rest-to-rest transfer, linear pendulum, constant rope",
            (Range("distance", "--distance", "m", 2.0, 120.0),
             Range("rope_length", "--rope-length", "m", 3.0, 40.0),
@@ -666,7 +705,9 @@ DOMAINS: tuple[Domain, ...] = (
             Range("max_acceleration", "--max-accel", "m/s^2", 0.2, 1.5)),
            fixed={"--model": _PENDULUM, "--max-jerk": (None,),
                   "--drive-time-constant": (None,), "--sample-time": (None,)},
-           minimum_hoist=1.0),
+           relations=(Relation("--hoist-to at least 1 m from --rope-length",
+                               ("hoist_to", "rope_length"), lambda to, at: abs(to - at) >= 1.0),
+                      )),
     Domain("double-pendulum", "transfer", "heavy hook and payload, both modes at rest",
            (Range("distance", "--distance", "m", 5.0, 60.0),
             Range("rope_length", "--rope-length", "m", 3.0, 25.0),

@@ -419,3 +419,19 @@ def test_the_histories_the_figure_draws(comparison):
         np.testing.assert_allclose(result.lyapunov_history(), expected, rtol=1e-14,
                                    atol=1e-15)
         assert result.lyapunov_history()[0] == 0.0  # from rest
+
+
+def test_a_drive_idle_at_the_optimisers_noise_level_still_reaches_the_target():
+    # Campaign case (seed 21, crane3d-consistent #1): the hoist idles for the first half of
+    # the accelerating stage at speeds of about 1e-9 m/s of either sign, then lengthens the
+    # rope by 0.39 m. Holding such a speed instead of letting it reverse locked the hoist's
+    # sign: the projected voltages then missed the target by the whole 0.39 m.
+    result = crane3d.solve_crane3d(start=(0.0, 0.0, 8.521057827215223),
+                                   target=(5.507095465041324, 4.748480867573089,
+                                           8.908665791224555),
+                                   variant="lyapunov-consistent", intervals=N)
+    assert result.success, result.status
+    assert result.terminal_error["position_m"] < 1e-4  # RK4 grid error at N = 40: 3e-5 m
+    # a reversal at the noise level is allowed only up to the projection's tolerance
+    assert result.lyapunov_violation <= crane3d.results.REVERSAL_TOLERANCE
+    assert result.voltage_correction < 0.05
