@@ -651,19 +651,6 @@ _CRANE3D_RANGES = (
 )
 _CRANE3D = "3D overhead crane of Ban et al. (16), default drives (3, 2, 1 m/s at 10 V)"
 
-#: Gravity (m/s^2) of the models' default parameters, for the relations below.
-_GRAVITY = 9.81
-#: Sway periods the acceleration may last, at most: past about 10 the time-optimal pattern has
-#: a notch in every period, each a few degrees of phase wide (4.3 deg for l = 0.80 m,
-#: vmax = 4.14 m/s, a_max = 0.219 m/s^2, 10.6 periods), finer than the grids of the solve and
-#: of its global check resolve (benchmarks/reliability.py seed 9: 3 of the first 130 cases,
-#: all past 10 periods, not certified).
-_PERIODS = 10.0
-_ACCELERATION_PERIODS = Relation(
-    f"acceleration time --max-speed / --max-accel at most {_PERIODS:g} sway periods "
-    "2 pi sqrt(l/g)", ("max_speed", "max_acceleration", "rope_length"),
-    lambda v, a, length: v / a <= _PERIODS * 2.0 * math.pi * math.sqrt(length / _GRAVITY))
-
 #: Every declared domain, in the campaign's order.
 DOMAINS: tuple[Domain, ...] = (
     Domain("acceleration", "accel", "Hong's acceleration to a target speed, linear pendulum",
@@ -672,8 +659,7 @@ DOMAINS: tuple[Domain, ...] = (
             Range("max_acceleration", "--max-accel", "m/s^2", 0.1, 3.0, "log-uniform")),
            (Choice("--mode", ("bang-bang", "bang-off-bang")),),
            {"--model": ("linear",), "--max-jerk": (None,), "--drive-time-constant": (None,),
-            "--sample-time": (None,)},
-           relations=(_ACCELERATION_PERIODS,)),
+            "--sample-time": (None,)}),
     Domain("transfer", "transfer", "rest-to-rest transfer, linear pendulum, constant rope",
            (Range("distance", "--distance", "m", 2.0, 120.0),
             Range("rope_length", "--rope-length", "m", 3.0, 40.0),

@@ -31,11 +31,12 @@ import casadi as ca
 import numpy as np
 
 from crane_ocp.checks import move_scales
-from crane_ocp.errors import InvalidParameterError
+from crane_ocp.errors import InvalidParameterError, ValidityError
 from crane_ocp.memo import Memo
+from crane_ocp.patterns import periodic_notches
 
 __all__ = ["LinearMove", "grid_minimum_time", "IndependentOptimum", "independent_optimum",
-           "polished_optimum", "structure_arcs", "LowerBound", "dual_lower_bound",
+           "polished_optimum", "structure_arcs", "notched_arcs", "LowerBound", "dual_lower_bound",
            "global_check"]
 
 
@@ -799,6 +800,37 @@ def _terminal_costate(move: LinearMove, lam: Any) -> tuple[float, ...]:
     return tuple(nu)
 
 
+def notched_arcs(move: LinearMove) -> list[tuple[float, float, Any]] | None:
+    """For Hong's acceleration from rest spanning two sway periods or more, the arcs of
+    :func:`~crane_ocp.patterns.periodic_notches` (one notch per period, from the move's data
+    alone) as ``(acceleration m/s^2, duration s, cruise)``; ``None`` for another move, a
+    single notch (the LP's grid shows it) or where the pattern does not exist.
+
+    The LP's grid cannot show such notches (a few degrees of phase each, 0.014 s for
+    l = 1.56 m, vmax = 2.60 m/s, a_max = 0.118 m/s^2, 9 periods): its arcs lead the Newton to a
+    local optimum with fewer notches, 9e-6 s slower.
+
+    Parameters
+    ----------
+    move : LinearMove
+    """
+    low, high = move.input_bounds
+    position, speed, angle, rate = move.target
+    if position is not None or any(move.start) or (angle, rate) != (0.0, 0.0) \
+            or move.speed_bounds != (0.0, speed) or low not in (-high, 0.0):
+        return None
+    try:
+        pattern = periodic_notches(rope_length=move.rope_length, max_speed=speed,
+                                   max_acceleration=high, gravity=move.gravity,
+                                   mode="bang-bang" if low < 0.0 else "bang-off-bang")
+    except ValidityError:
+        return None
+    if pattern.notches < 2:
+        return None
+    return [(level, duration, False)
+            for level, duration in zip(pattern.levels, pattern.durations, strict=True)]
+
+
 def structure_arcs(structure: Any, move: LinearMove) -> list[tuple[float, float, Any]]:
     """The arcs of a refined :class:`~crane_ocp.structure.Structure` (one input, the
     acceleration) as ``(acceleration m/s^2, duration s, cruise)`` for :func:`global_check`:
@@ -1112,6 +1144,15 @@ def global_check(move: LinearMove, final_time: float, *, tolerance: float | None
         other: IndependentOptimum = cache[key]
         if other.converged and other.final_time < reference.best:
             reference, start = other, "result arcs"
+    notches = notched_arcs(move)
+    if notches is not None:
+        key = "reference from the periodic notches"
+        if key not in cache:
+            cache[key] = polished_optimum(move, notches, reference.grid_upper_bound,
+                                          reference.intervals)
+        other = cache[key]
+        if other.converged and (not reference.converged or other.final_time < reference.best):
+            reference, start = other, "periodic notches"
     difference = final_time - reference.best
     bound = dual_lower_bound(move, reference, tol) if reference.converged else None
     if reference.converged:

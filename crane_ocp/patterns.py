@@ -38,7 +38,8 @@ from crane_ocp.simulate import (
 
 __all__ = ["VelocityPattern", "ConstantRopePattern", "Trapezoidal", "Stepped", "SteppedFirst",
            "SteppedSecond", "BangBang", "BangOffBang", "DoubleStage", "DOUBLE_STAGE_READINGS",
-           "bang_bang_eta", "bang_bang_angles", "bang_off_bang_angles", "solve_bang_bang_xi"]
+           "bang_bang_eta", "bang_bang_angles", "bang_off_bang_angles", "solve_bang_bang_xi",
+           "PeriodicNotches", "periodic_notches"]
 
 #: The two readings of T_d in eqs. (27)-(29) offered by :class:`DoubleStage`.
 DOUBLE_STAGE_READINGS: tuple[str, ...] = ("table1", "self-consistent")
@@ -511,6 +512,127 @@ def bang_off_bang_angles(rope_length: float, max_speed: float, max_acceleration:
     # far shorter than a period (xi = 5e-9 rad would give eta = pi instead of pi - xi)
     eta = 2.0 * math.atan2(math.sin(xi), 2.0 * math.sin(0.5 * xi) ** 2)
     return xi, eta
+
+
+@dataclass(frozen=True)
+class PeriodicNotches:
+    """The time-optimal acceleration with one notch in every sway period (see
+    :func:`periodic_notches`).
+
+    Attributes
+    ----------
+    final_time : float
+        Acceleration time T (s).
+    notches : int
+        Notches n, one per sway period that T spans (``n = floor(T w / (2 pi)) + 1``).
+    notch_duration : float
+        Duration of each notch (s), at the low level.
+    switch_times : tuple of float
+        The 2 n switch times (s), notch starts and ends in order.
+    levels : tuple of float
+        The accelerations (m/s^2) of the 2 n + 1 arcs: high, low, high, ..., high.
+    """
+
+    final_time: float
+    notches: int
+    notch_duration: float
+    switch_times: tuple[float, ...]
+    levels: tuple[float, ...]
+
+    @property
+    def durations(self) -> tuple[float, ...]:
+        """The 2 n + 1 arc durations (s)."""
+        edges = (0.0, *self.switch_times, self.final_time)
+        return tuple(b - a for a, b in zip(edges[:-1], edges[1:], strict=True))
+
+
+def periodic_notches(*, rope_length: float, max_speed: float, max_acceleration: float,
+                     mode: str = "bang-bang", gravity: float = GRAVITY) -> PeriodicNotches:
+    """Hong et al.'s notched acceleration (20)-(24) for any number of sway periods.
+
+    The acceleration from rest to ``max_speed`` with ``|x''| <= a_max`` (bang-bang; ``0 <= x''
+    <= a_max`` for bang-off-bang) that ends sway-free. By the minimum principle its switching
+    function is ``c + cos(w (t - t0))``, periodic: the acceleration drops from ``a_max`` to the
+    low level ``-a_max`` (or 0) on one notch of the same duration ``delta`` in every period,
+    and by symmetry the notches are centred on ``T/2`` (n odd) or on ``T/2 +- P/2`` (n even),
+    ``P = 2 pi / w`` apart. With ``d = a_max - low``, the speed and the sway give
+
+        ``a_max T - n d delta = vmax``,  ``a_max sin(w T / 2) = (-1)^(n-1) n d sin(w delta / 2)``,
+
+    one equation in ``delta`` (the smallest root, by bisection), ``n = floor(T / P) + 1``. For
+    ``n = 1`` (``vmax / a_max`` within a period, assumption (iii)) these are (20)-(21) and
+    (22)-(24). The minimum principle is sufficient for a linear time-optimal problem, so the
+    pattern is the optimum wherever it exists.
+
+    Parameters
+    ----------
+    rope_length, max_speed, max_acceleration, gravity : float
+        l (m), vmax (m/s), a_max (m/s^2), g (m/s^2), each > 0.
+    mode : {"bang-bang", "bang-off-bang"}
+        The low level: ``-a_max`` or 0.
+
+    Returns
+    -------
+    PeriodicNotches
+
+    Raises
+    ------
+    ValidityError
+        Where the pattern does not exist: an end of the move inside a notch (the optimum then
+        starts or ends on the low level), or a notch that stops or reverses the trolley
+        (assumption (ii): ``0 <= speed <= vmax``).
+    """
+    omega, _, _, top = _rope_parameter(rope_length, max_speed, max_acceleration, gravity)
+    low = -top if require_choice("mode", mode, ("bang-bang", "bang-off-bang")) \
+        == "bang-bang" else 0.0
+    drop, period = top - low, 2.0 * math.pi / omega
+    bare = max_speed / top  # T without notches
+
+    def total(count: int, delta: float) -> float:
+        return (max_speed + count * drop * delta) / top
+
+    def residual(count: int, delta: float) -> float:  # increasing through the root
+        return (count * drop * math.sin(0.5 * omega * delta) - (-1.0) ** (count - 1) * top
+                * math.sin(0.5 * omega * total(count, delta)))
+
+    count = math.floor(bare / period) + 1
+    for _ in range(4):
+        # the smallest root: a scan of half a period of delta, then bisection
+        grid = np.linspace(0.0, 0.5 * period, 2001)
+        values = [residual(count, float(d)) for d in grid]
+        crossing = next((i for i in range(1, grid.size) if values[i - 1] <= 0.0 < values[i]),
+                        None)
+        if crossing is None:
+            break
+        delta = _bisect(lambda d, n=count: residual(n, d), float(grid[crossing - 1]),
+                        float(grid[crossing]))
+        final = total(count, delta)
+        if math.floor(final / period) + 1 == count:
+            break
+        count = math.floor(final / period) + 1
+    else:
+        crossing = None
+    if crossing is None:
+        raise ValidityError("max_acceleration", "no periodic notch pattern: the notch "
+                            "equation has no root for the periods the move spans", top)
+    first = 0.5 * final - 0.5 * (count - 1) * period  # centre of the first notch
+    if first - 0.5 * delta < 0.0 or first + 0.5 * delta - period > 0.0 or delta >= period:
+        raise ValidityError("max_acceleration", f"the notches of the optimum reach an end of "
+                            f"the move (T = {final:.6g} s, {count} notches of {delta:.3g} s):"
+                            f" it starts or ends on the low level", top)
+    switches: list[float] = []
+    for k in range(count):
+        centre = first + k * period
+        switches += [centre - 0.5 * delta, centre + 0.5 * delta]
+    levels = (top, *([low, top] * count))
+    speed, lowest = 0.0, 0.0
+    for level, duration in zip(levels, np.diff([0.0, *switches, final]), strict=True):
+        speed += level * float(duration)
+        lowest = min(lowest, speed)
+    if lowest < 0.0:
+        raise ValidityError("max_acceleration", f"assumption (ii): a notch reverses the "
+                            f"trolley (speed {lowest:.3g} m/s)", top)
+    return PeriodicNotches(final, count, delta, tuple(switches), levels)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -19,6 +19,7 @@ from crane_ocp.patterns import (
     bang_bang_angles,
     bang_bang_eta,
     bang_off_bang_angles,
+    periodic_notches,
     solve_bang_bang_xi,
 )
 from crane_ocp.simulate import PiecewiseConstant, propagate_damped_pendulum
@@ -416,3 +417,86 @@ def test_double_stage_rejects_unknown_reading_and_lowers_too():
     assert lowering.hoist_rate == 1.0 and lowering.damping > 0.0
     assert lowering.beta < lowering.alpha
     assert lowering.rope_length_at(100.0) == 20.0
+
+
+# ------------------------------------------------------------------ periodic notches
+def _sway_and_speed(pattern, omega):
+    """Speed and ``|int a e^{i w t} dt|`` (m/s) of the pattern's arcs, in closed form: the
+    sway angle and rate of the linear pendulum at T are ``-Im`` and ``-Re`` of it over
+    ``l w``, so 0 means sway-free at rest relative to the trolley."""
+    edges = np.concatenate([[0.0], np.cumsum(pattern.durations)])
+    levels = np.array(pattern.levels)
+    phasor = np.sum(levels * (np.exp(1j * omega * edges[1:]) - np.exp(1j * omega * edges[:-1]))
+                    / (1j * omega))
+    return float(levels @ np.diff(edges)), abs(phasor)
+
+
+@pytest.mark.parametrize("mode", ["bang-bang", "bang-off-bang"])
+def test_one_notch_is_hongs_closed_form(mode):
+    rng = np.random.default_rng(11)
+    angles = bang_bang_angles if mode == "bang-bang" else bang_off_bang_angles
+    for _ in range(40):
+        length, speed = float(rng.uniform(2.0, 40.0)), float(rng.uniform(0.5, 4.0))
+        omega = math.sqrt(G / length)
+        least = speed * omega / (2 * math.pi)  # assumption (iii)
+        most = 3 * speed * omega / math.pi if mode == "bang-bang" else 10 * least  # (ii)
+        accel = float(rng.uniform(1.01 * least, most))
+        xi, eta = angles(length, speed, accel)
+        pattern = periodic_notches(rope_length=length, max_speed=speed,
+                                   max_acceleration=accel, mode=mode)
+        assert pattern.notches == 1
+        # bisection to adjacent floats in both: the same T and switches to 1e-12 s
+        assert pattern.final_time == pytest.approx((2 * xi + eta) / omega, abs=1e-12)
+        assert pattern.switch_times == pytest.approx((xi / omega, (xi + eta) / omega),
+                                                     abs=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["bang-bang", "bang-off-bang"])
+def test_many_notches_reach_the_speed_sway_free_and_are_extremals(mode):
+    rng = np.random.default_rng(12)
+    for _ in range(30):
+        length = float(np.exp(rng.uniform(np.log(0.5), np.log(5.0))))
+        speed, accel = float(rng.uniform(1.0, 5.0)), float(rng.uniform(0.1, 0.3))
+        omega, period = math.sqrt(G / length), 2 * math.pi * math.sqrt(length / G)
+        try:
+            pattern = periodic_notches(rope_length=length, max_speed=speed,
+                                       max_acceleration=accel, mode=mode)
+        except ValidityError as error:  # an end inside a notch: rare, and said
+            assert "end of the move" in str(error)
+            continue
+        T, n, delta = pattern.final_time, pattern.notches, pattern.notch_duration
+        assert n == math.floor(T / period) + 1 and n >= 2
+        reached, sway = _sway_and_speed(pattern, omega)
+        assert reached == pytest.approx(speed, abs=1e-12)
+        assert sway < 1e-12 * speed
+        # the minimum principle: the switching function (-1)^(n-1) cos(w (t - T/2)) -
+        # cos(w delta / 2) is positive exactly on the notches (the low level) and the
+        # notches fill every period that T spans; being linear, the problem has no other
+        # extremal, so this is the optimum
+        t = np.linspace(0.0, T, 200001)
+        switching = (-1) ** (n - 1) * np.cos(omega * (t - T / 2)) - np.cos(omega * delta / 2)
+        edges = np.array(pattern.switch_times)
+        on_notch = np.searchsorted(edges, t, side="right") % 2 == 1
+        margin = np.abs(switching) > 1e-9
+        assert np.array_equal((switching > 0)[margin], on_notch[margin])
+        # not slower than the trolley alone by more than the notches' lost speed
+        low = -accel if mode == "bang-bang" else 0.0
+        assert T == pytest.approx(speed / accel + n * (accel - low) * delta / accel, abs=1e-12)
+
+
+def test_the_notched_optimum_is_solved_and_certified_where_the_grid_cannot_show_it():
+    from crane_ocp.problems.acceleration import solve_acceleration
+
+    # campaign case (seed 9, acceleration #8): 8.8 sway periods, 9 notches of 2.07 deg; before
+    # the periodic-notch seed the refinement stopped at 7 notches (4.8e-6 s slower) and the
+    # LP's arcs led the independent Newton to another local optimum (9.1e-6 s slower)
+    move = {"rope_length": 1.5623546122913226, "max_speed": 2.597323787814412,
+            "max_acceleration": 0.11783063962572342}
+    pattern = periodic_notches(**move)
+    assert pattern.notches == 9
+    result = solve_acceleration(**move, mode="bang-bang", intervals=100, global_check=True)
+    assert result.success and result.certified, result.status
+    assert result.refinement.solution.final_time == pytest.approx(pattern.final_time, abs=1e-9)
+    check = result.global_check
+    assert check["reference_start"] == "periodic notches" and check["passed"]
+    assert abs(check["independent_time_s"] - pattern.final_time) < 1e-9

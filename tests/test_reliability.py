@@ -111,21 +111,6 @@ def test_the_hoisting_rule_and_values_outside_are_reported():
         is domains.domain("jerk-limited")
 
 
-def test_the_acceleration_lasts_at_most_ten_sway_periods():
-    acceleration = domains.domain("acceleration")
-    rng = np.random.default_rng(5)
-    periods = [c["--max-speed"] / c["--max-accel"]
-               / (2 * np.pi * np.sqrt(c["--rope-length"] / 9.81))
-               for c in (acceleration.draw(rng) for _ in range(2000))]
-    assert max(periods) <= 10.0 and max(periods) > 9.0  # drawn up to the rule, not short of it
-    # campaign seed 9, case 100: l = 0.80 m, vmax = 4.14 m/s, a_max = 0.219 m/s^2, 10.6 periods
-    case = {"--model": "linear", "--rope-length": 0.802, "--max-speed": 4.14,
-            "--max-accel": 0.2185, "--mode": "bang-bang"}
-    assert not acceleration.contains(case)
-    assert acceleration.violations(case) == [acceleration.relations[0].text + ": does not hold"]
-    assert acceleration.contains({**case, "--max-accel": 0.25})  # 9.3 periods
-
-
 def test_random_scenes_are_valid_scenes_of_the_declared_shape():
     from crane_ocp.problems.scene import scene_from_dict
 

@@ -1,6 +1,6 @@
 """Seeded smoke test of the scene family across its declared domain (issue 19).
 
-Random in-domain scenes (:func:`crane_ocp.problems.scene.domain.random_scene`, one of each
+Random in-domain scenes (:func:`crane_ocp.domains.random_scene`, the campaign's, one of each
 stack count), each solved and checked independently of crane_ocp's engine: the exported
 trajectory's inputs integrated by this file's own RK4 on the nonlinear hoisting pendulum
 (``l phi'' + 2 l' phi' + g sin(phi) = -x'' cos(phi)``, numpy only), the load path recomputed
@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
+from crane_ocp.domains import random_scene
 from crane_ocp.export import export_scene
 from crane_ocp.problems.scene import CLEARANCE_TOLERANCE, scene_from_dict, solve_scene
-from crane_ocp.problems.scene.domain import SCENE_DOMAIN, random_scene
 from crane_ocp.problems.scene.results import SWAY_LIMIT
 
 #: Seed of the smoke scenes (not the one the solver was tuned on).
@@ -69,25 +69,9 @@ def _rk4(data: dict, durations: np.ndarray, inputs: np.ndarray, g: float
     return np.array(times), np.array(states).T
 
 
-def test_random_scenes_are_in_the_declared_domain():
+def test_the_smoke_scenes_have_one_two_and_three_stacks():
+    # the generator's domain itself: tests/test_reliability.py
     assert [len(d["obstacles"]) for d in SCENES] == [1, 2, 3]
-    rng = np.random.default_rng(SEED + 1)
-    for _ in range(200):
-        data = random_scene(rng)
-        scene = scene_from_dict(data)
-        rail = data["rail_height_m"]
-        assert SCENE_DOMAIN["rail_height_m"][0] <= rail <= SCENE_DOMAIN["rail_height_m"][1]
-        assert 20.0 - 1e-3 <= scene.distance <= 60.0 + 1e-3
-        spans = scene.spans()
-        assert 2.0 - 1e-3 <= spans[0][0] <= 6.0 + 1e-3
-        for (_, far, _), (near, _, _) in zip(spans[:-1], spans[1:], strict=True):
-            assert 0.5 - 2e-3 <= near - far <= 5.0 + 2e-3
-        for a, b, ob in spans:
-            assert 3.0 - 2e-3 <= b - a <= 10.0 + 2e-3
-            assert 3.0 <= ob.height_m <= rail - 8.0
-        assert data["hoist"]["min_rope_m"] == 3.0
-        assert data["hoist"]["max_rope_m"] == pytest.approx(rail - 1.0, abs=1e-9)
-        assert 0.5 <= scene.clearance_m <= 1.5
 
 
 @pytest.mark.parametrize("data", SCENES, ids=["1 stack", "2 stacks", "3 stacks"])

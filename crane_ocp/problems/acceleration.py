@@ -29,7 +29,7 @@ from crane_ocp.checks import (
 from crane_ocp.errors import InvalidParameterError, ValidityError, require_choice, require_integer
 from crane_ocp.global_check import LinearMove
 from crane_ocp.models import GRAVITY, Model
-from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles
+from crane_ocp.patterns import bang_bang_angles, bang_off_bang_angles, periodic_notches
 from crane_ocp.problem import FreeTime, Problem, Stage
 from crane_ocp.problems import models, pipeline
 from crane_ocp.problems.moves import GridSizing
@@ -631,6 +631,9 @@ def seed_structures(spec: AccelerationSpec,
     structure is known in those regimes, and the refinement and its certificate then decide:
 
     - inside the closed forms' validity, the two-switch arcs of (20)-(24);
+    - past it (``vmax / a_max`` over a period), the same pattern with one notch in every
+      period (:func:`~crane_ocp.patterns.periodic_notches`): notches a few degrees of phase
+      wide, which no grid of the solve shows;
     - bang-bang with ``vmax / a_max`` below a sixth of the period (``K_l`` small, where the
       closed form's notch would reverse the trolley): three full-drive pulses of
       ``vmax / a_max`` (up to vmax, down to rest, up to vmax) whose centres are a sixth of a
@@ -667,6 +670,17 @@ def seed_structures(spec: AccelerationSpec,
         seeds.append(structure([("upper", top, analytic.xi / w, ()),
                                 ("lower", bottom, analytic.eta / w, ()),
                                 ("upper", top, analytic.xi / w, ())]))
+    if analytic is None:
+        try:
+            notches = periodic_notches(rope_length=spec.rope_length, max_speed=v,
+                                       max_acceleration=a, mode=spec.mode,
+                                       gravity=spec.gravity)
+        except ValidityError:
+            pass
+        else:
+            seeds.append(structure([("upper" if level > bottom else "lower", level, duration,
+                                     ()) for level, duration in
+                                    zip(notches.levels, notches.durations, strict=True)]))
     pulse, sixth = v / a, math.pi / (3.0 * w)
     if spec.mode == "bang-bang" and pulse < sixth:
         seeds.append(structure([("upper", top, pulse, ()),

@@ -39,7 +39,7 @@ duration); a given one below that rule is refused, naming ``intervals``. A dense
 misses the residual sway through the grid's RK4 error is solved again from the move itself with
 RK4 steps of half the length (up to 16 per interval), and the fastest start that passes every
 check is reported. Seeded random scenes of the declared domain:
-:func:`crane_ocp.problems.scene.domain.random_scene`.
+:func:`crane_ocp.domains.random_scene`.
 
 Baselines (:func:`scene_baselines`): ``sequential`` (hoist to a travel height that clears
 every stack, travel by the constant-rope time-optimal sway-free transfer, lower; each phase
