@@ -892,9 +892,12 @@ def check_crane3d(case: Mapping[str, Any], data: Mapping[str, Any],
         _bound(f, time_found, lag_drive_time(move, speed, tau),
                ("trolley", "girder", "hoist")[axis] + " drive", slack=CRANE3D_TERMINAL_M / speed)
     stages = data.get("stage_durations_s") or []
-    # the minimum-effort solve may take CRANE3D_EFFORT_SLACK longer than the minimum time
+    # the minimum-effort solve may take CRANE3D_EFFORT_SLACK longer than the minimum time,
+    # and its clock bound holds to IPOPT's bound relaxation (bound_relax_factor 1e-8 of
+    # max(1, |bound|)): 5e-8 s over the slack was seen (seed 9, crane3d-consistent #151)
     f.expect("stages add up", abs(sum(stages) - time_found)
-             <= (CRANE3D_EFFORT_SLACK + 1e-9) * time_found, f"{sum(stages)!r} vs {time_found!r}")
+             <= CRANE3D_EFFORT_SLACK * time_found + 2e-8 * max(1.0, time_found),
+             f"{sum(stages)!r} vs {time_found!r}")
     terminal = data.get("terminal_error") or {}
     f.expect("terminal error within the result's tolerance",
              float(terminal.get("position_m", math.inf)) <= CRANE3D_TERMINAL_M

@@ -59,6 +59,12 @@ CONSISTENT_STRETCHES = (1.1, 1.2)
 #: faster variant (half the iterations); the other solves keep the monotone update.
 WARM_IPOPT = {"mu_strategy": "adaptive"}
 
+#: Most IPOPT iterations of the minimum-effort solve (step 2). It converges in 18-108 on 20
+#: campaign moves; past that it is on its way to declaring the pinned time infeasible (one
+#: consistent move took 103 s CPU to "Infeasible_Problem_Detected", 43 s for 300 iterations),
+#: and the minimum-time solution is reported instead, as for any failed effort solve.
+EFFORT_ITERATIONS = 150
+
 Starts = Mapping[str, Guess | Solution | None]
 
 #: The variants that may start from a moving state. The free drive stage of
@@ -345,7 +351,10 @@ class Crane3DSolver:
         """
         family = Crane3DEffortFamily(variant, first, spec, substeps=self.substeps)
         pose = Pose(moving_start(spec, (), first.problem.initial_state))
-        return family._plain(spec, self._grid(family).attempts(spec, pose=pose)[0].grid, pose)
+        options = replace(self.options, max_iterations=min(self.options.max_iterations,
+                                                           EFFORT_ITERATIONS))
+        return family._plain(spec, self._grid(family, options).attempts(spec, pose=pose)[0].grid,
+                             pose)
 
     def solve(self, *, start: Sequence[float], target: Sequence[float],
               variant: str = "unconstrained", initial_guess: Guess | Solution | None = None,
@@ -396,7 +405,9 @@ class Crane3DSolver:
         if self.minimise_effort and first.success:
             second = self.minimum_effort(spec, variant, first)
             effort_status = second.status.status
-            if second.success:
+            # only a strict success: IPOPT's acceptable level lets the pinned total time
+            # slip (by 6.7e-6 of T on one campaign move, against the 1e-6 slack)
+            if second.success and effort_status == "Solve_Succeeded":
                 reported, refined = second, True
         return analyse(spec, variant, first, reported, refined, effort_status, self.points)
 
