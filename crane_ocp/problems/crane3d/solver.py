@@ -28,6 +28,7 @@ from crane_ocp.problems.crane3d.formulation import (
 from crane_ocp.problems.crane3d.results import Crane3DComparison, Crane3DResult, analyse
 from crane_ocp.problems.crane3d.spec import (
     EFFORT_TIME_SLACK,
+    TIME_TOLERANCE,
     VARIANTS,
     Crane3DSpec,
     crane3d_spec,
@@ -506,20 +507,26 @@ class Crane3DSolver:
                 solved = [t for t in tries if t.success]
                 firsts[name] = min(solved, key=lambda t: t.final_time) if solved else tries[0]
         resolved = None
+        # A faster constrained optimum is feasible for the unconstrained problem, which IPOPT
+        # then starts from without pushing it off its bounds (a barrier start slid back to the
+        # worse local optimum: (0, 0, 16.17) -> (14.81, 7.19, 10.02), 6.757415 s against
+        # the braking variant's 6.749056 s).
+        close = replace(self.options, extra={**self.options.extra, **self.options.close_start,
+                                             "warm_start_init_point": "yes"})
         for name in chosen[1:]:
-            faster = firsts[name].final_time < firsts["unconstrained"].final_time
-            if not (firsts[name].success and faster):
+            target = firsts[name].final_time * (1 + TIME_TOLERANCE)
+            if not (firsts[name].success and target < firsts["unconstrained"].final_time):
                 continue
-            again = first("unconstrained", {name: firsts[name]}, warm)[0]
-            if not (again.success and again.final_time < firsts[name].final_time) \
+            again = first("unconstrained", {name: firsts[name]}, close)[0]
+            if not (again.success and again.final_time <= target) \
                     and name == "lyapunov-consistent":
-                # IPOPT started from the consistent optimum can slide back to the worse local
-                # optimum of the unconstrained problem; the braking variant, whose feasible
-                # set lies between the two, leads it to the better one (e.g. (0, 0, 19.36) ->
-                # (-5.38, -1.96, 6.31): 13.5041 s directly, 13.4649 s through it).
-                between = first("lyapunov-braking", {name: firsts[name]})[0]
+                # from the consistent optimum IPOPT can still slide back; the braking
+                # variant, whose feasible set lies between the two, leads it to the better
+                # one (e.g. (0, 0, 19.36) -> (-5.38, -1.96, 6.31): 13.5041 s directly,
+                # 13.4649 s through it)
+                between = first("lyapunov-braking", {name: firsts[name]}, close)[0]
                 if between.success:
-                    again = first("unconstrained", {"lyapunov-braking": between}, warm)[0]
+                    again = first("unconstrained", {"lyapunov-braking": between}, close)[0]
             if again.success and again.final_time < firsts["unconstrained"].final_time:
                 firsts["unconstrained"], resolved = again, name
         return firsts, resolved, solves
