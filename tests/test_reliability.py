@@ -311,10 +311,10 @@ class KnownIssue(AssertionError):
     removed); any other failure of the same case fails the test."""
 
 
-#: ``(family, case): what fails`` on main d5d3acb (issue 19).
-KNOWN_ISSUES = {
-    ("scene", 0): "rope limits",  # the dense rope dips 1.2 mm below hoist.min_rope_m = 3 m
-}
+#: ``(family, case): what fails`` on main (issue 19). Empty: the scene's case 0, whose dense
+#: rope dipped 1.2 mm below hoist.min_rope_m = 3 m between two nodes, now backs its rope bound
+#: off until the dense rope keeps it (``rope limits`` of ``SceneStart.failed_checks``).
+KNOWN_ISSUES: dict[tuple[str, int], str] = {}
 
 
 def _smoke(family):

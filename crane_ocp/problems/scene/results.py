@@ -37,6 +37,8 @@ class SceneStart:
         Back-off re-solves.
     required_clearance : float
         The scene's ``clearance_m`` (m).
+    rope_limits : (float, float)
+        The scene's ``hoist.min_rope_m`` and ``hoist.max_rope_m`` (m).
     """
 
     name: str
@@ -45,6 +47,7 @@ class SceneStart:
     backoff: float
     rounds: int
     required_clearance: float
+    rope_limits: tuple[float, float] = (0.0, math.inf)
 
     @property
     def clearance_ok(self) -> bool:
@@ -52,11 +55,20 @@ class SceneStart:
         clearance = self.check.min_clearance
         return clearance is None or clearance >= self.required_clearance - CLEARANCE_TOLERANCE
 
+    @property
+    def rope_excess(self) -> float:
+        """How far (m) the dense re-simulation's rope length leaves :attr:`rope_limits` (0
+        inside them): the bounds hold at the grid's nodes, the rope between them may dip."""
+        rope = self.check.trajectory.state("rope_length")
+        low, high = self.rope_limits
+        return max(0.0, low - float(np.min(rope)), float(np.max(rope)) - high)
+
     def failed_checks(self, sway_limit: float | None = None) -> tuple[str, ...]:
         """The checks this start misses, by name: ``"solve"`` (the grid solve failed),
         ``"clearance"`` (:attr:`clearance_ok`), ``"terminal state"`` (the dense
         re-simulation ends farther than :data:`TERMINAL_TOLERANCE` from the target trolley
-        position, speed, rope length or rope speed), ``"residual sway"`` (above
+        position, speed, rope length or rope speed), ``"rope limits"`` (:attr:`rope_excess`
+        above :data:`ROPE_TOLERANCE`), ``"residual sway"`` (above
         :data:`SWAY_LIMIT` at the end of the dense re-simulation), ``"sway limit"`` (the dense
         re-simulation's largest sway beyond ``sway_limit`` by more than
         :data:`SWAY_LIMIT_TOLERANCE`); empty when it passes them all.
@@ -68,6 +80,7 @@ class SceneStart:
         """
         failed = {"solve": not self.solution.success, "clearance": not self.clearance_ok,
                   "terminal state": self.check.terminal_error > TERMINAL_TOLERANCE,
+                  "rope limits": self.rope_excess > ROPE_TOLERANCE,
                   "residual sway": self.check.residual_sway > SWAY_LIMIT,
                   "sway limit": sway_limit is not None
                   and self.check.max_sway > sway_limit + SWAY_LIMIT_TOLERANCE}
@@ -91,6 +104,9 @@ SWAY_LIMIT = math.radians(1e-3)
 #: integrated exactly by RK4: what remains is the solver's tolerance, and an IPOPT point
 #: solved only to its "acceptable" level can miss by 1e-4).
 TERMINAL_TOLERANCE = 1e-6
+#: How far (m) the dense re-simulation's rope length may leave the rope limits for the move to
+#: pass (a piecewise-constant rope acceleration w dips up to |w| h^2 / 8 between two nodes).
+ROPE_TOLERANCE = 1e-6
 #: How far (rad) the dense re-simulation's sway may exceed a sway limit for the move to pass.
 SWAY_LIMIT_TOLERANCE = math.radians(1e-6)
 

@@ -25,7 +25,12 @@ from crane_ocp.problems.scene.checks import (
     ramp_time,
     resimulate,
 )
-from crane_ocp.problems.scene.results import SWAY_LIMIT_TOLERANCE, SceneResult, SceneStart
+from crane_ocp.problems.scene.results import (
+    ROPE_TOLERANCE,
+    SWAY_LIMIT_TOLERANCE,
+    SceneResult,
+    SceneStart,
+)
 from crane_ocp.problems.scene.spec import CLEARANCE_TOLERANCE, START_NAMES, Scene
 from crane_ocp.simulate import PiecewiseConstant
 from crane_ocp.solution import Solution
@@ -208,6 +213,7 @@ class SceneSolver(Family[Scene, SceneResult]):
         counts = 8 + np.floor(weights * (self.intervals - 8 * stages)).astype(int)
         counts[int(np.argmax(weights))] += self.intervals - int(np.sum(counts))
         self._counts = tuple(int(c) for c in counts)
+        self._rope_backoffs = (0.0, 0.0)  # m below hoist.max_rope_m, above hoist.min_rope_m
         self.problem = self._problem(0.0)
         self.grid = GridSolver(self, self.intervals, options=options)
         self.transcribed = self.grid.transcribed
@@ -273,7 +279,8 @@ class SceneSolver(Family[Scene, SceneResult]):
                   "hoist_acceleration": (-h.max_accel_m_s2, h.max_accel_m_s2)}
         states = {"speed": (-t.max_speed_m_s, t.max_speed_m_s),
                   "rope_speed": (-h.max_speed_m_s, h.max_speed_m_s),
-                  "rope_length": (h.min_rope_m, h.max_rope_m)}
+                  "rope_length": (h.min_rope_m + self._rope_backoffs[0],
+                                  h.max_rope_m - self._rope_backoffs[1])}
         stages = []
         for s, (kind, j) in enumerate(zip(*self.layout, strict=True)):
             constraints = list(beside)
@@ -392,6 +399,7 @@ class SceneSolver(Family[Scene, SceneResult]):
         check = self._dense(grid)
         if margin == 0.0:
             self._sway_backoff, self._backoffs = 0.0, (0.0, 0.0)
+            self._rope_backoffs = (0.0, 0.0)
         clearance, step = check.min_clearance, 0.0
         if clearance is not None and clearance < spec.clearance_m - CLEARANCE_TOLERANCE:
             vertical, horizontal = self._shortfalls(grid, check)
@@ -407,12 +415,27 @@ class SceneSolver(Family[Scene, SceneResult]):
             self._sway_backoff = min(self._sway_backoff + 1.5 * (check.max_sway - limit)
                                      + SWAY_LIMIT_TOLERANCE, 0.5 * room)
             step = max(step, CLEARANCE_TOLERANCE)
+        # a rope past its limits between the nodes by d: the node bound backed off by
+        # 1.5 d + ROPE_TOLERANCE, never past half the room the start and end ropes leave
+        h = spec.hoist
+        rope = check.trajectory.state("rope_length")
+        ends = (h.start_rope_m, h.end_rope_m)
+        rooms = (min(ends) - h.min_rope_m, h.max_rope_m - max(ends))
+        excess = (h.min_rope_m - float(np.min(rope)), float(np.max(rope)) - h.max_rope_m)
+        backoffs = list(self._rope_backoffs)
+        for side in (0, 1):
+            if excess[side] > ROPE_TOLERANCE and backoffs[side] < 0.5 * rooms[side]:
+                backoffs[side] = min(backoffs[side] + 1.5 * excess[side] + ROPE_TOLERANCE,
+                                     0.5 * rooms[side])
+                step = max(step, CLEARANCE_TOLERANCE)
+        self._rope_backoffs = (backoffs[0], backoffs[1])
         return None if step == 0.0 else margin + step
 
     def assemble(self, run: Run[Scene]) -> SceneResult:
         scene = run.spec
+        limits = (scene.hoist.min_rope_m, scene.hoist.max_rope_m)
         tried = tuple(SceneStart(a.name, a.grid, self._dense(a.grid), a.margin, a.rounds,
-                                 scene.clearance_m) for a in run.attempts)
+                                 scene.clearance_m, limits) for a in run.attempts)
         kept = best_attempt(run.attempts)
         best = _kept(tried, run.pose.sway_limit,
                      next(s for s, a in zip(tried, run.attempts, strict=True) if a is kept))
