@@ -604,8 +604,10 @@ def periodic_notches(*, rope_length: float, max_speed: float, max_acceleration: 
                         None)
         if crossing is None:
             break
-        delta = _bisect(lambda d, n=count: residual(n, d), float(grid[crossing - 1]),
-                        float(grid[crossing]))
+        def of_delta(d: float, n: int = count) -> float:
+            return residual(n, d)
+
+        delta = _bisect(of_delta, float(grid[crossing - 1]), float(grid[crossing]))
         final = total(count, delta)
         if math.floor(final / period) + 1 == count:
             break

@@ -464,8 +464,8 @@ def test_many_notches_reach_the_speed_sway_free_and_are_extremals(mode):
         except ValidityError as error:  # an end inside a notch: rare, and said
             assert "end of the move" in str(error)
             continue
-        T, n, delta = pattern.final_time, pattern.notches, pattern.notch_duration
-        assert n == math.floor(T / period) + 1 and n >= 2
+        final, n, delta = pattern.final_time, pattern.notches, pattern.notch_duration
+        assert n == math.floor(final / period) + 1 and n >= 2
         reached, sway = _sway_and_speed(pattern, omega)
         assert reached == pytest.approx(speed, abs=1e-12)
         assert sway < 1e-12 * speed
@@ -473,15 +473,16 @@ def test_many_notches_reach_the_speed_sway_free_and_are_extremals(mode):
         # cos(w delta / 2) is positive exactly on the notches (the low level) and the
         # notches fill every period that T spans; being linear, the problem has no other
         # extremal, so this is the optimum
-        t = np.linspace(0.0, T, 200001)
-        switching = (-1) ** (n - 1) * np.cos(omega * (t - T / 2)) - np.cos(omega * delta / 2)
+        t = np.linspace(0.0, final, 200001)
+        switching = (-1) ** (n - 1) * np.cos(omega * (t - final / 2)) - np.cos(omega * delta / 2)
         edges = np.array(pattern.switch_times)
         on_notch = np.searchsorted(edges, t, side="right") % 2 == 1
         margin = np.abs(switching) > 1e-9
         assert np.array_equal((switching > 0)[margin], on_notch[margin])
         # not slower than the trolley alone by more than the notches' lost speed
         low = -accel if mode == "bang-bang" else 0.0
-        assert T == pytest.approx(speed / accel + n * (accel - low) * delta / accel, abs=1e-12)
+        assert final == pytest.approx(speed / accel + n * (accel - low) * delta / accel,
+                                      abs=1e-12)
 
 
 def test_the_notched_optimum_is_solved_and_certified_where_the_grid_cannot_show_it():

@@ -384,12 +384,12 @@ def _project(durations: np.ndarray, voltages: np.ndarray, stage_of: np.ndarray,
             u, x = out[j, k], speed[j]
             if requirement == "brake" and h > 0:
                 u = float(limit_voltage(x, u, radius[j], gain[j], tau[j], sample_time=float(h)))
-            elif requirement == "accelerate" and x * (factor[j] * u - x) < 0:
+            elif (requirement == "accelerate" and x * (factor[j] * u - x) < 0
+                  and abs(x) * abs(factor[j] * u - x) / tau[j] > REVERSAL_TOLERANCE):
                 # u reverses the drive: x x' < 0 until the speed crosses zero, worst at the
                 # start. A speed at IPOPT's noise level (the drive idle so far) reverses
                 # harmlessly; holding it instead would lock the drive's sign for the stage.
-                if abs(x) * abs(factor[j] * u - x) / tau[j] > REVERSAL_TOLERANCE:
-                    u = x / factor[j]
+                u = x / factor[j]
             out[j, k] = u
         if h > 0:
             speed = np.asarray(motor_speed_after(speed, out[:, k], radius, gain, tau, float(h)))
