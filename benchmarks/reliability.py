@@ -1097,9 +1097,10 @@ def judge(family: str, index: int, case: Mapping[str, Any], shown: str, code: in
 
 def campaign(families: Sequence[str], cases: int, seed: int, workers: int = 1,
              timeout: float = TIMEOUT, progress: bool = True,
-             python: str = sys.executable) -> list[Outcome]:
-    """Every case of ``families`` (``cases`` each), ``workers`` at a time."""
-    jobs = [(family, index) for family in families for index in range(cases)]
+             python: str = sys.executable, first: int = 0) -> list[Outcome]:
+    """Cases ``first`` to ``first + cases - 1`` of each of ``families``, ``workers`` at a
+    time (each case is drawn from its own stream: a run split by ``first`` is the same)."""
+    jobs = [(family, index) for family in families for index in range(first, first + cases)]
     done: list[Outcome] = []
 
     def one(job: tuple[str, int]) -> Outcome:
@@ -1183,6 +1184,9 @@ def main_benchmark(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--cases", type=int, help="cases per family (default 200; 10 with "
                         "--quick)")
+    parser.add_argument("--first-case", type=int, default=0, help="index of the first case "
+                        "of each family (split a campaign over runs: cases are drawn from "
+                        "their own streams)")
     parser.add_argument("--quick", action="store_true", help="a small run: 10 cases per "
                         "family (legacy run: 100 accelerations, 20 transfers)")
     parser.add_argument("--families", help="comma-separated families (default all: "
@@ -1212,9 +1216,11 @@ def main_benchmark(argv: Sequence[str] | None = None) -> int:
     cases = args.cases if args.cases is not None else (10 if args.quick else 200)
     command = ("python benchmarks/reliability.py" + f" --cases {cases}"
                + (f" --families {','.join(families)}" if args.families else "")
-               + f" --workers {args.workers} --seed {args.seed}")
+               + f" --workers {args.workers} --seed {args.seed}"
+               + (f" --first-case {args.first_case}" if args.first_case else ""))
     begin, load = time.perf_counter(), os.getloadavg()[0]
-    outcomes = campaign(families, cases, args.seed, args.workers, args.timeout)
+    outcomes = campaign(families, cases, args.seed, args.workers, args.timeout,
+                        first=args.first_case)
     text = campaign_table(outcomes, command) + "\nDeclared domains (crane_ocp.domains):\n\n"
     text += "".join(f"- {FAMILIES[f].domain.describe()}\n" for f in families)
     text += (f"\n{len(outcomes)} cases in {time.perf_counter() - begin:.0f} s wall "
