@@ -588,24 +588,24 @@ def periodic_notches(*, rope_length: float, max_speed: float, max_acceleration: 
     drop, period = top - low, 2.0 * math.pi / omega
     bare = max_speed / top  # T without notches
 
-    def total(count: int, delta: float) -> float:
+    def total(count: int, delta: Any) -> Any:
         return (max_speed + count * drop * delta) / top
 
-    def residual(count: int, delta: float) -> float:  # increasing through the root
-        return (count * drop * math.sin(0.5 * omega * delta) - (-1.0) ** (count - 1) * top
-                * math.sin(0.5 * omega * total(count, delta)))
+    def residual(count: int, delta: Any) -> Any:  # increasing through the root
+        return (count * drop * np.sin(0.5 * omega * delta) - (-1.0) ** (count - 1) * top
+                * np.sin(0.5 * omega * total(count, delta)))
 
     count = math.floor(bare / period) + 1
     for _ in range(4):
         # the smallest root: a scan of half a period of delta, then bisection
         grid = np.linspace(0.0, 0.5 * period, 2001)
-        values = [residual(count, float(d)) for d in grid]
-        crossing = next((i for i in range(1, grid.size) if values[i - 1] <= 0.0 < values[i]),
-                        None)
+        values = residual(count, grid)
+        rising = np.flatnonzero((values[:-1] <= 0.0) & (values[1:] > 0.0))
+        crossing = int(rising[0]) + 1 if rising.size else None
         if crossing is None:
             break
         def of_delta(d: float, n: int = count) -> float:
-            return residual(n, d)
+            return float(residual(n, d))
 
         delta = _bisect(of_delta, float(grid[crossing - 1]), float(grid[crossing]))
         final = total(count, delta)

@@ -454,6 +454,7 @@ def test_one_notch_is_hongs_closed_form(mode):
 @pytest.mark.parametrize("mode", ["bang-bang", "bang-off-bang"])
 def test_many_notches_reach_the_speed_sway_free_and_are_extremals(mode):
     rng = np.random.default_rng(12)
+    solved = 0
     for _ in range(30):
         length = float(np.exp(rng.uniform(np.log(0.5), np.log(5.0))))
         speed, accel = float(rng.uniform(1.0, 5.0)), float(rng.uniform(0.1, 0.3))
@@ -464,6 +465,7 @@ def test_many_notches_reach_the_speed_sway_free_and_are_extremals(mode):
         except ValidityError as error:  # an end inside a notch: rare, and said
             assert "end of the move" in str(error)
             continue
+        solved += 1
         final, n, delta = pattern.final_time, pattern.notches, pattern.notch_duration
         assert n == math.floor(final / period) + 1 and n >= 2
         reached, sway = _sway_and_speed(pattern, omega)
@@ -483,6 +485,7 @@ def test_many_notches_reach_the_speed_sway_free_and_are_extremals(mode):
         low = -accel if mode == "bang-bang" else 0.0
         assert final == pytest.approx(speed / accel + n * (accel - low) * delta / accel,
                                       abs=1e-12)
+    assert solved >= 25  # an end inside a notch is rare: the check is not vacuous
 
 
 def test_the_notched_optimum_is_solved_and_certified_where_the_grid_cannot_show_it():
